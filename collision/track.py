@@ -1,0 +1,123 @@
+"""The track model: plain frozen values every package imports.
+
+File formats live in `experiments.tracks`; this module knows nothing of them. A gate carries its
+resolved `GateType` and its centre in 3D, so consumers never look a type up again.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class GateType:
+    center_height: float
+    opening: float
+    frame_width: float
+    frame_depth: float
+    support_radius: float
+
+
+PREDEFINED_GATE_TYPES: dict[str, GateType] = {
+    "tall": GateType(1.0, 0.40, 0.05, 0.05, 0.05),
+    "low": GateType(0.525, 0.40, 0.05, 0.05, 0.05),
+}
+
+
+@dataclass(frozen=True)
+class Gate:
+    """A square gate frame on a stand; flight through it goes along `normal`."""
+
+    id: int
+    center: Vec3
+    yaw: float
+    type_name: str
+    kind: GateType
+    one_way: bool = False
+
+    @property
+    def normal(self) -> np.ndarray:
+        return np.array([math.cos(self.yaw), math.sin(self.yaw), 0.0])
+
+    @property
+    def u(self) -> np.ndarray:
+        """In-plane horizontal axis (left/right bars lie at -/+ u)."""
+        return np.array([-math.sin(self.yaw), math.cos(self.yaw), 0.0])
+
+    @property
+    def frame(self) -> np.ndarray:
+        """Rows u, n, w: the gate frame used by the contract's part table."""
+        return np.array([self.u, self.normal, [0.0, 0.0, 1.0]])
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A vertical pole standing on the ground."""
+
+    pos: tuple[float, float]
+    radius: float = 0.05
+    height: float = 1.05
+
+
+@dataclass(frozen=True)
+class Margins:
+    safety: float = 0.10
+    obstacle_uncertainty: float = 0.0
+    gate_uncertainty: float = 0.0
+
+    @property
+    def gate_inflation(self) -> float:
+        return self.safety + self.gate_uncertainty
+
+    @property
+    def obstacle_inflation(self) -> float:
+        return self.safety + self.obstacle_uncertainty
+
+
+@dataclass(frozen=True)
+class Arena:
+    low: Vec3
+    high: Vec3
+
+    def contains(self, p: np.ndarray) -> bool:
+        p = np.asarray(p, dtype=float)
+        return bool(np.all(p >= self.low) and np.all(p <= self.high))
+
+
+@dataclass(frozen=True)
+class Track:
+    name: str
+    arena: Arena
+    start_pos: Vec3
+    gates: tuple[Gate, ...]
+    obstacles: tuple[Obstacle, ...] = ()
+    start_yaw: float = 0.0
+    goal: Vec3 | None = None
+    order: tuple[int, ...] = ()
+    takeoff_height: float | None = None
+    margins: Margins = field(default_factory=Margins)
+    description: str = ""
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.order:
+            object.__setattr__(self, "order", tuple(sorted(g.id for g in self.gates)))
+
+    def gate(self, gate_id: int) -> Gate:
+        for g in self.gates:
+            if g.id == gate_id:
+                return g
+        raise KeyError(f"no gate with id {gate_id}")
+
+    @property
+    def takeoff_point(self) -> np.ndarray:
+        """First planned point: above the start at `takeoff_height` (default: first gate's height)."""
+        x, y, z = self.start_pos
+        if self.takeoff_height is not None:
+            return np.array([x, y, z + self.takeoff_height])
+        return np.array([x, y, self.gate(self.order[0]).center[2]])

@@ -1,0 +1,102 @@
+"""Typed field readers shared by the track formats: each reports into `Problems`, never raises."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from experiments.tracks.errors import Problems
+
+MISSING = object()
+
+
+def check_keys(p: Problems, table: Any, where: str, allowed: set[str]) -> dict:
+    if not isinstance(table, dict):
+        p.add(where, f"expected a table, got {type(table).__name__}")
+        return {}
+    for key in table:
+        if key not in allowed:
+            p.add(f"{where}.{key}" if where else key, "unknown key")
+    return table
+
+
+def number(p: Problems, table: dict, key: str, where: str, default: Any = MISSING,
+           positive: bool = False, nonneg: bool = False) -> float | None:
+    name = f"{where}.{key}" if where else key
+    if key not in table:
+        if default is MISSING:
+            p.add(name, "missing required key")
+            return None
+        return default
+    v = table[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        p.add(name, f"expected a number, got {v!r}")
+        return None
+    v = float(v)
+    if not math.isfinite(v):
+        p.add(name, f"expected a finite number, got {v}")
+        return None
+    if positive and v <= 0:
+        p.add(name, f"must be > 0, got {v}")
+        return None
+    if nonneg and v < 0:
+        p.add(name, f"must be >= 0, got {v}")
+        return None
+    return v
+
+
+def vector(p: Problems, table: dict, key: str, where: str, sizes: tuple[int, ...],
+           default: Any = MISSING) -> tuple[float, ...] | None:
+    name = f"{where}.{key}" if where else key
+    if key not in table:
+        if default is MISSING:
+            p.add(name, "missing required key")
+            return None
+        return default
+    v = table[key]
+    if not isinstance(v, list) or len(v) not in sizes:
+        want = " or ".join(str(s) for s in sizes)
+        p.add(name, f"expected a list of {want} numbers, got {v!r}")
+        return None
+    out = []
+    for i, x in enumerate(v):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            p.add(f"{name}[{i}]", f"expected a finite number, got {x!r}")
+            return None
+        out.append(float(x))
+    return tuple(out)
+
+
+def string(p: Problems, table: dict, key: str, where: str, default: Any = MISSING) -> str | None:
+    name = f"{where}.{key}" if where else key
+    if key not in table:
+        if default is MISSING:
+            p.add(name, "missing required key")
+            return None
+        return default
+    v = table[key]
+    if not isinstance(v, str):
+        p.add(name, f"expected a string, got {v!r}")
+        return None
+    return v
+
+
+def boolean(p: Problems, table: dict, key: str, where: str, default: bool) -> bool:
+    name = f"{where}.{key}" if where else key
+    v = table.get(key, default)
+    if not isinstance(v, bool):
+        p.add(name, f"expected true or false, got {v!r}")
+        return default
+    return v
+
+
+def integer(p: Problems, table: dict, key: str, where: str) -> int | None:
+    name = f"{where}.{key}" if where else key
+    if key not in table:
+        p.add(name, "missing required key")
+        return None
+    v = table[key]
+    if isinstance(v, bool) or not isinstance(v, int):
+        p.add(name, f"expected an integer, got {v!r}")
+        return None
+    return v

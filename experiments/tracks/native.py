@@ -1,0 +1,170 @@
+"""Reader for gateplan's native TOML track format (shared/TRACK_FORMAT.md is the contract)."""
+
+from __future__ import annotations
+
+import tomllib
+
+from collision.track import (
+    PREDEFINED_GATE_TYPES,
+    Arena,
+    Gate,
+    GateType,
+    Margins,
+    Obstacle,
+    Track,
+)
+from experiments.tracks.errors import Problems
+from experiments.tracks.fields import (
+    MISSING,
+    boolean,
+    check_keys,
+    integer,
+    number,
+    string,
+    vector,
+)
+
+TOP_KEYS = {
+    "name", "description", "order", "takeoff_height", "arena", "start", "goal", "margins",
+    "gate_types", "gates", "obstacles",
+}
+GATE_TYPE_KEYS = {"center_height", "opening", "frame_width", "frame_depth", "support_radius"}
+
+
+def parse_toml(path: str) -> dict:
+    """Parse a TOML file; a syntax error becomes one problem line naming the file."""
+    p = Problems(path)
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        p.add("", f"TOML syntax error: {e}")
+    except OSError as e:
+        p.add("", f"cannot read file: {e.strerror}")
+    p.raise_if_any()
+    raise AssertionError("unreachable")
+
+
+def read_native(path: str, data: dict | None = None) -> Track:
+    data = parse_toml(path) if data is None else data
+    p = Problems(path)
+    check_keys(p, data, "", TOP_KEYS)
+    name = string(p, data, "name", "")
+    description = string(p, data, "description", "", default="")
+    takeoff = number(p, data, "takeoff_height", "", default=None, positive=True)
+
+    arena_t = check_keys(p, data.get("arena", {}), "arena", {"low", "high"})
+    if "arena" not in data:
+        p.add("arena", "missing required table")
+    low = vector(p, arena_t, "low", "arena", (3,)) if "arena" in data else None
+    high = vector(p, arena_t, "high", "arena", (3,)) if "arena" in data else None
+    if low and high and any(lo >= hi for lo, hi in zip(low, high, strict=True)):
+        p.add("arena", f"low {list(low)} must be below high {list(high)} on every axis")
+
+    start_t = check_keys(p, data.get("start", {}), "start", {"pos", "yaw"})
+    if "start" not in data:
+        p.add("start", "missing required table")
+    start = vector(p, start_t, "pos", "start", (3,)) if "start" in data else None
+    start_yaw = number(p, start_t, "yaw", "start", default=0.0)
+
+    goal = None
+    if "goal" in data:
+        goal_t = check_keys(p, data["goal"], "goal", {"pos"})
+        goal = vector(p, goal_t, "pos", "goal", (3,))
+
+    m_t = check_keys(p, data.get("margins", {}), "margins",
+                     {"safety", "obstacle_uncertainty", "gate_uncertainty"})
+    d = Margins()
+    margins = Margins(
+        number(p, m_t, "safety", "margins", default=d.safety, nonneg=True) or 0.0,
+        number(p, m_t, "obstacle_uncertainty", "margins", default=0.0, nonneg=True) or 0.0,
+        number(p, m_t, "gate_uncertainty", "margins", default=0.0, nonneg=True) or 0.0,
+    )
+
+    types = dict(PREDEFINED_GATE_TYPES)
+    gt_t = data.get("gate_types", {})
+    if not isinstance(gt_t, dict):
+        p.add("gate_types", "expected a table of gate types")
+        gt_t = {}
+    for tname, tdef in gt_t.items():
+        where = f"gate_types.{tname}"
+        tdef = check_keys(p, tdef, where, GATE_TYPE_KEYS)
+        base = types.get(tname)
+        vals = {}
+        for key in sorted(GATE_TYPE_KEYS):
+            default = getattr(base, key) if base else MISSING
+            v = number(p, tdef, key, where, default=default, positive=True)
+            vals[key] = v
+        if all(v is not None for v in vals.values()):
+            types[tname] = GateType(**vals)
+
+    gates: list[Gate] = []
+    gates_t = data.get("gates", [])
+    if "gates" not in data:
+        p.add("gates", "missing required array of tables [[gates]]")
+    elif not isinstance(gates_t, list) or not gates_t:
+        p.add("gates", "expected a non-empty array of tables [[gates]]")
+        gates_t = []
+    seen: set[int] = set()
+    for i, g in enumerate(gates_t):
+        where = f"gates[{i}]"
+        g = check_keys(p, g, where, {"id", "pos", "yaw", "type", "one_way"})
+        gid = integer(p, g, "id", where)
+        if gid is not None:
+            if gid in seen:
+                p.add(f"{where}.id", f"duplicate gate id {gid}")
+            seen.add(gid)
+        pos = vector(p, g, "pos", where, (2, 3))
+        yaw = number(p, g, "yaw", where)
+        tname = string(p, g, "type", where, default="tall")
+        one_way = boolean(p, g, "one_way", where, False)
+        kind = types.get(tname) if tname is not None else None
+        if tname is not None and kind is None:
+            p.add(f"{where}.type", f"unknown gate type {tname!r} (known: {', '.join(types)})")
+        if None in (gid, pos, yaw, kind):
+            continue
+        z = pos[2] if len(pos) == 3 else kind.center_height
+        gates.append(Gate(gid, (pos[0], pos[1], z), yaw, tname, kind, one_way))
+
+    obstacles: list[Obstacle] = []
+    obs_t = data.get("obstacles", [])
+    if not isinstance(obs_t, list):
+        p.add("obstacles", "expected an array of tables [[obstacles]]")
+        obs_t = []
+    for i, o in enumerate(obs_t):
+        where = f"obstacles[{i}]"
+        o = check_keys(p, o, where, {"pos", "radius", "height"})
+        pos = vector(p, o, "pos", where, (2,))
+        r = number(p, o, "radius", where, default=0.05, positive=True)
+        h = number(p, o, "height", where, default=1.05, positive=True)
+        if None not in (pos, r, h):
+            obstacles.append(Obstacle((pos[0], pos[1]), r, h))
+
+    order: tuple[int, ...] = ()
+    if "order" in data:
+        raw = data["order"]
+        if not isinstance(raw, list) or not raw or not all(
+            isinstance(x, int) and not isinstance(x, bool) for x in raw
+        ):
+            p.add("order", f"expected a non-empty list of gate ids, got {raw!r}")
+        else:
+            for x in raw:
+                if x not in seen:
+                    p.add("order", f"gate id {x} is not defined in [[gates]]")
+            order = tuple(raw)
+
+    p.raise_if_any()
+    return Track(
+        name=name,
+        description=description,
+        arena=Arena(low, high),
+        start_pos=start,
+        start_yaw=start_yaw,
+        goal=goal,
+        gates=tuple(gates),
+        obstacles=tuple(obstacles),
+        order=order,
+        takeoff_height=takeoff,
+        margins=margins,
+        source=path,
+    )
