@@ -116,7 +116,7 @@ class Track:
 
     @property
     def takeoff_point(self) -> np.ndarray:
-        """First planned point: above the start at `takeoff_height` (default: first gate's height)."""
+        """First planned point: `takeoff_height` above the start (default: first gate's height)."""
         x, y, z = self.start_pos
         if self.takeoff_height is not None:
             return np.array([x, y, z + self.takeoff_height])

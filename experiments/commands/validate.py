@@ -1,4 +1,4 @@
-"""`gateplan validate TRACK`: load, check and summarise a track (placeholder until issue 2 lands)."""
+"""`gateplan validate TRACK`: load, check and summarise a track ."""
 
 from __future__ import annotations
 
