@@ -2,8 +2,9 @@
 
 Built once from a `Track`; parts come from `collision.parts`, the single source of geometry.
 A point collides inside (or on) an inflated part or outside the arena; a segment collides when
-any of its points does. `grow` adds a further margin to every part (and shrinks the arena by the
-same amount): the equivalence tests use it to label cases near a surface.
+any of its points does. `grow` adds a further margin on every face of every part (a cylinder's
+bottom drops by it too) and shrinks the arena by the same amount: the equivalence tests use it
+to label cases near a surface (grow = +eps and -eps bracket every surface, the ground included).
 """
 
 from __future__ import annotations
@@ -23,7 +24,9 @@ def _grown(part: Part, grow: float) -> Part:
         return part
     if isinstance(part, BoxPart):
         return BoxPart(part.name, part.center, part.axes, part.half + grow)
-    return CylinderPart(part.name, part.xy, part.radius + grow, part.z_low, part.z_high + grow)
+    return CylinderPart(
+        part.name, part.xy, part.radius + grow, part.z_low - grow, part.z_high + grow
+    )
 
 
 @dataclass
