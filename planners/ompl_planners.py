@@ -1,0 +1,283 @@
+"""OMPL's geometric planners behind the one leg interface, all on the same exact checkers.
+
+Every run: `ou.RNG.setSeed(seed)` first, then a fresh `SpaceInformation` with the analytic
+validity checker and the exact motion validator (`collision.ompl_checkers`), a path-length
+objective, the planner with our parameters, one `solve`, and the objects dropped on return.
+
+What an *iteration* is for an OMPL planner: one evaluation of the termination condition by the
+planner's own (calling) thread. The planners evaluate it once per pass of their main loop (for
+RRT, RRT*, InformedRRT*, SORRT* exactly `numIterations()`; BIT* once per edge or vertex it
+processes; FMT and PRM once per expansion / roadmap step), so counting those evaluations is a
+budget that depends only on the seed and the planner's control flow, never on the clock. PRM's
+helper thread, which polls the same condition, is not counted. The time limit, when given, is
+checked in the same callback; whichever ends first stops the planner.
+
+Cost over time: the same callback samples the best cost (`bestCost()` where the planner has it,
+else the length of the problem definition's current exact solution) whenever it changes.
+
+PRM and PRM* search their roadmap for a path in a helper thread whose last answer depends on
+timing; we ignore it and run Dijkstra ourselves on the final roadmap (`getPlannerData`), which
+is what makes them reproducible under an iteration budget.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from planners.problem import LegProblem, LegResult, path_length, unsolved
+
+
+@dataclass(frozen=True)
+class OmplPlannerInfo:
+    cls: str  # name in ompl.geometric
+    description: str
+    defaults: Mapping[str, Any]
+    anytime: bool  # keeps improving after the first solution
+
+
+# our parameter name -> OMPL setter
+_SETTERS = {
+    "range": "setRange",
+    "goal_bias": "setGoalBias",
+    "rewire_factor": "setRewireFactor",
+    "k_nearest": "setKNearest",
+    "delay_cc": "setDelayCC",
+    "samples_per_batch": "setSamplesPerBatch",
+    "use_k_nearest": "setUseKNearest",
+    "num_samples": "setNumSamples",
+    "nearest_k": "setNearestK",
+    "radius_multiplier": "setRadiusMultiplier",
+    "max_nearest_neighbors": "setMaxNearestNeighbors",
+    "border_fraction": "setBorderFraction",
+}
+
+RANGE = 0.5  # metres: the steering step every planner with a range uses
+GOAL_BIAS = 0.1  # probability of sampling the goal, for every planner that has one
+
+_RRTSTAR = {"range": RANGE, "goal_bias": GOAL_BIAS, "rewire_factor": 1.1, "k_nearest": True}
+
+OMPL_PLANNERS: dict[str, OmplPlannerInfo] = {
+    "ompl-rrt": OmplPlannerInfo(
+        "RRT", "OMPL RRT: one tree, first solution only", {"range": RANGE, "goal_bias": GOAL_BIAS},
+        False,
+    ),
+    "ompl-rrtconnect": OmplPlannerInfo(
+        "RRTConnect", "OMPL RRTConnect: two trees grown towards each other, first solution only",
+        {"range": RANGE}, False,
+    ),
+    "ompl-rrtstar": OmplPlannerInfo(
+        "RRTstar", "OMPL RRT*: asymptotically optimal tree with choose-parent and rewire",
+        dict(_RRTSTAR), True,
+    ),
+    "ompl-informedrrtstar": OmplPlannerInfo(
+        "InformedRRTstar", "OMPL Informed RRT*: RRT* sampling the ellipse once solved",
+        dict(_RRTSTAR), True,
+    ),
+    "ompl-sorrtstar": OmplPlannerInfo(
+        "SORRTstar", "OMPL SORRT*: informed RRT* with samples ordered by heuristic cost",
+        dict(_RRTSTAR), True,
+    ),
+    "ompl-bitstar": OmplPlannerInfo(
+        "BITstar", "OMPL BIT*: batches of informed samples searched as an implicit graph",
+        {"samples_per_batch": 100, "rewire_factor": 1.1, "use_k_nearest": True}, True,
+    ),
+    "ompl-fmt": OmplPlannerInfo(
+        "FMT", "OMPL FMT*: fast marching tree over a fixed batch of samples",
+        {"num_samples": 1000, "nearest_k": True, "radius_multiplier": 1.1}, False,
+    ),
+    "ompl-bfmt": OmplPlannerInfo(
+        "BFMT", "OMPL BFMT*: bidirectional fast marching tree",
+        {"num_samples": 1000, "nearest_k": True, "radius_multiplier": 1.0}, False,
+    ),
+    "ompl-prm": OmplPlannerInfo(
+        "PRM", "OMPL PRM: probabilistic roadmap, k nearest connections",
+        {"max_nearest_neighbors": 10}, True,
+    ),
+    "ompl-prmstar": OmplPlannerInfo(
+        "PRMstar", "OMPL PRM*: roadmap with the asymptotically optimal connection count", {}, True,
+    ),
+    "ompl-kpiece1": OmplPlannerInfo(
+        "KPIECE1", "OMPL KPIECE: grid-projection exploration, first solution only",
+        {"range": RANGE, "goal_bias": GOAL_BIAS}, False,
+    ),
+    "ompl-bkpiece1": OmplPlannerInfo(
+        "BKPIECE1", "OMPL bidirectional KPIECE, first solution only", {"range": RANGE}, False,
+    ),
+    "ompl-lbkpiece1": OmplPlannerInfo(
+        "LBKPIECE1", "OMPL lazy bidirectional KPIECE, first solution only", {"range": RANGE},
+        False,
+    ),
+    "ompl-aorrtc": OmplPlannerInfo(
+        "AORRTC", "OMPL AORRTC: asymptotically optimal RRTConnect", {"range": RANGE}, True,
+    ),
+}
+
+COMMON_DEFAULTS: Mapping[str, Any] = {"simplify": False}
+
+
+class _Termination:
+    """The termination callback: counts main-thread evaluations, watches the clock, samples cost."""
+
+    def __init__(self, planner, pdef, t0: float, iterations: int | None, time_limit: float | None):
+        self.planner = planner
+        self.pdef = pdef
+        self.t0 = t0
+        self.max_iterations = iterations
+        self.deadline = t0 + time_limit if time_limit is not None else math.inf
+        self.thread = threading.get_ident()
+        self.iterations = 0
+        self.best = math.inf
+        self.first_solution_s = math.nan
+        self.progress: list[tuple[float, int, float]] = []
+        self.stopped = False
+        self.has_best_cost = hasattr(planner, "bestCost")
+
+    def sample(self) -> None:
+        if self.has_best_cost:
+            cost = self.planner.bestCost().value()
+        elif self.iterations % 8 == 0 and self.pdef.hasExactSolution():
+            cost = self.pdef.getSolutionPath().length()
+        else:
+            return
+        if math.isfinite(cost) and cost < self.best - 1e-12:
+            now = time.perf_counter() - self.t0
+            if not math.isfinite(self.best):
+                self.first_solution_s = now
+            self.best = cost
+            self.progress.append((now, self.iterations, cost))
+
+    def __call__(self) -> bool:
+        if threading.get_ident() != self.thread:
+            return self.stopped  # PRM's helper thread: follow the main thread, count nothing
+        if self.stopped:
+            return True
+        self.iterations += 1
+        self.sample()
+        if self.max_iterations is not None and self.iterations > self.max_iterations:
+            self.stopped = True
+        elif time.perf_counter() >= self.deadline:
+            self.stopped = True
+        return self.stopped
+
+
+def _roadmap_path(sp, planner, start_pt: np.ndarray, goal_pt: np.ndarray) -> np.ndarray | None:
+    """Shortest start-goal path on the planner's final roadmap (Dijkstra, deterministic)."""
+    from ompl import base as ob
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    data = ob.PlannerData(sp.si)
+    planner.getPlannerData(data)
+    n = data.numVertices()
+    if n == 0:
+        return None
+    pts = np.array([sp.point(data.getVertex(i).getState()) for i in range(n)])
+    rows, cols = [], []
+    for i in range(n):
+        for j in data.getEdges(i):
+            rows.append(i)
+            cols.append(int(j))
+    if not rows:
+        return None
+    rows_a, cols_a = np.array(rows), np.array(cols)
+    w = np.linalg.norm(pts[rows_a] - pts[cols_a], axis=1) + 1e-12
+    graph = csr_matrix((w, (rows_a, cols_a)), shape=(n, n))
+    s = int(np.argmin(np.linalg.norm(pts - start_pt, axis=1)))
+    g = int(np.argmin(np.linalg.norm(pts - goal_pt, axis=1)))
+    if np.linalg.norm(pts[s] - start_pt) > 1e-9 or np.linalg.norm(pts[g] - goal_pt) > 1e-9:
+        return None
+    dist, pred = dijkstra(graph, directed=False, indices=s, return_predecessors=True)
+    if not np.isfinite(dist[g]):
+        return None
+    chain = [g]
+    while chain[-1] != s:
+        chain.append(int(pred[chain[-1]]))
+    return pts[chain[::-1]]
+
+
+def _path_points(sp, path) -> np.ndarray:
+    return np.array([sp.point(s) for s in path.getStates()], dtype=float).reshape(-1, 3)
+
+
+def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
+    """Plan one leg with the OMPL planner `info.cls`; see the module docstring for budgets."""
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    from collision.ompl_checkers import make_space_information
+
+    t0 = time.perf_counter()
+    ou.setLogLevel(ou.LOG_NONE)  # re-seeding in one process works but logs an error
+    ou.RNG.setSeed(int(problem.seed) % (2**31 - 1) or 1)
+    ou.setLogLevel(ou.LOG_WARN)
+    world = problem.world
+    checks0 = world.segment_checks
+    sp = make_space_information(world, problem.dims, problem.altitude)
+    start_pt = problem.lift(np.asarray(problem.leg.start)[: problem.dims])
+    goal_pt = problem.lift(np.asarray(problem.leg.goal)[: problem.dims])
+    pdef = ob.ProblemDefinition(sp.si)
+    pdef.setStartAndGoalStates(sp.state(start_pt), sp.state(goal_pt))
+    pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(sp.si))
+    planner = getattr(og, info.cls)(sp.si)
+    for key, value in params.items():
+        if key in _SETTERS:
+            getattr(planner, _SETTERS[key])(value)
+    planner.setProblemDefinition(pdef)
+    planner.setup()
+    term = _Termination(
+        planner, pdef, t0, problem.budget.iterations, problem.budget.time_limit
+    )
+    planner.solve(ob.PlannerTerminationCondition(term))
+    term.stopped = True
+    term.sample()
+
+    if info.cls in ("PRM", "PRMstar"):
+        pts = _roadmap_path(sp, planner, start_pt, goal_pt)
+    elif pdef.hasExactSolution():
+        path = pdef.getSolutionPath()
+        pts = _path_points(sp, path)
+    else:
+        pts = None
+    if pts is not None and params.get("simplify", False):
+        pts = simplify_ompl(sp, pts)
+    checks = world.segment_checks - checks0
+    data = ob.PlannerData(sp.si)
+    planner.getPlannerData(data)
+    nodes = data.numVertices()
+    elapsed = time.perf_counter() - t0
+    if pts is None or len(pts) < 2:
+        return unsolved(elapsed, term.iterations, checks, nodes, "no exact solution",
+                        tuple(term.progress))
+    bad = world.segments_collide(pts[:-1], pts[1:])
+    world.segment_checks -= len(pts) - 1  # the verification is ours, not the planner's
+    if bad.any():
+        return unsolved(elapsed, term.iterations, checks, nodes,
+                        f"returned path has {int(bad.sum())} colliding edge(s)",
+                        tuple(term.progress))
+    length = path_length(pts)
+    first = term.first_solution_s if math.isfinite(term.first_solution_s) else elapsed
+    progress = list(term.progress)
+    if not progress or abs(progress[-1][2] - length) > 1e-9:
+        progress.append((elapsed, term.iterations, length))
+    return LegResult(
+        pts, True, length, elapsed, first, term.iterations, checks, nodes, tuple(progress)
+    )
+
+
+def simplify_ompl(sp, pts: np.ndarray) -> np.ndarray:
+    """OMPL's PathSimplifier (shortcuts and vertex reduction) until it stops improving."""
+    from ompl import geometric as og
+
+    path = og.PathGeometric(sp.si)
+    for p in pts:
+        path.append(sp.state(p))
+    og.PathSimplifier(sp.si).simplifyMax(path)
+    return _path_points(sp, path)

@@ -1,0 +1,165 @@
+"""The race: gate legs planned one by one by a named planner, joined with the gate segments.
+
+Legs follow the seed's decomposition (`planners.gates.race_legs`). The joined path is checked
+before it is returned: every segment free under the world, and the contract's crossing rule
+(`collision.crossing.gates_passed`) passing every gate of the order, in order.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from collision.crossing import gates_passed
+from collision.track import Track
+from collision.world import World
+from planners.gates import DEFAULT_APPROACH, race_legs
+from planners.problem import Budget, Leg, LegProblem, LegResult, path_length
+from planners.registry import get_planner, resolve_params
+
+
+@dataclass(frozen=True)
+class RacePlan:
+    track: Track
+    planner: str
+    params: Mapping[str, Any]
+    seed: int
+    budget: Budget
+    legs: tuple[Leg, ...]
+    results: tuple[LegResult, ...]
+    waypoints: np.ndarray  # (M, 3) the whole race path, takeoff point .. goal / last exit
+    gate_segments: tuple[tuple[int, int], ...]  # (i, i+1) rows through each gate, race order
+    solved: bool
+    length: float
+    dims: int = 3
+    failure: str = ""
+
+
+def leg_seed(seed: int, index: int) -> int:
+    """A leg's own seed, derived from the user's seed and the leg index (never 0 for OMPL)."""
+    return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(1)[0] % 2**31) or 1
+
+
+def leg_problem(
+    leg: Leg, world: World, budget: Budget, seed: int, dims: int = 3
+) -> LegProblem:
+    """The problem handed to a planner; in 2D the leg is planned at its ends' common height."""
+    altitude = None
+    if dims == 2:
+        z0, z1 = float(leg.start[2]), float(leg.goal[2])
+        if abs(z0 - z1) > 1e-9:
+            from experiments.errors import UserError
+
+            raise UserError(
+                f"--dims 2: leg {leg.from_label} -> {leg.to_label} changes height "
+                f"({z0:.3f} m -> {z1:.3f} m); 2D planning needs both ends at one altitude"
+            )
+        altitude = z0
+    return LegProblem(leg, world, budget, leg_seed(seed, leg.index), dims, altitude)
+
+
+def plan_race(
+    track: Track,
+    planner: str = "biased-rrtstar",
+    params: Mapping | None = None,
+    seed: int = 0,
+    budget: Budget = Budget(iterations=2000),  # noqa: B008 (frozen value)
+    *,
+    world: World | None = None,
+    approach: float = DEFAULT_APPROACH,
+    simplify: bool = False,
+    dims: int = 3,
+) -> RacePlan:
+    """Plan every leg of `track` with `planner` and join them through the gates."""
+    spec = get_planner(planner)
+    resolved = resolve_params(spec, params)
+    if simplify and "simplify" in resolved:
+        resolved["simplify"] = True
+    world = world if world is not None else World.from_track(track)
+    legs = race_legs(track, approach)
+    results: list[LegResult] = []
+    for leg in legs:
+        results.append(spec.solve(leg_problem(leg, world, budget, seed, dims), resolved))
+    pts: list[np.ndarray] = []
+    gate_segments: list[tuple[int, int]] = []
+    failure = ""
+    for k, (leg, res) in enumerate(zip(legs, results, strict=True)):
+        if not res.solved:
+            failure = f"leg {leg.index} ({leg.from_label} -> {leg.to_label}) unsolved"
+            if not pts:
+                pts.append(np.asarray(leg.start, dtype=float)[None, :])
+            break
+        wp = np.asarray(res.waypoints, dtype=float)
+        if pts:
+            gate_segments.append((sum(len(p) for p in pts) - 1, sum(len(p) for p in pts)))
+        pts.append(wp)
+        del k
+    waypoints = np.concatenate(pts, axis=0) if pts else np.zeros((0, 3))
+    solved = not failure
+    if solved:
+        failure = check_race_path(waypoints, track, world)
+        solved = not failure
+    return RacePlan(
+        track, planner, resolved, seed, budget, tuple(legs), tuple(results), waypoints,
+        tuple(gate_segments), solved, path_length(waypoints) if solved else math.nan, dims,
+        failure,
+    )
+
+
+def check_race_path(waypoints: np.ndarray, track: Track, world: World) -> str:
+    """"" when the path is free and passes every gate in order, else what is wrong."""
+    if len(waypoints) >= 2:
+        hits = world.segments_collide(waypoints[:-1], waypoints[1:])
+        world.segment_checks -= len(waypoints) - 1
+        if hits.any():
+            return f"race path: segment {int(np.argmax(hits))} collides"
+    passed = gates_passed(waypoints, track)
+    if passed != list(track.order):
+        return f"race path passes gates {passed}, not the order {list(track.order)}"
+    return ""
+
+
+def _num(x: float) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def plan_to_dict(plan: RacePlan) -> dict:
+    """The `gateplan plan` JSON: issue 3's keys, plus solved, params, budget and gate segments."""
+    legs = []
+    for leg, res in zip(plan.legs, plan.results, strict=True):
+        legs.append(
+            {
+                "from": leg.from_label,
+                "to": leg.to_label,
+                "solved": bool(res.solved),
+                "length": _num(res.length),
+                "time_s": _num(res.time_s),
+                "first_solution_s": _num(res.first_solution_s),
+                "iterations": int(res.iterations),
+                "collision_checks": int(res.collision_checks),
+                "waypoints": np.asarray(res.waypoints, dtype=float).tolist(),
+                "start": np.asarray(leg.start, dtype=float).tolist(),
+                "goal": np.asarray(leg.goal, dtype=float).tolist(),
+                "nodes": int(res.nodes),
+                "failure": res.failure,
+            }
+        )
+    return {
+        "track": plan.track.name,
+        "planner": plan.planner,
+        "seed": int(plan.seed),
+        "waypoints": np.asarray(plan.waypoints, dtype=float).tolist(),
+        "length": _num(plan.length),
+        "legs": legs,
+        "solved": bool(plan.solved),
+        "failure": plan.failure,
+        "params": dict(plan.params),
+        "budget": {"iterations": plan.budget.iterations, "time_limit": plan.budget.time_limit},
+        "dims": plan.dims,
+        "order": list(plan.track.order),
+        "gate_segments": [list(s) for s in plan.gate_segments],
+    }
