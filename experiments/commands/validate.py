@@ -1,21 +1,48 @@
-"""`gateplan validate TRACK`: load, check and summarise a track ."""
+"""`gateplan validate TRACK [TRACK ...]`: load, check and summarise track files.
+
+Prints each good track's summary; every problem of every bad file is one "file: key: message"
+line on stderr, and the exit code is 2 when any file had a problem.
+"""
 
 from __future__ import annotations
 
 import argparse
 
+from experiments.errors import UserError
+
 HELP = "check a track file and print its summary"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("track", help="track file (native TOML, safe-control-gym YAML, lsy TOML)")
+    parser.add_argument(
+        "tracks", nargs="*", metavar="TRACK",
+        help="track file(s): native TOML, safe-control-gym YAML or lsy_drone_racing TOML "
+             "(default: the embedded AER1217 course track)",
+    )
+    parser.add_argument("--quiet", "-q", action="store_true",
+                        help="print one line per good track instead of the summary")
 
 
 def run(args: argparse.Namespace) -> int:
-    from collision import World
-    from experiments.tracks import load_track
+    from experiments.tracks import TrackError, default_track_path, load_track
+    from experiments.validate import track_summary, validate_track
 
-    track = load_track(args.track)
-    world = World.from_track(track)
-    print(f"{track.name}: {len(track.gates)} gates, {len(world.parts)} parts after inflation")
+    problems: list[str] = []
+    for path in args.tracks or [default_track_path()]:
+        try:
+            track = load_track(path)
+        except TrackError as e:
+            problems.extend(e.problems)
+            continue
+        found = validate_track(track)
+        if found:
+            problems.extend(found)
+            continue
+        if args.quiet:
+            print(f"{path}: ok ({track.name}, {len(track.gates)} gates)")
+        else:
+            print(track_summary(track))
+            print(f"  ok: {path} is valid")
+    if problems:
+        raise UserError(problems, 2)
     return 0

@@ -11,7 +11,10 @@ from experiments.tracks.native import parse_toml, read_native
 
 DEFAULT_TRACK = "aer1217.toml"
 
-__all__ = ["TrackError", "load_track", "default_track_path", "shipped_tracks"]
+__all__ = [
+    "TrackError", "load_track", "default_track_path", "shipped_tracks", "foreign_tracks",
+    "is_lsy",
+]
 
 
 def default_track_path() -> str:
@@ -19,31 +22,49 @@ def default_track_path() -> str:
     return str(resources.files("experiments.tracks").joinpath(DEFAULT_TRACK))
 
 
+def is_lsy(data: dict) -> bool:
+    """An lsy_drone_racing level file: its track lives under `[env]`, ours at the top level."""
+    return "env" in data
+
+
+def _folder() -> Path:
+    return Path(default_track_path()).parent
+
+
 def shipped_tracks() -> list[str]:
-    """Every native track file shipped with the package."""
-    folder = Path(default_track_path()).parent
-    return sorted(str(p) for p in folder.glob("*.toml"))
+    """Every native track file shipped with the package (lsy-format .toml files excluded)."""
+    return sorted(str(p) for p in _folder().glob("*.toml") if not is_lsy(parse_toml(str(p))))
+
+
+def foreign_tracks() -> list[str]:
+    """Shipped tracks in the foreign formats (safe-control-gym YAML, lsy TOML): native twins'
+    counterparts, for the readers' tests."""
+    yaml_files = [*_folder().glob("*.yaml"), *_folder().glob("*.yml")]
+    lsy_files = [p for p in _folder().glob("*.toml") if is_lsy(parse_toml(str(p)))]
+    return sorted(str(p) for p in yaml_files + lsy_files)
 
 
 def load_track(path: str | Path) -> Track:
     """Load a track in any supported format: native TOML, safe-control-gym YAML, lsy TOML."""
     path = str(path)
-    suffix = Path(path).suffix.lower()
+    p = Problems(path)
+    target = Path(path)
+    suffix = target.suffix.lower()
+    if not target.exists():
+        p.add("", "no such file")
+    elif target.is_dir():
+        p.add("", "is a directory, not a track file")
+    elif suffix not in (".toml", ".yaml", ".yml"):
+        p.add("", f"unknown track format {suffix or '(no suffix)'!r} (expected .toml, .yaml "
+              "or .yml)")
+    p.raise_if_any()
     if suffix in (".yaml", ".yml"):
         from experiments.tracks.scg import read_scg
 
         return read_scg(path)
-    if suffix == ".toml":
-        data = parse_toml(path)
-        if "env" in data:
-            from experiments.tracks.lsy import read_lsy
+    data = parse_toml(path)
+    if is_lsy(data):
+        from experiments.tracks.lsy import read_lsy
 
-            return read_lsy(path, data)
-        return read_native(path, data)
-    p = Problems(path)
-    if not Path(path).exists():
-        p.add("", "no such file")
-    else:
-        p.add("", f"unknown track format {suffix!r} (expected .toml, .yaml or .yml)")
-    p.raise_if_any()
-    raise AssertionError("unreachable")
+        return read_lsy(path, data)
+    return read_native(path, data)

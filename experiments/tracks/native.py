@@ -39,6 +39,8 @@ def parse_toml(path: str) -> dict:
             return tomllib.load(f)
     except tomllib.TOMLDecodeError as e:
         p.add("", f"TOML syntax error: {e}")
+    except UnicodeDecodeError:
+        p.add("", "not a text file (cannot decode as UTF-8)")
     except OSError as e:
         p.add("", f"cannot read file: {e.strerror}")
     p.raise_if_any()

@@ -1,0 +1,271 @@
+"""Reader for safe-control-gym competition YAML (the AER1217 course project's own format).
+
+What a file means, as safe-control-gym's quadrotor environment builds the scene:
+
+- `quadrotor_config.gates` rows `[x, y, z, r, p, yaw, type]`, type 0 = tall, 1 = low. The
+  environment spawns a gate at (x, y, z + h) with h = 1.0 (tall) or 0.525 (low), so the z column
+  is an offset on the type's height (0 in every course file). A gate with yaw psi has its bars
+  along (cos psi, sin psi, 0): the native yaw (the direction of flight) is psi + pi/2.
+- `obstacles` rows `[x, y, z, r, p, y]`: the course's pole (radius 0.05 m, 1.05 m tall) standing
+  on the ground at (x, y).
+- `init_state` (init_x, init_y, init_z, init_psi, ...): the start; `task_info.stabilization_goal`
+  the goal; the state `bounded_constraint` on x, y, z (state dims 0, 2, 4) the arena, its lower z
+  raised to the ground (course files say -0.1).
+- `gates_and_obstacles_randomization_info` (uniform low/high, used when
+  `randomized_gates_and_obstacles` is true) becomes the margins' `gate_uncertainty` and
+  `obstacle_uncertainty`: the largest |low|, |high| (a per-axis bound on the xy offset).
+
+Gate ids are 1.. in file order, the order is the file order, safety is the native default.
+Optional top-level `name` and `description` are gateplan's own additions (the default name is
+the file's stem); safe-control-gym ignores them.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import yaml
+
+from collision.track import PREDEFINED_GATE_TYPES, Arena, Gate, Margins, Obstacle, Track
+from experiments.tracks.errors import Problems
+from experiments.tracks.fields import check_keys, string
+
+SCG_POLE_RADIUS = 0.05
+SCG_POLE_HEIGHT = 1.05
+GATE_TYPES = {0: "tall", 1: "low"}
+
+TOP_KEYS = {"quadrotor_config", "num_episodes", "use_firmware", "verbose", "name", "description"}
+TRACK_KEYS = {
+    "gates", "obstacles", "init_state", "task_info", "constraints",
+    "randomized_gates_and_obstacles", "gates_and_obstacles_randomization_info",
+}
+# Simulator settings safe-control-gym's Quadrotor / BenchmarkEnv accept: known, not ours to read.
+SIM_KEYS = {
+    "seed", "reseed_on_reset", "gui", "camera_view", "ctrl_freq", "pyb_freq", "episode_len_sec",
+    "done_on_violation", "done_on_completion", "done_on_collision", "done_on_out_of_bound",
+    "cost", "task", "randomized_init", "init_state_randomization_info",
+    "randomized_inertial_prop", "inertial_prop_randomization_info", "inertial_prop", "prior_prop",
+    "disturbances", "adversary_disturbance", "adversary_disturbance_offset",
+    "adversary_disturbance_scale", "quad_type", "info_in_reset", "normalized_rl_action_space",
+    "norm_act_scale", "obs_goal_horizon", "rew_state_weight", "rew_act_weight",
+    "rew_exponential", "info_mse_metric_state_weight", "use_constraint_penalty",
+    "constraint_penalty", "physics", "output_dir", "verbose", "record", "use_firmware",
+}
+INIT_KEYS = {
+    "init_x", "init_x_dot", "init_y", "init_y_dot", "init_z", "init_z_dot",
+    "init_phi", "init_theta", "init_psi", "init_p", "init_q", "init_r",
+}
+STATE_DIMS = 12  # x, x_dot, y, y_dot, z, z_dot, phi, theta, psi, p, q, r
+POSITION_DIMS = (0, 2, 4)
+
+
+def _num(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _row(p: Problems, row, key: str, length: int) -> list[float] | None:
+    if not isinstance(row, list) or len(row) != length:
+        p.add(key, f"expected a row of {length} numbers, got {row!r}")
+        return None
+    for i, x in enumerate(row):
+        if not _num(x):
+            p.add(f"{key}[{i}]", f"expected a finite number, got {x!r}")
+            return None
+    return [float(x) for x in row]
+
+
+def parse_yaml(path: str) -> dict:
+    """Parse a YAML file; syntax errors and unreadable files become one problem line."""
+    p = Problems(path)
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = yaml.safe_load(f)
+    except yaml.YAMLError as e:
+        p.add("", f"YAML syntax error: {' '.join(str(e).split())}")
+    except UnicodeDecodeError:
+        p.add("", "not a text file (cannot decode as UTF-8)")
+    except OSError as e:
+        p.add("", f"cannot read file: {e.strerror}")
+    else:
+        if isinstance(data, dict):
+            return data
+        p.add("", f"expected a YAML mapping at the top level, got {type(data).__name__}")
+    p.raise_if_any()
+    raise AssertionError("unreachable")
+
+
+def _arena(p: Problems, constraints) -> Arena | None:
+    key = "quadrotor_config.constraints"
+    if not isinstance(constraints, list):
+        p.add(key, "expected a list of constraints (the state bounded_constraint is the arena)")
+        return None
+    for i, c in enumerate(constraints):
+        if not isinstance(c, dict):
+            p.add(f"{key}[{i}]", f"expected a mapping, got {c!r}")
+            return None
+        if c.get("constrained_variable") != "state" or c.get("constraint_form") != (
+            "bounded_constraint"
+        ):
+            continue
+        where = f"{key}[{i}]"
+        dims = c.get("active_dims", list(range(STATE_DIMS)))
+        if not isinstance(dims, list) or not all(
+            isinstance(d, int) and not isinstance(d, bool) for d in dims
+        ):
+            p.add(f"{where}.active_dims", f"expected a list of state indices, got {dims!r}")
+            return None
+        bounds = {}
+        for side in ("lower_bounds", "upper_bounds"):
+            b = c.get(side)
+            if b is None:
+                p.add(f"{where}.{side}", "missing required key")
+                return None
+            row = _row(p, b, f"{where}.{side}", len(dims))
+            if row is None:
+                return None
+            bounds[side] = dict(zip(dims, row, strict=True))
+        missing = [d for d in POSITION_DIMS if d not in bounds["lower_bounds"]]
+        if missing:
+            p.add(f"{where}.active_dims", f"must bound x, y and z (state dims 0, 2, 4), got {dims}")
+            return None
+        low = [bounds["lower_bounds"][d] for d in POSITION_DIMS]
+        high = [bounds["upper_bounds"][d] for d in POSITION_DIMS]
+        low[2] = max(low[2], 0.0)  # the ground: course files allow z down to -0.1
+        if any(lo >= hi for lo, hi in zip(low, high, strict=True)):
+            p.add(where, f"lower bounds {low} must be below upper bounds {high} on x, y, z")
+            return None
+        return Arena(tuple(low), tuple(high))
+    p.add(key, "no state bounded_constraint on x, y, z (the arena)")
+    return None
+
+
+def _uncertainty(p: Problems, qc: dict) -> tuple[float, float]:
+    """(gate, obstacle) position uncertainty from the randomization info, if it is used."""
+    if not qc.get("randomized_gates_and_obstacles", False):
+        return 0.0, 0.0
+    name = "gates_and_obstacles_randomization_info"
+    key = f"quadrotor_config.{name}"
+    if name not in qc:
+        p.add(key, "missing required key (randomized_gates_and_obstacles is true)")
+        return 0.0, 0.0
+    info = check_keys(p, qc[name], key, {"gates", "obstacles"})
+    out = []
+    for kind in ("gates", "obstacles"):
+        if kind not in info:
+            out.append(0.0)
+            continue
+        t = check_keys(p, info[kind], f"{key}.{kind}", {"distrib", "low", "high"})
+        if t.get("distrib", "uniform") != "uniform":
+            p.add(f"{key}.{kind}.distrib", f"only 'uniform' gives a bound, got {t['distrib']!r}")
+        bound = 0.0
+        for side in ("low", "high"):
+            v = t.get(side, 0.0)
+            if not _num(v):
+                p.add(f"{key}.{kind}.{side}", f"expected a finite number, got {v!r}")
+            else:
+                bound = max(bound, abs(float(v)))
+        out.append(bound)
+    return out[0], out[1]
+
+
+def read_scg(path: str) -> Track:
+    data = parse_yaml(path)
+    p = Problems(path)
+    check_keys(p, data, "", TOP_KEYS)
+    name = string(p, data, "name", "", default=Path(path).stem)
+    description = string(p, data, "description", "", default="safe-control-gym competition YAML")
+    if "quadrotor_config" not in data:
+        p.add("quadrotor_config", "missing required table")
+        p.raise_if_any()
+    qc = check_keys(p, data["quadrotor_config"], "quadrotor_config", TRACK_KEYS | SIM_KEYS)
+
+    gates: list[Gate] = []
+    rows = qc.get("gates")
+    if rows is None:
+        p.add("quadrotor_config.gates", "missing required key")
+        rows = []
+    elif not isinstance(rows, list) or not rows:
+        p.add("quadrotor_config.gates", f"expected a non-empty list of gate rows, got {rows!r}")
+        rows = []
+    for i, raw in enumerate(rows):
+        key = f"quadrotor_config.gates[{i}]"
+        row = _row(p, raw, key, 7)
+        if row is None:
+            continue
+        x, y, z, roll, pitch, psi, t = row
+        if t not in GATE_TYPES:
+            p.add(f"{key}[6]", f"unknown gate type {raw[6]!r} (0 = tall, 1 = low)")
+            continue
+        if roll != 0.0 or pitch != 0.0:
+            p.add(key, f"tilted gates are not supported (roll {roll}, pitch {pitch})")
+            continue
+        tname = GATE_TYPES[int(t)]
+        kind = PREDEFINED_GATE_TYPES[tname]
+        gates.append(Gate(i + 1, (x, y, z + kind.center_height), psi + math.pi / 2, tname, kind))
+
+    obstacles: list[Obstacle] = []
+    rows = qc.get("obstacles", [])
+    if not isinstance(rows, list):
+        p.add("quadrotor_config.obstacles", f"expected a list of obstacle rows, got {rows!r}")
+        rows = []
+    for i, raw in enumerate(rows):
+        key = f"quadrotor_config.obstacles[{i}]"
+        row = _row(p, raw, key, 6)
+        if row is None:
+            continue
+        if row[2] != 0.0:
+            p.add(f"{key}[2]", f"poles stand on the ground: z must be 0, got {row[2]}")
+            continue
+        obstacles.append(Obstacle((row[0], row[1]), SCG_POLE_RADIUS, SCG_POLE_HEIGHT))
+
+    start, start_yaw = None, 0.0
+    init = qc.get("init_state")
+    if init is None:
+        p.add("quadrotor_config.init_state", "missing required key")
+    else:
+        init = check_keys(p, init, "quadrotor_config.init_state", INIT_KEYS)
+        vals = {}
+        for k in ("init_x", "init_y", "init_z", "init_psi"):
+            v = init.get(k, 0.0 if k == "init_psi" else None)
+            if v is None:
+                p.add(f"quadrotor_config.init_state.{k}", "missing required key")
+            elif not _num(v):
+                p.add(f"quadrotor_config.init_state.{k}", f"expected a finite number, got {v!r}")
+            else:
+                vals[k] = float(v)
+        if len(vals) == 4:
+            start = (vals["init_x"], vals["init_y"], vals["init_z"])
+            start_yaw = vals["init_psi"]
+
+    goal = None
+    if "task_info" in qc:
+        ti = qc["task_info"]
+        if not isinstance(ti, dict):
+            p.add("quadrotor_config.task_info", f"expected a mapping, got {ti!r}")
+        elif "stabilization_goal" in ti:
+            key = "quadrotor_config.task_info.stabilization_goal"
+            g = _row(p, ti["stabilization_goal"], key, 3)
+            goal = tuple(g) if g else None
+
+    arena = None
+    if "constraints" not in qc:
+        p.add("quadrotor_config.constraints", "missing required key (the arena)")
+    else:
+        arena = _arena(p, qc["constraints"])
+    gate_u, obstacle_u = _uncertainty(p, qc)
+
+    p.raise_if_any()
+    return Track(
+        name=name,
+        description=description,
+        arena=arena,
+        start_pos=start,
+        start_yaw=start_yaw,
+        goal=goal,
+        gates=tuple(gates),
+        obstacles=tuple(obstacles),
+        order=tuple(g.id for g in gates),
+        margins=Margins(Margins().safety, obstacle_u, gate_u),
+        source=path,
+    )

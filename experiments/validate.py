@@ -1,0 +1,174 @@
+"""Is a track flyable in principle? Checks on a loaded `Track`, and its printable summary.
+
+The readers already reject what a file cannot mean (wrong types, NaN, negative sizes, unknown
+keys). Here the questions are geometric, asked of the same inflated `World` every planner uses:
+can the drone take off, reach each gate's approach points, fly straight through each opening,
+and hover at the goal? Each problem is one "file: key: message" line.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from collision.parts import BoxPart, track_parts
+from collision.track import Track
+from collision.world import World
+from planners.gates import DEFAULT_APPROACH, approach_points
+
+
+def _fmt(p) -> str:
+    return "(" + ", ".join(f"{float(v):.3g}" for v in p) + ")"
+
+
+class _Report:
+    def __init__(self, track: Track) -> None:
+        self.source = track.source or track.name
+        self.items: list[str] = []
+
+    def add(self, key: str, message: str) -> None:
+        self.items.append(f"{self.source}: {key}: {message}")
+
+
+def _model_checks(track: Track, r: _Report) -> bool:
+    """What a reader guarantees, checked again for tracks built in code. False = stop here."""
+    numbers = [*track.arena.low, *track.arena.high, *track.start_pos, track.start_yaw]
+    numbers += list(track.goal or ())
+    for g in track.gates:
+        k = g.kind
+        numbers += [*g.center, g.yaw]
+        sizes = (k.center_height, k.opening, k.frame_width, k.frame_depth, k.support_radius)
+        if not all(math.isfinite(v) and v > 0 for v in sizes):
+            r.add(f"gate_types.{g.type_name}", f"sizes must be finite and > 0, got {sizes}")
+    for i, o in enumerate(track.obstacles):
+        numbers += [*o.pos]
+        if not (math.isfinite(o.radius) and o.radius > 0 and math.isfinite(o.height)
+                and o.height > 0):
+            r.add(f"obstacles[{i}]", f"radius and height must be > 0, got {o.radius}, {o.height}")
+    m = track.margins
+    if not all(math.isfinite(v) and v >= 0 for v in
+               (m.safety, m.obstacle_uncertainty, m.gate_uncertainty)):
+        r.add("margins", f"margins must be finite and >= 0, got {m}")
+    if not all(math.isfinite(float(v)) for v in numbers):
+        r.add("", "every number must be finite")
+    if any(lo >= hi for lo, hi in zip(track.arena.low, track.arena.high, strict=True)):
+        r.add("arena", "low must be below high on every axis")
+    ids = [g.id for g in track.gates]
+    for gid in sorted({i for i in ids if ids.count(i) > 1}):
+        r.add("gates", f"duplicate gate id {gid}")
+    if not track.gates:
+        r.add("gates", "no gates")
+    for x in track.order:
+        if x not in ids:
+            r.add("order", f"gate id {x} is not defined in [[gates]]")
+    return not r.items
+
+
+def _names(world: World, p0: np.ndarray, p1: np.ndarray, skip: str = "") -> list[str]:
+    hits = world.segments_hit_parts(p0[None, :], p1[None, :])[0]
+    return [n for n, h in zip(world.part_names, hits, strict=True) if h and not (
+        skip and n.startswith(skip))]
+
+
+def _outside(world: World, p: np.ndarray) -> bool:
+    return bool(np.any(p < world.arena_low) or np.any(p > world.arena_high))
+
+
+def _point_problem(world: World, p: np.ndarray) -> str:
+    """'' if the point is free and in the arena, else what is wrong with it."""
+    if _outside(world, p):
+        return f"{_fmt(p)} is outside the arena"
+    names = _names(world, p, p)
+    if names:
+        return f"{_fmt(p)} is inside {', '.join(names)} (inflated)"
+    return ""
+
+
+def validate_track(track: Track, approach: float = DEFAULT_APPROACH) -> list[str]:
+    """Every reason `track` cannot be flown in principle; [] when it can."""
+    r = _Report(track)
+    if not _model_checks(track, r):
+        return r.items
+    world = World.from_track(track)
+    real = World.from_parts(track_parts(track, inflated=False), track.arena)
+    lo, hi = world.arena_low, world.arena_high
+
+    start = np.asarray(track.start_pos, dtype=float)
+    if not (lo[0] <= start[0] <= hi[0] and lo[1] <= start[1] <= hi[1]):
+        r.add("start.pos", f"x, y of {_fmt(start)} outside the arena x [{lo[0]:g}, {hi[0]:g}], "
+              f"y [{lo[1]:g}, {hi[1]:g}]")
+    elif start[2] < 0:
+        r.add("start.pos", f"z = {start[2]:g} is below the ground")
+    else:
+        inside = _names(real, start, start)
+        if inside:
+            r.add("start.pos", f"{_fmt(start)} is inside {', '.join(inside)}")
+        takeoff = track.takeoff_point
+        what = _point_problem(world, takeoff)
+        if what:
+            r.add("start.pos", f"takeoff point {what}")
+        else:
+            climb_from = start.copy()
+            climb_from[2] = min(max(start[2], lo[2]), takeoff[2])
+            hit = _names(world, climb_from, takeoff)
+            if hit:
+                r.add("start.pos", f"the climb to the takeoff point {_fmt(takeoff)} hits "
+                      f"{', '.join(hit)} (inflated)")
+
+    if track.goal is not None:
+        what = _point_problem(world, np.asarray(track.goal, dtype=float))
+        if what:
+            r.add("goal.pos", what)
+
+    g_inflation = track.margins.gate_inflation
+    for i, gate in enumerate(track.gates):
+        key = f"gates[{i}] (id {gate.id})"
+        k = gate.kind
+        if k.opening <= 2 * g_inflation:
+            r.add(key, f"opening {k.opening:g} m leaves no free passage after inflation "
+                  f"{g_inflation:g} m on each side (margins.safety + gate_uncertainty)")
+            continue
+        before, after = approach_points(gate, approach)
+        bad = False
+        for label, pt in (("before", before), ("after", after)):
+            what = _point_problem(world, pt)
+            if what:
+                r.add(key, f"approach point {label} the gate {what}")
+                bad = True
+        if bad:
+            continue
+        hit = _names(world, before, after)
+        if hit:
+            r.add(key, f"the opening is blocked: the centre line {_fmt(before)} -> "
+                  f"{_fmt(after)} hits {', '.join(hit)} (inflated)")
+    return r.items
+
+
+def track_summary(track: Track) -> str:
+    """A short human-readable description: gates, parts after inflation, margins, arena."""
+    parts = World.from_track(track).parts
+    boxes = sum(isinstance(p, BoxPart) for p in parts)
+    m = track.margins
+    lo, hi = track.arena.low, track.arena.high
+    lines = [
+        f"track {track.name!r} ({track.source})" if track.source else f"track {track.name!r}",
+        f"  arena     x [{lo[0]:g}, {hi[0]:g}]  y [{lo[1]:g}, {hi[1]:g}]  z [{lo[2]:g}, {hi[2]:g}]",
+        f"  start     {_fmt(track.start_pos)}  takeoff point {_fmt(track.takeoff_point)}",
+        f"  goal      {_fmt(track.goal) if track.goal is not None else 'none'}",
+        f"  margins   safety {m.safety:g}  obstacle_uncertainty {m.obstacle_uncertainty:g}  "
+        f"gate_uncertainty {m.gate_uncertainty:g}  (gates grow {m.gate_inflation:g}, "
+        f"poles {m.obstacle_inflation:g})",
+        f"  order     {list(track.order)}",
+        f"  gates     {len(track.gates)}",
+    ]
+    for g in track.gates:
+        lines.append(
+            f"    {g.id:>3}  {g.type_name:<8} centre {_fmt(g.center)}  yaw "
+            f"{g.yaw:+.3f} rad ({math.degrees(g.yaw):+.1f} deg)"
+            f"{'  one-way' if g.one_way else ''}"
+        )
+    lines.append(f"  poles     {len(track.obstacles)}")
+    lines.append(f"  parts     {len(parts)} after inflation ({boxes} boxes, "
+                 f"{len(parts) - boxes} cylinders)")
+    return "\n".join(lines)
