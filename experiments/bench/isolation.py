@@ -1,0 +1,239 @@
+"""Run one `RunSpec` in a process of its own, and turn whatever happens into a record.
+
+Why a process per run: OMPL's random generator is process-global, `solve()` holds the GIL, and
+a planner may segfault. A crash (signal or non-zero exit), a hang past the timeout (the process
+is killed) or an exception each become a failure record with the reason; the caller goes on.
+
+Two ways to get the process:
+- `forkserver` (the local executor): children fork from a server that has already imported
+  NumPy, OMPL and the planners, so each run costs a fork, not an interpreter start.
+- `subprocess` (the Dask executor, and anywhere a daemonic process cannot have children):
+  `python -m experiments.bench.worker SPEC RESULT`.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import multiprocessing as mp
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from experiments.bench.spec import RunSpec
+from experiments.bench.worker import failure_record, run_and_write, write_json_atomic
+
+PRELOAD = [
+    "numpy", "scipy.spatial", "pandas", "ompl.base", "ompl.geometric", "ompl.util", "collision",
+    "experiments.tracks", "planners.problem", "planners.registry", "planners.race",
+    "experiments.bench.worker", "experiments.bench.isolation",
+]
+_CTX_LOCK = threading.Lock()
+_CTX = None
+
+
+def set_parent_death_signal() -> None:
+    """Linux: have the kernel kill this process if its parent dies (no orphans after Ctrl-C
+    or a killed scheduler). Elsewhere a no-op."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+
+
+def child_setup(log_path: str | None) -> None:
+    """In the run's own process: the parent handles Ctrl-C; output goes to the run's log."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    set_parent_death_signal()
+    if os.getppid() == 1:  # the parent died before we asked to follow it
+        os._exit(1)
+    if log_path:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        os.dup2(fd, 1)
+        os.dup2(fd, 2)
+        os.close(fd)
+
+
+def _forkserver_child(spec_dict: dict, result_path: str, log_path: str | None) -> None:
+    child_setup(log_path)
+    run_and_write(RunSpec.from_dict(spec_dict), result_path)
+    os._exit(0)  # skip interpreter teardown: some OMPL planners crash in their destructors
+
+
+def forkserver_context():
+    global _CTX
+    with _CTX_LOCK:
+        if _CTX is None:
+            ctx = mp.get_context("forkserver")
+            ctx.set_forkserver_preload(PRELOAD)
+            _CTX = ctx
+    return _CTX
+
+
+class LiveProcesses:
+    """The runs' processes in flight, so an interrupt can kill them all at once."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._procs: set = set()
+        self.stopping = False
+
+    def add(self, proc) -> bool:
+        with self._lock:
+            if self.stopping:
+                return False
+            self._procs.add(proc)
+            return True
+
+    def discard(self, proc) -> None:
+        with self._lock:
+            self._procs.discard(proc)
+
+    def kill_all(self) -> None:
+        with self._lock:
+            self.stopping = True
+            procs = list(self._procs)
+        for p in procs:
+            try:
+                p.kill()
+            except (OSError, ValueError, AttributeError):
+                pass
+
+
+class Interrupted(Exception):
+    """The sweep is stopping: this run's result must not be recorded."""
+
+
+def log_tail(log_path: str | None, limit: int = 300) -> str:
+    if not log_path or not os.path.exists(log_path):
+        return ""
+    with open(log_path, "rb") as f:
+        f.seek(max(0, os.path.getsize(log_path) - 4096))
+        lines = [ln.strip() for ln in f.read().decode("utf-8", "replace").splitlines()]
+    lines = [ln for ln in lines if ln]
+    return lines[-1][:limit] if lines else ""
+
+
+def classify(spec: RunSpec, code: int | None, timed_out: bool, result_path: str,
+             log_path: str | None, elapsed: float) -> dict:
+    """The record of a finished process: its own, or a failure saying what happened."""
+    if timed_out:
+        return failure_record(spec, f"timeout: killed after {spec.timeout:g} s", elapsed)
+    if code == 0 and os.path.exists(result_path):
+        try:
+            record = json.loads(Path(result_path).read_text(encoding="utf-8"))
+        except (OSError, ValueError) as e:
+            record = failure_record(spec, f"unreadable result: {e}", elapsed)
+        record["run"]["elapsed_s"] = elapsed
+        return record
+    if code is not None and code < 0:
+        try:
+            name = signal.Signals(-code).name
+        except ValueError:
+            name = f"signal {-code}"
+        reason = f"crashed: killed by {name}"
+    elif code:
+        reason = f"crashed: exit code {code}"
+    else:
+        reason = "crashed: the worker exited without a result"
+    tail = log_tail(log_path)
+    return failure_record(spec, f"{reason} (last output: {tail})" if tail else reason, elapsed)
+
+
+def run_in_forkserver(spec: RunSpec, work_dir: str, log_path: str | None,
+                      live: LiveProcesses) -> dict:
+    ctx = forkserver_context()
+    result_path = os.path.join(work_dir, f"{spec.run_id}.{os.getpid()}.{time.time_ns()}.json")
+    t0 = time.perf_counter()
+    proc = ctx.Process(target=_forkserver_child, args=(spec.to_dict(), result_path, log_path),
+                       name=f"gateplan-run-{spec.run_id}")
+    if not live.add(proc):
+        raise Interrupted
+    try:
+        proc.start()
+        proc.join(spec.timeout)
+        timed_out = proc.is_alive()
+        if timed_out:
+            proc.kill()
+            proc.join()
+        if live.stopping:
+            raise Interrupted
+        return classify(spec, proc.exitcode, timed_out, result_path, log_path,
+                        time.perf_counter() - t0)
+    finally:
+        live.discard(proc)
+        if os.path.exists(result_path):
+            os.unlink(result_path)
+        if not proc.is_alive():
+            proc.close()
+
+
+def run_in_subprocess(spec: RunSpec, work_dir: str | None = None, log_path: str | None = None,
+                      live: LiveProcesses | None = None) -> dict:
+    """A fresh interpreter per run: `python -m experiments.bench.worker SPEC RESULT`."""
+    own_dir = work_dir is None
+    work_dir = work_dir or tempfile.mkdtemp(prefix="gateplan-run-")
+    stem = os.path.join(work_dir, f"{spec.run_id}.{os.getpid()}.{time.time_ns()}")
+    spec_path, result_path = stem + ".spec.json", stem + ".json"
+    log_path = log_path or stem + ".log"
+    write_json_atomic(spec_path, spec.to_dict())
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(
+        p for p in [os.getcwd(), env.get("PYTHONPATH", "")] if p)
+    t0 = time.perf_counter()
+    with open(log_path, "wb") as log:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "experiments.bench.worker", spec_path, result_path],
+            stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=env)
+    if live is not None and not live.add(proc):
+        proc.kill()
+        proc.wait()
+        raise Interrupted
+    try:
+        timed_out = False
+        try:
+            proc.wait(spec.timeout)
+        except subprocess.TimeoutExpired:
+            timed_out = True
+            proc.kill()
+            proc.wait()
+        if live is not None and live.stopping:
+            raise Interrupted
+        return classify(spec, proc.returncode, timed_out, result_path, log_path,
+                        time.perf_counter() - t0)
+    finally:
+        if live is not None:
+            live.discard(proc)
+        for p in (spec_path, result_path) + ((log_path,) if own_dir else ()):
+            if os.path.exists(p):
+                os.unlink(p)
+        if own_dir and not os.listdir(work_dir):
+            os.rmdir(work_dir)
+
+
+def dask_task(spec_dict: dict) -> dict:
+    """What a Dask worker runs: the run in its own subprocess, so a segfault kills only that.
+    The run's output comes back with the record, as the worker's disk may be far away."""
+    spec = RunSpec.from_dict(spec_dict)
+    work_dir = tempfile.mkdtemp(prefix="gateplan-dask-")
+    log_path = os.path.join(work_dir, f"{spec.run_id}.log")
+    try:
+        record = run_in_subprocess(spec, work_dir, log_path)
+        log = Path(log_path)
+        record["log"] = log.read_text("utf-8", "replace")[-20000:] if log.exists() else ""
+        return record
+    finally:
+        if os.path.exists(log_path):
+            os.unlink(log_path)
+        if not os.listdir(work_dir):
+            os.rmdir(work_dir)

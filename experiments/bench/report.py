@@ -1,0 +1,357 @@
+"""The sweep's report: a summary table per track and planner config (Markdown and HTML) and
+the Planner Arena style plots, all rebuilt from the saved tables alone."""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from experiments.bench.storage import load_results
+
+
+def _q(values: pd.Series) -> tuple[float, float, float]:
+    v = pd.to_numeric(values, errors="coerce").dropna()
+    if v.empty:
+        return (math.nan, math.nan, math.nan)
+    q1, med, q3 = np.percentile(v.to_numpy(float), [25, 50, 75])
+    return (float(med), float(q1), float(q3))
+
+
+def _fmt_q(q: tuple[float, float, float], digits: int = 3) -> str:
+    med, q1, q3 = q
+    if not math.isfinite(med):
+        return "–"
+    return f"{med:.{digits}g} [{q1:.{digits}g}, {q3:.{digits}g}]"
+
+
+def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """One row per track and planner config: success and the medians [IQR] that matter."""
+    rows = []
+    flown_any = bool(runs["flown"].fillna(False).astype(bool).any()) if len(runs) else False
+    for (track, label), g in runs.groupby(["track", "label"], sort=False):
+        n = len(g)
+        solved = g["solved"].fillna(False).astype(bool)
+        row = {
+            "track": track, "planner": label, "name": g["planner"].iloc[0], "runs": n,
+            "crashed": int((g["status"] != "ok").sum()),
+            "solved %": 100.0 * solved.mean() if n else math.nan,
+            "first solution s": _fmt_q(_q(g["first_solution_s"])),
+            "planning time s": _fmt_q(_q(g["planning_time_s"])),
+            "length m": _fmt_q(_q(g["length"][solved]), 4),
+        }
+        if flown_any:
+            fs = g["flight_success"].astype("boolean").fillna(False).astype(bool)
+            row["flight success %"] = 100.0 * fs.mean() if n else math.nan
+            row["lap time s"] = _fmt_q(_q(g["lap_time_s"]))
+            row["max tracking error m"] = _fmt_q(_q(g["max_tracking_error_m"]))
+            row["min clearance m"] = _fmt_q(_q(g["min_clearance_m"]))
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def failures_table(runs: pd.DataFrame) -> pd.DataFrame:
+    bad = runs[(runs["status"] != "ok") | (runs["failure"].fillna("") != "")]
+    return bad[["run_id", "status", "failure"]].reset_index(drop=True)
+
+
+def markdown_table(df: pd.DataFrame) -> str:
+    if df.empty:
+        return "_none_\n"
+
+    def cell(v) -> str:
+        if isinstance(v, float):
+            return "–" if not math.isfinite(v) else f"{v:.4g}"
+        return str(v).replace("|", "\\|").replace("\n", " ")
+
+    lines = ["| " + " | ".join(map(str, df.columns)) + " |",
+             "|" + "|".join("---" for _ in df.columns) + "|"]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |"
+              for row in df.itertuples(index=False)]
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------- plots
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _colors(labels: list[str]) -> dict[str, str]:
+    cycle = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
+             "#7f7f7f", "#bcbd22", "#17becf"]
+    return {lab: cycle[i % len(cycle)] for i, lab in enumerate(labels)}
+
+
+def box_plot(runs: pd.DataFrame, column: str, ylabel: str, title: str, path: Path) -> Path:
+    plt = _plt()
+    labels = list(dict.fromkeys(runs["label"]))
+    data = [pd.to_numeric(runs.loc[runs["label"] == lab, column], errors="coerce").dropna()
+            for lab in labels]
+    fig, ax = plt.subplots(figsize=(1.6 + 1.1 * len(labels), 4))
+    ax.boxplot([d.to_numpy() if len(d) else [np.nan] for d in data], showfliers=True)
+    ax.set_xticks(range(1, len(labels) + 1), labels, rotation=30, ha="right")
+    for i, d in enumerate(data, start=1):  # Planner Arena's habit: say how many are missing
+        missing = int((runs["label"] == labels[i - 1]).sum()) - len(d)
+        if missing:
+            ax.annotate(f"{missing} missing", (i, 1.0), xycoords=("data", "axes fraction"),
+                        ha="center", va="bottom", fontsize=7)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def solved_plot(runs: pd.DataFrame, title: str, path: Path, column: str = "solved",
+                ylabel: str = "solved %") -> Path:
+    plt = _plt()
+    labels = list(dict.fromkeys(runs["label"]))
+    pct = [100.0 * runs.loc[runs["label"] == lab, column].astype("boolean").fillna(False)
+           .astype(bool).mean() for lab in labels]
+    fig, ax = plt.subplots(figsize=(1.6 + 1.1 * len(labels), 3.5))
+    colors = _colors(labels)
+    ax.bar(range(len(labels)), pct, color=[colors[lab] for lab in labels])
+    ax.set_xticks(range(len(labels)), labels, rotation=30, ha="right")
+    ax.set_ylim(0, 105)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    for i, v in enumerate(pct):
+        ax.text(i, v + 1, f"{v:.0f}%", ha="center", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def median_band(curves: list[np.ndarray], z: float = 1.96) -> tuple[np.ndarray, ...]:
+    """Median over runs at each grid time and a ~95% confidence interval of that median from
+    order statistics (no distribution assumed); +inf (no path yet) counts as the worst cost."""
+    a = np.sort(np.vstack(curves), axis=0)
+    n = a.shape[0]
+    lo = int(max(0, math.floor(n / 2 - z * math.sqrt(n) / 2)))
+    hi = int(min(n - 1, math.ceil(n / 2 + z * math.sqrt(n) / 2)))
+    med = np.median(a, axis=0)
+    return med, a[lo], a[hi]
+
+
+def cost_curves(progress: pd.DataFrame, legs: pd.DataFrame, track: str, path: Path) -> Path | None:
+    """Best cost over time per leg (small multiples): median and its confidence band."""
+    prog = progress[progress["track"] == track]
+    if prog.empty:
+        return None
+    plt = _plt()
+    leg_ids = sorted(set(legs.loc[legs["track"] == track, "leg"].astype(int)))
+    labels = list(dict.fromkeys(legs.loc[legs["track"] == track, "label"]))
+    colors = _colors(labels)
+    ncol = min(3, len(leg_ids))
+    nrow = math.ceil(len(leg_ids) / ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.2 * nrow), squeeze=False)
+    tl = legs[legs["track"] == track]
+    for ax, leg in zip(axes.flat, leg_ids, strict=False):
+        lp = prog[prog["leg"] == leg]
+        tmax = float(tl.loc[tl["leg"] == leg, "time_s"].max())
+        if not math.isfinite(tmax) or tmax <= 0:
+            tmax = float(lp["time_s"].max()) if len(lp) else 1.0
+        grid = np.linspace(0.0, tmax, 200)
+        for lab in labels:
+            runs_of = tl[(tl["leg"] == leg) & (tl["label"] == lab)]["run_id"]
+            curves = []
+            for rid in runs_of:
+                s = lp[lp["run_id"] == rid].sort_values("time_s")
+                c = np.full(grid.shape, np.inf)
+                if len(s):
+                    idx = np.searchsorted(s["time_s"].to_numpy(), grid, side="right") - 1
+                    vals = s["best_cost"].to_numpy(float)
+                    vals = np.where(np.isfinite(vals), vals, np.inf)
+                    vals = np.minimum.accumulate(vals)
+                    c = np.where(idx >= 0, vals[np.clip(idx, 0, None)], np.inf)
+                curves.append(c)
+            if not curves:
+                continue
+            med, lo, hi = median_band(curves)
+            finite = np.isfinite(med)
+            ax.plot(grid[finite], med[finite], color=colors[lab], label=lab)
+            band = np.isfinite(hi) & np.isfinite(lo)
+            ax.fill_between(grid[band], lo[band], hi[band], color=colors[lab], alpha=0.2,
+                            linewidth=0)
+        row = tl[tl["leg"] == leg].iloc[0]
+        ax.set_title(f"leg {leg}: {row['from']} -> {row['to']}", fontsize=9)
+        ax.set_xlabel("time s")
+        ax.set_ylabel("best cost (length m)")
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(leg_ids):]:
+        ax.set_visible(False)
+    axes.flat[0].legend(fontsize=7)
+    fig.suptitle(f"{track}: best cost over time (median, 95% CI of the median)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _draw_track_top(ax, track) -> None:
+    """The planners helper's drawing when present; else the inflated parts' footprints."""
+    try:
+        from experiments.plot_track import draw_track_top
+    except ImportError:
+        draw_track_top = None
+    if draw_track_top is not None:
+        draw_track_top(ax, track, inflated=True)
+        return
+    from matplotlib.patches import Circle, Polygon
+
+    from collision.parts import BoxPart, CylinderPart, track_parts
+
+    for part in track_parts(track, inflated=True):
+        if isinstance(part, BoxPart):
+            c, a, h = (np.asarray(v, dtype=float) for v in (part.center, part.axes, part.half))
+            corners = [c + sx * h[0] * a[0] + sy * h[1] * a[1]
+                       for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+            ax.add_patch(Polygon([k[:2] for k in corners], color="0.35", alpha=0.6))
+        elif isinstance(part, CylinderPart):
+            ax.add_patch(Circle(tuple(part.xy[:2]), part.radius, color="0.35", alpha=0.6))
+    lo, hi = track.arena.low, track.arena.high
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+
+
+def paths_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
+    """Every planner config's race paths (all seeds) over the track, top view."""
+    from experiments.tracks import load_track
+
+    sel = runs[(runs["track"] == track_name) & runs["solved"].fillna(False).astype(bool)]
+    if sel.empty:
+        return None
+    plt = _plt()
+    try:
+        track = load_track(sel["track_path"].iloc[0])
+    except Exception:
+        track = None
+    labels = list(dict.fromkeys(runs.loc[runs["track"] == track_name, "label"]))
+    colors = _colors(labels)
+    fig, ax = plt.subplots(figsize=(6.5, 6.5))
+    if track is not None:
+        _draw_track_top(ax, track)
+    for lab in labels:
+        first = True
+        for wp in sel.loc[sel["label"] == lab, "waypoints"]:
+            pts = np.asarray(json.loads(wp), dtype=float).reshape(-1, 3)
+            if len(pts) < 2:
+                continue
+            ax.plot(pts[:, 0], pts[:, 1], color=colors[lab], lw=1.0, alpha=0.7,
+                    label=lab if first else None)
+            first = False
+    ax.legend(fontsize=8, loc="best")
+    ax.set_xlabel("x m")
+    ax.set_ylabel("y m")
+    ax.set_title(f"{track_name}: race paths, every seed")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def flight_plots(runs: pd.DataFrame, track: str, folder: Path) -> list[Path]:
+    t = runs[(runs["track"] == track) & runs["flown"].fillna(False).astype(bool)]
+    if t.empty:
+        return []
+    slug = _slug(track)
+    return [
+        solved_plot(t, f"{track}: flight success", folder / f"flight_success_{slug}.png",
+                    column="flight_success", ylabel="flight success %"),
+        box_plot(t, "lap_time_s", "lap time s", f"{track}: lap time", folder / f"lap_{slug}.png"),
+        box_plot(t, "max_tracking_error_m", "max tracking error m", f"{track}: tracking error",
+                 folder / f"tracking_{slug}.png"),
+        box_plot(t, "min_clearance_m", "min clearance m", f"{track}: min clearance",
+                 folder / f"clearance_{slug}.png"),
+    ]
+
+
+def _slug(text: str) -> str:
+    import re
+
+    return re.sub(r"[^A-Za-z0-9._+-]+", "-", text).strip("-") or "x"
+
+
+def make_plots(runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame,
+               folder: Path) -> dict[str, list[Path]]:
+    folder.mkdir(parents=True, exist_ok=True)
+    for old in folder.glob("*.png"):
+        old.unlink()
+    out: dict[str, list[Path]] = {}
+    for track in dict.fromkeys(runs["track"]):
+        t = runs[runs["track"] == track]
+        s = _slug(track)
+        plots = [
+            box_plot(t, "first_solution_s", "time to first solution s",
+                     f"{track}: time to first solution", folder / f"time_first_{s}.png"),
+            box_plot(t, "planning_time_s", "planning time s", f"{track}: total planning time",
+                     folder / f"time_total_{s}.png"),
+            box_plot(t[t["solved"].fillna(False).astype(bool)], "length", "race path length m",
+                     f"{track}: path length (solved runs)", folder / f"length_{s}.png"),
+            solved_plot(t, f"{track}: solved", folder / f"solved_{s}.png"),
+            cost_curves(progress, legs, track, folder / f"cost_{s}.png"),
+            paths_plot(runs, track, folder / f"paths_{s}.png"),
+            *flight_plots(runs, track, folder),
+        ]
+        out[track] = [p for p in plots if p is not None]
+    return out
+
+
+# ---------------------------------------------------------------- report files
+
+
+def build_report(out_dir: str | Path) -> Path:
+    """DIR/report.md, DIR/report.html and DIR/plots/ from the saved tables."""
+    out = Path(out_dir)
+    runs, legs, progress = load_results(out)
+    summary = summary_table(runs)
+    failures = failures_table(runs)
+    plots = make_plots(runs, legs, progress, out / "plots") if len(runs) else {}
+    title = f"Benchmark report: {out.resolve().name}"
+    n_crash = int((runs["status"] != "ok").sum()) if len(runs) else 0
+    intro = (f"{len(runs)} runs ({n_crash} crashed or timed out), "
+             f"{runs['track'].nunique() if len(runs) else 0} tracks, "
+             f"{runs['label'].nunique() if len(runs) else 0} planner configs. "
+             "Medians with [25th, 75th percentile]; first solution = the time until a whole race "
+             "path exists (sum over legs of each leg's time to its first path).")
+    db_note = ("The OMPL benchmark database `ompl.db` (logs in `ompl/`) opens in Planner Arena "
+               "(plannerarena.org).")
+    md = [f"# {title}", "", intro, "", db_note, ""]
+    body = [f"<h1>{html.escape(title)}</h1>", f"<p>{html.escape(intro)}</p>",
+            f"<p>{html.escape(db_note)}</p>"]
+    for track in dict.fromkeys(summary["track"]) if len(summary) else []:
+        t = summary[summary["track"] == track].drop(columns=["track"])
+        md += [f"## {track}", "", markdown_table(t), ""]
+        body += [f"<h2>{html.escape(track)}</h2>", t.to_html(index=False, na_rep="–",
+                                                              float_format=lambda v: f"{v:.4g}")]
+        for p in plots.get(track, []):
+            rel = f"plots/{p.name}"
+            md.append(f"![{p.stem}]({rel})")
+            body.append(f'<img src="{html.escape(rel)}" alt="{html.escape(p.stem)}">')
+        md.append("")
+    md += ["## Failures and unsolved runs", "", markdown_table(failures)]
+    body += ["<h2>Failures and unsolved runs</h2>",
+             failures.to_html(index=False) if len(failures) else "<p>none</p>"]
+    (out / "report.md").write_text("\n".join(md) + "\n", encoding="utf-8")
+    style = ("body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:"
+             "collapse;font-size:13px}td,th{border:1px solid #ccc;padding:3px 6px}"
+             "img{max-width:48%;margin:4px}")
+    page = (f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
+            f"</title><style>{style}</style></head><body>{''.join(body)}</body></html>\n")
+    (out / "report.html").write_text(page, encoding="utf-8")
+    return out / "report.md"

@@ -1,0 +1,104 @@
+"""One run of a sweep (track x planner config x seed) as a plain value with a stable key.
+
+The key is what makes `--resume` exact: it is built from the run's inputs alone, so the same
+config enumerates the same keys in the same order every time, on any machine.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from experiments.bench.config import BenchConfig
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    run_id: str
+    index: int  # position in the sweep's enumeration
+    track_path: str
+    track_name: str
+    track_text: str  # the file's content, so a remote worker can load the very same track
+    label: str
+    planner: str
+    params: tuple[tuple[str, Any], ...]
+    seed: int
+    iterations: int | None
+    time_limit: float | None
+    fly: bool = False
+    flight: tuple[tuple[str, Any], ...] = ()
+    approach: float = 0.3
+    simplify: bool = False
+    plugins: tuple[str, ...] = ()
+    timeout: float = 300.0
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["params"] = [list(kv) for kv in self.params]
+        d["flight"] = [list(kv) for kv in self.flight]
+        d["plugins"] = list(self.plugins)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> RunSpec:
+        d = dict(d)
+        d["params"] = tuple((k, v) for k, v in d["params"])
+        d["flight"] = tuple((k, v) for k, v in d["flight"])
+        d["plugins"] = tuple(d["plugins"])
+        return cls(**d)
+
+    def fingerprint(self) -> str:
+        """What the result depends on (not where the files are, nor the timeout)."""
+        d = self.to_dict()
+        for k in ("track_path", "timeout", "index"):
+            d.pop(k)
+        d["track_text"] = hashlib.sha256(self.track_text.encode()).hexdigest()
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+
+
+def slug(text: str) -> str:
+    s = re.sub(r"[^A-Za-z0-9._+-]+", "-", text).strip("-.")
+    return s or "x"
+
+
+def track_names(paths: tuple[str, ...]) -> list[str]:
+    """Short names for the tracks: the file stem, with the folder added where stems repeat."""
+    stems = [Path(p).stem for p in paths]
+    out = []
+    for p, s in zip(paths, stems, strict=True):
+        out.append(s if stems.count(s) == 1 else f"{Path(p).parent.name}-{s}")
+    return out
+
+
+def enumerate_runs(config: BenchConfig, timeout: float | None = None) -> list[RunSpec]:
+    """Every run of the sweep, track-major then planner config then seed."""
+    runs = []
+    names = track_names(config.tracks)
+    for path, tname in zip(config.tracks, names, strict=True):
+        text = Path(path).read_text(encoding="utf-8")
+        for pc in config.planners:
+            for seed in config.seeds:
+                runs.append(RunSpec(
+                    run_id=f"{slug(tname)}__{slug(pc.label)}__seed{seed}",
+                    index=len(runs), track_path=path, track_name=tname, track_text=text,
+                    label=pc.label, planner=pc.name, params=pc.params, seed=seed,
+                    iterations=config.iterations, time_limit=config.time_limit, fly=config.fly,
+                    flight=config.flight, approach=config.approach, simplify=config.simplify,
+                    plugins=config.plugins,
+                    timeout=float(timeout if timeout is not None else config.run_timeout),
+                ))
+    ids = [r.run_id for r in runs]
+    if len(set(ids)) != len(ids):  # labels that differ only in characters slug() drops
+        runs = [RunSpec(**{**r.__dict__, "run_id": f"{r.run_id}__{r.index}"}) for r in runs]
+    return runs
+
+
+def sweep_fingerprint(runs: list[RunSpec]) -> str:
+    h = hashlib.sha256()
+    for r in runs:
+        h.update(f"{r.run_id}={r.fingerprint()}\n".encode())
+    return h.hexdigest()

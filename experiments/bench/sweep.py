@@ -1,0 +1,126 @@
+"""A sweep from config to report: enumerate, skip what is done, execute, save, consolidate."""
+
+from __future__ import annotations
+
+import shlex
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from experiments.bench.config import read_config
+from experiments.bench.spec import enumerate_runs
+from experiments.bench.storage import RunStore
+from experiments.errors import UserError
+
+
+@dataclass(frozen=True)
+class SweepOptions:
+    config: str
+    out: str | None = None
+    workers: int = 2
+    resume: bool = False
+    executor: str = "local"  # "local" | "dask"
+    scheduler: str | None = None
+    run_timeout: float | None = None
+    isolation: str = "forkserver"  # local executor only: "forkserver" | "subprocess"
+    progress_bar: bool = True
+    finish: bool = True  # write the OMPL logs, database and report at the end
+
+
+@dataclass(frozen=True)
+class SweepSummary:
+    out: str
+    total: int
+    skipped: int  # already finished before this invocation (resume)
+    ran: int
+    failed: int  # of all finished runs
+    wall_s: float
+
+
+def default_out(config_path: str) -> str:
+    return f"bench-{Path(config_path).stem}"
+
+
+def resume_command(opts: SweepOptions, out: str) -> str:
+    parts = ["gateplan", "bench", opts.config, "--out", out, "--resume"]
+    if opts.executor != "local":
+        parts += ["--executor", opts.executor]
+    if opts.scheduler:
+        parts += ["--scheduler", opts.scheduler]
+    if opts.run_timeout is not None:
+        parts += ["--run-timeout", f"{opts.run_timeout:g}"]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
+def _raise_interrupt(signum, frame):  # SIGTERM: stop the same clean way as Ctrl-C
+    raise KeyboardInterrupt
+
+
+def run_sweep(opts: SweepOptions) -> SweepSummary:
+    """Run (or finish, with resume) a sweep; raises UserError(exit 130) when interrupted."""
+    from tqdm import tqdm
+
+    config = read_config(opts.config)
+    runs = enumerate_runs(config, opts.run_timeout)
+    out = opts.out or default_out(opts.config)
+    store = RunStore(out)
+    hint = resume_command(opts, out)
+    done = store.prepare(config.path, runs, opts.resume, hint)
+    todo = [r for r in runs if r.run_id not in done]
+    failed = sum(1 for rec in store.records()
+                 if rec["run"]["run_id"] in done and rec["run"]["status"] != "ok")
+    bar = tqdm(total=len(runs), initial=len(done), unit="run", file=sys.stderr,
+               disable=not opts.progress_bar, dynamic_ncols=True, desc=config.name)
+    bar.set_postfix(failed=failed)
+    ran = 0
+    t0 = time.perf_counter()
+
+    def on_done(record: dict) -> None:
+        nonlocal failed, ran
+        store.save(record)
+        ran += 1
+        if record["run"]["status"] != "ok":
+            failed += 1
+            bar.write(f"failed: {record['run']['run_id']}: {record['run']['failure']}",
+                      file=sys.stderr)
+        bar.set_postfix(failed=failed)
+        bar.update(1)
+
+    old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        if opts.executor == "dask":
+            from experiments.bench.executors import run_dask
+
+            run_dask(todo, on_done, opts.workers, opts.scheduler)
+        else:
+            from experiments.bench.executors import run_local
+
+            run_local(todo, on_done, opts.workers, str(store.work), store.log_path,
+                      opts.isolation)
+    except KeyboardInterrupt:
+        bar.close()
+        store.consolidate()
+        finished = len(store.finished_ids())
+        raise UserError([
+            f"interrupted: {finished} of {len(runs)} runs finished and saved in {out}",
+            f"resume with: {hint}",
+        ], 130) from None
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
+    bar.close()
+    wall = time.perf_counter() - t0
+    store.consolidate()
+    if opts.finish:
+        finish(out)
+    return SweepSummary(out, len(runs), len(done), ran, failed, wall)
+
+
+def finish(out: str) -> None:
+    """The derived outputs: OMPL benchmark logs, their SQLite database, the report."""
+    from experiments.bench.ompl_log import write_database
+    from experiments.bench.report import build_report
+
+    write_database(out)
+    build_report(out)

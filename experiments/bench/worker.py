@@ -1,0 +1,207 @@
+"""One run, start to finish, inside the process that isolates it: plan the race, maybe fly it.
+
+`execute_run` turns a `RunSpec` into a record (plain JSON-able dicts: the run row, one row per
+leg, the progress samples). It is run in a fresh process per run (see `isolation`), and also as
+`python -m experiments.bench.worker SPEC.json RESULT.json` when a subprocess is wanted (Dask).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from experiments.bench.spec import RunSpec
+
+# Columns that measure time or the machine, not the result: they differ between repeats.
+TIMING_COLUMNS = (
+    "planning_time_s", "first_solution_s", "worker_time_s", "elapsed_s", "max_rss_mb", "time_s",
+)
+
+
+def _f(x: Any) -> float:
+    return float("nan") if x is None else float(x)
+
+
+def base_row(spec: RunSpec) -> dict:
+    return {
+        "run_id": spec.run_id, "index": spec.index, "track": spec.track_name,
+        "track_path": spec.track_path, "label": spec.label, "planner": spec.planner,
+        "params": json.dumps(dict(spec.params), sort_keys=True), "seed": spec.seed,
+        "iterations_budget": spec.iterations, "time_limit_budget": spec.time_limit,
+        "fly": spec.fly,
+    }
+
+
+def failure_record(spec: RunSpec, reason: str, elapsed_s: float = math.nan) -> dict:
+    """The record of a run that did not finish: crashed, hung or raised."""
+    row = base_row(spec)
+    row.update({
+        "status": "failed", "solved": False, "legs": 0, "legs_solved": 0, "length": math.nan,
+        "planning_time_s": math.nan, "first_solution_s": math.nan, "iterations": 0,
+        "collision_checks": 0, "nodes": 0, "flown": False, "flight_success": None,
+        "lap_time_s": math.nan, "flight_time_s": math.nan, "planned_duration_s": math.nan,
+        "max_tracking_error_m": math.nan, "mean_tracking_error_m": math.nan,
+        "min_clearance_m": math.nan, "gates_passed": "[]", "collisions": 0,
+        "failure": reason, "worker_time_s": math.nan, "elapsed_s": elapsed_s,
+        "max_rss_mb": math.nan, "waypoints": "[]",
+    })
+    return {"run": row, "legs": [], "progress": []}
+
+
+def load_spec_track(spec: RunSpec):
+    """The track of the spec: from its path when that file still has the same content, else
+    from the text carried in the spec (a remote worker does not have the file)."""
+    from experiments.tracks import load_track
+
+    p = Path(spec.track_path)
+    if p.is_file() and p.read_text(encoding="utf-8") == spec.track_text:
+        return load_track(p)
+    digest = hashlib.sha256(spec.track_text.encode()).hexdigest()[:12]
+    folder = Path(tempfile.gettempdir()) / f"gateplan-track-{digest}"
+    folder.mkdir(exist_ok=True)
+    local = folder / p.name
+    if not local.exists():
+        local.write_text(spec.track_text, encoding="utf-8")
+    return load_track(local)
+
+
+def leg_rows(spec: RunSpec, plan) -> tuple[list[dict], list[dict]]:
+    legs, progress = [], []
+    for leg, res in zip(plan.legs, plan.results, strict=True):
+        legs.append({
+            "run_id": spec.run_id, "track": spec.track_name, "label": spec.label,
+            "planner": spec.planner, "seed": spec.seed, "leg": leg.index,
+            "from": leg.from_label, "to": leg.to_label, "solved": bool(res.solved),
+            "length": _f(res.length), "time_s": _f(res.time_s),
+            "first_solution_s": _f(res.first_solution_s), "iterations": int(res.iterations),
+            "collision_checks": int(res.collision_checks), "nodes": int(res.nodes),
+            "failure": res.failure or "",
+            "waypoints": json.dumps(res.waypoints.tolist()),
+        })
+        for t, it, cost in res.progress:
+            progress.append({
+                "run_id": spec.run_id, "track": spec.track_name, "label": spec.label,
+                "seed": spec.seed, "leg": leg.index, "time_s": _f(t), "iterations": int(it),
+                "best_cost": _f(cost),
+            })
+    return legs, progress
+
+
+def fly(spec: RunSpec, plan, world) -> dict:
+    from experiments.flight import FlightSettings, fly_plan
+
+    result = fly_plan(plan, world, FlightSettings(**dict(spec.flight)))
+    collisions = getattr(result, "collisions", []) or []
+    return {
+        "flown": True, "flight_success": bool(result.success),
+        "lap_time_s": _f(getattr(result, "lap_time_s", None)),
+        "flight_time_s": _f(getattr(result, "flight_time_s", None)),
+        "planned_duration_s": _f(getattr(result, "planned_duration_s", None)),
+        "max_tracking_error_m": _f(getattr(result, "max_tracking_error_m", None)),
+        "mean_tracking_error_m": _f(getattr(result, "mean_tracking_error_m", None)),
+        "min_clearance_m": _f(getattr(result, "min_clearance_m", None)),
+        "gates_passed": json.dumps(list(getattr(result, "gates_passed", []))),
+        "collisions": len(collisions),
+        "flight_failure": getattr(result, "failure", "") or "",
+    }
+
+
+def execute_run(spec: RunSpec) -> dict:
+    """Plan (and fly) one run in this process; returns its record. Exceptions propagate."""
+    from experiments.bench.config import import_plugins
+
+    t0 = time.perf_counter()
+    import_plugins(spec.plugins)
+    from collision import World
+    from planners.problem import Budget
+    from planners.race import plan_race
+
+    track = load_spec_track(spec)
+    world = World.from_track(track)
+    budget = Budget(iterations=spec.iterations, time_limit=spec.time_limit)
+    plan = plan_race(track, spec.planner, dict(spec.params), spec.seed, budget, world=world,
+                     approach=spec.approach, simplify=spec.simplify)
+    legs, progress = leg_rows(spec, plan)
+    solved = [r.solved for r in plan.results]
+    row = base_row(spec)
+    failure = ""
+    for leg, res in zip(plan.legs, plan.results, strict=True):
+        if not res.solved:
+            why = res.failure or "not solved"
+            failure = f"leg {leg.index} ({leg.from_label} -> {leg.to_label}): {why}"
+            break
+    first = [r.first_solution_s for r in plan.results]
+    row.update({
+        "status": "ok", "solved": bool(plan.solved), "legs": len(plan.legs),
+        "legs_solved": int(sum(solved)), "length": _f(plan.length),
+        "planning_time_s": float(sum(r.time_s for r in plan.results)),
+        # The time a complete race path first exists, had each leg stopped at its first path.
+        "first_solution_s": float(sum(first)) if all(solved) else math.nan,
+        "iterations": int(sum(r.iterations for r in plan.results)),
+        "collision_checks": int(sum(r.collision_checks for r in plan.results)),
+        "nodes": int(sum(r.nodes for r in plan.results)),
+        "flown": False, "flight_success": None, "lap_time_s": math.nan,
+        "flight_time_s": math.nan, "planned_duration_s": math.nan,
+        "max_tracking_error_m": math.nan, "mean_tracking_error_m": math.nan,
+        "min_clearance_m": math.nan, "gates_passed": "[]", "collisions": 0,
+        "waypoints": json.dumps(plan.waypoints.tolist()),
+    })
+    if spec.fly and plan.solved:
+        f = fly(spec, plan, world)
+        flight_failure = f.pop("flight_failure")
+        row.update(f)
+        if not f["flight_success"] and not failure:
+            failure = f"flight: {flight_failure or 'failed'}"
+    elif spec.fly and not failure:
+        failure = "not flown: the race is not solved"
+    row["failure"] = failure
+    row["worker_time_s"] = time.perf_counter() - t0
+    row["elapsed_s"] = math.nan  # filled in by the parent, which sees the isolation overhead
+    row["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return {"run": row, "legs": legs, "progress": progress}
+
+
+def write_json_atomic(path: str | Path, obj: Any) -> None:
+    """Write to a temp file in the same folder, then rename: readers never see half a file."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        json.dump(obj, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def run_and_write(spec: RunSpec, result_path: str) -> None:
+    """Run, write the record (an exception becomes a failure record), flush."""
+    try:
+        record = execute_run(spec)
+    except Exception as e:  # any planner error is data for the sweep, not a crash of it
+        record = failure_record(spec, f"exception: {type(e).__name__}: {e}")
+    write_json_atomic(result_path, record)
+    sys.stdout.flush()
+    sys.stderr.flush()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m experiments.bench.worker SPEC.json RESULT.json`"""
+    from experiments.bench.isolation import child_setup
+
+    argv = sys.argv[1:] if argv is None else argv
+    spec_path, result_path = argv
+    child_setup(None)
+    spec = RunSpec.from_dict(json.loads(Path(spec_path).read_text(encoding="utf-8")))
+    run_and_write(spec, result_path)
+    os._exit(0)  # skip interpreter teardown: some OMPL planners crash in their destructors
+
+
+if __name__ == "__main__":
+    sys.exit(main())
