@@ -1,0 +1,318 @@
+"""`biased-rrtstar`: the seed's goal-biased RRT*, in 3D (or 2D at a fixed altitude), made fast.
+
+One iteration handles one sample. With probability `goal_bias` the sample is the goal itself:
+the goal is connected straight (no steering) to its nearest tree node, kept only if that edge
+is collision-free; the goal's other near nodes are tried too (RRT* choose-parent), and once the
+goal is in the tree every later goal sample re-chooses its parent among its near nodes. Otherwise
+the sample is uniform over the arena (or, with `informed = true` once a solution exists, uniform
+over the prolate hyperspheroid of points that could shorten it, Gammell et al. 2014), steered to
+at most `range` from its nearest node, and added when that edge is free, with RRT*'s
+choose-parent and rewire over its k nearest nodes (Karaman & Frazzoli 2011, k-nearest RRT*):
+
+    k(n) = ceil(k_rrg * log(n + 1)),   k_rrg = rewire_factor * e * (1 + 1/d)
+
+e(1 + 1/d) is the smallest constant for which Karaman & Frazzoli prove asymptotic optimality of
+k-nearest RRT* in d dimensions, independent of the free space's volume (unlike the radius
+version's gamma, which needs the measure of free space); the 10 % margin (`rewire_factor` 1.1)
+is OMPL's default, so both RRT*s rewire over the same number of neighbours.
+
+It runs until the budget ends (anytime) and returns the best path, or stops early once the best
+path is the straight line (nothing can be shorter).
+
+Speed: the nearest-node edge is one scalar check (`World.segment_collides`); candidate parents and
+rewires are filtered by cost first (only edges that could lower a cost are worth checking), then
+culled against the parts' bounding boxes, and the rest go to the analytic checker's batch path
+(`World.segments_collide`) in one call. Neighbours come from `planners.nearest.NearIndex` (KD-tree
+plus a short buffer), samples from a `numpy.random.Generator(seed)` drawn in blocks ahead of time.
+An *iteration* is one sample, whatever becomes of it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from collision.world import World
+from planners.nearest import NearIndex
+from planners.problem import LegProblem, LegResult, path_length, unsolved
+
+DESCRIPTION = "ours: the seed's goal-biased RRT* (k-nearest, batch-checked rewires), anytime"
+
+DEFAULTS: Mapping[str, Any] = {
+    "range": 0.5,  # metres: the longest edge a uniform sample is steered to
+    "goal_bias": 0.1,  # probability a sample is the goal itself
+    "rewire_factor": 1.1,  # k_rrg = rewire_factor * e * (1 + 1/d)
+    "informed": False,  # sample the informed ellipse once a solution exists
+    "simplify": False,  # shortcut the returned path (off in benchmarks)
+    "stop_at_straight": True,  # stop once the best path is the straight start-goal segment
+}
+
+_BLOCK = 256  # samples drawn ahead of time
+_EPS = 1e-12
+
+
+class _Sampler:
+    """Blocks of samples: a goal flag and a point per iteration, from one Generator."""
+
+    def __init__(self, rng: np.random.Generator, lo: np.ndarray, hi: np.ndarray, dims: int,
+                 altitude: float | None, goal_bias: float) -> None:
+        self.rng, self.lo, self.hi, self.dims = rng, lo, hi, dims
+        self.altitude = altitude
+        self.goal_bias = goal_bias
+        self.ellipse: tuple | None = None  # (centre, rotation, radii) in `dims` coordinates
+
+    def set_informed(self, start: np.ndarray, goal: np.ndarray, c_best: float) -> None:
+        d = self.dims
+        s, g = start[:d], goal[:d]
+        c_min = float(np.linalg.norm(g - s))
+        if not math.isfinite(c_best) or c_min <= 0.0 or c_best <= c_min:
+            self.ellipse = None
+            return
+        a1 = (g - s) / c_min
+        # an orthonormal basis whose first axis is a1 (Householder reflection of e1)
+        e1 = np.zeros(d)
+        e1[0] = 1.0
+        v = a1 - e1
+        rot = np.eye(d) if np.linalg.norm(v) < 1e-12 else (
+            np.eye(d) - 2.0 * np.outer(v, v) / float(v @ v))
+        r_other = math.sqrt(max(c_best**2 - c_min**2, 0.0)) / 2.0
+        radii = np.array([c_best / 2.0] + [r_other] * (d - 1))
+        self.ellipse = ((s + g) / 2.0, rot, radii)
+
+    def block(self) -> tuple[np.ndarray, np.ndarray]:
+        d, rng = self.dims, self.rng
+        goal = rng.random(_BLOCK) < self.goal_bias
+        pts = rng.uniform(self.lo[:d], self.hi[:d], size=(_BLOCK, d))
+        if self.ellipse is not None:
+            centre, rot, radii = self.ellipse
+            m = 2 * _BLOCK
+            u = rng.standard_normal((m, d))
+            u /= np.linalg.norm(u, axis=1, keepdims=True)
+            u *= rng.random((m, 1)) ** (1.0 / d)
+            cand = centre + (u * radii) @ rot.T
+            inside = np.all((cand >= self.lo[:d]) & (cand <= self.hi[:d]), axis=1)
+            cand = cand[inside][:_BLOCK]
+            pts[: len(cand)] = cand  # any shortfall stays uniform
+        if d == 2:
+            pts = np.column_stack([pts, np.full(_BLOCK, self.altitude)])
+        return goal, pts
+
+
+class _Checker:
+    """Edge checks: scalar for one edge, bounding-box cull then the batch path for many."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+        boxes = [p.aabb() for p in world.parts]
+        self.lo = np.array([b[0] for b in boxes]).reshape(-1, 3)
+        self.hi = np.array([b[1] for b in boxes]).reshape(-1, 3)
+
+    def one(self, a: np.ndarray, b: np.ndarray) -> bool:
+        return self.world.segment_collides(a, b)
+
+    def many(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(m,) bool collides for segments a[i] -> b; both ends are inside the arena."""
+        slo = np.minimum(a, b)
+        shi = np.maximum(a, b)
+        near = np.all((slo[:, None, :] <= self.hi[None]) & (shi[:, None, :] >= self.lo[None]),
+                      axis=2).any(axis=1)
+        out = np.zeros(len(a), dtype=bool)
+        if near.any():
+            sel = np.nonzero(near)[0]
+            out[sel] = self.world.segments_collide(a[sel], np.broadcast_to(b, (len(sel), 3)))
+        return out
+
+
+def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
+    """Plan one leg; see the module docstring."""
+    prm = {**DEFAULTS, **params}
+    t0 = time.perf_counter()
+    world = problem.world
+    checks0 = world.segment_checks
+    d = problem.dims
+    start = np.asarray(problem.leg.start, dtype=float).copy()
+    goal = np.asarray(problem.leg.goal, dtype=float).copy()
+    if d == 2:
+        start[2] = goal[2] = float(problem.altitude)
+    max_it = problem.budget.iterations if problem.budget.iterations is not None else math.inf
+    deadline = t0 + problem.budget.time_limit if problem.budget.time_limit else math.inf
+    for label, p in (("start", start), ("goal", goal)):
+        if world.point_collides(p):
+            return unsolved(time.perf_counter() - t0, 0, world.segment_checks - checks0, 0,
+                            f"{label} {np.round(p, 3).tolist()} is in collision")
+
+    rng = np.random.default_rng(problem.seed)
+    sampler = _Sampler(rng, world.arena_low, world.arena_high, d, problem.altitude,
+                       float(prm["goal_bias"]))
+    informed = bool(prm["informed"])
+    check = _Checker(world)
+    step = float(prm["range"])
+    k_rrg = float(prm["rewire_factor"]) * math.e * (1.0 + 1.0 / d)
+    c_min = float(np.linalg.norm(goal - start))
+
+    index = NearIndex(3)  # index.pts is the node table
+    cap = 1024
+    parent = np.full(cap, -1, dtype=np.int64)
+    cost = np.zeros(cap)
+    children: list[list[int]] = [[]]
+    index.add(start)
+
+    goal_parent = -1
+    goal_dist = math.inf
+    best = math.inf
+    first_solution = math.nan
+    progress: list[tuple[float, int, float]] = []
+    it = 0
+    flags, samples = sampler.block()
+    b = 0
+
+    def reparent(v: int, new_parent: int, new_cost: float) -> None:
+        children[int(parent[v])].remove(v)
+        children[new_parent].append(v)
+        parent[v] = new_parent
+        delta = new_cost - cost[v]
+        stack = [v]
+        while stack:
+            w = stack.pop()
+            cost[w] += delta
+            stack.extend(children[w])
+
+    while it < max_it:
+        if time.perf_counter() >= deadline:
+            break
+        if b == _BLOCK:
+            if informed and math.isfinite(best):
+                sampler.set_informed(start, goal, best)
+            flags, samples = sampler.block()
+            b = 0
+        is_goal = bool(flags[b])
+        x = samples[b]
+        b += 1
+        it += 1
+        n = index.n
+        k = min(n, int(math.ceil(k_rrg * math.log(n + 1))))
+        pts = index.pts
+        if is_goal:
+            new = goal
+            idx, dist = index.knn(goal, k)
+            if goal_parent >= 0:
+                # the goal is in the tree: re-choose its parent among its near nodes
+                c_via = cost[idx] + dist
+                cand = c_via < best - _EPS
+                if cand.any():
+                    sel = np.nonzero(cand)[0]
+                    free = ~check.many(pts[idx[sel]], goal)
+                    if free.any():
+                        j = sel[free][np.argmin(c_via[sel][free])]
+                        goal_parent, goal_dist = int(idx[j]), float(dist[j])
+                        best = float(cost[goal_parent] + goal_dist)
+                        progress.append((time.perf_counter() - t0, it, best))
+                if prm["stop_at_straight"] and best <= c_min * (1 + 1e-9):
+                    break
+                continue
+        else:
+            idx, dist = index.knn(x, k)
+            if dist[0] > step:
+                new = pts[idx[0]] + (x - pts[idx[0]]) * (step / dist[0])
+                idx, dist = index.knn(new, k)
+            else:
+                new = x.copy()
+            if dist[0] < 1e-9:
+                continue
+        near0 = int(idx[0])
+        nearest_free = not check.one(pts[near0], new)
+        if not nearest_free and not is_goal:
+            continue
+        c_node = cost[idx]
+        c_via = c_node + dist
+        c_first = c_via[0] if nearest_free else math.inf
+        mask_p = c_via < c_first - _EPS
+        mask_p[0] = False
+        c_low = min(c_first, float(c_via[mask_p].min()) if mask_p.any() else math.inf)
+        if not math.isfinite(c_low):
+            continue
+        mask_r = (c_low + dist < c_node - _EPS) if not is_goal else np.zeros(len(idx), bool)
+        need = mask_p | mask_r
+        need[0] = False
+        free = np.zeros(len(idx), dtype=bool)
+        free[0] = nearest_free
+        if need.any():
+            sel = np.nonzero(need)[0]
+            free[sel] = ~check.many(pts[idx[sel]], new)
+        pc = np.where(free & (mask_p | (np.arange(len(idx)) == 0)), c_via, math.inf)
+        j = int(np.argmin(pc))
+        c_new = float(pc[j])
+        if not math.isfinite(c_new):
+            continue
+        if is_goal:
+            goal_parent, goal_dist = int(idx[j]), float(dist[j])
+        else:
+            node = index.add(new)
+            if node >= cap:
+                cap *= 2
+                parent = np.resize(parent, cap)
+                cost = np.resize(cost, cap)
+            parent[node] = idx[j]
+            cost[node] = c_new
+            children.append([])
+            children[int(idx[j])].append(node)
+            rew = mask_r & free & (c_new + dist < cost[idx] - _EPS)
+            rew[j] = False
+            for r in np.nonzero(rew)[0]:
+                c_r = c_new + float(dist[r])
+                if c_r < cost[idx[r]] - _EPS:  # an earlier rewire may have lowered it already
+                    reparent(int(idx[r]), node, c_r)
+        if goal_parent >= 0:
+            c_goal = float(cost[goal_parent] + goal_dist)
+            if c_goal < best - _EPS:
+                now = time.perf_counter() - t0
+                if not math.isfinite(best):
+                    first_solution = now
+                best = c_goal
+                progress.append((now, it, best))
+                if informed:
+                    sampler.set_informed(start, goal, best)
+            if prm["stop_at_straight"] and best <= c_min * (1 + 1e-9):
+                break
+
+    elapsed = time.perf_counter() - t0
+    pts = index.pts[: index.n]
+    n = index.n
+    edges = np.stack([pts[parent[1:n]], pts[1:n]], axis=1) if n > 1 else np.zeros((0, 2, 3))
+    if goal_parent >= 0:
+        edges = np.concatenate([edges, [[pts[goal_parent], goal]]], axis=0)
+    checks = world.segment_checks - checks0
+    if goal_parent < 0:
+        return unsolved(elapsed, it, checks, n, "no path found within the budget",
+                        tuple(progress), edges)
+    chain = [goal_parent]
+    while parent[chain[-1]] >= 0:
+        chain.append(int(parent[chain[-1]]))
+    way = np.vstack([pts[chain[::-1]], goal[None, :]])
+    if prm["simplify"]:
+        way = shortcut(way, world)
+        checks = world.segment_checks - checks0
+    length = path_length(way)
+    if not progress or abs(progress[-1][2] - length) > 1e-9:
+        progress.append((elapsed, it, length))
+    return LegResult(way, True, length, elapsed, first_solution, it, checks, n, tuple(progress),
+                     edges)
+
+
+def shortcut(way: np.ndarray, world: World) -> np.ndarray:
+    """Greedy shortcutting: from each kept point jump to the farthest point it sees (batch)."""
+    out = [0]
+    i = 0
+    last = len(way) - 1
+    while i < last:
+        later = way[i + 1 :]
+        hits = world.segments_collide(np.broadcast_to(way[i], later.shape), later)
+        free = np.nonzero(~hits)[0]
+        j = i + 1 + int(free.max()) if len(free) else i + 1
+        out.append(j)
+        i = j
+    return way[out]
