@@ -58,21 +58,23 @@ def read_native(path: str, data: dict | None = None) -> Track:
     arena_t = check_keys(p, data.get("arena", {}), "arena", {"low", "high"})
     if "arena" not in data:
         p.add("arena", "missing required table")
-    low = vector(p, arena_t, "low", "arena", (3,)) if "arena" in data else None
-    high = vector(p, arena_t, "high", "arena", (3,)) if "arena" in data else None
+    has_arena = isinstance(data.get("arena"), dict)
+    low = vector(p, arena_t, "low", "arena", (3,)) if has_arena else None
+    high = vector(p, arena_t, "high", "arena", (3,)) if has_arena else None
     if low and high and any(lo >= hi for lo, hi in zip(low, high, strict=True)):
         p.add("arena", f"low {list(low)} must be below high {list(high)} on every axis")
 
     start_t = check_keys(p, data.get("start", {}), "start", {"pos", "yaw"})
     if "start" not in data:
         p.add("start", "missing required table")
-    start = vector(p, start_t, "pos", "start", (3,)) if "start" in data else None
+    has_start = isinstance(data.get("start"), dict)
+    start = vector(p, start_t, "pos", "start", (3,)) if has_start else None
     start_yaw = number(p, start_t, "yaw", "start", default=0.0)
 
     goal = None
     if "goal" in data:
         goal_t = check_keys(p, data["goal"], "goal", {"pos"})
-        goal = vector(p, goal_t, "pos", "goal", (3,))
+        goal = vector(p, goal_t, "pos", "goal", (3,)) if isinstance(data["goal"], dict) else None
 
     m_t = check_keys(p, data.get("margins", {}), "margins",
                      {"safety", "obstacle_uncertainty", "gate_uncertainty"})

@@ -1,0 +1,2 @@
+# expect: quadrotor_config: missing required table
+num_episodes: 1
