@@ -127,3 +127,51 @@ def test_console_script_exit_codes_and_no_traceback():
                         text=True, env=env, timeout=120)
     assert ok.returncode == 0, ok.stderr
     assert ok.stdout.count(" is valid") == len(shipped_tracks())
+
+
+def _legs(track):
+    from planners.gates import approach_points
+
+    prev, legs = track.takeoff_point, []
+    for gid in track.order:
+        before, after = approach_points(track.gate(gid))
+        legs.append((f"gate {gid}", prev, before))
+        prev = after
+    if track.goal is not None:
+        legs.append(("goal", prev, track.goal))
+    return legs
+
+
+@pytest.mark.parametrize("path", shipped_tracks(), ids=lambda p: Path(p).name)
+def test_every_leg_of_a_shipped_track_has_a_path(path):
+    """Flyable in principle: OMPL's RRTConnect on the exact checker joins takeoff, every gate's
+    approach points in order and the goal (the through-gate segments validate_track checked)."""
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    from collision import World
+    from collision.ompl_checkers import make_space_information
+
+    ou.RNG.setSeed(7)
+    ou.setLogLevel(ou.LogLevel.LOG_WARN)
+    track = load_track(path)
+    world = World.from_track(track)
+    for label, start, goal in _legs(track):
+        sp = make_space_information(world)
+        pdef = ob_problem(sp, start, goal)
+        planner = og.RRTConnect(sp.si)
+        planner.setProblemDefinition(pdef)
+        planner.setup()
+        planner.solve(5.0)
+        assert pdef.hasExactSolution(), f"{path}: no path to {label}"
+        pts = [sp.point(s) for s in pdef.getSolutionPath().getStates()]
+        assert not any(world.segment_collides(a, b) for a, b in zip(pts[:-1], pts[1:], strict=True))
+        del planner, pdef, sp
+
+
+def ob_problem(sp, start, goal):
+    from ompl import base as ob
+
+    pdef = ob.ProblemDefinition(sp.si)
+    pdef.setStartAndGoalStates(sp.state(start), sp.state(goal))
+    return pdef
