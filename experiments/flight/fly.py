@@ -1,0 +1,325 @@
+"""Fly a trajectory in PyBullet: takeoff, full-state tracking, land; and judge the flight.
+
+One control step per 1/ctrl_freq: read the state, record a row, send the next full-state
+setpoint to the position loop. Between control steps the attitude loop and the physics run at
+pyb_freq. Success means every gate of the order passed in order through its opening (the
+contract's rule on the positions of every physics step), no contact with any gate part or pole
+at any time nor with the ground between the end of takeoff and the start of landing, the drone's
+centre inside the arena throughout, and landed (low, slow and upright at the end).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from collision.parts import track_parts
+from collision.track import Track
+from collision.world import World
+from experiments.errors import UserError
+from experiments.flight.control import Gains, GeometricController
+from experiments.flight.detect import ContactLog, gate_passes, outside_arena
+from experiments.flight.model import load_params
+from experiments.flight.schedule import Schedule
+from experiments.flight.sim import GROUND, Simulator
+from planners.clearance import part_distances
+from planners.trajectory import DEFAULT_GAIN, Trajectory, build_trajectory
+
+ABORT_TILT = math.radians(120.0)  # flipped: nothing left to fly
+ABORT_OUTSIDE = 0.5  # metres beyond the arena: gone
+
+
+@dataclass(frozen=True)
+class FlightSettings:
+    v_max: float = 2.0
+    a_max: float = 4.0
+    max_spacing: float = 0.3
+    scaling: str = "optimal"  # or "gain" (the seed's fixed time-scaling)
+    gain: float = DEFAULT_GAIN
+    ctrl_freq: int = 50
+    pyb_freq: int = 500
+    takeoff_duration: float = 2.0
+    hover_s: float = 0.5
+    hold_s: float = 0.5
+    land_height: float = 0.03
+    land_duration: float = 2.0
+    off_s: float = 0.5
+    drag: bool = True
+    ground_effect: bool = True
+    gui: bool = False
+    video: str | None = None
+    video_fps: int = 15
+    video_size: tuple[int, int] = (480, 360)
+    gains: Gains = field(default_factory=Gains)
+
+    def check(self) -> None:
+        problems = []
+        if not 240 <= self.pyb_freq <= 2000:
+            problems.append(f"pyb_freq must be within 240..2000 Hz, got {self.pyb_freq}")
+        if not 10 <= self.ctrl_freq <= self.pyb_freq:
+            problems.append(f"ctrl_freq must be within 10..pyb_freq Hz, got {self.ctrl_freq}")
+        elif self.pyb_freq % self.ctrl_freq:
+            problems.append(
+                f"pyb_freq ({self.pyb_freq}) must be a multiple of ctrl_freq ({self.ctrl_freq})"
+            )
+        for name in ("takeoff_duration", "land_duration"):
+            if not getattr(self, name) > 0:
+                problems.append(f"{name} must be positive")
+        if problems:
+            raise UserError([f"flight settings: {p}" for p in problems])
+        if self.video:
+            from experiments.flight.video import check_video_path
+
+            check_video_path(self.video)
+
+
+@dataclass(frozen=True)
+class FlightResult:
+    success: bool
+    gates_passed: list[int]
+    order: list[int]
+    collisions: list[dict]
+    landed: bool
+    left_arena: bool
+    lap_time_s: float | None
+    flight_time_s: float
+    planned_duration_s: float
+    planned_lap_s: float
+    max_tracking_error_m: float
+    mean_tracking_error_m: float
+    min_clearance_m: float
+    flown_clearance_m: float
+    gate_offsets_m: list[float]
+    gate_times_s: list[float]
+    saturation_fraction: float
+    failure: str
+    states: pd.DataFrame
+    trajectory: Trajectory
+    settings: FlightSettings
+
+
+def fly_plan(plan, world: World, settings: FlightSettings = FlightSettings()) -> FlightResult:  # noqa: B008
+    """Build the verified trajectory along `plan` and fly it."""
+    settings.check()
+    traj = build_trajectory(
+        plan, world, v_max=settings.v_max, a_max=settings.a_max,
+        max_spacing=settings.max_spacing, scaling=settings.scaling, gain=settings.gain,
+    )
+    return fly_trajectory(traj, plan.track, settings)
+
+
+def fly_trajectory(
+    traj: Trajectory, track: Track, settings: FlightSettings = FlightSettings()  # noqa: B008
+) -> FlightResult:
+    """Fly `traj` over `track` and report what happened."""
+    settings.check()
+    params = load_params()
+    sim = Simulator(track, params, settings.pyb_freq, gui=settings.gui, drag=settings.drag,
+                    ground_effect=settings.ground_effect)
+    try:
+        return _fly(sim, params, traj, track, settings)
+    finally:
+        sim.close()
+
+
+def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettings):
+    ctrl = GeometricController(params, s.gains)
+    sched = Schedule(
+        np.asarray(track.start_pos, dtype=float), traj, takeoff_duration=s.takeoff_duration,
+        hover=s.hover_s, hold=s.hold_s, land_height=s.land_height,
+        land_duration=s.land_duration, off=s.off_s,
+    )
+    sub = s.pyb_freq // s.ctrl_freq
+    dt_ctrl, dt_phys = 1.0 / s.ctrl_freq, 1.0 / s.pyb_freq
+    n_ctrl = int(math.ceil(sched.duration * s.ctrl_freq))
+    t_airborne = sched.phase("takeoff").end
+    t_landing = sched.phase("land").start
+    hover_drag = 4 * params.hover_rpm * 2 * math.pi / 60 * np.array(
+        [params.drag_xy, params.drag_xy, params.drag_z]) if s.drag else np.zeros(3)
+    frame_every = max(1, int(round(s.pyb_freq / s.video_fps))) if s.video else 0
+    frames: list[np.ndarray] = []
+    rows: list[tuple] = []
+    hi_pos, hi_t = [], []
+    contacts = ContactLog.empty()
+    saturated_steps = 0
+    left, failure = False, ""
+    step = 0
+    wall0 = time.perf_counter()
+    for k in range(n_ctrl):
+        t = k * dt_ctrl
+        phase, (rp, rv, ra, ryaw) = sched.reference(t)
+        st = sim.state()
+        roll, pitch, yaw = _euler(st.rot)
+        rows.append((t, phase, *st.pos, *st.vel, roll, pitch, yaw, *rp, *rv,
+                     float(np.linalg.norm(st.pos - rp))))
+        if phase in ("takeoff", "hover", "track", "hold", "land"):
+            ra_ff = ra + hover_drag * rv / params.mass
+            ctrl.position_update(st.pos, st.vel, rp, rv, ra_ff, ryaw, dt_ctrl,
+                                 integrate=phase in ("hover", "track", "hold"))
+        for _ in range(sub):
+            if phase == "off":
+                rpm, sat = np.zeros(4), False
+            else:
+                rpm, sat = ctrl.attitude_update(st.rot, st.omega)
+            saturated_steps += bool(sat and phase == "track")
+            sim.step(rpm, st)
+            step += 1
+            tp = step * dt_phys
+            st = sim.state()
+            hi_pos.append(st.pos)
+            hi_t.append(tp)
+            names = sim.contacts()
+            if not t_airborne <= tp < t_landing:
+                names.discard(GROUND)
+            contacts.update(tp, names)
+            if not left and outside_arena(st.pos, track):
+                left = True
+                failure = failure or f"left the arena at t={tp:.2f} s"
+            if frame_every and step % frame_every == 0:
+                frames.append(_frame(sim, track, st.pos, s.video_size))
+        tilt = math.acos(max(-1.0, min(1.0, st.rot[2, 2])))
+        if tilt > ABORT_TILT or _beyond(st.pos, track, ABORT_OUTSIDE):
+            failure = failure or f"lost control at t={t:.2f} s (flipped or far outside)"
+            break
+        if s.gui:
+            time.sleep(max(0.0, (k + 1) * dt_ctrl - (time.perf_counter() - wall0)))
+    if s.video:
+        from experiments.flight.video import save_video
+
+        save_video(frames, s.video, s.video_fps)
+    return _judge(rows, np.array(hi_pos), np.array(hi_t), contacts, left, failure, sched,
+                  saturated_steps, sub, traj, track, s)
+
+
+def _judge(rows, hi_pos, hi_t, contacts, left, failure, sched, saturated_steps, sub, traj,
+           track, s) -> FlightResult:
+    cols = ["t", "phase", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw",
+            "ref_x", "ref_y", "ref_z", "ref_vx", "ref_vy", "ref_vz", "error"]
+    states = pd.DataFrame(rows, columns=cols)
+    passes = gate_passes(hi_pos, hi_t, track)
+    order = list(track.order)
+    passed = [g.gate_id for g in passes]
+    t_track = sched.phase("track").start
+    lap = passes[-1].time_s - t_track if passed == order and passes else None
+    tracking = states[states.phase == "track"]
+    final = states.iloc[-1]
+    speed = math.sqrt(final.vx**2 + final.vy**2 + final.vz**2)
+    last = sim_end_state(hi_pos, hi_t)
+    landed = bool(
+        last is not None and last[2] < 0.1 and speed < 0.25
+        and abs(final.roll) < 0.5 and abs(final.pitch) < 0.5
+        and final.t >= sched.phase("off").start - 1e-9
+    )
+    airborne = (hi_t >= sched.phase("takeoff").end) & (hi_t < sched.phase("land").start)
+    real = track_parts(track, inflated=False)
+    flown_clear = float(part_distances(hi_pos[airborne][::4], real).min()) if airborne.any() \
+        else float("nan")
+    if not failure:
+        if passed != order:
+            missing = order[len(passed)]
+            failure = f"missed gate {missing} (passed {passed} of {order})"
+        elif contacts.events:
+            c = contacts.events[0]
+            failure = f"collided with {c['body']} at t={c['time_s']:.2f} s"
+        elif not landed:
+            failure = "did not land"
+    success = passed == order and not contacts.events and landed and not left
+    n_track = max(1, len(tracking) * sub)
+    return FlightResult(
+        success=bool(success and not failure),
+        gates_passed=passed,
+        order=order,
+        collisions=list(contacts.events),
+        landed=landed,
+        left_arena=left,
+        lap_time_s=lap,
+        flight_time_s=float(hi_t[-1]) if len(hi_t) else 0.0,
+        planned_duration_s=traj.duration,
+        planned_lap_s=traj.lap_duration,
+        max_tracking_error_m=float(tracking.error.max()) if len(tracking) else float("nan"),
+        mean_tracking_error_m=float(tracking.error.mean()) if len(tracking) else float("nan"),
+        min_clearance_m=traj.min_clearance_m,
+        flown_clearance_m=flown_clear,
+        gate_offsets_m=[g.offset_m for g in passes],
+        gate_times_s=[g.time_s - t_track for g in passes],
+        saturation_fraction=saturated_steps / n_track,
+        failure=failure,
+        states=states,
+        trajectory=traj,
+        settings=s,
+    )
+
+
+def sim_end_state(hi_pos: np.ndarray, hi_t: np.ndarray):
+    return hi_pos[-1] if len(hi_pos) else None
+
+
+def _euler(rot: np.ndarray) -> tuple[float, float, float]:
+    """Roll, pitch, yaw (ZYX) of a rotation matrix."""
+    pitch = -math.asin(max(-1.0, min(1.0, rot[2, 0])))
+    roll = math.atan2(rot[2, 1], rot[2, 2])
+    yaw = math.atan2(rot[1, 0], rot[0, 0])
+    return roll, pitch, yaw
+
+
+def _beyond(pos: np.ndarray, track: Track, margin: float) -> bool:
+    lo, hi = np.asarray(track.arena.low) - margin, np.asarray(track.arena.high) + margin
+    return bool(np.any(pos < lo) or np.any(pos > hi))
+
+
+def _frame(sim: Simulator, track: Track, pos: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    lo, hi = np.asarray(track.arena.low), np.asarray(track.arena.high)
+    centre = 0.5 * (lo + hi)
+    centre[2] = 0.6
+    span = float(np.max(hi[:2] - lo[:2]))
+    target = 0.6 * centre + 0.4 * pos
+    return sim.render(size[0], size[1], target, 0.9 * span, 35.0, -40.0)
+
+
+def _num(x):
+    if x is None:
+        return None
+    x = float(x)
+    return None if not math.isfinite(x) else round(x, 6)
+
+
+def flight_to_dict(result: FlightResult) -> dict:
+    """The `gateplan fly --json` keys (everything but the states)."""
+    s = result.settings
+    tr = result.trajectory
+    return {
+        "success": bool(result.success),
+        "gates_passed": list(result.gates_passed),
+        "order": list(result.order),
+        "collisions": list(result.collisions),
+        "landed": bool(result.landed),
+        "left_arena": bool(result.left_arena),
+        "lap_time_s": _num(result.lap_time_s),
+        "flight_time_s": _num(result.flight_time_s),
+        "planned_duration_s": _num(result.planned_duration_s),
+        "planned_lap_s": _num(result.planned_lap_s),
+        "max_tracking_error_m": _num(result.max_tracking_error_m),
+        "mean_tracking_error_m": _num(result.mean_tracking_error_m),
+        "min_clearance_m": _num(result.min_clearance_m),
+        "nearest_part": tr.nearest_part,
+        "flown_clearance_m": _num(result.flown_clearance_m),
+        "gate_offsets_m": [_num(x) for x in result.gate_offsets_m],
+        "gate_times_s": [_num(x) for x in result.gate_times_s],
+        "saturation_fraction": _num(result.saturation_fraction),
+        "failure": result.failure,
+        "trajectory": {
+            "scaling": tr.scaling,
+            "v_max": tr.v_max,
+            "a_max": tr.a_max,
+            "gain": tr.gain,
+            "max_spacing": tr.max_spacing,
+            "length_m": _num(tr.length),
+            "refinements": tr.refinements,
+        },
+        "settings": {"ctrl_freq": s.ctrl_freq, "pyb_freq": s.pyb_freq, "drag": s.drag,
+                     "ground_effect": s.ground_effect},
+    }

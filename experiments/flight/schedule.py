@@ -1,0 +1,96 @@
+"""The flight's command sequence, as in the course: takeoff, full-state tracking, land.
+
+Each command is a function of time returning a full-state setpoint (pos, vel, acc, yaw);
+takeoff and land move along minimum-jerk (quintic) profiles, like the Crazyflie firmware's
+high-level commander. A `Schedule` strings the phases together on one clock.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planners.trajectory import Trajectory
+
+Ref = tuple[np.ndarray, np.ndarray, np.ndarray, float]
+
+
+def min_jerk(a: np.ndarray, b: np.ndarray, duration: float, t: float) -> tuple:
+    """Rest-to-rest quintic from a to b: (pos, vel, acc) at t."""
+    tau = min(max(t / duration, 0.0), 1.0)
+    s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    ds = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / duration
+    dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / duration**2
+    d = b - a
+    return a + s * d, ds * d, dds * d
+
+
+@dataclass(frozen=True)
+class Phase:
+    name: str  # "takeoff", "hover", "track", "hold", "land", "off"
+    start: float
+    duration: float
+
+    @property
+    def end(self) -> float:
+        return self.start + self.duration
+
+
+class Schedule:
+    """takeoff(height, duration) -> hover -> track -> hold -> land(height, duration) -> off."""
+
+    def __init__(
+        self,
+        start: np.ndarray,
+        traj: Trajectory,
+        *,
+        takeoff_duration: float,
+        hover: float,
+        hold: float,
+        land_height: float,
+        land_duration: float,
+        off: float,
+    ) -> None:
+        self.traj = traj
+        self.start = np.asarray(start, dtype=float)
+        self.top = traj.start
+        self.end = traj.end
+        self.ground = np.array([self.end[0], self.end[1], land_height])
+        phases, t = [], 0.0
+        for name, dur in (
+            ("takeoff", takeoff_duration), ("hover", hover), ("track", traj.duration),
+            ("hold", hold), ("land", land_duration), ("off", off),
+        ):
+            phases.append(Phase(name, t, dur))
+            t += dur
+        self.phases = tuple(phases)
+        self.duration = t
+
+    def phase(self, name: str) -> Phase:
+        return next(ph for ph in self.phases if ph.name == name)
+
+    def phase_at(self, t: float) -> Phase:
+        for ph in self.phases:
+            if t < ph.end:
+                return ph
+        return self.phases[-1]
+
+    def reference(self, t: float) -> tuple[str, Ref]:
+        ph = self.phase_at(t)
+        local = t - ph.start
+        zero = np.zeros(3)
+        yaw = self.traj.yaw
+        if ph.name == "takeoff":
+            pos, vel, acc = min_jerk(self.start, self.top, ph.duration, local)
+        elif ph.name == "hover":
+            pos, vel, acc = self.top, zero, zero
+        elif ph.name == "track":
+            sp = self.traj.evaluate(local)
+            pos, vel, acc, yaw = sp.pos, sp.vel, sp.acc, sp.yaw
+        elif ph.name == "hold":
+            pos, vel, acc = self.end, zero, zero
+        else:
+            pos, vel, acc = min_jerk(self.end, self.ground, self.phase("land").duration,
+                                     t - self.phase("land").start)
+        return ph.name, (pos, vel, acc, yaw)
