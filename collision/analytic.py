@@ -1,4 +1,4 @@
-"""Exact analytic segment tests, vectorised: N segments against all parts in one expression.
+"""Exact analytic segment tests, vectorised over (segment, part) pairs.
 
 Cylinder: the seed's quadratic. Substituting p(t) = p0 + t·d into (x-xc)² + (y-yc)² = R² gives
 a·t² + b·t + c = 0 with a = dx² + dy², b = 2(dx·ox + dy·oy), c = ox² + oy² - R². The seed kept a
@@ -13,95 +13,111 @@ point at t inside the face's bounds, done in the box frame where N is an axis. A
 to a face (D·N = 0) cannot cross that face; if it lies in the face plane it either has an end on
 the closed face or crosses an edge, which belongs to a perpendicular face, so the six rectangle
 tests plus "an endpoint inside the box" are exact.
+
+Every function takes arrays that broadcast against each other (pairs gathered by a broad phase,
+or N segments x all parts) and performs the same floating-point operations, in the same order,
+as `collision.scalar`, so the scalar and batch paths give bit-identical answers.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-_CHUNK = 8192
+
+def _local(p: np.ndarray, center: np.ndarray, axes: np.ndarray) -> tuple:
+    """Box-frame coordinates (q_x, q_y, q_z) of p, as `scalar._local` computes them."""
+    x = p[..., 0] - center[..., 0]
+    y = p[..., 1] - center[..., 1]
+    z = p[..., 2] - center[..., 2]
+    return tuple(axes[..., i, 0] * x + axes[..., i, 1] * y + axes[..., i, 2] * z for i in range(3))
 
 
-def _chunked(fn, p0: np.ndarray, p1: np.ndarray, *args) -> np.ndarray:
-    if len(p0) <= _CHUNK:
-        return fn(p0, p1, *args)
-    return np.concatenate(
-        [fn(p0[i : i + _CHUNK], p1[i : i + _CHUNK], *args) for i in range(0, len(p0), _CHUNK)]
-    )
-
-
-def _cylinder_hits(p0, p1, xy, r, z_low, z_high) -> np.ndarray:
-    d = p1 - p0
-    dx, dy, dz = d[:, 0:1], d[:, 1:2], d[:, 2:3]
-    ox = p0[:, 0:1] - xy[None, :, 0]
-    oy = p0[:, 1:2] - xy[None, :, 1]
-    a = dx * dx + dy * dy
-    b = 2.0 * (dx * ox + dy * oy)
-    c = ox * ox + oy * oy - r[None, :] ** 2
-    disc = b * b - 4.0 * a * c
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sq = np.sqrt(np.maximum(disc, 0.0))
-        q = -0.5 * (b + np.copysign(sq, b))  # numerically stable pair of roots: q/a and c/q
-        t1 = q / a
-        t2 = np.where(q != 0.0, c / q, t1)
-        lo_r = np.where(a > 0.0, np.minimum(t1, t2), -np.inf)
-        hi_r = np.where(a > 0.0, np.maximum(t1, t2), np.inf)
-        radial = np.where(a > 0.0, disc >= 0.0, c <= 0.0)
-        z0 = p0[:, 2:3]
-        tz_a = (z_low[None, :] - z0) / dz
-        tz_b = (z_high[None, :] - z0) / dz
-        moving = dz != 0.0
-        lo_z = np.where(moving, np.minimum(tz_a, tz_b), -np.inf)
-        hi_z = np.where(moving, np.maximum(tz_a, tz_b), np.inf)
-        axial = moving | ((z0 >= z_low[None, :]) & (z0 <= z_high[None, :]))
-    lo = np.maximum(np.maximum(lo_r, lo_z), 0.0)
-    hi = np.minimum(np.minimum(hi_r, hi_z), 1.0)
-    return radial & axial & (lo <= hi)
-
-
-def _box_hits(p0, p1, center, axes, half) -> np.ndarray:
-    # local coordinates, shape (N, B, 3)
-    q0 = np.einsum("bij,nbj->nbi", axes, p0[:, None, :] - center[None, :, :])
-    q1 = np.einsum("bij,nbj->nbi", axes, p1[:, None, :] - center[None, :, :])
-    h = half[None, :, :]
-    hit = np.all(np.abs(q0) <= h, axis=2) | np.all(np.abs(q1) <= h, axis=2)
-    dq = q1 - q0
+def segment_box(p0, p1, center, axes, half) -> np.ndarray:
+    """Bool per pair: segment p0 -> p1 meets the closed oriented box (centre, axes rows, half)."""
+    q0 = _local(p0, center, axes)
+    q1 = _local(p1, center, axes)
+    h = tuple(half[..., k] for k in range(3))
+    hit = (
+        (np.abs(q0[0]) <= h[0]) & (np.abs(q0[1]) <= h[1]) & (np.abs(q0[2]) <= h[2])
+    ) | ((np.abs(q1[0]) <= h[0]) & (np.abs(q1[1]) <= h[1]) & (np.abs(q1[2]) <= h[2]))
     with np.errstate(divide="ignore", invalid="ignore"):
         for k in range(3):
             j, m = (k + 1) % 3, (k + 2) % 3
-            dk = dq[:, :, k]
-            for sign in (-1.0, 1.0):
-                t = (sign * h[:, :, k] - q0[:, :, k]) / dk
-                ok = (dk != 0.0) & (t >= 0.0) & (t <= 1.0)
-                pj = q0[:, :, j] + t * dq[:, :, j]
-                pm = q0[:, :, m] + t * dq[:, :, m]
-                hit |= ok & (np.abs(pj) <= h[:, :, j]) & (np.abs(pm) <= h[:, :, m])
+            dk = q1[k] - q0[k]
+            dj = q1[j] - q0[j]
+            dm = q1[m] - q0[m]
+            moving = dk != 0.0
+            for face in (-h[k], h[k]):
+                t = (face - q0[k]) / dk
+                ok = moving & (t >= 0.0) & (t <= 1.0)
+                pj = q0[j] + t * dj
+                pm = q0[m] + t * dm
+                hit |= ok & (np.abs(pj) <= h[j]) & (np.abs(pm) <= h[m])
     return hit
+
+
+def segment_cylinder(p0, p1, cx, cy, r2, z_low, z_high) -> np.ndarray:
+    """Bool per pair: segment p0 -> p1 meets the closed vertical cylinder (r2 = radius²)."""
+    x0, y0, z0 = p0[..., 0], p0[..., 1], p0[..., 2]
+    dx, dy, dz = p1[..., 0] - x0, p1[..., 1] - y0, p1[..., 2] - z0
+    ox, oy = x0 - cx, y0 - cy
+    a = dx * dx + dy * dy
+    c = ox * ox + oy * oy - r2
+    b = 2.0 * (dx * ox + dy * oy)
+    disc = b * b - 4.0 * a * c
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = -0.5 * (b + np.copysign(np.sqrt(np.maximum(disc, 0.0)), b))
+        t1 = q / a
+        t2 = np.where(q != 0.0, c / q, t1)
+        side = a > 0.0
+        lo = np.where(side, np.minimum(t1, t2), -np.inf)
+        hi = np.where(side, np.maximum(t1, t2), np.inf)
+        radial = np.where(side, disc >= 0.0, c <= 0.0)
+        ta = (z_low - z0) / dz
+        tb = (z_high - z0) / dz
+        moving = dz != 0.0
+        lo = np.where(moving, np.maximum(lo, np.minimum(ta, tb)), lo)
+        hi = np.where(moving, np.minimum(hi, np.maximum(ta, tb)), hi)
+    axial = moving | ((z_low <= z0) & (z0 <= z_high))
+    return radial & axial & (np.maximum(lo, 0.0) <= np.minimum(hi, 1.0))
+
+
+def point_box(p, center, axes, half) -> np.ndarray:
+    """Bool per pair: point p lies in the closed box."""
+    q = _local(p, center, axes)
+    return (np.abs(q[0]) <= half[..., 0]) & (np.abs(q[1]) <= half[..., 1]) & (
+        np.abs(q[2]) <= half[..., 2]
+    )
+
+
+def point_cylinder(p, cx, cy, r2, z_low, z_high) -> np.ndarray:
+    """Bool per pair: point p lies in the closed vertical cylinder (as a zero-length segment)."""
+    ox, oy, z = p[..., 0] - cx, p[..., 1] - cy, p[..., 2]
+    return (ox * ox + oy * oy - r2 <= 0.0) & (z_low <= z) & (z <= z_high)
+
+
+# ---- N segments x all parts (every pair, no broad phase) ----------------------------------------
+def box_hits(p0, p1, center, axes, half) -> np.ndarray:
+    """(N, B) bool: segment i meets closed oriented box j."""
+    return segment_box(p0[:, None, :], p1[:, None, :], center[None], axes[None], half[None])
 
 
 def cylinder_hits(p0, p1, xy, r, z_low, z_high) -> np.ndarray:
     """(N, C) bool: segment i meets closed cylinder j."""
-    if len(r) == 0:
-        return np.zeros((len(p0), 0), dtype=bool)
-    return _chunked(_cylinder_hits, p0, p1, xy, r, z_low, z_high)
-
-
-def box_hits(p0, p1, center, axes, half) -> np.ndarray:
-    """(N, B) bool: segment i meets closed oriented box j."""
-    if len(half) == 0:
-        return np.zeros((len(p0), 0), dtype=bool)
-    return _chunked(_box_hits, p0, p1, center, axes, half)
+    r2 = np.asarray(r, dtype=float) ** 2
+    return segment_cylinder(
+        p0[:, None, :], p1[:, None, :], xy[None, :, 0], xy[None, :, 1], r2[None],
+        z_low[None], z_high[None],
+    )
 
 
 def points_in_cylinders(p, xy, r, z_low, z_high) -> np.ndarray:
     """(N, C) bool: point i lies in closed cylinder j."""
-    dx = p[:, 0:1] - xy[None, :, 0]
-    dy = p[:, 1:2] - xy[None, :, 1]
-    z = p[:, 2:3]
-    return (dx * dx + dy * dy <= r[None, :] ** 2) & (z >= z_low[None, :]) & (z <= z_high[None, :])
+    r2 = np.asarray(r, dtype=float) ** 2
+    return point_cylinder(p[:, None, :], xy[None, :, 0], xy[None, :, 1], r2[None],
+                          z_low[None], z_high[None])
 
 
 def points_in_boxes(p, center, axes, half) -> np.ndarray:
     """(N, B) bool: point i lies in closed box j."""
-    q = np.einsum("bij,nbj->nbi", axes, p[:, None, :] - center[None, :, :])
-    return np.all(np.abs(q) <= half[None, :, :], axis=2)
+    return point_box(p[:, None, :], center[None], axes[None], half[None])

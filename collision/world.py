@@ -5,10 +5,19 @@ A point collides inside (or on) an inflated part or outside the arena; a segment
 any of its points does. `grow` adds a further margin on every face of every part (a cylinder's
 bottom drops by it too) and shrinks the arena by the same amount: the equivalence tests use it
 to label cases near a surface (grow = +eps and -eps bracket every surface, the ground included).
+
+Broad phase (both paths): parts' bounding boxes, padded by 1e-9 m so rounding can never make the
+cull drop a pair the exact test would hit, are rasterised once onto a coarse xy grid. The batch
+path first asks a summed-area table of that grid whether a segment's xy box meets any part at
+all (O(1) per segment), then tests the remaining (segment, part) pairs' boxes and runs the exact
+tests only on the pairs that survive. The scalar path looks up the parts whose boxes meet the
+segment's cell range (cached per range) and tests only those. Culling only ever drops pairs
+whose boxes are disjoint, so answers are those of the exact tests alone.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -17,6 +26,12 @@ import numpy as np
 from collision import analytic, scalar
 from collision.parts import BoxPart, CylinderPart, Part, track_parts
 from collision.track import Arena, Track
+
+_PAD = 1e-9  # bounding-box padding (m): far above rounding, far below any part size
+_CHUNK = 32768  # segments per batch step: keeps temporaries in cache
+_BATCH_CELL = 0.1  # m, grid cell of the batch path's summed-area table
+_SCALAR_CELL = 0.5  # m, grid cell of the scalar path's part lists
+_RANGE_CACHE = 200_000  # cell ranges remembered by the scalar path
 
 
 def _grown(part: Part, grow: float) -> Part:
@@ -27,6 +42,34 @@ def _grown(part: Part, grow: float) -> Part:
     return CylinderPart(
         part.name, part.xy, part.radius + grow, part.z_low - grow, part.z_high + grow
     )
+
+
+@dataclass(frozen=True)
+class _Grid:
+    """A uniform xy grid; `cells` maps coordinates to clipped cell indices (monotone)."""
+
+    x0: float
+    y0: float
+    inv: float
+    nx: int
+    ny: int
+
+    @classmethod
+    def covering(cls, lo: np.ndarray, hi: np.ndarray, cell: float) -> _Grid:
+        nx = max(1, math.ceil((hi[0] - lo[0]) / cell) + 1)
+        ny = max(1, math.ceil((hi[1] - lo[1]) / cell) + 1)
+        return cls(float(lo[0]), float(lo[1]), 1.0 / cell, nx, ny)
+
+    def cells(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        i = np.clip(np.floor((x - self.x0) * self.inv), 0, self.nx - 1).astype(np.intp)
+        j = np.clip(np.floor((y - self.y0) * self.inv), 0, self.ny - 1).astype(np.intp)
+        return i, j
+
+    def cell(self, x: float, y: float) -> tuple[int, int]:
+        """Scalar twin of `cells` (same arithmetic, so the same cell)."""
+        i = min(max(math.floor((x - self.x0) * self.inv), 0), self.nx - 1)
+        j = min(max(math.floor((y - self.y0) * self.inv), 0), self.ny - 1)
+        return i, j
 
 
 @dataclass
@@ -48,8 +91,10 @@ class World:
         self.box_half = np.array([b.half for b in boxes], dtype=float).reshape(-1, 3)
         self.cyl_xy = np.array([c.xy for c in cyls], dtype=float).reshape(-1, 2)
         self.cyl_r = np.array([c.radius for c in cyls], dtype=float)
+        self.cyl_r2 = self.cyl_r * self.cyl_r
         self.cyl_low = np.array([c.z_low for c in cyls], dtype=float)
         self.cyl_high = np.array([c.z_high for c in cyls], dtype=float)
+        self._build_broad_phase()
         self._scalar_parts = self._scalar_table()
 
     @classmethod
@@ -68,49 +113,150 @@ class World:
         """Names in the column order of `segments_hit_parts`: boxes first, then cylinders."""
         return [p.name for p in self.boxes] + [p.name for p in self.cylinders]
 
+    # ---- broad phase ------------------------------------------------------------------------
+    def _build_broad_phase(self) -> None:
+        ordered = [*self.boxes, *self.cylinders]
+        self._aabb_lo = np.array([p.aabb()[0] for p in ordered], dtype=float).reshape(-1, 3) - _PAD
+        self._aabb_hi = np.array([p.aabb()[1] for p in ordered], dtype=float).reshape(-1, 3) + _PAD
+        lo = np.minimum(self.arena_low, self._aabb_lo.min(axis=0, initial=np.inf))
+        hi = np.maximum(self.arena_high, self._aabb_hi.max(axis=0, initial=-np.inf))
+        # batch: summed-area table of "some part's box touches this cell"
+        g = _Grid.covering(lo, hi, _BATCH_CELL)
+        occupied = np.zeros((g.nx, g.ny), dtype=np.int64)
+        i0, j0 = g.cells(self._aabb_lo[:, 0], self._aabb_lo[:, 1])
+        i1, j1 = g.cells(self._aabb_hi[:, 0], self._aabb_hi[:, 1])
+        for a, b, c, d in zip(i0, i1, j0, j1, strict=True):
+            occupied[a : b + 1, c : d + 1] = 1
+        table = np.zeros((g.nx + 1, g.ny + 1), dtype=np.int64)
+        table[1:, 1:] = occupied.cumsum(axis=0).cumsum(axis=1)
+        self._grid, self._table = g, table.ravel()
+        # scalar: a coarser grid; part lists per cell range are built on demand and cached
+        self._scalar_grid = _Grid.covering(lo, hi, _SCALAR_CELL)
+        s = self._scalar_grid
+        self._cells_lo = [s.cell(float(x), float(y)) for x, y in self._aabb_lo[:, :2]]
+        self._cells_hi = [s.cell(float(x), float(y)) for x, y in self._aabb_hi[:, :2]]
+        self._ranges: dict[tuple[int, int, int, int], tuple] = {}
+
+    def _near(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+        """(N,) bool: the segment's xy box meets some occupied cell (O(1) per segment)."""
+        g = self._grid
+        i0, j0 = g.cells(np.minimum(p0[:, 0], p1[:, 0]), np.minimum(p0[:, 1], p1[:, 1]))
+        i1, j1 = g.cells(np.maximum(p0[:, 0], p1[:, 0]), np.maximum(p0[:, 1], p1[:, 1]))
+        w = g.ny + 1
+        i1 += 1
+        j1 += 1
+        t = self._table
+        count = t[i1 * w + j1] - t[i0 * w + j1] - t[i1 * w + j0] + t[i0 * w + j0]
+        return count > 0
+
+    def _pairs(self, p0: np.ndarray, p1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(rows, parts, hit): candidate pairs whose boxes overlap, and the exact answer."""
+        rows = np.flatnonzero(self._near(p0, p1))
+        if len(rows) == 0 or len(self._aabb_lo) == 0:
+            e = np.zeros(0, dtype=np.intp)
+            return e, e, np.zeros(0, dtype=bool)
+        a, b = p0[rows], p1[rows]
+        slo, shi = np.minimum(a, b), np.maximum(a, b)
+        lo, hi = self._aabb_lo, self._aabb_hi
+        overlap = (shi[:, None, 0] >= lo[:, 0]) & (slo[:, None, 0] <= hi[:, 0])
+        overlap &= (shi[:, None, 1] >= lo[:, 1]) & (slo[:, None, 1] <= hi[:, 1])
+        overlap &= (shi[:, None, 2] >= lo[:, 2]) & (slo[:, None, 2] <= hi[:, 2])
+        r, k = np.nonzero(overlap)
+        hit = np.zeros(len(r), dtype=bool)
+        nb = len(self.boxes)
+        isbox = k < nb
+        if isbox.any():
+            rb, kb = r[isbox], k[isbox]
+            hit[isbox] = analytic.segment_box(
+                a[rb], b[rb], self.box_center[kb], self.box_axes[kb], self.box_half[kb]
+            )
+        if not isbox.all():
+            rc, kc = r[~isbox], k[~isbox] - nb
+            hit[~isbox] = analytic.segment_cylinder(
+                a[rc], b[rc], self.cyl_xy[kc, 0], self.cyl_xy[kc, 1], self.cyl_r2[kc],
+                self.cyl_low[kc], self.cyl_high[kc],
+            )
+        return rows[r], k, hit
+
     # ---- batch path -------------------------------------------------------------------------
     def _outside_arena(self, p: np.ndarray) -> np.ndarray:
-        return np.any(p < self.arena_low, axis=1) | np.any(p > self.arena_high, axis=1)
+        lo, hi = self.arena_low, self.arena_high
+        out = (p[:, 0] < lo[0]) | (p[:, 0] > hi[0])
+        out |= (p[:, 1] < lo[1]) | (p[:, 1] > hi[1])
+        out |= (p[:, 2] < lo[2]) | (p[:, 2] > hi[2])
+        return out
+
+    @staticmethod
+    def _as_segments(p0, p1) -> tuple[np.ndarray, np.ndarray]:
+        p0 = np.asarray(p0, dtype=float).reshape(-1, 3)
+        p1 = np.asarray(p1, dtype=float).reshape(-1, 3)
+        return p0, p1
 
     def segments_hit_parts(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
         """(N, P) bool: which part each segment meets (columns as `part_names`)."""
-        p0 = np.asarray(p0, dtype=float).reshape(-1, 3)
-        p1 = np.asarray(p1, dtype=float).reshape(-1, 3)
-        bh = analytic.box_hits(p0, p1, self.box_center, self.box_axes, self.box_half)
-        ch = analytic.cylinder_hits(
-            p0, p1, self.cyl_xy, self.cyl_r, self.cyl_low, self.cyl_high
-        )
-        return np.concatenate([bh, ch], axis=1)
+        p0, p1 = self._as_segments(p0, p1)
+        out = np.zeros((len(p0), len(self.parts)), dtype=bool)
+        for s in range(0, len(p0), _CHUNK):
+            rows, k, hit = self._pairs(p0[s : s + _CHUNK], p1[s : s + _CHUNK])
+            out[s + rows[hit], k[hit]] = True
+        return out
 
     def segments_collide(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
-        """(N,) bool for segments p0[i] -> p1[i], all parts in one vectorised expression."""
-        p0 = np.asarray(p0, dtype=float).reshape(-1, 3)
-        p1 = np.asarray(p1, dtype=float).reshape(-1, 3)
+        """(N,) bool for segments p0[i] -> p1[i]: arena, then every part, vectorised."""
+        p0, p1 = self._as_segments(p0, p1)
         self.segment_checks += len(p0)
-        out = self._outside_arena(p0) | self._outside_arena(p1)
-        return out | self.segments_hit_parts(p0, p1).any(axis=1)
+        out = np.empty(len(p0), dtype=bool)
+        for s in range(0, len(p0), _CHUNK):
+            a, b = p0[s : s + _CHUNK], p1[s : s + _CHUNK]
+            res = self._outside_arena(a) | self._outside_arena(b)
+            inside = np.flatnonzero(~res)
+            rows, _, hit = self._pairs(a[inside], b[inside])
+            res[inside[rows[hit]]] = True
+            out[s : s + _CHUNK] = res
+        return out
 
     def points_collide(self, p: np.ndarray) -> np.ndarray:
         """(N,) bool: point inside an inflated part or outside the arena."""
         p = np.asarray(p, dtype=float).reshape(-1, 3)
         inb = analytic.points_in_boxes(p, self.box_center, self.box_axes, self.box_half)
-        inc = analytic.points_in_cylinders(
-            p, self.cyl_xy, self.cyl_r, self.cyl_low, self.cyl_high
+        inc = analytic.point_cylinder(
+            p[:, None, :], self.cyl_xy[None, :, 0], self.cyl_xy[None, :, 1], self.cyl_r2[None],
+            self.cyl_low[None], self.cyl_high[None],
         )
         return self._outside_arena(p) | inb.any(axis=1) | inc.any(axis=1)
 
     # ---- scalar path ------------------------------------------------------------------------
     def _scalar_table(self) -> list[tuple]:
-        table = []
+        """(box lo xyz, box hi xyz, test, args) per part, all plain floats, in column order."""
+        tests: list[tuple] = []
         for b in self.boxes:
-            lo, hi = b.aabb()
-            args = (tuple(b.center), tuple(tuple(a) for a in b.axes), tuple(b.half))
-            table.append((*lo, *hi, scalar.segment_hits_box, args))
-        for c in self.cylinders:
-            lo, hi = c.aabb()
-            args = (float(c.xy[0]), float(c.xy[1]), c.radius**2, c.z_low, c.z_high)
-            table.append((*lo, *hi, scalar.segment_hits_cylinder, args))
-        return [tuple(float(v) if isinstance(v, np.floating) else v for v in t) for t in table]
+            center = tuple(float(v) for v in b.center)
+            axes = tuple(tuple(float(v) for v in row) for row in b.axes)
+            tests.append((scalar.segment_hits_box, (center, axes, tuple(float(v) for v in b.half))))
+        for k, c in enumerate(self.cylinders):
+            args = (float(c.xy[0]), float(c.xy[1]), float(self.cyl_r2[k]), float(c.z_low),
+                    float(c.z_high))
+            tests.append((scalar.segment_hits_cylinder, args))
+        return [
+            (*(float(v) for v in lo), *(float(v) for v in hi), test, args)
+            for lo, hi, (test, args) in zip(self._aabb_lo, self._aabb_hi, tests, strict=True)
+        ]
+
+    def _parts_for(self, i0: int, i1: int, j0: int, j1: int) -> tuple:
+        """Scalar-table entries whose boxes meet cells [i0, i1] x [j0, j1] (cached)."""
+        key = (i0, i1, j0, j1)
+        found = self._ranges.get(key)
+        if found is None:
+            found = tuple(
+                entry
+                for entry, (a, c), (b, d) in zip(
+                    self._scalar_parts, self._cells_lo, self._cells_hi, strict=True
+                )
+                if a <= i1 and b >= i0 and c <= j1 and d >= j0
+            )
+            if len(self._ranges) < _RANGE_CACHE:
+                self._ranges[key] = found
+        return found
 
     def segment_collides(self, p0: Sequence[float], p1: Sequence[float]) -> bool:
         """One segment, plain floats: the path OMPL's motion validator takes."""
@@ -126,8 +272,11 @@ class World:
         sx0, sx1 = (x0, x1) if x0 <= x1 else (x1, x0)
         sy0, sy1 = (y0, y1) if y0 <= y1 else (y1, y0)
         sz0, sz1 = (z0, z1) if z0 <= z1 else (z1, z0)
+        g = self._scalar_grid
+        i0, j0 = g.cell(sx0, sy0)
+        i1, j1 = g.cell(sx1, sy1)
         a, b = (x0, y0, z0), (x1, y1, z1)
-        for bx0, by0, bz0, bx1, by1, bz1, test, args in self._scalar_parts:
+        for bx0, by0, bz0, bx1, by1, bz1, test, args in self._parts_for(i0, i1, j0, j1):
             if sx1 < bx0 or sx0 > bx1 or sy1 < by0 or sy0 > by1 or sz1 < bz0 or sz0 > bz1:
                 continue
             if test(a, b, *args):
