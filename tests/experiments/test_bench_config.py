@@ -1,0 +1,129 @@
+"""The sweep config reader: every mistake is one line naming the file and the key, exit 2."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from experiments.bench.config import ConfigError, read_config
+from experiments.bench.spec import enumerate_runs, sweep_fingerprint
+from experiments.cli import main
+from experiments.tracks import default_track_path
+
+TRACK = default_track_path()
+
+
+def write(tmp_path: Path, text: str, name: str = "sweep.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def good(extra_bench: str = "", planners: str = "") -> str:
+    return f"""
+[bench]
+tracks = ["{TRACK}"]
+seeds = [1, 2]
+iterations = 50
+{extra_bench}
+
+[[planners]]
+label = "star"
+name = "ompl-rrtstar"
+goal_bias = 0.2
+
+[[planners]]
+name = "ompl-rrtconnect"
+{planners}
+"""
+
+
+def problems(path: Path) -> list[str]:
+    with pytest.raises(ConfigError) as e:
+        read_config(path)
+    return e.value.lines
+
+
+def test_a_good_config_reads_and_enumerates_stable_ids(tmp_path):
+    cfg = read_config(write(tmp_path, good()))
+    assert [p.label for p in cfg.planners] == ["star", "ompl-rrtconnect"]
+    assert cfg.planners[0].params == (("goal_bias", 0.2),)
+    assert cfg.seeds == (1, 2) and cfg.iterations == 50 and cfg.time_limit is None
+    runs = enumerate_runs(cfg)
+    assert [r.run_id for r in runs] == [
+        "aer1217__star__seed1", "aer1217__star__seed2",
+        "aer1217__ompl-rrtconnect__seed1", "aer1217__ompl-rrtconnect__seed2",
+    ]
+    again = enumerate_runs(read_config(write(tmp_path, good(), "copy.toml")))
+    assert sweep_fingerprint(again) == sweep_fingerprint(runs)
+    changed = enumerate_runs(read_config(write(tmp_path, good().replace("50", "60"), "c.toml")))
+    assert sweep_fingerprint(changed) != sweep_fingerprint(runs)
+
+
+def test_seed_count_and_time_budget(tmp_path):
+    text = good().replace("seeds = [1, 2]", "seeds = 3").replace(
+        "iterations = 50", "time_limit = 0.25")
+    cfg = read_config(write(tmp_path, text))
+    assert cfg.seeds == (0, 1, 2) and cfg.time_limit == 0.25 and cfg.iterations is None
+
+
+@pytest.mark.parametrize("edit, key", [
+    (lambda t: t.replace("iterations = 50", "iterations = 50\nspeed = 3"), "bench.speed"),
+    (lambda t: t + "\n[extra]\nx = 1\n", "extra"),
+    (lambda t: t.replace('name = "ompl-rrtconnect"', 'name = "ompl-nope"'), "planners[1].name"),
+    (lambda t: t.replace("goal_bias = 0.2", "goal_bais = 0.2"), "planners[0].goal_bais"),
+    (lambda t: t.replace("goal_bias = 0.2", 'goal_bias = "high"'), "planners[0].goal_bias"),
+    (lambda t: t.replace("seeds = [1, 2]", "seeds = [1, 1]"), "bench.seeds"),
+    (lambda t: t.replace("seeds = [1, 2]", "seeds = 0"), "bench.seeds"),
+    (lambda t: t.replace("iterations = 50", ""), "bench"),
+    (lambda t: t.replace("iterations = 50", "iterations = 2.5"), "bench.iterations"),
+    (lambda t: t.replace('label = "star"', 'label = "ompl-rrtconnect"'), "planners[1].label"),
+    (lambda t: t + '\n[flight]\nwarp = 9\n', "flight.warp"),
+    (lambda t: t.replace("iterations = 50", 'iterations = 50\nplugins = ["no_such_mod"]'),
+     "bench.plugins"),
+])
+def test_each_mistake_is_one_line_naming_file_and_key(tmp_path, edit, key):
+    path = write(tmp_path, edit(good()))
+    lines = problems(path)
+    assert len(lines) == 1, lines
+    assert lines[0].startswith(f"{path}: {key}: "), lines
+
+
+def test_tracks_resolve_against_config_folder_and_cwd(tmp_path, monkeypatch):
+    sub = tmp_path / "configs"
+    (sub / "tracks").mkdir(parents=True)
+    (sub / "tracks" / "a.toml").write_text(Path(TRACK).read_text())
+    other = tmp_path / "elsewhere"
+    (other / "mine").mkdir(parents=True)
+    (other / "mine" / "b.toml").write_text(Path(TRACK).read_text())
+    monkeypatch.chdir(other)
+    text = good().replace(f'tracks = ["{TRACK}"]', 'tracks = ["tracks/*.toml", "mine/b.toml"]')
+    cfg = read_config(write(sub, text))
+    assert [Path(t).name for t in cfg.tracks] == ["a.toml", "b.toml"]
+
+
+def test_a_glob_matching_nothing_is_a_clear_error(tmp_path):
+    path = write(tmp_path, good().replace(f'tracks = ["{TRACK}"]', 'tracks = ["nowhere/*.toml"]'))
+    (line,) = problems(path)
+    assert line.startswith(f"{path}: bench.tracks[0]: 'nowhere/*.toml' matches no file")
+    assert str(tmp_path) in line and os.getcwd() in line
+
+
+def test_a_broken_track_names_the_track_file(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[arena]\nlow = [0, 0, 0]\n')
+    lines = problems(write(tmp_path, good().replace(TRACK, str(bad))))
+    assert lines and all(ln.startswith(str(bad)) for ln in lines)
+
+
+def test_cli_prints_one_line_and_exits_2(tmp_path, capsys):
+    path = write(tmp_path, good().replace("goal_bias", "goal_bais"))
+    assert main(["bench", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert err[0].startswith(f"gateplan bench: {path}: planners[0].goal_bais: unknown parameter "
+                             "of 'ompl-rrtstar' (known: ")
+    assert "goal_bias" in err[0]
+    assert not (tmp_path / "out").exists()

@@ -1,0 +1,89 @@
+"""A planner that kills its worker, hangs or raises gives a failed row; the others complete.
+And a sweep interrupted with SIGINT and resumed has every run exactly once."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from experiments.cli import main
+from experiments.tracks import default_track_path
+
+TRACK = default_track_path()
+PLUGIN = "tests.experiments.test_bench_plugin_planners"
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def config(tmp_path: Path, planners: list[str], seeds, extra: str = "") -> Path:
+    blocks = "\n".join(f'[[planners]]\nname = "{p}"\n' for p in planners)
+    text = (f'[bench]\ntracks = ["{TRACK}"]\nseeds = {seeds}\niterations = 60\n'
+            f'plugins = ["{PLUGIN}"]\n{extra}\n{blocks}')
+    path = tmp_path / "sweep.toml"
+    path.write_text(text)
+    return path
+
+
+def test_crash_hang_and_exception_become_failed_rows(tmp_path):
+    cfg = config(tmp_path, ["ompl-rrtconnect", "test-abort", "test-hang", "test-raise"], [0, 1])
+    out = tmp_path / "out"
+    rc = main(["bench", str(cfg), "--out", str(out), "--workers", "2", "--run-timeout", "3",
+               "--no-progress"])
+    assert rc == 0
+    runs = pd.read_parquet(out / "runs.parquet").set_index("run_id")
+    assert len(runs) == 8
+    ok = runs[runs["planner"] == "ompl-rrtconnect"]
+    assert (ok["status"] == "ok").all() and ok["solved"].all()
+    for planner, reason in [("test-abort", "crashed: killed by SIGABRT"),
+                            ("test-hang", "timeout: killed after 3 s"),
+                            ("test-raise", "exception: RuntimeError: planner blew up on purpose")]:
+        bad = runs[runs["planner"] == planner]
+        assert (bad["status"] == "failed").all(), bad["failure"]
+        assert not bad["solved"].any()
+        assert all(f.startswith(reason) for f in bad["failure"]), list(bad["failure"])
+    legs = pd.read_parquet(out / "legs.parquet")
+    assert set(legs["run_id"]) == set(ok.index)  # failed runs have no leg rows
+    assert "test-abort__seed0" in (out / "report.md").read_text()
+
+
+def test_interrupted_sweep_resumes_with_every_run_exactly_once(tmp_path):
+    seeds = list(range(8))
+    cfg = config(tmp_path, ["test-slow"], seeds, extra="")
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    script = Path(sys.executable).parent / "gateplan"  # the installed console script
+    launcher = [str(script)] if script.exists() else [sys.executable, "-m", "experiments.cli"]
+    cmd = launcher + ["bench", str(cfg), "--out", str(out), "--workers", "2", "--no-progress"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    runs_d = out / "runs.d"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if runs_d.is_dir() and len(list(runs_d.glob("*.json"))) >= 2:
+            break
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "resume with: gateplan bench" in err and "--resume" in err
+    before = {p.name: p.read_bytes() for p in runs_d.glob("*.json")}
+    assert 2 <= len(before) < len(seeds), "the sweep should stop part way"
+    assert len(pd.read_parquet(out / "runs.parquet")) == len(before)  # consolidated on stop
+    assert not any((out / ".work").iterdir())  # nothing half-written is left
+
+    rc = subprocess.run(cmd + ["--resume"], cwd=ROOT, env=env, capture_output=True, text=True)
+    assert rc.returncode == 0, rc.stderr
+    runs = pd.read_parquet(out / "runs.parquet")
+    assert sorted(runs["seed"]) == seeds and runs["run_id"].is_unique
+    assert (runs["status"] == "ok").all()
+    legs = pd.read_parquet(out / "legs.parquet")
+    assert not legs.duplicated(["run_id", "leg"]).any()
+    assert len(legs) == len(runs) * int(runs["legs"].iloc[0])
+    for name, data in before.items():  # finished runs were not run again
+        assert (runs_d / name).read_bytes() == data
