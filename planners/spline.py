@@ -48,6 +48,25 @@ def _dedupe(pts: np.ndarray) -> np.ndarray:
     return pts[keep]
 
 
+def drop_collinear(pts: np.ndarray, tol: float = 1e-6) -> np.ndarray:
+    """Remove interior points lying on the segment between their neighbours (within `tol`).
+
+    Such points add nothing to the path's shape but pin the spline to its corners: a planner
+    that returns its path interpolated every few millimetres would otherwise get a curve that
+    turns on the spot. After this every planner's path is fitted from its corners alone.
+    """
+    keep = [0]
+    for i in range(1, len(pts) - 1):
+        a, b, c = pts[keep[-1]], pts[i], pts[i + 1]
+        d = c - a
+        L2 = float(d @ d)
+        f = float((b - a) @ d) / L2 if L2 > 0 else 0.0
+        if not (0.0 <= f <= 1.0 and np.linalg.norm(a + f * d - b) <= tol):
+            keep.append(i)
+    keep.append(len(pts) - 1)
+    return pts[keep]
+
+
 def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v)
 
@@ -72,13 +91,13 @@ def split_pieces(
         if j != i + 1 or i < cursor:
             raise ValueError(f"gate segment {(i, j)} is not a consecutive pair in path order")
         if i > cursor:
-            pieces.append(Piece("leg", _dedupe(wp[cursor : i + 1]), f"leg {leg}"))
+            pieces.append(Piece("leg", drop_collinear(_dedupe(wp[cursor : i + 1])), f"leg {leg}"))
             leg += 1
         gid = gate_ids[k] if k < len(gate_ids) else k + 1
         pieces.append(Piece("gate", _dedupe(wp[i : j + 1]), f"gate {gid}"))
         cursor = j
     if cursor < len(wp) - 1:
-        pieces.append(Piece("leg", _dedupe(wp[cursor:]), f"leg {leg}"))
+        pieces.append(Piece("leg", drop_collinear(_dedupe(wp[cursor:])), f"leg {leg}"))
     return [p for p in pieces if len(p.points) >= 2]
 
 

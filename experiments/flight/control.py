@@ -34,6 +34,13 @@ class Gains:
     att_damping: float = 0.9
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """3-vector cross product (np.cross costs ~20x more on single vectors)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def _vee(m: np.ndarray) -> np.ndarray:
     return np.array([m[2, 1], m[0, 2], m[1, 0]])
 
@@ -93,15 +100,15 @@ class GeometricController:
     def attitude_update(self, rot: np.ndarray, omega_body: np.ndarray) -> tuple[np.ndarray, bool]:
         """Rotor speeds (rpm) for the current desired thrust vector; and whether they saturated."""
         f = self.force
-        b3 = f / np.linalg.norm(f)
+        b3 = f / math.sqrt(float(f @ f))
         b1c = np.array([math.cos(self.yaw), math.sin(self.yaw), 0.0])
-        b2 = np.cross(b3, b1c)
-        b2 /= np.linalg.norm(b2)
-        b1 = np.cross(b2, b3)
-        rd = np.column_stack([b1, b2, b3])
+        b2 = _cross(b3, b1c)
+        b2 /= math.sqrt(float(b2 @ b2))
+        b1 = _cross(b2, b3)
+        rd = np.array([b1, b2, b3]).T
         e_r = 0.5 * _vee(rd.T @ rot - rot.T @ rd)
         J = self.params.inertia
-        moments = -self.kr * e_r - self.kw * omega_body + np.cross(omega_body, J * omega_body)
+        moments = -self.kr * e_r - self.kw * omega_body + _cross(omega_body, J * omega_body)
         thrust = max(float(f @ rot[:, 2]), 0.0)
         rpm, saturated = self.mixer.rotor_rpm(thrust, moments)
         if saturated:  # give up yaw first: it is the weakest axis and the least urgent

@@ -58,5 +58,5 @@ class ContactLog:
 
 
 def outside_arena(pos: np.ndarray, track: Track) -> bool:
-    lo, hi = np.asarray(track.arena.low), np.asarray(track.arena.high)
-    return bool(np.any(pos < lo) or np.any(pos > hi))
+    lo, hi = track.arena.low, track.arena.high
+    return not all(lo[i] <= float(pos[i]) <= hi[i] for i in range(3))

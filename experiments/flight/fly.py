@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -53,8 +53,8 @@ class FlightSettings:
     gui: bool = False
     video: str | None = None
     video_fps: int = 15
-    video_size: tuple[int, int] = (480, 360)
-    gains: Gains = field(default_factory=Gains)
+    video_width: int = 480
+    video_height: int = 360
 
     def check(self) -> None:
         problems = []
@@ -127,7 +127,7 @@ def fly_trajectory(
 
 
 def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettings):
-    ctrl = GeometricController(params, s.gains)
+    ctrl = GeometricController(params, Gains())
     sched = Schedule(
         np.asarray(track.start_pos, dtype=float), traj, takeoff_duration=s.takeoff_duration,
         hover=s.hover_s, hold=s.hold_s, land_height=s.land_height,
@@ -180,7 +180,7 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
                 left = True
                 failure = failure or f"left the arena at t={tp:.2f} s"
             if frame_every and step % frame_every == 0:
-                frames.append(_frame(sim, track, st.pos, s.video_size))
+                frames.append(_frame(sim, track, st.pos, (s.video_width, s.video_height)))
         tilt = math.acos(max(-1.0, min(1.0, st.rot[2, 2])))
         if tilt > ABORT_TILT or _beyond(st.pos, track, ABORT_OUTSIDE):
             failure = failure or f"lost control at t={t:.2f} s (flipped or far outside)"

@@ -107,6 +107,6 @@ class Mixer:
     def rotor_rpm(self, thrust: float, moments: np.ndarray) -> tuple[np.ndarray, bool]:
         """(rpm (4,), saturated): rotor speeds for the wrench, and whether any was clipped."""
         f = self.inverse @ np.array([thrust, moments[0], moments[1], moments[2]])
-        clipped = np.clip(f, 0.0, self.max_rotor_thrust)
-        saturated = bool(np.any(np.abs(clipped - f) > 1e-12))
+        saturated = bool(f.min() < 0.0 or f.max() > self.max_rotor_thrust)
+        clipped = np.minimum(np.maximum(f, 0.0), self.max_rotor_thrust)
         return np.sqrt(clipped / self.params.kf), saturated

@@ -132,18 +132,19 @@ class Simulator:
             h = np.maximum(heights, self.ge_clip)
             thrust = thrust * (1.0 + prm.gnd_eff_coeff * (prm.prop_radius / (4 * h)) ** 2)
         z_axis = state.rot[:, 2]
+        where = state.pos + self.rotors @ state.rot.T
+        forces = thrust[:, None] * z_axis[None, :]
         for i in range(4):
-            where = state.pos + state.rot @ self.rotors[i]
-            p.applyExternalForce(self.drone, -1, list(thrust[i] * z_axis), list(where),
+            p.applyExternalForce(self.drone, -1, forces[i].tolist(), where[i].tolist(),
                                  p.WORLD_FRAME, physicsClientId=cid)
         yaw_torque = float(np.dot(self.yaw_signs, prm.km * rpm**2))
-        p.applyExternalTorque(self.drone, -1, list(yaw_torque * z_axis), p.WORLD_FRAME,
+        p.applyExternalTorque(self.drone, -1, (yaw_torque * z_axis).tolist(), p.WORLD_FRAME,
                               physicsClientId=cid)
         if self.drag:
             spin = float(np.sum(rpm)) * _RPM_TO_RAD_S
             v_body = state.rot.T @ state.vel
             f_body = -spin * np.array([prm.drag_xy, prm.drag_xy, prm.drag_z]) * v_body
-            p.applyExternalForce(self.drone, -1, list(state.rot @ f_body), list(state.pos),
+            p.applyExternalForce(self.drone, -1, (state.rot @ f_body).tolist(), state.pos.tolist(),
                                  p.WORLD_FRAME, physicsClientId=cid)
         p.stepSimulation(physicsClientId=cid)
 
