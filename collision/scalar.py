@@ -41,26 +41,35 @@ def segment_hits_cylinder(p0, p1, cx, cy, r2, z_low, z_high) -> bool:
     return max(lo, 0.0) <= min(hi, 1.0)
 
 
-def _local(p, c, axes):
+def _local(p, c, axes) -> tuple[float, float, float]:
     x, y, z = p[0] - c[0], p[1] - c[1], p[2] - c[2]
-    return tuple(ax[0] * x + ax[1] * y + ax[2] * z for ax in axes)
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = axes
+    return a0 * x + a1 * y + a2 * z, b0 * x + b1 * y + b2 * z, c0 * x + c1 * y + c2 * z
+
+
+def _crosses_face(u0, u1, v0, v1, w0, w1, hu, hv, hw) -> bool:
+    """The segment meets the face u = -hu or u = +hu within |v| <= hv, |w| <= hw."""
+    du = u1 - u0
+    if du == 0.0:
+        return False  # parallel: an in-plane segment meets a perpendicular face or has an end in
+    dv, dw = v1 - v0, w1 - w0
+    for face in (-hu, hu):
+        t = (face - u0) / du
+        if 0.0 <= t <= 1.0 and abs(v0 + t * dv) <= hv and abs(w0 + t * dw) <= hw:
+            return True
+    return False
 
 
 def segment_hits_box(p0, p1, c, axes, h) -> bool:
-    q0 = _local(p0, c, axes)
-    q1 = _local(p1, c, axes)
-    if all(abs(q0[k]) <= h[k] for k in range(3)) or all(abs(q1[k]) <= h[k] for k in range(3)):
+    qx0, qy0, qz0 = _local(p0, c, axes)
+    qx1, qy1, qz1 = _local(p1, c, axes)
+    hx, hy, hz = h
+    if (abs(qx0) <= hx and abs(qy0) <= hy and abs(qz0) <= hz) or (
+        abs(qx1) <= hx and abs(qy1) <= hy and abs(qz1) <= hz
+    ):
         return True
-    for k in range(3):
-        dk = q1[k] - q0[k]
-        if dk == 0.0:
-            continue
-        j, m = (k + 1) % 3, (k + 2) % 3
-        for face in (-h[k], h[k]):
-            t = (face - q0[k]) / dk
-            if 0.0 <= t <= 1.0:
-                pj = q0[j] + t * (q1[j] - q0[j])
-                pm = q0[m] + t * (q1[m] - q0[m])
-                if abs(pj) <= h[j] and abs(pm) <= h[m]:
-                    return True
-    return False
+    return (
+        _crosses_face(qx0, qx1, qy0, qy1, qz0, qz1, hx, hy, hz)
+        or _crosses_face(qy0, qy1, qz0, qz1, qx0, qx1, hy, hz, hx)
+        or _crosses_face(qz0, qz1, qx0, qx1, qy0, qy1, hz, hx, hy)
+    )

@@ -30,7 +30,7 @@ from collision.track import Arena, Track
 _PAD = 1e-9  # bounding-box padding (m): far above rounding, far below any part size
 _CHUNK = 32768  # segments per batch step: keeps temporaries in cache
 _BATCH_CELL = 0.1  # m, grid cell of the batch path's summed-area table
-_SCALAR_CELL = 0.5  # m, grid cell of the scalar path's part lists
+_SCALAR_CELL = 0.25  # m, grid cell of the scalar path's part lists
 _RANGE_CACHE = 200_000  # cell ranges remembered by the scalar path
 
 
@@ -136,6 +136,8 @@ class World:
         self._cells_lo = [s.cell(float(x), float(y)) for x, y in self._aabb_lo[:, :2]]
         self._cells_hi = [s.cell(float(x), float(y)) for x, y in self._aabb_hi[:, :2]]
         self._ranges: dict[tuple[int, int, int, int], tuple] = {}
+        self._scalar_cells = (s.x0, s.y0, s.inv, s.nx - 1, s.ny - 1)
+        self._arena = tuple(float(v) for v in (*self.arena_low, *self.arena_high))
 
     def _near(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
         """(N,) bool: the segment's xy box meets some occupied cell (O(1) per segment)."""
@@ -263,20 +265,27 @@ class World:
         self.segment_checks += 1
         x0, y0, z0 = float(p0[0]), float(p0[1]), float(p0[2])
         x1, y1, z1 = float(p1[0]), float(p1[1]), float(p1[2])
-        lo, hi = self.arena_low, self.arena_high
+        ax0, ay0, az0, ax1, ay1, az1 = self._arena
         if not (
-            lo[0] <= x0 <= hi[0] and lo[1] <= y0 <= hi[1] and lo[2] <= z0 <= hi[2]
-            and lo[0] <= x1 <= hi[0] and lo[1] <= y1 <= hi[1] and lo[2] <= z1 <= hi[2]
+            ax0 <= x0 <= ax1 and ay0 <= y0 <= ay1 and az0 <= z0 <= az1
+            and ax0 <= x1 <= ax1 and ay0 <= y1 <= ay1 and az0 <= z1 <= az1
         ):
             return True
         sx0, sx1 = (x0, x1) if x0 <= x1 else (x1, x0)
         sy0, sy1 = (y0, y1) if y0 <= y1 else (y1, y0)
         sz0, sz1 = (z0, z1) if z0 <= z1 else (z1, z0)
-        g = self._scalar_grid
-        i0, j0 = g.cell(sx0, sy0)
-        i1, j1 = g.cell(sx1, sy1)
+        # cells of the segment's box: coordinates are >= the grid origin here (inside the
+        # arena), so int() is floor, exactly as `_Grid.cell` computed the parts' cells
+        gx, gy, inv, nx, ny = self._scalar_cells
+        key = (
+            int((sx0 - gx) * inv), min(int((sx1 - gx) * inv), nx),
+            int((sy0 - gy) * inv), min(int((sy1 - gy) * inv), ny),
+        )
+        found = self._ranges.get(key)
+        if found is None:
+            found = self._parts_for(*key)
         a, b = (x0, y0, z0), (x1, y1, z1)
-        for bx0, by0, bz0, bx1, by1, bz1, test, args in self._parts_for(i0, i1, j0, j1):
+        for bx0, by0, bz0, bx1, by1, bz1, test, args in found:
             if sx1 < bx0 or sx0 > bx1 or sy1 < by0 or sy0 > by1 or sz1 < bz0 or sz0 > bz1:
                 continue
             if test(a, b, *args):
