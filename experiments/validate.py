@@ -8,6 +8,7 @@ and hover at the goal? Each problem is one "file: key: message" line.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -15,6 +16,7 @@ import numpy as np
 from collision.parts import BoxPart, track_parts
 from collision.track import Track
 from collision.world import World
+from experiments.tracks.fields import LIMIT, in_range
 from planners.gates import DEFAULT_APPROACH, approach_points
 
 
@@ -50,8 +52,10 @@ def _model_checks(track: Track, r: _Report) -> bool:
     if not all(math.isfinite(v) and v >= 0 for v in
                (m.safety, m.obstacle_uncertainty, m.gate_uncertainty)):
         r.add("margins", f"margins must be finite and >= 0, got {m}")
-    if not all(math.isfinite(float(v)) for v in numbers):
-        r.add("", "every number must be finite")
+    sizes = [v for g in track.gates for v in dataclasses.astuple(g.kind)]
+    sizes += [v for o in track.obstacles for v in (o.radius, o.height)]
+    if not all(in_range(float(v)) for v in numbers + sizes):
+        r.add("", f"every number must be finite and within +-{LIMIT:g} (metres or radians)")
     if any(lo >= hi for lo, hi in zip(track.arena.low, track.arena.high, strict=True)):
         r.add("arena", "low must be below high on every axis")
     ids = [g.id for g in track.gates]

@@ -8,6 +8,13 @@ from typing import Any
 from experiments.tracks.errors import Problems
 
 MISSING = object()
+# Every number in a track is metres or radians; a track is at most 2 * LIMIT across. Larger values
+# are typos, and would make the collision world's broad-phase grids needlessly large.
+LIMIT = 100.0
+
+
+def in_range(v: float) -> bool:
+    return math.isfinite(v) and abs(v) <= LIMIT
 
 
 def check_keys(p: Problems, table: Any, where: str, allowed: set[str]) -> dict:
@@ -36,6 +43,9 @@ def number(p: Problems, table: dict, key: str, where: str, default: Any = MISSIN
     if not math.isfinite(v):
         p.add(name, f"expected a finite number, got {v}")
         return None
+    if abs(v) > LIMIT:
+        p.add(name, f"expected a number within +-{LIMIT:g} (metres or radians), got {v:g}")
+        return None
     if positive and v <= 0:
         p.add(name, f"must be > 0, got {v}")
         return None
@@ -62,6 +72,9 @@ def vector(p: Problems, table: dict, key: str, where: str, sizes: tuple[int, ...
     for i, x in enumerate(v):
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
             p.add(f"{name}[{i}]", f"expected a finite number, got {x!r}")
+            return None
+        if abs(x) > LIMIT:
+            p.add(f"{name}[{i}]", f"expected a number within +-{LIMIT:g} (metres), got {x:g}")
             return None
         out.append(float(x))
     return tuple(out)

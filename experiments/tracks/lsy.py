@@ -61,7 +61,10 @@ def read_lsy(path: str, data: dict) -> Track:
     check_keys(p, data, "", TOP_KEYS)
     name = string(p, data, "name", "", default=Path(path).stem)
     description = string(p, data, "description", "", default="lsy_drone_racing level TOML")
-    env = data["env"]
+    env = data.get("env")
+    if env is None:
+        p.add("env", "missing required table")
+        p.raise_if_any()
     if not isinstance(env, dict):
         p.add("env", f"expected a table, got {type(env).__name__}")
         p.raise_if_any()

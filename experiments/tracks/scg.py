@@ -29,7 +29,7 @@ import yaml
 
 from collision.track import PREDEFINED_GATE_TYPES, Arena, Gate, Margins, Obstacle, Track
 from experiments.tracks.errors import Problems
-from experiments.tracks.fields import check_keys, string
+from experiments.tracks.fields import LIMIT, check_keys, in_range, string
 
 SCG_POLE_RADIUS = 0.05
 SCG_POLE_HEIGHT = 1.05
@@ -61,7 +61,7 @@ POSITION_DIMS = (0, 2, 4)
 
 
 def _num(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and in_range(x)
 
 
 def _row(p: Problems, row, key: str, length: int) -> list[float] | None:
@@ -70,7 +70,7 @@ def _row(p: Problems, row, key: str, length: int) -> list[float] | None:
         return None
     for i, x in enumerate(row):
         if not _num(x):
-            p.add(f"{key}[{i}]", f"expected a finite number, got {x!r}")
+            p.add(f"{key}[{i}]", f"expected a finite number within +-{LIMIT:g}, got {x!r}")
             return None
     return [float(x) for x in row]
 
@@ -162,15 +162,17 @@ def _uncertainty(p: Problems, qc: dict) -> tuple[float, float]:
         for side in ("low", "high"):
             v = t.get(side, 0.0)
             if not _num(v):
-                p.add(f"{key}.{kind}.{side}", f"expected a finite number, got {v!r}")
+                p.add(f"{key}.{kind}.{side}",
+                      f"expected a finite number within +-{LIMIT:g}, got {v!r}")
             else:
                 bound = max(bound, abs(float(v)))
         out.append(bound)
     return out[0], out[1]
 
 
-def read_scg(path: str) -> Track:
-    data = parse_yaml(path)
+def read_scg(path: str, data: dict | None = None) -> Track:
+    """Read a safe-control-gym YAML file (or its already parsed `data`)."""
+    data = parse_yaml(path) if data is None else data
     p = Problems(path)
     check_keys(p, data, "", TOP_KEYS)
     name = string(p, data, "name", "", default=Path(path).stem)
@@ -231,7 +233,8 @@ def read_scg(path: str) -> Track:
             if v is None:
                 p.add(f"quadrotor_config.init_state.{k}", "missing required key")
             elif not _num(v):
-                p.add(f"quadrotor_config.init_state.{k}", f"expected a finite number, got {v!r}")
+                p.add(f"quadrotor_config.init_state.{k}",
+                      f"expected a finite number within +-{LIMIT:g}, got {v!r}")
             else:
                 vals[k] = float(v)
         if len(vals) == 4:

@@ -329,3 +329,60 @@ def test_lsy_dispatch_is_by_content(tmp_path):
     with pytest.raises(TrackError) as e:
         load_track(write(tmp_path, "l.toml", "[env]\nfreq = 50\n"))
     assert e.value.problems == [f"{tmp_path / 'l.toml'}: env.track: missing required table"]
+
+
+# ---- wrong types anywhere --------------------------------------------------------------------
+
+def _leaf_paths(d, path=()):
+    items = d.items() if isinstance(d, dict) else enumerate(d) if isinstance(d, list) else ()
+    for k, v in items:
+        yield (*path, k)
+        yield from _leaf_paths(v, (*path, k))
+
+
+def _replaced(data, path, value):
+    import copy
+
+    out = copy.deepcopy(data)
+    node = out
+    for k in path[:-1]:
+        node = node[k]
+    node[path[-1]] = copy.deepcopy(value)
+    return out
+
+
+@pytest.mark.parametrize("name", ["low-loop.toml", "lsy-level0.toml", "aer1217.yaml"])
+def test_any_value_of_the_wrong_type_is_a_track_error_never_a_crash(name, tmp_path):
+    """Every key of a shipped file, in turn, set to a string, a table, a list of strings, NaN and
+    a huge number: the reader (and validate_track) either accept it or raise TrackError."""
+    import tomllib
+
+    import yaml
+
+    from experiments.tracks.lsy import read_lsy
+    from experiments.tracks.native import read_native
+    from experiments.tracks.scg import read_scg
+    from experiments.validate import validate_track
+
+    path = str(Path(default_track_path()).parent / name)
+    if name.endswith(".yaml"):
+        data = yaml.safe_load(Path(path).read_text())
+
+        def read(d):
+            return read_scg("t.yaml", d)
+    else:
+        data = tomllib.loads(Path(path).read_text())
+        reader = read_lsy if "env" in data else read_native
+
+        def read(d):
+            return reader("t.toml", d)
+
+    rejected = 0
+    for leaf in _leaf_paths(data):
+        for value in ("x", {"a": 1}, ["a", "b"], float("nan"), 1e300):
+            try:
+                validate_track(read(_replaced(data, leaf, value)))
+            except TrackError as e:
+                assert e.problems and all(p.count(": ") >= 1 for p in e.problems)
+                rejected += 1
+    assert rejected > 50

@@ -1,4 +1,4 @@
-# expect: quadrotor_config.obstacles[0][1]: expected a finite number, got 'one'
+# expect: quadrotor_config.obstacles[0][1]: expected a finite number within +-100, got 'one'
 quadrotor_config:
   task_info:
     stabilization_goal: [0.0, 1.5, 1.0]
