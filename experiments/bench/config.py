@@ -6,10 +6,13 @@ or a parameter the planner does not have is an error naming the file and the key
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import glob
 import importlib
 import math
 import os
+import sys
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -203,10 +206,34 @@ def read_planners(p: Problems, entries: Any) -> list[PlannerConfig]:
     return out
 
 
+@contextlib.contextmanager
+def quiet_output():
+    """Send file descriptors 1 and 2 to /dev/null for a moment (C libraries write there
+    directly, e.g. PyBullet announces its build time on import)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        yield
+    finally:
+        try:  # C stdio may still buffer what it printed: flush it into /dev/null
+            ctypes.CDLL(None).fflush(None)
+        except (OSError, AttributeError):
+            pass
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, null):
+            os.close(fd)
+
+
 def flight_keys() -> tuple[set[str], str]:
     """The settings [flight] may hold, and '' or why flying is not available."""
     try:
-        from experiments.flight import FlightSettings
+        with quiet_output():
+            from experiments.flight import FlightSettings
     except ImportError as e:
         return set(FALLBACK_FLIGHT_KEYS), f"the flight package is not available ({e})"
     return {f.name for f in fields(FlightSettings)} - {"gui", "video"}, ""

@@ -93,47 +93,59 @@ def _colors(labels: list[str]) -> dict[str, str]:
     return {lab: cycle[i % len(cycle)] for i, lab in enumerate(labels)}
 
 
-def box_plot(runs: pd.DataFrame, column: str, ylabel: str, title: str, path: Path) -> Path:
-    plt = _plt()
-    labels = list(dict.fromkeys(runs["label"]))
+def _box(ax, runs: pd.DataFrame, labels: list[str], column: str, ylabel: str) -> None:
     data = [pd.to_numeric(runs.loc[runs["label"] == lab, column], errors="coerce").dropna()
             for lab in labels]
-    fig, ax = plt.subplots(figsize=(1.6 + 1.1 * len(labels), 4))
     ax.boxplot([d.to_numpy() if len(d) else [np.nan] for d in data], showfliers=True)
     ax.set_xticks(range(1, len(labels) + 1), labels, rotation=30, ha="right")
-    for i, d in enumerate(data, start=1):  # Planner Arena's habit: say how many are missing
-        missing = int((runs["label"] == labels[i - 1]).sum()) - len(d)
+    for i, (lab, d) in enumerate(zip(labels, data, strict=True), start=1):
+        missing = int((runs["label"] == lab).sum()) - len(d)  # Planner Arena's habit
         if missing:
             ax.annotate(f"{missing} missing", (i, 1.0), xycoords=("data", "axes fraction"),
                         ha="center", va="bottom", fontsize=7)
     ax.set_ylabel(ylabel)
-    ax.set_title(title)
     ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
 
 
-def solved_plot(runs: pd.DataFrame, title: str, path: Path, column: str = "solved",
-                ylabel: str = "solved %") -> Path:
-    plt = _plt()
-    labels = list(dict.fromkeys(runs["label"]))
+def _bar(ax, runs: pd.DataFrame, labels: list[str], column: str, ylabel: str) -> None:
     pct = [100.0 * runs.loc[runs["label"] == lab, column].astype("boolean").fillna(False)
            .astype(bool).mean() for lab in labels]
-    fig, ax = plt.subplots(figsize=(1.6 + 1.1 * len(labels), 3.5))
     colors = _colors(labels)
     ax.bar(range(len(labels)), pct, color=[colors[lab] for lab in labels])
     ax.set_xticks(range(len(labels)), labels, rotation=30, ha="right")
-    ax.set_ylim(0, 105)
+    ax.set_ylim(0, 109)
     ax.set_ylabel(ylabel)
-    ax.set_title(title)
     for i, v in enumerate(pct):
         ax.text(i, v + 1, f"{v:.0f}%", ha="center", fontsize=8)
+
+
+def panels(runs: pd.DataFrame, labels: list[str], spec: list[tuple[str, str, str, str]],
+           title: str, path: Path) -> Path:
+    """One figure, one panel per (kind 'box'|'bar', column, y label, panel title)."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(spec), figsize=(len(spec) * (1.4 + 0.75 * len(labels)), 4),
+                             squeeze=False)
+    for ax, (kind, column, ylabel, sub) in zip(axes[0], spec, strict=True):
+        (_box if kind == "box" else _bar)(ax, runs, labels, column, ylabel)
+        ax.set_title(sub, fontsize=10)
+    fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def summary_plot(runs: pd.DataFrame, track: str, path: Path) -> Path:
+    """Box plots of time and length per planner config, and solved %."""
+    t = runs[runs["track"] == track].copy()
+    t.loc[~t["solved"].fillna(False).astype(bool), "length"] = np.nan
+    labels = list(dict.fromkeys(t["label"]))
+    return panels(t, labels, [
+        ("box", "first_solution_s", "s", "time to first solution"),
+        ("box", "planning_time_s", "s", "total planning time"),
+        ("box", "length", "m", "race path length (solved)"),
+        ("bar", "solved", "%", "solved"),
+    ], track, path)
 
 
 def median_band(curves: list[np.ndarray], z: float = 1.96) -> tuple[np.ndarray, ...]:
@@ -197,7 +209,7 @@ def cost_curves(progress: pd.DataFrame, legs: pd.DataFrame, track: str, path: Pa
     axes.flat[0].legend(fontsize=7)
     fig.suptitle(f"{track}: best cost over time (median, 95% CI of the median)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
 
@@ -260,25 +272,23 @@ def paths_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
     ax.set_ylabel("y m")
     ax.set_title(f"{track_name}: race paths, every seed")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
 
 
-def flight_plots(runs: pd.DataFrame, track: str, folder: Path) -> list[Path]:
+def flight_plot(runs: pd.DataFrame, track: str, path: Path) -> Path | None:
+    """Flight success, lap time, tracking error and clearance per planner config."""
     t = runs[(runs["track"] == track) & runs["flown"].fillna(False).astype(bool)]
     if t.empty:
-        return []
-    slug = _slug(track)
-    return [
-        solved_plot(t, f"{track}: flight success", folder / f"flight_success_{slug}.png",
-                    column="flight_success", ylabel="flight success %"),
-        box_plot(t, "lap_time_s", "lap time s", f"{track}: lap time", folder / f"lap_{slug}.png"),
-        box_plot(t, "max_tracking_error_m", "max tracking error m", f"{track}: tracking error",
-                 folder / f"tracking_{slug}.png"),
-        box_plot(t, "min_clearance_m", "min clearance m", f"{track}: min clearance",
-                 folder / f"clearance_{slug}.png"),
-    ]
+        return None
+    labels = list(dict.fromkeys(runs.loc[runs["track"] == track, "label"]))
+    return panels(t, labels, [
+        ("bar", "flight_success", "%", "flight success"),
+        ("box", "lap_time_s", "s", "lap time"),
+        ("box", "max_tracking_error_m", "m", "max tracking error"),
+        ("box", "min_clearance_m", "m", "min clearance"),
+    ], f"{track}: flights", path)
 
 
 def _slug(text: str) -> str:
@@ -294,19 +304,12 @@ def make_plots(runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame,
         old.unlink()
     out: dict[str, list[Path]] = {}
     for track in dict.fromkeys(runs["track"]):
-        t = runs[runs["track"] == track]
         s = _slug(track)
         plots = [
-            box_plot(t, "first_solution_s", "time to first solution s",
-                     f"{track}: time to first solution", folder / f"time_first_{s}.png"),
-            box_plot(t, "planning_time_s", "planning time s", f"{track}: total planning time",
-                     folder / f"time_total_{s}.png"),
-            box_plot(t[t["solved"].fillna(False).astype(bool)], "length", "race path length m",
-                     f"{track}: path length (solved runs)", folder / f"length_{s}.png"),
-            solved_plot(t, f"{track}: solved", folder / f"solved_{s}.png"),
+            summary_plot(runs, track, folder / f"summary_{s}.png"),
             cost_curves(progress, legs, track, folder / f"cost_{s}.png"),
             paths_plot(runs, track, folder / f"paths_{s}.png"),
-            *flight_plots(runs, track, folder),
+            flight_plot(runs, track, folder / f"flight_{s}.png"),
         ]
         out[track] = [p for p in plots if p is not None]
     return out

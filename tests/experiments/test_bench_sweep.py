@@ -116,7 +116,7 @@ def test_report_and_plots_are_written_and_rebuilt(sweep):
     assert "solved %" in md and "first solution s" in md
     assert (sweep / "report.html").read_text().startswith("<!doctype html>")
     plots = {p.name for p in (sweep / "plots").glob("*.png")}
-    for stem in ("time_first", "time_total", "length", "solved", "cost", "paths"):
+    for stem in ("summary", "cost", "paths"):
         assert f"{stem}_aer1217.png" in plots
     for p in (sweep / "plots").glob("*.png"):
         p.unlink()
