@@ -40,14 +40,15 @@ class FlightSettings:
     max_spacing: float = 0.3
     scaling: str = "optimal"  # or "gain" (the seed's fixed time-scaling)
     gain: float = DEFAULT_GAIN
-    ctrl_freq: int = 50
-    pyb_freq: int = 500
+    ctrl_freq: int = 48
+    pyb_freq: int = 240
     takeoff_duration: float = 2.0
     hover_s: float = 0.5
     hold_s: float = 0.5
     land_height: float = 0.03
     land_duration: float = 2.0
     off_s: float = 0.5
+    acc_preview: float = 0.08  # s: acceleration feed-forward taken this far ahead
     drag: bool = True
     ground_effect: bool = True
     gui: bool = False
@@ -152,6 +153,8 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
     for k in range(n_ctrl):
         t = k * dt_ctrl
         phase, (rp, rv, ra, ryaw) = sched.reference(t)
+        if s.acc_preview > 0:  # the attitude loop needs time to tilt: ask for it early
+            ra = sched.reference(t + s.acc_preview)[1][2]
         st = sim.state()
         roll, pitch, yaw = _euler(st.rot)
         rows.append((t, phase, *st.pos, *st.vel, roll, pitch, yaw, *rp, *rv,
