@@ -19,7 +19,7 @@ from typing import Any
 
 from experiments.errors import UserError
 from experiments.tracks.errors import Problems
-from experiments.tracks.fields import boolean, check_keys, number, string
+from experiments.tracks.fields import boolean, check_keys, string
 
 BENCH_KEYS = {
     "name", "tracks", "seeds", "iterations", "time_limit", "fly", "plugins", "run_timeout",
@@ -72,6 +72,17 @@ class BenchConfig:
     approach: float = 0.3
     simplify: bool = False
     text: str = field(default="", repr=False)
+
+
+def positive_number(p: Problems, table: dict, key: str, default: Any) -> float | None:
+    """A finite number > 0 (seconds, metres) from [bench]; `default` when absent."""
+    if key not in table:
+        return default
+    v = table[key]
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+        p.add(f"bench.{key}", f"expected a number > 0, got {v!r}")
+        return None
+    return float(v)
 
 
 def env_plugins() -> tuple[str, ...]:
@@ -301,12 +312,12 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
             p.add("bench.iterations", f"expected an integer >= 1, got {v!r}")
         else:
             iterations = v
-    time_limit = number(p, b, "time_limit", "bench", default=None, positive=True)
+    time_limit = positive_number(p, b, "time_limit", None)
     if "bench" in data and "iterations" not in b and "time_limit" not in b:
         p.add("bench", "a budget is required: iterations and/or time_limit per leg")
     fly = boolean(p, b, "fly", "bench", False)
-    run_timeout = number(p, b, "run_timeout", "bench", default=DEFAULT_RUN_TIMEOUT, positive=True)
-    approach = number(p, b, "approach", "bench", default=0.3, positive=True)
+    run_timeout = positive_number(p, b, "run_timeout", DEFAULT_RUN_TIMEOUT)
+    approach = positive_number(p, b, "approach", 0.3)
     simplify = boolean(p, b, "simplify", "bench", False)
     planners = read_planners(p, data.get("planners"))
     flight = read_flight(p, data.get("flight"), fly)

@@ -70,10 +70,21 @@ def _forkserver_child(spec_dict: dict, result_path: str, log_path: str | None) -
     os._exit(0)  # skip interpreter teardown: some OMPL planners crash in their destructors
 
 
+ONE_THREAD = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def one_thread_env(env: dict) -> dict:
+    """A run is one process on one core: no BLAS thread pools fighting the other workers."""
+    for k in ONE_THREAD:
+        env.setdefault(k, "1")
+    return env
+
+
 def forkserver_context():
     global _CTX
     with _CTX_LOCK:
         if _CTX is None:
+            one_thread_env(os.environ)  # inherited by the server started next, and its runs
             ctx = mp.get_context("forkserver")
             ctx.set_forkserver_preload(PRELOAD)
             _CTX = ctx
@@ -187,7 +198,7 @@ def run_in_subprocess(spec: RunSpec, work_dir: str | None = None, log_path: str 
     spec_path, result_path = stem + ".spec.json", stem + ".json"
     log_path = log_path or stem + ".log"
     write_json_atomic(spec_path, spec.to_dict())
-    env = dict(os.environ)
+    env = one_thread_env(dict(os.environ))
     env["PYTHONPATH"] = os.pathsep.join(
         p for p in [os.getcwd(), env.get("PYTHONPATH", "")] if p)
     t0 = time.perf_counter()

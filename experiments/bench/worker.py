@@ -22,7 +22,8 @@ from experiments.bench.spec import RunSpec
 
 # Columns that measure time or the machine, not the result: they differ between repeats.
 TIMING_COLUMNS = (
-    "planning_time_s", "first_solution_s", "worker_time_s", "elapsed_s", "max_rss_mb", "time_s",
+    "planning_time_s", "first_solution_s", "worker_time_s", "cpu_s", "elapsed_s", "max_rss_mb",
+    "time_s",
 )
 
 
@@ -50,7 +51,7 @@ def failure_record(spec: RunSpec, reason: str, elapsed_s: float = math.nan) -> d
         "lap_time_s": math.nan, "flight_time_s": math.nan, "planned_duration_s": math.nan,
         "max_tracking_error_m": math.nan, "mean_tracking_error_m": math.nan,
         "min_clearance_m": math.nan, "gates_passed": "[]", "collisions": 0,
-        "failure": reason, "worker_time_s": math.nan, "elapsed_s": elapsed_s,
+        "failure": reason, "worker_time_s": math.nan, "cpu_s": math.nan, "elapsed_s": elapsed_s,
         "max_rss_mb": math.nan, "waypoints": "[]",
     })
     return {"run": row, "legs": [], "progress": []}
@@ -165,7 +166,9 @@ def execute_run(spec: RunSpec) -> dict:
     row["failure"] = failure
     row["worker_time_s"] = time.perf_counter() - t0
     row["elapsed_s"] = math.nan  # filled in by the parent, which sees the isolation overhead
-    row["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    usage = resource.getrusage(resource.RUSAGE_SELF)  # this process only: it is the run's own
+    row["cpu_s"] = usage.ru_utime + usage.ru_stime
+    row["max_rss_mb"] = usage.ru_maxrss / 1024.0
     return {"run": row, "legs": legs, "progress": progress}
 
 

@@ -64,9 +64,19 @@ def test_a_good_config_reads_and_enumerates_stable_ids(tmp_path):
 
 def test_seed_count_and_time_budget(tmp_path):
     text = good().replace("seeds = [1, 2]", "seeds = 3").replace(
-        "iterations = 50", "time_limit = 0.25")
+        "iterations = 50", "time_limit = 0.25\nrun_timeout = 900")
     cfg = read_config(write(tmp_path, text))
     assert cfg.seeds == (0, 1, 2) and cfg.time_limit == 0.25 and cfg.iterations is None
+    assert cfg.run_timeout == 900 and enumerate_runs(cfg)[0].timeout == 900
+    assert enumerate_runs(cfg, timeout=5)[0].timeout == 5  # --run-timeout wins
+
+
+def test_shipped_configs_read():
+    folder = Path(__file__).resolve().parents[2] / "experiments" / "configs"
+    quick = read_config(folder / "quick.toml")
+    thorough = read_config(folder / "thorough.toml")
+    assert quick.iterations and not quick.fly and len(quick.planners) >= 2
+    assert len(thorough.tracks) >= 4 and thorough.fly and len(thorough.planners) >= 6
 
 
 @pytest.mark.parametrize("edit, key", [
