@@ -150,11 +150,17 @@ def plan_for(track, args: argparse.Namespace):
 
 
 def write_json(path: str, data: dict) -> None:
-    Path(path).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    try:
+        Path(path).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    except OSError as e:
+        raise UserError(f"{path}: cannot write ({e.strerror})") from None
 
 
 def write_states(path: str, result) -> None:
-    result.states.to_csv(path, index=False, float_format="%.6g")
+    try:
+        result.states.to_csv(path, index=False, float_format="%.6g")
+    except OSError as e:
+        raise UserError(f"{path}: cannot write ({e.strerror})") from None
 
 
 def summary_lines(result) -> list[str]:
