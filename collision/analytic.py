@@ -24,19 +24,26 @@ from __future__ import annotations
 import numpy as np
 
 
-def _local(p: np.ndarray, center: np.ndarray, axes: np.ndarray) -> tuple:
-    """Box-frame coordinates (q_x, q_y, q_z) of p, as `scalar._local` computes them."""
-    x = p[..., 0] - center[..., 0]
-    y = p[..., 1] - center[..., 1]
-    z = p[..., 2] - center[..., 2]
-    return tuple(axes[..., i, 0] * x + axes[..., i, 1] * y + axes[..., i, 2] * z for i in range(3))
+def _local(p, center, axes) -> tuple:
+    """Box-frame coordinates of p, as `scalar._local` computes them (same operation order).
+
+    `p` and `center` are (x, y, z) tuples of arrays, `axes` the nine entries row by row.
+    """
+    x, y, z = p[0] - center[0], p[1] - center[1], p[2] - center[2]
+    a = axes
+    return (a[0] * x + a[1] * y + a[2] * z, a[3] * x + a[4] * y + a[5] * z,
+            a[6] * x + a[7] * y + a[8] * z)
 
 
 def segment_box(p0, p1, center, axes, half) -> np.ndarray:
-    """Bool per pair: segment p0 -> p1 meets the closed oriented box (centre, axes rows, half)."""
+    """Bool per pair: segment p0 -> p1 meets the closed oriented box (centre, axes rows, half).
+
+    Arguments are component tuples of arrays that broadcast together: p0, p1, center and half
+    as (x, y, z), axes as its nine entries row by row (the box's local x, y, z in the world).
+    """
     q0 = _local(p0, center, axes)
     q1 = _local(p1, center, axes)
-    h = tuple(half[..., k] for k in range(3))
+    h = half
     hit = (
         (np.abs(q0[0]) <= h[0]) & (np.abs(q0[1]) <= h[1]) & (np.abs(q0[2]) <= h[2])
     ) | ((np.abs(q1[0]) <= h[0]) & (np.abs(q1[1]) <= h[1]) & (np.abs(q1[2]) <= h[2]))
@@ -57,9 +64,10 @@ def segment_box(p0, p1, center, axes, half) -> np.ndarray:
 
 
 def segment_cylinder(p0, p1, cx, cy, r2, z_low, z_high) -> np.ndarray:
-    """Bool per pair: segment p0 -> p1 meets the closed vertical cylinder (r2 = radius²)."""
-    x0, y0, z0 = p0[..., 0], p0[..., 1], p0[..., 2]
-    dx, dy, dz = p1[..., 0] - x0, p1[..., 1] - y0, p1[..., 2] - z0
+    """Bool per pair: segment p0 -> p1 ((x, y, z) tuples of arrays) meets the closed vertical
+    cylinder with axis (cx, cy), r2 = radius², from z_low to z_high."""
+    x0, y0, z0 = p0
+    dx, dy, dz = p1[0] - x0, p1[1] - y0, p1[2] - z0
     ox, oy = x0 - cx, y0 - cy
     a = dx * dx + dy * dy
     c = ox * ox + oy * oy - r2
@@ -82,42 +90,65 @@ def segment_cylinder(p0, p1, cx, cy, r2, z_low, z_high) -> np.ndarray:
     return radial & axial & (np.maximum(lo, 0.0) <= np.minimum(hi, 1.0))
 
 
+def segment_aabb(p0, d, lo, hi) -> np.ndarray:
+    """Bool per pair: segment p0 -> p0 + d meets the closed axis-aligned box [lo, hi] (slabs).
+
+    A broad-phase test only: callers pad the boxes far beyond its rounding.
+    """
+    t_in = np.zeros(np.broadcast(p0[0], lo[0]).shape)
+    t_out = np.ones_like(t_in)
+    inside = np.ones(t_in.shape, dtype=bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for k in range(3):
+            ta = (lo[k] - p0[k]) / d[k]
+            tb = (hi[k] - p0[k]) / d[k]
+            moving = d[k] != 0.0
+            np.maximum(t_in, np.where(moving, np.minimum(ta, tb), -np.inf), out=t_in)
+            np.minimum(t_out, np.where(moving, np.maximum(ta, tb), np.inf), out=t_out)
+            inside &= moving | ((lo[k] <= p0[k]) & (p0[k] <= hi[k]))
+    return inside & (t_in <= t_out)
+
+
 def point_box(p, center, axes, half) -> np.ndarray:
-    """Bool per pair: point p lies in the closed box."""
+    """Bool per pair: point p lies in the closed box (arguments as in `segment_box`)."""
     q = _local(p, center, axes)
-    return (np.abs(q[0]) <= half[..., 0]) & (np.abs(q[1]) <= half[..., 1]) & (
-        np.abs(q[2]) <= half[..., 2]
-    )
+    return (np.abs(q[0]) <= half[0]) & (np.abs(q[1]) <= half[1]) & (np.abs(q[2]) <= half[2])
 
 
 def point_cylinder(p, cx, cy, r2, z_low, z_high) -> np.ndarray:
     """Bool per pair: point p lies in the closed vertical cylinder (as a zero-length segment)."""
-    ox, oy, z = p[..., 0] - cx, p[..., 1] - cy, p[..., 2]
+    ox, oy, z = p[0] - cx, p[1] - cy, p[2]
     return (ox * ox + oy * oy - r2 <= 0.0) & (z_low <= z) & (z <= z_high)
+
+
+def _cols(a: np.ndarray) -> tuple:
+    return tuple(a[..., k] for k in range(a.shape[-1]))
 
 
 # ---- N segments x all parts (every pair, no broad phase) ----------------------------------------
 def box_hits(p0, p1, center, axes, half) -> np.ndarray:
     """(N, B) bool: segment i meets closed oriented box j."""
-    return segment_box(p0[:, None, :], p1[:, None, :], center[None], axes[None], half[None])
+    return segment_box(_cols(p0[:, None, :]), _cols(p1[:, None, :]), _cols(center[None]),
+                       _cols(axes.reshape(-1, 9)[None]), _cols(half[None]))
 
 
 def cylinder_hits(p0, p1, xy, r, z_low, z_high) -> np.ndarray:
     """(N, C) bool: segment i meets closed cylinder j."""
-    r2 = np.asarray(r, dtype=float) ** 2
+    r2 = np.asarray(r, dtype=float) * np.asarray(r, dtype=float)
     return segment_cylinder(
-        p0[:, None, :], p1[:, None, :], xy[None, :, 0], xy[None, :, 1], r2[None],
+        _cols(p0[:, None, :]), _cols(p1[:, None, :]), xy[None, :, 0], xy[None, :, 1], r2[None],
         z_low[None], z_high[None],
     )
 
 
 def points_in_cylinders(p, xy, r, z_low, z_high) -> np.ndarray:
     """(N, C) bool: point i lies in closed cylinder j."""
-    r2 = np.asarray(r, dtype=float) ** 2
-    return point_cylinder(p[:, None, :], xy[None, :, 0], xy[None, :, 1], r2[None],
+    r2 = np.asarray(r, dtype=float) * np.asarray(r, dtype=float)
+    return point_cylinder(_cols(p[:, None, :]), xy[None, :, 0], xy[None, :, 1], r2[None],
                           z_low[None], z_high[None])
 
 
 def points_in_boxes(p, center, axes, half) -> np.ndarray:
     """(N, B) bool: point i lies in closed box j."""
-    return point_box(p[:, None, :], center[None], axes[None], half[None])
+    return point_box(_cols(p[:, None, :]), _cols(center[None]), _cols(axes.reshape(-1, 9)[None]),
+                     _cols(half[None]))

@@ -130,6 +130,19 @@ class World:
         table = np.zeros((g.nx + 1, g.ny + 1), dtype=np.int64)
         table[1:, 1:] = occupied.cumsum(axis=0).cumsum(axis=1)
         self._grid, self._table = g, table.ravel()
+        # structure of arrays, one contiguous column per component, for cheap gathers
+        self._lo_cols = tuple(np.ascontiguousarray(self._aabb_lo[:, k]) for k in range(3))
+        self._hi_cols = tuple(np.ascontiguousarray(self._aabb_hi[:, k]) for k in range(3))
+        axes9 = self.box_axes.reshape(-1, 9)
+        self._box_cols = (
+            tuple(np.ascontiguousarray(self.box_center[:, k]) for k in range(3)),
+            tuple(np.ascontiguousarray(axes9[:, k]) for k in range(9)),
+            tuple(np.ascontiguousarray(self.box_half[:, k]) for k in range(3)),
+        )
+        self._cyl_cols = (
+            np.ascontiguousarray(self.cyl_xy[:, 0]), np.ascontiguousarray(self.cyl_xy[:, 1]),
+            self.cyl_r2, self.cyl_low, self.cyl_high,
+        )
         # scalar: a coarser grid; part lists per cell range are built on demand and cached
         self._scalar_grid = _Grid.covering(lo, hi, _SCALAR_CELL)
         s = self._scalar_grid
@@ -139,46 +152,63 @@ class World:
         self._scalar_cells = (s.x0, s.y0, s.inv, s.nx - 1, s.ny - 1)
         self._arena = tuple(float(v) for v in (*self.arena_low, *self.arena_high))
 
-    def _near(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
-        """(N,) bool: the segment's xy box meets some occupied cell (O(1) per segment)."""
+    def _near(self, lo_x, lo_y, hi_x, hi_y) -> np.ndarray:
+        """(N,) bool: the segments' xy boxes meet some occupied cell (O(1) per segment)."""
         g = self._grid
-        i0, j0 = g.cells(np.minimum(p0[:, 0], p1[:, 0]), np.minimum(p0[:, 1], p1[:, 1]))
-        i1, j1 = g.cells(np.maximum(p0[:, 0], p1[:, 0]), np.maximum(p0[:, 1], p1[:, 1]))
         w = g.ny + 1
-        i1 += 1
-        j1 += 1
         t = self._table
-        count = t[i1 * w + j1] - t[i0 * w + j1] - t[i1 * w + j0] + t[i0 * w + j0]
-        return count > 0
+        # clip, then truncate: for values >= 0 that is floor, the same cell `_Grid.cells` gives
+        i0 = np.clip((lo_x - g.x0) * g.inv, 0, g.nx - 1).astype(np.intp)
+        i1 = np.clip((hi_x - g.x0) * g.inv, 0, g.nx - 1).astype(np.intp)
+        j0 = np.clip((lo_y - g.y0) * g.inv, 0, g.ny - 1).astype(np.intp)
+        j1 = np.clip((hi_y - g.y0) * g.inv, 0, g.ny - 1).astype(np.intp)
+        i0 *= w
+        i1 += 1
+        i1 *= w
+        j1 += 1
+        return t[i1 + j1] - t[i0 + j1] - t[i1 + j0] + t[i0 + j0] > 0
 
     def _pairs(self, p0: np.ndarray, p1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(rows, parts, hit): candidate pairs whose boxes overlap, and the exact answer."""
-        rows = np.flatnonzero(self._near(p0, p1))
-        if len(rows) == 0 or len(self._aabb_lo) == 0:
-            e = np.zeros(0, dtype=np.intp)
+        """(rows, parts, hit): pairs that survive the broad phase, with the exact answer."""
+        e = np.zeros(0, dtype=np.intp)
+        if len(self._aabb_lo) == 0 or len(p0) == 0:
             return e, e, np.zeros(0, dtype=bool)
-        a, b = p0[rows], p1[rows]
-        slo, shi = np.minimum(a, b), np.maximum(a, b)
-        lo, hi = self._aabb_lo, self._aabb_hi
-        overlap = (shi[:, None, 0] >= lo[:, 0]) & (slo[:, None, 0] <= hi[:, 0])
-        overlap &= (shi[:, None, 1] >= lo[:, 1]) & (slo[:, None, 1] <= hi[:, 1])
-        overlap &= (shi[:, None, 2] >= lo[:, 2]) & (slo[:, None, 2] <= hi[:, 2])
+        a = tuple(np.ascontiguousarray(p0[:, k]) for k in range(3))
+        b = tuple(np.ascontiguousarray(p1[:, k]) for k in range(3))
+        slo = tuple(np.minimum(a[k], b[k]) for k in range(3))
+        shi = tuple(np.maximum(a[k], b[k]) for k in range(3))
+        rows = np.flatnonzero(self._near(slo[0], slo[1], shi[0], shi[1]))
+        if len(rows) == 0:
+            return e, e, np.zeros(0, dtype=bool)
+        lo, hi = self._lo_cols, self._hi_cols
+        overlap = None
+        for k in range(3):
+            sl, sh = slo[k][rows, None], shi[k][rows, None]
+            o = (sh >= lo[k]) & (sl <= hi[k])
+            overlap = o if overlap is None else overlap & o
         r, k = np.nonzero(overlap)
+        r = rows[r]
+        # segment against the part's box (slabs): drops most pairs of long, diagonal segments
+        a_r = tuple(c[r] for c in a)
+        d_r = tuple(b[i][r] - a_r[i] for i in range(3))
+        keep = analytic.segment_aabb(a_r, d_r, tuple(c[k] for c in lo), tuple(c[k] for c in hi))
+        r, k = r[keep], k[keep]
         hit = np.zeros(len(r), dtype=bool)
         nb = len(self.boxes)
         isbox = k < nb
         if isbox.any():
             rb, kb = r[isbox], k[isbox]
             hit[isbox] = analytic.segment_box(
-                a[rb], b[rb], self.box_center[kb], self.box_axes[kb], self.box_half[kb]
+                tuple(c[rb] for c in a), tuple(c[rb] for c in b),
+                *(tuple(c[kb] for c in cols) for cols in self._box_cols),
             )
         if not isbox.all():
             rc, kc = r[~isbox], k[~isbox] - nb
             hit[~isbox] = analytic.segment_cylinder(
-                a[rc], b[rc], self.cyl_xy[kc, 0], self.cyl_xy[kc, 1], self.cyl_r2[kc],
-                self.cyl_low[kc], self.cyl_high[kc],
+                tuple(c[rc] for c in a), tuple(c[rc] for c in b),
+                *(c[kc] for c in self._cyl_cols),
             )
-        return rows[r], k, hit
+        return r, k, hit
 
     # ---- batch path -------------------------------------------------------------------------
     def _outside_arena(self, p: np.ndarray) -> np.ndarray:
@@ -220,11 +250,9 @@ class World:
     def points_collide(self, p: np.ndarray) -> np.ndarray:
         """(N,) bool: point inside an inflated part or outside the arena."""
         p = np.asarray(p, dtype=float).reshape(-1, 3)
-        inb = analytic.points_in_boxes(p, self.box_center, self.box_axes, self.box_half)
-        inc = analytic.point_cylinder(
-            p[:, None, :], self.cyl_xy[None, :, 0], self.cyl_xy[None, :, 1], self.cyl_r2[None],
-            self.cyl_low[None], self.cyl_high[None],
-        )
+        q = tuple(p[:, k, None] for k in range(3))
+        inb = analytic.point_box(q, *(tuple(c[None] for c in cols) for cols in self._box_cols))
+        inc = analytic.point_cylinder(q, *(c[None] for c in self._cyl_cols))
         return self._outside_arena(p) | inb.any(axis=1) | inc.any(axis=1)
 
     # ---- scalar path ------------------------------------------------------------------------
