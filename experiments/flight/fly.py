@@ -11,6 +11,8 @@ centre inside the arena throughout, and landed (low, slow and upright at the end
 from __future__ import annotations
 
 import math
+import os
+import sys
 import time
 from dataclasses import dataclass
 
@@ -72,6 +74,10 @@ class FlightSettings:
                 problems.append(f"{name} must be positive")
         if problems:
             raise UserError([f"flight settings: {p}" for p in problems])
+        if self.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+            # PyBullet's GUI exits the whole process when there is no X server
+            raise UserError("--gui: no display (DISPLAY is not set); fly headless and use "
+                            "--video FILE instead")
         if self.video:
             from experiments.flight.video import check_video_path
 

@@ -84,6 +84,11 @@ class Simulator:
         self.drag = drag
         self.ground_effect = ground_effect
         self.client = p.connect(p.GUI if gui else p.DIRECT)
+        if self.client < 0:
+            from experiments.errors import UserError
+
+            raise UserError("--gui: cannot open a PyBullet window (no display?); "
+                            "fly headless and use --video FILE instead")
         cid = self.client
         p.resetSimulation(physicsClientId=cid)
         p.setGravity(0, 0, -GRAVITY, physicsClientId=cid)
