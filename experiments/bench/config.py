@@ -91,8 +91,16 @@ def env_plugins() -> tuple[str, ...]:
     return tuple(m.strip() for m in raw.split(",") if m.strip())
 
 
+def plugin_path() -> None:
+    """Plugins are found like `python -m` finds modules: on sys.path and in the current dir."""
+    cwd = os.getcwd()
+    if cwd not in sys.path and "" not in sys.path:
+        sys.path.insert(0, cwd)
+
+
 def import_plugins(modules: tuple[str, ...] | list[str]) -> None:
     """Import each plugin module; importing it is what registers its planners."""
+    plugin_path()
     for m in list(env_plugins()) + list(modules):
         importlib.import_module(m)
 
@@ -292,6 +300,7 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
         plugins = tuple(raw_plugins)
     sources = [(m, f"${PLUGIN_ENV}") for m in env_plugins()]
     sources += [(m, "bench.plugins") for m in plugins]
+    plugin_path()
     for m, key in sources:
         try:
             importlib.import_module(m)

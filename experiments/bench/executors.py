@@ -8,6 +8,7 @@ caller can consolidate what finished; a killed run is never reported.
 from __future__ import annotations
 
 import logging
+import signal
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
@@ -61,8 +62,15 @@ def run_dask(specs: list[RunSpec], on_done: OnDone, workers: int,
     if scheduler:
         client = Client(scheduler)
     else:
-        cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+        # Workers start with SIGINT ignored (kept across exec): Ctrl-C in a terminal reaches
+        # the whole process group, and it is this process that stops the sweep cleanly.
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1,
+                                   processes=True, dashboard_address=None,
+                                   silence_logs=logging.ERROR)
+        finally:
+            signal.signal(signal.SIGINT, old)
         client = Client(cluster)
     futures = {}
     try:
