@@ -38,13 +38,20 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--iterations", type=int, metavar="K",
                         help=f"iteration budget per leg (default {DEFAULT_ITERATIONS})")
     parser.add_argument("--time-limit", type=float, metavar="S", help="wall-time budget per leg")
-    parser.add_argument("--v-max", type=float, metavar="V", help="speed limit, m/s")
-    parser.add_argument("--a-max", type=float, metavar="A", help="acceleration limit, m/s^2")
+    from experiments.flight import FlightSettings
+
+    d = FlightSettings()
+    parser.add_argument("--v-max", type=float, metavar="V",
+                        help=f"speed limit, m/s (default {d.v_max:g})")
+    parser.add_argument("--a-max", type=float, metavar="A",
+                        help=f"acceleration limit incl. centripetal, m/s^2 (default {d.a_max:g})")
     parser.add_argument("--scaling", choices=("optimal", "gain"),
                         help="time-scaling: time-optimal under the limits, or the seed's gain")
     parser.add_argument("--gain", type=float, help="path speed of --scaling gain, m/s")
-    parser.add_argument("--ctrl-freq", type=int, metavar="HZ", help="control (setpoint) rate")
-    parser.add_argument("--pyb-freq", type=int, metavar="HZ", help="physics rate")
+    parser.add_argument("--ctrl-freq", type=int, metavar="HZ",
+                        help=f"control (setpoint) rate (default {d.ctrl_freq})")
+    parser.add_argument("--pyb-freq", type=int, metavar="HZ",
+                        help=f"physics rate (default {d.pyb_freq})")
     parser.add_argument("--config", metavar="FILE",
                         help="TOML with [planner] name + parameters, [plan] seed/iterations/"
                         "time_limit/approach, [flight] settings")

@@ -37,8 +37,8 @@ ABORT_OUTSIDE = 0.5  # metres beyond the arena: gone
 
 @dataclass(frozen=True)
 class FlightSettings:
-    v_max: float = 2.0
-    a_max: float = 4.0
+    v_max: float = 4.0  # default limits: see experiments.bench_flight (half the fastest
+    a_max: float = 8.0  # acceleration that flies every shipped track; errors < 5 cm)
     max_spacing: float = 0.3
     scaling: str = "optimal"  # or "gain" (the seed's fixed time-scaling)
     gain: float = DEFAULT_GAIN
@@ -246,7 +246,8 @@ def _judge(rows, hi_pos, hi_t, contacts, left, failure, sched, saturated_steps, 
         landed=landed,
         left_arena=left,
         lap_time_s=lap,
-        flight_time_s=float(hi_t[-1]) if len(hi_t) else 0.0,
+        # from the takeoff command until the motors stop after landing (or the flight ended)
+        flight_time_s=min(float(hi_t[-1]), sched.phase("land").end) if len(hi_t) else 0.0,
         planned_duration_s=traj.duration,
         planned_lap_s=traj.lap_duration,
         max_tracking_error_m=float(tracking.error.max()) if len(tracking) else float("nan"),
