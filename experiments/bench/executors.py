@@ -55,7 +55,8 @@ def run_local(specs: list[RunSpec], on_done: OnDone, workers: int, work_dir: str
 def run_dask(specs: list[RunSpec], on_done: OnDone, workers: int,
              scheduler: str | None = None) -> None:
     """The same runs on dask.distributed: a LocalCluster of `workers` single-threaded worker
-    processes, or the cluster at `scheduler`. Each task runs its run in a subprocess."""
+    processes, or the cluster at `scheduler`. Each task runs its run in a process of its own."""
+    import dask
     from dask.distributed import Client, LocalCluster, as_completed
 
     cluster = None
@@ -64,11 +65,13 @@ def run_dask(specs: list[RunSpec], on_done: OnDone, workers: int,
     else:
         # Workers start with SIGINT ignored (kept across exec): Ctrl-C in a terminal reaches
         # the whole process group, and it is this process that stops the sweep cleanly.
+        # Non-daemonic workers may have children: each keeps a forkserver for its runs.
         old = signal.signal(signal.SIGINT, signal.SIG_IGN)
         try:
-            cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1,
-                                   processes=True, dashboard_address=None,
-                                   silence_logs=logging.ERROR)
+            with dask.config.set({"distributed.worker.daemon": False}):
+                cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1,
+                                       processes=True, dashboard_address=None,
+                                       silence_logs=logging.ERROR)
         finally:
             signal.signal(signal.SIGINT, old)
         client = Client(cluster)

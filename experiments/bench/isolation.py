@@ -233,18 +233,22 @@ def run_in_subprocess(spec: RunSpec, work_dir: str | None = None, log_path: str 
 
 
 def dask_task(spec_dict: dict) -> dict:
-    """What a Dask worker runs: the run in its own subprocess, so a segfault kills only that.
-    The run's output comes back with the record, as the worker's disk may be far away."""
+    """What a Dask worker runs: the run in a process of its own, so a segfault kills only that.
+    A forkserver of the worker's own when the worker may have children (our LocalCluster
+    starts non-daemonic workers), else a fresh interpreter. The run's output comes back with
+    the record, as the worker's disk may be far away."""
     spec = RunSpec.from_dict(spec_dict)
     work_dir = tempfile.mkdtemp(prefix="gateplan-dask-")
     log_path = os.path.join(work_dir, f"{spec.run_id}.log")
     try:
-        record = run_in_subprocess(spec, work_dir, log_path)
+        if mp.current_process().daemon:
+            record = run_in_subprocess(spec, work_dir, log_path)
+        else:
+            record = run_in_forkserver(spec, work_dir, log_path, LiveProcesses())
         log = Path(log_path)
         record["log"] = log.read_text("utf-8", "replace")[-20000:] if log.exists() else ""
         return record
     finally:
-        if os.path.exists(log_path):
-            os.unlink(log_path)
-        if not os.listdir(work_dir):
-            os.rmdir(work_dir)
+        for p in Path(work_dir).iterdir():
+            p.unlink()
+        os.rmdir(work_dir)
