@@ -52,6 +52,8 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"control (setpoint) rate (default {d.ctrl_freq})")
     parser.add_argument("--pyb-freq", type=int, metavar="HZ",
                         help=f"physics rate (default {d.pyb_freq})")
+    parser.add_argument("--simplify", action="store_true",
+                        help="shorten the planned path before the spline (off: raw planner path)")
     parser.add_argument("--config", metavar="FILE",
                         help="TOML with [planner] name + parameters, [plan] seed/iterations/"
                         "time_limit/approach, [flight] settings")
@@ -152,7 +154,8 @@ def plan_for(track, args: argparse.Namespace):
 
     planner, params, seed, budget, approach, settings = run_options(args)
     world = World.from_track(track)
-    plan = plan_race(track, planner, params, seed, budget, world=world, approach=approach)
+    plan = plan_race(track, planner, params, seed, budget, world=world, approach=approach,
+                     simplify=bool(getattr(args, "simplify", False)))
     return plan, world, settings
 
 
