@@ -164,3 +164,32 @@ def test_video_is_written_headless(track, empty, tmp_path):
 
     with Image.open(out) as im:
         assert im.size == (96, 72) and im.n_frames >= 5
+
+
+def test_same_inputs_fly_the_same(track, empty):
+    wp = np.array([track.takeoff_point, track.takeoff_point + [0.8, 0.3, 0.0]])
+    traj = fit_trajectory(wp, [], empty, v_max=1.5, a_max=3.0)
+    s = FlightSettings(takeoff_duration=0.8, hover_s=0.1, hold_s=0.1, land_duration=0.8)
+    a, b = fly_trajectory(traj, track, s), fly_trajectory(traj, track, s)
+    assert a.states.equals(b.states)
+    assert flight_to_dict(a) == flight_to_dict(b)
+
+
+def test_schedule_mirrors_the_course_commands(track, empty):
+    from experiments.flight.schedule import Schedule
+
+    wp = np.array([track.takeoff_point, track.takeoff_point + [1.0, 0.0, 0.0]])
+    traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
+    start = np.asarray(track.start_pos, dtype=float)
+    sched = Schedule(start, traj, takeoff_duration=2.0, hover=0.5, hold=0.5, land_height=0.03,
+                     land_duration=2.0, off=0.5)
+    assert [p.name for p in sched.phases] == ["takeoff", "hover", "track", "hold", "land", "off"]
+    name, (pos, vel, _, _) = sched.reference(0.0)
+    assert name == "takeoff" and np.allclose(pos, start) and np.allclose(vel, 0)
+    name, (pos, vel, _, _) = sched.reference(2.0)
+    assert name == "hover" and np.allclose(pos, traj.start) and np.allclose(vel, 0)
+    t_track = sched.phase("track").start
+    name, (pos, _, _, _) = sched.reference(t_track + 0.5 * traj.duration)
+    assert name == "track" and np.allclose(pos, traj.evaluate(0.5 * traj.duration).pos)
+    name, (pos, _, _, _) = sched.reference(sched.phase("land").end - 1e-9)
+    assert name == "land" and pos[2] == pytest.approx(0.03, abs=1e-6)
