@@ -23,7 +23,7 @@ from experiments.tracks.fields import boolean, check_keys, string
 
 BENCH_KEYS = {
     "name", "tracks", "seeds", "iterations", "time_limit", "fly", "plugins", "run_timeout",
-    "approach", "simplify",
+    "approach", "simplify", "dims",
 }
 TOP_KEYS = {"bench", "planners", "flight"}
 PLANNER_KEYS = {"label", "name"}
@@ -71,6 +71,7 @@ class BenchConfig:
     run_timeout: float = DEFAULT_RUN_TIMEOUT
     approach: float = 0.3
     simplify: bool = False
+    dims: int = 3
     text: str = field(default="", repr=False)
 
 
@@ -328,6 +329,9 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
     run_timeout = positive_number(p, b, "run_timeout", DEFAULT_RUN_TIMEOUT)
     approach = positive_number(p, b, "approach", 0.3)
     simplify = boolean(p, b, "simplify", "bench", False)
+    dims = b.get("dims", 3)
+    if dims not in (2, 3) or isinstance(dims, bool):
+        p.add("bench.dims", f"expected 2 (plan in x, y at the gates' height) or 3, got {dims!r}")
     planners = read_planners(p, data.get("planners"))
     flight = read_flight(p, data.get("flight"), fly)
     p.raise_if_any()
@@ -347,5 +351,5 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
         iterations=iterations, time_limit=time_limit, fly=fly, planners=tuple(planners),
         flight=tuple(sorted(flight.items())), plugins=plugins,
         run_timeout=run_timeout or DEFAULT_RUN_TIMEOUT, approach=approach or 0.3,
-        simplify=simplify, text=text,
+        simplify=simplify, dims=dims if dims in (2, 3) else 3, text=text,
     )

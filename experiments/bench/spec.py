@@ -33,6 +33,7 @@ class RunSpec:
     flight: tuple[tuple[str, Any], ...] = ()
     approach: float = 0.3
     simplify: bool = False
+    dims: int = 3
     plugins: tuple[str, ...] = ()
     timeout: float = 300.0
 
@@ -88,7 +89,7 @@ def enumerate_runs(config: BenchConfig, timeout: float | None = None) -> list[Ru
                     label=pc.label, planner=pc.name, params=pc.params, seed=seed,
                     iterations=config.iterations, time_limit=config.time_limit, fly=config.fly,
                     flight=config.flight, approach=config.approach, simplify=config.simplify,
-                    plugins=config.plugins,
+                    dims=config.dims, plugins=config.plugins,
                     timeout=float(timeout if timeout is not None else config.run_timeout),
                 ))
     ids = [r.run_id for r in runs]

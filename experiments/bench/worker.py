@@ -129,7 +129,7 @@ def execute_run(spec: RunSpec) -> dict:
     world = World.from_track(track)
     budget = Budget(iterations=spec.iterations, time_limit=spec.time_limit)
     plan = plan_race(track, spec.planner, dict(spec.params), spec.seed, budget, world=world,
-                     approach=spec.approach, simplify=spec.simplify)
+                     approach=spec.approach, simplify=spec.simplify, dims=spec.dims)
     legs, progress = leg_rows(spec, plan)
     solved = [r.solved for r in plan.results]
     row = base_row(spec)

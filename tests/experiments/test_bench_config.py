@@ -91,6 +91,9 @@ def test_shipped_configs_read():
     (lambda t: t.replace("iterations = 50", "iterations = 2.5"), "bench.iterations"),
     (lambda t: t.replace('label = "star"', 'label = "ompl-rrtconnect"'), "planners[1].label"),
     (lambda t: t + '\n[flight]\nwarp = 9\n', "flight.warp"),
+    (lambda t: t.replace("iterations = 50", "iterations = 50\ndims = 4"), "bench.dims"),
+    (lambda t: t.replace("iterations = 50", "iterations = 50\nrun_timeout = -1"),
+     "bench.run_timeout"),
     (lambda t: t.replace("iterations = 50", 'iterations = 50\nplugins = ["no_such_mod"]'),
      "bench.plugins"),
 ])

@@ -133,3 +133,11 @@ def test_a_second_sweep_into_the_same_folder_needs_resume(sweep, capsys):
     assert "already holds results" in err and "--resume" in err
     assert main(["bench", str(cfg), "--out", str(sweep), "--resume", "--no-progress"]) == 0
     assert len(pd.read_parquet(sweep / "runs.parquet")) == len(PLANNERS) * len(SEEDS)
+
+
+def test_resume_refuses_a_changed_config(sweep, capsys):
+    cfg = Path(sweep).parent / "changed.toml"
+    cfg.write_text(config_text().replace(f"iterations = {ITER}", f"iterations = {ITER + 1}"))
+    assert main(["bench", str(cfg), "--out", str(sweep), "--resume", "--no-progress"]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith(f"gateplan bench: {cfg}: differs from the config the sweep in")
