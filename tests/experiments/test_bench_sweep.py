@@ -141,3 +141,22 @@ def test_resume_refuses_a_changed_config(sweep, capsys):
     assert main(["bench", str(cfg), "--out", str(sweep), "--resume", "--no-progress"]) == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
     assert line.startswith(f"gateplan bench: {cfg}: differs from the config the sweep in")
+
+
+def test_rows_match_gateplan_plan(sweep, tmp_path):
+    pytest.importorskip("experiments.commands.plan", reason="`gateplan plan` not built yet")
+    runs = pd.read_parquet(sweep / "runs.parquet")
+    legs = pd.read_parquet(sweep / "legs.parquet")
+    for seed in SEEDS:
+        out = tmp_path / f"plan{seed}.json"
+        rc = main(["plan", TRACK, "--planner", "ompl-rrtconnect", "--seed", str(seed),
+                   "--iterations", str(ITER), "--out", str(out)])
+        assert rc == 0
+        data = json.loads(out.read_text())
+        row = runs[(runs["label"] == "ompl-rrtconnect") & (runs["seed"] == seed)].iloc[0]
+        assert row["length"] == pytest.approx(data["length"], rel=1e-12)
+        assert json.loads(row["waypoints"]) == data["waypoints"]
+        rl = legs[legs["run_id"] == row["run_id"]].sort_values("leg")
+        assert [json.loads(w) for w in rl["waypoints"]] == [leg["waypoints"]
+                                                           for leg in data["legs"]]
+        assert list(rl["iterations"]) == [leg["iterations"] for leg in data["legs"]]
