@@ -37,7 +37,8 @@ def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
         n = len(g)
         solved = g["solved"].fillna(False).astype(bool)
         row = {
-            "track": track, "planner": label, "name": g["planner"].iloc[0], "runs": n,
+            "track": track, "planner": label, "name": g["planner"].iloc[0],
+            "params": _params_text(g["params"].iloc[0]), "runs": n,
             "crashed": int((g["status"] != "ok").sum()),
             "solved %": 100.0 * solved.mean() if n else math.nan,
             "first solution s": _fmt_q(_q(g["first_solution_s"])),
@@ -52,6 +53,26 @@ def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
             row["min clearance m"] = _fmt_q(_q(g["min_clearance_m"]))
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _params_text(raw) -> str:
+    params = json.loads(raw) if isinstance(raw, str) and raw else {}
+    return ", ".join(f"{k}={v}" for k, v in sorted(params.items())) or "defaults"
+
+
+def budget_text(runs: pd.DataFrame) -> str:
+    if runs.empty:
+        return ""
+    r = runs.iloc[0]
+    parts = []
+    if pd.notna(r["iterations_budget"]):
+        parts.append(f"{int(r['iterations_budget'])} iterations")
+    if pd.notna(r["time_limit_budget"]):
+        parts.append(f"{float(r['time_limit_budget']):g} s")
+    seeds = sorted(set(int(s) for s in runs["seed"]))
+    first = " (whichever ends first)" if len(parts) > 1 else ""
+    return (f"Budget per leg: {' and '.join(parts)}{first}; seeds {seeds}; "
+            f"flown: {'yes' if bool(r['fly']) else 'no'}.")
 
 
 def failures_table(runs: pd.DataFrame) -> pd.DataFrame:
@@ -334,6 +355,7 @@ def build_report(out_dir: str | Path) -> Path:
              "path exists (sum over legs of each leg's time to its first path).")
     db_note = ("The OMPL benchmark database `ompl.db` (logs in `ompl/`) opens in Planner Arena "
                "(plannerarena.org).")
+    intro = f"{intro} {budget_text(runs)}"
     md = [f"# {title}", "", intro, "", db_note, ""]
     body = [f"<h1>{html.escape(title)}</h1>", f"<p>{html.escape(intro)}</p>",
             f"<p>{html.escape(db_note)}</p>"]

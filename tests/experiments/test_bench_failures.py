@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sqlite3
 import subprocess
 import sys
 import time
@@ -49,6 +50,12 @@ def test_crash_hang_and_exception_become_failed_rows(tmp_path):
     legs = pd.read_parquet(out / "legs.parquet")
     assert set(legs["run_id"]) == set(ok.index)  # failed runs have no leg rows
     assert "test-abort__seed0" in (out / "report.md").read_text()
+    con = sqlite3.connect(out / "ompl.db")  # crashed runs stay in Planner Arena's solved %
+    rows = con.execute("SELECT p.name, r.solved, r.crashed FROM runs r JOIN plannerConfigs p "
+                       "ON r.plannerid = p.id JOIN experiments e ON r.experimentid = e.id "
+                       "WHERE e.name LIKE '%.leg0.%'").fetchall()
+    assert sorted(rows) == sorted([("ompl-rrtconnect", 1, 0)] * 2 + [("test-raise", 0, 1)] * 2
+                                  + [("test-abort", 0, 1)] * 2 + [("test-hang", 0, 1)] * 2)
 
 
 def test_interrupted_sweep_resumes_with_every_run_exactly_once(tmp_path):
