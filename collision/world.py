@@ -32,6 +32,7 @@ _CHUNK = 32768  # segments per batch step: keeps temporaries in cache
 _BATCH_CELL = 0.1  # m, grid cell of the batch path's summed-area table
 _SCALAR_CELL = 0.25  # m, grid cell of the scalar path's part lists
 _RANGE_CACHE = 200_000  # cell ranges remembered by the scalar path
+_MAX_VOXELS = 2**18  # cells in the batch path's summed-volume table (1 MB as int32)
 
 
 def _grown(part: Part, grow: float) -> Part:
@@ -70,6 +71,28 @@ class _Grid:
         i = min(max(math.floor((x - self.x0) * self.inv), 0), self.nx - 1)
         j = min(max(math.floor((y - self.y0) * self.inv), 0), self.ny - 1)
         return i, j
+
+
+@dataclass(frozen=True)
+class _Voxels:
+    """A uniform 3D grid; `cells` maps coordinates to clipped cell indices (monotone)."""
+
+    origin: tuple[float, float, float]
+    inv: float
+    n: tuple[int, int, int]
+
+    @classmethod
+    def covering(cls, lo: np.ndarray, hi: np.ndarray, cell: float) -> _Voxels:
+        # coarser cells for a large arena, so the table stays small (<= ~_MAX_VOXELS cells)
+        extent = np.maximum(np.asarray(hi, float) - np.asarray(lo, float), cell)
+        cell = max(cell, float(np.prod(extent) / _MAX_VOXELS) ** (1.0 / 3.0))
+        n = tuple(max(1, math.ceil((hi[k] - lo[k]) / cell) + 1) for k in range(3))
+        return cls(tuple(float(v) for v in lo), 1.0 / cell, n)
+
+    def cells(self, x: np.ndarray, axis: int) -> np.ndarray:
+        # clip, then truncate (= floor on values >= 0): the same function for parts and segments
+        v = (x - self.origin[axis]) * self.inv
+        return np.clip(v, 0, self.n[axis] - 1).astype(np.intp)
 
 
 @dataclass
@@ -120,16 +143,17 @@ class World:
         self._aabb_hi = np.array([p.aabb()[1] for p in ordered], dtype=float).reshape(-1, 3) + _PAD
         lo = np.minimum(self.arena_low, self._aabb_lo.min(axis=0, initial=np.inf))
         hi = np.maximum(self.arena_high, self._aabb_hi.max(axis=0, initial=-np.inf))
-        # batch: summed-area table of "some part's box touches this cell"
-        g = _Grid.covering(lo, hi, _BATCH_CELL)
-        occupied = np.zeros((g.nx, g.ny), dtype=np.int64)
-        i0, j0 = g.cells(self._aabb_lo[:, 0], self._aabb_lo[:, 1])
-        i1, j1 = g.cells(self._aabb_hi[:, 0], self._aabb_hi[:, 1])
-        for a, b, c, d in zip(i0, i1, j0, j1, strict=True):
-            occupied[a : b + 1, c : d + 1] = 1
-        table = np.zeros((g.nx + 1, g.ny + 1), dtype=np.int64)
-        table[1:, 1:] = occupied.cumsum(axis=0).cumsum(axis=1)
-        self._grid, self._table = g, table.ravel()
+        # batch: summed-volume table of "some part's box touches this cell"
+        self._vox = _Voxels.covering(lo, hi, _BATCH_CELL)
+        v = self._vox
+        occupied = np.zeros(v.n, dtype=np.int32)
+        c0 = [v.cells(self._aabb_lo[:, k], k) for k in range(3)]
+        c1 = [v.cells(self._aabb_hi[:, k], k) for k in range(3)]
+        for a, b, c, d, e, f in zip(c0[0], c1[0], c0[1], c1[1], c0[2], c1[2], strict=True):
+            occupied[a : b + 1, c : d + 1, e : f + 1] = 1
+        table = np.zeros(tuple(n + 1 for n in v.n), dtype=np.int32)
+        table[1:, 1:, 1:] = occupied.cumsum(axis=0).cumsum(axis=1).cumsum(axis=2)
+        self._table = table.ravel()
         # structure of arrays, one contiguous column per component, for cheap gathers
         self._lo_cols = tuple(np.ascontiguousarray(self._aabb_lo[:, k]) for k in range(3))
         self._hi_cols = tuple(np.ascontiguousarray(self._aabb_hi[:, k]) for k in range(3))
@@ -152,21 +176,22 @@ class World:
         self._scalar_cells = (s.x0, s.y0, s.inv, s.nx - 1, s.ny - 1)
         self._arena = tuple(float(v) for v in (*self.arena_low, *self.arena_high))
 
-    def _near(self, lo_x, lo_y, hi_x, hi_y) -> np.ndarray:
-        """(N,) bool: the segments' xy boxes meet some occupied cell (O(1) per segment)."""
-        g = self._grid
-        w = g.ny + 1
+    def _near(self, slo: tuple, shi: tuple) -> np.ndarray:
+        """(N,) bool: the segments' boxes meet some occupied voxel (O(1) per segment)."""
+        v = self._vox
         t = self._table
-        # clip, then truncate: for values >= 0 that is floor, the same cell `_Grid.cells` gives
-        i0 = np.clip((lo_x - g.x0) * g.inv, 0, g.nx - 1).astype(np.intp)
-        i1 = np.clip((hi_x - g.x0) * g.inv, 0, g.nx - 1).astype(np.intp)
-        j0 = np.clip((lo_y - g.y0) * g.inv, 0, g.ny - 1).astype(np.intp)
-        j1 = np.clip((hi_y - g.y0) * g.inv, 0, g.ny - 1).astype(np.intp)
-        i0 *= w
-        i1 += 1
-        i1 *= w
-        j1 += 1
-        return t[i1 + j1] - t[i0 + j1] - t[i1 + j0] + t[i0 + j0] > 0
+        sy = v.n[2] + 1
+        sx = (v.n[1] + 1) * sy
+        i0, j0, k0 = (v.cells(slo[k], k) for k in range(3))
+        i1, j1, k1 = (v.cells(shi[k], k) + 1 for k in range(3))
+        i0 *= sx
+        i1 *= sx
+        j0 *= sy
+        j1 *= sy
+        a, b, c, d = i1 + j1, i0 + j1, i1 + j0, i0 + j0
+        count = t[a + k1] - t[b + k1] - t[c + k1] - t[a + k0]
+        count += t[d + k1] + t[b + k0] + t[c + k0] - t[d + k0]
+        return count > 0
 
     def _pairs(self, p0: np.ndarray, p1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(rows, parts, hit): pairs that survive the broad phase, with the exact answer."""
@@ -177,7 +202,7 @@ class World:
         b = tuple(np.ascontiguousarray(p1[:, k]) for k in range(3))
         slo = tuple(np.minimum(a[k], b[k]) for k in range(3))
         shi = tuple(np.maximum(a[k], b[k]) for k in range(3))
-        rows = np.flatnonzero(self._near(slo[0], slo[1], shi[0], shi[1]))
+        rows = np.flatnonzero(self._near(slo, shi))
         if len(rows) == 0:
             return e, e, np.zeros(0, dtype=bool)
         lo, hi = self._lo_cols, self._hi_cols
