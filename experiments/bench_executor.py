@@ -82,6 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--iterations", type=int, default=600, help="per leg (default 600)")
     ap.add_argument("--planners", default="ompl-rrtstar,biased-rrtstar")
     ap.add_argument("--repeats", type=int, default=5, help="empty-process repeats")
+    ap.add_argument("--rounds", type=int, default=2, help="alternating 1/2-worker rounds")
     args = ap.parse_args(argv)
     runs = specs(args.runs, args.iterations, args.planners.split(","), 600.0)
     work = tempfile.mkdtemp(prefix="gateplan-bench-executor-")
@@ -111,13 +112,23 @@ def main(argv: list[str] | None = None) -> int:
                     ("real run overhead, fresh interpreter", statistics.median(sub_over))]:
         print(f"  {name:<37} {v:8.3f}   {v / run_s:8.3f}x")
 
-    rate1, f1, cores1 = sweep_rate(runs, 1, work)
-    rate2, f2, cores2 = sweep_rate(runs, 2, work)
-    print("\nlocal executor (forkserver)   runs/min   failed   cores the runs got")
-    print(f"  1 worker                    {rate1:8.1f}   {f1:6d}   {cores1:6.2f}")
-    print(f"  2 workers                   {rate2:8.1f}   {f2:6d}   {cores2:6.2f}")
-    print(f"  speed-up 2 vs 1 workers     {rate2 / rate1:8.2f}x  (target >= 1.7x); "
-          f"cores ratio {cores2 / cores1:.2f}x")
+    results = {1: [], 2: []}
+    for _ in range(args.rounds):  # alternate, so a change in the machine's load hits both
+        for w in (1, 2):
+            results[w].append(sweep_rate(runs, w, work))
+    print(f"\nlocal executor (forkserver), {args.rounds} alternating rounds"
+          "   runs/min   failed   cores the runs got")
+    agg = {}
+    for w in (1, 2):
+        rate = statistics.median(r[0] for r in results[w])
+        failed = sum(r[1] for r in results[w])
+        cores = statistics.median(r[2] for r in results[w])
+        agg[w] = (rate, cores)
+        name = f"{w} worker" + ("s" if w > 1 else "")
+        print(f"  {name:<48}{rate:8.1f}   {failed:6d}   {cores:6.2f}")
+    speed, cores = agg[2][0] / agg[1][0], agg[2][1] / agg[1][1]
+    print(f"  speed-up 2 vs 1 workers: {speed:.2f}x (target >= 1.7x); the runs got {cores:.2f}x "
+          f"the CPU; speed-up per CPU obtained {speed / cores:.2f}")
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     return 0
 
