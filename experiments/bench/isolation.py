@@ -17,6 +17,7 @@ import ctypes
 import json
 import multiprocessing as mp
 import os
+import resource
 import signal
 import subprocess
 import sys
@@ -53,6 +54,10 @@ def child_setup(log_path: str | None) -> None:
     """In the run's own process: the parent handles Ctrl-C; output goes to the run's log."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     set_parent_death_signal()
+    try:  # a crashing planner is data, not a core file in the user's folder
+        resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+    except (ValueError, OSError):
+        pass
     if os.getppid() == 1:  # the parent died before we asked to follow it
         os._exit(1)
     if log_path:
