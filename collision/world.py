@@ -90,9 +90,10 @@ class _Voxels:
         return cls(tuple(float(v) for v in lo), 1.0 / cell, n)
 
     def cells(self, x: np.ndarray, axis: int) -> np.ndarray:
-        # clip, then truncate (= floor on values >= 0): the same function for parts and segments
+        # clip, then truncate (= floor on values >= 0): the same function for parts and
+        # segments; fmax/fmin send NaN to cell 0 (NaN segments are outside the arena anyway)
         v = (x - self.origin[axis]) * self.inv
-        return np.clip(v, 0, self.n[axis] - 1).astype(np.intp)
+        return np.fmin(np.fmax(v, 0.0), self.n[axis] - 1).astype(np.intp)
 
 
 @dataclass
@@ -193,18 +194,29 @@ class World:
         count += t[d + k1] + t[b + k0] + t[c + k0] - t[d + k0]
         return count > 0
 
-    def _pairs(self, p0: np.ndarray, p1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(rows, parts, hit): pairs that survive the broad phase, with the exact answer."""
+    def _pairs(self, p0: np.ndarray, p1: np.ndarray, arena: bool = False) -> tuple:
+        """(rows, parts, hit, outside): pairs that survive the broad phase with the exact answer;
+        with `arena`, segments with an endpoint outside the arena are flagged and skipped."""
         e = np.zeros(0, dtype=np.intp)
-        if len(self._aabb_lo) == 0 or len(p0) == 0:
-            return e, e, np.zeros(0, dtype=bool)
         a = tuple(np.ascontiguousarray(p0[:, k]) for k in range(3))
         b = tuple(np.ascontiguousarray(p1[:, k]) for k in range(3))
         slo = tuple(np.minimum(a[k], b[k]) for k in range(3))
         shi = tuple(np.maximum(a[k], b[k]) for k in range(3))
-        rows = np.flatnonzero(self._near(slo, shi))
+        outside = None
+        if arena:
+            lo_a, hi_a = self.arena_low, self.arena_high
+            inside = (slo[0] >= lo_a[0]) & (shi[0] <= hi_a[0])
+            inside &= (slo[1] >= lo_a[1]) & (shi[1] <= hi_a[1])
+            inside &= (slo[2] >= lo_a[2]) & (shi[2] <= hi_a[2])
+            outside = ~inside  # NaN coordinates count as outside, as in the scalar path
+        if len(self._aabb_lo) == 0 or len(p0) == 0:
+            return e, e, np.zeros(0, dtype=bool), outside
+        near = self._near(slo, shi)
+        if arena:
+            near &= inside
+        rows = np.flatnonzero(near)
         if len(rows) == 0:
-            return e, e, np.zeros(0, dtype=bool)
+            return e, e, np.zeros(0, dtype=bool), outside
         lo, hi = self._lo_cols, self._hi_cols
         overlap = None
         for k in range(3):
@@ -233,7 +245,7 @@ class World:
                 tuple(c[rc] for c in a), tuple(c[rc] for c in b),
                 *(c[kc] for c in self._cyl_cols),
             )
-        return r, k, hit
+        return r, k, hit, outside
 
     # ---- batch path -------------------------------------------------------------------------
     def _outside_arena(self, p: np.ndarray) -> np.ndarray:
@@ -254,7 +266,7 @@ class World:
         p0, p1 = self._as_segments(p0, p1)
         out = np.zeros((len(p0), len(self.parts)), dtype=bool)
         for s in range(0, len(p0), _CHUNK):
-            rows, k, hit = self._pairs(p0[s : s + _CHUNK], p1[s : s + _CHUNK])
+            rows, k, hit, _ = self._pairs(p0[s : s + _CHUNK], p1[s : s + _CHUNK])
             out[s + rows[hit], k[hit]] = True
         return out
 
@@ -264,11 +276,8 @@ class World:
         self.segment_checks += len(p0)
         out = np.empty(len(p0), dtype=bool)
         for s in range(0, len(p0), _CHUNK):
-            a, b = p0[s : s + _CHUNK], p1[s : s + _CHUNK]
-            res = self._outside_arena(a) | self._outside_arena(b)
-            inside = np.flatnonzero(~res)
-            rows, _, hit = self._pairs(a[inside], b[inside])
-            res[inside[rows[hit]]] = True
+            rows, _, hit, res = self._pairs(p0[s : s + _CHUNK], p1[s : s + _CHUNK], arena=True)
+            res[rows[hit]] = True
             out[s : s + _CHUNK] = res
         return out
 
