@@ -119,7 +119,7 @@ class FclWorld:
         return [p.name for p in self.boxes] + [p.name for p in self.cylinders]
 
     def _outside_arena(self, p: np.ndarray) -> np.ndarray:
-        return np.any(p < self.arena_low, axis=1) | np.any(p > self.arena_high, axis=1)
+        return ~np.all((p >= self.arena_low) & (p <= self.arena_high), axis=1)  # NaN: outside
 
     def _candidates(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
         """(N, P) bool: the segment passes within a part's (padded) bounding sphere."""

@@ -249,11 +249,7 @@ class World:
 
     # ---- batch path -------------------------------------------------------------------------
     def _outside_arena(self, p: np.ndarray) -> np.ndarray:
-        lo, hi = self.arena_low, self.arena_high
-        out = (p[:, 0] < lo[0]) | (p[:, 0] > hi[0])
-        out |= (p[:, 1] < lo[1]) | (p[:, 1] > hi[1])
-        out |= (p[:, 2] < lo[2]) | (p[:, 2] > hi[2])
-        return out
+        return ~np.all((p >= self.arena_low) & (p <= self.arena_high), axis=1)  # NaN: outside
 
     @staticmethod
     def _as_segments(p0, p1) -> tuple[np.ndarray, np.ndarray]:

@@ -149,15 +149,29 @@ def time_ompl(track: Track, n: int, max_length: float, seed: int, iterations: in
         count[0] += 1
         return count[0] > iterations
 
+    # time spent inside the analytic check during the run: wrap the world's scalar method
+    inside = [0.0]
+    exact = world.segment_collides
+
+    def timed(a, b) -> bool:
+        t = time.perf_counter()
+        hit = exact(a, b)
+        inside[0] += time.perf_counter() - t
+        return hit
+
+    world.segment_collides = timed
     motions0, states0 = sp.validator.calls, sp.checker.calls
     t0 = time.perf_counter()
     planner.solve(ob.PlannerTerminationCondition(stop))
     solve_s = time.perf_counter() - t0
+    del world.segment_collides
     motions, states = sp.validator.calls - motions0, sp.checker.calls - states0
+    calls = max(1, motions + states)
     lines.append(
-        f"  RRT* ({iterations} iterations, takeoff -> goal): {solve_s:.3f} s, "
-        f"{motions} checkMotion + {states} isValid calls from C++: "
-        f"<= {1e6 * solve_s / max(1, motions + states):.2f} us per call, planner included"
+        f"  RRT* ({iterations} iterations, takeoff -> goal): {solve_s:.3f} s for {motions} "
+        f"checkMotion + {states} isValid calls from C++; the analytic check took "
+        f"{1e6 * inside[0] / calls:.2f} us per call ({100 * inside[0] / solve_s:.0f}% of the run), "
+        f"whole run / calls = {1e6 * solve_s / calls:.2f} us"
     )
     return lines
 
@@ -186,7 +200,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-length", type=float, default=0.5, help="short segments' length")
     parser.add_argument("--iterations", type=int, default=3000, help="RRT* iterations")
     parser.add_argument("--repeats", type=int, default=3, help="timing repeats (best kept)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=1, help="random seed (OMPL needs >= 1)")
 
 
 def run(args: argparse.Namespace) -> int:

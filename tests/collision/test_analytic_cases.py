@@ -102,3 +102,11 @@ def test_fcl_handles_a_flat_box_without_hanging() -> None:
     world, fw = World.from_parts([plate], ARENA), FclWorld.from_parts([plate], ARENA)
     for p0, p1 in [((-2, 0, 1), (2, 0, 1)), ((-2, 0, 1.5), (2, 0, 1.5)), ((0, 0, 0), (0, 0, 2))]:
         assert fw.segment_collides(p0, p1) == world.segment_collides(p0, p1)
+
+
+def test_nan_coordinates_collide_on_every_path(worlds) -> None:
+    world, fw = worlds
+    bad, good = np.array([[np.nan, 0.0, 1.0]]), np.array([[0.0, 30.0, 1.0]])
+    assert world.segments_collide(bad, good)[0] and world.segment_collides(bad[0], good[0])
+    assert fw.segments_collide(bad, good)[0]
+    assert not world.segments_hit_parts(bad, good).any()

@@ -1,0 +1,16 @@
+"""The collision benchmark runs end to end on tiny sizes and reports every path (no timing
+is asserted: only that each checker was measured and OMPL really called our validator)."""
+
+from __future__ import annotations
+
+from experiments.bench_collision import main
+
+
+def test_bench_reports_every_path(capsys) -> None:
+    argv = ["-n", "300", "--n-fcl", "40", "--n-scalar", "60", "--iterations", "40",
+            "--repeats", "1"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    for label in ("analytic batch", "analytic scalar", "FclWorld", "si.checkMotion", "RRT*"):
+        assert label in out, label
+    assert "16 poles" in out and "x    1.0 FclWorld" in out
