@@ -218,12 +218,12 @@ class World:
         if len(rows) == 0:
             return e, e, np.zeros(0, dtype=bool), outside
         lo, hi = self._lo_cols, self._hi_cols
-        overlap = None
-        for k in range(3):
-            sl, sh = slo[k][rows, None], shi[k][rows, None]
-            o = (sh >= lo[k]) & (sl <= hi[k])
-            overlap = o if overlap is None else overlap & o
-        r, k = np.nonzero(overlap)
+        # x and y boxes only (cheap comparisons on the (rows, parts) table); z is in the slabs
+        overlap = shi[0][rows, None] >= lo[0]
+        overlap &= slo[0][rows, None] <= hi[0]
+        overlap &= shi[1][rows, None] >= lo[1]
+        overlap &= slo[1][rows, None] <= hi[1]
+        r, k = np.divmod(np.flatnonzero(overlap), len(lo[0]))
         r = rows[r]
         # segment against the part's box (slabs): drops most pairs of long, diagonal segments
         a_r = tuple(c[r] for c in a)
