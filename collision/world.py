@@ -8,10 +8,12 @@ to label cases near a surface (grow = +eps and -eps bracket every surface, the g
 
 Broad phase (both paths): parts' bounding boxes, padded by 1e-9 m so rounding can never make the
 cull drop a pair the exact test would hit, are rasterised once onto a coarse xy grid. The batch
-path first asks a summed-area table of that grid whether a segment's xy box meets any part at
-all (O(1) per segment), then tests the remaining (segment, part) pairs' boxes and runs the exact
-tests only on the pairs that survive. The scalar path looks up the parts whose boxes meet the
-segment's cell range (cached per range) and tests only those. Culling only ever drops pairs
+path first asks a summed-area table of that grid (and the z range of all parts) whether a
+segment's box can meet any part at all (O(1) per segment), then compares the remaining
+segments' boxes with every part's in x and y, runs a slab test of each surviving segment
+against the part's box, and the exact tests only on the pairs that survive. The scalar path
+looks up the parts whose boxes meet the segment's cell range (cached per range) and tests only
+those. Culling only ever drops pairs
 whose boxes are disjoint, so answers are those of the exact tests alone.
 """
 
@@ -29,10 +31,10 @@ from collision.track import Arena, Track
 
 _PAD = 1e-9  # bounding-box padding (m): far above rounding, far below any part size
 _CHUNK = 32768  # segments per batch step: keeps temporaries in cache
-_BATCH_CELL = 0.1  # m, grid cell of the batch path's summed-area table
+_BATCH_CELL = 0.05  # m, grid cell of the batch path's summed-area table
 _SCALAR_CELL = 0.25  # m, grid cell of the scalar path's part lists
 _RANGE_CACHE = 200_000  # cell ranges remembered by the scalar path
-_MAX_VOXELS = 2**18  # cells in the batch path's summed-volume table (1 MB as int32)
+_MAX_CELLS = 2**18  # bounds the batch grid: its xy table stays <= ~1 MB as int32
 
 
 def _grown(part: Part, grow: float) -> Part:
@@ -75,7 +77,7 @@ class _Grid:
 
 @dataclass(frozen=True)
 class _Voxels:
-    """A uniform 3D grid; `cells` maps coordinates to clipped cell indices (monotone)."""
+    """A uniform grid; `cells` maps coordinates to clipped cell indices (monotone)."""
 
     origin: tuple[float, float, float]
     inv: float
@@ -83,9 +85,9 @@ class _Voxels:
 
     @classmethod
     def covering(cls, lo: np.ndarray, hi: np.ndarray, cell: float) -> _Voxels:
-        # coarser cells for a large arena, so the table stays small (<= ~_MAX_VOXELS cells)
+        # coarser cells for a large arena, so the xy table stays small (<= ~_MAX_CELLS cells)
         extent = np.maximum(np.asarray(hi, float) - np.asarray(lo, float), cell)
-        cell = max(cell, float(np.prod(extent) / _MAX_VOXELS) ** (1.0 / 3.0))
+        cell = max(cell, float(np.sqrt(extent[0] * extent[1] / _MAX_CELLS)))
         n = tuple(max(1, math.ceil((hi[k] - lo[k]) / cell) + 1) for k in range(3))
         return cls(tuple(float(v) for v in lo), 1.0 / cell, n)
 
@@ -144,17 +146,22 @@ class World:
         self._aabb_hi = np.array([p.aabb()[1] for p in ordered], dtype=float).reshape(-1, 3) + _PAD
         lo = np.minimum(self.arena_low, self._aabb_lo.min(axis=0, initial=np.inf))
         hi = np.maximum(self.arena_high, self._aabb_hi.max(axis=0, initial=-np.inf))
-        # batch: summed-volume table of "some part's box touches this cell"
+        # batch: summed-area table of "some part's box touches this xy cell", and the z range
+        # that holds every part
         self._vox = _Voxels.covering(lo, hi, _BATCH_CELL)
         v = self._vox
-        occupied = np.zeros(v.n, dtype=np.int32)
-        c0 = [v.cells(self._aabb_lo[:, k], k) for k in range(3)]
-        c1 = [v.cells(self._aabb_hi[:, k], k) for k in range(3)]
-        for a, b, c, d, e, f in zip(c0[0], c1[0], c0[1], c1[1], c0[2], c1[2], strict=True):
-            occupied[a : b + 1, c : d + 1, e : f + 1] = 1
-        table = np.zeros(tuple(n + 1 for n in v.n), dtype=np.int32)
-        table[1:, 1:, 1:] = occupied.cumsum(axis=0).cumsum(axis=1).cumsum(axis=2)
+        occupied = np.zeros(v.n[:2], dtype=np.int32)
+        c0 = [v.cells(self._aabb_lo[:, k], k) for k in range(2)]
+        c1 = [v.cells(self._aabb_hi[:, k], k) for k in range(2)]
+        for a, b, c, d in zip(c0[0], c1[0], c0[1], c1[1], strict=True):
+            occupied[a : b + 1, c : d + 1] = 1
+        table = np.zeros((v.n[0] + 1, v.n[1] + 1), dtype=np.int32)
+        table[1:, 1:] = occupied.cumsum(axis=0).cumsum(axis=1)
         self._table = table.ravel()
+        self._z_range = (
+            float(self._aabb_lo[:, 2].min(initial=np.inf)),
+            float(self._aabb_hi[:, 2].max(initial=-np.inf)),
+        )
         # structure of arrays, one contiguous column per component, for cheap gathers
         self._lo_cols = tuple(np.ascontiguousarray(self._aabb_lo[:, k]) for k in range(3))
         self._hi_cols = tuple(np.ascontiguousarray(self._aabb_hi[:, k]) for k in range(3))
@@ -178,21 +185,20 @@ class World:
         self._arena = tuple(float(v) for v in (*self.arena_low, *self.arena_high))
 
     def _near(self, slo: tuple, shi: tuple) -> np.ndarray:
-        """(N,) bool: the segments' boxes meet some occupied voxel (O(1) per segment)."""
+        """(N,) bool: the segments' boxes meet some occupied cell and the parts' z range."""
         v = self._vox
         t = self._table
-        sy = v.n[2] + 1
-        sx = (v.n[1] + 1) * sy
-        i0, j0, k0 = (v.cells(slo[k], k) for k in range(3))
-        i1, j1, k1 = (v.cells(shi[k], k) + 1 for k in range(3))
-        i0 *= sx
-        i1 *= sx
-        j0 *= sy
-        j1 *= sy
-        a, b, c, d = i1 + j1, i0 + j1, i1 + j0, i0 + j0
-        count = t[a + k1] - t[b + k1] - t[c + k1] - t[a + k0]
-        count += t[d + k1] + t[b + k0] + t[c + k0] - t[d + k0]
-        return count > 0
+        w = v.n[1] + 1
+        i0, j0 = v.cells(slo[0], 0), v.cells(slo[1], 1)
+        i1, j1 = v.cells(shi[0], 0), v.cells(shi[1], 1)
+        i0 *= w
+        i1 += 1
+        i1 *= w
+        j1 += 1
+        near = t[i1 + j1] - t[i0 + j1] - t[i1 + j0] + t[i0 + j0] > 0
+        near &= shi[2] >= self._z_range[0]
+        near &= slo[2] <= self._z_range[1]
+        return near
 
     def _pairs(self, p0: np.ndarray, p1: np.ndarray, arena: bool = False) -> tuple:
         """(rows, parts, hit, outside): pairs that survive the broad phase with the exact answer;
