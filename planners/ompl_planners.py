@@ -40,6 +40,7 @@ class OmplPlannerInfo:
     description: str
     defaults: Mapping[str, Any]
     anytime: bool  # keeps improving after the first solution
+    unavailable: str = ""  # why it must not run in this wheel, if so
 
 
 # our parameter name -> OMPL setter
@@ -90,11 +91,11 @@ OMPL_PLANNERS: dict[str, OmplPlannerInfo] = {
     ),
     "ompl-fmt": OmplPlannerInfo(
         "FMT", "OMPL FMT*: fast marching tree over a fixed batch of samples",
-        {"num_samples": 1000, "nearest_k": True, "radius_multiplier": 1.1}, False,
+        {"num_samples": 500, "nearest_k": True, "radius_multiplier": 1.1}, False,
     ),
     "ompl-bfmt": OmplPlannerInfo(
         "BFMT", "OMPL BFMT*: bidirectional fast marching tree",
-        {"num_samples": 1000, "nearest_k": True, "radius_multiplier": 1.0}, False,
+        {"num_samples": 500, "nearest_k": True, "radius_multiplier": 1.0}, False,
     ),
     "ompl-prm": OmplPlannerInfo(
         "PRM", "OMPL PRM: probabilistic roadmap, k nearest connections",
@@ -116,6 +117,8 @@ OMPL_PLANNERS: dict[str, OmplPlannerInfo] = {
     ),
     "ompl-aorrtc": OmplPlannerInfo(
         "AORRTC", "OMPL AORRTC: asymptotically optimal RRTConnect", {"range": RANGE}, True,
+        "in ompl 2.0.1 it segfaults on re-solve and on destruction without setup, and even "
+        "with one setup and one solve it returns zero-length paths not joining start and goal",
     ),
 }
 
@@ -167,8 +170,14 @@ class _Termination:
         return self.stopped
 
 
-def _roadmap_path(sp, planner, start_pt: np.ndarray, goal_pt: np.ndarray) -> np.ndarray | None:
-    """Shortest start-goal path on the planner's final roadmap (Dijkstra, deterministic)."""
+def _roadmap_path(sp, planner, world, start_pt: np.ndarray, goal_pt: np.ndarray,
+                  k: int) -> tuple[np.ndarray | None, int]:
+    """Shortest start-goal path on the final roadmap (Dijkstra, deterministic).
+
+    The roadmap was built by `constructRoadmap` without the query states, so start and goal are
+    joined to their k nearest milestones (and to each other) through free straight edges, as
+    PRM's own query does. Returns (path or None, roadmap vertex count).
+    """
     from ompl import base as ob
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import dijkstra
@@ -176,30 +185,37 @@ def _roadmap_path(sp, planner, start_pt: np.ndarray, goal_pt: np.ndarray) -> np.
     data = ob.PlannerData(sp.si)
     planner.getPlannerData(data)
     n = data.numVertices()
-    if n == 0:
-        return None
-    pts = np.array([sp.point(data.getVertex(i).getState()) for i in range(n)])
+    pts = np.array([sp.point(data.getVertex(i).getState()) for i in range(n)]).reshape(-1, 3)
     rows, cols = [], []
     for i in range(n):
         for j in data.getEdges(i):
             rows.append(i)
             cols.append(int(j))
+    s, g = n, n + 1
+    allpts = np.vstack([pts, start_pt[None, :], goal_pt[None, :]])
+    for q, qpt in ((s, start_pt), (g, goal_pt)):
+        if n == 0:
+            break
+        near = np.argsort(np.linalg.norm(pts - qpt, axis=1), kind="stable")[:k]
+        free = ~world.segments_collide(np.broadcast_to(qpt, (len(near), 3)), pts[near])
+        for j in near[free]:
+            rows.append(q)
+            cols.append(int(j))
+    if not world.segment_collides(start_pt, goal_pt):
+        rows.append(s)
+        cols.append(g)
     if not rows:
-        return None
+        return None, n
     rows_a, cols_a = np.array(rows), np.array(cols)
-    w = np.linalg.norm(pts[rows_a] - pts[cols_a], axis=1) + 1e-12
-    graph = csr_matrix((w, (rows_a, cols_a)), shape=(n, n))
-    s = int(np.argmin(np.linalg.norm(pts - start_pt, axis=1)))
-    g = int(np.argmin(np.linalg.norm(pts - goal_pt, axis=1)))
-    if np.linalg.norm(pts[s] - start_pt) > 1e-9 or np.linalg.norm(pts[g] - goal_pt) > 1e-9:
-        return None
+    w = np.linalg.norm(allpts[rows_a] - allpts[cols_a], axis=1) + 1e-12
+    graph = csr_matrix((w, (rows_a, cols_a)), shape=(n + 2, n + 2))
     dist, pred = dijkstra(graph, directed=False, indices=s, return_predecessors=True)
     if not np.isfinite(dist[g]):
-        return None
+        return None, n
     chain = [g]
     while chain[-1] != s:
         chain.append(int(pred[chain[-1]]))
-    return pts[chain[::-1]]
+    return allpts[chain[::-1]], n
 
 
 def _path_points(sp, path) -> np.ndarray:
@@ -225,7 +241,12 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
     goal_pt = problem.lift(np.asarray(problem.leg.goal)[: problem.dims])
     pdef = ob.ProblemDefinition(sp.si)
     pdef.setStartAndGoalStates(sp.state(start_pt), sp.state(goal_pt))
-    pdef.setOptimizationObjective(ob.PathLengthOptimizationObjective(sp.si))
+    objective = ob.PathLengthOptimizationObjective(sp.si)
+    # Satisfied by the straight segment only: the planner stops there, as ours does. Without it
+    # SORRT* hangs inside its informed sampler once the informed set has collapsed to a line.
+    c_min = float(np.linalg.norm(goal_pt - start_pt))
+    objective.setCostThreshold(ob.Cost(c_min * (1 + 1e-9)))
+    pdef.setOptimizationObjective(objective)
     planner = getattr(og, info.cls)(sp.si)
     for key, value in params.items():
         if key in _SETTERS:
@@ -235,12 +256,21 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
     term = _Termination(
         planner, pdef, t0, problem.budget.iterations, problem.budget.time_limit
     )
-    planner.solve(ob.PlannerTerminationCondition(term))
+    roadmap = info.cls in ("PRM", "PRMstar")
+    if roadmap:
+        # PRM::solve polls the condition from a helper thread and joins it while holding the
+        # GIL (a deadlock with a Python condition); build the roadmap in this thread instead.
+        planner.constructRoadmap(ob.PlannerTerminationCondition(term))
+    else:
+        planner.solve(ob.PlannerTerminationCondition(term))
     term.stopped = True
     term.sample()
 
-    if info.cls in ("PRM", "PRMstar"):
-        pts = _roadmap_path(sp, planner, start_pt, goal_pt)
+    if roadmap:
+        n_rm = max(planner.milestoneCount(), 1)
+        k = int(params.get("max_nearest_neighbors", 0)) or int(
+            math.ceil(math.e * (1 + 1 / problem.dims) * math.log(n_rm + 1)))
+        pts, _ = _roadmap_path(sp, planner, world, start_pt, goal_pt, k)
     elif pdef.hasExactSolution():
         path = pdef.getSolutionPath()
         pts = _path_points(sp, path)
@@ -253,9 +283,16 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
     planner.getPlannerData(data)
     nodes = data.numVertices()
     elapsed = time.perf_counter() - t0
+    # Break the cycle planner -> stored termination condition -> callback -> planner, which the
+    # garbage collector cannot see through C++ (nanobind would report leaked instances).
+    term.planner = term.pdef = None
+    del data, planner, pdef
     if pts is None or len(pts) < 2:
         return unsolved(elapsed, term.iterations, checks, nodes, "no exact solution",
                         tuple(term.progress))
+    if not (np.allclose(pts[0], start_pt, atol=1e-9) and np.allclose(pts[-1], goal_pt, atol=1e-9)):
+        return unsolved(elapsed, term.iterations, checks, nodes,
+                        "returned path does not join start and goal", tuple(term.progress))
     bad = world.segments_collide(pts[:-1], pts[1:])
     world.segment_checks -= len(pts) - 1  # the verification is ours, not the planner's
     if bad.any():

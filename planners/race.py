@@ -87,17 +87,23 @@ def plan_race(
     pts: list[np.ndarray] = []
     gate_segments: list[tuple[int, int]] = []
     failure = ""
-    for k, (leg, res) in enumerate(zip(legs, results, strict=True)):
+    rows = 0
+    for leg, res in zip(legs, results, strict=True):
         if not res.solved:
             failure = f"leg {leg.index} ({leg.from_label} -> {leg.to_label}) unsolved"
             if not pts:
                 pts.append(np.asarray(leg.start, dtype=float)[None, :])
             break
         wp = np.asarray(res.waypoints, dtype=float)
-        if pts:
-            gate_segments.append((sum(len(p) for p in pts) - 1, sum(len(p) for p in pts)))
+        if pts:  # the previous leg ended at a gate's entry, this one starts at its exit
+            gate_segments.append((rows - 1, rows))
         pts.append(wp)
-        del k
+        rows += len(wp)
+    else:
+        if len(legs) == len(track.order):  # no goal: the race ends at the last gate's exit
+            last_exit = _last_exit(track, legs, approach)
+            gate_segments.append((rows - 1, rows))
+            pts.append(last_exit[None, :])
     waypoints = np.concatenate(pts, axis=0) if pts else np.zeros((0, 3))
     solved = not failure
     if solved:
@@ -108,6 +114,13 @@ def plan_race(
         tuple(gate_segments), solved, path_length(waypoints) if solved else math.nan, dims,
         failure,
     )
+
+
+def _last_exit(track: Track, legs: list[Leg], approach: float) -> np.ndarray:
+    from planners.gates import gate_passage
+
+    gate = track.gate(track.order[-1])
+    return gate_passage(gate, legs[-1].goal, approach)[1]
 
 
 def check_race_path(waypoints: np.ndarray, track: Track, world: World) -> str:

@@ -105,4 +105,5 @@ def _ensure_builtin() -> None:
         pass
     for name, info in OMPL_PLANNERS.items():
         defaults = {**info.defaults, **COMMON_DEFAULTS}
-        register(PlannerSpec(name, info.description, defaults, partial(solve_ompl, info)))
+        register(PlannerSpec(name, info.description, defaults, partial(solve_ompl, info),
+                             available=not info.unavailable, reason=info.unavailable))
