@@ -39,6 +39,11 @@ def planner_names() -> list[str]:
     return sorted(_REGISTRY, key=lambda n: (n.startswith("ompl-"), n))
 
 
+def all_planners() -> list[PlannerSpec]:
+    """Every spec, available or not, in `planner_names` order."""
+    return [_REGISTRY[n] for n in planner_names()]
+
+
 def available_planner_names() -> list[str]:
     return [n for n in planner_names() if _REGISTRY[n].available]
 
