@@ -1,7 +1,6 @@
 """The race folder's plots: the track with the planned path, the spline and the flown path.
 
-Track drawing comes from `experiments.plot_track` when it exists (the one place a track is
-drawn); until then a minimal drawing of the same parts is used here.
+The track itself is drawn by `experiments.plot_track`, the one place a track is drawn.
 """
 
 from __future__ import annotations
@@ -14,82 +13,18 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from collision.parts import BoxPart, track_parts  # noqa: E402
-from collision.track import Track  # noqa: E402
-
-try:  # the shared track drawing, when the planners side has shipped it
-    from experiments import plot_track as _shared
-except ImportError:  # pragma: no cover - depends on the tree
-    _shared = None
+from experiments.plot_track import (  # noqa: E402
+    draw_path_3d,
+    draw_path_top,
+    draw_track_3d,
+    draw_track_top,
+)
 
 STYLE = {
-    "plan": {"color": "tab:blue", "lw": 1.0, "ls": "--", "label": "planned path"},
-    "spline": {"color": "tab:green", "lw": 1.6, "label": "trajectory (spline)"},
-    "flown": {"color": "tab:red", "lw": 1.2, "label": "flown"},
+    "plan": {"color": "tab:blue", "linewidth": 1.0, "linestyle": "--", "label": "planned path"},
+    "spline": {"color": "tab:green", "linewidth": 1.6, "label": "trajectory (spline)"},
+    "flown": {"color": "tab:red", "linewidth": 1.2, "label": "flown"},
 }
-
-
-def _box_corners(part: BoxPart) -> np.ndarray:
-    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-    return part.center + (signs * part.half) @ part.axes
-
-
-def _draw_track_top(ax, track: Track) -> None:
-    from matplotlib.patches import Circle, Polygon
-
-    for inflated, alpha in ((True, 0.15), (False, 0.8)):
-        for part in track_parts(track, inflated=inflated):
-            colour = "tab:orange" if part.name.startswith("gate") else "dimgray"
-            if isinstance(part, BoxPart):
-                c = _box_corners(part)[:, :2]
-                hull = c[[0, 2, 6, 4]]
-                ax.add_patch(Polygon(hull, closed=True, color=colour, alpha=alpha, lw=0))
-            else:
-                ax.add_patch(Circle(part.xy, part.radius, color=colour, alpha=alpha, lw=0))
-    for g in track.gates:
-        ax.annotate(str(g.id), g.center[:2], xytext=(6, 6), textcoords="offset points",
-                    fontsize=9, color="tab:orange")
-    lo, hi = track.arena.low, track.arena.high
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_aspect("equal")
-
-
-def _draw_track_3d(ax, track: Track) -> None:
-    edges = [(0, 1), (0, 2), (0, 4), (1, 3), (1, 5), (2, 3), (2, 6), (3, 7), (4, 5), (4, 6),
-             (5, 7), (6, 7)]
-    theta = np.linspace(0, 2 * np.pi, 25)
-    for part in track_parts(track, inflated=False):
-        colour = "tab:orange" if part.name.startswith("gate") else "dimgray"
-        if isinstance(part, BoxPart):
-            c = _box_corners(part)
-            for a, b in edges:
-                ax.plot(*zip(c[a], c[b], strict=True), color=colour, lw=0.8)
-        else:
-            x = part.xy[0] + part.radius * np.cos(theta)
-            y = part.xy[1] + part.radius * np.sin(theta)
-            for z in (part.z_low, part.z_high):
-                ax.plot(x, y, np.full_like(x, z), color=colour, lw=0.6)
-            for k in range(0, 24, 6):
-                ax.plot([x[k]] * 2, [y[k]] * 2, [part.z_low, part.z_high], color=colour, lw=0.6)
-    lo, hi = track.arena.low, track.arena.high
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_zlim(lo[2], hi[2])
-
-
-def _path_top(ax, pts: np.ndarray, **kw) -> None:
-    if _shared is not None and hasattr(_shared, "draw_path_top"):
-        _shared.draw_path_top(ax, pts, **kw)
-    else:
-        ax.plot(pts[:, 0], pts[:, 1], **kw)
-
-
-def _path_3d(ax, pts: np.ndarray, **kw) -> None:
-    if _shared is not None and hasattr(_shared, "draw_path_3d"):
-        _shared.draw_path_3d(ax, pts, **kw)
-    else:
-        ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], **kw)
 
 
 def _paths(plan, result) -> dict[str, np.ndarray]:
@@ -111,12 +46,9 @@ def plot_race(plan, result, out_dir: str | Path) -> list[str]:
     written = []
 
     fig, ax = plt.subplots(figsize=(7, 7))
-    if _shared is not None and hasattr(_shared, "draw_track_top"):
-        _shared.draw_track_top(ax, track, inflated=True)
-    else:
-        _draw_track_top(ax, track)
+    draw_track_top(ax, track, inflated=True)
     for key, pts in paths.items():
-        _path_top(ax, pts[:, :3], **STYLE[key])
+        draw_path_top(ax, pts, **STYLE[key])
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(f"{track.name}: {plan.planner}, top view")
@@ -125,12 +57,9 @@ def plot_race(plan, result, out_dir: str | Path) -> list[str]:
 
     fig = plt.figure(figsize=(8, 7))
     ax = fig.add_subplot(projection="3d")
-    if _shared is not None and hasattr(_shared, "draw_track_3d"):
-        _shared.draw_track_3d(ax, track)
-    else:
-        _draw_track_3d(ax, track)
+    draw_track_3d(ax, track)
     for key, pts in paths.items():
-        _path_3d(ax, pts, **STYLE[key])
+        draw_path_3d(ax, pts, **STYLE[key])
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")

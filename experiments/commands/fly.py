@@ -19,7 +19,9 @@ HELP = "plan, build the trajectory and fly it in PyBullet"
 DEFAULT_PLANNER = "biased-rrtstar"
 DEFAULT_ITERATIONS = 2000
 CONFIG_TABLES = {"planner", "plan", "flight"}
-PLAN_KEYS = {"seed", "iterations", "time_limit", "approach"}
+# [planner] and [plan] as `gateplan plan --config` reads them (experiments/config.py)
+PLAN_KEYS = {"seed": (int,), "iterations": (int,), "time_limit": (int, float),
+             "approach": (int, float), "dims": (int,), "simplify": (bool,)}
 EXIT_UNSOLVED = 3
 EXIT_FLIGHT_FAILED = 4
 
@@ -79,14 +81,24 @@ def read_run_config(path: str) -> dict[str, Any]:
         else:
             out["planner"] = planner["name"]
     out["params"] = {k: v for k, v in planner.items() if k != "name"}
-    plan = check_keys(p, data.get("plan", {}), "plan", PLAN_KEYS)
+    if out["planner"] is not None:
+        from planners.registry import get_planner, resolve_params
+
+        try:
+            resolve_params(get_planner(out["planner"]), out["params"])
+        except UserError as e:
+            p.add("planner", e.lines[0])
+    elif out["params"]:
+        p.add("planner.name", "missing (parameters need a planner name)")
+    plan = check_keys(p, data.get("plan", {}), "plan", set(PLAN_KEYS))
     for key, value in plan.items():
-        if key in PLAN_KEYS:
-            want = int if key in ("seed", "iterations") else (int, float)
-            if isinstance(value, bool) or not isinstance(value, want):
-                p.add(f"plan.{key}", f"expected a number, got {value!r}")
-            else:
-                out["plan"][key] = value
+        types = PLAN_KEYS.get(key)
+        if types is None:
+            continue
+        if (isinstance(value, bool) and bool not in types) or not isinstance(value, types):
+            p.add(f"plan.{key}", f"expected {types[-1].__name__}, got {value!r}")
+        else:
+            out["plan"][key] = value
     known = {f.name: f for f in fields(FlightSettings)}
     flight = check_keys(p, data.get("flight", {}), "flight", set(known) - {"gui", "video"})
     defaults = FlightSettings()
@@ -111,7 +123,7 @@ def read_run_config(path: str) -> dict[str, Any]:
 
 
 def run_options(args: argparse.Namespace):
-    """(planner, params, seed, budget, approach, FlightSettings) from the config and flags."""
+    """(planner, params, seed, budget, plan options, FlightSettings) from config and flags."""
     from experiments.flight import FlightSettings
     from planners.problem import Budget
 
@@ -143,8 +155,9 @@ def run_options(args: argparse.Namespace):
         if not getattr(settings, key) > 0:
             raise UserError(f"--{key.replace('_', '-')} must be > 0, got {getattr(settings, key)}")
     settings.check()
-    approach = float(plan.get("approach", 0.3))
-    return planner, params, seed, budget, approach, settings
+    options = {"approach": float(plan.get("approach", 0.3)), "dims": int(plan.get("dims", 3)),
+               "simplify": bool(getattr(args, "simplify", False) or plan.get("simplify", False))}
+    return planner, params, seed, budget, options, settings
 
 
 def plan_for(track, args: argparse.Namespace):
@@ -152,10 +165,9 @@ def plan_for(track, args: argparse.Namespace):
     from collision.world import World
     from planners.race import plan_race
 
-    planner, params, seed, budget, approach, settings = run_options(args)
+    planner, params, seed, budget, options, settings = run_options(args)
     world = World.from_track(track)
-    plan = plan_race(track, planner, params, seed, budget, world=world, approach=approach,
-                     simplify=bool(getattr(args, "simplify", False)))
+    plan = plan_race(track, planner, params, seed, budget, world=world, **options)
     return plan, world, settings
 
 
