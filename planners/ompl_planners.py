@@ -279,14 +279,20 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
     if pts is not None and params.get("simplify", False):
         pts = simplify_ompl(sp, pts)
     checks = world.segment_checks - checks0
-    data = ob.PlannerData(sp.si)
-    planner.getPlannerData(data)
-    nodes = data.numVertices()
+    # BIT*'s getPlannerData leaks its space through nanobind in 2.0.1: its node count is not
+    # reported (0) rather than risk that.
+    nodes = 0
+    if info.cls != "BITstar":
+        data = ob.PlannerData(sp.si)
+        planner.getPlannerData(data)
+        nodes = data.numVertices()
+        del data
     elapsed = time.perf_counter() - t0
     # Break the cycle planner -> stored termination condition -> callback -> planner, which the
     # garbage collector cannot see through C++ (nanobind would report leaked instances).
     term.planner = term.pdef = None
-    del data, planner, pdef
+    planner.clear()  # BIT* keeps its graph (and through it the space) alive otherwise
+    del planner, pdef
     if pts is None or len(pts) < 2:
         return unsolved(elapsed, term.iterations, checks, nodes, "no exact solution",
                         tuple(term.progress))
