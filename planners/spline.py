@@ -78,6 +78,7 @@ class Piece:
     kind: str  # "leg" or "gate"
     points: np.ndarray  # (K, 3) the race-path rows it covers
     label: str  # "leg 2", "gate 3"
+    mode: str = "spline"  # a leg: "spline", or "polyline" (its own straight segments)
 
 
 def split_pieces(
@@ -105,7 +106,9 @@ def split_pieces(
 class PathCurve:
     """The geometric race path p(u), u in [0, length_u]: one piecewise cubic, C1 at the joins.
 
-    `spans[k]` is the u-interval of `pieces[k]`; `knots` the parameters of all fitted waypoints.
+    `spans[k]` is the u-interval of `pieces[k]`; `knots` the parameters of all fitted waypoints;
+    `stops` the parameters where the curve has a corner (a polyline leg's vertices), where the
+    speed must be zero.
     """
 
     poly: PPoly
@@ -113,6 +116,7 @@ class PathCurve:
     spans: tuple[tuple[float, float], ...]
     knots: np.ndarray
     knot_points: np.ndarray
+    stops: np.ndarray
 
     @property
     def length_u(self) -> float:
@@ -137,11 +141,18 @@ def _leg_poly(
 
 
 def _line_poly(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    length = float(np.linalg.norm(b - a))
-    c = np.zeros((4, 1, 3))
-    c[2, 0] = (b - a) / length
-    c[3, 0] = a
-    return np.array([0.0, length]), c, np.array([0.0, length])
+    return _polyline_poly(np.array([a, b]))
+
+
+def _polyline_poly(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Straight segments through `pts`, unit speed in u (C0 at the vertices)."""
+    d = np.diff(pts, axis=0)
+    lengths = np.linalg.norm(d, axis=1)
+    c = np.zeros((4, len(d), 3))
+    c[2] = d / lengths[:, None]
+    c[3] = pts[:-1]
+    x = np.concatenate([[0.0], np.cumsum(lengths)])
+    return x, c, x
 
 
 def fit_curve(
@@ -154,13 +165,17 @@ def fit_curve(
     for p in pieces:
         pts = _dedupe(p.points)
         dirs.append((_unit(pts[1] - pts[0]), _unit(pts[-1] - pts[-2])))
-    xs, cs, knots, knot_pts, spans = [], [], [], [], []
+    xs, cs, knots, knot_pts, spans, stops = [], [], [], [], [], []
     offset = 0.0
     for k, p in enumerate(pieces):
         if p.kind == "gate":
             pts = _dedupe(p.points)
             x, c, u = _line_poly(pts[0], pts[-1])
             pts = pts[[0, -1]]
+        elif p.mode == "polyline":
+            pts = _dedupe(p.points)
+            x, c, u = _polyline_poly(pts)
+            stops.append(u + offset)
         else:
             pts = densify(p.points, spacing[k])
             # tangents: along the neighbouring gate segment, else along the leg's own end chord
@@ -183,4 +198,5 @@ def fit_curve(
         tuple(spans),
         knots_all[np.sort(first)],
         np.concatenate(knot_pts)[np.sort(first)],
+        np.unique(np.concatenate(stops)) if stops else np.zeros(0),
     )

@@ -31,6 +31,7 @@ class CurveSamples:
     s: np.ndarray
     sigma: np.ndarray
     kappa: np.ndarray
+    stop: np.ndarray  # bool: a corner of the curve, the speed must be zero there
 
 
 def sample_curve(curve: PathCurve, step: float = SAMPLE_STEP) -> CurveSamples:
@@ -40,13 +41,17 @@ def sample_curve(curve: PathCurve, step: float = SAMPLE_STEP) -> CurveSamples:
         n = max(1, int(np.ceil((b - a) / step)))
         grids.append(np.linspace(a, b, n + 1)[:-1])
     u = np.concatenate(grids + [[curve.length_u]])
+    if len(curve.stops):  # corners join the grid exactly (grid points within 1e-9 give way)
+        near = np.min(np.abs(u[:, None] - curve.stops[None, :]), axis=1) < 1e-9
+        u = np.union1d(u[~near], curve.stops)
     d1 = curve(u, 1)
     sigma = np.linalg.norm(d1, axis=1)
     # curvature jumps at the joins (a leg's end vs a straight gate segment): take both sides
     kappa = np.maximum(_curvature(curve, u), _curvature(curve, u - 1e-9))
     pts = curve(u)
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    return CurveSamples(u, s, sigma, kappa)
+    stop = np.isin(u, curve.stops)
+    return CurveSamples(u, s, sigma, kappa, stop)
 
 
 def _curvature(curve: PathCurve, u: np.ndarray) -> np.ndarray:
@@ -65,6 +70,7 @@ def optimal_speed(samples: CurveSamples, v_max: float, a_max: float) -> np.ndarr
     k_env[1:] = np.maximum(k_env[1:], kappa[:-1])
     k_env[:-1] = np.maximum(k_env[:-1], kappa[1:])
     cap = np.minimum(v_max, np.sqrt(a_max / np.maximum(k_env, 1e-12)))
+    cap[samples.stop] = 0.0
     ds = np.diff(s)
     n = len(s)
 

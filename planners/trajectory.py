@@ -5,8 +5,11 @@ the curve (`planners.timescale`: time-optimal under v_max and a_max, or the seed
 then verify the *curve*, not only the waypoints: it is sampled every `VERIFY_STEP` of path and
 consecutive samples are checked as segments with the analytic checker. Where a stretch collides,
 the spacing of the waypoints of that leg around it is halved and the leg refitted (a denser
-spline follows the collision-free polyline more closely); if that does not free it, or a
-straight gate segment itself collides, `TrajectoryError` says where and against what.
+spline follows the collision-free polyline more closely). If that cannot free it (the planner's
+path grazes a part closer than the spline can follow), the leg is flown along its own polyline,
+stopping at each corner: slow, but exactly the planner's verified path. If even that collides,
+or a straight gate segment does, the plan itself is not free and `TrajectoryError` says where
+and against what.
 
 Positions are p(u(t)) with u(t) monotone, so sampling u covers every position the trajectory
 takes; the chord between samples 1 cm apart strays from the curve by at most kappa * 1e-4 / 8.
@@ -15,7 +18,7 @@ takes; the chord between samples 1 cm apart strays from the curve by at most kap
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.interpolate import PPoly
@@ -71,6 +74,7 @@ class Trajectory:
     min_clearance_m: float
     nearest_part: str
     refinements: int
+    polyline_legs: tuple[str, ...]  # legs flown along their polyline (stop at every corner)
     gate_ids: tuple[int, ...]
     gate_times: tuple[float, ...]  # when the trajectory crosses each gate centre, in race order
     _d1: PPoly = field(repr=False, compare=False, default=None)
@@ -164,6 +168,7 @@ def fit_trajectory(
     if not pieces:
         raise TrajectoryError("trajectory: the race path has fewer than two distinct points")
     curve, samples, refinements = _free_curve(pieces, world, max_spacing, repair)
+    polyline_legs = tuple(p.label for p in curve.pieces if p.mode == "polyline")
     pts = curve(samples.u)
     clearance, part, _ = min_clearance(pts, world.parts)
     if scaling == "optimal":
@@ -193,6 +198,7 @@ def fit_trajectory(
         min_clearance_m=clearance,
         nearest_part=part,
         refinements=refinements,
+        polyline_legs=polyline_legs,
         gate_ids=tuple(gate_ids),
         gate_times=gate_times,
     )
@@ -215,11 +221,11 @@ def _free_curve(
         for i in bad:
             u_mid = 0.5 * (samples.u[i] + samples.u[i + 1])
             k = curve.piece_at(u_mid)
-            piece = pieces[k]
-            if piece.kind == "gate" or not repair:
-                stuck.append((i, piece))
-                continue
             if k in refined:
+                continue
+            piece = pieces[k]
+            if piece.kind == "gate" or piece.mode == "polyline" or not repair:
+                stuck.append((i, piece))
                 continue
             chord = np.concatenate(
                 [[0.0], np.cumsum(np.linalg.norm(np.diff(piece.points, axis=0), axis=1))]
@@ -227,7 +233,8 @@ def _free_curve(
             local = u_mid - curve.spans[k][0]
             near = (chord[1:] >= local - REFINE_REACH) & (chord[:-1] <= local + REFINE_REACH)
             if spacing[k][near].max() / 2 < MIN_SPACING:
-                stuck.append((i, piece))
+                pieces[k] = replace(piece, mode="polyline")  # fly the planner's own path
+                refined.add(k)
                 continue
             spacing[k][near] = np.maximum(spacing[k][near] / 2, MIN_SPACING / 2)
             refined.add(k)
@@ -251,8 +258,7 @@ def _collision_lines(world: World, pts: np.ndarray, stuck: list, repair: bool) -
             if piece.kind == "gate"
             else "verification only (repair off)"
             if not repair
-            else f"still colliding with waypoint spacing {MIN_SPACING} m: the leg's path is "
-            "not free"
+            else "even the leg's own polyline collides: the plan is not free"
         )
         lines.append(
             f"trajectory: {piece.label} hits {', '.join(names)} near "

@@ -329,6 +329,7 @@ def flight_to_dict(result: FlightResult) -> dict:
             "max_spacing": tr.max_spacing,
             "length_m": _num(tr.length),
             "refinements": tr.refinements,
+            "polyline_legs": list(tr.polyline_legs),
         },
         "settings": {"ctrl_freq": s.ctrl_freq, "pyb_freq": s.pyb_freq, "drag": s.drag,
                      "ground_effect": s.ground_effect},

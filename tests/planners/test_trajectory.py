@@ -156,7 +156,7 @@ def test_deterministic(plan, world, traj):
     assert np.array_equal(again.curve.knot_points, traj.curve.knot_points)
 
 
-def _corner_path(track):
+def _corner_path(track, off=0.37):
     """Round gate 1's right bar closely: in at 45 degrees, 2 cm along its outer face, out again.
 
     The inflated bar spans u in [0.1, 0.35] and n in [-0.125, 0.125] about the centre. The
@@ -165,7 +165,7 @@ def _corner_path(track):
     """
     g = track.gate(1)
     c, u, n = np.asarray(g.center), g.u, g.normal
-    wp = np.array([c - 0.6 * n + 0.8 * u, c - 0.2 * n + 0.37 * u, c + 0.2 * n + 0.37 * u,
+    wp = np.array([c - 0.6 * n + 0.8 * u, c - 0.2 * n + off * u, c + 0.2 * n + off * u,
                    c + 0.6 * n + 0.8 * u])
     return wp, []
 
@@ -181,6 +181,22 @@ def test_verification_catches_a_spline_cutting_a_gate_corner(track, world):
     t = np.linspace(0, fixed.duration, 5001)
     pos = fixed.states(t)[0]
     assert not world.segments_collide(pos[:-1], pos[1:]).any()
+
+
+def test_a_grazing_leg_is_flown_along_its_polyline_stopping_at_corners(track, world):
+    """1 micrometre from the bar: no spline through 1 cm knots stays out; the polyline does."""
+    wp, segs = _corner_path(track, off=0.35 + 1e-6)
+    assert not world.segments_collide(wp[:-1], wp[1:]).any()
+    tr = fit_trajectory(wp, segs, world, v_max=2.0, a_max=4.0)
+    assert tr.polyline_legs == ("leg 1",)
+    t = np.linspace(0, tr.duration, 20001)
+    pos, vel, acc = tr.states(t)
+    assert not world.segments_collide(pos[:-1], pos[1:]).any()
+    assert 0 <= tr.min_clearance_m < 1e-5
+    for corner in wp[1:3]:  # it stops at each corner, and turns there
+        i = np.argmin(np.linalg.norm(pos - corner, axis=1))
+        assert np.linalg.norm(pos[i] - corner) < 1e-3 and np.linalg.norm(vel[i]) < 0.01
+    assert np.linalg.norm(acc, axis=1).max() <= 4.0 * 1.01
 
 
 def test_a_path_through_a_pole_cannot_be_made_free(track, world):
