@@ -237,6 +237,10 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
     world = problem.world
     checks0 = world.segment_checks
     sp = make_space_information(world, problem.dims, problem.altitude)
+    for label, pt in (("start", problem.leg.start), ("goal", problem.leg.goal)):
+        if world.point_collides(problem.lift(np.asarray(pt, dtype=float)[: problem.dims])):
+            return unsolved(time.perf_counter() - t0, 0, world.segment_checks - checks0, 0,
+                            f"{label} {np.round(pt, 3).tolist()} is in collision")
     start_pt = problem.lift(np.asarray(problem.leg.start)[: problem.dims])
     goal_pt = problem.lift(np.asarray(problem.leg.goal)[: problem.dims])
     pdef = ob.ProblemDefinition(sp.si)

@@ -31,7 +31,8 @@ class RacePlan:
     budget: Budget
     legs: tuple[Leg, ...]
     results: tuple[LegResult, ...]
-    waypoints: np.ndarray  # (M, 3) the whole race path, takeoff point .. goal / last exit
+    waypoints: np.ndarray  # (M, 3) the whole race path, takeoff point .. goal / last exit;
+    #                        when a leg is unsolved, the free prefix up to that leg's start
     gate_segments: tuple[tuple[int, int], ...]  # (i, i+1) rows through each gate, race order
     solved: bool
     length: float
@@ -90,9 +91,11 @@ def plan_race(
     rows = 0
     for leg, res in zip(legs, results, strict=True):
         if not res.solved:
+            # the path so far runs to this leg's start (through the gate before it, if any)
             failure = f"leg {leg.index} ({leg.from_label} -> {leg.to_label}) unsolved"
-            if not pts:
-                pts.append(np.asarray(leg.start, dtype=float)[None, :])
+            if pts:
+                gate_segments.append((rows - 1, rows))
+            pts.append(np.asarray(leg.start, dtype=float)[None, :])
             break
         wp = np.asarray(res.waypoints, dtype=float)
         if pts:  # the previous leg ended at a gate's entry, this one starts at its exit
