@@ -15,7 +15,7 @@ from collision.world import World
 from experiments.errors import UserError
 from experiments.flight import FlightSettings, flight_to_dict, fly_plan, fly_trajectory
 from experiments.flight.model import Mixer, load_params
-from experiments.tracks import default_track_path, load_track
+from experiments.tracks import default_track_path, load_track, shipped_tracks
 from planners.gates import approach_points
 from planners.problem import Budget
 from planners.race import plan_race
@@ -193,3 +193,14 @@ def test_schedule_mirrors_the_course_commands(track, empty):
     assert name == "track" and np.allclose(pos, traj.evaluate(0.5 * traj.duration).pos)
     name, (pos, _, _, _) = sched.reference(sched.phase("land").end - 1e-9)
     assert name == "land" and pos[2] == pytest.approx(0.03, abs=1e-6)
+
+
+@pytest.mark.parametrize("path", shipped_tracks(), ids=lambda p: p.rsplit("/", 1)[-1])
+def test_every_shipped_track_flies_at_the_default_limits(path):
+    tr = load_track(path)
+    w = World.from_track(tr)
+    plan = plan_race(tr, "ompl-rrtconnect", seed=0, budget=Budget(iterations=2000), world=w)
+    assert plan.solved, plan.failure
+    result = fly_plan(plan, w)
+    assert result.success, result.failure
+    assert result.gates_passed == list(tr.order)
