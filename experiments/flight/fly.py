@@ -58,6 +58,7 @@ class FlightSettings:
     video_fps: int = 15
     video_width: int = 480
     video_height: int = 360
+    video_camera: str = "chase"  # "chase" (follows the drone) or "overview" (whole arena)
 
     def check(self) -> None:
         problems = []
@@ -78,6 +79,9 @@ class FlightSettings:
             # PyBullet's GUI exits the whole process when there is no X server
             raise UserError("--gui: no display (DISPLAY is not set); fly headless and use "
                             "--video FILE instead")
+        if self.video_camera not in ("chase", "overview"):
+            raise UserError(f"flight settings: video_camera must be 'chase' or 'overview', "
+                            f"got {self.video_camera!r}")
         if self.video:
             from experiments.flight.video import check_video_path
 
@@ -189,7 +193,7 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
                 left = True
                 failure = failure or f"left the arena at t={tp:.2f} s"
             if frame_every and step % frame_every == 0:
-                frames.append(_frame(sim, track, st.pos, (s.video_width, s.video_height)))
+                frames.append(_frame(sim, track, st.pos, s))
         tilt = math.acos(max(-1.0, min(1.0, st.rot[2, 2])))
         if tilt > ABORT_TILT or _beyond(st.pos, track, ABORT_OUTSIDE):
             failure = failure or f"lost control at t={t:.2f} s (flipped or far outside)"
@@ -281,13 +285,15 @@ def _beyond(pos: np.ndarray, track: Track, margin: float) -> bool:
     return bool(np.any(pos < lo) or np.any(pos > hi))
 
 
-def _frame(sim: Simulator, track: Track, pos: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+def _frame(sim: Simulator, track: Track, pos: np.ndarray, s: FlightSettings) -> np.ndarray:
+    if s.video_camera == "chase":
+        return sim.render(s.video_width, s.video_height, pos, 1.6, 35.0, -30.0)
     lo, hi = np.asarray(track.arena.low), np.asarray(track.arena.high)
     centre = 0.5 * (lo + hi)
     centre[2] = 0.6
     span = float(np.max(hi[:2] - lo[:2]))
     target = 0.6 * centre + 0.4 * pos
-    return sim.render(size[0], size[1], target, 0.9 * span, 35.0, -40.0)
+    return sim.render(s.video_width, s.video_height, target, 0.9 * span, 35.0, -40.0)
 
 
 def _num(x):
