@@ -17,7 +17,8 @@ version's gamma, which needs the measure of free space); the 10 % margin (`rewir
 is OMPL's default, so both RRT*s rewire over the same number of neighbours.
 
 It runs until the budget ends (anytime) and returns the best path, or stops early once the best
-path is the straight line (nothing can be shorter).
+path is the straight line (nothing can be shorter). With `goal_first` (default) the first sample
+is the goal, so a free straight segment is found in the first iteration.
 
 Speed: the nearest-node edge is one scalar check (`World.segment_collides`); candidate parents and
 rewires are filtered by cost first (only edges that could lower a cost are worth checking), then
@@ -49,6 +50,7 @@ DEFAULTS: Mapping[str, Any] = {
     "informed": False,  # sample the informed ellipse once a solution exists
     "simplify": False,  # shortcut the returned path (off in benchmarks)
     "stop_at_straight": True,  # stop once the best path is the straight start-goal segment
+    "goal_first": True,  # the first sample is the goal: try the straight segment at once
 }
 
 _BLOCK = 256  # samples drawn ahead of time
@@ -102,14 +104,28 @@ class _Sampler:
         return goal, pts
 
 
+_AABBS: dict[int, tuple[World, np.ndarray, np.ndarray]] = {}
+
+
+def _part_boxes(world: World) -> tuple[np.ndarray, np.ndarray]:
+    """The parts' bounding boxes, computed once per world (legs share a world)."""
+    hit = _AABBS.get(id(world))
+    if hit is None or hit[0] is not world:
+        boxes = [p.aabb() for p in world.parts]
+        lo = np.array([b[0] for b in boxes]).reshape(-1, 3)
+        hi = np.array([b[1] for b in boxes]).reshape(-1, 3)
+        if len(_AABBS) > 16:
+            _AABBS.clear()
+        hit = _AABBS[id(world)] = (world, lo, hi)
+    return hit[1], hit[2]
+
+
 class _Checker:
     """Edge checks: scalar for one edge, bounding-box cull then the batch path for many."""
 
     def __init__(self, world: World) -> None:
         self.world = world
-        boxes = [p.aabb() for p in world.parts]
-        self.lo = np.array([b[0] for b in boxes]).reshape(-1, 3)
-        self.hi = np.array([b[1] for b in boxes]).reshape(-1, 3)
+        self.lo, self.hi = _part_boxes(world)
 
     def one(self, a: np.ndarray, b: np.ndarray) -> bool:
         return self.world.segment_collides(a, b)
@@ -189,7 +205,7 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
                 sampler.set_informed(start, goal, best)
             flags, samples = sampler.block()
             b = 0
-        is_goal = bool(flags[b])
+        is_goal = bool(flags[b]) or (it == 0 and bool(prm["goal_first"]))
         x = samples[b]
         b += 1
         it += 1

@@ -1,0 +1,144 @@
+"""Planner benchmark: every leg of a track, the same wall-time budget per leg, any planners.
+
+    python -m experiments.bench_planners [--track FILE] [--time 1.0] [--seeds 3]
+                                         [--planners biased-rrtstar,ompl-rrtstar,...|all]
+
+Prints per planner the median time to first solution and the median best length at 0.1, 0.5
+and 1.0 s (over legs x seeds), then the same figures as ratios to `ompl-rrtstar` measured in
+this process (median over legs x seeds of the per-run ratio; < 1 means ours is faster/shorter).
+A run that has no solution yet at a checkpoint counts as infinitely long there.
+The machine is shared and timings are noisy: compare ratios, not absolute times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+import numpy as np
+
+CHECKPOINTS = (0.1, 0.5, 1.0)
+DEFAULT_PLANNERS = ("biased-rrtstar", "biased-rrtstar+informed", "ompl-rrtstar",
+                    "ompl-informedrrtstar", "ompl-bitstar", "ompl-rrtconnect")
+BASELINE = "ompl-rrtstar"
+
+
+def best_at(progress, t: float) -> float:
+    """Best cost reached by time t (inf before the first solution)."""
+    best = math.inf
+    for time_s, _, cost in progress:
+        if time_s <= t:
+            best = min(best, cost)
+    return best
+
+
+def _planner(name: str) -> tuple[str, dict]:
+    if name.endswith("+informed"):
+        return name[: -len("+informed")], {"informed": True}
+    return name, {}
+
+
+def run(track_path: str, planners: list[str], time_limit: float, seeds: int) -> dict:
+    from collision import World
+    from experiments.tracks import load_track
+    from planners.gates import race_legs
+    from planners.problem import Budget
+    from planners.race import leg_problem
+    from planners.registry import get_planner, resolve_params
+
+    track = load_track(track_path)
+    world = World.from_track(track)
+    legs = race_legs(track)
+    budget = Budget(time_limit=time_limit)
+    rows: dict[str, list[dict]] = {}
+    for name in planners:
+        base, extra = _planner(name)
+        spec = get_planner(base)
+        params = resolve_params(spec, extra)
+        rows[name] = []
+        for seed in range(seeds):
+            for leg in legs:
+                res = spec.solve(leg_problem(leg, world, budget, seed), params)
+                rows[name].append({
+                    "leg": leg.index, "seed": seed, "first": res.first_solution_s
+                    if res.solved else math.inf, "iterations": res.iterations,
+                    **{f"best@{t}": best_at(res.progress, t) for t in CHECKPOINTS},
+                    "final": res.length if res.solved else math.inf,
+                })
+        print(f"  ran {name}", file=sys.stderr, flush=True)
+    return {"track": track.name, "legs": len(legs), "rows": rows}
+
+
+def _median(xs) -> float:
+    return float(np.median(np.asarray(list(xs), dtype=float))) if xs else math.nan
+
+
+def report(result: dict, time_limit: float, seeds: int) -> str:
+    rows = result["rows"]
+    keys = ["first"] + [f"best@{t}" for t in CHECKPOINTS if t <= time_limit + 1e-9]
+    out = [f"track {result['track']}: {result['legs']} legs x {seeds} seeds, "
+           f"{time_limit:g} s per leg"]
+    head = f"{'planner':26s} {'iter/leg':>9s} {'first [s]':>10s}" + "".join(
+        f" {k.replace('best@', 'len@') + ' [m]':>12s}" for k in keys[1:])
+    out += ["", "medians over legs x seeds", head]
+    for name, rs in rows.items():
+        line = f"{name:26s} {_median(r['iterations'] for r in rs):9.0f} "
+        line += f"{_median(r['first'] for r in rs):10.4f}"
+        line += "".join(f" {_median(r[k] for r in rs):12.4f}" for k in keys[1:])
+        out.append(line)
+    if BASELINE in rows:
+        base = {(r["leg"], r["seed"]): r for r in rows[BASELINE]}
+        out += ["", f"ratios to {BASELINE} (median of per-run ratios; < 1 is better)",
+                f"{'planner':26s} {'first':>10s}" + "".join(f" {k:>12s}" for k in keys[1:])]
+        for name, rs in rows.items():
+            if name == BASELINE:
+                continue
+            line = f"{name:26s}"
+            for k in keys:
+                ratios = []
+                for r in rs:
+                    b = base[(r["leg"], r["seed"])][k]
+                    if math.isfinite(b) and b > 0:
+                        ratios.append(r[k] / b)
+                width = 10 if k == "first" else 12
+                line += f" {_median(ratios):{width}.4f}"
+            out.append(line)
+        out += ["", "ratio of medians (ours / " + BASELINE + ")"]
+        for name, rs in rows.items():
+            if name == BASELINE:
+                continue
+            parts = []
+            for k in keys:
+                b = _median(r[k] for r in rows[BASELINE])
+                parts.append(f"{k} {(_median(r[k] for r in rs) / b) if b else math.nan:.4f}")
+            out.append(f"{name:26s} " + ", ".join(parts))
+    return "\n".join(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from experiments.tracks import default_track_path
+    from planners.registry import available_planner_names
+
+    ap = argparse.ArgumentParser(prog="python -m experiments.bench_planners",
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("--track", default=None, help="track file (default: the embedded course)")
+    ap.add_argument("--time", type=float, default=1.0, help="wall-time budget per leg [s]")
+    ap.add_argument("--seeds", type=int, default=3, help="seeds per leg")
+    ap.add_argument("--planners", default=",".join(DEFAULT_PLANNERS),
+                    help="comma-separated names ('+informed' after biased-rrtstar turns on "
+                         "informed sampling), or 'all'")
+    args = ap.parse_args(argv)
+    if args.planners == "all":
+        planners = available_planner_names() + ["biased-rrtstar+informed"]
+    else:
+        planners = [p.strip() for p in args.planners.split(",") if p.strip()]
+    if BASELINE not in planners:
+        planners.append(BASELINE)
+    result = run(args.track or default_track_path(), planners, args.time, args.seeds)
+    print(report(result, args.time, args.seeds))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
