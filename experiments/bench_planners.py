@@ -63,6 +63,7 @@ def run(track_path: str, planners: list[str], time_limit: float, seeds: int) -> 
                 rows[name].append({
                     "leg": leg.index, "seed": seed, "first": res.first_solution_s
                     if res.solved else math.inf, "iterations": res.iterations,
+                    "it_first": res.progress[0][1] if res.solved and res.progress else math.inf,
                     **{f"best@{t}": best_at(res.progress, t) for t in CHECKPOINTS},
                     "final": res.length if res.solved else math.inf,
                 })
@@ -79,11 +80,12 @@ def report(result: dict, time_limit: float, seeds: int) -> str:
     keys = ["first"] + [f"best@{t}" for t in CHECKPOINTS if t <= time_limit + 1e-9]
     out = [f"track {result['track']}: {result['legs']} legs x {seeds} seeds, "
            f"{time_limit:g} s per leg"]
-    head = f"{'planner':26s} {'iter/leg':>9s} {'first [s]':>10s}" + "".join(
+    head = f"{'planner':26s} {'iter/leg':>9s} {'it@first':>9s} {'first [s]':>10s}" + "".join(
         f" {k.replace('best@', 'len@') + ' [m]':>12s}" for k in keys[1:])
     out += ["", "medians over legs x seeds", head]
     for name, rs in rows.items():
         line = f"{name:26s} {_median(r['iterations'] for r in rs):9.0f} "
+        line += f"{_median(r['it_first'] for r in rs):9.0f} "
         line += f"{_median(r['first'] for r in rs):10.4f}"
         line += "".join(f" {_median(r[k] for r in rs):12.4f}" for k in keys[1:])
         out.append(line)

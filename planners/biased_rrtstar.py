@@ -51,6 +51,8 @@ DEFAULTS: Mapping[str, Any] = {
     "simplify": False,  # shortcut the returned path (off in benchmarks)
     "stop_at_straight": True,  # stop once the best path is the straight start-goal segment
     "goal_first": True,  # the first sample is the goal: try the straight segment at once
+    "delay_rewire": False,  # no rewiring until a first solution exists (BIT*'s option)
+    "batch_min": 0,  # candidate sets smaller than this use the scalar path (0 = always batch)
 }
 
 _BLOCK = 256  # samples drawn ahead of time
@@ -123,8 +125,9 @@ def _part_boxes(world: World) -> tuple[np.ndarray, np.ndarray]:
 class _Checker:
     """Edge checks: scalar for one edge, bounding-box cull then the batch path for many."""
 
-    def __init__(self, world: World) -> None:
+    def __init__(self, world: World, batch_min: int = 0) -> None:
         self.world = world
+        self.batch_min = batch_min
         self.lo, self.hi = _part_boxes(world)
 
     def one(self, a: np.ndarray, b: np.ndarray) -> bool:
@@ -139,7 +142,12 @@ class _Checker:
         out = np.zeros(len(a), dtype=bool)
         if near.any():
             sel = np.nonzero(near)[0]
-            out[sel] = self.world.segments_collide(a[sel], np.broadcast_to(b, (len(sel), 3)))
+            if len(sel) < self.batch_min:
+                one = self.world.segment_collides
+                for i in sel:
+                    out[i] = one(a[i], b)
+            else:
+                out[sel] = self.world.segments_collide(a[sel], np.broadcast_to(b, (len(sel), 3)))
         return out
 
 
@@ -165,7 +173,8 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
     sampler = _Sampler(rng, world.arena_low, world.arena_high, d, problem.altitude,
                        float(prm["goal_bias"]))
     informed = bool(prm["informed"])
-    check = _Checker(world)
+    delay_rewire = bool(prm["delay_rewire"])
+    check = _Checker(world, int(prm["batch_min"]))
     step = float(prm["range"])
     k_rrg = float(prm["rewire_factor"]) * math.e * (1.0 + 1.0 / d)
     c_min = float(np.linalg.norm(goal - start))
@@ -251,7 +260,10 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
         c_low = min(c_first, float(c_via[mask_p].min()) if mask_p.any() else math.inf)
         if not math.isfinite(c_low):
             continue
-        mask_r = (c_low + dist < c_node - _EPS) if not is_goal else np.zeros(len(idx), bool)
+        if is_goal or (delay_rewire and goal_parent < 0):
+            mask_r = np.zeros(len(idx), dtype=bool)
+        else:
+            mask_r = c_low + dist < c_node - _EPS
         need = mask_p | mask_r
         need[0] = False
         free = np.zeros(len(idx), dtype=bool)
