@@ -30,7 +30,7 @@ from experiments.bench.spec import RunSpec
 from experiments.bench.worker import failure_record, run_and_write, write_json_atomic
 
 PRELOAD = [
-    "numpy", "scipy.spatial", "pandas", "ompl.base", "ompl.geometric", "ompl.util", "collision",
+    "numpy", "scipy.spatial", "ompl.base", "ompl.geometric", "ompl.util", "collision",
     "experiments.tracks", "planners.problem", "planners.registry", "planners.race",
     "experiments.bench.worker", "experiments.bench.isolation",
 ]

@@ -242,7 +242,10 @@ def _draw_track_top(ax, track) -> None:
     except ImportError:
         draw_track_top = None
     if draw_track_top is not None:
-        draw_track_top(ax, track, inflated=True)
+        try:
+            draw_track_top(ax, track, inflated=True)
+        except TypeError:
+            draw_track_top(ax, track)
         return
     from matplotlib.patches import Circle, Polygon
 

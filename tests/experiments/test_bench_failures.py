@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from experiments.cli import main
 from experiments.tracks import default_track_path
@@ -30,15 +31,29 @@ def config(tmp_path: Path, planners: list[str], seeds, extra: str = "") -> Path:
     return path
 
 
+@pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="needs Linux /proc")
+def test_runs_fork_from_a_single_threaded_server(tmp_path):
+    """A thread in the server (pandas starts one on import) is a lock that may never be
+    released in a forked child: OMPL's PRM*, which plans in a thread of its own, hung."""
+    from experiments.bench.isolation import forkserver_context
+    from tests.experiments.test_bench_plugin_planners import write_thread_count
+
+    path = tmp_path / "threads"
+    p = forkserver_context().Process(target=write_thread_count, args=(str(path),))
+    p.start()
+    p.join(60)
+    assert p.exitcode == 0 and path.read_text() == "1"
+
+
 def test_crash_hang_and_exception_become_failed_rows(tmp_path):
-    cfg = config(tmp_path, ["ompl-rrtconnect", "test-abort", "test-hang", "test-raise"], [0, 1])
+    cfg = config(tmp_path, ["ompl-prmstar", "test-abort", "test-hang", "test-raise"], [0, 1])
     out = tmp_path / "out"
     rc = main(["bench", str(cfg), "--out", str(out), "--workers", "2", "--run-timeout", "3",
                "--no-progress"])
     assert rc == 0
     runs = pd.read_parquet(out / "runs.parquet").set_index("run_id")
     assert len(runs) == 8
-    ok = runs[runs["planner"] == "ompl-rrtconnect"]
+    ok = runs[runs["planner"] == "ompl-prmstar"]
     assert (ok["status"] == "ok").all() and ok["solved"].all()
     for planner, reason in [("test-abort", "crashed: killed by SIGABRT"),
                             ("test-hang", "timeout: killed after 3 s"),
@@ -54,7 +69,7 @@ def test_crash_hang_and_exception_become_failed_rows(tmp_path):
     rows = con.execute("SELECT p.name, r.solved, r.crashed FROM runs r JOIN plannerConfigs p "
                        "ON r.plannerid = p.id JOIN experiments e ON r.experimentid = e.id "
                        "WHERE e.name LIKE '%.leg0.%'").fetchall()
-    assert sorted(rows) == sorted([("ompl-rrtconnect", 1, 0)] * 2 + [("test-raise", 0, 1)] * 2
+    assert sorted(rows) == sorted([("ompl-prmstar", 1, 0)] * 2 + [("test-raise", 0, 1)] * 2
                                   + [("test-abort", 0, 1)] * 2 + [("test-hang", 0, 1)] * 2)
 
 

@@ -56,3 +56,9 @@ register(PlannerSpec("test-slow", "rrtconnect after a pause per leg", {"pause_s"
 def test_plugin_planners_are_registered():
     for name in ("test-abort", "test-hang", "test-raise", "test-slow"):
         assert get_planner(name).name == name
+
+
+def write_thread_count(path: str) -> None:
+    """A forkserver child's target: how many threads the process starts with."""
+    with open(path, "w") as f:
+        f.write(str(len(os.listdir("/proc/self/task"))))
