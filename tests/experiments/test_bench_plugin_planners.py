@@ -59,6 +59,6 @@ def test_plugin_planners_are_registered():
 
 
 def write_thread_count(path: str) -> None:
-    """A forkserver child's target: how many threads the process starts with."""
+    """A forkserver child's target: how many threads its parent, the server, runs."""
     with open(path, "w") as f:
-        f.write(str(len(os.listdir("/proc/self/task"))))
+        f.write(str(len(os.listdir(f"/proc/{os.getppid()}/task"))))
