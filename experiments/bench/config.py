@@ -2,6 +2,30 @@
 
 Other programs write these files, so the reader is strict: an unknown key, an unknown planner
 or a parameter the planner does not have is an error naming the file and the key.
+
+    [bench]
+    name = "quick"            # optional, default: the file's stem
+    tracks = ["../tracks/aer1217.toml", "my_tracks/*.toml"]  # paths or globs, looked up
+                              # relative to this file's folder and to the current directory
+    seeds = [1, 2, 3]         # or a count: seeds = 10 means 0..9
+    iterations = 1500         # budget per leg; and/or
+    time_limit = 0.5          # seconds per leg (whichever ends first)
+    fly = false               # fly every solved race in PyBullet
+    run_timeout = 300         # seconds; a run still going is killed and recorded as failed
+    approach = 0.3            # approach-point distance either side of each gate (m)
+    simplify = false          # path shortening (off: raw planner quality is compared)
+    dims = 3                  # 2 = plan in x, y at the gates' height
+    plugins = ["my_pkg.my_planners"]  # modules imported first, in this process and in every
+                              # worker, so the planners they `register` can be named below;
+                              # also $GATEPLAN_PLUGINS (comma separated)
+
+    [[planners]]              # one table per planner configuration
+    label = "ours"            # optional, default: name; unique
+    name = "biased-rrtstar"   # a registered planner
+    goal_bias = 0.1           # any of its parameters (`gateplan planners` lists them)
+
+    [flight]                  # FlightSettings fields: v_max, a_max, max_spacing, ...
+    v_max = 2.0
 """
 
 from __future__ import annotations
