@@ -75,13 +75,10 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"{cfg.path}: plan.dims: must be 2 or 3")
     simplify = bool(_pick(args.simplify, cfg.plan, "simplify", False))
 
-    track = load_track(args.track or default_track_path())
-    try:
-        from planners.registry import resolve_params
+    from planners.registry import resolve_params
 
-        resolve_params(get_planner(name), params, cfg.path)
-    except UserError:
-        raise
+    resolve_params(get_planner(name), params, cfg.path)  # bad overrides fail before the track
+    track = load_track(args.track or default_track_path())
     plan = plan_race(track, name, params, seed, Budget(iterations, time_limit),
                      approach=approach, simplify=simplify, dims=dims)
     data = plan_to_dict(plan)
