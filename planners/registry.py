@@ -98,16 +98,12 @@ def _ensure_builtin() -> None:
     if _loaded:
         return
     _loaded = True
+    from planners.biased_rrtstar import DEFAULTS as OURS_DEFAULTS
+    from planners.biased_rrtstar import DESCRIPTION as OURS_DESCRIPTION
+    from planners.biased_rrtstar import solve as solve_ours
     from planners.ompl_planners import COMMON_DEFAULTS, OMPL_PLANNERS, solve_ompl
 
-    try:
-        from planners.biased_rrtstar import DEFAULTS as OURS_DEFAULTS
-        from planners.biased_rrtstar import DESCRIPTION as OURS_DESCRIPTION
-        from planners.biased_rrtstar import solve as solve_ours
-
-        register(PlannerSpec("biased-rrtstar", OURS_DESCRIPTION, OURS_DEFAULTS, solve_ours))
-    except ImportError:  # pragma: no cover - during development only
-        pass
+    register(PlannerSpec("biased-rrtstar", OURS_DESCRIPTION, OURS_DEFAULTS, solve_ours))
     for name, info in OMPL_PLANNERS.items():
         defaults = {**info.defaults, **COMMON_DEFAULTS}
         register(PlannerSpec(name, info.description, defaults, partial(solve_ompl, info),

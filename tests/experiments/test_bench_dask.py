@@ -9,7 +9,7 @@ from experiments.cli import main
 from experiments.tracks import default_track_path
 
 TRACK = default_track_path()
-PLUGIN = "tests.experiments.test_bench_plugin_planners"
+PLUGIN = "tests.experiments.plugin_planners"
 
 
 def test_dask_and_local_executors_give_the_same_rows(tmp_path):

@@ -18,7 +18,7 @@ from experiments.cli import main
 from experiments.tracks import default_track_path
 
 TRACK = default_track_path()
-PLUGIN = "tests.experiments.test_bench_plugin_planners"
+PLUGIN = "tests.experiments.plugin_planners"
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -36,7 +36,7 @@ def test_runs_fork_from_a_single_threaded_server(tmp_path):
     """A thread in the server (pandas starts one on import) is a lock that may never be
     released in a forked child: OMPL's PRM*, which plans in a thread of its own, hung."""
     from experiments.bench.isolation import forkserver_context
-    from tests.experiments.test_bench_plugin_planners import write_thread_count
+    from tests.experiments.forkserver_probe import write_thread_count
 
     path = tmp_path / "threads"
     p = forkserver_context().Process(target=write_thread_count, args=(str(path),))

@@ -1,9 +1,12 @@
 """Planners that misbehave on purpose, for the sweep's failure tests.
 
+Not a test module: importing it into the pytest process would put `test-abort` among the
+registered planners that other tests iterate over, so only sweep workers import it.
+
 A sweep imports this module in every worker because the config says so:
     [bench]
-    plugins = ["tests.experiments.test_bench_plugin_planners"]
-(or GATEPLAN_PLUGINS=tests.experiments.test_bench_plugin_planners). Importing it registers
+    plugins = ["tests.experiments.plugin_planners"]
+(or GATEPLAN_PLUGINS=tests.experiments.plugin_planners). Importing it registers
 `test-abort` (os.abort() on leg `crash_leg`: SIGABRT, like a segfaulting planner), `test-hang`
 (never returns on leg `crash_leg`), `test-raise` (raises on leg `crash_leg`) and `test-slow`
 (ompl-rrtconnect after a pause, so a sweep lasts long enough to be interrupted). On other legs
@@ -51,14 +54,3 @@ register(PlannerSpec("test-abort", "calls os.abort() on one leg", {"crash_leg": 
 register(PlannerSpec("test-hang", "never returns on one leg", {"crash_leg": 1}, _hang))
 register(PlannerSpec("test-raise", "raises on one leg", {"crash_leg": 1}, _raise))
 register(PlannerSpec("test-slow", "rrtconnect after a pause per leg", {"pause_s": 0.1}, _slow))
-
-
-def test_plugin_planners_are_registered():
-    for name in ("test-abort", "test-hang", "test-raise", "test-slow"):
-        assert get_planner(name).name == name
-
-
-def write_thread_count(path: str) -> None:
-    """A forkserver child's target: how many threads its parent, the server, runs."""
-    with open(path, "w") as f:
-        f.write(str(len(os.listdir(f"/proc/{os.getppid()}/task"))))
