@@ -109,6 +109,35 @@ def segment_aabb(p0, d, lo, hi) -> np.ndarray:
     return inside & (t_in <= t_out)
 
 
+def box_pairs(p0, p1, axes, center, half, faces) -> np.ndarray:
+    """Bool per pair, the same tests as `segment_box` in few, wider NumPy operations.
+
+    For the small batches a planner sends (a few dozen pairs) the cost is the number of NumPy
+    calls, not the arithmetic, so both endpoints and all six faces go through each call at
+    once. Arguments are per pair: p0, p1, center, half (M, 3), axes (M, 3, 3) rows, faces
+    (M, 2, 3) = (-half, +half). The floating-point operations per entry are those of
+    `scalar.segment_hits_box` in the same order, so the answers are bit-identical. Zero
+    displacement along an axis gives t = inf or nan there, which fails 0 <= t <= 1 as the
+    scalar path's `du == 0` test does; callers silence the division warnings.
+    """
+    rel = np.stack((p0, p1), axis=1) - center[:, None, :]  # (M, 2, 3)
+    prod = rel[:, :, None, :] * axes[:, None, :, :]  # (M, 2, 3, 3): axes[i, j] * rel[j]
+    q = prod[..., 0] + prod[..., 1]
+    q += prod[..., 2]  # box-frame coordinates of both ends: (a0 x + a1 y) + a2 z
+    hit = (np.abs(q) <= half[:, None, :]).all(axis=2).any(axis=1)  # an endpoint inside
+    q0 = q[:, 0]
+    dq = q[:, 1] - q0
+    t = (faces - q0[:, None, :]) / dq[:, None, :]  # (M, 2, 3): face sign, face axis
+    ok = (t >= 0.0) & (t <= 1.0)
+    # the crossing point's coordinates on every axis; the face's own axis is masked out
+    pt = q0[:, None, None, :] + t[..., None] * dq[:, None, None, :]  # (M, 2, 3 face, 3 coord)
+    inside = (np.abs(pt) <= half[:, None, None, :]) | _EYE
+    return hit | (inside.all(axis=3) & ok).any(axis=(1, 2))
+
+
+_EYE = np.eye(3, dtype=bool)
+
+
 def point_box(p, center, axes, half) -> np.ndarray:
     """Bool per pair: point p lies in the closed box (arguments as in `segment_box`)."""
     q = _local(p, center, axes)

@@ -13,8 +13,15 @@ segment's box can meet any part at all (O(1) per segment), then compares the rem
 segments' boxes with every part's in x and y, runs a slab test of each surviving segment
 against the part's box, and the exact tests only on the pairs that survive. The scalar path
 looks up the parts whose boxes meet the segment's cell range (cached per range) and tests only
-those. Culling only ever drops pairs
-whose boxes are disjoint, so answers are those of the exact tests alone.
+those. Up to `_SMALL` segments per call (a planner's candidate parents and rewires) the grid
+and slab stages cost more than they save (their NumPy calls have a fixed cost of ~1 us each):
+the batch path then compares the segments' boxes with every part's box in one expression and
+runs the exact tests on the surviving pairs, vectorised (`analytic.box_pairs`,
+`analytic.segment_cylinder`) when there are many, or `collision.scalar`'s float tests per pair
+when there are few (a vectorised exact test costs ~80 us whatever its size). All these tests do
+the same floating-point operations in the same order, so every route gives the same answers
+(tests/collision/test_small_batch.py). Culling only ever drops pairs whose boxes are disjoint,
+so answers are those of the exact tests alone.
 """
 
 from __future__ import annotations
@@ -35,6 +42,9 @@ _BATCH_CELL = 0.05  # m, grid cell of the batch path's summed-area table
 _SCALAR_CELL = 0.25  # m, grid cell of the scalar path's part lists
 _RANGE_CACHE = 200_000  # cell ranges remembered by the scalar path
 _MAX_CELLS = 2**18  # bounds the batch grid: its xy table stays <= ~1 MB as int32
+_SMALL = 64  # up to this many segments per call, the small-batch path (no grid, no slabs)
+_FEW_PAIRS = 64  # small batch: per-pair float tests while 3 x box pairs + cylinder pairs <= this
+_FEW_WEIGHT_BOX = 3
 
 
 def _grown(part: Part, grow: float) -> Part:
@@ -122,6 +132,7 @@ class World:
         self.cyl_high = np.array([c.z_high for c in cyls], dtype=float)
         self._build_broad_phase()
         self._scalar_parts = self._scalar_table()
+        self._scalar_tests = [(e[6], e[7]) for e in self._scalar_parts]  # (test, args) per part
 
     @classmethod
     def from_track(cls, track: Track, grow: float = 0.0) -> World:
@@ -183,6 +194,12 @@ class World:
         self._ranges: dict[tuple[int, int, int, int], tuple] = {}
         self._scalar_cells = (s.x0, s.y0, s.inv, s.nx - 1, s.ny - 1)
         self._arena = tuple(float(v) for v in (*self.arena_low, *self.arena_high))
+        # small batches: per-part rows gathered in one indexing call each
+        self._nb = len(self.boxes)
+        self._box_faces = np.ascontiguousarray(np.stack((-self.box_half, self.box_half), axis=1))
+        # (6, 1, parts): a segment's (max, -min) >= these <=> its box meets the part's
+        self._cull = np.concatenate((self._aabb_lo.T, -self._aabb_hi.T))[:, None, :].copy()
+        self._arena_cull = np.concatenate((self.arena_high, -self.arena_low))[:, None]
 
     def _near(self, slo: tuple, shi: tuple) -> np.ndarray:
         """(N,) bool: the segments' boxes meet some occupied cell and the parts' z range."""
@@ -253,6 +270,89 @@ class World:
             )
         return r, k, hit, outside
 
+    def _candidates(self, p0: np.ndarray, p1: np.ndarray, arena: bool) -> tuple:
+        """Small batches' broad phase: (rows, parts, outside) of the pairs whose boxes meet.
+
+        One comparison of the segments' boxes with every part's replaces the grid and slab
+        culls, whose fixed cost dominates below ~100 segments. Boxes are stacked as (max, -min)
+        so that "boxes meet" and "inside the arena" are each one comparison and one reduction,
+        with the parts on the last axis to keep NumPy's inner loops long."""
+        ext = np.empty((6, len(p0)))
+        np.maximum(p0.T, p1.T, out=ext[:3])
+        np.minimum(p0.T, p1.T, out=ext[3:])
+        np.negative(ext[3:], out=ext[3:])
+        overlap = (ext[:, :, None] >= self._cull).all(axis=0)
+        outside = None
+        if arena:
+            # NaN coordinates count as outside, as in the scalar path
+            inside = (ext <= self._arena_cull).all(axis=0)
+            overlap &= inside[:, None]
+            outside = ~inside
+        rows, parts = np.nonzero(overlap)
+        return rows, parts, outside
+
+    def _few_pairs(self, parts: np.ndarray) -> bool:
+        """Whether the per-pair float tests beat the vectorised ones: at ~1-2 us per NumPy call
+        a vectorised exact test costs ~80 us whatever its size, a float box test ~3.5 us, a
+        float cylinder test ~1.2 us (measured on forest.toml)."""
+        if _FEW_WEIGHT_BOX * len(parts) <= _FEW_PAIRS:
+            return True  # even if every pair is a box (skips the count)
+        n_box = int(np.count_nonzero(parts < self._nb))
+        return _FEW_WEIGHT_BOX * n_box + (len(parts) - n_box) <= _FEW_PAIRS
+
+    def _exact_pairs(self, p0: np.ndarray, p1: np.ndarray, rows: np.ndarray,
+                     parts: np.ndarray) -> np.ndarray:
+        """Vectorised exact tests on gathered (segment, part) pairs (columns as `part_names`)."""
+        hit = np.zeros(len(rows), dtype=bool)
+        nb = self._nb
+        isbox = parts < nb
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if isbox.any():
+                rb, kb = rows[isbox], parts[isbox]
+                hit[isbox] = analytic.box_pairs(p0[rb], p1[rb], self.box_axes[kb],
+                                                self.box_center[kb], self.box_half[kb],
+                                                self._box_faces[kb])
+            if not isbox.all():
+                rc, kc = rows[~isbox], parts[~isbox] - nb
+                a, b = p0[rc], p1[rc]
+                hit[~isbox] = analytic.segment_cylinder(
+                    (a[:, 0], a[:, 1], a[:, 2]), (b[:, 0], b[:, 1], b[:, 2]),
+                    *(c[kc] for c in self._cyl_cols))
+        return hit
+
+    def _small_collide(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+        rows, parts, out = self._candidates(p0, p1, arena=True)
+        if len(rows) == 0:
+            return out
+        if not self._few_pairs(parts):
+            out[rows[self._exact_pairs(p0, p1, rows, parts)]] = True
+            return out
+        # a few pairs: the scalar path's float tests (bit-identical), a row stops at its first hit
+        a, b = p0.tolist(), p1.tolist()
+        tests = self._scalar_tests
+        hit = out.tolist()
+        for r, k in zip(rows.tolist(), parts.tolist(), strict=True):
+            if not hit[r]:
+                test, args = tests[k]
+                hit[r] = test(a[r], b[r], *args)
+        return np.array(hit, dtype=bool)
+
+    def _small_hit_parts(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+        out = np.zeros((len(p0), len(self.parts)), dtype=bool)
+        rows, parts, _ = self._candidates(p0, p1, arena=False)
+        if len(rows) == 0:
+            return out
+        if self._few_pairs(parts):
+            a, b = p0.tolist(), p1.tolist()
+            tests = self._scalar_tests
+            hit = np.array([tests[k][0](a[r], b[r], *tests[k][1])
+                            for r, k in zip(rows.tolist(), parts.tolist(), strict=True)],
+                           dtype=bool)
+        else:
+            hit = self._exact_pairs(p0, p1, rows, parts)
+        out[rows[hit], parts[hit]] = True
+        return out
+
     # ---- batch path -------------------------------------------------------------------------
     def _outside_arena(self, p: np.ndarray) -> np.ndarray:
         return ~np.all((p >= self.arena_low) & (p <= self.arena_high), axis=1)  # NaN: outside
@@ -267,6 +367,8 @@ class World:
         """(N, P) bool: which part each segment meets (columns as `part_names`)."""
         p0, p1 = self._as_segments(p0, p1)
         out = np.zeros((len(p0), len(self.parts)), dtype=bool)
+        if len(p0) <= _SMALL:
+            return self._small_hit_parts(p0, p1)
         for s in range(0, len(p0), _CHUNK):
             rows, k, hit, _ = self._pairs(p0[s : s + _CHUNK], p1[s : s + _CHUNK])
             out[s + rows[hit], k[hit]] = True
@@ -276,6 +378,8 @@ class World:
         """(N,) bool for segments p0[i] -> p1[i]: arena, then every part, vectorised."""
         p0, p1 = self._as_segments(p0, p1)
         self.segment_checks += len(p0)
+        if len(p0) <= _SMALL:
+            return self._small_collide(p0, p1)
         out = np.empty(len(p0), dtype=bool)
         for s in range(0, len(p0), _CHUNK):
             rows, _, hit, res = self._pairs(p0[s : s + _CHUNK], p1[s : s + _CHUNK], arena=True)

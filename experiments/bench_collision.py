@@ -4,6 +4,8 @@
 segments in the same process:
 - the analytic batch path (`World.segments_collide`, N segments in one call),
 - the analytic scalar path (`World.segment_collides`, one Python call per segment),
+- planner-sized batches (1-64 segments to one shared end) on the small-batch path, against the
+  large-batch path forced on the same segments (the fixed cost per call is what matters there),
 - `FclWorld.segments_collide` (python-fcl, the reference),
 - the OMPL motion validator as OMPL calls it: `si.checkMotion(s1, s2)` from Python, and a real
   RRT* run whose validator calls are counted (per-call cost = solve time / calls, an upper bound
@@ -107,6 +109,52 @@ def time_checkers(track: Track, n: int, n_fcl: int, n_scalar: int, max_length: f
     return rates
 
 
+def time_small_batches(track: Track, sizes: Sequence[int], calls: int, max_length: float,
+                       seed: int, repeats: int) -> list[str]:
+    """us per `segments_collide` call for planner-sized batches (N segments to one shared end,
+    as RRT*'s candidate parents and rewires), small-batch path against the large-batch path
+    (grid and slab culls) forced on the same segments, and N scalar calls."""
+    import collision.world as cw
+
+    world = World.from_track(track)
+    rng = np.random.default_rng(seed)
+    lo, hi = world.arena_low, world.arena_high
+    lines = [f"{track.name}, small batches (N segments to one shared end, {calls} calls):"]
+    for n in sizes:
+        sets = []
+        for _ in range(calls):
+            end = rng.uniform(lo, hi)
+            d = rng.normal(size=(n, 3))
+            d /= np.linalg.norm(d, axis=1, keepdims=True)
+            sets.append((np.clip(end + d * rng.uniform(0.0, max_length, (n, 1)), lo, hi),
+                         np.broadcast_to(end, (n, 3))))
+        lists = [(a.tolist(), b.tolist()) for a, b in sets]
+
+        def small(sets=sets) -> None:
+            for a, b in sets:
+                world.segments_collide(a, b)
+
+        def large(sets=sets, small=cw._SMALL) -> None:
+            cw._SMALL = 0
+            try:
+                for a, b in sets:
+                    world.segments_collide(a, b)
+            finally:
+                cw._SMALL = small
+
+        def scalar(lists=lists) -> None:
+            for a, b in lists:
+                for x, y in zip(a, b, strict=True):
+                    world.segment_collides(x, y)
+
+        t_small, t_large, t_scalar = (1e6 * _best(f, repeats) / calls
+                                      for f in (small, large, scalar))
+        lines.append(f"  N = {n:3d}: batch {t_small:7.1f} us/call, large-batch path "
+                     f"{t_large:7.1f} us (x{t_large / t_small:4.1f}), {n} scalar calls "
+                     f"{t_scalar:7.1f} us")
+    return lines
+
+
 def time_ompl(track: Track, n: int, max_length: float, seed: int, iterations: int) -> list[str]:
     """The motion validator through OMPL: checkMotion from Python and a counted RRT* run."""
     try:
@@ -201,6 +249,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--iterations", type=int, default=3000, help="RRT* iterations")
     parser.add_argument("--repeats", type=int, default=3, help="timing repeats (best kept)")
     parser.add_argument("--seed", type=int, default=1, help="random seed (OMPL needs >= 1)")
+    parser.add_argument("--small-calls", type=int, default=300,
+                        help="calls per size for the small-batch line (N = 1, 8, 32, 64)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -213,6 +263,9 @@ def run(args: argparse.Namespace) -> int:
         rates += time_checkers(t, args.n, args.n_fcl, args.n_scalar, args.max_length, args.seed,
                                args.repeats)
     for line in report(rates):
+        print(line)
+    for line in time_small_batches(forest, (1, 8, 32, 64), args.small_calls, args.max_length,
+                                   args.seed, args.repeats):
         print(line)
     print(f"OMPL motion validator on {track.name} (short segments):")
     for line in time_ompl(track, min(args.n_scalar, 20_000), args.max_length, args.seed,

@@ -8,9 +8,10 @@ from experiments.bench_collision import main
 
 def test_bench_reports_every_path(capsys) -> None:
     argv = ["-n", "300", "--n-fcl", "40", "--n-scalar", "60", "--iterations", "40",
-            "--repeats", "1"]
+            "--small-calls", "5", "--repeats", "1"]
     assert main(argv) == 0
     out = capsys.readouterr().out
-    for label in ("analytic batch", "analytic scalar", "FclWorld", "si.checkMotion", "RRT*"):
+    for label in ("analytic batch", "analytic scalar", "FclWorld", "si.checkMotion", "RRT*",
+                  "small batches", "N =  32"):
         assert label in out, label
     assert "16 poles" in out and "x    1.0 FclWorld" in out
