@@ -106,49 +106,23 @@ class _Sampler:
         return goal, pts
 
 
-_AABBS: dict[int, tuple[World, np.ndarray, np.ndarray]] = {}
-
-
-def _part_boxes(world: World) -> tuple[np.ndarray, np.ndarray]:
-    """The parts' bounding boxes, computed once per world (legs share a world)."""
-    hit = _AABBS.get(id(world))
-    if hit is None or hit[0] is not world:
-        boxes = [p.aabb() for p in world.parts]
-        lo = np.array([b[0] for b in boxes]).reshape(-1, 3)
-        hi = np.array([b[1] for b in boxes]).reshape(-1, 3)
-        if len(_AABBS) > 16:
-            _AABBS.clear()
-        hit = _AABBS[id(world)] = (world, lo, hi)
-    return hit[1], hit[2]
-
-
 class _Checker:
-    """Edge checks: scalar for one edge, bounding-box cull then the batch path for many."""
+    """Edge checks: the scalar path for the nearest-node edge, the batch path for many edges."""
 
     def __init__(self, world: World, batch_min: int = 0) -> None:
         self.world = world
         self.batch_min = batch_min
-        self.lo, self.hi = _part_boxes(world)
 
     def one(self, a: np.ndarray, b: np.ndarray) -> bool:
         return self.world.segment_collides(a, b)
 
     def many(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """(m,) bool collides for segments a[i] -> b; both ends are inside the arena."""
-        slo = np.minimum(a, b)
-        shi = np.maximum(a, b)
-        near = np.all((slo[:, None, :] <= self.hi[None]) & (shi[:, None, :] >= self.lo[None]),
-                      axis=2).any(axis=1)
-        out = np.zeros(len(a), dtype=bool)
-        if near.any():
-            sel = np.nonzero(near)[0]
-            if len(sel) < self.batch_min:
-                one = self.world.segment_collides
-                for i in sel:
-                    out[i] = one(a[i], b)
-            else:
-                out[sel] = self.world.segments_collide(a[sel], np.broadcast_to(b, (len(sel), 3)))
-        return out
+        """(m,) bool collides for segments a[i] -> b: one batch call (its small-batch route culls
+        by bounding box first), or scalar calls below `batch_min` segments."""
+        if len(a) < self.batch_min:
+            one = self.world.segment_collides
+            return np.array([one(p, b) for p in a], dtype=bool)
+        return self.world.segments_collide(a, np.repeat(b[None, :], len(a), axis=0))
 
 
 def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
@@ -240,12 +214,13 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
                     break
                 continue
         else:
-            idx, dist = index.knn(x, k)
-            if dist[0] > step:
-                new = pts[idx[0]] + (x - pts[idx[0]]) * (step / dist[0])
+            i0, d0, dists = index.nearest(x)
+            if d0 > step:
+                new = pts[i0] + (x - pts[i0]) * (step / d0)
                 idx, dist = index.knn(new, k)
             else:
                 new = x.copy()
+                idx, dist = index.knn(x, k, dists)
             if dist[0] < 1e-9:
                 continue
         near0 = int(idx[0])
@@ -271,7 +246,9 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
         if need.any():
             sel = np.nonzero(need)[0]
             free[sel] = ~check.many(pts[idx[sel]], new)
-        pc = np.where(free & (mask_p | (np.arange(len(idx)) == 0)), c_via, math.inf)
+        ok = free & mask_p  # mask_p[0] is False: the nearest node is a parent when its edge is free
+        ok[0] = nearest_free
+        pc = np.where(ok, c_via, math.inf)
         j = int(np.argmin(pc))
         c_new = float(pc[j])
         if not math.isfinite(c_new):

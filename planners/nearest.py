@@ -38,12 +38,29 @@ class NearIndex:
             self._n_tree = self.n
         return self.n - 1
 
-    def knn(self, x: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """(indices, distances) of the min(k, n) nearest points, nearest first."""
-        k = min(k, self.n)
+    def nearest(self, x: np.ndarray) -> tuple[int, float, np.ndarray | None]:
+        """(index, distance) of the nearest point, plus, below `brute_limit`, the distances to
+        every point, which `knn(x, k, dists)` reuses (a planner that does not steer the sample
+        then needs one pass over the points, not two)."""
         if self._tree is None:
             d = self.pts[: self.n] - x
             dist = np.sqrt(np.einsum("ij,ij->i", d, d))
+            i = int(dist.argmin())
+            return i, float(dist[i]), dist
+        idx, dist = self.knn(x, 1)
+        return int(idx[0]), float(dist[0]), None
+
+    def knn(self, x: np.ndarray, k: int,
+            dists: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(indices, distances) of the min(k, n) nearest points, nearest first; `dists` are
+        `nearest(x)`'s distances to every point, if the caller has them."""
+        k = min(k, self.n)
+        if self._tree is None:
+            if dists is None:
+                d = self.pts[: self.n] - x
+                dist = np.sqrt(np.einsum("ij,ij->i", d, d))
+            else:
+                dist = dists
             idx = np.argpartition(dist, k - 1)[:k] if k < self.n else np.arange(self.n)
         else:
             kt = min(k, self._n_tree)
