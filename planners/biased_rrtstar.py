@@ -154,9 +154,10 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
     c_min = float(np.linalg.norm(goal - start))
 
     index = NearIndex(3)  # index.pts is the node table
-    cap = 1024
-    parent = np.full(cap, -1, dtype=np.int64)
-    cost = np.zeros(cap)
+    # per-node tables as Python lists: the loop reads and writes single entries, where a list
+    # is ~10x cheaper than a NumPy array (same float arithmetic, so the same costs)
+    parent: list[int] = [-1]
+    cost: list[float] = [0.0]
     children: list[list[int]] = [[]]
     index.add(start)
 
@@ -170,7 +171,7 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
     b = 0
 
     def reparent(v: int, new_parent: int, new_cost: float) -> None:
-        children[int(parent[v])].remove(v)
+        children[parent[v]].remove(v)
         children[new_parent].append(v)
         parent[v] = new_parent
         delta = new_cost - cost[v]
@@ -200,15 +201,16 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
             idx, dist = index.knn(goal, k)
             if goal_parent >= 0:
                 # the goal is in the tree: re-choose its parent among its near nodes
-                c_via = cost[idx] + dist
-                cand = c_via < best - _EPS
-                if cand.any():
-                    sel = np.nonzero(cand)[0]
-                    free = ~check.many(pts[idx[sel]], goal)
-                    if free.any():
-                        j = sel[free][np.argmin(c_via[sel][free])]
-                        goal_parent, goal_dist = int(idx[j]), float(dist[j])
-                        best = float(cost[goal_parent] + goal_dist)
+                idx_l, dist_l = idx.tolist(), dist.tolist()
+                c_via = [cost[i] + dd for i, dd in zip(idx_l, dist_l, strict=True)]
+                sel = [m for m, c in enumerate(c_via) if c < best - _EPS]
+                if sel:
+                    hits = check.many(pts[idx[sel]], goal).tolist()
+                    free = [m for m, h in zip(sel, hits, strict=True) if not h]
+                    if free:
+                        j = min(free, key=c_via.__getitem__)  # the first of equal costs
+                        goal_parent, goal_dist = idx_l[j], dist_l[j]
+                        best = cost[goal_parent] + goal_dist
                         progress.append((time.perf_counter() - t0, it, best))
                 if prm["stop_at_straight"] and best <= c_min * (1 + 1e-9):
                     break
@@ -223,56 +225,54 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
                 idx, dist = index.knn(x, k, dists)
             if dist[0] < 1e-9:
                 continue
-        near0 = int(idx[0])
+        idx_l, dist_l = idx.tolist(), dist.tolist()
+        near0 = idx_l[0]
         nearest_free = not check.one(pts[near0], new)
         if not nearest_free and not is_goal:
             continue
-        c_node = cost[idx]
-        c_via = c_node + dist
+        kk = len(idx_l)
+        c_node = [cost[i] for i in idx_l]
+        c_via = [c + dd for c, dd in zip(c_node, dist_l, strict=True)]
         c_first = c_via[0] if nearest_free else math.inf
-        mask_p = c_via < c_first - _EPS
-        mask_p[0] = False
-        c_low = min(c_first, float(c_via[mask_p].min()) if mask_p.any() else math.inf)
+        # candidate parents: near nodes (not the nearest, checked above) that beat it
+        par = [m for m in range(1, kk) if c_via[m] < c_first - _EPS]
+        c_low = min(c_first, min((c_via[m] for m in par), default=math.inf))
         if not math.isfinite(c_low):
             continue
         if is_goal or (delay_rewire and goal_parent < 0):
-            mask_r = np.zeros(len(idx), dtype=bool)
-        else:
-            mask_r = c_low + dist < c_node - _EPS
-        need = mask_p | mask_r
-        need[0] = False
-        free = np.zeros(len(idx), dtype=bool)
+            rew_cand: list[int] = []
+        else:  # rewire candidates: near nodes the new node could reach more cheaply
+            rew_cand = [m for m in range(kk) if c_low + dist_l[m] < c_node[m] - _EPS]
+        free = [False] * kk
         free[0] = nearest_free
-        if need.any():
-            sel = np.nonzero(need)[0]
-            free[sel] = ~check.many(pts[idx[sel]], new)
-        ok = free & mask_p  # mask_p[0] is False: the nearest node is a parent when its edge is free
-        ok[0] = nearest_free
-        pc = np.where(ok, c_via, math.inf)
-        j = int(np.argmin(pc))
-        c_new = float(pc[j])
+        need = sorted(set(par).union(rew_cand).difference((0,)))
+        if need:
+            hits = check.many(pts[idx[need]], new).tolist()  # one batch call
+            for m, h in zip(need, hits, strict=True):
+                free[m] = not h
+        j, c_new = 0, (c_via[0] if nearest_free else math.inf)
+        for m in par:  # the cheapest free parent, the first of equal costs
+            if free[m] and c_via[m] < c_new:
+                j, c_new = m, c_via[m]
         if not math.isfinite(c_new):
             continue
         if is_goal:
-            goal_parent, goal_dist = int(idx[j]), float(dist[j])
+            goal_parent, goal_dist = idx_l[j], dist_l[j]
         else:
             node = index.add(new)
-            if node >= cap:
-                cap *= 2
-                parent = np.resize(parent, cap)
-                cost = np.resize(cost, cap)
-            parent[node] = idx[j]
-            cost[node] = c_new
+            parent.append(idx_l[j])
+            cost.append(c_new)
             children.append([])
-            children[int(idx[j])].append(node)
-            rew = mask_r & free & (c_new + dist < cost[idx] - _EPS)
-            rew[j] = False
-            for r in np.nonzero(rew)[0]:
-                c_r = c_new + float(dist[r])
-                if c_r < cost[idx[r]] - _EPS:  # an earlier rewire may have lowered it already
-                    reparent(int(idx[r]), node, c_r)
+            children[idx_l[j]].append(node)
+            rew = [m for m in rew_cand
+                   if m != j and free[m] and c_new + dist_l[m] < c_node[m] - _EPS]
+            for m in rew:
+                c_r = c_new + dist_l[m]
+                v = idx_l[m]
+                if c_r < cost[v] - _EPS:  # an earlier rewire may have lowered it already
+                    reparent(v, node, c_r)
         if goal_parent >= 0:
-            c_goal = float(cost[goal_parent] + goal_dist)
+            c_goal = cost[goal_parent] + goal_dist
             if c_goal < best - _EPS:
                 now = time.perf_counter() - t0
                 if not math.isfinite(best):
@@ -287,7 +287,8 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
     elapsed = time.perf_counter() - t0
     pts = index.pts[: index.n]
     n = index.n
-    edges = np.stack([pts[parent[1:n]], pts[1:n]], axis=1) if n > 1 else np.zeros((0, 2, 3))
+    edges = (np.stack([pts[np.array(parent[1:n], dtype=np.intp)], pts[1:n]], axis=1) if n > 1
+             else np.zeros((0, 2, 3)))
     if goal_parent >= 0:
         edges = np.concatenate([edges, [[pts[goal_parent], goal]]], axis=0)
     checks = world.segment_checks - checks0
@@ -296,7 +297,7 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
                         tuple(progress), edges)
     chain = [goal_parent]
     while parent[chain[-1]] >= 0:
-        chain.append(int(parent[chain[-1]]))
+        chain.append(parent[chain[-1]])
     way = np.vstack([pts[chain[::-1]], goal[None, :]])
     if prm["simplify"]:
         way = shortcut(way, world)
