@@ -176,3 +176,18 @@ def track_summary(track: Track) -> str:
     lines.append(f"  parts     {len(parts)} after inflation ({boxes} boxes, "
                  f"{len(parts) - boxes} cylinders)")
     return "\n".join(lines)
+
+
+def load_valid_track(path: str, approach: float = DEFAULT_APPROACH) -> Track:
+    """Load a track and refuse it, with every problem named, unless it validates.
+
+    Every command that plans or flies starts here, so a track that `gateplan validate` rejects
+    is never planned on.
+    """
+    from experiments.tracks import TrackError, load_track
+
+    track = load_track(path)
+    problems = validate_track(track, approach)
+    if problems:
+        raise TrackError(problems)
+    return track

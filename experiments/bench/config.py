@@ -360,12 +360,12 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
     flight = read_flight(p, data.get("flight"), fly)
     p.raise_if_any()
 
-    from experiments.tracks import load_track
+    from experiments.validate import load_valid_track
 
     problems: list[str] = []
-    for t in tracks:  # every track must load before any run starts
+    for t in tracks:  # every track must load and validate before any run starts
         try:
-            load_track(t)
+            load_valid_track(t, approach)
         except UserError as e:
             problems.extend(e.lines)
     if problems:

@@ -49,7 +49,8 @@ def _pick(flag, config: dict, key: str, default):
 def run(args: argparse.Namespace) -> int:
     from experiments.config import PlannerConfig, read_config
     from experiments.errors import UserError
-    from experiments.tracks import default_track_path, load_track
+    from experiments.tracks import default_track_path
+    from experiments.validate import load_valid_track
     from planners.problem import Budget
     from planners.race import plan_race, plan_to_dict
     from planners.registry import get_planner
@@ -78,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     from planners.registry import resolve_params
 
     resolve_params(get_planner(name), params, cfg.path)  # bad overrides fail before the track
-    track = load_track(args.track or default_track_path())
+    track = load_valid_track(args.track or default_track_path(), approach)
     plan = plan_race(track, name, params, seed, Budget(iterations, time_limit),
                      approach=approach, simplify=simplify, dims=dims)
     data = plan_to_dict(plan)

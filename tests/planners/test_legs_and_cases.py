@@ -136,15 +136,21 @@ def test_cli_plan_json_and_exit_codes(tmp_path, capsys):
     assert cli(["plan", "--planner", "nope"]) == 2
     assert "valid planners" in capsys.readouterr().err
 
+    # a goal inside a pole is a bad track: refused before planning, the problem named
     bad = tmp_path / "pole.toml"
     text = open(default_track_path()).read().replace("pos = [-0.5, 2.0, 1.0]",
                                                      "pos = [1.5, 0.0, 0.5]")
     bad.write_text(text)
+    assert cli(["plan", str(bad), "--planner", "biased-rrtstar", "--out", str(out)]) == 2
+    assert "goal.pos" in capsys.readouterr().err
+    # a good track with too small a budget: exit 3, the JSON still written, unsolved legs marked
     out3 = tmp_path / "unsolved.json"
-    assert cli(["plan", str(bad), "--planner", "biased-rrtstar", "--iterations", "300",
+    forest = default_track_path().replace("aer1217.toml", "forest.toml")
+    assert cli(["plan", forest, "--planner", "biased-rrtstar", "--iterations", "3",
                 "--out", str(out3)]) == 3
     data3 = json.loads(out3.read_text())
-    assert data3["legs"][-1]["solved"] is False and data3["solved"] is False
+    assert data3["solved"] is False
+    assert any(leg["solved"] is False for leg in data3["legs"])
 
 
 def test_cli_planners_lists_parameters(capsys):
