@@ -144,7 +144,6 @@ def test_resume_refuses_a_changed_config(sweep, capsys):
 
 
 def test_rows_match_gateplan_plan(sweep, tmp_path):
-    pytest.importorskip("experiments.commands.plan", reason="`gateplan plan` not built yet")
     runs = pd.read_parquet(sweep / "runs.parquet")
     legs = pd.read_parquet(sweep / "legs.parquet")
     for seed in SEEDS:
