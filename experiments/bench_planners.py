@@ -3,6 +3,9 @@
     python -m experiments.bench_planners [--track FILE] [--time 1.0] [--seeds 3]
                                          [--planners biased-rrtstar,ompl-rrtstar,...|all]
 
+A planner name may carry parameter overrides: `biased-rrtstar+informed`,
+`biased-rrtstar+delay_rewire=true+range=0.8` (values are JSON literals).
+
 Prints per planner the median time to first solution and the median best length at 0.1, 0.5
 and 1.0 s (over legs x seeds), then the same figures as ratios to `ompl-rrtstar` measured in
 this process (median over legs x seeds of the per-run ratio; < 1 means ours is faster/shorter).
@@ -13,6 +16,7 @@ The machine is shared and timings are noisy: compare ratios, not absolute times.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 
@@ -34,9 +38,14 @@ def best_at(progress, t: float) -> float:
 
 
 def _planner(name: str) -> tuple[str, dict]:
-    if name.endswith("+informed"):
-        return name[: -len("+informed")], {"informed": True}
-    return name, {}
+    """'base+informed+key=value...': a registered planner with parameter overrides ('informed'
+    alone means informed = true; values are JSON literals, e.g. delay_rewire=true)."""
+    base, *extras = name.split("+")
+    params: dict = {}
+    for extra in extras:
+        key, sep, value = extra.partition("=")
+        params[key] = json.loads(value) if sep else True
+    return base, params
 
 
 def run(track_path: str, planners: list[str], time_limit: float, seeds: int) -> dict:
@@ -128,8 +137,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--time", type=float, default=1.0, help="wall-time budget per leg [s]")
     ap.add_argument("--seeds", type=int, default=3, help="seeds per leg")
     ap.add_argument("--planners", default=",".join(DEFAULT_PLANNERS),
-                    help="comma-separated names ('+informed' after biased-rrtstar turns on "
-                         "informed sampling), or 'all'")
+                    help="comma-separated names, or 'all'; '+informed' or '+key=value' after a "
+                         "name overrides its parameters (e.g. biased-rrtstar+delay_rewire=true)")
     args = ap.parse_args(argv)
     if args.planners == "all":
         planners = available_planner_names() + ["biased-rrtstar+informed"]

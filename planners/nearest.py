@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+_SORT_ALL = 256  # up to this many points, knn sorts all distances
+
 
 class NearIndex:
     def __init__(self, dim: int = 3, capacity: int = 1024, brute_limit: int = 1536,
@@ -61,6 +63,9 @@ class NearIndex:
                 dist = np.sqrt(np.einsum("ij,ij->i", d, d))
             else:
                 dist = dists
+            if self.n <= _SORT_ALL:  # one sort beats partition + sort on few points
+                order = np.argsort(dist, kind="stable")[:k]
+                return order, dist[order]
             idx = np.argpartition(dist, k - 1)[:k] if k < self.n else np.arange(self.n)
         else:
             kt = min(k, self._n_tree)
