@@ -223,11 +223,11 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
             else:
                 new = x.copy()
                 idx, dist = index.knn(x, k, dists)
-            if dist[0] < 1e-9:
-                continue
         idx_l, dist_l = idx.tolist(), dist.tolist()
+        if not is_goal and dist_l[0] < 1e-9:
+            continue
         near0 = idx_l[0]
-        nearest_free = not check.one(pts[near0], new)
+        nearest_free = not check.one(pts[near0].tolist(), new.tolist())
         if not nearest_free and not is_goal:
             continue
         kk = len(idx_l)
