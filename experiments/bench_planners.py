@@ -86,14 +86,15 @@ def _median(xs) -> float:
 
 def report(result: dict, time_limit: float, seeds: int) -> str:
     rows = result["rows"]
+    w = max(26, *(len(name) + 1 for name in rows))  # planner column
     keys = ["first"] + [f"best@{t}" for t in CHECKPOINTS if t <= time_limit + 1e-9]
     out = [f"track {result['track']}: {result['legs']} legs x {seeds} seeds, "
            f"{time_limit:g} s per leg"]
-    head = f"{'planner':26s} {'iter/leg':>9s} {'it@first':>9s} {'first [s]':>10s}" + "".join(
+    head = f"{'planner':{w}s} {'iter/leg':>9s} {'it@first':>9s} {'first [s]':>10s}" + "".join(
         f" {k.replace('best@', 'len@') + ' [m]':>12s}" for k in keys[1:])
     out += ["", "medians over legs x seeds", head]
     for name, rs in rows.items():
-        line = f"{name:26s} {_median(r['iterations'] for r in rs):9.0f} "
+        line = f"{name:{w}s} {_median(r['iterations'] for r in rs):9.0f} "
         line += f"{_median(r['it_first'] for r in rs):9.0f} "
         line += f"{_median(r['first'] for r in rs):10.4f}"
         line += "".join(f" {_median(r[k] for r in rs):12.4f}" for k in keys[1:])
@@ -101,11 +102,11 @@ def report(result: dict, time_limit: float, seeds: int) -> str:
     if BASELINE in rows:
         base = {(r["leg"], r["seed"]): r for r in rows[BASELINE]}
         out += ["", f"ratios to {BASELINE} (median of per-run ratios; < 1 is better)",
-                f"{'planner':26s} {'first':>10s}" + "".join(f" {k:>12s}" for k in keys[1:])]
+                f"{'planner':{w}s} {'first':>10s}" + "".join(f" {k:>12s}" for k in keys[1:])]
         for name, rs in rows.items():
             if name == BASELINE:
                 continue
-            line = f"{name:26s}"
+            line = f"{name:{w}s}"
             for k in keys:
                 ratios = []
                 for r in rs:
@@ -123,7 +124,7 @@ def report(result: dict, time_limit: float, seeds: int) -> str:
             for k in keys:
                 b = _median(r[k] for r in rows[BASELINE])
                 parts.append(f"{k} {(_median(r[k] for r in rs) / b) if b else math.nan:.4f}")
-            out.append(f"{name:26s} " + ", ".join(parts))
+            out.append(f"{name:{w}s} " + ", ".join(parts))
     return "\n".join(out)
 
 

@@ -21,10 +21,14 @@ path is the straight line (nothing can be shorter). With `goal_first` (default) 
 is the goal, so a free straight segment is found in the first iteration.
 
 Speed: the nearest-node edge is one scalar check (`World.segment_collides`); candidate parents and
-rewires are filtered by cost first (only edges that could lower a cost are worth checking), then
-culled against the parts' bounding boxes, and the rest go to the analytic checker's batch path
-(`World.segments_collide`) in one call. Neighbours come from `planners.nearest.NearIndex` (KD-tree
-plus a short buffer), samples from a `numpy.random.Generator(seed)` drawn in blocks ahead of time.
+rewires are filtered by cost first (only edges that could lower a cost are worth checking), and
+the rest go to the analytic checker's batch path (`World.segments_collide`) in one call, whose
+small-batch route culls them against the parts' bounding boxes. Neighbours come from
+`planners.nearest.NearIndex` (one distance pass over few nodes, reused when the sample needs no
+steering; KD-tree plus a short buffer beyond), samples from a `numpy.random.Generator(seed)` drawn
+in blocks ahead of time. Per-node costs and parents, and the near set's bookkeeping, are Python
+lists: the loop touches single entries, where NumPy's per-call cost would dominate (measured on
+forest.toml: ~230 -> ~160 us per iteration, the batch call ~40 % of it).
 An *iteration* is one sample, whatever becomes of it.
 """
 

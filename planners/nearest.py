@@ -1,10 +1,11 @@
 """Nearest neighbours over a growing point set without rescanning every node per query.
 
 Points live in one preallocated array. Below `brute_limit` points a single vectorised distance
-pass is cheapest. Above it, a `scipy.spatial.cKDTree` covers the first points and a short
-linear buffer the ones added since; the tree is rebuilt when the buffer outgrows a fraction of
-it (amortised O(log n) per insertion), so each query costs one tree query plus a scan of at most
-`max_buffer` points.
+pass is cheapest (scipy's KD-tree query has a fixed cost of ~45 us here, a pass over 1,500
+points ~30 us); `nearest` returns that pass for `knn` to reuse. Above it, a
+`scipy.spatial.cKDTree` covers the first points and a short linear buffer the ones added since;
+the tree is rebuilt when the buffer outgrows a fraction of it (amortised O(log n) per
+insertion), so each query costs one tree query plus a scan of at most `max_buffer` points.
 """
 
 from __future__ import annotations
