@@ -12,7 +12,8 @@ or a straight gate segment does, the plan itself is not free and `TrajectoryErro
 and against what.
 
 Positions are p(u(t)) with u(t) monotone, so sampling u covers every position the trajectory
-takes; the chord between samples 1 cm apart strays from the curve by at most kappa * 1e-4 / 8.
+takes; samples are at most 1 cm apart and the tangent turns less than `timescale.MAX_TURN` between
+them, so a chord strays from the curve by at most 1 cm * MAX_TURN / 8 (25 micrometres).
 """
 
 from __future__ import annotations
