@@ -44,7 +44,7 @@ _RANGE_CACHE = 200_000  # cell ranges remembered by the scalar path
 _MAX_CELLS = 2**18  # bounds the batch grid: its xy table stays <= ~1 MB as int32
 _SMALL = 64  # up to this many segments per call, the small-batch path (no grid, no slabs)
 _FEW_PAIRS = 64  # small batch: per-pair float tests while 3 x box pairs + cylinder pairs <= this
-_FEW_WEIGHT_BOX = 3
+_FEW_WEIGHT_BOX = 3  # a float box test costs ~3x a float cylinder test
 
 
 def _grown(part: Part, grow: float) -> Part:
