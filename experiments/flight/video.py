@@ -1,9 +1,12 @@
-"""Frames rendered headless (PyBullet's TinyRenderer) saved as GIF (Pillow) or MP4 (ffmpeg)."""
+"""Frames rendered headless (PyBullet's TinyRenderer) saved as GIF (Pillow) or MP4 (imageio).
+
+MP4 goes through `imageio` with the ffmpeg binary that the `imageio-ffmpeg` wheel ships, so no
+system ffmpeg is needed. H.264 in yuv420p wants even frame sizes: odd ones are padded by one
+edge row or column rather than rescaled.
+"""
 
 from __future__ import annotations
 
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +14,21 @@ import numpy as np
 from experiments.errors import UserError
 
 FORMATS = (".gif", ".mp4")
+MP4_PACKAGES = "imageio and imageio-ffmpeg"
+
+
+def _mp4_backend_missing() -> str:
+    """Why MP4 cannot be written here ("" when it can)."""
+    try:
+        import imageio  # noqa: F401
+        import imageio_ffmpeg
+    except ImportError as exc:
+        return f"MP4 needs the {MP4_PACKAGES} packages ({exc.name} is not installed)"
+    try:
+        imageio_ffmpeg.get_ffmpeg_exe()
+    except RuntimeError as exc:  # the wheel's binary is missing and none on PATH
+        return f"MP4 needs an ffmpeg binary: {exc}"
+    return ""
 
 
 def check_video_path(path: str) -> None:
@@ -18,11 +36,18 @@ def check_video_path(path: str) -> None:
     suffix = Path(path).suffix.lower()
     if suffix not in FORMATS:
         raise UserError(f"--video {path}: unknown format {suffix!r} (expected .gif or .mp4)")
-    if suffix == ".mp4" and shutil.which("ffmpeg") is None:
-        raise UserError(f"--video {path}: MP4 needs ffmpeg on PATH; save as .gif instead")
+    if suffix == ".mp4":
+        missing = _mp4_backend_missing()
+        if missing:
+            raise UserError(f"--video {path}: {missing}; save as .gif instead")
     parent = Path(path).resolve().parent
     if not parent.is_dir():
         raise UserError(f"--video {path}: folder {parent} does not exist")
+
+
+def _even(frame: np.ndarray) -> np.ndarray:
+    h, w = frame.shape[:2]
+    return np.pad(frame, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
 
 
 def save_video(frames: list[np.ndarray], path: str, fps: int) -> None:
@@ -35,7 +60,11 @@ def save_video(frames: list[np.ndarray], path: str, fps: int) -> None:
         images[0].save(path, save_all=True, append_images=images[1:],
                        duration=int(round(1000 / fps)), loop=0, optimize=False)
         return
-    h, w = frames[0].shape[:2]
-    cmd = ["ffmpeg", "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
-           "-s", f"{w}x{h}", "-r", str(fps), "-i", "-", "-pix_fmt", "yuv420p", path]
-    subprocess.run(cmd, input=b"".join(f.tobytes() for f in frames), check=True)
+    import imageio.v2 as imageio
+
+    # macro_block_size=1: keep the frame size (only made even above), no rescaling
+    with imageio.get_writer(path, format="FFMPEG", mode="I", fps=fps, codec="libx264",
+                            pixelformat="yuv420p", macro_block_size=1,
+                            ffmpeg_log_level="error") as writer:
+        for f in frames:
+            writer.append_data(_even(np.ascontiguousarray(f, dtype=np.uint8)))

@@ -153,17 +153,24 @@ def test_bad_settings_are_user_errors():
             FlightSettings(**kw).check()
 
 
-def test_video_is_written_headless(track, empty, tmp_path):
+@pytest.mark.parametrize("suffix", [".gif", ".mp4"])
+def test_video_is_written_headless(track, empty, tmp_path, suffix):
     wp = np.array([track.takeoff_point, track.takeoff_point + [0.5, 0, 0]])
     traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
-    out = tmp_path / "flight.gif"
+    out = tmp_path / f"flight{suffix}"
+    # 95 x 71: odd sizes, which H.264 (yuv420p) cannot take as they are
     s = FlightSettings(takeoff_duration=0.5, hover_s=0.1, hold_s=0.1, land_duration=0.5,
-                       off_s=0.1, video=str(out), video_fps=5, video_width=96, video_height=72)
+                       off_s=0.1, video=str(out), video_fps=5, video_width=95, video_height=71)
     fly_trajectory(traj, track, s)
-    from PIL import Image
+    assert out.stat().st_size > 0
+    import imageio.v2 as imageio
 
-    with Image.open(out) as im:
-        assert im.size == (96, 72) and im.n_frames >= 5
+    with imageio.get_reader(out) as reader:  # decode it back (Pillow for GIF, ffmpeg for MP4)
+        frames = [f for f in reader]  # noqa: C416 (the ffmpeg reader's len() is inf)
+    assert len(frames) >= 5
+    h, w = frames[0].shape[:2]
+    assert (w, h) == ((95, 71) if suffix == ".gif" else (96, 72))
+    assert np.ptp(np.asarray(frames[len(frames) // 2], dtype=float)) > 0  # not a blank frame
 
 
 def test_same_inputs_fly_the_same(track, empty):
