@@ -37,8 +37,8 @@ ABORT_OUTSIDE = 0.5  # metres beyond the arena: gone
 
 @dataclass(frozen=True)
 class FlightSettings:
-    v_max: float = 4.0  # default limits: see experiments.bench_flight (half the fastest
-    a_max: float = 8.0  # acceleration that flies every shipped track; errors < 5 cm)
+    v_max: float = 4.0  # default limits: see experiments.bench_flight (2/3 of the fastest
+    a_max: float = 8.0  # rung that flies every shipped track, 6 and 12; errors <= 5 cm)
     max_spacing: float = 0.3
     scaling: str = "optimal"  # or "gain" (the seed's fixed time-scaling)
     gain: float = DEFAULT_GAIN
