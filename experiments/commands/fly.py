@@ -205,12 +205,12 @@ def summary_lines(result) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     from experiments.flight import flight_to_dict, fly_plan
-    from experiments.tracks import load_track
+    from experiments.validate import load_valid_track
 
     for out in (args.json, args.states):
         if out and not Path(out).resolve().parent.is_dir():
             raise UserError(f"{out}: folder {Path(out).resolve().parent} does not exist")
-    track = load_track(args.track)
+    track = load_valid_track(args.track)
     plan, world, settings = plan_for(track, args)
     if not plan.solved:
         raise UserError(f"{args.track}: planning failed: {plan.failure}", EXIT_UNSOLVED)

@@ -38,27 +38,17 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "-", text).strip("-") or "track"
 
 
-def _validate(track, path: str) -> None:
-    try:
-        from experiments.validate import validate_track
-    except ImportError:  # pragma: no cover - the validator ships with the tree
-        return
-    problems = validate_track(track)
-    if problems:
-        raise UserError([f"{path}: {p}" if not p.startswith(path) else p for p in problems])
-
-
 def run(args: argparse.Namespace) -> int:
     from experiments.flight import flight_to_dict, fly_trajectory
-    from experiments.tracks import default_track_path, load_track
+    from experiments.tracks import default_track_path
+    from experiments.validate import load_valid_track
     from planners.race import plan_to_dict
     from planners.trajectory import build_trajectory
 
     path = args.track or default_track_path()
     rows: list[tuple[str, float, str]] = []
     t0 = time.perf_counter()
-    track = load_track(path)
-    _validate(track, path)
+    track = load_valid_track(path)
     rows.append(("validate", time.perf_counter() - t0, f"{len(track.gates)} gates, order "
                  f"{list(track.order)}"))
 
