@@ -103,7 +103,7 @@ def test_interrupted_sweep_resumes_with_every_run_exactly_once(tmp_path):
     assert rc.returncode == 0, rc.stderr
     runs = pd.read_parquet(out / "runs.parquet")
     assert sorted(runs["seed"]) == seeds and runs["run_id"].is_unique
-    assert (runs["status"] == "ok").all()
+    assert (runs["status"] == "ok").all(), runs[["run_id", "status", "failure"]].to_string()
     legs = pd.read_parquet(out / "legs.parquet")
     assert not legs.duplicated(["run_id", "leg"]).any()
     assert len(legs) == len(runs) * int(runs["legs"].iloc[0])
