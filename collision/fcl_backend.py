@@ -32,14 +32,12 @@ a fresh `CollisionResult` (python-fcl results accumulate across calls).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import fcl
 import numpy as np
 
-from collision.parts import BoxPart, CylinderPart, Part, track_parts
-from collision.track import Arena, Track
-from collision.world import _grown
+from collision.base import PartsWorld
 
 _PAD = 1e-6  # broad-phase padding (m): far above rounding, far below any part size
 
@@ -59,21 +57,12 @@ def _segment_poses(p0: np.ndarray, p1: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 
 @dataclass
-class FclWorld:
+class FclWorld(PartsWorld):
     """`World`'s parts as FCL objects; same constructors and query methods as `World`."""
 
-    parts: Sequence[Part]
-    arena_low: np.ndarray
-    arena_high: np.ndarray
-    segment_checks: int = field(default=0, init=False)
-
     def __post_init__(self) -> None:
-        self.parts = tuple(self.parts)
-        self.arena_low = np.asarray(self.arena_low, dtype=float)
-        self.arena_high = np.asarray(self.arena_high, dtype=float)
-        boxes = [p for p in self.parts if isinstance(p, BoxPart)]
-        cyls = [p for p in self.parts if isinstance(p, CylinderPart)]
-        self.boxes, self.cylinders = boxes, cyls
+        super().__post_init__()
+        boxes, cyls = self.boxes, self.cylinders
         objects: list[fcl.CollisionObject] = []
         centers, radii = [], []
         for b in boxes:
@@ -101,22 +90,6 @@ class FclWorld:
         self._sphere_c = np.array(centers, dtype=float).reshape(-1, 3)
         self._sphere_r = np.array(radii, dtype=float) + _PAD
         self._request = fcl.CollisionRequest()
-
-    @classmethod
-    def from_track(cls, track: Track, grow: float = 0.0) -> FclWorld:
-        parts = [_grown(p, grow) for p in track_parts(track, inflated=True)]
-        return cls.from_parts(parts, track.arena, grow)
-
-    @classmethod
-    def from_parts(cls, parts: Sequence[Part], arena: Arena, grow: float = 0.0) -> FclWorld:
-        low = np.asarray(arena.low, dtype=float) + grow
-        high = np.asarray(arena.high, dtype=float) - grow
-        return cls(parts, low, high)
-
-    @property
-    def part_names(self) -> list[str]:
-        """Column order of `segments_hit_parts`, as in `World`: boxes first, then cylinders."""
-        return [p.name for p in self.boxes] + [p.name for p in self.cylinders]
 
     def _outside_arena(self, p: np.ndarray) -> np.ndarray:
         return ~np.all((p >= self.arena_low) & (p <= self.arena_high), axis=1)  # NaN: outside

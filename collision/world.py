@@ -28,13 +28,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from collision import analytic, scalar
-from collision.parts import BoxPart, CylinderPart, Part, track_parts
-from collision.track import Arena, Track
+from collision.base import PartsWorld
 
 _PAD = 1e-9  # bounding-box padding (m): far above rounding, far below any part size
 _CHUNK = 32768  # segments per batch step: keeps temporaries in cache
@@ -45,16 +44,6 @@ _MAX_CELLS = 2**18  # bounds the batch grid: its xy table stays <= ~1 MB as int3
 _SMALL = 64  # up to this many segments per call, the small-batch path (no grid, no slabs)
 _FEW_PAIRS = 64  # small batch: per-pair float tests while 3 x box pairs + cylinder pairs <= this
 _FEW_WEIGHT_BOX = 3  # a float box test costs ~3x a float cylinder test
-
-
-def _grown(part: Part, grow: float) -> Part:
-    if grow == 0.0:
-        return part
-    if isinstance(part, BoxPart):
-        return BoxPart(part.name, part.center, part.axes, part.half + grow)
-    return CylinderPart(
-        part.name, part.xy, part.radius + grow, part.z_low - grow, part.z_high + grow
-    )
 
 
 @dataclass(frozen=True)
@@ -109,19 +98,12 @@ class _Voxels:
 
 
 @dataclass
-class World:
-    parts: Sequence[Part]
-    arena_low: np.ndarray
-    arena_high: np.ndarray
-    segment_checks: int = field(default=0, init=False)
+class World(PartsWorld):
+    """The analytic checker over a track's inflated parts (see the module docstring)."""
 
     def __post_init__(self) -> None:
-        self.parts = tuple(self.parts)
-        self.arena_low = np.asarray(self.arena_low, dtype=float)
-        self.arena_high = np.asarray(self.arena_high, dtype=float)
-        boxes = [p for p in self.parts if isinstance(p, BoxPart)]
-        cyls = [p for p in self.parts if isinstance(p, CylinderPart)]
-        self.boxes, self.cylinders = boxes, cyls
+        super().__post_init__()
+        boxes, cyls = self.boxes, self.cylinders
         self.box_center = np.array([b.center for b in boxes], dtype=float).reshape(-1, 3)
         self.box_axes = np.array([b.axes for b in boxes], dtype=float).reshape(-1, 3, 3)
         self.box_half = np.array([b.half for b in boxes], dtype=float).reshape(-1, 3)
@@ -133,22 +115,6 @@ class World:
         self._build_broad_phase()
         self._scalar_parts = self._scalar_table()
         self._scalar_tests = [(e[6], e[7]) for e in self._scalar_parts]  # (test, args) per part
-
-    @classmethod
-    def from_track(cls, track: Track, grow: float = 0.0) -> World:
-        parts = [_grown(p, grow) for p in track_parts(track, inflated=True)]
-        return cls.from_parts(parts, track.arena, grow)
-
-    @classmethod
-    def from_parts(cls, parts: Sequence[Part], arena: Arena, grow: float = 0.0) -> World:
-        low = np.asarray(arena.low, dtype=float) + grow
-        high = np.asarray(arena.high, dtype=float) - grow
-        return cls(parts, low, high)
-
-    @property
-    def part_names(self) -> list[str]:
-        """Names in the column order of `segments_hit_parts`: boxes first, then cylinders."""
-        return [p.name for p in self.boxes] + [p.name for p in self.cylinders]
 
     # ---- broad phase ------------------------------------------------------------------------
     def _build_broad_phase(self) -> None:
