@@ -36,17 +36,11 @@ LEG_RUN_PROPERTIES = [  # (name in the log, sqlite type, legs column or callable
     ("seed", "INTEGER", "seed"),
     ("crashed", "BOOLEAN", "crashed"),
 ]
+# a race row has the same figures summed over its legs (its time is the planning time), plus
+# the flight's
 RACE_RUN_PROPERTIES = [
     ("time", "REAL", "planning_time_s"),
-    ("solved", "BOOLEAN", "solved"),
-    ("best cost", "REAL", "length"),
-    ("solution length", "REAL", "length"),
-    ("time to first solution", "REAL", "first_solution_s"),
-    ("iterations", "INTEGER", "iterations"),
-    ("collision checks", "INTEGER", "collision_checks"),
-    ("graph states", "INTEGER", "nodes"),
-    ("seed", "INTEGER", "seed"),
-    ("crashed", "BOOLEAN", "crashed"),
+    *LEG_RUN_PROPERTIES[1:],
     ("flight success", "BOOLEAN", "flight_success"),
     ("lap time", "REAL", "lap_time_s"),
     ("max tracking error", "REAL", "max_tracking_error_m"),
