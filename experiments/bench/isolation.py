@@ -145,7 +145,9 @@ def classify(spec: RunSpec, code: int | None, timed_out: bool, result_path: str,
     """The record of a finished process: its own, or a failure saying what happened."""
     if timed_out:
         return failure_record(spec, f"timeout: killed after {spec.timeout:g} s", elapsed)
-    if code == 0 and os.path.exists(result_path):
+    # A result file is written (atomically) only when the run finished, so it wins over the
+    # exit code: the forkserver's status pipe can report 255 for a child that finished fine.
+    if os.path.exists(result_path):
         try:
             record = json.loads(Path(result_path).read_text(encoding="utf-8"))
         except (OSError, ValueError) as e:

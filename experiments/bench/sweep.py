@@ -89,6 +89,9 @@ def run_sweep(opts: SweepOptions) -> SweepSummary:
         bar.update(1)
 
     old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    # A process started in the background by a non-interactive shell inherits SIGINT ignored,
+    # and Python then installs no handler: Ctrl-C / kill -INT must still stop the sweep cleanly.
+    old_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         if opts.executor == "dask":
             from experiments.bench.executors import run_dask
@@ -109,6 +112,7 @@ def run_sweep(opts: SweepOptions) -> SweepSummary:
         ], 130) from None
     finally:
         signal.signal(signal.SIGTERM, old_term)
+        signal.signal(signal.SIGINT, old_int)
     bar.close()
     wall = time.perf_counter() - t0
     store.consolidate()

@@ -81,8 +81,11 @@ def test_interrupted_sweep_resumes_with_every_run_exactly_once(tmp_path):
     script = Path(sys.executable).parent / "gateplan"  # the installed console script
     launcher = [str(script)] if script.exists() else [sys.executable, "-m", "experiments.cli"]
     cmd = launcher + ["bench", str(cfg), "--out", str(out), "--workers", "2", "--no-progress"]
+    # started with SIGINT ignored, as a non-interactive shell starts a background job: the
+    # sweep must still stop cleanly on SIGINT
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     runs_d = out / "runs.d"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
