@@ -157,14 +157,12 @@ def time_small_batches(track: Track, sizes: Sequence[int], calls: int, max_lengt
 
 def time_ompl(track: Track, n: int, max_length: float, seed: int, iterations: int) -> list[str]:
     """The motion validator through OMPL: checkMotion from Python and a counted RRT* run."""
-    try:
-        from ompl import base as ob
-        from ompl import geometric as og
-        from ompl import util as ou
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
 
-        from collision.ompl_checkers import make_space_information
-    except ImportError as e:  # the adapters are another module's job; say so, don't fail
-        return [f"OMPL motion validator: not measured ({e})"]
+    from collision.ompl_checkers import make_space_information
+
     ou.setLogLevel(ou.LOG_WARN)
     ou.RNG.setSeed(seed)
     world = World.from_track(track)

@@ -235,53 +235,25 @@ def cost_curves(progress: pd.DataFrame, legs: pd.DataFrame, track: str, path: Pa
     return path
 
 
-def _draw_track_top(ax, track) -> None:
-    """The planners helper's drawing when present; else the inflated parts' footprints."""
-    try:
-        from experiments.plot_track import draw_track_top
-    except ImportError:
-        draw_track_top = None
-    if draw_track_top is not None:
-        try:
-            draw_track_top(ax, track, inflated=True)
-        except TypeError:
-            draw_track_top(ax, track)
-        return
-    from matplotlib.patches import Circle, Polygon
-
-    from collision.parts import BoxPart, CylinderPart, track_parts
-
-    for part in track_parts(track, inflated=True):
-        if isinstance(part, BoxPart):
-            c, a, h = (np.asarray(v, dtype=float) for v in (part.center, part.axes, part.half))
-            corners = [c + sx * h[0] * a[0] + sy * h[1] * a[1]
-                       for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
-            ax.add_patch(Polygon([k[:2] for k in corners], color="0.35", alpha=0.6))
-        elif isinstance(part, CylinderPart):
-            ax.add_patch(Circle(tuple(part.xy[:2]), part.radius, color="0.35", alpha=0.6))
-    lo, hi = track.arena.low, track.arena.high
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_aspect("equal")
-
-
 def paths_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
     """Every planner config's race paths (all seeds) over the track, top view."""
+    from experiments.errors import UserError
+    from experiments.plot_track import draw_track_top
     from experiments.tracks import load_track
 
     sel = runs[(runs["track"] == track_name) & runs["solved"].fillna(False).astype(bool)]
     if sel.empty:
         return None
     plt = _plt()
-    try:
+    try:  # the track file may have moved since the sweep: draw the paths without it
         track = load_track(sel["track_path"].iloc[0])
-    except Exception:
+    except UserError:
         track = None
     labels = list(dict.fromkeys(runs.loc[runs["track"] == track_name, "label"]))
     colors = _colors(labels)
     fig, ax = plt.subplots(figsize=(6.5, 6.5))
     if track is not None:
-        _draw_track_top(ax, track)
+        draw_track_top(ax, track, inflated=True)
     for lab in labels:
         first = True
         for wp in sel.loc[sel["label"] == lab, "waypoints"]:
