@@ -30,8 +30,6 @@ or a parameter the planner does not have is an error naming the file and the key
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import glob
 import importlib
 import math
@@ -42,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from experiments.errors import UserError
+from experiments.quiet import quiet_output
 from experiments.tracks.errors import Problems
 from experiments.tracks.fields import boolean, check_keys, string
 
@@ -248,29 +247,6 @@ def read_planners(p: Problems, entries: Any) -> list[PlannerConfig]:
         labels.add(label)
         out.append(PlannerConfig(label, name, tuple(sorted(params.items()))))
     return out
-
-
-@contextlib.contextmanager
-def quiet_output():
-    """Send file descriptors 1 and 2 to /dev/null for a moment (C libraries write there
-    directly, e.g. PyBullet announces its build time on import)."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = [os.dup(1), os.dup(2)]
-    null = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(null, 1)
-        os.dup2(null, 2)
-        yield
-    finally:
-        try:  # C stdio may still buffer what it printed: flush it into /dev/null
-            ctypes.CDLL(None).fflush(None)
-        except (OSError, AttributeError):
-            pass
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        for fd in (*saved, null):
-            os.close(fd)
 
 
 def flight_keys() -> tuple[set[str], str]:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import ctypes
 import json
 import multiprocessing as mp
+import multiprocessing.connection
 import os
 import resource
 import signal
@@ -36,6 +37,11 @@ PRELOAD = [
 ]
 _CTX_LOCK = threading.Lock()
 _CTX = None
+# multiprocessing's Process is not thread-safe: start() polls every other child (its
+# `_cleanup()`), and a poll reads the child's exit status from the forkserver's pipe. Two
+# threads reading one status: the first gets it, the second meets EOF and records 255. So
+# every call that may read a status takes this lock, and waiting is done on the sentinel.
+_PROC_LOCK = threading.Lock()
 
 
 def set_parent_death_signal() -> None:
@@ -96,6 +102,27 @@ def forkserver_context():
     return _CTX
 
 
+def start_process(proc) -> None:
+    """`proc.start()`, safe beside other threads' processes."""
+    with _PROC_LOCK:
+        proc.start()
+
+
+def wait_process(proc, timeout: float | None) -> int | None:
+    """Wait up to `timeout` s for `proc` to end; its exit code (-signal if killed), or None
+    while it still runs. Safe beside other threads' processes."""
+    mp.connection.wait([proc.sentinel], timeout)
+    with _PROC_LOCK:
+        return proc.exitcode
+
+
+def close_process(proc) -> None:
+    """Release an ended process's file descriptors (a running one is left alone)."""
+    with _PROC_LOCK:
+        if proc.exitcode is not None:
+            proc.close()
+
+
 class LiveProcesses:
     """The runs' processes in flight, so an interrupt can kill them all at once."""
 
@@ -146,7 +173,7 @@ def classify(spec: RunSpec, code: int | None, timed_out: bool, result_path: str,
     if timed_out:
         return failure_record(spec, f"timeout: killed after {spec.timeout:g} s", elapsed)
     # A result file is written (atomically) only when the run finished, so it wins over the
-    # exit code: the forkserver's status pipe can report 255 for a child that finished fine.
+    # exit code (a planner that crashes in its destructor after the result is still a result).
     if os.path.exists(result_path):
         try:
             record = json.loads(Path(result_path).read_text(encoding="utf-8"))
@@ -177,23 +204,25 @@ def run_in_forkserver(spec: RunSpec, work_dir: str, log_path: str | None,
                        name=f"gateplan-run-{spec.run_id}")
     if not live.add(proc):
         raise Interrupted
+    started = False
     try:
-        proc.start()
-        proc.join(spec.timeout)
-        timed_out = proc.is_alive()
+        start_process(proc)
+        started = True
+        code = wait_process(proc, spec.timeout)
+        timed_out = code is None
         if timed_out:
             proc.kill()
-            proc.join()
+            code = wait_process(proc, None)
         if live.stopping:
             raise Interrupted
-        return classify(spec, proc.exitcode, timed_out, result_path, log_path,
+        return classify(spec, code, timed_out, result_path, log_path,
                         time.perf_counter() - t0)
     finally:
         live.discard(proc)
         if os.path.exists(result_path):
             os.unlink(result_path)
-        if not proc.is_alive():
-            proc.close()
+        if started:
+            close_process(proc)
 
 
 def run_in_subprocess(spec: RunSpec, work_dir: str | None = None, log_path: str | None = None,

@@ -12,7 +12,6 @@ kf·ω²·k_ge·(r_prop / 4h)² per rotor at height h, h clipped below).
 from __future__ import annotations
 
 import math
-import os
 import sys
 from dataclasses import dataclass
 
@@ -22,33 +21,15 @@ from scipy.spatial.transform import Rotation
 from collision.parts import BoxPart, track_parts
 from collision.track import Track
 from experiments.flight.model import GRAVITY, QuadParams, urdf_path
+from experiments.quiet import quiet_output
 
 
 def _import_pybullet():
     """PyBullet prints its build time on import (C stdio); keep command output clean."""
     if "pybullet" in sys.modules:
         return sys.modules["pybullet"]
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = (os.dup(1), os.dup(2))
-    null = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(null, 1)
-        os.dup2(null, 2)
+    with quiet_output():
         import pybullet
-
-        try:  # C stdio may still hold the banner in its buffer: flush it into /dev/null
-            import ctypes
-
-            ctypes.CDLL(None).fflush(None)
-        except (OSError, AttributeError):
-            pass
-    finally:
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        os.close(null)
-        os.close(saved[0])
-        os.close(saved[1])
     return pybullet
 
 

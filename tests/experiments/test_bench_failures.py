@@ -45,6 +45,42 @@ def test_runs_fork_from_a_single_threaded_server(tmp_path):
     assert p.exitcode == 0 and path.read_text() == "1"
 
 
+def test_exit_codes_are_exact_when_threads_run_processes_side_by_side():
+    """Each executor thread starts and waits for its own runs. multiprocessing polls every
+    child on start(), so a status could be read by the wrong thread and the right one met EOF:
+    a finished run, or an abort, recorded as 'exit code 255'. Before the fix this setting
+    gave 2 to 13 wrong codes in 600 to 800 runs (4 threads stretch the race window)."""
+    import threading
+
+    from experiments.bench.isolation import (
+        close_process,
+        forkserver_context,
+        start_process,
+        wait_process,
+    )
+    from tests.experiments.forkserver_probe import end_with
+
+    ctx = forkserver_context()
+    wrong: list[tuple[int, int | None]] = []
+
+    def run_many(n: int) -> None:
+        for i in range(n):
+            want = (0, 3, -6)[i % 3]
+            p = ctx.Process(target=end_with, args=(want,))
+            start_process(p)
+            got = wait_process(p, 60)
+            close_process(p)
+            if got != want:
+                wrong.append((want, got))
+
+    threads = [threading.Thread(target=run_many, args=(200,)) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not wrong, f"{len(wrong)} of 800 exit codes wrong: {wrong[:5]}"
+
+
 def test_crash_hang_and_exception_become_failed_rows(tmp_path):
     cfg = config(tmp_path, ["ompl-prmstar", "test-abort", "test-hang", "test-raise"], [0, 1])
     out = tmp_path / "out"
