@@ -13,15 +13,18 @@ segment's box can meet any part at all (O(1) per segment), then compares the rem
 segments' boxes with every part's in x and y, runs a slab test of each surviving segment
 against the part's box, and the exact tests only on the pairs that survive. The scalar path
 looks up the parts whose boxes meet the segment's cell range (cached per range) and tests only
-those. Up to `_SMALL` segments per call (a planner's candidate parents and rewires) the grid
-and slab stages cost more than they save (their NumPy calls have a fixed cost of ~1 us each):
+those; for a segment longer than 0.5 m it first drops parts it passes wide of (a padded ball
+around each box, a padded disc around each cylinder in xy), 35-40% off long segments.
+Up to `_SMALL` segments per call (a planner's candidate parents and rewires) the grid and slab
+stages cost more than they save (their NumPy calls have a fixed cost of ~1 us each):
 the batch path then compares the segments' boxes with every part's box in one expression and
 runs the exact tests on the surviving pairs, vectorised (`analytic.box_pairs`,
 `analytic.segment_cylinder`) when there are many, or `collision.scalar`'s float tests per pair
 when there are few (a vectorised exact test costs ~80 us whatever its size). All these tests do
 the same floating-point operations in the same order, so every route gives the same answers
 (tests/collision/test_small_batch.py). Culling only ever drops pairs whose boxes are disjoint,
-so answers are those of the exact tests alone.
+or which a padded ball or disc around the part clears, so answers are those of the exact
+tests alone.
 """
 
 from __future__ import annotations
@@ -42,8 +45,21 @@ _SCALAR_CELL = 0.25  # m, grid cell of the scalar path's part lists
 _RANGE_CACHE = 200_000  # cell ranges remembered by the scalar path
 _MAX_CELLS = 2**18  # bounds the batch grid: its xy table stays <= ~1 MB as int32
 _SMALL = 64  # up to this many segments per call, the small-batch path (no grid, no slabs)
+_BALL_PAD = 1e-9  # m and relative: far above rounding (~1e-15 m here), far below any margin
+_CULL_LEN2 = 0.5**2  # scalar path: segments longer than this (m, squared) are culled by balls
 _FEW_PAIRS = 64  # small batch: per-pair float tests while 3 x box pairs + cylinder pairs <= this
 _FEW_WEIGHT_BOX = 3  # a float box test costs ~3x a float cylinder test
+
+
+def _ball_r2(half: np.ndarray) -> float:
+    """Squared radius of a ball around a box of half extents `half`, padded outward."""
+    r = math.sqrt(float(half[0]) ** 2 + float(half[1]) ** 2 + float(half[2]) ** 2)
+    return _disc_r2(r)
+
+
+def _disc_r2(r: float) -> float:
+    """`r` squared after padding outward: a cull must never drop a part the exact test hits."""
+    return (r * (1.0 + _BALL_PAD) + _BALL_PAD) ** 2
 
 
 @dataclass(frozen=True)
@@ -373,9 +389,16 @@ class World(PartsWorld):
             args = (float(c.xy[0]), float(c.xy[1]), float(self.cyl_r2[k]), float(c.z_low),
                     float(c.z_high))
             tests.append((scalar.segment_hits_cylinder, args))
+        # a ball around each part (for a vertical cylinder a disc in xy, kz = 0), padded far
+        # past rounding, culls long segments whose box meets the part's box while the segment
+        # passes wide of it: a dozen flops inline instead of a call to the exact test
+        balls = [(*(float(v) for v in b.center), _ball_r2(b.half), 1.0) for b in self.boxes]
+        balls += [(float(c.xy[0]), float(c.xy[1]), 0.0, _disc_r2(float(c.radius)), 0.0)
+                  for c in self.cylinders]
         return [
-            (*(float(v) for v in lo), *(float(v) for v in hi), test, args)
-            for lo, hi, (test, args) in zip(self._aabb_lo, self._aabb_hi, tests, strict=True)
+            (*(float(v) for v in lo), *(float(v) for v in hi), test, args, ball)
+            for lo, hi, (test, args), ball in zip(self._aabb_lo, self._aabb_hi, tests, balls,
+                                                  strict=True)
         ]
 
     def _parts_for(self, i0: int, i1: int, j0: int, j1: int) -> tuple:
@@ -418,9 +441,33 @@ class World(PartsWorld):
         found = self._ranges.get(key)
         if found is None:
             found = self._parts_for(*key)
+        if not found:
+            return False
         a, b = (x0, y0, z0), (x1, y1, z1)
-        for bx0, by0, bz0, bx1, by1, bz1, test, args in found:
+        dx, dy, dz = x1 - x0, y1 - y0, z1 - z0
+        len2_xy = dx * dx + dy * dy
+        len2 = len2_xy + dz * dz
+        if len2 <= _CULL_LEN2:  # short: a part whose box it meets is near, the ball is no help
+            for bx0, by0, bz0, bx1, by1, bz1, test, args, _ in found:
+                if sx1 < bx0 or sx0 > bx1 or sy1 < by0 or sy0 > by1 or sz1 < bz0 or sz0 > bz1:
+                    continue
+                if test(a, b, *args):
+                    return True
+            return False
+        for bx0, by0, bz0, bx1, by1, bz1, test, args, ball in found:
             if sx1 < bx0 or sx0 > bx1 or sy1 < by0 or sy0 > by1 or sz1 < bz0 or sz0 > bz1:
+                continue
+            # the segment's nearest point to the ball's centre (in xy for a disc)
+            cx, cy, cz, r2, kz = ball
+            ox, oy = cx - x0, cy - y0
+            if kz:
+                oz, l2 = cz - z0, len2
+                t = ox * dx + oy * dy + oz * dz
+            else:
+                oz, l2, t = 0.0, len2_xy, ox * dx + oy * dy
+            t = 0.0 if t <= 0.0 or l2 == 0.0 else (1.0 if t >= l2 else t / l2)
+            ox, oy, oz = ox - t * dx, oy - t * dy, oz - t * kz * dz
+            if ox * ox + oy * oy + oz * oz > r2:
                 continue
             if test(a, b, *args):
                 return True

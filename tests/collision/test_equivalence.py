@@ -139,3 +139,49 @@ def test_points_agree_with_fcl_and_with_zero_length_segments(path: str) -> None:
     bad, band = _sandwich(fw.points_collide(pts), lo, hi)
     assert not bad.any(), f"FCL points vs analytic: {pts[bad][:5].tolist()}"
     print(f"points, {c['track'].name}: {len(pts)} points, 0 disagreements, {band.sum()} in band")
+
+
+def _cull_boundary_segments(world: World, rng: np.random.Generator) -> tuple:
+    """Long segments (the scalar path culls those by a ball per box, a disc per cylinder) that
+    touch each box only at a corner, where the ball touches it, and each cylinder's side
+    along a tangent, where the disc touches it; exactly there and 1e-12 m in and out."""
+    a, b, inside = [], [], []
+    for box in world.boxes:
+        for signs in np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3):
+            corner = box.center + (signs * box.half) @ box.axes
+            out = (corner - box.center) / np.linalg.norm(corner - box.center)
+            u = np.cross(out, rng.normal(size=3))
+            u /= np.linalg.norm(u)
+            for delta in (-1e-12, 0.0, 1e-12):
+                p = corner + delta * out
+                a.append(p - 0.6 * u)
+                b.append(p + 0.6 * u)
+                inside.append(delta < 0)
+    for cyl in world.cylinders:
+        for theta in rng.uniform(0, 2 * np.pi, 8):
+            out = np.array([np.cos(theta), np.sin(theta), 0.0])
+            u = np.array([-out[1], out[0], rng.uniform(-0.5, 0.5)])
+            z = rng.uniform(cyl.z_low, cyl.z_high)
+            for delta in (-1e-12, 0.0, 1e-12):
+                p = np.array([*cyl.xy, z]) + (cyl.radius + delta) * out
+                a.append(p - 0.6 * u)
+                b.append(p + 0.6 * u)
+                inside.append(delta < 0)
+    return np.array(a), np.array(b), np.array(inside)
+
+
+@pytest.mark.parametrize("path", _track_paths(), ids=_label)
+def test_scalar_cull_keeps_every_part_the_exact_test_hits(path: str) -> None:
+    """The scalar path's ball and disc cull (long segments only) must never drop a part the
+    exact test hits: on the cull's own boundary its answers are the batch path's, bit for bit."""
+    world = _cases(path)["world"]
+    p0, p1, inside = _cull_boundary_segments(world, np.random.default_rng(7))
+    batch = world.segments_collide(p0, p1)
+    scalar = np.array([world.segment_collides(a, b)
+                       for a, b in zip(p0.tolist(), p1.tolist(), strict=True)])
+    assert np.array_equal(batch, scalar), _explain(
+        {"p0": p0, "p1": p1, "names": np.full(len(p0), "cull boundary")}, batch != scalar,
+        "scalar vs batch")
+    in_arena = np.all((p0 >= world.arena_low) & (p0 <= world.arena_high)
+                      & (p1 >= world.arena_low) & (p1 <= world.arena_high), axis=1)
+    assert in_arena[inside].sum() > 50 and scalar[inside & in_arena].all()
