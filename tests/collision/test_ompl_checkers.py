@@ -11,13 +11,7 @@ from ompl import util as ou
 from collision import World
 from collision.fcl_backend import FclWorld
 from collision.ompl_checkers import make_space_information
-from experiments.tracks import default_track_path, load_track
 from planners.gates import race_legs
-
-
-@pytest.fixture(scope="module")
-def track():
-    return load_track(default_track_path())
 
 
 def _plan(sp, planner_cls, start, goal, seconds_or_iters):

@@ -15,7 +15,7 @@ from collision.world import World
 from experiments.errors import UserError
 from experiments.flight import FlightSettings, flight_to_dict, fly_plan, fly_trajectory
 from experiments.flight.model import Mixer, load_params
-from experiments.tracks import default_track_path, load_track, shipped_tracks
+from experiments.tracks import load_track, shipped_tracks
 from planners.gates import approach_points
 from planners.problem import Budget
 from planners.race import plan_race
@@ -29,16 +29,6 @@ JSON_KEYS = {"success", "gates_passed", "order", "collisions", "lap_time_s", "fl
              "min_clearance_m"}
 # short hover phases keep the forced flights quick; the schedule is still takeoff/track/land
 QUICK = FlightSettings(takeoff_duration=1.5, hover_s=0.3, hold_s=0.3, land_duration=1.5)
-
-
-@pytest.fixture(scope="module")
-def track():
-    return load_track(default_track_path())
-
-
-@pytest.fixture(scope="module")
-def world(track):
-    return World.from_track(track)
 
 
 @pytest.fixture(scope="module")

@@ -23,11 +23,6 @@ from planners.registry import UnknownPlanner, get_planner, planner_names
 FAST = Budget(iterations=600)
 
 
-@pytest.fixture(scope="module")
-def track():
-    return load_track(default_track_path())
-
-
 def _with_gate(track, gate_id, **changes):
     gates = tuple(dataclasses.replace(g, **changes) if g.id == gate_id else g
                   for g in track.gates)

@@ -16,16 +16,6 @@ from planners.trajectory import TrajectoryError, build_trajectory, fit_trajector
 
 
 @pytest.fixture(scope="module")
-def track():
-    return load_track(default_track_path())
-
-
-@pytest.fixture(scope="module")
-def world(track):
-    return World.from_track(track)
-
-
-@pytest.fixture(scope="module")
 def plan(track, world):
     return plan_race(track, "biased-rrtstar", seed=3, budget=Budget(iterations=600), world=world)
 
