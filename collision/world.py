@@ -15,8 +15,9 @@ against the part's box, and the exact tests only on the pairs that survive. The 
 looks up the parts whose boxes meet the segment's cell range (cached per range) and tests only
 those; for a segment longer than 0.5 m it first drops parts it passes wide of (a padded ball
 around each box, a padded disc around each cylinder in xy), 35-40% off long segments.
-Up to `_SMALL` segments per call (a planner's candidate parents and rewires) the grid and slab
-stages cost more than they save (their NumPy calls have a fixed cost of ~1 us each):
+Up to `_SMALL` segments per call (a planner's candidate parents and rewires; up to `_LOOP`
+of them simply go one by one through the scalar path) the grid and slab stages cost more than
+they save (their NumPy calls have a fixed cost of ~1 us each):
 the batch path then compares the segments' boxes with every part's box in one expression and
 runs the exact tests on the surviving pairs, vectorised (`analytic.box_pairs`,
 `analytic.segment_cylinder`) when there are many, or `collision.scalar`'s float tests per pair
@@ -44,6 +45,7 @@ _BATCH_CELL = 0.05  # m, grid cell of the batch path's summed-area table
 _SCALAR_CELL = 0.25  # m, grid cell of the scalar path's part lists
 _RANGE_CACHE = 200_000  # cell ranges remembered by the scalar path
 _MAX_CELLS = 2**18  # bounds the batch grid: its xy table stays <= ~1 MB as int32
+_LOOP = 8  # up to this many segments per call, one scalar call each (0.2-0.7x the small batch)
 _SMALL = 64  # up to this many segments per call, the small-batch path (no grid, no slabs)
 _BALL_PAD = 1e-9  # m and relative: far above rounding (~1e-15 m here), far below any margin
 _CULL_LEN2 = 0.5**2  # scalar path: segments longer than this (m, squared) are culled by balls
@@ -359,6 +361,10 @@ class World(PartsWorld):
     def segments_collide(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
         """(N,) bool for segments p0[i] -> p1[i]: arena, then every part, vectorised."""
         p0, p1 = self._as_segments(p0, p1)
+        if len(p0) <= _LOOP:  # the scalar path, which counts its own checks
+            one = self.segment_collides
+            return np.array([one(a, b) for a, b in zip(p0.tolist(), p1.tolist(), strict=True)],
+                            dtype=bool)
         self.segment_checks += len(p0)
         if len(p0) <= _SMALL:
             return self._small_collide(p0, p1)

@@ -4,8 +4,9 @@
 segments in the same process:
 - the analytic batch path (`World.segments_collide`, N segments in one call),
 - the analytic scalar path (`World.segment_collides`, one Python call per segment),
-- planner-sized batches (1-64 segments to one shared end) on the small-batch path, against the
-  large-batch path forced on the same segments (the fixed cost per call is what matters there),
+- planner-sized batches (1-64 segments to one shared end) on the small-batch routes (up to 8
+  segments one scalar call each, then one NumPy pass), against the large-batch path forced on
+  the same segments (the fixed cost per call is what matters there),
 - `FclWorld.segments_collide` (python-fcl, the reference),
 - the OMPL motion validator as OMPL calls it: `si.checkMotion(s1, s2)` from Python, and a real
   RRT* run whose validator calls are counted (per-call cost = solve time / calls, an upper bound
@@ -134,13 +135,13 @@ def time_small_batches(track: Track, sizes: Sequence[int], calls: int, max_lengt
             for a, b in sets:
                 world.segments_collide(a, b)
 
-        def large(sets=sets, small=cw._SMALL) -> None:
-            cw._SMALL = 0
+        def large(sets=sets, small=cw._SMALL, loop=cw._LOOP) -> None:
+            cw._SMALL = cw._LOOP = 0
             try:
                 for a, b in sets:
                     world.segments_collide(a, b)
             finally:
-                cw._SMALL = small
+                cw._SMALL, cw._LOOP = small, loop
 
         def scalar(lists=lists) -> None:
             for a, b in lists:
