@@ -53,6 +53,13 @@ class PartsWorld:
         high = np.asarray(arena.high, dtype=float) - grow
         return cls(parts, low, high)
 
+    @staticmethod
+    def _as_segments(p0, p1) -> tuple[np.ndarray, np.ndarray]:
+        """Segment ends as (N, 3) float arrays, whatever shape the caller passed."""
+        p0 = np.asarray(p0, dtype=float).reshape(-1, 3)
+        p1 = np.asarray(p1, dtype=float).reshape(-1, 3)
+        return p0, p1
+
     @property
     def part_names(self) -> list[str]:
         """Column order of `segments_hit_parts`: boxes first, then cylinders."""

@@ -140,20 +140,14 @@ class FclWorld(PartsWorld):
                         break
         return hits
 
-    @staticmethod
-    def _pairs(p0, p1) -> tuple[np.ndarray, np.ndarray]:
-        p0 = np.asarray(p0, dtype=float).reshape(-1, 3)
-        p1 = np.asarray(p1, dtype=float).reshape(-1, 3)
-        return p0, p1
-
     def segments_hit_parts(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
         """(N, P) bool: which part each segment meets (columns as `part_names`), per FCL."""
-        p0, p1 = self._pairs(p0, p1)
+        p0, p1 = self._as_segments(p0, p1)
         return self._hits(p0, p1, np.arange(len(p0)), first_only=False)
 
     def segments_collide(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
         """(N,) bool: arena analytically, then FCL only for segments inside the arena."""
-        p0, p1 = self._pairs(p0, p1)
+        p0, p1 = self._as_segments(p0, p1)
         self.segment_checks += len(p0)
         out = self._outside_arena(p0) | self._outside_arena(p1)
         hits = self._hits(p0, p1, np.flatnonzero(~out), first_only=True)

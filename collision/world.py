@@ -341,12 +341,6 @@ class World(PartsWorld):
     def _outside_arena(self, p: np.ndarray) -> np.ndarray:
         return ~np.all((p >= self.arena_low) & (p <= self.arena_high), axis=1)  # NaN: outside
 
-    @staticmethod
-    def _as_segments(p0, p1) -> tuple[np.ndarray, np.ndarray]:
-        p0 = np.asarray(p0, dtype=float).reshape(-1, 3)
-        p1 = np.asarray(p1, dtype=float).reshape(-1, 3)
-        return p0, p1
-
     def segments_hit_parts(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
         """(N, P) bool: which part each segment meets (columns as `part_names`)."""
         p0, p1 = self._as_segments(p0, p1)
