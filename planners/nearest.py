@@ -1,89 +1,47 @@
-"""Nearest neighbours over a growing point set without rescanning every node per query.
+"""k nearest tree nodes, compiled: one brute-force pass over a contiguous (capacity, 3) table.
 
-Points live in one preallocated array. Below `brute_limit` points a single vectorised distance
-pass is cheapest (scipy's KD-tree query has a fixed cost of ~45 us here, a pass over 1,500
-points ~30 us); `nearest` returns that pass for `knn` to reuse. Above it, a
-`scipy.spatial.cKDTree` covers the first points and a short linear buffer the ones added since;
-the tree is rebuilt when the buffer outgrows a fraction of it (amortised O(log n) per
-insertion), so each query costs one tree query plus a scan of at most `max_buffer` points.
+At the tree sizes a leg reaches (a few thousand nodes) a pass over the table is a few
+nanoseconds per node, cheaper than keeping a KD-tree or grid up to date on every insertion.
+The pass compares squared distances and keeps the k best in a small sorted buffer, so ties go
+to the lower index (the node added first), as a stable sort would; distances are returned as
+square roots of those squared distances.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from scipy.spatial import cKDTree
-
-_SORT_ALL = 256  # up to this many points, knn sorts all distances
+from numba import njit
 
 
-class NearIndex:
-    def __init__(self, dim: int = 3, capacity: int = 1024, brute_limit: int = 1536,
-                 max_buffer: int = 384) -> None:
-        self.pts = np.empty((capacity, dim))
-        self.n = 0
-        self.brute_limit = brute_limit
-        self.max_buffer = max_buffer
-        self._tree: cKDTree | None = None
-        self._n_tree = 0
-
-    def add(self, p: np.ndarray) -> int:
-        if self.n == len(self.pts):
-            grown = np.empty((2 * len(self.pts), self.pts.shape[1]))
-            grown[: self.n] = self.pts[: self.n]
-            self.pts = grown
-        self.pts[self.n] = p
-        self.n += 1
-        if self.n > self.brute_limit and (
-            self.n - self._n_tree > min(self.max_buffer, max(64, self._n_tree // 4))
-        ):
-            self._tree = cKDTree(self.pts[: self.n].copy(), balanced_tree=False,
-                                 compact_nodes=False)
-            self._n_tree = self.n
-        return self.n - 1
-
-    def nearest(self, x: np.ndarray) -> tuple[int, float, np.ndarray | None]:
-        """(index, distance) of the nearest point, plus, below `brute_limit`, the distances to
-        every point, which `knn(x, k, dists)` reuses (a planner that does not steer the sample
-        then needs one pass over the points, not two)."""
-        if self._tree is None:
-            d = self.pts[: self.n] - x
-            dist = np.sqrt(np.einsum("ij,ij->i", d, d))
-            i = int(dist.argmin())
-            return i, float(dist[i]), dist
-        idx, dist = self.knn(x, 1)
-        return int(idx[0]), float(dist[0]), None
-
-    def knn(self, x: np.ndarray, k: int,
-            dists: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(indices, distances) of the min(k, n) nearest points, nearest first; `dists` are
-        `nearest(x)`'s distances to every point, if the caller has them."""
-        k = min(k, self.n)
-        if self._tree is None:
-            if dists is None:
-                d = self.pts[: self.n] - x
-                dist = np.sqrt(np.einsum("ij,ij->i", d, d))
-            else:
-                dist = dists
-            if self.n <= _SORT_ALL:  # one sort beats partition + sort on few points
-                order = np.argsort(dist, kind="stable")[:k]
-                return order, dist[order]
-            idx = np.argpartition(dist, k - 1)[:k] if k < self.n else np.arange(self.n)
-        else:
-            kt = min(k, self._n_tree)
-            td, ti = self._tree.query(x, k=kt)
-            td, ti = np.atleast_1d(td), np.atleast_1d(ti)
-            if self.n > self._n_tree:
-                d = self.pts[self._n_tree : self.n] - x
-                bd = np.sqrt(np.einsum("ij,ij->i", d, d))
-                dist = np.concatenate([td, bd])
-                allidx = np.concatenate([ti, np.arange(self._n_tree, self.n)])
-            else:
-                dist, allidx = td, ti
-            if len(dist) > k:
-                sel = np.argpartition(dist, k - 1)[:k]
-                dist, allidx = dist[sel], allidx[sel]
-            order = np.argsort(dist, kind="stable")
-            return allidx[order], dist[order]
-        dist = dist[idx]
-        order = np.argsort(dist, kind="stable")
-        return idx[order], dist[order]
+@njit(cache=True)
+def knn(pts: np.ndarray, n: int, x: float, y: float, z: float, k: int, idx: np.ndarray,
+        dist: np.ndarray) -> int:
+    """Fill idx[:m], dist[:m] with the m = min(k, n) nodes of pts[:n] nearest (x, y, z), nearest
+    first (ties: lower index first); return m. `idx`, `dist` need room for k entries."""
+    m = 0
+    k = min(k, n)
+    if k <= 0:
+        return 0
+    worst = math.inf  # squared distance of the k-th best so far (inf while the buffer fills)
+    for i in range(n):
+        dx = pts[i, 0] - x
+        dy = pts[i, 1] - y
+        dz = pts[i, 2] - z
+        d2 = dx * dx + dy * dy + dz * dz
+        if m < k or d2 < worst:
+            j = m if m < k else k - 1  # slot to fill: the end, or over the current worst
+            while j > 0 and dist[j - 1] > d2:  # strictly greater: equal ones stay in front
+                dist[j] = dist[j - 1]
+                idx[j] = idx[j - 1]
+                j -= 1
+            dist[j] = d2
+            idx[j] = i
+            if m < k:
+                m += 1
+            if m == k:
+                worst = dist[k - 1]
+    for j in range(m):
+        dist[j] = math.sqrt(dist[j])
+    return m

@@ -12,6 +12,11 @@ budget that depends only on the seed and the planner's control flow, never on th
 helper thread, which polls the same condition, is not counted. The time limit, when given, is
 checked in the same callback; whichever ends first stops the planner.
 
+`simplify` shortens the returned path with `planners.shortcut`, the same compiled shortening
+every planner gets (it replaces OMPL's PathSimplifier: one shortening for all keeps the
+comparison about the planners, and it runs on the exact analytic checker in native code rather
+than through a Python callback per motion).
+
 Cost over time: the same callback samples the best cost (`bestCost()` where the planner has it,
 else the length of the problem definition's current exact solution) whenever it changes.
 
@@ -32,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from planners.problem import LegProblem, LegResult, path_length, unsolved
+from planners.shortcut import shorten
 
 
 @dataclass(frozen=True)
@@ -281,7 +287,7 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
     else:
         pts = None
     if pts is not None and params.get("simplify", False):
-        pts = simplify_ompl(sp, pts)
+        pts = shorten(pts, world, problem.seed)  # the same shortening as every planner
     checks = world.segment_checks - checks0
     # BIT*'s getPlannerData leaks its space through nanobind in 2.0.1: its node count is not
     # reported (0) rather than risk that.
@@ -318,13 +324,3 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
         pts, True, length, elapsed, first, term.iterations, checks, nodes, tuple(progress)
     )
 
-
-def simplify_ompl(sp, pts: np.ndarray) -> np.ndarray:
-    """OMPL's PathSimplifier (shortcuts and vertex reduction) until it stops improving."""
-    from ompl import geometric as og
-
-    path = og.PathGeometric(sp.si)
-    for p in pts:
-        path.append(sp.state(p))
-    og.PathSimplifier(sp.si).simplifyMax(path)
-    return _path_points(sp, path)

@@ -10,16 +10,21 @@ import numpy as np
 from collision.world import World
 
 
+DEFAULT_ITERATIONS = 2000  # per leg, for a planner without a rule of its own for `Budget()`
+
+
 @dataclass(frozen=True)
 class Budget:
-    """Per leg; whichever ends first. Iterations make a run reproducible, time makes it fair."""
+    """Per leg; whichever ends first. Iterations make a run reproducible, time makes it fair.
+
+    Neither (`Budget()`) means the planner's own default: `biased-rrtstar` stops when it has
+    converged (see its docstring), the OMPL planners run `DEFAULT_ITERATIONS`.
+    """
 
     iterations: int | None = None
     time_limit: float | None = None  # seconds
 
     def __post_init__(self) -> None:
-        if self.iterations is None and self.time_limit is None:
-            raise ValueError("a budget needs iterations, a time limit, or both")
         if self.iterations is not None and self.iterations < 1:
             raise ValueError("iterations must be >= 1")
         if self.time_limit is not None and not self.time_limit > 0:

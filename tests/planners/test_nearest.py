@@ -1,33 +1,34 @@
-"""NearIndex: nearest and k-nearest agree with a full sort, below and above the brute-force limit
-(KD-tree plus buffer), and `knn` given `nearest`'s distances answers as without them."""
+"""k-nearest: the compiled pass agrees with a full stable sort (ties to the lower index)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from planners.nearest import NearIndex
+from planners.nearest import knn
 
 
-@pytest.mark.parametrize("n", [1, 5, 200, 300, 900])
-def test_nearest_and_knn_match_a_full_sort(n) -> None:
+@pytest.mark.parametrize("n", [1, 5, 200, 900])
+def test_knn_matches_a_full_sort(n) -> None:
     rng = np.random.default_rng(n)
-    index = NearIndex(3, capacity=4, brute_limit=400, max_buffer=64)  # grows; tree above 400
-    pts = rng.uniform(-3.0, 3.0, (n, 3))
-    for p in pts:
-        index.add(p)
-    assert index.n == n and (n > 400) == (index._tree is not None)
+    pts = rng.uniform(-3.0, 3.0, (n + 7, 3))  # rows past n are never looked at
+    idx = np.empty(64, np.int64)
+    dist = np.empty(64)
     for x in rng.uniform(-3.5, 3.5, (25, 3)):
-        true = np.linalg.norm(pts - x, axis=1)
-        order = np.argsort(true, kind="stable")
-        i0, d0, dists = index.nearest(x)
-        assert i0 == order[0] and d0 == pytest.approx(true[order[0]], abs=1e-12)
+        true = np.sqrt(((pts[:n] - x) ** 2).sum(axis=1))
+        order = np.argsort(((pts[:n] - x) ** 2).sum(axis=1), kind="stable")
         for k in (1, 7, 40):
-            idx, dist = index.knn(x, k)
-            kk = min(k, n)
-            assert idx.tolist() == order[:kk].tolist()
-            np.testing.assert_allclose(dist, true[order[:kk]], atol=1e-12)
-            assert np.all(np.diff(dist) >= 0.0)
-            if dists is not None:  # brute force: the reused pass gives the same answer
-                idx2, dist2 = index.knn(x, k, dists)
-                assert idx2.tolist() == idx.tolist() and np.array_equal(dist2, dist)
+            m = knn(pts, n, x[0], x[1], x[2], k, idx, dist)
+            assert m == min(k, n)
+            assert idx[:m].tolist() == order[:m].tolist()
+            np.testing.assert_allclose(dist[:m], true[order[:m]], atol=1e-12)
+
+
+def test_ties_go_to_the_lower_index() -> None:
+    pts = np.array([[1.0, 0, 0], [0, 1.0, 0], [-1.0, 0, 0], [0, 0, 2.0], [0, -1.0, 0]])
+    idx = np.empty(8, np.int64)
+    dist = np.empty(8)
+    assert knn(pts, 5, 0.0, 0.0, 0.0, 3, idx, dist) == 3
+    assert idx[:3].tolist() == [0, 1, 2] and dist[:3].tolist() == [1.0, 1.0, 1.0]
+    assert knn(pts, 5, 0.0, 0.0, 0.0, 5, idx, dist) == 5
+    assert idx[:5].tolist() == [0, 1, 2, 4, 3]

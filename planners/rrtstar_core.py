@@ -1,0 +1,411 @@
+"""The compiled loop of `biased-rrtstar` (see `planners.biased_rrtstar` for the algorithm).
+
+One call plans one leg: sampling, k-nearest, steering, choose-parent, rewire, the goal's direct
+connection, informed sampling, the straight-line stop, the convergence rule and the cost record,
+all in one nopython function calling the analytic kernel directly. The generator is NumPy's
+legacy Mersenne Twister as numba implements it, seeded inside the call, so a seed and an
+iteration budget give the same tree in every process, compiled or (NUMBA_DISABLE_JIT=1) not.
+The clock is read through `numba.objmode` (~0.4 us): every 16 iterations under a time limit,
+and when the best cost improves (to stamp the cost record).
+
+Choose-parent checks the candidate parents cheapest first and stops at the first free one
+(the cheapest free parent, as checking all and taking the minimum would give); rewire checks a
+near node only when the new node would lower its cost, and reuses any answer choose-parent
+already has for the same edge (always checked from the near node to the new one).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numba
+import numpy as np
+from numba import njit
+
+from collision.kernel import point_hits, segment_hits
+from planners.nearest import knn
+from planners.shortcut import shorten_compiled
+
+EPS = 1e-12
+_UNKNOWN, _FREE, _HIT = 0, 1, 2
+STATUS_OK, STATUS_START_HIT, STATUS_GOAL_HIT = 0, 1, 2
+
+
+@njit(cache=True)
+def _clock() -> float:
+    t = 0.0
+    with numba.objmode(t="float64"):
+        t = time.perf_counter()
+    return t
+
+
+@njit(cache=True)
+def _grow(a: np.ndarray, size: int) -> np.ndarray:
+    out = np.empty((size,) + a.shape[1:], dtype=a.dtype)
+    out[: a.shape[0]] = a
+    return out
+
+
+@njit(cache=True)
+def _k_buffer(k_rrg: float, cap: int) -> int:
+    return int(math.ceil(k_rrg * math.log(cap + 1.0))) + 2
+
+
+@njit(cache=True)
+def _ellipse(start: np.ndarray, goal: np.ndarray, dims: int, c_best: float,
+             rot: np.ndarray, radii: np.ndarray) -> bool:
+    """The informed set of paths shorter than c_best: rotation (rows: world axes) and radii of
+    the prolate hyperspheroid with foci start, goal; False when it is empty or degenerate."""
+    c_min = 0.0
+    for c in range(dims):
+        c_min += (goal[c] - start[c]) ** 2
+    c_min = math.sqrt(c_min)
+    if not (c_best < math.inf) or c_min <= 0.0 or c_best <= c_min:
+        return False
+    # Householder reflection taking e1 to a1 = (goal - start) / c_min
+    v = np.zeros(dims)
+    vv = 0.0
+    for c in range(dims):
+        v[c] = (goal[c] - start[c]) / c_min - (1.0 if c == 0 else 0.0)
+        vv += v[c] * v[c]
+    for r in range(dims):
+        for c in range(dims):
+            rot[r, c] = (1.0 if r == c else 0.0) - (2.0 * v[r] * v[c] / vv if vv > 1e-24 else 0.0)
+    radii[0] = c_best / 2.0
+    r_other = math.sqrt(max(c_best * c_best - c_min * c_min, 0.0)) / 2.0
+    for c in range(1, dims):
+        radii[c] = r_other
+    return True
+
+
+@njit(cache=True)
+def _sample(lo: np.ndarray, hi: np.ndarray, dims: int, altitude: float, informed: bool,
+            centre: np.ndarray, rot: np.ndarray, radii: np.ndarray, out: np.ndarray) -> None:
+    """A sample into out: uniform over the arena, or over the informed set inside the arena
+    (rejection: 64 tries, then uniform)."""
+    if informed:
+        u = np.empty(dims)
+        for _ in range(64):
+            while True:  # uniform in the unit ball: rejection from the cube
+                s = 0.0
+                for c in range(dims):
+                    u[c] = 2.0 * np.random.random() - 1.0
+                    s += u[c] * u[c]
+                if s <= 1.0:
+                    break
+            inside = True
+            for r in range(dims):
+                x = centre[r]
+                for c in range(dims):
+                    x += rot[r, c] * u[c] * radii[c]
+                out[r] = x
+                if not (lo[r] <= x <= hi[r]):
+                    inside = False
+            if inside:
+                if dims == 2:
+                    out[2] = altitude
+                return
+    for c in range(dims):
+        out[c] = lo[c] + (hi[c] - lo[c]) * np.random.random()
+    if dims == 2:
+        out[2] = altitude
+
+
+@njit(cache=True)
+def tree_path(pts: np.ndarray, parent: np.ndarray, goal_parent: int,
+              goal: np.ndarray) -> np.ndarray:
+    """(K, 3) waypoints root .. goal_parent, goal."""
+    m = 1
+    v = goal_parent
+    while v >= 0:
+        m += 1
+        v = parent[v]
+    way = np.empty((m, 3))
+    way[m - 1, :] = goal
+    v = goal_parent
+    i = m - 2
+    while v >= 0:
+        way[i, :] = pts[v, :]
+        i -= 1
+        v = parent[v]
+    return way
+
+
+@njit(cache=True)
+def _reparent(v: int, new_parent: int, new_cost: float, parent: np.ndarray, cost: np.ndarray,
+              first: np.ndarray, nxt: np.ndarray, prv: np.ndarray, stack: np.ndarray) -> None:
+    """Move v under new_parent at cost new_cost; its subtree's costs follow."""
+    p = parent[v]
+    if prv[v] >= 0:
+        nxt[prv[v]] = nxt[v]
+    else:
+        first[p] = nxt[v]
+    if nxt[v] >= 0:
+        prv[nxt[v]] = prv[v]
+    prv[v] = -1
+    nxt[v] = first[new_parent]
+    if first[new_parent] >= 0:
+        prv[first[new_parent]] = v
+    first[new_parent] = v
+    parent[v] = new_parent
+    delta = new_cost - cost[v]
+    top = 0
+    stack[0] = v
+    top = 1
+    while top > 0:
+        top -= 1
+        w = stack[top]
+        cost[w] += delta
+        c = first[w]
+        while c >= 0:
+            stack[top] = c
+            top += 1
+            c = nxt[c]
+
+
+@njit(cache=True)
+def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray, dims: int,
+             altitude: float, geo, seed: int, max_it: int, t_origin: float, time_limit: float,
+             goal_bias: float, step: float, k_rrg: float, informed: bool, goal_first: bool,
+             delay_rewire: bool, stop_at_straight: bool, converge: bool, conv_every: int,
+             conv_patience: int, conv_tol: float, sc_attempts: int, sc_patience: int):
+    """Plan one leg. Times are seconds since `t_origin` (a perf_counter value); `time_limit`
+    may be inf and `max_it` very large. With `converge`, every `conv_every` iterations after
+    the first solution (when the best cost moved) the best path is shortened; the run stops
+    once `conv_patience` iterations passed without the shortened length falling by more than
+    the fraction `conv_tol`, and returns the shortest shortened path seen.
+
+    Returns (status, pts, parent, n, goal_parent, goal_dist, iterations, checks, progress
+    (m, 3) of (time, iteration, best cost), first solution time (nan if none), shortened path
+    ((0, 3) unless `converge` found one))."""
+    np.random.seed(seed)
+    checks = 0
+    empty = np.zeros((0, 3))
+    prog = np.empty((64, 3))
+    n_prog = 0
+    if point_hits(start[0], start[1], start[2], geo):
+        return (STATUS_START_HIT, empty, np.zeros(0, np.int64), 0, -1, math.nan, 0, checks,
+                prog[:0], math.nan, empty)
+    if point_hits(goal[0], goal[1], goal[2], geo):
+        return (STATUS_GOAL_HIT, empty, np.zeros(0, np.int64), 0, -1, math.nan, 0, checks,
+                prog[:0], math.nan, empty)
+    timed = time_limit < math.inf
+    cap = 1024 if max_it > 1023 else max_it + 1
+    pts = np.empty((cap, 3))
+    parent = np.empty(cap, np.int64)
+    cost = np.empty(cap)
+    first = np.empty(cap, np.int64)
+    nxt = np.empty(cap, np.int64)
+    prv = np.empty(cap, np.int64)
+    stack = np.empty(cap, np.int64)
+    kb = _k_buffer(k_rrg, cap)
+    idx = np.empty(kb, np.int64)
+    dist = np.empty(kb)
+    c_node = np.empty(kb)
+    c_via = np.empty(kb)
+    status = np.empty(kb, np.int64)
+    order = np.empty(kb, np.int64)
+    pts[0, :] = start
+    parent[0] = -1
+    cost[0] = 0.0
+    first[0] = -1
+    nxt[0] = -1
+    prv[0] = -1
+    n = 1
+
+    c_min = math.sqrt((goal[0] - start[0]) ** 2 + (goal[1] - start[1]) ** 2
+                      + (goal[2] - start[2]) ** 2)
+    straight = c_min * (1.0 + 1e-9)
+    rot = np.eye(dims)
+    radii = np.zeros(dims)
+    centre = np.empty(dims)
+    for c in range(dims):
+        centre[c] = (start[c] + goal[c]) / 2.0
+    use_ellipse = False
+    x = np.empty(3)
+    new = np.empty(3)
+
+    goal_parent = -1
+    goal_dist = math.nan
+    best = math.inf
+    first_s = math.nan
+    short = empty
+    short_len = math.inf
+    conv_cost = math.inf  # best cost at the last shortening
+    conv_check = -1  # iteration of the last shortening
+    conv_gain = 0  # iteration of the last shortening that gained more than conv_tol
+    it = 0
+    while it < max_it:
+        if stop_at_straight and best <= straight:
+            break
+        if converge and goal_parent >= 0:
+            if conv_check < 0 or it - conv_check >= conv_every:
+                if best < conv_cost:  # the tree's path changed: shorten it again
+                    conv_cost = best
+                    way, c_sc = shorten_compiled(tree_path(pts, parent, goal_parent, goal), geo,
+                                                 seed, sc_attempts, sc_patience)
+                    checks += c_sc
+                    length = 0.0
+                    for i in range(way.shape[0] - 1):
+                        length += math.sqrt((way[i + 1, 0] - way[i, 0]) ** 2
+                                            + (way[i + 1, 1] - way[i, 1]) ** 2
+                                            + (way[i + 1, 2] - way[i, 2]) ** 2)
+                    if length < short_len * (1.0 - conv_tol):
+                        conv_gain = it
+                    if length < short_len:
+                        short, short_len = way, length
+                conv_check = it
+            if it - conv_gain >= conv_patience:
+                break
+        if timed and (it & 15) == 0 and _clock() - t_origin >= time_limit:
+            break
+        is_goal = np.random.random() < goal_bias or (it == 0 and goal_first)
+        if not is_goal:
+            _sample(lo, hi, dims, altitude, use_ellipse, centre, rot, radii, x)
+        it += 1
+        if n == cap:  # room for one more node
+            cap *= 2
+            pts = _grow(pts, cap)
+            parent = _grow(parent, cap)
+            cost = _grow(cost, cap)
+            first = _grow(first, cap)
+            nxt = _grow(nxt, cap)
+            prv = _grow(prv, cap)
+            stack = np.empty(cap, np.int64)
+            kb = _k_buffer(k_rrg, cap)
+            idx = np.empty(kb, np.int64)
+            dist = np.empty(kb)
+            c_node = np.empty(kb)
+            c_via = np.empty(kb)
+            status = np.empty(kb, np.int64)
+            order = np.empty(kb, np.int64)
+        k = min(n, int(math.ceil(k_rrg * math.log(n + 1.0))))
+        if is_goal:
+            new[:] = goal
+            m = knn(pts, n, goal[0], goal[1], goal[2], k, idx, dist)
+            if goal_parent >= 0:
+                # the goal is in the tree: re-choose its parent among its near nodes, cheapest
+                # candidate first
+                nc = 0
+                for j in range(m):
+                    c_via[j] = cost[idx[j]] + dist[j]
+                    if c_via[j] < best - EPS:
+                        q = nc
+                        while q > 0 and c_via[order[q - 1]] > c_via[j]:
+                            order[q] = order[q - 1]
+                            q -= 1
+                        order[q] = j
+                        nc += 1
+                for q in range(nc):
+                    j = order[q]
+                    v = idx[j]
+                    checks += 1
+                    if not segment_hits(pts[v, 0], pts[v, 1], pts[v, 2], goal[0], goal[1],
+                                        goal[2], geo):
+                        goal_parent, goal_dist = v, dist[j]
+                        best = c_via[j]
+                        if n_prog == prog.shape[0]:
+                            prog = _grow(prog, 2 * n_prog)
+                        prog[n_prog, 0] = _clock() - t_origin
+                        prog[n_prog, 1] = it
+                        prog[n_prog, 2] = best
+                        n_prog += 1
+                        if informed:
+                            use_ellipse = _ellipse(start, goal, dims, best, rot, radii)
+                        break
+                continue
+        else:
+            m = knn(pts, n, x[0], x[1], x[2], k, idx, dist)
+            d0 = dist[0]
+            if d0 > step:
+                p = idx[0]
+                f = step / d0
+                for c in range(3):
+                    new[c] = pts[p, c] + (x[c] - pts[p, c]) * f
+                m = knn(pts, n, new[0], new[1], new[2], k, idx, dist)
+            else:
+                new[:] = x
+            if dist[0] < 1e-9:
+                continue
+        v0 = idx[0]
+        checks += 1
+        nearest_free = not segment_hits(pts[v0, 0], pts[v0, 1], pts[v0, 2], new[0], new[1],
+                                        new[2], geo)
+        if not nearest_free and not is_goal:
+            continue
+        for j in range(m):
+            c_node[j] = cost[idx[j]]
+            c_via[j] = c_node[j] + dist[j]
+            status[j] = _UNKNOWN
+        status[0] = _FREE if nearest_free else _HIT
+        c_new = c_via[0] if nearest_free else math.inf
+        bj = 0 if nearest_free else -1
+        # choose-parent: near nodes that beat the nearest, cheapest first
+        nc = 0
+        for j in range(1, m):
+            if c_via[j] < c_new - EPS:
+                q = nc
+                while q > 0 and c_via[order[q - 1]] > c_via[j]:
+                    order[q] = order[q - 1]
+                    q -= 1
+                order[q] = j
+                nc += 1
+        for q in range(nc):
+            j = order[q]
+            v = idx[j]
+            checks += 1
+            if segment_hits(pts[v, 0], pts[v, 1], pts[v, 2], new[0], new[1], new[2], geo):
+                status[j] = _HIT
+            else:
+                status[j] = _FREE
+                bj, c_new = j, c_via[j]
+                break
+        if bj < 0:
+            continue
+        if is_goal:
+            goal_parent, goal_dist = idx[bj], dist[bj]
+        else:
+            node = n
+            pn = idx[bj]
+            pts[node, :] = new
+            parent[node] = pn
+            cost[node] = c_new
+            first[node] = -1
+            prv[node] = -1
+            nxt[node] = first[pn]
+            if first[pn] >= 0:
+                prv[first[pn]] = node
+            first[pn] = node
+            n += 1
+            if not (delay_rewire and goal_parent < 0):
+                for j in range(m):
+                    if j == bj or status[j] == _HIT:
+                        continue
+                    c_r = c_new + dist[j]
+                    v = idx[j]
+                    if not (c_r < c_node[j] - EPS and c_r < cost[v] - EPS):
+                        continue
+                    if status[j] == _UNKNOWN:
+                        checks += 1
+                        if segment_hits(pts[v, 0], pts[v, 1], pts[v, 2], new[0], new[1],
+                                        new[2], geo):
+                            continue
+                    _reparent(v, node, c_r, parent, cost, first, nxt, prv, stack)
+        if goal_parent >= 0:
+            c_goal = cost[goal_parent] + goal_dist
+            if c_goal < best - EPS:
+                now = _clock() - t_origin
+                if not (best < math.inf):
+                    first_s = now
+                best = c_goal
+                if n_prog == prog.shape[0]:
+                    prog = _grow(prog, 2 * n_prog)
+                prog[n_prog, 0] = now
+                prog[n_prog, 1] = it
+                prog[n_prog, 2] = best
+                n_prog += 1
+                if informed:
+                    use_ellipse = _ellipse(start, goal, dims, best, rot, radii)
+    return (STATUS_OK, pts[:n], parent[:n], n, goal_parent, goal_dist, it, checks,
+            prog[:n_prog], first_s, short)
