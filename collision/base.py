@@ -54,11 +54,15 @@ class PartsWorld:
         return cls(parts, low, high)
 
     @staticmethod
-    def _as_segments(p0, p1) -> tuple[np.ndarray, np.ndarray]:
-        """Segment ends as (N, 3) float arrays, whatever shape the caller passed."""
-        p0 = np.asarray(p0, dtype=float).reshape(-1, 3)
-        p1 = np.asarray(p1, dtype=float).reshape(-1, 3)
-        return p0, p1
+    def _as_points(p) -> np.ndarray:
+        """Points as a contiguous (N, 3) float64 array, whatever shape the caller passed (one
+        layout, so the compiled kernel has one signature)."""
+        return np.ascontiguousarray(np.asarray(p, dtype=np.float64).reshape(-1, 3))
+
+    @classmethod
+    def _as_segments(cls, p0, p1) -> tuple[np.ndarray, np.ndarray]:
+        """Segment ends as two `_as_points` arrays."""
+        return cls._as_points(p0), cls._as_points(p1)
 
     @property
     def part_names(self) -> list[str]:

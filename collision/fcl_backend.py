@@ -159,7 +159,7 @@ class FclWorld(PartsWorld):
 
     def points_collide(self, p: np.ndarray) -> np.ndarray:
         """(N,) bool: point inside a part (FCL, as a radius-0 sphere) or outside the arena."""
-        p = np.asarray(p, dtype=float).reshape(-1, 3)
+        p = self._as_points(p)
         out = self._outside_arena(p)
         return out | self._hits(p, p, np.flatnonzero(~out), first_only=True).any(axis=1)
 
