@@ -9,7 +9,6 @@ import numpy as np
 
 from collision.world import World
 
-
 DEFAULT_ITERATIONS = 2000  # per leg, for a planner without a rule of its own for `Budget()`
 
 

@@ -24,10 +24,11 @@ import numpy as np
 from numba import njit
 
 from collision.kernel import point_hits, segment_hits
-from planners.nearest import knn
+from planners.nearest import grid_add, grid_crowded, grid_fill, grid_knn, grid_new
 from planners.shortcut import shorten_compiled
 
 EPS = 1e-12
+GRID_CELL = 0.5  # m: the k-nearest grid's first cell size (refined as the tree grows)
 _UNKNOWN, _FREE, _HIT = 0, 1, 2
 STATUS_OK, STATUS_START_HIT, STATUS_GOAL_HIT = 0, 1, 2
 
@@ -206,7 +207,11 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
     c_via = np.empty(kb)
     status = np.empty(kb, np.int64)
     order = np.empty(kb, np.int64)
+    link = np.empty(cap, np.int64)
+    frame, shape = grid_new(lo, hi, GRID_CELL)
+    head = np.full(shape[0] * shape[1] * shape[2], -1, np.int64)
     pts[0, :] = start
+    grid_add(frame, shape, head, link, pts, 0)
     parent[0] = -1
     cost[0] = 0.0
     first[0] = -1
@@ -272,6 +277,7 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
             first = _grow(first, cap)
             nxt = _grow(nxt, cap)
             prv = _grow(prv, cap)
+            link = _grow(link, cap)
             stack = np.empty(cap, np.int64)
             kb = _k_buffer(k_rrg, cap)
             idx = np.empty(kb, np.int64)
@@ -283,7 +289,8 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
         k = min(n, int(math.ceil(k_rrg * math.log(n + 1.0))))
         if is_goal:
             new[:] = goal
-            m = knn(pts, n, goal[0], goal[1], goal[2], k, idx, dist)
+            m = grid_knn(frame, shape, head, link, pts, n, goal[0], goal[1], goal[2], k, idx,
+                         dist)
             if goal_parent >= 0:
                 # the goal is in the tree: re-choose its parent among its near nodes, cheapest
                 # candidate first
@@ -316,16 +323,17 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
                         break
                 continue
         else:
-            m = knn(pts, n, x[0], x[1], x[2], k, idx, dist)
+            # the nearest node alone first: a steered sample needs its own near set
+            grid_knn(frame, shape, head, link, pts, n, x[0], x[1], x[2], 1, idx, dist)
             d0 = dist[0]
             if d0 > step:
                 p = idx[0]
                 f = step / d0
                 for c in range(3):
                     new[c] = pts[p, c] + (x[c] - pts[p, c]) * f
-                m = knn(pts, n, new[0], new[1], new[2], k, idx, dist)
             else:
                 new[:] = x
+            m = grid_knn(frame, shape, head, link, pts, n, new[0], new[1], new[2], k, idx, dist)
             if dist[0] < 1e-9:
                 continue
         v0 = idx[0]
@@ -378,6 +386,11 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
                 prv[first[pn]] = node
             first[pn] = node
             n += 1
+            if grid_crowded(shape, frame, n):
+                frame, shape = grid_new(lo, hi, frame[3] / 2.0)
+                head = grid_fill(frame, shape, pts, n, link)
+            else:
+                grid_add(frame, shape, head, link, pts, node)
             if not (delay_rewire and goal_parent < 0):
                 for j in range(m):
                     if j == bj or status[j] == _HIT:
