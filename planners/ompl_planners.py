@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from planners.problem import LegProblem, LegResult, path_length, unsolved
+from planners.problem import DEFAULT_ITERATIONS, LegProblem, LegResult, path_length, unsolved
 from planners.shortcut import shorten
 
 
@@ -263,9 +263,10 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
             getattr(planner, _SETTERS[key])(value)
     planner.setProblemDefinition(pdef)
     planner.setup()
-    term = _Termination(
-        planner, pdef, t0, problem.budget.iterations, problem.budget.time_limit
-    )
+    iterations, time_limit = problem.budget.iterations, problem.budget.time_limit
+    if iterations is None and time_limit is None:
+        iterations = DEFAULT_ITERATIONS  # no rule of their own: today's default
+    term = _Termination(planner, pdef, t0, iterations, time_limit)
     roadmap = info.cls in ("PRM", "PRMstar")
     if roadmap:
         # PRM::solve polls the condition from a helper thread and joins it while holding the

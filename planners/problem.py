@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from collision.world import World
+if TYPE_CHECKING:  # the CLI reads this module's constants without loading the checker
+    from collision.world import World
 
 DEFAULT_ITERATIONS = 2000  # per leg, for a planner without a rule of its own for `Budget()`
 

@@ -5,8 +5,8 @@ connection, informed sampling, the straight-line stop, the convergence rule and 
 all in one nopython function calling the analytic kernel directly. The generator is NumPy's
 legacy Mersenne Twister as numba implements it, seeded inside the call, so a seed and an
 iteration budget give the same tree in every process, compiled or (NUMBA_DISABLE_JIT=1) not.
-The clock is read through `numba.objmode` (~0.4 us): every 16 iterations under a time limit,
-and when the best cost improves (to stamp the cost record).
+The clock (`planners.clock`) is read every 16 iterations under a time limit, and when the best
+cost improves (to stamp the cost record).
 
 Choose-parent checks the candidate parents cheapest first and stops at the first free one
 (the cheapest free parent, as checking all and taking the minimum would give); rewire checks a
@@ -17,13 +17,12 @@ already has for the same edge (always checked from the near node to the new one)
 from __future__ import annotations
 
 import math
-import time
 
-import numba
 import numpy as np
 from numba import njit
 
 from collision.kernel import point_hits, segment_hits
+from planners.clock import monotonic
 from planners.nearest import grid_add, grid_crowded, grid_fill, grid_knn, grid_new
 from planners.shortcut import shorten_compiled
 
@@ -31,14 +30,6 @@ EPS = 1e-12
 GRID_CELL = 0.5  # m: the k-nearest grid's first cell size (refined as the tree grows)
 _UNKNOWN, _FREE, _HIT = 0, 1, 2
 STATUS_OK, STATUS_START_HIT, STATUS_GOAL_HIT = 0, 1, 2
-
-
-@njit(cache=True)
-def _clock() -> float:
-    t = 0.0
-    with numba.objmode(t="float64"):
-        t = time.perf_counter()
-    return t
 
 
 @njit(cache=True)
@@ -263,7 +254,7 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
                 conv_check = it
             if it - conv_gain >= conv_patience:
                 break
-        if timed and (it & 15) == 0 and _clock() - t_origin >= time_limit:
+        if timed and (it & 15) == 0 and monotonic() - t_origin >= time_limit:
             break
         is_goal = np.random.random() < goal_bias or (it == 0 and goal_first)
         if not is_goal:
@@ -314,7 +305,7 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
                         best = c_via[j]
                         if n_prog == prog.shape[0]:
                             prog = _grow(prog, 2 * n_prog)
-                        prog[n_prog, 0] = _clock() - t_origin
+                        prog[n_prog, 0] = monotonic() - t_origin
                         prog[n_prog, 1] = it
                         prog[n_prog, 2] = best
                         n_prog += 1
@@ -408,7 +399,7 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
         if goal_parent >= 0:
             c_goal = cost[goal_parent] + goal_dist
             if c_goal < best - EPS:
-                now = _clock() - t_origin
+                now = monotonic() - t_origin
                 if not (best < math.inf):
                     first_s = now
                 best = c_goal

@@ -14,10 +14,10 @@ from pathlib import Path
 from typing import Any
 
 from experiments.errors import UserError
+from planners.problem import DEFAULT_ITERATIONS
 
 HELP = "plan, build the trajectory and fly it in PyBullet"
 DEFAULT_PLANNER = "biased-rrtstar"
-DEFAULT_ITERATIONS = 2000
 CONFIG_TABLES = {"planner", "plan", "flight"}
 # [planner] and [plan] as `gateplan plan --config` reads them (experiments/config.py)
 PLAN_KEYS = {"seed": (int,), "iterations": (int,), "time_limit": (int, float),
@@ -38,7 +38,8 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--planner", metavar="NAME", help=f"planner (default {DEFAULT_PLANNER})")
     parser.add_argument("--seed", type=int, help="random seed (default 0)")
     parser.add_argument("--iterations", type=int, metavar="K",
-                        help=f"iteration budget per leg (default {DEFAULT_ITERATIONS})")
+                        help="iteration budget per leg (with neither budget: biased-rrtstar "
+                        f"stops each leg when converged, OMPL planners run {DEFAULT_ITERATIONS})")
     parser.add_argument("--time-limit", type=float, metavar="S", help="wall-time budget per leg")
     from experiments.flight import FlightSettings
 
@@ -138,8 +139,6 @@ def run_options(args: argparse.Namespace):
     seed = args.seed if args.seed is not None else int(plan.get("seed", 0))
     iterations = args.iterations if args.iterations is not None else plan.get("iterations")
     time_limit = args.time_limit if args.time_limit is not None else plan.get("time_limit")
-    if iterations is None and time_limit is None:
-        iterations = DEFAULT_ITERATIONS
     if iterations is not None and iterations < 1:
         raise UserError(f"--iterations must be >= 1, got {iterations}")
     if time_limit is not None and not time_limit > 0:

@@ -10,10 +10,9 @@ import argparse
 import json
 import sys
 
+from planners.problem import DEFAULT_ITERATIONS
+
 HELP = "plan a race path through the gates"
-
-DEFAULT_ITERATIONS = 2000
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("track", nargs="?", default=None,
@@ -23,8 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--time-limit", type=float, default=None, metavar="S",
                         help="wall-time budget per leg in seconds")
     parser.add_argument("--iterations", type=int, default=None, metavar="K",
-                        help=f"iteration budget per leg (default {DEFAULT_ITERATIONS} when no "
-                             "time limit is given)")
+                        help="iteration budget per leg (with neither budget: biased-rrtstar "
+                             "stops each leg when converged, OMPL planners run "
+                             f"{DEFAULT_ITERATIONS})")
     parser.add_argument("--config", default=None, metavar="FILE",
                         help="TOML with [planner] name and parameters, [plan] defaults")
     parser.add_argument("--out", default=None, metavar="PLAN.json",
@@ -61,8 +61,6 @@ def run(args: argparse.Namespace) -> int:
     params = cfg.params if (cfg.name is None or cfg.name == name) else {}
     iterations = _pick(args.iterations, cfg.plan, "iterations", None)
     time_limit = _pick(args.time_limit, cfg.plan, "time_limit", None)
-    if iterations is None and time_limit is None:
-        iterations = DEFAULT_ITERATIONS
     if iterations is not None and iterations < 1:
         raise UserError("--iterations: must be >= 1")
     if time_limit is not None and not time_limit > 0:
