@@ -1,0 +1,133 @@
+"""The compiled planner and shortening: the convergence default, the shortcut's guarantees,
+and the same waypoints across processes and with the JIT switched off."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from collision import World
+from collision.crossing import gates_passed
+from collision.fcl_backend import FclWorld
+from experiments.tracks import load_track, shipped_tracks
+from planners.biased_rrtstar import DEFAULTS
+from planners.gates import race_legs
+from planners.problem import Budget, path_length
+from planners.race import leg_problem, plan_race
+from planners.registry import get_planner, resolve_params
+from planners.shortcut import shorten
+from tests.planners.leg_probe import leg_waypoints
+
+TRACKS = shipped_tracks()
+LOW_LOOP = next(p for p in TRACKS if p.endswith("low-loop.toml"))
+FOREST = next(p for p in TRACKS if p.endswith("forest.toml"))
+
+
+@pytest.mark.parametrize("track_path", TRACKS, ids=lambda p: p.rsplit("/", 1)[-1])
+def test_convergence_default_stops_and_returns_a_valid_path(track_path):
+    track = load_track(track_path)
+    plan = plan_race(track, "biased-rrtstar", seed=2, budget=Budget())
+    assert plan.solved, plan.failure
+    cap = DEFAULTS["converge_cap"]
+    assert all(r.solved and 1 <= r.iterations < cap for r in plan.results)
+    pts = plan.waypoints
+    assert not FclWorld.from_track(track).segments_collide(pts[:-1], pts[1:]).any()
+    assert gates_passed(pts, track) == list(track.order)
+    # the same legs under the cap as an explicit budget: the rule stopped earlier, and what it
+    # returns (shortened) is no longer than that run's raw path
+    capped = plan_race(track, "biased-rrtstar", seed=2, budget=Budget(iterations=cap // 10))
+    for conv, raw in zip(plan.results, capped.results, strict=True):
+        assert conv.length <= raw.length + 1e-9
+
+
+def test_ompl_planners_keep_their_iteration_default_without_a_budget():
+    track = load_track(LOW_LOOP)
+    world = World.from_track(track)
+    leg = next(leg for leg in race_legs(track) if world.segment_collides(leg.start, leg.goal))
+    spec = get_planner("ompl-rrtstar")
+    res = spec.solve(leg_problem(leg, world, Budget(), 1), resolve_params(spec, {}))
+    assert res.solved and res.iterations == 2001  # the 2001st evaluation stops it
+
+
+@pytest.fixture(scope="module")
+def raw_paths():
+    """(track, waypoints) of blocked legs: ours at a small budget and OMPL RRTConnect's."""
+    out = []
+    for path in TRACKS:
+        track = load_track(path)
+        world = World.from_track(track)
+        for name in ("biased-rrtstar", "ompl-rrtconnect"):
+            spec = get_planner(name)
+            for leg in race_legs(track):
+                if not world.segment_collides(leg.start, leg.goal):
+                    continue
+                res = spec.solve(leg_problem(leg, world, Budget(iterations=300), 4),
+                                 resolve_params(spec, {}))
+                if res.solved:
+                    out.append((path, res.waypoints))
+    return out
+
+
+def test_shortcut_keeps_the_path_free_and_never_longer(raw_paths):
+    assert len(raw_paths) > 10
+    fcl = {}
+    shorter = 0
+    for path, way in raw_paths:
+        track = load_track(path)
+        world = World.from_track(track)
+        fcl_world = fcl.setdefault(path, FclWorld.from_track(track))
+        for seed in (0, 1):
+            short = shorten(way, world, seed)
+            assert np.array_equal(short[0], way[0]) and np.array_equal(short[-1], way[-1])
+            assert not fcl_world.segments_collide(short[:-1], short[1:]).any()
+            assert path_length(short) <= path_length(way) + 1e-9
+            shorter += path_length(short) < path_length(way) - 1e-3
+            again = shorten(way, world, seed)
+            assert np.array_equal(again, short)  # seeded: the same answer every time
+    assert shorter >= len(raw_paths)  # it does shorten (an identity would pass the rest)
+
+
+def test_shortcut_counts_its_checks(raw_paths):
+    path, way = raw_paths[0]
+    world = World.from_track(load_track(path))
+    before = world.segment_checks
+    shorten(way, world, 0)
+    assert world.segment_checks > before
+
+
+def _plan_cmd(track: str, out) -> list[str]:
+    return [sys.executable, "-m", "experiments.cli", "plan", track, "--planner",
+            "biased-rrtstar", "--seed", "3", "--out", str(out)]
+
+
+def test_convergence_default_is_the_same_in_two_processes(tmp_path):
+    outs = [tmp_path / f"run{i}.json" for i in range(2)]
+    procs = [subprocess.Popen(_plan_cmd(FOREST, o), stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True) for o in outs]
+    for p in procs:
+        _, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+    a, b = (json.loads(o.read_text()) for o in outs)
+    assert a["budget"] == {"iterations": None, "time_limit": None}
+    assert a["waypoints"] == b["waypoints"]
+    assert [leg["iterations"] for leg in a["legs"]] == [leg["iterations"] for leg in b["legs"]]
+
+
+@pytest.mark.parametrize(("iterations", "simplify"), [("150", "1"), ("none", "0")])
+def test_plain_python_gives_the_compiled_waypoints(iterations, simplify):
+    """NUMBA_DISABLE_JIT=1 runs the same code as Python: the same floats, the same tree."""
+    args = [LOW_LOOP, "1", iterations, "3", simplify]
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    run = subprocess.run([sys.executable, "-m", "tests.planners.leg_probe", *args], env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    plain = json.loads(run.stdout)
+    compiled = leg_waypoints(LOW_LOOP, 1, None if iterations == "none" else int(iterations), 3,
+                             simplify == "1")
+    assert plain == compiled
+    assert len(compiled["waypoints"]) >= 3  # a blocked leg: the test compares real trees
