@@ -2,6 +2,15 @@
 
     python -m experiments.bench_planners [--track FILE] [--time 1.0] [--seeds 3]
                                          [--planners biased-rrtstar,ompl-rrtstar,...|all]
+    python -m experiments.bench_planners --targets [--seeds 3] [--race-seeds 10]
+                                         [--reference-time 3.0] [--old-ref COMMIT]
+
+`--targets` prints issue 9's planner figures (`experiments.bench_targets`): microseconds per
+iteration and iterations per second of ours (compiled) beside the old route (the code of
+`--old-ref`, loaded into this process from git) and OMPL's planners on the same forest legs
+with both checkers; time to first solution against OMPL RRTConnect on every shipped track; the
+whole forest race with no budget (the convergence rule) against the best length BIT* and
+Informed RRT* reach with `--reference-time` seconds per leg and simplify.
 
 A planner name may carry parameter overrides: `biased-rrtstar+informed`,
 `biased-rrtstar+delay_rewire=true+range=0.8` (values are JSON literals).
@@ -75,6 +84,7 @@ def run(track_path: str, planners: list[str], time_limit: float, seeds: int) -> 
                     "it_first": res.progress[0][1] if res.solved and res.progress else math.inf,
                     **{f"best@{t}": best_at(res.progress, t) for t in CHECKPOINTS},
                     "final": res.length if res.solved else math.inf,
+                    "it/s": res.iterations / res.time_s if res.time_s > 0 else math.nan,
                 })
         print(f"  ran {name}", file=sys.stderr, flush=True)
     return {"track": track.name, "legs": len(legs), "rows": rows}
@@ -90,11 +100,13 @@ def report(result: dict, time_limit: float, seeds: int) -> str:
     keys = ["first"] + [f"best@{t}" for t in CHECKPOINTS if t <= time_limit + 1e-9]
     out = [f"track {result['track']}: {result['legs']} legs x {seeds} seeds, "
            f"{time_limit:g} s per leg"]
-    head = f"{'planner':{w}s} {'iter/leg':>9s} {'it@first':>9s} {'first [s]':>10s}" + "".join(
+    head = (f"{'planner':{w}s} {'iter/leg':>9s} {'it/s':>9s} {'it@first':>9s} "
+            f"{'first [s]':>10s}") + "".join(
         f" {k.replace('best@', 'len@') + ' [m]':>12s}" for k in keys[1:])
     out += ["", "medians over legs x seeds", head]
     for name, rs in rows.items():
         line = f"{name:{w}s} {_median(r['iterations'] for r in rs):9.0f} "
+        line += f"{_median(r['it/s'] for r in rs):9.0f} "
         line += f"{_median(r['it_first'] for r in rs):9.0f} "
         line += f"{_median(r['first'] for r in rs):10.4f}"
         line += "".join(f" {_median(r[k] for r in rs):12.4f}" for k in keys[1:])
@@ -137,10 +149,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--track", default=None, help="track file (default: the embedded course)")
     ap.add_argument("--time", type=float, default=1.0, help="wall-time budget per leg [s]")
     ap.add_argument("--seeds", type=int, default=3, help="seeds per leg")
+    ap.add_argument("--targets", action="store_true",
+                    help="print issue 9's planner targets instead (see the module docstring)")
+    ap.add_argument("--race-seeds", type=int, default=10, help="--targets: seeds of the race")
+    ap.add_argument("--reference-time", type=float, default=3.0,
+                    help="--targets: seconds per leg of the reference planners")
+    ap.add_argument("--old-ref", default=None,
+                    help="--targets: git commit of the old route (default: the last commit "
+                         "before the compiled planner)")
     ap.add_argument("--planners", default=",".join(DEFAULT_PLANNERS),
                     help="comma-separated names, or 'all'; '+informed' or '+key=value' after a "
                          "name overrides its parameters (e.g. biased-rrtstar+delay_rewire=true)")
     args = ap.parse_args(argv)
+    if args.targets:
+        from experiments.bench_targets import OLD_REF, targets
+
+        print(targets(args.seeds, args.race_seeds, args.reference_time, args.old_ref or OLD_REF))
+        return 0
     if args.planners == "all":
         planners = available_planner_names() + ["biased-rrtstar+informed"]
     else:

@@ -22,12 +22,16 @@ shorter). With `goal_first` (default) the first sample is the goal, so a free st
 is found in the first iteration. With neither (`Budget()`, the CLI without --iterations or
 --time-limit) it stops when more work will not pay, the *convergence rule*: from the first
 solution on, every `converge_every` iterations in which the tree's best path changed, that path
-is shortened (`planners.shortcut`, as `simplify` does); the leg ends once `converge_patience`
-iterations have passed without the shortened length falling by more than `converge_tol` (a
-fraction), or at `converge_cap` iterations. It returns the shortest shortened path seen: the
+is shortened lightly (`planners.shortcut`, a few dozen partial shortcuts, ~10 us); the leg ends
+once `converge_patience` iterations have passed without that length falling by more than
+`converge_tol` (a fraction), or at `converge_cap` iterations. It returns the best path
+shortened fully (as `simplify` does), or the shortest light result if that is shorter: the
 rule judges the path it returns, and the shortening, not more samples, is what takes an RRT*
-path to the locally shortest one in milliseconds. Iterations, not the clock, decide, so the
-rule is reproducible.
+path to the locally shortest one in milliseconds. Informed sampling is on in this mode
+(`converge_informed`): once the path's corridor is known, only samples that could shorten it
+matter. Iterations, not the clock, decide, so the rule is reproducible. Defaults (20, 60,
+0.5 %) were chosen on forest: within 0.5 % of the best length BIT* and Informed RRT* reach in
+3 s per leg, in a few milliseconds per race (`python -m experiments.bench_planners --targets`).
 
 The whole loop is compiled (`planners.rrtstar_core`, numba nopython, cached), with collision
 checks by the analytic kernel (`collision.kernel`) and k-nearest by one pass over the node table
@@ -46,7 +50,7 @@ import numpy as np
 
 from planners.problem import LegProblem, LegResult, path_length, unsolved
 from planners.rrtstar_core import STATUS_OK, plan_leg, tree_path
-from planners.shortcut import ATTEMPTS, PATIENCE, shorten
+from planners.shortcut import ATTEMPTS, JUDGE_ATTEMPTS, JUDGE_PATIENCE, PATIENCE, shorten
 
 DESCRIPTION = ("ours: the seed's goal-biased RRT* (k-nearest), compiled, anytime; with no budget "
                "it stops when converged and returns the shortened path")
@@ -61,10 +65,11 @@ DEFAULTS: Mapping[str, Any] = {
     "goal_first": True,  # the first sample is the goal: try the straight segment at once
     "delay_rewire": False,  # no rewiring until a first solution exists (BIT*'s option)
     # the convergence rule, used only when the budget has neither iterations nor a time limit
-    "converge_every": 50,  # iterations between shortenings of the best path
-    "converge_patience": 400,  # stop after this many iterations without a gain ...
+    "converge_every": 20,  # iterations between shortenings of the best path
+    "converge_patience": 60,  # stop after this many iterations without a gain ...
     "converge_tol": 0.005,  # ... of more than this fraction of the shortened length
     "converge_cap": 20000,  # and never run more iterations than this
+    "converge_informed": True,  # sample the informed set once solved (as `informed`)
 }
 
 _NO_LIMIT = 2**62  # iterations: "until the time limit"
@@ -97,7 +102,7 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
         float(prm["range"]), k_rrg, bool(prm["informed"]), bool(prm["goal_first"]),
         bool(prm["delay_rewire"]), bool(prm["stop_at_straight"]), converge,
         int(prm["converge_every"]), int(prm["converge_patience"]), float(prm["converge_tol"]),
-        ATTEMPTS, PATIENCE)
+        JUDGE_ATTEMPTS, JUDGE_PATIENCE, ATTEMPTS, PATIENCE)
     world.segment_checks += int(checks)
     if status != STATUS_OK:
         label, p = ("start", start) if status == 1 else ("goal", goal)

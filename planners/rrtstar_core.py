@@ -105,6 +105,15 @@ def _sample(lo: np.ndarray, hi: np.ndarray, dims: int, altitude: float, informed
 
 
 @njit(cache=True)
+def _length(way: np.ndarray) -> float:
+    length = 0.0
+    for i in range(way.shape[0] - 1):
+        length += math.sqrt((way[i + 1, 0] - way[i, 0]) ** 2 + (way[i + 1, 1] - way[i, 1]) ** 2
+                            + (way[i + 1, 2] - way[i, 2]) ** 2)
+    return length
+
+
+@njit(cache=True)
 def tree_path(pts: np.ndarray, parent: np.ndarray, goal_parent: int,
               goal: np.ndarray) -> np.ndarray:
     """(K, 3) waypoints root .. goal_parent, goal."""
@@ -161,12 +170,14 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
              altitude: float, geo, seed: int, max_it: int, t_origin: float, time_limit: float,
              goal_bias: float, step: float, k_rrg: float, informed: bool, goal_first: bool,
              delay_rewire: bool, stop_at_straight: bool, converge: bool, conv_every: int,
-             conv_patience: int, conv_tol: float, sc_attempts: int, sc_patience: int):
+             conv_patience: int, conv_tol: float, judge_attempts: int, judge_patience: int,
+             sc_attempts: int, sc_patience: int):
     """Plan one leg. Times are seconds since `t_origin` (a perf_counter value); `time_limit`
     may be inf and `max_it` very large. With `converge`, every `conv_every` iterations after
-    the first solution (when the best cost moved) the best path is shortened; the run stops
-    once `conv_patience` iterations passed without the shortened length falling by more than
-    the fraction `conv_tol`, and returns the shortest shortened path seen.
+    the first solution (when the best cost moved) the best path is shortened lightly
+    (`judge_attempts` partial shortcuts); the run stops once `conv_patience` iterations passed
+    without that length falling by more than the fraction `conv_tol`, and returns the shorter
+    of the best path shortened fully (`sc_attempts`) and the shortest light result seen.
 
     Returns (status, pts, parent, n, goal_parent, goal_dist, iterations, checks, progress
     (m, 3) of (time, iteration, best cost), first solution time (nan if none), shortened path
@@ -240,13 +251,9 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
                 if best < conv_cost:  # the tree's path changed: shorten it again
                     conv_cost = best
                     way, c_sc = shorten_compiled(tree_path(pts, parent, goal_parent, goal), geo,
-                                                 seed, sc_attempts, sc_patience)
+                                                 seed, judge_attempts, judge_patience)
                     checks += c_sc
-                    length = 0.0
-                    for i in range(way.shape[0] - 1):
-                        length += math.sqrt((way[i + 1, 0] - way[i, 0]) ** 2
-                                            + (way[i + 1, 1] - way[i, 1]) ** 2
-                                            + (way[i + 1, 2] - way[i, 2]) ** 2)
+                    length = _length(way)
                     if length < short_len * (1.0 - conv_tol):
                         conv_gain = it
                     if length < short_len:
@@ -411,5 +418,11 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
                 n_prog += 1
                 if informed:
                     use_ellipse = _ellipse(start, goal, dims, best, rot, radii)
+    if converge and goal_parent >= 0:
+        way, c_sc = shorten_compiled(tree_path(pts, parent, goal_parent, goal), geo, seed,
+                                     sc_attempts, sc_patience)
+        checks += c_sc
+        if _length(way) < short_len:
+            short = way
     return (STATUS_OK, pts[:n], parent[:n], n, goal_parent, goal_dist, it, checks,
             prog[:n_prog], first_s, short)

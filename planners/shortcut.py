@@ -29,6 +29,7 @@ from collision.kernel import segment_hits
 
 ATTEMPTS = 300  # partial shortcuts per call
 PATIENCE = 120  # stop after this many attempts in a row without a change
+JUDGE_ATTEMPTS, JUDGE_PATIENCE = 60, 30  # a light shortening, to judge a path (~10 us)
 _A1 = 0.7548776662466927  # 1 / g and 1 / g^2 for the plastic number g (the R2 sequence)
 _A2 = 0.5698402909980532
 _GAIN = 1e-9  # m: a change must shorten the path by more than this to be worth a check

@@ -43,6 +43,7 @@ def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
             "solved %": 100.0 * solved.mean() if n else math.nan,
             "first solution s": _fmt_q(_q(g["first_solution_s"])),
             "planning time s": _fmt_q(_q(g["planning_time_s"])),
+            "iterations/s": _fmt_q(_q(_per_second(g))),
             "length m": _fmt_q(_q(g["length"][solved]), 4),
         }
         if flown_any:
@@ -53,6 +54,13 @@ def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
             row["min clearance m"] = _fmt_q(_q(g["min_clearance_m"]))
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _per_second(g: pd.DataFrame) -> pd.Series:
+    """Each run's iterations over its planning time (all legs), where both are known."""
+    t = pd.to_numeric(g["planning_time_s"], errors="coerce")
+    it = pd.to_numeric(g["iterations"], errors="coerce")
+    return (it / t.where(t > 0)).replace([np.inf, -np.inf], np.nan)
 
 
 def _params_text(raw) -> str:

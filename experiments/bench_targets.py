@@ -1,0 +1,219 @@
+"""Issue 9's planner targets, measured in one process (`python -m experiments.bench_planners
+--targets`; the machine is shared, so every comparison is against a baseline run here, in turn
+with the new code on the same legs).
+
+- Speed: microseconds per iteration and iterations per second on forest's blocked legs at
+  2,000 iterations per leg: ours (compiled) and the old route (`--old-ref`'s `planners` and
+  `collision` packages, extracted with `git archive` into a temporary folder and imported
+  under other names), and OMPL's planners on the new checker and on the old one.
+- First solution: median time to the first solution over legs x seeds on every shipped track,
+  ours against OMPL RRTConnect (both on the new checker).
+- Race: the whole forest race with no budget (our convergence rule), median over seeds of the
+  sum of the legs' `time_s` and of the race length, against the reference: per leg the
+  shortest path BIT*, Informed RRT* (and ours, informed) reach with `reference_time` seconds
+  per leg and simplify, over two seeds, joined through the same gate segments.
+"""
+
+from __future__ import annotations
+
+import importlib
+import io
+import math
+import re
+import subprocess
+import sys
+import tarfile
+import tempfile
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+OLD_REF = "b2171d9"  # the last commit before the compiled kernel and planner
+SPEED_ITERATIONS = 2000
+SPEED_OMPL = ("ompl-rrtstar", "ompl-informedrrtstar", "ompl-bitstar", "ompl-rrtconnect")
+REFERENCE = ("ompl-bitstar", "ompl-informedrrtstar", "biased-rrtstar+informed")
+REFERENCE_SEEDS = 2
+_RENAME = {"collision": "old_collision", "planners": "old_planners"}
+
+
+def load_old_route(ref: str) -> tuple[SimpleNamespace | None, str]:
+    """(old modules, "") from git commit `ref`, or (None, why not)."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        tar = subprocess.run(["git", "-C", str(root), "archive", ref, *_RENAME],
+                             capture_output=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired) as e:
+        return None, f"git archive failed: {e}"
+    if tar.returncode != 0:
+        return None, tar.stderr.decode(errors="replace").strip().splitlines()[-1:]
+    tmp = Path(tempfile.mkdtemp(prefix="gateplan-old-"))
+    with tarfile.open(fileobj=io.BytesIO(tar.stdout)) as t:
+        t.extractall(tmp, filter="data")
+    pattern = re.compile(r"\b(from|import) (collision|planners)\b")
+    for new, old in _RENAME.items():
+        (tmp / new).rename(tmp / old)
+        for f in (tmp / old).rglob("*.py"):
+            f.write_text(pattern.sub(lambda m: f"{m[1]} {_RENAME[m[2]]}", f.read_text()))
+    sys.path.insert(0, str(tmp))
+    mods = {name: importlib.import_module(f"old_{name}") for name in (
+        "collision.world", "planners.biased_rrtstar", "planners.ompl_planners",
+        "planners.problem", "planners.race", "planners.registry")}
+    return SimpleNamespace(World=mods["collision.world"].World,
+                           ours=mods["planners.biased_rrtstar"],
+                           ompl=mods["planners.ompl_planners"],
+                           problem=mods["planners.problem"], race=mods["planners.race"],
+                           registry=mods["planners.registry"]), ""
+
+
+def _median(xs) -> float:
+    xs = [x for x in xs if math.isfinite(x)]
+    return float(np.median(xs)) if xs else math.nan
+
+
+def _track(name: str) -> str:
+    from experiments.tracks import shipped_tracks
+
+    return next(p for p in shipped_tracks() if p.endswith(f"/{name}.toml"))
+
+
+def _solvers(new: bool, old: SimpleNamespace | None):
+    """name -> (solve, params, leg_problem, Budget) for the new code or the old route."""
+    if new:
+        from planners.problem import Budget
+        from planners.race import leg_problem
+        from planners.registry import get_planner, resolve_params
+    else:
+        Budget, leg_problem = old.problem.Budget, old.race.leg_problem  # noqa: N806
+        get_planner, resolve_params = old.registry.get_planner, old.registry.resolve_params
+    out = {}
+    for name in ("biased-rrtstar", *SPEED_OMPL):
+        spec = get_planner(name)
+        out[name] = (spec.solve, resolve_params(spec, {}), leg_problem, Budget)
+    return out
+
+
+def speed(seeds: int, old: SimpleNamespace | None) -> list[str]:
+    from collision.world import World
+    from experiments.tracks import load_track
+    from planners.gates import race_legs
+
+    track = load_track(_track("forest"))
+    routes = {"new": (World.from_track(track), _solvers(True, old))}
+    if old is not None:
+        routes["old"] = (old.World.from_track(track), _solvers(False, old))
+    world = routes["new"][0]
+    legs = [leg for leg in race_legs(track) if world.segment_collides(leg.start, leg.goal)]
+    per: dict[tuple[str, str], list[float]] = {}
+    for name in ("biased-rrtstar", *SPEED_OMPL):
+        for seed in range(seeds):
+            for leg in legs:
+                for route, (w, solvers) in routes.items():  # in turn: the same noise
+                    solve, params, leg_problem, budget = solvers[name]
+                    res = solve(leg_problem(leg, w, budget(iterations=SPEED_ITERATIONS), seed),
+                                params)
+                    per.setdefault((name, route), []).append(res.time_s / res.iterations)
+    out = [f"speed: forest, {len(legs)} blocked legs x {seeds} seeds, {SPEED_ITERATIONS} "
+           "iterations per leg (medians)",
+           f"{'planner':24s} {'us/it new':>10s} {'it/s new':>10s} {'us/it old':>10s} "
+           f"{'it/s old':>10s} {'new/old it/s':>13s}"]
+    for name in ("biased-rrtstar", *SPEED_OMPL):
+        new_s = _median(per[(name, "new")])
+        old_s = _median(per.get((name, "old"), [math.nan]))
+        out.append(f"{name:24s} {new_s * 1e6:10.2f} {1 / new_s:10.0f} {old_s * 1e6:10.2f} "
+                   f"{1 / old_s:10.0f} {old_s / new_s:13.2f}")
+    ours = _median(per[("biased-rrtstar", "new")]) * 1e6
+    out.append(f"TARGET ours <= 5 us per iteration on forest at {SPEED_ITERATIONS} iterations: "
+               f"{ours:.2f} us -> {'met' if ours <= 5 else 'NOT met'}")
+    if old is not None:
+        worst = min(_median(per[(n, "old")]) / _median(per[(n, "new")]) for n in SPEED_OMPL)
+        out.append(f"TARGET OMPL iterations/s new >= old: worst ratio {worst:.2f} -> "
+                   f"{'met' if worst >= 1 else 'NOT met'}")
+    return out
+
+
+def first_solution(seeds: int) -> list[str]:
+    from collision.world import World
+    from experiments.tracks import load_track, shipped_tracks
+    from planners.gates import race_legs
+
+    solvers = _solvers(True, None)
+    out = [f"first solution: every shipped track, all legs x {seeds} seeds (medians, ms)",
+           f"{'track':24s} {'ours':>9s} {'rrtconnect':>11s} {'ratio':>7s}"]
+    worst = 0.0
+    for path in shipped_tracks():
+        track = load_track(path)
+        world = World.from_track(track)
+        firsts: dict[str, list[float]] = {"biased-rrtstar": [], "ompl-rrtconnect": []}
+        for seed in range(seeds):
+            for leg in race_legs(track):
+                for name, times in firsts.items():
+                    solve, params, leg_problem, budget = solvers[name]
+                    res = solve(leg_problem(leg, world, budget(iterations=SPEED_ITERATIONS),
+                                            seed), params)
+                    times.append(res.first_solution_s if res.solved else math.inf)
+        ours, theirs = _median(firsts["biased-rrtstar"]), _median(firsts["ompl-rrtconnect"])
+        worst = max(worst, ours / theirs)
+        out.append(f"{track.name:24s} {ours * 1e3:9.3f} {theirs * 1e3:11.3f} "
+                   f"{ours / theirs:7.3f}")
+    out.append(f"TARGET first solution <= 0.2x OMPL RRTConnect's on every track: worst "
+               f"{worst:.3f} -> {'met' if worst <= 0.2 else 'NOT met'}")
+    return out
+
+
+def race(race_seeds: int, reference_time: float) -> list[str]:
+    from collision.world import World
+    from experiments.bench_planners import _planner
+    from experiments.tracks import load_track
+    from planners.problem import Budget
+    from planners.race import leg_problem, plan_race
+    from planners.registry import get_planner, resolve_params
+
+    track = load_track(_track("forest"))
+    world = World.from_track(track)
+    plan_race(track, budget=Budget(), world=world)  # loads the compiled code
+    totals, lengths, legs_only = [], [], []
+    for seed in range(race_seeds):
+        plan = plan_race(track, seed=seed, budget=Budget(), world=world)
+        assert plan.solved, plan.failure
+        totals.append(sum(r.time_s for r in plan.results))
+        lengths.append(plan.length)
+        legs_only.append(sum(r.length for r in plan.results))
+    gates = lengths[0] - legs_only[0]  # the gate segments, the same in every plan
+    best: dict[int, float] = {}
+    who: dict[int, str] = {}
+    for label in REFERENCE:
+        base, extra = _planner(label)
+        spec = get_planner(base)
+        params = resolve_params(spec, {**extra, "simplify": True})
+        for seed in range(REFERENCE_SEEDS):
+            for leg in plan.legs:
+                res = spec.solve(leg_problem(leg, world, Budget(time_limit=reference_time),
+                                             seed), params)
+                if res.solved and res.length < best.get(leg.index, math.inf):
+                    best[leg.index], who[leg.index] = res.length, label
+    ref_legs = sum(best.values())
+    ref = ref_legs + gates
+    total_ms, length = _median(totals) * 1e3, _median(lengths)
+    excess = length / ref - 1.0
+    return [
+        f"race: forest, no budget (convergence rule), median over {race_seeds} seeds",
+        f"  planning time (sum of legs' time_s): {total_ms:.2f} ms "
+        f"[{min(totals) * 1e3:.2f} .. {max(totals) * 1e3:.2f}]",
+        f"  race length {length:.3f} m (legs only {_median(legs_only):.3f} m)",
+        f"  reference: {ref:.3f} m (legs only {ref_legs:.3f} m), the shortest leg of "
+        f"{', '.join(REFERENCE)} at {reference_time:g} s per leg + simplify, "
+        f"{REFERENCE_SEEDS} seeds (best per leg: {', '.join(who[i] for i in sorted(who))})",
+        f"TARGET total planning time <= 10 ms: {total_ms:.2f} ms -> "
+        f"{'met' if total_ms <= 10 else 'NOT met'}",
+        f"TARGET race length within 2% of the reference: {100 * excess:+.2f}% -> "
+        f"{'met' if excess <= 0.02 else 'NOT met'}",
+    ]
+
+
+def targets(seeds: int, race_seeds: int, reference_time: float, old_ref: str) -> str:
+    old, why = load_old_route(old_ref)
+    lines = [f"old route: {old_ref}" + (f" unavailable ({why})" if old is None else "")]
+    for part in (speed(seeds, old), first_solution(seeds), race(race_seeds, reference_time)):
+        lines += ["", *part]
+    return "\n".join(lines)
