@@ -29,7 +29,7 @@ shortened fully (as `simplify` does), or the shortest light result if that is sh
 rule judges the path it returns, and the shortening, not more samples, is what takes an RRT*
 path to the locally shortest one in milliseconds. Informed sampling is on in this mode
 (`converge_informed`): once the path's corridor is known, only samples that could shorten it
-matter. Iterations, not the clock, decide, so the rule is reproducible. Defaults (20, 60,
+matter. Iterations, not the clock, decide, so the rule is reproducible. Defaults (20, 100,
 0.5 %) were chosen on forest: within 0.5 % of the best length BIT* and Informed RRT* reach in
 3 s per leg, in a few milliseconds per race (`python -m experiments.bench_planners --targets`).
 
@@ -66,7 +66,7 @@ DEFAULTS: Mapping[str, Any] = {
     "delay_rewire": False,  # no rewiring until a first solution exists (BIT*'s option)
     # the convergence rule, used only when the budget has neither iterations nor a time limit
     "converge_every": 20,  # iterations between shortenings of the best path
-    "converge_patience": 60,  # stop after this many iterations without a gain ...
+    "converge_patience": 100,  # stop after this many iterations without a gain ...
     "converge_tol": 0.005,  # ... of more than this fraction of the shortened length
     "converge_cap": 20000,  # and never run more iterations than this
     "converge_informed": True,  # sample the informed set once solved (as `informed`)
@@ -95,11 +95,12 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
     time_limit = float(budget.time_limit) if budget.time_limit is not None else math.inf
     k_rrg = float(prm["rewire_factor"]) * math.e * (1.0 + 1.0 / d)
     seed = int(problem.seed) % 2**32
+    informed = bool(prm["informed"]) or (converge and bool(prm["converge_informed"]))
     (status, pts, parent, n, goal_parent, goal_dist, it, checks, prog, first_s,
      short) = plan_leg(
         start, goal, world.arena_low.astype(np.float64), world.arena_high.astype(np.float64), d,
         altitude, world.geometry, seed, max_it, t0, time_limit, float(prm["goal_bias"]),
-        float(prm["range"]), k_rrg, bool(prm["informed"]), bool(prm["goal_first"]),
+        float(prm["range"]), k_rrg, informed, bool(prm["goal_first"]),
         bool(prm["delay_rewire"]), bool(prm["stop_at_straight"]), converge,
         int(prm["converge_every"]), int(prm["converge_patience"]), float(prm["converge_tol"]),
         JUDGE_ATTEMPTS, JUDGE_PATIENCE, ATTEMPTS, PATIENCE)

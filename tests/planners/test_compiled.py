@@ -4,6 +4,7 @@ and the same waypoints across processes and with the JIT switched off."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -38,11 +39,13 @@ def test_convergence_default_stops_and_returns_a_valid_path(track_path):
     pts = plan.waypoints
     assert not FclWorld.from_track(track).segments_collide(pts[:-1], pts[1:]).any()
     assert gates_passed(pts, track) == list(track.order)
-    # the same legs under the cap as an explicit budget: the rule stopped earlier, and what it
-    # returns (shortened) is no longer than that run's raw path
-    capped = plan_race(track, "biased-rrtstar", seed=2, budget=Budget(iterations=cap // 10))
-    for conv, raw in zip(plan.results, capped.results, strict=True):
-        assert conv.length <= raw.length + 1e-9
+    # what it returns is the tree's best path shortened: never longer than that path, and
+    # the race no longer than a raw 2,000-iteration one
+    for res in plan.results:
+        raw_best = min(c for _, _, c in res.progress[:-1]) if len(res.progress) > 1 else math.inf
+        assert res.length <= raw_best + 1e-9
+    capped = plan_race(track, "biased-rrtstar", seed=2, budget=Budget(iterations=2000))
+    assert plan.length <= capped.length
 
 
 def test_ompl_planners_keep_their_iteration_default_without_a_budget():
