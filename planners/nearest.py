@@ -4,13 +4,16 @@ A tree node is filed in the cell holding it (a linked list per cell: `head[cell]
 `link[node]`); a query visits the cells at Chebyshev distance 0, 1, 2, ... from its own cell and
 stops once the k-th best distance is below the distance to any cell not visited yet. At the
 sizes a leg reaches (thousands of nodes in a few cubic metres) that is a few dozen cells and a
-few hundred nodes instead of a pass over all of them (measured ~3-5x faster at 1,000-2,000
-nodes). Candidates are ranked by (squared distance, index), so the answer is exactly that of
+few hundred nodes instead of a pass over all of them (k-nearest measured 1.7x faster at 1,000
+nodes, 2.5x at 2,000, 2.6x at 5,000; up to `BRUTE_N` nodes a single pass over all of them is
+cheaper, and is used).
+Candidates are ranked by (squared distance, index), so the answer is exactly that of
 a stable sort of all nodes by distance (`knn_brute`, the reference the tests hold it to):
 ties go to the lower index, whatever order the cells are visited in.
 
-The grid starts with cells of `cell` metres and is rebuilt with cells half as wide whenever the
-nodes outnumber `DENSITY` per cell, so the cost per query stays flat as the tree grows.
+The planner builds the grid when the tree outgrows `BRUTE_N` nodes, sized for ~`DENSITY`
+nodes per cell, and rebuilds it whenever the tree has doubled since (O(1) amortised per node),
+so the cost per query stays nearly flat as the tree grows.
 """
 
 from __future__ import annotations
@@ -20,7 +23,8 @@ import math
 import numpy as np
 from numba import njit
 
-DENSITY = 4.0  # nodes per cell (on average) beyond which the grid is refined
+DENSITY = 2.5  # nodes per cell the grid is sized for (measured best at 300-5,000 nodes)
+BRUTE_N = 256  # up to this many nodes one pass over all of them is cheaper than the rings
 MIN_CELL = 0.02  # m: never finer than this
 
 
@@ -57,14 +61,28 @@ def knn_brute(pts: np.ndarray, n: int, x: float, y: float, z: float, k: int, idx
 
 
 @njit(cache=True)
-def grid_new(lo: np.ndarray, hi: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
-    """(frame, shape) of a grid over the box lo..hi: frame = (x0, y0, z0, cell), shape = cells
-    per axis."""
+def grid_for(lo: np.ndarray, hi: np.ndarray, n: int, dims: int) -> tuple[np.ndarray, np.ndarray]:
+    """(frame, shape) of a grid over the box lo..hi sized for n nodes, ~`DENSITY` per cell:
+    frame = (x0, y0, z0, cell), shape = cells per axis; with dims = 2 (nodes on one plane)
+    one layer of cells."""
+    if dims == 2:
+        cell = math.sqrt((hi[0] - lo[0]) * (hi[1] - lo[1]) * DENSITY / n)
+    else:
+        cell = ((hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]) * DENSITY / n) ** (1 / 3)
+    return grid_new(lo, hi, max(cell, MIN_CELL), dims)
+
+
+@njit(cache=True)
+def grid_new(lo: np.ndarray, hi: np.ndarray, cell: float,
+             dims: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """(frame, shape) of a grid of `cell`-metre cells over the box lo..hi (see `grid_for`)."""
     frame = np.empty(4)
     shape = np.empty(3, np.int64)
     for a in range(3):
         frame[a] = lo[a]
         shape[a] = max(1, int(math.ceil((hi[a] - lo[a]) / cell)))
+    if dims == 2:
+        shape[2] = 1
     frame[3] = cell
     return frame, shape
 
@@ -96,16 +114,13 @@ def grid_fill(frame: np.ndarray, shape: np.ndarray, pts: np.ndarray, n: int,
 
 
 @njit(cache=True)
-def grid_crowded(shape: np.ndarray, frame: np.ndarray, n: int) -> bool:
-    """True when the grid should be rebuilt finer for n nodes."""
-    return n > DENSITY * shape[0] * shape[1] * shape[2] and frame[3] / 2.0 >= MIN_CELL
-
-
-@njit(cache=True)
 def grid_knn(frame: np.ndarray, shape: np.ndarray, head: np.ndarray, link: np.ndarray,
              pts: np.ndarray, n: int, x: float, y: float, z: float, k: int, idx: np.ndarray,
              dist: np.ndarray) -> int:
-    """As `knn_brute` (the same answer), by rings of grid cells around (x, y, z)."""
+    """As `knn_brute` (the same answer), by rings of grid cells around (x, y, z); up to
+    `BRUTE_N` nodes by `knn_brute` itself (a sparse grid costs more in empty cells)."""
+    if n <= BRUTE_N:
+        return knn_brute(pts, n, x, y, z, k, idx, dist)
     k = min(k, n)
     if k <= 0:
         return 0

@@ -23,11 +23,10 @@ from numba import njit
 
 from collision.kernel import point_hits, segment_hits
 from planners.clock import monotonic
-from planners.nearest import grid_add, grid_crowded, grid_fill, grid_knn, grid_new
+from planners.nearest import BRUTE_N, grid_add, grid_fill, grid_for, grid_knn
 from planners.shortcut import shorten_compiled
 
 EPS = 1e-12
-GRID_CELL = 0.5  # m: the k-nearest grid's first cell size (refined as the tree grows)
 _UNKNOWN, _FREE, _HIT = 0, 1, 2
 STATUS_OK, STATUS_START_HIT, STATUS_GOAL_HIT = 0, 1, 2
 
@@ -210,10 +209,10 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
     status = np.empty(kb, np.int64)
     order = np.empty(kb, np.int64)
     link = np.empty(cap, np.int64)
-    frame, shape = grid_new(lo, hi, GRID_CELL)
-    head = np.full(shape[0] * shape[1] * shape[2], -1, np.int64)
+    frame, shape = grid_for(lo, hi, 1, dims)  # no grid until the tree outgrows BRUTE_N nodes
+    head = np.empty(0, np.int64)
+    next_grid = BRUTE_N + 1  # tree size at which the grid is (re)built
     pts[0, :] = start
-    grid_add(frame, shape, head, link, pts, 0)
     parent[0] = -1
     cost[0] = 0.0
     first[0] = -1
@@ -384,10 +383,11 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
                 prv[first[pn]] = node
             first[pn] = node
             n += 1
-            if grid_crowded(shape, frame, n):
-                frame, shape = grid_new(lo, hi, frame[3] / 2.0)
+            if n >= next_grid:
+                frame, shape = grid_for(lo, hi, n, dims)
                 head = grid_fill(frame, shape, pts, n, link)
-            else:
+                next_grid = 2 * n
+            elif n > BRUTE_N:
                 grid_add(frame, shape, head, link, pts, node)
             if not (delay_rewire and goal_parent < 0):
                 for j in range(m):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planners.nearest import grid_fill, grid_knn, grid_new, knn_brute
+from planners.nearest import grid_fill, grid_for, grid_knn, grid_new, knn_brute
 
 LO, HI = np.array([-3.5, -3.5, 0.0]), np.array([3.5, 3.5, 2.0])
 
@@ -28,8 +28,9 @@ def test_brute_matches_a_full_sort(n) -> None:
 
 
 @pytest.mark.parametrize("cell", [2.0, 0.5, 0.13])
-@pytest.mark.parametrize("n", [1, 30, 700])
+@pytest.mark.parametrize("n", [30, 300, 1500])  # up to BRUTE_N nodes it is brute force
 def test_grid_gives_the_brute_force_answer(n, cell) -> None:
+    """At fixed cell sizes, coarse to fine (0.13 m: mostly empty cells)."""
     rng = np.random.default_rng(7 * n)
     pts = rng.uniform(LO, HI, (n, 3))
     pts[n // 2 :, 2] = 1.0  # a layer, as a 2D plan makes, and exact ties along it
@@ -40,7 +41,7 @@ def test_grid_gives_the_brute_force_answer(n, cell) -> None:
     a_idx, b_idx = np.empty(64, np.int64), np.empty(64, np.int64)
     a_d, b_d = np.empty(64), np.empty(64)
     queries = np.vstack([rng.uniform(LO, HI, (40, 3)), pts[:5], [LO, HI]])
-    for x in queries:
+    for x in queries[:: 1 if n < 1000 else 3]:
         for k in (1, 9, 33):
             m = grid_knn(frame, shape, head, link, pts, n, x[0], x[1], x[2], k, a_idx, a_d)
             assert m == knn_brute(pts, n, x[0], x[1], x[2], k, b_idx, b_d)
@@ -56,3 +57,24 @@ def test_ties_go_to_the_lower_index() -> None:
     assert idx[:3].tolist() == [0, 1, 2] and dist[:3].tolist() == [1.0, 1.0, 1.0]
     assert knn_brute(pts, 5, 0.0, 0.0, 0.0, 5, idx, dist) == 5
     assert idx[:5].tolist() == [0, 1, 2, 4, 3]
+
+
+@pytest.mark.parametrize("dims", [2, 3])
+def test_grid_sized_for_the_tree_gives_the_brute_force_answer(dims) -> None:
+    rng = np.random.default_rng(dims)
+    n = 2000
+    pts = rng.uniform(LO, HI, (n, 3))
+    if dims == 2:
+        pts[:, 2] = 0.7
+    frame, shape = grid_for(LO, HI, n, dims)
+    assert shape[2] == (1 if dims == 2 else shape[2])
+    link = np.empty(n, np.int64)
+    head = grid_fill(frame, shape, pts, n, link)
+    a_idx, b_idx = np.empty(64, np.int64), np.empty(64, np.int64)
+    a_d, b_d = np.empty(64), np.empty(64)
+    for x in rng.uniform(LO, HI, (30, 3)):
+        if dims == 2:
+            x[2] = 0.7
+        m = grid_knn(frame, shape, head, link, pts, n, x[0], x[1], x[2], 31, a_idx, a_d)
+        assert m == knn_brute(pts, n, x[0], x[1], x[2], 31, b_idx, b_d) == 31
+        assert a_idx[:m].tolist() == b_idx[:m].tolist() and a_d[:m].tolist() == b_d[:m].tolist()
