@@ -2,7 +2,8 @@
 
 A tree node is filed in the cell holding it (a linked list per cell: `head[cell]`, then
 `link[node]`); a query visits the cells at Chebyshev distance 0, 1, 2, ... from its own cell and
-stops once the k-th best distance is below the distance to any cell not visited yet. At the
+stops once the k-th best distance is below the distance to any cell not visited yet; a cell
+of a ring that lies wholly beyond the k-th best found so far is skipped. At the
 sizes a leg reaches (thousands of nodes in a few cubic metres) that is a few dozen cells and a
 few hundred nodes instead of a pass over all of them (k-nearest measured 1.7x faster at 1,000
 nodes, 2.5x at 2,000, 2.6x at 5,000; up to `BRUTE_N` nodes a single pass over all of them is
@@ -24,6 +25,7 @@ import numpy as np
 from numba import njit
 
 DENSITY = 2.5  # nodes per cell the grid is sized for (measured best at 300-5,000 nodes)
+SLACK = 1.0 + 1e-9  # a cell is skipped only when clearly beyond the k-th best (rounding)
 BRUTE_N = 256  # up to this many nodes one pass over all of them is cheaper than the rings
 MIN_CELL = 0.02  # m: never finer than this
 
@@ -114,6 +116,16 @@ def grid_fill(frame: np.ndarray, shape: np.ndarray, pts: np.ndarray, n: int,
 
 
 @njit(cache=True)
+def _gap(v: float, low: float, h: float) -> float:
+    """Squared distance from coordinate v to the interval [low, low + h] (0 inside)."""
+    if v < low:
+        return (low - v) * (low - v)
+    if v > low + h:
+        return (v - low - h) * (v - low - h)
+    return 0.0
+
+
+@njit(cache=True)
 def grid_knn(frame: np.ndarray, shape: np.ndarray, head: np.ndarray, link: np.ndarray,
              pts: np.ndarray, n: int, x: float, y: float, z: float, k: int, idx: np.ndarray,
              dist: np.ndarray) -> int:
@@ -137,17 +149,24 @@ def grid_knn(frame: np.ndarray, shape: np.ndarray, head: np.ndarray, link: np.nd
         k0, k1 = max(cz - r, 0), min(cz + r, shape[2] - 1)
         for i in range(i0, i1 + 1):
             on_i = i == cx - r or i == cx + r
+            gx = _gap(x, frame[0] + i * h, h)
             for j in range(j0, j1 + 1):
                 on_ij = on_i or j == cy - r or j == cy + r
+                gxy = gx + _gap(y, frame[1] + j * h, h)
                 for kk in range(k0, k1 + 1):
                     if not (on_ij or kk == cz - r or kk == cz + r):
                         continue  # inside the shell: visited in an earlier ring
+                    gz = _gap(z, frame[2] + kk * h, h) if shape[2] > 1 else 0.0  # 2D: one layer
+                    if m == k and gxy + gz > dist[k - 1] * SLACK:
+                        continue  # the whole cell lies beyond the k-th best so far
                     v = head[(i * shape[1] + j) * shape[2] + kk]
                     while v >= 0:
                         dx = pts[v, 0] - x
                         dy = pts[v, 1] - y
                         dz = pts[v, 2] - z
-                        m = _offer(dx * dx + dy * dy + dz * dz, v, idx, dist, m, k)
+                        d2 = dx * dx + dy * dy + dz * dz
+                        if m < k or d2 <= dist[k - 1]:
+                            m = _offer(d2, v, idx, dist, m, k)
                         v = link[v]
         # distance from the query to the nearest cell outside the visited block
         gap = math.inf
