@@ -38,6 +38,11 @@ from numba import njit
 
 from collision.parts import BoxPart, CylinderPart
 
+# The functions that only read arrays compile without reference counting (numba's `_nrt`
+# option): numba's reference counts on the geometry arrays, taken on every call and on every
+# row view, cost more than the tests themselves (forest, short segments: 11 -> 18 M/s batch).
+_reader = njit(cache=True, _nrt=False)
+
 PAD = 1e-9  # m, bounding-box padding: far above rounding (~1e-15 m here), far below any part
 BOX, CYLINDER = 0.0, 1.0
 
@@ -69,7 +74,7 @@ def geometry(boxes: Sequence[BoxPart], cylinders: Sequence[CylinderPart],
     return (bounds, params, arena, sweep)
 
 
-@njit(cache=True, inline="always")
+@_reader
 def _first(sweep, x):
     """The first row whose box can reach x or beyond: x low >= x - reach (binary search)."""
     n = sweep.shape[0] - 1
@@ -84,7 +89,7 @@ def _first(sweep, x):
     return i
 
 
-@njit(cache=True, inline="always")
+@_reader
 def _crosses_face(u0, u1, v0, v1, w0, w1, hu, hv, hw):
     """The segment meets the face u = -hu or u = +hu within |v| <= hv, |w| <= hw."""
     du = u1 - u0
@@ -99,18 +104,18 @@ def _crosses_face(u0, u1, v0, v1, w0, w1, hu, hv, hw):
     return 0.0 <= t <= 1.0 and abs(v0 + t * dv) <= hv and abs(w0 + t * dw) <= hw
 
 
-@njit(cache=True, inline="always")
-def _box_hits(ax, ay, az, bx, by, bz, p):
-    """Segment a -> b meets the closed box of params row `p`."""
-    x, y, z = ax - p[2], ay - p[3], az - p[4]
-    qx0 = p[5] * x + p[6] * y + p[7] * z
-    qy0 = p[8] * x + p[9] * y + p[10] * z
-    qz0 = p[11] * x + p[12] * y + p[13] * z
-    x, y, z = bx - p[2], by - p[3], bz - p[4]
-    qx1 = p[5] * x + p[6] * y + p[7] * z
-    qy1 = p[8] * x + p[9] * y + p[10] * z
-    qz1 = p[11] * x + p[12] * y + p[13] * z
-    hx, hy, hz = p[14], p[15], p[16]
+@_reader
+def _box_hits(ax, ay, az, bx, by, bz, p, k):
+    """Segment a -> b meets the closed box of params row `k`."""
+    x, y, z = ax - p[k, 2], ay - p[k, 3], az - p[k, 4]
+    qx0 = p[k, 5] * x + p[k, 6] * y + p[k, 7] * z
+    qy0 = p[k, 8] * x + p[k, 9] * y + p[k, 10] * z
+    qz0 = p[k, 11] * x + p[k, 12] * y + p[k, 13] * z
+    x, y, z = bx - p[k, 2], by - p[k, 3], bz - p[k, 4]
+    qx1 = p[k, 5] * x + p[k, 6] * y + p[k, 7] * z
+    qy1 = p[k, 8] * x + p[k, 9] * y + p[k, 10] * z
+    qz1 = p[k, 11] * x + p[k, 12] * y + p[k, 13] * z
+    hx, hy, hz = p[k, 14], p[k, 15], p[k, 16]
     if abs(qx0) <= hx and abs(qy0) <= hy and abs(qz0) <= hz:
         return True
     if abs(qx1) <= hx and abs(qy1) <= hy and abs(qz1) <= hz:
@@ -120,14 +125,14 @@ def _box_hits(ax, ay, az, bx, by, bz, p):
             or _crosses_face(qz0, qz1, qx0, qx1, qy0, qy1, hz, hx, hy))
 
 
-@njit(cache=True, inline="always")
-def _cylinder_hits(ax, ay, az, bx, by, bz, p):
-    """Segment a -> b meets the closed vertical cylinder of params row `p`."""
-    z_low, z_high = p[5], p[6]
+@_reader
+def _cylinder_hits(ax, ay, az, bx, by, bz, p, k):
+    """Segment a -> b meets the closed vertical cylinder of params row `k`."""
+    z_low, z_high = p[k, 5], p[k, 6]
     dx, dy, dz = bx - ax, by - ay, bz - az
-    ox, oy = ax - p[2], ay - p[3]
+    ox, oy = ax - p[k, 2], ay - p[k, 3]
     a = dx * dx + dy * dy
-    c = ox * ox + oy * oy - p[4]
+    c = ox * ox + oy * oy - p[k, 4]
     if a > 0.0:
         b = 2.0 * (dx * ox + dy * oy)
         disc = b * b - 4.0 * a * c
@@ -151,103 +156,119 @@ def _cylinder_hits(ax, ay, az, bx, by, bz, p):
     return max(lo, 0.0) <= min(hi, 1.0)
 
 
-@njit(cache=True, inline="always")
-def part_hits(ax, ay, az, bx, by, bz, geo, k):
-    """Segment a -> b meets part row `k` of `geo` (the exact test alone, no broad phase)."""
-    p = geo[1][k]
-    if p[0] == BOX:
-        return _box_hits(ax, ay, az, bx, by, bz, p)
-    return _cylinder_hits(ax, ay, az, bx, by, bz, p)
+@_reader
+def _part_hits(ax, ay, az, bx, by, bz, params, k):
+    if params[k, 0] == BOX:
+        return _box_hits(ax, ay, az, bx, by, bz, params, k)
+    return _cylinder_hits(ax, ay, az, bx, by, bz, params, k)
 
 
-@njit(cache=True, inline="always")
-def segment_hits(ax, ay, az, bx, by, bz, geo):
-    """Segment a -> b collides: an endpoint outside the arena (or NaN), or it meets a part."""
-    arena = geo[2]
+@_reader
+def _misses_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, k):
+    """The segment's bounding box misses row `k`'s (y and z, and x from above)."""
+    return (sx0 > bounds[k, 3] or sy1 < bounds[k, 1] or sy0 > bounds[k, 4]
+            or sz1 < bounds[k, 2] or sz0 > bounds[k, 5])
+
+
+@_reader
+def _segment_hits(ax, ay, az, bx, by, bz, bounds, params, arena, sweep):
     if not (arena[0] <= ax <= arena[3] and arena[1] <= ay <= arena[4]
             and arena[2] <= az <= arena[5] and arena[0] <= bx <= arena[3]
             and arena[1] <= by <= arena[4] and arena[2] <= bz <= arena[5]):
         return True
-    bounds = geo[0]
     sx0, sx1 = (ax, bx) if ax <= bx else (bx, ax)
     sy0, sy1 = (ay, by) if ay <= by else (by, ay)
     sz0, sz1 = (az, bz) if az <= bz else (bz, az)
-    for k in range(_first(geo[3], sx0), bounds.shape[0]):
+    for k in range(_first(sweep, sx0), bounds.shape[0]):
         if sx1 < bounds[k, 0]:
             break  # rows are sorted by x low: no later part's box reaches the segment's
-        if (sx0 > bounds[k, 3] or sy1 < bounds[k, 1] or sy0 > bounds[k, 4]
-                or sz1 < bounds[k, 2] or sz0 > bounds[k, 5]):
+        if _misses_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, k):
             continue
-        if part_hits(ax, ay, az, bx, by, bz, geo, k):
+        if _part_hits(ax, ay, az, bx, by, bz, params, k):
             return True
     return False
 
 
-@njit(cache=True, inline="always")
-def point_hits(x, y, z, geo):
-    """Point (x, y, z) collides: outside the arena (or NaN), or inside (or on) a part."""
-    arena = geo[2]
+@_reader
+def _point_hits(x, y, z, bounds, params, arena, sweep):
     if not (arena[0] <= x <= arena[3] and arena[1] <= y <= arena[4]
             and arena[2] <= z <= arena[5]):
         return True
-    bounds, params = geo[0], geo[1]
-    for k in range(_first(geo[3], x), bounds.shape[0]):
+    p = params
+    for k in range(_first(sweep, x), bounds.shape[0]):
         if x < bounds[k, 0]:
             break
-        if (x > bounds[k, 3] or y < bounds[k, 1] or y > bounds[k, 4]
-                or z < bounds[k, 2] or z > bounds[k, 5]):
+        if _misses_box(x, x, y, y, z, z, bounds, k):
             continue
-        p = params[k]
-        if p[0] == BOX:
-            u, v, w = x - p[2], y - p[3], z - p[4]
-            if (abs(p[5] * u + p[6] * v + p[7] * w) <= p[14]
-                    and abs(p[8] * u + p[9] * v + p[10] * w) <= p[15]
-                    and abs(p[11] * u + p[12] * v + p[13] * w) <= p[16]):
+        if p[k, 0] == BOX:
+            u, v, w = x - p[k, 2], y - p[k, 3], z - p[k, 4]
+            if (abs(p[k, 5] * u + p[k, 6] * v + p[k, 7] * w) <= p[k, 14]
+                    and abs(p[k, 8] * u + p[k, 9] * v + p[k, 10] * w) <= p[k, 15]
+                    and abs(p[k, 11] * u + p[k, 12] * v + p[k, 13] * w) <= p[k, 16]):
                 return True
         else:
-            ox, oy = x - p[2], y - p[3]
-            if ox * ox + oy * oy - p[4] <= 0.0 and p[5] <= z <= p[6]:
+            ox, oy = x - p[k, 2], y - p[k, 3]
+            if ox * ox + oy * oy - p[k, 4] <= 0.0 and p[k, 5] <= z <= p[k, 6]:
                 return True
     return False
+
+
+# ---- the public kernel: one segment, one point, one part; batches of each ----------------------
+@_reader
+def segment_hits(ax, ay, az, bx, by, bz, geo):
+    """Segment a -> b collides: an endpoint outside the arena (or NaN), or it meets a part."""
+    return _segment_hits(ax, ay, az, bx, by, bz, geo[0], geo[1], geo[2], geo[3])
+
+
+@_reader
+def point_hits(x, y, z, geo):
+    """Point (x, y, z) collides: outside the arena (or NaN), or inside (or on) a part."""
+    return _point_hits(x, y, z, geo[0], geo[1], geo[2], geo[3])
+
+
+@_reader
+def part_hits(ax, ay, az, bx, by, bz, geo, k):
+    """Segment a -> b meets the part in row `k` of `geo` (the exact test alone: no broad phase,
+    no arena), so tests can hold the broad phase to it."""
+    return _part_hits(ax, ay, az, bx, by, bz, geo[1], k)
 
 
 @njit(cache=True)
 def segments_hit(p0, p1, geo):
     """(N,) bool: `segment_hits` for each p0[i] -> p1[i] ((N, 3) float64 arrays)."""
-    n = p0.shape[0]
-    out = np.empty(n, dtype=np.bool_)
-    for i in range(n):
-        out[i] = segment_hits(p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2], geo)
+    bounds, params, arena, sweep = geo
+    out = np.empty(p0.shape[0], dtype=np.bool_)
+    for i in range(p0.shape[0]):
+        out[i] = _segment_hits(p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2],
+                               bounds, params, arena, sweep)
     return out
 
 
 @njit(cache=True)
 def points_hit(p, geo):
     """(N,) bool: `point_hits` for each row of p ((N, 3) float64)."""
-    n = p.shape[0]
-    out = np.empty(n, dtype=np.bool_)
-    for i in range(n):
-        out[i] = point_hits(p[i, 0], p[i, 1], p[i, 2], geo)
+    bounds, params, arena, sweep = geo
+    out = np.empty(p.shape[0], dtype=np.bool_)
+    for i in range(p.shape[0]):
+        out[i] = _point_hits(p[i, 0], p[i, 1], p[i, 2], bounds, params, arena, sweep)
     return out
 
 
 @njit(cache=True)
 def segments_hit_parts(p0, p1, geo):
     """(N, P) bool: which parts each segment meets (columns as `part_names`; no arena)."""
-    n = p0.shape[0]
-    bounds, params = geo[0], geo[1]
-    out = np.zeros((n, bounds.shape[0]), dtype=np.bool_)
-    for i in range(n):
+    bounds, params, _, sweep = geo
+    out = np.zeros((p0.shape[0], bounds.shape[0]), dtype=np.bool_)
+    for i in range(p0.shape[0]):
         ax, ay, az, bx, by, bz = p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2]
         sx0, sx1 = (ax, bx) if ax <= bx else (bx, ax)
         sy0, sy1 = (ay, by) if ay <= by else (by, ay)
         sz0, sz1 = (az, bz) if az <= bz else (bz, az)
-        for k in range(_first(geo[3], sx0), bounds.shape[0]):
+        for k in range(_first(sweep, sx0), bounds.shape[0]):
             if sx1 < bounds[k, 0]:
                 break
-            if (sx0 > bounds[k, 3] or sy1 < bounds[k, 1] or sy0 > bounds[k, 4]
-                    or sz1 < bounds[k, 2] or sz0 > bounds[k, 5]):
+            if _misses_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, k):
                 continue
-            if part_hits(ax, ay, az, bx, by, bz, geo, k):
+            if _part_hits(ax, ay, az, bx, by, bz, params, k):
                 out[i, int(params[k, 1])] = True
     return out
