@@ -1,9 +1,11 @@
 """The analytic checker handed to OMPL: a state validity checker and an exact motion validator.
 
 OMPL's default motion validator samples a segment at `setStateValidityCheckingResolution` (a
-fraction of the space's extent, not metres) and can step over a thin bar. Ours asks the analytic
-checker about the whole segment at once (`World.segment_collides`, the scalar path), so a motion
-is valid exactly when the straight segment misses every inflated part and stays in the arena.
+fraction of the space's extent, not metres) and can step over a thin bar. Ours asks the compiled
+kernel about the whole segment at once (`collision.kernel.segment_hits` on `World.geometry`,
+called straight from the callback), so a motion is valid exactly when the straight segment
+misses every inflated part and stays in the arena. Each call counts in `World.segment_checks`,
+as the World's own methods count.
 
 The Python bindings of ompl 2.0.1 call an overridden two-argument `checkMotion(s1, s2)` from
 RRT*, RRTConnect, BIT* and FMT; the three-argument overload (with `lastValid`) is not exposed and
@@ -23,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from ompl import base as ob
 
+from collision.kernel import point_hits, segment_hits
 from collision.world import World
 
 
@@ -51,10 +54,14 @@ class AnalyticValidityChecker(ob.StateValidityChecker):
         self.world = world
         self.lift = lift
         self.calls = 0
+        self._geo = world.geometry
+        self._z = None if lift.dims == 3 else lift.altitude
 
     def isValid(self, state) -> bool:  # noqa: N802 (OMPL's name)
         self.calls += 1
-        return not self.world.point_collides(self.lift(state))
+        self.world.segment_checks += 1
+        z = state[2] if self._z is None else self._z
+        return not point_hits(state[0], state[1], z, self._geo)  # OMPL hands Python floats
 
 
 class ExactMotionValidator(ob.MotionValidator):
@@ -66,10 +73,17 @@ class ExactMotionValidator(ob.MotionValidator):
         self.lift = lift
         self.calls = 0
         self.invalid = 0
+        self._geo = world.geometry
+        self._z = None if lift.dims == 3 else lift.altitude
 
     def checkMotion(self, s1, s2) -> bool:  # noqa: N802 (OMPL's name)
         self.calls += 1
-        hit = self.world.segment_collides(self.lift(s1), self.lift(s2))
+        self.world.segment_checks += 1
+        if self._z is None:
+            z1, z2 = s1[2], s2[2]
+        else:
+            z1 = z2 = self._z
+        hit = segment_hits(s1[0], s1[1], z1, s2[0], s2[1], z2, self._geo)
         if hit:
             self.invalid += 1
         return not hit

@@ -1,4 +1,10 @@
-"""Fixtures many test modules share: the embedded default track and its World (per module)."""
+"""Fixtures many test modules share (the embedded default track and its World, per module),
+and the checker-agreement lines in pytest's terminal summary.
+
+The equivalence tests record one line per track as the `checker_agreement` user property;
+user properties travel with each test report, also from xdist workers to the controller, where
+these hooks collect them and print them after the run.
+"""
 
 from __future__ import annotations
 
@@ -17,3 +23,19 @@ def track() -> Track:
 @pytest.fixture(scope="module")
 def world(track: Track) -> World:
     return World.from_track(track)
+
+
+AGREEMENT = "checker_agreement"  # the user property the equivalence tests record
+_agreement_lines: list[str] = []
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    if report.when == "call":
+        _agreement_lines.extend(v for k, v in report.user_properties if k == AGREEMENT)
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    if _agreement_lines:
+        terminalreporter.section("checker agreement (analytic kernel vs FCL)")
+        for line in sorted(_agreement_lines):
+            terminalreporter.write_line(line)

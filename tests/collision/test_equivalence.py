@@ -3,30 +3,27 @@
 Each case is labelled by the analytic test on the world grown by EPS and shrunk by EPS. Where
 the two labels agree the case is clear of every surface by more than EPS and FCL must give that
 answer; where they differ the case lies within EPS of a surface and FCL must sit between them
-(shrunk => FCL => grown). The count of such band cases is reported per track as a
-`CheckerAgreement` warning, so it is readable in the normal pytest output.
+(shrunk => FCL => grown). One line per track (segments compared, disagreements, band cases)
+goes to pytest's terminal summary as the `checker_agreement` user property (see
+tests/conftest.py), which also travels from xdist workers to the controller.
 """
 
 from __future__ import annotations
 
-import warnings
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from collision import World
+from collision import World, kernel
 from collision.fcl_backend import FclWorld
 from experiments.tracks import default_track_path, load_track, shipped_tracks
 from tests.collision.cases import hard_families, random_segments
+from tests.conftest import AGREEMENT
 
 EPS = 1e-5
 N_RANDOM = 100_000
-
-
-class CheckerAgreement(UserWarning):
-    """Not a problem: the equivalence report, shown in pytest's warnings summary."""
 
 
 def _track_paths() -> list[str]:
@@ -72,7 +69,7 @@ def _label(path: str) -> str:
 
 
 @pytest.mark.parametrize("path", _track_paths(), ids=_label)
-def test_analytic_and_fcl_agree_outside_the_band(path: str) -> None:
+def test_analytic_and_fcl_agree_outside_the_band(path: str, record_property) -> None:
     c = _cases(path)
     p0, p1 = c["p0"], c["p1"]
     lo = c["shrunk"].segments_collide(p0, p1)
@@ -103,8 +100,7 @@ def test_analytic_and_fcl_agree_outside_the_band(path: str) -> None:
         f"({int(band_p.sum())} pairs) in the band, where shrunk => FCL => grown held "
         f"(FCL and exact analytic answers differ on {differ}). Band by family: {hard or 'none'}"
     )
-    print(msg)
-    warnings.warn(msg, CheckerAgreement, stacklevel=1)
+    record_property(AGREEMENT, msg)
 
 
 @pytest.mark.parametrize("path", _track_paths(), ids=_label)
@@ -141,47 +137,50 @@ def test_points_agree_with_fcl_and_with_zero_length_segments(path: str) -> None:
     print(f"points, {c['track'].name}: {len(pts)} points, 0 disagreements, {band.sum()} in band")
 
 
-def _cull_boundary_segments(world: World, rng: np.random.Generator) -> tuple:
-    """Long segments (the scalar path culls those by a ball per box, a disc per cylinder) that
-    touch each box only at a corner, where the ball touches it, and each cylinder's side
-    along a tangent, where the disc touches it; exactly there and 1e-12 m in and out."""
-    a, b, inside = [], [], []
-    for box in world.boxes:
-        for signs in np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3):
-            corner = box.center + (signs * box.half) @ box.axes
-            out = (corner - box.center) / np.linalg.norm(corner - box.center)
-            u = np.cross(out, rng.normal(size=3))
-            u /= np.linalg.norm(u)
-            for delta in (-1e-12, 0.0, 1e-12):
-                p = corner + delta * out
-                a.append(p - 0.6 * u)
-                b.append(p + 0.6 * u)
-                inside.append(delta < 0)
-    for cyl in world.cylinders:
-        for theta in rng.uniform(0, 2 * np.pi, 8):
-            out = np.array([np.cos(theta), np.sin(theta), 0.0])
-            u = np.array([-out[1], out[0], rng.uniform(-0.5, 0.5)])
-            z = rng.uniform(cyl.z_low, cyl.z_high)
-            for delta in (-1e-12, 0.0, 1e-12):
-                p = np.array([*cyl.xy, z]) + (cyl.radius + delta) * out
-                a.append(p - 0.6 * u)
-                b.append(p + 0.6 * u)
-                inside.append(delta < 0)
-    return np.array(a), np.array(b), np.array(inside)
+def _extreme_points(world: World) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(point, direction) per part and per axis direction: where the part reaches farthest
+    along +-x, +-y, +-z, i.e. where it touches its own bounding box (the broad phase's)."""
+    out = []
+    for e in np.vstack([np.eye(3), -np.eye(3)]):
+        for box in world.boxes:
+            signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3)
+            corners = box.center + (signs * box.half) @ box.axes
+            out.append((corners[np.argmax(corners @ e)], e))
+        for cyl in world.cylinders:
+            if e[2] == 0.0:
+                z = 0.5 * (cyl.z_low + cyl.z_high)
+                out.append((np.array([*(cyl.xy + cyl.radius * e[:2]), z]), e))
+            else:
+                out.append((np.array([*cyl.xy, cyl.z_high if e[2] > 0 else cyl.z_low]), e))
+    return out
 
 
 @pytest.mark.parametrize("path", _track_paths(), ids=_label)
-def test_scalar_cull_keeps_every_part_the_exact_test_hits(path: str) -> None:
-    """The scalar path's ball and disc cull (long segments only) must never drop a part the
-    exact test hits: on the cull's own boundary its answers are the batch path's, bit for bit."""
+def test_broad_phase_keeps_every_part_the_exact_test_hits(path: str) -> None:
+    """The bounding-box cull (and the sweep along x) must never drop a part the exact test
+    hits: segments ending on each part's extreme point along every axis, where the part
+    touches its bounding box, and 1e-12 m in and out, answer as all the exact tests would."""
     world = _cases(path)["world"]
-    p0, p1, inside = _cull_boundary_segments(world, np.random.default_rng(7))
-    batch = world.segments_collide(p0, p1)
-    scalar = np.array([world.segment_collides(a, b)
-                       for a, b in zip(p0.tolist(), p1.tolist(), strict=True)])
-    assert np.array_equal(batch, scalar), _explain(
-        {"p0": p0, "p1": p1, "names": np.full(len(p0), "cull boundary")}, batch != scalar,
-        "scalar vs batch")
+    geo = world.geometry
+    rng = np.random.default_rng(7)
+    p0, p1 = [], []
+    for p, e in _extreme_points(world):
+        for delta in (-1e-12, 0.0, 1e-12):
+            end = p + delta * e
+            for _ in range(2):
+                side = np.cross(e, rng.normal(size=3))
+                p0.append(end + 0.6 * (0.5 * e + side / np.linalg.norm(side)))
+                p1.append(end)
+    p0, p1 = np.array(p0), np.array(p1)
+    got = world.segments_collide(p0, p1)
+    parts = world.segments_hit_parts(p0, p1)
+    every = np.array([[kernel.part_hits(*a, *b, geo, k) for k in range(len(world.parts))]
+                      for a, b in zip(p0.tolist(), p1.tolist(), strict=True)])
+    order = geo[1][:, 1].astype(int)  # geometry rows -> part_names columns
+    full = np.zeros_like(parts)
+    full[:, order] = every
+    assert np.array_equal(parts, full)
     in_arena = np.all((p0 >= world.arena_low) & (p0 <= world.arena_high)
                       & (p1 >= world.arena_low) & (p1 <= world.arena_high), axis=1)
-    assert in_arena[inside].sum() > 50 and scalar[inside & in_arena].all()
+    assert np.array_equal(got, ~in_arena | full.any(axis=1))
+    assert full[in_arena].any(axis=1).sum() > len(world.parts)  # the hits are really there
