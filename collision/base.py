@@ -55,9 +55,12 @@ class PartsWorld:
 
     @staticmethod
     def _as_points(p) -> np.ndarray:
-        """Points as a contiguous (N, 3) float64 array, whatever shape the caller passed (one
-        layout, so the compiled kernel has one signature)."""
-        return np.ascontiguousarray(np.asarray(p, dtype=np.float64).reshape(-1, 3))
+        """Points as a contiguous, writeable (N, 3) float64 array, whatever the caller passed
+        (one array type, so the compiled kernel has one signature)."""
+        a = np.asarray(p, dtype=np.float64).reshape(-1, 3)
+        if not (a.flags.c_contiguous and a.flags.writeable):  # broadcast views are read-only
+            a = np.array(a, order="C")
+        return a
 
     @classmethod
     def _as_segments(cls, p0, p1) -> tuple[np.ndarray, np.ndarray]:

@@ -1,16 +1,18 @@
-"""How fast the collision checkers are: segments per second for each path, FCL as the baseline.
+"""How fast the collision checkers are: the compiled kernel beside the old route and FCL.
 
 `python -m experiments.bench_collision` (or `gateplan bench-collision`) times, on the same
 segments in the same process:
-- the analytic batch path (`World.segments_collide`, N segments in one call),
-- the analytic scalar path (`World.segment_collides`, one Python call per segment),
-- planner-sized batches (1-64 segments to one shared end) on the small-batch routes (up to 8
-  segments one scalar call each, then one NumPy pass), against the large-batch path forced on
-  the same segments (the fixed cost per call is what matters there),
-- `FclWorld.segments_collide` (python-fcl, the reference),
-- the OMPL motion validator as OMPL calls it: `si.checkMotion(s1, s2)` from Python, and a real
-  RRT* run whose validator calls are counted (per-call cost = solve time / calls, an upper bound
-  since it includes the planner's own work).
+- the kernel's batch (`World.segments_collide`, N segments in one call),
+- one segment from Python (`World.segment_collides`, one call per segment),
+- one segment inside compiled code (an njit loop calling `collision.kernel.segment_hits`),
+- planner-sized batches (1-64 segments to one shared end, one `segments_collide` call each),
+- the same on the previous implementation (the NumPy/float routes with grids and tuning knobs,
+  loaded from git history at `--old-ref` into a temporary package), whose answers must equal
+  the kernel's bit for bit, and `FclWorld.segments_collide` (python-fcl, the reference),
+- the OMPL motion validator as OMPL calls it, new against old: `si.checkMotion(s1, s2)` from
+  Python, and validator calls per second during a real RRT* run,
+- the kernel's compile cost: first use with an empty numba cache (as after an install) against
+  later runs, each in a fresh process (`NUMBA_CACHE_DIR` set to a temporary directory).
 Segments: starts uniform in the arena, directions uniform on the sphere, lengths uniform in
 [0, max_length] (RRT-like steps by default); a second set with both endpoints uniform ("long").
 Timings are the best of `repeats` runs; the machine may be shared, so the ratios (measured in
@@ -20,17 +22,28 @@ the same run) matter more than the absolute rates.
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
+import os
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+from numba import njit
 
-from collision import World
+from collision import World, kernel
 from collision.fcl_backend import FclWorld
 from collision.track import Gate, GateType, Obstacle, Track
 from experiments.tracks import default_track_path, load_track, shipped_tracks
+
+OLD_REF = "b2171d9"  # the last commit before the compiled kernel
+_OLD_FILES = ("track", "parts", "base", "analytic", "scalar", "world", "ompl_checkers")
+_OLD_PACKAGE = "collision_before_kernel"
 
 
 @dataclass(frozen=True)
@@ -72,7 +85,7 @@ def _best(fn: Callable[[], object], repeats: int) -> float:
 
 
 def forest_track() -> Track:
-    """A shipped track with 16 poles and 6 gates, else one built here (the scalar target's)."""
+    """A shipped track with 16 poles and 6 gates, else one built here (the targets' track)."""
     for path in shipped_tracks():
         t = load_track(path)
         if len(t.obstacles) == 16 and len(t.gates) == 6:
@@ -88,36 +101,83 @@ def forest_track() -> Track:
     return Track("bench-forest", base.arena, base.start_pos, gates, poles, margins=base.margins)
 
 
-def time_checkers(track: Track, n: int, n_fcl: int, n_scalar: int, max_length: float,
-                  seed: int, repeats: int) -> list[Rate]:
-    """Batch, scalar and FCL rates on both segment sets of `track`."""
+def old_route(ref: str = OLD_REF):
+    """The previous implementation's modules (world, ompl_checkers) from git history, imported
+    as a temporary package beside the current one; None (and why) when git cannot give it."""
+    root = Path(kernel.__file__).resolve().parent.parent
+    with tempfile.TemporaryDirectory(prefix="bench-collision-") as tmp:
+        pkg = Path(tmp) / _OLD_PACKAGE
+        pkg.mkdir()
+        (pkg / "__init__.py").write_text(f'"""collision at {ref} (benchmark baseline)."""\n')
+        for name in _OLD_FILES:
+            run = subprocess.run(["git", "-C", str(root), "show", f"{ref}:collision/{name}.py"],
+                                 capture_output=True, text=True, check=False)
+            if run.returncode != 0:
+                return None, f"git show {ref}:collision/{name}.py failed: {run.stderr.strip()}"
+            text = run.stdout.replace("from collision.", f"from {_OLD_PACKAGE}.")
+            text = text.replace("from collision import", f"from {_OLD_PACKAGE} import")
+            (pkg / f"{name}.py").write_text(text)
+        sys.path.insert(0, tmp)
+        try:  # every module is imported now, so the files may go
+            world = importlib.import_module(f"{_OLD_PACKAGE}.world")
+            checkers = importlib.import_module(f"{_OLD_PACKAGE}.ompl_checkers")
+        finally:
+            sys.path.remove(tmp)
+    return (world, checkers), f"collision/ at {ref}"
+
+
+@njit(cache=True)
+def _compiled_loop(p0, p1, geo):
+    """Segments that collide, one `kernel.segment_hits` call each, inside compiled code."""
+    hits = 0
+    for i in range(p0.shape[0]):
+        hits += kernel.segment_hits(p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2],
+                                    geo)
+    return hits
+
+
+def time_checkers(track: Track, old, n: int, n_fcl: int, n_scalar: int, max_length: float,
+                  seed: int, repeats: int) -> tuple[list[Rate], list[str]]:
+    """Kernel, old-route and FCL rates on both segment sets of `track`, and answer checks."""
     world, fw = World.from_track(track), FclWorld.from_track(track)
-    rates = []
+    worlds = [("kernel", world)]
+    if old is not None:
+        worlds.append(("old", old[0].World.from_track(track)))
+    rates, notes = [], []
     for label, (p0, p1) in segment_sets(world, n, max_length, seed).items():
         a0, a1 = p0[:n_scalar].tolist(), p1[:n_scalar].tolist()
+        answers = []
+        for name, w in worlds:
+            def one(a0=a0, a1=a1, w=w) -> None:
+                for a, b in zip(a0, a1, strict=True):
+                    w.segment_collides(a, b)
 
-        def scalar(a0=a0, a1=a1) -> None:
-            for a, b in zip(a0, a1, strict=True):
-                world.segment_collides(a, b)
+            answers.append(w.segments_collide(p0, p1))
+            rates += [
+                Rate(track.name, label, f"{name} batch", n,
+                     _best(lambda p0=p0, p1=p1, w=w: w.segments_collide(p0, p1), repeats)),
+                Rate(track.name, label, f"{name} one from Python", n_scalar, _best(one, repeats)),
+            ]
+        geo = world.geometry
+        _compiled_loop(p0[:2], p1[:2], geo)
+        rates.append(Rate(track.name, label, "kernel in njit loop", n,
+                          _best(lambda p0=p0, p1=p1, g=geo: _compiled_loop(p0, p1, g), repeats)))
+        rates.append(Rate(track.name, label, "FclWorld", n_fcl,
+                          _best(lambda p0=p0, p1=p1: fw.segments_collide(p0[:n_fcl], p1[:n_fcl]),
+                                1)))
+        if len(answers) == 2:
+            same = np.array_equal(answers[0], answers[1])
+            notes.append(f"{track.name}, {label}: kernel and old route answers "
+                         f"{'identical' if same else 'DIFFER'} on {n} segments")
+    return rates, notes
 
-        rates += [
-            Rate(track.name, label, "analytic batch", n,
-                 _best(lambda p0=p0, p1=p1: world.segments_collide(p0, p1), repeats)),
-            Rate(track.name, label, "analytic scalar", n_scalar, _best(scalar, repeats)),
-            Rate(track.name, label, "FclWorld", n_fcl,
-                 _best(lambda p0=p0, p1=p1: fw.segments_collide(p0[:n_fcl], p1[:n_fcl]), 1)),
-        ]
-    return rates
 
-
-def time_small_batches(track: Track, sizes: Sequence[int], calls: int, max_length: float,
+def time_small_batches(track: Track, old, sizes: Sequence[int], calls: int, max_length: float,
                        seed: int, repeats: int) -> list[str]:
     """us per `segments_collide` call for planner-sized batches (N segments to one shared end,
-    as RRT*'s candidate parents and rewires), small-batch path against the large-batch path
-    (grid and slab culls) forced on the same segments, and N scalar calls."""
-    import collision.world as cw
-
+    as RRT*'s candidate parents and rewires), kernel against the old route."""
     world = World.from_track(track)
+    old_world = old[0].World.from_track(track) if old is not None else None
     rng = np.random.default_rng(seed)
     lo, hi = world.arena_low, world.arena_high
     lines = [f"{track.name}, small batches (N segments to one shared end, {calls} calls):"]
@@ -129,45 +189,27 @@ def time_small_batches(track: Track, sizes: Sequence[int], calls: int, max_lengt
             d /= np.linalg.norm(d, axis=1, keepdims=True)
             sets.append((np.clip(end + d * rng.uniform(0.0, max_length, (n, 1)), lo, hi),
                          np.broadcast_to(end, (n, 3))))
-        lists = [(a.tolist(), b.tolist()) for a, b in sets]
 
-        def small(sets=sets) -> None:
+        def batches(w, sets=sets) -> None:
             for a, b in sets:
-                world.segments_collide(a, b)
+                w.segments_collide(a, b)
 
-        def large(sets=sets, small=cw._SMALL, loop=cw._LOOP) -> None:
-            cw._SMALL = cw._LOOP = 0
-            try:
-                for a, b in sets:
-                    world.segments_collide(a, b)
-            finally:
-                cw._SMALL, cw._LOOP = small, loop
-
-        def scalar(lists=lists) -> None:
-            for a, b in lists:
-                for x, y in zip(a, b, strict=True):
-                    world.segment_collides(x, y)
-
-        t_small, t_large, t_scalar = (1e6 * _best(f, repeats) / calls
-                                      for f in (small, large, scalar))
-        lines.append(f"  N = {n:3d}: batch {t_small:7.1f} us/call, large-batch path "
-                     f"{t_large:7.1f} us (x{t_large / t_small:4.1f}), {n} scalar calls "
-                     f"{t_scalar:7.1f} us")
+        t_new = 1e6 * _best(lambda: batches(world), repeats) / calls
+        line = f"  N = {n:3d}: kernel {t_new:7.2f} us/call"
+        if old_world is not None:
+            t_old = 1e6 * _best(lambda ow=old_world: batches(ow), repeats) / calls
+            line += f", old route {t_old:7.2f} us (kernel x{t_old / t_new:5.1f} faster)"
+        lines.append(line)
     return lines
 
 
-def time_ompl(track: Track, n: int, max_length: float, seed: int, iterations: int) -> list[str]:
-    """The motion validator through OMPL: checkMotion from Python and a counted RRT* run."""
+def _ompl_rates(track: Track, make_space, world, n: int, max_length: float, seed: int,
+                iterations: int) -> tuple[float, float, int]:
+    """(checkMotion calls/s from Python, validator calls/s during RRT*, RRT* calls)."""
     from ompl import base as ob
     from ompl import geometric as og
-    from ompl import util as ou
 
-    from collision.ompl_checkers import make_space_information
-
-    ou.setLogLevel(ou.LOG_WARN)
-    ou.RNG.setSeed(seed)
-    world = World.from_track(track)
-    sp = make_space_information(world)
+    sp = make_space(world)
     p0, p1 = segment_sets(world, n, max_length, seed)[f"short (<= {max_length:g} m)"]
     s0 = [sp.state(p) for p in p0]
     s1 = [sp.state(p) for p in p1]
@@ -180,7 +222,7 @@ def time_ompl(track: Track, n: int, max_length: float, seed: int, iterations: in
 
     t = _best(motions, 3)
     assert sp.validator.calls - calls0 == 3 * n, "si.checkMotion did not reach our validator"
-    lines = [f"  si.checkMotion(s1, s2) from Python: {n / t:12,.0f} /s  {1e6 * t / n:7.2f} us"]
+    si.isValid(s0[0])  # first use of the state checker outside the timed run
     start = track.takeoff_point
     goal = np.asarray(track.goal if track.goal is not None else track.gate(track.order[0]).center)
     pdef = ob.ProblemDefinition(si)
@@ -196,31 +238,71 @@ def time_ompl(track: Track, n: int, max_length: float, seed: int, iterations: in
         count[0] += 1
         return count[0] > iterations
 
-    # time spent inside the analytic check during the run: wrap the world's scalar method
-    inside = [0.0]
-    exact = world.segment_collides
-
-    def timed(a, b) -> bool:
-        t = time.perf_counter()
-        hit = exact(a, b)
-        inside[0] += time.perf_counter() - t
-        return hit
-
-    world.segment_collides = timed
-    motions0, states0 = sp.validator.calls, sp.checker.calls
+    before = sp.checks
     t0 = time.perf_counter()
     planner.solve(ob.PlannerTerminationCondition(stop))
     solve_s = time.perf_counter() - t0
-    del world.segment_collides
-    motions, states = sp.validator.calls - motions0, sp.checker.calls - states0
-    calls = max(1, motions + states)
-    lines.append(
-        f"  RRT* ({iterations} iterations, takeoff -> goal): {solve_s:.3f} s for {motions} "
-        f"checkMotion + {states} isValid calls from C++; the analytic check took "
-        f"{1e6 * inside[0] / calls:.2f} us per call ({100 * inside[0] / solve_s:.0f}% of the run), "
-        f"whole run / calls = {1e6 * solve_s / calls:.2f} us"
-    )
+    calls = sp.checks - before
+    return n / t, calls / solve_s, calls
+
+
+def time_ompl(track: Track, old, n: int, max_length: float, seed: int,
+              iterations: int) -> list[str]:
+    """The validators through OMPL, kernel against the old route (same seed, same states)."""
+    from ompl import util as ou
+
+    from collision.ompl_checkers import make_space_information
+
+    ou.setLogLevel(ou.LOG_WARN)
+    ou.RNG.setSeed(seed)  # once per process (OMPL refuses later seeds): the runs' samples differ
+    routes = [("kernel", make_space_information, World.from_track(track))]
+    if old is not None:
+        routes.append(("old", old[1].make_space_information, old[0].World.from_track(track)))
+    got = {name: _ompl_rates(track, make, w, n, max_length, seed, iterations)
+           for name, make, w in routes}
+    lines = []
+    for name, (motion, during, calls) in got.items():
+        line = (f"  {name:6s}: si.checkMotion from Python {motion:12,.0f} /s "
+                f"({1e6 / motion:5.2f} us); RRT* ({iterations} iterations): {calls} validator "
+                f"calls from C++, {during:12,.0f} calls/s (whole run, planner included)")
+        lines.append(line)
+    if "old" in got:
+        k, o = got["kernel"], got["old"]
+        lines.append(f"  kernel / old: checkMotion x{k[0] / o[0]:.2f}, RRT* calls/s "
+                     f"x{k[1] / o[1]:.2f}")
     return lines
+
+
+_FIRST_USE = """
+import time
+t = time.perf_counter()
+import numpy as np
+from collision import World
+from experiments.tracks import default_track_path, load_track
+w = World.from_track(load_track(default_track_path()))
+p = np.zeros((2, 3))
+w.segment_collides((0.0, 0.0, 1.0), (1.0, 1.0, 1.0)); w.point_collides((0.0, 0.0, 1.0))
+w.segments_collide(p, p); w.points_collide(p); w.segments_hit_parts(p, p)
+print(time.perf_counter() - t)
+"""
+
+
+def time_compile(runs: int = 2) -> list[str]:
+    """Seconds from a fresh process to the first answer of every World query: with an empty
+    numba cache (the first run after an install compiles and writes it), then with it."""
+    root = str(Path(kernel.__file__).resolve().parent.parent)
+    with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache,
+               "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
+        times = []
+        for _ in range(1 + runs):
+            run = subprocess.run([sys.executable, "-c", _FIRST_USE], env=env, cwd=root,
+                                 capture_output=True, text=True, check=True)
+            times.append(float(run.stdout.split()[-1]))
+    later = min(times[1:])
+    return [f"  first run (empty cache, compiles): {times[0]:.2f} s; later runs (cached): "
+            f"{later:.2f} s; compile cost paid once: {times[0] - later:.2f} s "
+            "(import, World, first call of each query)"]
 
 
 def report(rates: Sequence[Rate]) -> list[str]:
@@ -229,47 +311,62 @@ def report(rates: Sequence[Rate]) -> list[str]:
     for track, segs in groups:
         rows = [r for r in rates if (r.track, r.segments) == (track, segs)]
         fcl = next(r for r in rows if r.path == "FclWorld")
+        by_path = {r.path: r for r in rows}
         lines.append(f"{track}, {segs} segments:")
         for r in rows:
-            ratio = r.per_second / fcl.per_second
-            lines.append(
-                f"  {r.path:16s} {r.per_second:12,.0f} segments/s  {r.us_per_segment:8.3f} us"
-                f"  x{ratio:7.1f} FclWorld  (n = {r.n})"
-            )
+            line = (f"  {r.path:21s} {r.per_second:13,.0f} segments/s  {r.us_per_segment:8.3f} us"
+                    f"  x{r.per_second / fcl.per_second:8.1f} FclWorld")
+            old = by_path.get(r.path.replace("kernel", "old"))
+            if r.path.startswith("kernel") and old is not None and old is not r:
+                line += f"  x{r.per_second / old.per_second:6.1f} old"
+            lines.append(line + f"  (n = {r.n})")
     return lines
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--track", help="track file (default: the embedded default track)")
-    parser.add_argument("-n", type=int, default=200_000, help="segments for the batch path")
+    parser.add_argument("-n", type=int, default=1_000_000, help="segments for the batch path")
     parser.add_argument("--n-fcl", type=int, default=10_000, help="segments for FclWorld")
-    parser.add_argument("--n-scalar", type=int, default=50_000, help="segments, scalar path")
+    parser.add_argument("--n-scalar", type=int, default=100_000,
+                        help="segments for one-at-a-time calls from Python")
     parser.add_argument("--max-length", type=float, default=0.5, help="short segments' length")
     parser.add_argument("--iterations", type=int, default=3000, help="RRT* iterations")
     parser.add_argument("--repeats", type=int, default=3, help="timing repeats (best kept)")
     parser.add_argument("--seed", type=int, default=1, help="random seed (OMPL needs >= 1)")
     parser.add_argument("--small-calls", type=int, default=300,
                         help="calls per size for the small-batch line (N = 1, 8, 32, 64)")
+    parser.add_argument("--old-ref", default=OLD_REF,
+                        help="git revision of the previous implementation (the baseline)")
+    parser.add_argument("--compile-cost", action=argparse.BooleanOptionalAction, default=True,
+                        help="measure the first run with an empty numba cache (fresh processes)")
 
 
 def run(args: argparse.Namespace) -> int:
     track = load_track(args.track or default_track_path())
     forest = forest_track()
+    old, where = old_route(args.old_ref)
     print(f"{track.name}: {len(track.gates)} gates, {len(track.obstacles)} poles; "
-          f"{forest.name}: {len(forest.gates)} gates, {len(forest.obstacles)} poles")
-    rates = []
+          f"{forest.name}: {len(forest.gates)} gates, {len(forest.obstacles)} poles; "
+          f"old route: {where if old is not None else 'not available (' + where + ')'}")
+    rates, notes = [], []
     for t in (track, forest):
-        rates += time_checkers(t, args.n, args.n_fcl, args.n_scalar, args.max_length, args.seed,
-                               args.repeats)
-    for line in report(rates):
+        r, n = time_checkers(t, old, args.n, args.n_fcl, args.n_scalar, args.max_length,
+                             args.seed, args.repeats)
+        rates += r
+        notes += n
+    for line in report(rates) + notes:
         print(line)
-    for line in time_small_batches(forest, (1, 8, 32, 64), args.small_calls, args.max_length,
-                                   args.seed, args.repeats):
+    for line in time_small_batches(forest, old, (1, 8, 32, 64), args.small_calls,
+                                   args.max_length, args.seed, args.repeats):
         print(line)
-    print(f"OMPL motion validator on {track.name} (short segments):")
-    for line in time_ompl(track, min(args.n_scalar, 20_000), args.max_length, args.seed,
+    print(f"OMPL validators on {track.name} (short segments):")
+    for line in time_ompl(track, old, min(args.n_scalar, 20_000), args.max_length, args.seed,
                           args.iterations):
         print(line)
+    if args.compile_cost:
+        print("Kernel compile cost (fresh processes, NUMBA_CACHE_DIR empty at first):")
+        for line in time_compile():
+            print(line)
     return 0
 
 

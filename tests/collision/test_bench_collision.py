@@ -1,5 +1,6 @@
 """The collision benchmark runs end to end on tiny sizes and reports every path (no timing
-is asserted: only that each checker was measured and OMPL really called our validator)."""
+is asserted: only that each checker was measured, the old route was loaded from git history
+and gave the kernel's answers, and OMPL really called our validator)."""
 
 from __future__ import annotations
 
@@ -8,10 +9,12 @@ from experiments.bench_collision import main
 
 def test_bench_reports_every_path(capsys) -> None:
     argv = ["-n", "300", "--n-fcl", "40", "--n-scalar", "60", "--iterations", "40",
-            "--small-calls", "5", "--repeats", "1"]
+            "--small-calls", "5", "--repeats", "1", "--no-compile-cost"]
     assert main(argv) == 0
     out = capsys.readouterr().out
-    for label in ("analytic batch", "analytic scalar", "FclWorld", "si.checkMotion", "RRT*",
-                  "small batches", "N =  32"):
+    for label in ("kernel batch", "kernel one from Python", "kernel in njit loop", "old batch",
+                  "old one from Python", "FclWorld", "si.checkMotion", "RRT*", "small batches",
+                  "N =  32", "kernel / old"):
         assert label in out, label
-    assert "16 poles" in out and "x    1.0 FclWorld" in out
+    assert "16 poles" in out and "x     1.0 FclWorld" in out
+    assert "DIFFER" not in out and out.count("answers identical") == 4
