@@ -16,7 +16,9 @@ passes through,
 - `arena` (6,): low, then high corner;
 - `sweep` (P + 1,): the rows' x lows, then the widest box's x extent (padded): a segment's
   loop starts at the first row whose box can reach its x range (a binary search), so it visits
-  only the parts whose x range is near its own (sweep and prune along x).
+  only the parts whose x range is near its own (sweep and prune along x);
+- `scene` (6,): the box around all rows' boxes, tested first (a third of short random
+  segments in an arena fly above every part).
 
 Cylinder: the roots of a·t² + b·t + c = 0 (p(t) = p0 + t·d on the side wall) bound the interval
 of t inside the infinite cylinder (all t when a = 0 and c <= 0), the caps bound a second one
@@ -71,7 +73,11 @@ def geometry(boxes: Sequence[BoxPart], cylinders: Sequence[CylinderPart],
     arena = np.concatenate([np.asarray(arena_low, np.float64), np.asarray(arena_high, np.float64)])
     reach = float(np.max(bounds[:, 3] - bounds[:, 0], initial=0.0)) + PAD
     sweep = np.append(bounds[:, 0], reach)
-    return (bounds, params, arena, sweep)
+    if len(bounds):
+        scene = np.concatenate([bounds[:, :3].min(axis=0), bounds[:, 3:].max(axis=0)])
+    else:  # no parts: every box misses it
+        scene = np.array([np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf])
+    return (bounds, params, arena, sweep, scene)
 
 
 @_reader
@@ -171,7 +177,13 @@ def _misses_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, k):
 
 
 @_reader
-def _segment_hits(ax, ay, az, bx, by, bz, bounds, params, arena, sweep):
+def _misses_scene(sx0, sx1, sy0, sy1, sz0, sz1, s):
+    """The segment's bounding box misses the scene's (z first: the likeliest miss)."""
+    return (sz1 < s[2] or sz0 > s[5] or sx1 < s[0] or sx0 > s[3] or sy1 < s[1] or sy0 > s[4])
+
+
+@_reader
+def _segment_hits(ax, ay, az, bx, by, bz, bounds, params, arena, sweep, scene):
     if not (arena[0] <= ax <= arena[3] and arena[1] <= ay <= arena[4]
             and arena[2] <= az <= arena[5] and arena[0] <= bx <= arena[3]
             and arena[1] <= by <= arena[4] and arena[2] <= bz <= arena[5]):
@@ -179,6 +191,8 @@ def _segment_hits(ax, ay, az, bx, by, bz, bounds, params, arena, sweep):
     sx0, sx1 = (ax, bx) if ax <= bx else (bx, ax)
     sy0, sy1 = (ay, by) if ay <= by else (by, ay)
     sz0, sz1 = (az, bz) if az <= bz else (bz, az)
+    if _misses_scene(sx0, sx1, sy0, sy1, sz0, sz1, scene):
+        return False
     for k in range(_first(sweep, sx0), bounds.shape[0]):
         if sx1 < bounds[k, 0]:
             break  # rows are sorted by x low: no later part's box reaches the segment's
@@ -190,10 +204,12 @@ def _segment_hits(ax, ay, az, bx, by, bz, bounds, params, arena, sweep):
 
 
 @_reader
-def _point_hits(x, y, z, bounds, params, arena, sweep):
+def _point_hits(x, y, z, bounds, params, arena, sweep, scene):
     if not (arena[0] <= x <= arena[3] and arena[1] <= y <= arena[4]
             and arena[2] <= z <= arena[5]):
         return True
+    if _misses_scene(x, x, y, y, z, z, scene):
+        return False
     p = params
     for k in range(_first(sweep, x), bounds.shape[0]):
         if x < bounds[k, 0]:
@@ -217,13 +233,13 @@ def _point_hits(x, y, z, bounds, params, arena, sweep):
 @_reader
 def segment_hits(ax, ay, az, bx, by, bz, geo):
     """Segment a -> b collides: an endpoint outside the arena (or NaN), or it meets a part."""
-    return _segment_hits(ax, ay, az, bx, by, bz, geo[0], geo[1], geo[2], geo[3])
+    return _segment_hits(ax, ay, az, bx, by, bz, geo[0], geo[1], geo[2], geo[3], geo[4])
 
 
 @_reader
 def point_hits(x, y, z, geo):
     """Point (x, y, z) collides: outside the arena (or NaN), or inside (or on) a part."""
-    return _point_hits(x, y, z, geo[0], geo[1], geo[2], geo[3])
+    return _point_hits(x, y, z, geo[0], geo[1], geo[2], geo[3], geo[4])
 
 
 @_reader
@@ -236,28 +252,28 @@ def part_hits(ax, ay, az, bx, by, bz, geo, k):
 @njit(cache=True)
 def segments_hit(p0, p1, geo):
     """(N,) bool: `segment_hits` for each p0[i] -> p1[i] ((N, 3) float64 arrays)."""
-    bounds, params, arena, sweep = geo
+    bounds, params, arena, sweep, scene = geo
     out = np.empty(p0.shape[0], dtype=np.bool_)
     for i in range(p0.shape[0]):
         out[i] = _segment_hits(p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2],
-                               bounds, params, arena, sweep)
+                               bounds, params, arena, sweep, scene)
     return out
 
 
 @njit(cache=True)
 def points_hit(p, geo):
     """(N,) bool: `point_hits` for each row of p ((N, 3) float64)."""
-    bounds, params, arena, sweep = geo
+    bounds, params, arena, sweep, scene = geo
     out = np.empty(p.shape[0], dtype=np.bool_)
     for i in range(p.shape[0]):
-        out[i] = _point_hits(p[i, 0], p[i, 1], p[i, 2], bounds, params, arena, sweep)
+        out[i] = _point_hits(p[i, 0], p[i, 1], p[i, 2], bounds, params, arena, sweep, scene)
     return out
 
 
 @njit(cache=True)
 def segments_hit_parts(p0, p1, geo):
     """(N, P) bool: which parts each segment meets (columns as `part_names`; no arena)."""
-    bounds, params, _, sweep = geo
+    bounds, params, _, sweep, _ = geo
     out = np.zeros((p0.shape[0], bounds.shape[0]), dtype=np.bool_)
     for i in range(p0.shape[0]):
         ax, ay, az, bx, by, bz = p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2]

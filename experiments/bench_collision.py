@@ -15,8 +15,9 @@ segments in the same process:
   later runs, each in a fresh process (`NUMBA_CACHE_DIR` set to a temporary directory).
 Segments: starts uniform in the arena, directions uniform on the sphere, lengths uniform in
 [0, max_length] (RRT-like steps by default); a second set with both endpoints uniform ("long").
-Timings are the best of `repeats` runs; the machine may be shared, so the ratios (measured in
-the same run) matter more than the absolute rates.
+Timings are the best of `repeats` runs in CPU time of this process (`time.process_time`: every
+path here runs on one thread, and CPU time is far less disturbed than wall time when the
+machine is shared); the ratios (measured in the same run) matter more than the absolute rates.
 """
 
 from __future__ import annotations
@@ -78,9 +79,9 @@ def segment_sets(world: World, n: int, max_length: float, seed: int) -> dict[str
 def _best(fn: Callable[[], object], repeats: int) -> float:
     best = math.inf
     for _ in range(repeats):
-        t = time.perf_counter()
+        t = time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t)
+        best = min(best, time.process_time() - t)
     return best
 
 
@@ -239,9 +240,9 @@ def _ompl_rates(track: Track, make_space, world, n: int, max_length: float, seed
         return count[0] > iterations
 
     before = sp.checks
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     planner.solve(ob.PlannerTerminationCondition(stop))
-    solve_s = time.perf_counter() - t0
+    solve_s = time.process_time() - t0
     calls = sp.checks - before
     return n / t, calls / solve_s, calls
 
