@@ -276,7 +276,7 @@ def time_ompl(track: Track, old, n: int, max_length: float, seed: int,
 
 _FIRST_USE = """
 import time
-t = time.perf_counter()
+t, c = time.perf_counter(), time.process_time()
 import numpy as np
 from collision import World
 from experiments.tracks import default_track_path, load_track
@@ -284,7 +284,7 @@ w = World.from_track(load_track(default_track_path()))
 p = np.zeros((2, 3))
 w.segment_collides((0.0, 0.0, 1.0), (1.0, 1.0, 1.0)); w.point_collides((0.0, 0.0, 1.0))
 w.segments_collide(p, p); w.points_collide(p); w.segments_hit_parts(p, p)
-print(time.perf_counter() - t)
+print(time.perf_counter() - t, time.process_time() - c)
 """
 
 
@@ -299,11 +299,11 @@ def time_compile(runs: int = 2) -> list[str]:
         for _ in range(1 + runs):
             run = subprocess.run([sys.executable, "-c", _FIRST_USE], env=env, cwd=root,
                                  capture_output=True, text=True, check=True)
-            times.append(float(run.stdout.split()[-1]))
-    later = min(times[1:])
-    return [f"  first run (empty cache, compiles): {times[0]:.2f} s; later runs (cached): "
-            f"{later:.2f} s; compile cost paid once: {times[0] - later:.2f} s "
-            "(import, World, first call of each query)"]
+            times.append([float(v) for v in run.stdout.split()[-2:]])
+    (wall0, cpu0), later = times[0], min(times[1:], key=lambda t: t[1])
+    return [f"  first run (empty cache, compiles): {cpu0:.2f} s CPU ({wall0:.2f} s wall); later "
+            f"runs (cached): {later[1]:.2f} s CPU ({later[0]:.2f} s wall); compile cost paid "
+            f"once: {cpu0 - later[1]:.2f} s CPU (import, World, first call of each query)"]
 
 
 def report(rates: Sequence[Rate]) -> list[str]:
