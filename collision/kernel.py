@@ -27,7 +27,7 @@ caps, wholly-inside and vertical segments. Box: in the box frame, an endpoint in
 segment crossing one of the six closed faces; a segment parallel to a face cannot cross it, and
 one lying in the face plane has an end on the face or crosses an edge of a perpendicular face.
 A point collides inside (or on) a part or outside the arena; a segment when any of its points
-does. NaN coordinates are outside the arena, so they collide (and meet no part).
+does. A NaN coordinate is outside the arena, so its point or segment collides.
 """
 
 from __future__ import annotations
