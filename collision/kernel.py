@@ -7,18 +7,21 @@ construction. `NUMBA_DISABLE_JIT=1` runs the same code as plain Python.
 
 Geometry (`geometry`, built once per `World`): a tuple of float64 arrays the planner only
 passes through,
-- `bounds` (P, 6): each part's bounding box (x, y, z low, then high), padded by `PAD` so
-  rounding can never make the cull drop a pair the exact test would hit; rows sorted by x low,
-  so a segment's loop stops at the first part whose box starts beyond the segment's;
+- `bounds` (6, P): each part's bounding box (x, y, z low, then high), padded by `PAD` so
+  rounding can never make the cull drop a pair the exact test would hit; one column per part
+  (row k of the others), sorted by x low;
 - `params` (P, 17): kind (0 box, 1 cylinder), column (the part's index in `part_names`), then
   a box's centre, axes rows (9) and half extents, or a cylinder's axis x, y, radius², z low,
   z high;
 - `arena` (6,): low, then high corner;
-- `sweep` (P + 1,): the rows' x lows, then the widest box's x extent (padded): a segment's
-  loop starts at the first row whose box can reach its x range (a binary search), so it visits
-  only the parts whose x range is near its own (sweep and prune along x);
-- `scene` (6,): the box around all rows' boxes, tested first (a third of short random
-  segments in an arena fly above every part).
+- `scene` (6, 1): the box around all parts' boxes (as one more column).
+
+Broad phase, per segment: the segment's bounding box against `scene` (a third of short random
+segments in an arena fly above every part), then against every part's box at once, as a
+branch-free count the compiler vectorises (most segments meet none: no branch to mispredict);
+only when some box is met, the parts in x order, each box tested again before its exact test,
+stopping at the first part whose box starts beyond the segment's. (Forest, short segments:
+30 M/s against 22 M/s for a sweep along x with a binary-searched start.)
 
 Cylinder: the roots of a·t² + b·t + c = 0 (p(t) = p0 + t·d on the side wall) bound the interval
 of t inside the infinite cylinder (all t when a = 0 and c <= 0), the caps bound a second one
@@ -27,7 +30,8 @@ caps, wholly-inside and vertical segments. Box: in the box frame, an endpoint in
 segment crossing one of the six closed faces; a segment parallel to a face cannot cross it, and
 one lying in the face plane has an end on the face or crosses an edge of a perpendicular face.
 A point collides inside (or on) a part or outside the arena; a segment when any of its points
-does. A NaN coordinate is outside the arena, so its point or segment collides.
+does. A NaN coordinate is outside the arena, so its point or segment collides (and, its
+bounding box meeting no part's, meets no part).
 """
 
 from __future__ import annotations
@@ -69,30 +73,31 @@ def geometry(boxes: Sequence[BoxPart], cylinders: Sequence[CylinderPart],
     bounds = np.hstack([np.array(lows, dtype=np.float64).reshape(-1, 3) - PAD,
                         np.array(highs, dtype=np.float64).reshape(-1, 3) + PAD])
     order = np.argsort(bounds[:, 0], kind="stable")
-    bounds, params = np.ascontiguousarray(bounds[order]), np.ascontiguousarray(params[order])
+    bounds, params = bounds[order], np.ascontiguousarray(params[order])
     arena = np.concatenate([np.asarray(arena_low, np.float64), np.asarray(arena_high, np.float64)])
-    reach = float(np.max(bounds[:, 3] - bounds[:, 0], initial=0.0)) + PAD
-    sweep = np.append(bounds[:, 0], reach)
     if len(bounds):
         scene = np.concatenate([bounds[:, :3].min(axis=0), bounds[:, 3:].max(axis=0)])
     else:  # no parts: every box misses it
         scene = np.array([np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf])
-    return (bounds, params, arena, sweep, scene)
+    return (np.ascontiguousarray(bounds.T), params, arena, scene.reshape(6, 1))
 
 
 @_reader
-def _first(sweep, x):
-    """The first row whose box can reach x or beyond: x low >= x - reach (binary search)."""
-    n = sweep.shape[0] - 1
-    lo_x = x - sweep[n]
-    i, j = 0, n
-    while i < j:
-        m = (i + j) // 2
-        if sweep[m] < lo_x:
-            i = m + 1
-        else:
-            j = m
-    return i
+def _meets_box(sx0, sx1, sy0, sy1, sz0, sz1, b, k):
+    """The segment's bounding box meets part k's (column k of `bounds`); NaN meets none."""
+    return ((sx1 >= b[0, k]) & (sx0 <= b[3, k]) & (sy1 >= b[1, k]) & (sy0 <= b[4, k])
+            & (sz1 >= b[2, k]) & (sz0 <= b[5, k]))
+
+
+@_reader
+def _any_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, scene):
+    """The segment's bounding box meets some part's: the scene's box, then all at once."""
+    if not _meets_box(sx0, sx1, sy0, sy1, sz0, sz1, scene, 0):
+        return False
+    met = 0
+    for k in range(bounds.shape[1]):
+        met += _meets_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, k)
+    return met > 0
 
 
 @_reader
@@ -170,20 +175,7 @@ def _part_hits(ax, ay, az, bx, by, bz, params, k):
 
 
 @_reader
-def _misses_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, k):
-    """The segment's bounding box misses row `k`'s (y and z, and x from above)."""
-    return (sx0 > bounds[k, 3] or sy1 < bounds[k, 1] or sy0 > bounds[k, 4]
-            or sz1 < bounds[k, 2] or sz0 > bounds[k, 5])
-
-
-@_reader
-def _misses_scene(sx0, sx1, sy0, sy1, sz0, sz1, s):
-    """The segment's bounding box misses the scene's (z first: the likeliest miss)."""
-    return (sz1 < s[2] or sz0 > s[5] or sx1 < s[0] or sx0 > s[3] or sy1 < s[1] or sy0 > s[4])
-
-
-@_reader
-def _segment_hits(ax, ay, az, bx, by, bz, bounds, params, arena, sweep, scene):
+def _segment_hits(ax, ay, az, bx, by, bz, bounds, params, arena, scene):
     if not (arena[0] <= ax <= arena[3] and arena[1] <= ay <= arena[4]
             and arena[2] <= az <= arena[5] and arena[0] <= bx <= arena[3]
             and arena[1] <= by <= arena[4] and arena[2] <= bz <= arena[5]):
@@ -191,30 +183,29 @@ def _segment_hits(ax, ay, az, bx, by, bz, bounds, params, arena, sweep, scene):
     sx0, sx1 = (ax, bx) if ax <= bx else (bx, ax)
     sy0, sy1 = (ay, by) if ay <= by else (by, ay)
     sz0, sz1 = (az, bz) if az <= bz else (bz, az)
-    if _misses_scene(sx0, sx1, sy0, sy1, sz0, sz1, scene):
+    if not _any_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, scene):
         return False
-    for k in range(_first(sweep, sx0), bounds.shape[0]):
-        if sx1 < bounds[k, 0]:
-            break  # rows are sorted by x low: no later part's box reaches the segment's
-        if _misses_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, k):
-            continue
-        if _part_hits(ax, ay, az, bx, by, bz, params, k):
+    for k in range(bounds.shape[1]):
+        if sx1 < bounds[0, k]:
+            break  # parts are sorted by x low: no later part's box reaches the segment's
+        if (_meets_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, k)
+                and _part_hits(ax, ay, az, bx, by, bz, params, k)):
             return True
     return False
 
 
 @_reader
-def _point_hits(x, y, z, bounds, params, arena, sweep, scene):
+def _point_hits(x, y, z, bounds, params, arena, scene):
     if not (arena[0] <= x <= arena[3] and arena[1] <= y <= arena[4]
             and arena[2] <= z <= arena[5]):
         return True
-    if _misses_scene(x, x, y, y, z, z, scene):
+    if not _any_box(x, x, y, y, z, z, bounds, scene):
         return False
     p = params
-    for k in range(_first(sweep, x), bounds.shape[0]):
-        if x < bounds[k, 0]:
+    for k in range(bounds.shape[1]):
+        if x < bounds[0, k]:
             break
-        if _misses_box(x, x, y, y, z, z, bounds, k):
+        if not _meets_box(x, x, y, y, z, z, bounds, k):
             continue
         if p[k, 0] == BOX:
             u, v, w = x - p[k, 2], y - p[k, 3], z - p[k, 4]
@@ -233,13 +224,13 @@ def _point_hits(x, y, z, bounds, params, arena, sweep, scene):
 @_reader
 def segment_hits(ax, ay, az, bx, by, bz, geo):
     """Segment a -> b collides: an endpoint outside the arena (or NaN), or it meets a part."""
-    return _segment_hits(ax, ay, az, bx, by, bz, geo[0], geo[1], geo[2], geo[3], geo[4])
+    return _segment_hits(ax, ay, az, bx, by, bz, geo[0], geo[1], geo[2], geo[3])
 
 
 @_reader
 def point_hits(x, y, z, geo):
     """Point (x, y, z) collides: outside the arena (or NaN), or inside (or on) a part."""
-    return _point_hits(x, y, z, geo[0], geo[1], geo[2], geo[3], geo[4])
+    return _point_hits(x, y, z, geo[0], geo[1], geo[2], geo[3])
 
 
 @_reader
@@ -252,39 +243,40 @@ def part_hits(ax, ay, az, bx, by, bz, geo, k):
 @njit(cache=True)
 def segments_hit(p0, p1, geo):
     """(N,) bool: `segment_hits` for each p0[i] -> p1[i] ((N, 3) float64 arrays)."""
-    bounds, params, arena, sweep, scene = geo
+    bounds, params, arena, scene = geo
     out = np.empty(p0.shape[0], dtype=np.bool_)
     for i in range(p0.shape[0]):
         out[i] = _segment_hits(p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2],
-                               bounds, params, arena, sweep, scene)
+                               bounds, params, arena, scene)
     return out
 
 
 @njit(cache=True)
 def points_hit(p, geo):
     """(N,) bool: `point_hits` for each row of p ((N, 3) float64)."""
-    bounds, params, arena, sweep, scene = geo
+    bounds, params, arena, scene = geo
     out = np.empty(p.shape[0], dtype=np.bool_)
     for i in range(p.shape[0]):
-        out[i] = _point_hits(p[i, 0], p[i, 1], p[i, 2], bounds, params, arena, sweep, scene)
+        out[i] = _point_hits(p[i, 0], p[i, 1], p[i, 2], bounds, params, arena, scene)
     return out
 
 
 @njit(cache=True)
 def segments_hit_parts(p0, p1, geo):
     """(N, P) bool: which parts each segment meets (columns as `part_names`; no arena)."""
-    bounds, params, _, sweep, _ = geo
-    out = np.zeros((p0.shape[0], bounds.shape[0]), dtype=np.bool_)
+    bounds, params, _, scene = geo
+    out = np.zeros((p0.shape[0], bounds.shape[1]), dtype=np.bool_)
     for i in range(p0.shape[0]):
         ax, ay, az, bx, by, bz = p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2]
         sx0, sx1 = (ax, bx) if ax <= bx else (bx, ax)
         sy0, sy1 = (ay, by) if ay <= by else (by, ay)
         sz0, sz1 = (az, bz) if az <= bz else (bz, az)
-        for k in range(_first(sweep, sx0), bounds.shape[0]):
-            if sx1 < bounds[k, 0]:
+        if not _any_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, scene):
+            continue
+        for k in range(bounds.shape[1]):
+            if sx1 < bounds[0, k]:
                 break
-            if _misses_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, k):
-                continue
-            if _part_hits(ax, ay, az, bx, by, bz, params, k):
+            if (_meets_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, k)
+                    and _part_hits(ax, ay, az, bx, by, bz, params, k)):
                 out[i, int(params[k, 1])] = True
     return out

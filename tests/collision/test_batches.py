@@ -43,7 +43,7 @@ def test_batches_of_every_size_and_layout_agree(path) -> None:
     large = world.segments_collide(p0, p1)
     large_parts = world.segments_hit_parts(p0, p1)
     assert large.any() and not large.all() and large_parts.any()
-    assert large[::397].all()  # NaN: outside the arena
+    assert large[::397].all() and not large_parts[::397].any()  # NaN: outside, meets no part
     one = np.array([world.segment_collides(a, b)
                     for a, b in zip(p0.tolist(), p1.tolist(), strict=True)])
     assert np.array_equal(one, large)

@@ -157,7 +157,7 @@ def _extreme_points(world: World) -> list[tuple[np.ndarray, np.ndarray]]:
 
 @pytest.mark.parametrize("path", _track_paths(), ids=_label)
 def test_broad_phase_keeps_every_part_the_exact_test_hits(path: str) -> None:
-    """The bounding-box cull (and the sweep along x) must never drop a part the exact test
+    """The bounding-box cull (scene box, every part's box) must never drop a part the exact test
     hits: segments ending on each part's extreme point along every axis, where the part
     touches its bounding box, and 1e-12 m in and out, answer as all the exact tests would."""
     world = _cases(path)["world"]
