@@ -165,7 +165,7 @@ def time_checkers(track: Track, old, n: int, n_fcl: int, n_scalar: int, max_leng
                           _best(lambda p0=p0, p1=p1, g=geo: _compiled_loop(p0, p1, g), repeats)))
         rates.append(Rate(track.name, label, "FclWorld", n_fcl,
                           _best(lambda p0=p0, p1=p1: fw.segments_collide(p0[:n_fcl], p1[:n_fcl]),
-                                1)))
+                                repeats)))
         if len(answers) == 2:
             same = np.array_equal(answers[0], answers[1])
             notes.append(f"{track.name}, {label}: kernel and old route answers "
