@@ -20,8 +20,9 @@ Broad phase, per segment: the segment's bounding box against `scene` (a third of
 segments in an arena fly above every part), then against every part's box at once, as a
 branch-free count the compiler vectorises (most segments meet none: no branch to mispredict);
 only when some box is met, the parts in x order, each box tested again before its exact test,
-stopping at the first part whose box starts beyond the segment's. (Forest, short segments:
-30 M/s against 22 M/s for a sweep along x with a binary-searched start.)
+stopping at the first part whose box starts beyond the segment's. (Forest, short segments,
+same process, CPU time: 23.4 M/s against 22.4 M/s for a sweep along x with a binary-searched
+start, which it replaced as simpler and no slower.)
 
 Cylinder: the roots of a·t² + b·t + c = 0 (p(t) = p0 + t·d on the side wall) bound the interval
 of t inside the infinite cylinder (all t when a = 0 and c <= 0), the caps bound a second one
