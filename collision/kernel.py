@@ -7,22 +7,24 @@ construction. `NUMBA_DISABLE_JIT=1` runs the same code as plain Python.
 
 Geometry (`geometry`, built once per `World`): a tuple of float64 arrays the planner only
 passes through,
-- `bounds` (6, P): each part's bounding box (x, y, z low, then high), padded by `PAD` so
-  rounding can never make the cull drop a pair the exact test would hit; one column per part
-  (row k of the others), sorted by x low;
-- `params` (P, 17): kind (0 box, 1 cylinder), column (the part's index in `part_names`), then
-  a box's centre, axes rows (9) and half extents, or a cylinder's axis x, y, radius², z low,
-  z high;
-- `arena` (6,): low, then high corner;
-- `scene` (6, 1): the box around all parts' boxes (as one more column).
+- `frame` (6, P + 2): one column per part, sorted by x low: its bounding box (x, y, z low, then
+  high), padded by `PAD` so rounding can never make the cull drop a pair the exact test would
+  hit; then the box around all parts' boxes (the scene), then the arena;
+- `params` (P, 17), row k for column k: kind (0 box, 1 cylinder), column (the part's index in
+  `part_names`), then a box's centre, axes rows (9) and half extents, or a cylinder's axis
+  x, y, radius², z low, z high.
+Two arrays, not more: numba passes every array to a compiled function as a struct of a dozen
+words, so each array argument costs on every call.
 
-Broad phase, per segment: the segment's bounding box against `scene` (a third of short random
+Broad phase, per segment: the segment's bounding box against the scene's (a third of short random
 segments in an arena fly above every part), then against every part's box at once, as a
 branch-free count the compiler vectorises (most segments meet none: no branch to mispredict);
 only when some box is met, the parts in x order, each box tested again before its exact test,
-stopping at the first part whose box starts beyond the segment's. (Forest, short segments,
-same process, CPU time: 23.4 M/s against 22.4 M/s for a sweep along x with a binary-searched
-start, which it replaced as simpler and no slower.)
+stopping at the first part whose box starts beyond the segment's. The per-segment test is
+inlined (numba `inline="always"`) into the batch loops, which, like it, run without reference
+counting. (Forest, short segments, same process, CPU time: 28 M/s, against 22.4 M/s for a sweep
+along x with a binary-searched start and 23.4 M/s for this broad phase over four arrays with
+the per-segment test called, not inlined.)
 
 Cylinder: the roots of a·t² + b·t + c = 0 (p(t) = p0 + t·d on the side wall) bound the interval
 of t inside the infinite cylinder (all t when a = 0 and c <= 0), the caps bound a second one
@@ -49,6 +51,7 @@ from collision.parts import BoxPart, CylinderPart
 # option): numba's reference counts on the geometry arrays, taken on every call and on every
 # row view, cost more than the tests themselves (forest, short segments: 11 -> 18 M/s batch).
 _reader = njit(cache=True, _nrt=False)
+_inlined = njit(cache=True, _nrt=False, inline="always")  # the per-segment tests in batch loops
 
 PAD = 1e-9  # m, bounding-box padding: far above rounding (~1e-15 m here), far below any part
 BOX, CYLINDER = 0.0, 1.0
@@ -80,24 +83,26 @@ def geometry(boxes: Sequence[BoxPart], cylinders: Sequence[CylinderPart],
         scene = np.concatenate([bounds[:, :3].min(axis=0), bounds[:, 3:].max(axis=0)])
     else:  # no parts: every box misses it
         scene = np.array([np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf])
-    return (np.ascontiguousarray(bounds.T), params, arena, scene.reshape(6, 1))
+    frame = np.hstack([bounds.T, scene.reshape(6, 1), arena.reshape(6, 1)])
+    return (np.ascontiguousarray(frame), params)
 
 
 @_reader
 def _meets_box(sx0, sx1, sy0, sy1, sz0, sz1, b, k):
-    """The segment's bounding box meets part k's (column k of `bounds`); NaN meets none."""
+    """The segment's bounding box meets part k's (column k of `frame`); NaN meets none."""
     return ((sx1 >= b[0, k]) & (sx0 <= b[3, k]) & (sy1 >= b[1, k]) & (sy0 <= b[4, k])
             & (sz1 >= b[2, k]) & (sz0 <= b[5, k]))
 
 
 @_reader
-def _any_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, scene):
+def _any_box(sx0, sx1, sy0, sy1, sz0, sz1, frame):
     """The segment's bounding box meets some part's: the scene's box, then all at once."""
-    if not _meets_box(sx0, sx1, sy0, sy1, sz0, sz1, scene, 0):
+    n = frame.shape[1] - 2
+    if not _meets_box(sx0, sx1, sy0, sy1, sz0, sz1, frame, n):
         return False
     met = 0
-    for k in range(bounds.shape[1]):
-        met += _meets_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, k)
+    for k in range(n):
+        met += _meets_box(sx0, sx1, sy0, sy1, sz0, sz1, frame, k)
     return met > 0
 
 
@@ -175,38 +180,37 @@ def _part_hits(ax, ay, az, bx, by, bz, params, k):
     return _cylinder_hits(ax, ay, az, bx, by, bz, params, k)
 
 
-@_reader
-def _segment_hits(ax, ay, az, bx, by, bz, bounds, params, arena, scene):
-    if not (arena[0] <= ax <= arena[3] and arena[1] <= ay <= arena[4]
-            and arena[2] <= az <= arena[5] and arena[0] <= bx <= arena[3]
-            and arena[1] <= by <= arena[4] and arena[2] <= bz <= arena[5]):
-        return True
+@_inlined
+def _segment_hits(ax, ay, az, bx, by, bz, frame, params):
+    arena = frame.shape[1] - 1
+    if not (_meets_box(ax, ax, ay, ay, az, az, frame, arena)
+            and _meets_box(bx, bx, by, by, bz, bz, frame, arena)):
+        return True  # an endpoint outside the arena, or NaN
     sx0, sx1 = (ax, bx) if ax <= bx else (bx, ax)
     sy0, sy1 = (ay, by) if ay <= by else (by, ay)
     sz0, sz1 = (az, bz) if az <= bz else (bz, az)
-    if not _any_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, scene):
+    if not _any_box(sx0, sx1, sy0, sy1, sz0, sz1, frame):
         return False
-    for k in range(bounds.shape[1]):
-        if sx1 < bounds[0, k]:
+    for k in range(frame.shape[1] - 2):
+        if sx1 < frame[0, k]:
             break  # parts are sorted by x low: no later part's box reaches the segment's
-        if (_meets_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, k)
+        if (_meets_box(sx0, sx1, sy0, sy1, sz0, sz1, frame, k)
                 and _part_hits(ax, ay, az, bx, by, bz, params, k)):
             return True
     return False
 
 
-@_reader
-def _point_hits(x, y, z, bounds, params, arena, scene):
-    if not (arena[0] <= x <= arena[3] and arena[1] <= y <= arena[4]
-            and arena[2] <= z <= arena[5]):
-        return True
-    if not _any_box(x, x, y, y, z, z, bounds, scene):
+@_inlined
+def _point_hits(x, y, z, frame, params):
+    if not _meets_box(x, x, y, y, z, z, frame, frame.shape[1] - 1):
+        return True  # outside the arena, or NaN
+    if not _any_box(x, x, y, y, z, z, frame):
         return False
     p = params
-    for k in range(bounds.shape[1]):
-        if x < bounds[0, k]:
+    for k in range(frame.shape[1] - 2):
+        if x < frame[0, k]:
             break
-        if not _meets_box(x, x, y, y, z, z, bounds, k):
+        if not _meets_box(x, x, y, y, z, z, frame, k):
             continue
         if p[k, 0] == BOX:
             u, v, w = x - p[k, 2], y - p[k, 3], z - p[k, 4]
@@ -221,17 +225,47 @@ def _point_hits(x, y, z, bounds, params, arena, scene):
     return False
 
 
+@_reader
+def _segments_into(p0, p1, frame, params, out):
+    for i in range(p0.shape[0]):
+        out[i] = _segment_hits(p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2],
+                               frame, params)
+
+
+@_reader
+def _points_into(p, frame, params, out):
+    for i in range(p.shape[0]):
+        out[i] = _point_hits(p[i, 0], p[i, 1], p[i, 2], frame, params)
+
+
+@_reader
+def _parts_into(p0, p1, frame, params, out):
+    for i in range(p0.shape[0]):
+        ax, ay, az, bx, by, bz = p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2]
+        sx0, sx1 = (ax, bx) if ax <= bx else (bx, ax)
+        sy0, sy1 = (ay, by) if ay <= by else (by, ay)
+        sz0, sz1 = (az, bz) if az <= bz else (bz, az)
+        if not _any_box(sx0, sx1, sy0, sy1, sz0, sz1, frame):
+            continue
+        for k in range(frame.shape[1] - 2):
+            if sx1 < frame[0, k]:
+                break
+            if (_meets_box(sx0, sx1, sy0, sy1, sz0, sz1, frame, k)
+                    and _part_hits(ax, ay, az, bx, by, bz, params, k)):
+                out[i, int(params[k, 1])] = True
+
+
 # ---- the public kernel: one segment, one point, one part; batches of each ----------------------
 @_reader
 def segment_hits(ax, ay, az, bx, by, bz, geo):
     """Segment a -> b collides: an endpoint outside the arena (or NaN), or it meets a part."""
-    return _segment_hits(ax, ay, az, bx, by, bz, geo[0], geo[1], geo[2], geo[3])
+    return _segment_hits(ax, ay, az, bx, by, bz, geo[0], geo[1])
 
 
 @_reader
 def point_hits(x, y, z, geo):
     """Point (x, y, z) collides: outside the arena (or NaN), or inside (or on) a part."""
-    return _point_hits(x, y, z, geo[0], geo[1], geo[2], geo[3])
+    return _point_hits(x, y, z, geo[0], geo[1])
 
 
 @_reader
@@ -244,40 +278,22 @@ def part_hits(ax, ay, az, bx, by, bz, geo, k):
 @njit(cache=True)
 def segments_hit(p0, p1, geo):
     """(N,) bool: `segment_hits` for each p0[i] -> p1[i] ((N, 3) float64 arrays)."""
-    bounds, params, arena, scene = geo
     out = np.empty(p0.shape[0], dtype=np.bool_)
-    for i in range(p0.shape[0]):
-        out[i] = _segment_hits(p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2],
-                               bounds, params, arena, scene)
+    _segments_into(p0, p1, geo[0], geo[1], out)
     return out
 
 
 @njit(cache=True)
 def points_hit(p, geo):
     """(N,) bool: `point_hits` for each row of p ((N, 3) float64)."""
-    bounds, params, arena, scene = geo
     out = np.empty(p.shape[0], dtype=np.bool_)
-    for i in range(p.shape[0]):
-        out[i] = _point_hits(p[i, 0], p[i, 1], p[i, 2], bounds, params, arena, scene)
+    _points_into(p, geo[0], geo[1], out)
     return out
 
 
 @njit(cache=True)
 def segments_hit_parts(p0, p1, geo):
     """(N, P) bool: which parts each segment meets (columns as `part_names`; no arena)."""
-    bounds, params, _, scene = geo
-    out = np.zeros((p0.shape[0], bounds.shape[1]), dtype=np.bool_)
-    for i in range(p0.shape[0]):
-        ax, ay, az, bx, by, bz = p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2]
-        sx0, sx1 = (ax, bx) if ax <= bx else (bx, ax)
-        sy0, sy1 = (ay, by) if ay <= by else (by, ay)
-        sz0, sz1 = (az, bz) if az <= bz else (bz, az)
-        if not _any_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, scene):
-            continue
-        for k in range(bounds.shape[1]):
-            if sx1 < bounds[0, k]:
-                break
-            if (_meets_box(sx0, sx1, sy0, sy1, sz0, sz1, bounds, k)
-                    and _part_hits(ax, ay, az, bx, by, bz, params, k)):
-                out[i, int(params[k, 1])] = True
+    out = np.zeros((p0.shape[0], geo[1].shape[0]), dtype=np.bool_)
+    _parts_into(p0, p1, geo[0], geo[1], out)
     return out
