@@ -133,6 +133,21 @@ def tree_path(pts: np.ndarray, parent: np.ndarray, goal_parent: int,
 
 
 @njit(cache=True)
+def _cheapest_first(c_via: np.ndarray, j0: int, m: int, bound: float, order: np.ndarray) -> int:
+    """order[:nc] = the j in j0..m-1 with c_via[j] < bound, by c_via (stable); returns nc."""
+    nc = 0
+    for j in range(j0, m):
+        if c_via[j] < bound:
+            q = nc
+            while q > 0 and c_via[order[q - 1]] > c_via[j]:
+                order[q] = order[q - 1]
+                q -= 1
+            order[q] = j
+            nc += 1
+    return nc
+
+
+@njit(cache=True)
 def _reparent(v: int, new_parent: int, new_cost: float, parent: np.ndarray, cost: np.ndarray,
               first: np.ndarray, nxt: np.ndarray, prv: np.ndarray, stack: np.ndarray) -> None:
     """Move v under new_parent at cost new_cost; its subtree's costs follow."""
@@ -291,16 +306,9 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
             if goal_parent >= 0:
                 # the goal is in the tree: re-choose its parent among its near nodes, cheapest
                 # candidate first
-                nc = 0
                 for j in range(m):
                     c_via[j] = cost[idx[j]] + dist[j]
-                    if c_via[j] < best - EPS:
-                        q = nc
-                        while q > 0 and c_via[order[q - 1]] > c_via[j]:
-                            order[q] = order[q - 1]
-                            q -= 1
-                        order[q] = j
-                        nc += 1
+                nc = _cheapest_first(c_via, 0, m, best - EPS, order)
                 for q in range(nc):
                     j = order[q]
                     v = idx[j]
@@ -347,15 +355,7 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
         c_new = c_via[0] if nearest_free else math.inf
         bj = 0 if nearest_free else -1
         # choose-parent: near nodes that beat the nearest, cheapest first
-        nc = 0
-        for j in range(1, m):
-            if c_via[j] < c_new - EPS:
-                q = nc
-                while q > 0 and c_via[order[q - 1]] > c_via[j]:
-                    order[q] = order[q - 1]
-                    q -= 1
-                order[q] = j
-                nc += 1
+        nc = _cheapest_first(c_via, 1, m, c_new - EPS, order)
         for q in range(nc):
             j = order[q]
             v = idx[j]
