@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from planners.problem import LegProblem, LegResult, path_length, unsolved
-from planners.rrtstar_core import STATUS_OK, plan_leg, tree_path
+from planners.rrtstar_core import STATUS_OK, STATUS_START_HIT, plan_leg, tree_path
 from planners.shortcut import ATTEMPTS, JUDGE_ATTEMPTS, JUDGE_PATIENCE, PATIENCE, shorten
 
 DESCRIPTION = ("ours: the seed's goal-biased RRT* (k-nearest), compiled, anytime; with no budget "
@@ -106,7 +106,7 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
         JUDGE_ATTEMPTS, JUDGE_PATIENCE, ATTEMPTS, PATIENCE)
     world.segment_checks += int(checks)
     if status != STATUS_OK:
-        label, p = ("start", start) if status == 1 else ("goal", goal)
+        label, p = ("start", start) if status == STATUS_START_HIT else ("goal", goal)
         return unsolved(time.perf_counter() - t0, 0, int(checks), 0,
                         f"{label} {np.round(p, 3).tolist()} is in collision")
     progress = tuple((float(t), int(i), float(c)) for t, i, c in prog)
