@@ -39,8 +39,11 @@ def _grow(a: np.ndarray, size: int) -> np.ndarray:
 
 
 @njit(cache=True)
-def _k_buffer(k_rrg: float, cap: int) -> int:
-    return int(math.ceil(k_rrg * math.log(cap + 1.0))) + 2
+def _near_buffers(k_rrg: float, cap: int):
+    """Scratch for a near set of up to k(cap) nodes: idx, dist, c_node, c_via, status, order."""
+    kb = int(math.ceil(k_rrg * math.log(cap + 1.0))) + 2
+    return (np.empty(kb, np.int64), np.empty(kb), np.empty(kb), np.empty(kb),
+            np.empty(kb, np.int64), np.empty(kb, np.int64))
 
 
 @njit(cache=True)
@@ -216,13 +219,7 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
     nxt = np.empty(cap, np.int64)
     prv = np.empty(cap, np.int64)
     stack = np.empty(cap, np.int64)
-    kb = _k_buffer(k_rrg, cap)
-    idx = np.empty(kb, np.int64)
-    dist = np.empty(kb)
-    c_node = np.empty(kb)
-    c_via = np.empty(kb)
-    status = np.empty(kb, np.int64)
-    order = np.empty(kb, np.int64)
+    idx, dist, c_node, c_via, status, order = _near_buffers(k_rrg, cap)
     link = np.empty(cap, np.int64)
     frame, shape = grid_for(lo, hi, 1, dims)  # no grid until the tree outgrows BRUTE_N nodes
     head = np.empty(0, np.int64)
@@ -291,13 +288,7 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
             prv = _grow(prv, cap)
             link = _grow(link, cap)
             stack = np.empty(cap, np.int64)
-            kb = _k_buffer(k_rrg, cap)
-            idx = np.empty(kb, np.int64)
-            dist = np.empty(kb)
-            c_node = np.empty(kb)
-            c_via = np.empty(kb)
-            status = np.empty(kb, np.int64)
-            order = np.empty(kb, np.int64)
+            idx, dist, c_node, c_via, status, order = _near_buffers(k_rrg, cap)
         k = min(n, int(math.ceil(k_rrg * math.log(n + 1.0))))
         if is_goal:
             new[:] = goal
