@@ -22,6 +22,7 @@ COMMANDS = {
     "bench": "run a benchmark sweep from a config file",
     "report": "rebuild a benchmark report from saved results",
     "bench-collision": "measure the collision checkers' speed",
+    "serve": "serve plans, trajectories and comparisons over HTTP, with a browser page",
 }
 
 

@@ -1,0 +1,66 @@
+"""`gateplan serve`: the planning service (HTTP API, jobs and a browser page) on uvicorn.
+
+Binds 127.0.0.1 by default; any other address needs --token (clients send
+`Authorization: Bearer TOKEN`). No flag and no request can load planner plugins.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+
+HELP = "serve plans, trajectories and comparisons over HTTP, with a browser page"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from experiments.commands.bench import positive_float, positive_int
+
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address to bind (default 127.0.0.1; others need --token)")
+    parser.add_argument("--port", type=int, default=8000, help="port (default 8000)")
+    parser.add_argument("--token", default=None,
+                        help="require `Authorization: Bearer TOKEN` on every /api request")
+    parser.add_argument("--workers", type=positive_int, default=2,
+                        help="plan worker processes, and run processes per job (default 2)")
+    parser.add_argument("--jobs-dir", default="gateplan-jobs", metavar="DIR",
+                        help="where jobs are kept across restarts (default ./gateplan-jobs)")
+    parser.add_argument("--max-iterations", type=positive_int, default=1_000_000,
+                        help="iteration budget cap per leg (default 1000000)")
+    parser.add_argument("--max-time-limit", type=positive_float, default=10.0, metavar="S",
+                        help="time budget cap per leg (default 10 s)")
+    parser.add_argument("--plan-timeout", type=positive_float, default=120.0, metavar="S",
+                        help="a plan request running longer gets 504 (default 120 s)")
+    parser.add_argument("--queue", type=int, default=32, metavar="N",
+                        help="plan requests that may wait for a worker; more get 429")
+
+
+def is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def run(args: argparse.Namespace) -> int:
+    from experiments.errors import UserError
+
+    if not is_loopback(args.host) and not args.token:
+        raise UserError(f"--host {args.host}: binding beyond this machine needs --token "
+                        "(clients send Authorization: Bearer TOKEN)")
+    if not 0 < args.port < 65536:
+        raise UserError(f"--port: expected 1..65535, got {args.port}")
+    import uvicorn
+
+    from experiments.service.app import ServiceOptions, create_app
+
+    app = create_app(ServiceOptions(
+        token=args.token, workers=args.workers, jobs_dir=args.jobs_dir,
+        max_iterations=args.max_iterations, max_time_limit=args.max_time_limit,
+        plan_timeout=args.plan_timeout, max_queue=max(0, args.queue),
+    ))
+    print(f"gateplan serve: http://{args.host}:{args.port}/ (API docs at /docs); jobs in "
+          f"{args.jobs_dir}", flush=True)
+    uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+    return 0

@@ -1,0 +1,334 @@
+"""One function per operation, below the transport: what a request asks, as library calls.
+
+They take plain values (track text or a shipped name, planner, budget ...) and return plain
+JSON-ready dicts, calling the same functions the command line calls (`load_valid_track`,
+`plan_race`, `plan_to_dict`, `build_trajectory`), so `POST /api/plan` answers exactly what
+`gateplan plan` writes. Track text from a request is checked by `guard_track_text` and then read
+from a private temporary file; error lines never name that file (nor any server path).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+import tempfile
+import tomllib
+from collections import OrderedDict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from experiments.errors import UserError
+
+FORMATS = ("native", "scg", "lsy")
+MAX_NESTING = 32  # tables/lists inside each other; real tracks need 4
+
+
+class RequestError(UserError):
+    """Bad request content: `where` is the key path in the request body."""
+
+    def __init__(self, lines: str | list[str], where: str = "") -> None:
+        super().__init__(lines)
+        self.where = where
+
+
+def shipped_track_files() -> dict[str, str]:
+    """Shipped track name (file stem) -> file, every format."""
+    from experiments.tracks import default_track_path
+
+    folder = Path(default_track_path()).parent
+    files = [*folder.glob("*.toml"), *folder.glob("*.yaml"), *folder.glob("*.yml")]
+    return {p.stem: str(p) for p in sorted(files)}
+
+
+def list_tracks() -> list[dict]:
+    from experiments.tracks import DEFAULT_TRACK, load_track
+
+    out = []
+    for name, path in shipped_track_files().items():
+        track = load_track(path)
+        out.append({"name": name, "title": track.name, "description": track.description,
+                    "format": _file_format(path), "gates": len(track.gates),
+                    "poles": len(track.obstacles), "default": Path(path).name == DEFAULT_TRACK})
+    return out
+
+
+def _file_format(path: str) -> str:
+    if path.endswith((".yaml", ".yml")):
+        return "scg"
+    from experiments.tracks import is_lsy
+    from experiments.tracks.native import parse_toml
+
+    return "lsy" if is_lsy(parse_toml(path)) else "native"
+
+
+def _depth(value: Any, level: int = 0) -> int:
+    if level > MAX_NESTING:
+        return level
+    if isinstance(value, dict):
+        return max([_depth(v, level + 1) for v in value.values()], default=level + 1)
+    if isinstance(value, list):
+        return max([_depth(v, level + 1) for v in value], default=level + 1)
+    return level
+
+
+def _yaml_guard(text: str) -> None:
+    """Refuse YAML aliases (nested aliases explode in memory) and deep nesting, by events."""
+    import yaml
+
+    depth = 0
+    try:
+        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(event, yaml.AliasEvent):
+                raise RequestError("track: YAML aliases (*name) are not accepted", "track")
+            if isinstance(event, yaml.CollectionStartEvent):
+                depth += 1
+                if depth > MAX_NESTING:
+                    raise RequestError(f"track: nested deeper than {MAX_NESTING} levels",
+                                       "track")
+            elif isinstance(event, yaml.CollectionEndEvent):
+                depth -= 1
+    except yaml.YAMLError as e:
+        raise RequestError(f"track: YAML syntax error: {e}".replace("\n", " "),
+                           "track") from None
+
+
+def guard_track_text(text: str, fmt: str | None) -> str:
+    """The track's format ('native', 'scg', 'lsy'), sniffed as the CLI does when not given;
+    a syntax error, alias or absurd nesting is refused before any reader sees the text."""
+    if fmt is not None and fmt not in FORMATS:
+        raise RequestError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}", "format")
+    if "\x00" in text:
+        raise RequestError("track: contains a NUL character (not a text file)", "track")
+    data = None
+    if fmt in (None, "native", "lsy"):
+        try:
+            # tomllib recurses per nesting level; a bracket bomb must fail here, not deep inside
+            if max((len(m) for m in re.findall(r"[\[{]+", text)), default=0) > MAX_NESTING:
+                raise RequestError(f"track: nested deeper than {MAX_NESTING} levels", "track")
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            if fmt is not None:
+                raise RequestError(f"track: TOML syntax error: {e}", "track") from None
+    if data is None:
+        _yaml_guard(text)
+        return "scg"
+    if _depth(data) > MAX_NESTING:
+        raise RequestError(f"track: nested deeper than {MAX_NESTING} levels", "track")
+    sniffed = "lsy" if "env" in data else "native"
+    if fmt is not None and fmt != sniffed:
+        raise RequestError(f"format: the text reads as {sniffed!r}, not {fmt!r}", "format")
+    return sniffed
+
+
+def _label(filename: str | None) -> str:
+    stem = Path(filename or "track").stem
+    return re.sub(r"[^A-Za-z0-9._-]+", "-", stem).strip("-.")[:64] or "track"
+
+
+_CACHE: OrderedDict[str, tuple] = OrderedDict()
+CACHE_SIZE = 32
+
+
+def load_request_track(track: str | None = None, track_name: str | None = None,
+                       fmt: str | None = None, filename: str | None = None,
+                       approach: float = 0.3, validate: bool = True):
+    """(Track, World) for a request's track text or shipped name; cached per content, so a
+    warm worker answers repeated requests without reading and inflating the track again."""
+    from collision.world import World
+    from experiments.tracks import load_track
+    from experiments.validate import validate_track
+    from experiments.tracks.errors import TrackError
+
+    if (track is None) == (track_name is None):
+        raise RequestError("give exactly one of track (file text) and track_name", "track")
+    if track_name is not None:
+        files = shipped_track_files()
+        if track_name not in files:
+            raise RequestError(f"track_name: unknown track {track_name!r}; shipped: "
+                               f"{', '.join(files)}", "track_name")
+        key = f"name:{track_name}:{approach}:{validate}"
+    else:
+        fmt = guard_track_text(track, fmt)
+        key = hashlib.sha256(f"{fmt}:{filename}:{approach}:{validate}:{track}".encode())
+        key = key.hexdigest()
+    if key in _CACHE:
+        _CACHE.move_to_end(key)
+        return _CACHE[key]
+    where = "track_name" if track_name is not None else "track"
+    label = track_name if track_name is not None else _label(filename)
+    with tempfile.TemporaryDirectory(prefix="gateplan-req-") as tmp:
+        if track_name is not None:
+            path = files[track_name]
+        else:
+            path = str(Path(tmp) / (label + (".yaml" if fmt == "scg" else ".toml")))
+            Path(path).write_text(track, encoding="utf-8")
+        try:
+            loaded = load_track(path)
+            problems = validate_track(loaded, approach) if validate else []
+            if problems:
+                raise TrackError(problems)
+        except UserError as e:
+            raise RequestError([line.replace(path, label) for line in e.lines], where) from None
+    loaded = _without_source(loaded, label)
+    value = (loaded, World.from_track(loaded))
+    _CACHE[key] = value
+    while len(_CACHE) > CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return value
+
+
+def _without_source(track, label: str):
+    import dataclasses
+
+    if "source" in {f.name for f in dataclasses.fields(track)}:
+        return dataclasses.replace(track, source=label)
+    return track
+
+
+def _part(p) -> dict:
+    from collision.parts import BoxPart
+
+    if isinstance(p, BoxPart):
+        return {"kind": "box", "name": p.name, "center": np.asarray(p.center).tolist(),
+                "axes": np.asarray(p.axes).tolist(), "half": np.asarray(p.half).tolist()}
+    return {"kind": "cylinder", "name": p.name, "xy": np.asarray(p.xy).tolist(),
+            "radius": float(p.radius), "z_low": float(p.z_low), "z_high": float(p.z_high)}
+
+
+def geometry(track) -> dict:
+    """What a drawing needs: arena, start, goal, gates and every part, real and inflated."""
+    from collision.parts import track_parts
+
+    return {
+        "arena": {"low": list(map(float, track.arena.low)),
+                  "high": list(map(float, track.arena.high))},
+        "start": list(map(float, track.start_pos)),
+        "takeoff": np.asarray(track.takeoff_point, dtype=float).tolist(),
+        "goal": None if track.goal is None else list(map(float, track.goal)),
+        "order": list(track.order),
+        "gates": [{"id": g.id, "center": list(map(float, g.center)), "yaw": float(g.yaw),
+                   "type": g.type_name, "one_way": bool(g.one_way)} for g in track.gates],
+        "parts": [_part(p) for p in track_parts(track, inflated=False)],
+        "inflated": [_part(p) for p in track_parts(track, inflated=True)],
+    }
+
+
+def validate_op(req: dict) -> dict:
+    """The validation summary of a track (the lines `gateplan validate` prints) and its shape."""
+    from experiments.validate import track_summary
+
+    track, _ = load_request_track(req.get("track"), req.get("track_name"), req.get("format"),
+                                  req.get("filename"), req.get("approach", 0.3))
+    return {"valid": True, "name": track.name, "summary": track_summary(track).splitlines(),
+            "geometry": geometry(track)}
+
+
+def _budget(req: dict):
+    from planners.problem import Budget
+
+    iterations, time_limit = req.get("iterations"), req.get("time_limit")
+    if iterations is None and time_limit is None:
+        from experiments.commands.plan import DEFAULT_ITERATIONS
+
+        iterations = DEFAULT_ITERATIONS
+    return Budget(iterations, time_limit)
+
+
+def make_plan(req: dict):
+    """The `RacePlan` for a plan request: the `gateplan plan` pipeline on a cached world."""
+    from planners.race import plan_race
+    from planners.registry import get_planner, resolve_params
+
+    approach = float(req.get("approach", 0.3))
+    name = req.get("planner", "biased-rrtstar")
+    try:
+        resolve_params(get_planner(name), req.get("params") or {})
+    except UserError as e:
+        raise RequestError(e.lines, "params" if "parameter" in e.lines[0] else "planner") from None
+    track, world = load_request_track(req.get("track"), req.get("track_name"), req.get("format"),
+                                      req.get("filename"), approach)
+    try:
+        return plan_race(track, name, req.get("params") or {}, int(req.get("seed", 0)),
+                         _budget(req), world=world, approach=approach,
+                         simplify=bool(req.get("simplify", False)),
+                         dims=int(req.get("dims", 3))), world
+    except UserError as e:
+        raise RequestError(e.lines, "dims" if "--dims" in e.lines[0] else "") from None
+
+
+def plan_op(req: dict) -> dict:
+    """Exactly the JSON `gateplan plan` writes (its `solved` says whether every leg was)."""
+    from planners.race import plan_to_dict
+
+    plan, _ = make_plan(req)
+    return plan_to_dict(plan)
+
+
+def trajectory_op(req: dict) -> dict:
+    """The plan plus its verified time-scaled trajectory, sampled at `rate` Hz."""
+    from planners.race import plan_to_dict
+    from planners.trajectory import build_trajectory
+
+    plan, world = make_plan(req)
+    out = {"plan": plan_to_dict(plan), "solved": bool(plan.solved)}
+    if not plan.solved:
+        out["trajectory"] = None
+        out["failure"] = plan.failure
+        return out
+    v_max, a_max = float(req.get("v_max", 4.0)), float(req.get("a_max", 8.0))
+    try:
+        traj = build_trajectory(plan, world, v_max=v_max, a_max=a_max)
+    except UserError as e:
+        raise RequestError(e.lines, "") from None
+    rate = float(req.get("rate", 50.0))
+    n = int(math.floor(traj.duration * rate)) + 1
+    t = np.minimum(np.arange(n) / rate, traj.duration)
+    if t[-1] < traj.duration:
+        t = np.append(t, traj.duration)
+    pos, vel, acc = traj.states(t)
+    out["trajectory"] = {
+        "rate": rate, "duration": float(traj.duration), "length": float(traj.length),
+        "lap_duration": float(traj.lap_duration), "v_max": v_max, "a_max": a_max,
+        "scaling": traj.scaling, "min_clearance_m": float(traj.min_clearance_m),
+        "nearest_part": traj.nearest_part, "gate_times": [float(x) for x in traj.gate_times],
+        "t": t.tolist(), "pos": pos.tolist(), "vel": vel.tolist(), "acc": acc.tolist(),
+        "speed_max": float(np.linalg.norm(vel, axis=1).max()),
+    }
+    return out
+
+
+def planners_op() -> list[dict]:
+    """Every registered planner: description, availability, parameters with types/defaults."""
+    from planners.registry import all_planners
+
+    out = []
+    for spec in all_planners():
+        params = [{"name": k, "type": type(v).__name__, "default": v}
+                  for k, v in sorted(spec.defaults.items())]
+        out.append({"name": spec.name, "description": spec.description,
+                    "available": spec.available, "reason": spec.reason, "parameters": params})
+    return out
+
+
+OPERATIONS = {"validate": validate_op, "plan": plan_op, "trajectory": trajectory_op}
+
+
+def check_bench_op(req: dict) -> int:
+    """Read a job's sweep config as `gateplan bench` will (every track loaded and validated);
+    the number of runs. Error lines name the config and tracks, not the server's folder."""
+    from experiments.bench.config import read_config
+    from experiments.bench.spec import enumerate_runs
+
+    path = req["config_path"]
+    folder = str(Path(path).parent)
+    try:
+        return len(enumerate_runs(read_config(path)))
+    except UserError as e:
+        lines = [line.replace(path, "config").replace(folder + "/", "") for line in e.lines]
+        raise RequestError(lines, "config") from None
+
+
+OPERATIONS["check_bench"] = check_bench_op
