@@ -139,8 +139,8 @@ def load_request_track(track: str | None = None, track_name: str | None = None,
     warm worker answers repeated requests without reading and inflating the track again."""
     from collision.world import World
     from experiments.tracks import load_track
-    from experiments.validate import validate_track
     from experiments.tracks.errors import TrackError
+    from experiments.validate import validate_track
 
     if (track is None) == (track_name is None):
         raise RequestError("give exactly one of track (file text) and track_name", "track")
