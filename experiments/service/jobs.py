@@ -66,12 +66,12 @@ def _track_file(entry: Any, uploads: dict[str, str], where: str, folder: Path) -
     shipped = shipped_track_files()
     stem = Path(entry).stem
     if entry in uploads:
-        fmt = guard_track_text(uploads[entry], None)
+        fmt = guard_track_text(uploads[entry], None, entry)
         suffix = ".yaml" if fmt == "scg" else ".toml"
         target = folder / (stem + suffix)
         target.write_text(uploads[entry], encoding="utf-8")
     elif entry in shipped or (stem in shipped and Path(shipped[stem]).name == entry):
-        src = shipped[stem]
+        src = shipped[entry if entry in shipped else stem]
         target = folder / Path(src).name
         shutil.copyfile(src, target)
     else:

@@ -35,12 +35,16 @@ class RequestError(UserError):
 
 
 def shipped_track_files() -> dict[str, str]:
-    """Shipped track name (file stem) -> file, every format."""
+    """Shipped track name -> file, every format: the stem, or the file name where a TOML
+    twin already has the stem (aer1217 and aer1217.yaml)."""
     from experiments.tracks import default_track_path
 
     folder = Path(default_track_path()).parent
-    files = [*folder.glob("*.toml"), *folder.glob("*.yaml"), *folder.glob("*.yml")]
-    return {p.stem: str(p) for p in sorted(files)}
+    out: dict[str, str] = {}
+    for pattern in ("*.toml", "*.yaml", "*.yml"):
+        for p in sorted(folder.glob(pattern)):
+            out[p.name if p.stem in out else p.stem] = str(p)
+    return out
 
 
 def list_tracks() -> list[dict]:
@@ -90,27 +94,37 @@ def _yaml_guard(text: str) -> None:
                                        "track")
             elif isinstance(event, yaml.CollectionEndEvent):
                 depth -= 1
+    except RecursionError:
+        raise RequestError(f"track: nested deeper than {MAX_NESTING} levels", "track") from None
     except yaml.YAMLError as e:
         raise RequestError(f"track: YAML syntax error: {e}".replace("\n", " "),
                            "track") from None
 
 
-def guard_track_text(text: str, fmt: str | None) -> str:
-    """The track's format ('native', 'scg', 'lsy'), sniffed as the CLI does when not given;
-    a syntax error, alias or absurd nesting is refused before any reader sees the text."""
+def guard_track_text(text: str, fmt: str | None, filename: str | None = None) -> str:
+    """The track's format ('native', 'scg', 'lsy'): given, or from the file name's suffix as
+    the CLI does, or sniffed from the text; a syntax error, alias or absurd nesting is refused
+    before any reader sees the text."""
+    suffix = Path(filename or "").suffix.lower()
+    if fmt is None and suffix in (".yaml", ".yml"):
+        fmt = "scg"
     if fmt is not None and fmt not in FORMATS:
         raise RequestError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}", "format")
     if "\x00" in text:
         raise RequestError("track: contains a NUL character (not a text file)", "track")
     data = None
     if fmt in (None, "native", "lsy"):
+        sniff = fmt is None and suffix != ".toml"
         try:
             # tomllib recurses per nesting level; a bracket bomb must fail here, not deep inside
             if max((len(m) for m in re.findall(r"[\[{]+", text)), default=0) > MAX_NESTING:
                 raise RequestError(f"track: nested deeper than {MAX_NESTING} levels", "track")
             data = tomllib.loads(text)
+        except RecursionError:
+            raise RequestError(f"track: nested deeper than {MAX_NESTING} levels",
+                               "track") from None
         except tomllib.TOMLDecodeError as e:
-            if fmt is not None:
+            if not sniff:
                 raise RequestError(f"track: TOML syntax error: {e}", "track") from None
     if data is None:
         _yaml_guard(text)
@@ -123,9 +137,13 @@ def guard_track_text(text: str, fmt: str | None) -> str:
     return sniffed
 
 
-def _label(filename: str | None) -> str:
-    stem = Path(filename or "track").stem
-    return re.sub(r"[^A-Za-z0-9._-]+", "-", stem).strip("-.")[:64] or "track"
+def _file_name(filename: str | None, fmt: str) -> str:
+    """A safe base name for the private copy (it names the track in messages)."""
+    stem = re.sub(r"[^A-Za-z0-9._-]+", "-", Path(filename or "track").stem).strip("-.")[:64]
+    suffix = Path(filename or "").suffix.lower()
+    if suffix not in (".yaml", ".yml", ".toml") or (fmt == "scg") != (suffix != ".toml"):
+        suffix = ".yaml" if fmt == "scg" else ".toml"
+    return (stem or "track") + suffix
 
 
 _CACHE: OrderedDict[str, tuple] = OrderedDict()
@@ -151,19 +169,19 @@ def load_request_track(track: str | None = None, track_name: str | None = None,
                                f"{', '.join(files)}", "track_name")
         key = f"name:{track_name}:{approach}:{validate}"
     else:
-        fmt = guard_track_text(track, fmt)
+        fmt = guard_track_text(track, fmt, filename)
         key = hashlib.sha256(f"{fmt}:{filename}:{approach}:{validate}:{track}".encode())
         key = key.hexdigest()
     if key in _CACHE:
         _CACHE.move_to_end(key)
         return _CACHE[key]
     where = "track_name" if track_name is not None else "track"
-    label = track_name if track_name is not None else _label(filename)
+    label = track_name if track_name is not None else _file_name(filename, fmt)
     with tempfile.TemporaryDirectory(prefix="gateplan-req-") as tmp:
         if track_name is not None:
             path = files[track_name]
         else:
-            path = str(Path(tmp) / (label + (".yaml" if fmt == "scg" else ".toml")))
+            path = str(Path(tmp) / label)
             Path(path).write_text(track, encoding="utf-8")
         try:
             loaded = load_track(path)

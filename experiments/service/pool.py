@@ -22,6 +22,8 @@ from concurrent.futures import ThreadPoolExecutor
 from experiments.bench.isolation import start_process, wait_process
 from experiments.service.ops import RequestError
 
+_STOP = object()
+
 
 class Busy(Exception):
     """Every worker is busy and the queue is full."""
@@ -46,6 +48,12 @@ def _worker_main(conn, plugins: tuple[str, ...]) -> None:
     from experiments.errors import UserError
 
     set_parent_death_signal()
+    import resource
+
+    try:  # a crashing planner is a 500, not a core file (whose writing would delay the answer)
+        resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+    except (ValueError, OSError):
+        pass
     from experiments.service import ops
 
     if plugins:  # only a test launcher passes these (see experiments.service.app.ServiceOptions)
@@ -84,13 +92,11 @@ class _Worker:
         child.close()
 
     def wait_ready(self, timeout: float) -> bool:
-        ready = mp.connection.wait([self.conn, self.proc.sentinel], timeout)
-        if self.conn in ready:
-            try:
-                return self.conn.recv() == ("ready",)
-            except EOFError:
-                return False
-        return False
+        try:
+            ready = mp.connection.wait([self.conn, self.proc.sentinel], timeout)
+            return self.conn in ready and self.conn.recv() == ("ready",)
+        except (EOFError, OSError):  # it died, or the pool closed meanwhile
+            return False
 
     def alive(self) -> bool:
         return wait_process(self.proc, 0) is None
@@ -103,7 +109,11 @@ class _Worker:
 
 
 def _death(proc) -> str:
-    code = wait_process(proc, 1)
+    deadline = time.monotonic() + 5
+    code = wait_process(proc, 5)
+    while code is None and time.monotonic() < deadline:  # its pipes close just before it is
+        time.sleep(0.01)                                 # reapable
+        code = wait_process(proc, 0)
     if code is not None and code < 0:
         try:
             return f"killed by {signal.Signals(-code).name}"
@@ -128,29 +138,62 @@ class WorkerPool:
                                            thread_name_prefix="gateplan-pool")
         self.crashes = 0
         self.timeouts = 0
+        self._spawn_q: queue.Queue = queue.Queue()
+        self._spawner = threading.Thread(target=self._spawn_loop, name="gateplan-spawner",
+                                         daemon=True)
+        self._ready = threading.Condition()
+        self._started = 0
+        self._failed = ""
+        self._closing = False
 
     def start(self) -> None:
-        workers = [self._spawn() for _ in range(self.size)]
-        for w in workers:
-            if not w.wait_ready(self.start_timeout):
-                raise RuntimeError(f"a plan worker failed to start ({_death(w.proc)})")
-            self._idle.put(w)
+        """Start the workers; returns when all are warm."""
+        self._spawner.start()
+        for _ in range(self.size):
+            self._spawn_q.put(None)
+        deadline = time.monotonic() + self.start_timeout
+        with self._ready:
+            while self._started < self.size:
+                if self._failed:
+                    raise RuntimeError(f"a plan worker failed to start ({self._failed})")
+                if not self._ready.wait(max(0.0, deadline - time.monotonic())):
+                    raise RuntimeError("the plan workers did not start in time")
 
-    def _spawn(self) -> _Worker:
-        w = _Worker(self._ctx, self.plugins)
-        with self._lock:
-            self._all.add(w)
-        return w
+    def _spawn_loop(self) -> None:
+        """Every worker is started from this one long-lived thread: the kernel's parent-death
+        signal follows the *thread* that forked, so a short-lived thread would kill its
+        worker the moment it ended."""
+        while True:
+            dead = self._spawn_q.get()
+            if dead is _STOP:
+                return
+            if dead is not None:
+                with self._lock:
+                    self._all.discard(dead)
+                dead.kill()
+            if self._closing:
+                return
+            w = _Worker(self._ctx, self.plugins)
+            with self._lock:
+                self._all.add(w)
+            threading.Thread(target=self._await_ready, args=(w,), daemon=True).start()
+
+    def _await_ready(self, w: _Worker) -> None:
+        """The worker warms up (imports, tracks) while the spawner starts the next one."""
+        if w.wait_ready(self.start_timeout):
+            self._idle.put(w)
+            with self._ready:
+                self._started += 1
+                self._ready.notify_all()
+        else:
+            with self._ready:
+                self._failed = _death(w.proc)
+                self._ready.notify_all()
+            if not self._closing:
+                self._spawn_q.put(w)  # try again rather than lose the slot
 
     def _replace(self, dead: _Worker) -> None:
-        with self._lock:
-            self._all.discard(dead)
-        dead.kill()
-        fresh = self._spawn()
-        if fresh.wait_ready(self.start_timeout):
-            self._idle.put(fresh)
-        else:  # try again on the next request rather than losing a slot for good
-            threading.Thread(target=self._replace, args=(fresh,), daemon=True).start()
+        self._spawn_q.put(dead)
 
     @property
     def pending(self) -> int:
@@ -189,11 +232,11 @@ class WorkerPool:
         if answer is None:
             if w.alive() and time.monotonic() - t0 >= timeout:
                 self.timeouts += 1
-                threading.Thread(target=self._replace, args=(w,), daemon=True).start()
+                self._replace(w)
                 raise Timeout(f"{op} took longer than {timeout:g} s; its worker was stopped")
             reason = _death(w.proc)
             self.crashes += 1
-            threading.Thread(target=self._replace, args=(w,), daemon=True).start()
+            self._replace(w)
             raise WorkerCrashed(f"the {op} worker process died ({reason}); the planner crashed")
         self._idle.put(w)
         kind = answer[0]
@@ -204,6 +247,8 @@ class WorkerPool:
         raise InternalError(answer[1])
 
     def close(self) -> None:
+        self._closing = True
+        self._spawn_q.put(_STOP)
         with self._lock:
             workers = list(self._all)
         for w in workers:
