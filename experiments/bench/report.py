@@ -238,7 +238,7 @@ def cost_curves(progress: pd.DataFrame, legs: pd.DataFrame, track: str, path: Pa
 def paths_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
     """Every planner config's race paths (all seeds) over the track, top view."""
     from experiments.errors import UserError
-    from experiments.plot_track import draw_track_top
+    from experiments.plots.track import draw_track_top
     from experiments.tracks import load_track
 
     sel = runs[(runs["track"] == track_name) & runs["solved"].fillna(False).astype(bool)]

@@ -1,4 +1,4 @@
-"""The `gateplan` command line: one module per subcommand under `experiments.commands`.
+"""The `gateplan` command line: one module per subcommand under `experiments.cli` (experiments/cli/<name>.py).
 
 Each command module has `HELP` (one line), `add_arguments(parser)` and `run(args) -> int`.
 Modules are imported only when their command runs, so a slow import (PyBullet, Dask) costs
@@ -33,7 +33,7 @@ def build_parser(wanted: str | None) -> tuple[argparse.ArgumentParser, dict]:
     for name, help_text in COMMANDS.items():
         sp = sub.add_parser(name, help=help_text, description=help_text)
         if name == wanted:
-            mod = importlib.import_module(f"experiments.commands.{name.replace('-', '_')}")
+            mod = importlib.import_module(f"experiments.cli.{name.replace('-', '_')}")
             mod.add_arguments(sp)
             modules[name] = mod
     return parser, modules

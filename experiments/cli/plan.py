@@ -93,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(text)
     if args.plot:
-        from experiments.plot_track import plot_plan
+        from experiments.plots.track import plot_plan
 
         try:
             plot_plan(plan, args.plot, tree=args.plot_tree)

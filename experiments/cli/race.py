@@ -12,7 +12,7 @@ import re
 import time
 from pathlib import Path
 
-from experiments.commands.fly import (
+from experiments.cli.fly import (
     EXIT_FLIGHT_FAILED,
     EXIT_UNSOLVED,
     add_common_arguments,
@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     write_states(str(out / "states.csv"), result)
 
     if not args.no_plots:
-        from experiments.race_plots import plot_race
+        from experiments.plots.race import plot_race
 
         t0 = time.perf_counter()
         plot_race(plan, result, out)

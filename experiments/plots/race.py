@@ -1,6 +1,6 @@
 """The race folder's plots: the track with the planned path, the spline and the flown path.
 
-The track itself is drawn by `experiments.plot_track`, the one place a track is drawn.
+The track itself is drawn by `experiments.plots.track`, the one place a track is drawn.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from experiments.plot_track import (  # noqa: E402
+from experiments.plots.track import (  # noqa: E402
     draw_path_3d,
     draw_path_top,
     draw_track_3d,
