@@ -1,0 +1,64 @@
+"""Planning and what turns a plan into motion (imports `collision`, never `experiments`).
+
+Race planning
+    plan_race(track, planner, seed=, iterations=, time_limit=, world=) -> RacePlan
+    RacePlan            the planned race: legs, results, joined path; ``to_dict()``
+    Budget              iterations and/or seconds per leg (neither: the planner's own rule)
+Trajectories
+    build_trajectory(plan, world, v_max=, a_max=, ...) -> Trajectory
+    Trajectory          the verified, time-parameterised path; ``states(t)``, ``to_dict()``
+Settings (pydantic models: defaults, bounds, JSON schema)
+    PlanSettings, PlanOptions, TrajectorySettings
+Planners
+    planner_names(), get_planner(name), register(PlannerSpec(...)), PlannerSpec, Param
+Errors (``planners.errors``)
+    GateplanError and its kinds: InputError, TrackError, ConfigError, UnknownPlanner,
+    OutputError, PlanningError, FlightError, Interrupted
+
+Names are loaded on first use, so ``import planners`` stays cheap.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from planners.errors import (
+    ConfigError,
+    FlightError,
+    GateplanError,
+    InputError,
+    Interrupted,
+    OutputError,
+    PlanningError,
+    TrackError,
+    UnknownPlanner,
+)
+
+_LAZY = {
+    "plan_race": "planners.race", "RacePlan": "planners.race", "Budget": "planners.problem",
+    "build_trajectory": "planners.trajectory", "Trajectory": "planners.trajectory",
+    "TrajectoryError": "planners.trajectory",
+    "PlanSettings": "planners.settings", "PlanOptions": "planners.settings",
+    "TrajectorySettings": "planners.settings",
+    "planner_names": "planners.registry", "get_planner": "planners.registry",
+    "register": "planners.registry", "PlannerSpec": "planners.registry",
+    "Param": "planners.params",
+}
+
+__all__ = [
+    "ConfigError", "FlightError", "GateplanError", "InputError", "Interrupted", "OutputError",
+    "PlanningError", "TrackError", "UnknownPlanner", *_LAZY,
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'planners' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -16,8 +16,13 @@ Cost over time: the same callback samples the best cost (`bestCost()` where the 
 else the length of the problem definition's current exact solution) whenever it changes.
 
 PRM and PRM* search their roadmap for a path in a helper thread whose last answer depends on
-timing; we ignore it and run Dijkstra ourselves on the final roadmap (`getPlannerData`), which
-is what makes them reproducible under an iteration budget.
+timing; we ignore it and run Dijkstra ourselves on the final roadmap (`getPlannerData`). Their
+own `constructRoadmap` switches between growing and expanding the roadmap by the clock (0.4 s
+of growing, 0.2 s of expanding), so on a busy machine the same budget gave another roadmap; we
+alternate the two phases ourselves by iterations (`ROADMAP_GROW` then `ROADMAP_EXPAND`), which
+makes them reproducible under an iteration budget.
+
+No budget at all (neither iterations nor a time limit): `UNBUDGETED_ITERATIONS` per leg.
 """
 
 from __future__ import annotations
@@ -31,16 +36,22 @@ from typing import Any
 
 import numpy as np
 
+from planners.params import GOAL_BIAS, RANGE, REWIRE_FACTOR, SIMPLIFY, Param
 from planners.problem import LegProblem, LegResult, path_length, unsolved
+
+# Iterations per leg when the user gave no budget (OMPL planners have no stopping rule of their
+# own besides the straight-line cost threshold).
+UNBUDGETED_ITERATIONS = 2000
 
 
 @dataclass(frozen=True)
 class OmplPlannerInfo:
     cls: str  # name in ompl.geometric
     description: str
-    defaults: Mapping[str, Any]
+    params: Mapping[str, Param]
     anytime: bool  # keeps improving after the first solution
     unavailable: str = ""  # why it must not run in this wheel, if so
+    time_dependent: str = ""  # why equal seeds and budgets may differ, if they may
 
 
 # our parameter name -> OMPL setter
@@ -59,10 +70,15 @@ _SETTERS = {
     "border_fraction": "setBorderFraction",
 }
 
-RANGE = 0.5  # metres: the steering step every planner with a range uses
-GOAL_BIAS = 0.1  # probability of sampling the goal, for every planner that has one
+_K_NEAREST = Param(True, "k-nearest instead of radius neighbourhoods")
+_RRTSTAR = {"range": RANGE, "goal_bias": GOAL_BIAS, "rewire_factor": REWIRE_FACTOR,
+            "k_nearest": _K_NEAREST}
+_NUM_SAMPLES = Param(500, "samples of the batch", ge=2, le=10**6)
+_NEAREST_K = Param(True, "k-nearest instead of a radius")
 
-_RRTSTAR = {"range": RANGE, "goal_bias": GOAL_BIAS, "rewire_factor": 1.1, "k_nearest": True}
+
+def _radius_multiplier(default: float) -> Param:
+    return Param(default, "connection radius multiplier", gt=0, le=100)
 
 OMPL_PLANNERS: dict[str, OmplPlannerInfo] = {
     "ompl-rrt": OmplPlannerInfo(
@@ -87,19 +103,23 @@ OMPL_PLANNERS: dict[str, OmplPlannerInfo] = {
     ),
     "ompl-bitstar": OmplPlannerInfo(
         "BITstar", "OMPL BIT*: batches of informed samples searched as an implicit graph",
-        {"samples_per_batch": 100, "rewire_factor": 1.1, "use_k_nearest": True}, True,
+        {"samples_per_batch": Param(100, "samples per batch", ge=1, le=10**6),
+         "rewire_factor": REWIRE_FACTOR, "use_k_nearest": _K_NEAREST}, True,
     ),
     "ompl-fmt": OmplPlannerInfo(
         "FMT", "OMPL FMT*: fast marching tree over a fixed batch of samples",
-        {"num_samples": 500, "nearest_k": True, "radius_multiplier": 1.1}, False,
+        {"num_samples": _NUM_SAMPLES, "nearest_k": _NEAREST_K,
+         "radius_multiplier": _radius_multiplier(1.1)}, False,
     ),
     "ompl-bfmt": OmplPlannerInfo(
         "BFMT", "OMPL BFMT*: bidirectional fast marching tree",
-        {"num_samples": 500, "nearest_k": True, "radius_multiplier": 1.0}, False,
+        {"num_samples": _NUM_SAMPLES, "nearest_k": _NEAREST_K,
+         "radius_multiplier": _radius_multiplier(1.0)}, False,
     ),
     "ompl-prm": OmplPlannerInfo(
         "PRM", "OMPL PRM: probabilistic roadmap, k nearest connections",
-        {"max_nearest_neighbors": 10}, True,
+        {"max_nearest_neighbors": Param(10, "roadmap neighbours per milestone", ge=1,
+                                         le=10**4)}, True,
     ),
     "ompl-prmstar": OmplPlannerInfo(
         "PRMstar", "OMPL PRM*: roadmap with the asymptotically optimal connection count", {}, True,
@@ -122,7 +142,7 @@ OMPL_PLANNERS: dict[str, OmplPlannerInfo] = {
     ),
 }
 
-COMMON_DEFAULTS: Mapping[str, Any] = {"simplify": False}
+COMMON_PARAMS: Mapping[str, Param] = {"simplify": SIMPLIFY}
 
 
 class _Termination:
@@ -168,6 +188,38 @@ class _Termination:
         elif time.perf_counter() >= self.deadline:
             self.stopped = True
         return self.stopped
+
+
+ROADMAP_GROW = 200  # iterations of growing the roadmap (new milestones) ...
+ROADMAP_EXPAND = 100  # ... then of expanding it (random bounces from hard milestones): OMPL's 2:1
+
+
+class _Phase:
+    """A termination condition for one roadmap phase: the run's condition, or `n` iterations."""
+
+    def __init__(self, term: _Termination, n: int) -> None:
+        self.term, self.left = term, n
+
+    def __call__(self) -> bool:
+        if threading.get_ident() != self.term.thread:
+            return self.term.stopped
+        if self.term():
+            return True
+        self.left -= 1
+        return self.left < 0
+
+
+def _build_roadmap(planner, term: _Termination) -> None:
+    """PRM's constructRoadmap with the grow/expand switch counted in iterations, not seconds."""
+    from ompl import base as ob
+
+    grow = True
+    while not term.stopped:
+        if grow:
+            planner.growRoadmapPtc(ob.PlannerTerminationCondition(_Phase(term, ROADMAP_GROW)))
+        else:
+            planner.expandRoadmapPtc(ob.PlannerTerminationCondition(_Phase(term, ROADMAP_EXPAND)))
+        grow = not grow
 
 
 def _roadmap_path(sp, planner, world, start_pt: np.ndarray, goal_pt: np.ndarray,
@@ -257,14 +309,14 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
             getattr(planner, _SETTERS[key])(value)
     planner.setProblemDefinition(pdef)
     planner.setup()
-    term = _Termination(
-        planner, pdef, t0, problem.budget.iterations, problem.budget.time_limit
-    )
+    budget = problem.budget
+    iterations = UNBUDGETED_ITERATIONS if budget.unbudgeted else budget.iterations
+    term = _Termination(planner, pdef, t0, iterations, budget.time_limit)
     roadmap = info.cls in ("PRM", "PRMstar")
     if roadmap:
         # PRM::solve polls the condition from a helper thread and joins it while holding the
         # GIL (a deadlock with a Python condition); build the roadmap in this thread instead.
-        planner.constructRoadmap(ob.PlannerTerminationCondition(term))
+        _build_roadmap(planner, term)
     else:
         planner.solve(ob.PlannerTerminationCondition(term))
     term.stopped = True

@@ -12,18 +12,24 @@ from collision.world import World
 
 @dataclass(frozen=True)
 class Budget:
-    """Per leg; whichever ends first. Iterations make a run reproducible, time makes it fair."""
+    """Per leg; whichever ends first. Iterations make a run reproducible, time makes it fair.
+
+    Neither: the planner's own stopping rule (see each planner). Values are checked by
+    `planners.settings.PlanOptions` (bounds, types) wherever they come from a user.
+    """
 
     iterations: int | None = None
     time_limit: float | None = None  # seconds
 
     def __post_init__(self) -> None:
-        if self.iterations is None and self.time_limit is None:
-            raise ValueError("a budget needs iterations, a time limit, or both")
         if self.iterations is not None and self.iterations < 1:
             raise ValueError("iterations must be >= 1")
         if self.time_limit is not None and not self.time_limit > 0:
             raise ValueError("time_limit must be > 0")
+
+    @property
+    def unbudgeted(self) -> bool:
+        return self.iterations is None and self.time_limit is None
 
 
 @dataclass(frozen=True)

@@ -17,13 +17,17 @@ import numpy as np
 from collision.crossing import gates_passed
 from collision.track import Track
 from collision.world import World
+from planners.errors import InputError
 from planners.gates import DEFAULT_APPROACH, race_legs
 from planners.problem import Budget, Leg, LegProblem, LegResult, path_length
 from planners.registry import get_planner, resolve_params
+from planners.settings import DEFAULT_PLANNER, PlanSettings, validate
 
 
 @dataclass(frozen=True)
 class RacePlan:
+    """A planned race: every leg's result and the joined path (`to_dict()`: the plan JSON)."""
+
     track: Track
     planner: str
     params: Mapping[str, Any]
@@ -39,6 +43,9 @@ class RacePlan:
     dims: int = 3
     failure: str = ""
 
+    def to_dict(self) -> dict:
+        return plan_to_dict(self)
+
 
 def leg_seed(seed: int, index: int) -> int:
     """A leg's own seed, derived from the user's seed and the leg index (never 0 for OMPL)."""
@@ -53,9 +60,7 @@ def leg_problem(
     if dims == 2:
         z0, z1 = float(leg.start[2]), float(leg.goal[2])
         if abs(z0 - z1) > 1e-9:
-            from experiments.errors import UserError
-
-            raise UserError(
+            raise InputError(
                 f"--dims 2: leg {leg.from_label} -> {leg.to_label} changes height "
                 f"({z0:.3f} m -> {z1:.3f} m); 2D planning needs both ends at one altitude"
             )
@@ -65,19 +70,41 @@ def leg_problem(
 
 def plan_race(
     track: Track,
-    planner: str = "biased-rrtstar",
+    planner: str = DEFAULT_PLANNER,
     params: Mapping | None = None,
     seed: int = 0,
-    budget: Budget = Budget(iterations=2000),  # noqa: B008 (frozen value)
+    budget: Budget | None = None,
     *,
+    iterations: int | None = None,
+    time_limit: float | None = None,
     world: World | None = None,
     approach: float = DEFAULT_APPROACH,
     simplify: bool = False,
     dims: int = 3,
 ) -> RacePlan:
-    """Plan every leg of `track` with `planner` and join them through the gates."""
+    """Plan every leg of `track` with `planner` and join them through the gates.
+
+    The budget per leg is `iterations` and/or `time_limit` (or a `Budget`); with neither, the
+    planner's own stopping rule. Every argument is checked (`PlanSettings`, the planner's
+    declared parameters) before any work: a wrong one is a `ConfigError`.
+    """
+    if budget is not None:
+        if iterations is not None or time_limit is not None:
+            raise InputError("plan_race: give a budget or iterations/time_limit, not both")
+        iterations, time_limit = budget.iterations, budget.time_limit
+    s = validate(PlanSettings, {
+        "planner": planner, "params": dict(params or {}), "seed": seed,
+        "iterations": iterations, "time_limit": time_limit, "approach": approach,
+        "simplify": simplify, "dims": dims}, "plan_race")
+    return plan_with(track, s, world)
+
+
+def plan_with(track: Track, s: PlanSettings, world: World | None = None) -> RacePlan:
+    """`plan_race` from settings already validated (the command line, the sweep, the service)."""
+    planner, seed, approach, simplify, dims = s.planner, s.seed, s.approach, s.simplify, s.dims
+    budget = Budget(s.iterations, s.time_limit)
     spec = get_planner(planner)
-    resolved = resolve_params(spec, params)
+    resolved = resolve_params(spec, s.params, "plan_race", "params")
     if simplify and "simplify" in resolved:
         resolved["simplify"] = True
     world = world if world is not None else World.from_track(track)

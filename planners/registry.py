@@ -1,28 +1,50 @@
-"""One registry: planner name -> how to solve a leg, its default parameters, a one-line summary."""
+"""One registry: planner name -> how to solve a leg, its declared parameters, a one-line summary.
+
+Each planner declares its parameters (`planners.params.Param`: default, type, range); the
+registry checks overrides against them before anything runs. Plugins add planners with
+`register(PlannerSpec(name, description, params, solve))`, where `params` may be plain
+defaults.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import partial
 from typing import Any
 
-from experiments.errors import UserError
-from planners.problem import LegProblem, LegResult
+from planners.errors import ConfigError, UnknownPlanner
+from planners.params import declare, params_model
+from planners.problem import Budget, LegProblem, LegResult
+from planners.settings import Settings, validate
+
+__all__ = [
+    "PlannerSpec", "UnknownPlanner", "register", "planner_names", "all_planners",
+    "available_planner_names", "get_planner", "resolve_params",
+]
 
 
 @dataclass(frozen=True)
 class PlannerSpec:
+    """A planner: `params` maps each parameter name to its `Param` (or a plain default)."""
+
     name: str
     description: str
-    defaults: Mapping[str, Any]
+    params: Mapping[str, Any]
     solve: Callable[[LegProblem, Mapping[str, Any]], LegResult]
     available: bool = True
     reason: str = ""
+    time_dependent: str = ""  # why equal seeds and budgets may give different results, if so
+    model: type[Settings] = field(init=False, repr=False, compare=False)
 
+    def __post_init__(self) -> None:
+        declared = declare(self.params)
+        object.__setattr__(self, "params", declared)
+        object.__setattr__(self, "model", params_model(self.name, declared))
 
-class UnknownPlanner(UserError):
-    """A planner name that is not registered (or not usable in this build)."""
+    @property
+    def defaults(self) -> dict[str, Any]:
+        return {k: p.default for k, p in self.params.items()}
 
 
 _REGISTRY: dict[str, PlannerSpec] = {}
@@ -49,7 +71,7 @@ def available_planner_names() -> list[str]:
 
 
 def get_planner(name: str) -> PlannerSpec:
-    """The spec of `name`; an unknown or unavailable name is a one-line UserError."""
+    """The spec of `name`; an unknown or unavailable name is a one-line UnknownPlanner."""
     _ensure_builtin()
     spec = _REGISTRY.get(name)
     if spec is None:
@@ -61,33 +83,38 @@ def get_planner(name: str) -> PlannerSpec:
     return spec
 
 
-def resolve_params(spec: PlannerSpec, overrides: Mapping[str, Any] | None, where: str = "") -> dict:
-    """Defaults with `overrides` applied; an unknown key or a wrong type is a one-line error."""
-    params = dict(spec.defaults)
-    prefix = f"{where}: " if where else ""
-    for key, value in (overrides or {}).items():
-        if key not in params:
-            valid = ", ".join(sorted(params)) or "none"
-            raise UserError(
-                f"{prefix}unknown parameter {key!r} for planner {spec.name} (valid: {valid})"
-            )
-        default = params[key]
-        if isinstance(default, bool):
-            ok = isinstance(value, bool)
-        elif isinstance(default, int):
-            ok = isinstance(value, int) and not isinstance(value, bool)
-        elif isinstance(default, float):
-            ok = isinstance(value, int | float) and not isinstance(value, bool)
-            value = float(value) if ok else value
-        else:
-            ok = isinstance(value, type(default))
-        if not ok:
-            raise UserError(
-                f"{prefix}parameter {key!r} of {spec.name} must be {type(default).__name__}, "
-                f"not {value!r}"
-            )
-        params[key] = value
-    return params
+def resolve_params(spec: PlannerSpec, overrides: Mapping[str, Any] | None,
+                   source: str = "", key: str = "") -> dict:
+    """Defaults with `overrides` applied, checked against the planner's declarations.
+
+    Problems are one line each: `source: key.param: message` (`source` defaults to the
+    planner's name).
+    """
+    overrides = dict(overrides or {})
+    source = source or f"planner {spec.name}"
+    prefix = f"{key}." if key else ""
+    unknown = [k for k in overrides if k not in spec.params]
+    if unknown:
+        known = ", ".join(sorted(spec.params)) or "none"
+        raise ConfigError([f"{source}: {prefix}{k}: unknown parameter of {spec.name!r} "
+                           f"(known: {known})" for k in unknown])
+    return validate(spec.model, overrides, source, prefix).model_dump()
+
+
+# An unbudgeted leg (no iterations, no time limit) of our planner gets this many iterations
+# until its own stopping rule lands (helper "planner"); OMPL's default is in ompl_planners.
+_OURS_UNBUDGETED = 2000
+
+
+def _unbudgeted(solve: Callable, iterations: int) -> Callable:
+    def run(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
+        if problem.budget.unbudgeted:
+            from dataclasses import replace
+
+            problem = replace(problem, budget=Budget(iterations=iterations))
+        return solve(problem, params)
+
+    return run
 
 
 _loaded = False
@@ -98,13 +125,15 @@ def _ensure_builtin() -> None:
     if _loaded:
         return
     _loaded = True
-    from planners.biased_rrtstar import DEFAULTS as OURS_DEFAULTS
     from planners.biased_rrtstar import DESCRIPTION as OURS_DESCRIPTION
     from planners.biased_rrtstar import solve as solve_ours
-    from planners.ompl_planners import COMMON_DEFAULTS, OMPL_PLANNERS, solve_ompl
+    from planners.ompl_planners import COMMON_PARAMS, OMPL_PLANNERS, solve_ompl
+    from planners.params import ours_params
 
-    register(PlannerSpec("biased-rrtstar", OURS_DESCRIPTION, OURS_DEFAULTS, solve_ours))
+    register(PlannerSpec("biased-rrtstar", OURS_DESCRIPTION, ours_params(),
+                         _unbudgeted(solve_ours, _OURS_UNBUDGETED)))
     for name, info in OMPL_PLANNERS.items():
-        defaults = {**info.defaults, **COMMON_DEFAULTS}
-        register(PlannerSpec(name, info.description, defaults, partial(solve_ompl, info),
-                             available=not info.unavailable, reason=info.unavailable))
+        params = {**info.params, **COMMON_PARAMS}
+        register(PlannerSpec(name, info.description, params, partial(solve_ompl, info),
+                             available=not info.unavailable, reason=info.unavailable,
+                             time_dependent=info.time_dependent))

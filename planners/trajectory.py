@@ -25,9 +25,10 @@ import numpy as np
 from scipy.interpolate import PPoly
 
 from collision.world import World
-from experiments.errors import UserError
 from planners.clearance import min_clearance
-from planners.spline import DEFAULT_MAX_SPACING, PathCurve, Piece, fit_curve, split_pieces
+from planners.errors import FlightError
+from planners.settings import TrajectorySettings, validate
+from planners.spline import PathCurve, Piece, fit_curve, split_pieces
 from planners.timescale import (
     CurveSamples,
     gain_time_map,
@@ -38,14 +39,12 @@ from planners.timescale import (
 VERIFY_STEP = 0.01  # metres of path between verification samples
 MIN_SPACING = 0.01  # refinement stops here: below it the leg's own polyline is at fault
 REFINE_REACH = 0.4  # metres of leg either side of a collision whose spacing is halved
-DEFAULT_GAIN = 1.0  # m/s: the seed-style fixed scaling's path speed
-SCALINGS = ("optimal", "gain")
+_DEFAULT = TrajectorySettings()  # the one place the limits' defaults live is that model
+DEFAULT_GAIN = _DEFAULT.gain  # m/s: the seed-style fixed scaling's path speed
 
 
-class TrajectoryError(UserError):
-    """The trajectory cannot be made collision-free (or the request is impossible)."""
-
-    exit_code = 4
+class TrajectoryError(FlightError):
+    """The trajectory cannot be made collision-free: nothing can be flown."""
 
 
 @dataclass(frozen=True)
@@ -113,32 +112,51 @@ class Trajectory:
         """Planned time from the start to crossing the last gate."""
         return self.gate_times[-1] if self.gate_times else self.duration
 
+    def to_dict(self) -> dict:
+        """The trajectory's figures (not the curve itself)."""
+        return {
+            "scaling": self.scaling, "v_max": self.v_max, "a_max": self.a_max,
+            "gain": self.gain, "max_spacing": self.max_spacing, "duration_s": self.duration,
+            "lap_duration_s": self.lap_duration, "length_m": self.length,
+            "min_clearance_m": self.min_clearance_m, "nearest_part": self.nearest_part,
+            "refinements": self.refinements, "polyline_legs": list(self.polyline_legs),
+            "gate_ids": list(self.gate_ids), "gate_times_s": list(self.gate_times),
+        }
+
 
 def build_trajectory(
     plan,
     world: World,
     *,
-    v_max: float = 2.0,
-    a_max: float = 4.0,
-    max_spacing: float = DEFAULT_MAX_SPACING,
-    scaling: str = "optimal",
-    gain: float = DEFAULT_GAIN,
+    v_max: float = _DEFAULT.v_max,
+    a_max: float = _DEFAULT.a_max,
+    max_spacing: float = _DEFAULT.max_spacing,
+    scaling: str = _DEFAULT.scaling,
+    gain: float = _DEFAULT.gain,
+    method: str = _DEFAULT.method,
     repair: bool = True,
 ) -> Trajectory:
-    """The verified trajectory along a `RacePlan`'s path (its waypoints and gate segments)."""
+    """The verified trajectory along a `RacePlan`'s path (its waypoints and gate segments).
+
+    The limits are checked by `TrajectorySettings` (a wrong one is a `ConfigError`); `method`
+    names how the path becomes a trajectory (today only "spline").
+    """
     if not getattr(plan, "solved", True):
         raise TrajectoryError("trajectory: the plan is not solved; nothing to fly")
+    s = validate(TrajectorySettings, {"v_max": v_max, "a_max": a_max, "max_spacing": max_spacing,
+                                      "scaling": scaling, "gain": gain, "method": method},
+                 "build_trajectory")
     return fit_trajectory(
         plan.waypoints,
         plan.gate_segments,
         world,
         gate_ids=tuple(plan.track.order),
         yaw=float(plan.track.start_yaw),
-        v_max=v_max,
-        a_max=a_max,
-        max_spacing=max_spacing,
-        scaling=scaling,
-        gain=gain,
+        v_max=s.v_max,
+        a_max=s.a_max,
+        max_spacing=s.max_spacing,
+        scaling=s.scaling,
+        gain=s.gain,
         repair=repair,
     )
 
@@ -150,21 +168,16 @@ def fit_trajectory(
     *,
     gate_ids: Sequence[int] = (),
     yaw: float = 0.0,
-    v_max: float = 2.0,
-    a_max: float = 4.0,
-    max_spacing: float = DEFAULT_MAX_SPACING,
-    scaling: str = "optimal",
-    gain: float = DEFAULT_GAIN,
+    v_max: float = _DEFAULT.v_max,
+    a_max: float = _DEFAULT.a_max,
+    max_spacing: float = _DEFAULT.max_spacing,
+    scaling: str = _DEFAULT.scaling,
+    gain: float = _DEFAULT.gain,
     repair: bool = True,
 ) -> Trajectory:
     """The same from plain arrays: race-path rows and the (i, i+1) rows of each gate segment."""
-    if scaling not in SCALINGS:
-        raise TrajectoryError(f"trajectory: unknown scaling {scaling!r} (expected one of "
-                              f"{', '.join(SCALINGS)})")
-    for name, value in (("v_max", v_max), ("a_max", a_max), ("max_spacing", max_spacing),
-                        ("gain", gain)):
-        if not value > 0:
-            raise TrajectoryError(f"trajectory: {name} must be positive, got {value}")
+    validate(TrajectorySettings, {"v_max": v_max, "a_max": a_max, "max_spacing": max_spacing,
+                                  "scaling": scaling, "gain": gain}, "trajectory")
     pieces = split_pieces(waypoints, gate_segments, gate_ids)
     if not pieces:
         raise TrajectoryError("trajectory: the race path has fewer than two distinct points")

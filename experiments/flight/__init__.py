@@ -1,11 +1,6 @@
 """The PyBullet flight: the project's Crazyflie model, geometric control, detection, video."""
 
-from experiments.flight.fly import (
-    FlightResult,
-    FlightSettings,
-    flight_to_dict,
-    fly_plan,
-    fly_trajectory,
-)
+from experiments.flight.fly import FlightResult, flight_to_dict, fly_plan, fly_trajectory
+from experiments.settings import FlightSettings
 
 __all__ = ["FlightResult", "FlightSettings", "flight_to_dict", "fly_plan", "fly_trajectory"]

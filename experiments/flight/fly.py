@@ -22,74 +22,23 @@ import pandas as pd
 from collision.parts import track_parts
 from collision.track import Track
 from collision.world import World
-from experiments.errors import UserError
 from experiments.flight.control import Gains, GeometricController
 from experiments.flight.detect import ContactLog, gate_passes, outside_arena
 from experiments.flight.model import load_params
 from experiments.flight.schedule import Schedule
 from experiments.flight.sim import GROUND, Simulator
 from planners.clearance import part_distances
-from planners.trajectory import DEFAULT_GAIN, Trajectory, build_trajectory
+from experiments.settings import FlightSettings, validate
+from planners.trajectory import Trajectory, build_trajectory
 
 ABORT_TILT = math.radians(120.0)  # flipped: nothing left to fly
 ABORT_OUTSIDE = 0.5  # metres beyond the arena: gone
 
 
 @dataclass(frozen=True)
-class FlightSettings:
-    v_max: float = 4.0  # default limits: see experiments.bench_flight (2/3 of the fastest
-    a_max: float = 8.0  # rung that flies every shipped track, 6 and 12; errors <= 5 cm)
-    max_spacing: float = 0.3
-    scaling: str = "optimal"  # or "gain" (the seed's fixed time-scaling)
-    gain: float = DEFAULT_GAIN
-    ctrl_freq: int = 48
-    pyb_freq: int = 240
-    takeoff_duration: float = 2.0
-    hover_s: float = 0.5
-    hold_s: float = 0.5
-    land_height: float = 0.03
-    land_duration: float = 2.0
-    off_s: float = 0.5
-    acc_preview: float = 0.08  # s: acceleration feed-forward taken this far ahead
-    drag: bool = True
-    ground_effect: bool = True
-    gui: bool = False
-    video: str | None = None
-    video_fps: int = 15
-    video_width: int = 480
-    video_height: int = 360
-    video_camera: str = "chase"  # "chase" (follows the drone) or "overview" (whole arena)
-
-    def check(self) -> None:
-        problems = []
-        if not 240 <= self.pyb_freq <= 2000:
-            problems.append(f"pyb_freq must be within 240..2000 Hz, got {self.pyb_freq}")
-        if not 10 <= self.ctrl_freq <= self.pyb_freq:
-            problems.append(f"ctrl_freq must be within 10..pyb_freq Hz, got {self.ctrl_freq}")
-        elif self.pyb_freq % self.ctrl_freq:
-            problems.append(
-                f"pyb_freq ({self.pyb_freq}) must be a multiple of ctrl_freq ({self.ctrl_freq})"
-            )
-        for name in ("takeoff_duration", "land_duration"):
-            if not getattr(self, name) > 0:
-                problems.append(f"{name} must be positive")
-        if problems:
-            raise UserError([f"flight settings: {p}" for p in problems])
-        if self.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
-            # PyBullet's GUI exits the whole process when there is no X server
-            raise UserError("--gui: no display (DISPLAY is not set); fly headless and use "
-                            "--video FILE instead")
-        if self.video_camera not in ("chase", "overview"):
-            raise UserError(f"flight settings: video_camera must be 'chase' or 'overview', "
-                            f"got {self.video_camera!r}")
-        if self.video:
-            from experiments.flight.video import check_video_path
-
-            check_video_path(self.video)
-
-
-@dataclass(frozen=True)
 class FlightResult:
+    """What happened in one flight (`to_dict()`: the `--json` summary, without the states)."""
+
     success: bool
     gates_passed: list[int]
     order: list[int]
@@ -112,21 +61,25 @@ class FlightResult:
     trajectory: Trajectory
     settings: FlightSettings
 
+    def to_dict(self) -> dict:
+        return flight_to_dict(self)
 
-def fly_plan(plan, world: World, settings: FlightSettings = FlightSettings()) -> FlightResult:  # noqa: B008
+
+def fly_plan(plan, world: World, settings: FlightSettings | None = None) -> FlightResult:
     """Build the verified trajectory along `plan` and fly it."""
+    settings = settings or FlightSettings()
     settings.check()
-    traj = build_trajectory(
-        plan, world, v_max=settings.v_max, a_max=settings.a_max,
-        max_spacing=settings.max_spacing, scaling=settings.scaling, gain=settings.gain,
-    )
+    traj = build_trajectory(plan, world, **settings.trajectory.model_dump())
     return fly_trajectory(traj, plan.track, settings)
 
 
-def fly_trajectory(
-    traj: Trajectory, track: Track, settings: FlightSettings = FlightSettings()  # noqa: B008
-) -> FlightResult:
-    """Fly `traj` over `track` and report what happened."""
+def fly_trajectory(traj: Trajectory, track: Track, settings: FlightSettings | None = None,
+                   **overrides) -> FlightResult:
+    """Fly `traj` over `track` and report what happened; `overrides` are FlightSettings
+    fields (`gui=True`, `video="lap.gif"`), checked like any setting."""
+    if overrides or settings is None:
+        base = settings.model_dump(exclude_unset=True) if settings is not None else {}
+        settings = validate(FlightSettings, {**base, **overrides}, "fly")
     settings.check()
     params = load_params()
     sim = Simulator(track, params, settings.pyb_freq, gui=settings.gui, drag=settings.drag,

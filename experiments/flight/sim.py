@@ -66,9 +66,9 @@ class Simulator:
         self.ground_effect = ground_effect
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         if self.client < 0:
-            from experiments.errors import UserError
+            from planners.errors import InputError
 
-            raise UserError("--gui: cannot open a PyBullet window (no display?); "
+            raise InputError("--gui: cannot open a PyBullet window (no display?); "
                             "fly headless and use --video FILE instead")
         cid = self.client
         p.resetSimulation(physicsClientId=cid)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.errors import UserError
+from planners.errors import InputError
 
 FORMATS = (".gif", ".mp4")
 MP4_PACKAGES = "imageio and imageio-ffmpeg"
@@ -35,14 +35,14 @@ def check_video_path(path: str) -> None:
     """Fail before flying when the file cannot be written in its format."""
     suffix = Path(path).suffix.lower()
     if suffix not in FORMATS:
-        raise UserError(f"--video {path}: unknown format {suffix!r} (expected .gif or .mp4)")
+        raise InputError(f"--video {path}: unknown format {suffix!r} (expected .gif or .mp4)")
     if suffix == ".mp4":
         missing = _mp4_backend_missing()
         if missing:
-            raise UserError(f"--video {path}: {missing}; save as .gif instead")
+            raise InputError(f"--video {path}: {missing}; save as .gif instead")
     parent = Path(path).resolve().parent
     if not parent.is_dir():
-        raise UserError(f"--video {path}: folder {parent} does not exist")
+        raise InputError(f"--video {path}: folder {parent} does not exist")
 
 
 def _even(frame: np.ndarray) -> np.ndarray:
@@ -52,7 +52,7 @@ def _even(frame: np.ndarray) -> np.ndarray:
 
 def save_video(frames: list[np.ndarray], path: str, fps: int) -> None:
     if not frames:
-        raise UserError(f"--video {path}: no frames were rendered")
+        raise InputError(f"--video {path}: no frames were rendered")
     if Path(path).suffix.lower() == ".gif":
         from PIL import Image
 

@@ -2,15 +2,9 @@
 
 from __future__ import annotations
 
-from experiments.errors import UserError
+from planners.errors import TrackError
 
-
-class TrackError(UserError):
-    """A track file could not be used; `problems` holds one line per problem."""
-
-    def __init__(self, problems: list[str]) -> None:
-        self.problems = list(problems)
-        super().__init__(self.problems)
+__all__ = ["Problems", "TrackError"]
 
 
 class Problems:

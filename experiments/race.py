@@ -1,0 +1,100 @@
+"""Plan -> trajectory -> flight: the one call every entry point makes for a race.
+
+`gateplan race` and `fly`, the sweep worker and the planning service all run `race()`, so a
+race means the same wherever it is asked for. Stages report as they finish (`on_stage`), for
+a command line that shows progress or writes each stage's file at once.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from collision.track import Track
+from collision.world import World
+from experiments.settings import FlightSettings, PlanSettings, RaceSettings, validate
+from planners.race import RacePlan, plan_with
+from planners.trajectory import Trajectory, build_trajectory
+
+__all__ = ["Stage", "RaceResult", "race"]
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One finished stage: its name ("plan", "trajectory", "flight"), its wall time, its value."""
+
+    name: str
+    seconds: float
+    value: Any
+
+
+@dataclass(frozen=True)
+class RaceResult:
+    """A race's plan, and its trajectory and flight when they were made (None otherwise)."""
+
+    plan: RacePlan
+    trajectory: Trajectory | None
+    flight: Any  # experiments.flight.FlightResult | None (not imported: PyBullet is slow)
+    stages: tuple[Stage, ...]
+    settings: RaceSettings
+
+    @property
+    def success(self) -> bool:
+        return bool(self.plan.solved and self.flight is not None and self.flight.success)
+
+    def to_dict(self) -> dict:
+        return {
+            "plan": self.plan.to_dict(),
+            "trajectory": self.trajectory.to_dict() if self.trajectory is not None else None,
+            "flight": self.flight.to_dict() if self.flight is not None else None,
+            "stages": {s.name: s.seconds for s in self.stages},
+            "settings": self.settings.model_dump(),
+        }
+
+
+def race(
+    track: Track,
+    settings: RaceSettings | None = None,
+    *,
+    world: World | None = None,
+    until: Literal["plan", "trajectory", "flight"] = "flight",
+    on_stage: Callable[[Stage], None] | None = None,
+    **plan: Any,
+) -> RaceResult:
+    """Plan `track`, build the verified trajectory and fly it (or stop after `until`).
+
+    `settings` (or keyword arguments of `PlanSettings`: `planner=`, `seed=`, `iterations=`,
+    ...) say how; an unsolved plan stops after planning (`trajectory` and `flight` None), a
+    trajectory that cannot be made free raises `planners.trajectory.TrajectoryError`.
+    """
+    if plan:
+        base = settings.plan.model_dump(exclude_unset=True) if settings else {}
+        settings = RaceSettings(plan=validate(PlanSettings, {**base, **plan}, "race"),
+                                flight=settings.flight if settings else FlightSettings())
+    settings = settings or RaceSettings()
+    settings.flight.check()
+    world = world if world is not None else World.from_track(track)
+    stages: list[Stage] = []
+
+    def stage(name: str, t0: float, value: Any) -> None:
+        stages.append(Stage(name, time.perf_counter() - t0, value))
+        if on_stage is not None:
+            on_stage(stages[-1])
+
+    t0 = time.perf_counter()
+    plan_ = plan_with(track, settings.plan, world)
+    stage("plan", t0, plan_)
+    traj = flight = None
+    if plan_.solved and until != "plan":
+        t0 = time.perf_counter()
+        traj = build_trajectory(plan_, world, **settings.flight.trajectory.model_dump())
+        stage("trajectory", t0, traj)
+    if traj is not None and until == "flight":
+        from experiments.flight import fly_trajectory
+
+        t0 = time.perf_counter()
+        flight = fly_trajectory(traj, track, settings.flight)
+        stage("flight", t0, flight)
+    return RaceResult(plan_, traj, flight, tuple(stages), settings)

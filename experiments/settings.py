@@ -1,0 +1,218 @@
+"""Every setting a user can give, defined once: types, defaults, bounds, one-line errors.
+
+    PlanSettings         planner, params, seed, iterations, time_limit, approach, dims, simplify
+    TrajectorySettings   method, v_max, a_max, max_spacing, scaling, gain
+    FlightSettings       the trajectory's fields plus the simulation's (rates, phases, video)
+    RaceSettings         plan + flight: what `experiments.race` runs
+    RunConfig            a `--config` file of plan / fly / race: [planner], [plan], [flight]
+    SweepSettings        a sweep's [bench] table; SweepConfig the whole sweep file
+
+The command line, config files, the sweep worker, the speed scripts, the Python API and the
+service all validate through these pydantic models (``Model.model_json_schema()`` gives the JSON
+schema). A wrong value is ``file: key.path: message, got <value>`` (a `ConfigError`), found
+before any work starts.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import Any, Literal
+
+from pydantic import ConfigDict, Field, field_validator, model_validator
+
+from planners.errors import ConfigError, InputError
+from planners.settings import (
+    SEED_LIMIT,
+    Approach,
+    Dims,
+    Iterations,
+    PlanOptions,
+    PlanSettings,
+    Seed,
+    Settings,
+    TimeLimit,
+    TrajectorySettings,
+    error_lines,
+    short,
+    validate,
+)
+
+__all__ = [
+    "SEED_LIMIT", "PlanOptions", "PlanSettings", "TrajectorySettings", "FlightSettings",
+    "RaceSettings", "PlannerTable", "RunConfig", "SweepSettings", "SweepPlanner", "SweepConfig",
+    "read_run_config", "validate", "error_lines", "MAX_RUN_TIMEOUT", "MAX_SEEDS",
+]
+
+
+class FlightSettings(TrajectorySettings):
+    """The trajectory limits plus the PyBullet flight's settings (the `[flight]` table)."""
+
+    ctrl_freq: int = Field(48, ge=10, le=2000, description="control (setpoint) rate, Hz")
+    pyb_freq: int = Field(240, ge=240, le=2000, description="physics rate, Hz")
+    takeoff_duration: float = Field(2.0, gt=0, le=60)
+    hover_s: float = Field(0.5, ge=0, le=60)
+    hold_s: float = Field(0.5, ge=0, le=60)
+    land_height: float = Field(0.03, ge=0, le=1)
+    land_duration: float = Field(2.0, gt=0, le=60)
+    off_s: float = Field(0.5, ge=0, le=60)
+    acc_preview: float = Field(0.08, ge=0, le=1,
+                               description="s: acceleration feed-forward taken this far ahead")
+    drag: bool = True
+    ground_effect: bool = True
+    gui: bool = False
+    video: str | None = Field(None, max_length=4096, description=".gif or .mp4 to save")
+    video_fps: int = Field(15, ge=1, le=120)
+    video_width: int = Field(480, ge=16, le=4096)
+    video_height: int = Field(360, ge=16, le=4096)
+    video_camera: Literal["chase", "overview"] = "chase"
+
+    @model_validator(mode="after")
+    def _rates(self) -> FlightSettings:
+        if self.ctrl_freq > self.pyb_freq:
+            raise ValueError(f"ctrl_freq ({self.ctrl_freq}) must not exceed pyb_freq "
+                             f"({self.pyb_freq})")
+        if self.pyb_freq % self.ctrl_freq:
+            raise ValueError(f"pyb_freq ({self.pyb_freq}) must be a multiple of ctrl_freq "
+                             f"({self.ctrl_freq})")
+        return self
+
+    def check(self) -> None:
+        """What depends on this machine, not on the values: a display, the video's folder."""
+        if self.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+            # PyBullet's GUI exits the whole process when there is no X server
+            raise InputError("--gui: no display (DISPLAY is not set); fly headless and use "
+                             "--video FILE instead")
+        if self.video:
+            from experiments.flight.video import check_video_path
+
+            check_video_path(self.video)
+
+
+class RaceSettings(Settings):
+    """One race: how to plan it, and how to turn it into motion and fly it."""
+
+    plan: PlanSettings = PlanSettings()
+    flight: FlightSettings = FlightSettings()
+
+
+class PlannerTable(Settings):
+    """A config's [planner] table: a registered name and any of that planner's parameters."""
+
+    model_config = ConfigDict(extra="allow")
+    name: str | None = Field(None, min_length=1, max_length=200)
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return dict(self.model_extra or {})
+
+
+class RunConfig(Settings):
+    """A `--config` file of `gateplan plan`, `fly` and `race` (plan ignores [flight])."""
+
+    planner: PlannerTable = PlannerTable()
+    plan: PlanOptions = PlanOptions()
+    flight: FlightSettings = FlightSettings()
+
+
+def read_run_config(path: str) -> RunConfig:
+    """Read and check a `--config` file: every key, and the planner's parameters."""
+    from experiments.tracks.native import parse_toml
+    from planners.registry import get_planner, resolve_params
+
+    data = parse_toml(path)
+    config = validate(RunConfig, data, path)
+    table = config.planner
+    if table.params and table.name is None:
+        raise ConfigError(f"{path}: planner.name: missing (parameters need a planner name)")
+    if table.name is not None:
+        try:
+            spec = get_planner(table.name)
+        except InputError as e:
+            raise ConfigError(f"{path}: planner.name: {e.lines[0]}") from None
+        resolve_params(spec, table.params, path, "planner")
+    return config
+
+
+MAX_SEEDS = 100_000  # seeds per sweep: a count or a list
+MAX_RUN_TIMEOUT = 7 * 86400.0  # seconds: a week (the process waits honour any value up to it)
+
+
+class SweepSettings(Settings):
+    """A sweep's [bench] table."""
+
+    name: str | None = Field(None, min_length=1, max_length=200)
+    tracks: list[str] | str = Field(description="track paths or globs, relative to the config")
+    seeds: list[Seed] | int = Field(description="a list of seeds, or a count n (seeds 0..n-1)")
+    iterations: Iterations | None = None
+    time_limit: TimeLimit | None = None
+    fly: bool = False
+    run_timeout: float = Field(300.0, gt=0, le=MAX_RUN_TIMEOUT,
+                               description="seconds; a run still going is killed")
+    approach: Approach = PlanOptions().approach
+    simplify: bool = False
+    dims: Dims = 3
+    plugins: list[str] = Field(default_factory=list, description=(
+        "installed module names, or .py files relative to the config: they run code"))
+
+    @field_validator("seeds")
+    @classmethod
+    def _seeds(cls, v: list[int] | int) -> list[int] | int:
+        if isinstance(v, int):
+            if not 1 <= v <= MAX_SEEDS:
+                raise ValueError(f"a count must be within 1..{MAX_SEEDS}, got {v}")
+        elif not 1 <= len(v) <= MAX_SEEDS:
+            raise ValueError(f"expected 1..{MAX_SEEDS} seeds, got {len(v)}")
+        elif len(set(v)) != len(v):
+            raise ValueError(f"seeds repeat, got {short(v)}")
+        return v
+
+    @field_validator("tracks")
+    @classmethod
+    def _tracks(cls, v: list[str] | str) -> list[str] | str:
+        if not v or (isinstance(v, list) and not all(v)):
+            raise ValueError("expected a non-empty list of track paths or globs")
+        return v
+
+    @model_validator(mode="after")
+    def _check(self) -> SweepSettings:
+        if self.iterations is None and self.time_limit is None:
+            raise ValueError("a budget is required: iterations and/or time_limit per leg")
+        return self
+
+    @property
+    def seed_list(self) -> tuple[int, ...]:
+        return tuple(range(self.seeds)) if isinstance(self.seeds, int) else tuple(self.seeds)
+
+
+class SweepPlanner(Settings):
+    """One [[planners]] table: a planner name, an optional label, that planner's parameters."""
+
+    model_config = ConfigDict(extra="allow")
+    name: str = Field(min_length=1, max_length=200)
+    label: str | None = Field(None, min_length=1, max_length=200, 
+                       pattern=r"^[^\n/\\]*[^\s/\\][^\n/\\]*$",
+                       description="unique; text without newlines or slashes")
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return dict(self.model_extra or {})
+
+
+class SweepConfig(Settings):
+    """A whole sweep file: [bench], [[planners]], [flight]."""
+
+    bench: SweepSettings
+    planners: list[SweepPlanner] = Field(min_length=1, max_length=1000)
+    flight: FlightSettings = FlightSettings()
+
+    @model_validator(mode="after")
+    def _check(self) -> SweepConfig:
+        labels = [p.label or p.name for p in self.planners]
+        twice = sorted({x for x in labels if labels.count(x) > 1})
+        if twice:
+            raise ValueError(f"planners: label {twice[0]!r} is used twice; give each config a "
+                             "label")
+        if self.flight.gui or self.flight.video:
+            raise ValueError("flight: gui and video are not sweep settings")
+        return self
