@@ -41,7 +41,8 @@ from planners.settings import (
 __all__ = [
     "SEED_LIMIT", "PlanOptions", "PlanSettings", "TrajectorySettings", "FlightSettings",
     "RaceSettings", "PlannerTable", "RunConfig", "SweepSettings", "SweepPlanner", "SweepConfig",
-    "read_run_config", "validate", "error_lines", "MAX_RUN_TIMEOUT", "MAX_SEEDS",
+    "read_run_config", "validate", "error_lines", "DEFAULT_RUN_TIMEOUT", "MAX_RUN_TIMEOUT",
+    "MAX_SEEDS",
 ]
 
 
@@ -135,6 +136,7 @@ def read_run_config(path: str) -> RunConfig:
 
 
 MAX_SEEDS = 100_000  # seeds per sweep: a count or a list
+DEFAULT_RUN_TIMEOUT = 300.0
 MAX_RUN_TIMEOUT = 7 * 86400.0  # seconds: a week (the process waits honour any value up to it)
 
 
@@ -147,7 +149,7 @@ class SweepSettings(Settings):
     iterations: Iterations | None = None
     time_limit: TimeLimit | None = None
     fly: bool = False
-    run_timeout: float = Field(300.0, gt=0, le=MAX_RUN_TIMEOUT,
+    run_timeout: float = Field(DEFAULT_RUN_TIMEOUT, gt=0, le=MAX_RUN_TIMEOUT,
                                description="seconds; a run still going is killed")
     approach: Approach = PlanOptions().approach
     simplify: bool = False
@@ -190,7 +192,7 @@ class SweepPlanner(Settings):
 
     model_config = ConfigDict(extra="allow")
     name: str = Field(min_length=1, max_length=200)
-    label: str | None = Field(None, min_length=1, max_length=200, 
+    label: str | None = Field(None, min_length=1, max_length=200,
                        pattern=r"^[^\n/\\]*[^\s/\\][^\n/\\]*$",
                        description="unique; text without newlines or slashes")
 

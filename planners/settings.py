@@ -151,7 +151,7 @@ def error_lines(err: ValidationError, source: str, prefix: str = "",
         value = e.get("input")
         if e["type"] not in _MESSAGES and not isinstance(value, dict) and "got" not in msg:
             msg = f"{msg}, got {short(value)}"
-        lines.append(f"{source}: {key}: {msg}" if key else f"{source}: {msg}")
+        lines.append(": ".join(x for x in (source, key, msg) if x))
     return list(dict.fromkeys(lines))
 
 

@@ -1,13 +1,14 @@
 """The sweep config file: read it, check every key, and report each problem on one line.
 
 Other programs write these files, so the reader is strict: an unknown key, an unknown planner
-or a parameter the planner does not have is an error naming the file and the key.
+or a parameter the planner does not have is an error naming the file and the key. The keys,
+types, defaults and bounds are `experiments.settings.SweepConfig`'s.
 
     [bench]
     name = "quick"            # optional, default: the file's stem
     tracks = ["../tracks/aer1217.toml", "my_tracks/*.toml"]  # paths or globs, looked up
                               # relative to this file's folder and to the current directory
-    seeds = [1, 2, 3]         # or a count: seeds = 10 means 0..9
+    seeds = [1, 2, 3]         # or a count: seeds = 10 means 0..9 (0 <= seed < 2**63)
     iterations = 1500         # budget per leg; and/or
     time_limit = 0.5          # seconds per leg (whichever ends first)
     fly = false               # fly every solved race in PyBullet
@@ -15,9 +16,11 @@ or a parameter the planner does not have is an error naming the file and the key
     approach = 0.3            # approach-point distance either side of each gate (m)
     simplify = false          # path shortening (off: raw planner quality is compared)
     dims = 3                  # 2 = plan in x, y at the gates' height
-    plugins = ["my_pkg.my_planners"]  # modules imported first, in this process and in every
-                              # worker, so the planners they `register` can be named below;
-                              # also $GATEPLAN_PLUGINS (comma separated)
+    plugins = ["my_pkg.my_planners", "my_planners.py"]  # RUN CODE: installed modules, or .py
+                              # files relative to this file; imported after the whole file
+                              # validated, in this process and in every worker, so the
+                              # planners they `register` can be named below; also
+                              # $GATEPLAN_PLUGINS (comma separated module names)
 
     [[planners]]              # one table per planner configuration
     label = "ours"            # optional, default: name; unique
@@ -32,38 +35,21 @@ from __future__ import annotations
 
 import glob
 import importlib
-import math
+import importlib.util
 import os
 import sys
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from experiments.errors import UserError
-from experiments.quiet import quiet_output
-from experiments.tracks.errors import Problems
-from experiments.tracks.fields import boolean, check_keys, string
+from experiments.settings import DEFAULT_RUN_TIMEOUT, SweepConfig, validate
+from planners.errors import ConfigError, GateplanError, InputError
+from planners.gates import DEFAULT_APPROACH
 
-BENCH_KEYS = {
-    "name", "tracks", "seeds", "iterations", "time_limit", "fly", "plugins", "run_timeout",
-    "approach", "simplify", "dims",
-}
-TOP_KEYS = {"bench", "planners", "flight"}
-PLANNER_KEYS = {"label", "name"}
-DEFAULT_RUN_TIMEOUT = 300.0
+__all__ = ["BenchConfig", "PlannerConfig", "ConfigError", "read_config", "import_plugins",
+           "resolve_plugins", "PLUGIN_ENV"]
+
 PLUGIN_ENV = "GATEPLAN_PLUGINS"
-# Used to check [flight] keys only while the flight package is not importable yet.
-FALLBACK_FLIGHT_KEYS = {"v_max", "a_max", "max_spacing", "ctrl_freq", "pyb_freq", "scaling", "gain"}
-
-
-class ConfigError(UserError):
-    """A sweep config could not be used; one line per problem, each naming file and key."""
-
-
-class ConfigProblems(Problems):
-    def raise_if_any(self) -> None:
-        if self.items:
-            raise ConfigError(self.items)
 
 
 @dataclass(frozen=True)
@@ -90,23 +76,12 @@ class BenchConfig:
     fly: bool
     planners: tuple[PlannerConfig, ...]
     flight: tuple[tuple[str, Any], ...] = ()
-    plugins: tuple[str, ...] = ()
+    plugins: tuple[str, ...] = ()  # module names, or absolute .py paths
     run_timeout: float = DEFAULT_RUN_TIMEOUT
-    approach: float = 0.3
+    approach: float = DEFAULT_APPROACH
     simplify: bool = False
     dims: int = 3
     text: str = field(default="", repr=False)
-
-
-def positive_number(p: Problems, table: dict, key: str, default: Any) -> float | None:
-    """A finite number > 0 (seconds, metres) from [bench]; `default` when absent."""
-    if key not in table:
-        return default
-    v = table[key]
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-        p.add(f"bench.{key}", f"expected a number > 0, got {v!r}")
-        return None
-    return float(v)
 
 
 def env_plugins() -> tuple[str, ...]:
@@ -115,33 +90,64 @@ def env_plugins() -> tuple[str, ...]:
     return tuple(m.strip() for m in raw.split(",") if m.strip())
 
 
-def plugin_path() -> None:
-    """Plugins are found like `python -m` finds modules: on sys.path and in the current dir."""
-    cwd = os.getcwd()
-    if cwd not in sys.path and "" not in sys.path:
-        sys.path.insert(0, cwd)
+def resolve_plugins(entries: list[str], config_dir: Path, path: str) -> tuple[str, ...]:
+    """Module names as they are; `.py` file paths made absolute against the config's folder
+    (never the current directory). A file that does not exist is an error."""
+    out, problems = [], []
+    for i, entry in enumerate(entries):
+        if entry.endswith(".py") or os.sep in entry or "/" in entry:
+            p = Path(os.path.expanduser(entry))
+            p = p if p.is_absolute() else config_dir / p
+            if not p.is_file() or p.suffix != ".py":
+                problems.append(f"{path}: bench.plugins[{i}]: {entry!r}: no such .py file "
+                                f"(looked in {p.parent})")
+            out.append(str(p.resolve()))
+        elif all(part.isidentifier() for part in entry.split(".")):
+            out.append(entry)
+        else:
+            problems.append(f"{path}: bench.plugins[{i}]: {entry!r} is neither a module name "
+                            "nor a .py file")
+    if problems:
+        raise ConfigError(problems)
+    return tuple(out)
+
+
+def _import_file(path: str) -> None:
+    name = "gateplan_plugin_" + "".join(c if c.isalnum() else "_" for c in path)
+    if name in sys.modules:
+        return
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"cannot load {path}")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        spec.loader.exec_module(module)
+    except BaseException:
+        del sys.modules[name]
+        raise
+
+
+def import_plugin(entry: str) -> None:
+    """Import one plugin (a module name, or an absolute .py path); importing registers."""
+    if entry.endswith(".py") and os.path.isabs(entry):
+        _import_file(entry)
+    else:
+        importlib.import_module(entry)
 
 
 def import_plugins(modules: tuple[str, ...] | list[str]) -> None:
-    """Import each plugin module; importing it is what registers its planners."""
-    plugin_path()
+    """Import $GATEPLAN_PLUGINS and `modules` (in a worker: the config's, already resolved)."""
     for m in list(env_plugins()) + list(modules):
-        importlib.import_module(m)
+        import_plugin(m)
 
 
-def resolve_tracks(p: Problems, entries: Any, config_dir: Path) -> list[str]:
+def resolve_tracks(entries: list[str], config_dir: Path, path: str) -> list[str]:
     """Paths or globs, each looked up relative to the config's folder and to the current dir."""
-    if isinstance(entries, str):
-        entries = [entries]
-    if not isinstance(entries, list) or not entries:
-        p.add("bench.tracks", "expected a non-empty list of track paths or globs")
-        return []
     found: list[str] = []
+    problems: list[str] = []
     for i, entry in enumerate(entries):
         key = f"bench.tracks[{i}]"
-        if not isinstance(entry, str) or not entry:
-            p.add(key, f"expected a path or glob, got {entry!r}")
-            continue
         pattern = os.path.expanduser(entry)
         bases = [Path(pattern)] if os.path.isabs(pattern) else [config_dir / pattern,
                                                                 Path.cwd() / pattern]
@@ -154,202 +160,97 @@ def resolve_tracks(p: Problems, entries: Any, config_dir: Path) -> list[str]:
         if not matches:
             where = " and ".join(dict.fromkeys(str(b.parent.resolve()) for b in bases))
             what = "matches no file" if glob.has_magic(pattern) else "no such file"
-            p.add(key, f"{entry!r} {what} (looked in {where})")
+            problems.append(f"{path}: {key}: {entry!r} {what} (looked in {where})")
         for m in matches:
             if m not in found:
                 found.append(m)
+    if problems:
+        raise ConfigError(problems)
     return found
 
 
-def read_seeds(p: Problems, table: dict) -> tuple[int, ...]:
-    if "seeds" not in table:
-        p.add("bench.seeds", "missing required key (a list of seeds or a count)")
-        return ()
-    v = table["seeds"]
-    if isinstance(v, int) and not isinstance(v, bool):
-        if v < 1:
-            p.add("bench.seeds", f"a count must be >= 1, got {v}")
-            return ()
-        return tuple(range(v))
-    if isinstance(v, list) and v and all(
-        isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in v
-    ):
-        if len(set(v)) != len(v):
-            p.add("bench.seeds", f"seeds repeat: {v}")
-            return ()
-        return tuple(v)
-    p.add("bench.seeds", f"expected a count or a non-empty list of integers >= 0, got {v!r}")
-    return ()
+def _planners(config: SweepConfig, path: str) -> list[PlannerConfig]:
+    """Each [[planners]] table against the registry (after the plugins registered theirs)."""
+    from planners.registry import get_planner, resolve_params
 
-
-def value_fits(default: Any, value: Any) -> str:
-    """'' if `value` can stand in for a parameter whose default is `default`, else what's wanted."""
-    if default is None:
-        return ""
-    if isinstance(default, bool):
-        return "" if isinstance(value, bool) else "true or false"
-    if isinstance(default, int | float):
-        ok = isinstance(value, int | float) and not isinstance(value, bool)
-        if ok and isinstance(default, int) and not isinstance(value, int):
-            return "an integer"
-        if ok and not math.isfinite(value):
-            return "a finite number"
-        return "" if ok else ("an integer" if isinstance(default, int) else "a number")
-    if isinstance(default, str):
-        return "" if isinstance(value, str) else "a string"
-    return "" if isinstance(value, type(default)) else f"a {type(default).__name__}"
-
-
-def read_planners(p: Problems, entries: Any) -> list[PlannerConfig]:
-    from planners.registry import get_planner
-
-    if not isinstance(entries, list) or not entries:
-        p.add("planners", "expected at least one [[planners]] table")
-        return []
-    out: list[PlannerConfig] = []
-    labels: set[str] = set()
-    for i, t in enumerate(entries):
+    out, problems = [], []
+    for i, t in enumerate(config.planners):
         where = f"planners[{i}]"
-        if not isinstance(t, dict):
-            p.add(where, "expected a table")
-            continue
-        name = string(p, t, "name", where)
-        label = string(p, t, "label", where, default=name)
-        if name is None:
-            continue
         try:
-            spec = get_planner(name)
-        except UserError as e:
-            p.add(f"{where}.name", e.lines[0])
+            spec = get_planner(t.name)
+            resolve_params(spec, t.params, path, where)
+        except ConfigError as e:
+            problems.extend(e.lines)
             continue
-        if not spec.available:
-            p.add(f"{where}.name", f"planner {name!r} is unavailable: {spec.reason}")
+        except InputError as e:
+            problems.append(f"{path}: {where}.name: {e.lines[0]}")
             continue
-        params = {}
-        for key in sorted(set(t) - PLANNER_KEYS):
-            if key not in spec.defaults:
-                known = ", ".join(sorted(spec.defaults)) or "none"
-                p.add(f"{where}.{key}", f"unknown parameter of {name!r} (known: {known})")
-                continue
-            want = value_fits(spec.defaults[key], t[key])
-            if want:
-                p.add(f"{where}.{key}", f"expected {want}, got {t[key]!r}")
-                continue
-            params[key] = t[key]
-        if label is None:
-            continue
-        if not label.strip() or any(c in label for c in "\n/\\"):
-            p.add(f"{where}.label", f"a label needs text without newlines or slashes: {label!r}")
-            continue
-        if label in labels:
-            p.add(f"{where}.label", f"label {label!r} is used twice; give each config a label")
-            continue
-        labels.add(label)
-        out.append(PlannerConfig(label, name, tuple(sorted(params.items()))))
+        out.append(PlannerConfig(t.label or t.name, t.name, tuple(sorted(t.params.items()))))
+    if problems:
+        raise ConfigError(problems)
     return out
 
 
-def flight_keys() -> tuple[set[str], str]:
-    """The settings [flight] may hold, and '' or why flying is not available."""
+def _flight_available(path: str) -> None:
+    from experiments.quiet import quiet_output
+
     try:
         with quiet_output():
-            from experiments.flight import FlightSettings
+            import experiments.flight  # noqa: F401
     except ImportError as e:
-        return set(FALLBACK_FLIGHT_KEYS), f"the flight package is not available ({e})"
-    return {f.name for f in fields(FlightSettings)} - {"gui", "video"}, ""
-
-
-def read_flight(p: Problems, table: Any, fly: bool) -> dict[str, Any]:
-    keys, missing = flight_keys()
-    if fly and missing:
-        p.add("bench.fly", missing)
-    if table is None:
-        return {}
-    table = check_keys(p, table, "flight", keys)
-    out = {}
-    for k, v in table.items():
-        if k not in keys:
-            continue
-        if not isinstance(v, int | float | str | bool):
-            p.add(f"flight.{k}", f"expected a number, string or boolean, got {v!r}")
-            continue
-        out[k] = v
-    return out
+        raise ConfigError(f"{path}: bench.fly: the flight package is not available ({e})") from None
 
 
 def read_config(path: str | os.PathLike) -> BenchConfig:
-    """Read and check a sweep config; raises ConfigError listing every problem."""
+    """Read and check a sweep config; raises ConfigError listing every problem.
+
+    Order matters: the whole file is checked first (keys, types, bounds, track and plugin
+    paths) and only then are plugins imported (they run code), then the planner names and
+    parameters checked against the registry, then every track loaded and validated.
+    """
     from experiments.tracks.native import parse_toml
 
     path = str(path)
-    p = ConfigProblems(path)
     try:
         data = parse_toml(path)
-    except UserError as e:
+    except GateplanError as e:
         raise ConfigError(e.lines) from None
-    text = Path(path).read_text(encoding="utf-8")
-    check_keys(p, data, "", TOP_KEYS)
-    if "bench" not in data:
-        p.add("bench", "missing required table [bench]")
-    b = check_keys(p, data.get("bench", {}), "bench", BENCH_KEYS)
-
-    plugins: tuple[str, ...] = ()
-    raw_plugins = b.get("plugins", [])
-    if not isinstance(raw_plugins, list) or not all(isinstance(m, str) for m in raw_plugins):
-        p.add("bench.plugins", f"expected a list of module names, got {raw_plugins!r}")
-    else:
-        plugins = tuple(raw_plugins)
+    config = validate(SweepConfig, data, path)
+    b = config.bench
+    config_dir = Path(path).resolve().parent
+    tracks = resolve_tracks([b.tracks] if isinstance(b.tracks, str) else b.tracks,
+                            config_dir, path)
+    plugins = resolve_plugins(b.plugins, config_dir, path)
+    if b.fly:
+        _flight_available(path)
     sources = [(m, f"${PLUGIN_ENV}") for m in env_plugins()]
-    sources += [(m, "bench.plugins") for m in plugins]
-    plugin_path()
+    sources += [(m, f"bench.plugins[{i}]") for i, m in enumerate(plugins)]
+    problems = []
     for m, key in sources:
         try:
-            importlib.import_module(m)
+            import_plugin(m)
         except Exception as e:  # a plugin may fail in any way; say which and why
-            p.add(key, f"cannot import plugin {m!r}: {type(e).__name__}: {e}")
-
-    name = string(p, b, "name", "bench", default=Path(path).stem)
-    tracks: list[str] = []
-    if "tracks" in b:
-        tracks = resolve_tracks(p, b["tracks"], Path(path).resolve().parent)
-    elif "bench" in data:
-        p.add("bench.tracks", "missing required key")
-    seeds = read_seeds(p, b) if "bench" in data else ()
-    iterations = None
-    if "iterations" in b:
-        v = b["iterations"]
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            p.add("bench.iterations", f"expected an integer >= 1, got {v!r}")
-        else:
-            iterations = v
-    time_limit = positive_number(p, b, "time_limit", None)
-    if "bench" in data and "iterations" not in b and "time_limit" not in b:
-        p.add("bench", "a budget is required: iterations and/or time_limit per leg")
-    fly = boolean(p, b, "fly", "bench", False)
-    run_timeout = positive_number(p, b, "run_timeout", DEFAULT_RUN_TIMEOUT)
-    approach = positive_number(p, b, "approach", 0.3)
-    simplify = boolean(p, b, "simplify", "bench", False)
-    dims = b.get("dims", 3)
-    if dims not in (2, 3) or isinstance(dims, bool):
-        p.add("bench.dims", f"expected 2 (plan in x, y at the gates' height) or 3, got {dims!r}")
-    planners = read_planners(p, data.get("planners"))
-    flight = read_flight(p, data.get("flight"), fly)
-    p.raise_if_any()
+            problems.append(f"{path}: {key}: cannot import plugin {m!r}: {type(e).__name__}: "
+                            f"{e}")
+    if problems:
+        raise ConfigError(problems)
+    planners = _planners(config, path)
 
     from experiments.validate import load_valid_track
 
-    problems: list[str] = []
     for t in tracks:  # every track must load and validate before any run starts
         try:
-            load_valid_track(t, approach)
-        except UserError as e:
+            load_valid_track(t, b.approach)
+        except GateplanError as e:
             problems.extend(e.lines)
     if problems:
         raise ConfigError(problems)
+    text = Path(path).read_text(encoding="utf-8")
     return BenchConfig(
-        path=str(Path(path).resolve()), name=name, tracks=tuple(tracks), seeds=seeds,
-        iterations=iterations, time_limit=time_limit, fly=fly, planners=tuple(planners),
-        flight=tuple(sorted(flight.items())), plugins=plugins,
-        run_timeout=run_timeout or DEFAULT_RUN_TIMEOUT, approach=approach or 0.3,
-        simplify=simplify, dims=dims if dims in (2, 3) else 3, text=text,
+        path=str(Path(path).resolve()), name=b.name or Path(path).stem, tracks=tuple(tracks),
+        seeds=b.seed_list, iterations=b.iterations, time_limit=b.time_limit, fly=b.fly,
+        planners=tuple(planners),
+        flight=tuple(sorted(config.flight.model_dump(exclude_unset=True).items())),
+        plugins=plugins, run_timeout=b.run_timeout, approach=b.approach,
+        simplify=b.simplify, dims=b.dims, text=text,
     )

@@ -13,12 +13,10 @@ Two ways to get the process:
 
 from __future__ import annotations
 
-import ctypes
 import json
 import multiprocessing as mp
 import multiprocessing.connection
 import os
-import resource
 import signal
 import subprocess
 import sys
@@ -27,6 +25,7 @@ import threading
 import time
 from pathlib import Path
 
+from experiments.bench.child import child_setup
 from experiments.bench.spec import RunSpec
 from experiments.bench.worker import failure_record, run_and_write, write_json_atomic
 
@@ -42,37 +41,6 @@ _CTX = None
 # threads reading one status: the first gets it, the second meets EOF and records 255. So
 # every call that may read a status takes this lock, and waiting is done on the sentinel.
 _PROC_LOCK = threading.Lock()
-
-
-def set_parent_death_signal() -> None:
-    """Linux: have the kernel kill this process if its parent dies (no orphans after Ctrl-C
-    or a killed scheduler). Elsewhere a no-op."""
-    if not sys.platform.startswith("linux"):
-        return
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        return
-
-
-def child_setup(log_path: str | None) -> None:
-    """In the run's own process: the parent handles Ctrl-C; output goes to the run's log."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    set_parent_death_signal()
-    try:  # a crashing planner is data, not a core file in the user's folder
-        resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
-    except (ValueError, OSError):
-        pass
-    if os.getppid() == 1:  # the parent died before we asked to follow it
-        os._exit(1)
-    if log_path:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        fd = os.open(log_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
-        os.dup2(fd, 1)
-        os.dup2(fd, 2)
-        os.close(fd)
 
 
 def _forkserver_child(spec_dict: dict, result_path: str, log_path: str | None) -> None:
@@ -235,8 +203,10 @@ def run_in_subprocess(spec: RunSpec, work_dir: str | None = None, log_path: str 
     log_path = log_path or stem + ".log"
     write_json_atomic(spec_path, spec.to_dict())
     env = one_thread_env(dict(os.environ))
-    env["PYTHONPATH"] = os.pathsep.join(
-        p for p in [os.getcwd(), env.get("PYTHONPATH", "")] if p)
+    # gateplan's own folder, so the worker runs this very code (not the current directory:
+    # plugins come as module names or absolute paths, never from where the sweep was started)
+    root = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = os.pathsep.join(p for p in [root, env.get("PYTHONPATH", "")] if p)
     t0 = time.perf_counter()
     with open(log_path, "wb") as log:
         proc = subprocess.Popen(

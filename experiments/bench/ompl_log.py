@@ -16,13 +16,14 @@ import datetime as _dt
 import json
 import math
 import platform
-import re
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pandas as pd
+
+from experiments.names import slug
 
 LEG_RUN_PROPERTIES = [  # (name in the log, sqlite type, legs column or callable)
     ("time", "REAL", "time_s"),
@@ -49,8 +50,7 @@ RACE_RUN_PROPERTIES = [
 PROGRESS_PROPERTIES = [("time", "REAL"), ("iterations", "INTEGER"), ("best cost", "REAL")]
 
 
-def token(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9._+-]+", "-", str(text)).strip("-") or "x"
+token = slug  # a name as OMPL's log format and a file name take it
 
 
 def fmt(value, kind: str) -> str:

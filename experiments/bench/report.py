@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from experiments.bench.storage import load_results
+from experiments.names import slug
 
 
 def _q(values: pd.Series) -> tuple[float, float, float]:
@@ -237,9 +238,9 @@ def cost_curves(progress: pd.DataFrame, legs: pd.DataFrame, track: str, path: Pa
 
 def paths_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
     """Every planner config's race paths (all seeds) over the track, top view."""
-    from experiments.errors import UserError
     from experiments.plots.track import draw_track_top
     from experiments.tracks import load_track
+    from planners.errors import TrackError
 
     sel = runs[(runs["track"] == track_name) & runs["solved"].fillna(False).astype(bool)]
     if sel.empty:
@@ -247,7 +248,7 @@ def paths_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
     plt = _plt()
     try:  # the track file may have moved since the sweep: draw the paths without it
         track = load_track(sel["track_path"].iloc[0])
-    except UserError:
+    except TrackError:
         track = None
     labels = list(dict.fromkeys(runs.loc[runs["track"] == track_name, "label"]))
     colors = _colors(labels)
@@ -287,12 +288,6 @@ def flight_plot(runs: pd.DataFrame, track: str, path: Path) -> Path | None:
     ], f"{track}: flights", path)
 
 
-def _slug(text: str) -> str:
-    import re
-
-    return re.sub(r"[^A-Za-z0-9._+-]+", "-", text).strip("-") or "x"
-
-
 def make_plots(runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame,
                folder: Path) -> dict[str, list[Path]]:
     folder.mkdir(parents=True, exist_ok=True)
@@ -300,7 +295,7 @@ def make_plots(runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame,
         old.unlink()
     out: dict[str, list[Path]] = {}
     for track in dict.fromkeys(runs["track"]):
-        s = _slug(track)
+        s = slug(track)
         plots = [
             summary_plot(runs, track, folder / f"summary_{s}.png"),
             cost_curves(progress, legs, track, folder / f"cost_{s}.png"),

@@ -8,12 +8,14 @@ from __future__ import annotations
 
 import hashlib
 import json
-import re
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 from experiments.bench.config import BenchConfig
+from experiments.names import slug
+from experiments.settings import DEFAULT_RUN_TIMEOUT
+from planners.gates import DEFAULT_APPROACH
 
 
 @dataclass(frozen=True)
@@ -31,11 +33,11 @@ class RunSpec:
     time_limit: float | None
     fly: bool = False
     flight: tuple[tuple[str, Any], ...] = ()
-    approach: float = 0.3
+    approach: float = DEFAULT_APPROACH
     simplify: bool = False
     dims: int = 3
     plugins: tuple[str, ...] = ()
-    timeout: float = 300.0
+    timeout: float = DEFAULT_RUN_TIMEOUT
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -59,11 +61,6 @@ class RunSpec:
             d.pop(k)
         d["track_text"] = hashlib.sha256(self.track_text.encode()).hexdigest()
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
-
-
-def slug(text: str) -> str:
-    s = re.sub(r"[^A-Za-z0-9._+-]+", "-", text).strip("-.")
-    return s or "x"
 
 
 def track_names(paths: tuple[str, ...]) -> list[str]:

@@ -15,7 +15,7 @@ import pandas as pd
 
 from experiments.bench.spec import RunSpec, sweep_fingerprint
 from experiments.bench.worker import write_json_atomic
-from experiments.errors import UserError
+from planners.errors import OutputError
 
 RUN_COLUMNS = [
     "run_id", "index", "track", "track_path", "label", "planner", "params", "seed",
@@ -48,14 +48,14 @@ class RunStore:
         meta_path = self.out / SWEEP_FILE
         if resume:
             if not meta_path.exists():
-                raise UserError(f"{self.out}: no sweep to resume here (no {SWEEP_FILE})")
+                raise OutputError(f"{self.out}: no sweep to resume here (no {SWEEP_FILE})")
             meta = json.loads(meta_path.read_text(encoding="utf-8"))
             if meta.get("fingerprint") != fingerprint:
-                raise UserError(
+                raise OutputError(
                     f"{config_path}: differs from the config the sweep in {self.out} was started "
                     f"with ({meta.get('config_path')}); use a new --out to run it")
         elif self.runs_d.exists() and any(self.runs_d.glob("*.json")):
-            raise UserError(f"{self.out}: already holds results of a sweep; "
+            raise OutputError(f"{self.out}: already holds results of a sweep; "
                             f"finish it with: {resume_hint}, or choose another --out")
         for d in (self.out, self.runs_d, self.logs, self.work):
             d.mkdir(parents=True, exist_ok=True)
@@ -116,6 +116,6 @@ def load_results(out_dir: str | Path) -> tuple[pd.DataFrame, pd.DataFrame, pd.Da
     if missing and (out / "runs.d").is_dir():
         return RunStore(out).consolidate()
     if missing:
-        raise UserError(f"{out}: not a sweep folder (missing {', '.join(missing)})")
+        raise OutputError(f"{out}: not a sweep folder (missing {', '.join(missing)})")
     return (pd.read_parquet(out / "runs.parquet"), pd.read_parquet(out / "legs.parquet"),
             pd.read_parquet(out / "progress.parquet"))

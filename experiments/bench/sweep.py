@@ -12,7 +12,7 @@ from pathlib import Path
 from experiments.bench.config import read_config
 from experiments.bench.spec import enumerate_runs
 from experiments.bench.storage import RunStore
-from experiments.errors import UserError
+from planners.errors import Interrupted
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,7 @@ def _raise_interrupt(signum, frame):  # SIGTERM: stop the same clean way as Ctrl
 
 
 def run_sweep(opts: SweepOptions) -> SweepSummary:
-    """Run (or finish, with resume) a sweep; raises UserError(exit 130) when interrupted."""
+    """Run (or finish, with resume) a sweep; raises Interrupted when interrupted."""
     from tqdm import tqdm
 
     config = read_config(opts.config)
@@ -106,10 +106,10 @@ def run_sweep(opts: SweepOptions) -> SweepSummary:
         bar.close()
         store.consolidate()
         finished = len(store.finished_ids())
-        raise UserError([
+        raise Interrupted([
             f"interrupted: {finished} of {len(runs)} runs finished and saved in {out}",
             f"resume with: {hint}",
-        ], 130) from None
+        ]) from None
     finally:
         signal.signal(signal.SIGTERM, old_term)
         signal.signal(signal.SIGINT, old_int)

@@ -96,23 +96,27 @@ def leg_rows(spec: RunSpec, plan) -> tuple[list[dict], list[dict]]:
     return legs, progress
 
 
-def fly(spec: RunSpec, plan, world) -> dict:
-    from experiments.flight import FlightSettings, fly_plan
-
-    result = fly_plan(plan, world, FlightSettings(**dict(spec.flight)))
-    collisions = getattr(result, "collisions", []) or []
+def flight_row(result) -> dict:
     return {
         "flown": True, "flight_success": bool(result.success),
-        "lap_time_s": _f(getattr(result, "lap_time_s", None)),
-        "flight_time_s": _f(getattr(result, "flight_time_s", None)),
-        "planned_duration_s": _f(getattr(result, "planned_duration_s", None)),
-        "max_tracking_error_m": _f(getattr(result, "max_tracking_error_m", None)),
-        "mean_tracking_error_m": _f(getattr(result, "mean_tracking_error_m", None)),
-        "min_clearance_m": _f(getattr(result, "min_clearance_m", None)),
-        "gates_passed": json.dumps(list(getattr(result, "gates_passed", []))),
-        "collisions": len(collisions),
-        "flight_failure": getattr(result, "failure", "") or "",
+        "lap_time_s": _f(result.lap_time_s), "flight_time_s": _f(result.flight_time_s),
+        "planned_duration_s": _f(result.planned_duration_s),
+        "max_tracking_error_m": _f(result.max_tracking_error_m),
+        "mean_tracking_error_m": _f(result.mean_tracking_error_m),
+        "min_clearance_m": _f(result.min_clearance_m),
+        "gates_passed": json.dumps(list(result.gates_passed)),
+        "collisions": len(result.collisions), "flight_failure": result.failure or "",
     }
+
+
+def run_settings(spec: RunSpec):
+    """The run's `RaceSettings`, checked like any user's."""
+    from experiments.settings import RaceSettings, validate
+
+    plan = {"planner": spec.planner, "params": dict(spec.params), "seed": spec.seed,
+            "iterations": spec.iterations, "time_limit": spec.time_limit,
+            "approach": spec.approach, "simplify": spec.simplify, "dims": spec.dims}
+    return validate(RaceSettings, {"plan": plan, "flight": dict(spec.flight)}, spec.run_id)
 
 
 def execute_run(spec: RunSpec) -> dict:
@@ -122,14 +126,13 @@ def execute_run(spec: RunSpec) -> dict:
     t0 = time.perf_counter()
     import_plugins(spec.plugins)
     from collision import World
-    from planners.problem import Budget
-    from planners.race import plan_race
+    from experiments.race import race
 
     track = load_spec_track(spec)
     world = World.from_track(track)
-    budget = Budget(iterations=spec.iterations, time_limit=spec.time_limit)
-    plan = plan_race(track, spec.planner, dict(spec.params), spec.seed, budget, world=world,
-                     approach=spec.approach, simplify=spec.simplify, dims=spec.dims)
+    result = race(track, run_settings(spec), world=world,
+                  until="flight" if spec.fly else "plan")
+    plan = result.plan
     legs, progress = leg_rows(spec, plan)
     solved = [r.solved for r in plan.results]
     row = base_row(spec)
@@ -155,8 +158,8 @@ def execute_run(spec: RunSpec) -> dict:
         "min_clearance_m": math.nan, "gates_passed": "[]", "collisions": 0,
         "waypoints": json.dumps(plan.waypoints.tolist()),
     })
-    if spec.fly and plan.solved:
-        f = fly(spec, plan, world)
+    if result.flight is not None:
+        f = flight_row(result.flight)
         flight_failure = f.pop("flight_failure")
         row.update(f)
         if not f["flight_success"] and not failure:
@@ -196,7 +199,7 @@ def run_and_write(spec: RunSpec, result_path: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """`python -m experiments.bench.worker SPEC.json RESULT.json`"""
-    from experiments.bench.isolation import child_setup
+    from experiments.bench.child import child_setup
 
     argv = sys.argv[1:] if argv is None else argv
     spec_path, result_path = argv

@@ -1,4 +1,4 @@
-"""The `gateplan` command line: one module per subcommand under `experiments.cli` (experiments/cli/<name>.py).
+"""The `gateplan` command line: one module per subcommand (`experiments/cli/<name>.py`).
 
 Each command module has `HELP` (one line), `add_arguments(parser)` and `run(args) -> int`.
 Modules are imported only when their command runs, so a slow import (PyBullet, Dask) costs
@@ -11,7 +11,7 @@ import argparse
 import importlib
 import sys
 
-from experiments.errors import UserError
+from planners.errors import FlightError, GateplanError, Interrupted, PlanningError
 
 COMMANDS = {
     "validate": "check a track file and print its summary",
@@ -25,9 +25,31 @@ COMMANDS = {
 }
 
 
+# The one place errors become exit codes: 2 bad input or output, 3 planning failed, 4 the flight
+# (or its trajectory) failed, 130 interrupted. The library's errors carry no codes.
+EXIT_CODES: tuple[tuple[type[GateplanError], int], ...] = (
+    (Interrupted, 130), (PlanningError, 3), (FlightError, 4), (GateplanError, 2),
+)
+
+
+def exit_code(error: GateplanError) -> int:
+    return next(code for kind, code in EXIT_CODES if isinstance(error, kind))
+
+
+def version() -> str:
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+
+    try:
+        return dist_version("gateplan")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
+
+
 def build_parser(wanted: str | None) -> tuple[argparse.ArgumentParser, dict]:
     """All commands appear in --help; only `wanted` gets its module imported and arguments."""
     parser = argparse.ArgumentParser(prog="gateplan", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"gateplan {version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     modules = {}
     for name, help_text in COMMANDS.items():
@@ -48,10 +70,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(modules[args.command].run(args) or 0)
-    except UserError as e:
+    except GateplanError as e:
         for line in e.lines:
             print(f"gateplan {args.command}: {line}", file=sys.stderr)
-        return e.exit_code
+        return exit_code(e)
     except KeyboardInterrupt:
         print(f"gateplan {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -15,10 +15,12 @@ def positive_int(text: str) -> int:
     return v
 
 
-def positive_float(text: str) -> float:
+def run_timeout(text: str) -> float:
+    from experiments.settings import MAX_RUN_TIMEOUT
+
     v = float(text)
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {v}")
+    if not 0 < v <= MAX_RUN_TIMEOUT:
+        raise argparse.ArgumentTypeError(f"must be > 0 and <= {MAX_RUN_TIMEOUT:g} s, got {v}")
     return v
 
 
@@ -34,17 +36,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="Dask scheduler address, e.g. tcp://host:8786 (default: a "
                              "LocalCluster on this machine)")
-    parser.add_argument("--run-timeout", type=positive_float, metavar="S",
+    parser.add_argument("--run-timeout", type=run_timeout, metavar="S",
                         help="kill a run after S seconds (default: [bench] run_timeout or 300)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
     from experiments.bench.sweep import SweepOptions, run_sweep
-    from experiments.errors import UserError
+    from planners.errors import InputError
 
     if args.scheduler and args.executor != "dask":
-        raise UserError("--scheduler needs --executor dask")
+        raise InputError("--scheduler needs --executor dask")
     summary = run_sweep(SweepOptions(
         config=args.config, out=args.out, workers=args.workers, resume=args.resume,
         executor=args.executor, scheduler=args.scheduler, run_timeout=args.run_timeout,

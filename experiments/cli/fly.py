@@ -1,7 +1,7 @@
 """`gateplan fly TRACK`: plan the race, build the verified trajectory, fly it in PyBullet.
 
 Exit 0 when the flight succeeds (every gate in order, no collision, landed), 3 when a leg could
-not be planned, 4 when the trajectory cannot be made free or the flight fails. The argument
+not be planned, 4 when the trajectory cannot be made free or the flight fails. The output
 helpers here are shared with `gateplan race`.
 """
 
@@ -9,25 +9,18 @@ from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import fields, replace
 from pathlib import Path
-from typing import Any
 
-from experiments.errors import UserError
+from experiments.cli.options import add_flight_arguments, add_plan_arguments, settings_from
+from planners.errors import OutputError, PlanningError
 
 HELP = "plan, build the trajectory and fly it in PyBullet"
-DEFAULT_PLANNER = "biased-rrtstar"
-DEFAULT_ITERATIONS = 2000
-CONFIG_TABLES = {"planner", "plan", "flight"}
-# [planner] and [plan] as `gateplan plan --config` reads them (experiments/config.py)
-PLAN_KEYS = {"seed": (int,), "iterations": (int,), "time_limit": (int, float),
-             "approach": (int, float), "dims": (int,), "simplify": (bool,)}
-EXIT_UNSOLVED = 3
 EXIT_FLIGHT_FAILED = 4
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("track", help="track file (native TOML, safe-control-gym YAML, lsy TOML)")
+    parser.add_argument("track", help="track file (native TOML, safe-control-gym YAML, lsy "
+                        "TOML) or a shipped track's name")
     add_common_arguments(parser)
     parser.add_argument("--json", metavar="OUT", help="write the flight summary as JSON")
     parser.add_argument("--states", metavar="FILE", help="write the flown states as CSV")
@@ -35,154 +28,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     """Planning and flight options shared by `fly` and `race`."""
-    parser.add_argument("--planner", metavar="NAME", help=f"planner (default {DEFAULT_PLANNER})")
-    parser.add_argument("--seed", type=int, help="random seed (default 0)")
-    parser.add_argument("--iterations", type=int, metavar="K",
-                        help=f"iteration budget per leg (default {DEFAULT_ITERATIONS})")
-    parser.add_argument("--time-limit", type=float, metavar="S", help="wall-time budget per leg")
-    from experiments.flight import FlightSettings
-
-    d = FlightSettings()
-    parser.add_argument("--v-max", type=float, metavar="V",
-                        help=f"speed limit, m/s (default {d.v_max:g})")
-    parser.add_argument("--a-max", type=float, metavar="A",
-                        help=f"acceleration limit incl. centripetal, m/s^2 (default {d.a_max:g})")
-    parser.add_argument("--scaling", choices=("optimal", "gain"),
-                        help="time-scaling: time-optimal under the limits, or the seed's gain")
-    parser.add_argument("--gain", type=float, help="path speed of --scaling gain, m/s")
-    parser.add_argument("--ctrl-freq", type=int, metavar="HZ",
-                        help=f"control (setpoint) rate (default {d.ctrl_freq})")
-    parser.add_argument("--pyb-freq", type=int, metavar="HZ",
-                        help=f"physics rate (default {d.pyb_freq})")
-    parser.add_argument("--simplify", action="store_true",
-                        help="shorten the planned path before the spline (off: raw planner path)")
-    parser.add_argument("--config", metavar="FILE",
-                        help="TOML with [planner] name + parameters, [plan] seed/iterations/"
-                        "time_limit/approach, [flight] settings")
-    parser.add_argument("--gui", action="store_true", help="show the PyBullet window")
-    parser.add_argument("--video", metavar="FILE", help="save the flight as .gif or .mp4")
-
-
-def read_run_config(path: str) -> dict[str, Any]:
-    """The optional config file, checked key by key: [planner], [plan], [flight]."""
-    from experiments.flight import FlightSettings
-    from experiments.tracks.errors import Problems
-    from experiments.tracks.fields import check_keys
-    from experiments.tracks.native import parse_toml
-
-    p = Problems(path)
-    data = parse_toml(path)
-    check_keys(p, data, "", CONFIG_TABLES)
-    out: dict[str, Any] = {"planner": None, "params": {}, "plan": {}, "flight": {}}
-    planner = check_keys(p, data.get("planner", {}), "planner", set(data.get("planner", {})))
-    if "name" in planner:
-        if not isinstance(planner["name"], str):
-            p.add("planner.name", f"expected a string, got {planner['name']!r}")
-        else:
-            out["planner"] = planner["name"]
-    out["params"] = {k: v for k, v in planner.items() if k != "name"}
-    if out["planner"] is not None:
-        from planners.registry import get_planner, resolve_params
-
-        try:
-            resolve_params(get_planner(out["planner"]), out["params"])
-        except UserError as e:
-            p.add("planner", e.lines[0])
-    elif out["params"]:
-        p.add("planner.name", "missing (parameters need a planner name)")
-    plan = check_keys(p, data.get("plan", {}), "plan", set(PLAN_KEYS))
-    for key, value in plan.items():
-        types = PLAN_KEYS.get(key)
-        if types is None:
-            continue
-        if (isinstance(value, bool) and bool not in types) or not isinstance(value, types):
-            p.add(f"plan.{key}", f"expected {types[-1].__name__}, got {value!r}")
-        else:
-            out["plan"][key] = value
-    known = {f.name: f for f in fields(FlightSettings)}
-    flight = check_keys(p, data.get("flight", {}), "flight", set(known) - {"gui", "video"})
-    defaults = FlightSettings()
-    for key, value in flight.items():
-        if key not in known or key in ("gui", "video"):
-            continue
-        default = getattr(defaults, key)
-        if isinstance(default, bool):
-            ok = isinstance(value, bool)
-        elif isinstance(default, int | float):
-            ok = isinstance(value, int | float) and not isinstance(value, bool)
-            if ok and isinstance(default, int) and not isinstance(value, int):
-                ok = False
-        else:
-            ok = isinstance(value, str)
-        if not ok:
-            p.add(f"flight.{key}", f"expected {type(default).__name__}, got {value!r}")
-        else:
-            out["flight"][key] = value
-    p.raise_if_any()
-    return out
-
-
-def run_options(args: argparse.Namespace):
-    """(planner, params, seed, budget, plan options, FlightSettings) from config and flags."""
-    from experiments.flight import FlightSettings
-    from planners.problem import Budget
-
-    cfg = read_run_config(args.config) if args.config else {
-        "planner": None, "params": {}, "plan": {}, "flight": {}}
-    planner = args.planner or cfg["planner"] or DEFAULT_PLANNER
-    if args.planner and cfg["planner"] and args.planner != cfg["planner"]:
-        params = {}  # the config's parameters belong to its own planner
-    else:
-        params = cfg["params"]
-    plan = cfg["plan"]
-    seed = args.seed if args.seed is not None else int(plan.get("seed", 0))
-    iterations = args.iterations if args.iterations is not None else plan.get("iterations")
-    time_limit = args.time_limit if args.time_limit is not None else plan.get("time_limit")
-    if iterations is None and time_limit is None:
-        iterations = DEFAULT_ITERATIONS
-    if iterations is not None and iterations < 1:
-        raise UserError(f"--iterations must be >= 1, got {iterations}")
-    if time_limit is not None and not time_limit > 0:
-        raise UserError(f"--time-limit must be > 0, got {time_limit}")
-    budget = Budget(iterations=iterations, time_limit=time_limit)
-    settings = replace(FlightSettings(), **cfg["flight"])
-    flags = {"v_max": args.v_max, "a_max": args.a_max, "scaling": args.scaling,
-             "gain": args.gain, "ctrl_freq": args.ctrl_freq, "pyb_freq": args.pyb_freq,
-             "video": args.video}
-    settings = replace(settings, gui=bool(args.gui),
-                       **{k: v for k, v in flags.items() if v is not None})
-    for key in ("v_max", "a_max", "gain"):
-        if not getattr(settings, key) > 0:
-            raise UserError(f"--{key.replace('_', '-')} must be > 0, got {getattr(settings, key)}")
-    settings.check()
-    options = {"approach": float(plan.get("approach", 0.3)), "dims": int(plan.get("dims", 3)),
-               "simplify": bool(getattr(args, "simplify", False) or plan.get("simplify", False))}
-    return planner, params, seed, budget, options, settings
-
-
-def plan_for(track, args: argparse.Namespace):
-    """Plan the race as the flags say; returns (plan, world, settings)."""
-    from collision.world import World
-    from planners.race import plan_race
-
-    planner, params, seed, budget, options, settings = run_options(args)
-    world = World.from_track(track)
-    plan = plan_race(track, planner, params, seed, budget, world=world, **options)
-    return plan, world, settings
+    add_plan_arguments(parser)
+    add_flight_arguments(parser)
 
 
 def write_json(path: str, data: dict) -> None:
     try:
         Path(path).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
     except OSError as e:
-        raise UserError(f"{path}: cannot write ({e.strerror})") from None
+        raise OutputError(f"{path}: cannot write ({e.strerror})") from None
 
 
 def write_states(path: str, result) -> None:
     try:
         result.states.to_csv(path, index=False, float_format="%.6g")
     except OSError as e:
-        raise UserError(f"{path}: cannot write ({e.strerror})") from None
+        raise OutputError(f"{path}: cannot write ({e.strerror})") from None
 
 
 def summary_lines(result) -> list[str]:
@@ -204,22 +65,25 @@ def summary_lines(result) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from experiments.flight import flight_to_dict, fly_plan
-    from experiments.validate import load_valid_track
+    from experiments.loading import load_track
+    from experiments.race import race
 
     for out in (args.json, args.states):
         if out and not Path(out).resolve().parent.is_dir():
-            raise UserError(f"{out}: folder {Path(out).resolve().parent} does not exist")
-    track = load_valid_track(args.track)
-    plan, world, settings = plan_for(track, args)
+            raise OutputError(f"{out}: folder {Path(out).resolve().parent} does not exist")
+    settings = settings_from(args)
+    track = load_track(args.track, settings.plan.approach)
+    result = race(track, settings)
+    plan = result.plan
     if not plan.solved:
-        raise UserError(f"{args.track}: planning failed: {plan.failure}", EXIT_UNSOLVED)
-    result = fly_plan(plan, world, settings)
+        raise PlanningError(f"{args.track}: planning failed: {plan.failure}")
+    flight = result.flight
     if args.json:
-        write_json(args.json, flight_to_dict(result))
+        write_json(args.json, flight.to_dict())
     if args.states:
-        write_states(args.states, result)
-    print(f"{track.name}: {plan.planner}, seed {plan.seed}, v_max {settings.v_max:g} m/s, "
-          f"a_max {settings.a_max:g} m/s^2, {settings.scaling} scaling")
-    print("\n".join(summary_lines(result)))
-    return 0 if result.success else EXIT_FLIGHT_FAILED
+        write_states(args.states, flight)
+    f = settings.flight
+    print(f"{track.name}: {plan.planner}, seed {plan.seed}, v_max {f.v_max:g} m/s, "
+          f"a_max {f.a_max:g} m/s^2, {f.scaling} scaling")
+    print("\n".join(summary_lines(flight)))
+    return 0 if flight.success else EXIT_FLIGHT_FAILED

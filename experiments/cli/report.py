@@ -17,10 +17,10 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from experiments.bench.report import build_report
-    from experiments.errors import UserError
+    from planners.errors import InputError
 
     if not Path(args.dir).is_dir():
-        raise UserError(f"{args.dir}: no such folder")
+        raise InputError(f"{args.dir}: no such folder")
     if not args.no_database:
         from experiments.bench.ompl_log import write_database
 

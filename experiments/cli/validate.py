@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import argparse
 
-from experiments.errors import UserError
-
 HELP = "check a track file and print its summary"
 
 
@@ -44,5 +42,5 @@ def run(args: argparse.Namespace) -> int:
             print(track_summary(track))
             print(f"  ok: {path} is valid")
     if problems:
-        raise UserError(problems, 2)
+        raise TrackError(problems)
     return 0

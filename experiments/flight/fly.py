@@ -11,8 +11,6 @@ centre inside the arena throughout, and landed (low, slow and upright at the end
 from __future__ import annotations
 
 import math
-import os
-import sys
 import time
 from dataclasses import dataclass
 
@@ -27,8 +25,8 @@ from experiments.flight.detect import ContactLog, gate_passes, outside_arena
 from experiments.flight.model import load_params
 from experiments.flight.schedule import Schedule
 from experiments.flight.sim import GROUND, Simulator
-from planners.clearance import part_distances
 from experiments.settings import FlightSettings, validate
+from planners.clearance import part_distances
 from planners.trajectory import Trajectory, build_trajectory
 
 ABORT_TILT = math.radians(120.0)  # flipped: nothing left to fly

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from experiments.errors import UserError
 
 from collision.crossing import gates_passed
 from collision.parts import track_parts
 from collision.world import World
-from experiments.errors import UserError
 from experiments.flight import FlightSettings, flight_to_dict, fly_plan, fly_trajectory
 from experiments.flight.model import Mixer, load_params
 from experiments.tracks import load_track, shipped_tracks

@@ -8,12 +8,12 @@ import math
 
 import numpy as np
 import pytest
+from experiments.config import read_config
+from experiments.errors import UserError
 
 from collision import World
 from collision.crossing import gates_passed, valid_crossings
 from experiments.cli import main as cli
-from experiments.config import read_config
-from experiments.errors import UserError
 from experiments.tracks import default_track_path, load_track
 from planners.gates import approach_points, race_legs
 from planners.problem import Budget
