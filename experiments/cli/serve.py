@@ -13,7 +13,7 @@ HELP = "serve plans, trajectories and comparisons over HTTP, with a browser page
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from experiments.commands.bench import positive_float, positive_int
+    from experiments.cli.bench import positive_float, positive_int
 
     parser.add_argument("--host", default="127.0.0.1",
                         help="address to bind (default 127.0.0.1; others need --token)")
@@ -44,13 +44,13 @@ def is_loopback(host: str) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
-    from experiments.errors import UserError
+    from planners.errors import InputError
 
     if not is_loopback(args.host) and not args.token:
-        raise UserError(f"--host {args.host}: binding beyond this machine needs --token "
+        raise InputError(f"--host {args.host}: binding beyond this machine needs --token "
                         "(clients send Authorization: Bearer TOKEN)")
     if not 0 < args.port < 65536:
-        raise UserError(f"--port: expected 1..65535, got {args.port}")
+        raise InputError(f"--port: expected 1..65535, got {args.port}")
     import uvicorn
 
     from experiments.service.app import ServiceOptions, create_app

@@ -214,7 +214,7 @@ def create_app(options: ServiceOptions | None = None) -> FastAPI:
         return await asyncio.get_running_loop().run_in_executor(None, ops.list_tracks)
 
     @app.post("/api/validate")
-    async def validate(req: models.TrackRef):
+    async def validate(req: models.ValidateRequest):
         return await run("validate", req.model_dump())
 
     @app.post("/api/plan")

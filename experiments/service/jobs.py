@@ -29,11 +29,10 @@ from typing import Any
 
 from experiments.bench.worker import write_json_atomic
 from experiments.service import tomlout
+from experiments.service.models import JOB_BENCH_KEYS
 from experiments.service.ops import RequestError, guard_track_text, shipped_track_files
 
 TERMINAL = ("done", "failed", "cancelled")
-ALLOWED_BENCH_KEYS = {"name", "tracks", "seeds", "iterations", "time_limit", "fly",
-                      "run_timeout", "approach", "simplify", "dims"}
 
 
 @dataclass(frozen=True)
@@ -106,9 +105,9 @@ def bench_config(data: dict, uploads: dict[str, str], limits: JobLimits, folder:
     if not isinstance(data.get("bench"), dict):
         raise RequestError(f"{where}: missing required table [bench]", f"{where}.bench")
     bench = dict(data["bench"])
-    for key in sorted(set(bench) - ALLOWED_BENCH_KEYS):
+    for key in sorted(set(bench) - JOB_BENCH_KEYS):
         why = ("a request cannot load plugins" if key == "plugins"
-               else f"unknown key (allowed: {', '.join(sorted(ALLOWED_BENCH_KEYS))})")
+               else f"unknown key (allowed: {', '.join(sorted(JOB_BENCH_KEYS))})")
         raise RequestError(f"{where}.bench.{key}: {why}", f"{where}.bench.{key}")
     tracks = bench.get("tracks")
     tracks = [tracks] if isinstance(tracks, str) else tracks

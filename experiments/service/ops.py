@@ -1,10 +1,10 @@
 """One function per operation, below the transport: what a request asks, as library calls.
 
 They take plain values (track text or a shipped name, planner, budget ...) and return plain
-JSON-ready dicts, calling the same functions the command line calls (`load_valid_track`,
-`plan_race`, `plan_to_dict`, `build_trajectory`), so `POST /api/plan` answers exactly what
-`gateplan plan` writes. Track text from a request is checked by `guard_track_text` and then read
-from a private temporary file; error lines never name that file (nor any server path).
+JSON-ready dicts, calling the same functions the command line calls (the track readers and
+`validate_track`, `plan_with`, `RacePlan.to_dict`, `build_trajectory`) with the same settings
+models, so `POST /api/plan` answers exactly what `gateplan plan` writes. Track text from a
+request is checked by `guard_track_text` and then read from a private temporary file; error lines never name that file (nor any server path).
 """
 
 from __future__ import annotations
@@ -20,13 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from experiments.errors import UserError
+from planners.errors import GateplanError, InputError
 
 FORMATS = ("native", "scg", "lsy")
 MAX_NESTING = 32  # tables/lists inside each other; real tracks need 4
 
 
-class RequestError(UserError):
+class RequestError(InputError):
     """Bad request content: `where` is the key path in the request body."""
 
     def __init__(self, lines: str | list[str], where: str = "") -> None:
@@ -188,7 +188,7 @@ def load_request_track(track: str | None = None, track_name: str | None = None,
             problems = validate_track(loaded, approach) if validate else []
             if problems:
                 raise TrackError(problems)
-        except UserError as e:
+        except GateplanError as e:
             raise RequestError([line.replace(path, label) for line in e.lines], where) from None
     loaded = _without_source(loaded, label)
     value = (loaded, World.from_track(loaded))
@@ -244,62 +244,55 @@ def validate_op(req: dict) -> dict:
             "geometry": geometry(track)}
 
 
-def _budget(req: dict):
-    from planners.problem import Budget
-
-    iterations, time_limit = req.get("iterations"), req.get("time_limit")
-    if iterations is None and time_limit is None:
-        from experiments.commands.plan import DEFAULT_ITERATIONS
-
-        iterations = DEFAULT_ITERATIONS
-    return Budget(iterations, time_limit)
+def _settings(model, req: dict):
+    fields = {k: v for k, v in req.items() if k in model.model_fields}
+    return model.model_validate(fields)
 
 
 def make_plan(req: dict):
-    """The `RacePlan` for a plan request: the `gateplan plan` pipeline on a cached world."""
-    from planners.race import plan_race
+    """The `RacePlan` of a plan request: `gateplan plan`'s pipeline on a cached world."""
+    from planners.race import plan_with
     from planners.registry import get_planner, resolve_params
+    from planners.settings import PlanSettings
 
-    approach = float(req.get("approach", 0.3))
-    name = req.get("planner", "biased-rrtstar")
+    settings = _settings(PlanSettings, req)
     try:
-        resolve_params(get_planner(name), req.get("params") or {})
-    except UserError as e:
-        raise RequestError(e.lines, "params" if "parameter" in e.lines[0] else "planner") from None
+        spec = get_planner(settings.planner)
+    except GateplanError as e:
+        raise RequestError(e.lines, "planner") from None
+    try:
+        resolve_params(spec, settings.params, "request", "params")
+    except GateplanError as e:
+        raise RequestError(e.lines, "") from None
     track, world = load_request_track(req.get("track"), req.get("track_name"), req.get("format"),
-                                      req.get("filename"), approach)
+                                      req.get("filename"), settings.approach)
     try:
-        return plan_race(track, name, req.get("params") or {}, int(req.get("seed", 0)),
-                         _budget(req), world=world, approach=approach,
-                         simplify=bool(req.get("simplify", False)),
-                         dims=int(req.get("dims", 3))), world
-    except UserError as e:
+        return plan_with(track, settings, world), world
+    except GateplanError as e:
         raise RequestError(e.lines, "dims" if "--dims" in e.lines[0] else "") from None
 
 
 def plan_op(req: dict) -> dict:
     """Exactly the JSON `gateplan plan` writes (its `solved` says whether every leg was)."""
-    from planners.race import plan_to_dict
-
     plan, _ = make_plan(req)
-    return plan_to_dict(plan)
+    return plan.to_dict()
 
 
 def trajectory_op(req: dict) -> dict:
     """The plan plus its verified time-scaled trajectory, sampled at `rate` Hz."""
-    from planners.race import plan_to_dict
+    from planners.settings import TrajectorySettings
     from planners.trajectory import build_trajectory
 
     plan, world = make_plan(req)
-    out = {"plan": plan_to_dict(plan), "solved": bool(plan.solved)}
+    out = {"plan": plan.to_dict(), "solved": bool(plan.solved)}
     if not plan.solved:
         out["trajectory"] = None
         out["failure"] = plan.failure
         return out
-    v_max, a_max = float(req.get("v_max", 4.0)), float(req.get("a_max", 8.0))
+    settings = _settings(TrajectorySettings, req)
     try:
-        traj = build_trajectory(plan, world, v_max=v_max, a_max=a_max)
-    except UserError as e:
+        traj = build_trajectory(plan, world, **settings.model_dump())
+    except GateplanError as e:
         raise RequestError(e.lines, "") from None
     rate = float(req.get("rate", 50.0))
     n = int(math.floor(traj.duration * rate)) + 1
@@ -308,11 +301,8 @@ def trajectory_op(req: dict) -> dict:
         t = np.append(t, traj.duration)
     pos, vel, acc = traj.states(t)
     out["trajectory"] = {
-        "rate": rate, "duration": float(traj.duration), "length": float(traj.length),
-        "lap_duration": float(traj.lap_duration), "v_max": v_max, "a_max": a_max,
-        "scaling": traj.scaling, "min_clearance_m": float(traj.min_clearance_m),
-        "nearest_part": traj.nearest_part, "gate_times": [float(x) for x in traj.gate_times],
-        "t": t.tolist(), "pos": pos.tolist(), "vel": vel.tolist(), "acc": acc.tolist(),
+        **traj.to_dict(), "rate": rate, "t": t.tolist(), "pos": pos.tolist(),
+        "vel": vel.tolist(), "acc": acc.tolist(),
         "speed_max": float(np.linalg.norm(vel, axis=1).max()),
     }
     return out
@@ -324,8 +314,14 @@ def planners_op() -> list[dict]:
 
     out = []
     for spec in all_planners():
-        params = [{"name": k, "type": type(v).__name__, "default": v}
-                  for k, v in sorted(spec.defaults.items())]
+        schema = spec.model.model_json_schema().get("properties", {})
+        params = []
+        for name, p in sorted(spec.params.items()):
+            bounds = {k: schema.get(name, {}).get(k) for k in
+                      ("minimum", "exclusiveMinimum", "maximum", "exclusiveMaximum")}
+            params.append({"name": name, "type": type(p.default).__name__,
+                           "default": p.default, "help": p.help,
+                           **{k: v for k, v in bounds.items() if v is not None}})
         out.append({"name": spec.name, "description": spec.description,
                     "available": spec.available, "reason": spec.reason, "parameters": params})
     return out
@@ -344,7 +340,7 @@ def check_bench_op(req: dict) -> int:
     folder = str(Path(path).parent)
     try:
         return len(enumerate_runs(read_config(path)))
-    except UserError as e:
+    except GateplanError as e:
         lines = [line.replace(path, "config").replace(folder + "/", "") for line in e.lines]
         raise RequestError(lines, "config") from None
 

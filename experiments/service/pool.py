@@ -44,8 +44,8 @@ class InternalError(Exception):
 def _worker_main(conn, plugins: tuple[str, ...]) -> None:
     """The worker's loop: receive (operation, request), send back ('ok', result) or an error."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server stops us; Ctrl-C is its business
-    from experiments.bench.isolation import set_parent_death_signal
-    from experiments.errors import UserError
+    from experiments.bench.child import set_parent_death_signal
+    from planners.errors import GateplanError
 
     set_parent_death_signal()
     import resource
@@ -65,7 +65,7 @@ def _worker_main(conn, plugins: tuple[str, ...]) -> None:
     for name in ops.shipped_track_files():
         try:
             ops.load_request_track(track_name=name)
-        except UserError:
+        except GateplanError:
             pass
     conn.send(("ready",))
     while True:
@@ -77,7 +77,7 @@ def _worker_main(conn, plugins: tuple[str, ...]) -> None:
             conn.send(("ok", ops.OPERATIONS[op](req)))
         except RequestError as e:
             conn.send(("user", e.lines, e.where))
-        except UserError as e:
+        except GateplanError as e:
             conn.send(("user", e.lines, ""))
         except Exception as e:  # reported as 500 with the reason; the worker lives on
             conn.send(("internal", f"{type(e).__name__}: {e}"))

@@ -103,7 +103,7 @@ def test_error_codes(server, client):
     r = client.post("/api/plan", json={"track_name": "forest", "planner": "nope"})
     assert r.status_code == 422 and r.json()["where"] == "planner"
     r = client.post("/api/plan", json={"track_name": "forest", "params": {"bogus": 1}})
-    assert r.status_code == 422 and r.json()["where"] == "params"
+    assert r.status_code == 422 and r.json()["where"].startswith("params")
     r = client.post("/api/plan", json={"track_name": "../../etc/passwd"})
     assert r.status_code == 422 and r.json()["where"] == "track_name"
     r = client.post("/api/plan", content=b"not json", headers={"Content-Type": "application/json"})
@@ -160,7 +160,7 @@ def test_trajectory(client):
     assert traj["v_max"] == 2.0 and traj["a_max"] == 4.0
     assert len(traj["t"]) == len(traj["pos"]) == len(traj["vel"])
     assert traj["t"][1] - traj["t"][0] == pytest.approx(0.05)
-    assert traj["t"][-1] == pytest.approx(traj["duration"])
+    assert traj["t"][-1] == pytest.approx(traj["duration_s"])
     assert traj["speed_max"] <= 2.0 * (1 + 1e-5)  # the time-scaling tolerance
     assert traj["pos"][0] == pytest.approx(body["plan"]["waypoints"][0], abs=1e-6)
     r = client.post("/api/trajectory", json={"track_name": "aer1217", "v_max": 0})
