@@ -2,27 +2,34 @@
 
 from __future__ import annotations
 
-from experiments.errors import UserError
+from experiments.safe_parse import cut
+from planners.errors import TrackError
 
+__all__ = ["TrackError", "Problems", "MAX_PROBLEMS"]
 
-class TrackError(UserError):
-    """A track file could not be used; `problems` holds one line per problem."""
-
-    def __init__(self, problems: list[str]) -> None:
-        self.problems = list(problems)
-        super().__init__(self.problems)
+MAX_PROBLEMS = 20  # lines reported for one file; a fuzzed file must not flood the terminal
+KEY_SHOWN, MESSAGE_SHOWN = 80, 240  # characters of one problem's key and message
 
 
 class Problems:
-    """Collects problems for one file so a reader can report all of them at once."""
+    """Collects problems for one file so a reader can report all of them at once (the first
+    `MAX_PROBLEMS`, then a count of the rest)."""
 
     def __init__(self, path: str) -> None:
         self.path = path
         self.items: list[str] = []
+        self.more = 0
 
     def add(self, key: str, message: str) -> None:
+        if len(self.items) >= MAX_PROBLEMS:
+            self.more += 1
+            return
+        if len(key) > KEY_SHOWN:  # keys are the file's own text: keep the (telling) end
+            key = "..." + key[3 - KEY_SHOWN:]
+        message = cut(message, MESSAGE_SHOWN)
         self.items.append(f"{self.path}: {key}: {message}" if key else f"{self.path}: {message}")
 
     def raise_if_any(self) -> None:
         if self.items:
-            raise TrackError(self.items)
+            more = [f"{self.path}: ... and {self.more} more problem(s)"] if self.more else []
+            raise TrackError(self.items + more)

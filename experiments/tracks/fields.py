@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from experiments.safe_parse import shown
 from experiments.tracks.errors import Problems
 
 MISSING = object()
@@ -37,7 +38,7 @@ def number(p: Problems, table: dict, key: str, where: str, default: Any = MISSIN
         return default
     v = table[key]
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        p.add(name, f"expected a number, got {v!r}")
+        p.add(name, f"expected a number, got {shown(v)}")
         return None
     v = float(v)
     if not math.isfinite(v):
@@ -66,12 +67,12 @@ def vector(p: Problems, table: dict, key: str, where: str, sizes: tuple[int, ...
     v = table[key]
     if not isinstance(v, list) or len(v) not in sizes:
         want = " or ".join(str(s) for s in sizes)
-        p.add(name, f"expected a list of {want} numbers, got {v!r}")
+        p.add(name, f"expected a list of {want} numbers, got {shown(v)}")
         return None
     out = []
     for i, x in enumerate(v):
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-            p.add(f"{name}[{i}]", f"expected a finite number, got {x!r}")
+            p.add(f"{name}[{i}]", f"expected a finite number, got {shown(x)}")
             return None
         if abs(x) > LIMIT:
             p.add(f"{name}[{i}]", f"expected a number within +-{LIMIT:g} (metres), got {x:g}")
@@ -89,7 +90,7 @@ def string(p: Problems, table: dict, key: str, where: str, default: Any = MISSIN
         return default
     v = table[key]
     if not isinstance(v, str):
-        p.add(name, f"expected a string, got {v!r}")
+        p.add(name, f"expected a string, got {shown(v)}")
         return None
     return v
 
@@ -98,7 +99,7 @@ def boolean(p: Problems, table: dict, key: str, where: str, default: bool) -> bo
     name = f"{where}.{key}" if where else key
     v = table.get(key, default)
     if not isinstance(v, bool):
-        p.add(name, f"expected true or false, got {v!r}")
+        p.add(name, f"expected true or false, got {shown(v)}")
         return default
     return v
 
@@ -110,6 +111,6 @@ def integer(p: Problems, table: dict, key: str, where: str) -> int | None:
         return None
     v = table[key]
     if isinstance(v, bool) or not isinstance(v, int):
-        p.add(name, f"expected an integer, got {v!r}")
+        p.add(name, f"expected an integer, got {shown(v)}")
         return None
     return v

@@ -26,6 +26,7 @@ import math
 from pathlib import Path
 
 from collision.track import Arena, Gate, GateType, Margins, Obstacle, Track
+from experiments.safe_parse import shown
 from experiments.tracks.errors import Problems
 from experiments.tracks.fields import check_keys, string, vector
 
@@ -45,7 +46,8 @@ def _bound(p: Problems, r: dict, name: str, axes: int) -> float:
     where = f"env.randomizations.{name}"
     t = check_keys(p, r.get(name), where, RANDOMIZATION_KEYS)
     if t.get("fn") != "uniform":
-        p.add(f"{where}.fn", f"only 'uniform' gives a bound on the position, got {t.get('fn')!r}")
+        p.add(f"{where}.fn",
+              f"only 'uniform' gives a bound on the position, got {shown(t.get('fn'))}")
         return 0.0
     kw = check_keys(p, t.get("kwargs", {}), f"{where}.kwargs", {"minval", "maxval"})
     bound = 0.0
@@ -118,7 +120,8 @@ def read_lsy(path: str, data: dict) -> Track:
         p.add("env.track.drones", "missing required array of tables [[env.track.drones]]")
     elif not isinstance(drones, list) or len(drones) != 1:
         n = len(drones) if isinstance(drones, list) else drones
-        p.add("env.track.drones", f"expected exactly one drone (gateplan races one), got {n!r}")
+        p.add("env.track.drones",
+              f"expected exactly one drone (gateplan races one), got {shown(n)}")
     else:
         d = check_keys(p, drones[0], "env.track.drones[0]", {"pos", "rpy", "vel", "ang_vel"})
         start = vector(p, d, "pos", "env.track.drones[0]", (3,))
@@ -149,7 +152,8 @@ def read_lsy(path: str, data: dict) -> Track:
             isinstance(x, int) and not isinstance(x, bool) and abs(x) in ids for x in raw
         ):
             p.add("env.track.gate_order",
-                  f"expected signed gate numbers 1..{len(rows)} (or their negatives), got {raw!r}")
+                  f"expected signed gate numbers 1..{len(rows)} (or their negatives), "
+                  f"got {shown(raw)}")
         else:
             signs: dict[int, set[int]] = {}
             for x in raw:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import tomllib
-
 from collision.track import (
     PREDEFINED_GATE_TYPES,
     Arena,
@@ -13,7 +11,8 @@ from collision.track import (
     Obstacle,
     Track,
 )
-from experiments.tracks.errors import Problems
+from experiments.safe_parse import load_toml, shown
+from experiments.tracks.errors import Problems, TrackError
 from experiments.tracks.fields import (
     MISSING,
     boolean,
@@ -32,19 +31,8 @@ GATE_TYPE_KEYS = {"center_height", "opening", "frame_width", "frame_depth", "sup
 
 
 def parse_toml(path: str) -> dict:
-    """Parse a TOML file; a syntax error becomes one problem line naming the file."""
-    p = Problems(path)
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except tomllib.TOMLDecodeError as e:
-        p.add("", f"TOML syntax error: {e}")
-    except UnicodeDecodeError:
-        p.add("", "not a text file (cannot decode as UTF-8)")
-    except OSError as e:
-        p.add("", f"cannot read file: {e.strerror}")
-    p.raise_if_any()
-    raise AssertionError("unreachable")
+    """Parse a TOML track file, bounded (`experiments.safe_parse`); any problem is a TrackError."""
+    return load_toml(path, "track file", TrackError)
 
 
 def read_native(path: str, data: dict | None = None) -> Track:
@@ -124,7 +112,7 @@ def read_native(path: str, data: dict | None = None) -> Track:
         one_way = boolean(p, g, "one_way", where, False)
         kind = types.get(tname) if tname is not None else None
         if tname is not None and kind is None:
-            p.add(f"{where}.type", f"unknown gate type {tname!r} (known: {', '.join(types)})")
+            p.add(f"{where}.type", f"unknown gate type {shown(tname)} (known: {', '.join(types)})")
         if None in (gid, pos, yaw, kind):
             continue
         z = pos[2] if len(pos) == 3 else kind.center_height
@@ -150,7 +138,7 @@ def read_native(path: str, data: dict | None = None) -> Track:
         if not isinstance(raw, list) or not raw or not all(
             isinstance(x, int) and not isinstance(x, bool) for x in raw
         ):
-            p.add("order", f"expected a non-empty list of gate ids, got {raw!r}")
+            p.add("order", f"expected a non-empty list of gate ids, got {shown(raw)}")
         else:
             for x in raw:
                 if x not in seen:

@@ -25,10 +25,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import yaml
-
 from collision.track import PREDEFINED_GATE_TYPES, Arena, Gate, Margins, Obstacle, Track
-from experiments.tracks.errors import Problems
+from experiments.safe_parse import load_yaml, shown
+from experiments.tracks.errors import Problems, TrackError
 from experiments.tracks.fields import LIMIT, check_keys, in_range, string
 
 SCG_POLE_RADIUS = 0.05
@@ -66,33 +65,22 @@ def _num(x) -> bool:
 
 def _row(p: Problems, row, key: str, length: int) -> list[float] | None:
     if not isinstance(row, list) or len(row) != length:
-        p.add(key, f"expected a row of {length} numbers, got {row!r}")
+        p.add(key, f"expected a row of {length} numbers, got {shown(row)}")
         return None
     for i, x in enumerate(row):
         if not _num(x):
-            p.add(f"{key}[{i}]", f"expected a finite number within +-{LIMIT:g}, got {x!r}")
+            p.add(f"{key}[{i}]", f"expected a finite number within +-{LIMIT:g}, got {shown(x)}")
             return None
     return [float(x) for x in row]
 
 
 def parse_yaml(path: str) -> dict:
-    """Parse a YAML file; syntax errors and unreadable files become one problem line."""
-    p = Problems(path)
-    try:
-        with open(path, encoding="utf-8") as f:
-            data = yaml.safe_load(f)
-    except yaml.YAMLError as e:
-        p.add("", f"YAML syntax error: {' '.join(str(e).split())}")
-    except UnicodeDecodeError:
-        p.add("", "not a text file (cannot decode as UTF-8)")
-    except OSError as e:
-        p.add("", f"cannot read file: {e.strerror}")
-    else:
-        if isinstance(data, dict):
-            return data
-        p.add("", f"expected a YAML mapping at the top level, got {type(data).__name__}")
-    p.raise_if_any()
-    raise AssertionError("unreachable")
+    """Parse a YAML track file, bounded (`experiments.safe_parse`: C loader, no aliases)."""
+    data = load_yaml(path, "track file", TrackError)
+    if not isinstance(data, dict):
+        raise TrackError(f"{path}: expected a YAML mapping at the top level, got "
+                         f"{type(data).__name__}")
+    return data
 
 
 def _arena(p: Problems, constraints) -> Arena | None:
@@ -102,7 +90,7 @@ def _arena(p: Problems, constraints) -> Arena | None:
         return None
     for i, c in enumerate(constraints):
         if not isinstance(c, dict):
-            p.add(f"{key}[{i}]", f"expected a mapping, got {c!r}")
+            p.add(f"{key}[{i}]", f"expected a mapping, got {shown(c)}")
             return None
         if c.get("constrained_variable") != "state" or c.get("constraint_form") != (
             "bounded_constraint"
@@ -113,7 +101,7 @@ def _arena(p: Problems, constraints) -> Arena | None:
         if not isinstance(dims, list) or not all(
             isinstance(d, int) and not isinstance(d, bool) for d in dims
         ):
-            p.add(f"{where}.active_dims", f"expected a list of state indices, got {dims!r}")
+            p.add(f"{where}.active_dims", f"expected a list of state indices, got {shown(dims)}")
             return None
         bounds = {}
         for side in ("lower_bounds", "upper_bounds"):
@@ -157,13 +145,14 @@ def _uncertainty(p: Problems, qc: dict) -> tuple[float, float]:
             continue
         t = check_keys(p, info[kind], f"{key}.{kind}", {"distrib", "low", "high"})
         if t.get("distrib", "uniform") != "uniform":
-            p.add(f"{key}.{kind}.distrib", f"only 'uniform' gives a bound, got {t['distrib']!r}")
+            p.add(f"{key}.{kind}.distrib",
+                  f"only 'uniform' gives a bound, got {shown(t['distrib'])}")
         bound = 0.0
         for side in ("low", "high"):
             v = t.get(side, 0.0)
             if not _num(v):
                 p.add(f"{key}.{kind}.{side}",
-                      f"expected a finite number within +-{LIMIT:g}, got {v!r}")
+                      f"expected a finite number within +-{LIMIT:g}, got {shown(v)}")
             else:
                 bound = max(bound, abs(float(v)))
         out.append(bound)
@@ -188,7 +177,8 @@ def read_scg(path: str, data: dict | None = None) -> Track:
         p.add("quadrotor_config.gates", "missing required key")
         rows = []
     elif not isinstance(rows, list) or not rows:
-        p.add("quadrotor_config.gates", f"expected a non-empty list of gate rows, got {rows!r}")
+        p.add("quadrotor_config.gates",
+              f"expected a non-empty list of gate rows, got {shown(rows)}")
         rows = []
     for i, raw in enumerate(rows):
         key = f"quadrotor_config.gates[{i}]"
@@ -197,7 +187,7 @@ def read_scg(path: str, data: dict | None = None) -> Track:
             continue
         x, y, z, roll, pitch, psi, t = row
         if t not in GATE_TYPES:
-            p.add(f"{key}[6]", f"unknown gate type {raw[6]!r} (0 = tall, 1 = low)")
+            p.add(f"{key}[6]", f"unknown gate type {shown(raw[6])} (0 = tall, 1 = low)")
             continue
         if roll != 0.0 or pitch != 0.0:
             p.add(key, f"tilted gates are not supported (roll {roll}, pitch {pitch})")
@@ -209,7 +199,7 @@ def read_scg(path: str, data: dict | None = None) -> Track:
     obstacles: list[Obstacle] = []
     rows = qc.get("obstacles", [])
     if not isinstance(rows, list):
-        p.add("quadrotor_config.obstacles", f"expected a list of obstacle rows, got {rows!r}")
+        p.add("quadrotor_config.obstacles", f"expected a list of obstacle rows, got {shown(rows)}")
         rows = []
     for i, raw in enumerate(rows):
         key = f"quadrotor_config.obstacles[{i}]"
@@ -234,7 +224,7 @@ def read_scg(path: str, data: dict | None = None) -> Track:
                 p.add(f"quadrotor_config.init_state.{k}", "missing required key")
             elif not _num(v):
                 p.add(f"quadrotor_config.init_state.{k}",
-                      f"expected a finite number within +-{LIMIT:g}, got {v!r}")
+                      f"expected a finite number within +-{LIMIT:g}, got {shown(v)}")
             else:
                 vals[k] = float(v)
         if len(vals) == 4:
@@ -245,7 +235,7 @@ def read_scg(path: str, data: dict | None = None) -> Track:
     if "task_info" in qc:
         ti = qc["task_info"]
         if not isinstance(ti, dict):
-            p.add("quadrotor_config.task_info", f"expected a mapping, got {ti!r}")
+            p.add("quadrotor_config.task_info", f"expected a mapping, got {shown(ti)}")
         elif "stabilization_goal" in ti:
             key = "quadrotor_config.task_info.stabilization_goal"
             g = _row(p, ti["stabilization_goal"], key, 3)

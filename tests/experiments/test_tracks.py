@@ -176,13 +176,13 @@ support_radius = 0.02
 
 
 def test_native_reports_every_problem_at_once(tmp_path):
-    text = MINIMAL.replace("yaw = 0.5", "yaw = nan\nshape = 1").replace(
+    text = MINIMAL.replace("yaw = 0.5", "yaw = 'north'\nshape = 1").replace(
         "pos = [-1.0, 1.0]", "pos = [-1.0, 1.0]\nradius = -1.0")
     path = write(tmp_path, "t.toml", text)
     with pytest.raises(TrackError) as e:
         load_track(path)
     problems = e.value.problems
-    assert any(f"{path}: gates[0].yaw: expected a finite number" in p for p in problems)
+    assert any(f"{path}: gates[0].yaw: expected a number, got 'north'" in p for p in problems)
     assert any(f"{path}: gates[0].shape: unknown key" in p for p in problems)
     assert any(f"{path}: obstacles[0].radius: must be > 0" in p for p in problems)
 
