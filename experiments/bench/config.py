@@ -336,7 +336,7 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
     flight = read_flight(p, data.get("flight"), fly)
     p.raise_if_any()
 
-    from experiments.validate import load_valid_track
+    from experiments.tracks.validate import load_valid_track
 
     problems: list[str] = []
     for t in tracks:  # every track must load and validate before any run starts

@@ -205,7 +205,7 @@ def summary_lines(result) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     from experiments.flight import flight_to_dict, fly_plan
-    from experiments.validate import load_valid_track
+    from experiments.tracks.validate import load_valid_track
 
     for out in (args.json, args.states):
         if out and not Path(out).resolve().parent.is_dir():

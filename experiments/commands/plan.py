@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     from experiments.config import PlannerConfig, read_config
     from experiments.errors import UserError
     from experiments.tracks import default_track_path
-    from experiments.validate import load_valid_track
+    from experiments.tracks.validate import load_valid_track
     from planners.problem import Budget
     from planners.race import plan_race, plan_to_dict
     from planners.registry import get_planner

@@ -41,7 +41,7 @@ def _slug(text: str) -> str:
 def run(args: argparse.Namespace) -> int:
     from experiments.flight import flight_to_dict, fly_trajectory
     from experiments.tracks import default_track_path
-    from experiments.validate import load_valid_track
+    from experiments.tracks.validate import load_valid_track
     from planners.race import plan_to_dict
     from planners.trajectory import build_trajectory
 

@@ -25,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from experiments.tracks import TrackError, default_track_path, load_track
-    from experiments.validate import track_summary, validate_track
+    from experiments.tracks.validate import track_summary, validate_track
 
     problems: list[str] = []
     for path in args.tracks or [default_track_path()]:

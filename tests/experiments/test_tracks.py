@@ -362,7 +362,7 @@ def test_any_value_of_the_wrong_type_is_a_track_error_never_a_crash(name, tmp_pa
     from experiments.tracks.lsy import read_lsy
     from experiments.tracks.native import read_native
     from experiments.tracks.scg import read_scg
-    from experiments.validate import validate_track
+    from experiments.tracks.validate import validate_track
 
     path = str(Path(default_track_path()).parent / name)
     if name.endswith(".yaml"):

@@ -18,7 +18,7 @@ import pytest
 from collision.track import Gate, Obstacle
 from experiments.cli import main
 from experiments.tracks import default_track_path, foreign_tracks, load_track, shipped_tracks
-from experiments.validate import track_summary, validate_track
+from experiments.tracks.validate import track_summary, validate_track
 
 CORPUS = Path(__file__).parent / "bad_tracks"
 BAD_FILES = sorted(CORPUS.iterdir())
