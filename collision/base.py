@@ -38,6 +38,7 @@ class PartsWorld:
         self.parts = tuple(self.parts)
         self.arena_low = np.asarray(self.arena_low, dtype=float)
         self.arena_high = np.asarray(self.arena_high, dtype=float)
+        self.arena = Arena(tuple(self.arena_low), tuple(self.arena_high))
         self.boxes = [p for p in self.parts if isinstance(p, BoxPart)]
         self.cylinders = [p for p in self.parts if isinstance(p, CylinderPart)]
 
@@ -52,6 +53,10 @@ class PartsWorld:
         low = np.asarray(arena.low, dtype=float) + grow
         high = np.asarray(arena.high, dtype=float) - grow
         return cls(parts, low, high)
+
+    def _outside_arena(self, p: np.ndarray) -> np.ndarray:
+        """(N,) bool: rows of `p` outside the arena (NaN counts as outside)."""
+        return ~self.arena.contains(p.reshape(-1, 3))
 
     @staticmethod
     def _as_segments(p0, p1) -> tuple[np.ndarray, np.ndarray]:

@@ -91,9 +91,6 @@ class FclWorld(PartsWorld):
         self._sphere_r = np.array(radii, dtype=float) + _PAD
         self._request = fcl.CollisionRequest()
 
-    def _outside_arena(self, p: np.ndarray) -> np.ndarray:
-        return ~np.all((p >= self.arena_low) & (p <= self.arena_high), axis=1)  # NaN: outside
-
     def _candidates(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
         """(N, P) bool: the segment passes within a part's (padded) bounding sphere."""
         d = (p1 - p0)[:, None, :]

@@ -1,16 +1,19 @@
-"""Gate and pole geometry: the one place a part's shape, pose and size are computed.
+"""The parts a track is made of: oriented boxes and vertical cylinders, real or inflated.
 
-Every consumer (analytic checker, FCL, PyBullet bodies, plots, gate-pass detection) reads parts
-from here, real (`inflation=False`) or inflated as the track's margins say.
+Every consumer (analytic checker, FCL, PyBullet bodies, plots) reads parts from `track_parts`,
+real (`inflated=False`) or inflated as the track's margins say. A gate's bars and support come
+from `collision.gates` (every gate fact lives there); a pole is one cylinder, made here.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from collision.track import Gate, Track
+if TYPE_CHECKING:
+    from collision.track import Track
 
 
 @dataclass(frozen=True)
@@ -46,35 +49,10 @@ class CylinderPart:
 Part = BoxPart | CylinderPart
 
 
-def gate_parts(gate: Gate, grow: float = 0.0) -> list[Part]:
-    """The contract's four bars and support of `gate`, each grown by `grow` (0 = real shape)."""
-    k = gate.kind
-    o, f, d = k.opening, k.frame_width, k.frame_depth
-    s = o / 2 + f / 2
-    c = np.asarray(gate.center, dtype=float)
-    frame = gate.frame
-    u, w = frame[0], frame[2]
-    horizontal = np.array([(o + 2 * f) / 2, d / 2, f / 2]) + grow
-    vertical = np.array([f / 2, d / 2, (o + 2 * f) / 2]) + grow
-    label = f"gate {gate.id}"
-    parts: list[Part] = [
-        BoxPart(f"{label} top bar", c + s * w, frame, horizontal),
-        BoxPart(f"{label} bottom bar", c - s * w, frame, horizontal),
-        BoxPart(f"{label} left bar", c - s * u, frame, vertical),
-        BoxPart(f"{label} right bar", c + s * u, frame, vertical),
-    ]
-    support_top = c[2] - o / 2 - f
-    if support_top > 0:
-        parts.append(
-            CylinderPart(
-                f"{label} support", c[:2].copy(), k.support_radius + grow, 0.0, support_top + grow
-            )
-        )
-    return parts
-
-
 def track_parts(track: Track, inflated: bool = True) -> list[Part]:
     """All parts of a track; inflated as the contract says unless `inflated=False`."""
+    from collision.gates import gate_parts  # gates builds on the shapes above: import here
+
     m = track.margins
     g = m.gate_inflation if inflated else 0.0
     parts: list[Part] = []

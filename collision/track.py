@@ -6,10 +6,11 @@ resolved `GateType` and its centre in 3D, so consumers never look a type up agai
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from collision.gates import gate_frame, gate_inflation
 
 Vec3 = tuple[float, float, float]
 
@@ -42,17 +43,18 @@ class Gate:
 
     @property
     def normal(self) -> np.ndarray:
-        return np.array([math.cos(self.yaw), math.sin(self.yaw), 0.0])
+        """The direction of flight through the gate (`collision.gates.gate_frame`'s n)."""
+        return gate_frame(self.yaw)[1]
 
     @property
     def u(self) -> np.ndarray:
         """In-plane horizontal axis (left/right bars lie at -/+ u)."""
-        return np.array([-math.sin(self.yaw), math.cos(self.yaw), 0.0])
+        return gate_frame(self.yaw)[0]
 
     @property
     def frame(self) -> np.ndarray:
         """Rows u, n, w: the gate frame used by the contract's part table."""
-        return np.array([self.u, self.normal, [0.0, 0.0, 1.0]])
+        return gate_frame(self.yaw)
 
 
 @dataclass(frozen=True)
@@ -72,7 +74,7 @@ class Margins:
 
     @property
     def gate_inflation(self) -> float:
-        return self.safety + self.gate_uncertainty
+        return gate_inflation(self)
 
     @property
     def obstacle_inflation(self) -> float:
@@ -84,9 +86,13 @@ class Arena:
     low: Vec3
     high: Vec3
 
-    def contains(self, p: np.ndarray) -> bool:
+    def contains(self, p: np.ndarray, margin: float = 0.0) -> bool | np.ndarray:
+        """Is `p` (a point, or rows of points) inside the box grown by `margin` on every side?
+        Boundary points are inside, NaN is outside; rows give one bool each."""
         p = np.asarray(p, dtype=float)
-        return bool(np.all(p >= self.low) and np.all(p <= self.high))
+        lo, hi = np.subtract(self.low, margin), np.add(self.high, margin)
+        inside = np.all((p >= lo) & (p <= hi), axis=-1)
+        return bool(inside) if inside.ndim == 0 else inside
 
 
 @dataclass(frozen=True)

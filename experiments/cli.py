@@ -12,6 +12,7 @@ import importlib
 import sys
 
 from experiments.errors import UserError
+from planners.errors import GateplanError
 
 COMMANDS = {
     "validate": "check a track file and print its summary",
@@ -48,10 +49,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(modules[args.command].run(args) or 0)
-    except UserError as e:
+    except (UserError, GateplanError) as e:
         for line in e.lines:
             print(f"gateplan {args.command}: {line}", file=sys.stderr)
-        return e.exit_code
+        return getattr(e, "exit_code", 2)
     except KeyboardInterrupt:
         print(f"gateplan {args.command}: interrupted", file=sys.stderr)
         return 130

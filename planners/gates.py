@@ -1,38 +1,16 @@
-"""Approach points: where a leg meets a gate, the one place they are computed."""
+"""The race's legs: takeoff to the first gate, gate to gate, last gate to the goal.
+
+Where a leg meets a gate (approach points, which side is the entry) is a gate fact and lives in
+`collision.gates`; the names are re-exported here for the planners.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from collision.track import Gate
+from collision.gates import DEFAULT_APPROACH, approach_points, gate_passage
 
-DEFAULT_APPROACH = 0.3  # metres from the gate centre along its normal (the seed's value)
-
-
-def approach_points(
-    gate: Gate, distance: float = DEFAULT_APPROACH
-) -> tuple[np.ndarray, np.ndarray]:
-    """(before, after): the points at -distance and +distance along the gate normal."""
-    c = np.asarray(gate.center, dtype=float)
-    n = gate.normal
-    return c - distance * n, c + distance * n
-
-
-def gate_passage(
-    gate: Gate, current: np.ndarray, distance: float = DEFAULT_APPROACH
-) -> tuple[np.ndarray, np.ndarray]:
-    """(entry, exit) for a pass through `gate` coming from `current`.
-
-    The entry is the approach point nearer `current` (always the -n one for a one-way gate,
-    so the pass goes along +n); the exit is the other one. A tie goes to the -n side.
-    """
-    before, after = approach_points(gate, distance)
-    if gate.one_way:
-        return before, after
-    p = np.asarray(current, dtype=float)
-    if np.linalg.norm(after - p) < np.linalg.norm(before - p):
-        return after, before
-    return before, after
+__all__ = ["DEFAULT_APPROACH", "approach_points", "gate_passage", "race_legs"]
 
 
 def race_legs(track, distance: float = DEFAULT_APPROACH) -> list:

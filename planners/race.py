@@ -2,7 +2,7 @@
 
 Legs follow the seed's decomposition (`planners.gates.race_legs`). The joined path is checked
 before it is returned: every segment free under the world, and the contract's crossing rule
-(`collision.crossing.gates_passed`) passing every gate of the order, in order.
+(`collision.gates.gates_passed`) passing every gate of the order, in order.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from collision.crossing import gates_passed
+from collision.gates import gates_passed
 from collision.track import Track
 from collision.world import World
 from planners.gates import DEFAULT_APPROACH, race_legs

@@ -1,7 +1,7 @@
 """What a flight did: gates passed (the contract's rule on the flown positions), contacts, arena.
 
-Gate passes use `collision.crossing`, the one implementation of the crossing rule; a crossing's
-time is interpolated inside the physics step where the plane is crossed.
+Gate passes use `collision.gates`, the one implementation of the crossing and order rules; a
+crossing's time is interpolated inside the physics step where the plane is crossed.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from collision.crossing import valid_crossings
+from collision.gates import gate_frame, passes_in_order
 from collision.track import Track
 
 
@@ -22,21 +22,14 @@ class GatePass:
 
 
 def gate_passes(points: np.ndarray, times: np.ndarray, track: Track) -> list[GatePass]:
-    """The gates of `track.order` passed in order (as `gates_passed`), with when and how close."""
-    events = []
-    for gate in track.gates:
-        centre = np.asarray(gate.center, dtype=float)
-        for c in valid_crossings(points, gate):
-            where = points[c.segment] + c.t * (points[c.segment + 1] - points[c.segment])
-            t = times[c.segment] + c.t * (times[c.segment + 1] - times[c.segment])
-            local = gate.frame @ (where - centre)
-            events.append((c.segment + c.t, gate.id, float(t), float(np.hypot(local[0], local[2]))))
-    events.sort()
+    """The gates of `track.order` passed in order (`collision.gates.passes_in_order`), with
+    when and how close to the centre."""
     passes: list[GatePass] = []
-    for _, gid, t, off in events:
-        k = len(passes)
-        if k < len(track.order) and gid == track.order[k]:
-            passes.append(GatePass(gid, t, off))
+    for c in passes_in_order(points, track):
+        gate = track.gate(c.gate_id)
+        t = times[c.segment] + c.t * (times[c.segment + 1] - times[c.segment])
+        local = gate_frame(gate.yaw) @ (c.point(points) - np.asarray(gate.center, dtype=float))
+        passes.append(GatePass(c.gate_id, float(t), float(np.hypot(local[0], local[2]))))
     return passes
 
 
@@ -55,8 +48,3 @@ class ContactLog:
         for name in sorted(names - self.touching):
             self.events.append({"time_s": round(float(t), 4), "body": name})
         self.touching = set(names)
-
-
-def outside_arena(pos: np.ndarray, track: Track) -> bool:
-    lo, hi = track.arena.low, track.arena.high
-    return not all(lo[i] <= float(pos[i]) <= hi[i] for i in range(3))

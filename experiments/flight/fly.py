@@ -24,7 +24,7 @@ from collision.track import Track
 from collision.world import World
 from experiments.errors import UserError
 from experiments.flight.control import Gains, GeometricController
-from experiments.flight.detect import ContactLog, gate_passes, outside_arena
+from experiments.flight.detect import ContactLog, gate_passes
 from experiments.flight.model import load_params
 from experiments.flight.schedule import Schedule
 from experiments.flight.sim import GROUND, Simulator
@@ -189,13 +189,13 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
             if not t_airborne <= tp < t_landing:
                 names.discard(GROUND)
             contacts.update(tp, names)
-            if not left and outside_arena(st.pos, track):
+            if not left and not track.arena.contains(st.pos):
                 left = True
                 failure = failure or f"left the arena at t={tp:.2f} s"
             if frame_every and step % frame_every == 0:
                 frames.append(_frame(sim, track, st.pos, s))
         tilt = math.acos(max(-1.0, min(1.0, st.rot[2, 2])))
-        if tilt > ABORT_TILT or _beyond(st.pos, track, ABORT_OUTSIDE):
+        if tilt > ABORT_TILT or not track.arena.contains(st.pos, ABORT_OUTSIDE):
             failure = failure or f"lost control at t={t:.2f} s (flipped or far outside)"
             break
         if s.gui:
@@ -278,11 +278,6 @@ def _euler(rot: np.ndarray) -> tuple[float, float, float]:
     roll = math.atan2(rot[2, 1], rot[2, 2])
     yaw = math.atan2(rot[1, 0], rot[0, 0])
     return roll, pitch, yaw
-
-
-def _beyond(pos: np.ndarray, track: Track, margin: float) -> bool:
-    lo, hi = np.asarray(track.arena.low) - margin, np.asarray(track.arena.high) + margin
-    return bool(np.any(pos < lo) or np.any(pos > hi))
 
 
 def _frame(sim: Simulator, track: Track, pos: np.ndarray, s: FlightSettings) -> np.ndarray:

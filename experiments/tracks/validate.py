@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from collision.parts import BoxPart, track_parts
-from collision.track import Track
+from collision.track import Arena, Track
 from collision.world import World
 from experiments.tracks.fields import LIMIT, in_range
 from planners.gates import DEFAULT_APPROACH, approach_points
@@ -75,13 +75,9 @@ def _names(world: World, p0: np.ndarray, p1: np.ndarray, skip: str = "") -> list
         skip and n.startswith(skip))]
 
 
-def _outside(world: World, p: np.ndarray) -> bool:
-    return bool(np.any(p < world.arena_low) or np.any(p > world.arena_high))
-
-
-def _point_problem(world: World, p: np.ndarray) -> str:
+def _point_problem(world: World, arena: Arena, p: np.ndarray) -> str:
     """'' if the point is free and in the arena, else what is wrong with it."""
-    if _outside(world, p):
+    if not arena.contains(p):
         return f"{_fmt(p)} is outside the arena"
     names = _names(world, p, p)
     if names:
@@ -109,7 +105,7 @@ def validate_track(track: Track, approach: float = DEFAULT_APPROACH) -> list[str
         if inside:
             r.add("start.pos", f"{_fmt(start)} is inside {', '.join(inside)}")
         takeoff = track.takeoff_point
-        what = _point_problem(world, takeoff)
+        what = _point_problem(world, track.arena, takeoff)
         if what:
             r.add("start.pos", f"takeoff point {what}")
         else:
@@ -121,7 +117,7 @@ def validate_track(track: Track, approach: float = DEFAULT_APPROACH) -> list[str
                       f"{', '.join(hit)} (inflated)")
 
     if track.goal is not None:
-        what = _point_problem(world, np.asarray(track.goal, dtype=float))
+        what = _point_problem(world, track.arena, np.asarray(track.goal, dtype=float))
         if what:
             r.add("goal.pos", what)
 
@@ -136,7 +132,7 @@ def validate_track(track: Track, approach: float = DEFAULT_APPROACH) -> list[str
         before, after = approach_points(gate, approach)
         bad = False
         for label, pt in (("before", before), ("after", after)):
-            what = _point_problem(world, pt)
+            what = _point_problem(world, track.arena, pt)
             if what:
                 r.add(key, f"approach point {label} the gate {what}")
                 bad = True

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from collision.crossing import gates_passed
+from collision.gates import gates_passed
 from collision.parts import track_parts
 from collision.world import World
 from experiments.errors import UserError

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from collision import World
-from collision.crossing import gates_passed, valid_crossings
+from collision.gates import gates_passed, valid_crossings
 from experiments.cli import main as cli
 from experiments.config import read_config
 from experiments.errors import UserError

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from collision import World
-from collision.crossing import gates_passed
 from collision.fcl_backend import FclWorld
+from collision.gates import gates_passed
 from experiments.tracks import load_track, shipped_tracks
 from planners.problem import Budget
 from planners.race import plan_race
