@@ -43,6 +43,7 @@ from experiments.errors import UserError
 from experiments.quiet import quiet_output
 from experiments.tracks.errors import Problems
 from experiments.tracks.fields import boolean, check_keys, string
+from planners.errors import InputError
 
 BENCH_KEYS = {
     "name", "tracks", "seeds", "iterations", "time_limit", "fly", "plugins", "run_timeout",
@@ -336,13 +337,13 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
     flight = read_flight(p, data.get("flight"), fly)
     p.raise_if_any()
 
-    from experiments.tracks.validate import load_valid_track
+    from experiments.tracks import load_track
 
     problems: list[str] = []
     for t in tracks:  # every track must load and validate before any run starts
         try:
-            load_valid_track(t, approach)
-        except UserError as e:
+            load_track(t, approach)
+        except (UserError, InputError) as e:
             problems.extend(e.lines)
     if problems:
         raise ConfigError(problems)

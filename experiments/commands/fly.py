@@ -27,7 +27,8 @@ EXIT_FLIGHT_FAILED = 4
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("track", help="track file (native TOML, safe-control-gym YAML, lsy TOML)")
+    parser.add_argument("track", help="track file (native TOML, safe-control-gym YAML, lsy TOML) "
+                        "or a shipped track's name (e.g. forest)")
     add_common_arguments(parser)
     parser.add_argument("--json", metavar="OUT", help="write the flight summary as JSON")
     parser.add_argument("--states", metavar="FILE", help="write the flown states as CSV")
@@ -205,12 +206,12 @@ def summary_lines(result) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     from experiments.flight import flight_to_dict, fly_plan
-    from experiments.tracks.validate import load_valid_track
+    from experiments.tracks import load_track
 
     for out in (args.json, args.states):
         if out and not Path(out).resolve().parent.is_dir():
             raise UserError(f"{out}: folder {Path(out).resolve().parent} does not exist")
-    track = load_valid_track(args.track)
+    track = load_track(args.track)
     plan, world, settings = plan_for(track, args)
     if not plan.solved:
         raise UserError(f"{args.track}: planning failed: {plan.failure}", EXIT_UNSOLVED)

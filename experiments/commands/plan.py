@@ -17,7 +17,8 @@ DEFAULT_ITERATIONS = 2000
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("track", nargs="?", default=None,
-                        help="track file (default: the embedded AER1217 course)")
+                        help="track file or a shipped track's name, e.g. forest (default: the "
+                             "embedded AER1217 course)")
     parser.add_argument("--planner", default=None, help="planner name (see `gateplan planners`)")
     parser.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
     parser.add_argument("--time-limit", type=float, default=None, metavar="S",
@@ -49,8 +50,7 @@ def _pick(flag, config: dict, key: str, default):
 def run(args: argparse.Namespace) -> int:
     from experiments.config import PlannerConfig, read_config
     from experiments.errors import UserError
-    from experiments.tracks import default_track_path
-    from experiments.tracks.validate import load_valid_track
+    from experiments.tracks import default_track_path, load_track
     from planners.problem import Budget
     from planners.race import plan_race, plan_to_dict
     from planners.registry import get_planner
@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     from planners.registry import resolve_params
 
     resolve_params(get_planner(name), params, cfg.path)  # bad overrides fail before the track
-    track = load_valid_track(args.track or default_track_path(), approach)
+    track = load_track(args.track or default_track_path(), approach)
     plan = plan_race(track, name, params, seed, Budget(iterations, time_limit),
                      approach=approach, simplify=simplify, dims=dims)
     data = plan_to_dict(plan)

@@ -27,7 +27,8 @@ HELP = "the main job: validate, plan, fly and report (default track if none give
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("track", nargs="?", help="track file (default: the embedded AER1217 track)")
+    parser.add_argument("track", nargs="?", help="track file or a shipped track's name, e.g. "
+                        "forest (default: the embedded AER1217 track)")
     add_common_arguments(parser)
     parser.add_argument("--out", metavar="DIR",
                         help="run folder (default runs/race-<track>-<planner>-seed<N>)")
@@ -40,15 +41,14 @@ def _slug(text: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from experiments.flight import flight_to_dict, fly_trajectory
-    from experiments.tracks import default_track_path
-    from experiments.tracks.validate import load_valid_track
+    from experiments.tracks import default_track_path, load_track
     from planners.race import plan_to_dict
     from planners.trajectory import build_trajectory
 
     path = args.track or default_track_path()
     rows: list[tuple[str, float, str]] = []
     t0 = time.perf_counter()
-    track = load_valid_track(path)
+    track = load_track(path)
     rows.append(("validate", time.perf_counter() - t0, f"{len(track.gates)} gates, order "
                  f"{list(track.order)}"))
 

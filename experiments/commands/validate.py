@@ -16,8 +16,8 @@ HELP = "check a track file and print its summary"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "tracks", nargs="*", metavar="TRACK",
-        help="track file(s): native TOML, safe-control-gym YAML or lsy_drone_racing TOML "
-             "(default: the embedded AER1217 course track)",
+        help="track file(s): native TOML, safe-control-gym YAML or lsy_drone_racing TOML, or "
+             "shipped tracks' names, e.g. forest (default: the embedded AER1217 course track)",
     )
     parser.add_argument("--quiet", "-q", action="store_true",
                         help="print one line per good track instead of the summary")
@@ -25,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from experiments.tracks import TrackError, default_track_path, load_track
-    from experiments.tracks.validate import track_summary, validate_track
+    from experiments.tracks.validate import track_summary
 
     problems: list[str] = []
     for path in args.tracks or [default_track_path()]:
@@ -33,10 +33,6 @@ def run(args: argparse.Namespace) -> int:
             track = load_track(path)
         except TrackError as e:
             problems.extend(e.problems)
-            continue
-        found = validate_track(track)
-        if found:
-            problems.extend(found)
             continue
         if args.quiet:
             print(f"{path}: ok ({track.name}, {len(track.gates)} gates)")

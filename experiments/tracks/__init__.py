@@ -1,10 +1,13 @@
-"""Track files and their readers; `load_track` picks the reader from the file's form."""
+"""Track files and their readers. `load_track` is the one entry: it takes a file in any
+supported format or a shipped track's name, picks the reader from the file's form, and
+validates the result. The format is specified in TRACK_FORMAT.md beside this module."""
 
 from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
 
+from collision.gates import DEFAULT_APPROACH
 from collision.track import Track
 from experiments.tracks.errors import Problems, TrackError
 from experiments.tracks.native import parse_toml, read_native
@@ -12,8 +15,8 @@ from experiments.tracks.native import parse_toml, read_native
 DEFAULT_TRACK = "aer1217.toml"
 
 __all__ = [
-    "TrackError", "load_track", "default_track_path", "shipped_tracks", "foreign_tracks",
-    "is_lsy",
+    "TrackError", "load_track", "parse_track", "resolve_track", "shipped_names",
+    "default_track_path", "shipped_tracks", "foreign_tracks", "is_lsy",
 ]
 
 
@@ -44,17 +47,41 @@ def foreign_tracks() -> list[str]:
     return sorted(str(p) for p in yaml_files + lsy_files)
 
 
-def load_track(path: str | Path) -> Track:
-    """Load a track in any supported format: native TOML, safe-control-gym YAML, lsy TOML."""
+def shipped_names() -> dict[str, str]:
+    """Shipped track files by name (file stem): what `load_track("forest")` finds. A name with
+    both a native .toml and a foreign twin means the native file."""
+    files = sorted(_folder().glob("*.toml")) + sorted(
+        [*_folder().glob("*.yaml"), *_folder().glob("*.yml")])
+    names: dict[str, str] = {}
+    for f in files:
+        names.setdefault(f.stem, str(f))
+    return dict(sorted(names.items()))
+
+
+def is_track_name(text: str) -> bool:
+    """A bare name (no folder, no suffix) that is not an existing file: a shipped track's name."""
+    return not ("/" in text or "\\" in text or Path(text).suffix or Path(text).exists())
+
+
+def resolve_track(path_or_name: str | Path) -> str:
+    """The file a track argument means: the path itself, or the shipped file of that name."""
+    text = str(path_or_name)
+    if not is_track_name(text):
+        return text
+    names = shipped_names()
+    if text not in names:
+        raise TrackError(f"{text}: no such file, and no shipped track of that name (shipped: "
+                         f"{', '.join(names)})")
+    return names[text]
+
+
+def parse_track(path: str | Path) -> Track:
+    """Read a track in any supported format (native TOML, safe-control-gym YAML, lsy TOML)
+    without the geometric checks: what `validate_track` works on. Use `load_track`."""
     path = str(path)
     p = Problems(path)
-    target = Path(path)
-    suffix = target.suffix.lower()
-    if not target.exists():
-        p.add("", "no such file")
-    elif target.is_dir():
-        p.add("", "is a directory, not a track file")
-    elif suffix not in (".toml", ".yaml", ".yml"):
+    suffix = Path(path).suffix.lower()
+    if suffix not in (".toml", ".yaml", ".yml") and Path(path).is_file():
         p.add("", f"unknown track format {suffix or '(no suffix)'!r} (expected .toml, .yaml "
               "or .yml)")
     p.raise_if_any()
@@ -68,3 +95,19 @@ def load_track(path: str | Path) -> Track:
 
         return read_lsy(path, data)
     return read_native(path, data)
+
+
+def load_track(path_or_name: str | Path, approach: float = DEFAULT_APPROACH) -> Track:
+    """The track of a file (any supported format) or a shipped track's name (`"forest"`),
+    parsed and validated; `TrackError` with every problem otherwise.
+
+    Every command that plans or flies starts here, so a track that `gateplan validate` rejects
+    is never planned on. `approach` is the distance of the approach points checked at each gate.
+    """
+    from experiments.tracks.validate import validate_track
+
+    track = parse_track(resolve_track(path_or_name))
+    problems = validate_track(track, approach)
+    if problems:
+        raise TrackError(problems)
+    return track

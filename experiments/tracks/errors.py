@@ -29,7 +29,11 @@ class Problems:
         message = cut(message, MESSAGE_SHOWN)
         self.items.append(f"{self.path}: {key}: {message}" if key else f"{self.path}: {message}")
 
+    def lines(self) -> list[str]:
+        """The problems as shown: the first `MAX_PROBLEMS`, then how many more there were."""
+        more = [f"{self.path}: ... and {self.more} more problem(s)"] if self.more else []
+        return self.items + more
+
     def raise_if_any(self) -> None:
         if self.items:
-            more = [f"{self.path}: ... and {self.more} more problem(s)"] if self.more else []
-            raise TrackError(self.items + more)
+            raise TrackError(self.lines())

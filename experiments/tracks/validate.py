@@ -13,27 +13,19 @@ import math
 
 import numpy as np
 
+from collision.gates import DEFAULT_APPROACH, approach_points, opening_bottom
 from collision.parts import BoxPart, track_parts
 from collision.track import Arena, Track
 from collision.world import World
+from experiments.tracks.errors import Problems
 from experiments.tracks.fields import LIMIT, in_range
-from planners.gates import DEFAULT_APPROACH, approach_points
 
 
 def _fmt(p) -> str:
     return "(" + ", ".join(f"{float(v):.3g}" for v in p) + ")"
 
 
-class _Report:
-    def __init__(self, track: Track) -> None:
-        self.source = track.source or track.name
-        self.items: list[str] = []
-
-    def add(self, key: str, message: str) -> None:
-        self.items.append(f"{self.source}: {key}: {message}")
-
-
-def _model_checks(track: Track, r: _Report) -> bool:
+def _model_checks(track: Track, r: Problems) -> bool:
     """What a reader guarantees, checked again for tracks built in code. False = stop here."""
     numbers = [*track.arena.low, *track.arena.high, *track.start_pos, track.start_yaw]
     numbers += list(track.goal or ())
@@ -58,6 +50,15 @@ def _model_checks(track: Track, r: _Report) -> bool:
         r.add("", f"every number must be finite and within +-{LIMIT:g} (metres or radians)")
     if any(lo >= hi for lo, hi in zip(track.arena.low, track.arena.high, strict=True)):
         r.add("arena", "low must be below high on every axis")
+    if track.arena.low[2] < 0:  # the contract: nothing is planned or flown underground
+        r.add("arena.low", f"z = {track.arena.low[2]:g} is below the ground: the arena's floor "
+              "must be at z = 0 or above")
+    for i, g in enumerate(track.gates):
+        bottom = opening_bottom(g)
+        if bottom <= 0:
+            r.add(f"gates[{i}] (id {g.id})", f"the opening reaches below the ground: its lower "
+                  f"edge is at z = {bottom:g} (centre z {g.center[2]:g} - opening / 2); it must "
+                  "be above 0")
     ids = [g.id for g in track.gates]
     for gid in sorted({i for i in ids if ids.count(i) > 1}):
         r.add("gates", f"duplicate gate id {gid}")
@@ -66,7 +67,7 @@ def _model_checks(track: Track, r: _Report) -> bool:
     for x in track.order:
         if x not in ids:
             r.add("order", f"gate id {x} is not defined in [[gates]]")
-    return not r.items
+    return not r.items and not r.more
 
 
 def _names(world: World, p0: np.ndarray, p1: np.ndarray, skip: str = "") -> list[str]:
@@ -87,9 +88,9 @@ def _point_problem(world: World, arena: Arena, p: np.ndarray) -> str:
 
 def validate_track(track: Track, approach: float = DEFAULT_APPROACH) -> list[str]:
     """Every reason `track` cannot be flown in principle; [] when it can."""
-    r = _Report(track)
+    r = Problems(track.source or track.name)
     if not _model_checks(track, r):
-        return r.items
+        return r.lines()
     world = World.from_track(track)
     real = World.from_parts(track_parts(track, inflated=False), track.arena)
     lo, hi = world.arena_low, world.arena_high
@@ -142,7 +143,7 @@ def validate_track(track: Track, approach: float = DEFAULT_APPROACH) -> list[str
         if hit:
             r.add(key, f"the opening is blocked: the centre line {_fmt(before)} -> "
                   f"{_fmt(after)} hits {', '.join(hit)} (inflated)")
-    return r.items
+    return r.lines()
 
 
 def track_summary(track: Track) -> str:
@@ -172,18 +173,3 @@ def track_summary(track: Track) -> str:
     lines.append(f"  parts     {len(parts)} after inflation ({boxes} boxes, "
                  f"{len(parts) - boxes} cylinders)")
     return "\n".join(lines)
-
-
-def load_valid_track(path: str, approach: float = DEFAULT_APPROACH) -> Track:
-    """Load a track and refuse it, with every problem named, unless it validates.
-
-    Every command that plans or flies starts here, so a track that `gateplan validate` rejects
-    is never planned on.
-    """
-    from experiments.tracks import TrackError, load_track
-
-    track = load_track(path)
-    problems = validate_track(track, approach)
-    if problems:
-        raise TrackError(problems)
-    return track

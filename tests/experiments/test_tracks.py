@@ -16,6 +16,7 @@ from experiments.tracks import (
     default_track_path,
     foreign_tracks,
     load_track,
+    parse_track,
     shipped_tracks,
 )
 
@@ -299,7 +300,8 @@ kwargs = { minval = [-0.05, -0.1, -0.2], maxval = [0.05, 0.1, 0.2] }
 
 
 def test_lsy_conventions(tmp_path):
-    t = load_track(write(tmp_path, "level.toml", LSY.replace("ORDER", "")))
+    # the reader's conventions only: these gates' 0.2 m inflation closes their 0.4 m openings
+    t = parse_track(write(tmp_path, "level.toml", LSY.replace("ORDER", "")))
     assert t.name == "level" and t.order == (1, 2)
     g1, g2 = t.gates
     assert g1.center == (0.0, 0.0, 1.2) and g2.center == (1.0, 1.0, 0.7)
@@ -315,7 +317,7 @@ def test_lsy_conventions(tmp_path):
 
 
 def test_lsy_signed_gate_order(tmp_path):
-    t = load_track(write(tmp_path, "l.toml", LSY.replace("ORDER", "gate_order = [2, -1, 2]")))
+    t = parse_track(write(tmp_path, "l.toml", LSY.replace("ORDER", "gate_order = [2, -1, 2]")))
     assert t.order == (2, 1, 2)
     assert all(g.one_way for g in t.gates)
     assert t.gate(2).yaw == 1.57
