@@ -236,11 +236,11 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
         raise ConfigError(problems)
     planners = _planners(config, path)
 
-    from experiments.validate import load_valid_track
+    from experiments.tracks import load_track
 
     for t in tracks:  # every track must load and validate before any run starts
         try:
-            load_valid_track(t, b.approach)
+            load_track(t, b.approach)
         except GateplanError as e:
             problems.extend(e.lines)
     if problems:

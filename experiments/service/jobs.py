@@ -437,10 +437,13 @@ def summary(runs: list[dict]) -> list[dict]:
     return out
 
 
-def parse_config_text(text: str, where: str = "config") -> dict:
-    if len(text) > 256 * 1024:
-        raise RequestError(f"{where}: longer than 256 KiB", where)
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise RequestError(f"{where}: TOML syntax error: {e}", where) from None
+class _ConfigTextError(RequestError):
+    def __init__(self, lines: str | list[str]) -> None:
+        super().__init__(lines, "config")
+
+
+def parse_config_text(text: str) -> dict:
+    """A job's sweep config text, parsed by the hardened reader (bounded nesting and values)."""
+    from experiments.safe_parse import loads_toml
+
+    return loads_toml(text, "config", _ConfigTextError)

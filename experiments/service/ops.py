@@ -4,7 +4,8 @@ They take plain values (track text or a shipped name, planner, budget ...) and r
 JSON-ready dicts, calling the same functions the command line calls (the track readers and
 `validate_track`, `plan_with`, `RacePlan.to_dict`, `build_trajectory`) with the same settings
 models, so `POST /api/plan` answers exactly what `gateplan plan` writes. Track text from a
-request is checked by `guard_track_text` and then read from a private temporary file; error lines never name that file (nor any server path).
+request is checked by `guard_track_text` and then read from a private temporary file; error
+lines never name that file (nor any server path).
 """
 
 from __future__ import annotations
@@ -13,17 +14,14 @@ import hashlib
 import math
 import re
 import tempfile
-import tomllib
 from collections import OrderedDict
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from planners.errors import GateplanError, InputError
 
 FORMATS = ("native", "scg", "lsy")
-MAX_NESTING = 32  # tables/lists inside each other; real tracks need 4
 
 
 class RequestError(InputError):
@@ -68,43 +66,18 @@ def _file_format(path: str) -> str:
     return "lsy" if is_lsy(parse_toml(path)) else "native"
 
 
-def _depth(value: Any, level: int = 0) -> int:
-    if level > MAX_NESTING:
-        return level
-    if isinstance(value, dict):
-        return max([_depth(v, level + 1) for v in value.values()], default=level + 1)
-    if isinstance(value, list):
-        return max([_depth(v, level + 1) for v in value], default=level + 1)
-    return level
-
-
-def _yaml_guard(text: str) -> None:
-    """Refuse YAML aliases (nested aliases explode in memory) and deep nesting, by events."""
-    import yaml
-
-    depth = 0
-    try:
-        for event in yaml.parse(text, Loader=yaml.SafeLoader):
-            if isinstance(event, yaml.AliasEvent):
-                raise RequestError("track: YAML aliases (*name) are not accepted", "track")
-            if isinstance(event, yaml.CollectionStartEvent):
-                depth += 1
-                if depth > MAX_NESTING:
-                    raise RequestError(f"track: nested deeper than {MAX_NESTING} levels",
-                                       "track")
-            elif isinstance(event, yaml.CollectionEndEvent):
-                depth -= 1
-    except RecursionError:
-        raise RequestError(f"track: nested deeper than {MAX_NESTING} levels", "track") from None
-    except yaml.YAMLError as e:
-        raise RequestError(f"track: YAML syntax error: {e}".replace("\n", " "),
-                           "track") from None
+class _TrackTextError(RequestError):
+    def __init__(self, lines: str | list[str]) -> None:
+        super().__init__(lines, "track")
 
 
 def guard_track_text(text: str, fmt: str | None, filename: str | None = None) -> str:
     """The track's format ('native', 'scg', 'lsy'): given, or from the file name's suffix as
-    the CLI does, or sniffed from the text; a syntax error, alias or absurd nesting is refused
-    before any reader sees the text."""
+    the CLI does, or sniffed from the text. The text is parsed by the hardened readers
+    (`experiments.safe_parse`: bounded nesting and size, YAML aliases refused) before it is
+    written anywhere, so a hostile text is refused here with one line."""
+    from experiments.safe_parse import loads_toml, loads_yaml
+
     suffix = Path(filename or "").suffix.lower()
     if fmt is None and suffix in (".yaml", ".yml"):
         fmt = "scg"
@@ -112,25 +85,21 @@ def guard_track_text(text: str, fmt: str | None, filename: str | None = None) ->
         raise RequestError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}", "format")
     if "\x00" in text:
         raise RequestError("track: contains a NUL character (not a text file)", "track")
-    data = None
-    if fmt in (None, "native", "lsy"):
-        sniff = fmt is None and suffix != ".toml"
-        try:
-            # tomllib recurses per nesting level; a bracket bomb must fail here, not deep inside
-            if max((len(m) for m in re.findall(r"[\[{]+", text)), default=0) > MAX_NESTING:
-                raise RequestError(f"track: nested deeper than {MAX_NESTING} levels", "track")
-            data = tomllib.loads(text)
-        except RecursionError:
-            raise RequestError(f"track: nested deeper than {MAX_NESTING} levels",
-                               "track") from None
-        except tomllib.TOMLDecodeError as e:
-            if not sniff:
-                raise RequestError(f"track: TOML syntax error: {e}", "track") from None
-    if data is None:
-        _yaml_guard(text)
+    if fmt == "scg":
+        loads_yaml(text, "track", _TrackTextError)
         return "scg"
-    if _depth(data) > MAX_NESTING:
-        raise RequestError(f"track: nested deeper than {MAX_NESTING} levels", "track")
+    try:
+        data = loads_toml(text, "track", _TrackTextError)
+    except _TrackTextError:
+        if fmt is not None or suffix == ".toml":
+            raise
+        try:  # no format and no suffix: YAML if it reads as a YAML mapping
+            as_yaml = loads_yaml(text, "track", _TrackTextError)
+        except _TrackTextError:
+            as_yaml = None
+        if not isinstance(as_yaml, dict):
+            raise
+        return "scg"
     sniffed = "lsy" if "env" in data else "native"
     if fmt is not None and fmt != sniffed:
         raise RequestError(f"format: the text reads as {sniffed!r}, not {fmt!r}", "format")
@@ -156,9 +125,7 @@ def load_request_track(track: str | None = None, track_name: str | None = None,
     """(Track, World) for a request's track text or shipped name; cached per content, so a
     warm worker answers repeated requests without reading and inflating the track again."""
     from collision.world import World
-    from experiments.tracks import load_track
-    from experiments.tracks.errors import TrackError
-    from experiments.validate import validate_track
+    from experiments.tracks import load_track, parse_track
 
     if (track is None) == (track_name is None):
         raise RequestError("give exactly one of track (file text) and track_name", "track")
@@ -184,10 +151,7 @@ def load_request_track(track: str | None = None, track_name: str | None = None,
             path = str(Path(tmp) / label)
             Path(path).write_text(track, encoding="utf-8")
         try:
-            loaded = load_track(path)
-            problems = validate_track(loaded, approach) if validate else []
-            if problems:
-                raise TrackError(problems)
+            loaded = load_track(path, approach) if validate else parse_track(path)
         except GateplanError as e:
             raise RequestError([line.replace(path, label) for line in e.lines], where) from None
     loaded = _without_source(loaded, label)
@@ -236,7 +200,7 @@ def geometry(track) -> dict:
 
 def validate_op(req: dict) -> dict:
     """The validation summary of a track (the lines `gateplan validate` prints) and its shape."""
-    from experiments.validate import track_summary
+    from experiments.tracks.validate import track_summary
 
     track, _ = load_request_track(req.get("track"), req.get("track_name"), req.get("format"),
                                   req.get("filename"), req.get("approach", 0.3))

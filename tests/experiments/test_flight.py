@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from experiments.errors import UserError
 
-from collision.crossing import gates_passed
+from collision.gates import gates_passed
 from collision.parts import track_parts
 from collision.world import World
 from experiments.flight import FlightSettings, flight_to_dict, fly_plan, fly_trajectory

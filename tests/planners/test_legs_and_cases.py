@@ -12,7 +12,7 @@ from experiments.config import read_config
 from experiments.errors import UserError
 
 from collision import World
-from collision.crossing import gates_passed, valid_crossings
+from collision.gates import gates_passed, valid_crossings
 from experiments.cli import main as cli
 from experiments.tracks import default_track_path, load_track
 from planners.gates import approach_points, race_legs
