@@ -160,6 +160,14 @@ def create_app(options: ServiceOptions | None = None) -> FastAPI:
             body["problems"] = e.problems
         return JSONResponse(body, status_code=e.status)
 
+    @app.exception_handler(ops.RequestError)
+    async def _bad_request(request: Request, e: ops.RequestError):
+        return await _api_error(request, _request_error(e))
+
+    @app.exception_handler(JobBusy)
+    async def _jobs_busy(request: Request, e: JobBusy):
+        return await _api_error(request, ApiError(429, str(e)))
+
     @app.exception_handler(RequestValidationError)
     async def _invalid(request: Request, e: RequestValidationError):
         problems = []
@@ -244,18 +252,13 @@ def create_app(options: ServiceOptions | None = None) -> FastAPI:
             capped(req)
             from experiments.service.jobs import race_config
 
-            config = race_config(req.model_dump())
+            config = race_config({**req.model_dump(),
+                                  "flight": req.flight.model_dump(exclude_unset=True)})
             uploads = {}
             if req.track is not None:
                 uploads[config["bench"]["tracks"][0]] = req.track
         loop = asyncio.get_running_loop()
-        try:
-            job_id, path = await loop.run_in_executor(None, store.prepare, req.kind, config,
-                                                      uploads)
-        except ops.RequestError as e:
-            raise _request_error(e) from None
-        except JobBusy as e:
-            raise ApiError(429, str(e)) from None
+        job_id, path = await loop.run_in_executor(None, store.prepare, req.kind, config, uploads)
         try:
             total = await run("check_bench", {"config_path": path})
         except BaseException:

@@ -1,0 +1,181 @@
+"""Jobs over HTTP: a comparison that finishes (results, files, events), one cancelled, a race,
+and one that survives a server restart with every run done exactly once."""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.service.conftest import Server
+
+QUICK = """
+[bench]
+name = "quick"
+tracks = ["aer1217"]
+seeds = 2
+iterations = 200
+
+[[planners]]
+name = "biased-rrtstar"
+
+[[planners]]
+name = "ompl-rrtconnect"
+"""
+
+
+def slow(seeds: int, pause: float) -> str:
+    return f"""
+[bench]
+name = "slow"
+tracks = ["aer1217"]
+seeds = {seeds}
+iterations = 100
+
+[[planners]]
+name = "test-slow"
+pause_s = {pause}
+"""
+
+
+def wait_for(client, job_id: str, until, timeout: float = 60) -> dict:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job = client.get(f"/api/jobs/{job_id}").json()
+        if until(job):
+            return job
+        time.sleep(0.2)
+    raise AssertionError(f"job {job_id} never got there: {job}")
+
+
+def events(client, job_id: str) -> list[tuple[str, dict]]:
+    out, kind = [], None
+    with client.stream("GET", f"/api/jobs/{job_id}/events") as r:
+        assert r.headers["content-type"].startswith("text/event-stream")
+        for line in r.iter_lines():
+            if line.startswith("event: "):
+                kind = line[7:]
+            elif line.startswith("data: "):
+                out.append((kind, json.loads(line[6:])))
+    return out
+
+
+@pytest.fixture(scope="module")
+def quick_job(client):
+    r = client.post("/api/jobs", json={"kind": "bench", "config": QUICK})
+    assert r.status_code == 202, r.text
+    return r.json()
+
+
+def test_a_comparison_job_runs_to_the_end(client, quick_job):
+    job_id = quick_job["id"]
+    assert len(job_id) >= 20 and quick_job["url"] == f"/api/jobs/{job_id}"
+    assert quick_job["total"] == 4 and quick_job["status"] in ("queued", "running")
+    seen = events(client, job_id)
+    assert seen[-1][0] == "end" and seen[-1][1]["status"] == "done"
+    done = [d["done"] for _, d in seen]
+    assert done == sorted(done) and done[-1] == 4
+    assert job_id in [j["id"] for j in client.get("/api/jobs").json()]
+    res = client.get(f"/api/jobs/{job_id}/results").json()
+    assert len(res["runs"]) == 4 and all(r["status"] == "ok" for r in res["runs"])
+    assert {s["label"] for s in res["summary"]} == {"biased-rrtstar", "ompl-rrtconnect"}
+    assert all(s["solved"] == 2 for s in res["summary"])
+    assert res["legs"] and "track_path" not in res["runs"][0]
+    for name in ("report.html", "runs.parquet", "runs.csv", "legs.csv", "ompl.db"):
+        assert name in res["files"]
+    csv = client.get(f"/api/jobs/{job_id}/files/runs.csv")
+    assert csv.status_code == 200 and csv.text.count("\n") >= 5
+    plot = [f for f in res["files"] if f.startswith("plots/")][0]
+    assert client.get(f"/api/jobs/{job_id}/files/{plot}").content[:4] == b"\x89PNG"
+    assert client.get(f"/api/jobs/{job_id}/files/../job.json").status_code == 404
+    assert client.get(f"/api/jobs/{job_id}/files/sweep.json").status_code == 404
+
+
+def test_job_requests_name_no_server_file_and_load_no_code(client):
+    for edit, where in (
+        (lambda t: t.replace('"aer1217"', '"/etc/passwd"'), "config.bench.tracks[0]"),
+        (lambda t: t.replace('"aer1217"', '"../tracks/forest.toml"'), "config.bench.tracks[0]"),
+        (lambda t: t.replace('"aer1217"', '"*.toml"'), "config.bench.tracks[0]"),
+        (lambda t: t.replace("seeds = 2", "seeds = 2\nplugins = ['os']"), "config.bench.plugins"),
+        (lambda t: t.replace("iterations = 200", "iterations = 10000000"),
+         "config.bench.iterations"),
+        (lambda t: t.replace("seeds = 2", "seeds = 40"), "config.bench.seeds"),
+        (lambda t: t.replace('name = "ompl-rrtconnect"', 'name = "nope"'),
+         "config.planners[1].name"),
+        (lambda t: t + "\n[flight]\nvideo = '/tmp/x.gif'\n", "config"),
+        (lambda t: "[bench\n", "config"),
+    ):
+        r = client.post("/api/jobs", json={"kind": "bench", "config": edit(QUICK)})
+        assert r.status_code == 422, r.text
+        assert r.json()["where"].startswith(where), r.json()
+        assert "/work" not in r.text
+    r = client.post("/api/jobs", json={"kind": "race", "track_name": "aer1217",
+                                       "flight": {"video": "/tmp/x.gif"}})
+    assert r.status_code == 422 and r.json()["where"].startswith("flight")
+
+
+def test_uploaded_track_in_a_job(client, tmp_path):
+    text = (Path(__file__).parents[2] / "experiments" / "tracks" / "forest.toml").read_text()
+    cfg = QUICK.replace('"aer1217"', '"mine.toml"').replace("seeds = 2", "seeds = 1")
+    r = client.post("/api/jobs", json={"kind": "bench", "config": cfg,
+                                       "tracks": {"mine.toml": text}})
+    assert r.status_code == 202, r.text
+    job = wait_for(client, r.json()["id"], lambda j: j["status"] in ("done", "failed"))
+    assert job["status"] == "done" and job["done"] == 2
+    res = client.get(f"/api/jobs/{job['id']}/results").json()
+    assert {r["track"] for r in res["runs"]} == {"mine"}
+
+
+def test_a_job_is_cancelled(client):
+    r = client.post("/api/jobs", json={"kind": "bench", "config": slow(10, 2.0)})
+    assert r.status_code == 202, r.text
+    job_id = r.json()["id"]
+    wait_for(client, job_id, lambda j: j["status"] == "running")
+    assert client.delete(f"/api/jobs/{job_id}").status_code == 200
+    job = wait_for(client, job_id, lambda j: j["status"] in ("cancelled", "done", "failed"))
+    assert job["status"] == "cancelled" and job["done"] < 10
+    assert client.delete("/api/jobs/nosuchjob").status_code == 404
+
+
+def test_a_race_job_plans_and_flies(client):
+    r = client.post("/api/jobs", json={"kind": "race", "track_name": "aer1217",
+                                       "planner": "ompl-rrtconnect", "iterations": 500,
+                                       "flight": {"v_max": 2.0, "a_max": 4.0}})
+    assert r.status_code == 202, r.text
+    job = wait_for(client, r.json()["id"], lambda j: j["status"] in ("done", "failed"), 120)
+    assert job["status"] == "done", job
+    run = client.get(f"/api/jobs/{job['id']}/results").json()["runs"][0]
+    assert run["flown"] and run["flight_success"] and run["solved"]
+
+
+def test_a_job_survives_a_restart_and_runs_each_run_once(tmp_path):
+    jobs = tmp_path / "jobs"
+    first = Server(jobs, token=None, workers=1).start()
+    try:
+        with first.client() as c:
+            r = c.post("/api/jobs", json={"kind": "bench", "config": slow(6, 0.25)})
+            assert r.status_code == 202, r.text
+            job_id = r.json()["id"]
+            wait_for(c, job_id, lambda j: j["done"] >= 2)
+    finally:
+        first.stop(signal.SIGKILL)  # no goodbye: the job's runner follows the server down
+    runs_d = jobs / job_id / "out" / "runs.d"
+    before = {p.name: p.read_bytes() for p in runs_d.glob("*.json")}
+    assert 2 <= len(before) < 6
+    second = Server(jobs, token=None, workers=1).start()
+    try:
+        with second.client() as c:
+            listed = [j["id"] for j in c.get("/api/jobs").json()]
+            assert job_id in listed  # listed again after the restart
+            job = wait_for(c, job_id, lambda j: j["status"] in ("done", "failed"), 90)
+            assert job["status"] == "done" and job["done"] == job["total"] == 6
+            res = c.get(f"/api/jobs/{job_id}/results").json()
+    finally:
+        second.stop()
+    after = {p.name: p.read_bytes() for p in runs_d.glob("*.json")}
+    assert len(after) == 6 and len({r["run_id"] for r in res["runs"]}) == 6
+    for name, content in before.items():  # saved before the restart: not run again
+        assert after[name] == content
