@@ -156,7 +156,7 @@ def test_a_job_survives_a_restart_and_runs_each_run_once(tmp_path):
     first = Server(jobs, token=None, workers=1).start()
     try:
         with first.client() as c:
-            r = c.post("/api/jobs", json={"kind": "bench", "config": slow(6, 0.25)})
+            r = c.post("/api/jobs", json={"kind": "bench", "config": slow(5, 0.2)})
             assert r.status_code == 202, r.text
             job_id = r.json()["id"]
             wait_for(c, job_id, lambda j: j["done"] >= 2)
@@ -164,18 +164,18 @@ def test_a_job_survives_a_restart_and_runs_each_run_once(tmp_path):
         first.stop(signal.SIGKILL)  # no goodbye: the job's runner follows the server down
     runs_d = jobs / job_id / "out" / "runs.d"
     before = {p.name: p.read_bytes() for p in runs_d.glob("*.json")}
-    assert 2 <= len(before) < 6
+    assert 2 <= len(before) < 5
     second = Server(jobs, token=None, workers=1).start()
     try:
         with second.client() as c:
             listed = [j["id"] for j in c.get("/api/jobs").json()]
             assert job_id in listed  # listed again after the restart
             job = wait_for(c, job_id, lambda j: j["status"] in ("done", "failed"), 90)
-            assert job["status"] == "done" and job["done"] == job["total"] == 6
+            assert job["status"] == "done" and job["done"] == job["total"] == 5
             res = c.get(f"/api/jobs/{job_id}/results").json()
     finally:
         second.stop()
     after = {p.name: p.read_bytes() for p in runs_d.glob("*.json")}
-    assert len(after) == 6 and len({r["run_id"] for r in res["runs"]}) == 6
+    assert len(after) == 5 and len({r["run_id"] for r in res["runs"]}) == 5
     for name, content in before.items():  # saved before the restart: not run again
         assert after[name] == content

@@ -406,22 +406,7 @@ async function listJobs() {
 }
 
 // ---- start ---------------------------------------------------------------------------
-async function init() {
-  $("token").value = sessionStorage.getItem("gateplan-token") || "";
-  $("token").addEventListener("change", () => {
-    sessionStorage.setItem("gateplan-token", $("token").value.trim());
-    init();
-  });
-  enableDrag();
-  $("plan-btn").onclick = plan;
-  $("bench-btn").onclick = startComparison;
-  $("track-select").onchange = () => { state.upload = null; $("track-file").value = ""; loadTrack(); };
-  $("track-file").onchange = async () => {
-    const f = $("track-file").files[0];
-    if (!f) return;
-    state.upload = { name: f.name.replace(/[^A-Za-z0-9._-]/g, "-"), text: await f.text() };
-    loadTrack();
-  };
+async function refresh() {
   try {
     const [tracks, planners] = await Promise.all([api("GET", "/api/tracks"),
       api("GET", "/api/planners")]);
@@ -441,4 +426,25 @@ async function init() {
     setStatus("plan-status", e.message, true);
   }
 }
-init();
+
+function setup() {
+  $("token").value = sessionStorage.getItem("gateplan-token") || "";
+  $("token").addEventListener("change", () => {
+    const tok = $("token").value.trim();
+    if (tok === (sessionStorage.getItem("gateplan-token") || "")) return;
+    sessionStorage.setItem("gateplan-token", tok);
+    refresh();
+  });
+  enableDrag();
+  $("plan-btn").onclick = plan;
+  $("bench-btn").onclick = startComparison;
+  $("track-select").onchange = () => { state.upload = null; $("track-file").value = ""; loadTrack(); };
+  $("track-file").onchange = async () => {
+    const f = $("track-file").files[0];
+    if (!f) return;
+    state.upload = { name: f.name.replace(/[^A-Za-z0-9._-]/g, "-"), text: await f.text() };
+    loadTrack();
+  };
+  refresh();
+}
+setup();
