@@ -12,8 +12,15 @@ import ipaddress
 HELP = "serve plans, trajectories and comparisons over HTTP, with a browser page"
 
 
+def positive_float(text: str) -> float:
+    v = float(text)
+    if not v > 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text}")
+    return v
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from experiments.cli.bench import positive_float, positive_int
+    from experiments.cli.bench import positive_int
 
     parser.add_argument("--host", default="127.0.0.1",
                         help="address to bind (default 127.0.0.1; others need --token)")

@@ -13,14 +13,15 @@ from pydantic import Field, model_validator
 from experiments.settings import FlightSettings, SweepSettings
 from planners.settings import Approach, PlanSettings, Settings, TrajectorySettings
 
-MAX_TEXT = 1024 * 1024
+MAX_TEXT = 256 * 1024  # characters of one track text; real tracks are a few kB
 
 
 class TrackRef(Settings):
     """A track: its file text (format optional: from `filename`'s suffix or sniffed, as the CLI
     does) or a shipped track's name. A request never names a file on the server."""
 
-    track: str | None = Field(None, max_length=MAX_TEXT, description="track file text")
+    track: str | None = Field(None, max_length=MAX_TEXT,
+                              description="track file text (at most 256 KiB)")
     track_name: str | None = Field(None, max_length=64, description="a shipped track's name "
                                    "(GET /api/tracks)", examples=["forest"])
     format: Literal["native", "scg", "lsy"] | None = None

@@ -66,44 +66,34 @@ def _file_format(path: str) -> str:
     return "lsy" if is_lsy(parse_toml(path)) else "native"
 
 
-class _TrackTextError(RequestError):
-    def __init__(self, lines: str | list[str]) -> None:
-        super().__init__(lines, "track")
+_TOML_LINE = re.compile(r"\s*(\[|[A-Za-z0-9_.\"'-]+\s*=)")
+_LSY_TABLE = re.compile(r"^\s*\[\s*env\s*[.\]]", re.MULTILINE)
 
 
 def guard_track_text(text: str, fmt: str | None, filename: str | None = None) -> str:
     """The track's format ('native', 'scg', 'lsy'): given, or from the file name's suffix as
-    the CLI does, or sniffed from the text. The text is parsed by the hardened readers
-    (`experiments.safe_parse`: bounded nesting and size, YAML aliases refused) before it is
-    written anywhere, so a hostile text is refused here with one line."""
-    from experiments.safe_parse import loads_toml, loads_yaml
-
+    the CLI does, or sniffed from the first line that says (a TOML table or `key =`). The
+    text itself is parsed once, by the track readers, through `experiments.safe_parse`
+    (bounded nesting and size, YAML aliases refused): a hostile text is refused there."""
     suffix = Path(filename or "").suffix.lower()
-    if fmt is None and suffix in (".yaml", ".yml"):
-        fmt = "scg"
     if fmt is not None and fmt not in FORMATS:
         raise RequestError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}", "format")
     if "\x00" in text:
         raise RequestError("track: contains a NUL character (not a text file)", "track")
-    if fmt == "scg":
-        loads_yaml(text, "track", _TrackTextError)
-        return "scg"
-    try:
-        data = loads_toml(text, "track", _TrackTextError)
-    except _TrackTextError:
-        if fmt is not None or suffix == ".toml":
-            raise
-        try:  # no format and no suffix: YAML if it reads as a YAML mapping
-            as_yaml = loads_yaml(text, "track", _TrackTextError)
-        except _TrackTextError:
-            as_yaml = None
-        if not isinstance(as_yaml, dict):
-            raise
-        return "scg"
-    sniffed = "lsy" if "env" in data else "native"
-    if fmt is not None and fmt != sniffed:
-        raise RequestError(f"format: the text reads as {sniffed!r}, not {fmt!r}", "format")
-    return sniffed
+    if fmt is None:
+        if suffix in (".yaml", ".yml"):
+            return "scg"
+        if suffix != ".toml":
+            first = next((line for line in text.splitlines()
+                          if line.strip() and not line.lstrip().startswith("#")), "")
+            if first and not _TOML_LINE.match(first):
+                return "scg"
+        return "lsy" if _LSY_TABLE.search(text) else "native"
+    if fmt != "scg":
+        sniffed = "lsy" if _LSY_TABLE.search(text) else "native"
+        if fmt != sniffed:
+            raise RequestError(f"format: the text reads as {sniffed!r}, not {fmt!r}", "format")
+    return fmt
 
 
 def _file_name(filename: str | None, fmt: str) -> str:

@@ -204,3 +204,12 @@ def test_hang_is_504_and_a_full_queue_429(small_server):
         assert hang.result().status_code == 504
         assert "2 s" in hang.result().json()["error"]
         assert queued.result().status_code == 200  # served by the worker that replaced it
+
+
+def test_serve_refuses_a_public_address_without_a_token():
+    r = subprocess.run([sys.executable, "-m", "experiments.cli", "serve", "--host", "0.0.0.0"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=60,
+                       env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin"})
+    assert r.returncode == 2
+    assert r.stderr.strip() == ("gateplan serve: --host 0.0.0.0: binding beyond this machine "
+                                "needs --token (clients send Authorization: Bearer TOKEN)")
