@@ -6,7 +6,6 @@ import concurrent.futures
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import httpx
 import pytest
