@@ -92,14 +92,15 @@ def sequential(url: str, body: dict, n: int) -> tuple[list[float], int]:
     return times, errors
 
 
-def concurrent(url: str, body: dict, total: int, clients: int) -> tuple[float, list[float], int]:
+def concurrent(url: str, body: dict, total: int,
+               clients: int) -> tuple[float, list[float], dict[str, int]]:
+    """Plans/s, latencies and errors by kind (an HTTP status, or the client's own timeout)."""
     times: list[float] = []
-    errors = 0
+    errors: dict[str, int] = {}
     lock = threading.Lock()
     left = [total]
 
     def client() -> None:
-        nonlocal errors
         with httpx.Client(base_url=url, timeout=120) as c:
             while True:
                 with lock:
@@ -108,13 +109,15 @@ def concurrent(url: str, body: dict, total: int, clients: int) -> tuple[float, l
                     left[0] -= 1
                 t0 = time.perf_counter()
                 try:
-                    ok = c.post("/api/plan", json=body).status_code == 200
-                except httpx.HTTPError:
-                    ok = False
+                    code = c.post("/api/plan", json=body).status_code
+                    kind = "" if code == 200 else f"HTTP {code}"
+                except httpx.HTTPError as e:
+                    kind = f"client {type(e).__name__} (120 s)"
                 dt = time.perf_counter() - t0
                 with lock:
                     times.append(dt)
-                    errors += not ok
+                    if kind:
+                        errors[kind] = errors.get(kind, 0) + 1
 
     threads = [threading.Thread(target=client) for _ in range(clients)]
     t0 = time.perf_counter()
@@ -171,8 +174,9 @@ def main() -> None:
               f"median {1000 * statistics.median(times):.1f} ms  p99 "
               f"{1000 * pct(times, 0.99):.1f} ms  = {rate * base / 1000:.2f}x one in-process "
               "planner's rate")
-        print(f"  errors {seq_err + err} in {args.sequential + args.requests} requests "
-              "(target 0)")
+        kinds = ", ".join(f"{k}: {n}" for k, n in sorted(err.items()))
+        print(f"  errors {seq_err + sum(err.values())} in {args.sequential + args.requests} "
+              f"requests (target 0){' - ' + kinds if kinds else ''}")
         rows = hostile(url, body)
         bad = [r for r in rows if not (400 <= r[1] < 500 and r[2] <= 1.0 and r[3])]
         worst = max(rows, key=lambda r: r[2])

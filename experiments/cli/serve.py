@@ -39,6 +39,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a plan request running longer gets 504 (default 120 s)")
     parser.add_argument("--queue", type=int, default=32, metavar="N",
                         help="plan requests that may wait for a worker; more get 429")
+    parser.add_argument("--executor", choices=("local", "dask"), default="local",
+                        help="how jobs run their runs, as `gateplan bench` (default local)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="Dask scheduler for jobs (default: a LocalCluster)")
 
 
 def is_loopback(host: str) -> bool:
@@ -56,6 +60,8 @@ def run(args: argparse.Namespace) -> int:
     if not is_loopback(args.host) and not args.token:
         raise InputError(f"--host {args.host}: binding beyond this machine needs --token "
                         "(clients send Authorization: Bearer TOKEN)")
+    if args.scheduler and args.executor != "dask":
+        raise InputError("--scheduler needs --executor dask")
     if not 0 < args.port < 65536:
         raise InputError(f"--port: expected 1..65535, got {args.port}")
     import uvicorn
@@ -66,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
         token=args.token, workers=args.workers, jobs_dir=args.jobs_dir,
         max_iterations=args.max_iterations, max_time_limit=args.max_time_limit,
         plan_timeout=args.plan_timeout, max_queue=max(0, args.queue),
+        executor=args.executor, scheduler=args.scheduler,
     ))
     print(f"gateplan serve: http://{args.host}:{args.port}/ (API docs at /docs); jobs in "
           f"{args.jobs_dir}", flush=True)

@@ -38,6 +38,8 @@ class ServiceOptions:
     plan_timeout: float = 120.0    # s per request -> 504 beyond (the worker is replaced)
     max_body: int = MAX_BODY       # bytes -> 413 beyond
     job_limits: JobLimits = field(default_factory=JobLimits)
+    executor: str = "local"        # jobs: "local" processes or "dask" (as `gateplan bench`)
+    scheduler: str | None = None   # a Dask scheduler address (default: a LocalCluster)
     # Planner plugin modules imported by the workers. `gateplan serve` never sets this and no
     # request can: only code that builds the app itself (the tests' launcher) may.
     plugins: tuple[str, ...] = ()
@@ -134,7 +136,8 @@ def _static(name: str) -> str:
 def create_app(options: ServiceOptions | None = None) -> FastAPI:
     opts = options or ServiceOptions()
     pool = WorkerPool(opts.workers, opts.max_queue, opts.plugins)
-    store = JobStore(opts.jobs_dir, opts.workers, opts.job_limits, opts.plugins)
+    store = JobStore(opts.jobs_dir, opts.workers, opts.job_limits, opts.plugins,
+                     executor=opts.executor, scheduler=opts.scheduler)
 
     @asynccontextmanager
     async def lifespan(app):

@@ -3,7 +3,8 @@
 Started by the service (never by a request's content): it takes the job folder's lock (a second
 runner of the same job waits, so no run is ever done twice), asks to be stopped if the server
 dies (SIGTERM: the sweep stops cleanly and keeps what finished), then runs
-`gateplan bench input/config.toml --out out [--resume]`; its exit code is the job's.
+`gateplan bench input/config.toml --out out [--resume] [--executor dask --scheduler A]`; its
+exit code is the job's.
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ def main() -> int:
     ap.add_argument("folder")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--parent", type=int, default=os.getppid())
+    ap.add_argument("--executor", choices=("local", "dask"), default="local")
+    ap.add_argument("--scheduler", default=None)
     args = ap.parse_args()
     _follow_parent(args.parent)
     lock = open(os.path.join(args.folder, ".lock"), "w")  # noqa: SIM115 (held until exit)
@@ -49,7 +52,9 @@ def main() -> int:
 
     out = os.path.join(args.folder, "out")
     argv = ["bench", os.path.join(args.folder, "input", "config.toml"), "--out", out,
-            "--workers", str(args.workers), "--no-progress"]
+            "--workers", str(args.workers), "--no-progress", "--executor", args.executor]
+    if args.scheduler:
+        argv += ["--scheduler", args.scheduler]
     if os.path.exists(os.path.join(out, "sweep.json")):
         argv.append("--resume")
     return cli(argv)

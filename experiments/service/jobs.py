@@ -151,13 +151,15 @@ def race_config(req: dict) -> dict:
 
 class JobStore:
     def __init__(self, root: str | Path, workers: int = 2, limits: JobLimits = JobLimits(),  # noqa: B008
-                 plugins: tuple[str, ...] = (), python: str = sys.executable) -> None:
+                 plugins: tuple[str, ...] = (), python: str = sys.executable,
+                 executor: str = "local", scheduler: str | None = None) -> None:
         self.root = Path(root)
         self.root.mkdir(parents=True, exist_ok=True)
         self.workers = workers
         self.limits = limits
         self.plugins = tuple(plugins)
         self.python = python
+        self.executor, self.scheduler = executor, scheduler
         self._lock = threading.RLock()
         self._queue: list[str] = []
         self._wake = threading.Condition(self._lock)
@@ -294,7 +296,10 @@ class JobStore:
         if self.plugins:
             env["GATEPLAN_PLUGINS"] = ",".join(self.plugins)
         cmd = [self.python, "-m", "experiments.service.jobrun", str(folder),
-               "--workers", str(self.workers), "--parent", str(os.getpid())]
+               "--workers", str(self.workers), "--parent", str(os.getpid()),
+               "--executor", self.executor]
+        if self.scheduler:
+            cmd += ["--scheduler", self.scheduler]
         with self._lock:
             if self._stopping:
                 return

@@ -108,11 +108,16 @@ function draw() {
   $("legend").innerHTML = legend;
 }
 
-function drawTop() {
-  const cv = $("top"), ctx = cv.getContext("2d");
+// A cleared canvas marked with the number of paths it will show (the browser test reads it).
+function blank(id) {
+  const cv = $(id), ctx = cv.getContext("2d");
   ctx.clearRect(0, 0, cv.width, cv.height);
   cv.dataset.paths = String(state.paths.length);
-  const g = state.geometry;
+  return [cv, ctx, state.geometry];
+}
+
+function drawTop() {
+  const [cv, ctx, g] = blank("top");
   if (!g) return;
   const m = 24, lo = g.arena.low, hi = g.arena.high;
   const s = Math.min((cv.width - 2 * m) / (hi[0] - lo[0]), (cv.height - 2 * m) / (hi[1] - lo[1]));
@@ -174,10 +179,7 @@ function projector(cv, g) {
 }
 
 function draw3d() {
-  const cv = $("view3d"), ctx = cv.getContext("2d");
-  ctx.clearRect(0, 0, cv.width, cv.height);
-  cv.dataset.paths = String(state.paths.length);
-  const g = state.geometry;
+  const [cv, ctx, g] = blank("view3d");
   if (!g) return;
   const P = projector(cv, g);
   const line = (a, b) => { const p = P(a), q = P(b); ctx.moveTo(p[0], p[1]); ctx.lineTo(q[0], q[1]); };
