@@ -211,10 +211,10 @@ class SweepConfig(Settings):
     @model_validator(mode="after")
     def _check(self) -> SweepConfig:
         labels = [p.label or p.name for p in self.planners]
-        twice = sorted({x for x in labels if labels.count(x) > 1})
-        if twice:
-            raise ValueError(f"planners: label {twice[0]!r} is used twice; give each config a "
-                             "label")
+        for i, label in enumerate(labels):
+            if label in labels[:i]:
+                raise ValueError(f"planners[{i}].label: label {label!r} is used twice; give "
+                                 "each config a label")
         if self.flight.gui or self.flight.video:
             raise ValueError("flight: gui and video are not sweep settings")
         return self

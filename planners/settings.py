@@ -13,6 +13,7 @@ at once (never a sweep of failed runs).
 
 from __future__ import annotations
 
+import contextvars
 from typing import Annotated, Any, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -43,10 +44,29 @@ Dims = Literal[2, 3]
 TrajectoryMethod = Literal["spline"]
 
 
+_NESTED: contextvars.ContextVar[bool] = contextvars.ContextVar("settings_nested", default=False)
+
+
 class Settings(BaseModel):
     """Base of every settings model: strict types, no unknown keys, immutable values."""
 
     model_config = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
+
+    def __init__(self, **data: Any) -> None:
+        """Built in code (`FlightSettings(v_max=0)`): a wrong value is a `ConfigError` too.
+
+        Pydantic calls this for nested models as well; only the outermost call converts, so
+        the problems of a whole file are still listed together.
+        """
+        token = _NESTED.set(True)
+        try:
+            super().__init__(**data)
+        except ValidationError as e:
+            if token.old_value is True:
+                raise
+            raise ConfigError(error_lines(e, type(self).__name__)) from None
+        finally:
+            _NESTED.reset(token)
 
 
 class PlanOptions(Settings):
@@ -166,7 +186,10 @@ M = TypeVar("M", bound=BaseModel)
 def validate(model: type[M], data: Any, source: str, prefix: str = "",
              names: dict[str, str] | None = None) -> M:
     """`model` from `data`, or a ConfigError with one line per problem."""
+    token = _NESTED.set(True)
     try:
         return model.model_validate(data)
     except ValidationError as e:
         raise ConfigError(error_lines(e, source, prefix, names)) from None
+    finally:
+        _NESTED.reset(token)

@@ -143,7 +143,7 @@ def import_plugins(modules: tuple[str, ...] | list[str]) -> None:
 
 
 def resolve_tracks(entries: list[str], config_dir: Path, path: str) -> list[str]:
-    """Paths or globs, each looked up relative to the config's folder and to the current dir."""
+    """Paths or globs, each looked up relative to the config's folder, else the current dir."""
     found: list[str] = []
     problems: list[str] = []
     for i, entry in enumerate(entries):
@@ -152,11 +152,13 @@ def resolve_tracks(entries: list[str], config_dir: Path, path: str) -> list[str]
         bases = [Path(pattern)] if os.path.isabs(pattern) else [config_dir / pattern,
                                                                 Path.cwd() / pattern]
         matches: list[str] = []
-        for base in bases:
+        for base in bases:  # the config's folder first; the current one only if it has none
             for m in sorted(glob.glob(str(base), recursive=True)):
                 r = str(Path(m).resolve())
                 if os.path.isfile(r) and r not in matches:
                     matches.append(r)
+            if matches:
+                break
         if not matches:
             where = " and ".join(dict.fromkeys(str(b.parent.resolve()) for b in bases))
             what = "matches no file" if glob.has_magic(pattern) else "no such file"

@@ -95,7 +95,7 @@ def test_shipped_configs_read():
     (lambda t: t.replace("iterations = 50", "iterations = 50\nrun_timeout = -1"),
      "bench.run_timeout"),
     (lambda t: t.replace("iterations = 50", 'iterations = 50\nplugins = ["no_such_mod"]'),
-     "bench.plugins"),
+     "bench.plugins[0]"),
 ])
 def test_each_mistake_is_one_line_naming_file_and_key(tmp_path, edit, key):
     path = write(tmp_path, edit(good()))

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from experiments.errors import UserError
 
 from collision.crossing import gates_passed
 from collision.parts import track_parts
@@ -16,6 +15,7 @@ from collision.world import World
 from experiments.flight import FlightSettings, flight_to_dict, fly_plan, fly_trajectory
 from experiments.flight.model import Mixer, load_params
 from experiments.tracks import load_track, shipped_tracks
+from planners.errors import InputError
 from planners.gates import approach_points
 from planners.problem import Budget
 from planners.race import plan_race
@@ -139,7 +139,7 @@ def test_mixer_inverts_and_clips():
 def test_bad_settings_are_user_errors():
     for kw in ({"pyb_freq": 100}, {"ctrl_freq": 7}, {"pyb_freq": 500, "ctrl_freq": 48},
                {"video": "flight.avi"}):
-        with pytest.raises(UserError):
+        with pytest.raises(InputError):
             FlightSettings(**kw).check()
 
 

@@ -8,13 +8,14 @@ import math
 
 import numpy as np
 import pytest
-from experiments.config import read_config
-from experiments.errors import UserError
 
 from collision import World
 from collision.crossing import gates_passed, valid_crossings
+from experiments.cli import exit_code
 from experiments.cli import main as cli
+from experiments.settings import read_run_config as read_config
 from experiments.tracks import default_track_path, load_track
+from planners.errors import InputError
 from planners.gates import approach_points, race_legs
 from planners.problem import Budget
 from planners.race import plan_race, plan_to_dict
@@ -105,7 +106,7 @@ def test_unknown_planner_is_one_line_listing_valid_names():
     assert len(e.value.lines) == 1
     for name in ("biased-rrtstar", "ompl-rrtstar", "ompl-rrtconnect"):
         assert name in e.value.lines[0]
-    assert e.value.exit_code == 2
+    assert exit_code(e.value) == 2
     assert set(planner_names()) >= {"biased-rrtstar", "ompl-rrtstar", "ompl-informedrrtstar",
                                     "ompl-bitstar", "ompl-prmstar", "ompl-fmt", "ompl-sorrtstar"}
 
@@ -159,7 +160,8 @@ def test_config_file_picks_planner_and_overrides(tmp_path, track):
     cfg.write_text('[planner]\nname = "biased-rrtstar"\nrange = 0.3\ninformed = true\n'
                    '[plan]\nseed = 4\niterations = 300\n')
     c = read_config(str(cfg))
-    assert c.name == "biased-rrtstar" and c.params == {"range": 0.3, "informed": True}
+    assert c.planner.name == "biased-rrtstar"
+    assert c.planner.params == {"range": 0.3, "informed": True}
     out = tmp_path / "p.json"
     assert cli(["plan", "--config", str(cfg), "--out", str(out)]) == 0
     data = json.loads(out.read_text())
@@ -178,7 +180,7 @@ def test_config_file_picks_planner_and_overrides(tmp_path, track):
 def test_bad_config_is_one_line_naming_file_and_key(tmp_path, text, where, capsys):
     cfg = tmp_path / "bad.toml"
     cfg.write_text(text)
-    with pytest.raises(UserError) as e:
+    with pytest.raises(InputError) as e:
         read_config(str(cfg))
     assert len(e.value.lines) == 1 and str(cfg) in e.value.lines[0] and where in e.value.lines[0]
     assert cli(["plan", "--config", str(cfg)]) == 2

@@ -196,14 +196,19 @@ def test_a_path_through_a_pole_cannot_be_made_free(track, world):
     with pytest.raises(TrajectoryError) as err:
         fit_trajectory(wp, [], world)
     assert "pole 2" in str(err.value)
-    assert err.value.exit_code == 4
+    from experiments.cli import exit_code
+
+    assert exit_code(err.value) == 4
 
 
-def test_bad_limits_are_user_errors(world):
+def test_bad_limits_are_input_errors_naming_the_key(world):
+    from planners.errors import ConfigError
+
     wp = np.array([[0, 0, 1.0], [1, 0, 1]])
-    for kw in ({"v_max": 0}, {"a_max": -1}, {"scaling": "fast"}):
-        with pytest.raises(TrajectoryError):
+    for kw in ({"v_max": 0}, {"a_max": -1}, {"scaling": "fast"}, {"v_max": float("nan")}):
+        with pytest.raises(ConfigError) as err:
             fit_trajectory(wp, [], world, **kw)
+        assert len(err.value.lines) == 1 and next(iter(kw)) in err.value.lines[0]
 
 
 def test_pieces_follow_the_gate_segments(plan):
