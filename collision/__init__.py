@@ -1,4 +1,15 @@
-"""Geometry and nothing else: inflated parts, exact analytic tests, the FCL reference."""
+"""Geometry and nothing else: inflated parts, exact analytic tests, the FCL reference.
+
+The track model
+    Track, Gate, GateType, Obstacle, Arena, Margins     plain frozen values every layer reads
+The collision world
+    World.from_track(track)     the inflated parts with the exact analytic checker
+                                (``segments_collide``, ``segment_collides``, ``point_collides``)
+Elsewhere (imported where needed, they pull in heavier libraries)
+    collision.fcl_backend.FclWorld      the python-fcl reference built from the same parts
+    collision.ompl_checkers             the checker handed to OMPL
+    collision.crossing                  the gate-crossing rule
+"""
 
 from collision.track import Arena, Gate, GateType, Margins, Obstacle, Track
 from collision.world import World
