@@ -132,8 +132,13 @@ def import_plugin(entry: str) -> None:
     """Import one plugin (a module name, or an absolute .py path); importing registers."""
     if entry.endswith(".py") and os.path.isabs(entry):
         _import_file(entry)
-    else:
+        return
+    saved = list(sys.path)
+    sys.path[:] = [p for p in sys.path if p != ""]  # "" is whatever folder we are in
+    try:
         importlib.import_module(entry)
+    finally:
+        sys.path[:] = saved
 
 
 def import_plugins(modules: tuple[str, ...] | list[str]) -> None:

@@ -33,3 +33,34 @@ def test_two_processes_same_waypoints(planner, tmp_path):
     assert [leg["waypoints"] for leg in a["legs"]] == [leg["waypoints"] for leg in b["legs"]]
     assert [leg["iterations"] for leg in a["legs"]] == [leg["iterations"] for leg in b["legs"]]
     assert len(a["waypoints"]) >= 2
+
+
+def test_prm_roadmap_does_not_depend_on_the_clock():
+    """PRM*'s own constructRoadmap switches from growing to expanding after 0.4 s: a slow
+    checker (a busy machine) gave another roadmap for the same seed and budget. The phases are
+    counted in iterations now, so a checker 5 ms slower per state changes nothing."""
+    import time
+
+    from collision.world import World
+    from experiments.tracks import load_track
+    from planners.gates import race_legs
+    from planners.problem import Budget
+    from planners.race import leg_problem
+    from planners.registry import get_planner
+
+    class SlowWorld(World):
+        def point_collides(self, p):
+            time.sleep(0.005)
+            return super().point_collides(p)
+
+    track = load_track(_track())
+    leg = race_legs(track)[1]
+    spec = get_planner("ompl-prmstar")
+    params = dict(spec.defaults)
+    results = []
+    for world in (World.from_track(track), SlowWorld.from_track(track)):
+        res = spec.solve(leg_problem(leg, world, Budget(iterations=300), 5), params)
+        results.append((res.waypoints.round(12).tolist(), res.iterations, res.collision_checks,
+                        res.nodes))
+    assert results[0] == results[1]
+    assert results[0][1] > 0 and results[0][3] > 0
