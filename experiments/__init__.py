@@ -37,8 +37,8 @@ from planners.errors import (
 
 _LAZY = {
     "load_track": ("experiments.loading", "load_track"),
-    "race": ("experiments.race", "race"),
-    "RaceResult": ("experiments.race", "RaceResult"),
+    "race": ("experiments.pipeline", "race"),
+    "RaceResult": ("experiments.pipeline", "RaceResult"),
     "fly": ("experiments.flight.fly", "fly_trajectory"),
     "FlightResult": ("experiments.flight.fly", "FlightResult"),
     **{name: ("experiments.settings", name) for name in (

@@ -126,7 +126,7 @@ def execute_run(spec: RunSpec) -> dict:
     t0 = time.perf_counter()
     import_plugins(spec.plugins)
     from collision import World
-    from experiments.race import race
+    from experiments.pipeline import race
 
     track = load_spec_track(spec)
     world = World.from_track(track)

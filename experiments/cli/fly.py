@@ -66,7 +66,7 @@ def summary_lines(result) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     from experiments.loading import load_track
-    from experiments.race import race
+    from experiments.pipeline import race
 
     for out in (args.json, args.states):
         if out and not Path(out).resolve().parent.is_dir():

@@ -41,7 +41,7 @@ def _row(name: str, secs: float, what: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from experiments.loading import load_track
-    from experiments.race import race
+    from experiments.pipeline import race
     from experiments.tracks import default_track_path
 
     settings = settings_from(args)

@@ -1,4 +1,4 @@
-"""Plan -> trajectory -> flight: the one call every entry point makes for a race.
+"""Plan -> trajectory -> flight: `race()`, the one call every entry point makes for a race.
 
 `gateplan race` and `fly`, the sweep worker and the planning service all run `race()`, so a
 race means the same wherever it is asked for. Stages report as they finish (`on_stage`), for
