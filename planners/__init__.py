@@ -23,17 +23,8 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from planners.errors import (
-    ConfigError,
-    FlightError,
-    GateplanError,
-    InputError,
-    Interrupted,
-    OutputError,
-    PlanningError,
-    TrackError,
-    UnknownPlanner,
-)
+from planners.errors import *  # noqa: F403 (the library's error types, all re-exported)
+from planners.errors import __all__ as _ERRORS
 
 _LAZY = {
     "plan_race": "planners.race", "RacePlan": "planners.race", "Budget": "planners.problem",
@@ -46,10 +37,7 @@ _LAZY = {
     "Param": "planners.params",
 }
 
-__all__ = [
-    "ConfigError", "FlightError", "GateplanError", "InputError", "Interrupted", "OutputError",
-    "PlanningError", "TrackError", "UnknownPlanner", *_LAZY,
-]
+__all__ = [*_ERRORS, *_LAZY]
 
 
 def __getattr__(name: str) -> Any:
