@@ -1,4 +1,4 @@
-"""Reader for gateplan's native TOML track format (shared/TRACK_FORMAT.md is the contract)."""
+"""Reader for gateplan's native TOML track format (TRACK_FORMAT.md beside it is the contract)."""
 
 from __future__ import annotations
 

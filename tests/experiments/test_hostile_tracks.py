@@ -144,6 +144,10 @@ def test_shipped_tracks_load_by_name(capsys, tmp_path, monkeypatch):
     assert err.splitlines() == [
         "gateplan validate: forst: no such file, and no shipped track of that name "
         f"(shipped: {', '.join(names)})"]
+    out = tmp_path / "plan.json"
+    assert main(["plan", "aer1217", "--planner", "ompl-rrtconnect", "--iterations", "300",
+                 "--out", str(out)]) == 0
+    assert '"aer1217-course"' in out.read_text()
     monkeypatch.chdir(tmp_path)  # a file of that name in the current folder is a path, not a name
     Path("forest").write_text(BASE)
     with pytest.raises(TrackError, match="unknown track format"):

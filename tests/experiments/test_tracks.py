@@ -388,3 +388,22 @@ def test_any_value_of_the_wrong_type_is_a_track_error_never_a_crash(name, tmp_pa
                 assert e.problems and all(p.count(": ") >= 1 for p in e.problems)
                 rejected += 1
     assert rejected > 50
+
+
+def test_the_specification_ships_and_its_example_is_a_track(tmp_path):
+    """TRACK_FORMAT.md is package data, and its annotated example is read as it says."""
+    import re
+    from importlib import resources
+
+    spec = resources.files("experiments.tracks").joinpath("TRACK_FORMAT.md").read_text()
+    example = re.search(r"```toml\n(.*?)```", spec, re.S).group(1)
+    with pytest.raises(TrackError) as e:  # the example lists four ids in `order`, defines one
+        load_track(write(tmp_path, "spec.toml", example))
+    assert [p.split(": ", 1)[1] for p in e.value.problems] == [
+        f"order: gate id {i} is not defined in [[gates]]" for i in (2, 3, 4)]
+    t = load_track(write(tmp_path, "spec.toml", example.replace("[1, 2, 3, 4]", "[1]")))
+    assert t.name == "aer1217-course" and t.order == (1,) and t.takeoff_height == 1.0
+    assert t.gates[0].kind == PREDEFINED_GATE_TYPES["tall"] and not t.gates[0].one_way
+    assert t.margins.safety == 0.10 and t.obstacles[0].height == 1.05
+    readme = (Path(__file__).parents[2] / "README.md").read_text()
+    assert "experiments/tracks/TRACK_FORMAT.md" in readme
