@@ -48,6 +48,12 @@ def gate_inflation(margins: Margins) -> float:
     return margins.safety + margins.gate_uncertainty
 
 
+def free_opening(gate: Gate, margins: Margins) -> float:
+    """Edge of the square left free inside the inflated frame: opening - 2 * inflation. A gate
+    with nothing left (<= 0) cannot be flown through."""
+    return gate.kind.opening - 2 * gate_inflation(margins)
+
+
 def opening_bottom(gate: Gate) -> float:
     """Height of the opening's lower edge (un-inflated); the contract wants it above 0."""
     return float(gate.center[2]) - gate.kind.opening / 2

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from collision.gates import DEFAULT_APPROACH, approach_points, opening_bottom
+from collision.gates import DEFAULT_APPROACH, approach_points, free_opening, opening_bottom
 from collision.parts import BoxPart, track_parts
 from collision.track import Arena, Track
 from collision.world import World
@@ -125,9 +125,8 @@ def validate_track(track: Track, approach: float = DEFAULT_APPROACH) -> list[str
     g_inflation = track.margins.gate_inflation
     for i, gate in enumerate(track.gates):
         key = f"gates[{i}] (id {gate.id})"
-        k = gate.kind
-        if k.opening <= 2 * g_inflation:
-            r.add(key, f"opening {k.opening:g} m leaves no free passage after inflation "
+        if free_opening(gate, track.margins) <= 0:
+            r.add(key, f"opening {gate.kind.opening:g} m leaves no free passage after inflation "
                   f"{g_inflation:g} m on each side (margins.safety + gate_uncertainty)")
             continue
         before, after = approach_points(gate, approach)

@@ -18,20 +18,9 @@ import pytest
 
 from experiments.cli import main
 from experiments.tracks import TrackError, load_track, shipped_names
+from tests.experiments.test_tracks import MINIMAL
 
-BASE = """name = "base"
-[arena]
-low = [-2.0, -2.0, 0.0]
-high = [2.0, 2.0, 2.0]
-[start]
-pos = [-1.5, -1.5, 0.03]
-[[gates]]
-id = 1
-pos = [0.0, 0.0]
-yaw = 0.0
-[[obstacles]]
-pos = [-1.0, 1.0]
-"""
+BASE = MINIMAL  # a valid two-gate track; its gate id 1 is gates[1]
 
 LAUGHS = (  # 272 bytes that a naive YAML loader expands to 9**7 strings
     'a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]\n'
@@ -46,24 +35,24 @@ HOSTILE = [
     ("nested.toml", BASE + "deep = " + "[" * 500 + "]" * 500 + "\n", "nested more than 64"),
     ("nested.yaml", "quadrotor_config: " + "[" * 500 + "]" * 500 + "\n", "nested more than 64"),
     ("nested-tables.toml", BASE + "[" + ".".join(["t"] * 500) + "]\n", "nested more than 64"),
-    ("long-string.toml", BASE.replace('"base"', '"' + "x" * 5_000_000 + '"'),
+    ("long-string.toml", BASE.replace('"minimal"', '"' + "x" * 5_000_000 + '"'),
      "name: a string of 5000000 characters"),
     ("long-string.yaml", "quadrotor_config: " + "x" * 5_000_000 + "\n",
      "a value of 5000000 characters"),
     ("huge-int.toml", BASE.replace("id = 1", f"id = {2**70}"),
-     f"gates[0].id: integer {2**70} does not fit in 64 bits"),
+     f"gates[1].id: integer {2**70} does not fit in 64 bits"),
     ("nan.toml", BASE.replace("yaw = 0.0", "yaw = nan"),
-     "gates[0].yaw: expected a finite number, got nan"),
+     "gates[1].yaw: expected a finite number, got nan"),
     ("inf.toml", BASE.replace("pos = [0.0, 0.0]", "pos = [inf, 0.0]"),
-     "gates[0].pos[0]: expected a finite number, got inf"),
+     "gates[1].pos[0]: expected a finite number, got inf"),
     ("inf.yaml", "quadrotor_config:\n  gates: [[.inf, 0, 0, 0, 0, 0, 0]]\n",
      "quadrotor_config.gates[0][0]: expected a finite number, got inf"),
     ("underground-arena.toml", BASE.replace("[-2.0, -2.0, 0.0]", "[-2.0, -2.0, -3.0]"),
      "arena.low: z = -3 is below the ground"),
     ("underground-gate.toml", BASE.replace("pos = [0.0, 0.0]", "pos = [0.0, 0.0, 0.1]"),
-     "gates[0] (id 1): the opening reaches below the ground: its lower edge is at z = -0.1"),
+     "gates[1] (id 1): the opening reaches below the ground: its lower edge is at z = -0.1"),
     ("gate-at-ground.toml", BASE.replace("pos = [0.0, 0.0]", "pos = [0.0, 0.0, 0.2]"),
-     "gates[0] (id 1): the opening reaches below the ground: its lower edge is at z = 0"),
+     "gates[1] (id 1): the opening reaches below the ground: its lower edge is at z = 0"),
     ("pole-at-ground.toml", BASE + "height = 0.0\n", "obstacles[0].height: must be > 0"),
     ("pole-below-ground.toml", BASE + "height = -1.0\n", "obstacles[0].height: must be > 0"),
 ]
