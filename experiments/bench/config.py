@@ -280,13 +280,13 @@ def read_flight(p: Problems, table: Any, fly: bool) -> dict[str, Any]:
 
 def read_config(path: str | os.PathLike) -> BenchConfig:
     """Read and check a sweep config; raises ConfigError listing every problem."""
-    from experiments.tracks.native import parse_toml
+    from experiments.safe_parse import load_toml
 
     path = str(path)
     p = ConfigProblems(path)
     try:
-        data = parse_toml(path)
-    except UserError as e:
+        data = load_toml(path, "config file")
+    except InputError as e:
         raise ConfigError(e.lines) from None
     text = Path(path).read_text(encoding="utf-8")
     check_keys(p, data, "", TOP_KEYS)

@@ -240,6 +240,7 @@ def paths_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
     from experiments.errors import UserError
     from experiments.plot_track import draw_track_top
     from experiments.tracks import load_track
+    from planners.errors import InputError
 
     sel = runs[(runs["track"] == track_name) & runs["solved"].fillna(False).astype(bool)]
     if sel.empty:
@@ -247,7 +248,7 @@ def paths_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
     plt = _plt()
     try:  # the track file may have moved since the sweep: draw the paths without it
         track = load_track(sel["track_path"].iloc[0])
-    except UserError:
+    except (UserError, InputError):
         track = None
     labels = list(dict.fromkeys(runs.loc[runs["track"] == track_name, "label"]))
     colors = _colors(labels)

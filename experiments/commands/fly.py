@@ -67,12 +67,13 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
 def read_run_config(path: str) -> dict[str, Any]:
     """The optional config file, checked key by key: [planner], [plan], [flight]."""
     from experiments.flight import FlightSettings
+    from experiments.safe_parse import load_toml
     from experiments.tracks.errors import Problems
     from experiments.tracks.fields import check_keys
-    from experiments.tracks.native import parse_toml
+    from planners.errors import ConfigError
 
     p = Problems(path)
-    data = parse_toml(path)
+    data = load_toml(path, "config file", ConfigError)
     check_keys(p, data, "", CONFIG_TABLES)
     out: dict[str, Any] = {"planner": None, "params": {}, "plan": {}, "flight": {}}
     planner = check_keys(p, data.get("planner", {}), "planner", set(data.get("planner", {})))
