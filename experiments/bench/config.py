@@ -64,7 +64,7 @@ class ConfigError(UserError):
 class ConfigProblems(Problems):
     def raise_if_any(self) -> None:
         if self.items:
-            raise ConfigError(self.items)
+            raise ConfigError(self.lines())
 
 
 @dataclass(frozen=True)

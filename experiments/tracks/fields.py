@@ -12,6 +12,7 @@ MISSING = object()
 # Every number in a track is metres or radians; a track is at most 2 * LIMIT across. Larger values
 # are typos, and would make the collision world's broad-phase grids needlessly large.
 LIMIT = 100.0
+MAX_NAME = 100  # characters of a track's name: it names run folders and report sections
 
 
 def in_range(v: float) -> bool:
@@ -81,7 +82,8 @@ def vector(p: Problems, table: dict, key: str, where: str, sizes: tuple[int, ...
     return tuple(out)
 
 
-def string(p: Problems, table: dict, key: str, where: str, default: Any = MISSING) -> str | None:
+def string(p: Problems, table: dict, key: str, where: str, default: Any = MISSING,
+           max_len: int | None = None) -> str | None:
     name = f"{where}.{key}" if where else key
     if key not in table:
         if default is MISSING:
@@ -91,6 +93,9 @@ def string(p: Problems, table: dict, key: str, where: str, default: Any = MISSIN
     v = table[key]
     if not isinstance(v, str):
         p.add(name, f"expected a string, got {shown(v)}")
+        return None
+    if max_len is not None and len(v) > max_len:
+        p.add(name, f"at most {max_len} characters, got {len(v)}")
         return None
     return v
 

@@ -28,7 +28,7 @@ from pathlib import Path
 from collision.track import Arena, Gate, GateType, Margins, Obstacle, Track
 from experiments.safe_parse import shown
 from experiments.tracks.errors import Problems
-from experiments.tracks.fields import check_keys, string, vector
+from experiments.tracks.fields import MAX_NAME, check_keys, string, vector
 
 LSY_GATE = GateType(
     center_height=1.195, opening=0.40, frame_width=0.16, frame_depth=0.05, support_radius=0.05
@@ -61,7 +61,7 @@ def _bound(p: Problems, r: dict, name: str, axes: int) -> float:
 def read_lsy(path: str, data: dict) -> Track:
     p = Problems(path)
     check_keys(p, data, "", TOP_KEYS)
-    name = string(p, data, "name", "", default=Path(path).stem)
+    name = string(p, data, "name", "", default=Path(path).stem[:MAX_NAME], max_len=MAX_NAME)
     description = string(p, data, "description", "", default="lsy_drone_racing level TOML")
     env = data.get("env")
     if env is None:

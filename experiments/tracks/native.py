@@ -14,6 +14,7 @@ from collision.track import (
 from experiments.safe_parse import load_toml, shown
 from experiments.tracks.errors import Problems, TrackError
 from experiments.tracks.fields import (
+    MAX_NAME,
     MISSING,
     boolean,
     check_keys,
@@ -39,7 +40,7 @@ def read_native(path: str, data: dict | None = None) -> Track:
     data = parse_toml(path) if data is None else data
     p = Problems(path)
     check_keys(p, data, "", TOP_KEYS)
-    name = string(p, data, "name", "")
+    name = string(p, data, "name", "", max_len=MAX_NAME)
     description = string(p, data, "description", "", default="")
     takeoff = number(p, data, "takeoff_height", "", default=None, positive=True)
 

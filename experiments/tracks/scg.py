@@ -28,7 +28,7 @@ from pathlib import Path
 from collision.track import PREDEFINED_GATE_TYPES, Arena, Gate, Margins, Obstacle, Track
 from experiments.safe_parse import load_yaml, shown
 from experiments.tracks.errors import Problems, TrackError
-from experiments.tracks.fields import LIMIT, check_keys, in_range, string
+from experiments.tracks.fields import LIMIT, MAX_NAME, check_keys, in_range, string
 
 SCG_POLE_RADIUS = 0.05
 SCG_POLE_HEIGHT = 1.05
@@ -164,7 +164,7 @@ def read_scg(path: str, data: dict | None = None) -> Track:
     data = parse_yaml(path) if data is None else data
     p = Problems(path)
     check_keys(p, data, "", TOP_KEYS)
-    name = string(p, data, "name", "", default=Path(path).stem)
+    name = string(p, data, "name", "", default=Path(path).stem[:MAX_NAME], max_len=MAX_NAME)
     description = string(p, data, "description", "", default="safe-control-gym competition YAML")
     if "quadrotor_config" not in data:
         p.add("quadrotor_config", "missing required table")

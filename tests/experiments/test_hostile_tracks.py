@@ -39,6 +39,8 @@ HOSTILE = [
      "name: a string of 5000000 characters"),
     ("long-string.yaml", "quadrotor_config: " + "x" * 5_000_000 + "\n",
      "a value of 5000000 characters"),
+    ("long-name.toml", BASE.replace('"minimal"', '"' + "n" * 200 + '"'),
+     "name: at most 100 characters, got 200"),
     ("huge-int.toml", BASE.replace("id = 1", f"id = {2**70}"),
      f"gates[1].id: integer {2**70} does not fit in 64 bits"),
     ("nan.toml", BASE.replace("yaw = 0.0", "yaw = nan"),
