@@ -108,3 +108,20 @@ def test_shown_is_short_and_safe():
         deep = [deep]
     assert len(sp.shown(deep)) <= sp.SHOWN
     assert len(sp.shown(list(range(10**5)))) <= sp.SHOWN
+
+
+def test_pure_python_loader_is_refused_the_same(monkeypatch):
+    """Without libyaml the pure-Python SafeLoader is used: the same event scan guards it."""
+    import yaml
+
+    monkeypatch.setattr(sp, "_Loader", type("PureLoader", (yaml.SafeLoader,), {}))
+    assert "anchors" in refused(sp.loads_yaml, LAUGHS, "t.yaml")
+    assert "nested more than 64" in refused(sp.loads_yaml, "a: " + "[" * 500 + "]" * 500, "t.yaml")
+    assert sp.loads_yaml("a: [1, {b: 2.5}]\n", "t.yaml") == {"a": [1, {"b": 2.5}]}
+
+
+def test_the_c_loader_is_used_when_installed():
+    import yaml
+
+    if getattr(yaml, "__with_libyaml__", False):
+        assert issubclass(sp._Loader, yaml.CSafeLoader)
