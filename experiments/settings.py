@@ -118,10 +118,10 @@ class RunConfig(Settings):
 
 def read_run_config(path: str) -> RunConfig:
     """Read and check a `--config` file: every key, and the planner's parameters."""
-    from experiments.tracks.native import parse_toml
+    from experiments.safe_parse import load_toml
     from planners.registry import get_planner, resolve_params
 
-    data = parse_toml(path)
+    data = load_toml(path, "config file", ConfigError)
     config = validate(RunConfig, data, path)
     table = config.planner
     if table.params and table.name is None:

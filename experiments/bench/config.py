@@ -43,7 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from experiments.settings import DEFAULT_RUN_TIMEOUT, SweepConfig, validate
-from planners.errors import ConfigError, GateplanError, InputError
+from planners.errors import ConfigError, InputError
 from planners.gates import DEFAULT_APPROACH
 
 __all__ = ["BenchConfig", "PlannerConfig", "ConfigError", "read_config", "import_plugins",
@@ -215,12 +215,12 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
     paths) and only then are plugins imported (they run code), then the planner names and
     parameters checked against the registry, then every track loaded and validated.
     """
-    from experiments.tracks.native import parse_toml
+    from experiments.safe_parse import load_toml
 
     path = str(path)
     try:
-        data = parse_toml(path)
-    except GateplanError as e:
+        data = load_toml(path, "config file", ConfigError)
+    except InputError as e:
         raise ConfigError(e.lines) from None
     config = validate(SweepConfig, data, path)
     b = config.bench
@@ -243,12 +243,12 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
         raise ConfigError(problems)
     planners = _planners(config, path)
 
-    from experiments.validate import load_valid_track
+    from experiments.tracks import load_track
 
     for t in tracks:  # every track must load and validate before any run starts
         try:
-            load_valid_track(t, b.approach)
-        except GateplanError as e:
+            load_track(t, b.approach)
+        except InputError as e:
             problems.extend(e.lines)
     if problems:
         raise ConfigError(problems)
