@@ -22,7 +22,7 @@ of growing, 0.2 s of expanding), so on a busy machine the same budget gave anoth
 alternate the two phases ourselves by iterations (`ROADMAP_GROW` then `ROADMAP_EXPAND`), which
 makes them reproducible under an iteration budget.
 
-No budget at all (neither iterations nor a time limit): `UNBUDGETED_ITERATIONS` per leg.
+No budget at all (neither iterations nor a time limit): `DEFAULT_ITERATIONS` per leg.
 """
 
 from __future__ import annotations
@@ -37,11 +37,7 @@ from typing import Any
 import numpy as np
 
 from planners.params import GOAL_BIAS, RANGE, REWIRE_FACTOR, SIMPLIFY, Param
-from planners.problem import LegProblem, LegResult, path_length, unsolved
-
-# Iterations per leg when the user gave no budget (OMPL planners have no stopping rule of their
-# own besides the straight-line cost threshold).
-UNBUDGETED_ITERATIONS = 2000
+from planners.problem import DEFAULT_ITERATIONS, LegProblem, LegResult, path_length, unsolved
 
 
 @dataclass(frozen=True)
@@ -309,9 +305,10 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
             getattr(planner, _SETTERS[key])(value)
     planner.setProblemDefinition(pdef)
     planner.setup()
-    budget = problem.budget
-    iterations = UNBUDGETED_ITERATIONS if budget.unbudgeted else budget.iterations
-    term = _Termination(planner, pdef, t0, iterations, budget.time_limit)
+    iterations, time_limit = problem.budget.iterations, problem.budget.time_limit
+    if iterations is None and time_limit is None:
+        iterations = DEFAULT_ITERATIONS  # no rule of their own: today's default
+    term = _Termination(planner, pdef, t0, iterations, time_limit)
     roadmap = info.cls in ("PRM", "PRMstar")
     if roadmap:
         # PRM::solve polls the condition from a helper thread and joins it while holding the

@@ -4,18 +4,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from collision.world import World
+if TYPE_CHECKING:  # the CLI reads this module's constants without loading the checker
+    from collision.world import World
+
+DEFAULT_ITERATIONS = 2000  # per leg, for a planner without a rule of its own for `Budget()`
 
 
 @dataclass(frozen=True)
 class Budget:
     """Per leg; whichever ends first. Iterations make a run reproducible, time makes it fair.
 
-    Neither: the planner's own stopping rule (see each planner). Values are checked by
-    `planners.settings.PlanOptions` (bounds, types) wherever they come from a user.
+    Neither (`Budget()`) means the planner's own default: `biased-rrtstar` stops when it has
+    converged (see its docstring), the OMPL planners run `DEFAULT_ITERATIONS`.
     """
 
     iterations: int | None = None

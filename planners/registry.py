@@ -15,7 +15,7 @@ from typing import Any
 
 from planners.errors import ConfigError, UnknownPlanner
 from planners.params import declare, params_model
-from planners.problem import Budget, LegProblem, LegResult
+from planners.problem import DEFAULT_ITERATIONS, Budget, LegProblem, LegResult
 from planners.settings import Settings, validate
 
 __all__ = [
@@ -101,11 +101,8 @@ def resolve_params(spec: PlannerSpec, overrides: Mapping[str, Any] | None,
     return validate(spec.model, overrides, source, prefix).model_dump()
 
 
-# An unbudgeted leg (no iterations, no time limit) of our planner gets this many iterations
-# until its own stopping rule lands (helper "planner"); OMPL's default is in ompl_planners.
-_OURS_UNBUDGETED = 2000
-
-
+# Until biased-rrtstar's own stopping rule for `Budget()` lands (branch "planner"), an
+# unbudgeted leg of ours runs DEFAULT_ITERATIONS like the OMPL planners. Drop this with that merge.
 def _unbudgeted(solve: Callable, iterations: int) -> Callable:
     def run(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
         if problem.budget.unbudgeted:
@@ -131,7 +128,7 @@ def _ensure_builtin() -> None:
     from planners.params import ours_params
 
     register(PlannerSpec("biased-rrtstar", OURS_DESCRIPTION, ours_params(),
-                         _unbudgeted(solve_ours, _OURS_UNBUDGETED)))
+                         _unbudgeted(solve_ours, DEFAULT_ITERATIONS)))
     for name, info in OMPL_PLANNERS.items():
         params = {**info.params, **COMMON_PARAMS}
         register(PlannerSpec(name, info.description, params, partial(solve_ompl, info),
