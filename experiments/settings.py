@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import os
 import sys
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import ConfigDict, Field, field_validator, model_validator
 
@@ -42,6 +42,7 @@ __all__ = [
     "SEED_LIMIT", "PlanOptions", "PlanSettings", "TrajectorySettings", "FlightSettings",
     "RaceSettings", "PlannerTable", "RunConfig", "SweepSettings", "SweepPlanner", "SweepConfig",
     "read_run_config", "validate", "error_lines", "DEFAULT_RUN_TIMEOUT", "MAX_RUN_TIMEOUT",
+    "RunTimeout",
     "MAX_SEEDS",
 ]
 
@@ -138,6 +139,8 @@ def read_run_config(path: str) -> RunConfig:
 MAX_SEEDS = 100_000  # seeds per sweep: a count or a list
 DEFAULT_RUN_TIMEOUT = 300.0
 MAX_RUN_TIMEOUT = 7 * 86400.0  # seconds: a week (the process waits honour any value up to it)
+RunTimeout = Annotated[float, Field(gt=0, le=MAX_RUN_TIMEOUT,
+                                    description="seconds; a run still going is killed")]
 
 
 class SweepSettings(Settings):
@@ -149,8 +152,7 @@ class SweepSettings(Settings):
     iterations: Iterations | None = None
     time_limit: TimeLimit | None = None
     fly: bool = False
-    run_timeout: float = Field(DEFAULT_RUN_TIMEOUT, gt=0, le=MAX_RUN_TIMEOUT,
-                               description="seconds; a run still going is killed")
+    run_timeout: RunTimeout = DEFAULT_RUN_TIMEOUT
     approach: Approach = PlanOptions().approach
     simplify: bool = False
     dims: Dims = 3

@@ -16,7 +16,7 @@ from __future__ import annotations
 import contextvars
 from typing import Annotated, Any, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from planners.errors import ConfigError
 from planners.gates import DEFAULT_APPROACH
@@ -25,7 +25,7 @@ from planners.spline import DEFAULT_MAX_SPACING
 __all__ = [
     "SEED_LIMIT", "Seed", "Iterations", "TimeLimit", "Approach", "Dims", "Settings",
     "PlanOptions", "PlanSettings", "TrajectorySettings", "TrajectoryMethod", "validate",
-    "error_lines", "short",
+    "error_lines", "short", "check_value",
 ]
 
 SEED_LIMIT = 2**63  # seeds are 0 <= seed < 2**63 (what numpy's SeedSequence and int64 hold)
@@ -184,6 +184,15 @@ def error_lines(err: ValidationError, source: str, prefix: str = "",
 def _kind(tag: str) -> str:
     return {"int": "an integer", "float": "a number", "str": "a string", "bool": "true or false",
             "none": "nothing"}.get(tag, "a list" if tag.startswith("list[") else tag)
+
+
+def check_value(kind: Any, value: Any, key: str) -> Any:
+    """One value of an annotated type (`RunTimeout`, `Seed`), or a one-line ConfigError naming
+    `key` (a flag: `--run-timeout`)."""
+    try:
+        return TypeAdapter(kind, config=Settings.model_config).validate_python(value)
+    except ValidationError as e:
+        raise ConfigError(error_lines(e, "", key)) from None
 
 
 M = TypeVar("M", bound=BaseModel)

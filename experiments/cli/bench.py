@@ -15,15 +15,6 @@ def positive_int(text: str) -> int:
     return v
 
 
-def run_timeout(text: str) -> float:
-    from experiments.settings import MAX_RUN_TIMEOUT
-
-    v = float(text)
-    if not 0 < v <= MAX_RUN_TIMEOUT:
-        raise argparse.ArgumentTypeError(f"must be > 0 and <= {MAX_RUN_TIMEOUT:g} s, got {v}")
-    return v
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("config", help="sweep config (TOML): [bench], [[planners]], [flight]")
     parser.add_argument("--out", help="output folder (default: ./bench-<config name>)")
@@ -36,15 +27,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="Dask scheduler address, e.g. tcp://host:8786 (default: a "
                              "LocalCluster on this machine)")
-    parser.add_argument("--run-timeout", type=run_timeout, metavar="S",
+    parser.add_argument("--run-timeout", type=float, metavar="S",
                         help="kill a run after S seconds (default: [bench] run_timeout or 300)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
     from experiments.bench.sweep import SweepOptions, run_sweep
+    from experiments.settings import RunTimeout
     from planners.errors import InputError
+    from planners.settings import check_value
 
+    if args.run_timeout is not None:
+        check_value(RunTimeout, args.run_timeout, "--run-timeout")
     if args.scheduler and args.executor != "dask":
         raise InputError("--scheduler needs --executor dask")
     summary = run_sweep(SweepOptions(

@@ -199,6 +199,15 @@ def test_sweep_with_a_wrong_flight_value_exits_2_before_any_run(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("value", ["3e6", "0", "nan"])
+def test_run_timeout_flag_is_honoured_or_refused(value, tmp_path, capsys):
+    p = tmp_path / "s.toml"
+    p.write_text(sweep())
+    assert main(["bench", str(p), "--run-timeout", value, "--out", str(tmp_path / "o")]) == 2
+    assert one_line(capsys).startswith("gateplan bench: --run-timeout: ")
+    assert not (tmp_path / "o").exists()
+
+
 def test_biggest_seed_plans():
     import planners
 
