@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from collision.parts import BoxPart, CylinderPart, Part
+from collision.shapes import BoxPart, CylinderPart, Part
 
 if TYPE_CHECKING:
     from collision.track import Gate, Margins, Track
@@ -46,6 +46,12 @@ def gate_frame(yaw: float) -> np.ndarray:
 def gate_inflation(margins: Margins) -> float:
     """How much every gate part grows in the collision world: safety + gate uncertainty."""
     return margins.safety + margins.gate_uncertainty
+
+
+def free_opening(gate: Gate, margins: Margins) -> float:
+    """Edge of the square left free inside the inflated frame: opening - 2 * inflation. A gate
+    with nothing left (<= 0) cannot be flown through."""
+    return gate.kind.opening - 2 * gate_inflation(margins)
 
 
 def opening_bottom(gate: Gate) -> float:

@@ -7,52 +7,21 @@ from `collision.gates` (every gate fact lives there); a pole is one cylinder, ma
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from collision.gates import gate_parts
+from collision.shapes import BoxPart, CylinderPart, Part
+
 if TYPE_CHECKING:
     from collision.track import Track
 
-
-@dataclass(frozen=True)
-class BoxPart:
-    """An oriented box: `axes` rows are its local x, y, z in the world; `half` its half extents."""
-
-    name: str
-    center: np.ndarray
-    axes: np.ndarray
-    half: np.ndarray
-
-    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
-        r = np.abs(self.axes.T) @ self.half
-        return self.center - r, self.center + r
-
-
-@dataclass(frozen=True)
-class CylinderPart:
-    """A vertical finite cylinder: axis through `xy`, from `z_low` to `z_high`."""
-
-    name: str
-    xy: np.ndarray
-    radius: float
-    z_low: float
-    z_high: float
-
-    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
-        lo = np.array([self.xy[0] - self.radius, self.xy[1] - self.radius, self.z_low])
-        hi = np.array([self.xy[0] + self.radius, self.xy[1] + self.radius, self.z_high])
-        return lo, hi
-
-
-Part = BoxPart | CylinderPart
+__all__ = ["BoxPart", "CylinderPart", "Part", "track_parts"]
 
 
 def track_parts(track: Track, inflated: bool = True) -> list[Part]:
     """All parts of a track; inflated as the contract says unless `inflated=False`."""
-    from collision.gates import gate_parts  # gates builds on the shapes above: import here
-
     m = track.margins
     g = m.gate_inflation if inflated else 0.0
     parts: list[Part] = []

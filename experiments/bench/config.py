@@ -43,7 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from experiments.settings import DEFAULT_RUN_TIMEOUT, SweepConfig, validate
-from planners.errors import ConfigError, GateplanError, InputError
+from planners.errors import ConfigError, InputError
 from planners.gates import DEFAULT_APPROACH
 
 __all__ = ["BenchConfig", "PlannerConfig", "ConfigError", "read_config", "import_plugins",
@@ -132,8 +132,13 @@ def import_plugin(entry: str) -> None:
     """Import one plugin (a module name, or an absolute .py path); importing registers."""
     if entry.endswith(".py") and os.path.isabs(entry):
         _import_file(entry)
-    else:
+        return
+    saved = list(sys.path)
+    sys.path[:] = [p for p in sys.path if p != ""]  # "" is whatever folder we are in
+    try:
         importlib.import_module(entry)
+    finally:
+        sys.path[:] = saved
 
 
 def import_plugins(modules: tuple[str, ...] | list[str]) -> None:
@@ -143,7 +148,7 @@ def import_plugins(modules: tuple[str, ...] | list[str]) -> None:
 
 
 def resolve_tracks(entries: list[str], config_dir: Path, path: str) -> list[str]:
-    """Paths or globs, each looked up relative to the config's folder and to the current dir."""
+    """Paths or globs, each looked up relative to the config's folder, else the current dir."""
     found: list[str] = []
     problems: list[str] = []
     for i, entry in enumerate(entries):
@@ -152,11 +157,13 @@ def resolve_tracks(entries: list[str], config_dir: Path, path: str) -> list[str]
         bases = [Path(pattern)] if os.path.isabs(pattern) else [config_dir / pattern,
                                                                 Path.cwd() / pattern]
         matches: list[str] = []
-        for base in bases:
+        for base in bases:  # the config's folder first; the current one only if it has none
             for m in sorted(glob.glob(str(base), recursive=True)):
                 r = str(Path(m).resolve())
                 if os.path.isfile(r) and r not in matches:
                     matches.append(r)
+            if matches:
+                break
         if not matches:
             where = " and ".join(dict.fromkeys(str(b.parent.resolve()) for b in bases))
             what = "matches no file" if glob.has_magic(pattern) else "no such file"
@@ -208,12 +215,12 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
     paths) and only then are plugins imported (they run code), then the planner names and
     parameters checked against the registry, then every track loaded and validated.
     """
-    from experiments.tracks.native import parse_toml
+    from experiments.safe_parse import load_toml
 
     path = str(path)
     try:
-        data = parse_toml(path)
-    except GateplanError as e:
+        data = load_toml(path, "config file", ConfigError)
+    except InputError as e:
         raise ConfigError(e.lines) from None
     config = validate(SweepConfig, data, path)
     b = config.bench
@@ -241,7 +248,7 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
     for t in tracks:  # every track must load and validate before any run starts
         try:
             load_track(t, b.approach)
-        except GateplanError as e:
+        except InputError as e:
             problems.extend(e.lines)
     if problems:
         raise ConfigError(problems)
