@@ -23,6 +23,7 @@ from starlette.exceptions import HTTPException
 from experiments.service import models, ops
 from experiments.service.jobs import JobBusy, JobLimits, JobStore, parse_config_text
 from experiments.service.pool import Busy, InternalError, Timeout, WorkerCrashed, WorkerPool
+from planners.errors import InputError
 
 MAX_BODY = 1024 * 1024
 
@@ -166,6 +167,14 @@ def create_app(options: ServiceOptions | None = None) -> FastAPI:
     @app.exception_handler(ops.RequestError)
     async def _bad_request(request: Request, e: ops.RequestError):
         return await _api_error(request, _request_error(e))
+
+    @app.exception_handler(InputError)
+    async def _bad_settings(request: Request, e: InputError):
+        """A settings model built while reading the body (its errors are `ConfigError`s):
+        the model's name leads each line; the key path follows it."""
+        where = [_where_of(line, "") for line in e.lines]
+        problems = [{"error": line, "where": w} for line, w in zip(e.lines, where, strict=True)]
+        return JSONResponse({**problems[0], "problems": problems}, status_code=422)
 
     @app.exception_handler(JobBusy)
     async def _jobs_busy(request: Request, e: JobBusy):

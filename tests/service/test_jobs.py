@@ -15,8 +15,8 @@ from tests.service.conftest import Server
 QUICK = """
 [bench]
 name = "quick"
-tracks = ["aer1217"]
-seeds = 2
+tracks = ["aer1217", "mine.toml"]
+seeds = 1
 iterations = 200
 
 [[planners]]
@@ -63,9 +63,13 @@ def events(client, job_id: str) -> list[tuple[str, dict]]:
     return out
 
 
+FOREST = (Path(__file__).parents[2] / "experiments" / "tracks" / "forest.toml").read_text()
+
+
 @pytest.fixture(scope="module")
 def quick_job(client):
-    r = client.post("/api/jobs", json={"kind": "bench", "config": QUICK})
+    r = client.post("/api/jobs", json={"kind": "bench", "config": QUICK,
+                                       "tracks": {"mine.toml": FOREST}})
     assert r.status_code == 202, r.text
     return r.json()
 
@@ -81,6 +85,7 @@ def test_a_comparison_job_runs_to_the_end(client, quick_job):
     assert job_id in [j["id"] for j in client.get("/api/jobs").json()]
     res = client.get(f"/api/jobs/{job_id}/results").json()
     assert len(res["runs"]) == 4 and all(r["status"] == "ok" for r in res["runs"])
+    assert {r["track"] for r in res["runs"]} == {"aer1217", "mine"}  # shipped and uploaded
     assert {s["label"] for s in res["summary"]} == {"biased-rrtstar", "ompl-rrtconnect"}
     assert all(s["solved"] == 2 for s in res["summary"])
     assert res["legs"] and "track_path" not in res["runs"][0]
@@ -99,34 +104,23 @@ def test_job_requests_name_no_server_file_and_load_no_code(client):
         (lambda t: t.replace('"aer1217"', '"/etc/passwd"'), "config.bench.tracks[0]"),
         (lambda t: t.replace('"aer1217"', '"../tracks/forest.toml"'), "config.bench.tracks[0]"),
         (lambda t: t.replace('"aer1217"', '"*.toml"'), "config.bench.tracks[0]"),
-        (lambda t: t.replace("seeds = 2", "seeds = 2\nplugins = ['os']"), "config.bench.plugins"),
+        (lambda t: t.replace("seeds = 1", "seeds = 1\nplugins = ['os']"), "config.bench.plugins"),
         (lambda t: t.replace("iterations = 200", "iterations = 10000000"),
          "config.bench.iterations"),
-        (lambda t: t.replace("seeds = 2", "seeds = 40"), "config.bench.seeds"),
+        (lambda t: t.replace("seeds = 1", "seeds = 40"), "config.bench.seeds"),
         (lambda t: t.replace('name = "ompl-rrtconnect"', 'name = "nope"'),
          "config.planners[1].name"),
         (lambda t: t + "\n[flight]\nvideo = '/tmp/x.gif'\n", "config"),
         (lambda t: "[bench\n", "config"),
     ):
-        r = client.post("/api/jobs", json={"kind": "bench", "config": edit(QUICK)})
+        r = client.post("/api/jobs", json={"kind": "bench", "config": edit(QUICK),
+                                           "tracks": {"mine.toml": FOREST}})
         assert r.status_code == 422, r.text
         assert r.json()["where"].startswith(where), r.json()
         assert "/work" not in r.text
     r = client.post("/api/jobs", json={"kind": "race", "track_name": "aer1217",
                                        "flight": {"video": "/tmp/x.gif"}})
     assert r.status_code == 422 and r.json()["where"].startswith("flight")
-
-
-def test_uploaded_track_in_a_job(client, tmp_path):
-    text = (Path(__file__).parents[2] / "experiments" / "tracks" / "forest.toml").read_text()
-    cfg = QUICK.replace('"aer1217"', '"mine.toml"').replace("seeds = 2", "seeds = 1")
-    r = client.post("/api/jobs", json={"kind": "bench", "config": cfg,
-                                       "tracks": {"mine.toml": text}})
-    assert r.status_code == 202, r.text
-    job = wait_for(client, r.json()["id"], lambda j: j["status"] in ("done", "failed"))
-    assert job["status"] == "done" and job["done"] == 2
-    res = client.get(f"/api/jobs/{job['id']}/results").json()
-    assert {r["track"] for r in res["runs"]} == {"mine"}
 
 
 def test_a_job_is_cancelled(client):
@@ -156,7 +150,7 @@ def test_a_job_survives_a_restart_and_runs_each_run_once(tmp_path):
     first = Server(jobs, token=None, workers=1).start()
     try:
         with first.client() as c:
-            r = c.post("/api/jobs", json={"kind": "bench", "config": slow(5, 0.2)})
+            r = c.post("/api/jobs", json={"kind": "bench", "config": slow(4, 0.2)})
             assert r.status_code == 202, r.text
             job_id = r.json()["id"]
             wait_for(c, job_id, lambda j: j["done"] >= 2)
@@ -164,18 +158,18 @@ def test_a_job_survives_a_restart_and_runs_each_run_once(tmp_path):
         first.stop(signal.SIGKILL)  # no goodbye: the job's runner follows the server down
     runs_d = jobs / job_id / "out" / "runs.d"
     before = {p.name: p.read_bytes() for p in runs_d.glob("*.json")}
-    assert 2 <= len(before) < 5
+    assert 2 <= len(before) < 4
     second = Server(jobs, token=None, workers=1).start()
     try:
         with second.client() as c:
             listed = [j["id"] for j in c.get("/api/jobs").json()]
             assert job_id in listed  # listed again after the restart
             job = wait_for(c, job_id, lambda j: j["status"] in ("done", "failed"), 90)
-            assert job["status"] == "done" and job["done"] == job["total"] == 5
+            assert job["status"] == "done" and job["done"] == job["total"] == 4
             res = c.get(f"/api/jobs/{job_id}/results").json()
     finally:
         second.stop()
     after = {p.name: p.read_bytes() for p in runs_d.glob("*.json")}
-    assert len(after) == 5 and len({r["run_id"] for r in res["runs"]}) == 5
+    assert len(after) == 4 and len({r["run_id"] for r in res["runs"]}) == 4
     for name, content in before.items():  # saved before the restart: not run again
         assert after[name] == content
