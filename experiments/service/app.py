@@ -17,7 +17,13 @@ from typing import Annotated
 
 from fastapi import Body, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, StreamingResponse
+from fastapi.responses import (
+    FileResponse,
+    HTMLResponse,
+    JSONResponse,
+    Response,
+    StreamingResponse,
+)
 from starlette.exceptions import HTTPException
 
 from experiments.service import models, ops
@@ -26,6 +32,7 @@ from experiments.service.pool import Busy, InternalError, Timeout, WorkerCrashed
 from planners.errors import InputError
 
 MAX_BODY = 1024 * 1024
+JSON = "application/json"
 
 
 @dataclass(frozen=True)
@@ -235,16 +242,16 @@ def create_app(options: ServiceOptions | None = None) -> FastAPI:
 
     @app.post("/api/validate")
     async def validate(req: models.ValidateRequest):
-        return await run("validate", req.model_dump())
+        return Response(await run("validate", req.model_dump()), media_type=JSON)
 
     @app.post("/api/plan")
     async def plan(req: models.PlanRequest):
         """Exactly the JSON `gateplan plan` writes for the same inputs (with `solved`)."""
-        return await run("plan", capped(req))
+        return Response(await run("plan", capped(req)), media_type=JSON)
 
     @app.post("/api/trajectory")
     async def trajectory(req: models.TrajectoryRequest):
-        return await run("trajectory", capped(req))
+        return Response(await run("trajectory", capped(req)), media_type=JSON)
 
     # -- jobs ----------------------------------------------------------------------------
     def job_or_404(job_id: str) -> dict:
@@ -272,7 +279,7 @@ def create_app(options: ServiceOptions | None = None) -> FastAPI:
         loop = asyncio.get_running_loop()
         job_id, path = await loop.run_in_executor(None, store.prepare, req.kind, config, uploads)
         try:
-            total = await run("check_bench", {"config_path": path})
+            total = json.loads(await run("check_bench", {"config_path": path}))
         except BaseException:
             store.discard(job_id)
             raise

@@ -13,7 +13,6 @@ count, age or size limits are deleted, oldest first.
 from __future__ import annotations
 
 import json
-import math
 import os
 import secrets
 import shutil
@@ -30,7 +29,7 @@ from typing import Any
 from experiments.bench.worker import write_json_atomic
 from experiments.service import tomlout
 from experiments.service.models import JOB_BENCH_KEYS
-from experiments.service.ops import RequestError, guard_track_text, shipped_track_files
+from experiments.service.ops import RequestError, finite, guard_track_text, shipped_track_files
 
 TERMINAL = ("done", "failed", "cancelled")
 
@@ -400,17 +399,6 @@ class JobStore:
                 count -= 1
                 total -= sizes[j["id"]]
         return removed
-
-
-def finite(value: Any) -> Any:
-    """JSON has no NaN or infinity: they become null (as `gateplan plan` writes them)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [finite(v) for v in value]
-    return value
 
 
 def _size(folder: Path) -> int:

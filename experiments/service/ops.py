@@ -11,11 +11,13 @@ lines never name that file (nor any server path).
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import re
 import tempfile
 from collections import OrderedDict
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -279,6 +281,26 @@ def planners_op() -> list[dict]:
         out.append({"name": spec.name, "description": spec.description,
                     "available": spec.available, "reason": spec.reason, "parameters": params})
     return out
+
+
+def finite(value: Any) -> Any:
+    """JSON has no NaN or infinity: they become null (as `gateplan plan` writes them)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [finite(v) for v in value]
+    return value
+
+
+def to_json(value: Any) -> bytes:
+    """The answer as JSON bytes, made in the worker: the server passes them on untouched
+    (no re-encoding of thousands of waypoints in its event loop)."""
+    try:
+        return json.dumps(value, allow_nan=False, separators=(",", ":")).encode()
+    except ValueError:  # a NaN or infinity somewhere: JSON has none
+        return json.dumps(finite(value), separators=(",", ":")).encode()
 
 
 OPERATIONS = {"validate": validate_op, "plan": plan_op, "trajectory": trajectory_op}

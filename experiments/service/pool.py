@@ -74,7 +74,7 @@ def _worker_main(conn, plugins: tuple[str, ...]) -> None:
         except EOFError:
             return
         try:
-            conn.send(("ok", ops.OPERATIONS[op](req)))
+            conn.send(("ok", ops.to_json(ops.OPERATIONS[op](req))))
         except RequestError as e:
             conn.send(("user", e.lines, e.where))
         except GateplanError as e:
@@ -200,8 +200,8 @@ class WorkerPool:
         return self._pending
 
     async def run(self, op: str, req: dict, timeout: float):
-        """The operation's result; raises RequestError, Busy, WorkerCrashed, Timeout or
-        InternalError."""
+        """The operation's result as JSON bytes; raises RequestError, Busy, WorkerCrashed,
+        Timeout or InternalError."""
         with self._lock:
             if self._pending >= self.size + self.max_queue:
                 raise Busy(f"{self._pending} requests in progress or queued "
