@@ -76,5 +76,7 @@ def run(args: argparse.Namespace) -> int:
     ))
     print(f"gateplan serve: http://{args.host}:{args.port}/ (API docs at /docs); jobs in "
           f"{args.jobs_dir}", flush=True)
-    uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+    # open event streams must not hold a stop forever
+    uvicorn.run(app, host=args.host, port=args.port, log_level="warning",
+                timeout_graceful_shutdown=5)
     return 0
