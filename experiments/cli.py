@@ -9,9 +9,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from experiments.errors import UserError
+from planners.errors import FlightError, GateplanError, Interrupted, PlanningError
+
+# Exit codes of the library's errors (input and output problems: 2)
+EXIT_CODES = ((PlanningError, 3), (FlightError, 4), (Interrupted, 130), (GateplanError, 2))
 
 COMMANDS = {
     "validate": "check a track file and print its summary",
@@ -47,11 +52,21 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(modules[args.command].run(args) or 0)
-    except UserError as e:
+        code = int(modules[args.command].run(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
+    except BrokenPipeError:
+        # `gateplan plan | head`: the reader is gone. Quietly, as Python's docs recommend:
+        # point stdout at devnull so the flush at exit does not raise a second time.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
+    except (UserError, GateplanError) as e:
         for line in e.lines:
             print(f"gateplan {args.command}: {line}", file=sys.stderr)
-        return e.exit_code
+        if isinstance(e, UserError):
+            return e.exit_code
+        return next(code for kind, code in EXIT_CODES if isinstance(e, kind))
     except KeyboardInterrupt:
         print(f"gateplan {args.command}: interrupted", file=sys.stderr)
         return 130

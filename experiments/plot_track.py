@@ -16,6 +16,7 @@ from matplotlib.patches import Circle, Polygon  # noqa: E402
 
 from collision.parts import BoxPart, CylinderPart, track_parts  # noqa: E402
 from collision.track import Track  # noqa: E402
+from experiments.outputs import save_figure  # noqa: E402
 
 REAL = {"facecolor": "0.35", "edgecolor": "0.1", "alpha": 0.9, "linewidth": 0.6}
 INFLATED = {"facecolor": "tab:red", "edgecolor": "tab:red", "alpha": 0.15, "linewidth": 0.6}
@@ -160,5 +161,5 @@ def plot_plan(plan, out: str, tree: bool = False) -> None:
     ax.set_title(f"{plan.track.name}: {plan.planner} (seed {plan.seed}), {status}", fontsize=9)
     ax.legend(loc="upper right", fontsize=7)
     fig.tight_layout()
-    fig.savefig(out, dpi=120)
+    save_figure(fig, out, label=f"--plot {out}", dpi=120)
     plt.close(fig)

@@ -13,6 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from experiments.outputs import save_figure  # noqa: E402
 from experiments.plot_track import (  # noqa: E402
     draw_path_3d,
     draw_path_top,
@@ -101,6 +102,6 @@ def _speed_error_figure(result):
 
 def _save(fig, path: Path) -> str:
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return str(path)

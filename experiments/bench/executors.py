@@ -8,7 +8,9 @@ caller can consolidate what finished; a killed run is never reported.
 from __future__ import annotations
 
 import logging
+import os
 import signal
+import sys
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
@@ -21,6 +23,7 @@ from experiments.bench.isolation import (
 )
 from experiments.bench.spec import RunSpec
 from experiments.bench.worker import failure_record
+from planners.errors import InputError
 
 OnDone = Callable[[dict], None]
 
@@ -52,29 +55,120 @@ def run_local(specs: list[RunSpec], on_done: OnDone, workers: int, work_dir: str
     pool.shutdown(wait=True)
 
 
+DASHBOARD = "127.0.0.1:8787"
+CONNECT_TIMEOUT_S = 10.0
+
+
+def local_cluster(workers: int, dashboard: bool = False):
+    """A LocalCluster only this user's processes can use: scheduler, workers (and the
+    dashboard, when asked for) bound to 127.0.0.1, TLS with a temporary self-signed
+    certificate between them (another user on the machine cannot connect), and without a
+    dashboard no HTTP routes at all (the scheduler always opens an HTTP port: it serves none)."""
+    import dask
+    from dask.distributed import LocalCluster
+
+    settings = {"distributed.worker.daemon": False}
+    if not dashboard:
+        settings.update({"distributed.scheduler.http.routes": [],
+                         "distributed.worker.http.routes": []})
+    security = _temporary_security()
+    # Workers start with SIGINT ignored (kept across exec): Ctrl-C in a terminal reaches
+    # the whole process group, and it is this process that stops the sweep cleanly.
+    # Non-daemonic workers may have children: each keeps a forkserver for its runs.
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with dask.config.set(settings):
+            return LocalCluster(
+                n_workers=max(0, workers), threads_per_worker=1, processes=True,
+                host="127.0.0.1", security=security,
+                dashboard_address=DASHBOARD if dashboard else None,
+                scheduler_kwargs=None if dashboard else {
+                    "dashboard": False, "dashboard_address": "127.0.0.1:0"},
+                silence_logs=logging.ERROR)
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _temporary_security():
+    try:
+        from distributed.security import Security
+
+        return Security.temporary()  # needs the `cryptography` package
+    except ImportError:
+        return None  # plain TCP, still on 127.0.0.1 only
+
+
+def tls_security(ca: str | None, cert: str | None, key: str | None):
+    """`--tls-ca/--tls-cert/--tls-key` as a Security that refuses unencrypted connections;
+    None when none is given. Every file is checked before any work."""
+    given = {"--tls-ca": ca, "--tls-cert": cert, "--tls-key": key}
+    if not any(given.values()):
+        return None
+    missing = [flag for flag, v in given.items() if not v and flag != "--tls-key"]
+    if missing:
+        raise InputError(f"{', '.join(missing)}: needed with the other --tls-* options")
+    for flag, path in given.items():
+        if path and not (os.path.isfile(path) and os.access(path, os.R_OK)):
+            raise InputError(f"{flag} {path}: no such readable file")
+    from distributed.security import Security
+
+    return Security(tls_ca_file=ca, tls_client_cert=cert, tls_client_key=key,
+                    require_encryption=True)
+
+
+def check_scheduler(scheduler: str, security=None,
+                    timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """Before any work: `scheduler` parses as a Dask address, its protocol fits the TLS
+    options, and its port answers within `timeout` s. One line otherwise."""
+    import socket
+
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    label = f"--scheduler {scheduler}"
+    try:
+        scheme, location = parse_address(scheduler)
+        host, port = parse_host_port(location)
+    except ValueError as e:
+        raise InputError(f"{label}: not a scheduler address ({e}); e.g. tcp://host:8786"
+                         ) from None
+    if scheme not in ("tcp", "tls"):
+        raise InputError(f"{label}: unsupported protocol {scheme!r} (tcp:// or tls://)")
+    if scheme == "tls" and security is None:
+        raise InputError(f"{label}: a tls:// scheduler needs --tls-ca and --tls-cert")
+    if scheme == "tcp" and security is not None:
+        raise InputError(f"{label}: --tls-* options need a tls:// address")
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as e:
+        raise InputError(f"{label}: cannot connect ({e.strerror or e})") from None
+
+
+def connect(scheduler: str, security=None, timeout: float = CONNECT_TIMEOUT_S):
+    """A Client of the scheduler at `scheduler`, or one line saying why not."""
+    from dask.distributed import Client
+
+    check_scheduler(scheduler, security, timeout)
+    try:
+        return Client(scheduler, security=security, timeout=timeout)
+    except Exception as e:  # TLS handshake, version mismatch, ...: still one line
+        raise InputError(f"--scheduler {scheduler}: cannot connect ({type(e).__name__}: {e})"
+                         ) from None
+
+
 def run_dask(specs: list[RunSpec], on_done: OnDone, workers: int,
-             scheduler: str | None = None) -> None:
+             scheduler: str | None = None, security=None, dashboard: bool = False) -> None:
     """The same runs on dask.distributed: a LocalCluster of `workers` single-threaded worker
     processes, or the cluster at `scheduler`. Each task runs its run in a process of its own."""
-    import dask
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import Client, as_completed
 
     cluster = None
     if scheduler:
-        client = Client(scheduler)
+        client = connect(scheduler, security)
     else:
-        # Workers start with SIGINT ignored (kept across exec): Ctrl-C in a terminal reaches
-        # the whole process group, and it is this process that stops the sweep cleanly.
-        # Non-daemonic workers may have children: each keeps a forkserver for its runs.
-        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-        try:
-            with dask.config.set({"distributed.worker.daemon": False}):
-                cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1,
-                                       processes=True, dashboard_address=None,
-                                       silence_logs=logging.ERROR)
-        finally:
-            signal.signal(signal.SIGINT, old)
+        cluster = local_cluster(max(1, workers), dashboard)
         client = Client(cluster)
+        if dashboard:
+            print(f"dask dashboard: {cluster.dashboard_link}", file=sys.stderr, flush=True)
     futures = {}
     try:
         for s in specs:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+import math
 import multiprocessing as mp
 import multiprocessing.connection
 import os
@@ -108,10 +109,30 @@ def start_process(proc) -> None:
         proc.start()
 
 
+# The longest single wait handed to select/poll (they take milliseconds in a C int, and a
+# run_timeout of 3e6 s overflowed it); longer timeouts are waited out in slices of this.
+WAIT_SLICE_S = 3600.0
+
+
+def wait_slices(timeout: float | None):
+    """The waits making up `timeout` seconds (None: forever), each at most WAIT_SLICE_S."""
+    if timeout is None or not math.isfinite(timeout):
+        while True:
+            yield WAIT_SLICE_S
+    deadline = time.monotonic() + max(0.0, timeout)
+    while True:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return
+        yield min(left, WAIT_SLICE_S)
+
+
 def wait_process(proc, timeout: float | None) -> int | None:
-    """Wait up to `timeout` s for `proc` to end; its exit code (-signal if killed), or None
-    while it still runs. Safe beside other threads' processes."""
-    mp.connection.wait([proc.sentinel], timeout)
+    """Wait up to `timeout` s (any size; None: until it ends) for `proc` to end; its exit code
+    (-signal if killed), or None while it still runs. Safe beside other threads' processes."""
+    for piece in wait_slices(timeout):
+        if mp.connection.wait([proc.sentinel], piece):
+            break
     with _PROC_LOCK:
         return proc.exitcode
 
@@ -247,11 +268,15 @@ def run_in_subprocess(spec: RunSpec, work_dir: str | None = None, log_path: str 
         proc.wait()
         raise Interrupted
     try:
-        timed_out = False
-        try:
-            proc.wait(spec.timeout)
-        except subprocess.TimeoutExpired:
-            timed_out = True
+        timed_out = True
+        for piece in wait_slices(spec.timeout):
+            try:
+                proc.wait(piece)
+                timed_out = False
+                break
+            except subprocess.TimeoutExpired:
+                continue
+        if timed_out:
             proc.kill()
             proc.wait()
         if live is not None and live.stopping:

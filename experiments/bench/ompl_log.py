@@ -24,6 +24,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from experiments.outputs import replacing, write_text
+
 LEG_RUN_PROPERTIES = [  # (name in the log, sqlite type, legs column or callable)
     ("time", "REAL", "time_s"),
     ("solved", "BOOLEAN", "solved"),
@@ -125,7 +127,7 @@ def write_log(path: Path, name: str, setup: str, seed: int, time_limit: float, t
             lines.append(f"{len(p['progress'])} runs")
             lines += p["progress"]
         lines.append(".")
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_text(path, "\n".join(lines) + "\n")
 
 
 def _version() -> str:
@@ -245,15 +247,14 @@ def statistics_command() -> list[str]:
 
 
 def build_database(logs: list[Path], db_path: str | Path) -> str:
-    """`ompl_benchmark_statistics -d DB LOG...`: a fresh database with the views computed."""
-    db_path = Path(db_path)
-    if db_path.exists():
-        db_path.unlink()
-    proc = subprocess.run([*statistics_command(), "-d", str(db_path), *map(str, logs)],
-                          capture_output=True, text=True, check=False)
-    if proc.returncode != 0:
-        tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
-        raise RuntimeError(f"ompl_benchmark_statistics failed: {tail[0]}")
+    """`ompl_benchmark_statistics -d DB LOG...`: a fresh database with the views computed,
+    built in a temp file (the tool appends to an existing one) and renamed over DB."""
+    with replacing(db_path) as tmp:
+        proc = subprocess.run([*statistics_command(), "-d", str(tmp), *map(str, logs)],
+                              capture_output=True, text=True, check=False)
+        if proc.returncode != 0:
+            tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
+            raise RuntimeError(f"ompl_benchmark_statistics failed: {tail[0]}")
     return proc.stdout
 
 
@@ -267,5 +268,5 @@ def write_database(out: str | Path) -> Path | None:
     if not logs:
         return None
     text = build_database(logs, out / "ompl.db")
-    (out / "ompl" / "statistics.txt").write_text(text, encoding="utf-8")
+    write_text(out / "ompl" / "statistics.txt", text)
     return out / "ompl.db"

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from experiments.bench.storage import load_results
+from experiments.outputs import save_figure, write_text
 
 
 def _q(values: pd.Series) -> tuple[float, float, float]:
@@ -151,7 +152,7 @@ def panels(runs: pd.DataFrame, labels: list[str], spec: list[tuple[str, str, str
         ax.set_title(sub, fontsize=10)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
     plt.close(fig)
     return path
 
@@ -230,7 +231,7 @@ def cost_curves(progress: pd.DataFrame, legs: pd.DataFrame, track: str, path: Pa
     axes.flat[0].legend(fontsize=7)
     fig.suptitle(f"{track}: best cost over time (median, 95% CI of the median)")
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
     plt.close(fig)
     return path
 
@@ -268,7 +269,7 @@ def paths_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
     ax.set_ylabel("y m")
     ax.set_title(f"{track_name}: race paths, every seed")
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
     plt.close(fig)
     return path
 
@@ -342,16 +343,26 @@ def build_report(out_dir: str | Path) -> Path:
         for p in plots.get(track, []):
             rel = f"plots/{p.name}"
             md.append(f"![{p.stem}]({rel})")
-            body.append(f'<img src="{html.escape(rel)}" alt="{html.escape(p.stem)}">')
+            body.append(f'<a href="{html.escape(rel)}"><img src="{html.escape(rel)}" '
+                        f'alt="{html.escape(p.stem)}"></a>')
         md.append("")
     md += ["## Failures and unsolved runs", "", markdown_table(failures)]
     body += ["<h2>Failures and unsolved runs</h2>",
              failures.to_html(index=False) if len(failures) else "<p>none</p>"]
-    (out / "report.md").write_text("\n".join(md) + "\n", encoding="utf-8")
-    style = ("body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:"
-             "collapse;font-size:13px}td,th{border:1px solid #ccc;padding:3px 6px}"
-             "img{max-width:48%;margin:4px}")
-    page = (f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
-            f"</title><style>{style}</style></head><body>{''.join(body)}</body></html>\n")
-    (out / "report.html").write_text(page, encoding="utf-8")
+    write_text(out / "report.md", "\n".join(md) + "\n")
+    page = html_page(title, "".join(body))
+    write_text(out / "report.html", page)
     return out / "report.md"
+
+
+# One image per row at up to the page's full width (a 4-panel figure is unreadable at half
+# width); a click opens the image at its full size.
+STYLE = ("body{font-family:sans-serif;max-width:1200px;margin:auto;padding:0 8px}"
+         "table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;"
+         "padding:3px 6px}a>img{display:block;max-width:100%;height:auto;margin:8px 0}")
+
+
+def html_page(title: str, body: str) -> str:
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
+            f"</title><style>{STYLE}</style></head><body>{body}</body></html>\n")
+

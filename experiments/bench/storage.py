@@ -8,14 +8,22 @@ so a killed sweep loses only the runs in flight and a resumed one sees exactly w
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from pathlib import Path
 
 import pandas as pd
 
 from experiments.bench.spec import RunSpec, sweep_fingerprint
-from experiments.bench.worker import write_json_atomic
 from experiments.errors import UserError
+from experiments.outputs import (
+    FolderLock,
+    check_folder_writable,
+    write_json,
+    write_table,
+    write_text,
+)
+from planners.errors import OutputError
 
 RUN_COLUMNS = [
     "run_id", "index", "track", "track_path", "label", "planner", "params", "seed",
@@ -32,6 +40,33 @@ LEG_COLUMNS = [
 ]
 PROGRESS_COLUMNS = ["run_id", "track", "label", "seed", "leg", "time_s", "iterations", "best_cost"]
 SWEEP_FILE = "sweep.json"
+LOCK_FILE = ".gateplan.lock"
+# Integer columns: int64 in the tables; a value beyond int64 (the config's bounds should stop
+# it earlier) is kept exactly as text rather than crashing the Parquet writer.
+INT_COLUMNS = ("index", "seed", "iterations_budget", "legs", "legs_solved", "iterations",
+               "collision_checks", "nodes", "collisions", "leg")
+
+
+def check_sweep_out(out: str | Path, flag: str = "--out") -> None:
+    """Before any work: `out` is a new folder (its parent writable) or a sweep folder, never a
+    file nor a folder of the user's own (its report.md / runs.csv would be overwritten)."""
+    p = Path(out)
+    label = f"{flag} {out}"
+    if p.exists() and not p.is_dir():
+        raise OutputError(f"{label}: is a file, not a folder")
+    if p.is_dir():
+        if not (p / SWEEP_FILE).is_file():
+            others = sorted(n for n in os.listdir(p) if n != LOCK_FILE)
+            if others:
+                shown = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
+                raise OutputError(f"{label}: exists and is not a sweep folder (holds {shown}); "
+                                  "choose a new folder")
+        check_folder_writable(p, label)
+        return
+    ancestor = p.absolute().parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    check_folder_writable(ancestor, label)
 
 
 class RunStore:
@@ -40,10 +75,30 @@ class RunStore:
         self.runs_d = self.out / "runs.d"
         self.logs = self.out / "logs"
         self.work = self.out / ".work"
+        self.lock = FolderLock(self.out, LOCK_FILE)
 
     def prepare(self, config_path: str, runs: list[RunSpec], resume: bool,
                 resume_hint: str) -> set[str]:
-        """Create or reopen the folder; returns the ids of runs already finished."""
+        """Create or reopen the folder and lock it (until `close`); returns the ids of runs
+        already finished."""
+        check_sweep_out(self.out)
+        try:
+            self.out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise OutputError(f"--out {self.out}: cannot create the folder ({e.strerror})"
+                              ) from None
+        self.lock.acquire()
+        try:
+            return self._prepare(config_path, runs, resume, resume_hint)
+        except BaseException:
+            self.lock.release()
+            raise
+
+    def close(self) -> None:
+        self.lock.release()
+
+    def _prepare(self, config_path: str, runs: list[RunSpec], resume: bool,
+                 resume_hint: str) -> set[str]:
         fingerprint = sweep_fingerprint(runs)
         meta_path = self.out / SWEEP_FILE
         if resume:
@@ -61,10 +116,10 @@ class RunStore:
             d.mkdir(parents=True, exist_ok=True)
         for stale in self.work.iterdir():  # what killed runs left behind
             stale.unlink() if stale.is_file() else shutil.rmtree(stale, ignore_errors=True)
-        write_json_atomic(meta_path, {
+        write_json(meta_path, {
             "config_path": config_path, "fingerprint": fingerprint,
             "runs": [r.run_id for r in runs],
-        })
+        }, indent=None)
         wanted = {r.run_id for r in runs}
         return {i for i in self.finished_ids() if i in wanted}
 
@@ -75,8 +130,8 @@ class RunStore:
         log = record.pop("log", None)
         run_id = record["run"]["run_id"]
         if log is not None:
-            (self.logs / f"{run_id}.log").write_text(log, encoding="utf-8")
-        write_json_atomic(self.runs_d / f"{run_id}.json", record)
+            write_text(self.logs / f"{run_id}.log", log)
+        write_json(self.runs_d / f"{run_id}.json", record, indent=None)
 
     def log_path(self, run_id: str) -> str:
         return str(self.logs / f"{run_id}.log")
@@ -93,11 +148,10 @@ class RunStore:
         runs = frame([r["run"] for r in recs], RUN_COLUMNS)
         legs = frame([row for r in recs for row in r["legs"]], LEG_COLUMNS)
         progress = frame([row for r in recs for row in r["progress"]], PROGRESS_COLUMNS)
-        runs.to_parquet(self.out / "runs.parquet", index=False)
-        runs.to_csv(self.out / "runs.csv", index=False)
-        legs.to_parquet(self.out / "legs.parquet", index=False)
-        legs.to_csv(self.out / "legs.csv", index=False)
-        progress.to_parquet(self.out / "progress.parquet", index=False)
+        for name, df in (("runs", runs), ("legs", legs), ("progress", progress)):
+            write_table(df, self.out / f"{name}.parquet")
+            if name != "progress":
+                write_table(df, self.out / f"{name}.csv")
         return runs, legs, progress
 
 
@@ -105,7 +159,23 @@ def frame(rows: list[dict], columns: list[str]) -> pd.DataFrame:
     df = pd.DataFrame(rows, columns=columns)
     if "flight_success" in df:  # bool or missing: keep it a nullable boolean
         df["flight_success"] = df["flight_success"].astype("boolean")
+    for col in INT_COLUMNS:
+        if col in df:
+            df[col] = int_column(df[col])
     return df
+
+
+INT64 = (-(2**63), 2**63 - 1)
+
+
+def int_column(values: pd.Series) -> pd.Series:
+    """A nullable int64 column, or exact text when some value does not fit in 64 bits."""
+    def fits(v) -> bool:
+        return v is None or (isinstance(v, float) and v != v) or INT64[0] <= int(v) <= INT64[1]
+
+    if all(fits(v) for v in values):
+        return pd.to_numeric(values, errors="coerce").astype("Int64")
+    return values.map(lambda v: None if v is None or v != v else str(int(v))).astype("string")
 
 
 def load_results(out_dir: str | Path) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:

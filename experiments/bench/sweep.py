@@ -11,7 +11,7 @@ from pathlib import Path
 
 from experiments.bench.config import read_config
 from experiments.bench.spec import enumerate_runs
-from experiments.bench.storage import RunStore
+from experiments.bench.storage import RunStore, check_sweep_out
 from experiments.errors import UserError
 
 
@@ -27,6 +27,8 @@ class SweepOptions:
     isolation: str = "forkserver"  # local executor only: "forkserver" | "subprocess"
     progress_bar: bool = True
     finish: bool = True  # write the OMPL logs, database and report at the end
+    security: object | None = None  # dask: a distributed.security.Security for --scheduler
+    dashboard: bool = False  # dask LocalCluster: serve the dashboard (on 127.0.0.1)
 
 
 @dataclass(frozen=True)
@@ -37,6 +39,12 @@ class SweepSummary:
     ran: int
     failed: int  # of all finished runs
     wall_s: float
+    first_failure: str = ""  # the first failed run's id and reason ("" when none failed)
+
+    @property
+    def all_failed(self) -> bool:
+        """Nothing to compare: every run of the sweep crashed, hung or raised."""
+        return self.total > 0 and self.failed >= self.skipped + self.ran
 
 
 def default_out(config_path: str) -> str:
@@ -59,15 +67,25 @@ def _raise_interrupt(signum, frame):  # SIGTERM: stop the same clean way as Ctrl
 
 
 def run_sweep(opts: SweepOptions) -> SweepSummary:
-    """Run (or finish, with resume) a sweep; raises UserError(exit 130) when interrupted."""
-    from tqdm import tqdm
-
+    """Run (or finish, with resume) a sweep; raises UserError(exit 130) when interrupted.
+    The output folder is locked for the whole sweep: a second one on it is refused."""
+    out = opts.out or default_out(opts.config)
+    check_sweep_out(out)  # before the config's plugins or any run: a bad --out is one line
     config = read_config(opts.config)
     runs = enumerate_runs(config, opts.run_timeout)
-    out = opts.out or default_out(opts.config)
     store = RunStore(out)
     hint = resume_command(opts, out)
     done = store.prepare(config.path, runs, opts.resume, hint)
+    try:
+        return _run(opts, config, runs, store, done, hint, out)
+    finally:
+        store.close()
+
+
+def _run(opts: SweepOptions, config, runs, store: RunStore, done: set[str], hint: str,
+         out: str) -> SweepSummary:
+    from tqdm import tqdm
+
     todo = [r for r in runs if r.run_id not in done]
     failed = sum(1 for rec in store.records()
                  if rec["run"]["run_id"] in done and rec["run"]["status"] != "ok")
@@ -96,7 +114,8 @@ def run_sweep(opts: SweepOptions) -> SweepSummary:
         if opts.executor == "dask":
             from experiments.bench.executors import run_dask
 
-            run_dask(todo, on_done, opts.workers, opts.scheduler)
+            run_dask(todo, on_done, opts.workers, opts.scheduler, opts.security,
+                     opts.dashboard)
         else:
             from experiments.bench.executors import run_local
 
@@ -118,7 +137,9 @@ def run_sweep(opts: SweepOptions) -> SweepSummary:
     store.consolidate()
     if opts.finish:
         finish(out)
-    return SweepSummary(out, len(runs), len(done), ran, failed, wall)
+    bad = [r["run"] for r in store.records() if r["run"]["status"] != "ok"]
+    first = f"{bad[0]['run_id']}: {bad[0]['failure']}" if bad else ""
+    return SweepSummary(out, len(runs), len(done), ran, failed, wall, first)
 
 
 def finish(out: str) -> None:

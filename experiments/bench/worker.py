@@ -7,11 +7,11 @@ leg, the progress samples). It is run in a fresh process per run (see `isolation
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
 import resource
+import shutil
 import sys
 import tempfile
 import time
@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from experiments.bench.spec import RunSpec
+from experiments.outputs import write_json
 
 # Columns that measure time or the machine, not the result: they differ between repeats.
 TIMING_COLUMNS = (
@@ -65,13 +66,16 @@ def load_spec_track(spec: RunSpec):
     p = Path(spec.track_path)
     if p.is_file() and p.read_text(encoding="utf-8") == spec.track_text:
         return load_track(p)
-    digest = hashlib.sha256(spec.track_text.encode()).hexdigest()[:12]
-    folder = Path(tempfile.gettempdir()) / f"gateplan-track-{digest}"
-    folder.mkdir(exist_ok=True)
-    local = folder / p.name
-    if not local.exists():
-        local.write_text(spec.track_text, encoding="utf-8")
-    return load_track(local)
+    # A private folder (mkdtemp: a fresh random name, mode 0700), never a predictable path in
+    # the shared temp folder, where another user could plant a symlink or a different track.
+    folder = tempfile.mkdtemp(prefix="gateplan-track-")
+    try:
+        local = Path(folder) / p.name
+        with open(local, "x", encoding="utf-8") as f:
+            f.write(spec.track_text)
+        return load_track(local)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def leg_rows(spec: RunSpec, plan) -> tuple[list[dict], list[dict]]:
@@ -173,14 +177,8 @@ def execute_run(spec: RunSpec) -> dict:
 
 
 def write_json_atomic(path: str | Path, obj: Any) -> None:
-    """Write to a temp file in the same folder, then rename: readers never see half a file."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8") as f:
-        json.dump(obj, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    """Compact JSON through a temp file and a rename: readers never see half a file."""
+    write_json(path, obj, indent=None)
 
 
 def run_and_write(spec: RunSpec, result_path: str) -> None:

@@ -6,6 +6,7 @@ import argparse
 import sys
 
 HELP = "run a benchmark sweep from a config file"
+EXIT_ALL_FAILED = 4  # every run crashed, hung or raised: nothing to compare
 
 
 def positive_int(text: str) -> int:
@@ -34,6 +35,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="Dask scheduler address, e.g. tcp://host:8786 (default: a "
                              "LocalCluster on this machine)")
+    parser.add_argument("--tls-ca", metavar="FILE",
+                        help="with a tls:// --scheduler: the CA certificate (PEM)")
+    parser.add_argument("--tls-cert", metavar="FILE",
+                        help="with a tls:// --scheduler: this client's certificate (PEM)")
+    parser.add_argument("--tls-key", metavar="FILE",
+                        help="with a tls:// --scheduler: this client's key (PEM), if not in "
+                             "--tls-cert")
+    parser.add_argument("--dashboard", action="store_true",
+                        help="dask LocalCluster: serve the dashboard on 127.0.0.1 (off by "
+                             "default)")
     parser.add_argument("--run-timeout", type=positive_float, metavar="S",
                         help="kill a run after S seconds (default: [bench] run_timeout or 300)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -45,13 +56,31 @@ def run(args: argparse.Namespace) -> int:
 
     if args.scheduler and args.executor != "dask":
         raise UserError("--scheduler needs --executor dask")
+    tls = (args.tls_ca, args.tls_cert, args.tls_key)
+    if any(tls) and not args.scheduler:
+        raise UserError("--tls-ca/--tls-cert/--tls-key need --scheduler tls://HOST:PORT")
+    if args.dashboard and (args.executor != "dask" or args.scheduler):
+        raise UserError("--dashboard needs --executor dask without --scheduler")
+    security = None
+    if any(tls):
+        from experiments.bench.executors import tls_security
+
+        security = tls_security(*tls)
+    if args.scheduler:
+        from experiments.bench.executors import check_scheduler
+
+        check_scheduler(args.scheduler, security)  # before any work
     summary = run_sweep(SweepOptions(
         config=args.config, out=args.out, workers=args.workers, resume=args.resume,
         executor=args.executor, scheduler=args.scheduler, run_timeout=args.run_timeout,
-        progress_bar=not args.no_progress,
+        progress_bar=not args.no_progress, security=security, dashboard=args.dashboard,
     ))
     done = summary.skipped + summary.ran
     print(f"{done} of {summary.total} runs ({summary.skipped} from before, {summary.failed} "
           f"failed) in {summary.wall_s:.1f} s; results in {summary.out}/", file=sys.stderr)
     print(f"report: {summary.out}/report.md, database: {summary.out}/ompl.db")
+    if summary.all_failed:
+        print(f"gateplan bench: no run succeeded; the first failure: {summary.first_failure}",
+              file=sys.stderr)
+        return EXIT_ALL_FAILED
     return 0

@@ -8,7 +8,6 @@ helpers here are shared with `gateplan race`.
 from __future__ import annotations
 
 import argparse
-import json
 from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
@@ -61,6 +60,8 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
                         "time_limit/approach, [flight] settings")
     parser.add_argument("--gui", action="store_true", help="show the PyBullet window")
     parser.add_argument("--video", metavar="FILE", help="save the flight as .gif or .mp4")
+    parser.add_argument("--force", action="store_true",
+                        help="replace existing outputs (otherwise an existing one is refused)")
 
 
 def read_run_config(path: str) -> dict[str, Any]:
@@ -171,18 +172,25 @@ def plan_for(track, args: argparse.Namespace):
     return plan, world, settings
 
 
-def write_json(path: str, data: dict) -> None:
-    try:
-        Path(path).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
-    except OSError as e:
-        raise UserError(f"{path}: cannot write ({e.strerror})") from None
+def write_json(path: str | Path, data: dict) -> None:
+    from experiments.outputs import write_json as write
+
+    write(path, data, indent=2)
 
 
-def write_states(path: str, result) -> None:
-    try:
-        result.states.to_csv(path, index=False, float_format="%.6g")
-    except OSError as e:
-        raise UserError(f"{path}: cannot write ({e.strerror})") from None
+def write_states(path: str | Path, result) -> None:
+    from experiments.outputs import write_table
+
+    write_table(result.states, path, float_format="%.6g")
+
+
+def check_outputs(args: argparse.Namespace, flags: dict[str, str | None]) -> None:
+    """Before any work: every file output can be written and replaces nothing unless --force."""
+    from experiments.outputs import check_file_out
+
+    for flag, path in flags.items():
+        if path:
+            check_file_out(path, args.force, flag)
 
 
 def summary_lines(result) -> list[str]:
@@ -207,9 +215,7 @@ def run(args: argparse.Namespace) -> int:
     from experiments.flight import flight_to_dict, fly_plan
     from experiments.validate import load_valid_track
 
-    for out in (args.json, args.states):
-        if out and not Path(out).resolve().parent.is_dir():
-            raise UserError(f"{out}: folder {Path(out).resolve().parent} does not exist")
+    check_outputs(args, {"--json": args.json, "--states": args.states, "--video": args.video})
     track = load_valid_track(args.track)
     plan, world, settings = plan_for(track, args)
     if not plan.solved:

@@ -31,6 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="write the plan JSON here (default: stdout)")
     parser.add_argument("--plot", default=None, metavar="PLAN.png",
                         help="draw the track, path (and tree) top view and 3D")
+    parser.add_argument("--force", action="store_true",
+                        help="replace an existing --out / --plot file (otherwise refused)")
     parser.add_argument("--plot-tree", action="store_true", help="draw the planner's tree too")
     parser.add_argument("--simplify", action="store_true", default=None,
                         help="shorten each leg's path (OMPL PathSimplifier / our shortcut)")
@@ -49,6 +51,7 @@ def _pick(flag, config: dict, key: str, default):
 def run(args: argparse.Namespace) -> int:
     from experiments.config import PlannerConfig, read_config
     from experiments.errors import UserError
+    from experiments.outputs import check_file_out, write_text
     from experiments.tracks import default_track_path
     from experiments.validate import load_valid_track
     from planners.problem import Budget
@@ -79,26 +82,22 @@ def run(args: argparse.Namespace) -> int:
     from planners.registry import resolve_params
 
     resolve_params(get_planner(name), params, cfg.path)  # bad overrides fail before the track
+    for flag, out in (("--out", args.out), ("--plot", args.plot)):
+        if out:  # before any work: refused now, not after the plan
+            check_file_out(out, args.force, flag)
     track = load_valid_track(args.track or default_track_path(), approach)
     plan = plan_race(track, name, params, seed, Budget(iterations, time_limit),
                      approach=approach, simplify=simplify, dims=dims)
     data = plan_to_dict(plan)
     text = json.dumps(data, indent=1)
     if args.out:
-        try:
-            with open(args.out, "w") as f:
-                f.write(text + "\n")
-        except OSError as e:
-            raise UserError(f"{args.out}: cannot write: {e.strerror}") from None
+        write_text(args.out, text + "\n", f"--out {args.out}")
     else:
-        print(text)
+        print(text, flush=True)
     if args.plot:
         from experiments.plot_track import plot_plan
 
-        try:
-            plot_plan(plan, args.plot, tree=args.plot_tree)
-        except OSError as e:
-            raise UserError(f"{args.plot}: cannot write: {e.strerror}") from None
+        plot_plan(plan, args.plot, tree=args.plot_tree)
     solved = sum(r.solved for r in plan.results)
     summary = (f"{track.name}: {name}, {solved}/{len(plan.results)} legs solved"
                + (f", length {plan.length:.3f} m" if plan.solved else f" ({plan.failure})"))

@@ -17,14 +17,17 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from experiments.bench.report import build_report
+    from experiments.bench.storage import LOCK_FILE
     from experiments.errors import UserError
+    from experiments.outputs import FolderLock
 
     if not Path(args.dir).is_dir():
         raise UserError(f"{args.dir}: no such folder")
-    if not args.no_database:
-        from experiments.bench.ompl_log import write_database
+    with FolderLock(args.dir, LOCK_FILE):  # not while a sweep is writing the same files
+        if not args.no_database:
+            from experiments.bench.ompl_log import write_database
 
-        write_database(args.dir)
-    md = build_report(args.dir)
+            write_database(args.dir)
+        md = build_report(args.dir)
     print(f"report: {md} and {Path(md).with_suffix('.html')}")
     return 0

@@ -51,19 +51,26 @@ def _even(frame: np.ndarray) -> np.ndarray:
 
 
 def save_video(frames: list[np.ndarray], path: str, fps: int) -> None:
+    """Encode through a temp file beside `path` (renamed over it when complete)."""
+    from experiments.outputs import write_with
+
     if not frames:
         raise UserError(f"--video {path}: no frames were rendered")
-    if Path(path).suffix.lower() == ".gif":
+    write_with(path, lambda tmp: _encode(frames, tmp, fps), label=f"--video {path}")
+
+
+def _encode(frames: list[np.ndarray], path: Path, fps: int) -> None:
+    if path.suffix.lower() == ".gif":
         from PIL import Image
 
         images = [Image.fromarray(f) for f in frames]
-        images[0].save(path, save_all=True, append_images=images[1:],
+        images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
                        duration=int(round(1000 / fps)), loop=0, optimize=False)
         return
     import imageio.v2 as imageio
 
     # macro_block_size=1: keep the frame size (only made even above), no rescaling
-    with imageio.get_writer(path, format="FFMPEG", mode="I", fps=fps, codec="libx264",
+    with imageio.get_writer(str(path), format="FFMPEG", mode="I", fps=fps, codec="libx264",
                             pixelformat="yuv420p", macro_block_size=1,
                             ffmpeg_log_level="error") as writer:
         for f in frames:

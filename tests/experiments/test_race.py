@@ -20,8 +20,10 @@ FLIGHT_KEYS = {"success", "gates_passed", "order", "collisions", "lap_time_s", "
 def test_race_end_to_end_writes_its_folder(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["race", "--out", str(out), "--iterations", "500"]) == 0
-    text = capsys.readouterr().out
-    assert "aer1217-course" in text and "success          yes" in text
+    captured = capsys.readouterr()
+    assert "success          yes" in captured.out
+    # the stage lines go to stderr as each stage ends
+    assert "aer1217-course" in captured.err and "  flight " in captured.err
     for name in ("plan.json", "flight.json", "states.csv", "top.png", "3d.png",
                  "speed_error.png"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
