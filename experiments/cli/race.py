@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from experiments.commands.fly import (
+from experiments.cli.fly import (
     EXIT_FLIGHT_FAILED,
     EXIT_UNSOLVED,
     add_common_arguments,
@@ -93,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
         write_states(folder.path("states.csv"), result)
 
         if not args.no_plots:
-            from experiments.race_plots import plot_race
+            from experiments.plots.race import plot_race
 
             t0 = time.perf_counter()
             plot_race(plan, result, folder.staging)

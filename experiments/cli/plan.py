@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(text, flush=True)
     if args.plot:
-        from experiments.plot_track import plot_plan
+        from experiments.plots.track import plot_plan
 
         plot_plan(plan, args.plot, tree=args.plot_tree)
     solved = sum(r.solved for r in plan.results)
