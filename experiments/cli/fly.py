@@ -193,6 +193,12 @@ def check_outputs(args: argparse.Namespace, flags: dict[str, str | None]) -> Non
             check_file_out(path, args.force, flag)
 
 
+def landed_text(result) -> str:
+    if result.landed:
+        return "yes"
+    return "no (crashed)" if result.crashed else "no"
+
+
 def summary_lines(result) -> list[str]:
     d = result
     lap = f"{d.lap_time_s:.2f} s" if d.lap_time_s is not None else "-"
@@ -207,7 +213,7 @@ def summary_lines(result) -> list[str]:
         f"  clearance        planned {d.min_clearance_m:.3f} m (inflated parts), "
         f"flown {d.flown_clearance_m:.3f} m (real parts)",
         f"  collisions       {crashes}",
-        f"  landed           {'yes' if d.landed else 'no'}  (flight {d.flight_time_s:.2f} s)",
+        f"  landed           {landed_text(d)}  (flight {d.flight_time_s:.2f} s)",
     ]
 
 

@@ -43,7 +43,8 @@ class FlightResult:
     gates_passed: list[int]
     order: list[int]
     collisions: list[dict]
-    landed: bool
+    landed: bool  # a controlled landing: low, slow and upright at the end, and no crash
+    crashed: bool  # touched a gate part, a pole or (between takeoff and landing) the ground
     left_arena: bool
     lap_time_s: float | None
     flight_time_s: float
@@ -175,8 +176,11 @@ def _judge(rows, hi_pos, hi_t, contacts, left, failure, sched, saturated_steps, 
     final = states.iloc[-1]
     speed = math.sqrt(final.vx**2 + final.vy**2 + final.vz**2)
     last = sim_end_state(hi_pos, hi_t)
+    # A crash (contact with a part or the ground in flight, or lost control) ends on the
+    # ground too, maybe upright and still: that is not a landing.
+    crashed = bool(contacts.events) or failure.startswith("lost control")
     landed = bool(
-        last is not None and last[2] < 0.1 and speed < 0.25
+        not crashed and last is not None and last[2] < 0.1 and speed < 0.25
         and abs(final.roll) < 0.5 and abs(final.pitch) < 0.5
         and final.t >= sched.phase("off").start - 1e-9
     )
@@ -201,6 +205,7 @@ def _judge(rows, hi_pos, hi_t, contacts, left, failure, sched, saturated_steps, 
         order=order,
         collisions=list(contacts.events),
         landed=landed,
+        crashed=crashed,
         left_arena=left,
         lap_time_s=lap,
         # from the takeoff command until the motors stop after landing (or the flight ended)
@@ -266,6 +271,7 @@ def flight_to_dict(result: FlightResult) -> dict:
         "order": list(result.order),
         "collisions": list(result.collisions),
         "landed": bool(result.landed),
+        "crashed": bool(result.crashed),
         "left_arena": bool(result.left_arena),
         "lap_time_s": _num(result.lap_time_s),
         "flight_time_s": _num(result.flight_time_s),

@@ -16,13 +16,16 @@ import numpy as np  # noqa: E402
 from experiments.outputs import save_figure  # noqa: E402
 from experiments.plots.track import (  # noqa: E402
     draw_path_3d,
+    draw_path_height_top,
     draw_path_top,
     draw_track_3d,
     draw_track_top,
+    height_colorbar,
+    height_norm,
 )
 
 STYLE = {
-    "plan": {"color": "tab:blue", "linewidth": 1.0, "linestyle": "--", "label": "planned path"},
+    "plan": {"color": "0.2", "linewidth": 0.8, "linestyle": "--", "label": "planned path"},
     "spline": {"color": "tab:green", "linewidth": 1.6, "label": "trajectory (spline)"},
     "flown": {"color": "tab:red", "linewidth": 1.2, "label": "flown"},
 }
@@ -46,10 +49,16 @@ def plot_race(plan, result, out_dir: str | Path) -> list[str]:
     paths = _paths(plan, result)
     written = []
 
-    fig, ax = plt.subplots(figsize=(7, 7))
-    draw_track_top(ax, track, inflated=True)
+    fig, ax = plt.subplots(figsize=(8, 7))
+    norm = height_norm(track)
+    draw_track_top(ax, track, inflated=True, heights=norm)
     for key, pts in paths.items():
-        draw_path_top(ax, pts, **STYLE[key])
+        if key == "spline":  # what was flown to: coloured by its height
+            style = {k: v for k, v in STYLE[key].items() if k != "color"}
+            style["linewidths"] = style.pop("linewidth") * 1.5
+            height_colorbar(fig, ax, draw_path_height_top(ax, pts, norm, **style))
+        else:
+            draw_path_top(ax, pts, **STYLE[key])
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(f"{track.name}: {plan.planner}, top view")

@@ -19,6 +19,10 @@ from collision.track import Track  # noqa: E402
 from experiments.outputs import save_figure  # noqa: E402
 
 REAL = {"facecolor": "0.35", "edgecolor": "0.1", "alpha": 0.9, "linewidth": 0.6}
+# Height cue of the top views: paths coloured by z, real parts filled by the height of their
+# top, on one scale (the arena's floor to ceiling) with a colour bar. A path drawn in a colour
+# above a pole's passes over it; the same colour as its top or below, through it.
+HEIGHT_CMAP = "viridis"
 INFLATED = {"facecolor": "tab:red", "edgecolor": "tab:red", "alpha": 0.15, "linewidth": 0.6}
 
 
@@ -38,16 +42,33 @@ def _box_footprint(part: BoxPart) -> np.ndarray:
         return xy[[0, 2, 6, 4]]
 
 
-def draw_track_top(ax, track: Track, inflated: bool = True) -> None:
-    """Top view: arena, real parts (grey), inflated parts (red, translucent), gate normals."""
+def height_norm(track: Track):
+    """The colour scale of heights: the arena's floor to its ceiling."""
+    from matplotlib.colors import Normalize
+
+    return Normalize(vmin=float(track.arena.low[2]), vmax=float(track.arena.high[2]))
+
+
+def part_top(part) -> float:
+    if isinstance(part, CylinderPart):
+        return float(part.z_high)
+    return float(_box_corners(part)[:, 2].max())
+
+
+def draw_track_top(ax, track: Track, inflated: bool = True, heights=None) -> None:
+    """Top view: arena, real parts (grey, or coloured by the height of their top on the
+    `heights` scale), inflated parts (red, translucent), gate normals."""
     lo, hi = track.arena.low, track.arena.high
     ax.add_patch(Polygon([(lo[0], lo[1]), (hi[0], lo[1]), (hi[0], hi[1]), (lo[0], hi[1])],
                          closed=True, fill=False, edgecolor="0.5", linestyle="--"))
     layers = [(track_parts(track, inflated=False), REAL)]
     if inflated:
         layers.insert(0, (track_parts(track, inflated=True), INFLATED))
+    cmap = matplotlib.colormaps[HEIGHT_CMAP]
     for parts, style in layers:
         for p in parts:
+            if heights is not None and style is REAL:
+                style = {**REAL, "facecolor": cmap(heights(part_top(p)))}
             if isinstance(p, CylinderPart):
                 ax.add_patch(Circle(tuple(p.xy), p.radius, **style))
             else:
@@ -115,6 +136,25 @@ def draw_path_top(ax, pts: np.ndarray, **kw) -> None:
     ax.plot(pts[:, 0], pts[:, 1], **kw)
 
 
+def draw_path_height_top(ax, pts: np.ndarray, norm, **kw):
+    """A path in the top view coloured by its height (segment mid-points) on `norm`; returns
+    the collection, for a colour bar."""
+    from matplotlib.collections import LineCollection
+
+    pts = np.asarray(pts, dtype=float).reshape(-1, 3)
+    segs = np.stack([pts[:-1, :2], pts[1:, :2]], axis=1)
+    kw = {"linewidths": 2.0, "cmap": HEIGHT_CMAP, **kw}
+    lc = LineCollection(segs, norm=norm, **kw)
+    lc.set_array(0.5 * (pts[:-1, 2] + pts[1:, 2]))
+    ax.add_collection(lc)
+    return lc
+
+
+def height_colorbar(fig, ax, mappable) -> None:
+    fig.colorbar(mappable, ax=ax, label="height z [m] (path, and top of each part)",
+                 shrink=0.8, pad=0.02)
+
+
 def draw_path_3d(ax, pts: np.ndarray, **kw) -> None:
     pts = np.asarray(pts, dtype=float).reshape(-1, 3)
     kw = {"color": "tab:blue", "linewidth": 1.5, **kw}
@@ -143,7 +183,8 @@ def plot_plan(plan, out: str, tree: bool = False) -> None:
     fig = plt.figure(figsize=(13, 6))
     ax = fig.add_subplot(1, 2, 1)
     ax3 = fig.add_subplot(1, 2, 2, projection="3d")
-    draw_track_top(ax, plan.track, inflated=True)
+    norm = height_norm(plan.track)
+    draw_track_top(ax, plan.track, inflated=True, heights=norm)
     draw_track_3d(ax3, plan.track, inflated=True)
     if tree:
         for res in plan.results:
@@ -151,12 +192,13 @@ def plot_plan(plan, out: str, tree: bool = False) -> None:
                 draw_tree_top(ax, res.tree)
                 draw_tree_3d(ax3, res.tree)
     if len(plan.waypoints):
-        draw_path_top(ax, plan.waypoints, label=plan.planner)
-        draw_path_3d(ax3, plan.waypoints)
-        for i, j in plan.gate_segments:
+        for i, j in plan.gate_segments:  # a green halo under the gate crossings
             seg = plan.waypoints[[i, j]]
-            draw_path_top(ax, seg, color="tab:green", linewidth=2.5)
+            draw_path_top(ax, seg, color="0.7", linewidth=5)
             draw_path_3d(ax3, seg, color="tab:green", linewidth=2.5)
+        lc = draw_path_height_top(ax, plan.waypoints, norm, label=plan.planner)
+        height_colorbar(fig, ax, lc)
+        draw_path_3d(ax3, plan.waypoints)
     status = f"length {plan.length:.2f} m" if plan.solved else f"UNSOLVED: {plan.failure}"
     ax.set_title(f"{plan.track.name}: {plan.planner} (seed {plan.seed}), {status}", fontsize=9)
     ax.legend(loc="upper right", fontsize=7)
