@@ -1,0 +1,366 @@
+"""Outputs never lose data: atomic writes, refusals before any work, locks, quiet closed pipes,
+private temp folders, a closed-off local Dask cluster, honest exit codes."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import stat
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from experiments.cli import main
+from experiments.outputs import FolderLock, RunFolder, write_text, write_with
+from experiments.tracks import default_track_path
+from planners.errors import OutputError
+
+ROOT = Path(__file__).resolve().parents[2]
+TRACK = default_track_path()
+PLUGIN = "tests.experiments.plugin_planners"
+
+
+def one_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    return err[0]
+
+
+def sweep_config(tmp_path: Path, planner: str = "ompl-rrtconnect", extra: str = "") -> Path:
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(f'[bench]\ntracks = ["{TRACK}"]\nseeds = [1]\niterations = 60\n'
+                   f'plugins = ["{PLUGIN}"]\n{extra}\n[[planners]]\nname = "{planner}"\n')
+    return cfg
+
+
+# ---------------------------------------------------------------- atomic writes
+
+
+def test_a_write_replaces_the_file_it_never_truncates_it(tmp_path):
+    """temp file + rename: the old inode is left whole (a reader holding it sees all of the old
+    text) and the new one is complete; a failing writer leaves the old file and no temp."""
+    target = tmp_path / "out.txt"
+    target.write_text("old content\n")
+    old_ino = target.stat().st_ino
+    with open(target) as reader:
+        write_text(target, "new content\n")
+        assert reader.read() == "old content\n"
+    assert target.read_text() == "new content\n" and target.stat().st_ino != old_ino
+
+    def broken(tmp: Path) -> None:
+        tmp.write_text("half")
+        raise RuntimeError("writer died")
+
+    with pytest.raises(RuntimeError):
+        write_with(target, broken)
+    assert target.read_text() == "new content\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.txt"]
+
+
+def test_a_write_killed_halfway_leaves_the_old_file(tmp_path):
+    target = tmp_path / "plan.json"
+    target.write_text('{"old": true}\n')
+    code = ("import os, signal, sys\n"
+            "from experiments.outputs import write_with\n"
+            "def half(tmp):\n"
+            "    tmp.write_text('{\"new\": ')\n"
+            "    os.kill(os.getpid(), signal.SIGKILL)\n"
+            f"write_with({str(target)!r}, half)\n")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, timeout=60,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert proc.returncode == -signal.SIGKILL
+    assert json.loads(target.read_text()) == {"old": True}
+
+
+def test_writes_keep_the_usual_file_mode(tmp_path):
+    write_text(tmp_path / "a.txt", "x")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o666 & ~umask
+
+
+# ---------------------------------------------------------------- plan --out
+
+
+def test_plan_out_refuses_an_existing_file_before_planning(tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    out.write_text("mine\n")
+    t0 = time.perf_counter()
+    assert main(["plan", "--iterations", "50000", "--out", str(out)]) == 2
+    assert time.perf_counter() - t0 < 5  # refused before the (long) plan
+    line = one_line(capsys)
+    assert str(out) in line and "exists" in line and "--force" in line
+    assert out.read_text() == "mine\n"
+
+
+def test_plan_out_force_replaces_through_a_rename(tmp_path):
+    out = tmp_path / "plan.json"
+    out.write_text("mine\n")
+    ino = out.stat().st_ino
+    assert main(["plan", "--iterations", "200", "--out", str(out), "--force"]) == 0
+    assert json.loads(out.read_text())["planner"] == "biased-rrtstar"
+    assert out.stat().st_ino != ino  # a new file renamed over the old: never truncated
+
+
+@pytest.mark.parametrize("make, needle", [
+    (lambda p: p.mkdir(), "is a folder"),
+    (lambda p: None, "does not exist"),
+])
+def test_plan_out_bad_paths_are_one_line(tmp_path, capsys, make, needle):
+    out = tmp_path / "x.json"
+    make(out)
+    target = out if out.is_dir() else tmp_path / "missing" / "x.json"
+    assert main(["plan", "--iterations", "50", "--out", str(target)]) == 2
+    assert needle in one_line(capsys)
+
+
+def test_plan_into_a_closed_pipe_ends_quietly(tmp_path):
+    """`gateplan plan | head -c 10`: the reader went away; no traceback, no second error at exit."""
+    r, w = os.pipe()
+    os.close(r)  # every write to w now fails with EPIPE
+    try:
+        proc = subprocess.run([sys.executable, "-m", "experiments.cli", "plan", "--iterations",
+                               "50"], stdout=w, stderr=subprocess.PIPE, cwd=ROOT, timeout=120,
+                              env={**os.environ, "PYTHONPATH": str(ROOT)})
+    finally:
+        os.close(w)
+    err = proc.stderr.decode()
+    assert "Traceback" not in err and "BrokenPipe" not in err and "Exception" not in err, err
+    assert proc.returncode == 1
+
+
+# ---------------------------------------------------------------- race run folders
+
+
+def test_race_refuses_an_existing_folder_and_force_leaves_no_stale_file(tmp_path, capsys):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "top.png").write_text("stale plot of an older run")
+    assert main(["race", "--iterations", "300", "--no-plots", "--out", str(out)]) == 2
+    line = one_line(capsys)
+    assert str(out) in line and "--force" in line
+    assert (out / "top.png").read_text() == "stale plot of an older run"
+
+    assert main(["race", "--iterations", "300", "--no-plots", "--out", str(out), "--force"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["flight.json", "plan.json", "states.csv"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no staging folder left
+
+
+def test_race_force_never_replaces_a_folder_of_the_users(tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("my notes")
+    assert main(["race", "--iterations", "300", "--out", str(out), "--force"]) == 2
+    assert "notes.txt" in one_line(capsys)
+    assert (out / "notes.txt").read_text() == "my notes"
+
+
+def test_an_interrupted_run_folder_keeps_the_previous_run(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "plan.json").write_text("previous run")
+    with pytest.raises(KeyboardInterrupt), RunFolder(out, force=True,
+                                                     known={"plan.json"}) as folder:
+        folder.path("plan.json").write_text("half of a new run")
+        raise KeyboardInterrupt
+    assert (out / "plan.json").read_text() == "previous run"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+# ---------------------------------------------------------------- bench --out
+
+
+def test_bench_out_onto_a_file_is_one_line(tmp_path, capsys):
+    cfg = sweep_config(tmp_path)
+    f = tmp_path / "results"
+    f.write_text("a file")
+    assert main(["bench", str(cfg), "--out", str(f), "--no-progress"]) == 2
+    assert "is a file" in one_line(capsys)
+    assert main(["bench", str(cfg), "--out", str(f / "sub"), "--no-progress"]) == 2
+    assert str(f) in one_line(capsys)  # a path under a file: not a folder, root or not
+    assert f.read_text() == "a file"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_bench_out_in_a_read_only_folder_is_one_line(tmp_path, capsys):
+    cfg = sweep_config(tmp_path)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        assert main(["bench", str(cfg), "--out", str(ro / "sweep"), "--no-progress"]) == 2
+        assert "not writable" in one_line(capsys)
+    finally:
+        ro.chmod(0o700)
+
+
+def test_bench_out_never_overwrites_a_folder_of_the_users(tmp_path, capsys):
+    cfg = sweep_config(tmp_path)
+    mine = tmp_path / "analysis"
+    mine.mkdir()
+    (mine / "report.md").write_text("my report")
+    (mine / "runs.csv").write_text("my,table\n")
+    assert main(["bench", str(cfg), "--out", str(mine), "--no-progress"]) == 2
+    line = one_line(capsys)
+    assert "not a sweep folder" in line and "report.md" in line
+    assert (mine / "report.md").read_text() == "my report"
+    assert sorted(p.name for p in mine.iterdir()) == ["report.md", "runs.csv"]
+
+
+def test_a_second_sweep_on_a_locked_folder_is_refused(tmp_path, capsys):
+    cfg = sweep_config(tmp_path)
+    out = tmp_path / "sweep"
+    out.mkdir()
+    from experiments.bench.storage import LOCK_FILE
+
+    with FolderLock(out, LOCK_FILE):  # a sweep in progress holds this (flock, per open file)
+        assert main(["bench", str(cfg), "--out", str(out), "--no-progress"]) == 2
+        line = one_line(capsys)
+        assert "another gateplan sweep" in line and str(out) in line
+        with pytest.raises(OutputError):
+            FolderLock(out, LOCK_FILE).acquire()
+    assert sorted(p.name for p in out.iterdir()) == [LOCK_FILE]  # nothing else written
+
+
+def test_a_sweep_where_every_run_fails_exits_4_and_says_why(tmp_path, capsys):
+    cfg = sweep_config(tmp_path, "test-raise")
+    out = tmp_path / "sweep"
+    assert main(["bench", str(cfg), "--out", str(out), "--no-progress"]) == 4
+    err = capsys.readouterr().err
+    assert "no run succeeded" in err and "planner blew up on purpose" in err
+    page = (out / "report.html").read_text()  # the report is still there, readable
+    assert "max-width:100%" in page and "<a href=\"plots/" in page
+
+
+# ---------------------------------------------------------------- sweep internals
+
+
+def test_tables_take_integers_beyond_64_bits(tmp_path):
+    from experiments.bench.storage import RUN_COLUMNS, frame
+    from experiments.outputs import write_table
+
+    rows = [{"run_id": "a", "seed": 2**64, "iterations_budget": 10**20},
+            {"run_id": "b", "seed": 3, "iterations_budget": None}]
+    df = frame(rows, RUN_COLUMNS)
+    write_table(df, tmp_path / "runs.parquet")
+    back = pd.read_parquet(tmp_path / "runs.parquet")
+    assert list(back["seed"]) == [str(2**64), "3"]
+    assert frame(rows[1:], RUN_COLUMNS)["seed"].dtype == "Int64"
+
+
+def test_a_huge_run_timeout_is_waited_out_not_an_overflow():
+    """select/poll take milliseconds in a C int: 3e6 s overflowed it and every run failed."""
+    from experiments.bench.isolation import (
+        close_process,
+        forkserver_context,
+        start_process,
+        wait_process,
+    )
+    from tests.experiments.forkserver_probe import end_with
+
+    p = forkserver_context().Process(target=end_with, args=(3,))
+    start_process(p)
+    assert wait_process(p, 3e6) == 3
+    close_process(p)
+
+
+def test_the_worker_writes_a_foreign_track_in_a_private_folder(tmp_path, monkeypatch):
+    import experiments.tracks
+    from experiments.bench.spec import RunSpec
+    from experiments.bench.worker import load_spec_track
+
+    text = Path(TRACK).read_text()
+    spec = RunSpec("r", 0, str(tmp_path / "gone" / "t.toml"), "t", text, "x", "p", (), 0, 10,
+                   None)
+    # the path the old code used: a planted symlink there must not be followed
+    plant = Path(tempfile.gettempdir()) / "gateplan-track-planted-probe"
+    seen = {}
+    real = experiments.tracks.load_track
+
+    def spy(path):
+        folder = Path(path).parent
+        seen["mode"] = stat.S_IMODE(folder.stat().st_mode)
+        seen["folder"] = folder
+        return real(path)
+
+    monkeypatch.setattr(experiments.tracks, "load_track", spy)
+    track = load_spec_track(spec)
+    assert track.name and seen["mode"] == 0o700
+    assert seen["folder"].name.startswith("gateplan-track-") and seen["folder"] != plant
+    assert not seen["folder"].exists()  # removed after loading
+    again = {}
+    monkeypatch.setattr(experiments.tracks, "load_track",
+                        lambda p: again.setdefault("folder", Path(p).parent) and real(p))
+    load_spec_track(spec)
+    assert again["folder"] != seen["folder"]  # a fresh unpredictable name each time
+
+
+# ---------------------------------------------------------------- dask
+
+
+def test_the_local_cluster_is_closed_to_others():
+    import urllib.error
+    import urllib.request
+
+    from experiments.bench.executors import local_cluster
+
+    cluster = local_cluster(0)
+    try:
+        assert "://127.0.0.1:" in cluster.scheduler_address
+        http = cluster.scheduler.http_server
+        assert http.address == "127.0.0.1"
+        for route in ("/status", "/health", "/info/main/workers.html"):  # no dashboard, no info
+            with pytest.raises(urllib.error.HTTPError) as e:
+                urllib.request.urlopen(f"http://127.0.0.1:{http.port}{route}", timeout=5)
+            assert e.value.code == 404
+    finally:
+        cluster.close()
+
+
+@pytest.mark.parametrize("address", ["bogus", "tcp://127.0.0.1:1", "tls://127.0.0.1:1",
+                                     "ftp://host:1"])
+def test_a_bad_scheduler_is_one_line_and_exit_2(tmp_path, capsys, address):
+    cfg = sweep_config(tmp_path)
+    t0 = time.perf_counter()
+    code = main(["bench", str(cfg), "--out", str(tmp_path / "s"), "--executor", "dask",
+                 "--scheduler", address, "--no-progress"])
+    assert code == 2 and time.perf_counter() - t0 < 10
+    assert address in one_line(capsys)
+    assert not (tmp_path / "s").exists()  # found before any work
+
+
+def test_tls_files_are_checked_before_any_work(tmp_path, capsys):
+    cfg = sweep_config(tmp_path)
+    assert main(["bench", str(cfg), "--executor", "dask", "--scheduler", "tls://127.0.0.1:1",
+                 "--tls-ca", str(tmp_path / "ca.pem"), "--tls-cert", str(tmp_path / "c.pem"),
+                 "--no-progress"]) == 2
+    assert "--tls-ca" in one_line(capsys)
+
+
+# ---------------------------------------------------------------- flight summary
+
+
+def test_a_crashed_flight_is_not_landed():
+    """The seed's fixed gain at 6 m/s clips gate 1's bar and leaves the arena; the drone ends
+    upright on the floor, which used to read 'landed yes'."""
+    from collision.world import World
+    from experiments.cli.fly import summary_lines
+    from experiments.flight.fly import FlightSettings, fly_plan, flight_to_dict
+    from experiments.tracks import load_track
+    from planners.problem import Budget
+    from planners.race import plan_race
+
+    track = load_track(TRACK)
+    world = World.from_track(track)
+    plan = plan_race(track, "ompl-rrtconnect", None, 0, Budget(iterations=2000), world=world)
+    result = fly_plan(plan, world, FlightSettings(scaling="gain", gain=6.0))
+    assert result.collisions and result.crashed and not result.landed
+    assert flight_to_dict(result)["landed"] is False
+    landed = [ln for ln in summary_lines(result) if ln.strip().startswith("landed")]
+    assert landed and "no (crashed)" in landed[0] and "yes" not in landed[0]
