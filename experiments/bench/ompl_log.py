@@ -16,7 +16,6 @@ import datetime as _dt
 import json
 import math
 import platform
-import re
 import shutil
 import subprocess
 import sys
@@ -24,6 +23,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from experiments.names import slug
 from experiments.outputs import replacing, write_text
 
 LEG_RUN_PROPERTIES = [  # (name in the log, sqlite type, legs column or callable)
@@ -51,8 +51,7 @@ RACE_RUN_PROPERTIES = [
 PROGRESS_PROPERTIES = [("time", "REAL"), ("iterations", "INTEGER"), ("best cost", "REAL")]
 
 
-def token(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9._+-]+", "-", str(text)).strip("-") or "x"
+token = slug  # a name as OMPL's log format and a file name take it
 
 
 def fmt(value, kind: str) -> str:

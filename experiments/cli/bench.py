@@ -16,10 +16,12 @@ def positive_int(text: str) -> int:
     return v
 
 
-def positive_float(text: str) -> float:
+def run_timeout(text: str) -> float:
+    from experiments.settings import MAX_RUN_TIMEOUT
+
     v = float(text)
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {v}")
+    if not 0 < v <= MAX_RUN_TIMEOUT:
+        raise argparse.ArgumentTypeError(f"must be > 0 and <= {MAX_RUN_TIMEOUT:g} s, got {v}")
     return v
 
 
@@ -45,22 +47,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dashboard", action="store_true",
                         help="dask LocalCluster: serve the dashboard on 127.0.0.1 (off by "
                              "default)")
-    parser.add_argument("--run-timeout", type=positive_float, metavar="S",
+    parser.add_argument("--run-timeout", type=run_timeout, metavar="S",
                         help="kill a run after S seconds (default: [bench] run_timeout or 300)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
     from experiments.bench.sweep import SweepOptions, run_sweep
-    from experiments.errors import UserError
+    from planners.errors import InputError
 
     if args.scheduler and args.executor != "dask":
-        raise UserError("--scheduler needs --executor dask")
+        raise InputError("--scheduler needs --executor dask")
     tls = (args.tls_ca, args.tls_cert, args.tls_key)
     if any(tls) and not args.scheduler:
-        raise UserError("--tls-ca/--tls-cert/--tls-key need --scheduler tls://HOST:PORT")
+        raise InputError("--tls-ca/--tls-cert/--tls-key need --scheduler tls://HOST:PORT")
     if args.dashboard and (args.executor != "dask" or args.scheduler):
-        raise UserError("--dashboard needs --executor dask without --scheduler")
+        raise InputError("--dashboard needs --executor dask without --scheduler")
     security = None
     if any(tls):
         from experiments.bench.executors import tls_security

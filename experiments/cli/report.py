@@ -18,11 +18,11 @@ def run(args: argparse.Namespace) -> int:
 
     from experiments.bench.report import build_report
     from experiments.bench.storage import LOCK_FILE
-    from experiments.errors import UserError
     from experiments.outputs import FolderLock
+    from planners.errors import InputError
 
     if not Path(args.dir).is_dir():
-        raise UserError(f"{args.dir}: no such folder")
+        raise InputError(f"{args.dir}: no such folder")
     with FolderLock(args.dir, LOCK_FILE):  # not while a sweep is writing the same files
         if not args.no_database:
             from experiments.bench.ompl_log import write_database
