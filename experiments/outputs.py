@@ -22,7 +22,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from planners.errors import GateplanError, OutputError
+from planners.errors import FlightError, OutputError, PlanningError
 
 __all__ = [
     "replacing", "write_text", "write_bytes", "write_json", "write_table", "save_figure",
@@ -48,10 +48,11 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
-def _new_temp(folder: Path, name: str, suffix: str) -> Path:
+def _new_temp(folder: Path, name: str, suffix: str = "") -> Path:
     """A fresh file next to the target, created exclusively with the usual mode (0666 less the
-    umask, as `open` would give, unlike mkstemp's 0600). Keeps the suffix: writers that pick
-    their format from the name (matplotlib, imageio, pandas) see the real one."""
+    umask, as `open` would give, unlike mkstemp's 0600). Hidden and ending in `.tmp`, so no
+    glob of the real outputs (`runs.d/*.json`) ever matches one; writers are told the format
+    explicitly instead of reading it from the name."""
     for _ in range(100):
         tmp = folder / f".{name}.{secrets.token_hex(4)}.tmp{suffix}"
         try:
@@ -65,15 +66,18 @@ def _new_temp(folder: Path, name: str, suffix: str) -> Path:
 
 
 @contextlib.contextmanager
-def replacing(path: str | os.PathLike, label: str | None = None) -> Iterator[Path]:
+def replacing(path: str | os.PathLike, label: str | None = None,
+              keep_suffix: bool = False) -> Iterator[Path]:
     """Yield a temp path beside `path`; when the block ends without error, the temp file is
     fsync'ed and renamed over `path`. On error it is removed and `path` is left as it was.
-    OSErrors become one-line `OutputError`s naming `label` (default: the path)."""
+    OSErrors become one-line `OutputError`s naming `label` (default: the path).
+    `keep_suffix`: the temp name ends in the target's suffix too (for tools that pick the
+    format from it, like ffmpeg)."""
     target = Path(path)
     folder = target.parent
     name = label or str(path)
     try:
-        tmp = _new_temp(folder, target.name, target.suffix)
+        tmp = _new_temp(folder, target.name, target.suffix if keep_suffix else "")
     except OSError as e:
         raise OutputError(f"{name}: cannot write ({_why(e)})") from None
     try:
@@ -107,7 +111,7 @@ def write_json(path: str | os.PathLike, obj: Any, indent: int | None = 2,
 
 
 def write_table(df, path: str | os.PathLike, label: str | None = None, **kw) -> Path:
-    """A pandas table as .parquet or .csv (by suffix)."""
+    """A pandas table as .parquet or .csv (by the target's suffix)."""
     suffix = Path(path).suffix.lower()
     with replacing(path, label) as tmp:
         if suffix == ".parquet":
@@ -120,7 +124,7 @@ def write_table(df, path: str | os.PathLike, label: str | None = None, **kw) -> 
 
 
 def save_figure(fig, path: str | os.PathLike, label: str | None = None, **kw) -> Path:
-    """`fig.savefig` through a temp file; the format comes from the target's suffix."""
+    """`fig.savefig` through a temp file, in the format of the target's suffix."""
     fmt = Path(path).suffix.lstrip(".").lower() or None
     with replacing(path, label) as tmp:
         fig.savefig(tmp, format=fmt, **kw)
@@ -129,8 +133,9 @@ def save_figure(fig, path: str | os.PathLike, label: str | None = None, **kw) ->
 
 def write_with(path: str | os.PathLike, write: Callable[[Path], None],
                label: str | None = None) -> Path:
-    """Any writer that takes a file name (video encoders, a tool's `-o FILE`)."""
-    with replacing(path, label) as tmp:
+    """Any writer that takes a file name (video encoders, a tool's `-o FILE`): it is given a
+    temp name ending in the target's suffix."""
+    with replacing(path, label, keep_suffix=True) as tmp:
         write(tmp)
     return Path(path)
 
@@ -147,7 +152,7 @@ def check_folder_writable(folder: str | os.PathLike, label: str) -> None:
     if not f.is_dir():
         raise OutputError(f"{label}: {f} is not a folder")
     try:
-        _new_temp(f, "gateplan-probe", "").unlink()
+        _new_temp(f, "gateplan-probe").unlink()
     except OSError as e:
         raise OutputError(f"{label}: folder {f} is not writable ({_why(e)})") from None
 
@@ -179,7 +184,8 @@ class RunFolder:
 
     def __init__(self, path: str | os.PathLike, force: bool = False,
                  known: frozenset[str] | set[str] = frozenset(), flag: str = "--out",
-                 keep_on: tuple[type[BaseException], ...] = (GateplanError,)) -> None:
+                 keep_on: tuple[type[BaseException], ...] = (PlanningError, FlightError)
+                 ) -> None:
         self.target = Path(path)
         self.keep_on = keep_on
         label = f"{flag} {path}"
@@ -210,8 +216,8 @@ class RunFolder:
         return self
 
     def __exit__(self, kind, exc, tb) -> None:
-        # A finished run, or one that ended in a deliberate error (planning failed: the plan
-        # is still worth keeping), is committed; a crash or Ctrl-C leaves the old run alone.
+        # A finished run, or one whose result is a failure (`keep_on`: a plan that failed is
+        # still worth keeping), is committed; bad input, a crash or Ctrl-C leave the old run.
         if kind is None or issubclass(kind, self.keep_on):
             self.commit()
         else:

@@ -122,8 +122,12 @@ class RunStore:
         wanted = {r.run_id for r in runs}
         return {i for i in self.finished_ids() if i in wanted}
 
+    def record_paths(self) -> list[Path]:
+        """The finished runs' records (never a hidden temp file of a write in progress)."""
+        return sorted(p for p in self.runs_d.glob("*.json") if not p.name.startswith("."))
+
     def finished_ids(self) -> list[str]:
-        return sorted(p.stem for p in self.runs_d.glob("*.json"))
+        return [p.stem for p in self.record_paths()]
 
     def save(self, record: dict) -> None:
         log = record.pop("log", None)
@@ -137,7 +141,7 @@ class RunStore:
 
     def records(self) -> list[dict]:
         out = []
-        for p in sorted(self.runs_d.glob("*.json")):
+        for p in self.record_paths():
             out.append(json.loads(p.read_text(encoding="utf-8")))
         return sorted(out, key=lambda r: (r["run"]["index"], r["run"]["run_id"]))
 

@@ -55,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
 
     settings = settings_from(args)
     path = args.track or default_track_path()
+    settings.flight.check()  # e.g. the video's format, before any folder is touched
     check_outputs(args, {"--video": args.video})
     t0 = time.perf_counter()
     track = load_track(path, settings.plan.approach)
