@@ -113,8 +113,7 @@ class RunStore:
                             f"finish it with: {resume_hint}, or choose another --out")
         for d in (self.out, self.runs_d, self.logs, self.work):
             d.mkdir(parents=True, exist_ok=True)
-        for stale in self.work.iterdir():  # what killed runs left behind
-            stale.unlink() if stale.is_file() else shutil.rmtree(stale, ignore_errors=True)
+        self.clear_work()
         write_json(meta_path, {
             "config_path": config_path, "fingerprint": fingerprint,
             "runs": [r.run_id for r in runs],
@@ -130,14 +129,24 @@ class RunStore:
         return [p.stem for p in self.record_paths()]
 
     def save(self, record: dict) -> None:
+        """The run's log into logs/ (whole: it was written in .work/ as the run went, or came
+        back with the record), then its record: from then on the run counts as finished."""
         log = record.pop("log", None)
         run_id = record["run"]["run_id"]
         if log is not None:
             write_text(self.logs / f"{run_id}.log", log)
+        elif os.path.exists(self.log_path(run_id)):
+            os.replace(self.log_path(run_id), self.logs / f"{run_id}.log")
         write_json(self.runs_d / f"{run_id}.json", record, indent=None)
 
+    def clear_work(self) -> None:
+        """Drop what runs that did not finish left in .work/ (results, logs): they are redone."""
+        for stale in self.work.iterdir():
+            stale.unlink() if stale.is_file() else shutil.rmtree(stale, ignore_errors=True)
+
     def log_path(self, run_id: str) -> str:
-        return str(self.logs / f"{run_id}.log")
+        """Where a local run's process writes its output while it runs (moved by `save`)."""
+        return str(self.work / f"{run_id}.log")
 
     def records(self) -> list[dict]:
         out = []

@@ -123,6 +123,7 @@ def _run(opts: SweepOptions, config, runs, store: RunStore, done: set[str], hint
                       opts.isolation)
     except KeyboardInterrupt:
         bar.close()
+        store.clear_work()
         store.consolidate()
         finished = len(store.finished_ids())
         raise Interrupted([
