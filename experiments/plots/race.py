@@ -53,12 +53,12 @@ def plot_race(plan, result, out_dir: str | Path) -> list[str]:
     norm = height_norm(track)
     draw_track_top(ax, track, inflated=True, heights=norm)
     for key, pts in paths.items():
-        if key == "spline":  # what was flown to: coloured by its height
-            style = {k: v for k, v in STYLE[key].items() if k != "color"}
-            style["linewidths"] = style.pop("linewidth") * 1.5
-            height_colorbar(fig, ax, draw_path_height_top(ax, pts, norm, **style))
+        if key == "spline":  # what was flown to, on top, coloured by its height
+            lc = draw_path_height_top(ax, pts, norm, linewidths=2.6, zorder=4,
+                                      label="trajectory (spline), colour: height")
+            height_colorbar(fig, ax, lc)
         else:
-            draw_path_top(ax, pts, **STYLE[key])
+            draw_path_top(ax, pts, **{**STYLE[key], "zorder": 3})
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(f"{track.name}: {plan.planner}, top view")

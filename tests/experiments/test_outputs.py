@@ -364,3 +364,38 @@ def test_a_crashed_flight_is_not_landed():
     assert flight_to_dict(result)["landed"] is False
     landed = [ln for ln in summary_lines(result) if ln.strip().startswith("landed")]
     assert landed and "no (crashed)" in landed[0] and "yes" not in landed[0]
+
+
+# ---------------------------------------------------------------- plots
+
+
+def test_top_views_colour_paths_and_part_tops_by_height():
+    """A path over a pole and one through it look alike from above unless height is shown."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from collision.parts import CylinderPart, track_parts
+    from experiments.plots.track import draw_path_height_top, draw_track_top, height_norm
+    from experiments.tracks import load_track
+
+    track = load_track(ROOT / "experiments" / "tracks" / "forest.toml")
+    pole = next(p for p in track_parts(track, inflated=False) if isinstance(p, CylinderPart))
+    norm = height_norm(track)
+    fig, ax = plt.subplots()
+    draw_track_top(ax, track, inflated=False, heights=norm)
+    x, y = pole.xy
+    over = np.array([[x - 0.5, y, pole.z_high + 0.5], [x + 0.5, y, pole.z_high + 0.5]])
+    through = over - [0, 0, pole.z_high]
+    lc_over = draw_path_height_top(ax, over, norm)
+    lc_through = draw_path_height_top(ax, through, norm)
+    c_over, c_through = lc_over.to_rgba(lc_over.get_array())[0], \
+        lc_through.to_rgba(lc_through.get_array())[0]
+    assert not np.allclose(c_over, c_through)
+    cmap = matplotlib.colormaps["viridis"]
+    pole_face = [patch.get_facecolor() for patch in ax.patches
+                 if np.allclose(getattr(patch, "center", (np.nan, np.nan)), pole.xy)]
+    assert pole_face and np.allclose(pole_face[-1][:3], cmap(norm(pole.z_high))[:3])
+    plt.close(fig)
