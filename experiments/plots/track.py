@@ -67,12 +67,13 @@ def draw_track_top(ax, track: Track, inflated: bool = True, heights=None) -> Non
     cmap = matplotlib.colormaps[HEIGHT_CMAP]
     for parts, style in layers:
         for p in parts:
+            kw = style
             if heights is not None and style is REAL:
-                style = {**REAL, "facecolor": cmap(heights(part_top(p)))}
+                kw = {**REAL, "facecolor": cmap(heights(part_top(p)))}
             if isinstance(p, CylinderPart):
-                ax.add_patch(Circle(tuple(p.xy), p.radius, **style))
+                ax.add_patch(Circle(tuple(p.xy), p.radius, **kw))
             else:
-                ax.add_patch(Polygon(_box_footprint(p), closed=True, **style))
+                ax.add_patch(Polygon(_box_footprint(p), closed=True, **kw))
     for g in track.gates:
         c, n = np.asarray(g.center), g.normal
         ax.annotate("", xy=(c[0] + 0.4 * n[0], c[1] + 0.4 * n[1]), xytext=(c[0], c[1]),
