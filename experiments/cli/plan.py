@@ -11,6 +11,7 @@ import json
 import sys
 
 from experiments.cli.options import add_plan_arguments, settings_from
+from experiments.cli.progress import PlanProgress, add_progress_argument, wanted
 
 HELP = "plan a race path through the gates"
 
@@ -20,6 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="track file or shipped track name (default: the embedded "
                         "AER1217 course)")
     add_plan_arguments(parser)
+    add_progress_argument(parser)
     parser.add_argument("--out", default=None, metavar="PLAN.json",
                         help="write the plan JSON here (default: stdout)")
     parser.add_argument("--plot", default=None, metavar="PLAN.png",
@@ -40,7 +42,11 @@ def run(args: argparse.Namespace) -> int:
         if out:  # before any work: refused now, not after the plan
             check_file_out(out, args.force, flag)
     track = load_track(args.track or default_track_path(), settings.approach)
-    plan = plan_with(track, settings)
+    from planners.gates import race_legs
+
+    legs = len(race_legs(track, settings.approach))
+    with PlanProgress(wanted(args), legs, settings.time_limit):
+        plan = plan_with(track, settings)
     text = json.dumps(plan.to_dict(), indent=1)
     if args.out:
         write_text(args.out, text + "\n", f"--out {args.out}")

@@ -21,6 +21,7 @@ from experiments.cli.fly import (
     write_states,
 )
 from experiments.cli.options import settings_from
+from experiments.cli.progress import PlanProgress, add_progress_argument, wanted
 from experiments.names import slug
 from planners.errors import PlanningError
 
@@ -34,6 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("track", nargs="?", help="track file or shipped track name (default: "
                         "the embedded AER1217 track)")
     add_common_arguments(parser)
+    add_progress_argument(parser)
     parser.add_argument("--out", metavar="DIR",
                         help="run folder (default runs/race-<track>-<planner>-seed<N>); an "
                              "existing one is refused unless --force (which replaces it whole)")
@@ -66,9 +68,14 @@ def run(args: argparse.Namespace) -> int:
     _row("", 0.0, f"gateplan race: {track.name}")
     _row("validate", checked, f"{len(track.gates)} gates, order {list(track.order)}")
 
+    from planners.gates import race_legs
+
+    bar = PlanProgress(wanted(args), len(race_legs(track, p.approach)), p.time_limit)
+
     def on_stage(stage) -> None:
         v = stage.value
         if stage.name == "plan":
+            bar.stop()
             write_json(folder.path("plan.json"), v.to_dict())
             solved = sum(r.solved for r in v.results)
             _row("plan", stage.seconds, f"{v.planner}: {solved}/{len(v.legs)} legs, "
@@ -81,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
 
     # The run is written into a staging folder that replaces `out` whole at the end (a failed
     # plan is still kept: it is the result); Ctrl-C or a crash leaves the previous run.
-    with folder:
+    with folder, bar:
         result = race(track, settings, on_stage=on_stage)
         if not result.plan.solved:
             raise PlanningError(f"{path}: planning failed: {result.plan.failure} (plan "

@@ -399,3 +399,14 @@ def test_top_views_colour_paths_and_part_tops_by_height():
                  if np.allclose(getattr(patch, "center", (np.nan, np.nan)), pole.xy)]
     assert pole_face and np.allclose(pole_face[-1][:3], cmap(norm(pole.z_high))[:3])
     plt.close(fig)
+
+
+def test_plan_progress_bar_on_stderr_only_when_asked_or_on_a_terminal(tmp_path, capsys):
+    out = tmp_path / "p.json"
+    assert main(["plan", "--time-limit", "0.15", "--out", str(out)]) == 0
+    assert "planning" not in capsys.readouterr().err  # not a terminal, not asked: no bar
+    assert main(["plan", "--time-limit", "0.15", "--out", str(out), "--force",
+                 "--progress"]) == 0
+    captured = capsys.readouterr()
+    assert "planning 5 legs" in captured.err and "of at most 0.8 s" in captured.err
+    assert "planning" not in captured.out
