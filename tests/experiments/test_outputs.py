@@ -410,3 +410,38 @@ def test_plan_progress_bar_on_stderr_only_when_asked_or_on_a_terminal(tmp_path, 
     captured = capsys.readouterr()
     assert "planning 5 legs" in captured.err and "of at most 0.8 s" in captured.err
     assert "planning" not in captured.out
+
+
+def test_tls_options_build_a_security_that_requires_encryption(tmp_path):
+    from experiments.bench.executors import tls_security
+
+    for name in ("ca.pem", "cert.pem"):
+        (tmp_path / name).write_text("PEM")
+    assert tls_security(None, None, None) is None
+    sec = tls_security(str(tmp_path / "ca.pem"), str(tmp_path / "cert.pem"), None)
+    assert sec.require_encryption and sec.tls_ca_file == str(tmp_path / "ca.pem")
+    assert sec.tls_client_cert == str(tmp_path / "cert.pem")
+
+
+# ---------------------------------------------------------------- repository
+
+
+def test_gitignore_covers_what_the_quick_start_writes():
+    written = ["runs/race-aer1217-course-biased-rrtstar-seed0/plan.json", "bench-quick/runs.csv",
+               "plan.json", "race.gif", "race.mp4", "planners/__pycache__/x.nbi",
+               ".pytest_cache/v", ".hypothesis/examples", "gateplan.egg-info/PKG-INFO",
+               "runs/.run.new-ab12cd/plan.json", ".plan.json.0a1b2c3d.tmp"]
+    proc = subprocess.run(["git", "check-ignore", "--no-index", "--verbose", *written],
+                          cwd=ROOT, capture_output=True, text=True)
+    ignored = {line.split("\t")[-1] for line in proc.stdout.splitlines()}
+    assert ignored == set(written), set(written) - ignored
+
+
+def test_the_license_is_mit_and_ships_with_the_package():
+    import tomllib
+
+    text = (ROOT / "LICENSE").read_text()
+    assert text.startswith("MIT License") and "WITHOUT WARRANTY OF ANY KIND" in text
+    meta = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert meta["project"]["license"] == {"text": "MIT"}
+    assert meta["tool"]["setuptools"]["license-files"] == ["LICENSE"]
