@@ -17,12 +17,16 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from experiments.bench.report import build_report
-    from experiments.bench.storage import LOCK_FILE
+    from experiments.bench.storage import LOCK_FILE, SWEEP_FILE
     from experiments.outputs import FolderLock
     from planners.errors import InputError
 
-    if not Path(args.dir).is_dir():
+    d = Path(args.dir)
+    if not d.is_dir():
         raise InputError(f"{args.dir}: no such folder")
+    if not any((d / n).exists() for n in (SWEEP_FILE, "runs.parquet", "runs.d")):
+        raise InputError(f"{args.dir}: not a sweep folder (no {SWEEP_FILE}, runs.parquet or "
+                         "runs.d/): nothing written")
     with FolderLock(args.dir, LOCK_FILE):  # not while a sweep is writing the same files
         if not args.no_database:
             from experiments.bench.ompl_log import write_database
