@@ -38,10 +38,10 @@ def run(args: argparse.Namespace) -> int:
     from planners.race import plan_with
 
     settings = settings_from(args, flight=False).plan
-    for flag, out in (("--out", args.out), ("--plot", args.plot)):
-        if out:  # before any work: refused now, not after the plan
-            check_file_out(out, args.force, flag)
     track = load_track(args.track or default_track_path(), settings.approach)
+    for flag, out in (("--out", args.out), ("--plot", args.plot)):
+        if out:  # before any planning: refused now, not after the plan
+            check_file_out(out, args.force, flag)
     from planners.gates import race_legs
 
     legs = len(race_legs(track, settings.approach))
