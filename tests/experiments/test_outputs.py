@@ -88,12 +88,16 @@ def test_writes_keep_the_usual_file_mode(tmp_path):
 # ---------------------------------------------------------------- plan --out
 
 
-def test_plan_out_refuses_an_existing_file_before_planning(tmp_path, capsys):
+def test_plan_out_refuses_an_existing_file_before_planning(tmp_path, capsys, monkeypatch):
+    import planners.race
+
+    def no_planning(*a, **k):
+        raise AssertionError("planned although the output was refused")
+
+    monkeypatch.setattr(planners.race, "plan_with", no_planning)
     out = tmp_path / "plan.json"
     out.write_text("mine\n")
-    t0 = time.perf_counter()
-    assert main(["plan", "--iterations", "50000", "--out", str(out)]) == 2
-    assert time.perf_counter() - t0 < 5  # refused before the (long) plan
+    assert main(["plan", "--iterations", "500", "--out", str(out)]) == 2
     line = one_line(capsys)
     assert str(out) in line and "exists" in line and "--force" in line
     assert out.read_text() == "mine\n"
