@@ -57,6 +57,13 @@ def resume_command(opts: SweepOptions, out: str) -> str:
         parts += ["--executor", opts.executor]
     if opts.scheduler:
         parts += ["--scheduler", opts.scheduler]
+    sec = opts.security
+    for flag, attr in (("--tls-ca", "tls_ca_file"), ("--tls-cert", "tls_client_cert"),
+                       ("--tls-key", "tls_client_key")):
+        if getattr(sec, attr, None):
+            parts += [flag, getattr(sec, attr)]
+    if opts.dashboard:
+        parts.append("--dashboard")
     if opts.run_timeout is not None:
         parts += ["--run-timeout", f"{opts.run_timeout:g}"]
     return " ".join(shlex.quote(p) for p in parts)
