@@ -81,6 +81,8 @@ class RunStore:
         """Create or reopen the folder and lock it (until `close`); returns the ids of runs
         already finished."""
         check_sweep_out(self.out)
+        if resume and not (self.out / SWEEP_FILE).exists():  # before anything is created
+            raise OutputError(f"{self.out}: no sweep to resume here (no {SWEEP_FILE})")
         try:
             self.out.mkdir(parents=True, exist_ok=True)
         except OSError as e:
@@ -100,17 +102,15 @@ class RunStore:
                  resume_hint: str) -> set[str]:
         fingerprint = sweep_fingerprint(runs)
         meta_path = self.out / SWEEP_FILE
-        if resume:
-            if not meta_path.exists():
-                raise OutputError(f"{self.out}: no sweep to resume here (no {SWEEP_FILE})")
+        if resume:  # `prepare` made sure the folder holds a sweep.json
             meta = json.loads(meta_path.read_text(encoding="utf-8"))
             if meta.get("fingerprint") != fingerprint:
                 raise OutputError(
                     f"{config_path}: differs from the config the sweep in {self.out} was started "
                     f"with ({meta.get('config_path')}); use a new --out to run it")
-        elif self.runs_d.exists() and any(self.runs_d.glob("*.json")):
+        elif self.record_paths():
             raise OutputError(f"{self.out}: already holds results of a sweep; "
-                            f"finish it with: {resume_hint}, or choose another --out")
+                              f"finish it with: {resume_hint}, or choose another --out")
         for d in (self.out, self.runs_d, self.logs, self.work):
             d.mkdir(parents=True, exist_ok=True)
         self.clear_work()
