@@ -232,6 +232,27 @@ def test_a_second_sweep_on_a_locked_folder_is_refused(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == [LOCK_FILE]  # nothing else written
 
 
+def test_the_lock_holds_across_processes_and_dies_with_its_holder(tmp_path, capsys):
+    from experiments.bench.storage import LOCK_FILE
+
+    cfg = sweep_config(tmp_path)
+    out = tmp_path / "sweep"
+    out.mkdir()
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time\nfrom experiments.outputs import FolderLock\n"
+         f"FolderLock({str(out)!r}, {LOCK_FILE!r}).acquire()\nprint('held', flush=True)\n"
+         "time.sleep(60)\n"], cwd=ROOT, stdout=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)})
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        assert main(["bench", str(cfg), "--out", str(out), "--no-progress"]) == 2
+        assert "another gateplan sweep" in one_line(capsys)
+    finally:
+        holder.kill()
+        holder.wait()
+    FolderLock(out, LOCK_FILE).acquire().release()  # a killed holder leaves no stale lock
+
+
 def test_a_sweep_where_every_run_fails_exits_4_and_says_why(tmp_path, capsys):
     cfg = sweep_config(tmp_path, "test-raise")
     out = tmp_path / "sweep"
