@@ -8,7 +8,8 @@ The collision world
 Elsewhere (imported where needed, they pull in heavier libraries)
     collision.fcl_backend.FclWorld      the python-fcl reference built from the same parts
     collision.ompl_checkers             the checker handed to OMPL
-    collision.crossing                  the gate-crossing rule
+    collision.gates                     every gate fact: frame, opening, approach points,
+                                        the crossing and order-prefix rules
 """
 
 from collision.track import Arena, Gate, GateType, Margins, Obstacle, Track

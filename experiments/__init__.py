@@ -23,22 +23,13 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from planners.errors import (
-    ConfigError,
-    FlightError,
-    GateplanError,
-    InputError,
-    Interrupted,
-    OutputError,
-    PlanningError,
-    TrackError,
-    UnknownPlanner,
-)
+from planners.errors import *  # noqa: F403 (the library's error types, all re-exported)
+from planners.errors import __all__ as _ERRORS
 
 _LAZY = {
     "load_track": ("experiments.loading", "load_track"),
-    "race": ("experiments.race", "race"),
-    "RaceResult": ("experiments.race", "RaceResult"),
+    "race": ("experiments.pipeline", "race"),
+    "RaceResult": ("experiments.pipeline", "RaceResult"),
     "fly": ("experiments.flight.fly", "fly_trajectory"),
     "FlightResult": ("experiments.flight.fly", "FlightResult"),
     **{name: ("experiments.settings", name) for name in (
@@ -46,10 +37,7 @@ _LAZY = {
         "SweepSettings", "SweepConfig")},
 }
 
-__all__ = [
-    "ConfigError", "FlightError", "GateplanError", "InputError", "Interrupted", "OutputError",
-    "PlanningError", "TrackError", "UnknownPlanner", *_LAZY,
-]
+__all__ = [*_ERRORS, *_LAZY]
 
 
 def __getattr__(name: str) -> Any:

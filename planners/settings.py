@@ -32,6 +32,7 @@ SEED_LIMIT = 2**63  # seeds are 0 <= seed < 2**63 (what numpy's SeedSequence and
 MAX_ITERATIONS = 10**8  # per leg: hours of planning; beyond it a typo
 MAX_TIME_LIMIT = 86400.0  # seconds per leg (a day)
 ECHO = 80  # characters of a wrong value echoed in an error
+MAX_LINES = 20  # problems shown for one input; then how many more there were
 
 Seed = Annotated[int, Field(ge=0, lt=SEED_LIMIT, description="random seed, 0 <= seed < 2**63")]
 Iterations = Annotated[int, Field(ge=1, le=MAX_ITERATIONS, description="iterations per leg")]
@@ -172,7 +173,12 @@ def error_lines(err: ValidationError, source: str, prefix: str = "",
         if e["type"] not in _MESSAGES and not isinstance(value, dict) and "got" not in msg:
             msg = f"{msg}, got {short(value)}"
         lines.append(": ".join(x for x in (source, key, msg) if x))
-    return list(dict.fromkeys(lines))
+    lines = list(dict.fromkeys(lines))
+    if len(lines) > MAX_LINES:
+        more = len(lines) - MAX_LINES
+        lines = lines[:MAX_LINES] + [": ".join(x for x in (source, f"... and {more} more "
+                                                          "problem(s)") if x)]
+    return lines
 
 
 def _kind(tag: str) -> str:

@@ -80,7 +80,7 @@ def summary_lines(result) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     from experiments.loading import load_track
-    from experiments.race import race
+    from experiments.pipeline import race
 
     check_outputs(args, {"--json": args.json, "--states": args.states, "--video": args.video})
     settings = settings_from(args)

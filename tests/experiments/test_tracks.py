@@ -16,6 +16,7 @@ from experiments.tracks import (
     default_track_path,
     foreign_tracks,
     load_track,
+    parse_track,
     shipped_tracks,
 )
 
@@ -176,13 +177,13 @@ support_radius = 0.02
 
 
 def test_native_reports_every_problem_at_once(tmp_path):
-    text = MINIMAL.replace("yaw = 0.5", "yaw = nan\nshape = 1").replace(
+    text = MINIMAL.replace("yaw = 0.5", "yaw = 'north'\nshape = 1").replace(
         "pos = [-1.0, 1.0]", "pos = [-1.0, 1.0]\nradius = -1.0")
     path = write(tmp_path, "t.toml", text)
     with pytest.raises(TrackError) as e:
         load_track(path)
     problems = e.value.problems
-    assert any(f"{path}: gates[0].yaw: expected a finite number" in p for p in problems)
+    assert any(f"{path}: gates[0].yaw: expected a number, got 'north'" in p for p in problems)
     assert any(f"{path}: gates[0].shape: unknown key" in p for p in problems)
     assert any(f"{path}: obstacles[0].radius: must be > 0" in p for p in problems)
 
@@ -299,7 +300,8 @@ kwargs = { minval = [-0.05, -0.1, -0.2], maxval = [0.05, 0.1, 0.2] }
 
 
 def test_lsy_conventions(tmp_path):
-    t = load_track(write(tmp_path, "level.toml", LSY.replace("ORDER", "")))
+    # the reader's conventions only: these gates' 0.2 m inflation closes their 0.4 m openings
+    t = parse_track(write(tmp_path, "level.toml", LSY.replace("ORDER", "")))
     assert t.name == "level" and t.order == (1, 2)
     g1, g2 = t.gates
     assert g1.center == (0.0, 0.0, 1.2) and g2.center == (1.0, 1.0, 0.7)
@@ -315,7 +317,7 @@ def test_lsy_conventions(tmp_path):
 
 
 def test_lsy_signed_gate_order(tmp_path):
-    t = load_track(write(tmp_path, "l.toml", LSY.replace("ORDER", "gate_order = [2, -1, 2]")))
+    t = parse_track(write(tmp_path, "l.toml", LSY.replace("ORDER", "gate_order = [2, -1, 2]")))
     assert t.order == (2, 1, 2)
     assert all(g.one_way for g in t.gates)
     assert t.gate(2).yaw == 1.57
@@ -362,7 +364,7 @@ def test_any_value_of_the_wrong_type_is_a_track_error_never_a_crash(name, tmp_pa
     from experiments.tracks.lsy import read_lsy
     from experiments.tracks.native import read_native
     from experiments.tracks.scg import read_scg
-    from experiments.validate import validate_track
+    from experiments.tracks.validate import validate_track
 
     path = str(Path(default_track_path()).parent / name)
     if name.endswith(".yaml"):
@@ -386,3 +388,22 @@ def test_any_value_of_the_wrong_type_is_a_track_error_never_a_crash(name, tmp_pa
                 assert e.problems and all(p.count(": ") >= 1 for p in e.problems)
                 rejected += 1
     assert rejected > 50
+
+
+def test_the_specification_ships_and_its_example_is_a_track(tmp_path):
+    """TRACK_FORMAT.md is package data, and its annotated example is read as it says."""
+    import re
+    from importlib import resources
+
+    spec = resources.files("experiments.tracks").joinpath("TRACK_FORMAT.md").read_text()
+    example = re.search(r"```toml\n(.*?)```", spec, re.S).group(1)
+    with pytest.raises(TrackError) as e:  # the example lists four ids in `order`, defines one
+        load_track(write(tmp_path, "spec.toml", example))
+    assert [p.split(": ", 1)[1] for p in e.value.problems] == [
+        f"order: gate id {i} is not defined in [[gates]]" for i in (2, 3, 4)]
+    t = load_track(write(tmp_path, "spec.toml", example.replace("[1, 2, 3, 4]", "[1]")))
+    assert t.name == "aer1217-course" and t.order == (1,) and t.takeoff_height == 1.0
+    assert t.gates[0].kind == PREDEFINED_GATE_TYPES["tall"] and not t.gates[0].one_way
+    assert t.margins.safety == 0.10 and t.obstacles[0].height == 1.05
+    readme = (Path(__file__).parents[2] / "README.md").read_text()
+    assert "experiments/tracks/TRACK_FORMAT.md" in readme

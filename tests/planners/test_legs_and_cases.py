@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from collision import World
-from collision.crossing import gates_passed, valid_crossings
+from collision.gates import gates_passed, valid_crossings
 from experiments.cli import exit_code
 from experiments.cli import main as cli
 from experiments.settings import read_run_config as read_config
