@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     p = settings.plan
     out = Path(args.out or f"runs/race-{slug(track.name)}-{slug(p.planner)}-seed{p.seed}")
     folder = RunFolder(out, args.force, RUN_FILES)  # checked before any work
-    _row("", 0.0, f"gateplan race: {track.name}")
+    print(f"gateplan race: {track.name}", flush=True)  # the summary's header, on stdout
     _row("validate", checked, f"{len(track.gates)} gates, order {list(track.order)}")
 
     from planners.gates import race_legs

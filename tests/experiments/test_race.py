@@ -21,9 +21,9 @@ def test_race_end_to_end_writes_its_folder(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["race", "--out", str(out), "--iterations", "500"]) == 0
     captured = capsys.readouterr()
-    assert "success          yes" in captured.out
+    assert "aer1217-course" in captured.out and "success          yes" in captured.out
     # the stage lines go to stderr as each stage ends
-    assert "aer1217-course" in captured.err and "  flight " in captured.err
+    assert "  plan " in captured.err and "  flight " in captured.err
     for name in ("plan.json", "flight.json", "states.csv", "top.png", "3d.png",
                  "speed_error.png"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name

@@ -69,7 +69,10 @@ def test_readme_config_works_with_plan_fly_and_race(command, readme_cfg, tmp_pat
     if command == "plan":
         args += ["--out", str(tmp_path / "plan.json")]
     assert main(args) == 0, capsys.readouterr().err
-    assert capsys.readouterr().err == ""
+    err = capsys.readouterr().err
+    # no problem reported; race's stage lines (indented) go to stderr as each stage ends
+    assert all(line.startswith("  ") for line in err.splitlines()) if command == "race" \
+        else err == "", err
 
 
 def test_readme_config_reads_into_the_settings():
