@@ -71,7 +71,9 @@ def local_cluster(workers: int, dashboard: bool = False):
     if not dashboard:
         settings.update({"distributed.scheduler.http.routes": [],
                          "distributed.worker.http.routes": []})
-    security = _temporary_security()
+    from distributed.security import Security
+
+    security = Security.temporary()  # a throw-away self-signed certificate (`cryptography`)
     # Workers start with SIGINT ignored (kept across exec): Ctrl-C in a terminal reaches
     # the whole process group, and it is this process that stops the sweep cleanly.
     # Non-daemonic workers may have children: each keeps a forkserver for its runs.
@@ -87,15 +89,6 @@ def local_cluster(workers: int, dashboard: bool = False):
                 silence_logs=logging.ERROR)
     finally:
         signal.signal(signal.SIGINT, old)
-
-
-def _temporary_security():
-    try:
-        from distributed.security import Security
-
-        return Security.temporary()  # needs the `cryptography` package
-    except ImportError:
-        return None  # plain TCP, still on 127.0.0.1 only
 
 
 def tls_security(ca: str | None, cert: str | None, key: str | None):

@@ -337,7 +337,7 @@ def test_the_local_cluster_is_closed_to_others():
 
     cluster = local_cluster(0)
     try:
-        assert "://127.0.0.1:" in cluster.scheduler_address
+        assert cluster.scheduler_address.startswith("tls://127.0.0.1:")  # TLS, this host only
         http = cluster.scheduler.http_server
         assert http.address == "127.0.0.1"
         for route in ("/status", "/health", "/info/main/workers.html"):  # no dashboard, no info
