@@ -82,9 +82,10 @@ def run(args: argparse.Namespace) -> int:
     from experiments.loading import load_track
     from experiments.pipeline import race
 
-    check_outputs(args, {"--json": args.json, "--states": args.states, "--video": args.video})
     settings = settings_from(args)
     track = load_track(args.track, settings.plan.approach)
+    # inputs first, then the outputs, all before any planning
+    check_outputs(args, {"--json": args.json, "--states": args.states, "--video": args.video})
     result = race(track, settings)
     plan = result.plan
     if not plan.solved:
