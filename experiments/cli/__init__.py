@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from planners.errors import FlightError, GateplanError, Interrupted, PlanningError
@@ -70,7 +71,15 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(modules[args.command].run(args) or 0)
+        code = int(modules[args.command].run(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
+    except BrokenPipeError:
+        # `gateplan plan | head`: the reader is gone. Quietly, as Python's docs recommend:
+        # point stdout at devnull so the flush at exit does not raise a second time.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
     except GateplanError as e:
         for line in e.lines:
             print(f"gateplan {args.command}: {line}", file=sys.stderr)

@@ -8,11 +8,10 @@ helpers here are shared with `gateplan race`.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from experiments.cli.options import add_flight_arguments, add_plan_arguments, settings_from
-from planners.errors import OutputError, PlanningError
+from planners.errors import PlanningError
 
 HELP = "plan, build the trajectory and fly it in PyBullet"
 EXIT_FLIGHT_FAILED = 4
@@ -30,20 +29,35 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     """Planning and flight options shared by `fly` and `race`."""
     add_plan_arguments(parser)
     add_flight_arguments(parser)
+    parser.add_argument("--force", action="store_true",
+                        help="replace existing outputs (otherwise an existing one is refused)")
 
 
-def write_json(path: str, data: dict) -> None:
-    try:
-        Path(path).write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
-    except OSError as e:
-        raise OutputError(f"{path}: cannot write ({e.strerror})") from None
+def write_json(path: str | Path, data: dict) -> None:
+    from experiments.outputs import write_json as write
+
+    write(path, data, indent=2)
 
 
-def write_states(path: str, result) -> None:
-    try:
-        result.states.to_csv(path, index=False, float_format="%.6g")
-    except OSError as e:
-        raise OutputError(f"{path}: cannot write ({e.strerror})") from None
+def write_states(path: str | Path, result) -> None:
+    from experiments.outputs import write_table
+
+    write_table(result.states, path, float_format="%.6g")
+
+
+def check_outputs(args: argparse.Namespace, flags: dict[str, str | None]) -> None:
+    """Before any work: every file output can be written and replaces nothing unless --force."""
+    from experiments.outputs import check_file_out
+
+    for flag, path in flags.items():
+        if path:
+            check_file_out(path, args.force, flag)
+
+
+def landed_text(result) -> str:
+    if result.landed:
+        return "yes"
+    return "no (crashed)" if result.crashed else "no"
 
 
 def summary_lines(result) -> list[str]:
@@ -60,7 +74,7 @@ def summary_lines(result) -> list[str]:
         f"  clearance        planned {d.min_clearance_m:.3f} m (inflated parts), "
         f"flown {d.flown_clearance_m:.3f} m (real parts)",
         f"  collisions       {crashes}",
-        f"  landed           {'yes' if d.landed else 'no'}  (flight {d.flight_time_s:.2f} s)",
+        f"  landed           {landed_text(d)}  (flight {d.flight_time_s:.2f} s)",
     ]
 
 
@@ -68,11 +82,10 @@ def run(args: argparse.Namespace) -> int:
     from experiments.loading import load_track
     from experiments.pipeline import race
 
-    for out in (args.json, args.states):
-        if out and not Path(out).resolve().parent.is_dir():
-            raise OutputError(f"{out}: folder {Path(out).resolve().parent} does not exist")
     settings = settings_from(args)
     track = load_track(args.track, settings.plan.approach)
+    # inputs first, then the outputs, all before any planning
+    check_outputs(args, {"--json": args.json, "--states": args.states, "--video": args.video})
     result = race(track, settings)
     plan = result.plan
     if not plan.solved:

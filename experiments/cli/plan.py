@@ -11,7 +11,7 @@ import json
 import sys
 
 from experiments.cli.options import add_plan_arguments, settings_from
-from planners.errors import OutputError
+from experiments.cli.progress import PlanProgress, add_progress_argument, wanted
 
 HELP = "plan a race path through the gates"
 
@@ -21,37 +21,41 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="track file or shipped track name (default: the embedded "
                         "AER1217 course)")
     add_plan_arguments(parser)
+    add_progress_argument(parser)
     parser.add_argument("--out", default=None, metavar="PLAN.json",
                         help="write the plan JSON here (default: stdout)")
     parser.add_argument("--plot", default=None, metavar="PLAN.png",
                         help="draw the track, path (and tree) top view and 3D")
+    parser.add_argument("--force", action="store_true",
+                        help="replace an existing --out / --plot file (otherwise refused)")
     parser.add_argument("--plot-tree", action="store_true", help="draw the planner's tree too")
 
 
 def run(args: argparse.Namespace) -> int:
     from experiments.loading import load_track
+    from experiments.outputs import check_file_out, write_text
     from experiments.tracks import default_track_path
     from planners.race import plan_with
 
     settings = settings_from(args, flight=False).plan
     track = load_track(args.track or default_track_path(), settings.approach)
-    plan = plan_with(track, settings)
+    for flag, out in (("--out", args.out), ("--plot", args.plot)):
+        if out:  # before any planning: refused now, not after the plan
+            check_file_out(out, args.force, flag)
+    from planners.gates import race_legs
+
+    legs = len(race_legs(track, settings.approach))
+    with PlanProgress(wanted(args), legs, settings.time_limit):
+        plan = plan_with(track, settings)
     text = json.dumps(plan.to_dict(), indent=1)
     if args.out:
-        try:
-            with open(args.out, "w") as f:
-                f.write(text + "\n")
-        except OSError as e:
-            raise OutputError(f"{args.out}: cannot write: {e.strerror}") from None
+        write_text(args.out, text + "\n", f"--out {args.out}")
     else:
-        print(text)
+        print(text, flush=True)
     if args.plot:
         from experiments.plots.track import plot_plan
 
-        try:
-            plot_plan(plan, args.plot, tree=args.plot_tree)
-        except OSError as e:
-            raise OutputError(f"{args.plot}: cannot write: {e.strerror}") from None
+        plot_plan(plan, args.plot, tree=args.plot_tree)
     solved = sum(r.solved for r in plan.results)
     summary = (f"{track.name}: {plan.planner}, {solved}/{len(plan.results)} legs solved"
                + (f", length {plan.length:.3f} m" if plan.solved else f" ({plan.failure})"))
