@@ -31,6 +31,10 @@ class Budget:
         if self.time_limit is not None and not self.time_limit > 0:
             raise ValueError("time_limit must be > 0")
 
+    @property
+    def unbudgeted(self) -> bool:
+        return self.iterations is None and self.time_limit is None
+
 
 @dataclass(frozen=True)
 class Leg:

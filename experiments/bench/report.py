@@ -12,6 +12,8 @@ import numpy as np
 import pandas as pd
 
 from experiments.bench.storage import load_results
+from experiments.names import slug
+from experiments.outputs import save_figure, write_text
 
 
 def _q(values: pd.Series) -> tuple[float, float, float]:
@@ -159,7 +161,7 @@ def panels(runs: pd.DataFrame, labels: list[str], spec: list[tuple[str, str, str
         ax.set_title(sub, fontsize=10)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
     plt.close(fig)
     return path
 
@@ -238,16 +240,16 @@ def cost_curves(progress: pd.DataFrame, legs: pd.DataFrame, track: str, path: Pa
     axes.flat[0].legend(fontsize=7)
     fig.suptitle(f"{track}: best cost over time (median, 95% CI of the median)")
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
     plt.close(fig)
     return path
 
 
 def paths_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
     """Every planner config's race paths (all seeds) over the track, top view."""
-    from experiments.errors import UserError
-    from experiments.plot_track import draw_track_top
+    from experiments.plots.track import draw_track_top
     from experiments.tracks import load_track
+    from planners.errors import InputError
 
     sel = runs[(runs["track"] == track_name) & runs["solved"].fillna(False).astype(bool)]
     if sel.empty:
@@ -255,7 +257,7 @@ def paths_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
     plt = _plt()
     try:  # the track file may have moved since the sweep: draw the paths without it
         track = load_track(sel["track_path"].iloc[0])
-    except UserError:
+    except InputError:
         track = None
     labels = list(dict.fromkeys(runs.loc[runs["track"] == track_name, "label"]))
     colors = _colors(labels)
@@ -276,7 +278,7 @@ def paths_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
     ax.set_ylabel("y m")
     ax.set_title(f"{track_name}: race paths, every seed")
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    save_figure(fig, path, dpi=90)
     plt.close(fig)
     return path
 
@@ -295,12 +297,6 @@ def flight_plot(runs: pd.DataFrame, track: str, path: Path) -> Path | None:
     ], f"{track}: flights", path)
 
 
-def _slug(text: str) -> str:
-    import re
-
-    return re.sub(r"[^A-Za-z0-9._+-]+", "-", text).strip("-") or "x"
-
-
 def make_plots(runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame,
                folder: Path) -> dict[str, list[Path]]:
     folder.mkdir(parents=True, exist_ok=True)
@@ -308,7 +304,7 @@ def make_plots(runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame,
         old.unlink()
     out: dict[str, list[Path]] = {}
     for track in dict.fromkeys(runs["track"]):
-        s = _slug(track)
+        s = slug(track)
         plots = [
             summary_plot(runs, track, folder / f"summary_{s}.png"),
             cost_curves(progress, legs, track, folder / f"cost_{s}.png"),
@@ -350,16 +346,26 @@ def build_report(out_dir: str | Path) -> Path:
         for p in plots.get(track, []):
             rel = f"plots/{p.name}"
             md.append(f"![{p.stem}]({rel})")
-            body.append(f'<img src="{html.escape(rel)}" alt="{html.escape(p.stem)}">')
+            body.append(f'<a href="{html.escape(rel)}"><img src="{html.escape(rel)}" '
+                        f'alt="{html.escape(p.stem)}"></a>')
         md.append("")
     md += ["## Failures and unsolved runs", "", markdown_table(failures)]
     body += ["<h2>Failures and unsolved runs</h2>",
              failures.to_html(index=False) if len(failures) else "<p>none</p>"]
-    (out / "report.md").write_text("\n".join(md) + "\n", encoding="utf-8")
-    style = ("body{font-family:sans-serif;max-width:1200px;margin:auto}table{border-collapse:"
-             "collapse;font-size:13px}td,th{border:1px solid #ccc;padding:3px 6px}"
-             "img{max-width:48%;margin:4px}")
-    page = (f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
-            f"</title><style>{style}</style></head><body>{''.join(body)}</body></html>\n")
-    (out / "report.html").write_text(page, encoding="utf-8")
+    write_text(out / "report.md", "\n".join(md) + "\n")
+    page = html_page(title, "".join(body))
+    write_text(out / "report.html", page)
     return out / "report.md"
+
+
+# One image per row at up to the page's full width (a 4-panel figure is unreadable at half
+# width); a click opens the image at its full size.
+STYLE = ("body{font-family:sans-serif;max-width:1200px;margin:auto;padding:0 8px}"
+         "table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;"
+         "padding:3px 6px}a>img{display:block;max-width:100%;height:auto;margin:8px 0}")
+
+
+def html_page(title: str, body: str) -> str:
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
+            f"</title><style>{STYLE}</style></head><body>{body}</body></html>\n")
+

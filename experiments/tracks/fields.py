@@ -5,12 +5,14 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from experiments.safe_parse import shown
 from experiments.tracks.errors import Problems
 
 MISSING = object()
 # Every number in a track is metres or radians; a track is at most 2 * LIMIT across. Larger values
 # are typos, and would make the collision world's broad-phase grids needlessly large.
 LIMIT = 100.0
+MAX_NAME = 100  # characters of a track's name: it names run folders and report sections
 
 
 def in_range(v: float) -> bool:
@@ -37,7 +39,7 @@ def number(p: Problems, table: dict, key: str, where: str, default: Any = MISSIN
         return default
     v = table[key]
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        p.add(name, f"expected a number, got {v!r}")
+        p.add(name, f"expected a number, got {shown(v)}")
         return None
     v = float(v)
     if not math.isfinite(v):
@@ -66,12 +68,12 @@ def vector(p: Problems, table: dict, key: str, where: str, sizes: tuple[int, ...
     v = table[key]
     if not isinstance(v, list) or len(v) not in sizes:
         want = " or ".join(str(s) for s in sizes)
-        p.add(name, f"expected a list of {want} numbers, got {v!r}")
+        p.add(name, f"expected a list of {want} numbers, got {shown(v)}")
         return None
     out = []
     for i, x in enumerate(v):
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-            p.add(f"{name}[{i}]", f"expected a finite number, got {x!r}")
+            p.add(f"{name}[{i}]", f"expected a finite number, got {shown(x)}")
             return None
         if abs(x) > LIMIT:
             p.add(f"{name}[{i}]", f"expected a number within +-{LIMIT:g} (metres), got {x:g}")
@@ -80,7 +82,8 @@ def vector(p: Problems, table: dict, key: str, where: str, sizes: tuple[int, ...
     return tuple(out)
 
 
-def string(p: Problems, table: dict, key: str, where: str, default: Any = MISSING) -> str | None:
+def string(p: Problems, table: dict, key: str, where: str, default: Any = MISSING,
+           max_len: int | None = None) -> str | None:
     name = f"{where}.{key}" if where else key
     if key not in table:
         if default is MISSING:
@@ -89,7 +92,10 @@ def string(p: Problems, table: dict, key: str, where: str, default: Any = MISSIN
         return default
     v = table[key]
     if not isinstance(v, str):
-        p.add(name, f"expected a string, got {v!r}")
+        p.add(name, f"expected a string, got {shown(v)}")
+        return None
+    if max_len is not None and len(v) > max_len:
+        p.add(name, f"at most {max_len} characters, got {len(v)}")
         return None
     return v
 
@@ -98,7 +104,7 @@ def boolean(p: Problems, table: dict, key: str, where: str, default: bool) -> bo
     name = f"{where}.{key}" if where else key
     v = table.get(key, default)
     if not isinstance(v, bool):
-        p.add(name, f"expected true or false, got {v!r}")
+        p.add(name, f"expected true or false, got {shown(v)}")
         return default
     return v
 
@@ -110,6 +116,6 @@ def integer(p: Problems, table: dict, key: str, where: str) -> int | None:
         return None
     v = table[key]
     if isinstance(v, bool) or not isinstance(v, int):
-        p.add(name, f"expected an integer, got {v!r}")
+        p.add(name, f"expected an integer, got {shown(v)}")
         return None
     return v

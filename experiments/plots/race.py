@@ -1,6 +1,6 @@
 """The race folder's plots: the track with the planned path, the spline and the flown path.
 
-The track itself is drawn by `experiments.plot_track`, the one place a track is drawn.
+The track itself is drawn by `experiments.plots.track`, the one place a track is drawn.
 """
 
 from __future__ import annotations
@@ -13,15 +13,19 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from experiments.plot_track import (  # noqa: E402
+from experiments.outputs import save_figure  # noqa: E402
+from experiments.plots.track import (  # noqa: E402
     draw_path_3d,
+    draw_path_height_top,
     draw_path_top,
     draw_track_3d,
     draw_track_top,
+    height_colorbar,
+    height_norm,
 )
 
 STYLE = {
-    "plan": {"color": "tab:blue", "linewidth": 1.0, "linestyle": "--", "label": "planned path"},
+    "plan": {"color": "0.2", "linewidth": 0.8, "linestyle": "--", "label": "planned path"},
     "spline": {"color": "tab:green", "linewidth": 1.6, "label": "trajectory (spline)"},
     "flown": {"color": "tab:red", "linewidth": 1.2, "label": "flown"},
 }
@@ -45,10 +49,16 @@ def plot_race(plan, result, out_dir: str | Path) -> list[str]:
     paths = _paths(plan, result)
     written = []
 
-    fig, ax = plt.subplots(figsize=(7, 7))
-    draw_track_top(ax, track, inflated=True)
+    fig, ax = plt.subplots(figsize=(8, 7))
+    norm = height_norm(track)
+    draw_track_top(ax, track, inflated=True, heights=norm)
     for key, pts in paths.items():
-        draw_path_top(ax, pts, **STYLE[key])
+        if key == "spline":  # what was flown to, on top, coloured by its height
+            lc = draw_path_height_top(ax, pts, norm, linewidths=2.6, zorder=4,
+                                      label="trajectory (spline), colour: height")
+            height_colorbar(fig, ax, lc)
+        else:
+            draw_path_top(ax, pts, **{**STYLE[key], "zorder": 3})
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(f"{track.name}: {plan.planner}, top view")
@@ -101,6 +111,6 @@ def _speed_error_figure(result):
 
 def _save(fig, path: Path) -> str:
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return str(path)

@@ -1,4 +1,4 @@
-"""The `gateplan` command line: one module per subcommand under `experiments.commands`.
+"""The `gateplan` command line: one module per subcommand (`experiments/cli/<name>.py`).
 
 Each command module has `HELP` (one line), `add_arguments(parser)` and `run(args) -> int`.
 Modules are imported only when their command runs, so a slow import (PyBullet, Dask) costs
@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
-from experiments.errors import UserError
+from planners.errors import FlightError, GateplanError, Interrupted, PlanningError
 
 COMMANDS = {
     "validate": "check a track file and print its summary",
@@ -22,18 +23,41 @@ COMMANDS = {
     "bench": "run a benchmark sweep from a config file",
     "report": "rebuild a benchmark report from saved results",
     "bench-collision": "measure the collision checkers' speed",
+    "serve": "serve plans, trajectories and comparisons over HTTP, with a browser page",
 }
+
+
+# The one place errors become exit codes: 2 bad input or output, 3 planning failed, 4 the flight
+# (or its trajectory) failed, 130 interrupted. The library's errors carry no codes.
+EXIT_CODES: tuple[tuple[type[GateplanError], int], ...] = (
+    (Interrupted, 130), (PlanningError, 3), (FlightError, 4), (GateplanError, 2),
+)
+
+
+def exit_code(error: GateplanError) -> int:
+    return next(code for kind, code in EXIT_CODES if isinstance(error, kind))
+
+
+def version() -> str:
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+
+    try:
+        return dist_version("gateplan")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
 
 
 def build_parser(wanted: str | None) -> tuple[argparse.ArgumentParser, dict]:
     """All commands appear in --help; only `wanted` gets its module imported and arguments."""
     parser = argparse.ArgumentParser(prog="gateplan", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"gateplan {version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     modules = {}
     for name, help_text in COMMANDS.items():
         sp = sub.add_parser(name, help=help_text, description=help_text)
         if name == wanted:
-            mod = importlib.import_module(f"experiments.commands.{name.replace('-', '_')}")
+            mod = importlib.import_module(f"experiments.cli.{name.replace('-', '_')}")
             mod.add_arguments(sp)
             modules[name] = mod
     return parser, modules
@@ -47,11 +71,19 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(modules[args.command].run(args) or 0)
-    except UserError as e:
+        code = int(modules[args.command].run(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
+    except BrokenPipeError:
+        # `gateplan plan | head`: the reader is gone. Quietly, as Python's docs recommend:
+        # point stdout at devnull so the flush at exit does not raise a second time.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
+    except GateplanError as e:
         for line in e.lines:
             print(f"gateplan {args.command}: {line}", file=sys.stderr)
-        return e.exit_code
+        return exit_code(e)
     except KeyboardInterrupt:
         print(f"gateplan {args.command}: interrupted", file=sys.stderr)
         return 130

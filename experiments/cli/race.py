@@ -1,0 +1,108 @@
+"""`gateplan race [TRACK]`: the main job, end to end, on the default track unless given one.
+
+Validate the track, plan every leg, build and verify the trajectory, fly it (takeoff, tracking,
+land), print a short summary and write a run folder: plan.json, flight.json, states.csv and the
+plots top.png, 3d.png, speed_error.png. Exit codes as `gateplan fly`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from experiments.cli.fly import (
+    EXIT_FLIGHT_FAILED,
+    add_common_arguments,
+    check_outputs,
+    summary_lines,
+    write_json,
+    write_states,
+)
+from experiments.cli.options import settings_from
+from experiments.cli.progress import PlanProgress, add_progress_argument, wanted
+from experiments.names import slug
+from planners.errors import PlanningError
+
+HELP = "the main job: validate, plan, fly and report (default track if none given)"
+# What a run folder holds: --force replaces a folder of these files only (never a user's own)
+RUN_FILES = frozenset({"plan.json", "flight.json", "states.csv", "top.png", "3d.png",
+                       "speed_error.png"})
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("track", nargs="?", help="track file or shipped track name (default: "
+                        "the embedded AER1217 track)")
+    add_common_arguments(parser)
+    add_progress_argument(parser)
+    parser.add_argument("--out", metavar="DIR",
+                        help="run folder (default runs/race-<track>-<planner>-seed<N>); an "
+                             "existing one is refused unless --force (which replaces it whole)")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+
+
+def _row(name: str, secs: float, what: str) -> None:
+    """A stage line, on stderr at once as the stage ends (a long plan is not a silent one);
+    a bare line when `name` is empty."""
+    line = f"  {name:<11} {secs:6.2f} s  {what}" if name else what
+    print(line, file=sys.stderr, flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    from experiments.loading import load_track
+    from experiments.outputs import RunFolder
+    from experiments.pipeline import race
+    from experiments.tracks import default_track_path
+
+    settings = settings_from(args)
+    path = args.track or default_track_path()
+    settings.flight.check()  # e.g. the video's format, before any folder is touched
+    check_outputs(args, {"--video": args.video})
+    t0 = time.perf_counter()
+    track = load_track(path, settings.plan.approach)
+    checked = time.perf_counter() - t0
+    p = settings.plan
+    out = Path(args.out or f"runs/race-{slug(track.name)}-{slug(p.planner)}-seed{p.seed}")
+    folder = RunFolder(out, args.force, RUN_FILES)  # checked before any work
+    print(f"gateplan race: {track.name}", flush=True)  # the summary's header, on stdout
+    _row("validate", checked, f"{len(track.gates)} gates, order {list(track.order)}")
+
+    from planners.gates import race_legs
+
+    bar = PlanProgress(wanted(args), len(race_legs(track, p.approach)), p.time_limit)
+
+    def on_stage(stage) -> None:
+        v = stage.value
+        if stage.name == "plan":
+            bar.stop()
+            write_json(folder.path("plan.json"), v.to_dict())
+            solved = sum(r.solved for r in v.results)
+            _row("plan", stage.seconds, f"{v.planner}: {solved}/{len(v.legs)} legs, "
+                 f"{v.length:.2f} m" if v.solved else f"FAILED: {v.failure}")
+        elif stage.name == "trajectory":
+            _row("trajectory", stage.seconds, f"{v.scaling}, {v.duration:.2f} s, clearance "
+                 f"{v.min_clearance_m:.3f} m ({v.nearest_part})")
+        else:
+            _row("flight", stage.seconds, "success" if v.success else f"FAILED: {v.failure}")
+
+    # The run is written into a staging folder that replaces `out` whole at the end (a failed
+    # plan is still kept: it is the result); Ctrl-C or a crash leaves the previous run.
+    with folder, bar:
+        result = race(track, settings, on_stage=on_stage)
+        if not result.plan.solved:
+            raise PlanningError(f"{path}: planning failed: {result.plan.failure} (plan "
+                                f"written to {out})")
+        flight = result.flight
+        write_json(folder.path("flight.json"), flight.to_dict())
+        write_states(folder.path("states.csv"), flight)
+        if not args.no_plots:
+            from experiments.plots.race import plot_race
+
+            t0 = time.perf_counter()
+            plot_race(result.plan, flight, folder.staging)
+            _row("plots", time.perf_counter() - t0, "top.png, 3d.png, speed_error.png")
+    _row("", 0.0, f"  run folder  {out}")
+    print("\n".join(summary_lines(flight)))
+    return 0 if flight.success else EXIT_FLIGHT_FAILED
+

@@ -1,0 +1,74 @@
+"""The request bodies: the settings layer's models (`planners.settings`, `experiments.settings`)
+plus where the track comes from. Nothing here restates a setting's type, default or bound; the
+server's own caps (iterations, time limit per leg) are checked by the app, so an operator can
+change them.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, model_validator
+
+from experiments.settings import FlightSettings, SweepSettings
+from planners.settings import Approach, PlanSettings, Settings, TrajectorySettings
+
+MAX_TEXT = 256 * 1024  # characters of one track text; real tracks are a few kB
+
+
+class TrackRef(Settings):
+    """A track: its file text (format optional: from `filename`'s suffix or sniffed, as the CLI
+    does) or a shipped track's name. A request never names a file on the server."""
+
+    track: str | None = Field(None, max_length=MAX_TEXT,
+                              description="track file text (at most 256 KiB)")
+    track_name: str | None = Field(None, max_length=64, description="a shipped track's name "
+                                   "(GET /api/tracks)", examples=["forest"])
+    format: Literal["native", "scg", "lsy"] | None = None
+    filename: str | None = Field(None, max_length=128,
+                                 description="the uploaded file's name (names the track in "
+                                             "messages; no path is ever opened)")
+
+
+class ValidateRequest(TrackRef):
+    approach: Approach = PlanSettings().approach
+
+
+class PlanRequest(TrackRef, PlanSettings):
+    """A track plus `PlanSettings` (planner, params, seed, iterations, time_limit, ...)."""
+
+
+class TrajectoryRequest(PlanRequest, TrajectorySettings):
+    """A plan request plus `TrajectorySettings` (v_max, a_max, ...) and the sampling rate."""
+
+    rate: float = Field(50.0, gt=0, le=1000.0, description="samples per second")
+
+
+class RemoteFlight(FlightSettings):
+    """`FlightSettings` as a request may give them: no window, no video file on the server."""
+
+    @model_validator(mode="after")
+    def _headless(self) -> RemoteFlight:
+        if self.gui or self.video:
+            raise ValueError("gui and video cannot be requested from the service")
+        return self
+
+
+class BenchJob(Settings):
+    kind: Literal["bench"]
+    config: str = Field(..., max_length=256 * 1024,
+                        description="sweep config TOML as `gateplan bench` reads; "
+                                    "bench.tracks are shipped names or keys of `tracks`")
+    tracks: dict[str, Annotated[str, Field(max_length=MAX_TEXT)]] = Field(
+        default_factory=dict, description="uploaded track texts by file name")
+
+
+class RaceJob(PlanRequest):
+    kind: Literal["race"]
+    flight: RemoteFlight = RemoteFlight()
+
+
+JobRequest = Annotated[BenchJob | RaceJob, Field(discriminator="kind")]
+
+# The [bench] keys a job's config may hold: the sweep's, except code to import.
+JOB_BENCH_KEYS = frozenset(SweepSettings.model_fields) - {"plugins"}

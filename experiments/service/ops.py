@@ -1,0 +1,324 @@
+"""One function per operation, below the transport: what a request asks, as library calls.
+
+They take plain values (track text or a shipped name, planner, budget ...) and return plain
+JSON-ready dicts, calling the same functions the command line calls (the track readers and
+`validate_track`, `plan_with`, `RacePlan.to_dict`, `build_trajectory`) with the same settings
+models, so `POST /api/plan` answers exactly what `gateplan plan` writes. Track text from a
+request is checked by `guard_track_text` and then read from a private temporary file; error
+lines never name that file (nor any server path).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+import tempfile
+from collections import OrderedDict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from planners.errors import GateplanError, InputError
+
+FORMATS = ("native", "scg", "lsy")
+
+
+class RequestError(InputError):
+    """Bad request content: `where` is the key path in the request body."""
+
+    def __init__(self, lines: str | list[str], where: str = "") -> None:
+        super().__init__(lines)
+        self.where = where
+
+
+def shipped_track_files() -> dict[str, str]:
+    """Shipped track name -> file, every format: the stem, or the file name where a TOML
+    twin already has the stem (aer1217 and aer1217.yaml)."""
+    from experiments.tracks import default_track_path
+
+    folder = Path(default_track_path()).parent
+    out: dict[str, str] = {}
+    for pattern in ("*.toml", "*.yaml", "*.yml"):
+        for p in sorted(folder.glob(pattern)):
+            out[p.name if p.stem in out else p.stem] = str(p)
+    return out
+
+
+def list_tracks() -> list[dict]:
+    from experiments.tracks import DEFAULT_TRACK, load_track
+
+    out = []
+    for name, path in shipped_track_files().items():
+        track = load_track(path)
+        out.append({"name": name, "title": track.name, "description": track.description,
+                    "format": _file_format(path), "gates": len(track.gates),
+                    "poles": len(track.obstacles), "default": Path(path).name == DEFAULT_TRACK})
+    return out
+
+
+def _file_format(path: str) -> str:
+    if path.endswith((".yaml", ".yml")):
+        return "scg"
+    from experiments.tracks import is_lsy
+    from experiments.tracks.native import parse_toml
+
+    return "lsy" if is_lsy(parse_toml(path)) else "native"
+
+
+_TOML_LINE = re.compile(r"\s*(\[|[A-Za-z0-9_.\"'-]+\s*=)")
+_LSY_TABLE = re.compile(r"^\s*\[\s*env\s*[.\]]", re.MULTILINE)
+
+
+def guard_track_text(text: str, fmt: str | None, filename: str | None = None) -> str:
+    """The track's format ('native', 'scg', 'lsy'): given, or from the file name's suffix as
+    the CLI does, or sniffed from the first line that says (a TOML table or `key =`). The
+    text itself is parsed once, by the track readers, through `experiments.safe_parse`
+    (bounded nesting and size, YAML aliases refused): a hostile text is refused there."""
+    suffix = Path(filename or "").suffix.lower()
+    if fmt is not None and fmt not in FORMATS:
+        raise RequestError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}", "format")
+    if "\x00" in text:
+        raise RequestError("track: contains a NUL character (not a text file)", "track")
+    if fmt is None:
+        if suffix in (".yaml", ".yml"):
+            return "scg"
+        if suffix != ".toml":
+            first = next((line for line in text.splitlines()
+                          if line.strip() and not line.lstrip().startswith("#")), "")
+            if first and not _TOML_LINE.match(first):
+                return "scg"
+        return "lsy" if _LSY_TABLE.search(text) else "native"
+    if fmt != "scg":
+        sniffed = "lsy" if _LSY_TABLE.search(text) else "native"
+        if fmt != sniffed:
+            raise RequestError(f"format: the text reads as {sniffed!r}, not {fmt!r}", "format")
+    return fmt
+
+
+def _file_name(filename: str | None, fmt: str) -> str:
+    """A safe base name for the private copy (it names the track in messages)."""
+    stem = re.sub(r"[^A-Za-z0-9._-]+", "-", Path(filename or "track").stem).strip("-.")[:64]
+    suffix = Path(filename or "").suffix.lower()
+    if suffix not in (".yaml", ".yml", ".toml") or (fmt == "scg") != (suffix != ".toml"):
+        suffix = ".yaml" if fmt == "scg" else ".toml"
+    return (stem or "track") + suffix
+
+
+_CACHE: OrderedDict[str, tuple] = OrderedDict()
+CACHE_SIZE = 32
+
+
+def load_request_track(track: str | None = None, track_name: str | None = None,
+                       fmt: str | None = None, filename: str | None = None,
+                       approach: float = 0.3, validate: bool = True):
+    """(Track, World) for a request's track text or shipped name; cached per content, so a
+    warm worker answers repeated requests without reading and inflating the track again."""
+    from collision.world import World
+    from experiments.tracks import load_track, parse_track
+
+    if (track is None) == (track_name is None):
+        raise RequestError("give exactly one of track (file text) and track_name", "track")
+    if track_name is not None:
+        files = shipped_track_files()
+        if track_name not in files:
+            raise RequestError(f"track_name: unknown track {track_name!r}; shipped: "
+                               f"{', '.join(files)}", "track_name")
+        key = f"name:{track_name}:{approach}:{validate}"
+    else:
+        fmt = guard_track_text(track, fmt, filename)
+        key = hashlib.sha256(f"{fmt}:{filename}:{approach}:{validate}:{track}".encode())
+        key = key.hexdigest()
+    if key in _CACHE:
+        _CACHE.move_to_end(key)
+        return _CACHE[key]
+    where = "track_name" if track_name is not None else "track"
+    label = track_name if track_name is not None else _file_name(filename, fmt)
+    with tempfile.TemporaryDirectory(prefix="gateplan-req-") as tmp:
+        if track_name is not None:
+            path = files[track_name]
+        else:
+            path = str(Path(tmp) / label)
+            Path(path).write_text(track, encoding="utf-8")
+        try:
+            loaded = load_track(path, approach) if validate else parse_track(path)
+        except GateplanError as e:
+            raise RequestError([line.replace(path, label) for line in e.lines], where) from None
+    loaded = _without_source(loaded, label)
+    value = (loaded, World.from_track(loaded))
+    _CACHE[key] = value
+    while len(_CACHE) > CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return value
+
+
+def _without_source(track, label: str):
+    import dataclasses
+
+    if "source" in {f.name for f in dataclasses.fields(track)}:
+        return dataclasses.replace(track, source=label)
+    return track
+
+
+def _part(p) -> dict:
+    from collision.parts import BoxPart
+
+    if isinstance(p, BoxPart):
+        return {"kind": "box", "name": p.name, "center": np.asarray(p.center).tolist(),
+                "axes": np.asarray(p.axes).tolist(), "half": np.asarray(p.half).tolist()}
+    return {"kind": "cylinder", "name": p.name, "xy": np.asarray(p.xy).tolist(),
+            "radius": float(p.radius), "z_low": float(p.z_low), "z_high": float(p.z_high)}
+
+
+def geometry(track) -> dict:
+    """What a drawing needs: arena, start, goal, gates and every part, real and inflated."""
+    from collision.parts import track_parts
+
+    return {
+        "arena": {"low": list(map(float, track.arena.low)),
+                  "high": list(map(float, track.arena.high))},
+        "start": list(map(float, track.start_pos)),
+        "takeoff": np.asarray(track.takeoff_point, dtype=float).tolist(),
+        "goal": None if track.goal is None else list(map(float, track.goal)),
+        "order": list(track.order),
+        "gates": [{"id": g.id, "center": list(map(float, g.center)), "yaw": float(g.yaw),
+                   "type": g.type_name, "one_way": bool(g.one_way)} for g in track.gates],
+        "parts": [_part(p) for p in track_parts(track, inflated=False)],
+        "inflated": [_part(p) for p in track_parts(track, inflated=True)],
+    }
+
+
+def validate_op(req: dict) -> dict:
+    """The validation summary of a track (the lines `gateplan validate` prints) and its shape."""
+    from experiments.tracks.validate import track_summary
+
+    track, _ = load_request_track(req.get("track"), req.get("track_name"), req.get("format"),
+                                  req.get("filename"), req.get("approach", 0.3))
+    return {"valid": True, "name": track.name, "summary": track_summary(track).splitlines(),
+            "geometry": geometry(track)}
+
+
+def _settings(model, req: dict):
+    fields = {k: v for k, v in req.items() if k in model.model_fields}
+    return model.model_validate(fields)
+
+
+def make_plan(req: dict):
+    """The `RacePlan` of a plan request: `gateplan plan`'s pipeline on a cached world."""
+    from planners.race import plan_with
+    from planners.registry import get_planner, resolve_params
+    from planners.settings import PlanSettings
+
+    settings = _settings(PlanSettings, req)
+    try:
+        spec = get_planner(settings.planner)
+    except GateplanError as e:
+        raise RequestError(e.lines, "planner") from None
+    try:
+        resolve_params(spec, settings.params, "request", "params")
+    except GateplanError as e:
+        raise RequestError(e.lines, "") from None
+    track, world = load_request_track(req.get("track"), req.get("track_name"), req.get("format"),
+                                      req.get("filename"), settings.approach)
+    try:
+        return plan_with(track, settings, world), world
+    except GateplanError as e:
+        raise RequestError(e.lines, "dims" if "--dims" in e.lines[0] else "") from None
+
+
+def plan_op(req: dict) -> dict:
+    """Exactly the JSON `gateplan plan` writes (its `solved` says whether every leg was)."""
+    plan, _ = make_plan(req)
+    return plan.to_dict()
+
+
+def trajectory_op(req: dict) -> dict:
+    """The plan plus its verified time-scaled trajectory, sampled at `rate` Hz."""
+    from planners.settings import TrajectorySettings
+    from planners.trajectory import build_trajectory
+
+    plan, world = make_plan(req)
+    out = {"plan": plan.to_dict(), "solved": bool(plan.solved)}
+    if not plan.solved:
+        out["trajectory"] = None
+        out["failure"] = plan.failure
+        return out
+    settings = _settings(TrajectorySettings, req)
+    try:
+        traj = build_trajectory(plan, world, **settings.model_dump())
+    except GateplanError as e:
+        raise RequestError(e.lines, "") from None
+    rate = float(req.get("rate", 50.0))
+    n = int(math.floor(traj.duration * rate)) + 1
+    t = np.minimum(np.arange(n) / rate, traj.duration)
+    if t[-1] < traj.duration:
+        t = np.append(t, traj.duration)
+    pos, vel, acc = traj.states(t)
+    out["trajectory"] = {
+        **traj.to_dict(), "rate": rate, "t": t.tolist(), "pos": pos.tolist(),
+        "vel": vel.tolist(), "acc": acc.tolist(),
+        "speed_max": float(np.linalg.norm(vel, axis=1).max()),
+    }
+    return out
+
+
+def planners_op() -> list[dict]:
+    """Every registered planner: description, availability, parameters with types/defaults."""
+    from planners.registry import all_planners
+
+    out = []
+    for spec in all_planners():
+        schema = spec.model.model_json_schema().get("properties", {})
+        params = []
+        for name, p in sorted(spec.params.items()):
+            bounds = {k: schema.get(name, {}).get(k) for k in
+                      ("minimum", "exclusiveMinimum", "maximum", "exclusiveMaximum")}
+            params.append({"name": name, "type": type(p.default).__name__,
+                           "default": p.default, "help": p.help,
+                           **{k: v for k, v in bounds.items() if v is not None}})
+        out.append({"name": spec.name, "description": spec.description,
+                    "available": spec.available, "reason": spec.reason, "parameters": params})
+    return out
+
+
+def finite(value: Any) -> Any:
+    """JSON has no NaN or infinity: they become null (as `gateplan plan` writes them)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [finite(v) for v in value]
+    return value
+
+
+def to_json(value: Any) -> bytes:
+    """The answer as JSON bytes, made in the worker: the server passes them on untouched
+    (no re-encoding of thousands of waypoints in its event loop)."""
+    try:
+        return json.dumps(value, allow_nan=False, separators=(",", ":")).encode()
+    except ValueError:  # a NaN or infinity somewhere: JSON has none
+        return json.dumps(finite(value), separators=(",", ":")).encode()
+
+
+OPERATIONS = {"validate": validate_op, "plan": plan_op, "trajectory": trajectory_op}
+
+
+def check_bench_op(req: dict) -> int:
+    """Read a job's sweep config as `gateplan bench` will (every track loaded and validated);
+    the number of runs. Error lines name the config and tracks, not the server's folder."""
+    from experiments.bench.config import read_config
+    from experiments.bench.spec import enumerate_runs
+
+    path = req["config_path"]
+    folder = str(Path(path).parent)
+    try:
+        return len(enumerate_runs(read_config(path)))
+    except GateplanError as e:
+        lines = [line.replace(path, "config").replace(folder + "/", "") for line in e.lines]
+        raise RequestError(lines, "config") from None
+
+
+OPERATIONS["check_bench"] = check_bench_op
