@@ -31,10 +31,17 @@ _UNKNOWN, _FREE, _HIT = 0, 1, 2
 STATUS_OK, STATUS_START_HIT, STATUS_GOAL_HIT = 0, 1, 2
 
 
+# Element loops instead of slice assignment throughout the compiled code: numba lowers every
+# array-to-array slice assignment with a shape-mismatch error path whose compilation costs ~2 s
+# of CPU each on a cold cache (26 s of the first plan's 30 s before this).
 @njit(cache=True)
 def _grow(a: np.ndarray, size: int) -> np.ndarray:
+    """`a` in a longer array of `size` rows (1-D, or 2-D of 3 columns)."""
     out = np.empty((size,) + a.shape[1:], dtype=a.dtype)
-    out[: a.shape[0]] = a
+    flat = out.reshape(-1)
+    src = a.reshape(-1)
+    for i in range(src.shape[0]):
+        flat[i] = src[i]
     return out
 
 
@@ -125,11 +132,13 @@ def tree_path(pts: np.ndarray, parent: np.ndarray, goal_parent: int,
         m += 1
         v = parent[v]
     way = np.empty((m, 3))
-    way[m - 1, :] = goal
+    for c in range(3):
+        way[m - 1, c] = goal[c]
     v = goal_parent
     i = m - 2
     while v >= 0:
-        way[i, :] = pts[v, :]
+        for c in range(3):
+            way[i, c] = pts[v, c]
         i -= 1
         v = parent[v]
     return way
@@ -224,7 +233,8 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
     frame, shape = grid_for(lo, hi, 1, dims)  # no grid until the tree outgrows BRUTE_N nodes
     head = np.empty(0, np.int64)
     next_grid = BRUTE_N + 1  # tree size at which the grid is (re)built
-    pts[0, :] = start
+    for c in range(3):
+        pts[0, c] = start[c]
     parent[0] = -1
     cost[0] = 0.0
     first[0] = -1
@@ -291,7 +301,8 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
             idx, dist, c_node, c_via, status, order = _near_buffers(k_rrg, cap)
         k = min(n, int(math.ceil(k_rrg * math.log(n + 1.0))))
         if is_goal:
-            new[:] = goal
+            for c in range(3):
+                new[c] = goal[c]
             m = grid_knn(frame, shape, head, link, pts, n, goal[0], goal[1], goal[2], k, idx,
                          dist)
             if goal_parent >= 0:
@@ -328,7 +339,8 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
                 for c in range(3):
                     new[c] = pts[p, c] + (x[c] - pts[p, c]) * f
             else:
-                new[:] = x
+                for c in range(3):
+                    new[c] = x[c]
             m = grid_knn(frame, shape, head, link, pts, n, new[0], new[1], new[2], k, idx, dist)
             if dist[0] < 1e-9:
                 continue
@@ -364,7 +376,8 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
         else:
             node = n
             pn = idx[bj]
-            pts[node, :] = new
+            for c in range(3):
+                pts[node, c] = new[c]
             parent[node] = pn
             cost[node] = c_new
             first[node] = -1

@@ -36,6 +36,15 @@ _GAIN = 1e-9  # m: a change must shorten the path by more than this to be worth 
 
 
 @njit(cache=True)
+def copy_rows(dst: np.ndarray, d0: int, src: np.ndarray, s0: int, n: int) -> None:
+    """dst[d0:d0+n] = src[s0:s0+n] for (., 3) arrays, as element loops: numba's slice
+    assignment compiles a shape-mismatch error path that costs ~2 s of CPU on a cold cache."""
+    for i in range(n):
+        for c in range(3):
+            dst[d0 + i, c] = src[s0 + i, c]
+
+
+@njit(cache=True)
 def _dist(p: np.ndarray, i: int, q: np.ndarray, j: int) -> float:
     dx = p[i, 0] - q[j, 0]
     dy = p[i, 1] - q[j, 1]
@@ -47,7 +56,7 @@ def _dist(p: np.ndarray, i: int, q: np.ndarray, j: int) -> float:
 def reduce_vertices(way: np.ndarray, k: int, geo, out: np.ndarray) -> tuple[int, int]:
     """Greedy vertex reduction of way[:k] into out; returns (kept count, segment checks)."""
     checks = 0
-    out[0, :] = way[0, :]
+    copy_rows(out, 0, way, 0, 1)
     m = 1
     i = 0
     while i < k - 1:
@@ -58,7 +67,7 @@ def reduce_vertices(way: np.ndarray, k: int, geo, out: np.ndarray) -> tuple[int,
                                 way[c, 0], way[c, 1], way[c, 2], geo):
                 j = c
                 break
-        out[m, :] = way[j, :]
+        copy_rows(out, m, way, j, 1)
         m += 1
         i = j
     return m, checks
@@ -124,13 +133,13 @@ def partial_shortcuts(way: np.ndarray, k: int, geo, attempts: int, patience: int
             continue
         # way[:i1+1], p1, p2, way[i2+1:k]
         m = i1 + 1
-        buf[:m, :] = way[:m, :]
-        buf[m, :] = p1[0, :]
-        buf[m + 1, :] = p2[0, :]
+        copy_rows(buf, 0, way, 0, m)
+        copy_rows(buf, m, p1, 0, 1)
+        copy_rows(buf, m + 1, p2, 0, 1)
         tail = k - (i2 + 1)
-        buf[m + 2 : m + 2 + tail, :] = way[i2 + 1 : k, :]
+        copy_rows(buf, m + 2, way, i2 + 1, tail)
         k = m + 2 + tail
-        way[:k, :] = buf[:k, :]
+        copy_rows(way, 0, buf, 0, k)
         total = _arc(way, k, acc)
         idle = 0
     return k, checks

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from collision import World
-from collision.crossing import gates_passed
 from collision.fcl_backend import FclWorld
+from collision.gates import gates_passed
 from experiments.tracks import load_track, shipped_tracks
 from planners.biased_rrtstar import DEFAULTS
 from planners.gates import race_legs
