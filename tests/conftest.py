@@ -25,6 +25,21 @@ def world(track: Track) -> World:
     return World.from_track(track)
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    """Compile (or load from numba's cache) the collision kernel, our planner and the shortcut
+    once, in the controller, before xdist starts its workers: on a fresh clone the first
+    compile costs ~20 s of CPU, which every worker and every CLI subprocess would otherwise
+    pay again at the same time (and a sweep's short run timeouts would count it)."""
+    if hasattr(config, "workerinput"):  # an xdist worker: the controller warmed the cache
+        return
+    import planners
+
+    warm = load_track("aer1217")
+    warm_world = World.from_track(warm)
+    planners.plan_race(warm, "biased-rrtstar", seed=0, world=warm_world, simplify=True)
+    planners.plan_race(warm, "biased-rrtstar", seed=0, iterations=50, world=warm_world)
+
+
 AGREEMENT = "checker_agreement"  # the user property the equivalence tests record
 _agreement_lines: list[str] = []
 

@@ -84,7 +84,7 @@ def test_exit_codes_are_exact_when_threads_run_processes_side_by_side():
 def test_crash_hang_and_exception_become_failed_rows(tmp_path):
     cfg = config(tmp_path, ["ompl-prmstar", "test-abort", "test-hang", "test-raise"], [0, 1])
     out = tmp_path / "out"
-    rc = main(["bench", str(cfg), "--out", str(out), "--workers", "2", "--run-timeout", "3",
+    rc = main(["bench", str(cfg), "--out", str(out), "--workers", "2", "--run-timeout", "8",
                "--no-progress"])
     assert rc == 0
     runs = pd.read_parquet(out / "runs.parquet").set_index("run_id")
@@ -92,7 +92,7 @@ def test_crash_hang_and_exception_become_failed_rows(tmp_path):
     ok = runs[runs["planner"] == "ompl-prmstar"]
     assert (ok["status"] == "ok").all() and ok["solved"].all()
     for planner, reason in [("test-abort", "crashed: killed by SIGABRT"),
-                            ("test-hang", "timeout: killed after 3 s"),
+                            ("test-hang", "timeout: killed after 8 s"),
                             ("test-raise", "exception: RuntimeError: planner blew up on purpose")]:
         bad = runs[runs["planner"] == planner]
         assert (bad["status"] == "failed").all(), bad["failure"]
