@@ -78,6 +78,8 @@ class Trajectory:
     polyline_legs: tuple[str, ...]  # legs flown along their polyline (stop at every corner)
     gate_ids: tuple[int, ...]
     gate_times: tuple[float, ...]  # when the trajectory crosses each gate centre, in race order
+    method: str = "spline"  # or "time-optimal" (planners.racing_line)
+    info: dict | None = field(default=None, compare=False)  # the method's record (status, ...)
     _d1: PPoly = field(repr=False, compare=False, default=None)
     _d2: PPoly = field(repr=False, compare=False, default=None)
 
