@@ -78,14 +78,15 @@ class RacingInfo:
     method: str
     status: str
     iterations: int
-    solve_time_s: float
+    solve_time_s: float  # wall clock of the IPOPT solves
+    solve_cpu_s: float  # their CPU time in this process (what a shared machine does not inflate)
     rounds: int
     repairs: int
     nodes: int
     lap_s: float
     point_mass_lap_s: float | None = None
     point_mass_status: str = ""
-    point_mass_solve_time_s: float | None = None
+    point_mass_solve_cpu_s: float | None = None
     ratio: float | None = None  # lap / point-mass lap
     jerk_max: float | None = None
     fallback: str = ""  # non-empty: the optimiser failed and the spline is flown; the reason
@@ -108,7 +109,8 @@ class Line:
     counts: np.ndarray
     status: str
     iterations: int
-    seconds: float
+    seconds: float  # wall
+    cpu_seconds: float
     rounds: int
     repairs: int
 
@@ -152,6 +154,7 @@ def racing_trajectory(
         status=line.status,
         iterations=line.iterations,
         solve_time_s=line.seconds,
+        solve_cpu_s=line.cpu_seconds,
         rounds=line.rounds,
         repairs=line.repairs,
         nodes=int(line.counts.sum()) + 1,
@@ -159,7 +162,7 @@ def racing_trajectory(
         point_mass_lap_s=bound.lap if isinstance(bound, Line) else None,
         point_mass_status=(bound.status if isinstance(bound, Line)
                            else str(bound) if bound is not None else ""),
-        point_mass_solve_time_s=bound.seconds if isinstance(bound, Line) else None,
+        point_mass_solve_cpu_s=bound.cpu_seconds if isinstance(bound, Line) else None,
         ratio=traj.lap_duration / bound.lap if isinstance(bound, Line) else None,
         jerk_max=options.jerk_limit(a_max),
     )
@@ -273,12 +276,12 @@ def optimise(prob: Problem, guess: State, world: World, track, o: RacingOptions)
     """Rounds until the lap stops improving, the dense check, and repair where it cuts a part."""
     margin = np.full(guess.p.shape[1], o.margin)
     state = guess
-    totals = [0, 0.0, 0]  # iterations, seconds, rounds
+    totals = [0, 0.0, 0, 0.0]  # iterations, wall seconds, rounds, cpu seconds
     repairs = 0
     while True:
         best = _rounds(prob, state, world, margin, o, totals)
         line = Line(prob.model, best.state, prob.counts, best.status, totals[0], totals[1],
-                    totals[2], repairs)
+                    totals[3], totals[2], repairs)
         cuts = corner_cuts(line, world)
         if not len(cuts):
             missed = _gate_order_problem(line, track)
@@ -304,10 +307,11 @@ def _rounds(prob: Problem, state: State, world: World, margin: np.ndarray, o: Ra
     best: Outcome | None = None
     for _ in range(o.rounds):
         planes = halfspaces(state.p.T, world.parts, o.reach, margin)
-        out = solve_round(prob, state, planes)
+        out = solve_round(prob, state, planes, warm=totals[2] > 0)
         totals[0] += out.iterations
         totals[1] += out.seconds
         totals[2] += 1
+        totals[3] += out.cpu_seconds
         if not out.ok:
             if best is None:
                 raise PlanningError(

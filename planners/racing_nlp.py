@@ -84,7 +84,8 @@ class Outcome:
     state: State
     status: str
     iterations: int
-    seconds: float
+    seconds: float  # wall
+    cpu_seconds: float  # this process's CPU time (the machine may be shared)
     objective: float
 
     @property
@@ -97,8 +98,11 @@ def gate_nodes(counts: np.ndarray) -> np.ndarray:
     return np.cumsum(counts)[:-1]
 
 
-def solve_round(prob: Problem, guess: State, planes: Halfspaces) -> Outcome:
-    """Build and solve one round from `guess`, with the trust region around its positions."""
+def solve_round(prob: Problem, guess: State, planes: Halfspaces, warm: bool = False) -> Outcome:
+    """Build and solve one round from `guess`, with the trust region around its positions.
+
+    `warm`: the guess is a previous round's solution, nearly optimal: start the barrier small
+    so IPOPT does not first push every node away from its active constraints."""
     jerk = prob.model == "jerk"
     counts = np.asarray(prob.counts, dtype=int)
     S, N = len(counts), int(counts.sum())
@@ -169,16 +173,22 @@ def solve_round(prob: Problem, guess: State, planes: Halfspaces) -> Outcome:
     opti.set_initial(T, guess.T)
     if jerk:
         opti.set_initial(A, guess.a)
-    opti.solver("ipopt", {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
-                          "ipopt.max_iter": int(prob.max_iter), "ipopt.tol": 1e-7,
-                          "ipopt.acceptable_tol": 1e-5})
+    opts = {"print_time": False, "expand": True, "ipopt.print_level": 0, "ipopt.sb": "yes",
+            "ipopt.max_iter": int(prob.max_iter), "ipopt.tol": 1e-7,
+            "ipopt.acceptable_tol": 1e-5}
+    if warm:
+        opts.update({"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6,
+                     "ipopt.bound_frac": 1e-6})
+    opti.solver("ipopt", opts)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     try:
         sol = opti.solve()
         val = sol.value
     except RuntimeError:
         val = opti.debug.value
     seconds = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     stats = opti.stats()
     state = State(
         np.asarray(val(P)).reshape(3, N + 1),
@@ -188,4 +198,4 @@ def solve_round(prob: Problem, guess: State, planes: Halfspaces) -> Outcome:
         np.asarray(val(T)).reshape(S),
     )
     return Outcome(state, str(stats.get("return_status", "unknown")),
-                   int(stats.get("iter_count", 0)), seconds, float(val(lap)))
+                   int(stats.get("iter_count", 0)), seconds, cpu, float(val(lap)))

@@ -40,6 +40,7 @@ MIN_SPACING = 0.01  # refinement stops here: below it the leg's own polyline is 
 REFINE_REACH = 0.4  # metres of leg either side of a collision whose spacing is halved
 DEFAULT_GAIN = 1.0  # m/s: the seed-style fixed scaling's path speed
 SCALINGS = ("optimal", "gain")
+METHODS = ("spline", "time-optimal")
 
 
 class TrajectoryError(UserError):
@@ -126,11 +127,23 @@ def build_trajectory(
     scaling: str = "optimal",
     gain: float = DEFAULT_GAIN,
     repair: bool = True,
+    method: str = "spline",
+    racing=None,
+    fallback: bool = True,
 ) -> Trajectory:
-    """The verified trajectory along a `RacePlan`'s path (its waypoints and gate segments)."""
+    """The verified trajectory along a `RacePlan`'s path (its waypoints and gate segments).
+
+    `method` "spline" fits the plan's path and time-scales it; "time-optimal" optimises the
+    racing line (`planners.racing_line`, tuned by `racing`, a `RacingOptions`) from that spline.
+    When the optimiser fails the spline is returned with `info["fallback"]` saying why (or,
+    with `fallback=False`, the `PlanningError` is raised).
+    """
+    if method not in METHODS:
+        raise TrajectoryError(f"trajectory: unknown method {method!r} (expected one of "
+                              f"{', '.join(METHODS)})")
     if not getattr(plan, "solved", True):
         raise TrajectoryError("trajectory: the plan is not solved; nothing to fly")
-    return fit_trajectory(
+    spline = fit_trajectory(
         plan.waypoints,
         plan.gate_segments,
         world,
@@ -143,6 +156,20 @@ def build_trajectory(
         gain=gain,
         repair=repair,
     )
+    if method == "spline":
+        return spline
+    from planners.errors import PlanningError
+    from planners.racing_line import RacingOptions, racing_trajectory
+
+    try:
+        return racing_trajectory(plan, world, v_max, a_max, spline=spline,
+                                 options=racing or RacingOptions())[0]
+    except PlanningError as e:
+        if not fallback:
+            raise
+        reason = " ".join(e.lines)
+        return replace(spline, info={"method": "spline", "requested": "time-optimal",
+                                     "fallback": reason})
 
 
 def fit_trajectory(

@@ -6,6 +6,8 @@ from experiments.flight.fly import (
     flight_to_dict,
     fly_plan,
     fly_trajectory,
+    racing_options,
 )
 
-__all__ = ["FlightResult", "FlightSettings", "flight_to_dict", "fly_plan", "fly_trajectory"]
+__all__ = ["FlightResult", "FlightSettings", "flight_to_dict", "fly_plan", "fly_trajectory",
+           "racing_options"]

@@ -23,16 +23,19 @@ from collision.parts import track_parts
 from collision.track import Track
 from collision.world import World
 from experiments.errors import UserError
-from experiments.flight.control import Gains, GeometricController
+from experiments.flight.control import MAX_TILT, Gains, GeometricController
 from experiments.flight.detect import ContactLog, gate_passes, outside_arena
-from experiments.flight.model import load_params
+from experiments.flight.model import QuadParams, load_params
 from experiments.flight.schedule import Schedule
 from experiments.flight.sim import GROUND, Simulator
 from planners.clearance import part_distances
-from planners.trajectory import DEFAULT_GAIN, Trajectory, build_trajectory
+from planners.racing_line import RacingOptions
+from planners.trajectory import DEFAULT_GAIN, METHODS, Trajectory, build_trajectory
 
 ABORT_TILT = math.radians(120.0)  # flipped: nothing left to fly
 ABORT_OUTSIDE = 0.5  # metres beyond the arena: gone
+THRUST_HEADROOM = 0.85  # of the model's full thrust the racing line may ask for (the rest: feedback)
+TILT_HEADROOM = math.radians(10.0)  # below the position loop's lean limit
 
 
 @dataclass(frozen=True)
@@ -42,6 +45,7 @@ class FlightSettings:
     max_spacing: float = 0.3
     scaling: str = "optimal"  # or "gain" (the seed's fixed time-scaling)
     gain: float = DEFAULT_GAIN
+    trajectory: str = "spline"  # or "time-optimal" (the racing line; falls back to the spline)
     ctrl_freq: int = 48
     pyb_freq: int = 240
     takeoff_duration: float = 2.0
@@ -70,6 +74,9 @@ class FlightSettings:
             problems.append(
                 f"pyb_freq ({self.pyb_freq}) must be a multiple of ctrl_freq ({self.ctrl_freq})"
             )
+        if self.trajectory not in METHODS:
+            problems.append(f"trajectory must be one of {', '.join(METHODS)}, got "
+                            f"{self.trajectory!r}")
         for name in ("takeoff_duration", "land_duration"):
             if not getattr(self, name) > 0:
                 problems.append(f"{name} must be positive")
@@ -119,8 +126,17 @@ def fly_plan(plan, world: World, settings: FlightSettings = FlightSettings()) ->
     traj = build_trajectory(
         plan, world, v_max=settings.v_max, a_max=settings.a_max,
         max_spacing=settings.max_spacing, scaling=settings.scaling, gain=settings.gain,
+        method=settings.trajectory, racing=racing_options(),
     )
     return fly_trajectory(traj, plan.track, settings)
+
+
+def racing_options(params: QuadParams | None = None, **overrides) -> RacingOptions:
+    """The racing line's limits this vehicle can fly: collective thrust and lean, with headroom
+    left for the feedback (the position loop caps lean at `control.MAX_TILT`)."""
+    p = params or load_params()
+    return RacingOptions(**{"thrust_accel_max": THRUST_HEADROOM * p.max_thrust / p.mass,
+                            "max_tilt": MAX_TILT - TILT_HEADROOM, **overrides})
 
 
 def fly_trajectory(
@@ -328,6 +344,7 @@ def flight_to_dict(result: FlightResult) -> dict:
         "saturation_fraction": _num(result.saturation_fraction),
         "failure": result.failure,
         "trajectory": {
+            "method": tr.method,
             "scaling": tr.scaling,
             "v_max": tr.v_max,
             "a_max": tr.a_max,
@@ -336,6 +353,7 @@ def flight_to_dict(result: FlightResult) -> dict:
             "length_m": _num(tr.length),
             "refinements": tr.refinements,
             "polyline_legs": list(tr.polyline_legs),
+            "optimiser": dict(tr.info) if tr.info else None,  # status, iterations, solve time
         },
         "settings": {"ctrl_freq": s.ctrl_freq, "pyb_freq": s.pyb_freq, "drag": s.drag,
                      "ground_effect": s.ground_effect},
