@@ -106,9 +106,10 @@ def main(argv: list[str] | None = None) -> int:
         for v, a in limits:
             row = bench_row(track, plan, world, v, a, settings)
             rows.append(row)
-            print(f"  {track.name} {v:g}/{a:g}: point mass {row.get('point_mass_s', math.nan):.3f}"
-                  f" s, spline {row['spline_lap_s']:.3f} s, line {row.get('line_lap_s', math.nan):.3f}"
-                  f" s, ratio {row.get('ratio', math.nan):.3f} {row.get('failure', '')}", flush=True)
+            pm, line = row.get("point_mass_s", math.nan), row.get("line_lap_s", math.nan)
+            print(f"  {track.name} {v:g}/{a:g}: point mass {pm:.3f} s, spline "
+                  f"{row['spline_lap_s']:.3f} s, line {line:.3f} s, ratio "
+                  f"{row.get('ratio', math.nan):.3f} {row.get('failure', '')}", flush=True)
     df = pd.DataFrame(rows)
     cols = [c for c in ("track", "v_max", "a_max", "point_mass_s", "spline_lap_s", "line_planned_s",
                         "line_lap_s", "ratio", "spline_ok", "line_ok", "err_m", "solve_s",

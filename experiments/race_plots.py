@@ -99,6 +99,28 @@ def _speed_error_figure(result):
     return fig
 
 
+def plot_speed_by_method(trajectories: dict, path: str | Path, title: str = "") -> str:
+    """speed along the line for each trajectory method ({"spline": traj, "time-optimal": traj}),
+    against the distance travelled, with each gate crossing marked; writes `path`."""
+    fig, ax = plt.subplots(figsize=(9, 4))
+    for k, (label, traj) in enumerate(trajectories.items()):
+        t = np.linspace(0.0, traj.duration, max(400, int(traj.duration * 400)))
+        pos, vel, _ = traj.states(t)
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
+        color = f"C{k}"
+        ax.plot(s, np.linalg.norm(vel, axis=1), color=color, lw=1.3,
+                label=f"{label}: lap {traj.lap_duration:.2f} s")
+        for tg in traj.gate_times:
+            ax.axvline(float(np.interp(tg, t, s)), color=color, lw=0.6, ls=":", alpha=0.8)
+    v_max = max(traj.v_max for traj in trajectories.values())
+    ax.axhline(v_max, color="gray", ls="--", lw=0.8, label="v_max")
+    ax.set_xlabel("distance travelled (m); dotted: gate crossings")
+    ax.set_ylabel("speed (m/s)")
+    ax.set_title(title or "speed along the line")
+    ax.legend(loc="lower right", fontsize=8)
+    return _save(fig, Path(path))
+
+
 def _save(fig, path: Path) -> str:
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -18,7 +18,6 @@ gives the lower bound a lap under these limits can reach; the info record carrie
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -48,7 +47,8 @@ LIMIT_TOLERANCE = 1e-3  # relative: what the dense check lets a limit exceed (so
 
 @dataclass(frozen=True)
 class RacingOptions:
-    """Tuning of the racing line; the defaults fly every shipped track (experiments.bench_racing_line)."""
+    """Tuning of the racing line; the defaults fly every shipped track
+    (`python -m experiments.bench_racing_line`)."""
 
     node_spacing: float = 0.12  # m of the initial trajectory per node
     jerk_per_acc: float = 10.0  # jerk limit = this x a_max (1/s), unless jerk_max is given
@@ -314,9 +314,11 @@ def _rounds(prob: Problem, state: State, world: World, margin: np.ndarray, o: Ra
         totals[3] += out.cpu_seconds
         if not out.ok:
             if best is None:
+                why = ("the limits and constraints cannot all be met"
+                       if "Infeasible" in out.status else "no line found")
                 raise PlanningError(
                     f"racing line ({prob.model}): IPOPT failed: {out.status} after "
-                    f"{out.iterations} iterations")
+                    f"{out.iterations} iterations ({why})")
             break
         gain = best.objective - out.objective if best is not None else math.inf
         best, state = out, out.state

@@ -34,7 +34,7 @@ from planners.trajectory import DEFAULT_GAIN, METHODS, Trajectory, build_traject
 
 ABORT_TILT = math.radians(120.0)  # flipped: nothing left to fly
 ABORT_OUTSIDE = 0.5  # metres beyond the arena: gone
-THRUST_HEADROOM = 0.85  # of the model's full thrust the racing line may ask for (the rest: feedback)
+THRUST_HEADROOM = 0.85  # of full thrust the racing line may ask for (the rest: feedback)
 TILT_HEADROOM = math.radians(10.0)  # below the position loop's lean limit
 
 

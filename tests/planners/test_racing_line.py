@@ -55,7 +55,7 @@ def line(setup):
 
 def dense(traj):
     x = traj.curve.poly.x
-    t = np.concatenate([np.linspace(a, b, 12, endpoint=False) for a, b in zip(x[:-1], x[1:])]
+    t = np.concatenate([np.linspace(a, b, 12, endpoint=False) for a, b in zip(x[:-1], x[1:], strict=True)]
                        + [x[-1:]])
     return t, traj.curve.poly(t)
 
@@ -138,7 +138,7 @@ def test_limits_too_low_to_pass_a_gate_fail_clearly(setup):
     slow = replace(OPTIONS, min_gate_speed=1.4, max_iter=150, rounds=1)
     with pytest.raises(PlanningError) as e:
         racing_trajectory(plan, world, 1.5, 0.05, options=slow)
-    assert len(e.value.lines) == 1 and "IPOPT failed" in e.value.lines[0]
+    assert len(e.value.lines) == 1 and "IPOPT failed: Infeasible" in e.value.lines[0]
 
 
 def test_the_fallback_to_the_spline_is_reported(setup):
@@ -155,9 +155,19 @@ def test_the_fallback_to_the_spline_is_reported(setup):
 
 
 def test_the_line_is_flown(setup, line):
-    from experiments.flight import FlightSettings, fly_trajectory
+    from experiments.flight import FlightSettings, flight_to_dict, fly_trajectory
 
     track, _, _ = setup
     result = fly_trajectory(line[0], track, FlightSettings())
     assert result.success, result.failure
     assert result.lap_time_s < 1.15 * line[1].point_mass_lap_s
+    assert flight_to_dict(result)["trajectory"]["optimiser"]["status"] == line[1].status
+
+
+def test_speed_plot_of_both_methods(setup, line, tmp_path):
+    from experiments.race_plots import plot_speed_by_method
+
+    _, world, plan = setup
+    spline = build_trajectory(plan, world, v_max=V_MAX, a_max=A_MAX)
+    out = plot_speed_by_method({"spline": spline, "time-optimal": line[0]}, tmp_path / "s.png")
+    assert (tmp_path / "s.png").stat().st_size > 1000 and out.endswith("s.png")
