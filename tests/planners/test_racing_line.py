@@ -55,8 +55,8 @@ def line(setup):
 
 def dense(traj):
     x = traj.curve.poly.x
-    t = np.concatenate([np.linspace(a, b, 12, endpoint=False) for a, b in zip(x[:-1], x[1:], strict=True)]
-                       + [x[-1:]])
+    steps = [np.linspace(a, b, 12, endpoint=False) for a, b in zip(x[:-1], x[1:], strict=True)]
+    t = np.concatenate(steps + [x[-1:]])
     return t, traj.curve.poly(t)
 
 
