@@ -18,7 +18,7 @@ gives the lower bound a lap under these limits can reach; the info record carrie
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 from scipy.interpolate import PPoly
@@ -85,19 +85,14 @@ class RacingInfo:
     nodes: int
     lap_s: float
     point_mass_lap_s: float | None = None
-    point_mass_status: str = ""
+    point_mass_status: str = ""  # IPOPT's status, or why the bound could not be found
     point_mass_solve_cpu_s: float | None = None
     ratio: float | None = None  # lap / point-mass lap
     jerk_max: float | None = None
-    fallback: str = ""  # non-empty: the optimiser failed and the spline is flown; the reason
-    extra: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        d = asdict(self)
-        d.pop("extra")
-        d.update(self.extra)
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                for k, v in d.items()}
+                for k, v in asdict(self).items()}
 
 
 @dataclass(frozen=True)
@@ -141,14 +136,15 @@ def racing_trajectory(
     guess = _guess_from(spline, base.counts, "jerk")
     line = optimise(base, guess, world, plan.track, options)
     traj = line_trajectory(line, world, plan.track, v_max, a_max, options)
-    bound = None
-    if point_mass:
+    bound, bound_status = None, "not asked"
+    if point_mass:  # from the line: the same homotopy, and a feasible start
         pm_prob = _problem(plan, world, "point-mass", v_max, a_max, options, spline)
         try:
             bound = optimise(pm_prob, as_model(line.state, line.counts, "point-mass"), world,
                              plan.track, options)
+            bound_status = bound.status
         except PlanningError as e:
-            bound = e
+            bound_status = " ".join(e.lines)
     info = RacingInfo(
         method=METHOD,
         status=line.status,
@@ -159,15 +155,12 @@ def racing_trajectory(
         repairs=line.repairs,
         nodes=int(line.counts.sum()) + 1,
         lap_s=traj.lap_duration,
-        point_mass_lap_s=bound.lap if isinstance(bound, Line) else None,
-        point_mass_status=(bound.status if isinstance(bound, Line)
-                           else str(bound) if bound is not None else ""),
-        point_mass_solve_cpu_s=bound.cpu_seconds if isinstance(bound, Line) else None,
-        ratio=traj.lap_duration / bound.lap if isinstance(bound, Line) else None,
+        point_mass_lap_s=bound.lap if bound else None,
+        point_mass_status=bound_status,
+        point_mass_solve_cpu_s=bound.cpu_seconds if bound else None,
+        ratio=traj.lap_duration / bound.lap if bound else None,
         jerk_max=options.jerk_limit(a_max),
     )
-    from dataclasses import replace
-
     return replace(traj, info=info.to_dict()), info
 
 
