@@ -154,14 +154,19 @@ def test_the_fallback_to_the_spline_is_reported(setup):
                          racing=impossible, fallback=False)
 
 
-def test_the_line_is_flown(setup, line):
-    from experiments.flight import FlightSettings, flight_to_dict, fly_trajectory
+def test_the_line_is_flown(setup):
+    from experiments.errors import UserError
+    from experiments.flight import FlightSettings, flight_to_dict, fly_plan
 
-    track, _, _ = setup
-    result = fly_trajectory(line[0], track, FlightSettings())
+    track, world, plan = setup
+    with pytest.raises(UserError, match="trajectory must be one of spline, time-optimal"):
+        FlightSettings(trajectory="fastest").check()
+    settings = FlightSettings(v_max=V_MAX, a_max=A_MAX, trajectory="time-optimal")
+    result = fly_plan(plan, world, settings)
     assert result.success, result.failure
-    assert result.lap_time_s < 1.15 * line[1].point_mass_lap_s
-    assert flight_to_dict(result)["trajectory"]["optimiser"]["status"] == line[1].status
+    optimiser = flight_to_dict(result)["trajectory"]["optimiser"]
+    assert result.trajectory.method == "time-optimal" and optimiser["status"].startswith("Solve")
+    assert result.lap_time_s < 1.15 * optimiser["point_mass_lap_s"]
 
 
 def test_speed_plot_of_both_methods(setup, line, tmp_path):
