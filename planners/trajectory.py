@@ -11,6 +11,10 @@ stopping at each corner: slow, but exactly the planner's verified path. If even 
 or a straight gate segment does, the plan itself is not free and `TrajectoryError` says where
 and against what.
 
+`build_trajectory(..., method="time-optimal")` goes on from this spline to the racing line
+(`planners.racing_line`): the same `Trajectory` type, its curve parameterised by time, with the
+optimiser's record in `info`; if the optimiser fails, the spline is returned and `info` says so.
+
 Positions are p(u(t)) with u(t) monotone, so sampling u covers every position the trajectory
 takes; samples are at most 1 cm apart and the tangent turns less than `timescale.MAX_TURN` between
 them, so a chord strays from the curve by at most 1 cm * MAX_TURN / 8 (25 micrometres).

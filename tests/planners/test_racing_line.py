@@ -3,6 +3,7 @@ through the shrunk opening, clear failures, reproducible, a reported fallback, o
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 
 import numpy as np
@@ -164,7 +165,7 @@ def test_the_line_is_flown(setup):
     settings = FlightSettings(v_max=V_MAX, a_max=A_MAX, trajectory="time-optimal")
     result = fly_plan(plan, world, settings)
     assert result.success, result.failure
-    optimiser = flight_to_dict(result)["trajectory"]["optimiser"]
+    optimiser = json.loads(json.dumps(flight_to_dict(result)))["trajectory"]["optimiser"]
     assert result.trajectory.method == "time-optimal" and optimiser["status"].startswith("Solve")
     assert result.lap_time_s < 1.15 * optimiser["point_mass_lap_s"]
 
