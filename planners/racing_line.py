@@ -18,6 +18,7 @@ gives the lower bound a lap under these limits can reach; the info record carrie
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
@@ -89,6 +90,9 @@ class RacingInfo:
     point_mass_solve_cpu_s: float | None = None
     ratio: float | None = None  # lap / point-mass lap
     jerk_max: float | None = None
+    initial_guess: str = "spline"
+    total_time_s: float | None = None  # everything: the spline, every round, retries, the bound
+    total_cpu_s: float | None = None
 
     def to_dict(self) -> dict:
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
@@ -129,16 +133,29 @@ def racing_trajectory(
     `spline` is the plan's spline trajectory under the same limits (built when not given): the
     initial guess. With `point_mass`, the point-mass bound is solved too (from the line).
     """
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     _check_request(plan, world, v_max, a_max, options)
     if spline is None:
         spline = build_trajectory(plan, world, v_max=v_max, a_max=a_max)
     base = _problem(plan, world, "jerk", v_max, a_max, options, spline)
-    guess = _guess_from(spline, base.counts, "jerk")
-    line = optimise(base, guess, world, plan.track, options)
+    pm_prob = _problem(plan, world, "point-mass", v_max, a_max, options, spline)
+    start = "spline"
+    try:
+        line = optimise(base, _guess_from(spline, base.counts, "jerk"), world, plan.track,
+                        options)
+    except PlanningError as first:
+        # the spline's acceleration jumps at its joins can leave IPOPT stuck at high limits:
+        # start again from the point-mass line (same nodes), whose shape is already the racer's
+        try:
+            pm = optimise(pm_prob, _guess_from(spline, pm_prob.counts, "point-mass"), world,
+                          plan.track, options)
+            line = optimise(base, _jerk_guess(pm), world, plan.track, options)
+        except PlanningError:
+            raise first from None
+        start = "point-mass line (the spline start failed)"
     traj = line_trajectory(line, world, plan.track, v_max, a_max, options)
     bound, bound_status = None, "not asked"
     if point_mass:  # from the line: the same homotopy, and a feasible start
-        pm_prob = _problem(plan, world, "point-mass", v_max, a_max, options, spline)
         try:
             bound = optimise(pm_prob, as_model(line.state, line.counts, "point-mass"), world,
                              plan.track, options)
@@ -160,6 +177,9 @@ def racing_trajectory(
         point_mass_solve_cpu_s=bound.cpu_seconds if bound else None,
         ratio=traj.lap_duration / bound.lap if bound else None,
         jerk_max=options.jerk_limit(a_max),
+        initial_guess=start,
+        total_time_s=time.perf_counter() - wall0,
+        total_cpu_s=time.process_time() - cpu0,
     )
     return replace(traj, info=info.to_dict()), info
 
@@ -263,6 +283,14 @@ def as_model(state: State, counts: np.ndarray, model: str) -> State:
     else:
         u = np.diff(state.v, axis=1) / h
     return State(state.p, state.v, state.a, u, state.T)
+
+
+def _jerk_guess(pm: Line) -> State:
+    """A jerk-model start from a point-mass line: node accelerations from its inputs."""
+    u = pm.state.u
+    a = np.zeros_like(pm.state.p)
+    a[:, 1:-1] = 0.5 * (u[:, :-1] + u[:, 1:])
+    return as_model(State(pm.state.p, pm.state.v, a, u, pm.state.T), pm.counts, "jerk")
 
 
 def optimise(prob: Problem, guess: State, world: World, track, o: RacingOptions) -> Line:
