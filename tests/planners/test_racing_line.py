@@ -155,18 +155,18 @@ def test_the_fallback_to_the_spline_is_reported(setup):
                          racing=impossible, fallback=False)
 
 
-def test_the_line_is_flown(setup):
+def test_the_line_is_flown(setup, line):
     from experiments.errors import UserError
-    from experiments.flight import FlightSettings, flight_to_dict, fly_plan
+    from experiments.flight import FlightSettings, flight_to_dict, fly_trajectory
 
-    track, world, plan = setup
+    track, _, _ = setup
     with pytest.raises(UserError, match="trajectory must be one of spline, time-optimal"):
         FlightSettings(trajectory="fastest").check()
-    settings = FlightSettings(v_max=V_MAX, a_max=A_MAX, trajectory="time-optimal")
-    result = fly_plan(plan, world, settings)
+    result = fly_trajectory(line[0], track, FlightSettings(trajectory="time-optimal"))
     assert result.success, result.failure
     optimiser = json.loads(json.dumps(flight_to_dict(result)))["trajectory"]["optimiser"]
-    assert result.trajectory.method == "time-optimal" and optimiser["status"].startswith("Solve")
+    assert flight_to_dict(result)["trajectory"]["method"] == "time-optimal"
+    assert optimiser["status"] == line[1].status
     assert result.lap_time_s < 1.15 * optimiser["point_mass_lap_s"]
 
 
