@@ -38,6 +38,7 @@ class PartsWorld:
         self.parts = tuple(self.parts)
         self.arena_low = np.asarray(self.arena_low, dtype=float)
         self.arena_high = np.asarray(self.arena_high, dtype=float)
+        self.arena = Arena(tuple(self.arena_low), tuple(self.arena_high))
         self.boxes = [p for p in self.parts if isinstance(p, BoxPart)]
         self.cylinders = [p for p in self.parts if isinstance(p, CylinderPart)]
 
@@ -53,12 +54,23 @@ class PartsWorld:
         high = np.asarray(arena.high, dtype=float) - grow
         return cls(parts, low, high)
 
+    def _outside_arena(self, p: np.ndarray) -> np.ndarray:
+        """(N,) bool: rows of `p` outside the arena (NaN counts as outside)."""
+        return ~self.arena.contains(p.reshape(-1, 3))
+
     @staticmethod
-    def _as_segments(p0, p1) -> tuple[np.ndarray, np.ndarray]:
-        """Segment ends as (N, 3) float arrays, whatever shape the caller passed."""
-        p0 = np.asarray(p0, dtype=float).reshape(-1, 3)
-        p1 = np.asarray(p1, dtype=float).reshape(-1, 3)
-        return p0, p1
+    def _as_points(p) -> np.ndarray:
+        """Points as a contiguous, writeable (N, 3) float64 array, whatever the caller passed
+        (one array type, so the compiled kernel has one signature)."""
+        a = np.asarray(p, dtype=np.float64).reshape(-1, 3)
+        if not (a.flags.c_contiguous and a.flags.writeable):  # broadcast views are read-only
+            a = np.array(a, order="C")
+        return a
+
+    @classmethod
+    def _as_segments(cls, p0, p1) -> tuple[np.ndarray, np.ndarray]:
+        """Segment ends as two `_as_points` arrays."""
+        return cls._as_points(p0), cls._as_points(p1)
 
     @property
     def part_names(self) -> list[str]:

@@ -24,11 +24,12 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 from scipy.interpolate import PPoly
 
-from collision.crossing import gates_passed
+from collision.gates import free_opening, gate_inflation, gates_passed
 from collision.world import World
 from planners.clearance import min_clearance
 from planners.corridor import halfspaces
 from planners.errors import PlanningError
+from planners.motion import Trajectory
 from planners.racing_nlp import (
     GRAVITY,
     GateConstraint,
@@ -39,7 +40,6 @@ from planners.racing_nlp import (
     solve_round,
 )
 from planners.spline import PathCurve, Piece
-from planners.trajectory import DEFAULT_GAIN, Trajectory, build_trajectory
 
 METHOD = "time-optimal"
 CHECK_SPACING = 0.01  # m: dense samples at most this far apart (at v_max)
@@ -125,18 +125,17 @@ def racing_trajectory(
     a_max: float = 8.0,
     *,
     options: RacingOptions = RacingOptions(),  # noqa: B008 (frozen value)
-    spline: Trajectory | None = None,
+    spline: Trajectory,
     point_mass: bool = True,
 ) -> tuple[Trajectory, RacingInfo]:
     """The verified racing line along `plan`'s homotopy, and its info record.
 
-    `spline` is the plan's spline trajectory under the same limits (built when not given): the
-    initial guess. With `point_mass`, the point-mass bound is solved too (from the line).
+    `spline` is the plan's spline trajectory under the same limits (`planners.trajectory.
+    build_trajectory`, which calls this for method "time-optimal"): the initial guess. With
+    `point_mass`, the point-mass bound is solved too (from the line).
     """
     wall0, cpu0 = time.perf_counter(), time.process_time()
     _check_request(plan, world, v_max, a_max, options)
-    if spline is None:
-        spline = build_trajectory(plan, world, v_max=v_max, a_max=a_max)
     base = _problem(plan, world, "jerk", v_max, a_max, options, spline)
     pm_prob = _problem(plan, world, "point-mass", v_max, a_max, options, spline)
     start = "spline"
@@ -153,7 +152,7 @@ def racing_trajectory(
         except PlanningError:
             raise first from None
         start = "point-mass line (the spline start failed)"
-    traj = line_trajectory(line, world, plan.track, v_max, a_max, options)
+    traj = line_trajectory(line, world, plan.track, v_max, a_max, options, spline.gain)
     bound, bound_status = None, "not asked"
     if point_mass:  # from the line: the same homotopy, and a feasible start
         try:
@@ -187,13 +186,12 @@ def racing_trajectory(
 def point_mass_bound(
     plan, world: World, v_max: float, a_max: float,
     options: RacingOptions = RacingOptions(),  # noqa: B008
-    spline: Trajectory | None = None,
+    *,
+    spline: Trajectory,
 ) -> Line:
     """The minimum lap of a point mass (|v| <= v_max, |a| <= a_max) through the same gates and
     around the same parts, in the plan's homotopy."""
     _check_request(plan, world, v_max, a_max, options)
-    if spline is None:
-        spline = build_trajectory(plan, world, v_max=v_max, a_max=a_max)
     prob = _problem(plan, world, "point-mass", v_max, a_max, options, spline)
     return optimise(prob, _guess_from(spline, prob.counts, prob.model), world, plan.track,
                     options)
@@ -215,11 +213,11 @@ def _check_request(plan, world: World, v_max: float, a_max: float, o: RacingOpti
     track = plan.track
     for gid in track.order:
         gate = track.gate(gid)
-        half = gate.kind.opening / 2 - track.margins.gate_inflation - o.margin
+        half = free_opening(gate, track.margins) / 2 - o.margin
         if half <= 0:
             raise PlanningError(
                 f"racing line: gate {gid}'s opening {gate.kind.opening:g} m shrunk by the "
-                f"inflation {track.margins.gate_inflation:g} m on each side (and margin "
+                f"inflation {gate_inflation(track.margins):g} m on each side (and margin "
                 f"{o.margin:g} m) leaves nothing to fly through")
 
 
@@ -231,7 +229,7 @@ def _problem(plan, world: World, model: str, v_max: float, a_max: float, o: Raci
     for gid, (i, j) in zip(track.order, plan.gate_segments, strict=True):
         gate = track.gate(gid)
         direction = 1.0 if float((wp[j] - wp[i]) @ gate.normal) > 0 else -1.0
-        half = gate.kind.opening / 2 - track.margins.gate_inflation - o.margin
+        half = free_opening(gate, track.margins) / 2 - o.margin
         gates.append(GateConstraint(np.asarray(gate.center, dtype=float), gate.frame, half,
                                     direction))
     bounds = [0.0, *spline.gate_times, spline.duration]
@@ -392,7 +390,7 @@ def _gate_order_problem(line: Line, track) -> str:
 
 
 def line_trajectory(line: Line, world: World, track, v_max: float, a_max: float,
-                    o: RacingOptions) -> Trajectory:
+                    o: RacingOptions, gain: float) -> Trajectory:
     """The line as the flight's `Trajectory`: its curve's parameter is time (u(t) = t)."""
     poly = line_poly(line)
     x = line.state.times(line.counts)
@@ -416,7 +414,7 @@ def line_trajectory(line: Line, world: World, track, v_max: float, a_max: float,
         scaling=METHOD,
         v_max=v_max,
         a_max=a_max,
-        gain=DEFAULT_GAIN,
+        gain=gain,  # the spline's (unused by the line; kept so the record reads the same)
         max_spacing=o.node_spacing,
         min_clearance_m=clearance,
         nearest_part=part,

@@ -23,15 +23,16 @@ them, so a chord strays from the curve by at most 1 cm * MAX_TURN / 8 (25 microm
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
-from scipy.interpolate import PPoly
 
 from collision.world import World
-from experiments.errors import UserError
 from planners.clearance import min_clearance
-from planners.spline import DEFAULT_MAX_SPACING, PathCurve, Piece, fit_curve, split_pieces
+from planners.errors import FlightError
+from planners.motion import Setpoint, Trajectory  # noqa: F401 (re-exported: its old home)
+from planners.settings import TrajectorySettings, validate
+from planners.spline import PathCurve, Piece, fit_curve, split_pieces
 from planners.timescale import (
     CurveSamples,
     gain_time_map,
@@ -42,96 +43,25 @@ from planners.timescale import (
 VERIFY_STEP = 0.01  # metres of path between verification samples
 MIN_SPACING = 0.01  # refinement stops here: below it the leg's own polyline is at fault
 REFINE_REACH = 0.4  # metres of leg either side of a collision whose spacing is halved
-DEFAULT_GAIN = 1.0  # m/s: the seed-style fixed scaling's path speed
-SCALINGS = ("optimal", "gain")
-METHODS = ("spline", "time-optimal")
+_DEFAULT = TrajectorySettings()  # the one place the limits' defaults live is that model
+DEFAULT_GAIN = _DEFAULT.gain  # m/s: the seed-style fixed scaling's path speed
 
 
-class TrajectoryError(UserError):
-    """The trajectory cannot be made collision-free (or the request is impossible)."""
-
-    exit_code = 4
-
-
-@dataclass(frozen=True)
-class Setpoint:
-    """The content of a full-state setpoint at one instant."""
-
-    pos: np.ndarray
-    vel: np.ndarray
-    acc: np.ndarray
-    yaw: float
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """A plain value: evaluate at any t in [0, duration] (clamped outside)."""
-
-    curve: PathCurve
-    time_map: PPoly  # u(t)
-    duration: float
-    length: float
-    yaw: float
-    scaling: str
-    v_max: float
-    a_max: float
-    gain: float
-    max_spacing: float
-    min_clearance_m: float
-    nearest_part: str
-    refinements: int
-    polyline_legs: tuple[str, ...]  # legs flown along their polyline (stop at every corner)
-    gate_ids: tuple[int, ...]
-    gate_times: tuple[float, ...]  # when the trajectory crosses each gate centre, in race order
-    method: str = "spline"  # or "time-optimal" (planners.racing_line)
-    info: dict | None = field(default=None, compare=False)  # the method's record (status, ...)
-    _d1: PPoly = field(repr=False, compare=False, default=None)
-    _d2: PPoly = field(repr=False, compare=False, default=None)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "_d1", self.time_map.derivative(1))
-        object.__setattr__(self, "_d2", self.time_map.derivative(2))
-
-    def states(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Vectorised (pos, vel, acc), each (N, 3), at times `t`."""
-        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
-        u = np.clip(self.time_map(t), 0.0, self.curve.length_u)
-        ud, udd = self._d1(t), self._d2(t)
-        d1, d2 = self.curve(u, 1), self.curve(u, 2)
-        pos = self.curve(u)
-        vel = d1 * ud[:, None]
-        acc = d2 * (ud**2)[:, None] + d1 * udd[:, None]
-        return pos, vel, acc
-
-    def evaluate(self, t: float) -> Setpoint:
-        pos, vel, acc = self.states(t)
-        return Setpoint(pos[0], vel[0], acc[0], self.yaw)
-
-    @property
-    def start(self) -> np.ndarray:
-        return self.curve(0.0)
-
-    @property
-    def end(self) -> np.ndarray:
-        return self.curve(self.curve.length_u)
-
-    @property
-    def lap_duration(self) -> float:
-        """Planned time from the start to crossing the last gate."""
-        return self.gate_times[-1] if self.gate_times else self.duration
+class TrajectoryError(FlightError):
+    """The trajectory cannot be made collision-free: nothing can be flown."""
 
 
 def build_trajectory(
     plan,
     world: World,
     *,
-    v_max: float = 2.0,
-    a_max: float = 4.0,
-    max_spacing: float = DEFAULT_MAX_SPACING,
-    scaling: str = "optimal",
-    gain: float = DEFAULT_GAIN,
+    v_max: float = _DEFAULT.v_max,
+    a_max: float = _DEFAULT.a_max,
+    max_spacing: float = _DEFAULT.max_spacing,
+    scaling: str = _DEFAULT.scaling,
+    gain: float = _DEFAULT.gain,
+    method: str = _DEFAULT.method,
     repair: bool = True,
-    method: str = "spline",
     racing=None,
     fallback: bool = True,
 ) -> Trajectory:
@@ -140,33 +70,34 @@ def build_trajectory(
     `method` "spline" fits the plan's path and time-scales it; "time-optimal" optimises the
     racing line (`planners.racing_line`, tuned by `racing`, a `RacingOptions`) from that spline.
     When the optimiser fails the spline is returned with `info["fallback"]` saying why (or,
-    with `fallback=False`, the `PlanningError` is raised).
+    with `fallback=False`, the `PlanningError` is raised). The limits are checked by
+    `TrajectorySettings` (a wrong one is a `ConfigError`).
     """
-    if method not in METHODS:
-        raise TrajectoryError(f"trajectory: unknown method {method!r} (expected one of "
-                              f"{', '.join(METHODS)})")
     if not getattr(plan, "solved", True):
         raise TrajectoryError("trajectory: the plan is not solved; nothing to fly")
+    s = validate(TrajectorySettings, {"v_max": v_max, "a_max": a_max, "max_spacing": max_spacing,
+                                      "scaling": scaling, "gain": gain, "method": method},
+                 "build_trajectory")
     spline = fit_trajectory(
         plan.waypoints,
         plan.gate_segments,
         world,
         gate_ids=tuple(plan.track.order),
         yaw=float(plan.track.start_yaw),
-        v_max=v_max,
-        a_max=a_max,
-        max_spacing=max_spacing,
-        scaling=scaling,
-        gain=gain,
+        v_max=s.v_max,
+        a_max=s.a_max,
+        max_spacing=s.max_spacing,
+        scaling=s.scaling,
+        gain=s.gain,
         repair=repair,
     )
-    if method == "spline":
+    if s.method == "spline":
         return spline
     from planners.errors import PlanningError
     from planners.racing_line import RacingOptions, racing_trajectory
 
     try:
-        return racing_trajectory(plan, world, v_max, a_max, spline=spline,
+        return racing_trajectory(plan, world, s.v_max, s.a_max, spline=spline,
                                  options=racing or RacingOptions())[0]
     except PlanningError as e:
         if not fallback:
@@ -183,21 +114,16 @@ def fit_trajectory(
     *,
     gate_ids: Sequence[int] = (),
     yaw: float = 0.0,
-    v_max: float = 2.0,
-    a_max: float = 4.0,
-    max_spacing: float = DEFAULT_MAX_SPACING,
-    scaling: str = "optimal",
-    gain: float = DEFAULT_GAIN,
+    v_max: float = _DEFAULT.v_max,
+    a_max: float = _DEFAULT.a_max,
+    max_spacing: float = _DEFAULT.max_spacing,
+    scaling: str = _DEFAULT.scaling,
+    gain: float = _DEFAULT.gain,
     repair: bool = True,
 ) -> Trajectory:
     """The same from plain arrays: race-path rows and the (i, i+1) rows of each gate segment."""
-    if scaling not in SCALINGS:
-        raise TrajectoryError(f"trajectory: unknown scaling {scaling!r} (expected one of "
-                              f"{', '.join(SCALINGS)})")
-    for name, value in (("v_max", v_max), ("a_max", a_max), ("max_spacing", max_spacing),
-                        ("gain", gain)):
-        if not value > 0:
-            raise TrajectoryError(f"trajectory: {name} must be positive, got {value}")
+    validate(TrajectorySettings, {"v_max": v_max, "a_max": a_max, "max_spacing": max_spacing,
+                                  "scaling": scaling, "gain": gain}, "trajectory")
     pieces = split_pieces(waypoints, gate_segments, gate_ids)
     if not pieces:
         raise TrajectoryError("trajectory: the race path has fewer than two distinct points")

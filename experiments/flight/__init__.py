@@ -2,12 +2,12 @@
 
 from experiments.flight.fly import (
     FlightResult,
-    FlightSettings,
     flight_to_dict,
     fly_plan,
     fly_trajectory,
     racing_options,
 )
+from experiments.settings import FlightSettings
 
 __all__ = ["FlightResult", "FlightSettings", "flight_to_dict", "fly_plan", "fly_trajectory",
            "racing_options"]

@@ -11,8 +11,6 @@ centre inside the arena throughout, and landed (low, slow and upright at the end
 from __future__ import annotations
 
 import math
-import os
-import sys
 import time
 from dataclasses import dataclass
 
@@ -22,15 +20,15 @@ import pandas as pd
 from collision.parts import track_parts
 from collision.track import Track
 from collision.world import World
-from experiments.errors import UserError
 from experiments.flight.control import MAX_TILT, Gains, GeometricController
-from experiments.flight.detect import ContactLog, gate_passes, outside_arena
+from experiments.flight.detect import ContactLog, gate_passes
 from experiments.flight.model import QuadParams, load_params
 from experiments.flight.schedule import Schedule
 from experiments.flight.sim import GROUND, Simulator
+from experiments.settings import FlightSettings, validate
 from planners.clearance import part_distances
 from planners.racing_line import RacingOptions
-from planners.trajectory import DEFAULT_GAIN, METHODS, Trajectory, build_trajectory
+from planners.trajectory import Trajectory, build_trajectory
 
 ABORT_TILT = math.radians(120.0)  # flipped: nothing left to fly
 ABORT_OUTSIDE = 0.5  # metres beyond the arena: gone
@@ -39,64 +37,9 @@ TILT_HEADROOM = math.radians(10.0)  # below the position loop's lean limit
 
 
 @dataclass(frozen=True)
-class FlightSettings:
-    v_max: float = 4.0  # default limits: see experiments.bench_flight (2/3 of the fastest
-    a_max: float = 8.0  # rung that flies every shipped track, 6 and 12; errors <= 5 cm)
-    max_spacing: float = 0.3
-    scaling: str = "optimal"  # or "gain" (the seed's fixed time-scaling)
-    gain: float = DEFAULT_GAIN
-    trajectory: str = "spline"  # or "time-optimal" (the racing line; falls back to the spline)
-    ctrl_freq: int = 48
-    pyb_freq: int = 240
-    takeoff_duration: float = 2.0
-    hover_s: float = 0.5
-    hold_s: float = 0.5
-    land_height: float = 0.03
-    land_duration: float = 2.0
-    off_s: float = 0.5
-    acc_preview: float = 0.08  # s: acceleration feed-forward taken this far ahead
-    drag: bool = True
-    ground_effect: bool = True
-    gui: bool = False
-    video: str | None = None
-    video_fps: int = 15
-    video_width: int = 480
-    video_height: int = 360
-    video_camera: str = "chase"  # "chase" (follows the drone) or "overview" (whole arena)
-
-    def check(self) -> None:
-        problems = []
-        if not 240 <= self.pyb_freq <= 2000:
-            problems.append(f"pyb_freq must be within 240..2000 Hz, got {self.pyb_freq}")
-        if not 10 <= self.ctrl_freq <= self.pyb_freq:
-            problems.append(f"ctrl_freq must be within 10..pyb_freq Hz, got {self.ctrl_freq}")
-        elif self.pyb_freq % self.ctrl_freq:
-            problems.append(
-                f"pyb_freq ({self.pyb_freq}) must be a multiple of ctrl_freq ({self.ctrl_freq})"
-            )
-        if self.trajectory not in METHODS:
-            problems.append(f"trajectory must be one of {', '.join(METHODS)}, got "
-                            f"{self.trajectory!r}")
-        for name in ("takeoff_duration", "land_duration"):
-            if not getattr(self, name) > 0:
-                problems.append(f"{name} must be positive")
-        if problems:
-            raise UserError([f"flight settings: {p}" for p in problems])
-        if self.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
-            # PyBullet's GUI exits the whole process when there is no X server
-            raise UserError("--gui: no display (DISPLAY is not set); fly headless and use "
-                            "--video FILE instead")
-        if self.video_camera not in ("chase", "overview"):
-            raise UserError(f"flight settings: video_camera must be 'chase' or 'overview', "
-                            f"got {self.video_camera!r}")
-        if self.video:
-            from experiments.flight.video import check_video_path
-
-            check_video_path(self.video)
-
-
-@dataclass(frozen=True)
 class FlightResult:
+    """What happened in one flight (`to_dict()`: the `--json` summary, without the states)."""
+
     success: bool
     gates_passed: list[int]
     order: list[int]
@@ -119,15 +62,16 @@ class FlightResult:
     trajectory: Trajectory
     settings: FlightSettings
 
+    def to_dict(self) -> dict:
+        return flight_to_dict(self)
 
-def fly_plan(plan, world: World, settings: FlightSettings = FlightSettings()) -> FlightResult:  # noqa: B008
+
+def fly_plan(plan, world: World, settings: FlightSettings | None = None) -> FlightResult:
     """Build the verified trajectory along `plan` and fly it."""
+    settings = settings or FlightSettings()
     settings.check()
-    traj = build_trajectory(
-        plan, world, v_max=settings.v_max, a_max=settings.a_max,
-        max_spacing=settings.max_spacing, scaling=settings.scaling, gain=settings.gain,
-        method=settings.trajectory, racing=racing_options(),
-    )
+    traj = build_trajectory(plan, world, **settings.trajectory.model_dump(),
+                            racing=racing_options())
     return fly_trajectory(traj, plan.track, settings)
 
 
@@ -139,10 +83,13 @@ def racing_options(params: QuadParams | None = None, **overrides) -> RacingOptio
                             "max_tilt": MAX_TILT - TILT_HEADROOM, **overrides})
 
 
-def fly_trajectory(
-    traj: Trajectory, track: Track, settings: FlightSettings = FlightSettings()  # noqa: B008
-) -> FlightResult:
-    """Fly `traj` over `track` and report what happened."""
+def fly_trajectory(traj: Trajectory, track: Track, settings: FlightSettings | None = None,
+                   **overrides) -> FlightResult:
+    """Fly `traj` over `track` and report what happened; `overrides` are FlightSettings
+    fields (`gui=True`, `video="lap.gif"`), checked like any setting."""
+    if overrides or settings is None:
+        base = settings.model_dump(exclude_unset=True) if settings is not None else {}
+        settings = validate(FlightSettings, {**base, **overrides}, "fly")
     settings.check()
     params = load_params()
     sim = Simulator(track, params, settings.pyb_freq, gui=settings.gui, drag=settings.drag,
@@ -205,13 +152,13 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
             if not t_airborne <= tp < t_landing:
                 names.discard(GROUND)
             contacts.update(tp, names)
-            if not left and outside_arena(st.pos, track):
+            if not left and not track.arena.contains(st.pos):
                 left = True
                 failure = failure or f"left the arena at t={tp:.2f} s"
             if frame_every and step % frame_every == 0:
                 frames.append(_frame(sim, track, st.pos, s))
         tilt = math.acos(max(-1.0, min(1.0, st.rot[2, 2])))
-        if tilt > ABORT_TILT or _beyond(st.pos, track, ABORT_OUTSIDE):
+        if tilt > ABORT_TILT or not track.arena.contains(st.pos, ABORT_OUTSIDE):
             failure = failure or f"lost control at t={t:.2f} s (flipped or far outside)"
             break
         if s.gui:
@@ -294,11 +241,6 @@ def _euler(rot: np.ndarray) -> tuple[float, float, float]:
     roll = math.atan2(rot[2, 1], rot[2, 2])
     yaw = math.atan2(rot[1, 0], rot[0, 0])
     return roll, pitch, yaw
-
-
-def _beyond(pos: np.ndarray, track: Track, margin: float) -> bool:
-    lo, hi = np.asarray(track.arena.low) - margin, np.asarray(track.arena.high) + margin
-    return bool(np.any(pos < lo) or np.any(pos > hi))
 
 
 def _frame(sim: Simulator, track: Track, pos: np.ndarray, s: FlightSettings) -> np.ndarray:

@@ -9,8 +9,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from collision.crossing import gates_passed
 from collision.fcl_backend import FclWorld
+from collision.gates import gates_passed
 from collision.track import PREDEFINED_GATE_TYPES, Arena, Gate, Margins, Obstacle, Track
 from collision.world import World
 from planners.errors import PlanningError
@@ -49,9 +49,15 @@ def setup():
 
 
 @pytest.fixture(scope="module")
-def line(setup):
+def spline(setup):
+    _, world, plan = setup
+    return build_trajectory(plan, world, v_max=V_MAX, a_max=A_MAX)
+
+
+@pytest.fixture(scope="module")
+def line(setup, spline):
     track, world, plan = setup
-    return racing_trajectory(plan, world, V_MAX, A_MAX, options=OPTIONS)
+    return racing_trajectory(plan, world, V_MAX, A_MAX, options=OPTIONS, spline=spline)
 
 
 def dense(traj):
@@ -106,39 +112,39 @@ def test_gates_in_order_through_the_shrunk_opening_along_n(setup, line):
     assert len(traj.gate_times) == 2 and 0 < traj.gate_times[0] < traj.gate_times[1]
 
 
-def test_faster_than_the_spline_and_bound_reported(setup, line):
-    track, world, plan = setup
+def test_faster_than_the_spline_and_bound_reported(spline, line):
     traj, info = line
-    spline = build_trajectory(plan, world, v_max=V_MAX, a_max=A_MAX)
     assert traj.lap_duration < spline.lap_duration
     assert info.point_mass_lap_s is not None and info.point_mass_lap_s > 0
     assert info.ratio == pytest.approx(traj.lap_duration / info.point_mass_lap_s)
     assert traj.method == "time-optimal" and traj.info["iterations"] == info.iterations
 
 
-def test_same_inputs_same_line(setup, line):
+def test_same_inputs_same_line(setup, spline, line):
     track, world, plan = setup
-    again, _ = racing_trajectory(plan, world, V_MAX, A_MAX, options=OPTIONS, point_mass=False)
+    again, _ = racing_trajectory(plan, world, V_MAX, A_MAX, options=OPTIONS, spline=spline,
+                                 point_mass=False)
     a, b = line[0].curve.poly, again.curve.poly
     assert np.array_equal(a.x, b.x) and np.array_equal(a.c, b.c)
 
 
-def test_an_opening_the_inflation_closes_is_refused(setup):
+def test_an_opening_the_inflation_closes_is_refused(setup, spline):
     _, world, plan = setup
     closed = replace(plan, track=pole_track(Margins(safety=0.1, gate_uncertainty=0.12)))
     with pytest.raises(PlanningError, match="gate 1's opening 0.4 m shrunk by the inflation"):
-        racing_trajectory(closed, world, V_MAX, A_MAX, options=OPTIONS)
+        racing_trajectory(closed, world, V_MAX, A_MAX, options=OPTIONS, spline=spline)
 
 
-def test_limits_too_low_to_pass_a_gate_fail_clearly(setup):
+def test_limits_too_low_to_pass_a_gate_fail_clearly(setup, spline):
     _, world, plan = setup
     with pytest.raises(PlanningError, match="cannot hold the drone up"):
-        racing_trajectory(plan, world, V_MAX, A_MAX, options=replace(OPTIONS,
-                                                                     thrust_accel_max=9.0))
+        racing_trajectory(plan, world, V_MAX, A_MAX, spline=spline,
+                          options=replace(OPTIONS, thrust_accel_max=9.0))
     # reaching 1.4 m/s through gate 1 needs ~20 m at 0.05 m/s^2: IPOPT finds no line
     slow = replace(OPTIONS, min_gate_speed=1.4, max_iter=150, rounds=1)
     with pytest.raises(PlanningError) as e:
-        racing_trajectory(plan, world, 1.5, 0.05, options=slow)
+        racing_trajectory(plan, world, 1.5, 0.05, options=slow,
+                          spline=build_trajectory(plan, world, v_max=1.5, a_max=0.05))
     assert len(e.value.lines) == 1 and "IPOPT failed: Infeasible" in e.value.lines[0]
 
 
@@ -156,13 +162,13 @@ def test_the_fallback_to_the_spline_is_reported(setup):
 
 
 def test_the_line_is_flown(setup, line):
-    from experiments.errors import UserError
     from experiments.flight import FlightSettings, flight_to_dict, fly_trajectory
+    from planners.errors import ConfigError
 
     track, _, _ = setup
-    with pytest.raises(UserError, match="trajectory must be one of spline, time-optimal"):
-        FlightSettings(trajectory="fastest").check()
-    result = fly_trajectory(line[0], track, FlightSettings(trajectory="time-optimal"))
+    with pytest.raises(ConfigError, match="method"):
+        FlightSettings(method="fastest")
+    result = fly_trajectory(line[0], track, FlightSettings(method="time-optimal"))
     assert result.success, result.failure
     optimiser = json.loads(json.dumps(flight_to_dict(result)))["trajectory"]["optimiser"]
     assert flight_to_dict(result)["trajectory"]["method"] == "time-optimal"
@@ -170,10 +176,8 @@ def test_the_line_is_flown(setup, line):
     assert result.lap_time_s < 1.15 * optimiser["point_mass_lap_s"]
 
 
-def test_speed_plot_of_both_methods(setup, line, tmp_path):
-    from experiments.race_plots import plot_speed_by_method
+def test_speed_plot_of_both_methods(spline, line, tmp_path):
+    from experiments.plots.race import plot_speed_by_method
 
-    _, world, plan = setup
-    spline = build_trajectory(plan, world, v_max=V_MAX, a_max=A_MAX)
     out = plot_speed_by_method({"spline": spline, "time-optimal": line[0]}, tmp_path / "s.png")
     assert (tmp_path / "s.png").stat().st_size > 1000 and out.endswith("s.png")

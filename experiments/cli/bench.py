@@ -15,13 +15,6 @@ def positive_int(text: str) -> int:
     return v
 
 
-def positive_float(text: str) -> float:
-    v = float(text)
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {v}")
-    return v
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("config", help="sweep config (TOML): [bench], [[planners]], [flight]")
     parser.add_argument("--out", help="output folder (default: ./bench-<config name>)")
@@ -34,17 +27,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="Dask scheduler address, e.g. tcp://host:8786 (default: a "
                              "LocalCluster on this machine)")
-    parser.add_argument("--run-timeout", type=positive_float, metavar="S",
+    parser.add_argument("--run-timeout", type=float, metavar="S",
                         help="kill a run after S seconds (default: [bench] run_timeout or 300)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def run(args: argparse.Namespace) -> int:
     from experiments.bench.sweep import SweepOptions, run_sweep
-    from experiments.errors import UserError
+    from experiments.settings import RunTimeout
+    from planners.errors import InputError
+    from planners.settings import check_value
 
+    if args.run_timeout is not None:
+        check_value(RunTimeout, args.run_timeout, "--run-timeout")
     if args.scheduler and args.executor != "dask":
-        raise UserError("--scheduler needs --executor dask")
+        raise InputError("--scheduler needs --executor dask")
     summary = run_sweep(SweepOptions(
         config=args.config, out=args.out, workers=args.workers, resume=args.resume,
         executor=args.executor, scheduler=args.scheduler, run_timeout=args.run_timeout,
