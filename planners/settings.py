@@ -42,7 +42,7 @@ Approach = Annotated[float, Field(gt=0, le=10.0,
 Dims = Literal[2, 3]
 # The ways a race path becomes a trajectory; a new method adds its name here and a branch in
 # `planners.trajectory.build_trajectory`.
-TrajectoryMethod = Literal["spline"]
+TrajectoryMethod = Literal["spline", "time-optimal"]  # time-optimal: planners.racing_line
 
 
 _NESTED: contextvars.ContextVar[bool] = contextvars.ContextVar("settings_nested", default=False)

@@ -11,6 +11,10 @@ stopping at each corner: slow, but exactly the planner's verified path. If even 
 or a straight gate segment does, the plan itself is not free and `TrajectoryError` says where
 and against what.
 
+`build_trajectory(..., method="time-optimal")` goes on from this spline to the racing line
+(`planners.racing_line`): the same `Trajectory` type, its curve parameterised by time, with the
+optimiser's record in `info`; if the optimiser fails, the spline is returned and `info` says so.
+
 Positions are p(u(t)) with u(t) monotone, so sampling u covers every position the trajectory
 takes; samples are at most 1 cm apart and the tangent turns less than `timescale.MAX_TURN` between
 them, so a chord strays from the curve by at most 1 cm * MAX_TURN / 8 (25 micrometres).
@@ -19,14 +23,14 @@ them, so a chord strays from the curve by at most 1 cm * MAX_TURN / 8 (25 microm
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
-from scipy.interpolate import PPoly
 
 from collision.world import World
 from planners.clearance import min_clearance
 from planners.errors import FlightError
+from planners.motion import Setpoint, Trajectory  # noqa: F401 (re-exported: its old home)
 from planners.settings import TrajectorySettings, validate
 from planners.spline import PathCurve, Piece, fit_curve, split_pieces
 from planners.timescale import (
@@ -47,83 +51,6 @@ class TrajectoryError(FlightError):
     """The trajectory cannot be made collision-free: nothing can be flown."""
 
 
-@dataclass(frozen=True)
-class Setpoint:
-    """The content of a full-state setpoint at one instant."""
-
-    pos: np.ndarray
-    vel: np.ndarray
-    acc: np.ndarray
-    yaw: float
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """A plain value: evaluate at any t in [0, duration] (clamped outside)."""
-
-    curve: PathCurve
-    time_map: PPoly  # u(t)
-    duration: float
-    length: float
-    yaw: float
-    scaling: str
-    v_max: float
-    a_max: float
-    gain: float
-    max_spacing: float
-    min_clearance_m: float
-    nearest_part: str
-    refinements: int
-    polyline_legs: tuple[str, ...]  # legs flown along their polyline (stop at every corner)
-    gate_ids: tuple[int, ...]
-    gate_times: tuple[float, ...]  # when the trajectory crosses each gate centre, in race order
-    _d1: PPoly = field(repr=False, compare=False, default=None)
-    _d2: PPoly = field(repr=False, compare=False, default=None)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "_d1", self.time_map.derivative(1))
-        object.__setattr__(self, "_d2", self.time_map.derivative(2))
-
-    def states(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Vectorised (pos, vel, acc), each (N, 3), at times `t`."""
-        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
-        u = np.clip(self.time_map(t), 0.0, self.curve.length_u)
-        ud, udd = self._d1(t), self._d2(t)
-        d1, d2 = self.curve(u, 1), self.curve(u, 2)
-        pos = self.curve(u)
-        vel = d1 * ud[:, None]
-        acc = d2 * (ud**2)[:, None] + d1 * udd[:, None]
-        return pos, vel, acc
-
-    def evaluate(self, t: float) -> Setpoint:
-        pos, vel, acc = self.states(t)
-        return Setpoint(pos[0], vel[0], acc[0], self.yaw)
-
-    @property
-    def start(self) -> np.ndarray:
-        return self.curve(0.0)
-
-    @property
-    def end(self) -> np.ndarray:
-        return self.curve(self.curve.length_u)
-
-    @property
-    def lap_duration(self) -> float:
-        """Planned time from the start to crossing the last gate."""
-        return self.gate_times[-1] if self.gate_times else self.duration
-
-    def to_dict(self) -> dict:
-        """The trajectory's figures (not the curve itself)."""
-        return {
-            "scaling": self.scaling, "v_max": self.v_max, "a_max": self.a_max,
-            "gain": self.gain, "max_spacing": self.max_spacing, "duration_s": self.duration,
-            "lap_duration_s": self.lap_duration, "length_m": self.length,
-            "min_clearance_m": self.min_clearance_m, "nearest_part": self.nearest_part,
-            "refinements": self.refinements, "polyline_legs": list(self.polyline_legs),
-            "gate_ids": list(self.gate_ids), "gate_times_s": list(self.gate_times),
-        }
-
-
 def build_trajectory(
     plan,
     world: World,
@@ -135,18 +62,23 @@ def build_trajectory(
     gain: float = _DEFAULT.gain,
     method: str = _DEFAULT.method,
     repair: bool = True,
+    racing=None,
+    fallback: bool = True,
 ) -> Trajectory:
     """The verified trajectory along a `RacePlan`'s path (its waypoints and gate segments).
 
-    The limits are checked by `TrajectorySettings` (a wrong one is a `ConfigError`); `method`
-    names how the path becomes a trajectory (today only "spline").
+    `method` "spline" fits the plan's path and time-scales it; "time-optimal" optimises the
+    racing line (`planners.racing_line`, tuned by `racing`, a `RacingOptions`) from that spline.
+    When the optimiser fails the spline is returned with `info["fallback"]` saying why (or,
+    with `fallback=False`, the `PlanningError` is raised). The limits are checked by
+    `TrajectorySettings` (a wrong one is a `ConfigError`).
     """
     if not getattr(plan, "solved", True):
         raise TrajectoryError("trajectory: the plan is not solved; nothing to fly")
     s = validate(TrajectorySettings, {"v_max": v_max, "a_max": a_max, "max_spacing": max_spacing,
                                       "scaling": scaling, "gain": gain, "method": method},
                  "build_trajectory")
-    return fit_trajectory(
+    spline = fit_trajectory(
         plan.waypoints,
         plan.gate_segments,
         world,
@@ -159,6 +91,20 @@ def build_trajectory(
         gain=s.gain,
         repair=repair,
     )
+    if s.method == "spline":
+        return spline
+    from planners.errors import PlanningError
+    from planners.racing_line import RacingOptions, racing_trajectory
+
+    try:
+        return racing_trajectory(plan, world, s.v_max, s.a_max, spline=spline,
+                                 options=racing or RacingOptions())[0]
+    except PlanningError as e:
+        if not fallback:
+            raise
+        reason = " ".join(e.lines)
+        return replace(spline, info={"method": "spline", "requested": "time-optimal",
+                                     "fallback": reason})
 
 
 def fit_trajectory(

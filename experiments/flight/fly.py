@@ -20,17 +20,20 @@ import pandas as pd
 from collision.parts import track_parts
 from collision.track import Track
 from collision.world import World
-from experiments.flight.control import Gains, GeometricController
+from experiments.flight.control import MAX_TILT, Gains, GeometricController
 from experiments.flight.detect import ContactLog, gate_passes
-from experiments.flight.model import load_params
+from experiments.flight.model import QuadParams, load_params
 from experiments.flight.schedule import Schedule
 from experiments.flight.sim import GROUND, Simulator
 from experiments.settings import FlightSettings, validate
 from planners.clearance import part_distances
+from planners.racing_line import RacingOptions
 from planners.trajectory import Trajectory, build_trajectory
 
 ABORT_TILT = math.radians(120.0)  # flipped: nothing left to fly
 ABORT_OUTSIDE = 0.5  # metres beyond the arena: gone
+THRUST_HEADROOM = 0.85  # of full thrust the racing line may ask for (the rest: feedback)
+TILT_HEADROOM = math.radians(10.0)  # below the position loop's lean limit
 
 
 @dataclass(frozen=True)
@@ -68,8 +71,17 @@ def fly_plan(plan, world: World, settings: FlightSettings | None = None) -> Flig
     """Build the verified trajectory along `plan` and fly it."""
     settings = settings or FlightSettings()
     settings.check()
-    traj = build_trajectory(plan, world, **settings.trajectory.model_dump())
+    traj = build_trajectory(plan, world, **settings.trajectory.model_dump(),
+                            racing=racing_options())
     return fly_trajectory(traj, plan.track, settings)
+
+
+def racing_options(params: QuadParams | None = None, **overrides) -> RacingOptions:
+    """The racing line's limits this vehicle can fly: collective thrust and lean, with headroom
+    left for the feedback (the position loop caps lean at `control.MAX_TILT`)."""
+    p = params or load_params()
+    return RacingOptions(**{"thrust_accel_max": THRUST_HEADROOM * p.max_thrust / p.mass,
+                            "max_tilt": MAX_TILT - TILT_HEADROOM, **overrides})
 
 
 def fly_trajectory(traj: Trajectory, track: Track, settings: FlightSettings | None = None,
@@ -280,6 +292,7 @@ def flight_to_dict(result: FlightResult) -> dict:
         "saturation_fraction": _num(result.saturation_fraction),
         "failure": result.failure,
         "trajectory": {
+            "method": tr.method,
             "scaling": tr.scaling,
             "v_max": tr.v_max,
             "a_max": tr.a_max,
@@ -288,6 +301,7 @@ def flight_to_dict(result: FlightResult) -> dict:
             "length_m": _num(tr.length),
             "refinements": tr.refinements,
             "polyline_legs": list(tr.polyline_legs),
+            "optimiser": dict(tr.info) if tr.info else None,  # status, iterations, solve time
         },
         "settings": {"ctrl_freq": s.ctrl_freq, "pyb_freq": s.pyb_freq, "drag": s.drag,
                      "ground_effect": s.ground_effect},
