@@ -19,7 +19,8 @@ from planners.settings import DEFAULT_PLANNER
 
 PLAN_FLAGS = {"seed": "--seed", "iterations": "--iterations", "time_limit": "--time-limit",
               "approach": "--approach", "dims": "--dims", "simplify": "--simplify"}
-FLIGHT_FLAGS = {"v_max": "--v-max", "a_max": "--a-max", "scaling": "--scaling",
+FLIGHT_FLAGS = {"method": "--trajectory", "v_max": "--v-max", "a_max": "--a-max",
+                "scaling": "--scaling",
                 "gain": "--gain", "ctrl_freq": "--ctrl-freq", "pyb_freq": "--pyb-freq",
                 "gui": "--gui", "video": "--video"}
 
@@ -54,6 +55,11 @@ def add_plan_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
     """Trajectory limits and flight settings of `fly` and `race`."""
+    parser.add_argument("--trajectory", dest="method", metavar="METHOD",
+                        help=_help(TrajectorySettings, "method", "spline (the verified spline, "
+                                   "time-scaled) or time-optimal (the racing line: CasADi/IPOPT "
+                                   "minimum-time through the gates, falls back to the spline "
+                                   "and says so)"))
     parser.add_argument("--v-max", type=float, metavar="V", help=_help(TrajectorySettings,
                                                                         "v_max"))
     parser.add_argument("--a-max", type=float, metavar="A", help=_help(TrajectorySettings,
