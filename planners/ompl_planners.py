@@ -12,6 +12,11 @@ budget that depends only on the seed and the planner's control flow, never on th
 helper thread, which polls the same condition, is not counted. The time limit, when given, is
 checked in the same callback; whichever ends first stops the planner.
 
+`simplify` shortens the returned path with `planners.shortcut`, the same compiled shortening
+every planner gets (it replaces OMPL's PathSimplifier: one shortening for all keeps the
+comparison about the planners, and it runs on the exact analytic checker in native code rather
+than through a Python callback per motion).
+
 Cost over time: the same callback samples the best cost (`bestCost()` where the planner has it,
 else the length of the problem definition's current exact solution) whenever it changes.
 
@@ -22,7 +27,8 @@ of growing, 0.2 s of expanding), so on a busy machine the same budget gave anoth
 alternate the two phases ourselves by iterations (`ROADMAP_GROW` then `ROADMAP_EXPAND`), which
 makes them reproducible under an iteration budget.
 
-No budget at all (neither iterations nor a time limit): `UNBUDGETED_ITERATIONS` per leg.
+No budget at all (neither iterations nor a time limit): `planners.problem.DEFAULT_ITERATIONS`
+per leg.
 """
 
 from __future__ import annotations
@@ -37,11 +43,8 @@ from typing import Any
 import numpy as np
 
 from planners.params import GOAL_BIAS, RANGE, REWIRE_FACTOR, SIMPLIFY, Param
-from planners.problem import LegProblem, LegResult, path_length, unsolved
-
-# Iterations per leg when the user gave no budget (OMPL planners have no stopping rule of their
-# own besides the straight-line cost threshold).
-UNBUDGETED_ITERATIONS = 2000
+from planners.problem import DEFAULT_ITERATIONS, LegProblem, LegResult, path_length, unsolved
+from planners.shortcut import shorten
 
 
 @dataclass(frozen=True)
@@ -309,9 +312,10 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
             getattr(planner, _SETTERS[key])(value)
     planner.setProblemDefinition(pdef)
     planner.setup()
-    budget = problem.budget
-    iterations = UNBUDGETED_ITERATIONS if budget.unbudgeted else budget.iterations
-    term = _Termination(planner, pdef, t0, iterations, budget.time_limit)
+    iterations, time_limit = problem.budget.iterations, problem.budget.time_limit
+    if iterations is None and time_limit is None:
+        iterations = DEFAULT_ITERATIONS  # no rule of their own: today's default
+    term = _Termination(planner, pdef, t0, iterations, time_limit)
     roadmap = info.cls in ("PRM", "PRMstar")
     if roadmap:
         # PRM::solve polls the condition from a helper thread and joins it while holding the
@@ -333,7 +337,7 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
     else:
         pts = None
     if pts is not None and params.get("simplify", False):
-        pts = simplify_ompl(sp, pts)
+        pts = shorten(pts, world, problem.seed)  # the same shortening as every planner
     checks = world.segment_checks - checks0
     # BIT*'s getPlannerData leaks its space through nanobind in 2.0.1: its node count is not
     # reported (0) rather than risk that.
@@ -370,13 +374,3 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
         pts, True, length, elapsed, first, term.iterations, checks, nodes, tuple(progress)
     )
 
-
-def simplify_ompl(sp, pts: np.ndarray) -> np.ndarray:
-    """OMPL's PathSimplifier (shortcuts and vertex reduction) until it stops improving."""
-    from ompl import geometric as og
-
-    path = og.PathGeometric(sp.si)
-    for p in pts:
-        path.append(sp.state(p))
-    og.PathSimplifier(sp.si).simplifyMax(path)
-    return _path_points(sp, path)
