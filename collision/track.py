@@ -81,6 +81,60 @@ class Margins:
         return self.safety + self.obstacle_uncertainty
 
 
+DEFAULT_SENSOR_RANGE = 0.7  # m: lsy_drone_racing's env.sensor_range, used when a file gives none
+
+
+@dataclass(frozen=True)
+class PoseBounds:
+    """Uniform bounds on an object's true pose around its nominal one: offsets on x, y, z (m)
+    and yaw (rad), each drawn independently from [low, high]. All zero: the pose is exact."""
+
+    low: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    high: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+    @classmethod
+    def symmetric(cls, x: float = 0.0, y: float = 0.0, z: float = 0.0,
+                  yaw: float = 0.0) -> PoseBounds:
+        return cls((-x, -y, -z, -yaw), (x, y, z, yaw))
+
+    @property
+    def exact(self) -> bool:
+        return not any(self.low) and not any(self.high)
+
+    def position_bound(self, axes: int = 3) -> float:
+        """The largest |offset| over the first `axes` position axes: the inflation it needs."""
+        return max(abs(v) for v in (*self.low[:axes], *self.high[:axes]))
+
+
+EXACT = PoseBounds()
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """Where every object may truly be, and how near the drone must come to see it.
+
+    `gates[i]` bounds `track.gates[i]`, `obstacles[j]` bounds `track.obstacles[j]` (shorter
+    tuples, or empty ones, mean exact poses for the rest). An object's true pose is observed
+    when the drone's centre is closer than `sensor_range` to the object's position (a gate's
+    centre, a pole's top point), lsy_drone_racing's rule; until then the nominal pose is all a
+    planner may use.
+    """
+
+    gates: tuple[PoseBounds, ...] = ()
+    obstacles: tuple[PoseBounds, ...] = ()
+    sensor_range: float = DEFAULT_SENSOR_RANGE
+
+    def gate(self, index: int) -> PoseBounds:
+        return self.gates[index] if index < len(self.gates) else EXACT
+
+    def obstacle(self, index: int) -> PoseBounds:
+        return self.obstacles[index] if index < len(self.obstacles) else EXACT
+
+    @property
+    def exact(self) -> bool:
+        return all(b.exact for b in (*self.gates, *self.obstacles))
+
+
 @dataclass(frozen=True)
 class Arena:
     low: Vec3
@@ -109,6 +163,7 @@ class Track:
     margins: Margins = field(default_factory=Margins)
     description: str = ""
     source: str = ""
+    uncertainty: Uncertainty = field(default_factory=Uncertainty)
 
     def __post_init__(self) -> None:
         if not self.order:
@@ -119,6 +174,13 @@ class Track:
             if g.id == gate_id:
                 return g
         raise KeyError(f"no gate with id {gate_id}")
+
+    def nominal(self) -> Track:
+        """The track as planned without inflating for uncertainty: the margins keep only the
+        safety margin (the "nominal" and "replan" policies' world)."""
+        from dataclasses import replace
+
+        return replace(self, margins=Margins(self.margins.safety))
 
     @property
     def takeoff_point(self) -> np.ndarray:

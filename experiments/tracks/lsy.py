@@ -12,9 +12,13 @@ What a file means, as lsy_drone_racing describes its tracks:
 - `env.track.gate_order` (optional, newer files): signed gate numbers, 1 = the first gate
   forward, -1 = the first gate backward. It becomes `order`; its gates become one-way, and a
   gate flown only backward has its yaw turned by pi.
-- `[env.randomizations.gate_pos]` / `[env.randomizations.obstacle_pos]` with `fn = "uniform"`
+- `[env.randomizations.gate_pos]`, `gate_rpy` (its yaw column) and `obstacle_pos` with
+  `fn = "uniform"` become every gate's and pole's `PoseBounds` (the true pose of each object is
+  drawn from them per trial; a pole's z bound moves its top), and `env.sensor_range` (default
+  0.7 m) the range at which an object's true pose is seen. For the "inflate" policy they also
   become `gate_uncertainty` (largest |bound| over x, y, z) and `obstacle_uncertainty` (largest
-  |bound| over x, y); orientation and drone randomizations do not change the geometry.
+  |bound| over x, y). Roll and pitch randomizations of gates are not modelled (gateplan's gates
+  stand upright), nor the drone's start, mass, inertia and disturbance randomizations.
 
 Other tables (`controller`, `deploy`, `sim`, the simulator keys of `env`) are simulator settings
 and are not read. Optional top-level `name` and `description` are gateplan's own additions.
@@ -25,10 +29,20 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from collision.track import Arena, Gate, GateType, Margins, Obstacle, Track
+from collision.track import (
+    DEFAULT_SENSOR_RANGE,
+    Arena,
+    Gate,
+    GateType,
+    Margins,
+    Obstacle,
+    PoseBounds,
+    Track,
+    Uncertainty,
+)
 from experiments.safe_parse import shown
 from experiments.tracks.errors import Problems
-from experiments.tracks.fields import MAX_NAME, check_keys, string, vector
+from experiments.tracks.fields import MAX_NAME, check_keys, number, string, vector
 
 LSY_GATE = GateType(
     center_height=1.195, opening=0.40, frame_width=0.16, frame_depth=0.05, support_radius=0.05
@@ -41,21 +55,43 @@ TRACK_KEYS = {"randomize", "gate_order", "gates", "obstacles", "drones", "safety
 RANDOMIZATION_KEYS = {"fn", "kwargs"}
 
 
-def _bound(p: Problems, r: dict, name: str, axes: int) -> float:
-    """The largest |minval|, |maxval| over the first `axes` axes of a uniform randomization."""
+def _uniform(p: Problems, r: dict, name: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(minval, maxval) of the uniform randomization `name` (zeros when it is absent)."""
+    zero = (0.0, 0.0, 0.0)
+    if name not in r:
+        return zero, zero
     where = f"env.randomizations.{name}"
     t = check_keys(p, r.get(name), where, RANDOMIZATION_KEYS)
     if t.get("fn") != "uniform":
         p.add(f"{where}.fn",
-              f"only 'uniform' gives a bound on the position, got {shown(t.get('fn'))}")
-        return 0.0
+              f"only 'uniform' gives a bound on the pose, got {shown(t.get('fn'))}")
+        return zero, zero
     kw = check_keys(p, t.get("kwargs", {}), f"{where}.kwargs", {"minval", "maxval"})
-    bound = 0.0
-    for side in ("minval", "maxval"):
-        v = vector(p, kw, side, f"{where}.kwargs", (3,))
-        if v is not None:
-            bound = max(bound, *(abs(x) for x in v[:axes]))
-    return bound
+    lo = vector(p, kw, "minval", f"{where}.kwargs", (3,))
+    hi = vector(p, kw, "maxval", f"{where}.kwargs", (3,))
+    if lo is None or hi is None:
+        return zero, zero
+    if any(a > b for a, b in zip(lo, hi, strict=True)):
+        p.add(where, f"minval {list(lo)} must not exceed maxval {list(hi)}")
+        return zero, zero
+    return tuple(lo), tuple(hi)
+
+
+def _uncertainty(p: Problems, env: dict, gates: int, poles: int) -> tuple[Uncertainty, Margins]:
+    """Every gate's and pole's pose bounds and the sensing range; the inflate policy's margins
+    (largest |bound| on x, y, z for gates, on x, y for poles)."""
+    r = env.get("randomizations", {})
+    if not isinstance(r, dict):
+        p.add("env.randomizations", f"expected a table, got {type(r).__name__}")
+        r = {}
+    g_lo, g_hi = _uniform(p, r, "gate_pos")
+    rpy_lo, rpy_hi = _uniform(p, r, "gate_rpy")
+    o_lo, o_hi = _uniform(p, r, "obstacle_pos")
+    gate = PoseBounds((*g_lo, rpy_lo[2]), (*g_hi, rpy_hi[2]))
+    pole = PoseBounds((*o_lo, 0.0), (*o_hi, 0.0))
+    sensor = number(p, env, "sensor_range", "env", default=DEFAULT_SENSOR_RANGE, positive=True)
+    u = Uncertainty((gate,) * gates, (pole,) * poles, sensor or DEFAULT_SENSOR_RANGE)
+    return u, Margins(Margins().safety, pole.position_bound(2), gate.position_bound(3))
 
 
 def read_lsy(path: str, data: dict) -> Track:
@@ -173,14 +209,7 @@ def read_lsy(path: str, data: dict) -> Track:
                 flipped.append(Gate(g.id, g.center, yaw, g.type_name, g.kind, one_way=True))
             gates = flipped
 
-    margins = Margins()
-    r = env.get("randomizations", {})
-    if not isinstance(r, dict):
-        p.add("env.randomizations", f"expected a table, got {type(r).__name__}")
-    else:
-        gate_u = _bound(p, r, "gate_pos", 3) if "gate_pos" in r else 0.0
-        obstacle_u = _bound(p, r, "obstacle_pos", 2) if "obstacle_pos" in r else 0.0
-        margins = Margins(margins.safety, obstacle_u, gate_u)
+    uncertainty, margins = _uncertainty(p, env, len(gates), len(obstacles))
 
     p.raise_if_any()
     return Track(
@@ -195,4 +224,5 @@ def read_lsy(path: str, data: dict) -> Track:
         order=order,
         margins=margins,
         source=path,
+        uncertainty=uncertainty,
     )

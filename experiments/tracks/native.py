@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 from collision.track import (
+    DEFAULT_SENSOR_RANGE,
     PREDEFINED_GATE_TYPES,
     Arena,
     Gate,
     GateType,
     Margins,
     Obstacle,
+    PoseBounds,
     Track,
+    Uncertainty,
 )
 from experiments.safe_parse import load_toml, shown
 from experiments.tracks.errors import Problems, TrackError
@@ -26,8 +29,9 @@ from experiments.tracks.fields import (
 
 TOP_KEYS = {
     "name", "description", "order", "takeoff_height", "arena", "start", "goal", "margins",
-    "gate_types", "gates", "obstacles",
+    "gate_types", "gates", "obstacles", "uncertainty",
 }
+UNCERTAINTY_KEYS = {"sensor_range", "gate_pos", "gate_yaw", "obstacle_pos"}
 GATE_TYPE_KEYS = {"center_height", "opening", "frame_width", "frame_depth", "support_radius"}
 
 
@@ -73,6 +77,23 @@ def read_native(path: str, data: dict | None = None) -> Track:
         number(p, m_t, "obstacle_uncertainty", "margins", default=0.0, nonneg=True) or 0.0,
         number(p, m_t, "gate_uncertainty", "margins", default=0.0, nonneg=True) or 0.0,
     )
+    has_u = "uncertainty" in data
+    u_t = check_keys(p, data.get("uncertainty", {}), "uncertainty", UNCERTAINTY_KEYS)
+    sensor = number(p, u_t, "sensor_range", "uncertainty", default=DEFAULT_SENSOR_RANGE,
+                    positive=True) or DEFAULT_SENSOR_RANGE
+    if has_u:
+        gp = vector(p, u_t, "gate_pos", "uncertainty", (3,), default=(0.0, 0.0, 0.0))
+        gy = number(p, u_t, "gate_yaw", "uncertainty", default=0.0, nonneg=True) or 0.0
+        op = vector(p, u_t, "obstacle_pos", "uncertainty", (2, 3), default=(0.0, 0.0))
+        gate_default = _bounds(p, (*(gp or (0, 0, 0)), gy), "uncertainty.gate_pos")
+        pole_default = _bounds(p, (*(op or (0, 0)), 0.0, 0.0)[:3] + (0.0,),
+                               "uncertainty.obstacle_pos")
+    else:  # the margins' uncertainty as a bound on x and y
+        gu, ou = margins.gate_uncertainty, margins.obstacle_uncertainty
+        gate_default = PoseBounds.symmetric(gu, gu)
+        pole_default = PoseBounds.symmetric(ou, ou)
+    gate_bounds: list[PoseBounds] = []
+    pole_bounds: list[PoseBounds] = []
 
     types = dict(PREDEFINED_GATE_TYPES)
     gt_t = data.get("gate_types", {})
@@ -101,7 +122,8 @@ def read_native(path: str, data: dict | None = None) -> Track:
     seen: set[int] = set()
     for i, g in enumerate(gates_t):
         where = f"gates[{i}]"
-        g = check_keys(p, g, where, {"id", "pos", "yaw", "type", "one_way"})
+        g = check_keys(p, g, where, {"id", "pos", "yaw", "type", "one_way", "uncertainty"})
+        gb = _own_bounds(p, g, where, (4,), gate_default)
         gid = integer(p, g, "id", where)
         if gid is not None:
             if gid in seen:
@@ -118,6 +140,7 @@ def read_native(path: str, data: dict | None = None) -> Track:
             continue
         z = pos[2] if len(pos) == 3 else kind.center_height
         gates.append(Gate(gid, (pos[0], pos[1], z), yaw, tname, kind, one_way))
+        gate_bounds.append(gb)
 
     obstacles: list[Obstacle] = []
     obs_t = data.get("obstacles", [])
@@ -126,12 +149,14 @@ def read_native(path: str, data: dict | None = None) -> Track:
         obs_t = []
     for i, o in enumerate(obs_t):
         where = f"obstacles[{i}]"
-        o = check_keys(p, o, where, {"pos", "radius", "height"})
+        o = check_keys(p, o, where, {"pos", "radius", "height", "uncertainty"})
+        ob = _own_bounds(p, o, where, (2, 3), pole_default)
         pos = vector(p, o, "pos", where, (2,))
         r = number(p, o, "radius", where, default=0.05, positive=True)
         h = number(p, o, "height", where, default=1.05, positive=True)
         if None not in (pos, r, h):
             obstacles.append(Obstacle((pos[0], pos[1]), r, h))
+            pole_bounds.append(ob)
 
     order: tuple[int, ...] = ()
     if "order" in data:
@@ -146,6 +171,15 @@ def read_native(path: str, data: dict | None = None) -> Track:
                     p.add("order", f"gate id {x} is not defined in [[gates]]")
             order = tuple(raw)
 
+    uncertainty = Uncertainty(tuple(gate_bounds), tuple(pole_bounds), sensor)
+    if has_u:  # the inflate policy's margins follow the bounds unless the file sets them
+        margins = Margins(
+            margins.safety,
+            margins.obstacle_uncertainty if "obstacle_uncertainty" in m_t else max(
+                (b.position_bound(2) for b in pole_bounds), default=0.0),
+            margins.gate_uncertainty if "gate_uncertainty" in m_t else max(
+                (b.position_bound(3) for b in gate_bounds), default=0.0),
+        )
     p.raise_if_any()
     return Track(
         name=name,
@@ -160,4 +194,25 @@ def read_native(path: str, data: dict | None = None) -> Track:
         takeoff_height=takeoff,
         margins=margins,
         source=path,
+        uncertainty=uncertainty,
     )
+
+
+def _bounds(p: Problems, values, where: str) -> PoseBounds:
+    """+-bounds on x, y, z, yaw (each >= 0)."""
+    vals = [float(v) for v in values]
+    if any(v < 0 for v in vals):
+        p.add(where, f"bounds must be >= 0 (they are +- offsets), got {vals}")
+        return PoseBounds()
+    return PoseBounds.symmetric(*vals)
+
+
+def _own_bounds(p: Problems, table: dict, where: str, sizes: tuple[int, ...],
+                default: PoseBounds) -> PoseBounds:
+    """An object's own `uncertainty = [x, y(, z(, yaw))]` (+- bounds), else the default."""
+    if "uncertainty" not in table:
+        return default
+    v = vector(p, table, "uncertainty", where, sizes)
+    if v is None:
+        return default
+    return _bounds(p, (*v, 0.0, 0.0, 0.0)[:4], f"{where}.uncertainty")

@@ -12,8 +12,10 @@ What a file means, as safe-control-gym's quadrotor environment builds the scene:
   the goal; the state `bounded_constraint` on x, y, z (state dims 0, 2, 4) the arena, its lower z
   raised to the ground (course files say -0.1).
 - `gates_and_obstacles_randomization_info` (uniform low/high, used when
-  `randomized_gates_and_obstacles` is true) becomes the margins' `gate_uncertainty` and
-  `obstacle_uncertainty`: the largest |low|, |high| (a per-axis bound on the xy offset).
+  `randomized_gates_and_obstacles` is true) becomes every gate's and pole's `PoseBounds`: a
+  uniform offset in [low, high] on x and y, drawn per trial; for the "inflate" policy also the
+  margins' `gate_uncertainty` and `obstacle_uncertainty` (the largest |low|, |high|). The
+  format has no sensing range: the default (0.7 m, lsy's) applies.
 
 Gate ids are 1.. in file order, the order is the file order, safety is the native default.
 Optional top-level `name` and `description` are gateplan's own additions (the default name is
@@ -25,7 +27,17 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from collision.track import PREDEFINED_GATE_TYPES, Arena, Gate, Margins, Obstacle, Track
+from collision.track import (
+    EXACT,
+    PREDEFINED_GATE_TYPES,
+    Arena,
+    Gate,
+    Margins,
+    Obstacle,
+    PoseBounds,
+    Track,
+    Uncertainty,
+)
 from experiments.safe_parse import load_yaml, shown
 from experiments.tracks.errors import Problems, TrackError
 from experiments.tracks.fields import LIMIT, MAX_NAME, check_keys, in_range, string
@@ -128,34 +140,39 @@ def _arena(p: Problems, constraints) -> Arena | None:
     return None
 
 
-def _uncertainty(p: Problems, qc: dict) -> tuple[float, float]:
-    """(gate, obstacle) position uncertainty from the randomization info, if it is used."""
+def _uncertainty(p: Problems, qc: dict) -> tuple[PoseBounds, PoseBounds]:
+    """(gate, obstacle) pose bounds from the randomization info, if it is used: the uniform
+    [low, high] offset on x and y of every gate and every pole."""
     if not qc.get("randomized_gates_and_obstacles", False):
-        return 0.0, 0.0
+        return EXACT, EXACT
     name = "gates_and_obstacles_randomization_info"
     key = f"quadrotor_config.{name}"
     if name not in qc:
         p.add(key, "missing required key (randomized_gates_and_obstacles is true)")
-        return 0.0, 0.0
+        return EXACT, EXACT
     info = check_keys(p, qc[name], key, {"gates", "obstacles"})
     out = []
     for kind in ("gates", "obstacles"):
         if kind not in info:
-            out.append(0.0)
+            out.append(EXACT)
             continue
         t = check_keys(p, info[kind], f"{key}.{kind}", {"distrib", "low", "high"})
         if t.get("distrib", "uniform") != "uniform":
             p.add(f"{key}.{kind}.distrib",
                   f"only 'uniform' gives a bound, got {shown(t['distrib'])}")
-        bound = 0.0
-        for side in ("low", "high"):
-            v = t.get(side, 0.0)
+        side = {}
+        for end in ("low", "high"):
+            v = t.get(end, 0.0)
             if not _num(v):
-                p.add(f"{key}.{kind}.{side}",
+                p.add(f"{key}.{kind}.{end}",
                       f"expected a finite number within +-{LIMIT:g}, got {shown(v)}")
-            else:
-                bound = max(bound, abs(float(v)))
-        out.append(bound)
+                v = 0.0
+            side[end] = float(v)
+        if side["low"] > side["high"]:
+            p.add(f"{key}.{kind}", f"low {side['low']} must not exceed high {side['high']}")
+            side = {"low": 0.0, "high": 0.0}
+        lo, hi = side["low"], side["high"]
+        out.append(PoseBounds((lo, lo, 0.0, 0.0), (hi, hi, 0.0, 0.0)))
     return out[0], out[1]
 
 
@@ -246,7 +263,8 @@ def read_scg(path: str, data: dict | None = None) -> Track:
         p.add("quadrotor_config.constraints", "missing required key (the arena)")
     else:
         arena = _arena(p, qc["constraints"])
-    gate_u, obstacle_u = _uncertainty(p, qc)
+    gate_b, pole_b = _uncertainty(p, qc)
+    uncertainty = Uncertainty((gate_b,) * len(gates), (pole_b,) * len(obstacles))
 
     p.raise_if_any()
     return Track(
@@ -259,6 +277,7 @@ def read_scg(path: str, data: dict | None = None) -> Track:
         gates=tuple(gates),
         obstacles=tuple(obstacles),
         order=tuple(g.id for g in gates),
-        margins=Margins(Margins().safety, obstacle_u, gate_u),
+        margins=Margins(Margins().safety, pole_b.position_bound(2), gate_b.position_bound(2)),
         source=path,
+        uncertainty=uncertainty,
     )
