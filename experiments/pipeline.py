@@ -15,6 +15,7 @@ from typing import Any, Literal
 from collision.track import Track
 from collision.world import World
 from experiments.settings import FlightSettings, PlanSettings, RaceSettings, validate
+from planners.errors import TrackError
 from planners.race import RacePlan, plan_with
 from planners.trajectory import Trajectory, build_trajectory
 
@@ -39,6 +40,7 @@ class RaceResult:
     flight: Any  # experiments.flight.FlightResult | None (not imported: PyBullet is slow)
     stages: tuple[Stage, ...]
     settings: RaceSettings
+    true_track: Track | None = None  # the track flown (the drawn truth of `settings.trial`)
 
     @property
     def success(self) -> bool:
@@ -52,6 +54,15 @@ class RaceResult:
             "stages": {s.name: s.seconds for s in self.stages},
             "settings": self.settings.model_dump(),
         }
+
+    @property
+    def failure(self) -> str:
+        """Why the race failed ("" when it succeeded)."""
+        if not self.plan.solved:
+            return self.plan.failure or "planning failed"
+        if self.flight is None:
+            return "not flown"
+        return self.flight.failure
 
 
 def race(
@@ -71,11 +82,27 @@ def race(
     """
     if plan:
         base = settings.plan.model_dump(exclude_unset=True) if settings else {}
+        extra = settings.model_dump(include={"uncertainty", "trial"}) if settings else {}
         settings = RaceSettings(plan=validate(PlanSettings, {**base, **plan}, "race"),
-                                flight=settings.flight if settings else FlightSettings())
+                                flight=settings.flight if settings else FlightSettings(),
+                                **extra)
     settings = settings or RaceSettings()
     settings.flight.check()
-    world = world if world is not None else World.from_track(track)
+    policy = settings.uncertainty
+    if policy == "inflate":  # the one policy a gate closed by the inflation cannot fly
+        from experiments.tracks.validate import validate_track
+
+        problems = validate_track(track, settings.plan.approach, "inflate")
+        if problems:
+            raise TrackError([*problems, f"{track.source or track.name}: uncertainty: "
+                              "'inflate' cannot fly this track; 'nominal' or 'replan' can"])
+    truth = track
+    if settings.trial is not None:
+        from experiments.trials import true_track
+
+        truth = true_track(track, settings.plan.seed, settings.trial, settings.plan.approach)
+    planned = track if policy == "inflate" else track.nominal()
+    world = world if world is not None else World.from_track(planned)
     stages: list[Stage] = []
 
     def stage(name: str, t0: float, value: Any) -> None:
@@ -84,7 +111,7 @@ def race(
             on_stage(stages[-1])
 
     t0 = time.perf_counter()
-    plan_ = plan_with(track, settings.plan, world)
+    plan_ = plan_with(planned, settings.plan, world)
     stage("plan", t0, plan_)
     traj = flight = None
     if plan_.solved and until != "plan":
@@ -95,6 +122,12 @@ def race(
         from experiments.flight import fly_trajectory
 
         t0 = time.perf_counter()
-        flight = fly_trajectory(traj, track, settings.flight)
+        replanner = None
+        if policy == "replan":
+            from experiments.flight.sensing import Replanner
+
+            replanner = Replanner(track, truth, settings.plan, settings.flight.trajectory,
+                                  settings.flight.ctrl_freq)
+        flight = fly_trajectory(traj, truth, settings.flight, replanner=replanner)
         stage("flight", t0, flight)
-    return RaceResult(plan_, traj, flight, tuple(stages), settings)
+    return RaceResult(plan_, traj, flight, tuple(stages), settings, truth)

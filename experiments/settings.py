@@ -42,7 +42,7 @@ __all__ = [
     "SEED_LIMIT", "PlanOptions", "PlanSettings", "TrajectorySettings", "FlightSettings",
     "RaceSettings", "PlannerTable", "RunConfig", "SweepSettings", "SweepPlanner", "SweepConfig",
     "read_run_config", "validate", "error_lines", "DEFAULT_RUN_TIMEOUT", "MAX_RUN_TIMEOUT",
-    "MAX_SEEDS",
+    "MAX_SEEDS", "MAX_TRIALS", "Uncertainty",
 ]
 
 
@@ -90,11 +90,26 @@ class FlightSettings(TrajectorySettings):
             check_video_path(self.video)
 
 
+Uncertainty = Literal["inflate", "nominal", "replan"]
+MAX_TRIALS = 100_000  # trials per seed: a count of true tracks drawn
+
+
 class RaceSettings(Settings):
-    """One race: how to plan it, and how to turn it into motion and fly it."""
+    """One race: how to plan it, and how to turn it into motion and fly it.
+
+    `uncertainty` is how the race meets a track's uncertain poses: "inflate" plans once on the
+    world inflated by the margins (today's behaviour), "nominal" plans once on the nominal world
+    (safety margin only) and flies blind, "replan" plans on the nominal world and replans the
+    remaining legs whenever an object seen within the sensing range is not where it was
+    thought. `trial` k flies the k-th true track drawn for the plan's seed (None: the nominal
+    track is the truth).
+    """
 
     plan: PlanSettings = PlanSettings()
     flight: FlightSettings = FlightSettings()
+    uncertainty: Uncertainty = Field("inflate", description="inflate, nominal or replan")
+    trial: int | None = Field(None, ge=0, lt=MAX_TRIALS,
+                              description="which true track of the seed is flown")
 
 
 class PlannerTable(Settings):

@@ -112,6 +112,23 @@ def plan_with(track: Track, s: PlanSettings, world: World | None = None) -> Race
     results: list[LegResult] = []
     for leg in legs:
         results.append(spec.solve(leg_problem(leg, world, budget, seed, dims), resolved))
+    waypoints, gate_segments, failure = join_legs(track, legs, results, approach)
+    solved = not failure
+    if solved:
+        failure = check_race_path(waypoints, track, world)
+        solved = not failure
+    return RacePlan(
+        track, planner, resolved, seed, budget, tuple(legs), tuple(results), waypoints,
+        gate_segments, solved, path_length(waypoints) if solved else math.nan, dims,
+        failure,
+    )
+
+
+def join_legs(track: Track, legs: list[Leg], results: list[LegResult],
+              approach: float) -> tuple[np.ndarray, tuple[tuple[int, int], ...], str]:
+    """The legs' paths joined through the gates: (waypoints, gate segments, failure). A leg
+    starting at a gate's exit follows one ending at its entry; with no goal the path ends at
+    the last gate's exit (when the legs reach the order's last gate)."""
     pts: list[np.ndarray] = []
     gate_segments: list[tuple[int, int]] = []
     failure = ""
@@ -130,20 +147,12 @@ def plan_with(track: Track, s: PlanSettings, world: World | None = None) -> Race
         pts.append(wp)
         rows += len(wp)
     else:
-        if len(legs) == len(track.order):  # no goal: the race ends at the last gate's exit
+        if legs and track.goal is None:  # no goal: the race ends at the last gate's exit
             last_exit = _last_exit(track, legs, approach)
             gate_segments.append((rows - 1, rows))
             pts.append(last_exit[None, :])
     waypoints = np.concatenate(pts, axis=0) if pts else np.zeros((0, 3))
-    solved = not failure
-    if solved:
-        failure = check_race_path(waypoints, track, world)
-        solved = not failure
-    return RacePlan(
-        track, planner, resolved, seed, budget, tuple(legs), tuple(results), waypoints,
-        tuple(gate_segments), solved, path_length(waypoints) if solved else math.nan, dims,
-        failure,
-    )
+    return waypoints, tuple(gate_segments), failure
 
 
 def _last_exit(track: Track, legs: list[Leg], approach: float) -> np.ndarray:

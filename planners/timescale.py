@@ -142,9 +142,11 @@ def sample_curve(curve: PathCurve, step: float = SAMPLE_STEP) -> CurveSamples:
 
 
 def optimal_speed(
-    samples: CurveSamples, v_max: float, a_max: float | np.ndarray
+    samples: CurveSamples, v_max: float, a_max: float | np.ndarray, v_start: float = 0.0
 ) -> np.ndarray:
     """Fastest v(s) from rest to rest with v <= v_max and |a| <= a_max (friction circle).
+    `v_start` > 0 starts at that speed instead (a replanned trajectory taking over in flight),
+    as far as the limits and the braking the path needs allow.
 
     `a_max` is one value or one per sample (lowered locally by `optimal_time_map`). Each step
     solves for the speed at which the friction circle is met exactly at the faster end of the
@@ -174,9 +176,9 @@ def optimal_speed(
     cap2_l, h_l, k2_l, a2_l = cap2.tolist(), h.tolist(), k2.tolist(), a2.tolist()
     den_l = (1.0 + h**2 * k2).tolist()
 
-    def sweep(order: range) -> list[float]:
+    def sweep(order: range, first: float = 0.0) -> list[float]:
         q = cap2_l.copy()
-        q[order[0]] = 0.0
+        q[order[0]] = min(first, cap2_l[order[0]]) if first else 0.0
         prev = order[0]
         for i in order[1:]:
             j = min(i, prev)
@@ -188,7 +190,7 @@ def optimal_speed(
             prev = i
         return q
 
-    fwd = np.asarray(sweep(range(n)))
+    fwd = np.asarray(sweep(range(n), min(v_start, v_max) ** 2))
     bwd = np.asarray(sweep(range(n - 1, -1, -1)))
     return np.sqrt(np.maximum(np.minimum(fwd, bwd), 0.0))
 
@@ -222,7 +224,7 @@ def interval_acceleration(curve: PathCurve, time_map: PPoly, points: int = CHECK
 
 
 def optimal_time_map(
-    curve: PathCurve, samples: CurveSamples, v_max: float, a_max: float
+    curve: PathCurve, samples: CurveSamples, v_max: float, a_max: float, v_start: float = 0.0
 ) -> PPoly:
     """u(t) as a C1 cubic Hermite spline through the optimal profile's samples.
 
@@ -234,7 +236,7 @@ def optimal_time_map(
     a_lim = np.full(len(samples.u), float(a_max))
     slope_floor = np.maximum(samples.sigma, 1e-12)
     for _ in range(CHECK_ROUNDS):
-        v = optimal_speed(samples, v_max, a_lim)
+        v = optimal_speed(samples, v_max, a_lim, v_start)
         t = times_from_speed(samples.s, v)
         time_map = CubicHermiteSpline(t, samples.u, v / slope_floor)
         peak = interval_acceleration(curve, time_map)[1].max(axis=1)

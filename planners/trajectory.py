@@ -174,8 +174,10 @@ def fit_trajectory(
     scaling: str = _DEFAULT.scaling,
     gain: float = _DEFAULT.gain,
     repair: bool = True,
+    v_start: float = 0.0,
 ) -> Trajectory:
-    """The same from plain arrays: race-path rows and the (i, i+1) rows of each gate segment."""
+    """The same from plain arrays: race-path rows and the (i, i+1) rows of each gate segment.
+    `v_start`: the speed at the first row (a replan taking over in flight; optimal scaling)."""
     validate(TrajectorySettings, {"v_max": v_max, "a_max": a_max, "max_spacing": max_spacing,
                                   "scaling": scaling, "gain": gain}, "trajectory")
     pieces = split_pieces(waypoints, gate_segments, gate_ids)
@@ -186,7 +188,7 @@ def fit_trajectory(
     pts = curve(samples.u)
     clearance, part, _ = min_clearance(pts, world.parts)
     if scaling == "optimal":
-        time_map = optimal_time_map(curve, samples, v_max, a_max)
+        time_map = optimal_time_map(curve, samples, v_max, a_max, v_start)
     else:
         time_map = gain_time_map(curve, samples, gain)
     duration = float(time_map.x[-1])

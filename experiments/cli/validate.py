@@ -23,7 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from experiments.tracks import TrackError, default_track_path, load_track
-    from experiments.tracks.validate import track_summary
+    from experiments.tracks.validate import policies_line, track_summary
 
     problems: list[str] = []
     for path in args.tracks or [default_track_path()]:
@@ -36,6 +36,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"{path}: ok ({track.name}, {len(track.gates)} gates)")
         else:
             print(track_summary(track))
+            print(policies_line(track))
             print(f"  ok: {path} is valid")
     if problems:
         raise TrackError(problems)

@@ -58,9 +58,14 @@ class FlightResult:
     states: pd.DataFrame
     trajectory: Trajectory
     settings: FlightSettings
+    replans: tuple = ()  # experiments.flight.sensing.Replan, in flight order
 
     def to_dict(self) -> dict:
         return flight_to_dict(self)
+
+    @property
+    def max_replan_latency_s(self) -> float | None:
+        return max((r.latency_s for r in self.replans), default=None)
 
 
 def fly_plan(plan, world: World, settings: FlightSettings | None = None) -> FlightResult:
@@ -72,9 +77,10 @@ def fly_plan(plan, world: World, settings: FlightSettings | None = None) -> Flig
 
 
 def fly_trajectory(traj: Trajectory, track: Track, settings: FlightSettings | None = None,
-                   **overrides) -> FlightResult:
-    """Fly `traj` over `track` and report what happened; `overrides` are FlightSettings
-    fields (`gui=True`, `video="lap.gif"`), checked like any setting."""
+                   *, replanner=None, **overrides) -> FlightResult:
+    """Fly `traj` over `track` (the true track) and report what happened; `overrides` are
+    FlightSettings fields (`gui=True`, `video="lap.gif"`), checked like any setting.
+    `replanner` (`experiments.flight.sensing.Replanner`) observes and replans in flight."""
     if overrides or settings is None:
         base = settings.model_dump(exclude_unset=True) if settings is not None else {}
         settings = validate(FlightSettings, {**base, **overrides}, "fly")
@@ -83,12 +89,13 @@ def fly_trajectory(traj: Trajectory, track: Track, settings: FlightSettings | No
     sim = Simulator(track, params, settings.pyb_freq, gui=settings.gui, drag=settings.drag,
                     ground_effect=settings.ground_effect)
     try:
-        return _fly(sim, params, traj, track, settings)
+        return _fly(sim, params, traj, track, settings, replanner)
     finally:
         sim.close()
 
 
-def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettings):
+def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettings,
+         replanner=None):
     ctrl = GeometricController(params, Gains())
     sched = Schedule(
         np.asarray(track.start_pos, dtype=float), traj, takeoff_duration=s.takeoff_duration,
@@ -111,12 +118,23 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
     left, failure = False, ""
     step = 0
     wall0 = time.perf_counter()
-    for k in range(n_ctrl):
+    k = -1
+    while k + 1 < n_ctrl:
+        k += 1
         t = k * dt_ctrl
         phase, (rp, rv, ra, ryaw) = sched.reference(t)
         if s.acc_preview > 0:  # the attitude loop needs time to tilt: ask for it early
             ra = sched.reference(t + s.acc_preview)[1][2]
         st = sim.state()
+        if replanner is not None:
+            new, why = replanner.step(t, phase, st.pos, sched.phase("track").start, sched.traj)
+            if why:
+                failure = failure or why
+                break
+            if new is not None:  # takes over later: this step's reference is unchanged
+                sched.set_trajectory(new)
+                n_ctrl = int(math.ceil(sched.duration * s.ctrl_freq))
+                t_landing = sched.phase("land").start
         roll, pitch, yaw = _euler(st.rot)
         rows.append((t, phase, *st.pos, *st.vel, roll, pitch, yaw, *rp, *rv,
                      float(np.linalg.norm(st.pos - rp))))
@@ -155,12 +173,13 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
         from experiments.flight.video import save_video
 
         save_video(frames, s.video, s.video_fps)
+    replans = tuple(replanner.records) if replanner is not None else ()
     return _judge(rows, np.array(hi_pos), np.array(hi_t), contacts, left, failure, sched,
-                  saturated_steps, sub, traj, track, s)
+                  saturated_steps, sub, sched.traj, track, s, replans)
 
 
 def _judge(rows, hi_pos, hi_t, contacts, left, failure, sched, saturated_steps, sub, traj,
-           track, s) -> FlightResult:
+           track, s, replans=()) -> FlightResult:
     cols = ["t", "phase", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw",
             "ref_x", "ref_y", "ref_z", "ref_vx", "ref_vy", "ref_vz", "error"]
     states = pd.DataFrame(rows, columns=cols)
@@ -216,6 +235,7 @@ def _judge(rows, hi_pos, hi_t, contacts, left, failure, sched, saturated_steps, 
         states=states,
         trajectory=traj,
         settings=s,
+        replans=replans,
     )
 
 
@@ -273,6 +293,8 @@ def flight_to_dict(result: FlightResult) -> dict:
         "gate_times_s": [_num(x) for x in result.gate_times_s],
         "saturation_fraction": _num(result.saturation_fraction),
         "failure": result.failure,
+        "replans": [r.to_dict() for r in result.replans],
+        "max_replan_latency_s": _num(result.max_replan_latency_s),
         "trajectory": {
             "scaling": tr.scaling,
             "v_max": tr.v_max,

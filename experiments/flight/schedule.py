@@ -52,16 +52,21 @@ class Schedule:
         land_duration: float,
         off: float,
     ) -> None:
-        self.traj = traj
         self.start = np.asarray(start, dtype=float)
         self.top = traj.start
+        self._land_height = land_height
+        self._durations = {"takeoff": takeoff_duration, "hover": hover, "hold": hold,
+                           "land": land_duration, "off": off}
+        self.set_trajectory(traj)
+
+    def set_trajectory(self, traj) -> None:
+        """Fly `traj` in the track phase (a replan in flight: same start, new duration)."""
+        self.traj = traj
         self.end = traj.end
-        self.ground = np.array([self.end[0], self.end[1], land_height])
+        self.ground = np.array([self.end[0], self.end[1], self._land_height])
         phases, t = [], 0.0
-        for name, dur in (
-            ("takeoff", takeoff_duration), ("hover", hover), ("track", traj.duration),
-            ("hold", hold), ("land", land_duration), ("off", off),
-        ):
+        for name in ("takeoff", "hover", "track", "hold", "land", "off"):
+            dur = traj.duration if name == "track" else self._durations[name]
             phases.append(Phase(name, t, dur))
             t += dur
         self.phases = tuple(phases)

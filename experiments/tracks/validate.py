@@ -86,8 +86,23 @@ def _point_problem(world: World, arena: Arena, p: np.ndarray) -> str:
     return ""
 
 
-def validate_track(track: Track, approach: float = DEFAULT_APPROACH) -> list[str]:
-    """Every reason `track` cannot be flown in principle; [] when it can."""
+POLICIES = ("inflate", "nominal", "replan")  # how a race meets uncertainty (RaceSettings)
+
+
+def validate_track(track: Track, approach: float = DEFAULT_APPROACH,
+                   uncertainty: str | None = None) -> list[str]:
+    """Every reason `track` cannot be flown in principle; [] when it can.
+
+    `uncertainty` names the policy the track is checked for: "inflate" checks the world
+    inflated by the margins' uncertainties (a gate closed by them is a problem), "nominal" and
+    "replan" (and None, what `load_track` asks) the nominal world with the safety margin only,
+    so a track whose gates close only under inflation is valid, and `policies` says which
+    policies can fly it.
+    """
+    if uncertainty not in (None, *POLICIES):
+        raise ValueError(f"uncertainty must be one of {POLICIES}, got {uncertainty!r}")
+    if uncertainty != "inflate":
+        track = track.nominal()
     r = Problems(track.source or track.name)
     if not _model_checks(track, r):
         return r.lines()
@@ -145,6 +160,39 @@ def validate_track(track: Track, approach: float = DEFAULT_APPROACH) -> list[str
     return r.lines()
 
 
+def policies(track: Track, approach: float = DEFAULT_APPROACH) -> dict[str, list[str]]:
+    """Each uncertainty policy and the problems that keep it from flying `track` ([] = it can).
+    Only inflate can differ: nominal and replan plan on the same nominal world."""
+    nominal = validate_track(track, approach, "nominal")
+    return {"inflate": validate_track(track, approach, "inflate"), "nominal": nominal,
+            "replan": list(nominal)}
+
+
+def policies_line(track: Track, approach: float = DEFAULT_APPROACH) -> str:
+    """`policies  inflate, nominal, replan` or which cannot, and the first reason."""
+    found = policies(track, approach)
+    ok = [k for k, v in found.items() if not v]
+    line = f"  policies  {', '.join(ok) or 'none'}"
+    for k, v in found.items():
+        if v:
+            line += f"; not {k}: {v[0].split(': ', 1)[-1]}"
+    return line
+
+
+def _uncertainty_text(track: Track) -> str:
+    u = track.uncertainty
+    if u.exact:
+        return f"none (poses exact; sensor_range {u.sensor_range:g} m)"
+    def worst(bounds) -> str:
+        if not bounds:
+            return "exact"
+        b = [max(abs(x.low[i]), abs(x.high[i])) for x in bounds for i in range(4)]
+        axes = [max(b[i::4]) for i in range(4)]
+        return f"+-{axes[0]:g}/{axes[1]:g}/{axes[2]:g} m, yaw +-{axes[3]:g} rad"
+    return (f"gates {worst(u.gates)}; poles {worst(u.obstacles)}; "
+            f"sensor_range {u.sensor_range:g} m")
+
+
 def track_summary(track: Track) -> str:
     """A short human-readable description: gates, parts after inflation, margins, arena."""
     parts = World.from_track(track).parts
@@ -159,6 +207,7 @@ def track_summary(track: Track) -> str:
         f"  margins   safety {m.safety:g}  obstacle_uncertainty {m.obstacle_uncertainty:g}  "
         f"gate_uncertainty {m.gate_uncertainty:g}  (gates grow {m.gate_inflation:g}, "
         f"poles {m.obstacle_inflation:g})",
+        f"  uncertain {_uncertainty_text(track)}",
         f"  order     {list(track.order)}",
         f"  gates     {len(track.gates)}",
     ]

@@ -1,0 +1,136 @@
+"""What the drone knows in flight, and the replans that follow from what it sees.
+
+The simulator holds the true track. The planner's knowledge starts as the nominal track; an
+object's true pose joins it when the drone's centre comes closer than the track's
+`sensor_range` to the object's true position (a gate's centre, a pole's top point), the rule of
+lsy_drone_racing. When a newly seen object is not where it was thought, the remaining legs are
+replanned (`planners.replan.replan_rest`) from the reference at that moment, with the race's
+planner and budget. The replan's wall time is real: the old trajectory is flown on for that
+time rounded up to control steps before the new one takes over.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+from collision.track import Track
+from collision.world import World
+from experiments.trials import moved
+from planners.replan import JoinedTrajectory, replan_rest, wait_steps
+from planners.settings import PlanSettings, TrajectorySettings
+
+
+@dataclass(frozen=True)
+class Replan:
+    """One replan: when (flight clock, s), what triggered it, how long it took."""
+
+    time_s: float
+    trigger: str  # the moved objects seen, e.g. "gate 2, pole 1"
+    distance_m: float  # drone to the (first) trigger object when it was seen
+    latency_s: float  # wall time of planning + trajectory
+    wait_s: float  # the latency rounded up to control steps: the old trajectory flown meanwhile
+    legs: int  # legs planned again
+    failure: str = ""
+
+    def to_dict(self) -> dict:
+        return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in asdict(self).items()}
+
+
+class Sensing:
+    """The nominal track, with each object's true pose once it has been seen."""
+
+    def __init__(self, nominal: Track, true: Track) -> None:
+        if len(nominal.gates) != len(true.gates) or len(nominal.obstacles) != len(true.obstacles):
+            raise ValueError("the true track must have the nominal track's objects")
+        self.nominal, self.true = nominal, true
+        self.range = nominal.uncertainty.sensor_range
+        self.gates = list(nominal.gates)
+        self.poles = list(nominal.obstacles)
+        self.seen: dict[str, float] = {}  # object -> flight time it was seen
+        self._points = [(f"gate {g.id}", "gate", i, np.asarray(g.center, dtype=float))
+                        for i, g in enumerate(true.gates)]
+        self._points += [(f"pole {j + 1}", "pole", j, np.array([*o.pos, o.height]))
+                         for j, o in enumerate(true.obstacles)]
+
+    def observe(self, pos: np.ndarray, t: float) -> list[tuple[str, float]]:
+        """Objects newly within range of `pos` that are not where the nominal track has them:
+        (name, distance). Every object in range becomes known, moved or not."""
+        out = []
+        for name, kind, i, point in self._points:
+            if name in self.seen:
+                continue
+            d = float(np.linalg.norm(np.asarray(pos, dtype=float) - point))
+            if d >= self.range:
+                continue
+            self.seen[name] = t
+            if kind == "gate":
+                self.gates[i] = self.true.gates[i]
+                if moved(self.nominal.gates[i], self.true.gates[i]):
+                    out.append((name, d))
+            else:
+                self.poles[i] = self.true.obstacles[i]
+                if moved(self.nominal.obstacles[i], self.true.obstacles[i]):
+                    out.append((name, d))
+        return out
+
+    def known(self) -> Track:
+        """The track as the planner may know it now."""
+        return replace(self.nominal, gates=tuple(self.gates), obstacles=tuple(self.poles))
+
+
+START_CLEARANCE = 0.02  # m the replan's start keeps from the real parts when its margin shrinks
+
+
+def replan_world(known: Track, start: np.ndarray) -> World:
+    """The nominal world of what is known, with the safety margin; when the reference is
+    already inside it (an object seen late, nearer than the margin), the margin shrinks to what
+    the reference still keeps from the real parts, less `START_CLEARANCE`, for this replan."""
+    from collision.parts import track_parts
+    from planners.clearance import part_distances
+
+    world = World.from_track(known.nominal())
+    if not world.point_collides(start):
+        return world
+    clear = float(part_distances(start, track_parts(known, inflated=False)).min())
+    safety = max(0.0, min(known.margins.safety, clear - START_CLEARANCE))
+    return World.from_track(replace(known, margins=type(known.margins)(safety)))
+
+
+class Replanner:
+    """Turns observations into replans during the flight's track phase (`step`)."""
+
+    def __init__(self, nominal: Track, true: Track, plan: PlanSettings,
+                 limits: TrajectorySettings, ctrl_freq: int) -> None:
+        self.sensing = Sensing(nominal, true)
+        self.plan, self.limits, self.ctrl_freq = plan, limits, ctrl_freq
+        self.records: list[Replan] = []
+        self.pending: list[tuple[str, float]] = []
+        self.busy_until = -np.inf  # track-clock time the last replan takes over
+
+    def step(self, t: float, phase: str, pos: np.ndarray, track_start: float, traj):
+        """Observe at flight time `t`; (new trajectory or None, failure text or "")."""
+        self.pending += self.sensing.observe(pos, t)
+        local = t - track_start
+        if phase != "track" or not self.pending or local < self.busy_until:
+            return None, ""
+        next_gate = int(np.sum(np.asarray(traj.gate_times) <= local))
+        known = self.sensing.known()
+        w0 = time.perf_counter()
+        world = replan_world(known, traj.states(local)[0][0])
+        res = replan_rest(known, world, self.plan, self.limits, traj, local, next_gate,
+                          len(self.records))
+        latency = time.perf_counter() - w0
+        wait = wait_steps(latency, self.ctrl_freq) / self.ctrl_freq
+        trigger = ", ".join(name for name, _ in self.pending)
+        self.records.append(Replan(t, trigger, self.pending[0][1], latency, wait, res.legs,
+                                   res.failure))
+        self.pending = []
+        if res.failure:
+            return None, f"{res.failure} (replan at t={t:.2f} s after seeing {trigger})"
+        if res.trajectory is None:
+            return None, ""
+        self.busy_until = local + wait
+        return JoinedTrajectory(traj, res.trajectory, local, local + wait, next_gate), ""

@@ -1,0 +1,191 @@
+"""Replanning in flight: the remaining legs planned again from a point on the current
+trajectory, and the new trajectory joined to the old one.
+
+The new trajectory starts where the old reference was when the replan was asked for (its
+position, and its speed through the time scaling's `v_start`), but takes over only later: when
+the replan is ready (`t_switch`). From there it is blended in over `BLEND_S` with a quintic
+weight whose first and second derivatives vanish at both ends, so the joined reference keeps
+position, velocity and acceleration continuous (both trajectories are C2 where they meet).
+Replans keep the spline trajectory (the time-optimal racing line is too slow to resolve in
+flight).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from collision.track import Track
+from collision.world import World
+from planners.gates import race_legs
+from planners.problem import Budget
+from planners.race import join_legs, leg_problem
+from planners.registry import get_planner, resolve_params
+from planners.settings import PlanSettings, TrajectorySettings
+from planners.trajectory import Setpoint, Trajectory, fit_trajectory
+
+BLEND_S = 0.15  # seconds over which a replanned trajectory is blended in
+
+
+def _blend(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Quintic smoothstep b(x) on [0, 1] and its first two derivatives in x."""
+    x = np.clip(x, 0.0, 1.0)
+    b = x**3 * (10 - 15 * x + 6 * x**2)
+    db = 30 * x**2 * (1 - x) ** 2
+    ddb = 60 * x * (1 - x) * (1 - 2 * x)
+    return b, db, ddb
+
+
+@dataclass(frozen=True)
+class JoinedTrajectory:
+    """`old` until `t_switch`, then `new` (started at `t_plan` on old's clock) blended in.
+
+    Looks like a `Trajectory` to the flight (states, evaluate, duration, start, end, yaw,
+    gate_times); other figures (limits, clearance) are the first trajectory's.
+    """
+
+    old: Trajectory | JoinedTrajectory
+    new: Trajectory
+    t_plan: float
+    t_switch: float
+    first_gate: int  # index in the race order of new's first gate
+    blend: float = BLEND_S
+    gate_times: tuple[float, ...] = field(init=False)
+    gate_ids: tuple[int, ...] = field(init=False)
+
+    def __post_init__(self) -> None:
+        times = tuple(self.old.gate_times[: self.first_gate]) + tuple(
+            self.t_plan + t for t in self.new.gate_times)
+        ids = tuple(self.old.gate_ids[: self.first_gate]) + tuple(self.new.gate_ids)
+        object.__setattr__(self, "gate_times", times)
+        object.__setattr__(self, "gate_ids", ids)
+
+    @property
+    def duration(self) -> float:
+        return self.t_plan + self.new.duration
+
+    @property
+    def yaw(self) -> float:
+        return self.old.yaw
+
+    @property
+    def start(self) -> np.ndarray:
+        return self.old.start
+
+    @property
+    def end(self) -> np.ndarray:
+        return self.new.end
+
+    @property
+    def lap_duration(self) -> float:
+        return self.gate_times[-1] if self.gate_times else self.duration
+
+    @property
+    def first(self) -> Trajectory:
+        return self.old.first if isinstance(self.old, JoinedTrajectory) else self.old
+
+    def __getattr__(self, name: str):  # limits, clearance, ... : the first trajectory's
+        if name.startswith("_") or name in ("old", "new"):
+            raise AttributeError(name)
+        return getattr(self.first, name)
+
+    def states(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
+        pos, vel, acc = (a.copy() for a in self.old.states(t))
+        late = t >= self.t_switch
+        if late.any():
+            tl = t[late]
+            pn, vn, an = self.new.states(tl - self.t_plan)
+            po, vo, ao = pos[late], vel[late], acc[late]
+            b, db, ddb = _blend((tl - self.t_switch) / self.blend)
+            b, db, ddb = b[:, None], db[:, None] / self.blend, ddb[:, None] / self.blend**2
+            pos[late] = (1 - b) * po + b * pn
+            vel[late] = (1 - b) * vo + b * vn + db * (pn - po)
+            acc[late] = (1 - b) * ao + b * an + 2 * db * (vn - vo) + ddb * (pn - po)
+        return pos, vel, acc
+
+    def evaluate(self, t: float) -> Setpoint:
+        pos, vel, acc = self.states(t)
+        return Setpoint(pos[0], vel[0], acc[0], self.yaw)
+
+    def to_dict(self) -> dict:
+        return {**self.first.to_dict(), "duration_s": self.duration,
+                "lap_duration_s": self.lap_duration, "gate_times_s": list(self.gate_times)}
+
+
+@dataclass(frozen=True)
+class ReplanResult:
+    """A new trajectory for the rest of the race, or why there is none."""
+
+    trajectory: Trajectory | None
+    legs: int  # legs planned again
+    failure: str = ""
+
+
+def replan_rest(known: Track, world: World, s: PlanSettings, limits: TrajectorySettings,
+                traj, t: float, next_gate: int, replan_index: int) -> ReplanResult:
+    """Plan the race's rest on `known` (what the drone knows now) from `traj`'s reference at
+    `t`: through gate `known.order[next_gate]` onward, with the settings' planner and budget.
+
+    A reference already past the next gate's entry point flies straight on through the gate's
+    exit when that line is free (else it is planned back to the entry like any leg start). Leg seeds derive from the plan's seed and `replan_index`, so a replan is reproducible
+    for the same knowledge.
+    """
+    pos, vel, _ = (np.array(a[0], dtype=float) for a in traj.states(t))
+    legs = race_legs(known, s.approach)
+    order = list(known.order)
+    if next_gate >= len(order):
+        return ReplanResult(None, 0, "")  # past the last gate: nothing to replan
+    rest = legs[next_gate:]
+    lead = None  # the straight run through the gate the reference is already in
+    entry = np.asarray(rest[0].goal, dtype=float)
+    exit_ = np.asarray(legs[next_gate + 1].start if next_gate + 1 < len(legs) else
+                       _last_exit(known, rest[0], s.approach), dtype=float)
+    axis = exit_ - entry
+    if float(np.dot(pos - entry, axis)) > 0.0 and not world.segments_collide(
+            pos[None, :], exit_[None, :])[0]:
+        lead, rest = exit_, rest[1:]
+    else:
+        rest = [replace(rest[0], start=pos)] + rest[1:]
+    spec = get_planner(s.planner)
+    params = resolve_params(spec, s.params, "replan", "params")
+    if s.simplify and "simplify" in params:
+        params["simplify"] = True
+    seed = int(np.random.SeedSequence([s.seed, 1 + replan_index]).generate_state(1)[0])
+    budget = Budget(s.iterations, s.time_limit)
+    results = [spec.solve(leg_problem(leg, world, budget, seed, s.dims), params) for leg in rest]
+    if rest:
+        waypoints, segments, failure = join_legs(known, rest, results, s.approach)
+    else:
+        waypoints, segments, failure = np.zeros((0, 3)), (), ""
+    if failure:
+        return ReplanResult(None, len(rest), f"replan: {failure}")
+    if lead is not None:  # pos -> the gate's exit, where the next leg (if any) starts
+        if len(waypoints):
+            waypoints = np.vstack([pos, waypoints])
+            segments = ((0, 1),) + tuple((a + 1, b + 1) for a, b in segments)
+        else:
+            waypoints, segments = np.vstack([pos, lead]), ((0, 1),)
+    from planners.trajectory import TrajectoryError
+
+    try:
+        new = fit_trajectory(
+            waypoints, segments, world, gate_ids=tuple(order[next_gate:]), yaw=traj.yaw,
+            v_max=limits.v_max, a_max=limits.a_max, max_spacing=limits.max_spacing,
+            scaling=limits.scaling, gain=limits.gain, v_start=float(np.linalg.norm(vel)))
+    except TrajectoryError as e:
+        return ReplanResult(None, len(rest), f"replan: {e.lines[0] if e.lines else e}")
+    return ReplanResult(new, len(rest) + (lead is not None))
+
+
+def _last_exit(track: Track, leg, approach: float) -> np.ndarray:
+    from planners.gates import gate_passage
+
+    return gate_passage(track.gate(int(leg.to_label.split()[-1])), leg.start, approach)[1]
+
+
+def wait_steps(latency_s: float, ctrl_freq: int) -> int:
+    """Control steps the old trajectory is still flown while a replan takes `latency_s`."""
+    return max(1, math.ceil(latency_s * ctrl_freq - 1e-12))
