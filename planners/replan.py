@@ -130,8 +130,9 @@ def replan_rest(known: Track, world: World, s: PlanSettings, limits: TrajectoryS
     `t`: through gate `known.order[next_gate]` onward, with the settings' planner and budget.
 
     A reference already past the next gate's entry point flies straight on through the gate's
-    exit when that line is free (else it is planned back to the entry like any leg start). Leg seeds derive from the plan's seed and `replan_index`, so a replan is reproducible
-    for the same knowledge.
+    exit when that line is free (else it is planned back to the entry like any leg start).
+    Leg seeds derive from the plan's seed and `replan_index`, so a replan is reproducible for
+    the same knowledge.
     """
     pos, vel, _ = (np.array(a[0], dtype=float) for a in traj.states(t))
     legs = race_legs(known, s.approach)
