@@ -26,7 +26,7 @@ from planners.registry import get_planner, resolve_params
 from planners.settings import PlanSettings, TrajectorySettings
 from planners.trajectory import Setpoint, Trajectory, fit_trajectory
 
-BLEND_S = 0.15  # seconds over which a replanned trajectory is blended in
+BLEND_S = 0.3  # seconds over which a replanned trajectory is blended in
 
 
 def _blend(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -150,6 +150,9 @@ def replan_rest(known: Track, world: World, s: PlanSettings, limits: TrajectoryS
         lead, rest = exit_, rest[1:]
     else:
         rest = [replace(rest[0], start=pos)] + rest[1:]
+        tip = _lead_in(pos, vel, world)
+        if tip is not None:  # the planned leg starts ahead, along the current velocity
+            rest[0] = replace(rest[0], start=tip)
     spec = get_planner(s.planner)
     params = resolve_params(spec, s.params, "replan", "params")
     if s.simplify and "simplify" in params:
@@ -163,6 +166,9 @@ def replan_rest(known: Track, world: World, s: PlanSettings, limits: TrajectoryS
         waypoints, segments, failure = np.zeros((0, 3)), (), ""
     if failure:
         return ReplanResult(None, len(rest), f"replan: {failure}")
+    if lead is None and len(waypoints) and np.any(waypoints[0] != pos):
+        waypoints = np.vstack([pos, waypoints])
+        segments = tuple((a + 1, b + 1) for a, b in segments)
     if lead is not None:  # pos -> the gate's exit, where the next leg (if any) starts
         if len(waypoints):
             waypoints = np.vstack([pos, waypoints])
@@ -179,6 +185,22 @@ def replan_rest(known: Track, world: World, s: PlanSettings, limits: TrajectoryS
     except TrajectoryError as e:
         return ReplanResult(None, len(rest), f"replan: {e.lines[0] if e.lines else e}")
     return ReplanResult(new, len(rest) + (lead is not None))
+
+
+LEAD_IN_S = 0.1  # s of the current velocity the replanned path first runs along
+LEAD_IN_MAX = 0.3  # m
+
+
+def _lead_in(pos: np.ndarray, vel: np.ndarray, world: World) -> np.ndarray | None:
+    """A point ahead of `pos` along `vel` (so the new curve leaves along the old one's
+    tangent and the blend stays gentle), or None when slow or when that line is not free."""
+    speed = float(np.linalg.norm(vel))
+    if speed < 0.1:
+        return None
+    tip = pos + vel / speed * min(LEAD_IN_MAX, speed * LEAD_IN_S)
+    if world.segments_collide(pos[None, :], tip[None, :])[0]:
+        return None
+    return tip
 
 
 def _last_exit(track: Track, leg, approach: float) -> np.ndarray:
