@@ -81,3 +81,76 @@ def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     mid = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
     return max(0.0, mid - half), min(1.0, mid + half)
+
+
+def failure_cause(failure: str) -> str:
+    """A failure's kind, for counting: 'missed gate 2', 'collided with pole 1', 'replan: ...'."""
+    if not failure:
+        return ""
+    if failure.startswith("collided with"):
+        return failure.split(" at t=")[0]
+    if failure.startswith("missed gate"):
+        return failure.split(" (")[0]
+    if failure.startswith("replan:"):
+        return failure.split(" (replan at")[0]
+    return failure.split(" at t=")[0]
+
+
+def trial_row(trial: int, result) -> dict:
+    """One trial of a Monte-Carlo race as a plain row (the runs table's columns)."""
+    f = result.flight
+    replans = f.replans if f is not None else ()
+    return {
+        "trial": trial,
+        "uncertainty": result.settings.uncertainty,
+        "success": bool(result.success),
+        "lap_time_s": f.lap_time_s if f is not None and result.success else None,
+        "replans": len(replans),
+        "max_replan_latency_s": max((r.latency_s for r in replans), default=None),
+        "replan_latencies_s": [r.latency_s for r in replans],
+        "failure": result.failure,
+    }
+
+
+def summarize(rows: list[dict]) -> dict:
+    """Success rate with its 95 % Wilson interval, mean and median lap over successes, the
+    failure causes and the replans' latencies."""
+    n = len(rows)
+    ok = [r for r in rows if r["success"]]
+    laps = [r["lap_time_s"] for r in ok if r["lap_time_s"] is not None]
+    lat = [x for r in rows for x in r.get("replan_latencies_s", [])]
+    causes: dict[str, int] = {}
+    for r in rows:
+        if not r["success"]:
+            c = failure_cause(r["failure"])
+            causes[c] = causes.get(c, 0) + 1
+    lo, hi = wilson(len(ok), n)
+    return {
+        "trials": n, "successes": len(ok), "success_rate": len(ok) / n if n else 0.0,
+        "wilson_low": lo, "wilson_high": hi,
+        "mean_lap_s": float(np.mean(laps)) if laps else None,
+        "median_lap_s": float(np.median(laps)) if laps else None,
+        "replans": len(lat),
+        "median_replan_latency_s": float(np.median(lat)) if lat else None,
+        "max_replan_latency_s": float(np.max(lat)) if lat else None,
+        "failures": dict(sorted(causes.items(), key=lambda kv: -kv[1])),
+    }
+
+
+def summary_text(s: dict) -> list[str]:
+    """The summary's lines, as `gateplan race --trials` prints them."""
+    def sec(x):
+        return "-" if x is None else f"{x:.3f} s"
+
+    def ms(x):
+        return "-" if x is None else f"{1e3 * x:.1f} ms"
+
+    lines = [f"  success     {s['successes']}/{s['trials']} = {100 * s['success_rate']:.1f} % "
+             f"(95 % Wilson {100 * s['wilson_low']:.1f}-{100 * s['wilson_high']:.1f} %)",
+             f"  lap         mean {sec(s['mean_lap_s'])}, median {sec(s['median_lap_s'])} "
+             "over successful trials",
+             f"  replans     {s['replans']}, latency median {ms(s['median_replan_latency_s'])}, "
+             f"max {ms(s['max_replan_latency_s'])}"]
+    for cause, count in s["failures"].items():
+        lines.append(f"  failed      {count} x {cause}")
+    return lines

@@ -69,6 +69,13 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gui", action="store_true", default=None,
                         help="show the PyBullet window")
     parser.add_argument("--video", metavar="FILE", help="save the flight as .gif or .mp4")
+    parser.add_argument("--uncertainty", choices=("inflate", "nominal", "replan"),
+                        help="how the race meets uncertain gates and poles: inflate (plan on "
+                        "the inflated world, default), nominal (plan on the nominal world, fly "
+                        "blind), replan (replan when an object seen in range has moved)")
+    parser.add_argument("--trial", type=int, metavar="K",
+                        help="fly the K-th true track drawn for the seed (default: the nominal "
+                        "track is the truth)")
 
 
 def _given(args: argparse.Namespace, flags: dict[str, str]) -> dict:
@@ -96,4 +103,7 @@ def settings_from(args: argparse.Namespace, flight: bool = True) -> RaceSettings
     validate(FlightSettings, given, "", names=FLIGHT_FLAGS)
     fl = validate(FlightSettings, {**config.flight.model_dump(exclude_unset=True), **given},
                   source or "flight settings", "flight.")
-    return RaceSettings(plan=plan, flight=fl)
+    extra = {k: getattr(args, k) for k in ("uncertainty", "trial")
+             if getattr(args, k, None) is not None}
+    validate(RaceSettings, extra, "", names={"uncertainty": "--uncertainty", "trial": "--trial"})
+    return RaceSettings(plan=plan, flight=fl, **extra)

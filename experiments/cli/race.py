@@ -33,6 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="DIR",
                         help="run folder (default runs/race-<track>-<planner>-seed<N>)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--trials", type=int, metavar="N",
+                        help="Monte Carlo: fly N true tracks drawn for the seed (trials 0..N-1) "
+                        "and print the success rate and lap statistics (trials.json)")
 
 
 def _row(name: str, secs: float, what: str) -> None:
@@ -71,6 +74,8 @@ def run(args: argparse.Namespace) -> int:
         else:
             _row("flight", stage.seconds, "success" if v.success else f"FAILED: {v.failure}")
 
+    if args.trials is not None:
+        return _trials(track, settings, args.trials, out)
     result = race(track, settings, on_stage=on_stage)
     if not result.plan.solved:
         print(f"  run folder  {out}")
@@ -90,3 +95,30 @@ def run(args: argparse.Namespace) -> int:
     print("\n".join(summary_lines(flight)))
     return 0 if flight.success else EXIT_FLIGHT_FAILED
 
+
+
+def _trials(track, settings, n: int, out: Path) -> int:
+    """Trials 0..n-1 of the seed, one line each, then the summary; trials.json in `out`."""
+    from experiments.pipeline import race
+    from experiments.settings import MAX_TRIALS
+    from experiments.trials import summarize, summary_text, trial_row
+    from planners.errors import ConfigError
+
+    if not 1 <= n <= MAX_TRIALS:
+        raise ConfigError(f"--trials: expected 1 <= N <= {MAX_TRIALS}, got {n}")
+    rows = []
+    for k in range(n):
+        t0 = time.perf_counter()
+        result = race(track, settings.model_copy(update={"trial": k}))
+        row = trial_row(k, result)
+        rows.append(row)
+        lap = f"lap {row['lap_time_s']:.3f} s" if row["success"] else f"FAILED: {row['failure']}"
+        _row(f"trial {k}", time.perf_counter() - t0, f"{lap}, {row['replans']} replans")
+    summary = summarize(rows)
+    write_json(str(out / "trials.json"), {"track": track.name,
+                                          "uncertainty": settings.uncertainty,
+                                          "seed": settings.plan.seed, "summary": summary,
+                                          "trials": rows})
+    print(f"  run folder  {out}")
+    print("\n".join(summary_text(summary)))
+    return 0 if summary["successes"] else EXIT_FLIGHT_FAILED
