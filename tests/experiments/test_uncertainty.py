@@ -1,0 +1,259 @@
+"""Races under uncertainty: the track model's bounds from every reader, the policies'
+validation, reproducible true tracks, sensing and replanning in flight (a handful of short
+flights, module-scoped), the joined trajectory's continuity and the Monte-Carlo command."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from collision.track import PoseBounds
+from collision.world import World
+from experiments.cli import main as cli
+from experiments.tracks import load_track
+from experiments.tracks.validate import policies, validate_track
+from experiments.trials import draw_track, summarize, true_track, wilson
+from planners.errors import ConfigError, TrackError
+from planners.race import plan_race
+from planners.replan import BLEND_S, JoinedTrajectory, replan_rest
+from planners.settings import PlanSettings, TrajectorySettings
+from planners.trajectory import build_trajectory
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+# ---- the model, from every reader ---------------------------------------------------------
+
+def test_lsy_level2_bounds_sensor_range_and_policies():
+    t = load_track("lsy-level2")
+    g, o = t.uncertainty.gate(0), t.uncertainty.obstacle(3)
+    assert g == PoseBounds((-0.15, -0.15, -0.1, -0.2), (0.15, 0.15, 0.1, 0.2))
+    assert o == PoseBounds((-0.15, -0.15, -0.05, 0.0), (0.15, 0.15, 0.05, 0.0))
+    assert len(t.uncertainty.gates) == 4 and len(t.uncertainty.obstacles) == 4
+    assert t.uncertainty.sensor_range == 0.7
+    found = policies(t)
+    assert found["nominal"] == [] and found["replan"] == []
+    assert any("no free passage after inflation 0.25" in p for p in found["inflate"])
+
+
+def test_validate_says_which_policies_fly_it(capsys):
+    assert cli(["validate", "lsy-level2"]) == 0
+    out = capsys.readouterr().out
+    assert "policies  nominal, replan; not inflate:" in out
+
+
+def test_scg_and_native_bounds():
+    scg = load_track(str(ROOT / "experiments/tracks/aer1217.yaml"))
+    assert scg.uncertainty.obstacle(0) == PoseBounds((-0.2, -0.2, 0.0, 0.0), (0.2, 0.2, 0.0, 0.0))
+    assert scg.uncertainty.gate(0).exact
+    native = load_track("aer1217")  # margins only: +- obstacle_uncertainty on x, y
+    assert native.uncertainty == scg.uncertainty
+
+
+def test_native_uncertainty_table(tmp_path):
+    text = (ROOT / "experiments/tracks/lsy-level0-native.toml").read_text()
+    text = text.replace("[uncertainty]\nsensor_range = 0.7\ngate_pos = [0.02, 0.02, 0.0]",
+                        "[uncertainty]\nsensor_range = 0.5\ngate_pos = [0.1, 0.1, 0.05]\n"
+                        "gate_yaw = 0.2")
+    text = text.replace("gate_uncertainty = 0.02\n", "")
+    f = tmp_path / "t.toml"
+    f.write_text(text)
+    t = load_track(str(f))
+    assert t.uncertainty.sensor_range == 0.5
+    assert t.uncertainty.gate(2) == PoseBounds.symmetric(0.1, 0.1, 0.05, 0.2)
+    assert t.margins.gate_uncertainty == pytest.approx(0.1)  # follows the bounds
+    f.write_text(text.replace("gate_yaw = 0.2", "gate_yaw = -0.2"))
+    with pytest.raises(TrackError, match=r"uncertainty\.gate_yaw: must be >= 0"):
+        load_track(str(f))
+    f.write_text(text.replace("gate_yaw = 0.2", "gate_roll = 0.2"))
+    with pytest.raises(TrackError, match=r"uncertainty\.gate_roll: unknown key"):
+        load_track(str(f))
+
+
+# ---- true tracks ---------------------------------------------------------------------------
+
+_PROBE = textwrap.dedent("""
+    from experiments.tracks import load_track
+    from experiments.trials import true_track
+    t = true_track(load_track("lsy-level2"), 7, 3)
+    print(repr([(g.center, g.yaw) for g in t.gates] + [(o.pos, o.height) for o in t.obstacles]))
+""")
+
+
+def test_same_seed_and_trial_same_true_track_in_two_processes():
+    env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
+    outs = [subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True,
+                           env=env, check=True, timeout=120).stdout for _ in range(2)]
+    assert outs[0] == outs[1] and outs[0].startswith("[((")
+    t = true_track(load_track("lsy-level2"), 7, 3)
+    assert repr([(g.center, g.yaw) for g in t.gates]
+                + [(o.pos, o.height) for o in t.obstacles]) == outs[0].strip()
+
+
+def test_trials_differ_stay_in_bounds_and_are_valid():
+    nominal = load_track("lsy-level2")
+    a, b = true_track(nominal, 0, 0), true_track(nominal, 0, 1)
+    assert a.gates != b.gates
+    for t in (a, b):
+        assert validate_track(t, uncertainty="nominal") == []
+        for g0, g in zip(nominal.gates, t.gates, strict=True):
+            d = np.subtract(g.center, g0.center)
+            assert np.all(np.abs(d) <= [0.15, 0.15, 0.1]) and abs(g.yaw - g0.yaw) <= 0.2
+
+
+def test_an_invalid_draw_is_redrawn_deterministically():
+    nominal = load_track("lsy-level2")
+    # poles that may land anywhere within 1.5 m: many draws put one into a gate's passage
+    wide = replace(nominal, uncertainty=replace(
+        nominal.uncertainty, obstacles=(PoseBounds.symmetric(1.5, 1.5),) * 4))
+    bad = [k for k in range(40) if validate_track(draw_track(wide, 0, k), uncertainty="nominal")]
+    assert bad, "no invalid first draw among 40 trials: the test needs one"
+    k = bad[0]
+    t = true_track(wide, 0, k)
+    assert validate_track(t, uncertainty="nominal") == []
+    assert t == true_track(wide, 0, k) and t != draw_track(wide, 0, k)
+
+
+def test_wilson_interval():
+    assert wilson(0, 0) == (0.0, 1.0)
+    lo, hi = wilson(95, 100)
+    assert lo == pytest.approx(0.8882, abs=1e-3) and hi == pytest.approx(0.9785, abs=1e-3)
+    s = summarize([{"success": True, "lap_time_s": 5.0, "failure": ""},
+                   {"success": False, "lap_time_s": None,
+                    "failure": "collided with pole 2 at t=4.20 s"}])
+    assert s["success_rate"] == 0.5 and s["failures"] == {"collided with pole 2": 1}
+
+
+# ---- the joined trajectory -----------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def level0():
+    return load_track("lsy-level0")
+
+
+def _moved_gate(track, index: int, shift: float, dyaw: float):
+    g = track.gates[index]
+    c = np.asarray(g.center) + shift * g.u
+    gates = list(track.gates)
+    gates[index] = replace(g, center=tuple(float(x) for x in c), yaw=g.yaw + dyaw)
+    return replace(track, gates=tuple(gates))
+
+
+def test_joined_trajectory_is_continuous(level0):
+    nominal = level0.nominal()
+    world = World.from_track(nominal)
+    plan = plan_race(nominal, world=world)
+    old = build_trajectory(plan, world)
+    known = _moved_gate(level0, 1, 0.1, 0.1)
+    t_plan = 0.5 * old.gate_times[0] + 0.5 * old.gate_times[1]
+    res = replan_rest(known, World.from_track(known.nominal()), PlanSettings(),
+                      TrajectorySettings(), old, t_plan, 1, 0)
+    assert res.trajectory is not None and not res.failure
+    joined = JoinedTrajectory(old, res.trajectory, t_plan, t_plan + 0.05, 1)
+    for t in (joined.t_switch, joined.t_switch + BLEND_S):
+        eps = 1e-6
+        before, after = joined.states([t - eps, t + eps])[0:3], None
+        after = [a[1] for a in before]
+        before = [a[0] for a in before]
+        for k, (x, y) in enumerate(zip(before, after, strict=True)):
+            assert np.linalg.norm(x - y) < (1e-4 if k < 2 else 1e-2), (t, k)
+    # the rest passes the moved gate: the new trajectory's gates are the known ones' order rest
+    assert joined.gate_ids == tuple(level0.order)
+
+
+# ---- flights -------------------------------------------------------------------------------
+
+def test_moved_gate_replans_in_range_and_the_flight_passes_it(level0):
+    from experiments.flight import fly_trajectory
+    from experiments.flight.sensing import Replanner
+    from experiments.settings import FlightSettings
+
+    truth = _moved_gate(level0, 1, 0.12, 0.15)
+    nominal = level0.nominal()
+    world = World.from_track(nominal)
+    traj = build_trajectory(plan_race(nominal, world=world), world)
+    fs = FlightSettings()
+    seen_by_planner = []
+    rp = Replanner(level0, truth, PlanSettings(), fs.trajectory, fs.ctrl_freq)
+    original = rp.sensing.known
+
+    def spy():
+        k = original()
+        seen_by_planner.append(dict(rp.sensing.seen))
+        return k
+
+    rp.sensing.known = spy
+    result = fly_trajectory(traj, truth, fs, replanner=rp)
+    assert result.success, result.failure
+    gate2 = [r for r in result.replans if "gate 2" in r.trigger]
+    assert gate2 and gate2[0] is result.replans[0]  # nothing else moved: the first replan
+    r = gate2[0]
+    rng = level0.uncertainty.sensor_range
+    step = fs.v_max / fs.ctrl_freq
+    assert rng - step - 0.02 < r.distance_m < rng
+    assert r.latency_s > 0 and r.wait_s >= 1 / fs.ctrl_freq and r.legs >= 1
+    # the planner never knew a true pose before the drone was in range of it
+    states = result.states
+    for seen in seen_by_planner:
+        for name, t_seen in seen.items():
+            kind, num = name.split()
+            obj = (np.asarray(truth.gate(int(num)).center) if kind == "gate" else
+                   np.array([*truth.obstacles[int(num) - 1].pos,
+                             truth.obstacles[int(num) - 1].height]))
+            row = states[np.isclose(states.t, t_seen)].iloc[0]
+            assert np.linalg.norm([row.x - obj[0], row.y - obj[1], row.z - obj[2]]) < rng
+            prev = states[states.t < t_seen - 1e-9]
+            if len(prev):
+                p = prev.iloc[-1]
+                assert np.linalg.norm([p.x - obj[0], p.y - obj[1], p.z - obj[2]]) >= rng
+    assert result.to_dict()["replans"][0]["trigger"] == r.trigger
+
+
+def test_unsolvable_replan_is_a_failed_run_with_its_reason(level0, monkeypatch):
+    import experiments.trials as trials
+    from experiments.pipeline import race
+    from experiments.settings import RaceSettings
+    from planners.gates import race_legs
+
+    # gate 2 truly stands a little aside, and a pole stands on its entry point: once both are
+    # seen, the leg to that entry cannot be planned
+    entry = race_legs(level0)[1].goal
+    poles = list(level0.obstacles)
+    poles[1] = replace(poles[1], pos=(float(entry[0]), float(entry[1])), height=1.3)
+    truth = replace(_moved_gate(level0, 1, 0.05, 0.0), obstacles=tuple(poles))
+    monkeypatch.setattr(trials, "true_track", lambda track, seed, trial, approach: truth)
+    result = race(level0, RaceSettings(uncertainty="replan", trial=0))
+    assert not result.success
+    assert result.failure.startswith("replan: leg "), result.failure
+    assert "unsolved" in result.failure and "after seeing" in result.failure
+    assert result.flight.replans[-1].failure.startswith("replan: leg ")
+
+
+def test_race_trials_command(tmp_path, capsys):
+    out = tmp_path / "mc"
+    code = cli(["race", "lsy-level0", "--uncertainty", "nominal", "--trials", "2",
+                "--out", str(out)])
+    text = capsys.readouterr().out
+    assert "success     " in text and "Wilson" in text
+    data = json.loads((out / "trials.json").read_text())
+    assert [r["trial"] for r in data["trials"]] == [0, 1]
+    assert data["summary"]["trials"] == 2
+    assert code == (0 if data["summary"]["successes"] else 4)
+
+
+def test_inflate_refuses_a_track_only_replan_can_fly():
+    from experiments.pipeline import race
+
+    with pytest.raises(TrackError, match="'inflate' cannot fly this track"):
+        race(load_track("lsy-level2"), until="plan")
+    with pytest.raises(ConfigError, match="uncertainty"):
+        from experiments.settings import RaceSettings
+
+        RaceSettings(uncertainty="hope")
