@@ -171,6 +171,17 @@ class SweepSettings(Settings):
     dims: Dims = 3
     plugins: list[str] = Field(default_factory=list, description=(
         "installed module names, or .py files relative to the config: they run code"))
+    trials: int | None = Field(None, ge=1, le=MAX_TRIALS, description=(
+        "true tracks drawn per seed (trials 0..N-1), each flown as a run; needs fly = true"))
+    uncertainty: Uncertainty | list[Uncertainty] = Field(
+        "inflate", description="policy, or a list of policies (a sweep axis)")
+
+    @field_validator("uncertainty")
+    @classmethod
+    def _policies(cls, v):
+        if isinstance(v, list) and (not v or len(set(v)) != len(v)):
+            raise ValueError(f"expected a non-empty list of distinct policies, got {short(v)}")
+        return v
 
     @field_validator("seeds")
     @classmethod
@@ -195,7 +206,14 @@ class SweepSettings(Settings):
     def _check(self) -> SweepSettings:
         if self.iterations is None and self.time_limit is None:
             raise ValueError("a budget is required: iterations and/or time_limit per leg")
+        if self.trials is not None and not self.fly:
+            raise ValueError("trials are flights: set fly = true")
         return self
+
+    @property
+    def policies(self) -> tuple[str, ...]:
+        return tuple(self.uncertainty) if isinstance(self.uncertainty, list) else (
+            self.uncertainty,)
 
     @property
     def seed_list(self) -> tuple[int, ...]:

@@ -82,6 +82,8 @@ class BenchConfig:
     simplify: bool = False
     dims: int = 3
     text: str = field(default="", repr=False)
+    trials: int | None = None  # true tracks per seed, each a run (None: the nominal track)
+    uncertainty: tuple[str, ...] = ("inflate",)  # policies: a sweep axis
 
 
 def env_plugins() -> tuple[str, ...]:
@@ -259,5 +261,6 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
         planners=tuple(planners),
         flight=tuple(sorted(config.flight.model_dump(exclude_unset=True).items())),
         plugins=plugins, run_timeout=b.run_timeout, approach=b.approach,
-        simplify=b.simplify, dims=b.dims, text=text,
+        simplify=b.simplify, dims=b.dims, text=text, trials=b.trials,
+        uncertainty=b.policies,
     )

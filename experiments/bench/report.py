@@ -57,6 +57,37 @@ def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def uncertainty_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per track x planner config x policy: success with its 95 % Wilson interval, mean and
+    median lap over successful runs, replans and the worst latency, the failure causes.
+    Empty when the sweep has neither trials nor a policy other than inflate."""
+    from experiments.trials import failure_cause, wilson
+
+    if "uncertainty" not in runs or not (runs["trial"].notna().any()
+                                         or (runs["uncertainty"] != "inflate").any()):
+        return pd.DataFrame()
+    rows = []
+    for (track, label, policy), g in runs.groupby(["track", "label", "uncertainty"], sort=False):
+        ok = g["success"].astype("boolean").fillna(False).astype(bool)
+        n, k = len(g), int(ok.sum())
+        lo, hi = wilson(k, n)
+        laps = pd.to_numeric(g["lap_time_s"][ok], errors="coerce").dropna()
+        causes = g["failure"][~ok].fillna("").map(lambda f: failure_cause(
+            f.removeprefix("flight: ")) or "failed").value_counts()
+        rows.append({
+            "track": track, "planner": label, "uncertainty": policy, "runs": n,
+            "success %": 100.0 * k / n if n else math.nan,
+            "95 % Wilson": f"{100 * lo:.1f}-{100 * hi:.1f} %",
+            "mean lap s": float(laps.mean()) if len(laps) else math.nan,
+            "median lap s": float(laps.median()) if len(laps) else math.nan,
+            "replans": int(pd.to_numeric(g["replans"], errors="coerce").fillna(0).sum()),
+            "max replan latency ms": 1e3 * float(pd.to_numeric(
+                g["max_replan_latency_s"], errors="coerce").max()),
+            "failures": "; ".join(f"{c} x {v}" for v, c in causes.items()) or "none",
+        })
+    return pd.DataFrame(rows)
+
+
 def _per_second(g: pd.DataFrame) -> pd.Series:
     """Each run's iterations over its planning time (all legs), where both are known."""
     t = pd.to_numeric(g["planning_time_s"], errors="coerce")
@@ -322,6 +353,7 @@ def build_report(out_dir: str | Path) -> Path:
     out = Path(out_dir)
     runs, legs, progress = load_results(out)
     summary = summary_table(runs)
+    policies = uncertainty_table(runs) if len(runs) else pd.DataFrame()
     failures = failures_table(runs)
     plots = make_plots(runs, legs, progress, out / "plots") if len(runs) else {}
     title = f"Benchmark report: {out.resolve().name}"
@@ -342,6 +374,12 @@ def build_report(out_dir: str | Path) -> Path:
         md += [f"## {track}", "", markdown_table(t), ""]
         body += [f"<h2>{html.escape(track)}</h2>", t.to_html(index=False, na_rep="–",
                                                               float_format=lambda v: f"{v:.4g}")]
+        if len(policies):
+            u = policies[policies["track"] == track].drop(columns=["track"])
+            md += ["Under uncertainty (success over the trials' true tracks; laps over "
+                   "successful runs):", "", markdown_table(u), ""]
+            body += ["<h3>Under uncertainty</h3>", u.to_html(
+                index=False, na_rep="–", float_format=lambda v: f"{v:.4g}")]
         for p in plots.get(track, []):
             rel = f"plots/{p.name}"
             md.append(f"![{p.stem}]({rel})")

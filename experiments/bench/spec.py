@@ -38,6 +38,8 @@ class RunSpec:
     dims: int = 3
     plugins: tuple[str, ...] = ()
     timeout: float = DEFAULT_RUN_TIMEOUT
+    uncertainty: str = "inflate"
+    trial: int | None = None
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -59,6 +61,8 @@ class RunSpec:
         d = self.to_dict()
         for k in ("track_path", "timeout", "index"):
             d.pop(k)
+        if d["uncertainty"] == "inflate" and d["trial"] is None:  # as before these existed
+            del d["uncertainty"], d["trial"]
         d["track_text"] = hashlib.sha256(self.track_text.encode()).hexdigest()
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
@@ -73,26 +77,37 @@ def track_names(paths: tuple[str, ...]) -> list[str]:
 
 
 def enumerate_runs(config: BenchConfig, timeout: float | None = None) -> list[RunSpec]:
-    """Every run of the sweep, track-major then planner config then seed."""
+    """Every run of the sweep, track-major then planner config, seed, policy, trial."""
     runs = []
     names = track_names(config.tracks)
     for path, tname in zip(config.tracks, names, strict=True):
         text = Path(path).read_text(encoding="utf-8")
         for pc in config.planners:
-            for seed in config.seeds:
+            for seed, policy, trial in _axes(config):
+                tail = "" if (policy, trial) == ("inflate", None) else f"__{policy}" + (
+                    "" if trial is None else f"__trial{trial}")
                 runs.append(RunSpec(
-                    run_id=f"{slug(tname)}__{slug(pc.label)}__seed{seed}",
+                    run_id=f"{slug(tname)}__{slug(pc.label)}__seed{seed}{tail}",
                     index=len(runs), track_path=path, track_name=tname, track_text=text,
                     label=pc.label, planner=pc.name, params=pc.params, seed=seed,
                     iterations=config.iterations, time_limit=config.time_limit, fly=config.fly,
                     flight=config.flight, approach=config.approach, simplify=config.simplify,
                     dims=config.dims, plugins=config.plugins,
                     timeout=float(timeout if timeout is not None else config.run_timeout),
+                    uncertainty=policy, trial=trial,
                 ))
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):  # labels that differ only in characters slug() drops
         runs = [RunSpec(**{**r.__dict__, "run_id": f"{r.run_id}__{r.index}"}) for r in runs]
     return runs
+
+
+def _axes(config: BenchConfig):
+    trials = range(config.trials) if config.trials else (None,)
+    for seed in config.seeds:
+        for policy in config.uncertainty:
+            for trial in trials:
+                yield seed, policy, trial
 
 
 def sweep_fingerprint(runs: list[RunSpec]) -> str:

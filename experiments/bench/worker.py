@@ -37,7 +37,7 @@ def base_row(spec: RunSpec) -> dict:
         "track_path": spec.track_path, "label": spec.label, "planner": spec.planner,
         "params": json.dumps(dict(spec.params), sort_keys=True), "seed": spec.seed,
         "iterations_budget": spec.iterations, "time_limit_budget": spec.time_limit,
-        "fly": spec.fly,
+        "fly": spec.fly, "uncertainty": spec.uncertainty, "trial": spec.trial,
     }
 
 
@@ -52,7 +52,8 @@ def failure_record(spec: RunSpec, reason: str, elapsed_s: float = math.nan) -> d
         "max_tracking_error_m": math.nan, "mean_tracking_error_m": math.nan,
         "min_clearance_m": math.nan, "gates_passed": "[]", "collisions": 0,
         "failure": reason, "worker_time_s": math.nan, "cpu_s": math.nan, "elapsed_s": elapsed_s,
-        "max_rss_mb": math.nan, "waypoints": "[]",
+        "max_rss_mb": math.nan, "waypoints": "[]", "success": False, "replans": 0,
+        "max_replan_latency_s": math.nan,
     })
     return {"run": row, "legs": [], "progress": []}
 
@@ -106,6 +107,8 @@ def flight_row(result) -> dict:
         "min_clearance_m": _f(result.min_clearance_m),
         "gates_passed": json.dumps(list(result.gates_passed)),
         "collisions": len(result.collisions), "flight_failure": result.failure or "",
+        "replans": len(result.replans),
+        "max_replan_latency_s": _f(result.max_replan_latency_s),
     }
 
 
@@ -116,7 +119,9 @@ def run_settings(spec: RunSpec):
     plan = {"planner": spec.planner, "params": dict(spec.params), "seed": spec.seed,
             "iterations": spec.iterations, "time_limit": spec.time_limit,
             "approach": spec.approach, "simplify": spec.simplify, "dims": spec.dims}
-    return validate(RaceSettings, {"plan": plan, "flight": dict(spec.flight)}, spec.run_id)
+    return validate(RaceSettings, {"plan": plan, "flight": dict(spec.flight),
+                                   "uncertainty": spec.uncertainty, "trial": spec.trial},
+                    spec.run_id)
 
 
 def execute_run(spec: RunSpec) -> dict:
@@ -129,7 +134,7 @@ def execute_run(spec: RunSpec) -> dict:
     from experiments.pipeline import race
 
     track = load_spec_track(spec)
-    world = World.from_track(track)
+    world = World.from_track(track if spec.uncertainty == "inflate" else track.nominal())
     result = race(track, run_settings(spec), world=world,
                   until="flight" if spec.fly else "plan")
     plan = result.plan
@@ -156,7 +161,8 @@ def execute_run(spec: RunSpec) -> dict:
         "flight_time_s": math.nan, "planned_duration_s": math.nan,
         "max_tracking_error_m": math.nan, "mean_tracking_error_m": math.nan,
         "min_clearance_m": math.nan, "gates_passed": "[]", "collisions": 0,
-        "waypoints": json.dumps(plan.waypoints.tolist()),
+        "waypoints": json.dumps(plan.waypoints.tolist()), "replans": 0,
+        "max_replan_latency_s": math.nan,
     })
     if result.flight is not None:
         f = flight_row(result.flight)
@@ -167,6 +173,7 @@ def execute_run(spec: RunSpec) -> dict:
     elif spec.fly and not failure:
         failure = "not flown: the race is not solved"
     row["failure"] = failure
+    row["success"] = bool(result.success) if spec.fly else bool(plan.solved)
     row["worker_time_s"] = time.perf_counter() - t0
     row["elapsed_s"] = math.nan  # filled in by the parent, which sees the isolation overhead
     usage = resource.getrusage(resource.RUSAGE_SELF)  # this process only: it is the run's own
