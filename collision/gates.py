@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from collision.parts import BoxPart, CylinderPart, Part
+from collision.shapes import BoxPart, CylinderPart, Part
 
 if TYPE_CHECKING:
     from collision.track import Gate, Margins, Track

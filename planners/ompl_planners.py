@@ -27,8 +27,7 @@ of growing, 0.2 s of expanding), so on a busy machine the same budget gave anoth
 alternate the two phases ourselves by iterations (`ROADMAP_GROW` then `ROADMAP_EXPAND`), which
 makes them reproducible under an iteration budget.
 
-No budget at all (neither iterations nor a time limit): `planners.problem.DEFAULT_ITERATIONS`
-per leg.
+No budget at all (neither iterations nor a time limit): `DEFAULT_ITERATIONS` per leg.
 """
 
 from __future__ import annotations

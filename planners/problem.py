@@ -20,8 +20,6 @@ class Budget:
 
     Neither (`Budget()`) means the planner's own default: `biased-rrtstar` stops when it has
     converged (see its docstring), the OMPL planners run `DEFAULT_ITERATIONS`.
-    Values are checked by `planners.settings.PlanOptions` (bounds, types) wherever they come
-    from a user.
     """
 
     iterations: int | None = None

@@ -16,7 +16,7 @@ from __future__ import annotations
 import contextvars
 from typing import Annotated, Any, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from planners.errors import ConfigError
 from planners.gates import DEFAULT_APPROACH
@@ -25,13 +25,14 @@ from planners.spline import DEFAULT_MAX_SPACING
 __all__ = [
     "SEED_LIMIT", "Seed", "Iterations", "TimeLimit", "Approach", "Dims", "Settings",
     "PlanOptions", "PlanSettings", "TrajectorySettings", "TrajectoryMethod", "validate",
-    "error_lines", "short",
+    "error_lines", "short", "check_value",
 ]
 
 SEED_LIMIT = 2**63  # seeds are 0 <= seed < 2**63 (what numpy's SeedSequence and int64 hold)
 MAX_ITERATIONS = 10**8  # per leg: hours of planning; beyond it a typo
 MAX_TIME_LIMIT = 86400.0  # seconds per leg (a day)
 ECHO = 80  # characters of a wrong value echoed in an error
+MAX_LINES = 20  # problems shown for one input; then how many more there were
 
 Seed = Annotated[int, Field(ge=0, lt=SEED_LIMIT, description="random seed, 0 <= seed < 2**63")]
 Iterations = Annotated[int, Field(ge=1, le=MAX_ITERATIONS, description="iterations per leg")]
@@ -172,12 +173,26 @@ def error_lines(err: ValidationError, source: str, prefix: str = "",
         if e["type"] not in _MESSAGES and not isinstance(value, dict) and "got" not in msg:
             msg = f"{msg}, got {short(value)}"
         lines.append(": ".join(x for x in (source, key, msg) if x))
-    return list(dict.fromkeys(lines))
+    lines = list(dict.fromkeys(lines))
+    if len(lines) > MAX_LINES:
+        more = len(lines) - MAX_LINES
+        lines = lines[:MAX_LINES] + [": ".join(x for x in (source, f"... and {more} more "
+                                                          "problem(s)") if x)]
+    return lines
 
 
 def _kind(tag: str) -> str:
     return {"int": "an integer", "float": "a number", "str": "a string", "bool": "true or false",
             "none": "nothing"}.get(tag, "a list" if tag.startswith("list[") else tag)
+
+
+def check_value(kind: Any, value: Any, key: str) -> Any:
+    """One value of an annotated type (`RunTimeout`, `Seed`), or a one-line ConfigError naming
+    `key` (a flag: `--run-timeout`)."""
+    try:
+        return TypeAdapter(kind, config=Settings.model_config).validate_python(value)
+    except ValidationError as e:
+        raise ConfigError(error_lines(e, "", key)) from None
 
 
 M = TypeVar("M", bound=BaseModel)

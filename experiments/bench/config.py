@@ -43,7 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from experiments.settings import DEFAULT_RUN_TIMEOUT, SweepConfig, validate
-from planners.errors import ConfigError, GateplanError, InputError
+from planners.errors import ConfigError, InputError
 from planners.gates import DEFAULT_APPROACH
 
 __all__ = ["BenchConfig", "PlannerConfig", "ConfigError", "read_config", "import_plugins",
@@ -222,7 +222,7 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
     path = str(path)
     try:
         data = load_toml(path, "config file", ConfigError)
-    except GateplanError as e:
+    except InputError as e:
         raise ConfigError(e.lines) from None
     config = validate(SweepConfig, data, path)
     b = config.bench
@@ -250,7 +250,7 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
     for t in tracks:  # every track must load and validate before any run starts
         try:
             load_track(t, b.approach)
-        except GateplanError as e:
+        except InputError as e:
             problems.extend(e.lines)
     if problems:
         raise ConfigError(problems)
