@@ -145,7 +145,8 @@ def _legs(track):
 @pytest.mark.parametrize("path", shipped_tracks(), ids=lambda p: Path(p).name)
 def test_every_leg_of_a_shipped_track_has_a_path(path):
     """Flyable in principle: OMPL's RRTConnect on the exact checker joins takeoff, every gate's
-    approach points in order and the goal (the through-gate segments validate_track checked)."""
+    approach points in order and the goal (the through-gate segments validate_track checked),
+    in the world of a policy that can fly the track (inflate's, else the nominal world)."""
     from ompl import geometric as og
     from ompl import util as ou
 
@@ -154,7 +155,11 @@ def test_every_leg_of_a_shipped_track_has_a_path(path):
 
     ou.RNG.setSeed(7)
     ou.setLogLevel(ou.LogLevel.LOG_WARN)
+    from experiments.tracks.validate import validate_track
+
     track = load_track(path)
+    if validate_track(track, uncertainty="inflate"):
+        track = track.nominal()  # gates closed by inflation: nominal and replan fly it
     world = World.from_track(track)
     for label, start, goal in _legs(track):
         sp = make_space_information(world)
