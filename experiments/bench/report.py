@@ -313,6 +313,54 @@ def paths_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
     return path
 
 
+def trials_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
+    """Every flown path of a sweep with trials over the nominal track, one panel per policy,
+    with each trial's true gates drawn (redrawn from the run's seed and trial)."""
+    from experiments.plots.track import draw_track_top
+    from experiments.tracks import load_track
+    from experiments.trials import true_track
+    from planners.errors import InputError
+
+    if "flown_path" not in runs:
+        return None
+    sel = runs[(runs["track"] == track_name) & runs["trial"].notna()
+               & runs["flown_path"].fillna("").astype(str).str.startswith("[")]
+    if sel.empty:
+        return None
+    try:
+        track = load_track(sel["track_path"].iloc[0])
+    except InputError:
+        return None
+    policies = list(dict.fromkeys(sel["uncertainty"]))
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(policies), figsize=(6 * len(policies), 6), squeeze=False)
+    for ax, policy in zip(axes[0], policies, strict=True):
+        draw_track_top(ax, track, inflated=False)
+        g = sel[sel["uncertainty"] == policy]
+        drawn = set()
+        for _, r in g.iterrows():
+            key = (int(r["seed"]), int(r["trial"]))
+            if key not in drawn:  # the true gates of this trial: a thin bar each
+                drawn.add(key)
+                for gate in true_track(track, *key).gates:
+                    c, u = np.asarray(gate.center), gate.u * gate.kind.opening / 2
+                    ax.plot([c[0] - u[0], c[0] + u[0]], [c[1] - u[1], c[1] + u[1]],
+                            color="tab:orange", lw=0.6, alpha=0.5)
+            pts = np.asarray(json.loads(r["flown_path"]), dtype=float).reshape(-1, 2)
+            ok = bool(r["success"])
+            ax.plot(pts[:, 0], pts[:, 1], lw=0.7, alpha=0.6,
+                    color="tab:green" if ok else "tab:red")
+        k = int(g["success"].astype("boolean").fillna(False).sum())
+        ax.set_title(f"{track_name}, {policy}: {k}/{len(g)} successful (green)")
+        ax.set_xlabel("x m")
+        ax.set_ylabel("y m")
+        ax.set_aspect("equal")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def flight_plot(runs: pd.DataFrame, track: str, path: Path) -> Path | None:
     """Flight success, lap time, tracking error and clearance per planner config."""
     t = runs[(runs["track"] == track) & runs["flown"].fillna(False).astype(bool)]
@@ -340,6 +388,7 @@ def make_plots(runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame,
             cost_curves(progress, legs, track, folder / f"cost_{s}.png"),
             paths_plot(runs, track, folder / f"paths_{s}.png"),
             flight_plot(runs, track, folder / f"flight_{s}.png"),
+            trials_plot(runs, track, folder / f"trials_{s}.png"),
         ]
         out[track] = [p for p in plots if p is not None]
     return out

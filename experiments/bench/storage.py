@@ -24,7 +24,7 @@ RUN_COLUMNS = [
     "flown", "flight_success", "lap_time_s", "flight_time_s", "planned_duration_s",
     "max_tracking_error_m", "mean_tracking_error_m", "min_clearance_m", "gates_passed",
     "collisions", "failure", "worker_time_s", "cpu_s", "elapsed_s", "max_rss_mb", "waypoints",
-    "trial", "uncertainty", "success", "replans", "max_replan_latency_s",
+    "trial", "uncertainty", "success", "replans", "max_replan_latency_s", "flown_path",
 ]
 LEG_COLUMNS = [
     "run_id", "track", "label", "planner", "seed", "leg", "from", "to", "solved", "length",

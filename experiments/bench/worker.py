@@ -18,6 +18,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from experiments.bench.spec import RunSpec
 
 # Columns that measure time or the machine, not the result: they differ between repeats.
@@ -109,7 +111,17 @@ def flight_row(result) -> dict:
         "collisions": len(result.collisions), "flight_failure": result.failure or "",
         "replans": len(result.replans),
         "max_replan_latency_s": _f(result.max_replan_latency_s),
+        "flown_path": _flown_path(result.states),
     }
+
+
+FLOWN_EVERY = 4  # control steps between the flown path's points in the runs table
+
+
+def _flown_path(states) -> str:
+    """The track phase's flown x, y (every FLOWN_EVERY control steps, mm) as JSON."""
+    t = states[states.phase == "track"].iloc[::FLOWN_EVERY]
+    return json.dumps(np.round(t[["x", "y"]].to_numpy(float), 3).tolist())
 
 
 def run_settings(spec: RunSpec):

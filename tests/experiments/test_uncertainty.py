@@ -257,3 +257,30 @@ def test_inflate_refuses_a_track_only_replan_can_fly():
         from experiments.settings import RaceSettings
 
         RaceSettings(uncertainty="hope")
+
+
+# ---- the sweep -----------------------------------------------------------------------------
+
+def _sweep(tmp_path, extra: str) -> Path:
+    f = tmp_path / "sweep.toml"
+    f.write_text(f"[bench]\ntracks = [{str(ROOT / 'experiments/tracks/lsy-level2.toml')!r}]\n"
+                 f"seeds = 2\niterations = 100\n{extra}\n[[planners]]\nname = \"biased-rrtstar\"\n")
+    return f
+
+
+def test_sweep_trials_and_policies_are_axes(tmp_path):
+    from experiments.bench.config import read_config
+    from experiments.bench.spec import enumerate_runs
+
+    config = read_config(_sweep(tmp_path, 'fly = true\ntrials = 3\nuncertainty = ["nominal", '
+                                          '"replan"]'))
+    runs = enumerate_runs(config)
+    assert len(runs) == 2 * 2 * 3
+    assert runs[0].run_id == "lsy-level2__biased-rrtstar__seed0__nominal__trial0"
+    assert {(r.uncertainty, r.trial) for r in runs} == {
+        (p, k) for p in ("nominal", "replan") for k in range(3)}
+    assert len({r.fingerprint() for r in runs}) == len(runs)
+    with pytest.raises(ConfigError, match="trials are flights: set fly = true"):
+        read_config(_sweep(tmp_path, "trials = 3"))
+    with pytest.raises(ConfigError, match=r"bench\.uncertainty"):
+        read_config(_sweep(tmp_path, 'fly = true\nuncertainty = "guess"'))
