@@ -61,7 +61,9 @@ def summary_lines(result) -> list[str]:
         f"flown {d.flown_clearance_m:.3f} m (real parts)",
         f"  collisions       {crashes}",
         f"  landed           {'yes' if d.landed else 'no'}  (flight {d.flight_time_s:.2f} s)",
-    ]
+    ] + [f"  replan           t={r.time_s:.2f} s after seeing {r.trigger} at {r.distance_m:.2f} "
+         f"m: {1e3 * r.latency_s:.1f} ms, {r.legs} legs{' FAILED' if r.failure else ''}"
+         for r in getattr(d, "replans", ())]
 
 
 def run(args: argparse.Namespace) -> int:
