@@ -115,9 +115,9 @@ class Uncertainty:
 
     `gates[i]` bounds `track.gates[i]`, `obstacles[j]` bounds `track.obstacles[j]` (shorter
     tuples, or empty ones, mean exact poses for the rest). An object's true pose is observed
-    when the drone's centre is closer than `sensor_range` to the object's position (a gate's
-    centre, a pole's top point), lsy_drone_racing's rule; until then the nominal pose is all a
-    planner may use.
+    when the drone's centre is closer than `sensor_range` to the object's true position in x
+    and y (a gate's centre, a pole's axis), lsy_drone_racing's rule; until then the nominal pose
+    is all a planner may use.
     """
 
     gates: tuple[PoseBounds, ...] = ()

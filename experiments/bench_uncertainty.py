@@ -53,6 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trials", type=int, default=20, help="true tracks per policy (default 20)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tracks", nargs="*", default=list(TRACKS))
+    ap.add_argument("--policies", nargs="*", default=list(POLICIES), choices=POLICIES)
     args = ap.parse_args(argv)
     print(f"{args.trials} trials of seed {args.seed}, biased-rrtstar (convergence stop), "
           "default flight limits (v_max 4 m/s, a_max 8 m/s^2)")
@@ -60,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{'median':>8} {'replans':>8} {'lat med':>8} {'lat max':>8} {'lat/plan':>8}  "
           "failures")
     for name in args.tracks:
-        for policy in POLICIES:
+        for policy in args.policies:
             t0 = time.perf_counter()
             s = run(name, policy, args.trials, args.seed)
             if "unflyable" in s:

@@ -208,11 +208,11 @@ def test_moved_gate_replans_in_range_and_the_flight_passes_it(level0):
                    np.array([*truth.obstacles[int(num) - 1].pos,
                              truth.obstacles[int(num) - 1].height]))
             row = states[np.isclose(states.t, t_seen)].iloc[0]
-            assert np.linalg.norm([row.x - obj[0], row.y - obj[1], row.z - obj[2]]) < rng
+            assert np.hypot(row.x - obj[0], row.y - obj[1]) < rng  # lsy: x, y distance
             prev = states[states.t < t_seen - 1e-9]
             if len(prev):
                 p = prev.iloc[-1]
-                assert np.linalg.norm([p.x - obj[0], p.y - obj[1], p.z - obj[2]]) >= rng
+                assert np.hypot(p.x - obj[0], p.y - obj[1]) >= rng
     assert result.to_dict()["replans"][0]["trigger"] == r.trigger
 
 
