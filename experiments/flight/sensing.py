@@ -4,9 +4,10 @@ The simulator holds the true track. The planner's knowledge starts as the nomina
 object's true pose joins it when the drone's centre comes closer than the track's
 `sensor_range` to the object's true position, measured in x and y (a gate's centre, a pole's
 axis), the rule of lsy_drone_racing (its `race_core` compares the horizontal distance).
-When a newly seen object is not where it was thought, the remaining legs are replanned (`planners.replan.replan_rest`) from the reference at that moment, with the race's
-planner and budget. The replan's wall time is real: the old trajectory is flown on for that
-time rounded up to control steps before the new one takes over.
+When a newly seen object is not where it was thought, the remaining legs are replanned
+(`planners.replan.replan_rest`) from the reference at that moment, with the race's planner and
+budget. The replan's wall time is real: the old trajectory is flown on for that time rounded up
+to control steps before the new one takes over.
 """
 
 from __future__ import annotations
