@@ -20,6 +20,7 @@ import numpy as np
 from collision.track import Track
 from collision.world import World
 from experiments.trials import moved
+from planners.gates import race_legs
 from planners.replan import JoinedTrajectory, replan_rest, wait_steps
 from planners.settings import PlanSettings, TrajectorySettings
 
@@ -85,17 +86,20 @@ class Sensing:
 START_CLEARANCE = 0.02  # m the replan's start keeps from the real parts when its margin shrinks
 
 
-def replan_world(known: Track, start: np.ndarray) -> World:
-    """The nominal world of what is known, with the safety margin; when the reference is
-    already inside it (an object seen late, nearer than the margin), the margin shrinks to what
-    the reference still keeps from the real parts, less `START_CLEARANCE`, for this replan."""
+def replan_world(known: Track, points: np.ndarray) -> World:
+    """The nominal world of what is known, with the safety margin. When one of `points` (the
+    reference, the remaining legs' ends) is already inside it (an object seen late, nearer than
+    the margin, or a seen pole beside a gate still at its nominal pose), the margin shrinks for
+    this replan to what those points keep from the real parts, less `START_CLEARANCE`."""
     from collision.parts import track_parts
     from planners.clearance import part_distances
 
     world = World.from_track(known.nominal())
-    if not world.point_collides(start):
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    inside = [p for p in points if world.point_collides(p)]
+    if not inside:
         return world
-    clear = float(part_distances(start, track_parts(known, inflated=False)).min())
+    clear = float(part_distances(np.array(inside), track_parts(known, inflated=False)).min())
     safety = max(0.0, min(known.margins.safety, clear - START_CLEARANCE))
     return World.from_track(replace(known, margins=type(known.margins)(safety)))
 
@@ -120,7 +124,10 @@ class Replanner:
         next_gate = int(np.sum(np.asarray(traj.gate_times) <= local))
         known = self.sensing.known()
         w0 = time.perf_counter()
-        world = replan_world(known, traj.states(local)[0][0])
+        legs = race_legs(known, self.plan.approach)[next_gate:]
+        ends = [traj.states(local)[0][0]] + [leg.goal for leg in legs] + [
+            leg.start for leg in legs[1:]]
+        world = replan_world(known, np.array(ends))
         res = replan_rest(known, world, self.plan, self.limits, traj, local, next_gate,
                           len(self.records))
         latency = time.perf_counter() - w0
