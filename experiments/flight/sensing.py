@@ -84,13 +84,15 @@ class Sensing:
 
 
 START_CLEARANCE = 0.02  # m the replan's start keeps from the real parts when its margin shrinks
+MIN_SAFETY = 0.05  # m: the margin never shrinks below this (about the Crazyflie's own radius)
 
 
 def replan_world(known: Track, points: np.ndarray) -> World:
     """The nominal world of what is known, with the safety margin. When one of `points` (the
     reference, the remaining legs' ends) is already inside it (an object seen late, nearer than
     the margin, or a seen pole beside a gate still at its nominal pose), the margin shrinks for
-    this replan to what those points keep from the real parts, less `START_CLEARANCE`."""
+    this replan to what those points keep from the real parts, less `START_CLEARANCE`, but not
+    below `MIN_SAFETY` (then the replan fails: nothing safe is left)."""
     from collision.parts import track_parts
     from planners.clearance import part_distances
 
@@ -100,7 +102,7 @@ def replan_world(known: Track, points: np.ndarray) -> World:
     if not inside:
         return world
     clear = float(part_distances(np.array(inside), track_parts(known, inflated=False)).min())
-    safety = max(0.0, min(known.margins.safety, clear - START_CLEARANCE))
+    safety = max(MIN_SAFETY, min(known.margins.safety, clear - START_CLEARANCE))
     return World.from_track(replace(known, margins=type(known.margins)(safety)))
 
 

@@ -224,10 +224,11 @@ def test_unsolvable_replan_is_a_failed_run_with_its_reason(level0, monkeypatch):
 
     # gate 2 truly stands a little aside, and a pole stands on its entry point: once both are
     # seen, the leg to that entry cannot be planned
-    entry = race_legs(level0)[1].goal
+    moved = _moved_gate(level0, 1, 0.05, 0.0)
+    entry = race_legs(moved)[1].goal
     poles = list(level0.obstacles)
     poles[1] = replace(poles[1], pos=(float(entry[0]), float(entry[1])), height=1.3)
-    truth = replace(_moved_gate(level0, 1, 0.05, 0.0), obstacles=tuple(poles))
+    truth = replace(moved, obstacles=tuple(poles))
     monkeypatch.setattr(trials, "true_track", lambda track, seed, trial, approach: truth)
     result = race(level0, RaceSettings(uncertainty="replan", trial=0))
     assert not result.success
