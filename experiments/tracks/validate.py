@@ -168,6 +168,12 @@ def policies(track: Track, approach: float = DEFAULT_APPROACH) -> dict[str, list
             "replan": list(nominal)}
 
 
+def planned_track(track: Track, approach: float = DEFAULT_APPROACH) -> Track:
+    """The track as the first policy able to fly it plans on: itself (inflate), else its
+    nominal form (nominal, replan); for tools and tests that plan every shipped track."""
+    return track if not validate_track(track, approach, "inflate") else track.nominal()
+
+
 def policies_line(track: Track, approach: float = DEFAULT_APPROACH) -> str:
     """`policies  inflate, nominal, replan` or which cannot, and the first reason."""
     found = policies(track, approach)

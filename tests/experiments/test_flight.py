@@ -194,11 +194,9 @@ def test_schedule_mirrors_the_course_commands(track, empty):
 
 @pytest.mark.parametrize("path", shipped_tracks(), ids=lambda p: p.rsplit("/", 1)[-1])
 def test_every_shipped_track_flies_at_the_default_limits(path):
-    from experiments.tracks.validate import validate_track
+    from experiments.tracks.validate import planned_track
 
-    tr = load_track(path)
-    if validate_track(tr, uncertainty="inflate"):
-        tr = tr.nominal()  # gates closed by inflation (lsy level 2): the nominal world flies it
+    tr = planned_track(load_track(path))  # lsy level 2: its gates close under inflation
     w = World.from_track(tr)
     plan = plan_race(tr, "ompl-rrtconnect", seed=0, budget=Budget(iterations=2000), world=w)
     assert plan.solved, plan.failure

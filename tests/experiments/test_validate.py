@@ -155,11 +155,9 @@ def test_every_leg_of_a_shipped_track_has_a_path(path):
 
     ou.RNG.setSeed(7)
     ou.setLogLevel(ou.LogLevel.LOG_WARN)
-    from experiments.tracks.validate import validate_track
+    from experiments.tracks.validate import planned_track
 
-    track = load_track(path)
-    if validate_track(track, uncertainty="inflate"):
-        track = track.nominal()  # gates closed by inflation: nominal and replan fly it
+    track = planned_track(load_track(path))  # lsy level 2: its gates close under inflation
     world = World.from_track(track)
     for label, start, goal in _legs(track):
         sp = make_space_information(world)

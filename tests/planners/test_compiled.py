@@ -31,7 +31,9 @@ FOREST = next(p for p in TRACKS if p.endswith("forest.toml"))
 
 @pytest.mark.parametrize("track_path", TRACKS, ids=lambda p: p.rsplit("/", 1)[-1])
 def test_convergence_default_stops_and_returns_a_valid_path(track_path):
-    track = load_track(track_path)
+    from experiments.tracks.validate import planned_track
+
+    track = planned_track(load_track(track_path))  # lsy level 2 closes under inflation
     plan = plan_race(track, "biased-rrtstar", seed=2, budget=Budget())
     assert plan.solved, plan.failure
     cap = DEFAULTS["converge_cap"]

@@ -19,7 +19,9 @@ ITERATIONS = 2000
 @pytest.mark.parametrize("track_path", shipped_tracks(), ids=lambda p: p.rsplit("/", 1)[-1])
 @pytest.mark.parametrize("planner", available_planner_names())
 def test_every_leg_solved_free_under_fcl_and_gates_in_order(planner, track_path):
-    track = load_track(track_path)
+    from experiments.tracks.validate import planned_track
+
+    track = planned_track(load_track(track_path))  # lsy level 2 closes under inflation
     plan = plan_race(track, planner, seed=1, budget=Budget(iterations=ITERATIONS))
     assert plan.solved, plan.failure
     assert all(r.solved for r in plan.results)
