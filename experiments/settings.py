@@ -43,7 +43,7 @@ __all__ = [
     "RaceSettings", "PlannerTable", "RunConfig", "SweepSettings", "SweepPlanner", "SweepConfig",
     "read_run_config", "validate", "error_lines", "DEFAULT_RUN_TIMEOUT", "MAX_RUN_TIMEOUT",
     "RunTimeout",
-    "MAX_SEEDS",
+    "MAX_SEEDS", "MAX_TRIALS", "Uncertainty",
 ]
 
 
@@ -91,11 +91,26 @@ class FlightSettings(TrajectorySettings):
             check_video_path(self.video)
 
 
+Uncertainty = Literal["inflate", "nominal", "replan"]
+MAX_TRIALS = 100_000  # trials per seed: a count of true tracks drawn
+
+
 class RaceSettings(Settings):
-    """One race: how to plan it, and how to turn it into motion and fly it."""
+    """One race: how to plan it, and how to turn it into motion and fly it.
+
+    `uncertainty` is how the race meets a track's uncertain poses: "inflate" plans once on the
+    world inflated by the margins (today's behaviour), "nominal" plans once on the nominal world
+    (safety margin only) and flies blind, "replan" plans on the nominal world and replans the
+    remaining legs whenever an object seen within the sensing range is not where it was
+    thought. `trial` k flies the k-th true track drawn for the plan's seed (None: the nominal
+    track is the truth).
+    """
 
     plan: PlanSettings = PlanSettings()
     flight: FlightSettings = FlightSettings()
+    uncertainty: Uncertainty = Field("inflate", description="inflate, nominal or replan")
+    trial: int | None = Field(None, ge=0, lt=MAX_TRIALS,
+                              description="which true track of the seed is flown")
 
 
 class PlannerTable(Settings):
@@ -158,6 +173,17 @@ class SweepSettings(Settings):
     dims: Dims = 3
     plugins: list[str] = Field(default_factory=list, description=(
         "installed module names, or .py files relative to the config: they run code"))
+    trials: int | None = Field(None, ge=1, le=MAX_TRIALS, description=(
+        "true tracks drawn per seed (trials 0..N-1), each flown as a run; needs fly = true"))
+    uncertainty: Uncertainty | list[Uncertainty] = Field(
+        "inflate", description="policy, or a list of policies (a sweep axis)")
+
+    @field_validator("uncertainty")
+    @classmethod
+    def _policies(cls, v):
+        if isinstance(v, list) and (not v or len(set(v)) != len(v)):
+            raise ValueError(f"expected a non-empty list of distinct policies, got {short(v)}")
+        return v
 
     @field_validator("seeds")
     @classmethod
@@ -182,7 +208,14 @@ class SweepSettings(Settings):
     def _check(self) -> SweepSettings:
         if self.iterations is None and self.time_limit is None:
             raise ValueError("a budget is required: iterations and/or time_limit per leg")
+        if self.trials is not None and not self.fly:
+            raise ValueError("trials are flights: set fly = true")
         return self
+
+    @property
+    def policies(self) -> tuple[str, ...]:
+        return tuple(self.uncertainty) if isinstance(self.uncertainty, list) else (
+            self.uncertainty,)
 
     @property
     def seed_list(self) -> tuple[int, ...]:

@@ -114,8 +114,7 @@ def _ensure_builtin() -> None:
     from planners.ompl_planners import COMMON_PARAMS, OMPL_PLANNERS, solve_ompl
     from planners.params import ours_params
 
-    register(PlannerSpec("biased-rrtstar", OURS_DESCRIPTION, ours_params(),
-                         solve_ours))
+    register(PlannerSpec("biased-rrtstar", OURS_DESCRIPTION, ours_params(), solve_ours))
     for name, info in OMPL_PLANNERS.items():
         params = {**info.params, **COMMON_PARAMS}
         register(PlannerSpec(name, info.description, params, partial(solve_ompl, info),

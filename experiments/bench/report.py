@@ -58,6 +58,37 @@ def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def uncertainty_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per track x planner config x policy: success with its 95 % Wilson interval, mean and
+    median lap over successful runs, replans and the worst latency, the failure causes.
+    Empty when the sweep has neither trials nor a policy other than inflate."""
+    from experiments.trials import failure_cause, wilson
+
+    if "uncertainty" not in runs or not (runs["trial"].notna().any()
+                                         or (runs["uncertainty"] != "inflate").any()):
+        return pd.DataFrame()
+    rows = []
+    for (track, label, policy), g in runs.groupby(["track", "label", "uncertainty"], sort=False):
+        ok = g["success"].astype("boolean").fillna(False).astype(bool)
+        n, k = len(g), int(ok.sum())
+        lo, hi = wilson(k, n)
+        laps = pd.to_numeric(g["lap_time_s"][ok], errors="coerce").dropna()
+        causes = g["failure"][~ok].fillna("").map(lambda f: failure_cause(
+            f.removeprefix("flight: ")) or "failed").value_counts()
+        rows.append({
+            "track": track, "planner": label, "uncertainty": policy, "runs": n,
+            "success %": 100.0 * k / n if n else math.nan,
+            "95 % Wilson": f"{100 * lo:.1f}-{100 * hi:.1f} %",
+            "mean lap s": float(laps.mean()) if len(laps) else math.nan,
+            "median lap s": float(laps.median()) if len(laps) else math.nan,
+            "replans": int(pd.to_numeric(g["replans"], errors="coerce").fillna(0).sum()),
+            "max replan latency ms": 1e3 * float(pd.to_numeric(
+                g["max_replan_latency_s"], errors="coerce").max()),
+            "failures": "; ".join(f"{c} x {v}" for v, c in causes.items()) or "none",
+        })
+    return pd.DataFrame(rows)
+
+
 def _per_second(g: pd.DataFrame) -> pd.Series:
     """Each run's iterations over its planning time (all legs), where both are known."""
     t = pd.to_numeric(g["planning_time_s"], errors="coerce")
@@ -283,6 +314,54 @@ def paths_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
     return path
 
 
+def trials_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
+    """Every flown path of a sweep with trials over the nominal track, one panel per policy,
+    with each trial's true gates drawn (redrawn from the run's seed and trial)."""
+    from experiments.plots.track import draw_track_top
+    from experiments.tracks import load_track
+    from experiments.trials import true_track
+    from planners.errors import InputError
+
+    if "flown_path" not in runs:
+        return None
+    sel = runs[(runs["track"] == track_name) & runs["trial"].notna()
+               & runs["flown_path"].fillna("").astype(str).str.startswith("[")]
+    if sel.empty:
+        return None
+    try:
+        track = load_track(sel["track_path"].iloc[0])
+    except InputError:
+        return None
+    policies = list(dict.fromkeys(sel["uncertainty"]))
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(policies), figsize=(6 * len(policies), 6), squeeze=False)
+    for ax, policy in zip(axes[0], policies, strict=True):
+        draw_track_top(ax, track, inflated=False)
+        g = sel[sel["uncertainty"] == policy]
+        drawn = set()
+        for _, r in g.iterrows():
+            key = (int(r["seed"]), int(r["trial"]))
+            if key not in drawn:  # the true gates of this trial: a thin bar each
+                drawn.add(key)
+                for gate in true_track(track, *key).gates:
+                    c, u = np.asarray(gate.center), gate.u * gate.kind.opening / 2
+                    ax.plot([c[0] - u[0], c[0] + u[0]], [c[1] - u[1], c[1] + u[1]],
+                            color="tab:orange", lw=0.6, alpha=0.5)
+            pts = np.asarray(json.loads(r["flown_path"]), dtype=float).reshape(-1, 2)
+            ok = bool(r["success"])
+            ax.plot(pts[:, 0], pts[:, 1], lw=0.7, alpha=0.6,
+                    color="tab:green" if ok else "tab:red")
+        k = int(g["success"].astype("boolean").fillna(False).sum())
+        ax.set_title(f"{track_name}, {policy}: {k}/{len(g)} successful (green)")
+        ax.set_xlabel("x m")
+        ax.set_ylabel("y m")
+        ax.set_aspect("equal")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
 def flight_plot(runs: pd.DataFrame, track: str, path: Path) -> Path | None:
     """Flight success, lap time, tracking error and clearance per planner config."""
     t = runs[(runs["track"] == track) & runs["flown"].fillna(False).astype(bool)]
@@ -310,6 +389,7 @@ def make_plots(runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame,
             cost_curves(progress, legs, track, folder / f"cost_{s}.png"),
             paths_plot(runs, track, folder / f"paths_{s}.png"),
             flight_plot(runs, track, folder / f"flight_{s}.png"),
+            trials_plot(runs, track, folder / f"trials_{s}.png"),
         ]
         out[track] = [p for p in plots if p is not None]
     return out
@@ -323,6 +403,7 @@ def build_report(out_dir: str | Path) -> Path:
     out = Path(out_dir)
     runs, legs, progress = load_results(out)
     summary = summary_table(runs)
+    policies = uncertainty_table(runs) if len(runs) else pd.DataFrame()
     failures = failures_table(runs)
     plots = make_plots(runs, legs, progress, out / "plots") if len(runs) else {}
     title = f"Benchmark report: {out.resolve().name}"
@@ -343,6 +424,12 @@ def build_report(out_dir: str | Path) -> Path:
         md += [f"## {track}", "", markdown_table(t), ""]
         body += [f"<h2>{html.escape(track)}</h2>", t.to_html(index=False, na_rep="–",
                                                               float_format=lambda v: f"{v:.4g}")]
+        if len(policies):
+            u = policies[policies["track"] == track].drop(columns=["track"])
+            md += ["Under uncertainty (success over the trials' true tracks; laps over "
+                   "successful runs):", "", markdown_table(u), ""]
+            body += ["<h3>Under uncertainty</h3>", u.to_html(
+                index=False, na_rep="–", float_format=lambda v: f"{v:.4g}")]
         for p in plots.get(track, []):
             rel = f"plots/{p.name}"
             md.append(f"![{p.stem}]({rel})")

@@ -23,11 +23,11 @@ from experiments.cli.fly import (
 from experiments.cli.options import settings_from
 from experiments.cli.progress import PlanProgress, add_progress_argument, wanted
 from experiments.names import slug
-from planners.errors import PlanningError
+from planners.errors import ConfigError, PlanningError
 
 HELP = "the main job: validate, plan, fly and report (default track if none given)"
 # What a run folder holds: --force replaces a folder of these files only (never a user's own)
-RUN_FILES = frozenset({"plan.json", "flight.json", "states.csv", "top.png", "3d.png",
+RUN_FILES = frozenset({"trials.json", "plan.json", "flight.json", "states.csv", "top.png", "3d.png",
                        "speed_error.png"})
 
 
@@ -40,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="run folder (default runs/race-<track>-<planner>-seed<N>); an "
                              "existing one is refused unless --force (which replaces it whole)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--trials", type=int, metavar="N",
+                        help="Monte Carlo: fly N true tracks drawn for the seed (trials 0..N-1) "
+                        "and print the success rate and lap statistics (trials.json)")
 
 
 def _row(name: str, secs: float, what: str) -> None:
@@ -56,6 +59,11 @@ def run(args: argparse.Namespace) -> int:
     from experiments.tracks import default_track_path
 
     settings = settings_from(args)
+    if args.trials is not None:
+        from experiments.settings import MAX_TRIALS
+
+        if not 1 <= args.trials <= MAX_TRIALS:
+            raise ConfigError(f"--trials: expected 1 <= N <= {MAX_TRIALS}, got {args.trials}")
     path = args.track or default_track_path()
     settings.flight.check()  # e.g. the video's format, before any folder is touched
     check_outputs(args, {"--video": args.video})
@@ -86,6 +94,11 @@ def run(args: argparse.Namespace) -> int:
         else:
             _row("flight", stage.seconds, "success" if v.success else f"FAILED: {v.failure}")
 
+    if args.trials is not None:
+        with folder:
+            code = _trials(track, settings, args.trials, folder)
+        print(f"  run folder  {out}")
+        return code
     # The run is written into a staging folder that replaces `out` whole at the end (a failed
     # plan is still kept: it is the result); Ctrl-C or a crash leaves the previous run.
     with folder, bar:
@@ -106,3 +119,24 @@ def run(args: argparse.Namespace) -> int:
     print("\n".join(summary_lines(flight)))
     return 0 if flight.success else EXIT_FLIGHT_FAILED
 
+
+def _trials(track, settings, n: int, folder) -> int:
+    """Trials 0..n-1 of the seed, one line each, then the summary; trials.json in the run."""
+    from experiments.pipeline import race
+    from experiments.trials import summarize, summary_text, trial_row
+
+    rows = []
+    for k in range(n):
+        t0 = time.perf_counter()
+        result = race(track, settings.model_copy(update={"trial": k}))
+        row = trial_row(k, result)
+        rows.append(row)
+        lap = f"lap {row['lap_time_s']:.3f} s" if row["success"] else f"FAILED: {row['failure']}"
+        _row(f"trial {k}", time.perf_counter() - t0, f"{lap}, {row['replans']} replans")
+    summary = summarize(rows)
+    write_json(folder.path("trials.json"), {"track": track.name,
+                                            "uncertainty": settings.uncertainty,
+                                            "seed": settings.plan.seed, "summary": summary,
+                                            "trials": rows})
+    print("\n".join(summary_text(summary)))
+    return 0 if summary["successes"] else EXIT_FLIGHT_FAILED

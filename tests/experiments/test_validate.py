@@ -145,7 +145,8 @@ def _legs(track):
 @pytest.mark.parametrize("path", shipped_tracks(), ids=lambda p: Path(p).name)
 def test_every_leg_of_a_shipped_track_has_a_path(path):
     """Flyable in principle: OMPL's RRTConnect on the exact checker joins takeoff, every gate's
-    approach points in order and the goal (the through-gate segments validate_track checked)."""
+    approach points in order and the goal (the through-gate segments validate_track checked),
+    in the world of a policy that can fly the track (inflate's, else the nominal world)."""
     from ompl import geometric as og
     from ompl import util as ou
 
@@ -154,7 +155,9 @@ def test_every_leg_of_a_shipped_track_has_a_path(path):
 
     ou.RNG.setSeed(7)
     ou.setLogLevel(ou.LogLevel.LOG_WARN)
-    track = load_track(path)
+    from experiments.tracks.validate import planned_track
+
+    track = planned_track(load_track(path))  # lsy level 2: its gates close under inflation
     world = World.from_track(track)
     for label, start, goal in _legs(track):
         sp = make_space_information(world)
