@@ -31,7 +31,7 @@ path to the locally shortest one in milliseconds. Informed sampling is on in thi
 (`converge_informed`): once the path's corridor is known, only samples that could shorten it
 matter. Iterations, not the clock, decide, so the rule is reproducible. Defaults (20, 100,
 0.5 %) were chosen on forest: within 0.5 % of the best length BIT* and Informed RRT* reach in
-3 s per leg, in a few milliseconds per race (`python -m experiments.bench_planners --targets`).
+3 s per leg, in a few milliseconds per race (`python -m experiments.perf.planners --targets`).
 
 The whole loop is compiled (`planners.rrtstar_core`, numba nopython, cached), with collision
 checks by the analytic kernel (`collision.kernel`) and k-nearest by one pass over the node table

@@ -49,7 +49,7 @@ LIMIT_TOLERANCE = 1e-3  # relative: what the dense check lets a limit exceed (so
 @dataclass(frozen=True)
 class RacingOptions:
     """Tuning of the racing line; the defaults fly every shipped track
-    (`python -m experiments.bench_racing_line`)."""
+    (`python -m experiments.perf.racing_line`)."""
 
     node_spacing: float = 0.12  # m of the initial trajectory per node
     jerk_per_acc: float = 10.0  # jerk limit = this x a_max (1/s), unless jerk_max is given

@@ -8,12 +8,12 @@ HELP = "measure the collision checkers' speed"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from experiments.bench_collision import add_arguments as add
+    from experiments.perf.collision import add_arguments as add
 
     add(parser)
 
 
 def run(args: argparse.Namespace) -> int:
-    from experiments.bench_collision import run as bench
+    from experiments.perf.collision import run as bench
 
     return bench(args)

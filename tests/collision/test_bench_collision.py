@@ -4,7 +4,7 @@ and gave the kernel's answers, and OMPL really called our validator)."""
 
 from __future__ import annotations
 
-from experiments.bench_collision import main
+from experiments.perf.collision import main
 
 
 def test_bench_reports_every_path(capsys) -> None:

@@ -1,4 +1,4 @@
-"""Issue 9's planner targets, measured in one process (`python -m experiments.bench_planners
+"""Issue 9's planner targets, measured in one process (`python -m experiments.perf.planners
 --targets`; the machine is shared, so every comparison is against a baseline run here, in turn
 with the new code on the same legs).
 
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import importlib
 import io
+import json
 import math
 import re
 import subprocess
@@ -65,6 +66,17 @@ def load_old_route(ref: str) -> tuple[SimpleNamespace | None, str]:
                            ompl=mods["planners.ompl_planners"],
                            problem=mods["planners.problem"], race=mods["planners.race"],
                            registry=mods["planners.registry"]), ""
+
+
+def planner_spec(name: str) -> tuple[str, dict]:
+    """'base+informed+key=value...': a registered planner with parameter overrides ('informed'
+    alone means informed = true; values are JSON literals, e.g. delay_rewire=true)."""
+    base, *extras = name.split("+")
+    params: dict = {}
+    for extra in extras:
+        key, sep, value = extra.partition("=")
+        params[key] = json.loads(value) if sep else True
+    return base, params
 
 
 def _median(xs) -> float:
@@ -173,7 +185,6 @@ def first_solution(seeds: int) -> list[str]:
 
 def race(race_seeds: int, reference_time: float) -> list[str]:
     from collision.world import World
-    from experiments.bench_planners import _planner
     from experiments.tracks import load_track
     from planners.problem import Budget
     from planners.race import leg_problem, plan_race
@@ -195,7 +206,7 @@ def race(race_seeds: int, reference_time: float) -> list[str]:
     best: dict[int, float] = {}
     who: dict[int, str] = {}
     for label in REFERENCE:
-        base, extra = _planner(label)
+        base, extra = planner_spec(label)
         spec = get_planner(base)
         params = resolve_params(spec, {**extra, "simplify": True})
         for seed in range(REFERENCE_SEEDS):

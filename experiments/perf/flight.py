@@ -1,6 +1,6 @@
 """Flight benchmark: time-optimal scaling against the seed's fixed gain, and the fastest limits.
 
-    python -m experiments.bench_flight [--out DIR] [--planner NAME] [--iterations K] [--quick]
+    python -m experiments.perf.flight [--out DIR] [--planner NAME] [--iterations K] [--quick]
 
 1. Default track, one plan: for several (v_max, a_max) the time-optimal trajectory is flown;
    for several gains the seed's fixed scaling is flown. Each row gives the planned and flown
@@ -78,7 +78,7 @@ def _print(df: pd.DataFrame, cols: list[str]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m experiments.bench_flight",
+    ap = argparse.ArgumentParser(prog="python -m experiments.perf.flight",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--planner", default="biased-rrtstar")
     ap.add_argument("--iterations", type=int, default=2000)

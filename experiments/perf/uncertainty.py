@@ -1,6 +1,6 @@
 """The three uncertainty policies on lsy level 2 and the AER1217 course: success over N trials.
 
-    python -m experiments.bench_uncertainty --trials 100
+    python -m experiments.perf.uncertainty --trials 100
 
 Every policy flies the same true tracks (trial k of seed 0 draws them, independent of the
 planner), at the default flight limits with our planner's convergence stop. Printed per track

@@ -1,6 +1,6 @@
 """How fast the collision checkers are: the compiled kernel beside the old route and FCL.
 
-`python -m experiments.bench_collision` (or `gateplan bench-collision`) times, on the same
+`python -m experiments.perf.collision` (or `gateplan bench-collision`) times, on the same
 segments in the same process:
 - the kernel's batch (`World.segments_collide`, N segments in one call),
 - one segment from Python (`World.segment_collides`, one call per segment),
@@ -372,7 +372,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.bench_collision",
+    parser = argparse.ArgumentParser(prog="python -m experiments.perf.collision",
                                      description=__doc__.splitlines()[0])
     add_arguments(parser)
     return run(parser.parse_args(argv))

@@ -1,5 +1,5 @@
 """How the sweep executor scales, and what process isolation costs: `python -m
-experiments.bench_executor`.
+experiments.perf.executor`.
 
 Prints (as ratios against baselines measured in this same process, since the machine is shared):
 - runs per minute of the local executor at 1 and 2 workers, and their ratio (target >= 1.7x);
@@ -76,7 +76,7 @@ def sweep_rate(runs, workers: int, work: str) -> tuple[float, int, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m experiments.bench_executor",
+    ap = argparse.ArgumentParser(prog="python -m experiments.perf.executor",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=6, help="seeds per planner (default 6)")
     ap.add_argument("--iterations", type=int, default=600, help="per leg (default 600)")

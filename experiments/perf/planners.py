@@ -1,11 +1,11 @@
 """Planner benchmark: every leg of a track, the same wall-time budget per leg, any planners.
 
-    python -m experiments.bench_planners [--track FILE] [--time 1.0] [--seeds 3]
+    python -m experiments.perf.planners [--track FILE] [--time 1.0] [--seeds 3]
                                          [--planners biased-rrtstar,ompl-rrtstar,...|all]
-    python -m experiments.bench_planners --targets [--seeds 3] [--race-seeds 10]
+    python -m experiments.perf.planners --targets [--seeds 3] [--race-seeds 10]
                                          [--reference-time 3.0] [--old-ref COMMIT]
 
-`--targets` prints issue 9's planner figures (`experiments.bench_targets`): microseconds per
+`--targets` prints issue 9's planner figures (`experiments.perf.planner_targets`): microseconds per
 iteration and iterations per second of ours (compiled) beside the old route (the code of
 `--old-ref`, loaded into this process from git) and OMPL's planners on the same forest legs
 with both checkers; time to first solution against OMPL RRTConnect on every shipped track; the
@@ -25,11 +25,12 @@ The machine is shared and timings are noisy: compare ratios, not absolute times.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 
 import numpy as np
+
+from experiments.perf.planner_targets import planner_spec
 
 CHECKPOINTS = (0.1, 0.5, 1.0)
 DEFAULT_PLANNERS = ("biased-rrtstar", "biased-rrtstar+informed", "ompl-rrtstar",
@@ -46,17 +47,6 @@ def best_at(progress, t: float) -> float:
     return best
 
 
-def _planner(name: str) -> tuple[str, dict]:
-    """'base+informed+key=value...': a registered planner with parameter overrides ('informed'
-    alone means informed = true; values are JSON literals, e.g. delay_rewire=true)."""
-    base, *extras = name.split("+")
-    params: dict = {}
-    for extra in extras:
-        key, sep, value = extra.partition("=")
-        params[key] = json.loads(value) if sep else True
-    return base, params
-
-
 def run(track_path: str, planners: list[str], time_limit: float, seeds: int) -> dict:
     from collision import World
     from experiments.tracks import load_track
@@ -71,7 +61,7 @@ def run(track_path: str, planners: list[str], time_limit: float, seeds: int) -> 
     budget = Budget(time_limit=time_limit)
     rows: dict[str, list[dict]] = {}
     for name in planners:
-        base, extra = _planner(name)
+        base, extra = planner_spec(name)
         spec = get_planner(base)
         params = resolve_params(spec, extra)
         rows[name] = []
@@ -144,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     from experiments.tracks import default_track_path
     from planners.registry import available_planner_names
 
-    ap = argparse.ArgumentParser(prog="python -m experiments.bench_planners",
+    ap = argparse.ArgumentParser(prog="python -m experiments.perf.planners",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--track", default=None, help="track file (default: the embedded course)")
     ap.add_argument("--time", type=float, default=1.0, help="wall-time budget per leg [s]")
@@ -162,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
                          "name overrides its parameters (e.g. biased-rrtstar+delay_rewire=true)")
     args = ap.parse_args(argv)
     if args.targets:
-        from experiments.bench_targets import OLD_REF, targets
+        from experiments.perf.planner_targets import OLD_REF, targets
 
         print(targets(args.seeds, args.race_seeds, args.reference_time, args.old_ref or OLD_REF))
         return 0

@@ -1,4 +1,4 @@
-"""The planning service under load: `python -m experiments.bench_service`.
+"""The planning service under load: `python -m experiments.perf.service`.
 
 Starts `gateplan serve` (2 plan workers) on a free loopback port, warms it, and prints:
 - POST /api/plan latency one request at a time (median, p99), against the same plan computed

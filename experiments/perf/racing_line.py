@@ -1,6 +1,6 @@
 """Racing line benchmark: the flown lap of the racing line against the spline and the point mass.
 
-    python -m experiments.bench_racing_line [--tracks NAME ...] [--limits V/A ...] [--out CSV]
+    python -m experiments.perf.racing_line [--tracks NAME ...] [--limits V/A ...] [--out CSV]
 
 For every shipped track (one plan each: biased RRT*, seed 0, 2000 iterations per leg) and every
 (v_max, a_max): the point-mass optimum under the same limits (the lower bound, same gates and
@@ -70,7 +70,7 @@ def bench_row(track, plan, world, v_max: float, a_max: float, settings: FlightSe
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m experiments.bench_racing_line",
+    ap = argparse.ArgumentParser(prog="python -m experiments.perf.racing_line",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--tracks", nargs="*", help="track names (file stems; default: all shipped)")
     ap.add_argument("--limits", nargs="*", help="V/A pairs, e.g. 4/8 (default 2/4 4/8 6/12)")
