@@ -32,6 +32,7 @@ from planners.settings import (
     Seed,
     Settings,
     TimeLimit,
+    TrajectoryMethod,
     TrajectorySettings,
     error_lines,
     short,
@@ -177,12 +178,14 @@ class SweepSettings(Settings):
         "true tracks drawn per seed (trials 0..N-1), each flown as a run; needs fly = true"))
     uncertainty: Uncertainty | list[Uncertainty] = Field(
         "inflate", description="policy, or a list of policies (a sweep axis)")
+    trajectory: TrajectoryMethod | list[TrajectoryMethod] | None = Field(None, description=(
+        "trajectory method, or a list of methods (a sweep axis); default: [flight] method"))
 
-    @field_validator("uncertainty")
+    @field_validator("uncertainty", "trajectory")
     @classmethod
     def _policies(cls, v):
         if isinstance(v, list) and (not v or len(set(v)) != len(v)):
-            raise ValueError(f"expected a non-empty list of distinct policies, got {short(v)}")
+            raise ValueError(f"expected a non-empty list of distinct names, got {short(v)}")
         return v
 
     @field_validator("seeds")
@@ -210,12 +213,21 @@ class SweepSettings(Settings):
             raise ValueError("a budget is required: iterations and/or time_limit per leg")
         if self.trials is not None and not self.fly:
             raise ValueError("trials are flights: set fly = true")
+        if self.trajectory is not None and not self.fly:
+            raise ValueError("trajectory methods are compared by flying: set fly = true")
         return self
 
     @property
     def policies(self) -> tuple[str, ...]:
         return tuple(self.uncertainty) if isinstance(self.uncertainty, list) else (
             self.uncertainty,)
+
+    @property
+    def methods(self) -> tuple[str | None, ...]:
+        """The trajectory methods swept (None: the [flight] method, no axis)."""
+        if self.trajectory is None:
+            return (None,)
+        return tuple(self.trajectory) if isinstance(self.trajectory, list) else (self.trajectory,)
 
     @property
     def seed_list(self) -> tuple[int, ...]:

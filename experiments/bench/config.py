@@ -84,6 +84,7 @@ class BenchConfig:
     text: str = field(default="", repr=False)
     trials: int | None = None  # true tracks per seed, each a run (None: the nominal track)
     uncertainty: tuple[str, ...] = ("inflate",)  # policies: a sweep axis
+    trajectory: tuple[str | None, ...] = (None,)  # methods: a sweep axis (None: [flight]'s)
 
 
 def env_plugins() -> tuple[str, ...]:
@@ -262,5 +263,5 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
         flight=tuple(sorted(config.flight.model_dump(exclude_unset=True).items())),
         plugins=plugins, run_timeout=b.run_timeout, approach=b.approach,
         simplify=b.simplify, dims=b.dims, text=text, trials=b.trials,
-        uncertainty=b.policies,
+        uncertainty=b.policies, trajectory=b.methods,
     )

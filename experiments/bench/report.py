@@ -89,6 +89,31 @@ def uncertainty_table(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def trajectory_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per track x planner config x trajectory method: flown success, mean lap, the racing
+    line's point-mass bound and lap / bound, its solve time, fallbacks to the spline. Empty
+    when every run flew the spline (the table has nothing to compare)."""
+    if "trajectory" not in runs or not (runs["trajectory"].fillna("spline") != "spline").any():
+        return pd.DataFrame()
+    rows = []
+    for (track, label, method), g in runs.groupby(["track", "label", "trajectory"], sort=False):
+        ok = g["success"].astype("boolean").fillna(False).astype(bool)
+        laps = pd.to_numeric(g["lap_time_s"][ok], errors="coerce").dropna()
+        bound = pd.to_numeric(g["point_mass_lap_s"], errors="coerce")
+        rows.append({
+            "track": track, "planner": label, "trajectory": method, "runs": len(g),
+            "success %": 100.0 * int(ok.sum()) / len(g),
+            "mean lap s": float(laps.mean()) if len(laps) else math.nan,
+            "point-mass bound s": float(bound.mean()) if bound.notna().any() else math.nan,
+            "lap / bound": float((pd.to_numeric(g["lap_time_s"], errors="coerce")[ok]
+                                  / bound[ok]).mean()) if bound.notna().any() else math.nan,
+            "solve CPU s": float(pd.to_numeric(g["trajectory_solve_cpu_s"],
+                                               errors="coerce").median()),
+            "fallbacks": int((g["trajectory_fallback"].fillna("") != "").sum()),
+        })
+    return pd.DataFrame(rows)
+
+
 def _per_second(g: pd.DataFrame) -> pd.Series:
     """Each run's iterations over its planning time (all legs), where both are known."""
     t = pd.to_numeric(g["planning_time_s"], errors="coerce")
@@ -404,6 +429,7 @@ def build_report(out_dir: str | Path) -> Path:
     runs, legs, progress = load_results(out)
     summary = summary_table(runs)
     policies = uncertainty_table(runs) if len(runs) else pd.DataFrame()
+    methods = trajectory_table(runs) if len(runs) else pd.DataFrame()
     failures = failures_table(runs)
     plots = make_plots(runs, legs, progress, out / "plots") if len(runs) else {}
     title = f"Benchmark report: {out.resolve().name}"
@@ -429,6 +455,12 @@ def build_report(out_dir: str | Path) -> Path:
             md += ["Under uncertainty (success over the trials' true tracks; laps over "
                    "successful runs):", "", markdown_table(u), ""]
             body += ["<h3>Under uncertainty</h3>", u.to_html(
+                index=False, na_rep="–", float_format=lambda v: f"{v:.4g}")]
+        if len(methods):
+            m = methods[methods["track"] == track].drop(columns=["track"])
+            md += ["Trajectory methods (flown laps; the point-mass bound is the racing line's "
+                   "lower bound under the same limits):", "", markdown_table(m), ""]
+            body += ["<h3>Trajectory methods</h3>", m.to_html(
                 index=False, na_rep="–", float_format=lambda v: f"{v:.4g}")]
         for p in plots.get(track, []):
             rel = f"plots/{p.name}"

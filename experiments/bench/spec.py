@@ -40,6 +40,7 @@ class RunSpec:
     timeout: float = DEFAULT_RUN_TIMEOUT
     uncertainty: str = "inflate"
     trial: int | None = None
+    trajectory: str | None = None  # the trajectory method axis (None: the [flight] method)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -63,6 +64,8 @@ class RunSpec:
             d.pop(k)
         if d["uncertainty"] == "inflate" and d["trial"] is None:  # as before these existed
             del d["uncertainty"], d["trial"]
+        if d["trajectory"] is None:  # as before the axis existed
+            del d["trajectory"]
         d["track_text"] = hashlib.sha256(self.track_text.encode()).hexdigest()
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
@@ -77,15 +80,16 @@ def track_names(paths: tuple[str, ...]) -> list[str]:
 
 
 def enumerate_runs(config: BenchConfig, timeout: float | None = None) -> list[RunSpec]:
-    """Every run of the sweep, track-major then planner config, seed, policy, trial."""
+    """Every run of the sweep, track-major then planner config, seed, policy, trial, method."""
     runs = []
     names = track_names(config.tracks)
     for path, tname in zip(config.tracks, names, strict=True):
         text = Path(path).read_text(encoding="utf-8")
         for pc in config.planners:
-            for seed, policy, trial in _axes(config):
+            for seed, policy, trial, method in _axes(config):
                 tail = "" if (policy, trial) == ("inflate", None) else f"__{policy}" + (
                     "" if trial is None else f"__trial{trial}")
+                tail += "" if method is None else f"__{method}"
                 runs.append(RunSpec(
                     run_id=f"{slug(tname)}__{slug(pc.label)}__seed{seed}{tail}",
                     index=len(runs), track_path=path, track_name=tname, track_text=text,
@@ -94,7 +98,7 @@ def enumerate_runs(config: BenchConfig, timeout: float | None = None) -> list[Ru
                     flight=config.flight, approach=config.approach, simplify=config.simplify,
                     dims=config.dims, plugins=config.plugins,
                     timeout=float(timeout if timeout is not None else config.run_timeout),
-                    uncertainty=policy, trial=trial,
+                    uncertainty=policy, trial=trial, trajectory=method,
                 ))
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):  # labels that differ only in characters slug() drops
@@ -107,7 +111,8 @@ def _axes(config: BenchConfig):
     for seed in config.seeds:
         for policy in config.uncertainty:
             for trial in trials:
-                yield seed, policy, trial
+                for method in config.trajectory:
+                    yield seed, policy, trial, method
 
 
 def sweep_fingerprint(runs: list[RunSpec]) -> str:

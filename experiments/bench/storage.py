@@ -32,6 +32,8 @@ RUN_COLUMNS = [
     "max_tracking_error_m", "mean_tracking_error_m", "min_clearance_m", "gates_passed",
     "collisions", "failure", "worker_time_s", "cpu_s", "elapsed_s", "max_rss_mb", "waypoints",
     "trial", "uncertainty", "success", "replans", "max_replan_latency_s", "flown_path",
+    "trajectory", "trajectory_made", "trajectory_fallback", "point_mass_lap_s", "lap_ratio",
+    "trajectory_solve_cpu_s",
 ]
 LEG_COLUMNS = [
     "run_id", "track", "label", "planner", "seed", "leg", "from", "to", "solved", "length",

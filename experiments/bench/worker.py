@@ -41,6 +41,7 @@ def base_row(spec: RunSpec) -> dict:
         "params": json.dumps(dict(spec.params), sort_keys=True), "seed": spec.seed,
         "iterations_budget": spec.iterations, "time_limit_budget": spec.time_limit,
         "fly": spec.fly, "uncertainty": spec.uncertainty, "trial": spec.trial,
+        "trajectory": spec.trajectory or dict(spec.flight).get("method", "spline"),
     }
 
 
@@ -56,7 +57,7 @@ def failure_record(spec: RunSpec, reason: str, elapsed_s: float = math.nan) -> d
         "min_clearance_m": math.nan, "gates_passed": "[]", "collisions": 0,
         "failure": reason, "worker_time_s": math.nan, "cpu_s": math.nan, "elapsed_s": elapsed_s,
         "max_rss_mb": math.nan, "waypoints": "[]", "success": False, "replans": 0,
-        "max_replan_latency_s": math.nan,
+        "max_replan_latency_s": math.nan, **trajectory_row(None),
     })
     return {"run": row, "legs": [], "progress": []}
 
@@ -103,6 +104,19 @@ def leg_rows(spec: RunSpec, plan) -> tuple[list[dict], list[dict]]:
     return legs, progress
 
 
+def trajectory_row(trajectory) -> dict:
+    """The trajectory's method as made (a time-optimal request that fell back says spline),
+    and the racing line's point-mass bound, lap ratio and solve time (NaN for the spline)."""
+    info = (trajectory.info or {}) if trajectory is not None else {}
+    return {
+        "trajectory_made": trajectory.method if trajectory is not None else "",
+        "trajectory_fallback": str(info.get("fallback", "")),
+        "point_mass_lap_s": _f(info.get("point_mass_lap_s")),
+        "lap_ratio": _f(info.get("ratio")),
+        "trajectory_solve_cpu_s": _f(info.get("total_cpu_s")),
+    }
+
+
 def flight_row(result) -> dict:
     return {
         "flown": True, "flight_success": bool(result.success),
@@ -135,7 +149,10 @@ def run_settings(spec: RunSpec):
     plan = {"planner": spec.planner, "params": dict(spec.params), "seed": spec.seed,
             "iterations": spec.iterations, "time_limit": spec.time_limit,
             "approach": spec.approach, "simplify": spec.simplify, "dims": spec.dims}
-    return validate(RaceSettings, {"plan": plan, "flight": dict(spec.flight),
+    flight = dict(spec.flight)
+    if spec.trajectory is not None:
+        flight["method"] = spec.trajectory
+    return validate(RaceSettings, {"plan": plan, "flight": flight,
                                    "uncertainty": spec.uncertainty, "trial": spec.trial},
                     spec.run_id)
 
@@ -178,7 +195,7 @@ def execute_run(spec: RunSpec) -> dict:
         "max_tracking_error_m": math.nan, "mean_tracking_error_m": math.nan,
         "min_clearance_m": math.nan, "gates_passed": "[]", "collisions": 0,
         "waypoints": json.dumps(plan.waypoints.tolist()), "replans": 0,
-        "max_replan_latency_s": math.nan,
+        "max_replan_latency_s": math.nan, **trajectory_row(result.trajectory),
     })
     if result.flight is not None:
         f = flight_row(result.flight)
