@@ -450,18 +450,16 @@ def build_report(out_dir: str | Path) -> Path:
         md += [f"## {track}", "", markdown_table(t), ""]
         body += [f"<h2>{html.escape(track)}</h2>", t.to_html(index=False, na_rep="–",
                                                               float_format=lambda v: f"{v:.4g}")]
-        if len(policies):
-            u = policies[policies["track"] == track].drop(columns=["track"])
-            md += ["Under uncertainty (success over the trials' true tracks; laps over "
-                   "successful runs):", "", markdown_table(u), ""]
-            body += ["<h3>Under uncertainty</h3>", u.to_html(
-                index=False, na_rep="–", float_format=lambda v: f"{v:.4g}")]
-        if len(methods):
-            m = methods[methods["track"] == track].drop(columns=["track"])
-            md += ["Trajectory methods (flown laps; the point-mass bound is the racing line's "
-                   "lower bound under the same limits):", "", markdown_table(m), ""]
-            body += ["<h3>Trajectory methods</h3>", m.to_html(
-                index=False, na_rep="–", float_format=lambda v: f"{v:.4g}")]
+        for frame, heading, caption in (
+                (policies, "Under uncertainty", "success over the trials' true tracks; laps "
+                 "over successful runs"),
+                (methods, "Trajectory methods", "flown laps; the point-mass bound is the "
+                 "racing line's lower bound under the same limits")):
+            if len(frame):
+                sub = frame[frame["track"] == track].drop(columns=["track"])
+                md += [f"{heading} ({caption}):", "", markdown_table(sub), ""]
+                body += [f"<h3>{html.escape(heading)}</h3>", sub.to_html(
+                    index=False, na_rep="–", float_format=lambda v: f"{v:.4g}")]
         for p in plots.get(track, []):
             rel = f"plots/{p.name}"
             md.append(f"![{p.stem}]({rel})")
