@@ -349,8 +349,8 @@ def trials_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
 
     if "flown_path" not in runs:
         return None
-    sel = runs[(runs["track"] == track_name) & runs["trial"].notna()
-               & runs["flown_path"].fillna("").astype(str).str.startswith("[")]
+    flown = runs["flown_path"].map(lambda v: isinstance(v, str) and v.startswith("["))
+    sel = runs[(runs["track"] == track_name) & runs["trial"].notna() & flown.astype(bool)]
     if sel.empty:
         return None
     try:
