@@ -39,6 +39,7 @@ from planners.racing_nlp import (
     gate_nodes,
     solve_round,
 )
+from planners.settings import A_MAX, V_MAX
 from planners.spline import PathCurve, Piece
 
 METHOD = "time-optimal"
@@ -121,8 +122,8 @@ class Line:
 def racing_trajectory(
     plan,
     world: World,
-    v_max: float = 4.0,
-    a_max: float = 8.0,
+    v_max: float = V_MAX,
+    a_max: float = A_MAX,
     *,
     options: RacingOptions = RacingOptions(),  # noqa: B008 (frozen value)
     spline: Trajectory,

@@ -42,6 +42,7 @@ Approach = Annotated[float, Field(gt=0, le=10.0,
 Dims = Literal[2, 3]
 # The ways a race path becomes a trajectory; a new method adds its name here and a branch in
 # `planners.trajectory.build_trajectory`.
+V_MAX, A_MAX = 4.0, 8.0  # m/s, m/s^2: the one default speed and acceleration limit
 TrajectoryMethod = Literal["spline", "time-optimal"]  # time-optimal: planners.racing_line
 
 
@@ -98,8 +99,8 @@ class TrajectorySettings(Settings):
     """How a race path becomes a time-parameterised trajectory."""
 
     method: TrajectoryMethod = "spline"
-    v_max: float = Field(4.0, gt=0, le=50.0, description="speed limit, m/s")
-    a_max: float = Field(8.0, gt=0, le=500.0,
+    v_max: float = Field(V_MAX, gt=0, le=50.0, description="speed limit, m/s")
+    a_max: float = Field(A_MAX, gt=0, le=500.0,
                          description="acceleration limit incl. centripetal, m/s^2")
     max_spacing: float = Field(DEFAULT_MAX_SPACING, gt=0, le=10.0,
                                description="longest gap between spline waypoints, m")

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from collision.gates import DEFAULT_APPROACH
 from experiments.bench.worker import write_json_atomic
 from experiments.service import tomlout
 from experiments.service.models import JOB_BENCH_KEYS
@@ -133,7 +134,8 @@ def race_config(req: dict) -> dict:
     bench = {"name": "race", "tracks": [req.get("track_name") or req.get("filename")
                                         or "track.toml"],
              "seeds": [int(req.get("seed", 0))], "fly": True,
-             "approach": req.get("approach", 0.3), "simplify": req.get("simplify", False),
+             "approach": req.get("approach", DEFAULT_APPROACH),
+             "simplify": req.get("simplify", False),
              "dims": req.get("dims", 3)}
     if req.get("iterations") is not None:
         bench["iterations"] = req["iterations"]

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from collision.gates import DEFAULT_APPROACH
 from planners.errors import GateplanError, InputError
 
 FORMATS = ("native", "scg", "lsy")
@@ -113,7 +114,7 @@ CACHE_SIZE = 32
 
 def load_request_track(track: str | None = None, track_name: str | None = None,
                        fmt: str | None = None, filename: str | None = None,
-                       approach: float = 0.3, validate: bool = True):
+                       approach: float = DEFAULT_APPROACH, validate: bool = True):
     """(Track, World) for a request's track text or shipped name; cached per content, so a
     warm worker answers repeated requests without reading and inflating the track again."""
     from collision.world import World
@@ -195,7 +196,7 @@ def validate_op(req: dict) -> dict:
     from experiments.tracks.validate import track_summary
 
     track, _ = load_request_track(req.get("track"), req.get("track_name"), req.get("format"),
-                                  req.get("filename"), req.get("approach", 0.3))
+                                  req.get("filename"), req.get("approach", DEFAULT_APPROACH))
     return {"valid": True, "name": track.name, "summary": track_summary(track).splitlines(),
             "geometry": geometry(track)}
 
