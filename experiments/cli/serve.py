@@ -77,6 +77,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"gateplan serve: http://{args.host}:{args.port}/ (API docs at /docs); jobs in "
           f"{args.jobs_dir}", flush=True)
     # open event streams must not hold a stop forever
-    uvicorn.run(app, host=args.host, port=args.port, log_level="warning",
+    uvicorn.run(app, host=args.host, port=args.port, log_level="warning", access_log=False,
                 timeout_graceful_shutdown=5)
     return 0

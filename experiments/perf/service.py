@@ -34,6 +34,7 @@ HOSTILE = {
     "yaml nesting 50000": "a: " + "[" * 50000 + "]" * 50000 + "\n",
     "toml nesting 50000": "a = " + "[" * 50000 + "]" * 50000 + "\n",
     "toml inline tables 5000": "a = " + "{b = " * 5000 + "1" + "}" * 5000 + "\n",
+    "60 kB of gates (parsed)": "name = 'x'\n" + "[[gates]]\nid = 1\ncenter = [0, 0, 1]\n" * 1800,
     "250 kB of gates": "name = 'x'\n" + "[[gates]]\nid = 1\ncenter = [0, 0, 1]\n" * 7000,
     "900 kB of gates": "name = 'x'\n" + "[[gates]]\nid = 1\ncenter = [0, 0, 1]\n" * 25000,
 }

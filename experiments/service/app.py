@@ -214,7 +214,9 @@ def create_app(options: ServiceOptions | None = None) -> FastAPI:
         except WorkerCrashed as e:
             raise ApiError(500, str(e)) from None
         except Timeout as e:
-            raise ApiError(504, str(e)) from None
+            hint = (" (the time-optimal racing line takes minutes on a large track; the "
+                    "spline takes milliseconds)" if req.get("method") == "time-optimal" else "")
+            raise ApiError(504, f"{e}{hint}") from None
         except InternalError as e:
             raise ApiError(500, f"internal error: {e}") from None
 
@@ -265,8 +267,10 @@ def create_app(options: ServiceOptions | None = None) -> FastAPI:
 
     @app.post("/api/jobs", status_code=202)
     async def submit(req: Annotated[models.JobRequest, Body()]):
-        if isinstance(req, models.BenchJob):
-            config, uploads = parse_config_text(req.config), dict(req.tracks)
+        loop = asyncio.get_running_loop()
+        if isinstance(req, models.BenchJob):  # parsed off the event loop: up to 256 KiB of
+            config = await loop.run_in_executor(None, parse_config_text, req.config)  # TOML
+            uploads = dict(req.tracks)
         else:
             capped(req)
             from experiments.service.jobs import race_config
@@ -276,7 +280,6 @@ def create_app(options: ServiceOptions | None = None) -> FastAPI:
             uploads = {}
             if req.track is not None:
                 uploads[config["bench"]["tracks"][0]] = req.track
-        loop = asyncio.get_running_loop()
         job_id, path = await loop.run_in_executor(None, store.prepare, req.kind, config, uploads)
         try:
             total = json.loads(await run("check_bench", {"config_path": path}))

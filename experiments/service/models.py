@@ -13,7 +13,10 @@ from pydantic import Field, model_validator
 from experiments.settings import FlightSettings, SweepSettings
 from planners.settings import Approach, PlanSettings, Settings, TrajectorySettings
 
-MAX_TEXT = 256 * 1024  # characters of one track text; real tracks are a few kB
+# characters of one track text: real tracks are 1-4 kB, and parsing is linear in the size
+# (256 KiB of [[gates]] took 0.3-0.8 s on a shared 2-core machine; 64 KiB stays well under the
+# 1 s a hostile track may cost)
+MAX_TEXT = 64 * 1024
 
 
 class TrackRef(Settings):
@@ -21,7 +24,7 @@ class TrackRef(Settings):
     does) or a shipped track's name. A request never names a file on the server."""
 
     track: str | None = Field(None, max_length=MAX_TEXT,
-                              description="track file text (at most 256 KiB)")
+                              description="track file text (at most 64 KiB)")
     track_name: str | None = Field(None, max_length=64, description="a shipped track's name "
                                    "(GET /api/tracks)", examples=["forest"])
     format: Literal["native", "scg", "lsy"] | None = None

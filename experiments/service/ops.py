@@ -10,6 +10,7 @@ lines never name that file (nor any server path).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -38,6 +39,13 @@ class RequestError(InputError):
 def shipped_track_files() -> dict[str, str]:
     """Shipped track name -> file, every format: the stem, or the file name where a TOML
     twin already has the stem (aer1217 and aer1217.yaml)."""
+    return dict(_shipped_track_files())
+
+
+@functools.cache
+def _shipped_track_files() -> tuple[tuple[str, str], ...]:
+    """Globbed once per process: the package's tracks do not change under a running server
+    (a glob per plan request cost more than the track cache lookup it guards)."""
     from experiments.tracks import default_track_path
 
     folder = Path(default_track_path()).parent
@@ -45,7 +53,7 @@ def shipped_track_files() -> dict[str, str]:
     for pattern in ("*.toml", "*.yaml", "*.yml"):
         for p in sorted(folder.glob(pattern)):
             out[p.name if p.stem in out else p.stem] = str(p)
-    return out
+    return tuple(out.items())
 
 
 def list_tracks() -> list[dict]:

@@ -68,7 +68,7 @@ class Server:
 
 @pytest.fixture(scope="session")
 def server(tmp_path_factory):
-    s = Server(tmp_path_factory.mktemp("jobs")).start()
+    s = Server(tmp_path_factory.mktemp("jobs"), plan_timeout=60).start()  # a racing line
     yield s
     s.stop()
 

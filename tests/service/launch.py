@@ -32,7 +32,7 @@ def main() -> None:
         plan_timeout=args.plan_timeout, max_iterations=args.max_iterations,
         job_limits=JobLimits(max_runs=50, max_queued=4), plugins=PLUGINS,
     ))
-    uvicorn.run(app, host="127.0.0.1", port=args.port, log_level="warning",
+    uvicorn.run(app, host="127.0.0.1", port=args.port, log_level="warning", access_log=False,
                 timeout_graceful_shutdown=5)
 
 

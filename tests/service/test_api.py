@@ -166,6 +166,19 @@ def test_trajectory(client):
     assert r.status_code == 422 and r.json()["where"] == "v_max"
 
 
+def test_time_optimal_trajectory(client):
+    """The racing line (seconds on aer1217) through the service: no faster spline fallback,
+    and a lap no slower than the spline's on the same plan."""
+    ask = {"track_name": "aer1217", "iterations": 300, "rate": 20}
+    spline = client.post("/api/trajectory", json=ask)
+    r = client.post("/api/trajectory", json={**ask, "method": "time-optimal"})
+    assert spline.status_code == 200 and r.status_code == 200, r.text
+    traj = r.json()["trajectory"]
+    assert traj["scaling"] == "time-optimal" and "fallback" not in traj, traj.get("fallback")
+    assert traj["lap_duration_s"] <= spline.json()["trajectory"]["lap_duration_s"]
+    assert without_timing(r.json()["plan"]) == without_timing(spline.json()["plan"])
+
+
 def test_pages_work_offline(server, client):
     page = httpx.get(server.url + "/")
     docs = httpx.get(server.url + "/docs")
@@ -203,6 +216,17 @@ def test_hang_is_504_and_a_full_queue_429(small_server):
         assert hang.result().status_code == 504
         assert "2 s" in hang.result().json()["error"]
         assert queued.result().status_code == 200  # served by the worker that replaced it
+
+
+def test_a_racing_line_past_the_timeout_is_504(small_server):
+    """Minutes of IPOPT on forest: the worker is stopped at --plan-timeout, the reason says
+    why, and the next request is answered by its replacement."""
+    with small_server.client() as c:
+        r = c.post("/api/trajectory", json={"track_name": "forest", "method": "time-optimal"})
+        assert r.status_code == 504, r.text
+        assert "2 s" in r.json()["error"] and "racing line" in r.json()["error"]
+        assert c.post("/api/plan", json={"track_name": "aer1217",
+                                         "iterations": 100}).status_code == 200
 
 
 def test_serve_refuses_a_public_address_without_a_token():
