@@ -41,7 +41,7 @@ _RENAME = {"collision": "old_collision", "planners": "old_planners"}
 
 def load_old_route(ref: str) -> tuple[SimpleNamespace | None, str]:
     """(old modules, "") from git commit `ref`, or (None, why not)."""
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]  # the repository (this file: experiments/perf/)
     try:
         tar = subprocess.run(["git", "-C", str(root), "archive", ref, *_RENAME],
                              capture_output=True, timeout=60)
