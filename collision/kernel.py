@@ -43,15 +43,15 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit
 
+from collision.compiled import compiled
 from collision.parts import BoxPart, CylinderPart
 
 # The functions that only read arrays compile without reference counting (numba's `_nrt`
 # option): numba's reference counts on the geometry arrays, taken on every call and on every
 # row view, cost more than the tests themselves (forest, short segments: 11 -> 18 M/s batch).
-_reader = njit(cache=True, _nrt=False)
-_inlined = njit(cache=True, _nrt=False, inline="always")  # the per-segment tests in batch loops
+_reader = compiled(_nrt=False)
+_inlined = compiled(_nrt=False, inline="always")  # the per-segment tests in batch loops
 
 PAD = 1e-9  # m, bounding-box padding: far above rounding (~1e-15 m here), far below any part
 BOX, CYLINDER = 0.0, 1.0
@@ -275,7 +275,7 @@ def part_hits(ax, ay, az, bx, by, bz, geo, k):
     return _part_hits(ax, ay, az, bx, by, bz, geo[1], k)
 
 
-@njit(cache=True)
+@compiled
 def segments_hit(p0, p1, geo):
     """(N,) bool: `segment_hits` for each p0[i] -> p1[i] ((N, 3) float64 arrays)."""
     out = np.empty(p0.shape[0], dtype=np.bool_)
@@ -283,7 +283,7 @@ def segments_hit(p0, p1, geo):
     return out
 
 
-@njit(cache=True)
+@compiled
 def points_hit(p, geo):
     """(N,) bool: `point_hits` for each row of p ((N, 3) float64)."""
     out = np.empty(p.shape[0], dtype=np.bool_)
@@ -291,7 +291,7 @@ def points_hit(p, geo):
     return out
 
 
-@njit(cache=True)
+@compiled
 def segments_hit_parts(p0, p1, geo):
     """(N, P) bool: which parts each segment meets (columns as `part_names`; no arena)."""
     out = np.zeros((p0.shape[0], geo[1].shape[0]), dtype=np.bool_)

@@ -12,7 +12,8 @@ import sys
 import time
 
 import numba
-from numba import njit
+
+from collision.compiled import compiled
 
 _CLOCK_MONOTONIC = 1  # <time.h> on Linux
 
@@ -37,14 +38,14 @@ if sys.platform.startswith("linux") and not numba.config.DISABLE_JIT:
 
         return types.int64(), codegen
 
-    @njit(cache=True)
+    @compiled
     def monotonic() -> float:
         """Seconds on time.perf_counter's clock."""
         return _monotonic_ns() * 1e-9
 
 else:
 
-    @njit(cache=True)
+    @compiled
     def monotonic() -> float:
         """Seconds on time.perf_counter's clock."""
         t = 0.0

@@ -22,7 +22,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from collision.compiled import compiled
 
 DENSITY = 2.5  # nodes per cell the grid is sized for (measured best at 300-5,000 nodes)
 SLACK = 1.0 + 1e-9  # a cell is skipped only when clearly beyond the k-th best (rounding)
@@ -30,7 +31,7 @@ BRUTE_N = 256  # up to this many nodes one pass over all of them is cheaper than
 MIN_CELL = 0.02  # m: never finer than this
 
 
-@njit(cache=True)
+@compiled
 def _offer(d2: float, i: int, idx: np.ndarray, dist: np.ndarray, m: int, k: int) -> int:
     """Insert (d2, i) into the sorted k-best buffer idx/dist[:m]; return the new m."""
     if m == k and (d2 > dist[k - 1] or (d2 == dist[k - 1] and i > idx[k - 1])):
@@ -45,7 +46,7 @@ def _offer(d2: float, i: int, idx: np.ndarray, dist: np.ndarray, m: int, k: int)
     return m + 1 if m < k else m
 
 
-@njit(cache=True)
+@compiled
 def knn_brute(pts: np.ndarray, n: int, x: float, y: float, z: float, k: int, idx: np.ndarray,
               dist: np.ndarray) -> int:
     """Fill idx[:m], dist[:m] with the m = min(k, n) nodes of pts[:n] nearest (x, y, z), nearest
@@ -62,7 +63,7 @@ def knn_brute(pts: np.ndarray, n: int, x: float, y: float, z: float, k: int, idx
     return m
 
 
-@njit(cache=True)
+@compiled
 def grid_for(lo: np.ndarray, hi: np.ndarray, n: int, dims: int) -> tuple[np.ndarray, np.ndarray]:
     """(frame, shape) of a grid over the box lo..hi sized for n nodes, ~`DENSITY` per cell:
     frame = (x0, y0, z0, cell), shape = cells per axis; with dims = 2 (nodes on one plane)
@@ -74,7 +75,7 @@ def grid_for(lo: np.ndarray, hi: np.ndarray, n: int, dims: int) -> tuple[np.ndar
     return grid_new(lo, hi, max(cell, MIN_CELL), dims)
 
 
-@njit(cache=True)
+@compiled
 def grid_new(lo: np.ndarray, hi: np.ndarray, cell: float,
              dims: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """(frame, shape) of a grid of `cell`-metre cells over the box lo..hi (see `grid_for`)."""
@@ -89,13 +90,13 @@ def grid_new(lo: np.ndarray, hi: np.ndarray, cell: float,
     return frame, shape
 
 
-@njit(cache=True)
+@compiled
 def _cell(frame: np.ndarray, shape: np.ndarray, v: float, a: int) -> int:
     c = int(math.floor((v - frame[a]) / frame[3]))
     return min(max(c, 0), shape[a] - 1)
 
 
-@njit(cache=True)
+@compiled
 def grid_add(frame: np.ndarray, shape: np.ndarray, head: np.ndarray, link: np.ndarray,
              pts: np.ndarray, i: int) -> None:
     """File node i (its point pts[i]) in its cell."""
@@ -105,7 +106,7 @@ def grid_add(frame: np.ndarray, shape: np.ndarray, head: np.ndarray, link: np.nd
     head[c] = i
 
 
-@njit(cache=True)
+@compiled
 def grid_fill(frame: np.ndarray, shape: np.ndarray, pts: np.ndarray, n: int,
               link: np.ndarray) -> np.ndarray:
     """The cell heads of a grid holding nodes 0..n-1 (their links written into `link`)."""
@@ -115,7 +116,7 @@ def grid_fill(frame: np.ndarray, shape: np.ndarray, pts: np.ndarray, n: int,
     return head
 
 
-@njit(cache=True)
+@compiled
 def _gap(v: float, low: float, h: float) -> float:
     """Squared distance from coordinate v to the interval [low, low + h] (0 inside)."""
     if v < low:
@@ -125,7 +126,7 @@ def _gap(v: float, low: float, h: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@compiled
 def grid_knn(frame: np.ndarray, shape: np.ndarray, head: np.ndarray, link: np.ndarray,
              pts: np.ndarray, n: int, x: float, y: float, z: float, k: int, idx: np.ndarray,
              dist: np.ndarray) -> int:

@@ -19,8 +19,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from collision.compiled import compiled
 from collision.kernel import point_hits, segment_hits
 from planners.clock import monotonic
 from planners.nearest import BRUTE_N, grid_add, grid_fill, grid_for, grid_knn
@@ -34,7 +34,7 @@ STATUS_OK, STATUS_START_HIT, STATUS_GOAL_HIT = 0, 1, 2
 # Element loops instead of slice assignment throughout the compiled code: numba lowers every
 # array-to-array slice assignment with a shape-mismatch error path whose compilation costs ~2 s
 # of CPU each on a cold cache (26 s of the first plan's 30 s before this).
-@njit(cache=True)
+@compiled
 def _grow(a: np.ndarray, size: int) -> np.ndarray:
     """`a` in a longer array of `size` rows (1-D, or 2-D of 3 columns)."""
     out = np.empty((size,) + a.shape[1:], dtype=a.dtype)
@@ -45,7 +45,7 @@ def _grow(a: np.ndarray, size: int) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@compiled
 def _near_buffers(k_rrg: float, cap: int):
     """Scratch for a near set of up to k(cap) nodes: idx, dist, c_node, c_via, status, order."""
     kb = int(math.ceil(k_rrg * math.log(cap + 1.0))) + 2
@@ -53,7 +53,7 @@ def _near_buffers(k_rrg: float, cap: int):
             np.empty(kb, np.int64), np.empty(kb, np.int64))
 
 
-@njit(cache=True)
+@compiled
 def _ellipse(start: np.ndarray, goal: np.ndarray, dims: int, c_best: float,
              rot: np.ndarray, radii: np.ndarray) -> bool:
     """The informed set of paths shorter than c_best: rotation (rows: world axes) and radii of
@@ -80,7 +80,7 @@ def _ellipse(start: np.ndarray, goal: np.ndarray, dims: int, c_best: float,
     return True
 
 
-@njit(cache=True)
+@compiled
 def _sample(lo: np.ndarray, hi: np.ndarray, dims: int, altitude: float, informed: bool,
             centre: np.ndarray, rot: np.ndarray, radii: np.ndarray, out: np.ndarray) -> None:
     """A sample into out: uniform over the arena, or over the informed set inside the arena
@@ -113,7 +113,7 @@ def _sample(lo: np.ndarray, hi: np.ndarray, dims: int, altitude: float, informed
         out[2] = altitude
 
 
-@njit(cache=True)
+@compiled
 def _length(way: np.ndarray) -> float:
     length = 0.0
     for i in range(way.shape[0] - 1):
@@ -122,7 +122,7 @@ def _length(way: np.ndarray) -> float:
     return length
 
 
-@njit(cache=True)
+@compiled
 def tree_path(pts: np.ndarray, parent: np.ndarray, goal_parent: int,
               goal: np.ndarray) -> np.ndarray:
     """(K, 3) waypoints root .. goal_parent, goal."""
@@ -144,7 +144,7 @@ def tree_path(pts: np.ndarray, parent: np.ndarray, goal_parent: int,
     return way
 
 
-@njit(cache=True)
+@compiled
 def _cheapest_first(c_via: np.ndarray, j0: int, m: int, bound: float, order: np.ndarray) -> int:
     """order[:nc] = the j in j0..m-1 with c_via[j] < bound, by c_via (stable); returns nc."""
     nc = 0
@@ -159,7 +159,7 @@ def _cheapest_first(c_via: np.ndarray, j0: int, m: int, bound: float, order: np.
     return nc
 
 
-@njit(cache=True)
+@compiled
 def _reparent(v: int, new_parent: int, new_cost: float, parent: np.ndarray, cost: np.ndarray,
               first: np.ndarray, nxt: np.ndarray, prv: np.ndarray, stack: np.ndarray) -> None:
     """Move v under new_parent at cost new_cost; its subtree's costs follow."""
@@ -191,7 +191,7 @@ def _reparent(v: int, new_parent: int, new_cost: float, parent: np.ndarray, cost
             c = nxt[c]
 
 
-@njit(cache=True)
+@compiled
 def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray, dims: int,
              altitude: float, geo, seed: int, max_it: int, t_origin: float, time_limit: float,
              goal_bias: float, step: float, k_rrg: float, informed: bool, goal_first: bool,

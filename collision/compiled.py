@@ -1,0 +1,45 @@
+"""`compiled`: numba's `njit` as the project uses it, cached and specialised once per function.
+
+numba compiles a function called from compiled code once per distinct argument types, and a
+constant argument (`f(x, 1)`), or a variable still holding its first constant while numba's
+type inference iterates, has its own type (`Literal[int](1)`): every such call site compiled
+another copy of the callee and of everything it calls (on an empty cache, 4 copies of the
+k-nearest search, 6 of a row copy: ~4 s of the first race's ~15 s of CPU). Calls between
+`compiled` functions drop the literal types (int, bool, ...), so each function compiles once
+for the types its callers actually pass. A call from Python is unaffected (numba already
+compiles those for non-literal types).
+
+Under `NUMBA_DISABLE_JIT=1` `njit` returns the plain function and so does this.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from numba import njit
+from numba.core import types
+from numba.core.dispatcher import Dispatcher
+
+
+def _unliteral_calls(dispatcher: Dispatcher) -> None:
+    call_template = dispatcher.get_call_template
+
+    def get_call_template(args: tuple, kws: dict) -> Any:
+        return call_template(tuple(types.unliteral(a) for a in args),
+                             {k: types.unliteral(v) for k, v in kws.items()})
+
+    dispatcher.get_call_template = get_call_template
+
+
+def compiled(fn: Callable | None = None, **options: Any) -> Any:
+    """`njit(cache=True, **options)`, with literal argument types dropped on compiled calls;
+    as `@compiled` or `@compiled(option=...)`."""
+
+    def wrap(f: Callable) -> Any:
+        out = njit(cache=True, **options)(f)
+        if isinstance(out, Dispatcher):
+            _unliteral_calls(out)
+        return out
+
+    return wrap if fn is None else wrap(fn)
