@@ -32,9 +32,12 @@ def _unliteral_calls(dispatcher: Dispatcher) -> None:
     dispatcher.get_call_template = get_call_template
 
 
-def compiled(fn: Callable | None = None, **options: Any) -> Any:
+def compiled(fn: Callable | None = None, *, python: bool = True, **options: Any) -> Any:
     """`njit(cache=True, **options)`, with literal argument types dropped on compiled calls;
-    as `@compiled` or `@compiled(option=...)`."""
+    as `@compiled` or `@compiled(option=...)`. `python=False`: callable from compiled code
+    only (no wrappers for Python callers)."""
+    if not python:
+        options = {**options, "no_cpython_wrapper": True, "no_cfunc_wrapper": True}
 
     def wrap(f: Callable) -> Any:
         out = njit(cache=True, **options)(f)

@@ -51,7 +51,9 @@ from collision.parts import BoxPart, CylinderPart
 # option): numba's reference counts on the geometry arrays, taken on every call and on every
 # row view, cost more than the tests themselves (forest, short segments: 11 -> 18 M/s batch).
 _reader = compiled(_nrt=False)
-_inlined = compiled(_nrt=False, inline="always")  # the per-segment tests in batch loops
+_inner = compiled(_nrt=False, python=False)  # called from compiled code only
+# the per-segment tests, inlined into the batch loops
+_inlined = compiled(_nrt=False, python=False, inline="always")
 
 PAD = 1e-9  # m, bounding-box padding: far above rounding (~1e-15 m here), far below any part
 BOX, CYLINDER = 0.0, 1.0
@@ -87,14 +89,14 @@ def geometry(boxes: Sequence[BoxPart], cylinders: Sequence[CylinderPart],
     return (np.ascontiguousarray(frame), params)
 
 
-@_reader
+@_inner
 def _meets_box(sx0, sx1, sy0, sy1, sz0, sz1, b, k):
     """The segment's bounding box meets part k's (column k of `frame`); NaN meets none."""
     return ((sx1 >= b[0, k]) & (sx0 <= b[3, k]) & (sy1 >= b[1, k]) & (sy0 <= b[4, k])
             & (sz1 >= b[2, k]) & (sz0 <= b[5, k]))
 
 
-@_reader
+@_inner
 def _any_box(sx0, sx1, sy0, sy1, sz0, sz1, frame):
     """The segment's bounding box meets some part's: the scene's box, then all at once."""
     n = frame.shape[1] - 2
@@ -106,7 +108,7 @@ def _any_box(sx0, sx1, sy0, sy1, sz0, sz1, frame):
     return met > 0
 
 
-@_reader
+@_inner
 def _crosses_face(u0, u1, v0, v1, w0, w1, hu, hv, hw):
     """The segment meets the face u = -hu or u = +hu within |v| <= hv, |w| <= hw."""
     du = u1 - u0
@@ -121,7 +123,7 @@ def _crosses_face(u0, u1, v0, v1, w0, w1, hu, hv, hw):
     return 0.0 <= t <= 1.0 and abs(v0 + t * dv) <= hv and abs(w0 + t * dw) <= hw
 
 
-@_reader
+@_inner
 def _box_hits(ax, ay, az, bx, by, bz, p, k):
     """Segment a -> b meets the closed box of params row `k`."""
     x, y, z = ax - p[k, 2], ay - p[k, 3], az - p[k, 4]
@@ -142,7 +144,7 @@ def _box_hits(ax, ay, az, bx, by, bz, p, k):
             or _crosses_face(qz0, qz1, qx0, qx1, qy0, qy1, hz, hx, hy))
 
 
-@_reader
+@_inner
 def _cylinder_hits(ax, ay, az, bx, by, bz, p, k):
     """Segment a -> b meets the closed vertical cylinder of params row `k`."""
     z_low, z_high = p[k, 5], p[k, 6]
@@ -173,7 +175,7 @@ def _cylinder_hits(ax, ay, az, bx, by, bz, p, k):
     return max(lo, 0.0) <= min(hi, 1.0)
 
 
-@_reader
+@_inner
 def _part_hits(ax, ay, az, bx, by, bz, params, k):
     if params[k, 0] == BOX:
         return _box_hits(ax, ay, az, bx, by, bz, params, k)
@@ -225,20 +227,20 @@ def _point_hits(x, y, z, frame, params):
     return False
 
 
-@_reader
+@_inner
 def _segments_into(p0, p1, frame, params, out):
     for i in range(p0.shape[0]):
         out[i] = _segment_hits(p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2],
                                frame, params)
 
 
-@_reader
+@_inner
 def _points_into(p, frame, params, out):
     for i in range(p.shape[0]):
         out[i] = _point_hits(p[i, 0], p[i, 1], p[i, 2], frame, params)
 
 
-@_reader
+@_inner
 def _parts_into(p0, p1, frame, params, out):
     for i in range(p0.shape[0]):
         ax, ay, az, bx, by, bz = p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2]

@@ -31,7 +31,7 @@ BRUTE_N = 256  # up to this many nodes one pass over all of them is cheaper than
 MIN_CELL = 0.02  # m: never finer than this
 
 
-@compiled
+@compiled(python=False)
 def _offer(d2: float, i: int, idx: np.ndarray, dist: np.ndarray, m: int, k: int) -> int:
     """Insert (d2, i) into the sorted k-best buffer idx/dist[:m]; return the new m."""
     if m == k and (d2 > dist[k - 1] or (d2 == dist[k - 1] and i > idx[k - 1])):
@@ -90,13 +90,13 @@ def grid_new(lo: np.ndarray, hi: np.ndarray, cell: float,
     return frame, shape
 
 
-@compiled
+@compiled(python=False)
 def _cell(frame: np.ndarray, shape: np.ndarray, v: float, a: int) -> int:
     c = int(math.floor((v - frame[a]) / frame[3]))
     return min(max(c, 0), shape[a] - 1)
 
 
-@compiled
+@compiled(python=False)
 def grid_add(frame: np.ndarray, shape: np.ndarray, head: np.ndarray, link: np.ndarray,
              pts: np.ndarray, i: int) -> None:
     """File node i (its point pts[i]) in its cell."""
@@ -116,7 +116,7 @@ def grid_fill(frame: np.ndarray, shape: np.ndarray, pts: np.ndarray, n: int,
     return head
 
 
-@compiled
+@compiled(python=False)
 def _gap(v: float, low: float, h: float) -> float:
     """Squared distance from coordinate v to the interval [low, low + h] (0 inside)."""
     if v < low:

@@ -34,7 +34,7 @@ STATUS_OK, STATUS_START_HIT, STATUS_GOAL_HIT = 0, 1, 2
 # Element loops instead of slice assignment throughout the compiled code: numba lowers every
 # array-to-array slice assignment with a shape-mismatch error path whose compilation costs ~2 s
 # of CPU each on a cold cache (26 s of the first plan's 30 s before this).
-@compiled
+@compiled(python=False)
 def _grow(a: np.ndarray, size: int) -> np.ndarray:
     """`a` in a longer array of `size` rows (1-D, or 2-D of 3 columns)."""
     out = np.empty((size,) + a.shape[1:], dtype=a.dtype)
@@ -45,7 +45,7 @@ def _grow(a: np.ndarray, size: int) -> np.ndarray:
     return out
 
 
-@compiled
+@compiled(python=False)
 def _near_buffers(k_rrg: float, cap: int):
     """Scratch for a near set of up to k(cap) nodes: idx, dist, c_node, c_via, status, order."""
     kb = int(math.ceil(k_rrg * math.log(cap + 1.0))) + 2
@@ -53,7 +53,7 @@ def _near_buffers(k_rrg: float, cap: int):
             np.empty(kb, np.int64), np.empty(kb, np.int64))
 
 
-@compiled
+@compiled(python=False)
 def _ellipse(start: np.ndarray, goal: np.ndarray, dims: int, c_best: float,
              rot: np.ndarray, radii: np.ndarray) -> bool:
     """The informed set of paths shorter than c_best: rotation (rows: world axes) and radii of
@@ -80,7 +80,7 @@ def _ellipse(start: np.ndarray, goal: np.ndarray, dims: int, c_best: float,
     return True
 
 
-@compiled
+@compiled(python=False)
 def _sample(lo: np.ndarray, hi: np.ndarray, dims: int, altitude: float, informed: bool,
             centre: np.ndarray, rot: np.ndarray, radii: np.ndarray, out: np.ndarray) -> None:
     """A sample into out: uniform over the arena, or over the informed set inside the arena
@@ -113,7 +113,7 @@ def _sample(lo: np.ndarray, hi: np.ndarray, dims: int, altitude: float, informed
         out[2] = altitude
 
 
-@compiled
+@compiled(python=False)
 def _length(way: np.ndarray) -> float:
     length = 0.0
     for i in range(way.shape[0] - 1):
@@ -144,7 +144,7 @@ def tree_path(pts: np.ndarray, parent: np.ndarray, goal_parent: int,
     return way
 
 
-@compiled
+@compiled(python=False)
 def _cheapest_first(c_via: np.ndarray, j0: int, m: int, bound: float, order: np.ndarray) -> int:
     """order[:nc] = the j in j0..m-1 with c_via[j] < bound, by c_via (stable); returns nc."""
     nc = 0
@@ -159,7 +159,7 @@ def _cheapest_first(c_via: np.ndarray, j0: int, m: int, bound: float, order: np.
     return nc
 
 
-@compiled
+@compiled(python=False)
 def _reparent(v: int, new_parent: int, new_cost: float, parent: np.ndarray, cost: np.ndarray,
               first: np.ndarray, nxt: np.ndarray, prv: np.ndarray, stack: np.ndarray) -> None:
     """Move v under new_parent at cost new_cost; its subtree's costs follow."""

@@ -35,7 +35,7 @@ _A2 = 0.5698402909980532
 _GAIN = 1e-9  # m: a change must shorten the path by more than this to be worth a check
 
 
-@compiled
+@compiled(python=False)
 def copy_rows(dst: np.ndarray, d0: int, src: np.ndarray, s0: int, n: int) -> None:
     """dst[d0:d0+n] = src[s0:s0+n] for (., 3) arrays, as element loops: numba's slice
     assignment compiles a shape-mismatch error path that costs ~2 s of CPU on a cold cache."""
@@ -44,7 +44,7 @@ def copy_rows(dst: np.ndarray, d0: int, src: np.ndarray, s0: int, n: int) -> Non
             dst[d0 + i, c] = src[s0 + i, c]
 
 
-@compiled
+@compiled(python=False)
 def _dist(p: np.ndarray, i: int, q: np.ndarray, j: int) -> float:
     dx = p[i, 0] - q[j, 0]
     dy = p[i, 1] - q[j, 1]
@@ -52,7 +52,7 @@ def _dist(p: np.ndarray, i: int, q: np.ndarray, j: int) -> float:
     return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
-@compiled
+@compiled(python=False)
 def reduce_vertices(way: np.ndarray, k: int, geo, out: np.ndarray) -> tuple[int, int]:
     """Greedy vertex reduction of way[:k] into out; returns (kept count, segment checks)."""
     checks = 0
@@ -73,7 +73,7 @@ def reduce_vertices(way: np.ndarray, k: int, geo, out: np.ndarray) -> tuple[int,
     return m, checks
 
 
-@compiled
+@compiled(python=False)
 def _arc(way: np.ndarray, k: int, acc: np.ndarray) -> float:
     acc[0] = 0.0
     for i in range(1, k):
@@ -81,7 +81,7 @@ def _arc(way: np.ndarray, k: int, acc: np.ndarray) -> float:
     return acc[k - 1]
 
 
-@compiled
+@compiled(python=False)
 def _locate(acc: np.ndarray, k: int, s: float) -> int:
     """The segment index i (0 <= i < k - 1) with acc[i] <= s <= acc[i + 1]."""
     i = 0
@@ -90,7 +90,7 @@ def _locate(acc: np.ndarray, k: int, s: float) -> int:
     return i
 
 
-@compiled
+@compiled(python=False)
 def _point_at(way: np.ndarray, acc: np.ndarray, i: int, s: float, p: np.ndarray) -> None:
     """p[0] = the point at arc length s, on segment i."""
     seg = acc[i + 1] - acc[i]
@@ -99,7 +99,7 @@ def _point_at(way: np.ndarray, acc: np.ndarray, i: int, s: float, p: np.ndarray)
         p[0, c] = way[i, c] + t * (way[i + 1, c] - way[i, c])
 
 
-@compiled
+@compiled(python=False)
 def partial_shortcuts(way: np.ndarray, k: int, geo, attempts: int, patience: int, u: float,
                       v: float, buf: np.ndarray, acc: np.ndarray) -> tuple[int, int]:
     """Partial shortcuts on way[:k] in place (way needs k + attempts rows); buf and acc are
