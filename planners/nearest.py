@@ -79,7 +79,7 @@ def grid_for(lo: np.ndarray, hi: np.ndarray, n: int, dims: int) -> tuple[np.ndar
 def grid_new(lo: np.ndarray, hi: np.ndarray, cell: float,
              dims: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """(frame, shape) of a grid of `cell`-metre cells over the box lo..hi (see `grid_for`)."""
-    frame = np.empty(4)
+    frame = np.empty(4, np.float64)
     shape = np.empty(3, np.int64)
     for a in range(3):
         frame[a] = lo[a]
@@ -110,7 +110,9 @@ def grid_add(frame: np.ndarray, shape: np.ndarray, head: np.ndarray, link: np.nd
 def grid_fill(frame: np.ndarray, shape: np.ndarray, pts: np.ndarray, n: int,
               link: np.ndarray) -> np.ndarray:
     """The cell heads of a grid holding nodes 0..n-1 (their links written into `link`)."""
-    head = np.full(shape[0] * shape[1] * shape[2], -1, np.int64)
+    head = np.empty(shape[0] * shape[1] * shape[2], np.int64)
+    for c in range(head.shape[0]):
+        head[c] = -1
     for i in range(n):
         grid_add(frame, shape, head, link, pts, i)
     return head

@@ -49,8 +49,8 @@ def _grow(a: np.ndarray, size: int) -> np.ndarray:
 def _near_buffers(k_rrg: float, cap: int):
     """Scratch for a near set of up to k(cap) nodes: idx, dist, c_node, c_via, status, order."""
     kb = int(math.ceil(k_rrg * math.log(cap + 1.0))) + 2
-    return (np.empty(kb, np.int64), np.empty(kb), np.empty(kb), np.empty(kb),
-            np.empty(kb, np.int64), np.empty(kb, np.int64))
+    return (np.empty(kb, np.int64), np.empty(kb, np.float64), np.empty(kb, np.float64),
+            np.empty(kb, np.float64), np.empty(kb, np.int64), np.empty(kb, np.int64))
 
 
 @compiled(python=False)
@@ -65,7 +65,7 @@ def _ellipse(start: np.ndarray, goal: np.ndarray, dims: int, c_best: float,
     if not (c_best < math.inf) or c_min <= 0.0 or c_best <= c_min:
         return False
     # Householder reflection taking e1 to a1 = (goal - start) / c_min
-    v = np.zeros(dims)
+    v = np.empty(dims, np.float64)
     vv = 0.0
     for c in range(dims):
         v[c] = (goal[c] - start[c]) / c_min - (1.0 if c == 0 else 0.0)
@@ -86,7 +86,7 @@ def _sample(lo: np.ndarray, hi: np.ndarray, dims: int, altitude: float, informed
     """A sample into out: uniform over the arena, or over the informed set inside the arena
     (rejection: 64 tries, then uniform)."""
     if informed:
-        u = np.empty(dims)
+        u = np.empty(dims, np.float64)
         for _ in range(64):
             while True:  # uniform in the unit ball: rejection from the cube
                 s = 0.0
@@ -131,7 +131,7 @@ def tree_path(pts: np.ndarray, parent: np.ndarray, goal_parent: int,
     while v >= 0:
         m += 1
         v = parent[v]
-    way = np.empty((m, 3))
+    way = np.empty((m, 3), np.float64)
     for c in range(3):
         way[m - 1, c] = goal[c]
     v = goal_parent
@@ -210,20 +210,20 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
     ((0, 3) unless `converge` found one))."""
     np.random.seed(seed)
     checks = 0
-    empty = np.zeros((0, 3))
-    prog = np.empty((64, 3))
+    empty = np.empty((0, 3), np.float64)
+    prog = np.empty((64, 3), np.float64)
     n_prog = 0
     if point_hits(start[0], start[1], start[2], geo):
-        return (STATUS_START_HIT, empty, np.zeros(0, np.int64), 0, -1, math.nan, 0, checks,
+        return (STATUS_START_HIT, empty, np.empty(0, np.int64), 0, -1, math.nan, 0, checks,
                 prog[:0], math.nan, empty)
     if point_hits(goal[0], goal[1], goal[2], geo):
-        return (STATUS_GOAL_HIT, empty, np.zeros(0, np.int64), 0, -1, math.nan, 0, checks,
+        return (STATUS_GOAL_HIT, empty, np.empty(0, np.int64), 0, -1, math.nan, 0, checks,
                 prog[:0], math.nan, empty)
     timed = time_limit < math.inf
     cap = 1024 if max_it > 1023 else max_it + 1
-    pts = np.empty((cap, 3))
+    pts = np.empty((cap, 3), np.float64)
     parent = np.empty(cap, np.int64)
-    cost = np.empty(cap)
+    cost = np.empty(cap, np.float64)
     first = np.empty(cap, np.int64)
     nxt = np.empty(cap, np.int64)
     prv = np.empty(cap, np.int64)
@@ -245,14 +245,17 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
     c_min = math.sqrt((goal[0] - start[0]) ** 2 + (goal[1] - start[1]) ** 2
                       + (goal[2] - start[2]) ** 2)
     straight = c_min * (1.0 + 1e-9)
-    rot = np.eye(dims)
-    radii = np.zeros(dims)
-    centre = np.empty(dims)
+    rot = np.empty((dims, dims), np.float64)
+    radii = np.empty(dims, np.float64)
+    centre = np.empty(dims, np.float64)
     for c in range(dims):
         centre[c] = (start[c] + goal[c]) / 2.0
+        radii[c] = 0.0
+        for r in range(dims):
+            rot[r, c] = 1.0 if r == c else 0.0
     use_ellipse = False
-    x = np.empty(3)
-    new = np.empty(3)
+    x = np.empty(3, np.float64)
+    new = np.empty(3, np.float64)
 
     goal_parent = -1
     goal_dist = math.nan

@@ -106,8 +106,8 @@ def partial_shortcuts(way: np.ndarray, k: int, geo, attempts: int, patience: int
     scratch of the same length. Returns (new count, segment checks)."""
     checks = 0
     idle = 0
-    p1 = np.empty((1, 3))
-    p2 = np.empty((1, 3))
+    p1 = np.empty((1, 3), np.float64)
+    p2 = np.empty((1, 3), np.float64)
     total = _arc(way, k, acc)
     for _ in range(attempts):
         if k <= 2 or idle >= patience:
@@ -153,9 +153,9 @@ def shorten_compiled(way: np.ndarray, geo, seed: int, attempts: int,
     if k <= 2:
         return way.copy(), 0
     cap = k + attempts + 2
-    a = np.empty((cap, 3))
-    b = np.empty((cap, 3))
-    acc = np.empty(cap)
+    a = np.empty((cap, 3), np.float64)
+    b = np.empty((cap, 3), np.float64)
+    acc = np.empty(cap, np.float64)
     m, checks = reduce_vertices(way, k, geo, a)
     u = 0.5 + seed * _A1
     v = 0.5 + seed * _A2
