@@ -36,8 +36,9 @@ def compiled(fn: Callable | None = None, *, python: bool = True, **options: Any)
     """`njit(cache=True, **options)`, with literal argument types dropped on compiled calls;
     as `@compiled` or `@compiled(option=...)`. `python=False`: callable from compiled code
     only (no wrappers for Python callers)."""
+    options = {"no_cfunc_wrapper": True, **options}  # no C callback wrapper: nothing uses one
     if not python:
-        options = {**options, "no_cpython_wrapper": True, "no_cfunc_wrapper": True}
+        options["no_cpython_wrapper"] = True
 
     def wrap(f: Callable) -> Any:
         out = njit(cache=True, **options)(f)
