@@ -288,22 +288,32 @@ print(time.perf_counter() - t, time.process_time() - c)
 """
 
 
-def time_compile(runs: int = 2) -> list[str]:
-    """Seconds from a fresh process to the first answer of every World query: with an empty
-    numba cache (the first run after an install compiles and writes it), then with it."""
+def first_use(script: str, runs: int = 2) -> tuple[tuple[float, float], tuple[float, float]]:
+    """(wall, CPU) seconds of `script` (which prints them) in a fresh process: with an empty
+    numba cache (the first run after an install compiles and writes it), then the best of
+    `runs` later runs with that cache."""
     root = str(Path(kernel.__file__).resolve().parent.parent)
     with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache,
                "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
         times = []
         for _ in range(1 + runs):
-            run = subprocess.run([sys.executable, "-c", _FIRST_USE], env=env, cwd=root,
+            run = subprocess.run([sys.executable, "-c", script], env=env, cwd=root,
                                  capture_output=True, text=True, check=True)
-            times.append([float(v) for v in run.stdout.split()[-2:]])
-    (wall0, cpu0), later = times[0], min(times[1:], key=lambda t: t[1])
-    return [f"  first run (empty cache, compiles): {cpu0:.2f} s CPU ({wall0:.2f} s wall); later "
-            f"runs (cached): {later[1]:.2f} s CPU ({later[0]:.2f} s wall); compile cost paid "
-            f"once: {cpu0 - later[1]:.2f} s CPU (import, World, first call of each query)"]
+            times.append(tuple(float(v) for v in run.stdout.split()[-2:]))
+    return times[0], min(times[1:], key=lambda t: t[1])
+
+
+def first_use_line(cold: tuple[float, float], warm: tuple[float, float], what: str) -> str:
+    return (f"  first run (empty cache, compiles): {cold[1]:.2f} s CPU ({cold[0]:.2f} s wall); "
+            f"later runs (cached): {warm[1]:.2f} s CPU ({warm[0]:.2f} s wall); compile cost "
+            f"paid once: {cold[1] - warm[1]:.2f} s CPU ({what})")
+
+
+def time_compile(runs: int = 2) -> list[str]:
+    """Seconds from a fresh process to the first answer of every World query, cold and cached."""
+    cold, warm = first_use(_FIRST_USE, runs)
+    return [first_use_line(cold, warm, "import, World, first call of each query")]
 
 
 def report(rates: Sequence[Rate]) -> list[str]:

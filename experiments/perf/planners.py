@@ -4,6 +4,7 @@
                                          [--planners biased-rrtstar,ompl-rrtstar,...|all]
     python -m experiments.perf.planners --targets [--seeds 3] [--race-seeds 10]
                                          [--reference-time 3.0] [--old-ref COMMIT]
+    python -m experiments.perf.planners --compile
 
 `--targets` prints issue 9's planner figures (`experiments.perf.planner_targets`): microseconds per
 iteration and iterations per second of ours (compiled) beside the old route (the code of
@@ -11,6 +12,10 @@ iteration and iterations per second of ours (compiled) beside the old route (the
 with both checkers; time to first solution against OMPL RRTConnect on every shipped track; the
 whole forest race with no budget (the convergence rule) against the best length BIT* and
 Informed RRT* reach with `--reference-time` seconds per leg and simplify.
+
+`--compile` prints what the first race of a fresh process costs (import, the forest track,
+`plan_race` with biased-rrtstar and no budget) with an empty numba cache, that is the first run
+after an install, which compiles, against later runs, which load the cache.
 
 A planner name may carry parameter overrides: `biased-rrtstar+informed`,
 `biased-rrtstar+delay_rewire=true+range=0.8` (values are JSON literals).
@@ -36,6 +41,16 @@ CHECKPOINTS = (0.1, 0.5, 1.0)
 DEFAULT_PLANNERS = ("biased-rrtstar", "biased-rrtstar+informed", "ompl-rrtstar",
                     "ompl-informedrrtstar", "ompl-bitstar", "ompl-rrtconnect")
 BASELINE = "ompl-rrtstar"
+
+_FIRST_RACE = """
+import time
+t, c = time.perf_counter(), time.process_time()
+from experiments.tracks import load_track
+from experiments.tracks.validate import planned_track
+from planners.race import plan_race
+plan_race(planned_track(load_track("forest")), "biased-rrtstar", seed=0)
+print(time.perf_counter() - t, time.process_time() - c)
+"""
 
 
 def best_at(progress, t: float) -> float:
@@ -150,7 +165,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--planners", default=",".join(DEFAULT_PLANNERS),
                     help="comma-separated names, or 'all'; '+informed' or '+key=value' after a "
                          "name overrides its parameters (e.g. biased-rrtstar+delay_rewire=true)")
+    ap.add_argument("--compile", action="store_true",
+                    help="print the first race's cost in a fresh process, cold and cached")
     args = ap.parse_args(argv)
+    if args.compile:
+        from experiments.perf.collision import first_use, first_use_line
+
+        cold, warm = first_use(_FIRST_RACE)
+        print("First race (fresh process: import, forest, plan_race biased-rrtstar, no budget):")
+        print(first_use_line(cold, warm, "the whole compiled planner and kernel"))
+        return 0
     if args.targets:
         from experiments.perf.planner_targets import OLD_REF, targets
 
