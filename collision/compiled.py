@@ -9,6 +9,11 @@ k-nearest search, 6 of a row copy: ~4 s of the first race's ~15 s of CPU). Calls
 for the types its callers actually pass. A call from Python is unaffected (numba already
 compiles those for non-literal types).
 
+Also: no C callback wrappers (nothing takes a compiled function as a C pointer), and NumPy's
+error model (a float division by zero gives inf or nan instead of raising; every division in
+the compiled code is guarded, so no answer changes, and numba emits no exception path for each
+division).
+
 Under `NUMBA_DISABLE_JIT=1` `njit` returns the plain function and so does this.
 """
 
@@ -36,7 +41,7 @@ def compiled(fn: Callable | None = None, *, python: bool = True, **options: Any)
     """`njit(cache=True, **options)`, with literal argument types dropped on compiled calls;
     as `@compiled` or `@compiled(option=...)`. `python=False`: callable from compiled code
     only (no wrappers for Python callers)."""
-    options = {"no_cfunc_wrapper": True, **options}  # no C callback wrapper: nothing uses one
+    options = {"no_cfunc_wrapper": True, "error_model": "numpy", **options}  # see above
     if not python:
         options["no_cpython_wrapper"] = True
 
