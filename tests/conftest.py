@@ -28,7 +28,7 @@ def world(track: Track) -> World:
 def pytest_configure(config: pytest.Config) -> None:
     """Compile (or load from numba's cache) the collision kernel, our planner and the shortcut
     once, in the controller, before xdist starts its workers: on a fresh clone the first
-    compile costs ~11 s of CPU, which every worker and every CLI subprocess would otherwise
+    compile costs ~10 s of CPU, which every worker and every CLI subprocess would otherwise
     pay again at the same time (and a sweep's short run timeouts would count it)."""
     if hasattr(config, "workerinput"):  # an xdist worker: the controller warmed the cache
         return
