@@ -19,8 +19,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from collision.compiled import compiled
 from collision.kernel import point_hits, segment_hits
 from planners.clock import monotonic
 from planners.nearest import BRUTE_N, grid_add, grid_fill, grid_for, grid_knn
@@ -34,7 +34,7 @@ STATUS_OK, STATUS_START_HIT, STATUS_GOAL_HIT = 0, 1, 2
 # Element loops instead of slice assignment throughout the compiled code: numba lowers every
 # array-to-array slice assignment with a shape-mismatch error path whose compilation costs ~2 s
 # of CPU each on a cold cache (26 s of the first plan's 30 s before this).
-@njit(cache=True)
+@compiled(python=False)
 def _grow(a: np.ndarray, size: int) -> np.ndarray:
     """`a` in a longer array of `size` rows (1-D, or 2-D of 3 columns)."""
     out = np.empty((size,) + a.shape[1:], dtype=a.dtype)
@@ -45,15 +45,15 @@ def _grow(a: np.ndarray, size: int) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@compiled(python=False)
 def _near_buffers(k_rrg: float, cap: int):
     """Scratch for a near set of up to k(cap) nodes: idx, dist, c_node, c_via, status, order."""
     kb = int(math.ceil(k_rrg * math.log(cap + 1.0))) + 2
-    return (np.empty(kb, np.int64), np.empty(kb), np.empty(kb), np.empty(kb),
-            np.empty(kb, np.int64), np.empty(kb, np.int64))
+    return (np.empty(kb, np.int64), np.empty(kb, np.float64), np.empty(kb, np.float64),
+            np.empty(kb, np.float64), np.empty(kb, np.int64), np.empty(kb, np.int64))
 
 
-@njit(cache=True)
+@compiled(python=False)
 def _ellipse(start: np.ndarray, goal: np.ndarray, dims: int, c_best: float,
              rot: np.ndarray, radii: np.ndarray) -> bool:
     """The informed set of paths shorter than c_best: rotation (rows: world axes) and radii of
@@ -65,7 +65,7 @@ def _ellipse(start: np.ndarray, goal: np.ndarray, dims: int, c_best: float,
     if not (c_best < math.inf) or c_min <= 0.0 or c_best <= c_min:
         return False
     # Householder reflection taking e1 to a1 = (goal - start) / c_min
-    v = np.zeros(dims)
+    v = np.empty(dims, np.float64)
     vv = 0.0
     for c in range(dims):
         v[c] = (goal[c] - start[c]) / c_min - (1.0 if c == 0 else 0.0)
@@ -80,13 +80,13 @@ def _ellipse(start: np.ndarray, goal: np.ndarray, dims: int, c_best: float,
     return True
 
 
-@njit(cache=True)
+@compiled(python=False)
 def _sample(lo: np.ndarray, hi: np.ndarray, dims: int, altitude: float, informed: bool,
             centre: np.ndarray, rot: np.ndarray, radii: np.ndarray, out: np.ndarray) -> None:
     """A sample into out: uniform over the arena, or over the informed set inside the arena
     (rejection: 64 tries, then uniform)."""
     if informed:
-        u = np.empty(dims)
+        u = np.empty(dims, np.float64)
         for _ in range(64):
             while True:  # uniform in the unit ball: rejection from the cube
                 s = 0.0
@@ -113,7 +113,7 @@ def _sample(lo: np.ndarray, hi: np.ndarray, dims: int, altitude: float, informed
         out[2] = altitude
 
 
-@njit(cache=True)
+@compiled(python=False)
 def _length(way: np.ndarray) -> float:
     length = 0.0
     for i in range(way.shape[0] - 1):
@@ -122,7 +122,7 @@ def _length(way: np.ndarray) -> float:
     return length
 
 
-@njit(cache=True)
+@compiled
 def tree_path(pts: np.ndarray, parent: np.ndarray, goal_parent: int,
               goal: np.ndarray) -> np.ndarray:
     """(K, 3) waypoints root .. goal_parent, goal."""
@@ -131,7 +131,7 @@ def tree_path(pts: np.ndarray, parent: np.ndarray, goal_parent: int,
     while v >= 0:
         m += 1
         v = parent[v]
-    way = np.empty((m, 3))
+    way = np.empty((m, 3), np.float64)
     for c in range(3):
         way[m - 1, c] = goal[c]
     v = goal_parent
@@ -144,7 +144,7 @@ def tree_path(pts: np.ndarray, parent: np.ndarray, goal_parent: int,
     return way
 
 
-@njit(cache=True)
+@compiled(python=False)
 def _cheapest_first(c_via: np.ndarray, j0: int, m: int, bound: float, order: np.ndarray) -> int:
     """order[:nc] = the j in j0..m-1 with c_via[j] < bound, by c_via (stable); returns nc."""
     nc = 0
@@ -159,7 +159,7 @@ def _cheapest_first(c_via: np.ndarray, j0: int, m: int, bound: float, order: np.
     return nc
 
 
-@njit(cache=True)
+@compiled(python=False)
 def _reparent(v: int, new_parent: int, new_cost: float, parent: np.ndarray, cost: np.ndarray,
               first: np.ndarray, nxt: np.ndarray, prv: np.ndarray, stack: np.ndarray) -> None:
     """Move v under new_parent at cost new_cost; its subtree's costs follow."""
@@ -191,7 +191,7 @@ def _reparent(v: int, new_parent: int, new_cost: float, parent: np.ndarray, cost
             c = nxt[c]
 
 
-@njit(cache=True)
+@compiled
 def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray, dims: int,
              altitude: float, geo, seed: int, max_it: int, t_origin: float, time_limit: float,
              goal_bias: float, step: float, k_rrg: float, informed: bool, goal_first: bool,
@@ -210,20 +210,20 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
     ((0, 3) unless `converge` found one))."""
     np.random.seed(seed)
     checks = 0
-    empty = np.zeros((0, 3))
-    prog = np.empty((64, 3))
+    empty = np.empty((0, 3), np.float64)
+    prog = np.empty((64, 3), np.float64)
     n_prog = 0
     if point_hits(start[0], start[1], start[2], geo):
-        return (STATUS_START_HIT, empty, np.zeros(0, np.int64), 0, -1, math.nan, 0, checks,
+        return (STATUS_START_HIT, empty, np.empty(0, np.int64), 0, -1, math.nan, 0, checks,
                 prog[:0], math.nan, empty)
     if point_hits(goal[0], goal[1], goal[2], geo):
-        return (STATUS_GOAL_HIT, empty, np.zeros(0, np.int64), 0, -1, math.nan, 0, checks,
+        return (STATUS_GOAL_HIT, empty, np.empty(0, np.int64), 0, -1, math.nan, 0, checks,
                 prog[:0], math.nan, empty)
     timed = time_limit < math.inf
     cap = 1024 if max_it > 1023 else max_it + 1
-    pts = np.empty((cap, 3))
+    pts = np.empty((cap, 3), np.float64)
     parent = np.empty(cap, np.int64)
-    cost = np.empty(cap)
+    cost = np.empty(cap, np.float64)
     first = np.empty(cap, np.int64)
     nxt = np.empty(cap, np.int64)
     prv = np.empty(cap, np.int64)
@@ -245,14 +245,17 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
     c_min = math.sqrt((goal[0] - start[0]) ** 2 + (goal[1] - start[1]) ** 2
                       + (goal[2] - start[2]) ** 2)
     straight = c_min * (1.0 + 1e-9)
-    rot = np.eye(dims)
-    radii = np.zeros(dims)
-    centre = np.empty(dims)
+    rot = np.empty((dims, dims), np.float64)
+    radii = np.empty(dims, np.float64)
+    centre = np.empty(dims, np.float64)
     for c in range(dims):
         centre[c] = (start[c] + goal[c]) / 2.0
+        radii[c] = 0.0
+        for r in range(dims):
+            rot[r, c] = 1.0 if r == c else 0.0
     use_ellipse = False
-    x = np.empty(3)
-    new = np.empty(3)
+    x = np.empty(3, np.float64)
+    new = np.empty(3, np.float64)
 
     goal_parent = -1
     goal_dist = math.nan
