@@ -28,7 +28,9 @@ from numba.core.dispatcher import Dispatcher
 
 
 def _unliteral_calls(dispatcher: Dispatcher) -> None:
-    call_template = dispatcher.get_call_template
+    call_template = getattr(dispatcher, "get_call_template", None)
+    if call_template is None:  # a numba without this hook: correct, only slower to compile
+        return
 
     def get_call_template(args: tuple, kws: dict) -> Any:
         return call_template(tuple(types.unliteral(a) for a in args),
