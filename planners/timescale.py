@@ -111,8 +111,10 @@ def sample_curve(curve: PathCurve, step: float = SAMPLE_STEP) -> CurveSamples:
     near = np.minimum(np.abs(u - below), np.abs(u - above)) < 1e-9
     u = np.union1d(u[~near], breaks)
     geo = _Geometry.of(curve)
+    # only intervals made by the last round's splits are tested again: an interval that passed
+    # keeps its ends, so it would pass every later round too (the same grid as testing all)
+    a, b = u[:-1], u[1:]
     for _ in range(REFINE_ROUNDS):
-        a, b = u[:-1], u[1:]
         m = 0.5 * (a + b)
         j = geo.piece(m)
         (ta, sa, ka), (tm, sm, km), (tb, sb, kb) = geo.at(j, a), geo.at(j, m), geo.at(j, b)
@@ -124,7 +126,10 @@ def sample_curve(curve: PathCurve, step: float = SAMPLE_STEP) -> CurveSamples:
         split &= (b - a) > MIN_DU
         if not split.any():
             break
-        u = np.sort(np.concatenate([u, m[split]]))
+        u = np.concatenate([u, m[split]])
+        a = np.concatenate([a[split], m[split]])
+        b = np.concatenate([m[split], b[split]])
+    u = np.sort(u)
     a, b = u[:-1], u[1:]
     m = 0.5 * (a + b)
     j = geo.piece(m)
