@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.interpolate import CubicHermiteSpline, CubicSpline, PPoly
 
 from planners.spline import PathCurve
@@ -178,26 +179,33 @@ def optimal_speed(
     # (q - P) / h = sqrt(a² - (q κ)²) gives q = (P + h sqrt(a² - κ²P² + h²κ²a²)) / (1 + h²κ²)
     h = 2.0 * np.diff(s)
     k2, a2 = k_span**2, a_span**2
-    cap2_l, h_l, k2_l, a2_l = cap2.tolist(), h.tolist(), k2.tolist(), a2.tolist()
-    den_l = (1.0 + h**2 * k2).tolist()
-
-    def sweep(order: range, first: float = 0.0) -> list[float]:
-        q = cap2_l.copy()
-        q[order[0]] = min(first, cap2_l[order[0]]) if first else 0.0
-        prev = order[0]
-        for i in order[1:]:
-            j = min(i, prev)
-            p = q[prev]
-            left = a2_l[j] - k2_l[j] * p * p  # what the centripetal part leaves at the near end
-            if left > 0.0:
-                p = (p + h_l[j] * (left + h_l[j] ** 2 * k2_l[j] * a2_l[j]) ** 0.5) / den_l[j]
-            q[i] = min(cap2_l[i], p)
-            prev = i
-        return q
-
-    fwd = np.asarray(sweep(range(n), min(v_start, v_max) ** 2))
-    bwd = np.asarray(sweep(range(n - 1, -1, -1)))
+    den = 1.0 + h**2 * k2
+    fwd = _sweep(cap2, h, k2, a2, den, min(v_start, v_max) ** 2, True)
+    bwd = _sweep(cap2, h, k2, a2, den, 0.0, False)
     return np.sqrt(np.maximum(np.minimum(fwd, bwd), 0.0))
+
+
+@njit(cache=True)
+def _sweep(cap2: np.ndarray, h: np.ndarray, k2: np.ndarray, a2: np.ndarray, den: np.ndarray,
+           first: float, forward: bool) -> np.ndarray:
+    """One pass of `optimal_speed` (forward from `first`, or backward from rest): v² per
+    sample, each step the friction-circle solution capped by `cap2` (compiled: a replan refits
+    thousands of samples in flight)."""
+    n = len(cap2)
+    q = cap2.copy()
+    i0 = 0 if forward else n - 1
+    q[i0] = min(first, cap2[i0]) if first else 0.0
+    prev = i0
+    for step in range(1, n):
+        i = step if forward else n - 1 - step
+        j = min(i, prev)
+        p = q[prev]
+        left = a2[j] - k2[j] * p * p  # what the centripetal part leaves at the near end
+        if left > 0.0:
+            p = (p + h[j] * (left + h[j] ** 2 * k2[j] * a2[j]) ** 0.5) / den[j]
+        q[i] = min(cap2[i], p)
+        prev = i
+    return q
 
 
 def times_from_speed(s: np.ndarray, v: np.ndarray) -> np.ndarray:
