@@ -60,10 +60,24 @@ class CurveSamples:
 
 def _local(pp: PPoly, j: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Interval j's polynomial of `pp` at x: one-sided at breakpoints, whatever side j is on."""
-    dx = (x - pp.x[j]).reshape((-1,) + (1,) * (pp.c.ndim - 2))
-    out = np.zeros((len(j),) + pp.c.shape[2:])
-    for coef in pp.c[:, j]:
-        out = out * dx + coef
+    c = pp.c.reshape(pp.c.shape[0], pp.c.shape[1], -1)
+    out = _horner(np.ascontiguousarray(c), pp.x, np.asarray(j, dtype=np.int64),
+                  np.asarray(x, dtype=float).ravel())
+    return out.reshape((len(out),) + pp.c.shape[2:])
+
+
+@njit(cache=True)
+def _horner(c: np.ndarray, breaks: np.ndarray, j: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Horner's rule per point on its own interval's coefficients (compiled: the refits of a
+    replan evaluate the curve at tens of thousands of points)."""
+    out = np.zeros((len(j), c.shape[2]))
+    for n in range(len(j)):
+        dx = x[n] - breaks[j[n]]
+        for d in range(c.shape[2]):
+            acc = 0.0
+            for k in range(c.shape[0]):
+                acc = acc * dx + c[k, j[n], d]
+            out[n, d] = acc
     return out
 
 
