@@ -5,9 +5,10 @@ object's true pose joins it when the drone's centre comes closer than the track'
 `sensor_range` to the object's true position, measured in x and y (a gate's centre, a pole's
 axis), the rule of lsy_drone_racing (its `race_core` compares the horizontal distance).
 When a newly seen object is not where it was thought, the remaining legs are replanned
-(`planners.replan.replan_rest`) from the reference at that moment, with the race's planner and
-budget. The replan's wall time is real: the old trajectory is flown on for that time rounded up
-to control steps before the new one takes over.
+(`planners.replan.replan_rest`) from where the reference will be when the replan is ready,
+with the race's planner and budget. The replan's wall time is real: the old trajectory is flown
+on for that time rounded up to control steps before the new one takes over, blended in over the
+longest blend that stays free (`free_join`).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from collision.track import Track
 from collision.world import World
 from experiments.trials import moved
 from planners.gates import race_legs
-from planners.replan import JoinedTrajectory, replan_rest, wait_steps
+from planners.replan import BLEND_S, JoinedTrajectory, replan_rest, wait_steps
 from planners.settings import PlanSettings, TrajectorySettings
 
 
@@ -106,8 +107,20 @@ def replan_world(known: Track, points: np.ndarray) -> World:
     return World.from_track(replace(known, margins=type(known.margins)(safety)))
 
 
+PLAN_AHEAD_S = 0.03  # s: the shortest look-ahead; the replan's start is this far down the old line
+
+
 class Replanner:
-    """Turns observations into replans during the flight's track phase (`step`)."""
+    """Turns observations into replans during the flight's track phase (`step`).
+
+    A replan starts where the old reference will be when the new trajectory takes over (the
+    moment of the observation plus the expected latency, rounded up to control steps: the last
+    replan's latency, at least `PLAN_AHEAD_S`), not where it was when the replan was asked for.
+    Started at the observation, the new line begins a latency behind the drone, and the blend
+    from the old line to it cuts across: when the two pass a pole on different sides (a moved
+    gate turns the route around it) the blended reference runs through the pole. Started ahead,
+    the two coincide where they meet; only a latency beyond the estimate leaves a gap to blend.
+    """
 
     def __init__(self, nominal: Track, true: Track, plan: PlanSettings,
                  limits: TrajectorySettings, ctrl_freq: int) -> None:
@@ -117,23 +130,38 @@ class Replanner:
         self.pending: list[tuple[str, float]] = []
         self.busy_until = -np.inf  # track-clock time the last replan takes over
 
+    def ahead_s(self) -> float:
+        """The look-ahead of the next replan: its expected wait for the planner."""
+        last = self.records[-1].latency_s if self.records else 0.0
+        return wait_steps(max(PLAN_AHEAD_S, last), self.ctrl_freq) / self.ctrl_freq
+
     def step(self, t: float, phase: str, pos: np.ndarray, track_start: float, traj):
         """Observe at flight time `t`; (new trajectory or None, failure text or "")."""
         self.pending += self.sensing.observe(pos, t)
         local = t - track_start
         if phase != "track" or not self.pending or local < self.busy_until:
             return None, ""
-        next_gate = int(np.sum(np.asarray(traj.gate_times) <= local))
+        start = local + self.ahead_s()  # on the old trajectory's clock
+        next_gate = int(np.sum(np.asarray(traj.gate_times) <= start))
         known = self.sensing.known()
         w0 = time.perf_counter()
         legs = race_legs(known, self.plan.approach)[next_gate:]
-        ends = [traj.states(local)[0][0]] + [leg.goal for leg in legs] + [
+        ends = [traj.states(start)[0][0]] + [leg.goal for leg in legs] + [
             leg.start for leg in legs[1:]]
         world = replan_world(known, np.array(ends))
-        res = replan_rest(known, world, self.plan, self.limits, traj, local, next_gate,
+        res = replan_rest(known, world, self.plan, self.limits, traj, start, next_gate,
                           len(self.records))
+        joined, wait = None, 0.0
+        while res.trajectory is not None:  # the blend is chosen once its start is known
+            latency = time.perf_counter() - w0
+            w = wait_steps(latency, self.ctrl_freq) / self.ctrl_freq
+            if joined is not None and w <= wait:
+                break
+            wait = w
+            joined = free_join(traj, res.trajectory, start, max(start, local + wait),
+                               next_gate, world)
         latency = time.perf_counter() - w0
-        wait = wait_steps(latency, self.ctrl_freq) / self.ctrl_freq
+        wait = max(wait, wait_steps(latency, self.ctrl_freq) / self.ctrl_freq)
         trigger = ", ".join(name for name, _ in self.pending)
         self.records.append(Replan(t, trigger, self.pending[0][1], latency, wait, res.legs,
                                    res.failure))
@@ -142,5 +170,25 @@ class Replanner:
             return None, f"{res.failure} (replan at t={t:.2f} s after seeing {trigger})"
         if res.trajectory is None:
             return None, ""
-        self.busy_until = local + wait
-        return JoinedTrajectory(traj, res.trajectory, local, local + wait, next_gate), ""
+        self.busy_until = joined.t_switch
+        return joined, ""
+
+
+BLENDS_S = (BLEND_S, 0.15, 0.08, 0.04)  # blend lengths tried, longest (gentlest) first
+BLEND_CHECK_S = 0.005  # s between the blended reference's checked points
+
+
+def free_join(old, new, start: float, switch: float, first_gate: int,
+              world: World) -> JoinedTrajectory:
+    """`new` joined to `old` with the longest blend in `BLENDS_S` whose blended positions are
+    free in `world`. Both lines are free, but a blend is a mix of the two: where they part
+    (around a pole on different sides, or at different speeds along one side) a long blend runs
+    the reference between them, into what they both avoid; a shorter one leaves the old line
+    sooner, while the two are still close. The shortest is used when none is free."""
+    for blend in BLENDS_S:
+        joined = JoinedTrajectory(old, new, start, switch, first_gate, blend)
+        t = np.arange(switch, switch + blend + BLEND_CHECK_S, BLEND_CHECK_S)
+        pts = joined.states(t)[0]
+        if not world.segments_collide(pts[:-1], pts[1:]).any():
+            return joined
+    return joined
