@@ -168,6 +168,35 @@ def test_joined_trajectory_is_continuous(level0):
     assert joined.gate_ids == tuple(level0.order)
 
 
+def test_blend_that_cuts_through_a_pole_is_shortened(level0):
+    """Two free lines past pole 1 on either side (the new one turns under the pole at speed):
+    a 0.3 s blend between them runs the reference through the pole; `free_join` picks a
+    shorter blend that stays free, and the join is still continuous."""
+    from experiments.flight.sensing import free_join
+    from planners.trajectory import fit_trajectory
+
+    world = World.from_track(level0.nominal())
+    px, py = level0.obstacles[0].pos
+    old = fit_trajectory(np.array([[px - 1.2, py + 0.2, 0.9], [px + 0.6, py + 0.2, 0.9]]), (),
+                         world)
+    grid = np.linspace(0.0, old.duration, 500)
+    t0 = float(np.interp(px - 0.4, old.states(grid)[0][:, 0], grid))
+    (pos,), (vel,), _ = old.states(t0)
+    new = fit_trajectory(np.array([pos, [px - 0.3, py + 0.1, 0.9], [px - 0.1, py - 0.25, 0.9],
+                                   [px + 0.6, py - 0.2, 0.9]]), (), world,
+                         v_start=float(np.linalg.norm(vel)))
+
+    def free(j):
+        pts = j.states(np.arange(j.t_switch, j.t_switch + j.blend, 0.005))[0]
+        return not world.segments_collide(pts[:-1], pts[1:]).any()
+
+    assert not free(JoinedTrajectory(old, new, t0, t0, 0))  # the long blend cuts the pole
+    joined = free_join(old, new, t0, t0, 0, world)
+    assert joined.blend < BLEND_S and free(joined)
+    p, v, _ = joined.states([t0 - 1e-6, t0 + 1e-6])
+    assert np.linalg.norm(p[0] - p[1]) < 1e-4 and np.linalg.norm(v[0] - v[1]) < 1e-2
+
+
 # ---- flights -------------------------------------------------------------------------------
 
 def test_moved_gate_replans_in_range_and_the_flight_passes_it(level0):
