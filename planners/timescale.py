@@ -98,11 +98,26 @@ class _Geometry:
 
     def at(self, j: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Unit tangent, |p'(u)| and curvature of piece j at u."""
-        d1, d2 = _local(self.d1, j, u), _local(self.d2, j, u)
-        sigma = np.linalg.norm(d1, axis=1)
-        safe = np.maximum(sigma, 1e-12)
-        kappa = np.linalg.norm(np.cross(d1, d2), axis=1) / safe**3
-        return d1 / safe[:, None], sigma, kappa
+        tangent, sigma, bend = _frame(_local(self.d1, j, u), _local(self.d2, j, u))
+        return tangent, sigma, bend / np.maximum(sigma, 1e-12) ** 3
+
+
+@njit(cache=True)
+def _frame(d1: np.ndarray, d2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit tangent, |p'| and |p' x p''| per row (compiled: numpy's per-call overhead on
+    3-vectors dominated the refinement rounds; the curvature's cube stays numpy's, bit for bit)."""
+    n = d1.shape[0]
+    tangent, sigma, bend = np.empty((n, 3)), np.empty(n), np.empty(n)
+    for i in range(n):
+        x, y, z = d1[i, 0], d1[i, 1], d1[i, 2]
+        cx = y * d2[i, 2] - z * d2[i, 1]
+        cy = z * d2[i, 0] - x * d2[i, 2]
+        cz = x * d2[i, 1] - y * d2[i, 0]
+        sigma[i] = np.sqrt(x * x + y * y + z * z)
+        safe = max(sigma[i], 1e-12)
+        bend[i] = np.sqrt(cx * cx + cy * cy + cz * cz)
+        tangent[i, 0], tangent[i, 1], tangent[i, 2] = x / safe, y / safe, z / safe
+    return tangent, sigma, bend
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
