@@ -93,7 +93,12 @@ class JoinedTrajectory:
 
     def states(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
-        pos, vel, acc = (a.copy() for a in self.old.states(t))
+        pos, vel, acc = (np.zeros((len(t), 3)) for _ in range(3))
+        # past the blend the reference is new's alone (b = 1): old, a chain of joins after a few
+        # replans, is evaluated only where it still counts
+        mixed = t < self.t_switch + self.blend
+        if mixed.any():
+            pos[mixed], vel[mixed], acc[mixed] = self.old.states(t[mixed])
         late = t >= self.t_switch
         if late.any():
             tl = t[late]
