@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.interpolate import CubicHermiteSpline, CubicSpline, PPoly
 
 from planners.spline import PathCurve
@@ -59,10 +60,24 @@ class CurveSamples:
 
 def _local(pp: PPoly, j: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Interval j's polynomial of `pp` at x: one-sided at breakpoints, whatever side j is on."""
-    dx = (x - pp.x[j]).reshape((-1,) + (1,) * (pp.c.ndim - 2))
-    out = np.zeros((len(j),) + pp.c.shape[2:])
-    for coef in pp.c[:, j]:
-        out = out * dx + coef
+    c = pp.c.reshape(pp.c.shape[0], pp.c.shape[1], -1)
+    out = _horner(np.ascontiguousarray(c), pp.x, np.asarray(j, dtype=np.int64),
+                  np.asarray(x, dtype=float).ravel())
+    return out.reshape((len(out),) + pp.c.shape[2:])
+
+
+@njit(cache=True)
+def _horner(c: np.ndarray, breaks: np.ndarray, j: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Horner's rule per point on its own interval's coefficients (compiled: the refits of a
+    replan evaluate the curve at tens of thousands of points)."""
+    out = np.zeros((len(j), c.shape[2]))
+    for n in range(len(j)):
+        dx = x[n] - breaks[j[n]]
+        for d in range(c.shape[2]):
+            acc = 0.0
+            for k in range(c.shape[0]):
+                acc = acc * dx + c[k, j[n], d]
+            out[n, d] = acc
     return out
 
 
@@ -83,11 +98,26 @@ class _Geometry:
 
     def at(self, j: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Unit tangent, |p'(u)| and curvature of piece j at u."""
-        d1, d2 = _local(self.d1, j, u), _local(self.d2, j, u)
-        sigma = np.linalg.norm(d1, axis=1)
-        safe = np.maximum(sigma, 1e-12)
-        kappa = np.linalg.norm(np.cross(d1, d2), axis=1) / safe**3
-        return d1 / safe[:, None], sigma, kappa
+        tangent, sigma, bend = _frame(_local(self.d1, j, u), _local(self.d2, j, u))
+        return tangent, sigma, bend / np.maximum(sigma, 1e-12) ** 3
+
+
+@njit(cache=True)
+def _frame(d1: np.ndarray, d2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit tangent, |p'| and |p' x p''| per row (compiled: numpy's per-call overhead on
+    3-vectors dominated the refinement rounds; the curvature's cube stays numpy's, bit for bit)."""
+    n = d1.shape[0]
+    tangent, sigma, bend = np.empty((n, 3)), np.empty(n), np.empty(n)
+    for i in range(n):
+        x, y, z = d1[i, 0], d1[i, 1], d1[i, 2]
+        cx = y * d2[i, 2] - z * d2[i, 1]
+        cy = z * d2[i, 0] - x * d2[i, 2]
+        cz = x * d2[i, 1] - y * d2[i, 0]
+        sigma[i] = np.sqrt(x * x + y * y + z * z)
+        safe = max(sigma[i], 1e-12)
+        bend[i] = np.sqrt(cx * cx + cy * cy + cz * cz)
+        tangent[i, 0], tangent[i, 1], tangent[i, 2] = x / safe, y / safe, z / safe
+    return tangent, sigma, bend
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -111,8 +141,10 @@ def sample_curve(curve: PathCurve, step: float = SAMPLE_STEP) -> CurveSamples:
     near = np.minimum(np.abs(u - below), np.abs(u - above)) < 1e-9
     u = np.union1d(u[~near], breaks)
     geo = _Geometry.of(curve)
+    # only intervals made by the last round's splits are tested again: an interval that passed
+    # keeps its ends, so it would pass every later round too (the same grid as testing all)
+    a, b = u[:-1], u[1:]
     for _ in range(REFINE_ROUNDS):
-        a, b = u[:-1], u[1:]
         m = 0.5 * (a + b)
         j = geo.piece(m)
         (ta, sa, ka), (tm, sm, km), (tb, sb, kb) = geo.at(j, a), geo.at(j, m), geo.at(j, b)
@@ -124,7 +156,10 @@ def sample_curve(curve: PathCurve, step: float = SAMPLE_STEP) -> CurveSamples:
         split &= (b - a) > MIN_DU
         if not split.any():
             break
-        u = np.sort(np.concatenate([u, m[split]]))
+        u = np.concatenate([u, m[split]])
+        a = np.concatenate([a[split], m[split]])
+        b = np.concatenate([m[split], b[split]])
+    u = np.sort(u)
     a, b = u[:-1], u[1:]
     m = 0.5 * (a + b)
     j = geo.piece(m)
@@ -173,26 +208,33 @@ def optimal_speed(
     # (q - P) / h = sqrt(a² - (q κ)²) gives q = (P + h sqrt(a² - κ²P² + h²κ²a²)) / (1 + h²κ²)
     h = 2.0 * np.diff(s)
     k2, a2 = k_span**2, a_span**2
-    cap2_l, h_l, k2_l, a2_l = cap2.tolist(), h.tolist(), k2.tolist(), a2.tolist()
-    den_l = (1.0 + h**2 * k2).tolist()
-
-    def sweep(order: range, first: float = 0.0) -> list[float]:
-        q = cap2_l.copy()
-        q[order[0]] = min(first, cap2_l[order[0]]) if first else 0.0
-        prev = order[0]
-        for i in order[1:]:
-            j = min(i, prev)
-            p = q[prev]
-            left = a2_l[j] - k2_l[j] * p * p  # what the centripetal part leaves at the near end
-            if left > 0.0:
-                p = (p + h_l[j] * (left + h_l[j] ** 2 * k2_l[j] * a2_l[j]) ** 0.5) / den_l[j]
-            q[i] = min(cap2_l[i], p)
-            prev = i
-        return q
-
-    fwd = np.asarray(sweep(range(n), min(v_start, v_max) ** 2))
-    bwd = np.asarray(sweep(range(n - 1, -1, -1)))
+    den = 1.0 + h**2 * k2
+    fwd = _sweep(cap2, h, k2, a2, den, min(v_start, v_max) ** 2, True)
+    bwd = _sweep(cap2, h, k2, a2, den, 0.0, False)
     return np.sqrt(np.maximum(np.minimum(fwd, bwd), 0.0))
+
+
+@njit(cache=True)
+def _sweep(cap2: np.ndarray, h: np.ndarray, k2: np.ndarray, a2: np.ndarray, den: np.ndarray,
+           first: float, forward: bool) -> np.ndarray:
+    """One pass of `optimal_speed` (forward from `first`, or backward from rest): v² per
+    sample, each step the friction-circle solution capped by `cap2` (compiled: a replan refits
+    thousands of samples in flight)."""
+    n = len(cap2)
+    q = cap2.copy()
+    i0 = 0 if forward else n - 1
+    q[i0] = min(first, cap2[i0]) if first else 0.0
+    prev = i0
+    for step in range(1, n):
+        i = step if forward else n - 1 - step
+        j = min(i, prev)
+        p = q[prev]
+        left = a2[j] - k2[j] * p * p  # what the centripetal part leaves at the near end
+        if left > 0.0:
+            p = (p + h[j] * (left + h[j] ** 2 * k2[j] * a2[j]) ** 0.5) / den[j]
+        q[i] = min(cap2[i], p)
+        prev = i
+    return q
 
 
 def times_from_speed(s: np.ndarray, v: np.ndarray) -> np.ndarray:
