@@ -58,16 +58,22 @@ class RacingOptions:
     thrust_accel_max: float | None = None  # |a + g e_z| <= this (m/s^2): collective thrust/mass
     max_tilt: float | None = None  # rad from vertical of the thrust the line asks for
     min_gate_speed: float = 0.3  # m/s along the crossing direction at every gate
-    margin: float = 0.01  # m kept from every inflated part at the nodes
+    # m kept from every inflated part at the nodes: 3 cm covers the chord between nodes 0.12 m
+    # apart past a pole (at 1 cm most lines cut one and paid a repair: a round with shifted
+    # planes, 150-370 IPOPT iterations each)
+    margin: float = 0.03
     repair_step: float = 0.02  # m added to the margin of nodes around a corner cut
     repairs: int = 5
     rounds: int = 12  # halfspace re-linearisations at most
-    improvement: float = 2e-3  # relative lap gain under which the rounds stop
+    improvement: float = 1e-2  # relative lap gain under which the rounds stop (each round
+    # past 1 % gains a few tenths of a percent for 150-200 IPOPT iterations)
     reach: float = 1.5  # m: parts nearer a node than this get a halfspace for it
     trust: float = 0.6  # m: how far a node may move in one round (per axis)
     tail_weight: float = 0.05  # weight of the braking tail after the last gate
     smoothing: float = 1e-3  # weight of the input's energy (s per unit of (u/u_max)^2 s)
     max_iter: int = 1500  # IPOPT iterations per round
+    tol: float = 1e-5  # IPOPT's optimality tolerance (the lap is in seconds); feasibility
+    acceptable_tol: float = 1e-3  # stays tight (acceptable_constr_viol_tol 1e-6)
 
     def jerk_limit(self, a_max: float) -> float:
         return self.jerk_max if self.jerk_max is not None else self.jerk_per_acc * a_max
@@ -259,6 +265,8 @@ def _problem(plan, world: World, model: str, v_max: float, a_max: float, o: Raci
         smoothing=o.smoothing,
         trust=o.trust,
         max_iter=o.max_iter,
+        tol=o.tol,
+        acceptable_tol=o.acceptable_tol,
     )
 
 

@@ -60,6 +60,8 @@ class Problem:
     smoothing: float
     trust: float
     max_iter: int
+    tol: float = 1e-7  # IPOPT's (scaled) optimality tolerance
+    acceptable_tol: float = 1e-5
 
 
 @dataclass(frozen=True)
@@ -174,8 +176,9 @@ def solve_round(prob: Problem, guess: State, planes: Halfspaces, warm: bool = Fa
     if jerk:
         opti.set_initial(A, guess.a)
     opts = {"print_time": False, "expand": True, "ipopt.print_level": 0, "ipopt.sb": "yes",
-            "ipopt.max_iter": int(prob.max_iter), "ipopt.tol": 1e-7,
-            "ipopt.acceptable_tol": 1e-5}
+            "ipopt.max_iter": int(prob.max_iter), "ipopt.tol": prob.tol,
+            "ipopt.acceptable_tol": prob.acceptable_tol, "ipopt.acceptable_iter": 5,
+            "ipopt.acceptable_constr_viol_tol": 1e-6}
     if warm:
         opts.update({"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6,
                      "ipopt.bound_frac": 1e-6})
