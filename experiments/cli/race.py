@@ -2,7 +2,8 @@
 
 Validate the track, plan every leg, build and verify the trajectory, fly it (takeoff, tracking,
 land), print a short summary and write a run folder: plan.json, flight.json, states.csv and the
-plots top.png, 3d.png, speed_error.png. Exit codes as `gateplan fly`.
+plots top.png, 3d.png, speed_error.png (and speed_by_method.png, the racing line's speed beside
+the spline of the same plan, with `--trajectory time-optimal`). Exit codes as `gateplan fly`.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from planners.errors import ConfigError, PlanningError
 HELP = "the main job: validate, plan, fly and report (default track if none given)"
 # What a run folder holds: --force replaces a folder of these files only (never a user's own)
 RUN_FILES = frozenset({"trials.json", "plan.json", "flight.json", "states.csv", "top.png", "3d.png",
-                       "speed_error.png"})
+                       "speed_error.png", "speed_by_method.png"})
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -113,11 +114,30 @@ def run(args: argparse.Namespace) -> int:
             from experiments.plots.race import plot_race
 
             t0 = time.perf_counter()
-            plot_race(result.plan, flight, folder.staging)
-            _row("plots", time.perf_counter() - t0, "top.png, 3d.png, speed_error.png")
+            written = plot_race(result.plan, flight, folder.staging)
+            written += _speed_by_method(result, settings, folder.staging)
+            _row("plots", time.perf_counter() - t0, ", ".join(Path(w).name for w in written))
     _row("", 0.0, f"  run folder  {out}")
     print("\n".join(summary_lines(flight)))
     return 0 if flight.success else EXIT_FLIGHT_FAILED
+
+
+def _speed_by_method(result, settings, out_dir: Path) -> list[str]:
+    """speed_by_method.png when the race flew the racing line: its speed along the line beside
+    the spline's for the same plan and limits (built here; it is the line's initial guess)."""
+    from collision.world import World
+    from experiments.plots.race import plot_speed_by_method
+    from planners.racing_line import METHOD
+    from planners.trajectory import build_trajectory
+
+    traj = result.trajectory
+    if traj is None or traj.method != METHOD:  # the spline, or the line fell back to it
+        return []
+    plan = result.plan
+    spline = build_trajectory(plan, World.from_track(plan.track),
+                              **{**settings.flight.trajectory.model_dump(), "method": "spline"})
+    return [plot_speed_by_method({"spline": spline, METHOD: traj}, out_dir / "speed_by_method.png",
+                                 f"{plan.track.name}: speed along the line by method")]
 
 
 def _trials(track, settings, n: int, folder) -> int:
