@@ -35,6 +35,16 @@ def test_race_end_to_end_writes_its_folder(tmp_path, capsys):
     assert flight["lap_time_s"] < 12.0
     states = pd.read_csv(out / "states.csv")
     assert set(STATE_COLUMNS) <= set(states.columns) and len(states) > 100
+    assert not (out / "speed_by_method.png").exists()  # the spline alone: nothing to compare
+
+
+def test_race_with_the_racing_line_plots_speed_by_method(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["race", "--out", str(out), "--iterations", "500",
+                 "--trajectory", "time-optimal"]) == 0
+    assert "time-optimal" in capsys.readouterr().err
+    png = out / "speed_by_method.png"
+    assert png.is_file() and png.stat().st_size > 0
 
 
 def test_fly_writes_json_and_states(tmp_path):
