@@ -180,11 +180,8 @@ def solve_round(prob: Problem, guess: State, planes: Halfspaces, warm: bool = Fa
             "ipopt.acceptable_tol": prob.acceptable_tol, "ipopt.acceptable_iter": 5,
             "ipopt.acceptable_constr_viol_tol": 1e-6}
     if warm:
-        # the adaptive barrier: ~100 iterations a warm round on forest 4/8 instead of ~170 (the
-        # linear solve is ~85 % of each). Not on the cold round: there it stops IPOPT from
-        # proving an impossible request infeasible
         opts.update({"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6,
-                     "ipopt.bound_frac": 1e-6, "ipopt.mu_strategy": "adaptive"})
+                     "ipopt.bound_frac": 1e-6})
     opti.solver("ipopt", opts)
     t0 = time.perf_counter()
     c0 = time.process_time()
