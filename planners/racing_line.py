@@ -58,9 +58,10 @@ class RacingOptions:
     thrust_accel_max: float | None = None  # |a + g e_z| <= this (m/s^2): collective thrust/mass
     max_tilt: float | None = None  # rad from vertical of the thrust the line asks for
     min_gate_speed: float = 0.3  # m/s along the crossing direction at every gate
-    # m kept from every inflated part at the nodes: 3 cm covers the chord between nodes 0.12 m
-    # apart past a pole (at 1 cm most lines cut one and paid a repair: a round with shifted
-    # planes, 150-370 IPOPT iterations each)
+    # m kept from every inflated part at the nodes: 3 cm covers most chords between nodes
+    # 0.12 m apart past a pole (at 1 cm every shipped line cut one and paid 2-3 repairs, each
+    # rounds with shifted planes at 150-370 IPOPT iterations; at 3 cm forest 4/8 needs none,
+    # low-loop and lsy-level0 still 2)
     margin: float = 0.03
     repair_step: float = 0.02  # m added to the margin of nodes around a corner cut
     repairs: int = 5
