@@ -27,7 +27,7 @@ from planners.errors import *  # noqa: F403 (the library's error types, all re-e
 from planners.errors import __all__ as _ERRORS
 
 _LAZY = {
-    "load_track": ("experiments.loading", "load_track"),
+    "load_track": ("experiments.tracks", "load_track"),
     "race": ("experiments.pipeline", "race"),
     "RaceResult": ("experiments.pipeline", "RaceResult"),
     "fly": ("experiments.flight.fly", "fly_trajectory"),

@@ -81,8 +81,8 @@ def summary_lines(result) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from experiments.loading import load_track
     from experiments.pipeline import race
+    from experiments.tracks import load_track
 
     settings = settings_from(args)
     track = load_track(args.track, settings.plan.approach)

@@ -32,9 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from experiments.loading import load_track
     from experiments.outputs import check_file_out, write_text
-    from experiments.tracks import default_track_path
+    from experiments.tracks import default_track_path, load_track
     from planners.race import plan_with
 
     settings = settings_from(args, flight=False).plan

@@ -54,10 +54,9 @@ def _row(name: str, secs: float, what: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from experiments.loading import load_track
     from experiments.outputs import RunFolder
     from experiments.pipeline import race
-    from experiments.tracks import default_track_path
+    from experiments.tracks import default_track_path, load_track
 
     settings = settings_from(args)
     if args.trials is not None:
