@@ -19,12 +19,18 @@ Under `NUMBA_DISABLE_JIT=1` `njit` returns the plain function and so does this.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from typing import Any
 
-from numba import njit
-from numba.core import types
-from numba.core.dispatcher import Dispatcher
+# Before numba loads: numba builds a coloured message for every overload it tries and rejects
+# while typing (~12,000 on a cold first race), and initialising colour output for each cost
+# ~0.4 s of the compile; messages stay the same, uncoloured.
+os.environ.setdefault("NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING", "1")
+
+from numba import njit  # noqa: E402
+from numba.core import types  # noqa: E402
+from numba.core.dispatcher import Dispatcher  # noqa: E402
 
 
 def _unliteral_calls(dispatcher: Dispatcher) -> None:

@@ -169,10 +169,11 @@ def _cylinder_hits(ax, ay, az, bx, by, bz, p, k):
         ta, tb = (z_low - az) / dz, (z_high - az) / dz
         if ta > tb:
             ta, tb = tb, ta
-        lo, hi = max(lo, ta), min(hi, tb)
+        lo = ta if ta > lo else lo  # max, min as conditionals: no builtin overload to compile
+        hi = tb if tb < hi else hi
     elif not (z_low <= az <= z_high):
         return False
-    return max(lo, 0.0) <= min(hi, 1.0)
+    return (0.0 if 0.0 > lo else lo) <= (1.0 if 1.0 < hi else hi)
 
 
 @_inner

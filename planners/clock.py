@@ -11,9 +11,10 @@ from __future__ import annotations
 import sys
 import time
 
-import numba
+from collision.compiled import compiled  # first: it sets numba's options before numba loads
 
-from collision.compiled import compiled
+# isort: split
+import numba
 
 _CLOCK_MONOTONIC = 1  # <time.h> on Linux
 

@@ -51,7 +51,8 @@ def knn_brute(pts: np.ndarray, n: int, x: float, y: float, z: float, k: int, idx
               dist: np.ndarray) -> int:
     """Fill idx[:m], dist[:m] with the m = min(k, n) nodes of pts[:n] nearest (x, y, z), nearest
     first (ties: lower index first); return m. One pass over all nodes."""
-    k = min(k, n)
+    if k > n:
+        k = n
     m = 0
     for i in range(n):
         dx = pts[i, 0] - x
@@ -72,7 +73,7 @@ def grid_for(lo: np.ndarray, hi: np.ndarray, n: int, dims: int) -> tuple[np.ndar
         cell = math.sqrt((hi[0] - lo[0]) * (hi[1] - lo[1]) * DENSITY / n)
     else:
         cell = ((hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]) * DENSITY / n) ** (1 / 3)
-    return grid_new(lo, hi, max(cell, MIN_CELL), dims)
+    return grid_new(lo, hi, MIN_CELL if MIN_CELL > cell else cell, dims)
 
 
 @compiled
@@ -83,7 +84,8 @@ def grid_new(lo: np.ndarray, hi: np.ndarray, cell: float,
     shape = np.empty(3, np.int64)
     for a in range(3):
         frame[a] = lo[a]
-        shape[a] = max(1, int(math.ceil((hi[a] - lo[a]) / cell)))
+        c = math.ceil((hi[a] - lo[a]) / cell)
+        shape[a] = c if c > 1 else 1
     if dims == 2:
         shape[2] = 1
     frame[3] = cell
@@ -92,8 +94,10 @@ def grid_new(lo: np.ndarray, hi: np.ndarray, cell: float,
 
 @compiled(python=False)
 def _cell(frame: np.ndarray, shape: np.ndarray, v: float, a: int) -> int:
-    c = int(math.floor((v - frame[a]) / frame[3]))
-    return min(max(c, 0), shape[a] - 1)
+    c = math.floor((v - frame[a]) / frame[3])
+    if c < 0:
+        return 0
+    return c if c < shape[a] else shape[a] - 1
 
 
 @compiled(python=False)
@@ -136,7 +140,8 @@ def grid_knn(frame: np.ndarray, shape: np.ndarray, head: np.ndarray, link: np.nd
     `BRUTE_N` nodes by `knn_brute` itself (a sparse grid costs more in empty cells)."""
     if n <= BRUTE_N:
         return knn_brute(pts, n, x, y, z, k, idx, dist)
-    k = min(k, n)
+    if k > n:
+        k = n
     if k <= 0:
         return 0
     q = (x, y, z)
@@ -147,9 +152,12 @@ def grid_knn(frame: np.ndarray, shape: np.ndarray, head: np.ndarray, link: np.nd
     m = 0
     r = 0
     while True:
-        i0, i1 = max(cx - r, 0), min(cx + r, shape[0] - 1)
-        j0, j1 = max(cy - r, 0), min(cy + r, shape[1] - 1)
-        k0, k1 = max(cz - r, 0), min(cz + r, shape[2] - 1)
+        i0 = cx - r if cx > r else 0  # the block c - r .. c + r, clipped to the grid
+        i1 = cx + r if cx + r < shape[0] else shape[0] - 1
+        j0 = cy - r if cy > r else 0
+        j1 = cy + r if cy + r < shape[1] else shape[1] - 1
+        k0 = cz - r if cz > r else 0
+        k1 = cz + r if cz + r < shape[2] else shape[2] - 1
         for i in range(i0, i1 + 1):
             on_i = i == cx - r or i == cx + r
             gx = _gap(x, frame[0] + i * h, h)
@@ -175,9 +183,11 @@ def grid_knn(frame: np.ndarray, shape: np.ndarray, head: np.ndarray, link: np.nd
         gap = math.inf
         for a, c in ((0, cx), (1, cy), (2, cz)):
             if c - r > 0:
-                gap = min(gap, q[a] - (frame[a] + (c - r) * h))
+                g = q[a] - (frame[a] + (c - r) * h)
+                gap = g if g < gap else gap
             if c + r < shape[a] - 1:
-                gap = min(gap, frame[a] + (c + r + 1) * h - q[a])
+                g = frame[a] + (c + r + 1) * h - q[a]
+                gap = g if g < gap else gap
         if gap == math.inf:
             break  # the whole grid is visited
         gap -= 1e-9  # rounding of the cell boundaries can never let a nearer node hide

@@ -48,7 +48,7 @@ def _grow(a: np.ndarray, size: int) -> np.ndarray:
 @compiled(python=False)
 def _near_buffers(k_rrg: float, cap: int):
     """Scratch for a near set of up to k(cap) nodes: idx, dist, c_node, c_via, status, order."""
-    kb = int(math.ceil(k_rrg * math.log(cap + 1.0))) + 2
+    kb = math.ceil(k_rrg * math.log(cap + 1.0)) + 2
     return (np.empty(kb, np.int64), np.empty(kb, np.float64), np.empty(kb, np.float64),
             np.empty(kb, np.float64), np.empty(kb, np.int64), np.empty(kb, np.int64))
 
@@ -74,7 +74,8 @@ def _ellipse(start: np.ndarray, goal: np.ndarray, dims: int, c_best: float,
         for c in range(dims):
             rot[r, c] = (1.0 if r == c else 0.0) - (2.0 * v[r] * v[c] / vv if vv > 1e-24 else 0.0)
     radii[0] = c_best / 2.0
-    r_other = math.sqrt(max(c_best * c_best - c_min * c_min, 0.0)) / 2.0
+    r2 = c_best * c_best - c_min * c_min
+    r_other = math.sqrt(r2 if r2 > 0.0 else 0.0) / 2.0
     for c in range(1, dims):
         radii[c] = r_other
     return True
@@ -302,7 +303,9 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
             link = _grow(link, cap)
             stack = np.empty(cap, np.int64)
             idx, dist, c_node, c_via, status, order = _near_buffers(k_rrg, cap)
-        k = min(n, int(math.ceil(k_rrg * math.log(n + 1.0))))
+        k = math.ceil(k_rrg * math.log(n + 1.0))
+        if k > n:
+            k = n
         if is_goal:
             for c in range(3):
                 new[c] = goal[c]

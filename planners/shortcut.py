@@ -117,8 +117,7 @@ def partial_shortcuts(way: np.ndarray, k: int, geo, attempts: int, patience: int
         u -= math.floor(u)
         v += _A2
         v -= math.floor(v)
-        s1 = min(u, v) * total
-        s2 = max(u, v) * total
+        s1, s2 = (u * total, v * total) if u <= v else (v * total, u * total)
         i1 = _locate(acc, k, s1)
         i2 = _locate(acc, k, s2)
         if i1 == i2:

@@ -71,6 +71,8 @@ def _model_checks(track: Track, r: Problems) -> bool:
 
 
 def _names(world: World, p0: np.ndarray, p1: np.ndarray, skip: str = "") -> list[str]:
+    if not world.segment_collides(p0, p1):
+        return []  # the usual answer, from the planner's own compiled test (no other compile)
     hits = world.segments_hit_parts(p0[None, :], p1[None, :])[0]
     return [n for n, h in zip(world.part_names, hits, strict=True) if h and not (
         skip and n.startswith(skip))]
