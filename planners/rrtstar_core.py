@@ -36,12 +36,21 @@ STATUS_OK, STATUS_START_HIT, STATUS_GOAL_HIT = 0, 1, 2
 # of CPU each on a cold cache (26 s of the first plan's 30 s before this).
 @compiled(python=False)
 def _grow(a: np.ndarray, size: int) -> np.ndarray:
-    """`a` in a longer array of `size` rows (1-D, or 2-D of 3 columns)."""
-    out = np.empty((size,) + a.shape[1:], dtype=a.dtype)
-    flat = out.reshape(-1)
-    src = a.reshape(-1)
-    for i in range(src.shape[0]):
-        flat[i] = src[i]
+    """1-D `a` in a longer array of `size` elements."""
+    out = np.empty(size, a.dtype)
+    for i in range(a.shape[0]):
+        out[i] = a[i]
+    return out
+
+
+@compiled(python=False)
+def _grow_rows(a: np.ndarray, size: int) -> np.ndarray:
+    """(n, 3) `a` in a longer array of `size` rows (one function per rank: a generic one
+    reshapes, whose error paths cost ~0.2 s more to compile)."""
+    out = np.empty((size, 3), np.float64)
+    for i in range(a.shape[0]):
+        for c in range(3):
+            out[i, c] = a[i, c]
     return out
 
 
@@ -294,7 +303,7 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
         it += 1
         if n == cap:  # room for one more node
             cap *= 2
-            pts = _grow(pts, cap)
+            pts = _grow_rows(pts, cap)
             parent = _grow(parent, cap)
             cost = _grow(cost, cap)
             first = _grow(first, cap)
@@ -326,7 +335,7 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
                         goal_parent, goal_dist = v, dist[j]
                         best = c_via[j]
                         if n_prog == prog.shape[0]:
-                            prog = _grow(prog, 2 * n_prog)
+                            prog = _grow_rows(prog, 2 * n_prog)
                         prog[n_prog, 0] = monotonic() - t_origin
                         prog[n_prog, 1] = it
                         prog[n_prog, 2] = best
@@ -421,7 +430,7 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
                     first_s = now
                 best = c_goal
                 if n_prog == prog.shape[0]:
-                    prog = _grow(prog, 2 * n_prog)
+                    prog = _grow_rows(prog, 2 * n_prog)
                 prog[n_prog, 0] = now
                 prog[n_prog, 1] = it
                 prog[n_prog, 2] = best
