@@ -15,6 +15,10 @@ the compiled code is guarded, so no answer changes, and numba emits no exception
 division).
 
 Under `NUMBA_DISABLE_JIT=1` `njit` returns the plain function and so does this.
+
+Importing this module puts the project's cache locator first (`collision.numba_cache`: one
+source stamp over every compiled module, so an edited callee in another file recompiles its
+callers, and a cache shipped in the wheel loads).
 """
 
 from __future__ import annotations
@@ -25,6 +29,10 @@ from typing import Any
 from numba import njit
 from numba.core import types
 from numba.core.dispatcher import Dispatcher
+
+from collision import numba_cache
+
+numba_cache.install()  # before any cached function is decorated: numba picks its folder then
 
 
 def _unliteral_calls(dispatcher: Dispatcher) -> None:

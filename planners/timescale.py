@@ -23,9 +23,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from scipy.interpolate import CubicHermiteSpline, CubicSpline, PPoly
 
+from collision.compiled import compiled
 from planners.spline import PathCurve
 
 SAMPLE_STEP = 0.01  # metres of path parameter between samples before refinement
@@ -66,7 +66,7 @@ def _local(pp: PPoly, j: np.ndarray, x: np.ndarray) -> np.ndarray:
     return out.reshape((len(out),) + pp.c.shape[2:])
 
 
-@njit(cache=True)
+@compiled
 def _horner(c: np.ndarray, breaks: np.ndarray, j: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Horner's rule per point on its own interval's coefficients (compiled: the refits of a
     replan evaluate the curve at tens of thousands of points)."""
@@ -102,7 +102,7 @@ class _Geometry:
         return tangent, sigma, bend / np.maximum(sigma, 1e-12) ** 3
 
 
-@njit(cache=True)
+@compiled
 def _frame(d1: np.ndarray, d2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Unit tangent, |p'| and |p' x p''| per row (compiled: numpy's per-call overhead on
     3-vectors dominated the refinement rounds; the curvature's cube stays numpy's, bit for bit)."""
@@ -214,7 +214,7 @@ def optimal_speed(
     return np.sqrt(np.maximum(np.minimum(fwd, bwd), 0.0))
 
 
-@njit(cache=True)
+@compiled
 def _sweep(cap2: np.ndarray, h: np.ndarray, k2: np.ndarray, a2: np.ndarray, den: np.ndarray,
            first: float, forward: bool) -> np.ndarray:
     """One pass of `optimal_speed` (forward from `first`, or backward from rest): v² per
