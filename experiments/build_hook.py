@@ -1,31 +1,57 @@
-"""The wheel ships numba's cache: `build_py` that warms the built packages (`experiments.warm`).
+"""The wheel ships numba's cache: setuptools' build backend, warming the built packages.
 
-After the sources are copied to the build folder, the warm-up runs there in a fresh interpreter,
-so numba writes its cache into the build folder's `__pycache__` folders and the wheel carries it
-(listed in its RECORD, so `pip uninstall` removes it); the first `gateplan race` after `pip
-install .` then loads compiled code. The cache's stamp is a hash of the sources
-(`collision.numba_cache`), so it holds in site-packages too. A failed warm-up prints one warning
-and the build goes on (the first run compiles, as without it). Editable installs skip it: their
-first run compiles into the checkout's `__pycache__`.
+`build_py` copies the sources to the build folder as setuptools does, then runs the warm-up
+(`experiments.warm`) there in a fresh interpreter, so numba writes its cache into the build
+folder's `__pycache__` and the wheel carries it (listed in its RECORD: `pip uninstall` removes
+it). The first `gateplan race` after `pip install .` then loads compiled code; the cache's stamp
+is a hash of the sources (`collision.numba_cache`), so it holds in site-packages too. A failed
+warm-up prints one warning and the build goes on (the first run then compiles, as without it).
 
-setuptools loads this file by path (`[tool.setuptools.cmdclass]` in pyproject.toml) before the
-packages are importable: the standard library and setuptools only.
+As the backend (`build-backend`, `backend-path = ["."]` in pyproject.toml) this module is
+setuptools' `build_meta`, except that a wheel build also asks for what the warm-up imports
+(`WARM_DEPENDENCIES`, in the ranges of `[project.dependencies]`): sdists and editable
+installs do not install them, and editable installs skip the warm-up (their first run
+compiles into the checkout's `__pycache__`). It runs in the bare build environment: the
+standard library and setuptools only.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 
+from setuptools import build_meta
+from setuptools.build_meta import (  # noqa: F401 (the other hooks, as setuptools has them)
+    build_editable,
+    build_sdist,
+    build_wheel,
+    get_requires_for_build_editable,
+    get_requires_for_build_sdist,
+    prepare_metadata_for_build_editable,
+    prepare_metadata_for_build_wheel,
+)
 from setuptools.command.build_py import build_py as _build_py
 
 PACKAGES = ("collision", "planners", "experiments")  # as collision.numba_cache.PACKAGES
+WARM_DEPENDENCIES = ("numba", "numpy", "scipy", "pydantic", "pyyaml")  # what warm() imports
 TIMEOUT_S = 900  # far above the ~15 s it takes; only a hung build is cut
 # What would send numba's cache elsewhere, or switch compiling off, in the warm-up
 _NUMBA_ENV = ("NUMBA_CACHE_DIR", "NUMBA_CACHE_LOCATOR_CLASSES", "NUMBA_DISABLE_JIT")
+
+
+def get_requires_for_build_wheel(config_settings: dict | None = None) -> list[str]:
+    """setuptools' requirements and the warm-up's, as `[project.dependencies]` states them
+    (hooks run in the project's root folder)."""
+    deps = tomllib.loads(Path("pyproject.toml").read_text(encoding="utf-8"))["project"][
+        "dependencies"]
+    name = re.compile(r"[A-Za-z0-9_.-]+")
+    warm = [d for d in deps if name.match(d).group().lower() in WARM_DEPENDENCIES]
+    return [*build_meta.get_requires_for_build_wheel(config_settings), *warm]
 
 
 def cache_files(build_lib: Path) -> list[Path]:
@@ -60,7 +86,7 @@ def prebuild(build_lib: Path) -> bool:
     return True
 
 
-class build_py(_build_py):  # setuptools names its commands so
+class build_py(_build_py):  # setuptools' command name (`[tool.setuptools.cmdclass]`)
     """setuptools' build_py, then `prebuild` into the build folder (not for editable installs)."""
 
     def run(self) -> None:
