@@ -44,14 +44,17 @@ TIMEOUT_S = 900  # far above the ~15 s it takes; only a hung build is cut
 _NUMBA_ENV = ("NUMBA_CACHE_DIR", "NUMBA_CACHE_LOCATOR_CLASSES", "NUMBA_DISABLE_JIT")
 
 
+def warm_requirements(pyproject: Path) -> list[str]:
+    """The `WARM_DEPENDENCIES` entries of `pyproject`'s `[project.dependencies]`."""
+    deps = tomllib.loads(pyproject.read_text(encoding="utf-8"))["project"]["dependencies"]
+    return [d for d in deps if re.match(r"[A-Za-z0-9_.-]+", d).group().lower()
+            in WARM_DEPENDENCIES]
+
+
 def get_requires_for_build_wheel(config_settings: dict | None = None) -> list[str]:
-    """setuptools' requirements and the warm-up's, as `[project.dependencies]` states them
-    (hooks run in the project's root folder)."""
-    deps = tomllib.loads(Path("pyproject.toml").read_text(encoding="utf-8"))["project"][
-        "dependencies"]
-    name = re.compile(r"[A-Za-z0-9_.-]+")
-    warm = [d for d in deps if name.match(d).group().lower() in WARM_DEPENDENCIES]
-    return [*build_meta.get_requires_for_build_wheel(config_settings), *warm]
+    """setuptools' requirements and the warm-up's (hooks run in the project's root folder)."""
+    return [*build_meta.get_requires_for_build_wheel(config_settings),
+            *warm_requirements(Path("pyproject.toml"))]
 
 
 def cache_files(build_lib: Path) -> list[Path]:

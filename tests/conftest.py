@@ -26,18 +26,16 @@ def world(track: Track) -> World:
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    """Compile (or load from numba's cache) the collision kernel, our planner and the shortcut
-    once, in the controller, before xdist starts its workers: on a fresh clone the first
-    compile costs ~10 s of CPU, which every worker and every CLI subprocess would otherwise
-    pay again at the same time (and a sweep's short run timeouts would count it)."""
+    """Compile (or load from numba's cache) everything a default race compiles, once, in the
+    controller, before xdist starts its workers (`experiments.warm`, as the wheel's build
+    does): on a fresh clone the first compile costs ~10 s of CPU, which every worker and every
+    CLI subprocess would otherwise pay again at the same time (and a sweep's short run
+    timeouts would count it)."""
     if hasattr(config, "workerinput"):  # an xdist worker: the controller warmed the cache
         return
-    import planners
+    from experiments.warm import warm
 
-    warm = load_track("aer1217")
-    warm_world = World.from_track(warm)
-    planners.plan_race(warm, "biased-rrtstar", seed=0, world=warm_world, simplify=True)
-    planners.plan_race(warm, "biased-rrtstar", seed=0, iterations=50, world=warm_world)
+    warm()
 
 
 AGREEMENT = "checker_agreement"  # the user property the equivalence tests record
