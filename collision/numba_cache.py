@@ -71,6 +71,8 @@ def install() -> bool:
         locators = impl._locator_classes
     except (ImportError, AttributeError):
         return False
+    if not all(hasattr(base, a) for a in ("ensure_cache_path", "get_suitable_cache_subpath")):
+        return False
     if any(getattr(c, "gateplan", False) for c in locators):
         return True
 
