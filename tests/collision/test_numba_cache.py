@@ -120,3 +120,24 @@ def test_a_wheel_build_asks_for_the_warm_ups_imports_in_the_projects_ranges():
     deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
     wanted = warm_requirements(ROOT / "pyproject.toml")
     assert len(wanted) == len(WARM_DEPENDENCIES) and set(wanted) <= set(deps)
+
+
+_RACE = """
+import json, sys
+from experiments.cli import main
+from experiments.warm import compile_log
+with compile_log() as names:
+    code = main(["race", "--no-plots", "--out", sys.argv[1]])
+print(json.dumps([code, names]))
+"""
+
+
+@pytest.mark.skipif(numba.config.DISABLE_JIT, reason="nothing compiles without the JIT")
+def test_after_the_warm_up_a_default_race_compiles_nothing(tmp_path):
+    """pytest_configure ran `experiments.warm` (as the wheel's build does): a fresh `gateplan
+    race` loads every compiled function from the cache."""
+    proc = subprocess.run([sys.executable, "-c", _RACE, str(tmp_path / "run")], cwd=tmp_path,
+                          capture_output=True, text=True,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout.splitlines()[-1]) == [0, []]
