@@ -15,6 +15,10 @@ the compiled code is guarded, so no answer changes, and numba emits no exception
 division).
 
 Under `NUMBA_DISABLE_JIT=1` `njit` returns the plain function and so does this.
+
+Importing this module puts the project's cache locator first (`collision.numba_cache`: one
+source stamp over every compiled module, so an edited callee in another file recompiles its
+callers, and a cache shipped in the wheel loads).
 """
 
 from __future__ import annotations
@@ -31,6 +35,10 @@ os.environ.setdefault("NUMBA_DISABLE_ERROR_MESSAGE_HIGHLIGHTING", "1")
 from numba import njit  # noqa: E402
 from numba.core import types  # noqa: E402
 from numba.core.dispatcher import Dispatcher  # noqa: E402
+
+from collision import numba_cache
+
+numba_cache.install()  # before any cached function is decorated: numba picks its folder then
 
 
 def _unliteral_calls(dispatcher: Dispatcher) -> None:
