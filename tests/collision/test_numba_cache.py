@@ -141,3 +141,16 @@ def test_after_the_warm_up_a_default_race_compiles_nothing(tmp_path):
                           env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout.splitlines()[-1]) == [0, []]
+
+
+def test_the_build_backend_imports_only_the_standard_library_and_setuptools():
+    """pip imports `experiments.build_hook` in a build environment holding setuptools alone:
+    nothing it (or the package `__init__`s it passes) imports may need a runtime dependency."""
+    code = ("import sys, json; import experiments.build_hook; "
+            "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         check=True, env={**os.environ, "PYTHONPATH": str(ROOT)}).stdout
+    loaded = set(json.loads(out))
+    runtime = {"numba", "numpy", "scipy", "pydantic", "yaml", "pybullet", "ompl", "fcl",
+               "pandas", "matplotlib", "casadi", "fastapi", "dask", "llvmlite"}
+    assert not loaded & runtime, sorted(loaded & runtime)
