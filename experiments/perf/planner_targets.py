@@ -16,11 +16,13 @@ with the new code on the same legs).
 
 from __future__ import annotations
 
+import atexit
 import importlib
 import io
 import json
 import math
 import re
+import shutil
 import subprocess
 import sys
 import tarfile
@@ -37,26 +39,30 @@ SPEED_OMPL = ("ompl-rrtstar", "ompl-informedrrtstar", "ompl-bitstar", "ompl-rrtc
 REFERENCE = ("ompl-bitstar", "ompl-informedrrtstar", "biased-rrtstar+informed")
 REFERENCE_SEEDS = 2
 _RENAME = {"collision": "old_collision", "planners": "old_planners"}
+_OLD_ERRORS = "experiments/errors.py"  # the old planners raised its UserError (gone since)
 
 
 def load_old_route(ref: str) -> tuple[SimpleNamespace | None, str]:
     """(old modules, "") from git commit `ref`, or (None, why not)."""
     root = Path(__file__).resolve().parents[2]  # the repository
     try:
-        tar = subprocess.run(["git", "-C", str(root), "archive", ref, *_RENAME],
+        tar = subprocess.run(["git", "-C", str(root), "archive", ref, *_RENAME, _OLD_ERRORS],
                              capture_output=True, timeout=60)
     except (OSError, subprocess.TimeoutExpired) as e:
         return None, f"git archive failed: {e}"
     if tar.returncode != 0:
         return None, tar.stderr.decode(errors="replace").strip().splitlines()[-1:]
     tmp = Path(tempfile.mkdtemp(prefix="gateplan-old-"))
+    atexit.register(shutil.rmtree, tmp, True)  # the old modules are imported from it until then
     with tarfile.open(fileobj=io.BytesIO(tar.stdout)) as t:
         t.extractall(tmp, filter="data")
-    pattern = re.compile(r"\b(from|import) (collision|planners)\b")
+    (tmp / "experiments").rename(tmp / "old_experiments")  # holds errors.py alone
+    pattern = re.compile(r"\b(from|import) (collision|planners|experiments\.errors)\b")
+    renamed = {**_RENAME, "experiments.errors": "old_experiments.errors"}
     for new, old in _RENAME.items():
         (tmp / new).rename(tmp / old)
         for f in (tmp / old).rglob("*.py"):
-            f.write_text(pattern.sub(lambda m: f"{m[1]} {_RENAME[m[2]]}", f.read_text()))
+            f.write_text(pattern.sub(lambda m: f"{m[1]} {renamed[m[2]]}", f.read_text()))
     sys.path.insert(0, str(tmp))
     mods = {name: importlib.import_module(f"old_{name}") for name in (
         "collision.world", "planners.biased_rrtstar", "planners.ompl_planners",
