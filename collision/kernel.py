@@ -24,7 +24,11 @@ stopping at the first part whose box starts beyond the segment's. The per-segmen
 inlined (numba `inline="always"`) into the batch loops, which, like it, run without reference
 counting. (Forest, short segments, same process, CPU time: 28 M/s, against 22.4 M/s for a sweep
 along x with a binary-searched start and 23.4 M/s for this broad phase over four arrays with
-the per-segment test called, not inlined.)
+the per-segment test called, not inlined. A uniform (x, y) grid, a segment within one block of
+2 x 2 cells counting only that block's boxes, gave 1.23-1.31x on forest short segments, nothing
+on the other tracks (their blocks hold a third or more of the parts), long segments 3-6% slower
+and +0.5-0.9 s CPU of cold compile, so it is not used (branch `grid-experiment`): reading a
+segment, the arena and scene tests and the exact tests already take about half of its 36 ns.)
 
 Cylinder: the roots of a·t² + b·t + c = 0 (p(t) = p0 + t·d on the side wall) bound the interval
 of t inside the infinite cylinder (all t when a = 0 and c <= 0), the caps bound a second one
