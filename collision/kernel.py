@@ -27,7 +27,7 @@ along x with a binary-searched start and 23.4 M/s for this broad phase over four
 the per-segment test called, not inlined. A uniform (x, y) grid, a segment within one block of
 2 x 2 cells counting only that block's boxes, gave 1.23-1.31x on forest short segments, nothing
 on the other tracks (their blocks hold a third or more of the parts), long segments 3-6% slower
-and +0.5-0.9 s CPU of cold compile, so it is not used (branch `grid-experiment`): reading a
+and +0.5-0.9 s CPU of cold compile, so it is not used: reading a
 segment, the arena and scene tests and the exact tests already take about half of its 36 ns.)
 
 Cylinder: the roots of a·t² + b·t + c = 0 (p(t) = p0 + t·d on the side wall) bound the interval
