@@ -47,8 +47,9 @@ def _unliteral_calls(dispatcher: Dispatcher) -> None:
         return
 
     def get_call_template(args: tuple, kws: dict) -> Any:
-        return call_template(tuple(types.unliteral(a) for a in args),
-                             {k: types.unliteral(v) for k, v in kws.items()})
+        return call_template(
+            tuple(types.unliteral(a) for a in args), {k: types.unliteral(v) for k, v in kws.items()}
+        )
 
     dispatcher.get_call_template = get_call_template
 

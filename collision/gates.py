@@ -37,6 +37,7 @@ DEFAULT_APPROACH = 0.3  # metres from the gate centre along its normal (the seed
 
 # ---- frame and shape -------------------------------------------------------------------------
 
+
 def gate_frame(yaw: float) -> np.ndarray:
     """Rows u, n, w of a gate turned by `yaw`: the frame of the contract's part table."""
     c, s = math.cos(yaw), math.sin(yaw)
@@ -93,6 +94,7 @@ def gate_parts(gate: Gate, grow: float = 0.0) -> list[Part]:
 
 # ---- legs meet gates at the approach points --------------------------------------------------
 
+
 def approach_points(
     gate: Gate, distance: float = DEFAULT_APPROACH
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -120,6 +122,7 @@ def gate_passage(
 
 
 # ---- the crossing rule and the order-prefix rule ---------------------------------------------
+
 
 @dataclass(frozen=True)
 class Crossing:

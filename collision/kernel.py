@@ -63,8 +63,12 @@ PAD = 1e-9  # m, bounding-box padding: far above rounding (~1e-15 m here), far b
 BOX, CYLINDER = 0.0, 1.0
 
 
-def geometry(boxes: Sequence[BoxPart], cylinders: Sequence[CylinderPart],
-             arena_low: np.ndarray, arena_high: np.ndarray) -> tuple:
+def geometry(
+    boxes: Sequence[BoxPart],
+    cylinders: Sequence[CylinderPart],
+    arena_low: np.ndarray,
+    arena_high: np.ndarray,
+) -> tuple:
     """The kernel's `geo` tuple for these parts (columns: boxes first, then cylinders)."""
     rows, lows, highs = [], [], []
     for k, b in enumerate(boxes):
@@ -75,13 +79,18 @@ def geometry(boxes: Sequence[BoxPart], cylinders: Sequence[CylinderPart],
     for k, c in enumerate(cylinders):
         lo, hi = c.aabb()
         r = float(c.radius)
-        rows.append([CYLINDER, len(boxes) + k, c.xy[0], c.xy[1], r * r, c.z_low, c.z_high]
-                    + [0.0] * 10)
+        rows.append(
+            [CYLINDER, len(boxes) + k, c.xy[0], c.xy[1], r * r, c.z_low, c.z_high] + [0.0] * 10
+        )
         lows.append(lo)
         highs.append(hi)
     params = np.array(rows, dtype=np.float64).reshape(-1, 17)
-    bounds = np.hstack([np.array(lows, dtype=np.float64).reshape(-1, 3) - PAD,
-                        np.array(highs, dtype=np.float64).reshape(-1, 3) + PAD])
+    bounds = np.hstack(
+        [
+            np.array(lows, dtype=np.float64).reshape(-1, 3) - PAD,
+            np.array(highs, dtype=np.float64).reshape(-1, 3) + PAD,
+        ]
+    )
     order = np.argsort(bounds[:, 0], kind="stable")
     bounds, params = bounds[order], np.ascontiguousarray(params[order])
     arena = np.concatenate([np.asarray(arena_low, np.float64), np.asarray(arena_high, np.float64)])
@@ -96,8 +105,14 @@ def geometry(boxes: Sequence[BoxPart], cylinders: Sequence[CylinderPart],
 @_inner
 def _meets_box(sx0, sx1, sy0, sy1, sz0, sz1, b, k):
     """The segment's bounding box meets part k's (column k of `frame`); NaN meets none."""
-    return ((sx1 >= b[0, k]) & (sx0 <= b[3, k]) & (sy1 >= b[1, k]) & (sy0 <= b[4, k])
-            & (sz1 >= b[2, k]) & (sz0 <= b[5, k]))
+    return (
+        (sx1 >= b[0, k])
+        & (sx0 <= b[3, k])
+        & (sy1 >= b[1, k])
+        & (sy0 <= b[4, k])
+        & (sz1 >= b[2, k])
+        & (sz0 <= b[5, k])
+    )
 
 
 @_inner
@@ -143,9 +158,11 @@ def _box_hits(ax, ay, az, bx, by, bz, p, k):
         return True
     if abs(qx1) <= hx and abs(qy1) <= hy and abs(qz1) <= hz:
         return True
-    return (_crosses_face(qx0, qx1, qy0, qy1, qz0, qz1, hx, hy, hz)
-            or _crosses_face(qy0, qy1, qz0, qz1, qx0, qx1, hy, hz, hx)
-            or _crosses_face(qz0, qz1, qx0, qx1, qy0, qy1, hz, hx, hy))
+    return (
+        _crosses_face(qx0, qx1, qy0, qy1, qz0, qz1, hx, hy, hz)
+        or _crosses_face(qy0, qy1, qz0, qz1, qx0, qx1, hy, hz, hx)
+        or _crosses_face(qz0, qz1, qx0, qx1, qy0, qy1, hz, hx, hy)
+    )
 
 
 @_inner
@@ -190,8 +207,10 @@ def _part_hits(ax, ay, az, bx, by, bz, params, k):
 @_inlined
 def _segment_hits(ax, ay, az, bx, by, bz, frame, params):
     arena = frame.shape[1] - 1
-    if not (_meets_box(ax, ax, ay, ay, az, az, frame, arena)
-            and _meets_box(bx, bx, by, by, bz, bz, frame, arena)):
+    if not (
+        _meets_box(ax, ax, ay, ay, az, az, frame, arena)
+        and _meets_box(bx, bx, by, by, bz, bz, frame, arena)
+    ):
         return True  # an endpoint outside the arena, or NaN
     sx0, sx1 = (ax, bx) if ax <= bx else (bx, ax)
     sy0, sy1 = (ay, by) if ay <= by else (by, ay)
@@ -201,8 +220,9 @@ def _segment_hits(ax, ay, az, bx, by, bz, frame, params):
     for k in range(frame.shape[1] - 2):
         if sx1 < frame[0, k]:
             break  # parts are sorted by x low: no later part's box reaches the segment's
-        if (_meets_box(sx0, sx1, sy0, sy1, sz0, sz1, frame, k)
-                and _part_hits(ax, ay, az, bx, by, bz, params, k)):
+        if _meets_box(sx0, sx1, sy0, sy1, sz0, sz1, frame, k) and _part_hits(
+            ax, ay, az, bx, by, bz, params, k
+        ):
             return True
     return False
 
@@ -221,9 +241,11 @@ def _point_hits(x, y, z, frame, params):
             continue
         if p[k, 0] == BOX:
             u, v, w = x - p[k, 2], y - p[k, 3], z - p[k, 4]
-            if (abs(p[k, 5] * u + p[k, 6] * v + p[k, 7] * w) <= p[k, 14]
-                    and abs(p[k, 8] * u + p[k, 9] * v + p[k, 10] * w) <= p[k, 15]
-                    and abs(p[k, 11] * u + p[k, 12] * v + p[k, 13] * w) <= p[k, 16]):
+            if (
+                abs(p[k, 5] * u + p[k, 6] * v + p[k, 7] * w) <= p[k, 14]
+                and abs(p[k, 8] * u + p[k, 9] * v + p[k, 10] * w) <= p[k, 15]
+                and abs(p[k, 11] * u + p[k, 12] * v + p[k, 13] * w) <= p[k, 16]
+            ):
                 return True
         else:
             ox, oy = x - p[k, 2], y - p[k, 3]
@@ -235,8 +257,9 @@ def _point_hits(x, y, z, frame, params):
 @_inner
 def _segments_into(p0, p1, frame, params, out):
     for i in range(p0.shape[0]):
-        out[i] = _segment_hits(p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2],
-                               frame, params)
+        out[i] = _segment_hits(
+            p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2], frame, params
+        )
 
 
 @_inner
@@ -257,8 +280,9 @@ def _parts_into(p0, p1, frame, params, out):
         for k in range(frame.shape[1] - 2):
             if sx1 < frame[0, k]:
                 break
-            if (_meets_box(sx0, sx1, sy0, sy1, sz0, sz1, frame, k)
-                    and _part_hits(ax, ay, az, bx, by, bz, params, k)):
+            if _meets_box(sx0, sx1, sy0, sy1, sz0, sz1, frame, k) and _part_hits(
+                ax, ay, az, bx, by, bz, params, k
+            ):
                 out[i, int(params[k, 1])] = True
 
 

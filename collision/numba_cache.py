@@ -29,8 +29,9 @@ from pathlib import Path
 
 PACKAGES = ("collision", "planners", "experiments")  # the project's packages (one distribution)
 _ROOT = Path(__file__).resolve().parent.parent  # the folder that holds the three packages
-_DEFINES_COMPILED = re.compile(rb"^(from numba\b|import numba\b|from collision\.compiled\b)",
-                               re.MULTILINE)
+_DEFINES_COMPILED = re.compile(
+    rb"^(from numba\b|import numba\b|from collision\.compiled\b)", re.MULTILINE
+)
 
 
 def compiled_sources(root: Path = _ROOT) -> list[Path]:
@@ -101,9 +102,10 @@ def install() -> bool:
                 return None
             sub = cls.get_suitable_cache_subpath(py_file)
             folders = [os.path.join(config.CACHE_DIR, sub)] if config.CACHE_DIR else []
-            folders += [os.path.join(os.path.dirname(py_file), "__pycache__"),
-                        os.path.join(AppDirs(appname="numba", appauthor=False).user_cache_dir,
-                                     sub)]
+            folders += [
+                os.path.join(os.path.dirname(py_file), "__pycache__"),
+                os.path.join(AppDirs(appname="numba", appauthor=False).user_cache_dir, sub),
+            ]
             for folder in folders:
                 locator = cls(py_func, py_file, folder)
                 try:

@@ -117,9 +117,7 @@ class OmplSpace:
         return np.array(self.checker.lift(state), dtype=float)
 
 
-def make_space_information(
-    world: World, dims: int = 3, altitude: float | None = None
-) -> OmplSpace:
+def make_space_information(world: World, dims: int = 3, altitude: float | None = None) -> OmplSpace:
     """A set-up `SpaceInformation` over the arena with the analytic checkers registered.
 
     3D: x, y, z bounded by the arena. 2D: x, y bounded by the arena, states lifted to

@@ -93,8 +93,9 @@ class PoseBounds:
     high: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
     @classmethod
-    def symmetric(cls, x: float = 0.0, y: float = 0.0, z: float = 0.0,
-                  yaw: float = 0.0) -> PoseBounds:
+    def symmetric(
+        cls, x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0
+    ) -> PoseBounds:
         return cls((-x, -y, -z, -yaw), (x, y, z, yaw))
 
     @property

@@ -31,8 +31,7 @@ class World(PartsWorld):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self.geometry = kernel.geometry(self.boxes, self.cylinders, self.arena_low,
-                                        self.arena_high)
+        self.geometry = kernel.geometry(self.boxes, self.cylinders, self.arena_low, self.arena_high)
 
     def segments_hit_parts(self, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
         """(N, P) bool: which part each segment meets (columns as `part_names`)."""
@@ -54,8 +53,9 @@ class World(PartsWorld):
         self.segment_checks += 1
         x0, y0, z0 = p0
         x1, y1, z1 = p1
-        return _segment_hits(float(x0), float(y0), float(z0), float(x1), float(y1), float(z1),
-                             self.geometry)
+        return _segment_hits(
+            float(x0), float(y0), float(z0), float(x1), float(y1), float(z1), self.geometry
+        )
 
     def point_collides(self, p: Sequence[float]) -> bool:
         """One point (counted as a zero-length segment)."""

@@ -32,9 +32,18 @@ _LAZY = {
     "RaceResult": ("experiments.pipeline", "RaceResult"),
     "fly": ("experiments.flight.fly", "fly_trajectory"),
     "FlightResult": ("experiments.flight.fly", "FlightResult"),
-    **{name: ("experiments.settings", name) for name in (
-        "PlanSettings", "TrajectorySettings", "FlightSettings", "RaceSettings", "RunConfig",
-        "SweepSettings", "SweepConfig")},
+    **{
+        name: ("experiments.settings", name)
+        for name in (
+            "PlanSettings",
+            "TrajectorySettings",
+            "FlightSettings",
+            "RaceSettings",
+            "RunConfig",
+            "SweepSettings",
+            "SweepConfig",
+        )
+    },
 }
 
 __all__ = [*_ERRORS, *_LAZY]

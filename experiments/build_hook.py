@@ -47,20 +47,25 @@ _NUMBA_ENV = ("NUMBA_CACHE_DIR", "NUMBA_CACHE_LOCATOR_CLASSES", "NUMBA_DISABLE_J
 def warm_requirements(pyproject: Path) -> list[str]:
     """The `WARM_DEPENDENCIES` entries of `pyproject`'s `[project.dependencies]`."""
     deps = tomllib.loads(pyproject.read_text(encoding="utf-8"))["project"]["dependencies"]
-    return [d for d in deps if re.match(r"[A-Za-z0-9_.-]+", d).group().lower()
-            in WARM_DEPENDENCIES]
+    return [d for d in deps if re.match(r"[A-Za-z0-9_.-]+", d).group().lower() in WARM_DEPENDENCIES]
 
 
 def get_requires_for_build_wheel(config_settings: dict | None = None) -> list[str]:
     """setuptools' requirements and the warm-up's (hooks run in the project's root folder)."""
-    return [*build_meta.get_requires_for_build_wheel(config_settings),
-            *warm_requirements(Path("pyproject.toml"))]
+    return [
+        *build_meta.get_requires_for_build_wheel(config_settings),
+        *warm_requirements(Path("pyproject.toml")),
+    ]
 
 
 def cache_files(build_lib: Path) -> list[Path]:
     """numba's index and data files in the packages under `build_lib`."""
-    return [p for pkg in PACKAGES for ext in ("nbi", "nbc")
-            for p in (build_lib / pkg).rglob(f"__pycache__/*.{ext}")]
+    return [
+        p
+        for pkg in PACKAGES
+        for ext in ("nbi", "nbc")
+        for p in (build_lib / pkg).rglob(f"__pycache__/*.{ext}")
+    ]
 
 
 def prebuild(build_lib: Path) -> bool:
@@ -74,18 +79,33 @@ def prebuild(build_lib: Path) -> bool:
     env["PYTHONDONTWRITEBYTECODE"] = "1"  # pip compiles the .pyc files at install
     t0 = time.perf_counter()
     try:
-        proc = subprocess.run([sys.executable, "-m", "experiments.warm"], cwd=build_lib,
-                              env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
-        failure = "" if proc.returncode == 0 else (
-            (proc.stderr.strip().splitlines() or [f"exit {proc.returncode}"])[-1])
+        proc = subprocess.run(
+            [sys.executable, "-m", "experiments.warm"],
+            cwd=build_lib,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=TIMEOUT_S,
+        )
+        failure = (
+            ""
+            if proc.returncode == 0
+            else ((proc.stderr.strip().splitlines() or [f"exit {proc.returncode}"])[-1])
+        )
     except (OSError, subprocess.SubprocessError) as e:
         failure = str(e)
     if failure:
-        print(f"gateplan: warning: numba cache not prebuilt (the first run compiles): {failure}",
-              file=sys.stderr, flush=True)
+        print(
+            f"gateplan: warning: numba cache not prebuilt (the first run compiles): {failure}",
+            file=sys.stderr,
+            flush=True,
+        )
         return False
-    print(f"gateplan: numba cache prebuilt ({len(cache_files(build_lib))} files, "
-          f"{time.perf_counter() - t0:.0f} s): {proc.stdout.strip()}", flush=True)
+    print(
+        f"gateplan: numba cache prebuilt ({len(cache_files(build_lib))} files, "
+        f"{time.perf_counter() - t0:.0f} s): {proc.stdout.strip()}",
+        flush=True,
+    )
     return True
 
 

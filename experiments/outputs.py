@@ -25,8 +25,16 @@ from typing import Any
 from planners.errors import FlightError, OutputError, PlanningError
 
 __all__ = [
-    "replacing", "write_text", "write_bytes", "write_json", "write_table", "save_figure",
-    "check_file_out", "check_folder_writable", "RunFolder", "FolderLock",
+    "replacing",
+    "write_text",
+    "write_bytes",
+    "write_json",
+    "write_table",
+    "save_figure",
+    "check_file_out",
+    "check_folder_writable",
+    "RunFolder",
+    "FolderLock",
 ]
 
 
@@ -56,8 +64,9 @@ def _new_temp(folder: Path, name: str, suffix: str = "") -> Path:
     for _ in range(100):
         tmp = folder / f".{name}.{secrets.token_hex(4)}.tmp{suffix}"
         try:
-            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0),
-                         0o666)
+            fd = os.open(
+                tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0), 0o666
+            )
         except FileExistsError:
             continue
         os.close(fd)
@@ -66,8 +75,9 @@ def _new_temp(folder: Path, name: str, suffix: str = "") -> Path:
 
 
 @contextlib.contextmanager
-def replacing(path: str | os.PathLike, label: str | None = None,
-              keep_suffix: bool = False) -> Iterator[Path]:
+def replacing(
+    path: str | os.PathLike, label: str | None = None, keep_suffix: bool = False
+) -> Iterator[Path]:
     """Yield a temp path beside `path`; when the block ends without error, the temp file is
     fsync'ed and renamed over `path`. On error it is removed and `path` is left as it was.
     OSErrors become one-line `OutputError`s naming `label` (default: the path).
@@ -104,8 +114,9 @@ def write_text(path: str | os.PathLike, text: str, label: str | None = None) -> 
     return write_bytes(path, text.encode("utf-8"), label)
 
 
-def write_json(path: str | os.PathLike, obj: Any, indent: int | None = 2,
-               label: str | None = None) -> Path:
+def write_json(
+    path: str | os.PathLike, obj: Any, indent: int | None = 2, label: str | None = None
+) -> Path:
     text = json.dumps(obj, indent=indent)
     return write_text(path, text + "\n" if indent is not None else text, label)
 
@@ -131,8 +142,9 @@ def save_figure(fig, path: str | os.PathLike, label: str | None = None, **kw) ->
     return Path(path)
 
 
-def write_with(path: str | os.PathLike, write: Callable[[Path], None],
-               label: str | None = None) -> Path:
+def write_with(
+    path: str | os.PathLike, write: Callable[[Path], None], label: str | None = None
+) -> Path:
     """Any writer that takes a file name (video encoders, a tool's `-o FILE`): it is given a
     temp name ending in the target's suffix."""
     with replacing(path, label, keep_suffix=True) as tmp:
@@ -182,10 +194,14 @@ class RunFolder:
     must be writable.
     """
 
-    def __init__(self, path: str | os.PathLike, force: bool = False,
-                 known: frozenset[str] | set[str] = frozenset(), flag: str = "--out",
-                 keep_on: tuple[type[BaseException], ...] = (PlanningError, FlightError)
-                 ) -> None:
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        force: bool = False,
+        known: frozenset[str] | set[str] = frozenset(),
+        flag: str = "--out",
+        keep_on: tuple[type[BaseException], ...] = (PlanningError, FlightError),
+    ) -> None:
         self.target = Path(path)
         self.keep_on = keep_on
         label = f"{flag} {path}"
@@ -195,13 +211,17 @@ class RunFolder:
             if not t.is_dir() or t.is_symlink():
                 raise OutputError(f"{label}: exists and is not a folder")
             if not force:
-                raise OutputError(f"{label}: exists (use --force to replace the previous run, "
-                                  "or choose another --out)")
+                raise OutputError(
+                    f"{label}: exists (use --force to replace the previous run, "
+                    "or choose another --out)"
+                )
             others = sorted(n for n in os.listdir(t) if n not in known)
             if others:
                 shown = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
-                raise OutputError(f"{label}: not replaced even with --force: it holds files "
-                                  f"that are not a run's ({shown})")
+                raise OutputError(
+                    f"{label}: not replaced even with --force: it holds files "
+                    f"that are not a run's ({shown})"
+                )
         parent = t.parent if str(t.parent) else Path(".")
         try:
             parent.mkdir(parents=True, exist_ok=True)
@@ -227,8 +247,9 @@ class RunFolder:
         import tempfile
 
         try:
-            self.staging = Path(tempfile.mkdtemp(dir=self.parent,
-                                                 prefix=f".{self.target.name}.new-"))
+            self.staging = Path(
+                tempfile.mkdtemp(dir=self.parent, prefix=f".{self.target.name}.new-")
+            )
             os.chmod(self.staging, 0o777 & ~_umask())
         except OSError as e:
             raise OutputError(f"{self.label}: cannot write ({_why(e)})") from None
@@ -249,8 +270,9 @@ class RunFolder:
                 os.replace(self.target, old)
             os.replace(self.staging, self.target)
         except OSError as e:
-            raise OutputError(f"{self.label}: cannot write ({_why(e)}); the new run is in "
-                              f"{self.staging}") from None
+            raise OutputError(
+                f"{self.label}: cannot write ({_why(e)}); the new run is in {self.staging}"
+            ) from None
         self.staging = None
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
@@ -282,8 +304,12 @@ class FolderLock:
     process ends: the kernel drops it with the file descriptor, so a killed sweep leaves no
     stale lock)."""
 
-    def __init__(self, folder: str | os.PathLike, name: str = ".gateplan.lock",
-                 what: str = "another gateplan sweep") -> None:
+    def __init__(
+        self,
+        folder: str | os.PathLike,
+        name: str = ".gateplan.lock",
+        what: str = "another gateplan sweep",
+    ) -> None:
         self.path = Path(folder) / name
         self.what = what
         self.fd: int | None = None
@@ -299,9 +325,10 @@ class FolderLock:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             os.close(fd)
-            raise OutputError(f"{self.path.parent}: {self.what} is using this folder (lock "
-                              f"{self.path.name} held); wait for it or choose another --out"
-                              ) from None
+            raise OutputError(
+                f"{self.path.parent}: {self.what} is using this folder (lock "
+                f"{self.path.name} held); wait for it or choose another --out"
+            ) from None
         self.fd = fd
         return self
 

@@ -83,9 +83,11 @@ def race(
     if plan:
         base = settings.plan.model_dump(exclude_unset=True) if settings else {}
         extra = settings.model_dump(include={"uncertainty", "trial"}) if settings else {}
-        settings = RaceSettings(plan=validate(PlanSettings, {**base, **plan}, "race"),
-                                flight=settings.flight if settings else FlightSettings(),
-                                **extra)
+        settings = RaceSettings(
+            plan=validate(PlanSettings, {**base, **plan}, "race"),
+            flight=settings.flight if settings else FlightSettings(),
+            **extra,
+        )
     settings = settings or RaceSettings()
     settings.flight.check()
     policy = settings.uncertainty
@@ -94,8 +96,13 @@ def race(
 
         problems = validate_track(track, settings.plan.approach, "inflate")
         if problems:
-            raise TrackError([*problems, f"{track.source or track.name}: uncertainty: "
-                              "'inflate' cannot fly this track; 'nominal' or 'replan' can"])
+            raise TrackError(
+                [
+                    *problems,
+                    f"{track.source or track.name}: uncertainty: "
+                    "'inflate' cannot fly this track; 'nominal' or 'replan' can",
+                ]
+            )
     truth = track
     if settings.trial is not None:
         from experiments.trials import true_track
@@ -126,8 +133,9 @@ def race(
         if policy == "replan":
             from experiments.flight.sensing import Replanner
 
-            replanner = Replanner(track, truth, settings.plan, settings.flight.trajectory,
-                                  settings.flight.ctrl_freq)
+            replanner = Replanner(
+                track, truth, settings.plan, settings.flight.trajectory, settings.flight.ctrl_freq
+            )
         flight = fly_trajectory(traj, truth, settings.flight, replanner=replanner)
         stage("flight", t0, flight)
     return RaceResult(plan_, traj, flight, tuple(stages), settings, truth)

@@ -22,8 +22,18 @@ import yaml
 from planners.errors import InputError
 
 __all__ = [
-    "MAX_BYTES", "MAX_DEPTH", "MAX_STRING", "MAX_NODES", "read_bounded", "cut", "load_toml",
-    "loads_toml", "load_yaml", "loads_yaml", "shown", "check_tree",
+    "MAX_BYTES",
+    "MAX_DEPTH",
+    "MAX_STRING",
+    "MAX_NODES",
+    "read_bounded",
+    "cut",
+    "load_toml",
+    "loads_toml",
+    "load_yaml",
+    "loads_yaml",
+    "shown",
+    "check_tree",
 ]
 
 MAX_BYTES = 10 * 1024 * 1024  # a file larger than this is refused unread
@@ -53,9 +63,13 @@ def shown(value: Any, limit: int = SHOWN) -> str:
 
 
 def _kind(mode: int) -> str:
-    for test, name in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
-                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
-                       (stat.S_ISSOCK, "a socket")):
+    for test, name in (
+        (stat.S_ISDIR, "a directory"),
+        (stat.S_ISFIFO, "a FIFO (named pipe)"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ):
         if test(mode):
             return name
     return "not a regular file"
@@ -65,8 +79,12 @@ def _size(n: int) -> str:
     return f"{n / 1024 / 1024:.1f} MB" if n >= 1024 * 1024 else f"{n} bytes"
 
 
-def read_bounded(path: str | os.PathLike, what: str = "file", limit: int = MAX_BYTES,
-                 error: ErrorType = InputError) -> bytes:
+def read_bounded(
+    path: str | os.PathLike,
+    what: str = "file",
+    limit: int = MAX_BYTES,
+    error: ErrorType = InputError,
+) -> bytes:
     """The bytes of the regular file `path`, refused at once if it is anything else.
 
     A FIFO, device, socket or directory is refused from `stat` without opening it; the file is
@@ -132,7 +150,7 @@ def check_tree(data: Any, where: str, error: ErrorType = InputError) -> Any:
     def add(key: str, message: str) -> None:
         nonlocal extra
         if len(key) > SHOWN:
-            key = "..." + key[3 - SHOWN:]
+            key = "..." + key[3 - SHOWN :]
         if len(problems) < MAX_LINES:
             problems.append(f"{where}: {key}: {message}" if key else f"{where}: {message}")
         else:
@@ -213,15 +231,20 @@ def _scan_events(text: str, where: str, error: ErrorType) -> None:
             ev = loader.get_event()
             events += 1
             if events > 2 * MAX_NODES:
-                raise error(f"{where}: more than {MAX_NODES} values (a track or config has a "
-                            "few hundred)")
+                raise error(
+                    f"{where}: more than {MAX_NODES} values (a track or config has a few hundred)"
+                )
             line = f"line {ev.start_mark.line + 1}" if ev.start_mark else "a value"
             if isinstance(ev, yaml.AliasEvent):
-                raise error(f"{where}: {line}: YAML aliases (*{shown(ev.anchor, 40)}) are not "
-                            "accepted; write the value out")
+                raise error(
+                    f"{where}: {line}: YAML aliases (*{shown(ev.anchor, 40)}) are not "
+                    "accepted; write the value out"
+                )
             if getattr(ev, "anchor", None) is not None:
-                raise error(f"{where}: {line}: YAML anchors (&{shown(ev.anchor, 40)}) are not "
-                            "accepted; write the value out")
+                raise error(
+                    f"{where}: {line}: YAML anchors (&{shown(ev.anchor, 40)}) are not "
+                    "accepted; write the value out"
+                )
             if isinstance(ev, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
                 depth += 1
                 if depth > MAX_DEPTH:
@@ -229,8 +252,9 @@ def _scan_events(text: str, where: str, error: ErrorType) -> None:
             elif isinstance(ev, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
                 depth -= 1
             elif isinstance(ev, yaml.ScalarEvent) and len(ev.value) > MAX_STRING:
-                raise error(f"{where}: {line}: a value of {len(ev.value)} characters (at most "
-                            f"{MAX_STRING})")
+                raise error(
+                    f"{where}: {line}: a value of {len(ev.value)} characters (at most {MAX_STRING})"
+                )
     finally:
         loader.dispose()
 

@@ -40,11 +40,26 @@ from planners.settings import (
 )
 
 __all__ = [
-    "SEED_LIMIT", "PlanOptions", "PlanSettings", "TrajectorySettings", "FlightSettings",
-    "RaceSettings", "PlannerTable", "RunConfig", "SweepSettings", "SweepPlanner", "SweepConfig",
-    "read_run_config", "validate", "error_lines", "DEFAULT_RUN_TIMEOUT", "MAX_RUN_TIMEOUT",
+    "SEED_LIMIT",
+    "PlanOptions",
+    "PlanSettings",
+    "TrajectorySettings",
+    "FlightSettings",
+    "RaceSettings",
+    "PlannerTable",
+    "RunConfig",
+    "SweepSettings",
+    "SweepPlanner",
+    "SweepConfig",
+    "read_run_config",
+    "validate",
+    "error_lines",
+    "DEFAULT_RUN_TIMEOUT",
+    "MAX_RUN_TIMEOUT",
     "RunTimeout",
-    "MAX_SEEDS", "MAX_TRIALS", "Uncertainty",
+    "MAX_SEEDS",
+    "MAX_TRIALS",
+    "Uncertainty",
 ]
 
 
@@ -59,8 +74,9 @@ class FlightSettings(TrajectorySettings):
     land_height: float = Field(0.03, ge=0, le=1)
     land_duration: float = Field(2.0, gt=0, le=60)
     off_s: float = Field(0.5, ge=0, le=60)
-    acc_preview: float = Field(0.08, ge=0, le=1,
-                               description="s: acceleration feed-forward taken this far ahead")
+    acc_preview: float = Field(
+        0.08, ge=0, le=1, description="s: acceleration feed-forward taken this far ahead"
+    )
     drag: bool = True
     ground_effect: bool = True
     gui: bool = False
@@ -73,19 +89,22 @@ class FlightSettings(TrajectorySettings):
     @model_validator(mode="after")
     def _rates(self) -> FlightSettings:
         if self.ctrl_freq > self.pyb_freq:
-            raise ValueError(f"ctrl_freq ({self.ctrl_freq}) must not exceed pyb_freq "
-                             f"({self.pyb_freq})")
+            raise ValueError(
+                f"ctrl_freq ({self.ctrl_freq}) must not exceed pyb_freq ({self.pyb_freq})"
+            )
         if self.pyb_freq % self.ctrl_freq:
-            raise ValueError(f"pyb_freq ({self.pyb_freq}) must be a multiple of ctrl_freq "
-                             f"({self.ctrl_freq})")
+            raise ValueError(
+                f"pyb_freq ({self.pyb_freq}) must be a multiple of ctrl_freq ({self.ctrl_freq})"
+            )
         return self
 
     def check(self) -> None:
         """What depends on this machine, not on the values: a display, the video's folder."""
         if self.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
             # PyBullet's GUI exits the whole process when there is no X server
-            raise InputError("--gui: no display (DISPLAY is not set); fly headless and use "
-                             "--video FILE instead")
+            raise InputError(
+                "--gui: no display (DISPLAY is not set); fly headless and use --video FILE instead"
+            )
         if self.video:
             from experiments.flight.video import check_video_path
 
@@ -110,8 +129,9 @@ class RaceSettings(Settings):
     plan: PlanSettings = PlanSettings()
     flight: FlightSettings = FlightSettings()
     uncertainty: Uncertainty = Field("inflate", description="inflate, nominal or replan")
-    trial: int | None = Field(None, ge=0, lt=MAX_TRIALS,
-                              description="which true track of the seed is flown")
+    trial: int | None = Field(
+        None, ge=0, lt=MAX_TRIALS, description="which true track of the seed is flown"
+    )
 
 
 class PlannerTable(Settings):
@@ -155,8 +175,9 @@ def read_run_config(path: str) -> RunConfig:
 MAX_SEEDS = 100_000  # seeds per sweep: a count or a list
 DEFAULT_RUN_TIMEOUT = 300.0
 MAX_RUN_TIMEOUT = 7 * 86400.0  # seconds: a week (the process waits honour any value up to it)
-RunTimeout = Annotated[float, Field(gt=0, le=MAX_RUN_TIMEOUT,
-                                    description="seconds; a run still going is killed")]
+RunTimeout = Annotated[
+    float, Field(gt=0, le=MAX_RUN_TIMEOUT, description="seconds; a run still going is killed")
+]
 
 
 class SweepSettings(Settings):
@@ -172,14 +193,27 @@ class SweepSettings(Settings):
     approach: Approach = PlanOptions().approach
     simplify: bool = False
     dims: Dims = 3
-    plugins: list[str] = Field(default_factory=list, description=(
-        "installed module names, or .py files relative to the config: they run code"))
-    trials: int | None = Field(None, ge=1, le=MAX_TRIALS, description=(
-        "true tracks drawn per seed (trials 0..N-1), each flown as a run; needs fly = true"))
+    plugins: list[str] = Field(
+        default_factory=list,
+        description=("installed module names, or .py files relative to the config: they run code"),
+    )
+    trials: int | None = Field(
+        None,
+        ge=1,
+        le=MAX_TRIALS,
+        description=(
+            "true tracks drawn per seed (trials 0..N-1), each flown as a run; needs fly = true"
+        ),
+    )
     uncertainty: Uncertainty | list[Uncertainty] = Field(
-        "inflate", description="policy, or a list of policies (a sweep axis)")
-    trajectory: TrajectoryMethod | list[TrajectoryMethod] | None = Field(None, description=(
-        "trajectory method, or a list of methods (a sweep axis); default: [flight] method"))
+        "inflate", description="policy, or a list of policies (a sweep axis)"
+    )
+    trajectory: TrajectoryMethod | list[TrajectoryMethod] | None = Field(
+        None,
+        description=(
+            "trajectory method, or a list of methods (a sweep axis); default: [flight] method"
+        ),
+    )
 
     @field_validator("uncertainty", "trajectory")
     @classmethod
@@ -219,8 +253,9 @@ class SweepSettings(Settings):
 
     @property
     def policies(self) -> tuple[str, ...]:
-        return tuple(self.uncertainty) if isinstance(self.uncertainty, list) else (
-            self.uncertainty,)
+        return (
+            tuple(self.uncertainty) if isinstance(self.uncertainty, list) else (self.uncertainty,)
+        )
 
     @property
     def methods(self) -> tuple[str | None, ...]:
@@ -239,9 +274,13 @@ class SweepPlanner(Settings):
 
     model_config = ConfigDict(extra="allow")
     name: str = Field(min_length=1, max_length=200)
-    label: str | None = Field(None, min_length=1, max_length=200,
-                       pattern=r"^[^\n/\\]*[^\s/\\][^\n/\\]*$",
-                       description="unique; text without newlines or slashes")
+    label: str | None = Field(
+        None,
+        min_length=1,
+        max_length=200,
+        pattern=r"^[^\n/\\]*[^\s/\\][^\n/\\]*$",
+        description="unique; text without newlines or slashes",
+    )
 
     @property
     def params(self) -> dict[str, Any]:
@@ -260,8 +299,9 @@ class SweepConfig(Settings):
         labels = [p.label or p.name for p in self.planners]
         for i, label in enumerate(labels):
             if label in labels[:i]:
-                raise ValueError(f"planners[{i}].label: label {label!r} is used twice; give "
-                                 "each config a label")
+                raise ValueError(
+                    f"planners[{i}].label: label {label!r} is used twice; give each config a label"
+                )
         if self.flight.gui or self.flight.video:
             raise ValueError("flight: gui and video are not sweep settings")
         return self

@@ -30,8 +30,9 @@ def _offset(rng: np.random.Generator, b: PoseBounds) -> np.ndarray:
 
 def draw_track(track: Track, seed: int, trial: int, attempt: int = 0) -> Track:
     """One draw of the true poses (not validated): gates in file order, then poles."""
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(trial), int(attempt),
-                                                        _STREAM]))
+    rng = np.random.default_rng(
+        np.random.SeedSequence([int(seed), int(trial), int(attempt), _STREAM])
+    )
     u = track.uncertainty
     gates = []
     for i, g in enumerate(track.gates):
@@ -45,8 +46,7 @@ def draw_track(track: Track, seed: int, trial: int, attempt: int = 0) -> Track:
     return replace(track, gates=tuple(gates), obstacles=tuple(poles))
 
 
-def true_track(track: Track, seed: int, trial: int,
-               approach: float = DEFAULT_APPROACH) -> Track:
+def true_track(track: Track, seed: int, trial: int, approach: float = DEFAULT_APPROACH) -> Track:
     """The true track of (seed, trial): the first valid draw (validated on the nominal world,
     the physical layout with the safety margin). `TrackError` when none of `MAX_ATTEMPTS` is."""
     from experiments.tracks.validate import validate_track
@@ -59,17 +59,23 @@ def true_track(track: Track, seed: int, trial: int,
         problems = validate_track(drawn, approach, "nominal")
         if not problems:
             return drawn
-    raise TrackError(f"{track.source or track.name}: no valid true track in {MAX_ATTEMPTS} "
-                     f"draws of seed {seed}, trial {trial} (last: {problems[0]})")
+    raise TrackError(
+        f"{track.source or track.name}: no valid true track in {MAX_ATTEMPTS} "
+        f"draws of seed {seed}, trial {trial} (last: {problems[0]})"
+    )
 
 
 def moved(nominal: Gate | Obstacle, true: Gate | Obstacle, tol: float = 1e-9) -> bool:
     """Does the true pose differ from the nominal one?"""
     if isinstance(nominal, Gate):
-        return bool(np.max(np.abs(np.subtract(nominal.center, true.center))) > tol
-                    or abs(nominal.yaw - true.yaw) > tol)
-    return bool(np.max(np.abs(np.subtract(nominal.pos, true.pos))) > tol
-                or abs(nominal.height - true.height) > tol)
+        return bool(
+            np.max(np.abs(np.subtract(nominal.center, true.center))) > tol
+            or abs(nominal.yaw - true.yaw) > tol
+        )
+    return bool(
+        np.max(np.abs(np.subtract(nominal.pos, true.pos))) > tol
+        or abs(nominal.height - true.height) > tol
+    )
 
 
 def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -126,8 +132,11 @@ def summarize(rows: list[dict]) -> dict:
             causes[c] = causes.get(c, 0) + 1
     lo, hi = wilson(len(ok), n)
     return {
-        "trials": n, "successes": len(ok), "success_rate": len(ok) / n if n else 0.0,
-        "wilson_low": lo, "wilson_high": hi,
+        "trials": n,
+        "successes": len(ok),
+        "success_rate": len(ok) / n if n else 0.0,
+        "wilson_low": lo,
+        "wilson_high": hi,
         "mean_lap_s": float(np.mean(laps)) if laps else None,
         "median_lap_s": float(np.median(laps)) if laps else None,
         "replans": len(lat),
@@ -139,18 +148,21 @@ def summarize(rows: list[dict]) -> dict:
 
 def summary_text(s: dict) -> list[str]:
     """The summary's lines, as `gateplan race --trials` prints them."""
+
     def sec(x):
         return "-" if x is None else f"{x:.3f} s"
 
     def ms(x):
         return "-" if x is None else f"{1e3 * x:.1f} ms"
 
-    lines = [f"  success     {s['successes']}/{s['trials']} = {100 * s['success_rate']:.1f} % "
-             f"(95 % Wilson {100 * s['wilson_low']:.1f}-{100 * s['wilson_high']:.1f} %)",
-             f"  lap         mean {sec(s['mean_lap_s'])}, median {sec(s['median_lap_s'])} "
-             "over successful trials",
-             f"  replans     {s['replans']}, latency median {ms(s['median_replan_latency_s'])}, "
-             f"max {ms(s['max_replan_latency_s'])}"]
+    lines = [
+        f"  success     {s['successes']}/{s['trials']} = {100 * s['success_rate']:.1f} % "
+        f"(95 % Wilson {100 * s['wilson_low']:.1f}-{100 * s['wilson_high']:.1f} %)",
+        f"  lap         mean {sec(s['mean_lap_s'])}, median {sec(s['median_lap_s'])} "
+        "over successful trials",
+        f"  replans     {s['replans']}, latency median {ms(s['median_replan_latency_s'])}, "
+        f"max {ms(s['max_replan_latency_s'])}",
+    ]
     for cause, count in s["failures"].items():
         lines.append(f"  failed      {count} x {cause}")
     return lines

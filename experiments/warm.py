@@ -65,8 +65,10 @@ def main() -> int:
     t0 = time.perf_counter()
     with compile_log() as names:
         warm()
-    print(f"warm: {len(names)} of the project's functions compiled ({len(set(names))} distinct), "
-          f"{time.perf_counter() - t0:.1f} s")
+    print(
+        f"warm: {len(names)} of the project's functions compiled ({len(set(names))} distinct), "
+        f"{time.perf_counter() - t0:.1f} s"
+    )
     return 0
 
 

@@ -27,13 +27,19 @@ from planners.errors import *  # noqa: F403 (the library's error types, all re-e
 from planners.errors import __all__ as _ERRORS
 
 _LAZY = {
-    "plan_race": "planners.race", "RacePlan": "planners.race", "Budget": "planners.problem",
-    "build_trajectory": "planners.trajectory", "Trajectory": "planners.trajectory",
+    "plan_race": "planners.race",
+    "RacePlan": "planners.race",
+    "Budget": "planners.problem",
+    "build_trajectory": "planners.trajectory",
+    "Trajectory": "planners.trajectory",
     "TrajectoryError": "planners.trajectory",
-    "PlanSettings": "planners.settings", "PlanOptions": "planners.settings",
+    "PlanSettings": "planners.settings",
+    "PlanOptions": "planners.settings",
     "TrajectorySettings": "planners.settings",
-    "planner_names": "planners.registry", "get_planner": "planners.registry",
-    "register": "planners.registry", "PlannerSpec": "planners.registry",
+    "planner_names": "planners.registry",
+    "get_planner": "planners.registry",
+    "register": "planners.registry",
+    "PlannerSpec": "planners.registry",
     "Param": "planners.params",
 }
 

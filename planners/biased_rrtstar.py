@@ -52,8 +52,10 @@ from planners.problem import LegProblem, LegResult, path_length, unsolved
 from planners.rrtstar_core import STATUS_OK, STATUS_START_HIT, plan_leg, tree_path
 from planners.shortcut import ATTEMPTS, JUDGE_ATTEMPTS, JUDGE_PATIENCE, PATIENCE, shorten
 
-DESCRIPTION = ("ours: the seed's goal-biased RRT* (k-nearest), compiled, anytime; with no budget "
-               "it stops when converged and returns the shortened path")
+DESCRIPTION = (
+    "ours: the seed's goal-biased RRT* (k-nearest), compiled, anytime; with no budget "
+    "it stops when converged and returns the shortened path"
+)
 
 DEFAULTS: Mapping[str, Any] = {
     "range": 0.5,  # metres: the longest edge a uniform sample is steered to
@@ -96,26 +98,58 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
     k_rrg = float(prm["rewire_factor"]) * math.e * (1.0 + 1.0 / d)
     seed = int(problem.seed) % 2**32
     informed = bool(prm["informed"]) or (converge and bool(prm["converge_informed"]))
-    (status, pts, parent, n, goal_parent, goal_dist, it, checks, prog, first_s,
-     short) = plan_leg(
-        start, goal, world.arena_low.astype(np.float64), world.arena_high.astype(np.float64), d,
-        altitude, world.geometry, seed, max_it, t0, time_limit, float(prm["goal_bias"]),
-        float(prm["range"]), k_rrg, informed, bool(prm["goal_first"]),
-        bool(prm["delay_rewire"]), bool(prm["stop_at_straight"]), converge,
-        int(prm["converge_every"]), int(prm["converge_patience"]), float(prm["converge_tol"]),
-        JUDGE_ATTEMPTS, JUDGE_PATIENCE, ATTEMPTS, PATIENCE)
+    (status, pts, parent, n, goal_parent, goal_dist, it, checks, prog, first_s, short) = plan_leg(
+        start,
+        goal,
+        world.arena_low.astype(np.float64),
+        world.arena_high.astype(np.float64),
+        d,
+        altitude,
+        world.geometry,
+        seed,
+        max_it,
+        t0,
+        time_limit,
+        float(prm["goal_bias"]),
+        float(prm["range"]),
+        k_rrg,
+        informed,
+        bool(prm["goal_first"]),
+        bool(prm["delay_rewire"]),
+        bool(prm["stop_at_straight"]),
+        converge,
+        int(prm["converge_every"]),
+        int(prm["converge_patience"]),
+        float(prm["converge_tol"]),
+        JUDGE_ATTEMPTS,
+        JUDGE_PATIENCE,
+        ATTEMPTS,
+        PATIENCE,
+    )
     world.segment_checks += int(checks)
     if status != STATUS_OK:
         label, p = ("start", start) if status == STATUS_START_HIT else ("goal", goal)
-        return unsolved(time.perf_counter() - t0, 0, int(checks), 0,
-                        f"{label} {np.round(p, 3).tolist()} is in collision")
+        return unsolved(
+            time.perf_counter() - t0,
+            0,
+            int(checks),
+            0,
+            f"{label} {np.round(p, 3).tolist()} is in collision",
+        )
     progress = tuple((float(t), int(i), float(c)) for t, i, c in prog)
-    edges = (np.stack([pts[parent[1:]], pts[1:]], axis=1) if n > 1 else np.zeros((0, 2, 3)))
+    edges = np.stack([pts[parent[1:]], pts[1:]], axis=1) if n > 1 else np.zeros((0, 2, 3))
     if goal_parent >= 0:
         edges = np.concatenate([edges, [[pts[goal_parent], goal]]], axis=0)
     if goal_parent < 0:
-        return unsolved(time.perf_counter() - t0, int(it), int(checks), int(n),
-                        "no path found within the budget", progress, edges)
+        return unsolved(
+            time.perf_counter() - t0,
+            int(it),
+            int(checks),
+            int(n),
+            "no path found within the budget",
+            progress,
+            edges,
+        )
     if converge and len(short):
         way = short
     else:
@@ -128,5 +162,6 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
     length = path_length(way)
     if not progress or abs(progress[-1][2] - length) > 1e-9:
         progress += ((elapsed, int(it), length),)
-    return LegResult(way, True, length, elapsed, float(first_s), int(it), int(checks), int(n),
-                     progress, edges)
+    return LegResult(
+        way, True, length, elapsed, float(first_s), int(it), int(checks), int(n), progress, edges
+    )

@@ -72,8 +72,12 @@ def halfspaces(
     if not nodes:
         z = np.zeros(0)
         return Halfspaces(z.astype(int), np.zeros((0, 3)), z, z.astype(int))
-    return Halfspaces(np.concatenate(nodes), np.concatenate(normals), np.concatenate(offsets),
-                      np.concatenate(which))
+    return Halfspaces(
+        np.concatenate(nodes),
+        np.concatenate(normals),
+        np.concatenate(offsets),
+        np.concatenate(which),
+    )
 
 
 def _outward(p: np.ndarray, part: Part) -> np.ndarray:

@@ -11,8 +11,15 @@ service.
 from __future__ import annotations
 
 __all__ = [
-    "GateplanError", "InputError", "TrackError", "ConfigError", "UnknownPlanner", "OutputError",
-    "PlanningError", "FlightError", "Interrupted",
+    "GateplanError",
+    "InputError",
+    "TrackError",
+    "ConfigError",
+    "UnknownPlanner",
+    "OutputError",
+    "PlanningError",
+    "FlightError",
+    "Interrupted",
 ]
 
 

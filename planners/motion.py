@@ -87,10 +87,18 @@ class Trajectory:
     def to_dict(self) -> dict:
         """The trajectory's figures (not the curve itself)."""
         return {
-            "scaling": self.scaling, "v_max": self.v_max, "a_max": self.a_max,
-            "gain": self.gain, "max_spacing": self.max_spacing, "duration_s": self.duration,
-            "lap_duration_s": self.lap_duration, "length_m": self.length,
-            "min_clearance_m": self.min_clearance_m, "nearest_part": self.nearest_part,
-            "refinements": self.refinements, "polyline_legs": list(self.polyline_legs),
-            "gate_ids": list(self.gate_ids), "gate_times_s": list(self.gate_times),
+            "scaling": self.scaling,
+            "v_max": self.v_max,
+            "a_max": self.a_max,
+            "gain": self.gain,
+            "max_spacing": self.max_spacing,
+            "duration_s": self.duration,
+            "lap_duration_s": self.lap_duration,
+            "length_m": self.length,
+            "min_clearance_m": self.min_clearance_m,
+            "nearest_part": self.nearest_part,
+            "refinements": self.refinements,
+            "polyline_legs": list(self.polyline_legs),
+            "gate_ids": list(self.gate_ids),
+            "gate_times_s": list(self.gate_times),
         }

@@ -47,8 +47,9 @@ def _offer(d2: float, i: int, idx: np.ndarray, dist: np.ndarray, m: int, k: int)
 
 
 @compiled
-def knn_brute(pts: np.ndarray, n: int, x: float, y: float, z: float, k: int, idx: np.ndarray,
-              dist: np.ndarray) -> int:
+def knn_brute(
+    pts: np.ndarray, n: int, x: float, y: float, z: float, k: int, idx: np.ndarray, dist: np.ndarray
+) -> int:
     """Fill idx[:m], dist[:m] with the m = min(k, n) nodes of pts[:n] nearest (x, y, z), nearest
     first (ties: lower index first); return m. One pass over all nodes."""
     if k > n:
@@ -77,8 +78,9 @@ def grid_for(lo: np.ndarray, hi: np.ndarray, n: int, dims: int) -> tuple[np.ndar
 
 
 @compiled
-def grid_new(lo: np.ndarray, hi: np.ndarray, cell: float,
-             dims: int = 3) -> tuple[np.ndarray, np.ndarray]:
+def grid_new(
+    lo: np.ndarray, hi: np.ndarray, cell: float, dims: int = 3
+) -> tuple[np.ndarray, np.ndarray]:
     """(frame, shape) of a grid of `cell`-metre cells over the box lo..hi (see `grid_for`)."""
     frame = np.empty(4, np.float64)
     shape = np.empty(3, np.int64)
@@ -101,18 +103,26 @@ def _cell(frame: np.ndarray, shape: np.ndarray, v: float, a: int) -> int:
 
 
 @compiled(python=False)
-def grid_add(frame: np.ndarray, shape: np.ndarray, head: np.ndarray, link: np.ndarray,
-             pts: np.ndarray, i: int) -> None:
+def grid_add(
+    frame: np.ndarray,
+    shape: np.ndarray,
+    head: np.ndarray,
+    link: np.ndarray,
+    pts: np.ndarray,
+    i: int,
+) -> None:
     """File node i (its point pts[i]) in its cell."""
-    c = ((_cell(frame, shape, pts[i, 0], 0) * shape[1] + _cell(frame, shape, pts[i, 1], 1))
-         * shape[2] + _cell(frame, shape, pts[i, 2], 2))
+    c = (_cell(frame, shape, pts[i, 0], 0) * shape[1] + _cell(frame, shape, pts[i, 1], 1)) * shape[
+        2
+    ] + _cell(frame, shape, pts[i, 2], 2)
     link[i] = head[c]
     head[c] = i
 
 
 @compiled
-def grid_fill(frame: np.ndarray, shape: np.ndarray, pts: np.ndarray, n: int,
-              link: np.ndarray) -> np.ndarray:
+def grid_fill(
+    frame: np.ndarray, shape: np.ndarray, pts: np.ndarray, n: int, link: np.ndarray
+) -> np.ndarray:
     """The cell heads of a grid holding nodes 0..n-1 (their links written into `link`)."""
     head = np.empty(shape[0] * shape[1] * shape[2], np.int64)
     for c in range(head.shape[0]):
@@ -133,9 +143,20 @@ def _gap(v: float, low: float, h: float) -> float:
 
 
 @compiled
-def grid_knn(frame: np.ndarray, shape: np.ndarray, head: np.ndarray, link: np.ndarray,
-             pts: np.ndarray, n: int, x: float, y: float, z: float, k: int, idx: np.ndarray,
-             dist: np.ndarray) -> int:
+def grid_knn(
+    frame: np.ndarray,
+    shape: np.ndarray,
+    head: np.ndarray,
+    link: np.ndarray,
+    pts: np.ndarray,
+    n: int,
+    x: float,
+    y: float,
+    z: float,
+    k: int,
+    idx: np.ndarray,
+    dist: np.ndarray,
+) -> int:
     """As `knn_brute` (the same answer), by rings of grid cells around (x, y, z); up to
     `BRUTE_N` nodes by `knn_brute` itself (a sparse grid costs more in empty cells)."""
     if n <= BRUTE_N:

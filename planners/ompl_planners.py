@@ -73,8 +73,12 @@ _SETTERS = {
 }
 
 _K_NEAREST = Param(True, "k-nearest instead of radius neighbourhoods")
-_RRTSTAR = {"range": RANGE, "goal_bias": GOAL_BIAS, "rewire_factor": REWIRE_FACTOR,
-            "k_nearest": _K_NEAREST}
+_RRTSTAR = {
+    "range": RANGE,
+    "goal_bias": GOAL_BIAS,
+    "rewire_factor": REWIRE_FACTOR,
+    "k_nearest": _K_NEAREST,
+}
 _NUM_SAMPLES = Param(500, "samples of the batch", ge=2, le=10**6)
 _NEAREST_K = Param(True, "k-nearest instead of a radius")
 
@@ -82,63 +86,103 @@ _NEAREST_K = Param(True, "k-nearest instead of a radius")
 def _radius_multiplier(default: float) -> Param:
     return Param(default, "connection radius multiplier", gt=0, le=100)
 
+
 OMPL_PLANNERS: dict[str, OmplPlannerInfo] = {
     "ompl-rrt": OmplPlannerInfo(
-        "RRT", "OMPL RRT: one tree, first solution only", {"range": RANGE, "goal_bias": GOAL_BIAS},
+        "RRT",
+        "OMPL RRT: one tree, first solution only",
+        {"range": RANGE, "goal_bias": GOAL_BIAS},
         False,
     ),
     "ompl-rrtconnect": OmplPlannerInfo(
-        "RRTConnect", "OMPL RRTConnect: two trees grown towards each other, first solution only",
-        {"range": RANGE}, False,
+        "RRTConnect",
+        "OMPL RRTConnect: two trees grown towards each other, first solution only",
+        {"range": RANGE},
+        False,
     ),
     "ompl-rrtstar": OmplPlannerInfo(
-        "RRTstar", "OMPL RRT*: asymptotically optimal tree with choose-parent and rewire",
-        dict(_RRTSTAR), True,
+        "RRTstar",
+        "OMPL RRT*: asymptotically optimal tree with choose-parent and rewire",
+        dict(_RRTSTAR),
+        True,
     ),
     "ompl-informedrrtstar": OmplPlannerInfo(
-        "InformedRRTstar", "OMPL Informed RRT*: RRT* sampling the ellipse once solved",
-        dict(_RRTSTAR), True,
+        "InformedRRTstar",
+        "OMPL Informed RRT*: RRT* sampling the ellipse once solved",
+        dict(_RRTSTAR),
+        True,
     ),
     "ompl-sorrtstar": OmplPlannerInfo(
-        "SORRTstar", "OMPL SORRT*: informed RRT* with samples ordered by heuristic cost",
-        dict(_RRTSTAR), True,
+        "SORRTstar",
+        "OMPL SORRT*: informed RRT* with samples ordered by heuristic cost",
+        dict(_RRTSTAR),
+        True,
     ),
     "ompl-bitstar": OmplPlannerInfo(
-        "BITstar", "OMPL BIT*: batches of informed samples searched as an implicit graph",
-        {"samples_per_batch": Param(100, "samples per batch", ge=1, le=10**6),
-         "rewire_factor": REWIRE_FACTOR, "use_k_nearest": _K_NEAREST}, True,
+        "BITstar",
+        "OMPL BIT*: batches of informed samples searched as an implicit graph",
+        {
+            "samples_per_batch": Param(100, "samples per batch", ge=1, le=10**6),
+            "rewire_factor": REWIRE_FACTOR,
+            "use_k_nearest": _K_NEAREST,
+        },
+        True,
     ),
     "ompl-fmt": OmplPlannerInfo(
-        "FMT", "OMPL FMT*: fast marching tree over a fixed batch of samples",
-        {"num_samples": _NUM_SAMPLES, "nearest_k": _NEAREST_K,
-         "radius_multiplier": _radius_multiplier(1.1)}, False,
+        "FMT",
+        "OMPL FMT*: fast marching tree over a fixed batch of samples",
+        {
+            "num_samples": _NUM_SAMPLES,
+            "nearest_k": _NEAREST_K,
+            "radius_multiplier": _radius_multiplier(1.1),
+        },
+        False,
     ),
     "ompl-bfmt": OmplPlannerInfo(
-        "BFMT", "OMPL BFMT*: bidirectional fast marching tree",
-        {"num_samples": _NUM_SAMPLES, "nearest_k": _NEAREST_K,
-         "radius_multiplier": _radius_multiplier(1.0)}, False,
+        "BFMT",
+        "OMPL BFMT*: bidirectional fast marching tree",
+        {
+            "num_samples": _NUM_SAMPLES,
+            "nearest_k": _NEAREST_K,
+            "radius_multiplier": _radius_multiplier(1.0),
+        },
+        False,
     ),
     "ompl-prm": OmplPlannerInfo(
-        "PRM", "OMPL PRM: probabilistic roadmap, k nearest connections",
-        {"max_nearest_neighbors": Param(10, "roadmap neighbours per milestone", ge=1,
-                                         le=10**4)}, True,
+        "PRM",
+        "OMPL PRM: probabilistic roadmap, k nearest connections",
+        {"max_nearest_neighbors": Param(10, "roadmap neighbours per milestone", ge=1, le=10**4)},
+        True,
     ),
     "ompl-prmstar": OmplPlannerInfo(
-        "PRMstar", "OMPL PRM*: roadmap with the asymptotically optimal connection count", {}, True,
+        "PRMstar",
+        "OMPL PRM*: roadmap with the asymptotically optimal connection count",
+        {},
+        True,
     ),
     "ompl-kpiece1": OmplPlannerInfo(
-        "KPIECE1", "OMPL KPIECE: grid-projection exploration, first solution only",
-        {"range": RANGE, "goal_bias": GOAL_BIAS}, False,
+        "KPIECE1",
+        "OMPL KPIECE: grid-projection exploration, first solution only",
+        {"range": RANGE, "goal_bias": GOAL_BIAS},
+        False,
     ),
     "ompl-bkpiece1": OmplPlannerInfo(
-        "BKPIECE1", "OMPL bidirectional KPIECE, first solution only", {"range": RANGE}, False,
+        "BKPIECE1",
+        "OMPL bidirectional KPIECE, first solution only",
+        {"range": RANGE},
+        False,
     ),
     "ompl-lbkpiece1": OmplPlannerInfo(
-        "LBKPIECE1", "OMPL lazy bidirectional KPIECE, first solution only", {"range": RANGE},
+        "LBKPIECE1",
+        "OMPL lazy bidirectional KPIECE, first solution only",
+        {"range": RANGE},
         False,
     ),
     "ompl-aorrtc": OmplPlannerInfo(
-        "AORRTC", "OMPL AORRTC: asymptotically optimal RRTConnect", {"range": RANGE}, True,
+        "AORRTC",
+        "OMPL AORRTC: asymptotically optimal RRTConnect",
+        {"range": RANGE},
+        True,
         "in ompl 2.0.1 it segfaults on re-solve and on destruction without setup, and even "
         "with one setup and one solve it returns zero-length paths not joining start and goal",
     ),
@@ -224,8 +268,9 @@ def _build_roadmap(planner, term: _Termination) -> None:
         grow = not grow
 
 
-def _roadmap_path(sp, planner, world, start_pt: np.ndarray, goal_pt: np.ndarray,
-                  k: int) -> tuple[np.ndarray | None, int]:
+def _roadmap_path(
+    sp, planner, world, start_pt: np.ndarray, goal_pt: np.ndarray, k: int
+) -> tuple[np.ndarray | None, int]:
     """Shortest start-goal path on the final roadmap (Dijkstra, deterministic).
 
     The roadmap was built by `constructRoadmap` without the query states, so start and goal are
@@ -293,8 +338,13 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
     sp = make_space_information(world, problem.dims, problem.altitude)
     for label, pt in (("start", problem.leg.start), ("goal", problem.leg.goal)):
         if world.point_collides(problem.lift(np.asarray(pt, dtype=float)[: problem.dims])):
-            return unsolved(time.perf_counter() - t0, 0, world.segment_checks - checks0, 0,
-                            f"{label} {np.round(pt, 3).tolist()} is in collision")
+            return unsolved(
+                time.perf_counter() - t0,
+                0,
+                world.segment_checks - checks0,
+                0,
+                f"{label} {np.round(pt, 3).tolist()} is in collision",
+            )
     start_pt = problem.lift(np.asarray(problem.leg.start)[: problem.dims])
     goal_pt = problem.lift(np.asarray(problem.leg.goal)[: problem.dims])
     pdef = ob.ProblemDefinition(sp.si)
@@ -328,7 +378,8 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
     if roadmap:
         n_rm = max(planner.milestoneCount(), 1)
         k = int(params.get("max_nearest_neighbors", 0)) or int(
-            math.ceil(math.e * (1 + 1 / problem.dims) * math.log(n_rm + 1)))
+            math.ceil(math.e * (1 + 1 / problem.dims) * math.log(n_rm + 1))
+        )
         pts, _ = _roadmap_path(sp, planner, world, start_pt, goal_pt, k)
     elif pdef.hasExactSolution():
         path = pdef.getSolutionPath()
@@ -353,17 +404,29 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
     planner.clear()  # BIT* keeps its graph (and through it the space) alive otherwise
     del planner, pdef
     if pts is None or len(pts) < 2:
-        return unsolved(elapsed, term.iterations, checks, nodes, "no exact solution",
-                        tuple(term.progress))
+        return unsolved(
+            elapsed, term.iterations, checks, nodes, "no exact solution", tuple(term.progress)
+        )
     if not (np.allclose(pts[0], start_pt, atol=1e-9) and np.allclose(pts[-1], goal_pt, atol=1e-9)):
-        return unsolved(elapsed, term.iterations, checks, nodes,
-                        "returned path does not join start and goal", tuple(term.progress))
+        return unsolved(
+            elapsed,
+            term.iterations,
+            checks,
+            nodes,
+            "returned path does not join start and goal",
+            tuple(term.progress),
+        )
     bad = world.segments_collide(pts[:-1], pts[1:])
     world.segment_checks -= len(pts) - 1  # the verification is ours, not the planner's
     if bad.any():
-        return unsolved(elapsed, term.iterations, checks, nodes,
-                        f"returned path has {int(bad.sum())} colliding edge(s)",
-                        tuple(term.progress))
+        return unsolved(
+            elapsed,
+            term.iterations,
+            checks,
+            nodes,
+            f"returned path has {int(bad.sum())} colliding edge(s)",
+            tuple(term.progress),
+        )
     length = path_length(pts)
     first = term.first_solution_s if math.isfinite(term.first_solution_s) else elapsed
     progress = list(term.progress)
@@ -372,4 +435,3 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
     return LegResult(
         pts, True, length, elapsed, first, term.iterations, checks, nodes, tuple(progress)
     )
-

@@ -34,8 +34,9 @@ class Param:
 
     def field(self) -> tuple[type, Any]:
         kind = type(self.default) if self.default is not None else Any
-        bounds = {k: getattr(self, k) for k in ("ge", "gt", "le", "lt")
-                  if getattr(self, k) is not None}
+        bounds = {
+            k: getattr(self, k) for k in ("ge", "gt", "le", "lt") if getattr(self, k) is not None
+        }
         return kind, Field(self.default, description=self.help or None, **bounds)
 
 
@@ -60,8 +61,10 @@ SIMPLIFY = Param(False, "shorten the returned path")
 
 # biased-rrtstar's bounds; its defaults stay in planners.biased_rrtstar.DEFAULTS.
 _OURS_BOUNDS: dict[str, dict[str, Any]] = {
-    "range": {"gt": 0, "le": 100}, "goal_bias": {"ge": 0, "le": 1},
-    "rewire_factor": {"gt": 0, "le": 100}, "batch_min": {"ge": 0, "le": 10**6},
+    "range": {"gt": 0, "le": 100},
+    "goal_bias": {"ge": 0, "le": 1},
+    "rewire_factor": {"gt": 0, "le": 100},
+    "batch_min": {"ge": 0, "le": 10**6},
 }
 
 

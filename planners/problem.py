@@ -101,6 +101,15 @@ def unsolved(
 ) -> LegResult:
     """The result of a leg no path was found for."""
     return LegResult(
-        np.zeros((0, 3)), False, math.nan, time_s, math.nan, iterations, checks, nodes,
-        tuple(progress), tree, failure,
+        np.zeros((0, 3)),
+        False,
+        math.nan,
+        time_s,
+        math.nan,
+        iterations,
+        checks,
+        nodes,
+        tuple(progress),
+        tree,
+        failure,
     )

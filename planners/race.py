@@ -52,9 +52,7 @@ def leg_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(1)[0] % 2**31) or 1
 
 
-def leg_problem(
-    leg: Leg, world: World, budget: Budget, seed: int, dims: int = 3
-) -> LegProblem:
+def leg_problem(leg: Leg, world: World, budget: Budget, seed: int, dims: int = 3) -> LegProblem:
     """The problem handed to a planner; in 2D the leg is planned at its ends' common height."""
     altitude = None
     if dims == 2:
@@ -92,10 +90,20 @@ def plan_race(
         if iterations is not None or time_limit is not None:
             raise InputError("plan_race: give a budget or iterations/time_limit, not both")
         iterations, time_limit = budget.iterations, budget.time_limit
-    s = validate(PlanSettings, {
-        "planner": planner, "params": dict(params or {}), "seed": seed,
-        "iterations": iterations, "time_limit": time_limit, "approach": approach,
-        "simplify": simplify, "dims": dims}, "plan_race")
+    s = validate(
+        PlanSettings,
+        {
+            "planner": planner,
+            "params": dict(params or {}),
+            "seed": seed,
+            "iterations": iterations,
+            "time_limit": time_limit,
+            "approach": approach,
+            "simplify": simplify,
+            "dims": dims,
+        },
+        "plan_race",
+    )
     return plan_with(track, s, world)
 
 
@@ -118,14 +126,25 @@ def plan_with(track: Track, s: PlanSettings, world: World | None = None) -> Race
         failure = check_race_path(waypoints, track, world)
         solved = not failure
     return RacePlan(
-        track, planner, resolved, seed, budget, tuple(legs), tuple(results), waypoints,
-        gate_segments, solved, path_length(waypoints) if solved else math.nan, dims,
+        track,
+        planner,
+        resolved,
+        seed,
+        budget,
+        tuple(legs),
+        tuple(results),
+        waypoints,
+        gate_segments,
+        solved,
+        path_length(waypoints) if solved else math.nan,
+        dims,
         failure,
     )
 
 
-def join_legs(track: Track, legs: list[Leg], results: list[LegResult],
-              approach: float) -> tuple[np.ndarray, tuple[tuple[int, int], ...], str]:
+def join_legs(
+    track: Track, legs: list[Leg], results: list[LegResult], approach: float
+) -> tuple[np.ndarray, tuple[tuple[int, int], ...], str]:
     """The legs' paths joined through the gates: (waypoints, gate segments, failure). A leg
     starting at a gate's exit follows one ending at its entry; with no goal the path ends at
     the last gate's exit (when the legs reach the order's last gate)."""
@@ -163,7 +182,7 @@ def _last_exit(track: Track, legs: list[Leg], approach: float) -> np.ndarray:
 
 
 def check_race_path(waypoints: np.ndarray, track: Track, world: World) -> str:
-    """"" when the path is free and passes every gate in order, else what is wrong."""
+    """ "" when the path is free and passes every gate in order, else what is wrong."""
     if len(waypoints) >= 2:
         hits = world.segments_collide(waypoints[:-1], waypoints[1:])
         world.segment_checks -= len(waypoints) - 1

@@ -103,8 +103,10 @@ class RacingInfo:
     total_cpu_s: float | None = None
 
     def to_dict(self) -> dict:
-        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                for k, v in asdict(self).items()}
+        return {
+            k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+            for k, v in asdict(self).items()
+        }
 
 
 @dataclass(frozen=True)
@@ -148,14 +150,18 @@ def racing_trajectory(
     pm_prob = _problem(plan, world, "point-mass", v_max, a_max, options, spline)
     start = "spline"
     try:
-        line = optimise(base, _guess_from(spline, base.counts, "jerk"), world, plan.track,
-                        options)
+        line = optimise(base, _guess_from(spline, base.counts, "jerk"), world, plan.track, options)
     except PlanningError as first:
         # the spline's acceleration jumps at its joins can leave IPOPT stuck at high limits:
         # start again from the point-mass line (same nodes), whose shape is already the racer's
         try:
-            pm = optimise(pm_prob, _guess_from(spline, pm_prob.counts, "point-mass"), world,
-                          plan.track, options)
+            pm = optimise(
+                pm_prob,
+                _guess_from(spline, pm_prob.counts, "point-mass"),
+                world,
+                plan.track,
+                options,
+            )
             line = optimise(base, _jerk_guess(pm), world, plan.track, options)
         except PlanningError:
             raise first from None
@@ -164,8 +170,9 @@ def racing_trajectory(
     bound, bound_status = None, "not asked"
     if point_mass:  # from the line: the same homotopy, and a feasible start
         try:
-            bound = optimise(pm_prob, as_model(line.state, line.counts, "point-mass"), world,
-                             plan.track, options)
+            bound = optimise(
+                pm_prob, as_model(line.state, line.counts, "point-mass"), world, plan.track, options
+            )
             bound_status = bound.status
         except PlanningError as e:
             bound_status = " ".join(e.lines)
@@ -192,7 +199,10 @@ def racing_trajectory(
 
 
 def point_mass_bound(
-    plan, world: World, v_max: float, a_max: float,
+    plan,
+    world: World,
+    v_max: float,
+    a_max: float,
     options: RacingOptions = RacingOptions(),  # noqa: B008
     *,
     spline: Trajectory,
@@ -201,23 +211,29 @@ def point_mass_bound(
     around the same parts, in the plan's homotopy."""
     _check_request(plan, world, v_max, a_max, options)
     prob = _problem(plan, world, "point-mass", v_max, a_max, options, spline)
-    return optimise(prob, _guess_from(spline, prob.counts, prob.model), world, plan.track,
-                    options)
+    return optimise(prob, _guess_from(spline, prob.counts, prob.model), world, plan.track, options)
 
 
 def _check_request(plan, world: World, v_max: float, a_max: float, o: RacingOptions) -> None:
     if not getattr(plan, "solved", True):
         raise PlanningError("racing line: the plan is not solved; nothing to fly")
-    for name, value in (("v_max", v_max), ("a_max", a_max), ("node_spacing", o.node_spacing),
-                        ("jerk limit", o.jerk_limit(a_max))):
+    for name, value in (
+        ("v_max", v_max),
+        ("a_max", a_max),
+        ("node_spacing", o.node_spacing),
+        ("jerk limit", o.jerk_limit(a_max)),
+    ):
         if not value > 0:
             raise PlanningError(f"racing line: {name} must be positive, got {value}")
     if o.min_gate_speed >= v_max:
-        raise PlanningError(f"racing line: min_gate_speed {o.min_gate_speed:g} m/s is not below "
-                            f"v_max {v_max:g} m/s")
+        raise PlanningError(
+            f"racing line: min_gate_speed {o.min_gate_speed:g} m/s is not below v_max {v_max:g} m/s"
+        )
     if o.thrust_accel_max is not None and o.thrust_accel_max <= GRAVITY:
-        raise PlanningError(f"racing line: thrust_accel_max {o.thrust_accel_max:g} m/s^2 cannot "
-                            f"hold the drone up against gravity ({GRAVITY} m/s^2)")
+        raise PlanningError(
+            f"racing line: thrust_accel_max {o.thrust_accel_max:g} m/s^2 cannot "
+            f"hold the drone up against gravity ({GRAVITY} m/s^2)"
+        )
     track = plan.track
     for gid in track.order:
         gate = track.gate(gid)
@@ -226,11 +242,13 @@ def _check_request(plan, world: World, v_max: float, a_max: float, o: RacingOpti
             raise PlanningError(
                 f"racing line: gate {gid}'s opening {gate.kind.opening:g} m shrunk by the "
                 f"inflation {gate_inflation(track.margins):g} m on each side (and margin "
-                f"{o.margin:g} m) leaves nothing to fly through")
+                f"{o.margin:g} m) leaves nothing to fly through"
+            )
 
 
-def _problem(plan, world: World, model: str, v_max: float, a_max: float, o: RacingOptions,
-             spline: Trajectory) -> Problem:
+def _problem(
+    plan, world: World, model: str, v_max: float, a_max: float, o: RacingOptions, spline: Trajectory
+) -> Problem:
     track = plan.track
     gates = []
     wp = np.asarray(plan.waypoints, dtype=float)
@@ -238,8 +256,9 @@ def _problem(plan, world: World, model: str, v_max: float, a_max: float, o: Raci
         gate = track.gate(gid)
         direction = 1.0 if float((wp[j] - wp[i]) @ gate.normal) > 0 else -1.0
         half = free_opening(gate, track.margins) / 2 - o.margin
-        gates.append(GateConstraint(np.asarray(gate.center, dtype=float), gate.frame, half,
-                                    direction))
+        gates.append(
+            GateConstraint(np.asarray(gate.center, dtype=float), gate.frame, half, direction)
+        )
     bounds = [0.0, *spline.gate_times, spline.duration]
     # steps per segment from the spline's arc length over it
     counts = []
@@ -276,10 +295,12 @@ def _guess_from(spline: Trajectory, counts: np.ndarray, model: str) -> State:
     bounds = np.array([0.0, *spline.gate_times, spline.duration])
     T = np.diff(bounds)
     times = np.concatenate(
-        [bounds[i] + T[i] * np.arange(n) / n for i, n in enumerate(counts)] + [[bounds[-1]]])
+        [bounds[i] + T[i] * np.arange(n) / n for i, n in enumerate(counts)] + [[bounds[-1]]]
+    )
     p, v, a = spline.states(times)
-    return as_model(State(p.T.copy(), v.T.copy(), a.T.copy(), np.zeros((3, len(times) - 1)), T),
-                    counts, model)
+    return as_model(
+        State(p.T.copy(), v.T.copy(), a.T.copy(), np.zeros((3, len(times) - 1)), T), counts, model
+    )
 
 
 def as_model(state: State, counts: np.ndarray, model: str) -> State:
@@ -309,8 +330,17 @@ def optimise(prob: Problem, guess: State, world: World, track, o: RacingOptions)
     repairs = 0
     while True:
         best = _rounds(prob, state, world, margin, o, totals)
-        line = Line(prob.model, best.state, prob.counts, best.status, totals[0], totals[1],
-                    totals[3], totals[2], repairs)
+        line = Line(
+            prob.model,
+            best.state,
+            prob.counts,
+            best.status,
+            totals[0],
+            totals[1],
+            totals[3],
+            totals[2],
+            repairs,
+        )
         cuts = corner_cuts(line, world)
         if not len(cuts):
             missed = _gate_order_problem(line, track)
@@ -322,15 +352,17 @@ def optimise(prob: Problem, guess: State, world: World, track, o: RacingOptions)
             x, y, z = best.state.p[:, k]
             raise PlanningError(
                 f"racing line ({prob.model}): the line still cuts a part between nodes {k} and "
-                f"{k + 1} near ({x:.3f}, {y:.3f}, {z:.3f}) after {repairs} repairs")
+                f"{k + 1} near ({x:.3f}, {y:.3f}, {z:.3f}) after {repairs} repairs"
+            )
         for k in cuts:
-            margin[max(0, k - 1): k + 3] += o.repair_step
+            margin[max(0, k - 1) : k + 3] += o.repair_step
         repairs += 1
         state = best.state
 
 
-def _rounds(prob: Problem, state: State, world: World, margin: np.ndarray, o: RacingOptions,
-            totals: list) -> Outcome:
+def _rounds(
+    prob: Problem, state: State, world: World, margin: np.ndarray, o: RacingOptions, totals: list
+) -> Outcome:
     """Re-linearise the halfspaces at each solution until the lap gains less than
     `o.improvement`; the last round that solved (a failing later round keeps it)."""
     best: Outcome | None = None
@@ -343,11 +375,15 @@ def _rounds(prob: Problem, state: State, world: World, margin: np.ndarray, o: Ra
         totals[3] += out.cpu_seconds
         if not out.ok:
             if best is None:
-                why = ("the limits and constraints cannot all be met"
-                       if "Infeasible" in out.status else "no line found")
+                why = (
+                    "the limits and constraints cannot all be met"
+                    if "Infeasible" in out.status
+                    else "no line found"
+                )
                 raise PlanningError(
                     f"racing line ({prob.model}): IPOPT failed: {out.status} after "
-                    f"{out.iterations} iterations ({why})")
+                    f"{out.iterations} iterations ({why})"
+                )
             break
         gain = best.objective - out.objective if best is not None else math.inf
         best, state = out, out.state
@@ -399,8 +435,9 @@ def _gate_order_problem(line: Line, track) -> str:
     return ""
 
 
-def line_trajectory(line: Line, world: World, track, v_max: float, a_max: float,
-                    o: RacingOptions, gain: float) -> Trajectory:
+def line_trajectory(
+    line: Line, world: World, track, v_max: float, a_max: float, o: RacingOptions, gain: float
+) -> Trajectory:
     """The line as the flight's `Trajectory`: its curve's parameter is time (u(t) = t)."""
     poly = line_poly(line)
     x = line.state.times(line.counts)
@@ -410,7 +447,7 @@ def line_trajectory(line: Line, world: World, track, v_max: float, a_max: float,
     pieces, spans = [], []
     for i, label in enumerate(labels):
         a, b = int(ends[i]), int(ends[i + 1])
-        pieces.append(Piece("leg", line.state.p[:, a: b + 1].T.copy(), f"to {label}"))
+        pieces.append(Piece("leg", line.state.p[:, a : b + 1].T.copy(), f"to {label}"))
         spans.append((float(x[a]), float(x[b])))
     curve = PathCurve(poly, tuple(pieces), tuple(spans), x, line.state.p.T.copy(), np.zeros(0))
     pts = poly(dense_times(line))

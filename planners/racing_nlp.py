@@ -131,8 +131,10 @@ def solve_round(prob: Problem, guess: State, planes: Halfspaces, warm: bool = Fa
             opti.subject_to(ca.sum1(thrust**2) <= prob.thrust_accel_max**2)
         if prob.max_tilt is not None:
             opti.subject_to(thrust[2, :] >= 0)
-            opti.subject_to(thrust[0, :] ** 2 + thrust[1, :] ** 2
-                            <= np.tan(prob.max_tilt) ** 2 * thrust[2, :] ** 2)
+            opti.subject_to(
+                thrust[0, :] ** 2 + thrust[1, :] ** 2
+                <= np.tan(prob.max_tilt) ** 2 * thrust[2, :] ** 2
+            )
         opti.subject_to(A[:, 0] == 0)
         opti.subject_to(A[:, N] == 0)
         energy = ca.sum2(ca.sum1(U**2) * h[0, :]) / prob.jerk_max**2
@@ -163,8 +165,13 @@ def solve_round(prob: Problem, guess: State, planes: Halfspaces, warm: bool = Fa
     if len(planes.node):
         cols = 3 * planes.node[:, None] + np.arange(3)[None, :]
         rows = np.repeat(np.arange(len(planes.node)), 3)
-        G = ca.DM.triplet(rows.tolist(), cols.ravel().tolist(), planes.normal.ravel().tolist(),
-                          len(planes.node), 3 * (N + 1))
+        G = ca.DM.triplet(
+            rows.tolist(),
+            cols.ravel().tolist(),
+            planes.normal.ravel().tolist(),
+            len(planes.node),
+            3 * (N + 1),
+        )
         opti.subject_to(ca.mtimes(G, ca.vec(P)) >= planes.offset)
     opti.subject_to(T >= 1e-3 * counts)
     lap = ca.sum1(T[: S - 1])
@@ -175,13 +182,19 @@ def solve_round(prob: Problem, guess: State, planes: Halfspaces, warm: bool = Fa
     opti.set_initial(T, guess.T)
     if jerk:
         opti.set_initial(A, guess.a)
-    opts = {"print_time": False, "expand": True, "ipopt.print_level": 0, "ipopt.sb": "yes",
-            "ipopt.max_iter": int(prob.max_iter), "ipopt.tol": prob.tol,
-            "ipopt.acceptable_tol": prob.acceptable_tol, "ipopt.acceptable_iter": 5,
-            "ipopt.acceptable_constr_viol_tol": 1e-6}
+    opts = {
+        "print_time": False,
+        "expand": True,
+        "ipopt.print_level": 0,
+        "ipopt.sb": "yes",
+        "ipopt.max_iter": int(prob.max_iter),
+        "ipopt.tol": prob.tol,
+        "ipopt.acceptable_tol": prob.acceptable_tol,
+        "ipopt.acceptable_iter": 5,
+        "ipopt.acceptable_constr_viol_tol": 1e-6,
+    }
     if warm:
-        opts.update({"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6,
-                     "ipopt.bound_frac": 1e-6})
+        opts.update({"ipopt.mu_init": 1e-4, "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6})
     opti.solver("ipopt", opts)
     t0 = time.perf_counter()
     c0 = time.process_time()
@@ -200,5 +213,11 @@ def solve_round(prob: Problem, guess: State, planes: Halfspaces, warm: bool = Fa
         np.asarray(val(U)).reshape(3, N),
         np.asarray(val(T)).reshape(S),
     )
-    return Outcome(state, str(stats.get("return_status", "unknown")),
-                   int(stats.get("iter_count", 0)), seconds, cpu, float(val(lap)))
+    return Outcome(
+        state,
+        str(stats.get("return_status", "unknown")),
+        int(stats.get("iter_count", 0)),
+        seconds,
+        cpu,
+        float(val(lap)),
+    )

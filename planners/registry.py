@@ -19,8 +19,14 @@ from planners.problem import LegProblem, LegResult
 from planners.settings import Settings, validate
 
 __all__ = [
-    "PlannerSpec", "UnknownPlanner", "register", "planner_names", "all_planners",
-    "available_planner_names", "get_planner", "resolve_params",
+    "PlannerSpec",
+    "UnknownPlanner",
+    "register",
+    "planner_names",
+    "all_planners",
+    "available_planner_names",
+    "get_planner",
+    "resolve_params",
 ]
 
 
@@ -83,8 +89,9 @@ def get_planner(name: str) -> PlannerSpec:
     return spec
 
 
-def resolve_params(spec: PlannerSpec, overrides: Mapping[str, Any] | None,
-                   source: str = "", key: str = "") -> dict:
+def resolve_params(
+    spec: PlannerSpec, overrides: Mapping[str, Any] | None, source: str = "", key: str = ""
+) -> dict:
     """Defaults with `overrides` applied, checked against the planner's declarations.
 
     Problems are one line each: `source: key.param: message` (`source` defaults to the
@@ -96,8 +103,12 @@ def resolve_params(spec: PlannerSpec, overrides: Mapping[str, Any] | None,
     unknown = [k for k in overrides if k not in spec.params]
     if unknown:
         known = ", ".join(sorted(spec.params)) or "none"
-        raise ConfigError([f"{source}: {prefix}{k}: unknown parameter of {spec.name!r} "
-                           f"(known: {known})" for k in unknown])
+        raise ConfigError(
+            [
+                f"{source}: {prefix}{k}: unknown parameter of {spec.name!r} (known: {known})"
+                for k in unknown
+            ]
+        )
     return validate(spec.model, overrides, source, prefix).model_dump()
 
 
@@ -117,6 +128,14 @@ def _ensure_builtin() -> None:
     register(PlannerSpec("biased-rrtstar", OURS_DESCRIPTION, ours_params(), solve_ours))
     for name, info in OMPL_PLANNERS.items():
         params = {**info.params, **COMMON_PARAMS}
-        register(PlannerSpec(name, info.description, params, partial(solve_ompl, info),
-                             available=not info.unavailable, reason=info.unavailable,
-                             time_dependent=info.time_dependent))
+        register(
+            PlannerSpec(
+                name,
+                info.description,
+                params,
+                partial(solve_ompl, info),
+                available=not info.unavailable,
+                reason=info.unavailable,
+                time_dependent=info.time_dependent,
+            )
+        )

@@ -57,7 +57,8 @@ class JoinedTrajectory:
 
     def __post_init__(self) -> None:
         times = tuple(self.old.gate_times[: self.first_gate]) + tuple(
-            self.t_plan + t for t in self.new.gate_times)
+            self.t_plan + t for t in self.new.gate_times
+        )
         ids = tuple(self.old.gate_ids[: self.first_gate]) + tuple(self.new.gate_ids)
         object.__setattr__(self, "gate_times", times)
         object.__setattr__(self, "gate_ids", ids)
@@ -116,8 +117,12 @@ class JoinedTrajectory:
         return Setpoint(pos[0], vel[0], acc[0], self.yaw)
 
     def to_dict(self) -> dict:
-        return {**self.first.to_dict(), "duration_s": self.duration,
-                "lap_duration_s": self.lap_duration, "gate_times_s": list(self.gate_times)}
+        return {
+            **self.first.to_dict(),
+            "duration_s": self.duration,
+            "lap_duration_s": self.lap_duration,
+            "gate_times_s": list(self.gate_times),
+        }
 
 
 @dataclass(frozen=True)
@@ -129,8 +134,16 @@ class ReplanResult:
     failure: str = ""
 
 
-def replan_rest(known: Track, world: World, s: PlanSettings, limits: TrajectorySettings,
-                traj, t: float, next_gate: int, replan_index: int) -> ReplanResult:
+def replan_rest(
+    known: Track,
+    world: World,
+    s: PlanSettings,
+    limits: TrajectorySettings,
+    traj,
+    t: float,
+    next_gate: int,
+    replan_index: int,
+) -> ReplanResult:
     """Plan the race's rest on `known` (what the drone knows now) from `traj`'s reference at
     `t`: through gate `known.order[next_gate]` onward, with the settings' planner and budget.
 
@@ -147,11 +160,17 @@ def replan_rest(known: Track, world: World, s: PlanSettings, limits: TrajectoryS
     rest = legs[next_gate:]
     lead = None  # the straight run through the gate the reference is already in
     entry = np.asarray(rest[0].goal, dtype=float)
-    exit_ = np.asarray(legs[next_gate + 1].start if next_gate + 1 < len(legs) else
-                       _last_exit(known, rest[0], s.approach), dtype=float)
+    exit_ = np.asarray(
+        legs[next_gate + 1].start
+        if next_gate + 1 < len(legs)
+        else _last_exit(known, rest[0], s.approach),
+        dtype=float,
+    )
     axis = exit_ - entry
-    if float(np.dot(pos - entry, axis)) > 0.0 and not world.segments_collide(
-            pos[None, :], exit_[None, :])[0]:
+    if (
+        float(np.dot(pos - entry, axis)) > 0.0
+        and not world.segments_collide(pos[None, :], exit_[None, :])[0]
+    ):
         lead, rest = exit_, rest[1:]
     else:
         rest = [replace(rest[0], start=pos)] + rest[1:]
@@ -184,9 +203,18 @@ def replan_rest(known: Track, world: World, s: PlanSettings, limits: TrajectoryS
 
     try:
         new = fit_trajectory(
-            waypoints, segments, world, gate_ids=tuple(order[next_gate:]), yaw=traj.yaw,
-            v_max=limits.v_max, a_max=limits.a_max, max_spacing=limits.max_spacing,
-            scaling=limits.scaling, gain=limits.gain, v_start=float(np.linalg.norm(vel)))
+            waypoints,
+            segments,
+            world,
+            gate_ids=tuple(order[next_gate:]),
+            yaw=traj.yaw,
+            v_max=limits.v_max,
+            a_max=limits.a_max,
+            max_spacing=limits.max_spacing,
+            scaling=limits.scaling,
+            gain=limits.gain,
+            v_start=float(np.linalg.norm(vel)),
+        )
     except TrajectoryError as e:
         return ReplanResult(None, len(rest), f"replan: {e.lines[0] if e.lines else e}")
     return ReplanResult(new, len(rest) + (lead is not None))

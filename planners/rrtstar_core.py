@@ -58,13 +58,25 @@ def _grow_rows(a: np.ndarray, size: int) -> np.ndarray:
 def _near_buffers(k_rrg: float, cap: int):
     """Scratch for a near set of up to k(cap) nodes: idx, dist, c_node, c_via, status, order."""
     kb = math.ceil(k_rrg * math.log(cap + 1.0)) + 2
-    return (np.empty(kb, np.int64), np.empty(kb, np.float64), np.empty(kb, np.float64),
-            np.empty(kb, np.float64), np.empty(kb, np.int64), np.empty(kb, np.int64))
+    return (
+        np.empty(kb, np.int64),
+        np.empty(kb, np.float64),
+        np.empty(kb, np.float64),
+        np.empty(kb, np.float64),
+        np.empty(kb, np.int64),
+        np.empty(kb, np.int64),
+    )
 
 
 @compiled(python=False)
-def _ellipse(start: np.ndarray, goal: np.ndarray, dims: int, c_best: float,
-             rot: np.ndarray, radii: np.ndarray) -> bool:
+def _ellipse(
+    start: np.ndarray,
+    goal: np.ndarray,
+    dims: int,
+    c_best: float,
+    rot: np.ndarray,
+    radii: np.ndarray,
+) -> bool:
     """The informed set of paths shorter than c_best: rotation (rows: world axes) and radii of
     the prolate hyperspheroid with foci start, goal; False when it is empty or degenerate."""
     c_min = 0.0
@@ -91,8 +103,17 @@ def _ellipse(start: np.ndarray, goal: np.ndarray, dims: int, c_best: float,
 
 
 @compiled(python=False)
-def _sample(lo: np.ndarray, hi: np.ndarray, dims: int, altitude: float, informed: bool,
-            centre: np.ndarray, rot: np.ndarray, radii: np.ndarray, out: np.ndarray) -> None:
+def _sample(
+    lo: np.ndarray,
+    hi: np.ndarray,
+    dims: int,
+    altitude: float,
+    informed: bool,
+    centre: np.ndarray,
+    rot: np.ndarray,
+    radii: np.ndarray,
+    out: np.ndarray,
+) -> None:
     """A sample into out: uniform over the arena, or over the informed set inside the arena
     (rejection: 64 tries, then uniform)."""
     if informed:
@@ -127,14 +148,18 @@ def _sample(lo: np.ndarray, hi: np.ndarray, dims: int, altitude: float, informed
 def _length(way: np.ndarray) -> float:
     length = 0.0
     for i in range(way.shape[0] - 1):
-        length += math.sqrt((way[i + 1, 0] - way[i, 0]) ** 2 + (way[i + 1, 1] - way[i, 1]) ** 2
-                            + (way[i + 1, 2] - way[i, 2]) ** 2)
+        length += math.sqrt(
+            (way[i + 1, 0] - way[i, 0]) ** 2
+            + (way[i + 1, 1] - way[i, 1]) ** 2
+            + (way[i + 1, 2] - way[i, 2]) ** 2
+        )
     return length
 
 
 @compiled
-def tree_path(pts: np.ndarray, parent: np.ndarray, goal_parent: int,
-              goal: np.ndarray) -> np.ndarray:
+def tree_path(
+    pts: np.ndarray, parent: np.ndarray, goal_parent: int, goal: np.ndarray
+) -> np.ndarray:
     """(K, 3) waypoints root .. goal_parent, goal."""
     m = 1
     v = goal_parent
@@ -170,8 +195,17 @@ def _cheapest_first(c_via: np.ndarray, j0: int, m: int, bound: float, order: np.
 
 
 @compiled(python=False)
-def _reparent(v: int, new_parent: int, new_cost: float, parent: np.ndarray, cost: np.ndarray,
-              first: np.ndarray, nxt: np.ndarray, prv: np.ndarray, stack: np.ndarray) -> None:
+def _reparent(
+    v: int,
+    new_parent: int,
+    new_cost: float,
+    parent: np.ndarray,
+    cost: np.ndarray,
+    first: np.ndarray,
+    nxt: np.ndarray,
+    prv: np.ndarray,
+    stack: np.ndarray,
+) -> None:
     """Move v under new_parent at cost new_cost; its subtree's costs follow."""
     p = parent[v]
     if prv[v] >= 0:
@@ -202,12 +236,34 @@ def _reparent(v: int, new_parent: int, new_cost: float, parent: np.ndarray, cost
 
 
 @compiled
-def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray, dims: int,
-             altitude: float, geo, seed: int, max_it: int, t_origin: float, time_limit: float,
-             goal_bias: float, step: float, k_rrg: float, informed: bool, goal_first: bool,
-             delay_rewire: bool, stop_at_straight: bool, converge: bool, conv_every: int,
-             conv_patience: int, conv_tol: float, judge_attempts: int, judge_patience: int,
-             sc_attempts: int, sc_patience: int):
+def plan_leg(
+    start: np.ndarray,
+    goal: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    dims: int,
+    altitude: float,
+    geo,
+    seed: int,
+    max_it: int,
+    t_origin: float,
+    time_limit: float,
+    goal_bias: float,
+    step: float,
+    k_rrg: float,
+    informed: bool,
+    goal_first: bool,
+    delay_rewire: bool,
+    stop_at_straight: bool,
+    converge: bool,
+    conv_every: int,
+    conv_patience: int,
+    conv_tol: float,
+    judge_attempts: int,
+    judge_patience: int,
+    sc_attempts: int,
+    sc_patience: int,
+):
     """Plan one leg. Times are seconds since `t_origin` (a perf_counter value); `time_limit`
     may be inf and `max_it` very large. With `converge`, every `conv_every` iterations after
     the first solution (when the best cost moved) the best path is shortened lightly
@@ -224,11 +280,33 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
     prog = np.empty((64, 3), np.float64)
     n_prog = 0
     if point_hits(start[0], start[1], start[2], geo):
-        return (STATUS_START_HIT, empty, np.empty(0, np.int64), 0, -1, math.nan, 0, checks,
-                prog[:0], math.nan, empty)
+        return (
+            STATUS_START_HIT,
+            empty,
+            np.empty(0, np.int64),
+            0,
+            -1,
+            math.nan,
+            0,
+            checks,
+            prog[:0],
+            math.nan,
+            empty,
+        )
     if point_hits(goal[0], goal[1], goal[2], geo):
-        return (STATUS_GOAL_HIT, empty, np.empty(0, np.int64), 0, -1, math.nan, 0, checks,
-                prog[:0], math.nan, empty)
+        return (
+            STATUS_GOAL_HIT,
+            empty,
+            np.empty(0, np.int64),
+            0,
+            -1,
+            math.nan,
+            0,
+            checks,
+            prog[:0],
+            math.nan,
+            empty,
+        )
     timed = time_limit < math.inf
     cap = 1024 if max_it > 1023 else max_it + 1
     pts = np.empty((cap, 3), np.float64)
@@ -252,8 +330,9 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
     prv[0] = -1
     n = 1
 
-    c_min = math.sqrt((goal[0] - start[0]) ** 2 + (goal[1] - start[1]) ** 2
-                      + (goal[2] - start[2]) ** 2)
+    c_min = math.sqrt(
+        (goal[0] - start[0]) ** 2 + (goal[1] - start[1]) ** 2 + (goal[2] - start[2]) ** 2
+    )
     straight = c_min * (1.0 + 1e-9)
     rot = np.empty((dims, dims), np.float64)
     radii = np.empty(dims, np.float64)
@@ -284,8 +363,13 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
             if conv_check < 0 or it - conv_check >= conv_every:
                 if best < conv_cost:  # the tree's path changed: shorten it again
                     conv_cost = best
-                    way, c_sc = shorten_compiled(tree_path(pts, parent, goal_parent, goal), geo,
-                                                 seed, judge_attempts, judge_patience)
+                    way, c_sc = shorten_compiled(
+                        tree_path(pts, parent, goal_parent, goal),
+                        geo,
+                        seed,
+                        judge_attempts,
+                        judge_patience,
+                    )
                     checks += c_sc
                     length = _length(way)
                     if length < short_len * (1.0 - conv_tol):
@@ -318,8 +402,7 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
         if is_goal:
             for c in range(3):
                 new[c] = goal[c]
-            m = grid_knn(frame, shape, head, link, pts, n, goal[0], goal[1], goal[2], k, idx,
-                         dist)
+            m = grid_knn(frame, shape, head, link, pts, n, goal[0], goal[1], goal[2], k, idx, dist)
             if goal_parent >= 0:
                 # the goal is in the tree: re-choose its parent among its near nodes, cheapest
                 # candidate first
@@ -330,8 +413,9 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
                     j = order[q]
                     v = idx[j]
                     checks += 1
-                    if not segment_hits(pts[v, 0], pts[v, 1], pts[v, 2], goal[0], goal[1],
-                                        goal[2], geo):
+                    if not segment_hits(
+                        pts[v, 0], pts[v, 1], pts[v, 2], goal[0], goal[1], goal[2], geo
+                    ):
                         goal_parent, goal_dist = v, dist[j]
                         best = c_via[j]
                         if n_prog == prog.shape[0]:
@@ -361,8 +445,9 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
                 continue
         v0 = idx[0]
         checks += 1
-        nearest_free = not segment_hits(pts[v0, 0], pts[v0, 1], pts[v0, 2], new[0], new[1],
-                                        new[2], geo)
+        nearest_free = not segment_hits(
+            pts[v0, 0], pts[v0, 1], pts[v0, 2], new[0], new[1], new[2], geo
+        )
         if not nearest_free and not is_goal:
             continue
         for j in range(m):
@@ -418,8 +503,9 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
                         continue
                     if status[j] == _UNKNOWN:
                         checks += 1
-                        if segment_hits(pts[v, 0], pts[v, 1], pts[v, 2], new[0], new[1],
-                                        new[2], geo):
+                        if segment_hits(
+                            pts[v, 0], pts[v, 1], pts[v, 2], new[0], new[1], new[2], geo
+                        ):
                             continue
                     _reparent(v, node, c_r, parent, cost, first, nxt, prv, stack)
         if goal_parent >= 0:
@@ -438,10 +524,22 @@ def plan_leg(start: np.ndarray, goal: np.ndarray, lo: np.ndarray, hi: np.ndarray
                 if informed:
                     use_ellipse = _ellipse(start, goal, dims, best, rot, radii)
     if converge and goal_parent >= 0:
-        way, c_sc = shorten_compiled(tree_path(pts, parent, goal_parent, goal), geo, seed,
-                                     sc_attempts, sc_patience)
+        way, c_sc = shorten_compiled(
+            tree_path(pts, parent, goal_parent, goal), geo, seed, sc_attempts, sc_patience
+        )
         checks += c_sc
         if _length(way) < short_len:
             short = way
-    return (STATUS_OK, pts[:n], parent[:n], n, goal_parent, goal_dist, it, checks,
-            prog[:n_prog], first_s, short)
+    return (
+        STATUS_OK,
+        pts[:n],
+        parent[:n],
+        n,
+        goal_parent,
+        goal_dist,
+        it,
+        checks,
+        prog[:n_prog],
+        first_s,
+        short,
+    )

@@ -23,9 +23,21 @@ from planners.gates import DEFAULT_APPROACH
 from planners.spline import DEFAULT_MAX_SPACING
 
 __all__ = [
-    "SEED_LIMIT", "Seed", "Iterations", "TimeLimit", "Approach", "Dims", "Settings",
-    "PlanOptions", "PlanSettings", "TrajectorySettings", "TrajectoryMethod", "validate",
-    "error_lines", "short", "check_value",
+    "SEED_LIMIT",
+    "Seed",
+    "Iterations",
+    "TimeLimit",
+    "Approach",
+    "Dims",
+    "Settings",
+    "PlanOptions",
+    "PlanSettings",
+    "TrajectorySettings",
+    "TrajectoryMethod",
+    "validate",
+    "error_lines",
+    "short",
+    "check_value",
 ]
 
 SEED_LIMIT = 2**63  # seeds are 0 <= seed < 2**63 (what numpy's SeedSequence and int64 hold)
@@ -37,8 +49,9 @@ MAX_LINES = 20  # problems shown for one input; then how many more there were
 Seed = Annotated[int, Field(ge=0, lt=SEED_LIMIT, description="random seed, 0 <= seed < 2**63")]
 Iterations = Annotated[int, Field(ge=1, le=MAX_ITERATIONS, description="iterations per leg")]
 TimeLimit = Annotated[float, Field(gt=0, le=MAX_TIME_LIMIT, description="seconds per leg")]
-Approach = Annotated[float, Field(gt=0, le=10.0,
-                                  description="approach-point distance from a gate centre, m")]
+Approach = Annotated[
+    float, Field(gt=0, le=10.0, description="approach-point distance from a gate centre, m")
+]
 Dims = Literal[2, 3]
 # The ways a race path becomes a trajectory; a new method adds its name here and a branch in
 # `planners.trajectory.build_trajectory`.
@@ -76,8 +89,10 @@ class PlanOptions(Settings):
 
     seed: Seed = 0
     iterations: Iterations | None = Field(
-        None, description="iteration budget per leg (reproducible); none with no time limit: "
-        "the planner's own stopping rule")
+        None,
+        description="iteration budget per leg (reproducible); none with no time limit: "
+        "the planner's own stopping rule",
+    )
     time_limit: TimeLimit | None = Field(None, description="wall-time budget per leg, s")
     approach: Approach = DEFAULT_APPROACH
     dims: Dims = Field(3, description="3, or 2 = plan in x, y at each leg's height")
@@ -91,8 +106,9 @@ class PlanSettings(PlanOptions):
     """A whole planning request: the planner, its parameter overrides and the options."""
 
     planner: str = Field(DEFAULT_PLANNER, min_length=1, max_length=200)
-    params: dict[str, Any] = Field(default_factory=dict,
-                                   description="parameter overrides (see `gateplan planners`)")
+    params: dict[str, Any] = Field(
+        default_factory=dict, description="parameter overrides (see `gateplan planners`)"
+    )
 
 
 class TrajectorySettings(Settings):
@@ -100,12 +116,15 @@ class TrajectorySettings(Settings):
 
     method: TrajectoryMethod = "spline"
     v_max: float = Field(V_MAX, gt=0, le=50.0, description="speed limit, m/s")
-    a_max: float = Field(A_MAX, gt=0, le=500.0,
-                         description="acceleration limit incl. centripetal, m/s^2")
-    max_spacing: float = Field(DEFAULT_MAX_SPACING, gt=0, le=10.0,
-                               description="longest gap between spline waypoints, m")
+    a_max: float = Field(
+        A_MAX, gt=0, le=500.0, description="acceleration limit incl. centripetal, m/s^2"
+    )
+    max_spacing: float = Field(
+        DEFAULT_MAX_SPACING, gt=0, le=10.0, description="longest gap between spline waypoints, m"
+    )
     scaling: Literal["optimal", "gain"] = Field(
-        "optimal", description="time-optimal under the limits, or the seed's fixed gain")
+        "optimal", description="time-optimal under the limits, or the seed's fixed gain"
+    )
     gain: float = Field(1.0, gt=0, le=50.0, description="path speed of `scaling = gain`, m/s")
 
     @property
@@ -132,16 +151,18 @@ def _loc(parts: tuple) -> str:
 
 def _is_tag(part: Any) -> bool:
     """Pydantic's names for the members of a union in an error location (not user keys)."""
-    return isinstance(part, str) and (part.startswith(("function-", "constrained-", "list[",
-                                                       "dict[", "literal[")) or part in (
-        "int", "float", "str", "bool", "none", "is-instance"))
+    return isinstance(part, str) and (
+        part.startswith(("function-", "constrained-", "list[", "dict[", "literal["))
+        or part in ("int", "float", "str", "bool", "none", "is-instance")
+    )
 
 
 _MESSAGES = {"extra_forbidden": "unknown key", "missing": "missing required key"}
 
 
-def error_lines(err: ValidationError, source: str, prefix: str = "",
-                names: dict[str, str] | None = None) -> list[str]:
+def error_lines(
+    err: ValidationError, source: str, prefix: str = "", names: dict[str, str] | None = None
+) -> list[str]:
     """One `source: key.path: message` line per problem of a pydantic error.
 
     `prefix` is put before every key (`"plan."`); `names` renames whole keys (`{"seed":
@@ -156,10 +177,15 @@ def error_lines(err: ValidationError, source: str, prefix: str = "",
     lines = []
     for loc, tag, e in items:
         if tag is not None and e["type"].endswith("_type"):
-            others = [t for lc, t, x in items if t not in (None, tag) and (
-                lc == loc or lc.startswith(loc + ".") or lc.startswith(loc + "["))]
-            if any(not x["type"].endswith("_type") or lc != loc
-                   for lc, t, x in items if t in others):
+            others = [
+                t
+                for lc, t, x in items
+                if t not in (None, tag)
+                and (lc == loc or lc.startswith(loc + ".") or lc.startswith(loc + "["))
+            ]
+            if any(
+                not x["type"].endswith("_type") or lc != loc for lc, t, x in items if t in others
+            ):
                 continue  # another member matched the value's shape: its errors are the ones
             if others and tag != min(t for lc, t, x in items if lc == loc and t is not None):
                 continue  # no member matched: one line for all of them
@@ -169,7 +195,7 @@ def error_lines(err: ValidationError, source: str, prefix: str = "",
         key = (names or {}).get(loc, prefix + loc if loc else prefix.rstrip("."))
         msg = _MESSAGES.get(e["type"], e["msg"])
         if msg.startswith("Value error, "):
-            msg = msg[len("Value error, "):]
+            msg = msg[len("Value error, ") :]
         value = e.get("input")
         if e["type"] not in _MESSAGES and not isinstance(value, dict) and "got" not in msg:
             msg = f"{msg}, got {short(value)}"
@@ -177,14 +203,20 @@ def error_lines(err: ValidationError, source: str, prefix: str = "",
     lines = list(dict.fromkeys(lines))
     if len(lines) > MAX_LINES:
         more = len(lines) - MAX_LINES
-        lines = lines[:MAX_LINES] + [": ".join(x for x in (source, f"... and {more} more "
-                                                          "problem(s)") if x)]
+        lines = lines[:MAX_LINES] + [
+            ": ".join(x for x in (source, f"... and {more} more problem(s)") if x)
+        ]
     return lines
 
 
 def _kind(tag: str) -> str:
-    return {"int": "an integer", "float": "a number", "str": "a string", "bool": "true or false",
-            "none": "nothing"}.get(tag, "a list" if tag.startswith("list[") else tag)
+    return {
+        "int": "an integer",
+        "float": "a number",
+        "str": "a string",
+        "bool": "true or false",
+        "none": "nothing",
+    }.get(tag, "a list" if tag.startswith("list[") else tag)
 
 
 def check_value(kind: Any, value: Any, key: str) -> Any:
@@ -199,8 +231,9 @@ def check_value(kind: Any, value: Any, key: str) -> Any:
 M = TypeVar("M", bound=BaseModel)
 
 
-def validate(model: type[M], data: Any, source: str, prefix: str = "",
-             names: dict[str, str] | None = None) -> M:
+def validate(
+    model: type[M], data: Any, source: str, prefix: str = "", names: dict[str, str] | None = None
+) -> M:
     """`model` from `data`, or a ConfigError with one line per problem."""
     token = _NESTED.set(True)
     try:

@@ -63,8 +63,9 @@ def reduce_vertices(way: np.ndarray, k: int, geo, out: np.ndarray) -> tuple[int,
         j = i + 1
         for c in range(k - 1, i + 1, -1):  # farthest first; i + 1 is on the path already
             checks += 1
-            if not segment_hits(way[i, 0], way[i, 1], way[i, 2],
-                                way[c, 0], way[c, 1], way[c, 2], geo):
+            if not segment_hits(
+                way[i, 0], way[i, 1], way[i, 2], way[c, 0], way[c, 1], way[c, 2], geo
+            ):
                 j = c
                 break
         copy_rows(out, m, way, j, 1)
@@ -100,8 +101,17 @@ def _point_at(way: np.ndarray, acc: np.ndarray, i: int, s: float, p: np.ndarray)
 
 
 @compiled(python=False)
-def partial_shortcuts(way: np.ndarray, k: int, geo, attempts: int, patience: int, u: float,
-                      v: float, buf: np.ndarray, acc: np.ndarray) -> tuple[int, int]:
+def partial_shortcuts(
+    way: np.ndarray,
+    k: int,
+    geo,
+    attempts: int,
+    patience: int,
+    u: float,
+    v: float,
+    buf: np.ndarray,
+    acc: np.ndarray,
+) -> tuple[int, int]:
     """Partial shortcuts on way[:k] in place (way needs k + attempts rows); buf and acc are
     scratch of the same length. Returns (new count, segment checks)."""
     checks = 0
@@ -145,8 +155,9 @@ def partial_shortcuts(way: np.ndarray, k: int, geo, attempts: int, patience: int
 
 
 @compiled
-def shorten_compiled(way: np.ndarray, geo, seed: int, attempts: int,
-                     patience: int) -> tuple[np.ndarray, int]:
+def shorten_compiled(
+    way: np.ndarray, geo, seed: int, attempts: int, patience: int
+) -> tuple[np.ndarray, int]:
     """Steps 1-3 of the module docstring on a (K, 3) path; returns (path, segment checks)."""
     k = way.shape[0]
     if k <= 2:
@@ -165,11 +176,13 @@ def shorten_compiled(way: np.ndarray, geo, seed: int, attempts: int,
     return b[:m].copy(), checks + c2 + c3
 
 
-def shorten(way: np.ndarray, world, seed: int, attempts: int = ATTEMPTS,
-            patience: int = PATIENCE) -> np.ndarray:
+def shorten(
+    way: np.ndarray, world, seed: int, attempts: int = ATTEMPTS, patience: int = PATIENCE
+) -> np.ndarray:
     """The shortened copy of a free (K, 3) path; its checks are added to `world.segment_checks`."""
     pts = np.ascontiguousarray(way, dtype=np.float64).reshape(-1, 3)
-    out, checks = shorten_compiled(pts, world.geometry, int(seed) % 2**31, int(attempts),
-                                   int(patience))
+    out, checks = shorten_compiled(
+        pts, world.geometry, int(seed) % 2**31, int(attempts), int(patience)
+    )
     world.segment_checks += int(checks)
     return out

@@ -155,9 +155,7 @@ def _polyline_poly(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return x, c, x
 
 
-def fit_curve(
-    pieces: Sequence[Piece], spacing: Sequence[float | np.ndarray]
-) -> PathCurve:
+def fit_curve(pieces: Sequence[Piece], spacing: Sequence[float | np.ndarray]) -> PathCurve:
     """Fit every leg (densified at its own `spacing`) and join the straight gate segments."""
     if not pieces:
         raise ValueError("a race path needs at least two distinct points")

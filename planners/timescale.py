@@ -61,8 +61,12 @@ class CurveSamples:
 def _local(pp: PPoly, j: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Interval j's polynomial of `pp` at x: one-sided at breakpoints, whatever side j is on."""
     c = pp.c.reshape(pp.c.shape[0], pp.c.shape[1], -1)
-    out = _horner(np.ascontiguousarray(c), pp.x, np.asarray(j, dtype=np.int64),
-                  np.asarray(x, dtype=float).ravel())
+    out = _horner(
+        np.ascontiguousarray(c),
+        pp.x,
+        np.asarray(j, dtype=np.int64),
+        np.asarray(x, dtype=float).ravel(),
+    )
     return out.reshape((len(out),) + pp.c.shape[2:])
 
 
@@ -215,8 +219,15 @@ def optimal_speed(
 
 
 @compiled
-def _sweep(cap2: np.ndarray, h: np.ndarray, k2: np.ndarray, a2: np.ndarray, den: np.ndarray,
-           first: float, forward: bool) -> np.ndarray:
+def _sweep(
+    cap2: np.ndarray,
+    h: np.ndarray,
+    k2: np.ndarray,
+    a2: np.ndarray,
+    den: np.ndarray,
+    first: float,
+    forward: bool,
+) -> np.ndarray:
     """One pass of `optimal_speed` (forward from `first`, or backward from rest): v² per
     sample, each step the friction-circle solution capped by `cap2` (compiled: a replan refits
     thousands of samples in flight)."""

@@ -75,9 +75,18 @@ def build_trajectory(
     """
     if not getattr(plan, "solved", True):
         raise TrajectoryError("trajectory: the plan is not solved; nothing to fly")
-    s = validate(TrajectorySettings, {"v_max": v_max, "a_max": a_max, "max_spacing": max_spacing,
-                                      "scaling": scaling, "gain": gain, "method": method},
-                 "build_trajectory")
+    s = validate(
+        TrajectorySettings,
+        {
+            "v_max": v_max,
+            "a_max": a_max,
+            "max_spacing": max_spacing,
+            "scaling": scaling,
+            "gain": gain,
+            "method": method,
+        },
+        "build_trajectory",
+    )
     spline = fit_trajectory(
         plan.waypoints,
         plan.gate_segments,
@@ -97,14 +106,16 @@ def build_trajectory(
     from planners.racing_line import RacingOptions, racing_trajectory
 
     try:
-        return racing_trajectory(plan, world, s.v_max, s.a_max, spline=spline,
-                                 options=racing or RacingOptions())[0]
+        return racing_trajectory(
+            plan, world, s.v_max, s.a_max, spline=spline, options=racing or RacingOptions()
+        )[0]
     except PlanningError as e:
         if not fallback:
             raise
         reason = " ".join(e.lines)
-        return replace(spline, info={"method": "spline", "requested": "time-optimal",
-                                     "fallback": reason})
+        return replace(
+            spline, info={"method": "spline", "requested": "time-optimal", "fallback": reason}
+        )
 
 
 def fit_trajectory(
@@ -124,8 +135,17 @@ def fit_trajectory(
 ) -> Trajectory:
     """The same from plain arrays: race-path rows and the (i, i+1) rows of each gate segment.
     `v_start`: the speed at the first row (a replan taking over in flight; optimal scaling)."""
-    validate(TrajectorySettings, {"v_max": v_max, "a_max": a_max, "max_spacing": max_spacing,
-                                  "scaling": scaling, "gain": gain}, "trajectory")
+    validate(
+        TrajectorySettings,
+        {
+            "v_max": v_max,
+            "a_max": a_max,
+            "max_spacing": max_spacing,
+            "scaling": scaling,
+            "gain": gain,
+        },
+        "trajectory",
+    )
     pieces = split_pieces(waypoints, gate_segments, gate_ids)
     if not pieces:
         raise TrajectoryError("trajectory: the race path has fewer than two distinct points")

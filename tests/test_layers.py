@@ -56,8 +56,9 @@ def import_graph() -> dict[str, set[str]]:
                     anchor = mod.split(".") if is_pkg else mod.split(".")[:-1]
                     anchor = anchor[: len(anchor) - node.level + 1]
                     base = ".".join(anchor + ([base] if base else []))
-                names = [f"{base}.{a.name}" if f"{base}.{a.name}" in files else base
-                         for a in node.names]
+                names = [
+                    f"{base}.{a.name}" if f"{base}.{a.name}" in files else base for a in node.names
+                ]
             else:
                 continue
             deps.update(n for n in names if n in files and n != mod)
@@ -109,10 +110,13 @@ def _is_package_init_edge(a: str, b: str) -> bool:
 
 def test_lower_layers_never_import_upper_ones():
     graph = import_graph()
-    bad = [(m, d) for m, deps in graph.items() for d in deps
-           if (m.split(".")[0], d.split(".")[0]) in {
-               ("collision", "planners"), ("collision", "experiments"),
-               ("planners", "experiments")}]
+    bad = [
+        (m, d)
+        for m, deps in graph.items()
+        for d in deps
+        if (m.split(".")[0], d.split(".")[0])
+        in {("collision", "planners"), ("collision", "experiments"), ("planners", "experiments")}
+    ]
     assert not bad, bad
 
 
@@ -126,13 +130,17 @@ def test_the_cycle_check_finds_a_cycle():
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}) == [["a", "b", "c"]]
 
 
-@pytest.mark.parametrize("module", ["collision", "planners", "planners.race", "planners.settings",
-                                    "planners.trajectory"])
+@pytest.mark.parametrize(
+    "module", ["collision", "planners", "planners.race", "planners.settings", "planners.trajectory"]
+)
 def test_importing_a_lower_layer_loads_no_experiments_module(module):
-    code = (f"import sys, {module}; bad = [m for m in sys.modules if m == 'experiments' or "
-            "m.startswith('experiments.')]; print(bad); sys.exit(1 if bad else 0)")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
-                       timeout=120)
+    code = (
+        f"import sys, {module}; bad = [m for m in sys.modules if m == 'experiments' or "
+        "m.startswith('experiments.')]; print(bad); sys.exit(1 if bad else 0)"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120
+    )
     assert r.returncode == 0, r.stdout + r.stderr
 
 

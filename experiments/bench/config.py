@@ -46,8 +46,15 @@ from experiments.settings import DEFAULT_RUN_TIMEOUT, SweepConfig, validate
 from planners.errors import ConfigError, InputError
 from planners.gates import DEFAULT_APPROACH
 
-__all__ = ["BenchConfig", "PlannerConfig", "ConfigError", "read_config", "import_plugins",
-           "resolve_plugins", "PLUGIN_ENV"]
+__all__ = [
+    "BenchConfig",
+    "PlannerConfig",
+    "ConfigError",
+    "read_config",
+    "import_plugins",
+    "resolve_plugins",
+    "PLUGIN_ENV",
+]
 
 PLUGIN_ENV = "GATEPLAN_PLUGINS"
 
@@ -102,14 +109,17 @@ def resolve_plugins(entries: list[str], config_dir: Path, path: str) -> tuple[st
             p = Path(os.path.expanduser(entry))
             p = p if p.is_absolute() else config_dir / p
             if not p.is_file() or p.suffix != ".py":
-                problems.append(f"{path}: bench.plugins[{i}]: {entry!r}: no such .py file "
-                                f"(looked in {p.parent})")
+                problems.append(
+                    f"{path}: bench.plugins[{i}]: {entry!r}: no such .py file "
+                    f"(looked in {p.parent})"
+                )
             out.append(str(p.resolve()))
         elif all(part.isidentifier() for part in entry.split(".")):
             out.append(entry)
         else:
-            problems.append(f"{path}: bench.plugins[{i}]: {entry!r} is neither a module name "
-                            "nor a .py file")
+            problems.append(
+                f"{path}: bench.plugins[{i}]: {entry!r} is neither a module name nor a .py file"
+            )
     if problems:
         raise ConfigError(problems)
     return tuple(out)
@@ -157,8 +167,11 @@ def resolve_tracks(entries: list[str], config_dir: Path, path: str) -> list[str]
     for i, entry in enumerate(entries):
         key = f"bench.tracks[{i}]"
         pattern = os.path.expanduser(entry)
-        bases = [Path(pattern)] if os.path.isabs(pattern) else [config_dir / pattern,
-                                                                Path.cwd() / pattern]
+        bases = (
+            [Path(pattern)]
+            if os.path.isabs(pattern)
+            else [config_dir / pattern, Path.cwd() / pattern]
+        )
         matches: list[str] = []
         for base in bases:  # the config's folder first; the current one only if it has none
             for m in sorted(glob.glob(str(base), recursive=True)):
@@ -228,8 +241,7 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
     config = validate(SweepConfig, data, path)
     b = config.bench
     config_dir = Path(path).resolve().parent
-    tracks = resolve_tracks([b.tracks] if isinstance(b.tracks, str) else b.tracks,
-                            config_dir, path)
+    tracks = resolve_tracks([b.tracks] if isinstance(b.tracks, str) else b.tracks, config_dir, path)
     plugins = resolve_plugins(b.plugins, config_dir, path)
     if b.fly:
         _flight_available(path)
@@ -240,8 +252,7 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
         try:
             import_plugin(m)
         except Exception as e:  # a plugin may fail in any way; say which and why
-            problems.append(f"{path}: {key}: cannot import plugin {m!r}: {type(e).__name__}: "
-                            f"{e}")
+            problems.append(f"{path}: {key}: cannot import plugin {m!r}: {type(e).__name__}: {e}")
     if problems:
         raise ConfigError(problems)
     planners = _planners(config, path)
@@ -257,11 +268,22 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
         raise ConfigError(problems)
     text = Path(path).read_text(encoding="utf-8")
     return BenchConfig(
-        path=str(Path(path).resolve()), name=b.name or Path(path).stem, tracks=tuple(tracks),
-        seeds=b.seed_list, iterations=b.iterations, time_limit=b.time_limit, fly=b.fly,
+        path=str(Path(path).resolve()),
+        name=b.name or Path(path).stem,
+        tracks=tuple(tracks),
+        seeds=b.seed_list,
+        iterations=b.iterations,
+        time_limit=b.time_limit,
+        fly=b.fly,
         planners=tuple(planners),
         flight=tuple(sorted(config.flight.model_dump(exclude_unset=True).items())),
-        plugins=plugins, run_timeout=b.run_timeout, approach=b.approach,
-        simplify=b.simplify, dims=b.dims, text=text, trials=b.trials,
-        uncertainty=b.policies, trajectory=b.methods,
+        plugins=plugins,
+        run_timeout=b.run_timeout,
+        approach=b.approach,
+        simplify=b.simplify,
+        dims=b.dims,
+        text=text,
+        trials=b.trials,
+        uncertainty=b.policies,
+        trajectory=b.methods,
     )

@@ -28,8 +28,14 @@ from planners.errors import InputError
 OnDone = Callable[[dict], None]
 
 
-def run_local(specs: list[RunSpec], on_done: OnDone, workers: int, work_dir: str,
-              log_path: Callable[[str], str], isolation: str = "forkserver") -> None:
+def run_local(
+    specs: list[RunSpec],
+    on_done: OnDone,
+    workers: int,
+    work_dir: str,
+    log_path: Callable[[str], str],
+    isolation: str = "forkserver",
+) -> None:
     """`workers` runs at a time, each in its own process (forked from a preloaded server, or
     a fresh interpreter with isolation='subprocess'); threads here only wait for them."""
     live = LiveProcesses()
@@ -69,8 +75,9 @@ def local_cluster(workers: int, dashboard: bool = False):
 
     settings = {"distributed.worker.daemon": False}
     if not dashboard:
-        settings.update({"distributed.scheduler.http.routes": [],
-                         "distributed.worker.http.routes": []})
+        settings.update(
+            {"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}
+        )
     from distributed.security import Security
 
     security = Security.temporary()  # a throw-away self-signed certificate (`cryptography`)
@@ -81,12 +88,17 @@ def local_cluster(workers: int, dashboard: bool = False):
     try:
         with dask.config.set(settings):
             return LocalCluster(
-                n_workers=max(0, workers), threads_per_worker=1, processes=True,
-                host="127.0.0.1", security=security,
+                n_workers=max(0, workers),
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                security=security,
                 dashboard_address=DASHBOARD if dashboard else None,
-                scheduler_kwargs=None if dashboard else {
-                    "dashboard": False, "dashboard_address": "127.0.0.1:0"},
-                silence_logs=logging.ERROR)
+                scheduler_kwargs=None
+                if dashboard
+                else {"dashboard": False, "dashboard_address": "127.0.0.1:0"},
+                silence_logs=logging.ERROR,
+            )
     finally:
         signal.signal(signal.SIGINT, old)
 
@@ -105,12 +117,12 @@ def tls_security(ca: str | None, cert: str | None, key: str | None):
             raise InputError(f"{flag} {path}: no such readable file")
     from distributed.security import Security
 
-    return Security(tls_ca_file=ca, tls_client_cert=cert, tls_client_key=key,
-                    require_encryption=True)
+    return Security(
+        tls_ca_file=ca, tls_client_cert=cert, tls_client_key=key, require_encryption=True
+    )
 
 
-def check_scheduler(scheduler: str, security=None,
-                    timeout: float = CONNECT_TIMEOUT_S) -> None:
+def check_scheduler(scheduler: str, security=None, timeout: float = CONNECT_TIMEOUT_S) -> None:
     """Before any work: `scheduler` parses as a Dask address, its protocol fits the TLS
     options, and its port answers within `timeout` s. One line otherwise."""
     import socket
@@ -122,8 +134,7 @@ def check_scheduler(scheduler: str, security=None,
         scheme, location = parse_address(scheduler)
         host, port = parse_host_port(location)
     except ValueError as e:
-        raise InputError(f"{label}: not a scheduler address ({e}); e.g. tcp://host:8786"
-                         ) from None
+        raise InputError(f"{label}: not a scheduler address ({e}); e.g. tcp://host:8786") from None
     if scheme not in ("tcp", "tls"):
         raise InputError(f"{label}: unsupported protocol {scheme!r} (tcp:// or tls://)")
     if scheme == "tls" and security is None:
@@ -144,12 +155,19 @@ def connect(scheduler: str, security=None, timeout: float = CONNECT_TIMEOUT_S):
     try:
         return Client(scheduler, security=security, timeout=timeout)
     except Exception as e:  # TLS handshake, version mismatch, ...: still one line
-        raise InputError(f"--scheduler {scheduler}: cannot connect ({type(e).__name__}: {e})"
-                         ) from None
+        raise InputError(
+            f"--scheduler {scheduler}: cannot connect ({type(e).__name__}: {e})"
+        ) from None
 
 
-def run_dask(specs: list[RunSpec], on_done: OnDone, workers: int,
-             scheduler: str | None = None, security=None, dashboard: bool = False) -> None:
+def run_dask(
+    specs: list[RunSpec],
+    on_done: OnDone,
+    workers: int,
+    scheduler: str | None = None,
+    security=None,
+    dashboard: bool = False,
+) -> None:
     """The same runs on dask.distributed: a LocalCluster of `workers` single-threaded worker
     processes, or the cluster at `scheduler`. Each task runs its run in a process of its own."""
     from dask.distributed import Client, as_completed
@@ -165,8 +183,9 @@ def run_dask(specs: list[RunSpec], on_done: OnDone, workers: int,
     futures = {}
     try:
         for s in specs:
-            fut = client.submit(dask_task, s.to_dict(), key=f"gateplan-run-{s.run_id}",
-                                pure=False, retries=0)
+            fut = client.submit(
+                dask_task, s.to_dict(), key=f"gateplan-run-{s.run_id}", pure=False, retries=0
+            )
             futures[fut.key] = (fut, s)
         for fut in as_completed([f for f, _ in futures.values()]):
             spec = futures[fut.key][1]

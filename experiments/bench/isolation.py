@@ -31,9 +31,18 @@ from experiments.bench.spec import RunSpec
 from experiments.bench.worker import failure_record, run_and_write, write_json_atomic
 
 PRELOAD = [
-    "numpy", "scipy.spatial", "ompl.base", "ompl.geometric", "ompl.util", "collision",
-    "experiments.tracks", "planners.problem", "planners.registry", "planners.race",
-    "experiments.bench.worker", "experiments.bench.isolation",
+    "numpy",
+    "scipy.spatial",
+    "ompl.base",
+    "ompl.geometric",
+    "ompl.util",
+    "collision",
+    "experiments.tracks",
+    "planners.problem",
+    "planners.registry",
+    "planners.race",
+    "experiments.bench.worker",
+    "experiments.bench.isolation",
 ]
 _CTX_LOCK = threading.Lock()
 _CTX = None
@@ -156,8 +165,14 @@ def log_tail(log_path: str | None, limit: int = 300) -> str:
     return lines[-1][:limit] if lines else ""
 
 
-def classify(spec: RunSpec, code: int | None, timed_out: bool, result_path: str,
-             log_path: str | None, elapsed: float) -> dict:
+def classify(
+    spec: RunSpec,
+    code: int | None,
+    timed_out: bool,
+    result_path: str,
+    log_path: str | None,
+    elapsed: float,
+) -> dict:
     """The record of a finished process: its own, or a failure saying what happened."""
     if timed_out:
         return failure_record(spec, f"timeout: killed after {spec.timeout:g} s", elapsed)
@@ -184,13 +199,17 @@ def classify(spec: RunSpec, code: int | None, timed_out: bool, result_path: str,
     return failure_record(spec, f"{reason} (last output: {tail})" if tail else reason, elapsed)
 
 
-def run_in_forkserver(spec: RunSpec, work_dir: str, log_path: str | None,
-                      live: LiveProcesses) -> dict:
+def run_in_forkserver(
+    spec: RunSpec, work_dir: str, log_path: str | None, live: LiveProcesses
+) -> dict:
     ctx = forkserver_context()
     result_path = os.path.join(work_dir, f"{spec.run_id}.{os.getpid()}.{time.time_ns()}.json")
     t0 = time.perf_counter()
-    proc = ctx.Process(target=_forkserver_child, args=(spec.to_dict(), result_path, log_path),
-                       name=f"gateplan-run-{spec.run_id}")
+    proc = ctx.Process(
+        target=_forkserver_child,
+        args=(spec.to_dict(), result_path, log_path),
+        name=f"gateplan-run-{spec.run_id}",
+    )
     if not live.add(proc):
         raise Interrupted
     started = False
@@ -204,8 +223,7 @@ def run_in_forkserver(spec: RunSpec, work_dir: str, log_path: str | None,
             code = wait_process(proc, None)
         if live.stopping:
             raise Interrupted
-        return classify(spec, code, timed_out, result_path, log_path,
-                        time.perf_counter() - t0)
+        return classify(spec, code, timed_out, result_path, log_path, time.perf_counter() - t0)
     finally:
         live.discard(proc)
         if os.path.exists(result_path):
@@ -214,8 +232,12 @@ def run_in_forkserver(spec: RunSpec, work_dir: str, log_path: str | None,
             close_process(proc)
 
 
-def run_in_subprocess(spec: RunSpec, work_dir: str | None = None, log_path: str | None = None,
-                      live: LiveProcesses | None = None) -> dict:
+def run_in_subprocess(
+    spec: RunSpec,
+    work_dir: str | None = None,
+    log_path: str | None = None,
+    live: LiveProcesses | None = None,
+) -> dict:
     """A fresh interpreter per run: `python -m experiments.bench.worker SPEC RESULT`."""
     own_dir = work_dir is None
     work_dir = work_dir or tempfile.mkdtemp(prefix="gateplan-run-")
@@ -232,7 +254,11 @@ def run_in_subprocess(spec: RunSpec, work_dir: str | None = None, log_path: str 
     with open(log_path, "wb") as log:
         proc = subprocess.Popen(
             [sys.executable, "-m", "experiments.bench.worker", spec_path, result_path],
-            stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, env=env)
+            stdin=subprocess.DEVNULL,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env=env,
+        )
     if live is not None and not live.add(proc):
         proc.kill()
         proc.wait()
@@ -251,8 +277,9 @@ def run_in_subprocess(spec: RunSpec, work_dir: str | None = None, log_path: str 
             proc.wait()
         if live is not None and live.stopping:
             raise Interrupted
-        return classify(spec, proc.returncode, timed_out, result_path, log_path,
-                        time.perf_counter() - t0)
+        return classify(
+            spec, proc.returncode, timed_out, result_path, log_path, time.perf_counter() - t0
+        )
     finally:
         if live is not None:
             live.discard(proc)

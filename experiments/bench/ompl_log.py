@@ -92,8 +92,16 @@ def progress_line(samples: pd.DataFrame) -> str:
     return "".join(parts)
 
 
-def write_log(path: Path, name: str, setup: str, seed: int, time_limit: float, total_time: float,
-              exp_props: list[tuple[str, str, str]], planners: list[dict]) -> None:
+def write_log(
+    path: Path,
+    name: str,
+    setup: str,
+    seed: int,
+    time_limit: float,
+    total_time: float,
+    exp_props: list[tuple[str, str, str]],
+    planners: list[dict],
+) -> None:
     """One experiment. `planners`: dicts with label, settings (list of "k = v"), properties
     [(name, type)], rows (list of value lists), and progress (list of lines) or None."""
     lines = [f"gateplan version {_version()}", f"Experiment {token(name)}"]
@@ -103,8 +111,12 @@ def write_log(path: Path, name: str, setup: str, seed: int, time_limit: float, t
     lines += [
         f"Running on {token(platform.node())}",
         f"Starting at {_dt.datetime.now().strftime('%Y-%m-%d %H:%M:%S')}",
-        "<<<|", *[ln for ln in setup.splitlines() if not ln.startswith("|>>>")], "|>>>",
-        "<<<|", cpu_info(), "|>>>",
+        "<<<|",
+        *[ln for ln in setup.splitlines() if not ln.startswith("|>>>")],
+        "|>>>",
+        "<<<|",
+        cpu_info(),
+        "|>>>",
         f"{int(seed)} is the random seed",
         f"{float(time_limit)!r} seconds per run",
         "0.0 MB per run",
@@ -141,8 +153,9 @@ def _version() -> str:
 def planner_settings(run: pd.Series) -> list[str]:
     params = json.loads(run["params"]) if isinstance(run["params"], str) else {}
     out = [f"planner = {run['planner']}"]
-    out += [f"{k} = {json.dumps(v) if not isinstance(v, str) else v}"
-            for k, v in sorted(params.items())]
+    out += [
+        f"{k} = {json.dumps(v) if not isinstance(v, str) else v}" for k, v in sorted(params.items())
+    ]
     return out
 
 
@@ -150,8 +163,9 @@ def _row(values: dict, props) -> list[str]:
     return [fmt(values.get(col), kind) for _, kind, col in props]
 
 
-def write_logs(runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame,
-               folder: str | Path) -> list[Path]:
+def write_logs(
+    runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame, folder: str | Path
+) -> list[Path]:
     """Every experiment's log in `folder`; returns their paths (legs first, then races)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -160,8 +174,10 @@ def write_logs(runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame,
     written: list[Path] = []
     if runs.empty:
         return written
-    prog_by = {k: g.sort_values("time_s", kind="stable")
-               for k, g in progress.groupby(["run_id", "leg"], sort=False)}
+    prog_by = {
+        k: g.sort_values("time_s", kind="stable")
+        for k, g in progress.groupby(["run_id", "leg"], sort=False)
+    }
     legs_by = {k: g for k, g in legs.groupby(["run_id", "leg"], sort=False)}
     for track, truns in runs.groupby("track", sort=False):
         truns = truns.sort_values("index")
@@ -174,8 +190,9 @@ def write_logs(runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame,
         time_limit = float(time_limit) if pd.notna(time_limit) else 0.0
         common_props = [("leg_count", "INTEGER", str(len(leg_ids)))]
         if pd.notna(budget["iterations_budget"]):
-            common_props.append(("iterations_budget", "INTEGER",
-                                 str(int(budget["iterations_budget"]))))
+            common_props.append(
+                ("iterations_budget", "INTEGER", str(int(budget["iterations_budget"])))
+            )
         for leg in leg_ids:
             ex = tlegs[tlegs["leg"] == leg].iloc[0]
             name = f"{track}.leg{leg}.{ex['from']}.to.{ex['to']}"
@@ -187,8 +204,11 @@ def write_logs(runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame,
                     run = run._asdict()
                     g = legs_by.get((run["run_id"], leg))
                     if g is None:  # the run crashed or stopped before this leg
-                        vals = {"seed": run["seed"], "solved": False,
-                                "crashed": run["status"] != "ok"}
+                        vals = {
+                            "seed": run["seed"],
+                            "solved": False,
+                            "crashed": run["status"] != "ok",
+                        }
                         prog.append("")
                     else:
                         vals = g.iloc[0].to_dict()
@@ -197,17 +217,31 @@ def write_logs(runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame,
                         pg = prog_by.get((run["run_id"], leg))
                         prog.append(progress_line(pg) if pg is not None else "")
                     rows.append(_row(vals, LEG_RUN_PROPERTIES))
-                planners.append({
-                    "label": label, "settings": planner_settings(lruns.iloc[0]),
-                    "properties": [(n, t) for n, t, _ in LEG_RUN_PROPERTIES],
-                    "rows": rows, "progress": prog,
-                })
-            setup = (f"track {track} ({budget['track_path']})\nleg {leg}: {ex['from']} -> "
-                     f"{ex['to']}\nbudget per leg: iterations {budget['iterations_budget']}, "
-                     f"time limit {budget['time_limit_budget']}")
+                planners.append(
+                    {
+                        "label": label,
+                        "settings": planner_settings(lruns.iloc[0]),
+                        "properties": [(n, t) for n, t, _ in LEG_RUN_PROPERTIES],
+                        "rows": rows,
+                        "progress": prog,
+                    }
+                )
+            setup = (
+                f"track {track} ({budget['track_path']})\nleg {leg}: {ex['from']} -> "
+                f"{ex['to']}\nbudget per leg: iterations {budget['iterations_budget']}, "
+                f"time limit {budget['time_limit_budget']}"
+            )
             path = folder / f"{token(track)}.leg{leg}.log"
-            write_log(path, name, setup, seed0, time_limit, total,
-                      common_props + [("leg", "INTEGER", str(leg))], planners)
+            write_log(
+                path,
+                name,
+                setup,
+                seed0,
+                time_limit,
+                total,
+                common_props + [("leg", "INTEGER", str(leg))],
+                planners,
+            )
             written.append(path)
     for track, truns in runs.groupby("track", sort=False):
         truns = truns.sort_values("index")
@@ -221,17 +255,29 @@ def write_logs(runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame,
                 if vals["crashed"]:
                     vals = {"seed": vals["seed"], "solved": False, "crashed": True}
                 rows.append(_row(vals, RACE_RUN_PROPERTIES))
-            planners.append({
-                "label": label, "settings": planner_settings(lruns.iloc[0]),
-                "properties": [(n, t) for n, t, _ in RACE_RUN_PROPERTIES], "rows": rows,
-                "progress": None,
-            })
+            planners.append(
+                {
+                    "label": label,
+                    "settings": planner_settings(lruns.iloc[0]),
+                    "properties": [(n, t) for n, t, _ in RACE_RUN_PROPERTIES],
+                    "rows": rows,
+                    "progress": None,
+                }
+            )
         first = truns.iloc[0]
         tl = float(first["time_limit_budget"]) if pd.notna(first["time_limit_budget"]) else 0.0
         total = float(truns["planning_time_s"].fillna(0).sum())
         path = folder / f"{token(track)}.race.log"
-        write_log(path, f"{track}.race", f"track {track} ({first['track_path']}): whole race",
-                  int(truns["seed"].min()), tl, total, [], planners)
+        write_log(
+            path,
+            f"{track}.race",
+            f"track {track} ({first['track_path']}): whole race",
+            int(truns["seed"].min()),
+            tl,
+            total,
+            [],
+            planners,
+        )
         written.append(path)
     return written
 
@@ -249,8 +295,12 @@ def build_database(logs: list[Path], db_path: str | Path) -> str:
     """`ompl_benchmark_statistics -d DB LOG...`: a fresh database with the views computed,
     built in a temp file (the tool appends to an existing one) and renamed over DB."""
     with replacing(db_path) as tmp:
-        proc = subprocess.run([*statistics_command(), "-d", str(tmp), *map(str, logs)],
-                              capture_output=True, text=True, check=False)
+        proc = subprocess.run(
+            [*statistics_command(), "-d", str(tmp), *map(str, logs)],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
         if proc.returncode != 0:
             tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
             raise RuntimeError(f"ompl_benchmark_statistics failed: {tail[0]}")

@@ -39,8 +39,11 @@ def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
         n = len(g)
         solved = g["solved"].fillna(False).astype(bool)
         row = {
-            "track": track, "planner": label, "name": g["planner"].iloc[0],
-            "params": _params_text(g["params"].iloc[0]), "runs": n,
+            "track": track,
+            "planner": label,
+            "name": g["planner"].iloc[0],
+            "params": _params_text(g["params"].iloc[0]),
+            "runs": n,
             "crashed": int((g["status"] != "ok").sum()),
             "solved %": 100.0 * solved.mean() if n else math.nan,
             "first solution s": _fmt_q(_q(g["first_solution_s"])),
@@ -64,8 +67,9 @@ def uncertainty_table(runs: pd.DataFrame) -> pd.DataFrame:
     Empty when the sweep has neither trials nor a policy other than inflate."""
     from experiments.trials import failure_cause, wilson
 
-    if "uncertainty" not in runs or not (runs["trial"].notna().any()
-                                         or (runs["uncertainty"] != "inflate").any()):
+    if "uncertainty" not in runs or not (
+        runs["trial"].notna().any() or (runs["uncertainty"] != "inflate").any()
+    ):
         return pd.DataFrame()
     rows = []
     for (track, label, policy), g in runs.groupby(["track", "label", "uncertainty"], sort=False):
@@ -73,19 +77,28 @@ def uncertainty_table(runs: pd.DataFrame) -> pd.DataFrame:
         n, k = len(g), int(ok.sum())
         lo, hi = wilson(k, n)
         laps = pd.to_numeric(g["lap_time_s"][ok], errors="coerce").dropna()
-        causes = g["failure"][~ok].fillna("").map(lambda f: failure_cause(
-            f.removeprefix("flight: ")) or "failed").value_counts()
-        rows.append({
-            "track": track, "planner": label, "uncertainty": policy, "runs": n,
-            "success %": 100.0 * k / n if n else math.nan,
-            "95 % Wilson": f"{100 * lo:.1f}-{100 * hi:.1f} %",
-            "mean lap s": float(laps.mean()) if len(laps) else math.nan,
-            "median lap s": float(laps.median()) if len(laps) else math.nan,
-            "replans": int(pd.to_numeric(g["replans"], errors="coerce").fillna(0).sum()),
-            "max replan latency ms": 1e3 * float(pd.to_numeric(
-                g["max_replan_latency_s"], errors="coerce").max()),
-            "failures": "; ".join(f"{c} x {v}" for v, c in causes.items()) or "none",
-        })
+        causes = (
+            g["failure"][~ok]
+            .fillna("")
+            .map(lambda f: failure_cause(f.removeprefix("flight: ")) or "failed")
+            .value_counts()
+        )
+        rows.append(
+            {
+                "track": track,
+                "planner": label,
+                "uncertainty": policy,
+                "runs": n,
+                "success %": 100.0 * k / n if n else math.nan,
+                "95 % Wilson": f"{100 * lo:.1f}-{100 * hi:.1f} %",
+                "mean lap s": float(laps.mean()) if len(laps) else math.nan,
+                "median lap s": float(laps.median()) if len(laps) else math.nan,
+                "replans": int(pd.to_numeric(g["replans"], errors="coerce").fillna(0).sum()),
+                "max replan latency ms": 1e3
+                * float(pd.to_numeric(g["max_replan_latency_s"], errors="coerce").max()),
+                "failures": "; ".join(f"{c} x {v}" for v, c in causes.items()) or "none",
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -100,17 +113,26 @@ def trajectory_table(runs: pd.DataFrame) -> pd.DataFrame:
         ok = g["success"].astype("boolean").fillna(False).astype(bool)
         laps = pd.to_numeric(g["lap_time_s"][ok], errors="coerce").dropna()
         bound = pd.to_numeric(g["point_mass_lap_s"], errors="coerce")
-        rows.append({
-            "track": track, "planner": label, "trajectory": method, "runs": len(g),
-            "success %": 100.0 * int(ok.sum()) / len(g),
-            "mean lap s": float(laps.mean()) if len(laps) else math.nan,
-            "point-mass bound s": float(bound.mean()) if bound.notna().any() else math.nan,
-            "lap / bound": float((pd.to_numeric(g["lap_time_s"], errors="coerce")[ok]
-                                  / bound[ok]).mean()) if bound.notna().any() else math.nan,
-            "solve CPU s": float(pd.to_numeric(g["trajectory_solve_cpu_s"],
-                                               errors="coerce").median()),
-            "fallbacks": int((g["trajectory_fallback"].fillna("") != "").sum()),
-        })
+        rows.append(
+            {
+                "track": track,
+                "planner": label,
+                "trajectory": method,
+                "runs": len(g),
+                "success %": 100.0 * int(ok.sum()) / len(g),
+                "mean lap s": float(laps.mean()) if len(laps) else math.nan,
+                "point-mass bound s": float(bound.mean()) if bound.notna().any() else math.nan,
+                "lap / bound": float(
+                    (pd.to_numeric(g["lap_time_s"], errors="coerce")[ok] / bound[ok]).mean()
+                )
+                if bound.notna().any()
+                else math.nan,
+                "solve CPU s": float(
+                    pd.to_numeric(g["trajectory_solve_cpu_s"], errors="coerce").median()
+                ),
+                "fallbacks": int((g["trajectory_fallback"].fillna("") != "").sum()),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -137,8 +159,10 @@ def budget_text(runs: pd.DataFrame) -> str:
         parts.append(f"{float(r['time_limit_budget']):g} s")
     seeds = sorted(set(int(s) for s in runs["seed"]))
     first = " (whichever ends first)" if len(parts) > 1 else ""
-    return (f"Budget per leg: {' and '.join(parts)}{first}; seeds {seeds}; "
-            f"flown: {'yes' if bool(r['fly']) else 'no'}.")
+    return (
+        f"Budget per leg: {' and '.join(parts)}{first}; seeds {seeds}; "
+        f"flown: {'yes' if bool(r['fly']) else 'no'}."
+    )
 
 
 def failures_table(runs: pd.DataFrame) -> pd.DataFrame:
@@ -155,10 +179,11 @@ def markdown_table(df: pd.DataFrame) -> str:
             return "–" if not math.isfinite(v) else f"{v:.4g}"
         return str(v).replace("|", "\\|").replace("\n", " ")
 
-    lines = ["| " + " | ".join(map(str, df.columns)) + " |",
-             "|" + "|".join("---" for _ in df.columns) + "|"]
-    lines += ["| " + " | ".join(cell(v) for v in row) + " |"
-              for row in df.itertuples(index=False)]
+    lines = [
+        "| " + " | ".join(map(str, df.columns)) + " |",
+        "|" + "|".join("---" for _ in df.columns) + "|",
+    ]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in df.itertuples(index=False)]
     return "\n".join(lines) + "\n"
 
 
@@ -175,28 +200,49 @@ def _plt():
 
 
 def _colors(labels: list[str]) -> dict[str, str]:
-    cycle = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
-             "#7f7f7f", "#bcbd22", "#17becf"]
+    cycle = [
+        "#1f77b4",
+        "#ff7f0e",
+        "#2ca02c",
+        "#d62728",
+        "#9467bd",
+        "#8c564b",
+        "#e377c2",
+        "#7f7f7f",
+        "#bcbd22",
+        "#17becf",
+    ]
     return {lab: cycle[i % len(cycle)] for i, lab in enumerate(labels)}
 
 
 def _box(ax, runs: pd.DataFrame, labels: list[str], column: str, ylabel: str) -> None:
-    data = [pd.to_numeric(runs.loc[runs["label"] == lab, column], errors="coerce").dropna()
-            for lab in labels]
+    data = [
+        pd.to_numeric(runs.loc[runs["label"] == lab, column], errors="coerce").dropna()
+        for lab in labels
+    ]
     ax.boxplot([d.to_numpy() if len(d) else [np.nan] for d in data], showfliers=True)
     ax.set_xticks(range(1, len(labels) + 1), labels, rotation=30, ha="right")
     for i, (lab, d) in enumerate(zip(labels, data, strict=True), start=1):
         missing = int((runs["label"] == lab).sum()) - len(d)  # Planner Arena's habit
         if missing:
-            ax.annotate(f"{missing} missing", (i, 1.0), xycoords=("data", "axes fraction"),
-                        ha="center", va="bottom", fontsize=7)
+            ax.annotate(
+                f"{missing} missing",
+                (i, 1.0),
+                xycoords=("data", "axes fraction"),
+                ha="center",
+                va="bottom",
+                fontsize=7,
+            )
     ax.set_ylabel(ylabel)
     ax.grid(axis="y", alpha=0.3)
 
 
 def _bar(ax, runs: pd.DataFrame, labels: list[str], column: str, ylabel: str) -> None:
-    pct = [100.0 * runs.loc[runs["label"] == lab, column].astype("boolean").fillna(False)
-           .astype(bool).mean() for lab in labels]
+    pct = [
+        100.0
+        * runs.loc[runs["label"] == lab, column].astype("boolean").fillna(False).astype(bool).mean()
+        for lab in labels
+    ]
     colors = _colors(labels)
     ax.bar(range(len(labels)), pct, color=[colors[lab] for lab in labels])
     ax.set_xticks(range(len(labels)), labels, rotation=30, ha="right")
@@ -206,12 +252,18 @@ def _bar(ax, runs: pd.DataFrame, labels: list[str], column: str, ylabel: str) ->
         ax.text(i, v + 1, f"{v:.0f}%", ha="center", fontsize=8)
 
 
-def panels(runs: pd.DataFrame, labels: list[str], spec: list[tuple[str, str, str, str]],
-           title: str, path: Path) -> Path:
+def panels(
+    runs: pd.DataFrame,
+    labels: list[str],
+    spec: list[tuple[str, str, str, str]],
+    title: str,
+    path: Path,
+) -> Path:
     """One figure, one panel per (kind 'box'|'bar', column, y label, panel title)."""
     plt = _plt()
-    fig, axes = plt.subplots(1, len(spec), figsize=(len(spec) * (1.4 + 0.75 * len(labels)), 4),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(spec), figsize=(len(spec) * (1.4 + 0.75 * len(labels)), 4), squeeze=False
+    )
     for ax, (kind, column, ylabel, sub) in zip(axes[0], spec, strict=True):
         (_box if kind == "box" else _bar)(ax, runs, labels, column, ylabel)
         ax.set_title(sub, fontsize=10)
@@ -227,12 +279,18 @@ def summary_plot(runs: pd.DataFrame, track: str, path: Path) -> Path:
     t = runs[runs["track"] == track].copy()
     t.loc[~t["solved"].fillna(False).astype(bool), "length"] = np.nan
     labels = list(dict.fromkeys(t["label"]))
-    return panels(t, labels, [
-        ("box", "first_solution_s", "s", "time to first solution"),
-        ("box", "planning_time_s", "s", "total planning time"),
-        ("box", "length", "m", "race path length (solved)"),
-        ("bar", "solved", "%", "solved"),
-    ], track, path)
+    return panels(
+        t,
+        labels,
+        [
+            ("box", "first_solution_s", "s", "time to first solution"),
+            ("box", "planning_time_s", "s", "total planning time"),
+            ("box", "length", "m", "race path length (solved)"),
+            ("bar", "solved", "%", "solved"),
+        ],
+        track,
+        path,
+    )
 
 
 def median_band(curves: list[np.ndarray], z: float = 1.96) -> tuple[np.ndarray, ...]:
@@ -284,14 +342,15 @@ def cost_curves(progress: pd.DataFrame, legs: pd.DataFrame, track: str, path: Pa
             finite = np.isfinite(med)
             ax.plot(grid[finite], med[finite], color=colors[lab], label=lab)
             band = np.isfinite(hi) & np.isfinite(lo)
-            ax.fill_between(grid[band], lo[band], hi[band], color=colors[lab], alpha=0.2,
-                            linewidth=0)
+            ax.fill_between(
+                grid[band], lo[band], hi[band], color=colors[lab], alpha=0.2, linewidth=0
+            )
         row = tl[tl["leg"] == leg].iloc[0]
         ax.set_title(f"leg {leg}: {row['from']} -> {row['to']}", fontsize=9)
         ax.set_xlabel("time s")
         ax.set_ylabel("best cost (length m)")
         ax.grid(alpha=0.3)
-    for ax in list(axes.flat)[len(leg_ids):]:
+    for ax in list(axes.flat)[len(leg_ids) :]:
         ax.set_visible(False)
     axes.flat[0].legend(fontsize=7)
     fig.suptitle(f"{track}: best cost over time (median, 95% CI of the median)")
@@ -326,8 +385,14 @@ def paths_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
             pts = np.asarray(json.loads(wp), dtype=float).reshape(-1, 3)
             if len(pts) < 2:
                 continue
-            ax.plot(pts[:, 0], pts[:, 1], color=colors[lab], lw=1.0, alpha=0.7,
-                    label=lab if first else None)
+            ax.plot(
+                pts[:, 0],
+                pts[:, 1],
+                color=colors[lab],
+                lw=1.0,
+                alpha=0.7,
+                label=lab if first else None,
+            )
             first = False
     ax.legend(fontsize=8, loc="best")
     ax.set_xlabel("x m")
@@ -370,12 +435,16 @@ def trials_plot(runs: pd.DataFrame, track_name: str, path: Path) -> Path | None:
                 drawn.add(key)
                 for gate in true_track(track, *key).gates:
                     c, u = np.asarray(gate.center), gate.u * gate.kind.opening / 2
-                    ax.plot([c[0] - u[0], c[0] + u[0]], [c[1] - u[1], c[1] + u[1]],
-                            color="tab:orange", lw=0.6, alpha=0.5)
+                    ax.plot(
+                        [c[0] - u[0], c[0] + u[0]],
+                        [c[1] - u[1], c[1] + u[1]],
+                        color="tab:orange",
+                        lw=0.6,
+                        alpha=0.5,
+                    )
             pts = np.asarray(json.loads(r["flown_path"]), dtype=float).reshape(-1, 2)
             ok = bool(r["success"])
-            ax.plot(pts[:, 0], pts[:, 1], lw=0.7, alpha=0.6,
-                    color="tab:green" if ok else "tab:red")
+            ax.plot(pts[:, 0], pts[:, 1], lw=0.7, alpha=0.6, color="tab:green" if ok else "tab:red")
         k = int(g["success"].astype("boolean").fillna(False).sum())
         ax.set_title(f"{track_name}, {policy}: {k}/{len(g)} successful (green)")
         ax.set_xlabel("x m")
@@ -393,16 +462,23 @@ def flight_plot(runs: pd.DataFrame, track: str, path: Path) -> Path | None:
     if t.empty:
         return None
     labels = list(dict.fromkeys(runs.loc[runs["track"] == track, "label"]))
-    return panels(t, labels, [
-        ("bar", "flight_success", "%", "flight success"),
-        ("box", "lap_time_s", "s", "lap time"),
-        ("box", "max_tracking_error_m", "m", "max tracking error"),
-        ("box", "min_clearance_m", "m", "min clearance"),
-    ], f"{track}: flights", path)
+    return panels(
+        t,
+        labels,
+        [
+            ("bar", "flight_success", "%", "flight success"),
+            ("box", "lap_time_s", "s", "lap time"),
+            ("box", "max_tracking_error_m", "m", "max tracking error"),
+            ("box", "min_clearance_m", "m", "min clearance"),
+        ],
+        f"{track}: flights",
+        path,
+    )
 
 
-def make_plots(runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame,
-               folder: Path) -> dict[str, list[Path]]:
+def make_plots(
+    runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame, folder: Path
+) -> dict[str, list[Path]]:
     folder.mkdir(parents=True, exist_ok=True)
     for old in folder.glob("*.png"):
         old.unlink()
@@ -434,41 +510,64 @@ def build_report(out_dir: str | Path) -> Path:
     plots = make_plots(runs, legs, progress, out / "plots") if len(runs) else {}
     title = f"Benchmark report: {out.resolve().name}"
     n_crash = int((runs["status"] != "ok").sum()) if len(runs) else 0
-    intro = (f"{len(runs)} runs ({n_crash} crashed or timed out), "
-             f"{runs['track'].nunique() if len(runs) else 0} tracks, "
-             f"{runs['label'].nunique() if len(runs) else 0} planner configs. "
-             "Medians with [25th, 75th percentile]; first solution = the time until a whole race "
-             "path exists (sum over legs of each leg's time to its first path).")
-    db_note = ("The OMPL benchmark database `ompl.db` (logs in `ompl/`) opens in Planner Arena "
-               "(plannerarena.org).")
+    intro = (
+        f"{len(runs)} runs ({n_crash} crashed or timed out), "
+        f"{runs['track'].nunique() if len(runs) else 0} tracks, "
+        f"{runs['label'].nunique() if len(runs) else 0} planner configs. "
+        "Medians with [25th, 75th percentile]; first solution = the time until a whole race "
+        "path exists (sum over legs of each leg's time to its first path)."
+    )
+    db_note = (
+        "The OMPL benchmark database `ompl.db` (logs in `ompl/`) opens in Planner Arena "
+        "(plannerarena.org)."
+    )
     intro = f"{intro} {budget_text(runs)}"
     md = [f"# {title}", "", intro, "", db_note, ""]
-    body = [f"<h1>{html.escape(title)}</h1>", f"<p>{html.escape(intro)}</p>",
-            f"<p>{html.escape(db_note)}</p>"]
+    body = [
+        f"<h1>{html.escape(title)}</h1>",
+        f"<p>{html.escape(intro)}</p>",
+        f"<p>{html.escape(db_note)}</p>",
+    ]
     for track in dict.fromkeys(summary["track"]) if len(summary) else []:
         t = summary[summary["track"] == track].drop(columns=["track"])
         md += [f"## {track}", "", markdown_table(t), ""]
-        body += [f"<h2>{html.escape(track)}</h2>", t.to_html(index=False, na_rep="–",
-                                                              float_format=lambda v: f"{v:.4g}")]
+        body += [
+            f"<h2>{html.escape(track)}</h2>",
+            t.to_html(index=False, na_rep="–", float_format=lambda v: f"{v:.4g}"),
+        ]
         for frame, heading, caption in (
-                (policies, "Under uncertainty", "success over the trials' true tracks; laps "
-                 "over successful runs"),
-                (methods, "Trajectory methods", "flown laps; the point-mass bound is the "
-                 "racing line's lower bound under the same limits")):
+            (
+                policies,
+                "Under uncertainty",
+                "success over the trials' true tracks; laps over successful runs",
+            ),
+            (
+                methods,
+                "Trajectory methods",
+                "flown laps; the point-mass bound is the "
+                "racing line's lower bound under the same limits",
+            ),
+        ):
             if len(frame):
                 sub = frame[frame["track"] == track].drop(columns=["track"])
                 md += [f"{heading} ({caption}):", "", markdown_table(sub), ""]
-                body += [f"<h3>{html.escape(heading)}</h3>", sub.to_html(
-                    index=False, na_rep="–", float_format=lambda v: f"{v:.4g}")]
+                body += [
+                    f"<h3>{html.escape(heading)}</h3>",
+                    sub.to_html(index=False, na_rep="–", float_format=lambda v: f"{v:.4g}"),
+                ]
         for p in plots.get(track, []):
             rel = f"plots/{p.name}"
             md.append(f"![{p.stem}]({rel})")
-            body.append(f'<a href="{html.escape(rel)}"><img src="{html.escape(rel)}" '
-                        f'alt="{html.escape(p.stem)}"></a>')
+            body.append(
+                f'<a href="{html.escape(rel)}"><img src="{html.escape(rel)}" '
+                f'alt="{html.escape(p.stem)}"></a>'
+            )
         md.append("")
     md += ["## Failures and unsolved runs", "", markdown_table(failures)]
-    body += ["<h2>Failures and unsolved runs</h2>",
-             failures.to_html(index=False) if len(failures) else "<p>none</p>"]
+    body += [
+        "<h2>Failures and unsolved runs</h2>",
+        failures.to_html(index=False) if len(failures) else "<p>none</p>",
+    ]
     write_text(out / "report.md", "\n".join(md) + "\n")
     page = html_page(title, "".join(body))
     write_text(out / "report.html", page)
@@ -477,12 +576,15 @@ def build_report(out_dir: str | Path) -> Path:
 
 # One image per row at up to the page's full width (a 4-panel figure is unreadable at half
 # width); a click opens the image at its full size.
-STYLE = ("body{font-family:sans-serif;max-width:1200px;margin:auto;padding:0 8px}"
-         "table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;"
-         "padding:3px 6px}a>img{display:block;max-width:100%;height:auto;margin:8px 0}")
+STYLE = (
+    "body{font-family:sans-serif;max-width:1200px;margin:auto;padding:0 8px}"
+    "table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;"
+    "padding:3px 6px}a>img{display:block;max-width:100%;height:auto;margin:8px 0}"
+)
 
 
 def html_page(title: str, body: str) -> str:
-    return (f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
-            f"</title><style>{STYLE}</style></head><body>{body}</body></html>\n")
-
+    return (
+        f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}"
+        f"</title><style>{STYLE}</style></head><body>{body}</body></html>\n"
+    )

@@ -87,19 +87,37 @@ def enumerate_runs(config: BenchConfig, timeout: float | None = None) -> list[Ru
         text = Path(path).read_text(encoding="utf-8")
         for pc in config.planners:
             for seed, policy, trial, method in _axes(config):
-                tail = "" if (policy, trial) == ("inflate", None) else f"__{policy}" + (
-                    "" if trial is None else f"__trial{trial}")
+                tail = (
+                    ""
+                    if (policy, trial) == ("inflate", None)
+                    else f"__{policy}" + ("" if trial is None else f"__trial{trial}")
+                )
                 tail += "" if method is None else f"__{method}"
-                runs.append(RunSpec(
-                    run_id=f"{slug(tname)}__{slug(pc.label)}__seed{seed}{tail}",
-                    index=len(runs), track_path=path, track_name=tname, track_text=text,
-                    label=pc.label, planner=pc.name, params=pc.params, seed=seed,
-                    iterations=config.iterations, time_limit=config.time_limit, fly=config.fly,
-                    flight=config.flight, approach=config.approach, simplify=config.simplify,
-                    dims=config.dims, plugins=config.plugins,
-                    timeout=float(timeout if timeout is not None else config.run_timeout),
-                    uncertainty=policy, trial=trial, trajectory=method,
-                ))
+                runs.append(
+                    RunSpec(
+                        run_id=f"{slug(tname)}__{slug(pc.label)}__seed{seed}{tail}",
+                        index=len(runs),
+                        track_path=path,
+                        track_name=tname,
+                        track_text=text,
+                        label=pc.label,
+                        planner=pc.name,
+                        params=pc.params,
+                        seed=seed,
+                        iterations=config.iterations,
+                        time_limit=config.time_limit,
+                        fly=config.fly,
+                        flight=config.flight,
+                        approach=config.approach,
+                        simplify=config.simplify,
+                        dims=config.dims,
+                        plugins=config.plugins,
+                        timeout=float(timeout if timeout is not None else config.run_timeout),
+                        uncertainty=policy,
+                        trial=trial,
+                        trajectory=method,
+                    )
+                )
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):  # labels that differ only in characters slug() drops
         runs = [RunSpec(**{**r.__dict__, "run_id": f"{r.run_id}__{r.index}"}) for r in runs]

@@ -25,19 +25,73 @@ from experiments.outputs import (
 from planners.errors import OutputError
 
 RUN_COLUMNS = [
-    "run_id", "index", "track", "track_path", "label", "planner", "params", "seed",
-    "iterations_budget", "time_limit_budget", "fly", "status", "solved", "legs", "legs_solved",
-    "length", "planning_time_s", "first_solution_s", "iterations", "collision_checks", "nodes",
-    "flown", "flight_success", "lap_time_s", "flight_time_s", "planned_duration_s",
-    "max_tracking_error_m", "mean_tracking_error_m", "min_clearance_m", "gates_passed",
-    "collisions", "failure", "worker_time_s", "cpu_s", "elapsed_s", "max_rss_mb", "waypoints",
-    "trial", "uncertainty", "success", "replans", "max_replan_latency_s", "flown_path",
-    "trajectory", "trajectory_made", "trajectory_fallback", "point_mass_lap_s", "lap_ratio",
+    "run_id",
+    "index",
+    "track",
+    "track_path",
+    "label",
+    "planner",
+    "params",
+    "seed",
+    "iterations_budget",
+    "time_limit_budget",
+    "fly",
+    "status",
+    "solved",
+    "legs",
+    "legs_solved",
+    "length",
+    "planning_time_s",
+    "first_solution_s",
+    "iterations",
+    "collision_checks",
+    "nodes",
+    "flown",
+    "flight_success",
+    "lap_time_s",
+    "flight_time_s",
+    "planned_duration_s",
+    "max_tracking_error_m",
+    "mean_tracking_error_m",
+    "min_clearance_m",
+    "gates_passed",
+    "collisions",
+    "failure",
+    "worker_time_s",
+    "cpu_s",
+    "elapsed_s",
+    "max_rss_mb",
+    "waypoints",
+    "trial",
+    "uncertainty",
+    "success",
+    "replans",
+    "max_replan_latency_s",
+    "flown_path",
+    "trajectory",
+    "trajectory_made",
+    "trajectory_fallback",
+    "point_mass_lap_s",
+    "lap_ratio",
     "trajectory_solve_cpu_s",
 ]
 LEG_COLUMNS = [
-    "run_id", "track", "label", "planner", "seed", "leg", "from", "to", "solved", "length",
-    "time_s", "first_solution_s", "iterations", "collision_checks", "nodes", "failure",
+    "run_id",
+    "track",
+    "label",
+    "planner",
+    "seed",
+    "leg",
+    "from",
+    "to",
+    "solved",
+    "length",
+    "time_s",
+    "first_solution_s",
+    "iterations",
+    "collision_checks",
+    "nodes",
+    "failure",
     "waypoints",
 ]
 PROGRESS_COLUMNS = ["run_id", "track", "label", "seed", "leg", "time_s", "iterations", "best_cost"]
@@ -45,8 +99,18 @@ SWEEP_FILE = "sweep.json"
 LOCK_FILE = ".gateplan.lock"
 # Integer columns: int64 in the tables; a value beyond int64 (the config's bounds should stop
 # it earlier) is kept exactly as text rather than crashing the Parquet writer.
-INT_COLUMNS = ("index", "seed", "iterations_budget", "legs", "legs_solved", "iterations",
-               "collision_checks", "nodes", "collisions", "leg")
+INT_COLUMNS = (
+    "index",
+    "seed",
+    "iterations_budget",
+    "legs",
+    "legs_solved",
+    "iterations",
+    "collision_checks",
+    "nodes",
+    "collisions",
+    "leg",
+)
 
 
 def check_sweep_out(out: str | Path, flag: str = "--out") -> None:
@@ -61,8 +125,10 @@ def check_sweep_out(out: str | Path, flag: str = "--out") -> None:
             others = sorted(n for n in os.listdir(p) if n != LOCK_FILE)
             if others:
                 shown = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
-                raise OutputError(f"{label}: exists and is not a sweep folder (holds {shown}); "
-                                  "choose a new folder")
+                raise OutputError(
+                    f"{label}: exists and is not a sweep folder (holds {shown}); "
+                    "choose a new folder"
+                )
         check_folder_writable(p, label)
         return
     ancestor = p.absolute().parent
@@ -79,8 +145,9 @@ class RunStore:
         self.work = self.out / ".work"
         self.lock = FolderLock(self.out, LOCK_FILE)
 
-    def prepare(self, config_path: str, runs: list[RunSpec], resume: bool,
-                resume_hint: str) -> set[str]:
+    def prepare(
+        self, config_path: str, runs: list[RunSpec], resume: bool, resume_hint: str
+    ) -> set[str]:
         """Create or reopen the folder and lock it (until `close`); returns the ids of runs
         already finished."""
         check_sweep_out(self.out)
@@ -89,8 +156,9 @@ class RunStore:
         try:
             self.out.mkdir(parents=True, exist_ok=True)
         except OSError as e:
-            raise OutputError(f"--out {self.out}: cannot create the folder ({e.strerror})"
-                              ) from None
+            raise OutputError(
+                f"--out {self.out}: cannot create the folder ({e.strerror})"
+            ) from None
         self.lock.acquire()
         try:
             return self._prepare(config_path, runs, resume, resume_hint)
@@ -101,8 +169,9 @@ class RunStore:
     def close(self) -> None:
         self.lock.release()
 
-    def _prepare(self, config_path: str, runs: list[RunSpec], resume: bool,
-                 resume_hint: str) -> set[str]:
+    def _prepare(
+        self, config_path: str, runs: list[RunSpec], resume: bool, resume_hint: str
+    ) -> set[str]:
         fingerprint = sweep_fingerprint(runs)
         meta_path = self.out / SWEEP_FILE
         if resume:  # `prepare` made sure the folder holds a sweep.json
@@ -110,17 +179,25 @@ class RunStore:
             if meta.get("fingerprint") != fingerprint:
                 raise OutputError(
                     f"{config_path}: differs from the config the sweep in {self.out} was started "
-                    f"with ({meta.get('config_path')}); use a new --out to run it")
+                    f"with ({meta.get('config_path')}); use a new --out to run it"
+                )
         elif self.record_paths():
-            raise OutputError(f"{self.out}: already holds results of a sweep; "
-                              f"finish it with: {resume_hint}, or choose another --out")
+            raise OutputError(
+                f"{self.out}: already holds results of a sweep; "
+                f"finish it with: {resume_hint}, or choose another --out"
+            )
         for d in (self.out, self.runs_d, self.logs, self.work):
             d.mkdir(parents=True, exist_ok=True)
         self.clear_work()
-        write_json(meta_path, {
-            "config_path": config_path, "fingerprint": fingerprint,
-            "runs": [r.run_id for r in runs],
-        }, indent=None)
+        write_json(
+            meta_path,
+            {
+                "config_path": config_path,
+                "fingerprint": fingerprint,
+                "runs": [r.run_id for r in runs],
+            },
+            indent=None,
+        )
         wanted = {r.run_id for r in runs}
         return {i for i in self.finished_ids() if i in wanted}
 
@@ -185,6 +262,7 @@ INT64 = (-(2**63), 2**63 - 1)
 
 def int_column(values: pd.Series) -> pd.Series:
     """A nullable int64 column, or exact text when some value does not fit in 64 bits."""
+
     def fits(v) -> bool:
         return v is None or (isinstance(v, float) and v != v) or INT64[0] <= int(v) <= INT64[1]
 
@@ -196,11 +274,15 @@ def int_column(values: pd.Series) -> pd.Series:
 def load_results(out_dir: str | Path) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """The saved tables of a sweep folder (for `gateplan report`)."""
     out = Path(out_dir)
-    missing = [n for n in ("runs.parquet", "legs.parquet", "progress.parquet")
-               if not (out / n).exists()]
+    missing = [
+        n for n in ("runs.parquet", "legs.parquet", "progress.parquet") if not (out / n).exists()
+    ]
     if missing and (out / "runs.d").is_dir():
         return RunStore(out).consolidate()
     if missing:
         raise OutputError(f"{out}: not a sweep folder (missing {', '.join(missing)})")
-    return (pd.read_parquet(out / "runs.parquet"), pd.read_parquet(out / "legs.parquet"),
-            pd.read_parquet(out / "progress.parquet"))
+    return (
+        pd.read_parquet(out / "runs.parquet"),
+        pd.read_parquet(out / "legs.parquet"),
+        pd.read_parquet(out / "progress.parquet"),
+    )

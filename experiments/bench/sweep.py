@@ -58,8 +58,11 @@ def resume_command(opts: SweepOptions, out: str) -> str:
     if opts.scheduler:
         parts += ["--scheduler", opts.scheduler]
     sec = opts.security
-    for flag, attr in (("--tls-ca", "tls_ca_file"), ("--tls-cert", "tls_client_cert"),
-                       ("--tls-key", "tls_client_key")):
+    for flag, attr in (
+        ("--tls-ca", "tls_ca_file"),
+        ("--tls-cert", "tls_client_cert"),
+        ("--tls-key", "tls_client_key"),
+    ):
         if getattr(sec, attr, None):
             parts += [flag, getattr(sec, attr)]
     if opts.dashboard:
@@ -89,15 +92,26 @@ def run_sweep(opts: SweepOptions) -> SweepSummary:
         store.close()
 
 
-def _run(opts: SweepOptions, config, runs, store: RunStore, done: set[str], hint: str,
-         out: str) -> SweepSummary:
+def _run(
+    opts: SweepOptions, config, runs, store: RunStore, done: set[str], hint: str, out: str
+) -> SweepSummary:
     from tqdm import tqdm
 
     todo = [r for r in runs if r.run_id not in done]
-    failed = sum(1 for rec in store.records()
-                 if rec["run"]["run_id"] in done and rec["run"]["status"] != "ok")
-    bar = tqdm(total=len(runs), initial=len(done), unit="run", file=sys.stderr,
-               disable=not opts.progress_bar, dynamic_ncols=True, desc=config.name)
+    failed = sum(
+        1
+        for rec in store.records()
+        if rec["run"]["run_id"] in done and rec["run"]["status"] != "ok"
+    )
+    bar = tqdm(
+        total=len(runs),
+        initial=len(done),
+        unit="run",
+        file=sys.stderr,
+        disable=not opts.progress_bar,
+        dynamic_ncols=True,
+        desc=config.name,
+    )
     bar.set_postfix(failed=failed)
     ran = 0
     t0 = time.perf_counter()
@@ -108,8 +122,9 @@ def _run(opts: SweepOptions, config, runs, store: RunStore, done: set[str], hint
         ran += 1
         if record["run"]["status"] != "ok":
             failed += 1
-            bar.write(f"failed: {record['run']['run_id']}: {record['run']['failure']}",
-                      file=sys.stderr)
+            bar.write(
+                f"failed: {record['run']['run_id']}: {record['run']['failure']}", file=sys.stderr
+            )
         bar.set_postfix(failed=failed)
         bar.update(1)
 
@@ -121,22 +136,22 @@ def _run(opts: SweepOptions, config, runs, store: RunStore, done: set[str], hint
         if opts.executor == "dask":
             from experiments.bench.executors import run_dask
 
-            run_dask(todo, on_done, opts.workers, opts.scheduler, opts.security,
-                     opts.dashboard)
+            run_dask(todo, on_done, opts.workers, opts.scheduler, opts.security, opts.dashboard)
         else:
             from experiments.bench.executors import run_local
 
-            run_local(todo, on_done, opts.workers, str(store.work), store.log_path,
-                      opts.isolation)
+            run_local(todo, on_done, opts.workers, str(store.work), store.log_path, opts.isolation)
     except KeyboardInterrupt:
         bar.close()
         store.clear_work()
         store.consolidate()
         finished = len(store.finished_ids())
-        raise Interrupted([
-            f"interrupted: {finished} of {len(runs)} runs finished and saved in {out}",
-            f"resume with: {hint}",
-        ]) from None
+        raise Interrupted(
+            [
+                f"interrupted: {finished} of {len(runs)} runs finished and saved in {out}",
+                f"resume with: {hint}",
+            ]
+        ) from None
     finally:
         signal.signal(signal.SIGTERM, old_term)
         signal.signal(signal.SIGINT, old_int)

@@ -25,7 +25,12 @@ from experiments.outputs import write_json
 
 # Columns that measure time or the machine, not the result: they differ between repeats.
 TIMING_COLUMNS = (
-    "planning_time_s", "first_solution_s", "worker_time_s", "cpu_s", "elapsed_s", "max_rss_mb",
+    "planning_time_s",
+    "first_solution_s",
+    "worker_time_s",
+    "cpu_s",
+    "elapsed_s",
+    "max_rss_mb",
     "time_s",
 )
 
@@ -36,11 +41,19 @@ def _f(x: Any) -> float:
 
 def base_row(spec: RunSpec) -> dict:
     return {
-        "run_id": spec.run_id, "index": spec.index, "track": spec.track_name,
-        "track_path": spec.track_path, "label": spec.label, "planner": spec.planner,
-        "params": json.dumps(dict(spec.params), sort_keys=True), "seed": spec.seed,
-        "iterations_budget": spec.iterations, "time_limit_budget": spec.time_limit,
-        "fly": spec.fly, "uncertainty": spec.uncertainty, "trial": spec.trial,
+        "run_id": spec.run_id,
+        "index": spec.index,
+        "track": spec.track_name,
+        "track_path": spec.track_path,
+        "label": spec.label,
+        "planner": spec.planner,
+        "params": json.dumps(dict(spec.params), sort_keys=True),
+        "seed": spec.seed,
+        "iterations_budget": spec.iterations,
+        "time_limit_budget": spec.time_limit,
+        "fly": spec.fly,
+        "uncertainty": spec.uncertainty,
+        "trial": spec.trial,
         "trajectory": spec.trajectory or dict(spec.flight).get("method", "spline"),
     }
 
@@ -48,17 +61,40 @@ def base_row(spec: RunSpec) -> dict:
 def failure_record(spec: RunSpec, reason: str, elapsed_s: float = math.nan) -> dict:
     """The record of a run that did not finish: crashed, hung or raised."""
     row = base_row(spec)
-    row.update({
-        "status": "failed", "solved": False, "legs": 0, "legs_solved": 0, "length": math.nan,
-        "planning_time_s": math.nan, "first_solution_s": math.nan, "iterations": 0,
-        "collision_checks": 0, "nodes": 0, "flown": False, "flight_success": None,
-        "lap_time_s": math.nan, "flight_time_s": math.nan, "planned_duration_s": math.nan,
-        "max_tracking_error_m": math.nan, "mean_tracking_error_m": math.nan,
-        "min_clearance_m": math.nan, "gates_passed": "[]", "collisions": 0,
-        "failure": reason, "worker_time_s": math.nan, "cpu_s": math.nan, "elapsed_s": elapsed_s,
-        "max_rss_mb": math.nan, "waypoints": "[]", "success": False, "replans": 0,
-        "max_replan_latency_s": math.nan, **trajectory_row(None),
-    })
+    row.update(
+        {
+            "status": "failed",
+            "solved": False,
+            "legs": 0,
+            "legs_solved": 0,
+            "length": math.nan,
+            "planning_time_s": math.nan,
+            "first_solution_s": math.nan,
+            "iterations": 0,
+            "collision_checks": 0,
+            "nodes": 0,
+            "flown": False,
+            "flight_success": None,
+            "lap_time_s": math.nan,
+            "flight_time_s": math.nan,
+            "planned_duration_s": math.nan,
+            "max_tracking_error_m": math.nan,
+            "mean_tracking_error_m": math.nan,
+            "min_clearance_m": math.nan,
+            "gates_passed": "[]",
+            "collisions": 0,
+            "failure": reason,
+            "worker_time_s": math.nan,
+            "cpu_s": math.nan,
+            "elapsed_s": elapsed_s,
+            "max_rss_mb": math.nan,
+            "waypoints": "[]",
+            "success": False,
+            "replans": 0,
+            "max_replan_latency_s": math.nan,
+            **trajectory_row(None),
+        }
+    )
     return {"run": row, "legs": [], "progress": []}
 
 
@@ -85,22 +121,40 @@ def load_spec_track(spec: RunSpec):
 def leg_rows(spec: RunSpec, plan) -> tuple[list[dict], list[dict]]:
     legs, progress = [], []
     for leg, res in zip(plan.legs, plan.results, strict=True):
-        legs.append({
-            "run_id": spec.run_id, "track": spec.track_name, "label": spec.label,
-            "planner": spec.planner, "seed": spec.seed, "leg": leg.index,
-            "from": leg.from_label, "to": leg.to_label, "solved": bool(res.solved),
-            "length": _f(res.length), "time_s": _f(res.time_s),
-            "first_solution_s": _f(res.first_solution_s), "iterations": int(res.iterations),
-            "collision_checks": int(res.collision_checks), "nodes": int(res.nodes),
-            "failure": res.failure or "",
-            "waypoints": json.dumps(res.waypoints.tolist()),
-        })
+        legs.append(
+            {
+                "run_id": spec.run_id,
+                "track": spec.track_name,
+                "label": spec.label,
+                "planner": spec.planner,
+                "seed": spec.seed,
+                "leg": leg.index,
+                "from": leg.from_label,
+                "to": leg.to_label,
+                "solved": bool(res.solved),
+                "length": _f(res.length),
+                "time_s": _f(res.time_s),
+                "first_solution_s": _f(res.first_solution_s),
+                "iterations": int(res.iterations),
+                "collision_checks": int(res.collision_checks),
+                "nodes": int(res.nodes),
+                "failure": res.failure or "",
+                "waypoints": json.dumps(res.waypoints.tolist()),
+            }
+        )
         for t, it, cost in res.progress:
-            progress.append({
-                "run_id": spec.run_id, "track": spec.track_name, "label": spec.label,
-                "seed": spec.seed, "leg": leg.index, "time_s": _f(t), "iterations": int(it),
-                "best_cost": _f(cost),
-            })
+            progress.append(
+                {
+                    "run_id": spec.run_id,
+                    "track": spec.track_name,
+                    "label": spec.label,
+                    "seed": spec.seed,
+                    "leg": leg.index,
+                    "time_s": _f(t),
+                    "iterations": int(it),
+                    "best_cost": _f(cost),
+                }
+            )
     return legs, progress
 
 
@@ -119,14 +173,17 @@ def trajectory_row(trajectory) -> dict:
 
 def flight_row(result) -> dict:
     return {
-        "flown": True, "flight_success": bool(result.success),
-        "lap_time_s": _f(result.lap_time_s), "flight_time_s": _f(result.flight_time_s),
+        "flown": True,
+        "flight_success": bool(result.success),
+        "lap_time_s": _f(result.lap_time_s),
+        "flight_time_s": _f(result.flight_time_s),
         "planned_duration_s": _f(result.planned_duration_s),
         "max_tracking_error_m": _f(result.max_tracking_error_m),
         "mean_tracking_error_m": _f(result.mean_tracking_error_m),
         "min_clearance_m": _f(result.min_clearance_m),
         "gates_passed": json.dumps(list(result.gates_passed)),
-        "collisions": len(result.collisions), "flight_failure": result.failure or "",
+        "collisions": len(result.collisions),
+        "flight_failure": result.failure or "",
         "replans": len(result.replans),
         "max_replan_latency_s": _f(result.max_replan_latency_s),
         "flown_path": _flown_path(result.states),
@@ -146,15 +203,24 @@ def run_settings(spec: RunSpec):
     """The run's `RaceSettings`, checked like any user's."""
     from experiments.settings import RaceSettings, validate
 
-    plan = {"planner": spec.planner, "params": dict(spec.params), "seed": spec.seed,
-            "iterations": spec.iterations, "time_limit": spec.time_limit,
-            "approach": spec.approach, "simplify": spec.simplify, "dims": spec.dims}
+    plan = {
+        "planner": spec.planner,
+        "params": dict(spec.params),
+        "seed": spec.seed,
+        "iterations": spec.iterations,
+        "time_limit": spec.time_limit,
+        "approach": spec.approach,
+        "simplify": spec.simplify,
+        "dims": spec.dims,
+    }
     flight = dict(spec.flight)
     if spec.trajectory is not None:
         flight["method"] = spec.trajectory
-    return validate(RaceSettings, {"plan": plan, "flight": flight,
-                                   "uncertainty": spec.uncertainty, "trial": spec.trial},
-                    spec.run_id)
+    return validate(
+        RaceSettings,
+        {"plan": plan, "flight": flight, "uncertainty": spec.uncertainty, "trial": spec.trial},
+        spec.run_id,
+    )
 
 
 def execute_run(spec: RunSpec) -> dict:
@@ -168,8 +234,7 @@ def execute_run(spec: RunSpec) -> dict:
 
     track = load_spec_track(spec)
     world = World.from_track(track if spec.uncertainty == "inflate" else track.nominal())
-    result = race(track, run_settings(spec), world=world,
-                  until="flight" if spec.fly else "plan")
+    result = race(track, run_settings(spec), world=world, until="flight" if spec.fly else "plan")
     plan = result.plan
     legs, progress = leg_rows(spec, plan)
     solved = [r.solved for r in plan.results]
@@ -181,22 +246,35 @@ def execute_run(spec: RunSpec) -> dict:
             failure = f"leg {leg.index} ({leg.from_label} -> {leg.to_label}): {why}"
             break
     first = [r.first_solution_s for r in plan.results]
-    row.update({
-        "status": "ok", "solved": bool(plan.solved), "legs": len(plan.legs),
-        "legs_solved": int(sum(solved)), "length": _f(plan.length),
-        "planning_time_s": float(sum(r.time_s for r in plan.results)),
-        # The time a complete race path first exists, had each leg stopped at its first path.
-        "first_solution_s": float(sum(first)) if all(solved) else math.nan,
-        "iterations": int(sum(r.iterations for r in plan.results)),
-        "collision_checks": int(sum(r.collision_checks for r in plan.results)),
-        "nodes": int(sum(r.nodes for r in plan.results)),
-        "flown": False, "flight_success": None, "lap_time_s": math.nan,
-        "flight_time_s": math.nan, "planned_duration_s": math.nan,
-        "max_tracking_error_m": math.nan, "mean_tracking_error_m": math.nan,
-        "min_clearance_m": math.nan, "gates_passed": "[]", "collisions": 0,
-        "waypoints": json.dumps(plan.waypoints.tolist()), "replans": 0,
-        "max_replan_latency_s": math.nan, **trajectory_row(result.trajectory),
-    })
+    row.update(
+        {
+            "status": "ok",
+            "solved": bool(plan.solved),
+            "legs": len(plan.legs),
+            "legs_solved": int(sum(solved)),
+            "length": _f(plan.length),
+            "planning_time_s": float(sum(r.time_s for r in plan.results)),
+            # The time a complete race path first exists, had each leg stopped at its first path.
+            "first_solution_s": float(sum(first)) if all(solved) else math.nan,
+            "iterations": int(sum(r.iterations for r in plan.results)),
+            "collision_checks": int(sum(r.collision_checks for r in plan.results)),
+            "nodes": int(sum(r.nodes for r in plan.results)),
+            "flown": False,
+            "flight_success": None,
+            "lap_time_s": math.nan,
+            "flight_time_s": math.nan,
+            "planned_duration_s": math.nan,
+            "max_tracking_error_m": math.nan,
+            "mean_tracking_error_m": math.nan,
+            "min_clearance_m": math.nan,
+            "gates_passed": "[]",
+            "collisions": 0,
+            "waypoints": json.dumps(plan.waypoints.tolist()),
+            "replans": 0,
+            "max_replan_latency_s": math.nan,
+            **trajectory_row(result.trajectory),
+        }
+    )
     if result.flight is not None:
         f = flight_row(result.flight)
         flight_failure = f.pop("flight_failure")

@@ -30,7 +30,10 @@ COMMANDS = {
 # The one place errors become exit codes: 2 bad input or output, 3 planning failed, 4 the flight
 # (or its trajectory) failed, 130 interrupted. The library's errors carry no codes.
 EXIT_CODES: tuple[tuple[type[GateplanError], int], ...] = (
-    (Interrupted, 130), (PlanningError, 3), (FlightError, 4), (GateplanError, 2),
+    (Interrupted, 130),
+    (PlanningError, 3),
+    (FlightError, 4),
+    (GateplanError, 2),
 )
 
 

@@ -19,27 +19,53 @@ def positive_int(text: str) -> int:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("config", help="sweep config (TOML): [bench], [[planners]], [flight]")
     parser.add_argument("--out", help="output folder (default: ./bench-<config name>)")
-    parser.add_argument("--workers", type=positive_int, default=2,
-                        help="runs at a time (local) or Dask LocalCluster workers (default 2)")
-    parser.add_argument("--resume", action="store_true",
-                        help="finish the sweep in --out: skip every run already saved")
-    parser.add_argument("--executor", choices=("local", "dask"), default="local",
-                        help="local processes (default) or dask.distributed")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="Dask scheduler address, e.g. tcp://host:8786 (default: a "
-                             "LocalCluster on this machine)")
-    parser.add_argument("--tls-ca", metavar="FILE",
-                        help="with a tls:// --scheduler: the CA certificate (PEM)")
-    parser.add_argument("--tls-cert", metavar="FILE",
-                        help="with a tls:// --scheduler: this client's certificate (PEM)")
-    parser.add_argument("--tls-key", metavar="FILE",
-                        help="with a tls:// --scheduler: this client's key (PEM), if not in "
-                             "--tls-cert")
-    parser.add_argument("--dashboard", action="store_true",
-                        help="dask LocalCluster: serve the dashboard on 127.0.0.1 (off by "
-                             "default)")
-    parser.add_argument("--run-timeout", type=float, metavar="S",
-                        help="kill a run after S seconds (default: [bench] run_timeout or 300)")
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=2,
+        help="runs at a time (local) or Dask LocalCluster workers (default 2)",
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="finish the sweep in --out: skip every run already saved",
+    )
+    parser.add_argument(
+        "--executor",
+        choices=("local", "dask"),
+        default="local",
+        help="local processes (default) or dask.distributed",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="Dask scheduler address, e.g. tcp://host:8786 (default: a "
+        "LocalCluster on this machine)",
+    )
+    parser.add_argument(
+        "--tls-ca", metavar="FILE", help="with a tls:// --scheduler: the CA certificate (PEM)"
+    )
+    parser.add_argument(
+        "--tls-cert",
+        metavar="FILE",
+        help="with a tls:// --scheduler: this client's certificate (PEM)",
+    )
+    parser.add_argument(
+        "--tls-key",
+        metavar="FILE",
+        help="with a tls:// --scheduler: this client's key (PEM), if not in --tls-cert",
+    )
+    parser.add_argument(
+        "--dashboard",
+        action="store_true",
+        help="dask LocalCluster: serve the dashboard on 127.0.0.1 (off by default)",
+    )
+    parser.add_argument(
+        "--run-timeout",
+        type=float,
+        metavar="S",
+        help="kill a run after S seconds (default: [bench] run_timeout or 300)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -67,17 +93,31 @@ def run(args: argparse.Namespace) -> int:
         from experiments.bench.executors import check_scheduler
 
         check_scheduler(args.scheduler, security)  # before any work
-    summary = run_sweep(SweepOptions(
-        config=args.config, out=args.out, workers=args.workers, resume=args.resume,
-        executor=args.executor, scheduler=args.scheduler, run_timeout=args.run_timeout,
-        progress_bar=not args.no_progress, security=security, dashboard=args.dashboard,
-    ))
+    summary = run_sweep(
+        SweepOptions(
+            config=args.config,
+            out=args.out,
+            workers=args.workers,
+            resume=args.resume,
+            executor=args.executor,
+            scheduler=args.scheduler,
+            run_timeout=args.run_timeout,
+            progress_bar=not args.no_progress,
+            security=security,
+            dashboard=args.dashboard,
+        )
+    )
     done = summary.skipped + summary.ran
-    print(f"{done} of {summary.total} runs ({summary.skipped} from before, {summary.failed} "
-          f"failed) in {summary.wall_s:.1f} s; results in {summary.out}/", file=sys.stderr)
+    print(
+        f"{done} of {summary.total} runs ({summary.skipped} from before, {summary.failed} "
+        f"failed) in {summary.wall_s:.1f} s; results in {summary.out}/",
+        file=sys.stderr,
+    )
     print(f"report: {summary.out}/report.md, database: {summary.out}/ompl.db")
     if summary.all_failed:
-        print(f"gateplan bench: no run succeeded; the first failure: {summary.first_failure}",
-              file=sys.stderr)
+        print(
+            f"gateplan bench: no run succeeded; the first failure: {summary.first_failure}",
+            file=sys.stderr,
+        )
         return EXIT_ALL_FAILED
     return 0

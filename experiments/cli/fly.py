@@ -18,8 +18,10 @@ EXIT_FLIGHT_FAILED = 4
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("track", help="track file (native TOML, safe-control-gym YAML, lsy "
-                        "TOML) or a shipped track's name")
+    parser.add_argument(
+        "track",
+        help="track file (native TOML, safe-control-gym YAML, lsy TOML) or a shipped track's name",
+    )
     add_common_arguments(parser)
     parser.add_argument("--json", metavar="OUT", help="write the flight summary as JSON")
     parser.add_argument("--states", metavar="FILE", help="write the flown states as CSV")
@@ -29,8 +31,11 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     """Planning and flight options shared by `fly` and `race`."""
     add_plan_arguments(parser)
     add_flight_arguments(parser)
-    parser.add_argument("--force", action="store_true",
-                        help="replace existing outputs (otherwise an existing one is refused)")
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace existing outputs (otherwise an existing one is refused)",
+    )
 
 
 def write_json(path: str | Path, data: dict) -> None:
@@ -75,9 +80,11 @@ def summary_lines(result) -> list[str]:
         f"flown {d.flown_clearance_m:.3f} m (real parts)",
         f"  collisions       {crashes}",
         f"  landed           {landed_text(d)}  (flight {d.flight_time_s:.2f} s)",
-    ] + [f"  replan           t={r.time_s:.2f} s after seeing {r.trigger} at {r.distance_m:.2f} "
-         f"m: {1e3 * r.latency_s:.1f} ms, {r.legs} legs{' FAILED' if r.failure else ''}"
-         for r in getattr(d, "replans", ())]
+    ] + [
+        f"  replan           t={r.time_s:.2f} s after seeing {r.trigger} at {r.distance_m:.2f} "
+        f"m: {1e3 * r.latency_s:.1f} ms, {r.legs} legs{' FAILED' if r.failure else ''}"
+        for r in getattr(d, "replans", ())
+    ]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -98,7 +105,9 @@ def run(args: argparse.Namespace) -> int:
     if args.states:
         write_states(args.states, flight)
     f = settings.flight
-    print(f"{track.name}: {plan.planner}, seed {plan.seed}, v_max {f.v_max:g} m/s, "
-          f"a_max {f.a_max:g} m/s^2, {f.scaling} scaling")
+    print(
+        f"{track.name}: {plan.planner}, seed {plan.seed}, v_max {f.v_max:g} m/s, "
+        f"a_max {f.a_max:g} m/s^2, {f.scaling} scaling"
+    )
     print("\n".join(summary_lines(flight)))
     return 0 if flight.success else EXIT_FLIGHT_FAILED

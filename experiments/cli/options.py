@@ -17,12 +17,25 @@ from experiments.settings import (
 )
 from planners.settings import DEFAULT_PLANNER
 
-PLAN_FLAGS = {"seed": "--seed", "iterations": "--iterations", "time_limit": "--time-limit",
-              "approach": "--approach", "dims": "--dims", "simplify": "--simplify"}
-FLIGHT_FLAGS = {"method": "--trajectory", "v_max": "--v-max", "a_max": "--a-max",
-                "scaling": "--scaling",
-                "gain": "--gain", "ctrl_freq": "--ctrl-freq", "pyb_freq": "--pyb-freq",
-                "gui": "--gui", "video": "--video"}
+PLAN_FLAGS = {
+    "seed": "--seed",
+    "iterations": "--iterations",
+    "time_limit": "--time-limit",
+    "approach": "--approach",
+    "dims": "--dims",
+    "simplify": "--simplify",
+}
+FLIGHT_FLAGS = {
+    "method": "--trajectory",
+    "v_max": "--v-max",
+    "a_max": "--a-max",
+    "scaling": "--scaling",
+    "gain": "--gain",
+    "ctrl_freq": "--ctrl-freq",
+    "pyb_freq": "--pyb-freq",
+    "gui": "--gui",
+    "video": "--video",
+}
 
 
 def _help(model, key: str, text: str = "") -> str:
@@ -33,55 +46,95 @@ def _help(model, key: str, text: str = "") -> str:
 
 def add_plan_arguments(parser: argparse.ArgumentParser) -> None:
     """--planner, --seed, budgets, --approach, --dims, --simplify, --config."""
-    parser.add_argument("--planner", metavar="NAME",
-                        help=f"planner (default {DEFAULT_PLANNER}; see `gateplan planners`)")
-    parser.add_argument("--seed", type=int, metavar="N",
-                        help=_help(PlanOptions, "seed", "random seed, 0 <= N < 2**63"))
-    parser.add_argument("--iterations", type=int, metavar="K",
-                        help="iteration budget per leg (reproducible); with neither budget "
-                        "the planner's own stopping rule")
+    parser.add_argument(
+        "--planner",
+        metavar="NAME",
+        help=f"planner (default {DEFAULT_PLANNER}; see `gateplan planners`)",
+    )
+    parser.add_argument(
+        "--seed",
+        type=int,
+        metavar="N",
+        help=_help(PlanOptions, "seed", "random seed, 0 <= N < 2**63"),
+    )
+    parser.add_argument(
+        "--iterations",
+        type=int,
+        metavar="K",
+        help="iteration budget per leg (reproducible); with neither budget "
+        "the planner's own stopping rule",
+    )
     parser.add_argument("--time-limit", type=float, metavar="S", help="wall-time budget per leg")
-    parser.add_argument("--approach", type=float, metavar="M",
-                        help=_help(PlanOptions, "approach", "approach-point distance from each "
-                                   "gate centre, m"))
-    parser.add_argument("--dims", type=int, metavar="2|3",
-                        help="plan in 3D (default) or in 2D at each leg's height")
-    parser.add_argument("--simplify", action="store_true", default=None,
-                        help="shorten each leg's path (OMPL PathSimplifier / our shortcut)")
-    parser.add_argument("--config", metavar="FILE",
-                        help="TOML with [planner] name + parameters, [plan] defaults, [flight] "
-                        "settings (flags win)")
+    parser.add_argument(
+        "--approach",
+        type=float,
+        metavar="M",
+        help=_help(PlanOptions, "approach", "approach-point distance from each gate centre, m"),
+    )
+    parser.add_argument(
+        "--dims", type=int, metavar="2|3", help="plan in 3D (default) or in 2D at each leg's height"
+    )
+    parser.add_argument(
+        "--simplify",
+        action="store_true",
+        default=None,
+        help="shorten each leg's path (OMPL PathSimplifier / our shortcut)",
+    )
+    parser.add_argument(
+        "--config",
+        metavar="FILE",
+        help="TOML with [planner] name + parameters, [plan] defaults, [flight] "
+        "settings (flags win)",
+    )
 
 
 def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
     """Trajectory limits and flight settings of `fly` and `race`."""
-    parser.add_argument("--trajectory", dest="method", metavar="METHOD",
-                        help=_help(TrajectorySettings, "method", "spline (the verified spline, "
-                                   "time-scaled) or time-optimal (the racing line: CasADi/IPOPT "
-                                   "minimum-time through the gates, falls back to the spline "
-                                   "and says so)"))
-    parser.add_argument("--v-max", type=float, metavar="V", help=_help(TrajectorySettings,
-                                                                        "v_max"))
-    parser.add_argument("--a-max", type=float, metavar="A", help=_help(TrajectorySettings,
-                                                                        "a_max"))
-    parser.add_argument("--scaling", help=_help(TrajectorySettings, "scaling",
-                                                "optimal (time-optimal under the limits) or "
-                                                "gain (the seed's fixed gain)"))
+    parser.add_argument(
+        "--trajectory",
+        dest="method",
+        metavar="METHOD",
+        help=_help(
+            TrajectorySettings,
+            "method",
+            "spline (the verified spline, "
+            "time-scaled) or time-optimal (the racing line: CasADi/IPOPT "
+            "minimum-time through the gates, falls back to the spline "
+            "and says so)",
+        ),
+    )
+    parser.add_argument("--v-max", type=float, metavar="V", help=_help(TrajectorySettings, "v_max"))
+    parser.add_argument("--a-max", type=float, metavar="A", help=_help(TrajectorySettings, "a_max"))
+    parser.add_argument(
+        "--scaling",
+        help=_help(
+            TrajectorySettings,
+            "scaling",
+            "optimal (time-optimal under the limits) or gain (the seed's fixed gain)",
+        ),
+    )
     parser.add_argument("--gain", type=float, help=_help(TrajectorySettings, "gain"))
-    parser.add_argument("--ctrl-freq", type=int, metavar="HZ",
-                        help=_help(FlightSettings, "ctrl_freq"))
-    parser.add_argument("--pyb-freq", type=int, metavar="HZ",
-                        help=_help(FlightSettings, "pyb_freq"))
-    parser.add_argument("--gui", action="store_true", default=None,
-                        help="show the PyBullet window")
+    parser.add_argument(
+        "--ctrl-freq", type=int, metavar="HZ", help=_help(FlightSettings, "ctrl_freq")
+    )
+    parser.add_argument(
+        "--pyb-freq", type=int, metavar="HZ", help=_help(FlightSettings, "pyb_freq")
+    )
+    parser.add_argument("--gui", action="store_true", default=None, help="show the PyBullet window")
     parser.add_argument("--video", metavar="FILE", help="save the flight as .gif or .mp4")
-    parser.add_argument("--uncertainty", choices=("inflate", "nominal", "replan"),
-                        help="how the race meets uncertain gates and poles: inflate (plan on "
-                        "the inflated world, default), nominal (plan on the nominal world, fly "
-                        "blind), replan (replan when an object seen in range has moved)")
-    parser.add_argument("--trial", type=int, metavar="K",
-                        help="fly the K-th true track drawn for the seed (default: the nominal "
-                        "track is the truth)")
+    parser.add_argument(
+        "--uncertainty",
+        choices=("inflate", "nominal", "replan"),
+        help="how the race meets uncertain gates and poles: inflate (plan on "
+        "the inflated world, default), nominal (plan on the nominal world, fly "
+        "blind), replan (replan when an object seen in range has moved)",
+    )
+    parser.add_argument(
+        "--trial",
+        type=int,
+        metavar="K",
+        help="fly the K-th true track drawn for the seed (default: the nominal track is the truth)",
+    )
 
 
 def _given(args: argparse.Namespace, flags: dict[str, str]) -> dict:
@@ -99,17 +152,29 @@ def settings_from(args: argparse.Namespace, flight: bool = True) -> RaceSettings
     planner = args.planner or config.planner.name or DEFAULT_PLANNER
     own = config.planner.name in (None, planner)
     params = config.planner.params if own else {}  # a config's parameters are its planner's
-    plan = validate(PlanSettings, {**config.plan.model_dump(exclude_unset=True),
-                                   **flags.model_dump(exclude_unset=True),
-                                   "planner": planner, "params": params}, source)
+    plan = validate(
+        PlanSettings,
+        {
+            **config.plan.model_dump(exclude_unset=True),
+            **flags.model_dump(exclude_unset=True),
+            "planner": planner,
+            "params": params,
+        },
+        source,
+    )
     resolve_params(get_planner(planner), params, source, "planner")
     if not flight:
         return RaceSettings(plan=plan)
     given = _given(args, FLIGHT_FLAGS)
     validate(FlightSettings, given, "", names=FLIGHT_FLAGS)
-    fl = validate(FlightSettings, {**config.flight.model_dump(exclude_unset=True), **given},
-                  source or "flight settings", "flight.")
-    extra = {k: getattr(args, k) for k in ("uncertainty", "trial")
-             if getattr(args, k, None) is not None}
+    fl = validate(
+        FlightSettings,
+        {**config.flight.model_dump(exclude_unset=True), **given},
+        source or "flight settings",
+        "flight.",
+    )
+    extra = {
+        k: getattr(args, k) for k in ("uncertainty", "trial") if getattr(args, k, None) is not None
+    }
     validate(RaceSettings, extra, "", names={"uncertainty": "--uncertainty", "trial": "--trial"})
     return RaceSettings(plan=plan, flight=fl, **extra)

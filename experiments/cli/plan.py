@@ -17,17 +17,31 @@ HELP = "plan a race path through the gates"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("track", nargs="?", default=None,
-                        help="track file or shipped track name (default: the embedded "
-                        "AER1217 course)")
+    parser.add_argument(
+        "track",
+        nargs="?",
+        default=None,
+        help="track file or shipped track name (default: the embedded AER1217 course)",
+    )
     add_plan_arguments(parser)
     add_progress_argument(parser)
-    parser.add_argument("--out", default=None, metavar="PLAN.json",
-                        help="write the plan JSON here (default: stdout)")
-    parser.add_argument("--plot", default=None, metavar="PLAN.png",
-                        help="draw the track, path (and tree) top view and 3D")
-    parser.add_argument("--force", action="store_true",
-                        help="replace an existing --out / --plot file (otherwise refused)")
+    parser.add_argument(
+        "--out",
+        default=None,
+        metavar="PLAN.json",
+        help="write the plan JSON here (default: stdout)",
+    )
+    parser.add_argument(
+        "--plot",
+        default=None,
+        metavar="PLAN.png",
+        help="draw the track, path (and tree) top view and 3D",
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an existing --out / --plot file (otherwise refused)",
+    )
     parser.add_argument("--plot-tree", action="store_true", help="draw the planner's tree too")
 
 
@@ -56,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
 
         plot_plan(plan, args.plot, tree=args.plot_tree)
     solved = sum(r.solved for r in plan.results)
-    summary = (f"{track.name}: {plan.planner}, {solved}/{len(plan.results)} legs solved"
-               + (f", length {plan.length:.3f} m" if plan.solved else f" ({plan.failure})"))
+    summary = f"{track.name}: {plan.planner}, {solved}/{len(plan.results)} legs solved" + (
+        f", length {plan.length:.3f} m" if plan.solved else f" ({plan.failure})"
+    )
     print(summary, file=sys.stderr if not args.out else sys.stdout)
     return 0 if plan.solved else 3

@@ -15,9 +15,13 @@ from typing import TextIO
 
 
 def add_progress_argument(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--progress", action="store_true", default=None,
-                        help="show the planning time bar on stderr even when it is not a "
-                        "terminal (on a terminal it is shown anyway)")
+    parser.add_argument(
+        "--progress",
+        action="store_true",
+        default=None,
+        help="show the planning time bar on stderr even when it is not a "
+        "terminal (on a terminal it is shown anyway)",
+    )
 
 
 def wanted(args: argparse.Namespace, stream: TextIO | None = None) -> bool:
@@ -29,8 +33,14 @@ class PlanProgress:
     """`with PlanProgress(on, legs, time_limit): plan(...)` ticks a tqdm bar 5 times a second
     from a thread; `stop()` (or leaving the block) closes it before the stage line prints."""
 
-    def __init__(self, enabled: bool, legs: int, time_limit: float | None = None,
-                 stream: TextIO | None = None, interval: float = 0.2) -> None:
+    def __init__(
+        self,
+        enabled: bool,
+        legs: int,
+        time_limit: float | None = None,
+        stream: TextIO | None = None,
+        interval: float = 0.2,
+    ) -> None:
         self.enabled = enabled
         self.total = legs * time_limit if time_limit else None
         self.legs = legs
@@ -45,13 +55,19 @@ class PlanProgress:
             return self
         from tqdm import tqdm
 
-        self._bar = tqdm(total=self.total, desc=f"planning {self.legs} legs", unit="s",
-                         file=self.stream, leave=False, dynamic_ncols=True,
-                         bar_format="{desc}: {n:.1f} s" if self.total is None else
-                         "{desc}: {percentage:3.0f}%|{bar}| {n:.1f} of at most {total:.1f} s")
+        self._bar = tqdm(
+            total=self.total,
+            desc=f"planning {self.legs} legs",
+            unit="s",
+            file=self.stream,
+            leave=False,
+            dynamic_ncols=True,
+            bar_format="{desc}: {n:.1f} s"
+            if self.total is None
+            else "{desc}: {percentage:3.0f}%|{bar}| {n:.1f} of at most {total:.1f} s",
+        )
         self._t0 = time.perf_counter()
-        self._thread = threading.Thread(target=self._tick, name="gateplan-progress",
-                                        daemon=True)
+        self._thread = threading.Thread(target=self._tick, name="gateplan-progress", daemon=True)
         self._thread.start()
         return self
 

@@ -28,22 +28,42 @@ from planners.errors import ConfigError, PlanningError
 
 HELP = "the main job: validate, plan, fly and report (default track if none given)"
 # What a run folder holds: --force replaces a folder of these files only (never a user's own)
-RUN_FILES = frozenset({"trials.json", "plan.json", "flight.json", "states.csv", "top.png", "3d.png",
-                       "speed_error.png", "speed_by_method.png"})
+RUN_FILES = frozenset(
+    {
+        "trials.json",
+        "plan.json",
+        "flight.json",
+        "states.csv",
+        "top.png",
+        "3d.png",
+        "speed_error.png",
+        "speed_by_method.png",
+    }
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("track", nargs="?", help="track file or shipped track name (default: "
-                        "the embedded AER1217 track)")
+    parser.add_argument(
+        "track",
+        nargs="?",
+        help="track file or shipped track name (default: the embedded AER1217 track)",
+    )
     add_common_arguments(parser)
     add_progress_argument(parser)
-    parser.add_argument("--out", metavar="DIR",
-                        help="run folder (default runs/race-<track>-<planner>-seed<N>); an "
-                             "existing one is refused unless --force (which replaces it whole)")
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        help="run folder (default runs/race-<track>-<planner>-seed<N>); an "
+        "existing one is refused unless --force (which replaces it whole)",
+    )
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    parser.add_argument("--trials", type=int, metavar="N",
-                        help="Monte Carlo: fly N true tracks drawn for the seed (trials 0..N-1) "
-                        "and print the success rate and lap statistics (trials.json)")
+    parser.add_argument(
+        "--trials",
+        type=int,
+        metavar="N",
+        help="Monte Carlo: fly N true tracks drawn for the seed (trials 0..N-1) "
+        "and print the success rate and lap statistics (trials.json)",
+    )
 
 
 def _row(name: str, secs: float, what: str) -> None:
@@ -86,11 +106,20 @@ def run(args: argparse.Namespace) -> int:
             bar.stop()
             write_json(folder.path("plan.json"), v.to_dict())
             solved = sum(r.solved for r in v.results)
-            _row("plan", stage.seconds, f"{v.planner}: {solved}/{len(v.legs)} legs, "
-                 f"{v.length:.2f} m" if v.solved else f"FAILED: {v.failure}")
+            _row(
+                "plan",
+                stage.seconds,
+                f"{v.planner}: {solved}/{len(v.legs)} legs, {v.length:.2f} m"
+                if v.solved
+                else f"FAILED: {v.failure}",
+            )
         elif stage.name == "trajectory":
-            _row("trajectory", stage.seconds, f"{v.scaling}, {v.duration:.2f} s, clearance "
-                 f"{v.min_clearance_m:.3f} m ({v.nearest_part})")
+            _row(
+                "trajectory",
+                stage.seconds,
+                f"{v.scaling}, {v.duration:.2f} s, clearance "
+                f"{v.min_clearance_m:.3f} m ({v.nearest_part})",
+            )
         else:
             _row("flight", stage.seconds, "success" if v.success else f"FAILED: {v.failure}")
 
@@ -104,8 +133,9 @@ def run(args: argparse.Namespace) -> int:
     with folder, bar:
         result = race(track, settings, on_stage=on_stage)
         if not result.plan.solved:
-            raise PlanningError(f"{path}: planning failed: {result.plan.failure} (plan "
-                                f"written to {out})")
+            raise PlanningError(
+                f"{path}: planning failed: {result.plan.failure} (plan written to {out})"
+            )
         flight = result.flight
         write_json(folder.path("flight.json"), flight.to_dict())
         write_states(folder.path("states.csv"), flight)
@@ -133,10 +163,18 @@ def _speed_by_method(result, settings, out_dir: Path) -> list[str]:
     if traj is None or traj.method != METHOD:  # the spline, or the line fell back to it
         return []
     plan = result.plan
-    spline = build_trajectory(plan, World.from_track(plan.track),
-                              **{**settings.flight.trajectory.model_dump(), "method": "spline"})
-    return [plot_speed_by_method({"spline": spline, METHOD: traj}, out_dir / "speed_by_method.png",
-                                 f"{plan.track.name}: speed along the line by method")]
+    spline = build_trajectory(
+        plan,
+        World.from_track(plan.track),
+        **{**settings.flight.trajectory.model_dump(), "method": "spline"},
+    )
+    return [
+        plot_speed_by_method(
+            {"spline": spline, METHOD: traj},
+            out_dir / "speed_by_method.png",
+            f"{plan.track.name}: speed along the line by method",
+        )
+    ]
 
 
 def _trials(track, settings, n: int, folder) -> int:
@@ -153,9 +191,15 @@ def _trials(track, settings, n: int, folder) -> int:
         lap = f"lap {row['lap_time_s']:.3f} s" if row["success"] else f"FAILED: {row['failure']}"
         _row(f"trial {k}", time.perf_counter() - t0, f"{lap}, {row['replans']} replans")
     summary = summarize(rows)
-    write_json(folder.path("trials.json"), {"track": track.name,
-                                            "uncertainty": settings.uncertainty,
-                                            "seed": settings.plan.seed, "summary": summary,
-                                            "trials": rows})
+    write_json(
+        folder.path("trials.json"),
+        {
+            "track": track.name,
+            "uncertainty": settings.uncertainty,
+            "seed": settings.plan.seed,
+            "summary": summary,
+            "trials": rows,
+        },
+    )
     print("\n".join(summary_text(summary)))
     return 0 if summary["successes"] else EXIT_FLIGHT_FAILED

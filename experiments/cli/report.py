@@ -9,8 +9,7 @@ HELP = "rebuild a benchmark report from saved results"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("dir", help="a `gateplan bench` output folder")
-    parser.add_argument("--no-database", action="store_true",
-                        help="skip the OMPL logs and ompl.db")
+    parser.add_argument("--no-database", action="store_true", help="skip the OMPL logs and ompl.db")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -25,8 +24,10 @@ def run(args: argparse.Namespace) -> int:
     if not d.is_dir():
         raise InputError(f"{args.dir}: no such folder")
     if not any((d / n).exists() for n in (SWEEP_FILE, "runs.parquet", "runs.d")):
-        raise InputError(f"{args.dir}: not a sweep folder (no {SWEEP_FILE}, runs.parquet or "
-                         "runs.d/): nothing written")
+        raise InputError(
+            f"{args.dir}: not a sweep folder (no {SWEEP_FILE}, runs.parquet or "
+            "runs.d/): nothing written"
+        )
     with FolderLock(args.dir, LOCK_FILE):  # not while a sweep is writing the same files
         if not args.no_database:
             from experiments.bench.ompl_log import write_database

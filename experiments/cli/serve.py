@@ -22,27 +22,63 @@ def positive_float(text: str) -> float:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from experiments.cli.bench import positive_int
 
-    parser.add_argument("--host", default="127.0.0.1",
-                        help="address to bind (default 127.0.0.1; others need --token)")
+    parser.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to bind (default 127.0.0.1; others need --token)",
+    )
     parser.add_argument("--port", type=int, default=8000, help="port (default 8000)")
-    parser.add_argument("--token", default=None,
-                        help="require `Authorization: Bearer TOKEN` on every /api request")
-    parser.add_argument("--workers", type=positive_int, default=2,
-                        help="plan worker processes, and run processes per job (default 2)")
-    parser.add_argument("--jobs-dir", default="gateplan-jobs", metavar="DIR",
-                        help="where jobs are kept across restarts (default ./gateplan-jobs)")
-    parser.add_argument("--max-iterations", type=positive_int, default=1_000_000,
-                        help="iteration budget cap per leg (default 1000000)")
-    parser.add_argument("--max-time-limit", type=positive_float, default=10.0, metavar="S",
-                        help="time budget cap per leg (default 10 s)")
-    parser.add_argument("--plan-timeout", type=positive_float, default=120.0, metavar="S",
-                        help="a plan request running longer gets 504 (default 120 s)")
-    parser.add_argument("--queue", type=int, default=32, metavar="N",
-                        help="plan requests that may wait for a worker; more get 429")
-    parser.add_argument("--executor", choices=("local", "dask"), default="local",
-                        help="how jobs run their runs, as `gateplan bench` (default local)")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="Dask scheduler for jobs (default: a LocalCluster)")
+    parser.add_argument(
+        "--token", default=None, help="require `Authorization: Bearer TOKEN` on every /api request"
+    )
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=2,
+        help="plan worker processes, and run processes per job (default 2)",
+    )
+    parser.add_argument(
+        "--jobs-dir",
+        default="gateplan-jobs",
+        metavar="DIR",
+        help="where jobs are kept across restarts (default ./gateplan-jobs)",
+    )
+    parser.add_argument(
+        "--max-iterations",
+        type=positive_int,
+        default=1_000_000,
+        help="iteration budget cap per leg (default 1000000)",
+    )
+    parser.add_argument(
+        "--max-time-limit",
+        type=positive_float,
+        default=10.0,
+        metavar="S",
+        help="time budget cap per leg (default 10 s)",
+    )
+    parser.add_argument(
+        "--plan-timeout",
+        type=positive_float,
+        default=120.0,
+        metavar="S",
+        help="a plan request running longer gets 504 (default 120 s)",
+    )
+    parser.add_argument(
+        "--queue",
+        type=int,
+        default=32,
+        metavar="N",
+        help="plan requests that may wait for a worker; more get 429",
+    )
+    parser.add_argument(
+        "--executor",
+        choices=("local", "dask"),
+        default="local",
+        help="how jobs run their runs, as `gateplan bench` (default local)",
+    )
+    parser.add_argument(
+        "--scheduler", metavar="ADDRESS", help="Dask scheduler for jobs (default: a LocalCluster)"
+    )
 
 
 def is_loopback(host: str) -> bool:
@@ -58,8 +94,10 @@ def run(args: argparse.Namespace) -> int:
     from planners.errors import InputError
 
     if not is_loopback(args.host) and not args.token:
-        raise InputError(f"--host {args.host}: binding beyond this machine needs --token "
-                        "(clients send Authorization: Bearer TOKEN)")
+        raise InputError(
+            f"--host {args.host}: binding beyond this machine needs --token "
+            "(clients send Authorization: Bearer TOKEN)"
+        )
     if args.scheduler and args.executor != "dask":
         raise InputError("--scheduler needs --executor dask")
     if not 0 < args.port < 65536:
@@ -68,15 +106,31 @@ def run(args: argparse.Namespace) -> int:
 
     from experiments.service.app import ServiceOptions, create_app
 
-    app = create_app(ServiceOptions(
-        token=args.token, workers=args.workers, jobs_dir=args.jobs_dir,
-        max_iterations=args.max_iterations, max_time_limit=args.max_time_limit,
-        plan_timeout=args.plan_timeout, max_queue=max(0, args.queue),
-        executor=args.executor, scheduler=args.scheduler,
-    ))
-    print(f"gateplan serve: http://{args.host}:{args.port}/ (API docs at /docs); jobs in "
-          f"{args.jobs_dir}", flush=True)
+    app = create_app(
+        ServiceOptions(
+            token=args.token,
+            workers=args.workers,
+            jobs_dir=args.jobs_dir,
+            max_iterations=args.max_iterations,
+            max_time_limit=args.max_time_limit,
+            plan_timeout=args.plan_timeout,
+            max_queue=max(0, args.queue),
+            executor=args.executor,
+            scheduler=args.scheduler,
+        )
+    )
+    print(
+        f"gateplan serve: http://{args.host}:{args.port}/ (API docs at /docs); jobs in "
+        f"{args.jobs_dir}",
+        flush=True,
+    )
     # open event streams must not hold a stop forever
-    uvicorn.run(app, host=args.host, port=args.port, log_level="warning", access_log=False,
-                timeout_graceful_shutdown=5)
+    uvicorn.run(
+        app,
+        host=args.host,
+        port=args.port,
+        log_level="warning",
+        access_log=False,
+        timeout_graceful_shutdown=5,
+    )
     return 0

@@ -13,12 +13,18 @@ HELP = "check a track file and print its summary"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "tracks", nargs="*", metavar="TRACK",
+        "tracks",
+        nargs="*",
+        metavar="TRACK",
         help="track file(s): native TOML, safe-control-gym YAML or lsy_drone_racing TOML, or "
-             "shipped tracks' names, e.g. forest (default: the embedded AER1217 course track)",
+        "shipped tracks' names, e.g. forest (default: the embedded AER1217 course track)",
     )
-    parser.add_argument("--quiet", "-q", action="store_true",
-                        help="print one line per good track instead of the summary")
+    parser.add_argument(
+        "--quiet",
+        "-q",
+        action="store_true",
+        help="print one line per good track instead of the summary",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -9,5 +9,11 @@ from experiments.flight.fly import (
 )
 from experiments.settings import FlightSettings
 
-__all__ = ["FlightResult", "FlightSettings", "flight_to_dict", "fly_plan", "fly_trajectory",
-           "racing_options"]
+__all__ = [
+    "FlightResult",
+    "FlightSettings",
+    "flight_to_dict",
+    "fly_plan",
+    "fly_trajectory",
+    "racing_options",
+]

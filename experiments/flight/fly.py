@@ -76,8 +76,9 @@ def fly_plan(plan, world: World, settings: FlightSettings | None = None) -> Flig
     """Build the verified trajectory along `plan` and fly it."""
     settings = settings or FlightSettings()
     settings.check()
-    traj = build_trajectory(plan, world, **settings.trajectory.model_dump(),
-                            racing=racing_options())
+    traj = build_trajectory(
+        plan, world, **settings.trajectory.model_dump(), racing=racing_options()
+    )
     return fly_trajectory(traj, plan.track, settings)
 
 
@@ -85,12 +86,23 @@ def racing_options(params: QuadParams | None = None, **overrides) -> RacingOptio
     """The racing line's limits this vehicle can fly: collective thrust and lean, with headroom
     left for the feedback (the position loop caps lean at `control.MAX_TILT`)."""
     p = params or load_params()
-    return RacingOptions(**{"thrust_accel_max": THRUST_HEADROOM * p.max_thrust / p.mass,
-                            "max_tilt": MAX_TILT - TILT_HEADROOM, **overrides})
+    return RacingOptions(
+        **{
+            "thrust_accel_max": THRUST_HEADROOM * p.max_thrust / p.mass,
+            "max_tilt": MAX_TILT - TILT_HEADROOM,
+            **overrides,
+        }
+    )
 
 
-def fly_trajectory(traj: Trajectory, track: Track, settings: FlightSettings | None = None,
-                   *, replanner=None, **overrides) -> FlightResult:
+def fly_trajectory(
+    traj: Trajectory,
+    track: Track,
+    settings: FlightSettings | None = None,
+    *,
+    replanner=None,
+    **overrides,
+) -> FlightResult:
     """Fly `traj` over `track` (the true track) and report what happened; `overrides` are
     FlightSettings fields (`gui=True`, `video="lap.gif"`), checked like any setting.
     `replanner` (`experiments.flight.sensing.Replanner`) observes and replans in flight."""
@@ -99,29 +111,47 @@ def fly_trajectory(traj: Trajectory, track: Track, settings: FlightSettings | No
         settings = validate(FlightSettings, {**base, **overrides}, "fly")
     settings.check()
     params = load_params()
-    sim = Simulator(track, params, settings.pyb_freq, gui=settings.gui, drag=settings.drag,
-                    ground_effect=settings.ground_effect)
+    sim = Simulator(
+        track,
+        params,
+        settings.pyb_freq,
+        gui=settings.gui,
+        drag=settings.drag,
+        ground_effect=settings.ground_effect,
+    )
     try:
         return _fly(sim, params, traj, track, settings, replanner)
     finally:
         sim.close()
 
 
-def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettings,
-         replanner=None):
+def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettings, replanner=None):
     ctrl = GeometricController(params, Gains())
     sched = Schedule(
-        np.asarray(track.start_pos, dtype=float), traj, takeoff_duration=s.takeoff_duration,
-        hover=s.hover_s, hold=s.hold_s, land_height=s.land_height,
-        land_duration=s.land_duration, off=s.off_s,
+        np.asarray(track.start_pos, dtype=float),
+        traj,
+        takeoff_duration=s.takeoff_duration,
+        hover=s.hover_s,
+        hold=s.hold_s,
+        land_height=s.land_height,
+        land_duration=s.land_duration,
+        off=s.off_s,
     )
     sub = s.pyb_freq // s.ctrl_freq
     dt_ctrl, dt_phys = 1.0 / s.ctrl_freq, 1.0 / s.pyb_freq
     n_ctrl = int(math.ceil(sched.duration * s.ctrl_freq))
     t_airborne = sched.phase("takeoff").end
     t_landing = sched.phase("land").start
-    hover_drag = 4 * params.hover_rpm * 2 * math.pi / 60 * np.array(
-        [params.drag_xy, params.drag_xy, params.drag_z]) if s.drag else np.zeros(3)
+    hover_drag = (
+        4
+        * params.hover_rpm
+        * 2
+        * math.pi
+        / 60
+        * np.array([params.drag_xy, params.drag_xy, params.drag_z])
+        if s.drag
+        else np.zeros(3)
+    )
     frame_every = max(1, int(round(s.pyb_freq / s.video_fps))) if s.video else 0
     frames: list[np.ndarray] = []
     rows: list[tuple] = []
@@ -149,12 +179,32 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
                 n_ctrl = int(math.ceil(sched.duration * s.ctrl_freq))
                 t_landing = sched.phase("land").start
         roll, pitch, yaw = _euler(st.rot)
-        rows.append((t, phase, *st.pos, *st.vel, roll, pitch, yaw, *rp, *rv,
-                     float(np.linalg.norm(st.pos - rp))))
+        rows.append(
+            (
+                t,
+                phase,
+                *st.pos,
+                *st.vel,
+                roll,
+                pitch,
+                yaw,
+                *rp,
+                *rv,
+                float(np.linalg.norm(st.pos - rp)),
+            )
+        )
         if phase in ("takeoff", "hover", "track", "hold", "land"):
             ra_ff = ra + hover_drag * rv / params.mass
-            ctrl.position_update(st.pos, st.vel, rp, rv, ra_ff, ryaw, dt_ctrl,
-                                 integrate=phase in ("hover", "track", "hold"))
+            ctrl.position_update(
+                st.pos,
+                st.vel,
+                rp,
+                rv,
+                ra_ff,
+                ryaw,
+                dt_ctrl,
+                integrate=phase in ("hover", "track", "hold"),
+            )
         for _ in range(sub):
             if phase == "off":
                 rpm, sat = np.zeros(4), False
@@ -187,14 +237,58 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
 
         save_video(frames, s.video, s.video_fps)
     replans = tuple(replanner.records) if replanner is not None else ()
-    return _judge(rows, np.array(hi_pos), np.array(hi_t), contacts, left, failure, sched,
-                  saturated_steps, sub, sched.traj, track, s, replans)
+    return _judge(
+        rows,
+        np.array(hi_pos),
+        np.array(hi_t),
+        contacts,
+        left,
+        failure,
+        sched,
+        saturated_steps,
+        sub,
+        sched.traj,
+        track,
+        s,
+        replans,
+    )
 
 
-def _judge(rows, hi_pos, hi_t, contacts, left, failure, sched, saturated_steps, sub, traj,
-           track, s, replans=()) -> FlightResult:
-    cols = ["t", "phase", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw",
-            "ref_x", "ref_y", "ref_z", "ref_vx", "ref_vy", "ref_vz", "error"]
+def _judge(
+    rows,
+    hi_pos,
+    hi_t,
+    contacts,
+    left,
+    failure,
+    sched,
+    saturated_steps,
+    sub,
+    traj,
+    track,
+    s,
+    replans=(),
+) -> FlightResult:
+    cols = [
+        "t",
+        "phase",
+        "x",
+        "y",
+        "z",
+        "vx",
+        "vy",
+        "vz",
+        "roll",
+        "pitch",
+        "yaw",
+        "ref_x",
+        "ref_y",
+        "ref_z",
+        "ref_vx",
+        "ref_vy",
+        "ref_vz",
+        "error",
+    ]
     states = pd.DataFrame(rows, columns=cols)
     passes = gate_passes(hi_pos, hi_t, track)
     order = list(track.order)
@@ -209,14 +303,19 @@ def _judge(rows, hi_pos, hi_t, contacts, left, failure, sched, saturated_steps, 
     # ground too, maybe upright and still: that is not a landing.
     crashed = bool(contacts.events) or failure.startswith("lost control")
     landed = bool(
-        not crashed and last is not None and last[2] < 0.1 and speed < 0.25
-        and abs(final.roll) < 0.5 and abs(final.pitch) < 0.5
+        not crashed
+        and last is not None
+        and last[2] < 0.1
+        and speed < 0.25
+        and abs(final.roll) < 0.5
+        and abs(final.pitch) < 0.5
         and final.t >= sched.phase("off").start - 1e-9
     )
     airborne = (hi_t >= sched.phase("takeoff").end) & (hi_t < sched.phase("land").start)
     real = track_parts(track, inflated=False)
-    flown_clear = float(part_distances(hi_pos[airborne][::4], real).min()) if airborne.any() \
-        else float("nan")
+    flown_clear = (
+        float(part_distances(hi_pos[airborne][::4], real).min()) if airborne.any() else float("nan")
+    )
     if not failure:
         if passed != order:
             missing = order[len(passed)]
@@ -325,6 +424,10 @@ def flight_to_dict(result: FlightResult) -> dict:
             "polyline_legs": list(tr.polyline_legs),
             "optimiser": dict(tr.info) if tr.info else None,  # status, iterations, solve time
         },
-        "settings": {"ctrl_freq": s.ctrl_freq, "pyb_freq": s.pyb_freq, "drag": s.drag,
-                     "ground_effect": s.ground_effect},
+        "settings": {
+            "ctrl_freq": s.ctrl_freq,
+            "pyb_freq": s.pyb_freq,
+            "drag": s.drag,
+            "ground_effect": s.ground_effect,
+        },
     }

@@ -68,9 +68,7 @@ class QuadParams:
     def mixer(self) -> np.ndarray:
         """(4, 4) A with [F, Mx, My, Mz] = A @ rotor thrusts."""
         r = self.rotor_positions
-        return np.array(
-            [np.ones(4), r[:, 1], -r[:, 0], self.yaw_signs * self.km / self.kf]
-        )
+        return np.array([np.ones(4), r[:, 1], -r[:, 0], self.yaw_signs * self.km / self.kf])
 
 
 def load_params(path: str | None = None) -> QuadParams:

@@ -55,8 +55,13 @@ class Schedule:
         self.start = np.asarray(start, dtype=float)
         self.top = traj.start
         self._land_height = land_height
-        self._durations = {"takeoff": takeoff_duration, "hover": hover, "hold": hold,
-                           "land": land_duration, "off": off}
+        self._durations = {
+            "takeoff": takeoff_duration,
+            "hover": hover,
+            "hold": hold,
+            "land": land_duration,
+            "off": off,
+        }
         self.set_trajectory(traj)
 
     def set_trajectory(self, traj) -> None:
@@ -96,6 +101,7 @@ class Schedule:
         elif ph.name == "hold":
             pos, vel, acc = self.end, zero, zero
         else:
-            pos, vel, acc = min_jerk(self.end, self.ground, self.phase("land").duration,
-                                     t - self.phase("land").start)
+            pos, vel, acc = min_jerk(
+                self.end, self.ground, self.phase("land").duration, t - self.phase("land").start
+            )
         return ph.name, (pos, vel, acc, yaw)

@@ -53,10 +53,14 @@ class Sensing:
         self.gates = list(nominal.gates)
         self.poles = list(nominal.obstacles)
         self.seen: dict[str, float] = {}  # object -> flight time it was seen
-        self._points = [(f"gate {g.id}", "gate", i, np.asarray(g.center, dtype=float))
-                        for i, g in enumerate(true.gates)]
-        self._points += [(f"pole {j + 1}", "pole", j, np.array([*o.pos, o.height]))
-                         for j, o in enumerate(true.obstacles)]
+        self._points = [
+            (f"gate {g.id}", "gate", i, np.asarray(g.center, dtype=float))
+            for i, g in enumerate(true.gates)
+        ]
+        self._points += [
+            (f"pole {j + 1}", "pole", j, np.array([*o.pos, o.height]))
+            for j, o in enumerate(true.obstacles)
+        ]
 
     def observe(self, pos: np.ndarray, t: float) -> list[tuple[str, float]]:
         """Objects newly within range of `pos` that are not where the nominal track has them:
@@ -122,8 +126,14 @@ class Replanner:
     the two coincide where they meet; only a latency beyond the estimate leaves a gap to blend.
     """
 
-    def __init__(self, nominal: Track, true: Track, plan: PlanSettings,
-                 limits: TrajectorySettings, ctrl_freq: int) -> None:
+    def __init__(
+        self,
+        nominal: Track,
+        true: Track,
+        plan: PlanSettings,
+        limits: TrajectorySettings,
+        ctrl_freq: int,
+    ) -> None:
         self.sensing = Sensing(nominal, true)
         self.plan, self.limits, self.ctrl_freq = plan, limits, ctrl_freq
         self.records: list[Replan] = []
@@ -146,11 +156,15 @@ class Replanner:
         known = self.sensing.known()
         w0 = time.perf_counter()
         legs = race_legs(known, self.plan.approach)[next_gate:]
-        ends = [traj.states(start)[0][0]] + [leg.goal for leg in legs] + [
-            leg.start for leg in legs[1:]]
+        ends = (
+            [traj.states(start)[0][0]]
+            + [leg.goal for leg in legs]
+            + [leg.start for leg in legs[1:]]
+        )
         world = replan_world(known, np.array(ends))
-        res = replan_rest(known, world, self.plan, self.limits, traj, start, next_gate,
-                          len(self.records))
+        res = replan_rest(
+            known, world, self.plan, self.limits, traj, start, next_gate, len(self.records)
+        )
         joined, wait = None, 0.0
         while res.trajectory is not None:  # the blend is chosen once its start is known
             latency = time.perf_counter() - w0
@@ -158,13 +172,15 @@ class Replanner:
             if joined is not None and w <= wait:
                 break
             wait = w
-            joined = free_join(traj, res.trajectory, start, max(start, local + wait),
-                               next_gate, world)
+            joined = free_join(
+                traj, res.trajectory, start, max(start, local + wait), next_gate, world
+            )
         latency = time.perf_counter() - w0
         wait = max(wait, wait_steps(latency, self.ctrl_freq) / self.ctrl_freq)
         trigger = ", ".join(name for name, _ in self.pending)
-        self.records.append(Replan(t, trigger, self.pending[0][1], latency, wait, res.legs,
-                                   res.failure))
+        self.records.append(
+            Replan(t, trigger, self.pending[0][1], latency, wait, res.legs, res.failure)
+        )
         self.pending = []
         if res.failure:
             return None, f"{res.failure} (replan at t={t:.2f} s after seeing {trigger})"
@@ -178,8 +194,9 @@ BLENDS_S = (BLEND_S, 0.15, 0.08, 0.04)  # blend lengths tried, longest (gentlest
 BLEND_CHECK_S = 0.005  # s between the blended reference's checked points
 
 
-def free_join(old, new, start: float, switch: float, first_gate: int,
-              world: World) -> JoinedTrajectory:
+def free_join(
+    old, new, start: float, switch: float, first_gate: int, world: World
+) -> JoinedTrajectory:
     """`new` joined to `old` with the longest blend in `BLENDS_S` whose blended positions are
     free in `world`. Both lines are free, but a blend is a mix of the two: where they part
     (around a pole on different sides, or at different speeds along one side) a long blend runs

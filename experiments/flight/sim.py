@@ -68,8 +68,10 @@ class Simulator:
         if self.client < 0:
             from planners.errors import InputError
 
-            raise InputError("--gui: cannot open a PyBullet window (no display?); "
-                            "fly headless and use --video FILE instead")
+            raise InputError(
+                "--gui: cannot open a PyBullet window (no display?); "
+                "fly headless and use --video FILE instead"
+            )
         cid = self.client
         p.resetSimulation(physicsClientId=cid)
         p.setGravity(0, 0, -GRAVITY, physicsClientId=cid)
@@ -85,16 +87,16 @@ class Simulator:
         self.drone = p.loadURDF(
             urdf_path(), [x, y, z], orn, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid
         )
-        p.changeDynamics(
-            self.drone, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid
-        )
+        p.changeDynamics(self.drone, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
         self.rotors = params.rotor_positions
         self.yaw_signs = params.yaw_signs
         # height below which the ground-effect formula is held constant (gym-pybullet-drones)
         self.ge_clip = (
-            0.25 * params.prop_radius
-            * math.sqrt(15 * params.max_rpm**2 * params.kf * params.gnd_eff_coeff
-                        / params.max_thrust)
+            0.25
+            * params.prop_radius
+            * math.sqrt(
+                15 * params.max_rpm**2 * params.kf * params.gnd_eff_coeff / params.max_thrust
+            )
         )
 
     # ---- bodies -------------------------------------------------------------------------------
@@ -102,8 +104,9 @@ class Simulator:
         lo, hi = np.asarray(track.arena.low), np.asarray(track.arena.high)
         half = [0.5 * (hi[0] - lo[0]) + 2.0, 0.5 * (hi[1] - lo[1]) + 2.0, 0.05]
         centre = [0.5 * (hi[0] + lo[0]), 0.5 * (hi[1] + lo[1]), -0.05]
-        self._add_body(GROUND, p.GEOM_BOX, centre, [0, 0, 0, 1], [0.75, 0.78, 0.72, 1],
-                       halfExtents=half)
+        self._add_body(
+            GROUND, p.GEOM_BOX, centre, [0, 0, 0, 1], [0.75, 0.78, 0.72, 1], halfExtents=half
+        )
 
     def _add_part(self, part) -> None:
         if isinstance(part, BoxPart):
@@ -112,14 +115,23 @@ class Simulator:
                 axes[0] = -axes[0]  # symmetric, so flipping one axis gives the same shape
             quat = Rotation.from_matrix(axes.T).as_quat()
             colour = [0.9, 0.45, 0.1, 1] if "gate" in part.name else [0.4, 0.4, 0.4, 1]
-            self._add_body(part.name, p.GEOM_BOX, part.center, quat, colour,
-                           halfExtents=list(part.half))
+            self._add_body(
+                part.name, p.GEOM_BOX, part.center, quat, colour, halfExtents=list(part.half)
+            )
         else:
             h = part.z_high - part.z_low
             centre = [part.xy[0], part.xy[1], 0.5 * (part.z_low + part.z_high)]
             colour = [0.5, 0.5, 0.55, 1] if "gate" in part.name else [0.2, 0.3, 0.8, 1]
-            self._add_body(part.name, p.GEOM_CYLINDER, centre, [0, 0, 0, 1], colour,
-                           radius=part.radius, height=h, length=h)
+            self._add_body(
+                part.name,
+                p.GEOM_CYLINDER,
+                centre,
+                [0, 0, 0, 1],
+                colour,
+                radius=part.radius,
+                height=h,
+                length=h,
+            )
 
     def _add_body(self, name, geom, pos, quat, colour, **size) -> None:
         cid = self.client
@@ -152,17 +164,30 @@ class Simulator:
         where = state.pos + self.rotors @ state.rot.T
         forces = thrust[:, None] * z_axis[None, :]
         for i in range(4):
-            p.applyExternalForce(self.drone, -1, forces[i].tolist(), where[i].tolist(),
-                                 p.WORLD_FRAME, physicsClientId=cid)
+            p.applyExternalForce(
+                self.drone,
+                -1,
+                forces[i].tolist(),
+                where[i].tolist(),
+                p.WORLD_FRAME,
+                physicsClientId=cid,
+            )
         yaw_torque = float(np.dot(self.yaw_signs, prm.km * rpm**2))
-        p.applyExternalTorque(self.drone, -1, (yaw_torque * z_axis).tolist(), p.WORLD_FRAME,
-                              physicsClientId=cid)
+        p.applyExternalTorque(
+            self.drone, -1, (yaw_torque * z_axis).tolist(), p.WORLD_FRAME, physicsClientId=cid
+        )
         if self.drag:
             spin = float(np.sum(rpm)) * _RPM_TO_RAD_S
             v_body = state.rot.T @ state.vel
             f_body = -spin * np.array([prm.drag_xy, prm.drag_xy, prm.drag_z]) * v_body
-            p.applyExternalForce(self.drone, -1, (state.rot @ f_body).tolist(), state.pos.tolist(),
-                                 p.WORLD_FRAME, physicsClientId=cid)
+            p.applyExternalForce(
+                self.drone,
+                -1,
+                (state.rot @ f_body).tolist(),
+                state.pos.tolist(),
+                p.WORLD_FRAME,
+                physicsClientId=cid,
+            )
         p.stepSimulation(physicsClientId=cid)
 
     def contacts(self) -> set[str]:
@@ -170,15 +195,21 @@ class Simulator:
         pts = p.getContactPoints(bodyA=self.drone, physicsClientId=self.client)
         return {self.names.get(c[2], f"body {c[2]}") for c in pts if c[8] <= 0.0}
 
-    def render(self, width: int, height: int, target: np.ndarray, distance: float,
-               yaw_deg: float, pitch_deg: float) -> np.ndarray:
+    def render(
+        self,
+        width: int,
+        height: int,
+        target: np.ndarray,
+        distance: float,
+        yaw_deg: float,
+        pitch_deg: float,
+    ) -> np.ndarray:
         """One RGB frame from TinyRenderer (works headless)."""
         cid = self.client
         view = p.computeViewMatrixFromYawPitchRoll(
             list(target), distance, yaw_deg, pitch_deg, 0.0, 2, physicsClientId=cid
         )
-        proj = p.computeProjectionMatrixFOV(55.0, width / height, 0.05, 50.0,
-                                            physicsClientId=cid)
+        proj = p.computeProjectionMatrixFOV(55.0, width / height, 0.05, 50.0, physicsClientId=cid)
         _, _, rgba, _, _ = p.getCameraImage(
             width, height, view, proj, renderer=p.ER_TINY_RENDERER, physicsClientId=cid
         )

@@ -64,14 +64,28 @@ def _encode(frames: list[np.ndarray], path: Path, fps: int) -> None:
         from PIL import Image
 
         images = [Image.fromarray(f) for f in frames]
-        images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
-                       duration=int(round(1000 / fps)), loop=0, optimize=False)
+        images[0].save(
+            path,
+            format="GIF",
+            save_all=True,
+            append_images=images[1:],
+            duration=int(round(1000 / fps)),
+            loop=0,
+            optimize=False,
+        )
         return
     import imageio.v2 as imageio
 
     # macro_block_size=1: keep the frame size (only made even above), no rescaling
-    with imageio.get_writer(str(path), format="FFMPEG", mode="I", fps=fps, codec="libx264",
-                            pixelformat="yuv420p", macro_block_size=1,
-                            ffmpeg_log_level="error") as writer:
+    with imageio.get_writer(
+        str(path),
+        format="FFMPEG",
+        mode="I",
+        fps=fps,
+        codec="libx264",
+        pixelformat="yuv420p",
+        macro_block_size=1,
+        ffmpeg_log_level="error",
+    ) as writer:
         for f in frames:
             writer.append_data(_even(np.ascontiguousarray(f, dtype=np.uint8)))

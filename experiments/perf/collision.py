@@ -97,8 +97,9 @@ def forest_track() -> Track:
         Gate(i + 1, (2.5 * math.cos(a), 2.5 * math.sin(a), 1.0), a + math.pi / 2, "tall", tall)
         for i, a in enumerate(np.linspace(0, 2 * math.pi, 6, endpoint=False))
     )
-    poles = tuple(Obstacle((x, y)) for x in (-2.25, -0.75, 0.75, 2.25) for y in (-1.5, -0.5, 0.5,
-                                                                                   1.5))
+    poles = tuple(
+        Obstacle((x, y)) for x in (-2.25, -0.75, 0.75, 2.25) for y in (-1.5, -0.5, 0.5, 1.5)
+    )
     return Track("bench-forest", base.arena, base.start_pos, gates, poles, margins=base.margins)
 
 
@@ -111,8 +112,12 @@ def old_route(ref: str = OLD_REF):
         pkg.mkdir()
         (pkg / "__init__.py").write_text(f'"""collision at {ref} (benchmark baseline)."""\n')
         for name in _OLD_FILES:
-            run = subprocess.run(["git", "-C", str(root), "show", f"{ref}:collision/{name}.py"],
-                                 capture_output=True, text=True, check=False)
+            run = subprocess.run(
+                ["git", "-C", str(root), "show", f"{ref}:collision/{name}.py"],
+                capture_output=True,
+                text=True,
+                check=False,
+            )
             if run.returncode != 0:
                 return None, f"git show {ref}:collision/{name}.py failed: {run.stderr.strip()}"
             text = run.stdout.replace("from collision.", f"from {_OLD_PACKAGE}.")
@@ -132,13 +137,13 @@ def _compiled_loop(p0, p1, geo):
     """Segments that collide, one `kernel.segment_hits` call each, inside compiled code."""
     hits = 0
     for i in range(p0.shape[0]):
-        hits += kernel.segment_hits(p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2],
-                                    geo)
+        hits += kernel.segment_hits(p0[i, 0], p0[i, 1], p0[i, 2], p1[i, 0], p1[i, 1], p1[i, 2], geo)
     return hits
 
 
-def time_checkers(track: Track, old, n: int, n_fcl: int, n_scalar: int, max_length: float,
-                  seed: int, repeats: int) -> tuple[list[Rate], list[str]]:
+def time_checkers(
+    track: Track, old, n: int, n_fcl: int, n_scalar: int, max_length: float, seed: int, repeats: int
+) -> tuple[list[Rate], list[str]]:
     """Kernel, old-route and FCL rates on both segment sets of `track`, and answer checks."""
     world, fw = World.from_track(track), FclWorld.from_track(track)
     worlds = [("kernel", world)]
@@ -149,32 +154,54 @@ def time_checkers(track: Track, old, n: int, n_fcl: int, n_scalar: int, max_leng
         a0, a1 = p0[:n_scalar].tolist(), p1[:n_scalar].tolist()
         answers = []
         for name, w in worlds:
+
             def one(a0=a0, a1=a1, w=w) -> None:
                 for a, b in zip(a0, a1, strict=True):
                     w.segment_collides(a, b)
 
             answers.append(w.segments_collide(p0, p1))
             rates += [
-                Rate(track.name, label, f"{name} batch", n,
-                     _best(lambda p0=p0, p1=p1, w=w: w.segments_collide(p0, p1), repeats)),
+                Rate(
+                    track.name,
+                    label,
+                    f"{name} batch",
+                    n,
+                    _best(lambda p0=p0, p1=p1, w=w: w.segments_collide(p0, p1), repeats),
+                ),
                 Rate(track.name, label, f"{name} one from Python", n_scalar, _best(one, repeats)),
             ]
         geo = world.geometry
         _compiled_loop(p0[:2], p1[:2], geo)
-        rates.append(Rate(track.name, label, "kernel in njit loop", n,
-                          _best(lambda p0=p0, p1=p1, g=geo: _compiled_loop(p0, p1, g), repeats)))
-        rates.append(Rate(track.name, label, "FclWorld", n_fcl,
-                          _best(lambda p0=p0, p1=p1: fw.segments_collide(p0[:n_fcl], p1[:n_fcl]),
-                                repeats)))
+        rates.append(
+            Rate(
+                track.name,
+                label,
+                "kernel in njit loop",
+                n,
+                _best(lambda p0=p0, p1=p1, g=geo: _compiled_loop(p0, p1, g), repeats),
+            )
+        )
+        rates.append(
+            Rate(
+                track.name,
+                label,
+                "FclWorld",
+                n_fcl,
+                _best(lambda p0=p0, p1=p1: fw.segments_collide(p0[:n_fcl], p1[:n_fcl]), repeats),
+            )
+        )
         if len(answers) == 2:
             same = np.array_equal(answers[0], answers[1])
-            notes.append(f"{track.name}, {label}: kernel and old route answers "
-                         f"{'identical' if same else 'DIFFER'} on {n} segments")
+            notes.append(
+                f"{track.name}, {label}: kernel and old route answers "
+                f"{'identical' if same else 'DIFFER'} on {n} segments"
+            )
     return rates, notes
 
 
-def time_small_batches(track: Track, old, sizes: Sequence[int], calls: int, max_length: float,
-                       seed: int, repeats: int) -> list[str]:
+def time_small_batches(
+    track: Track, old, sizes: Sequence[int], calls: int, max_length: float, seed: int, repeats: int
+) -> list[str]:
     """us per `segments_collide` call for planner-sized batches (N segments to one shared end,
     as RRT*'s candidate parents and rewires), kernel against the old route."""
     world = World.from_track(track)
@@ -188,8 +215,12 @@ def time_small_batches(track: Track, old, sizes: Sequence[int], calls: int, max_
             end = rng.uniform(lo, hi)
             d = rng.normal(size=(n, 3))
             d /= np.linalg.norm(d, axis=1, keepdims=True)
-            sets.append((np.clip(end + d * rng.uniform(0.0, max_length, (n, 1)), lo, hi),
-                         np.broadcast_to(end, (n, 3))))
+            sets.append(
+                (
+                    np.clip(end + d * rng.uniform(0.0, max_length, (n, 1)), lo, hi),
+                    np.broadcast_to(end, (n, 3)),
+                )
+            )
 
         def batches(w, sets=sets) -> None:
             for a, b in sets:
@@ -204,8 +235,9 @@ def time_small_batches(track: Track, old, sizes: Sequence[int], calls: int, max_
     return lines
 
 
-def _ompl_rates(track: Track, make_space, world, n: int, max_length: float, seed: int,
-                iterations: int) -> tuple[float, float, int]:
+def _ompl_rates(
+    track: Track, make_space, world, n: int, max_length: float, seed: int, iterations: int
+) -> tuple[float, float, int]:
     """(checkMotion calls/s from Python, validator calls/s during RRT*, RRT* calls)."""
     from ompl import base as ob
     from ompl import geometric as og
@@ -247,8 +279,9 @@ def _ompl_rates(track: Track, make_space, world, n: int, max_length: float, seed
     return n / t, calls / solve_s, calls
 
 
-def time_ompl(track: Track, old, n: int, max_length: float, seed: int,
-              iterations: int) -> list[str]:
+def time_ompl(
+    track: Track, old, n: int, max_length: float, seed: int, iterations: int
+) -> list[str]:
     """The validators through OMPL, kernel against the old route (same seed, same states)."""
     from ompl import util as ou
 
@@ -259,18 +292,23 @@ def time_ompl(track: Track, old, n: int, max_length: float, seed: int,
     routes = [("kernel", make_space_information, World.from_track(track))]
     if old is not None:
         routes.append(("old", old[1].make_space_information, old[0].World.from_track(track)))
-    got = {name: _ompl_rates(track, make, w, n, max_length, seed, iterations)
-           for name, make, w in routes}
+    got = {
+        name: _ompl_rates(track, make, w, n, max_length, seed, iterations)
+        for name, make, w in routes
+    }
     lines = []
     for name, (motion, during, calls) in got.items():
-        line = (f"  {name:6s}: si.checkMotion from Python {motion:12,.0f} /s "
-                f"({1e6 / motion:5.2f} us); RRT* ({iterations} iterations): {calls} validator "
-                f"calls from C++, {during:12,.0f} calls/s (whole run, planner included)")
+        line = (
+            f"  {name:6s}: si.checkMotion from Python {motion:12,.0f} /s "
+            f"({1e6 / motion:5.2f} us); RRT* ({iterations} iterations): {calls} validator "
+            f"calls from C++, {during:12,.0f} calls/s (whole run, planner included)"
+        )
         lines.append(line)
     if "old" in got:
         k, o = got["kernel"], got["old"]
-        lines.append(f"  kernel / old: checkMotion x{k[0] / o[0]:.2f}, RRT* calls/s "
-                     f"x{k[1] / o[1]:.2f}")
+        lines.append(
+            f"  kernel / old: checkMotion x{k[0] / o[0]:.2f}, RRT* calls/s x{k[1] / o[1]:.2f}"
+        )
     return lines
 
 
@@ -294,20 +332,31 @@ def first_use(script: str, runs: int = 2) -> tuple[tuple[float, float], tuple[fl
     `runs` later runs with that cache."""
     root = str(Path(kernel.__file__).resolve().parent.parent)
     with tempfile.TemporaryDirectory(prefix="numba-cache-") as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache,
-               "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")])}
+        env = {
+            **os.environ,
+            "NUMBA_CACHE_DIR": cache,
+            "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]),
+        }
         times = []
         for _ in range(1 + runs):
-            run = subprocess.run([sys.executable, "-c", script], env=env, cwd=root,
-                                 capture_output=True, text=True, check=True)
+            run = subprocess.run(
+                [sys.executable, "-c", script],
+                env=env,
+                cwd=root,
+                capture_output=True,
+                text=True,
+                check=True,
+            )
             times.append(tuple(float(v) for v in run.stdout.split()[-2:]))
     return times[0], min(times[1:], key=lambda t: t[1])
 
 
 def first_use_line(cold: tuple[float, float], warm: tuple[float, float], what: str) -> str:
-    return (f"  first run (empty cache, compiles): {cold[1]:.2f} s CPU ({cold[0]:.2f} s wall); "
-            f"later runs (cached): {warm[1]:.2f} s CPU ({warm[0]:.2f} s wall); compile cost "
-            f"paid once: {cold[1] - warm[1]:.2f} s CPU ({what})")
+    return (
+        f"  first run (empty cache, compiles): {cold[1]:.2f} s CPU ({cold[0]:.2f} s wall); "
+        f"later runs (cached): {warm[1]:.2f} s CPU ({warm[0]:.2f} s wall); compile cost "
+        f"paid once: {cold[1] - warm[1]:.2f} s CPU ({what})"
+    )
 
 
 def time_compile(runs: int = 2) -> list[str]:
@@ -325,8 +374,10 @@ def report(rates: Sequence[Rate]) -> list[str]:
         by_path = {r.path: r for r in rows}
         lines.append(f"{track}, {segs} segments:")
         for r in rows:
-            line = (f"  {r.path:21s} {r.per_second:13,.0f} segments/s  {r.us_per_segment:8.3f} us"
-                    f"  x{r.per_second / fcl.per_second:8.1f} FclWorld")
+            line = (
+                f"  {r.path:21s} {r.per_second:13,.0f} segments/s  {r.us_per_segment:8.3f} us"
+                f"  x{r.per_second / fcl.per_second:8.1f} FclWorld"
+            )
             old = by_path.get(r.path.replace("kernel", "old"))
             if r.path.startswith("kernel") and old is not None and old is not r:
                 line += f"  x{r.per_second / old.per_second:6.1f} old"
@@ -338,41 +389,58 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--track", help="track file (default: the embedded default track)")
     parser.add_argument("-n", type=int, default=1_000_000, help="segments for the batch path")
     parser.add_argument("--n-fcl", type=int, default=10_000, help="segments for FclWorld")
-    parser.add_argument("--n-scalar", type=int, default=100_000,
-                        help="segments for one-at-a-time calls from Python")
+    parser.add_argument(
+        "--n-scalar", type=int, default=100_000, help="segments for one-at-a-time calls from Python"
+    )
     parser.add_argument("--max-length", type=float, default=0.5, help="short segments' length")
     parser.add_argument("--iterations", type=int, default=3000, help="RRT* iterations")
     parser.add_argument("--repeats", type=int, default=3, help="timing repeats (best kept)")
     parser.add_argument("--seed", type=int, default=1, help="random seed (OMPL needs >= 1)")
-    parser.add_argument("--small-calls", type=int, default=300,
-                        help="calls per size for the small-batch line (N = 1, 8, 32, 64)")
-    parser.add_argument("--old-ref", default=OLD_REF,
-                        help="git revision of the previous implementation (the baseline)")
-    parser.add_argument("--compile-cost", action=argparse.BooleanOptionalAction, default=True,
-                        help="measure the first run with an empty numba cache (fresh processes)")
+    parser.add_argument(
+        "--small-calls",
+        type=int,
+        default=300,
+        help="calls per size for the small-batch line (N = 1, 8, 32, 64)",
+    )
+    parser.add_argument(
+        "--old-ref",
+        default=OLD_REF,
+        help="git revision of the previous implementation (the baseline)",
+    )
+    parser.add_argument(
+        "--compile-cost",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="measure the first run with an empty numba cache (fresh processes)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     track = load_track(args.track or default_track_path())
     forest = forest_track()
     old, where = old_route(args.old_ref)
-    print(f"{track.name}: {len(track.gates)} gates, {len(track.obstacles)} poles; "
-          f"{forest.name}: {len(forest.gates)} gates, {len(forest.obstacles)} poles; "
-          f"old route: {where if old is not None else 'not available (' + where + ')'}")
+    print(
+        f"{track.name}: {len(track.gates)} gates, {len(track.obstacles)} poles; "
+        f"{forest.name}: {len(forest.gates)} gates, {len(forest.obstacles)} poles; "
+        f"old route: {where if old is not None else 'not available (' + where + ')'}"
+    )
     rates, notes = [], []
     for t in (track, forest):
-        r, n = time_checkers(t, old, args.n, args.n_fcl, args.n_scalar, args.max_length,
-                             args.seed, args.repeats)
+        r, n = time_checkers(
+            t, old, args.n, args.n_fcl, args.n_scalar, args.max_length, args.seed, args.repeats
+        )
         rates += r
         notes += n
     for line in report(rates) + notes:
         print(line)
-    for line in time_small_batches(forest, old, (1, 8, 32, 64), args.small_calls,
-                                   args.max_length, args.seed, args.repeats):
+    for line in time_small_batches(
+        forest, old, (1, 8, 32, 64), args.small_calls, args.max_length, args.seed, args.repeats
+    ):
         print(line)
     print(f"OMPL validators on {track.name} (short segments):")
-    for line in time_ompl(track, old, min(args.n_scalar, 20_000), args.max_length, args.seed,
-                          args.iterations):
+    for line in time_ompl(
+        track, old, min(args.n_scalar, 20_000), args.max_length, args.seed, args.iterations
+    ):
         print(line)
     if args.compile_cost:
         print("Kernel compile cost (fresh processes, NUMBA_CACHE_DIR empty at first):")
@@ -382,8 +450,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.perf.collision",
-                                     description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m experiments.perf.collision", description=__doc__.splitlines()[0]
+    )
     add_arguments(parser)
     return run(parser.parse_args(argv))
 

@@ -36,8 +36,9 @@ def noop() -> None:
 
 
 def specs(runs: int, iterations: int, planners: list[str], timeout: float):
-    text = (f'[bench]\ntracks = ["{default_track_path()}"]\nseeds = {runs}\n'
-            f"iterations = {iterations}\n")
+    text = (
+        f'[bench]\ntracks = ["{default_track_path()}"]\nseeds = {runs}\niterations = {iterations}\n'
+    )
     text += "".join(f'\n[[planners]]\nname = "{p}"\n' for p in planners)
     with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as f:
         f.write(text)
@@ -76,8 +77,9 @@ def sweep_rate(runs, workers: int, work: str) -> tuple[float, int, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m experiments.perf.executor",
-                                 description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m experiments.perf.executor", description=__doc__.splitlines()[0]
+    )
     ap.add_argument("--runs", type=int, default=6, help="seeds per planner (default 6)")
     ap.add_argument("--iterations", type=int, default=600, help="per leg (default 600)")
     ap.add_argument("--planners", default="ompl-rrtstar,biased-rrtstar")
@@ -87,9 +89,11 @@ def main(argv: list[str] | None = None) -> int:
     runs = specs(args.runs, args.iterations, args.planners.split(","), 600.0)
     work = tempfile.mkdtemp(prefix="gateplan-bench-executor-")
     live = LiveProcesses()
-    print(f"{len(runs)} runs: planners {args.planners}, {args.runs} seeds, "
-          f"{args.iterations} iterations per leg, default track; load average "
-          f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
+    print(
+        f"{len(runs)} runs: planners {args.planners}, {args.runs} seeds, "
+        f"{args.iterations} iterations per leg, default track; load average "
+        f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs"
+    )
 
     # the run itself, in this process (after one warm-up): the baseline for the overheads
     execute_run(runs[0])
@@ -106,18 +110,22 @@ def main(argv: list[str] | None = None) -> int:
         sub_over.append(rec["elapsed_s"] - rec["worker_time_s"])
     print(f"\nrun inside its process (median): {run_s:.3f} s  [baseline]")
     print("process isolation per run               seconds   / run time")
-    for name, v in [("empty run, forkserver", fork_empty),
-                    ("real run overhead, forkserver", statistics.median(fork_over)),
-                    ("empty run, fresh interpreter", sub_empty),
-                    ("real run overhead, fresh interpreter", statistics.median(sub_over))]:
+    for name, v in [
+        ("empty run, forkserver", fork_empty),
+        ("real run overhead, forkserver", statistics.median(fork_over)),
+        ("empty run, fresh interpreter", sub_empty),
+        ("real run overhead, fresh interpreter", statistics.median(sub_over)),
+    ]:
         print(f"  {name:<37} {v:8.3f}   {v / run_s:8.3f}x")
 
     results = {1: [], 2: []}
     for _ in range(args.rounds):  # alternate, so a change in the machine's load hits both
         for w in (1, 2):
             results[w].append(sweep_rate(runs, w, work))
-    print(f"\nlocal executor (forkserver), {args.rounds} alternating rounds"
-          "   runs/min   failed   cores the runs got")
+    print(
+        f"\nlocal executor (forkserver), {args.rounds} alternating rounds"
+        "   runs/min   failed   cores the runs got"
+    )
     agg = {}
     for w in (1, 2):
         rate = statistics.median(r[0] for r in results[w])
@@ -127,8 +135,10 @@ def main(argv: list[str] | None = None) -> int:
         name = f"{w} worker" + ("s" if w > 1 else "")
         print(f"  {name:<48}{rate:8.1f}   {failed:6d}   {cores:6.2f}")
     speed, cores = agg[2][0] / agg[1][0], agg[2][1] / agg[1][1]
-    print(f"  speed-up 2 vs 1 workers: {speed:.2f}x (target >= 1.7x); the runs got {cores:.2f}x "
-          f"the CPU; speed-up per CPU obtained {speed / cores:.2f}")
+    print(
+        f"  speed-up 2 vs 1 workers: {speed:.2f}x (target >= 1.7x); the runs got {cores:.2f}x "
+        f"the CPU; speed-up per CPU obtained {speed / cores:.2f}"
+    )
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     return 0
 

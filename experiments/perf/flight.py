@@ -32,11 +32,19 @@ from planners.race import plan_race
 from planners.timescale import peak_acceleration
 from planners.trajectory import build_trajectory
 
-OPTIMAL = [(1.0, 2.0), (2.0, 4.0), (3.0, 6.0), (4.0, 8.0), (5.0, 10.0), (6.0, 12.0),
-           (6.0, 15.0), (8.0, 18.0), (8.0, 21.0)]
+OPTIMAL = [
+    (1.0, 2.0),
+    (2.0, 4.0),
+    (3.0, 6.0),
+    (4.0, 8.0),
+    (5.0, 10.0),
+    (6.0, 12.0),
+    (6.0, 15.0),
+    (8.0, 18.0),
+    (8.0, 21.0),
+]
 GAINS = [0.5, 1.0, 1.5, 2.0, 2.5, 3.0]
-LADDER = [(2.0, 4.0), (3.0, 6.0), (4.0, 8.0), (5.0, 10.0), (6.0, 12.0), (6.0, 15.0),
-          (8.0, 18.0)]
+LADDER = [(2.0, 4.0), (3.0, 6.0), (4.0, 8.0), (5.0, 10.0), (6.0, 12.0), (6.0, 15.0), (8.0, 18.0)]
 
 
 def _row(track, plan, world, scaling, v_max, a_max, gain, settings) -> dict:
@@ -72,14 +80,16 @@ def _row(track, plan, world, scaling, v_max, a_max, gain, settings) -> dict:
 
 
 def _print(df: pd.DataFrame, cols: list[str]) -> None:
-    with pd.option_context("display.width", 200, "display.max_columns", 30,
-                           "display.float_format", "{:.3f}".format):
+    with pd.option_context(
+        "display.width", 200, "display.max_columns", 30, "display.float_format", "{:.3f}".format
+    ):
         print(df[cols].to_string(index=False))
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m experiments.perf.flight",
-                                 description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m experiments.perf.flight", description=__doc__.splitlines()[0]
+    )
     ap.add_argument("--planner", default="biased-rrtstar")
     ap.add_argument("--iterations", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=0)
@@ -88,8 +98,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     settings = FlightSettings()
     budget = Budget(iterations=args.iterations)
-    optimal, gains, ladder = (OPTIMAL[:3], GAINS[:2], LADDER[:2]) if args.quick else (
-        OPTIMAL, GAINS, LADDER)
+    optimal, gains, ladder = (
+        (OPTIMAL[:3], GAINS[:2], LADDER[:2]) if args.quick else (OPTIMAL, GAINS, LADDER)
+    )
     t_wall = time.perf_counter()
 
     track = load_track(default_track_path())
@@ -98,19 +109,41 @@ def main(argv: list[str] | None = None) -> int:
     if not plan.solved:
         print(f"plan failed: {plan.failure}", file=sys.stderr)
         return 3
-    print(f"== default track {track.name}: {args.planner}, seed {args.seed}, "
-          f"{args.iterations} iterations/leg, path {plan.length:.2f} m; "
-          f"physics {settings.pyb_freq} Hz, control {settings.ctrl_freq} Hz ==")
+    print(
+        f"== default track {track.name}: {args.planner}, seed {args.seed}, "
+        f"{args.iterations} iterations/leg, path {plan.length:.2f} m; "
+        f"physics {settings.pyb_freq} Hz, control {settings.ctrl_freq} Hz =="
+    )
     rows = [_row(track, plan, world, "optimal", v, a, 1.0, settings) for v, a in optimal]
     rows += [_row(track, plan, world, "gain", 2.0, 4.0, g, settings) for g in gains]
     df = pd.DataFrame(rows)
-    _print(df, ["scaling", "v_max", "a_max", "gain", "peak_v", "peak_a", "planned_lap_s",
-                "optimal_lap_s", "flown_lap_s", "lap_ratio", "max_err_m", "mean_err_m",
-                "worst_gate_offset_m", "saturated", "success"])
+    _print(
+        df,
+        [
+            "scaling",
+            "v_max",
+            "a_max",
+            "gain",
+            "peak_v",
+            "peak_a",
+            "planned_lap_s",
+            "optimal_lap_s",
+            "flown_lap_s",
+            "lap_ratio",
+            "max_err_m",
+            "mean_err_m",
+            "worst_gate_offset_m",
+            "saturated",
+            "success",
+        ],
+    )
     for r in rows:
         if not r["success"]:
-            label = (f"v_max {r['v_max']:g}, a_max {r['a_max']:g}" if r["scaling"] == "optimal"
-                     else f"gain {r['gain']:g}")
+            label = (
+                f"v_max {r['v_max']:g}, a_max {r['a_max']:g}"
+                if r["scaling"] == "optimal"
+                else f"gain {r['gain']:g}"
+            )
             print(f"  failed at {r['scaling']} {label}: {r['failure']}")
 
     print("\n== every shipped track: the ladder of limits (time-optimal scaling) ==")
@@ -128,8 +161,21 @@ def main(argv: list[str] | None = None) -> int:
             if not r["success"]:
                 break  # higher rungs only get worse; the failure row says why
     lad = pd.DataFrame(ladder_rows)
-    _print(lad, ["track", "v_max", "a_max", "planned_lap_s", "flown_lap_s", "lap_ratio",
-                 "max_err_m", "worst_gate_offset_m", "saturated", "success"])
+    _print(
+        lad,
+        [
+            "track",
+            "v_max",
+            "a_max",
+            "planned_lap_s",
+            "flown_lap_s",
+            "lap_ratio",
+            "max_err_m",
+            "worst_gate_offset_m",
+            "saturated",
+            "success",
+        ],
+    )
     ok_all = []
     for v, a in ladder:
         sel = lad[(lad.v_max == v) & (lad.a_max == a)]
@@ -137,13 +183,17 @@ def main(argv: list[str] | None = None) -> int:
             ok_all.append((v, a))
     if ok_all:
         v, a = ok_all[-1]
-        print(f"\nfastest rung that succeeds on every shipped track: v_max {v:g} m/s, "
-              f"a_max {a:g} m/s^2")
+        print(
+            f"\nfastest rung that succeeds on every shipped track: v_max {v:g} m/s, "
+            f"a_max {a:g} m/s^2"
+        )
     for r in ladder_rows:
         if not r["success"]:
-            print(f"  {r['track']} fails at v_max {r['v_max']:g}, a_max {r['a_max']:g}: "
-                  f"{r['failure']} (max tracking error {r['max_err_m']:.3f} m, worst gate "
-                  f"offset {r['worst_gate_offset_m']:.3f} m, saturated {r['saturated']:.0%})")
+            print(
+                f"  {r['track']} fails at v_max {r['v_max']:g}, a_max {r['a_max']:g}: "
+                f"{r['failure']} (max tracking error {r['max_err_m']:.3f} m, worst gate "
+                f"offset {r['worst_gate_offset_m']:.3f} m, saturated {r['saturated']:.0%})"
+            )
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)

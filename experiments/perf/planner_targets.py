@@ -46,8 +46,11 @@ def load_old_route(ref: str) -> tuple[SimpleNamespace | None, str]:
     """(old modules, "") from git commit `ref`, or (None, why not)."""
     root = Path(__file__).resolve().parents[2]  # the repository
     try:
-        tar = subprocess.run(["git", "-C", str(root), "archive", ref, *_RENAME, _OLD_ERRORS],
-                             capture_output=True, timeout=60)
+        tar = subprocess.run(
+            ["git", "-C", str(root), "archive", ref, *_RENAME, _OLD_ERRORS],
+            capture_output=True,
+            timeout=60,
+        )
     except (OSError, subprocess.TimeoutExpired) as e:
         return None, f"git archive failed: {e}"
     if tar.returncode != 0:
@@ -64,14 +67,25 @@ def load_old_route(ref: str) -> tuple[SimpleNamespace | None, str]:
         for f in (tmp / old).rglob("*.py"):
             f.write_text(pattern.sub(lambda m: f"{m[1]} {renamed[m[2]]}", f.read_text()))
     sys.path.insert(0, str(tmp))
-    mods = {name: importlib.import_module(f"old_{name}") for name in (
-        "collision.world", "planners.biased_rrtstar", "planners.ompl_planners",
-        "planners.problem", "planners.race", "planners.registry")}
-    return SimpleNamespace(World=mods["collision.world"].World,
-                           ours=mods["planners.biased_rrtstar"],
-                           ompl=mods["planners.ompl_planners"],
-                           problem=mods["planners.problem"], race=mods["planners.race"],
-                           registry=mods["planners.registry"]), ""
+    mods = {
+        name: importlib.import_module(f"old_{name}")
+        for name in (
+            "collision.world",
+            "planners.biased_rrtstar",
+            "planners.ompl_planners",
+            "planners.problem",
+            "planners.race",
+            "planners.registry",
+        )
+    }
+    return SimpleNamespace(
+        World=mods["collision.world"].World,
+        ours=mods["planners.biased_rrtstar"],
+        ompl=mods["planners.ompl_planners"],
+        problem=mods["planners.problem"],
+        race=mods["planners.race"],
+        registry=mods["planners.registry"],
+    ), ""
 
 
 def planner_spec(name: str) -> tuple[str, dict]:
@@ -135,28 +149,36 @@ def speed(seeds: int, old: SimpleNamespace | None) -> list[str]:
                     cpu = time.process_time() - c0
                     per.setdefault((name, route), []).append(res.time_s / res.iterations)
                     per.setdefault((name, route + " cpu"), []).append(cpu / res.iterations)
-    out = [f"speed: forest, {len(legs)} blocked legs x {seeds} seeds, {SPEED_ITERATIONS} "
-           "iterations per leg (medians)",
-           "wall time (time_s) and, in brackets, CPU time (process_time: what the code costs "
-           "on a shared machine)",
-           f"{'planner':24s} {'us/it new':>16s} {'it/s new':>9s} {'us/it old':>16s} "
-           f"{'it/s old':>9s} {'new/old it/s':>13s}"]
+    out = [
+        f"speed: forest, {len(legs)} blocked legs x {seeds} seeds, {SPEED_ITERATIONS} "
+        "iterations per leg (medians)",
+        "wall time (time_s) and, in brackets, CPU time (process_time: what the code costs "
+        "on a shared machine)",
+        f"{'planner':24s} {'us/it new':>16s} {'it/s new':>9s} {'us/it old':>16s} "
+        f"{'it/s old':>9s} {'new/old it/s':>13s}",
+    ]
     for name in ("biased-rrtstar", *SPEED_OMPL):
         new_s, new_c = _median(per[(name, "new")]), _median(per[(name, "new cpu")])
         old_s = _median(per.get((name, "old"), [math.nan]))
         old_c = _median(per.get((name, "old cpu"), [math.nan]))
-        out.append(f"{name:24s} {new_s * 1e6:7.2f} [{new_c * 1e6:6.2f}] {1 / new_s:9.0f} "
-                   f"{old_s * 1e6:7.2f} [{old_c * 1e6:6.2f}] {1 / old_s:9.0f} "
-                   f"{old_s / new_s:13.2f}")
+        out.append(
+            f"{name:24s} {new_s * 1e6:7.2f} [{new_c * 1e6:6.2f}] {1 / new_s:9.0f} "
+            f"{old_s * 1e6:7.2f} [{old_c * 1e6:6.2f}] {1 / old_s:9.0f} "
+            f"{old_s / new_s:13.2f}"
+        )
     ours = _median(per[("biased-rrtstar", "new")]) * 1e6
     ours_c = _median(per[("biased-rrtstar", "new cpu")]) * 1e6
-    out.append(f"TARGET ours <= 5 us per iteration on forest at {SPEED_ITERATIONS} iterations: "
-               f"{ours:.2f} us wall, {ours_c:.2f} us CPU -> "
-               f"{'met' if ours <= 5 else 'met in CPU time' if ours_c <= 5 else 'NOT met'}")
+    out.append(
+        f"TARGET ours <= 5 us per iteration on forest at {SPEED_ITERATIONS} iterations: "
+        f"{ours:.2f} us wall, {ours_c:.2f} us CPU -> "
+        f"{'met' if ours <= 5 else 'met in CPU time' if ours_c <= 5 else 'NOT met'}"
+    )
     if old is not None:
         worst = min(_median(per[(n, "old")]) / _median(per[(n, "new")]) for n in SPEED_OMPL)
-        out.append(f"TARGET OMPL iterations/s new >= old: worst ratio {worst:.2f} -> "
-                   f"{'met' if worst >= 1 else 'NOT met'}")
+        out.append(
+            f"TARGET OMPL iterations/s new >= old: worst ratio {worst:.2f} -> "
+            f"{'met' if worst >= 1 else 'NOT met'}"
+        )
     return out
 
 
@@ -166,8 +188,10 @@ def first_solution(seeds: int) -> list[str]:
     from planners.gates import race_legs
 
     solvers = _solvers(True, None)
-    out = [f"first solution: every shipped track, all legs x {seeds} seeds (medians, ms)",
-           f"{'track':24s} {'ours':>9s} {'rrtconnect':>11s} {'ratio':>7s}"]
+    out = [
+        f"first solution: every shipped track, all legs x {seeds} seeds (medians, ms)",
+        f"{'track':24s} {'ours':>9s} {'rrtconnect':>11s} {'ratio':>7s}",
+    ]
     worst = 0.0
     for path in shipped_tracks():
         track = load_track(path)
@@ -177,15 +201,17 @@ def first_solution(seeds: int) -> list[str]:
             for leg in race_legs(track):
                 for name, times in firsts.items():
                     solve, params, leg_problem, budget = solvers[name]
-                    res = solve(leg_problem(leg, world, budget(iterations=SPEED_ITERATIONS),
-                                            seed), params)
+                    res = solve(
+                        leg_problem(leg, world, budget(iterations=SPEED_ITERATIONS), seed), params
+                    )
                     times.append(res.first_solution_s if res.solved else math.inf)
         ours, theirs = _median(firsts["biased-rrtstar"]), _median(firsts["ompl-rrtconnect"])
         worst = max(worst, ours / theirs)
-        out.append(f"{track.name:24s} {ours * 1e3:9.3f} {theirs * 1e3:11.3f} "
-                   f"{ours / theirs:7.3f}")
-    out.append(f"TARGET first solution <= 0.2x OMPL RRTConnect's on every track: worst "
-               f"{worst:.3f} -> {'met' if worst <= 0.2 else 'NOT met'}")
+        out.append(f"{track.name:24s} {ours * 1e3:9.3f} {theirs * 1e3:11.3f} {ours / theirs:7.3f}")
+    out.append(
+        f"TARGET first solution <= 0.2x OMPL RRTConnect's on every track: worst "
+        f"{worst:.3f} -> {'met' if worst <= 0.2 else 'NOT met'}"
+    )
     return out
 
 
@@ -217,8 +243,9 @@ def race(race_seeds: int, reference_time: float) -> list[str]:
         params = resolve_params(spec, {**extra, "simplify": True})
         for seed in range(REFERENCE_SEEDS):
             for leg in plan.legs:
-                res = spec.solve(leg_problem(leg, world, Budget(time_limit=reference_time),
-                                             seed), params)
+                res = spec.solve(
+                    leg_problem(leg, world, Budget(time_limit=reference_time), seed), params
+                )
                 if res.solved and res.length < best.get(leg.index, math.inf):
                     best[leg.index], who[leg.index] = res.length, label
     ref_legs = sum(best.values())

@@ -38,8 +38,14 @@ import numpy as np
 from experiments.perf.planner_targets import planner_spec
 
 CHECKPOINTS = (0.1, 0.5, 1.0)
-DEFAULT_PLANNERS = ("biased-rrtstar", "biased-rrtstar+informed", "ompl-rrtstar",
-                    "ompl-informedrrtstar", "ompl-bitstar", "ompl-rrtconnect")
+DEFAULT_PLANNERS = (
+    "biased-rrtstar",
+    "biased-rrtstar+informed",
+    "ompl-rrtstar",
+    "ompl-informedrrtstar",
+    "ompl-bitstar",
+    "ompl-rrtconnect",
+)
 BASELINE = "ompl-rrtstar"
 
 _FIRST_RACE = """
@@ -83,14 +89,18 @@ def run(track_path: str, planners: list[str], time_limit: float, seeds: int) -> 
         for seed in range(seeds):
             for leg in legs:
                 res = spec.solve(leg_problem(leg, world, budget, seed), params)
-                rows[name].append({
-                    "leg": leg.index, "seed": seed, "first": res.first_solution_s
-                    if res.solved else math.inf, "iterations": res.iterations,
-                    "it_first": res.progress[0][1] if res.solved and res.progress else math.inf,
-                    **{f"best@{t}": best_at(res.progress, t) for t in CHECKPOINTS},
-                    "final": res.length if res.solved else math.inf,
-                    "it/s": res.iterations / res.time_s if res.time_s > 0 else math.nan,
-                })
+                rows[name].append(
+                    {
+                        "leg": leg.index,
+                        "seed": seed,
+                        "first": res.first_solution_s if res.solved else math.inf,
+                        "iterations": res.iterations,
+                        "it_first": res.progress[0][1] if res.solved and res.progress else math.inf,
+                        **{f"best@{t}": best_at(res.progress, t) for t in CHECKPOINTS},
+                        "final": res.length if res.solved else math.inf,
+                        "it/s": res.iterations / res.time_s if res.time_s > 0 else math.nan,
+                    }
+                )
         print(f"  ran {name}", file=sys.stderr, flush=True)
     return {"track": track.name, "legs": len(legs), "rows": rows}
 
@@ -103,11 +113,12 @@ def report(result: dict, time_limit: float, seeds: int) -> str:
     rows = result["rows"]
     w = max(26, *(len(name) + 1 for name in rows))  # planner column
     keys = ["first"] + [f"best@{t}" for t in CHECKPOINTS if t <= time_limit + 1e-9]
-    out = [f"track {result['track']}: {result['legs']} legs x {seeds} seeds, "
-           f"{time_limit:g} s per leg"]
-    head = (f"{'planner':{w}s} {'iter/leg':>9s} {'it/s':>9s} {'it@first':>9s} "
-            f"{'first [s]':>10s}") + "".join(
-        f" {k.replace('best@', 'len@') + ' [m]':>12s}" for k in keys[1:])
+    out = [
+        f"track {result['track']}: {result['legs']} legs x {seeds} seeds, {time_limit:g} s per leg"
+    ]
+    head = (
+        f"{'planner':{w}s} {'iter/leg':>9s} {'it/s':>9s} {'it@first':>9s} {'first [s]':>10s}"
+    ) + "".join(f" {k.replace('best@', 'len@') + ' [m]':>12s}" for k in keys[1:])
     out += ["", "medians over legs x seeds", head]
     for name, rs in rows.items():
         line = f"{name:{w}s} {_median(r['iterations'] for r in rs):9.0f} "
@@ -118,8 +129,11 @@ def report(result: dict, time_limit: float, seeds: int) -> str:
         out.append(line)
     if BASELINE in rows:
         base = {(r["leg"], r["seed"]): r for r in rows[BASELINE]}
-        out += ["", f"ratios to {BASELINE} (median of per-run ratios; < 1 is better)",
-                f"{'planner':{w}s} {'first':>10s}" + "".join(f" {k:>12s}" for k in keys[1:])]
+        out += [
+            "",
+            f"ratios to {BASELINE} (median of per-run ratios; < 1 is better)",
+            f"{'planner':{w}s} {'first':>10s}" + "".join(f" {k:>12s}" for k in keys[1:]),
+        ]
         for name, rs in rows.items():
             if name == BASELINE:
                 continue
@@ -149,24 +163,41 @@ def main(argv: list[str] | None = None) -> int:
     from experiments.tracks import default_track_path
     from planners.registry import available_planner_names
 
-    ap = argparse.ArgumentParser(prog="python -m experiments.perf.planners",
-                                 description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m experiments.perf.planners", description=__doc__.splitlines()[0]
+    )
     ap.add_argument("--track", default=None, help="track file (default: the embedded course)")
     ap.add_argument("--time", type=float, default=1.0, help="wall-time budget per leg [s]")
     ap.add_argument("--seeds", type=int, default=3, help="seeds per leg")
-    ap.add_argument("--targets", action="store_true",
-                    help="print issue 9's planner targets instead (see the module docstring)")
+    ap.add_argument(
+        "--targets",
+        action="store_true",
+        help="print issue 9's planner targets instead (see the module docstring)",
+    )
     ap.add_argument("--race-seeds", type=int, default=10, help="--targets: seeds of the race")
-    ap.add_argument("--reference-time", type=float, default=3.0,
-                    help="--targets: seconds per leg of the reference planners")
-    ap.add_argument("--old-ref", default=None,
-                    help="--targets: git commit of the old route (default: the last commit "
-                         "before the compiled planner)")
-    ap.add_argument("--planners", default=",".join(DEFAULT_PLANNERS),
-                    help="comma-separated names, or 'all'; '+informed' or '+key=value' after a "
-                         "name overrides its parameters (e.g. biased-rrtstar+delay_rewire=true)")
-    ap.add_argument("--compile", action="store_true",
-                    help="print the first race's cost in a fresh process, cold and cached")
+    ap.add_argument(
+        "--reference-time",
+        type=float,
+        default=3.0,
+        help="--targets: seconds per leg of the reference planners",
+    )
+    ap.add_argument(
+        "--old-ref",
+        default=None,
+        help="--targets: git commit of the old route (default: the last commit "
+        "before the compiled planner)",
+    )
+    ap.add_argument(
+        "--planners",
+        default=",".join(DEFAULT_PLANNERS),
+        help="comma-separated names, or 'all'; '+informed' or '+key=value' after a "
+        "name overrides its parameters (e.g. biased-rrtstar+delay_rewire=true)",
+    )
+    ap.add_argument(
+        "--compile",
+        action="store_true",
+        help="print the first race's cost in a fresh process, cold and cached",
+    )
     args = ap.parse_args(argv)
     if args.compile:
         from experiments.perf.collision import first_use, first_use_line

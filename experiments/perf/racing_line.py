@@ -42,11 +42,17 @@ def _lap(result) -> float:
 def bench_row(track, plan, world, v_max: float, a_max: float, settings: FlightSettings) -> dict:
     spline = build_trajectory(plan, world, v_max=v_max, a_max=a_max)
     flown_spline = fly_trajectory(spline, track, settings)
-    row = {"track": track.name, "v_max": v_max, "a_max": a_max,
-           "spline_lap_s": _lap(flown_spline), "spline_ok": flown_spline.success}
+    row = {
+        "track": track.name,
+        "v_max": v_max,
+        "a_max": a_max,
+        "spline_lap_s": _lap(flown_spline),
+        "spline_ok": flown_spline.success,
+    }
     try:
-        line, info = racing_trajectory(plan, world, v_max, a_max, spline=spline,
-                                       options=racing_options())
+        line, info = racing_trajectory(
+            plan, world, v_max, a_max, spline=spline, options=racing_options()
+        )
     except PlanningError as e:
         return {**row, "failure": " ".join(e.lines)}
     flown = fly_trajectory(line, track, settings)
@@ -70,8 +76,9 @@ def bench_row(track, plan, world, v_max: float, a_max: float, settings: FlightSe
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m experiments.perf.racing_line",
-                                 description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m experiments.perf.racing_line", description=__doc__.splitlines()[0]
+    )
     ap.add_argument("--tracks", nargs="*", help="track names (file stems; default: all shipped)")
     ap.add_argument("--limits", nargs="*", help="V/A pairs, e.g. 4/8 (default 2/4 4/8 6/12)")
     ap.add_argument("--planner", default="biased-rrtstar")
@@ -98,8 +105,13 @@ def main(argv: list[str] | None = None) -> int:
     for path in paths:
         track = load_track(path)
         world = World.from_track(track)
-        plan = plan_race(track, args.planner, seed=args.seed,
-                         budget=Budget(iterations=args.iterations), world=world)
+        plan = plan_race(
+            track,
+            args.planner,
+            seed=args.seed,
+            budget=Budget(iterations=args.iterations),
+            world=world,
+        )
         if not plan.solved:
             print(f"{track.name}: plan failed: {plan.failure}", file=sys.stderr)
             continue
@@ -107,23 +119,48 @@ def main(argv: list[str] | None = None) -> int:
             row = bench_row(track, plan, world, v, a, settings)
             rows.append(row)
             pm, line = row.get("point_mass_s", math.nan), row.get("line_lap_s", math.nan)
-            print(f"  {track.name} {v:g}/{a:g}: point mass {pm:.3f} s, spline "
-                  f"{row['spline_lap_s']:.3f} s, line {line:.3f} s, ratio "
-                  f"{row.get('ratio', math.nan):.3f} {row.get('failure', '')}", flush=True)
+            print(
+                f"  {track.name} {v:g}/{a:g}: point mass {pm:.3f} s, spline "
+                f"{row['spline_lap_s']:.3f} s, line {line:.3f} s, ratio "
+                f"{row.get('ratio', math.nan):.3f} {row.get('failure', '')}",
+                flush=True,
+            )
     df = pd.DataFrame(rows)
-    cols = [c for c in ("track", "v_max", "a_max", "point_mass_s", "spline_lap_s", "line_planned_s",
-                        "line_lap_s", "ratio", "spline_ok", "line_ok", "err_m", "solve_s",
-                        "solve_cpu_s", "pm_cpu_s", "nodes", "iterations", "repairs")
-            if c in df]
-    with pd.option_context("display.width", 220, "display.max_columns", 30,
-                           "display.float_format", "{:.3f}".format):
+    cols = [
+        c
+        for c in (
+            "track",
+            "v_max",
+            "a_max",
+            "point_mass_s",
+            "spline_lap_s",
+            "line_planned_s",
+            "line_lap_s",
+            "ratio",
+            "spline_ok",
+            "line_ok",
+            "err_m",
+            "solve_s",
+            "solve_cpu_s",
+            "pm_cpu_s",
+            "nodes",
+            "iterations",
+            "repairs",
+        )
+        if c in df
+    ]
+    with pd.option_context(
+        "display.width", 220, "display.max_columns", 30, "display.float_format", "{:.3f}".format
+    ):
         print(df[cols].to_string(index=False))
     at_target = df[(df.v_max == 4.0) & (df.a_max == 8.0)] if len(df) else df
     if len(at_target) and "ratio" in at_target:
         ok = bool((at_target.ratio <= TARGET).all() and at_target.line_ok.all())
-        print(f"\ntarget at 4/8 (flown racing-line lap <= {TARGET}x point mass, every flight "
-              f"succeeding): {'met' if ok else 'NOT met'}; worst ratio "
-              f"{at_target.ratio.max():.3f}")
+        print(
+            f"\ntarget at 4/8 (flown racing-line lap <= {TARGET}x point mass, every flight "
+            f"succeeding): {'met' if ok else 'NOT met'}; worst ratio "
+            f"{at_target.ratio.max():.3f}"
+        )
     for r in rows:
         if r.get("failure"):
             print(f"  {r['track']} {r['v_max']:g}/{r['a_max']:g}: {r['failure']}")

@@ -29,8 +29,8 @@ ROOT = Path(__file__).resolve().parents[2]  # the repository (experiments/perf/ 
 CORPUS = ROOT / "tests" / "experiments" / "bad_tracks"
 HOSTILE = {
     "yaml alias bomb": "a: &a [x, x, x, x, x, x, x, x, x]\nb: &b [*a, *a, *a, *a, *a, *a, *a]\n"
-                       "c: &c [*b, *b, *b, *b, *b, *b, *b]\nd: &d [*c, *c, *c, *c, *c, *c]\n"
-                       "e: [*d, *d, *d, *d, *d, *d, *d, *d, *d]\n",
+    "c: &c [*b, *b, *b, *b, *b, *b, *b]\nd: &d [*c, *c, *c, *c, *c, *c]\n"
+    "e: [*d, *d, *d, *d, *d, *d, *d, *d, *d]\n",
     "yaml nesting 50000": "a: " + "[" * 50000 + "]" * 50000 + "\n",
     "toml nesting 50000": "a = " + "[" * 50000 + "]" * 50000 + "\n",
     "toml inline tables 5000": "a = " + "{b = " * 5000 + "1" + "}" * 5000 + "\n",
@@ -49,9 +49,24 @@ def free_port() -> int:
 def start_server(workers: int) -> tuple[subprocess.Popen, str, tempfile.TemporaryDirectory]:
     port = free_port()
     jobs = tempfile.TemporaryDirectory(prefix="gateplan-bench-service-")
-    proc = subprocess.Popen([sys.executable, "-m", "experiments.cli", "serve", "--port",
-                             str(port), "--workers", str(workers), "--jobs-dir", jobs.name,
-                             "--queue", "64"], cwd=ROOT, stdout=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "experiments.cli",
+            "serve",
+            "--port",
+            str(port),
+            "--workers",
+            str(workers),
+            "--jobs-dir",
+            jobs.name,
+            "--queue",
+            "64",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+    )
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
@@ -93,8 +108,9 @@ def sequential(url: str, body: dict, n: int) -> tuple[list[float], int]:
     return times, errors
 
 
-def concurrent(url: str, body: dict, total: int,
-               clients: int) -> tuple[float, list[float], dict[str, int]]:
+def concurrent(
+    url: str, body: dict, total: int, clients: int
+) -> tuple[float, list[float], dict[str, int]]:
     """Plans/s, latencies and errors by kind (an HTTP status, or the client's own timeout)."""
     times: list[float] = []
     errors: dict[str, int] = {}
@@ -148,8 +164,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--track", default="forest")
     ap.add_argument("--planner", default="biased-rrtstar")
-    ap.add_argument("--iterations", type=int, default=None,
-                    help="per leg (default: the planner's defaults)")
+    ap.add_argument(
+        "--iterations", type=int, default=None, help="per leg (default: the planner's defaults)"
+    )
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--clients", type=int, default=16)
     ap.add_argument("--requests", type=int, default=10_000, help="for the throughput run")
@@ -165,28 +182,40 @@ def main() -> None:
         base = in_process_ms(body, max(5, args.sequential // 10))
         seq, seq_err = sequential(url, body, args.sequential)
         med, p99 = 1000 * statistics.median(seq), 1000 * pct(seq, 0.99)
-        print(f"POST /api/plan {args.track} {args.planner} {body.get('iterations', 'defaults')}"
-              f", {args.workers} workers")
+        print(
+            f"POST /api/plan {args.track} {args.planner} {body.get('iterations', 'defaults')}"
+            f", {args.workers} workers"
+        )
         print(f"  in-process plan (baseline)  median {base:8.2f} ms")
-        print(f"  one client                  median {med:8.2f} ms  (target <= 20)  "
-              f"p99 {p99:8.2f} ms (target <= 100)  = {med / base:.2f}x the baseline")
+        print(
+            f"  one client                  median {med:8.2f} ms  (target <= 20)  "
+            f"p99 {p99:8.2f} ms (target <= 100)  = {med / base:.2f}x the baseline"
+        )
         rate, times, err = concurrent(url, body, args.requests, args.clients)
-        print(f"  {args.clients} clients                  {rate:8.1f} plans/s (target >= 100)  "
-              f"median {1000 * statistics.median(times):.1f} ms  p99 "
-              f"{1000 * pct(times, 0.99):.1f} ms  = {rate * base / 1000:.2f}x one in-process "
-              "planner's rate")
+        print(
+            f"  {args.clients} clients                  {rate:8.1f} plans/s (target >= 100)  "
+            f"median {1000 * statistics.median(times):.1f} ms  p99 "
+            f"{1000 * pct(times, 0.99):.1f} ms  = {rate * base / 1000:.2f}x one in-process "
+            "planner's rate"
+        )
         kinds = ", ".join(f"{k}: {n}" for k, n in sorted(err.items()))
-        print(f"  errors {seq_err + sum(err.values())} in {args.sequential + args.requests} "
-              f"requests (target 0){' - ' + kinds if kinds else ''}")
+        print(
+            f"  errors {seq_err + sum(err.values())} in {args.sequential + args.requests} "
+            f"requests (target 0){' - ' + kinds if kinds else ''}"
+        )
         rows = hostile(url, body)
         bad = [r for r in rows if not (400 <= r[1] < 500 and r[2] <= 1.0 and r[3])]
         worst = max(rows, key=lambda r: r[2])
-        print(f"hostile tracks: {len(rows)} sent, {len(rows) - len(bad)} answered 4xx within 1 s "
-              f"with the next request normal; slowest {worst[0]!r} {worst[2] * 1000:.0f} ms")
+        print(
+            f"hostile tracks: {len(rows)} sent, {len(rows) - len(bad)} answered 4xx within 1 s "
+            f"with the next request normal; slowest {worst[0]!r} {worst[2] * 1000:.0f} ms"
+        )
         for name, code, dt, nxt in rows:
             if (name, code, dt, nxt) in bad or name in HOSTILE:
-                print(f"  {name:<28} {code}  {dt * 1000:7.1f} ms  next request "
-                      f"{'ok' if nxt else 'FAILED'}")
+                print(
+                    f"  {name:<28} {code}  {dt * 1000:7.1f} ms  next request "
+                    f"{'ok' if nxt else 'FAILED'}"
+                )
     finally:
         proc.terminate()
         proc.wait(30)

@@ -37,8 +37,7 @@ def run(track_name: str, policy: str, trials: int, seed: int) -> dict:
     rows, plan_s = [], []
     for k in range(trials):
         try:
-            result = race(track, RaceSettings(uncertainty=policy, trial=k,
-                                              plan={"seed": seed}))
+            result = race(track, RaceSettings(uncertainty=policy, trial=k, plan={"seed": seed}))
         except TrackError as e:
             return {"unflyable": e.lines[0].split(": ", 2)[-1]}
         rows.append(trial_row(k, result))
@@ -55,11 +54,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tracks", nargs="*", default=list(TRACKS))
     ap.add_argument("--policies", nargs="*", default=list(POLICIES), choices=POLICIES)
     args = ap.parse_args(argv)
-    print(f"{args.trials} trials of seed {args.seed}, biased-rrtstar (convergence stop), "
-          "default flight limits (v_max 4 m/s, a_max 8 m/s^2)")
-    print(f"{'track':<11} {'policy':<8} {'success':>8} {'95% Wilson':>13} {'mean lap':>9} "
-          f"{'median':>8} {'replans':>8} {'lat med':>8} {'lat max':>8} {'lat/plan':>8}  "
-          "failures")
+    print(
+        f"{args.trials} trials of seed {args.seed}, biased-rrtstar (convergence stop), "
+        "default flight limits (v_max 4 m/s, a_max 8 m/s^2)"
+    )
+    print(
+        f"{'track':<11} {'policy':<8} {'success':>8} {'95% Wilson':>13} {'mean lap':>9} "
+        f"{'median':>8} {'replans':>8} {'lat med':>8} {'lat max':>8} {'lat/plan':>8}  "
+        "failures"
+    )
     for name in args.tracks:
         for policy in args.policies:
             t0 = time.perf_counter()
@@ -72,15 +75,21 @@ def main(argv: list[str] | None = None) -> int:
             def f(x, scale=1.0, unit=""):
                 return "-" if x is None else f"{x * scale:.{1 if unit else 3}f}{unit}"
 
-            ratio = (s["median_replan_latency_s"] / s["plan_s"]
-                     if s["median_replan_latency_s"] is not None else None)
+            ratio = (
+                s["median_replan_latency_s"] / s["plan_s"]
+                if s["median_replan_latency_s"] is not None
+                else None
+            )
             fails = ", ".join(f"{n} {c}" for c, n in list(s["failures"].items())[:3])
-            print(f"{name:<11} {policy:<8} {100 * s['success_rate']:>7.1f}% "
-                  f"{100 * lo:>5.1f}-{100 * hi:>5.1f}% {f(s['mean_lap_s']):>9} "
-                  f"{f(s['median_lap_s']):>8} {s['replans']:>8} "
-                  f"{f(s['median_replan_latency_s'], 1e3, 'ms'):>8} "
-                  f"{f(s['max_replan_latency_s'], 1e3, 'ms'):>8} {f(ratio):>8}  {fails}"
-                  f"  [{time.perf_counter() - t0:.0f} s]", flush=True)
+            print(
+                f"{name:<11} {policy:<8} {100 * s['success_rate']:>7.1f}% "
+                f"{100 * lo:>5.1f}-{100 * hi:>5.1f}% {f(s['mean_lap_s']):>9} "
+                f"{f(s['median_lap_s']):>8} {s['replans']:>8} "
+                f"{f(s['median_replan_latency_s'], 1e3, 'ms'):>8} "
+                f"{f(s['max_replan_latency_s'], 1e3, 'ms'):>8} {f(ratio):>8}  {fails}"
+                f"  [{time.perf_counter() - t0:.0f} s]",
+                flush=True,
+            )
     return 0
 
 

@@ -54,8 +54,9 @@ def plot_race(plan, result, out_dir: str | Path) -> list[str]:
     draw_track_top(ax, track, inflated=True, heights=norm)
     for key, pts in paths.items():
         if key == "spline":  # what was flown to, on top, coloured by its height
-            lc = draw_path_height_top(ax, pts, norm, linewidths=2.6, zorder=4,
-                                      label="trajectory (spline), colour: height")
+            lc = draw_path_height_top(
+                ax, pts, norm, linewidths=2.6, zorder=4, label="trajectory (spline), colour: height"
+            )
             height_colorbar(fig, ax, lc)
         else:
             draw_path_top(ax, pts, **{**STYLE[key], "zorder": 3})
@@ -87,8 +88,13 @@ def _speed_error_figure(result):
     t = s.t.to_numpy() - t0
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     a1.plot(t, np.hypot(np.hypot(s.vx, s.vy), s.vz), color="tab:red", lw=1.0, label="flown")
-    a1.plot(t, np.hypot(np.hypot(s.ref_vx, s.ref_vy), s.ref_vz), color="tab:green", lw=1.0,
-            label="setpoint")
+    a1.plot(
+        t,
+        np.hypot(np.hypot(s.ref_vx, s.ref_vy), s.ref_vz),
+        color="tab:green",
+        lw=1.0,
+        label="setpoint",
+    )
     a1.axhline(result.trajectory.v_max, color="gray", ls=":", lw=0.8, label="v_max")
     a1.set_ylabel("speed (m/s)")
     a1.legend(loc="upper right", fontsize=8)
@@ -99,8 +105,14 @@ def _speed_error_figure(result):
         for gid, tg in zip(result.gates_passed, result.gate_times_s, strict=False):
             ax.axvline(tg, color="tab:orange", lw=0.6, alpha=0.7)
             if ax is a1:
-                ax.annotate(f"gate {gid}", (tg, 0), xytext=(2, 2), textcoords="offset points",
-                            fontsize=7, color="tab:orange")
+                ax.annotate(
+                    f"gate {gid}",
+                    (tg, 0),
+                    xytext=(2, 2),
+                    textcoords="offset points",
+                    fontsize=7,
+                    color="tab:orange",
+                )
         for name in ("track",):
             ph = s[s.phase == name]
             if len(ph):
@@ -118,8 +130,13 @@ def plot_speed_by_method(trajectories: dict, path: str | Path, title: str = "") 
         pos, vel, _ = traj.states(t)
         s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
         color = f"C{k}"
-        ax.plot(s, np.linalg.norm(vel, axis=1), color=color, lw=1.3,
-                label=f"{label}: lap {traj.lap_duration:.2f} s")
+        ax.plot(
+            s,
+            np.linalg.norm(vel, axis=1),
+            color=color,
+            lw=1.3,
+            label=f"{label}: lap {traj.lap_duration:.2f} s",
+        )
         for tg in traj.gate_times:
             ax.axvline(float(np.interp(tg, t, s)), color=color, lw=0.6, ls=":", alpha=0.8)
     v_max = max(traj.v_max for traj in trajectories.values())

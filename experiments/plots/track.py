@@ -59,8 +59,15 @@ def draw_track_top(ax, track: Track, inflated: bool = True, heights=None) -> Non
     """Top view: arena, real parts (grey, or coloured by the height of their top on the
     `heights` scale), inflated parts (red, translucent), gate normals."""
     lo, hi = track.arena.low, track.arena.high
-    ax.add_patch(Polygon([(lo[0], lo[1]), (hi[0], lo[1]), (hi[0], hi[1]), (lo[0], hi[1])],
-                         closed=True, fill=False, edgecolor="0.5", linestyle="--"))
+    ax.add_patch(
+        Polygon(
+            [(lo[0], lo[1]), (hi[0], lo[1]), (hi[0], hi[1]), (lo[0], hi[1])],
+            closed=True,
+            fill=False,
+            edgecolor="0.5",
+            linestyle="--",
+        )
+    )
     layers = [(track_parts(track, inflated=False), REAL)]
     if inflated:
         layers.insert(0, (track_parts(track, inflated=True), INFLATED))
@@ -76,15 +83,24 @@ def draw_track_top(ax, track: Track, inflated: bool = True, heights=None) -> Non
                 ax.add_patch(Polygon(_box_footprint(p), closed=True, **kw))
     for g in track.gates:
         c, n = np.asarray(g.center), g.normal
-        ax.annotate("", xy=(c[0] + 0.4 * n[0], c[1] + 0.4 * n[1]), xytext=(c[0], c[1]),
-                    arrowprops={"arrowstyle": "->", "color": "tab:blue" if not g.one_way
-                                else "tab:purple"})
+        ax.annotate(
+            "",
+            xy=(c[0] + 0.4 * n[0], c[1] + 0.4 * n[1]),
+            xytext=(c[0], c[1]),
+            arrowprops={"arrowstyle": "->", "color": "tab:blue" if not g.one_way else "tab:purple"},
+        )
         ax.text(c[0], c[1], f" {g.id}", fontsize=8, color="tab:blue")
     sx, sy, _ = track.start_pos
     ax.plot([sx], [sy], marker="s", color="tab:green", label="start")
     if track.goal is not None:
-        ax.plot([track.goal[0]], [track.goal[1]], marker="*", color="tab:orange", markersize=10,
-                label="goal")
+        ax.plot(
+            [track.goal[0]],
+            [track.goal[1]],
+            marker="*",
+            color="tab:orange",
+            markersize=10,
+            label="goal",
+        )
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
@@ -99,8 +115,9 @@ def _cylinder_lines(ax, p: CylinderPart, color: str, alpha: float) -> None:
     for z in (p.z_low, p.z_high):
         ax.plot(x, y, np.full_like(t, z), color=color, alpha=alpha, linewidth=0.6)
     for k in range(0, 24, 6):
-        ax.plot([x[k], x[k]], [y[k], y[k]], [p.z_low, p.z_high], color=color, alpha=alpha,
-                linewidth=0.6)
+        ax.plot(
+            [x[k], x[k]], [y[k], y[k]], [p.z_low, p.z_high], color=color, alpha=alpha, linewidth=0.6
+        )
 
 
 def _box_lines(ax, p: BoxPart, color: str, alpha: float) -> None:
@@ -152,8 +169,9 @@ def draw_path_height_top(ax, pts: np.ndarray, norm, **kw):
 
 
 def height_colorbar(fig, ax, mappable) -> None:
-    fig.colorbar(mappable, ax=ax, label="height z [m] (path, and top of each part)",
-                 shrink=0.8, pad=0.02)
+    fig.colorbar(
+        mappable, ax=ax, label="height z [m] (path, and top of each part)", shrink=0.8, pad=0.02
+    )
 
 
 def draw_path_3d(ax, pts: np.ndarray, **kw) -> None:

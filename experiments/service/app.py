@@ -38,16 +38,16 @@ JSON = "application/json"
 @dataclass(frozen=True)
 class ServiceOptions:
     token: str | None = None
-    workers: int = 2               # plan worker processes, and each job's run processes
+    workers: int = 2  # plan worker processes, and each job's run processes
     jobs_dir: str = "gateplan-jobs"
-    max_queue: int = 32            # plan requests waiting beyond the busy workers -> 429
+    max_queue: int = 32  # plan requests waiting beyond the busy workers -> 429
     max_iterations: int = 1_000_000  # per leg -> 422 beyond
-    max_time_limit: float = 10.0   # s per leg -> 422 beyond
-    plan_timeout: float = 120.0    # s per request -> 504 beyond (the worker is replaced)
-    max_body: int = MAX_BODY       # bytes -> 413 beyond
+    max_time_limit: float = 10.0  # s per leg -> 422 beyond
+    plan_timeout: float = 120.0  # s per request -> 504 beyond (the worker is replaced)
+    max_body: int = MAX_BODY  # bytes -> 413 beyond
     job_limits: JobLimits = field(default_factory=JobLimits)
-    executor: str = "local"        # jobs: "local" processes or "dask" (as `gateplan bench`)
-    scheduler: str | None = None   # a Dask scheduler address (default: a LocalCluster)
+    executor: str = "local"  # jobs: "local" processes or "dask" (as `gateplan bench`)
+    scheduler: str | None = None  # a Dask scheduler address (default: a LocalCluster)
     # Planner plugin modules imported by the workers. `gateplan serve` never sets this and no
     # request can: only code that builds the app itself (the tests' launcher) may.
     plugins: tuple[str, ...] = ()
@@ -85,8 +85,9 @@ class BodyLimit:
         headers = dict(scope.get("headers") or [])
         length = headers.get(b"content-length")
         if length is not None and length.isdigit() and int(length) > self.limit:
-            return await _send_json(send, 413, {"error": f"request body over {self.limit} "
-                                                         "bytes", "where": ""})
+            return await _send_json(
+                send, 413, {"error": f"request body over {self.limit} bytes", "where": ""}
+            )
         seen = 0
 
         async def limited():
@@ -101,8 +102,9 @@ class BodyLimit:
         try:
             return await self.app(scope, limited, send)
         except _TooLarge:
-            return await _send_json(send, 413, {"error": f"request body over {self.limit} "
-                                                         "bytes", "where": ""})
+            return await _send_json(
+                send, 413, {"error": f"request body over {self.limit} bytes", "where": ""}
+            )
 
 
 class _TooLarge(Exception):
@@ -124,16 +126,27 @@ class BearerAuth:
         scheme, _, value = got.partition(b" ")
         if scheme.lower() == b"bearer" and hmac.compare_digest(value.strip(), self.token):
             return await self.app(scope, receive, send)
-        return await _send_json(send, 401, {"error": "missing or wrong bearer token",
-                                            "where": "Authorization"},
-                                [(b"www-authenticate", b"Bearer")])
+        return await _send_json(
+            send,
+            401,
+            {"error": "missing or wrong bearer token", "where": "Authorization"},
+            [(b"www-authenticate", b"Bearer")],
+        )
 
 
 async def _send_json(send, status: int, body: dict, headers=()) -> None:
     data = json.dumps(body).encode()
-    await send({"type": "http.response.start", "status": status,
-                "headers": [(b"content-type", b"application/json"),
-                            (b"content-length", str(len(data)).encode()), *headers]})
+    await send(
+        {
+            "type": "http.response.start",
+            "status": status,
+            "headers": [
+                (b"content-type", b"application/json"),
+                (b"content-length", str(len(data)).encode()),
+                *headers,
+            ],
+        }
+    )
     await send({"type": "http.response.body", "body": data})
 
 
@@ -144,8 +157,14 @@ def _static(name: str) -> str:
 def create_app(options: ServiceOptions | None = None) -> FastAPI:
     opts = options or ServiceOptions()
     pool = WorkerPool(opts.workers, opts.max_queue, opts.plugins)
-    store = JobStore(opts.jobs_dir, opts.workers, opts.job_limits, opts.plugins,
-                     executor=opts.executor, scheduler=opts.scheduler)
+    store = JobStore(
+        opts.jobs_dir,
+        opts.workers,
+        opts.job_limits,
+        opts.plugins,
+        executor=opts.executor,
+        scheduler=opts.scheduler,
+    )
 
     @asynccontextmanager
     async def lifespan(app):
@@ -159,9 +178,15 @@ def create_app(options: ServiceOptions | None = None) -> FastAPI:
 
     version = _version()
 
-    app = FastAPI(title="gateplan", version=version, lifespan=lifespan, docs_url=None,
-                  redoc_url=None, description="Plan, compare and fly quadrotor paths through "
-                  "racing gates. Errors: {\"error\": ..., \"where\": key path}.")
+    app = FastAPI(
+        title="gateplan",
+        version=version,
+        lifespan=lifespan,
+        docs_url=None,
+        redoc_url=None,
+        description="Plan, compare and fly quadrotor paths through "
+        'racing gates. Errors: {"error": ..., "where": key path}.',
+    )
     app.state.pool, app.state.store, app.state.options = pool, store, opts
 
     @app.exception_handler(ApiError)
@@ -192,11 +217,15 @@ def create_app(options: ServiceOptions | None = None) -> FastAPI:
         problems = []
         for err in e.errors():
             loc = [str(x) for x in err.get("loc", ()) if x != "body"]
-            loc = [x for x in loc if x not in ("bench", "race")] if loc[:1] in (
-                ["bench"], ["race"]) else loc
+            loc = (
+                [x for x in loc if x not in ("bench", "race")]
+                if loc[:1] in (["bench"], ["race"])
+                else loc
+            )
             where = ".".join(loc)
-            problems.append({"error": f"{where}: {err.get('msg')}" if where else err.get("msg"),
-                             "where": where})
+            problems.append(
+                {"error": f"{where}: {err.get('msg')}" if where else err.get("msg"), "where": where}
+            )
         first = problems[0] if problems else {"error": "invalid request", "where": ""}
         return JSONResponse({**first, "problems": problems}, status_code=422)
 
@@ -214,25 +243,41 @@ def create_app(options: ServiceOptions | None = None) -> FastAPI:
         except WorkerCrashed as e:
             raise ApiError(500, str(e)) from None
         except Timeout as e:
-            hint = (" (the time-optimal racing line takes minutes on a large track; the "
-                    "spline takes milliseconds)" if req.get("method") == "time-optimal" else "")
+            hint = (
+                " (the time-optimal racing line takes minutes on a large track; the "
+                "spline takes milliseconds)"
+                if req.get("method") == "time-optimal"
+                else ""
+            )
             raise ApiError(504, f"{e}{hint}") from None
         except InternalError as e:
             raise ApiError(500, f"internal error: {e}") from None
 
     def capped(req: models.PlanRequest) -> dict:
         if req.iterations is not None and req.iterations > opts.max_iterations:
-            raise ApiError(422, f"iterations: at most {opts.max_iterations} per leg on this "
-                           "server", "iterations")
+            raise ApiError(
+                422,
+                f"iterations: at most {opts.max_iterations} per leg on this server",
+                "iterations",
+            )
         if req.time_limit is not None and req.time_limit > opts.max_time_limit:
-            raise ApiError(422, f"time_limit: at most {opts.max_time_limit:g} s per leg on this "
-                           "server", "time_limit")
+            raise ApiError(
+                422,
+                f"time_limit: at most {opts.max_time_limit:g} s per leg on this server",
+                "time_limit",
+            )
         return req.model_dump()
 
     @app.get("/api/health")
     async def health():
-        return {"status": "ok", "version": version, "workers": opts.workers,
-                "pending": pool.pending, "crashes": pool.crashes, "timeouts": pool.timeouts}
+        return {
+            "status": "ok",
+            "version": version,
+            "workers": opts.workers,
+            "pending": pool.pending,
+            "crashes": pool.crashes,
+            "timeouts": pool.timeouts,
+        }
 
     @app.get("/api/planners")
     async def planners():
@@ -275,8 +320,9 @@ def create_app(options: ServiceOptions | None = None) -> FastAPI:
             capped(req)
             from experiments.service.jobs import race_config
 
-            config = race_config({**req.model_dump(),
-                                  "flight": req.flight.model_dump(exclude_unset=True)})
+            config = race_config(
+                {**req.model_dump(), "flight": req.flight.model_dump(exclude_unset=True)}
+            )
             uploads = {}
             if req.track is not None:
                 uploads[config["bench"]["tracks"][0]] = req.track
@@ -299,8 +345,9 @@ def create_app(options: ServiceOptions | None = None) -> FastAPI:
     @app.delete("/api/jobs/{job_id}")
     async def cancel(job_id: str):
         job_or_404(job_id)
-        return with_url(await asyncio.get_running_loop().run_in_executor(
-            None, store.cancel, job_id))
+        return with_url(
+            await asyncio.get_running_loop().run_in_executor(None, store.cancel, job_id)
+        )
 
     @app.get("/api/jobs/{job_id}/events")
     async def events(job_id: str):
@@ -323,14 +370,17 @@ def create_app(options: ServiceOptions | None = None) -> FastAPI:
                     return
                 await asyncio.sleep(0.3)
 
-        return StreamingResponse(stream(), media_type="text/event-stream",
-                                 headers={"Cache-Control": "no-cache"})
+        return StreamingResponse(
+            stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache"}
+        )
 
     @app.get("/api/jobs/{job_id}/results")
     async def results(job_id: str):
         job_or_404(job_id)
-        return {**with_url(store.get(job_id)), **await asyncio.get_running_loop()
-                .run_in_executor(None, store.results, job_id)}
+        return {
+            **with_url(store.get(job_id)),
+            **await asyncio.get_running_loop().run_in_executor(None, store.results, job_id),
+        }
 
     @app.get("/api/jobs/{job_id}/files/{name:path}")
     async def file(job_id: str, name: str):

@@ -51,8 +51,17 @@ def main() -> int:
     from experiments.cli import main as cli
 
     out = os.path.join(args.folder, "out")
-    argv = ["bench", os.path.join(args.folder, "input", "config.toml"), "--out", out,
-            "--workers", str(args.workers), "--no-progress", "--executor", args.executor]
+    argv = [
+        "bench",
+        os.path.join(args.folder, "input", "config.toml"),
+        "--out",
+        out,
+        "--workers",
+        str(args.workers),
+        "--no-progress",
+        "--executor",
+        args.executor,
+    ]
     if args.scheduler:
         argv += ["--scheduler", args.scheduler]
     if os.path.exists(os.path.join(out, "sweep.json")):

@@ -37,12 +37,12 @@ TERMINAL = ("done", "failed", "cancelled")
 
 @dataclass(frozen=True)
 class JobLimits:
-    max_runs: int = 500           # runs in one job
+    max_runs: int = 500  # runs in one job
     max_iterations: int = 1_000_000  # per leg
     max_time_limit: float = 10.0  # s per leg
     max_run_timeout: float = 600.0
-    max_queued: int = 8           # jobs waiting; one more is 429
-    max_jobs: int = 200           # stored; the oldest finished are deleted beyond
+    max_queued: int = 8  # jobs waiting; one more is 429
+    max_jobs: int = 200  # stored; the oldest finished are deleted beyond
     max_age_s: float = 30 * 86400
     max_bytes: int = 2 * 1024**3
 
@@ -58,10 +58,19 @@ def _now() -> float:
 def _track_file(entry: Any, uploads: dict[str, str], where: str, folder: Path) -> str:
     """Write the track an entry names (a shipped name or an uploaded file's name) into the job
     folder; its path there."""
-    if not isinstance(entry, str) or not entry or "/" in entry or "\\" in entry or \
-            entry.startswith(".") or any(c in entry for c in "*?[]"):
-        raise RequestError(f"{where}: expected a shipped track name or the name of a track in "
-                           f"'tracks', got {entry!r} (no paths or globs)", where)
+    if (
+        not isinstance(entry, str)
+        or not entry
+        or "/" in entry
+        or "\\" in entry
+        or entry.startswith(".")
+        or any(c in entry for c in "*?[]")
+    ):
+        raise RequestError(
+            f"{where}: expected a shipped track name or the name of a track in "
+            f"'tracks', got {entry!r} (no paths or globs)",
+            where,
+        )
     shipped = shipped_track_files()
     stem = Path(entry).stem
     if entry in uploads:
@@ -86,57 +95,77 @@ def _check_caps(bench: dict, limits: JobLimits, where: str) -> None:
 
     it, tl, rt = number("iterations"), number("time_limit"), number("run_timeout")
     if it is not None and it > limits.max_iterations:
-        raise RequestError(f"{where}.iterations: at most {limits.max_iterations} per leg, got "
-                           f"{it}", f"{where}.iterations")
+        raise RequestError(
+            f"{where}.iterations: at most {limits.max_iterations} per leg, got {it}",
+            f"{where}.iterations",
+        )
     if tl is not None and tl > limits.max_time_limit:
-        raise RequestError(f"{where}.time_limit: at most {limits.max_time_limit:g} s per leg, "
-                           f"got {tl:g}", f"{where}.time_limit")
+        raise RequestError(
+            f"{where}.time_limit: at most {limits.max_time_limit:g} s per leg, got {tl:g}",
+            f"{where}.time_limit",
+        )
     if rt is not None and rt > limits.max_run_timeout:
-        raise RequestError(f"{where}.run_timeout: at most {limits.max_run_timeout:g} s, got "
-                           f"{rt:g}", f"{where}.run_timeout")
+        raise RequestError(
+            f"{where}.run_timeout: at most {limits.max_run_timeout:g} s, got {rt:g}",
+            f"{where}.run_timeout",
+        )
     if "run_timeout" not in bench:
         bench["run_timeout"] = limits.max_run_timeout
 
 
-def bench_config(data: dict, uploads: dict[str, str], limits: JobLimits, folder: Path,
-                 where: str = "config") -> dict:
+def bench_config(
+    data: dict, uploads: dict[str, str], limits: JobLimits, folder: Path, where: str = "config"
+) -> dict:
     """The sweep config to write: tracks replaced by files in the job folder, caps applied;
     plugins are refused (a request loads no code)."""
     if not isinstance(data.get("bench"), dict):
         raise RequestError(f"{where}: missing required table [bench]", f"{where}.bench")
     bench = dict(data["bench"])
     for key in sorted(set(bench) - JOB_BENCH_KEYS):
-        why = ("a request cannot load plugins" if key == "plugins"
-               else f"unknown key (allowed: {', '.join(sorted(JOB_BENCH_KEYS))})")
+        why = (
+            "a request cannot load plugins"
+            if key == "plugins"
+            else f"unknown key (allowed: {', '.join(sorted(JOB_BENCH_KEYS))})"
+        )
         raise RequestError(f"{where}.bench.{key}: {why}", f"{where}.bench.{key}")
     tracks = bench.get("tracks")
     tracks = [tracks] if isinstance(tracks, str) else tracks
     if not isinstance(tracks, list) or not tracks:
-        raise RequestError(f"{where}.bench.tracks: expected a non-empty list of track names",
-                           f"{where}.bench.tracks")
+        raise RequestError(
+            f"{where}.bench.tracks: expected a non-empty list of track names",
+            f"{where}.bench.tracks",
+        )
     folder.mkdir(parents=True, exist_ok=True)
-    bench["tracks"] = [_track_file(t, uploads, f"{where}.bench.tracks[{i}]", folder)
-                       for i, t in enumerate(tracks)]
+    bench["tracks"] = [
+        _track_file(t, uploads, f"{where}.bench.tracks[{i}]", folder) for i, t in enumerate(tracks)
+    ]
     _check_caps(bench, limits, f"{where}.bench")
     seeds = bench.get("seeds")
     n_seeds = len(seeds) if isinstance(seeds, list) else seeds if isinstance(seeds, int) else 1
     planners = data.get("planners")
-    n_runs = len(bench["tracks"]) * (len(planners) if isinstance(planners, list) else 1) * \
-        max(1, int(n_seeds))
+    n_runs = (
+        len(bench["tracks"])
+        * (len(planners) if isinstance(planners, list) else 1)
+        * max(1, int(n_seeds))
+    )
     if n_runs > limits.max_runs:
-        raise RequestError(f"{where}: {n_runs} runs, at most {limits.max_runs} per job",
-                           f"{where}.bench.seeds")
+        raise RequestError(
+            f"{where}: {n_runs} runs, at most {limits.max_runs} per job", f"{where}.bench.seeds"
+        )
     return {**data, "bench": bench}
 
 
 def race_config(req: dict) -> dict:
     """A race job (plan + fly one track) as a one-run sweep with flying on."""
-    bench = {"name": "race", "tracks": [req.get("track_name") or req.get("filename")
-                                        or "track.toml"],
-             "seeds": [int(req.get("seed", 0))], "fly": True,
-             "approach": req.get("approach", DEFAULT_APPROACH),
-             "simplify": req.get("simplify", False),
-             "dims": req.get("dims", 3)}
+    bench = {
+        "name": "race",
+        "tracks": [req.get("track_name") or req.get("filename") or "track.toml"],
+        "seeds": [int(req.get("seed", 0))],
+        "fly": True,
+        "approach": req.get("approach", DEFAULT_APPROACH),
+        "simplify": req.get("simplify", False),
+        "dims": req.get("dims", 3),
+    }
     if req.get("iterations") is not None:
         bench["iterations"] = req["iterations"]
     if req.get("time_limit") is not None:
@@ -151,9 +180,16 @@ def race_config(req: dict) -> dict:
 
 
 class JobStore:
-    def __init__(self, root: str | Path, workers: int = 2, limits: JobLimits = JobLimits(),  # noqa: B008
-                 plugins: tuple[str, ...] = (), python: str = sys.executable,
-                 executor: str = "local", scheduler: str | None = None) -> None:
+    def __init__(
+        self,
+        root: str | Path,
+        workers: int = 2,
+        limits: JobLimits = JobLimits(),  # noqa: B008
+        plugins: tuple[str, ...] = (),
+        python: str = sys.executable,
+        executor: str = "local",
+        scheduler: str | None = None,
+    ) -> None:
         self.root = Path(root)
         self.root.mkdir(parents=True, exist_ok=True)
         self.workers = workers
@@ -218,8 +254,10 @@ class JobStore:
         checks the config (in a plan worker) and then `enqueue`s or `discard`s the job."""
         with self._lock:
             if len(self._queue) >= self.limits.max_queued:
-                raise JobBusy(f"{len(self._queue)} jobs are waiting (at most "
-                              f"{self.limits.max_queued}); try again later")
+                raise JobBusy(
+                    f"{len(self._queue)} jobs are waiting (at most "
+                    f"{self.limits.max_queued}); try again later"
+                )
         job_id = secrets.token_urlsafe(16)
         folder = self.root / job_id
         try:
@@ -237,9 +275,18 @@ class JobStore:
 
     def enqueue(self, job_id: str, kind: str, total: int) -> dict:
         data = tomllib.loads((self.folder(job_id) / "input" / "config.toml").read_text())
-        job = {"id": job_id, "kind": kind, "name": data["bench"].get("name", kind),
-               "status": "queued", "created": _now(), "started": None, "finished": None,
-               "total": int(total), "error": "", "exit_code": None}
+        job = {
+            "id": job_id,
+            "kind": kind,
+            "name": data["bench"].get("name", kind),
+            "status": "queued",
+            "created": _now(),
+            "started": None,
+            "finished": None,
+            "total": int(total),
+            "error": "",
+            "exit_code": None,
+        }
         with self._lock:
             self._write(job)
             self._queue.append(job_id)
@@ -286,8 +333,12 @@ class JobStore:
             try:
                 self._run(job_id)
             except Exception as e:  # the runner must outlive any one job
-                self._update(job_id, status="failed", finished=_now(),
-                             error=f"runner: {type(e).__name__}: {e}")
+                self._update(
+                    job_id,
+                    status="failed",
+                    finished=_now(),
+                    error=f"runner: {type(e).__name__}: {e}",
+                )
             self.prune()
 
     def _run(self, job_id: str) -> None:
@@ -296,9 +347,18 @@ class JobStore:
         env.pop("GATEPLAN_PLUGINS", None)
         if self.plugins:
             env["GATEPLAN_PLUGINS"] = ",".join(self.plugins)
-        cmd = [self.python, "-m", "experiments.service.jobrun", str(folder),
-               "--workers", str(self.workers), "--parent", str(os.getpid()),
-               "--executor", self.executor]
+        cmd = [
+            self.python,
+            "-m",
+            "experiments.service.jobrun",
+            str(folder),
+            "--workers",
+            str(self.workers),
+            "--parent",
+            str(os.getpid()),
+            "--executor",
+            self.executor,
+        ]
         if self.scheduler:
             cmd += ["--scheduler", self.scheduler]
         with self._lock:
@@ -307,8 +367,14 @@ class JobStore:
             started = self._read(job_id).get("started") or _now()
             self._update(job_id, status="running", started=started)
             log = open(folder / "job.log", "ab")  # noqa: SIM115 (the child writes it)
-            proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
-                                    cwd=folder / "input", stdin=subprocess.DEVNULL)
+            proc = subprocess.Popen(
+                cmd,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=env,
+                cwd=folder / "input",
+                stdin=subprocess.DEVNULL,
+            )
             log.close()
             self._procs[job_id] = proc
         code = proc.wait()
@@ -322,8 +388,13 @@ class JobStore:
             elif code == 0:
                 self._update(job_id, status="done", finished=_now(), exit_code=code)
             else:
-                self._update(job_id, status="failed", finished=_now(), exit_code=code,
-                             error=self._tail(folder / "job.log"))
+                self._update(
+                    job_id,
+                    status="failed",
+                    finished=_now(),
+                    exit_code=code,
+                    error=self._tail(folder / "job.log"),
+                )
 
     @staticmethod
     def _tail(path: Path) -> str:
@@ -363,8 +434,12 @@ class JobStore:
         names = []
         for p in sorted(out.rglob("*")):
             rel = p.relative_to(out)
-            if p.is_file() and not any(part.startswith(".") for part in rel.parts) \
-                    and rel.parts[0] != "runs.d" and rel.as_posix() != "sweep.json":
+            if (
+                p.is_file()
+                and not any(part.startswith(".") for part in rel.parts)
+                and rel.parts[0] != "runs.d"
+                and rel.as_posix() != "sweep.json"
+            ):
                 names.append(rel.as_posix())
         return names
 
@@ -380,8 +455,9 @@ class JobStore:
         records = store.records() if store.runs_d.is_dir() else []
         runs = [{k: v for k, v in r["run"].items() if k != "track_path"} for r in records]
         legs = [row for r in records for row in r["legs"]]
-        return finite({"runs": runs, "legs": legs, "summary": summary(runs),
-                       "files": self.files(job_id)})
+        return finite(
+            {"runs": runs, "legs": legs, "summary": summary(runs), "files": self.files(job_id)}
+        )
 
     # -- limits --------------------------------------------------------------------------
     def prune(self) -> list[str]:
@@ -413,8 +489,17 @@ def summary(runs: list[dict]) -> list[dict]:
 
     rows: dict[str, dict] = {}
     for r in runs:
-        row = rows.setdefault(r["label"], {"label": r["label"], "planner": r["planner"],
-                                           "runs": 0, "solved": 0, "_len": [], "_time": []})
+        row = rows.setdefault(
+            r["label"],
+            {
+                "label": r["label"],
+                "planner": r["planner"],
+                "runs": 0,
+                "solved": 0,
+                "_len": [],
+                "_time": [],
+            },
+        )
         row["runs"] += 1
         if r.get("solved"):
             row["solved"] += 1

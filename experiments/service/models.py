@@ -23,14 +23,22 @@ class TrackRef(Settings):
     """A track: its file text (format optional: from `filename`'s suffix or sniffed, as the CLI
     does) or a shipped track's name. A request never names a file on the server."""
 
-    track: str | None = Field(None, max_length=MAX_TEXT,
-                              description="track file text (at most 64 KiB)")
-    track_name: str | None = Field(None, max_length=64, description="a shipped track's name "
-                                   "(GET /api/tracks)", examples=["forest"])
+    track: str | None = Field(
+        None, max_length=MAX_TEXT, description="track file text (at most 64 KiB)"
+    )
+    track_name: str | None = Field(
+        None,
+        max_length=64,
+        description="a shipped track's name (GET /api/tracks)",
+        examples=["forest"],
+    )
     format: Literal["native", "scg", "lsy"] | None = None
-    filename: str | None = Field(None, max_length=128,
-                                 description="the uploaded file's name (names the track in "
-                                             "messages; no path is ever opened)")
+    filename: str | None = Field(
+        None,
+        max_length=128,
+        description="the uploaded file's name (names the track in "
+        "messages; no path is ever opened)",
+    )
 
 
 class ValidateRequest(TrackRef):
@@ -59,11 +67,15 @@ class RemoteFlight(FlightSettings):
 
 class BenchJob(Settings):
     kind: Literal["bench"]
-    config: str = Field(..., max_length=256 * 1024,
-                        description="sweep config TOML as `gateplan bench` reads; "
-                                    "bench.tracks are shipped names or keys of `tracks`")
+    config: str = Field(
+        ...,
+        max_length=256 * 1024,
+        description="sweep config TOML as `gateplan bench` reads; "
+        "bench.tracks are shipped names or keys of `tracks`",
+    )
     tracks: dict[str, Annotated[str, Field(max_length=MAX_TEXT)]] = Field(
-        default_factory=dict, description="uploaded track texts by file name")
+        default_factory=dict, description="uploaded track texts by file name"
+    )
 
 
 class RaceJob(PlanRequest):

@@ -62,9 +62,17 @@ def list_tracks() -> list[dict]:
     out = []
     for name, path in shipped_track_files().items():
         track = load_track(path)
-        out.append({"name": name, "title": track.name, "description": track.description,
-                    "format": _file_format(path), "gates": len(track.gates),
-                    "poles": len(track.obstacles), "default": Path(path).name == DEFAULT_TRACK})
+        out.append(
+            {
+                "name": name,
+                "title": track.name,
+                "description": track.description,
+                "format": _file_format(path),
+                "gates": len(track.gates),
+                "poles": len(track.obstacles),
+                "default": Path(path).name == DEFAULT_TRACK,
+            }
+        )
     return out
 
 
@@ -95,8 +103,14 @@ def guard_track_text(text: str, fmt: str | None, filename: str | None = None) ->
         if suffix in (".yaml", ".yml"):
             return "scg"
         if suffix != ".toml":
-            first = next((line for line in text.splitlines()
-                          if line.strip() and not line.lstrip().startswith("#")), "")
+            first = next(
+                (
+                    line
+                    for line in text.splitlines()
+                    if line.strip() and not line.lstrip().startswith("#")
+                ),
+                "",
+            )
             if first and not _TOML_LINE.match(first):
                 return "scg"
         return "lsy" if _LSY_TABLE.search(text) else "native"
@@ -120,9 +134,14 @@ _CACHE: OrderedDict[str, tuple] = OrderedDict()
 CACHE_SIZE = 32
 
 
-def load_request_track(track: str | None = None, track_name: str | None = None,
-                       fmt: str | None = None, filename: str | None = None,
-                       approach: float = DEFAULT_APPROACH, validate: bool = True):
+def load_request_track(
+    track: str | None = None,
+    track_name: str | None = None,
+    fmt: str | None = None,
+    filename: str | None = None,
+    approach: float = DEFAULT_APPROACH,
+    validate: bool = True,
+):
     """(Track, World) for a request's track text or shipped name; cached per content, so a
     warm worker answers repeated requests without reading and inflating the track again."""
     from collision.world import World
@@ -133,8 +152,10 @@ def load_request_track(track: str | None = None, track_name: str | None = None,
     if track_name is not None:
         files = shipped_track_files()
         if track_name not in files:
-            raise RequestError(f"track_name: unknown track {track_name!r}; shipped: "
-                               f"{', '.join(files)}", "track_name")
+            raise RequestError(
+                f"track_name: unknown track {track_name!r}; shipped: {', '.join(files)}",
+                "track_name",
+            )
         key = f"name:{track_name}:{approach}:{validate}"
     else:
         fmt = guard_track_text(track, fmt, filename)
@@ -175,10 +196,21 @@ def _part(p) -> dict:
     from collision.parts import BoxPart
 
     if isinstance(p, BoxPart):
-        return {"kind": "box", "name": p.name, "center": np.asarray(p.center).tolist(),
-                "axes": np.asarray(p.axes).tolist(), "half": np.asarray(p.half).tolist()}
-    return {"kind": "cylinder", "name": p.name, "xy": np.asarray(p.xy).tolist(),
-            "radius": float(p.radius), "z_low": float(p.z_low), "z_high": float(p.z_high)}
+        return {
+            "kind": "box",
+            "name": p.name,
+            "center": np.asarray(p.center).tolist(),
+            "axes": np.asarray(p.axes).tolist(),
+            "half": np.asarray(p.half).tolist(),
+        }
+    return {
+        "kind": "cylinder",
+        "name": p.name,
+        "xy": np.asarray(p.xy).tolist(),
+        "radius": float(p.radius),
+        "z_low": float(p.z_low),
+        "z_high": float(p.z_high),
+    }
 
 
 def geometry(track) -> dict:
@@ -186,14 +218,24 @@ def geometry(track) -> dict:
     from collision.parts import track_parts
 
     return {
-        "arena": {"low": list(map(float, track.arena.low)),
-                  "high": list(map(float, track.arena.high))},
+        "arena": {
+            "low": list(map(float, track.arena.low)),
+            "high": list(map(float, track.arena.high)),
+        },
         "start": list(map(float, track.start_pos)),
         "takeoff": np.asarray(track.takeoff_point, dtype=float).tolist(),
         "goal": None if track.goal is None else list(map(float, track.goal)),
         "order": list(track.order),
-        "gates": [{"id": g.id, "center": list(map(float, g.center)), "yaw": float(g.yaw),
-                   "type": g.type_name, "one_way": bool(g.one_way)} for g in track.gates],
+        "gates": [
+            {
+                "id": g.id,
+                "center": list(map(float, g.center)),
+                "yaw": float(g.yaw),
+                "type": g.type_name,
+                "one_way": bool(g.one_way),
+            }
+            for g in track.gates
+        ],
         "parts": [_part(p) for p in track_parts(track, inflated=False)],
         "inflated": [_part(p) for p in track_parts(track, inflated=True)],
     }
@@ -203,10 +245,19 @@ def validate_op(req: dict) -> dict:
     """The validation summary of a track (the lines `gateplan validate` prints) and its shape."""
     from experiments.tracks.validate import track_summary
 
-    track, _ = load_request_track(req.get("track"), req.get("track_name"), req.get("format"),
-                                  req.get("filename"), req.get("approach", DEFAULT_APPROACH))
-    return {"valid": True, "name": track.name, "summary": track_summary(track).splitlines(),
-            "geometry": geometry(track)}
+    track, _ = load_request_track(
+        req.get("track"),
+        req.get("track_name"),
+        req.get("format"),
+        req.get("filename"),
+        req.get("approach", DEFAULT_APPROACH),
+    )
+    return {
+        "valid": True,
+        "name": track.name,
+        "summary": track_summary(track).splitlines(),
+        "geometry": geometry(track),
+    }
 
 
 def _settings(model, req: dict):
@@ -229,8 +280,13 @@ def make_plan(req: dict):
         resolve_params(spec, settings.params, "request", "params")
     except GateplanError as e:
         raise RequestError(e.lines, "") from None
-    track, world = load_request_track(req.get("track"), req.get("track_name"), req.get("format"),
-                                      req.get("filename"), settings.approach)
+    track, world = load_request_track(
+        req.get("track"),
+        req.get("track_name"),
+        req.get("format"),
+        req.get("filename"),
+        settings.approach,
+    )
     try:
         return plan_with(track, settings, world), world
     except GateplanError as e:
@@ -266,8 +322,12 @@ def trajectory_op(req: dict) -> dict:
         t = np.append(t, traj.duration)
     pos, vel, acc = traj.states(t)
     out["trajectory"] = {
-        **traj.to_dict(), "rate": rate, "t": t.tolist(), "pos": pos.tolist(),
-        "vel": vel.tolist(), "acc": acc.tolist(),
+        **traj.to_dict(),
+        "rate": rate,
+        "t": t.tolist(),
+        "pos": pos.tolist(),
+        "vel": vel.tolist(),
+        "acc": acc.tolist(),
         "speed_max": float(np.linalg.norm(vel, axis=1).max()),
     }
     return out
@@ -282,13 +342,28 @@ def planners_op() -> list[dict]:
         schema = spec.model.model_json_schema().get("properties", {})
         params = []
         for name, p in sorted(spec.params.items()):
-            bounds = {k: schema.get(name, {}).get(k) for k in
-                      ("minimum", "exclusiveMinimum", "maximum", "exclusiveMaximum")}
-            params.append({"name": name, "type": type(p.default).__name__,
-                           "default": p.default, "help": p.help,
-                           **{k: v for k, v in bounds.items() if v is not None}})
-        out.append({"name": spec.name, "description": spec.description,
-                    "available": spec.available, "reason": spec.reason, "parameters": params})
+            bounds = {
+                k: schema.get(name, {}).get(k)
+                for k in ("minimum", "exclusiveMinimum", "maximum", "exclusiveMaximum")
+            }
+            params.append(
+                {
+                    "name": name,
+                    "type": type(p.default).__name__,
+                    "default": p.default,
+                    "help": p.help,
+                    **{k: v for k, v in bounds.items() if v is not None},
+                }
+            )
+        out.append(
+            {
+                "name": spec.name,
+                "description": spec.description,
+                "available": spec.available,
+                "reason": spec.reason,
+                "parameters": params,
+            }
+        )
     return out
 
 

@@ -86,8 +86,9 @@ def _worker_main(conn, plugins: tuple[str, ...]) -> None:
 class _Worker:
     def __init__(self, ctx, plugins: tuple[str, ...]) -> None:
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_worker_main, args=(child, plugins), daemon=True,
-                                name="gateplan-plan-worker")
+        self.proc = ctx.Process(
+            target=_worker_main, args=(child, plugins), daemon=True, name="gateplan-plan-worker"
+        )
         start_process(self.proc)
         child.close()
 
@@ -112,7 +113,7 @@ def _death(proc) -> str:
     deadline = time.monotonic() + 5
     code = wait_process(proc, 5)
     while code is None and time.monotonic() < deadline:  # its pipes close just before it is
-        time.sleep(0.01)                                 # reapable
+        time.sleep(0.01)  # reapable
         code = wait_process(proc, 0)
     if code is not None and code < 0:
         try:
@@ -123,8 +124,13 @@ def _death(proc) -> str:
 
 
 class WorkerPool:
-    def __init__(self, size: int, max_queue: int = 32, plugins: tuple[str, ...] = (),
-                 start_timeout: float = 120.0) -> None:
+    def __init__(
+        self,
+        size: int,
+        max_queue: int = 32,
+        plugins: tuple[str, ...] = (),
+        start_timeout: float = 120.0,
+    ) -> None:
         self.size = size
         self.max_queue = max_queue
         self.plugins = tuple(plugins)
@@ -134,13 +140,15 @@ class WorkerPool:
         self._all: set[_Worker] = set()
         self._lock = threading.Lock()
         self._pending = 0
-        self._threads = ThreadPoolExecutor(max_workers=size + max_queue,
-                                           thread_name_prefix="gateplan-pool")
+        self._threads = ThreadPoolExecutor(
+            max_workers=size + max_queue, thread_name_prefix="gateplan-pool"
+        )
         self.crashes = 0
         self.timeouts = 0
         self._spawn_q: queue.Queue = queue.Queue()
-        self._spawner = threading.Thread(target=self._spawn_loop, name="gateplan-spawner",
-                                         daemon=True)
+        self._spawner = threading.Thread(
+            target=self._spawn_loop, name="gateplan-spawner", daemon=True
+        )
         self._ready = threading.Condition()
         self._started = 0
         self._failed = ""
@@ -204,8 +212,10 @@ class WorkerPool:
         Timeout or InternalError."""
         with self._lock:
             if self._pending >= self.size + self.max_queue:
-                raise Busy(f"{self._pending} requests in progress or queued "
-                           f"({self.size} workers, queue of {self.max_queue}); try again later")
+                raise Busy(
+                    f"{self._pending} requests in progress or queued "
+                    f"({self.size} workers, queue of {self.max_queue}); try again later"
+                )
             self._pending += 1
         try:
             loop = asyncio.get_running_loop()

@@ -34,8 +34,7 @@ def _is_table_array(v: Any) -> bool:
 
 def _table(lines: list[str], name: str, table: dict) -> None:
     table = {k: v for k, v in table.items() if v is not None}  # TOML has no null: unset
-    scalars = {k: v for k, v in table.items() if not isinstance(v, dict)
-               and not _is_table_array(v)}
+    scalars = {k: v for k, v in table.items() if not isinstance(v, dict) and not _is_table_array(v)}
     if name:
         lines.append(f"[{name}]")
     lines += [f"{json.dumps(k)} = {_value(v)}" for k, v in scalars.items()]
@@ -46,8 +45,9 @@ def _table(lines: list[str], name: str, table: dict) -> None:
         elif _is_table_array(v):
             for item in v:
                 lines.append(f"[[{key}]]")
-                lines += [f"{json.dumps(a)} = {_value(b)}" for a, b in item.items()
-                          if b is not None]
+                lines += [
+                    f"{json.dumps(a)} = {_value(b)}" for a, b in item.items() if b is not None
+                ]
 
 
 def dumps(data: dict) -> str:

@@ -15,8 +15,15 @@ from experiments.tracks.native import parse_toml, read_native
 DEFAULT_TRACK = "aer1217.toml"
 
 __all__ = [
-    "TrackError", "load_track", "parse_track", "resolve_track", "shipped_names",
-    "default_track_path", "shipped_tracks", "foreign_tracks", "is_lsy",
+    "TrackError",
+    "load_track",
+    "parse_track",
+    "resolve_track",
+    "shipped_names",
+    "default_track_path",
+    "shipped_tracks",
+    "foreign_tracks",
+    "is_lsy",
 ]
 
 
@@ -51,7 +58,8 @@ def shipped_names() -> dict[str, str]:
     """Shipped track files by name (file stem): what `load_track("forest")` finds. A name with
     both a native .toml and a foreign twin means the native file."""
     files = sorted(_folder().glob("*.toml")) + sorted(
-        [*_folder().glob("*.yaml"), *_folder().glob("*.yml")])
+        [*_folder().glob("*.yaml"), *_folder().glob("*.yml")]
+    )
     names: dict[str, str] = {}
     for f in files:
         names.setdefault(f.stem, str(f))
@@ -70,8 +78,9 @@ def resolve_track(path_or_name: str | Path) -> str:
         return text
     names = shipped_names()
     if text not in names:
-        raise TrackError(f"{text}: no such file, and no shipped track of that name (shipped: "
-                         f"{', '.join(names)})")
+        raise TrackError(
+            f"{text}: no such file, and no shipped track of that name (shipped: {', '.join(names)})"
+        )
     return names[text]
 
 
@@ -82,8 +91,9 @@ def parse_track(path: str | Path) -> Track:
     p = Problems(path)
     suffix = Path(path).suffix.lower()
     if suffix not in (".toml", ".yaml", ".yml") and Path(path).is_file():
-        p.add("", f"unknown track format {suffix or '(no suffix)'!r} (expected .toml, .yaml "
-              "or .yml)")
+        p.add(
+            "", f"unknown track format {suffix or '(no suffix)'!r} (expected .toml, .yaml or .yml)"
+        )
     p.raise_if_any()
     if suffix in (".yaml", ".yml"):
         from experiments.tracks.scg import read_scg

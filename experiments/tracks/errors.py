@@ -25,7 +25,7 @@ class Problems:
             self.more += 1
             return
         if len(key) > KEY_SHOWN:  # keys are the file's own text: keep the (telling) end
-            key = "..." + key[3 - KEY_SHOWN:]
+            key = "..." + key[3 - KEY_SHOWN :]
         message = cut(message, MESSAGE_SHOWN)
         self.items.append(f"{self.path}: {key}: {message}" if key else f"{self.path}: {message}")
 

@@ -29,8 +29,15 @@ def check_keys(p: Problems, table: Any, where: str, allowed: set[str]) -> dict:
     return table
 
 
-def number(p: Problems, table: dict, key: str, where: str, default: Any = MISSING,
-           positive: bool = False, nonneg: bool = False) -> float | None:
+def number(
+    p: Problems,
+    table: dict,
+    key: str,
+    where: str,
+    default: Any = MISSING,
+    positive: bool = False,
+    nonneg: bool = False,
+) -> float | None:
     name = f"{where}.{key}" if where else key
     if key not in table:
         if default is MISSING:
@@ -57,8 +64,9 @@ def number(p: Problems, table: dict, key: str, where: str, default: Any = MISSIN
     return v
 
 
-def vector(p: Problems, table: dict, key: str, where: str, sizes: tuple[int, ...],
-           default: Any = MISSING) -> tuple[float, ...] | None:
+def vector(
+    p: Problems, table: dict, key: str, where: str, sizes: tuple[int, ...], default: Any = MISSING
+) -> tuple[float, ...] | None:
     name = f"{where}.{key}" if where else key
     if key not in table:
         if default is MISSING:
@@ -82,8 +90,14 @@ def vector(p: Problems, table: dict, key: str, where: str, sizes: tuple[int, ...
     return tuple(out)
 
 
-def string(p: Problems, table: dict, key: str, where: str, default: Any = MISSING,
-           max_len: int | None = None) -> str | None:
+def string(
+    p: Problems,
+    table: dict,
+    key: str,
+    where: str,
+    default: Any = MISSING,
+    max_len: int | None = None,
+) -> str | None:
     name = f"{where}.{key}" if where else key
     if key not in table:
         if default is MISSING:

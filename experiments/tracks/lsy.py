@@ -63,8 +63,7 @@ def _uniform(p: Problems, r: dict, name: str) -> tuple[tuple[float, ...], tuple[
     where = f"env.randomizations.{name}"
     t = check_keys(p, r.get(name), where, RANDOMIZATION_KEYS)
     if t.get("fn") != "uniform":
-        p.add(f"{where}.fn",
-              f"only 'uniform' gives a bound on the pose, got {shown(t.get('fn'))}")
+        p.add(f"{where}.fn", f"only 'uniform' gives a bound on the pose, got {shown(t.get('fn'))}")
         return zero, zero
     kw = check_keys(p, t.get("kwargs", {}), f"{where}.kwargs", {"minval", "maxval"})
     lo = vector(p, kw, "minval", f"{where}.kwargs", (3,))
@@ -156,8 +155,9 @@ def read_lsy(path: str, data: dict) -> Track:
         p.add("env.track.drones", "missing required array of tables [[env.track.drones]]")
     elif not isinstance(drones, list) or len(drones) != 1:
         n = len(drones) if isinstance(drones, list) else drones
-        p.add("env.track.drones",
-              f"expected exactly one drone (gateplan races one), got {shown(n)}")
+        p.add(
+            "env.track.drones", f"expected exactly one drone (gateplan races one), got {shown(n)}"
+        )
     else:
         d = check_keys(p, drones[0], "env.track.drones[0]", {"pos", "rpy", "vel", "ang_vel"})
         start = vector(p, d, "pos", "env.track.drones[0]", (3,))
@@ -168,15 +168,21 @@ def read_lsy(path: str, data: dict) -> Track:
     if "safety_limits" not in track:
         p.add("env.track.safety_limits", "missing required table (the arena)")
     else:
-        lim = check_keys(p, track["safety_limits"], "env.track.safety_limits",
-                         {"pos_limit_low", "pos_limit_high"})
+        lim = check_keys(
+            p,
+            track["safety_limits"],
+            "env.track.safety_limits",
+            {"pos_limit_low", "pos_limit_high"},
+        )
         low = vector(p, lim, "pos_limit_low", "env.track.safety_limits", (3,))
         high = vector(p, lim, "pos_limit_high", "env.track.safety_limits", (3,))
         if low and high:
             low = (low[0], low[1], max(low[2], 0.0))  # the ground: files allow z down to -1e-3
             if any(lo >= hi for lo, hi in zip(low, high, strict=True)):
-                p.add("env.track.safety_limits",
-                      f"pos_limit_low {list(low)} must be below pos_limit_high {list(high)}")
+                p.add(
+                    "env.track.safety_limits",
+                    f"pos_limit_low {list(low)} must be below pos_limit_high {list(high)}",
+                )
             else:
                 arena = Arena(low, high)
 
@@ -184,20 +190,28 @@ def read_lsy(path: str, data: dict) -> Track:
     if "gate_order" in track:
         raw = track["gate_order"]
         ids = {g.id for g in gates}
-        if not isinstance(raw, list) or not raw or not all(
-            isinstance(x, int) and not isinstance(x, bool) and abs(x) in ids for x in raw
+        if (
+            not isinstance(raw, list)
+            or not raw
+            or not all(
+                isinstance(x, int) and not isinstance(x, bool) and abs(x) in ids for x in raw
+            )
         ):
-            p.add("env.track.gate_order",
-                  f"expected signed gate numbers 1..{len(rows)} (or their negatives), "
-                  f"got {shown(raw)}")
+            p.add(
+                "env.track.gate_order",
+                f"expected signed gate numbers 1..{len(rows)} (or their negatives), "
+                f"got {shown(raw)}",
+            )
         else:
             signs: dict[int, set[int]] = {}
             for x in raw:
                 signs.setdefault(abs(x), set()).add(1 if x > 0 else -1)
             both = sorted(k for k, s in signs.items() if len(s) == 2)
             if both:
-                p.add("env.track.gate_order",
-                      f"gate(s) {both} flown in both directions: a gateplan gate has one")
+                p.add(
+                    "env.track.gate_order",
+                    f"gate(s) {both} flown in both directions: a gateplan gate has one",
+                )
             order = tuple(abs(x) for x in raw)
             flipped = []
             for g in gates:

@@ -28,8 +28,18 @@ from experiments.tracks.fields import (
 )
 
 TOP_KEYS = {
-    "name", "description", "order", "takeoff_height", "arena", "start", "goal", "margins",
-    "gate_types", "gates", "obstacles", "uncertainty",
+    "name",
+    "description",
+    "order",
+    "takeoff_height",
+    "arena",
+    "start",
+    "goal",
+    "margins",
+    "gate_types",
+    "gates",
+    "obstacles",
+    "uncertainty",
 }
 UNCERTAINTY_KEYS = {"sensor_range", "gate_pos", "gate_yaw", "obstacle_pos"}
 GATE_TYPE_KEYS = {"center_height", "opening", "frame_width", "frame_depth", "support_radius"}
@@ -69,8 +79,12 @@ def read_native(path: str, data: dict | None = None) -> Track:
         goal_t = check_keys(p, data["goal"], "goal", {"pos"})
         goal = vector(p, goal_t, "pos", "goal", (3,)) if isinstance(data["goal"], dict) else None
 
-    m_t = check_keys(p, data.get("margins", {}), "margins",
-                     {"safety", "obstacle_uncertainty", "gate_uncertainty"})
+    m_t = check_keys(
+        p,
+        data.get("margins", {}),
+        "margins",
+        {"safety", "obstacle_uncertainty", "gate_uncertainty"},
+    )
     d = Margins()
     margins = Margins(
         number(p, m_t, "safety", "margins", default=d.safety, nonneg=True) or 0.0,
@@ -79,15 +93,18 @@ def read_native(path: str, data: dict | None = None) -> Track:
     )
     has_u = "uncertainty" in data
     u_t = check_keys(p, data.get("uncertainty", {}), "uncertainty", UNCERTAINTY_KEYS)
-    sensor = number(p, u_t, "sensor_range", "uncertainty", default=DEFAULT_SENSOR_RANGE,
-                    positive=True) or DEFAULT_SENSOR_RANGE
+    sensor = (
+        number(p, u_t, "sensor_range", "uncertainty", default=DEFAULT_SENSOR_RANGE, positive=True)
+        or DEFAULT_SENSOR_RANGE
+    )
     if has_u:
         gp = vector(p, u_t, "gate_pos", "uncertainty", (3,), default=(0.0, 0.0, 0.0))
         gy = number(p, u_t, "gate_yaw", "uncertainty", default=0.0, nonneg=True) or 0.0
         op = vector(p, u_t, "obstacle_pos", "uncertainty", (2, 3), default=(0.0, 0.0))
         gate_default = _bounds(p, (*(gp or (0, 0, 0)), gy), "uncertainty.gate_pos")
-        pole_default = _bounds(p, (*(op or (0, 0)), 0.0, 0.0)[:3] + (0.0,),
-                               "uncertainty.obstacle_pos")
+        pole_default = _bounds(
+            p, (*(op or (0, 0)), 0.0, 0.0)[:3] + (0.0,), "uncertainty.obstacle_pos"
+        )
     else:  # the margins' uncertainty as a bound on x and y
         gu, ou = margins.gate_uncertainty, margins.obstacle_uncertainty
         gate_default = PoseBounds.symmetric(gu, gu)
@@ -161,8 +178,10 @@ def read_native(path: str, data: dict | None = None) -> Track:
     order: tuple[int, ...] = ()
     if "order" in data:
         raw = data["order"]
-        if not isinstance(raw, list) or not raw or not all(
-            isinstance(x, int) and not isinstance(x, bool) for x in raw
+        if (
+            not isinstance(raw, list)
+            or not raw
+            or not all(isinstance(x, int) and not isinstance(x, bool) for x in raw)
         ):
             p.add("order", f"expected a non-empty list of gate ids, got {shown(raw)}")
         else:
@@ -175,10 +194,12 @@ def read_native(path: str, data: dict | None = None) -> Track:
     if has_u:  # the inflate policy's margins follow the bounds unless the file sets them
         margins = Margins(
             margins.safety,
-            margins.obstacle_uncertainty if "obstacle_uncertainty" in m_t else max(
-                (b.position_bound(2) for b in pole_bounds), default=0.0),
-            margins.gate_uncertainty if "gate_uncertainty" in m_t else max(
-                (b.position_bound(3) for b in gate_bounds), default=0.0),
+            margins.obstacle_uncertainty
+            if "obstacle_uncertainty" in m_t
+            else max((b.position_bound(2) for b in pole_bounds), default=0.0),
+            margins.gate_uncertainty
+            if "gate_uncertainty" in m_t
+            else max((b.position_bound(3) for b in gate_bounds), default=0.0),
         )
     p.raise_if_any()
     return Track(
@@ -207,8 +228,9 @@ def _bounds(p: Problems, values, where: str) -> PoseBounds:
     return PoseBounds.symmetric(*vals)
 
 
-def _own_bounds(p: Problems, table: dict, where: str, sizes: tuple[int, ...],
-                default: PoseBounds) -> PoseBounds:
+def _own_bounds(
+    p: Problems, table: dict, where: str, sizes: tuple[int, ...], default: PoseBounds
+) -> PoseBounds:
     """An object's own `uncertainty = [x, y(, z(, yaw))]` (+- bounds), else the default."""
     if "uncertainty" not in table:
         return default

@@ -48,24 +48,69 @@ GATE_TYPES = {0: "tall", 1: "low"}
 
 TOP_KEYS = {"quadrotor_config", "num_episodes", "use_firmware", "verbose", "name", "description"}
 TRACK_KEYS = {
-    "gates", "obstacles", "init_state", "task_info", "constraints",
-    "randomized_gates_and_obstacles", "gates_and_obstacles_randomization_info",
+    "gates",
+    "obstacles",
+    "init_state",
+    "task_info",
+    "constraints",
+    "randomized_gates_and_obstacles",
+    "gates_and_obstacles_randomization_info",
 }
 # Simulator settings safe-control-gym's Quadrotor / BenchmarkEnv accept: known, not ours to read.
 SIM_KEYS = {
-    "seed", "reseed_on_reset", "gui", "camera_view", "ctrl_freq", "pyb_freq", "episode_len_sec",
-    "done_on_violation", "done_on_completion", "done_on_collision", "done_on_out_of_bound",
-    "cost", "task", "randomized_init", "init_state_randomization_info",
-    "randomized_inertial_prop", "inertial_prop_randomization_info", "inertial_prop", "prior_prop",
-    "disturbances", "adversary_disturbance", "adversary_disturbance_offset",
-    "adversary_disturbance_scale", "quad_type", "info_in_reset", "normalized_rl_action_space",
-    "norm_act_scale", "obs_goal_horizon", "rew_state_weight", "rew_act_weight",
-    "rew_exponential", "info_mse_metric_state_weight", "use_constraint_penalty",
-    "constraint_penalty", "physics", "output_dir", "verbose", "record", "use_firmware",
+    "seed",
+    "reseed_on_reset",
+    "gui",
+    "camera_view",
+    "ctrl_freq",
+    "pyb_freq",
+    "episode_len_sec",
+    "done_on_violation",
+    "done_on_completion",
+    "done_on_collision",
+    "done_on_out_of_bound",
+    "cost",
+    "task",
+    "randomized_init",
+    "init_state_randomization_info",
+    "randomized_inertial_prop",
+    "inertial_prop_randomization_info",
+    "inertial_prop",
+    "prior_prop",
+    "disturbances",
+    "adversary_disturbance",
+    "adversary_disturbance_offset",
+    "adversary_disturbance_scale",
+    "quad_type",
+    "info_in_reset",
+    "normalized_rl_action_space",
+    "norm_act_scale",
+    "obs_goal_horizon",
+    "rew_state_weight",
+    "rew_act_weight",
+    "rew_exponential",
+    "info_mse_metric_state_weight",
+    "use_constraint_penalty",
+    "constraint_penalty",
+    "physics",
+    "output_dir",
+    "verbose",
+    "record",
+    "use_firmware",
 }
 INIT_KEYS = {
-    "init_x", "init_x_dot", "init_y", "init_y_dot", "init_z", "init_z_dot",
-    "init_phi", "init_theta", "init_psi", "init_p", "init_q", "init_r",
+    "init_x",
+    "init_x_dot",
+    "init_y",
+    "init_y_dot",
+    "init_z",
+    "init_z_dot",
+    "init_phi",
+    "init_theta",
+    "init_psi",
+    "init_p",
+    "init_q",
+    "init_r",
 }
 STATE_DIMS = 12  # x, x_dot, y, y_dot, z, z_dot, phi, theta, psi, p, q, r
 POSITION_DIMS = (0, 2, 4)
@@ -90,8 +135,9 @@ def parse_yaml(path: str) -> dict:
     """Parse a YAML track file, bounded (`experiments.safe_parse`: C loader, no aliases)."""
     data = load_yaml(path, "track file", TrackError)
     if not isinstance(data, dict):
-        raise TrackError(f"{path}: expected a YAML mapping at the top level, got "
-                         f"{type(data).__name__}")
+        raise TrackError(
+            f"{path}: expected a YAML mapping at the top level, got {type(data).__name__}"
+        )
     return data
 
 
@@ -158,14 +204,17 @@ def _uncertainty(p: Problems, qc: dict) -> tuple[PoseBounds, PoseBounds]:
             continue
         t = check_keys(p, info[kind], f"{key}.{kind}", {"distrib", "low", "high"})
         if t.get("distrib", "uniform") != "uniform":
-            p.add(f"{key}.{kind}.distrib",
-                  f"only 'uniform' gives a bound, got {shown(t['distrib'])}")
+            p.add(
+                f"{key}.{kind}.distrib", f"only 'uniform' gives a bound, got {shown(t['distrib'])}"
+            )
         side = {}
         for end in ("low", "high"):
             v = t.get(end, 0.0)
             if not _num(v):
-                p.add(f"{key}.{kind}.{end}",
-                      f"expected a finite number within +-{LIMIT:g}, got {shown(v)}")
+                p.add(
+                    f"{key}.{kind}.{end}",
+                    f"expected a finite number within +-{LIMIT:g}, got {shown(v)}",
+                )
                 v = 0.0
             side[end] = float(v)
         if side["low"] > side["high"]:
@@ -194,8 +243,9 @@ def read_scg(path: str, data: dict | None = None) -> Track:
         p.add("quadrotor_config.gates", "missing required key")
         rows = []
     elif not isinstance(rows, list) or not rows:
-        p.add("quadrotor_config.gates",
-              f"expected a non-empty list of gate rows, got {shown(rows)}")
+        p.add(
+            "quadrotor_config.gates", f"expected a non-empty list of gate rows, got {shown(rows)}"
+        )
         rows = []
     for i, raw in enumerate(rows):
         key = f"quadrotor_config.gates[{i}]"
@@ -240,8 +290,10 @@ def read_scg(path: str, data: dict | None = None) -> Track:
             if v is None:
                 p.add(f"quadrotor_config.init_state.{k}", "missing required key")
             elif not _num(v):
-                p.add(f"quadrotor_config.init_state.{k}",
-                      f"expected a finite number within +-{LIMIT:g}, got {shown(v)}")
+                p.add(
+                    f"quadrotor_config.init_state.{k}",
+                    f"expected a finite number within +-{LIMIT:g}, got {shown(v)}",
+                )
             else:
                 vals[k] = float(v)
         if len(vals) == 4:

@@ -37,12 +37,14 @@ def _model_checks(track: Track, r: Problems) -> bool:
             r.add(f"gate_types.{g.type_name}", f"sizes must be finite and > 0, got {sizes}")
     for i, o in enumerate(track.obstacles):
         numbers += [*o.pos]
-        if not (math.isfinite(o.radius) and o.radius > 0 and math.isfinite(o.height)
-                and o.height > 0):
+        if not (
+            math.isfinite(o.radius) and o.radius > 0 and math.isfinite(o.height) and o.height > 0
+        ):
             r.add(f"obstacles[{i}]", f"radius and height must be > 0, got {o.radius}, {o.height}")
     m = track.margins
-    if not all(math.isfinite(v) and v >= 0 for v in
-               (m.safety, m.obstacle_uncertainty, m.gate_uncertainty)):
+    if not all(
+        math.isfinite(v) and v >= 0 for v in (m.safety, m.obstacle_uncertainty, m.gate_uncertainty)
+    ):
         r.add("margins", f"margins must be finite and >= 0, got {m}")
     sizes = [v for g in track.gates for v in dataclasses.astuple(g.kind)]
     sizes += [v for o in track.obstacles for v in (o.radius, o.height)]
@@ -51,14 +53,20 @@ def _model_checks(track: Track, r: Problems) -> bool:
     if any(lo >= hi for lo, hi in zip(track.arena.low, track.arena.high, strict=True)):
         r.add("arena", "low must be below high on every axis")
     if track.arena.low[2] < 0:  # the contract: nothing is planned or flown underground
-        r.add("arena.low", f"z = {track.arena.low[2]:g} is below the ground: the arena's floor "
-              "must be at z = 0 or above")
+        r.add(
+            "arena.low",
+            f"z = {track.arena.low[2]:g} is below the ground: the arena's floor "
+            "must be at z = 0 or above",
+        )
     for i, g in enumerate(track.gates):
         bottom = opening_bottom(g)
         if bottom <= 0:
-            r.add(f"gates[{i}] (id {g.id})", f"the opening reaches below the ground: its lower "
-                  f"edge is at z = {bottom:g} (centre z {g.center[2]:g} - opening / 2); it must "
-                  "be above 0")
+            r.add(
+                f"gates[{i}] (id {g.id})",
+                f"the opening reaches below the ground: its lower "
+                f"edge is at z = {bottom:g} (centre z {g.center[2]:g} - opening / 2); it must "
+                "be above 0",
+            )
     ids = [g.id for g in track.gates]
     for gid in sorted({i for i in ids if ids.count(i) > 1}):
         r.add("gates", f"duplicate gate id {gid}")
@@ -74,8 +82,11 @@ def _names(world: World, p0: np.ndarray, p1: np.ndarray, skip: str = "") -> list
     if not world.segment_collides(p0, p1):
         return []  # the usual answer, from the planner's own compiled test (no other compile)
     hits = world.segments_hit_parts(p0[None, :], p1[None, :])[0]
-    return [n for n, h in zip(world.part_names, hits, strict=True) if h and not (
-        skip and n.startswith(skip))]
+    return [
+        n
+        for n, h in zip(world.part_names, hits, strict=True)
+        if h and not (skip and n.startswith(skip))
+    ]
 
 
 def _point_problem(world: World, arena: Arena, p: np.ndarray) -> str:
@@ -91,8 +102,9 @@ def _point_problem(world: World, arena: Arena, p: np.ndarray) -> str:
 POLICIES = ("inflate", "nominal", "replan")  # how a race meets uncertainty (RaceSettings)
 
 
-def validate_track(track: Track, approach: float = DEFAULT_APPROACH,
-                   uncertainty: str | None = None) -> list[str]:
+def validate_track(
+    track: Track, approach: float = DEFAULT_APPROACH, uncertainty: str | None = None
+) -> list[str]:
     """Every reason `track` cannot be flown in principle; [] when it can.
 
     `uncertainty` names the policy the track is checked for: "inflate" checks the world
@@ -114,8 +126,11 @@ def validate_track(track: Track, approach: float = DEFAULT_APPROACH,
 
     start = np.asarray(track.start_pos, dtype=float)
     if not (lo[0] <= start[0] <= hi[0] and lo[1] <= start[1] <= hi[1]):
-        r.add("start.pos", f"x, y of {_fmt(start)} outside the arena x [{lo[0]:g}, {hi[0]:g}], "
-              f"y [{lo[1]:g}, {hi[1]:g}]")
+        r.add(
+            "start.pos",
+            f"x, y of {_fmt(start)} outside the arena x [{lo[0]:g}, {hi[0]:g}], "
+            f"y [{lo[1]:g}, {hi[1]:g}]",
+        )
     elif start[2] < 0:
         r.add("start.pos", f"z = {start[2]:g} is below the ground")
     else:
@@ -131,8 +146,11 @@ def validate_track(track: Track, approach: float = DEFAULT_APPROACH,
             climb_from[2] = min(max(start[2], lo[2]), takeoff[2])
             hit = _names(world, climb_from, takeoff)
             if hit:
-                r.add("start.pos", f"the climb to the takeoff point {_fmt(takeoff)} hits "
-                      f"{', '.join(hit)} (inflated)")
+                r.add(
+                    "start.pos",
+                    f"the climb to the takeoff point {_fmt(takeoff)} hits "
+                    f"{', '.join(hit)} (inflated)",
+                )
 
     if track.goal is not None:
         what = _point_problem(world, track.arena, np.asarray(track.goal, dtype=float))
@@ -143,8 +161,11 @@ def validate_track(track: Track, approach: float = DEFAULT_APPROACH,
     for i, gate in enumerate(track.gates):
         key = f"gates[{i}] (id {gate.id})"
         if free_opening(gate, track.margins) <= 0:
-            r.add(key, f"opening {gate.kind.opening:g} m leaves no free passage after inflation "
-                  f"{g_inflation:g} m on each side (margins.safety + gate_uncertainty)")
+            r.add(
+                key,
+                f"opening {gate.kind.opening:g} m leaves no free passage after inflation "
+                f"{g_inflation:g} m on each side (margins.safety + gate_uncertainty)",
+            )
             continue
         before, after = approach_points(gate, approach)
         bad = False
@@ -157,8 +178,11 @@ def validate_track(track: Track, approach: float = DEFAULT_APPROACH,
             continue
         hit = _names(world, before, after)
         if hit:
-            r.add(key, f"the opening is blocked: the centre line {_fmt(before)} -> "
-                  f"{_fmt(after)} hits {', '.join(hit)} (inflated)")
+            r.add(
+                key,
+                f"the opening is blocked: the centre line {_fmt(before)} -> "
+                f"{_fmt(after)} hits {', '.join(hit)} (inflated)",
+            )
     return r.lines()
 
 
@@ -166,8 +190,11 @@ def policies(track: Track, approach: float = DEFAULT_APPROACH) -> dict[str, list
     """Each uncertainty policy and the problems that keep it from flying `track` ([] = it can).
     Only inflate can differ: nominal and replan plan on the same nominal world."""
     nominal = validate_track(track, approach, "nominal")
-    return {"inflate": validate_track(track, approach, "inflate"), "nominal": nominal,
-            "replan": list(nominal)}
+    return {
+        "inflate": validate_track(track, approach, "inflate"),
+        "nominal": nominal,
+        "replan": list(nominal),
+    }
 
 
 def planned_track(track: Track, approach: float = DEFAULT_APPROACH) -> Track:
@@ -191,14 +218,15 @@ def _uncertainty_text(track: Track) -> str:
     u = track.uncertainty
     if u.exact:
         return f"none (poses exact; sensor_range {u.sensor_range:g} m)"
+
     def worst(bounds) -> str:
         if not bounds:
             return "exact"
         b = [max(abs(x.low[i]), abs(x.high[i])) for x in bounds for i in range(4)]
         axes = [max(b[i::4]) for i in range(4)]
         return f"+-{axes[0]:g}/{axes[1]:g}/{axes[2]:g} m, yaw +-{axes[3]:g} rad"
-    return (f"gates {worst(u.gates)}; poles {worst(u.obstacles)}; "
-            f"sensor_range {u.sensor_range:g} m")
+
+    return f"gates {worst(u.gates)}; poles {worst(u.obstacles)}; sensor_range {u.sensor_range:g} m"
 
 
 def track_summary(track: Track) -> str:
@@ -226,6 +254,7 @@ def track_summary(track: Track) -> str:
             f"{'  one-way' if g.one_way else ''}"
         )
     lines.append(f"  poles     {len(track.obstacles)}")
-    lines.append(f"  parts     {len(parts)} after inflation ({boxes} boxes, "
-                 f"{len(parts) - boxes} cylinders)")
+    lines.append(
+        f"  parts     {len(parts)} after inflation ({boxes} boxes, {len(parts) - boxes} cylinders)"
+    )
     return "\n".join(lines)

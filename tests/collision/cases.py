@@ -77,14 +77,20 @@ def cylinder_families(c: CylinderPart, rng: np.random.Generator) -> dict[str, tu
         radial = np.array([np.cos(phi), np.sin(phi), 0.0])
         inner = np.array([cx, cy, 0.0]) + rng.uniform(0, 0.9) * r * radial
         # through the top cap only (enters the cap, ends inside, never meets the side wall)
-        add("through cap", inner + [0, 0, z1 + 0.3], inner + [rng.normal(0, 0.01 * r),
-                                                           rng.normal(0, 0.01 * r), z1 - 0.3 * h])
+        add(
+            "through cap",
+            inner + [0, 0, z1 + 0.3],
+            inner + [rng.normal(0, 0.01 * r), rng.normal(0, 0.01 * r), z1 - 0.3 * h],
+        )
         # through both caps (long, steep, inside the radius the whole way)
         add("through both caps", inner + [0, 0, z0 - 0.2], inner + [0, 0, z1 + 0.2])
         # wholly inside
         a = inner + [0, 0, rng.uniform(z0 + 0.01 * h, z1 - 0.01 * h)]
-        b = np.array([cx, cy, 0]) + rng.uniform(0, 0.9) * r * np.array(
-            [np.cos(phi + 1), np.sin(phi + 1), 0.0]) + [0, 0, rng.uniform(z0, z1)]
+        b = (
+            np.array([cx, cy, 0])
+            + rng.uniform(0, 0.9) * r * np.array([np.cos(phi + 1), np.sin(phi + 1), 0.0])
+            + [0, 0, rng.uniform(z0, z1)]
+        )
         add("wholly inside", a, b)
         # one endpoint inside, the other far away
         add("endpoint inside", a, a + rng.normal(0, 1.0, 3))

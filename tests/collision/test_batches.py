@@ -44,8 +44,9 @@ def test_batches_of_every_size_and_layout_agree(path) -> None:
     large_parts = world.segments_hit_parts(p0, p1)
     assert large.any() and not large.all() and large_parts.any()
     assert large[::397].all() and not large_parts[::397].any()  # NaN: outside, meets no part
-    one = np.array([world.segment_collides(a, b)
-                    for a, b in zip(p0.tolist(), p1.tolist(), strict=True)])
+    one = np.array(
+        [world.segment_collides(a, b) for a, b in zip(p0.tolist(), p1.tolist(), strict=True)]
+    )
     assert np.array_equal(one, large)
     assert np.array_equal(large_parts.any(axis=1) & ~large, np.zeros(len(p0), bool))
     rng = np.random.default_rng(11)
@@ -75,7 +76,8 @@ def test_edge_shapes_and_check_counts() -> None:
     got = world.segments_collide([inside, outside, inside], [inside, inside, outside])
     assert got.tolist() == [world.segment_collides(inside, inside), True, True]
     assert world.segment_collides([0, 0, 0], [1, 1, 1]) == world.segment_collides(
-        (0.0, 0.0, 0.0), (1.0, 1.0, 1.0))  # integers are coordinates too
+        (0.0, 0.0, 0.0), (1.0, 1.0, 1.0)
+    )  # integers are coordinates too
     world.point_collides(inside)
     world.points_collide([inside, outside])
     world.segments_hit_parts([inside], [outside])

@@ -8,13 +8,36 @@ from experiments.perf.collision import main
 
 
 def test_bench_reports_every_path(capsys) -> None:
-    argv = ["-n", "300", "--n-fcl", "40", "--n-scalar", "60", "--iterations", "40",
-            "--small-calls", "5", "--repeats", "1", "--no-compile-cost"]
+    argv = [
+        "-n",
+        "300",
+        "--n-fcl",
+        "40",
+        "--n-scalar",
+        "60",
+        "--iterations",
+        "40",
+        "--small-calls",
+        "5",
+        "--repeats",
+        "1",
+        "--no-compile-cost",
+    ]
     assert main(argv) == 0
     out = capsys.readouterr().out
-    for label in ("kernel batch", "kernel one from Python", "kernel in njit loop", "old batch",
-                  "old one from Python", "FclWorld", "si.checkMotion", "RRT*", "small batches",
-                  "N =  32", "kernel / old"):
+    for label in (
+        "kernel batch",
+        "kernel one from Python",
+        "kernel in njit loop",
+        "old batch",
+        "old one from Python",
+        "FclWorld",
+        "si.checkMotion",
+        "RRT*",
+        "small batches",
+        "N =  32",
+        "kernel / old",
+    ):
         assert label in out, label
     assert "16 poles" in out and "x     1.0 FclWorld" in out
     assert "DIFFER" not in out and out.count("answers identical") == 4

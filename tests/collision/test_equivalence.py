@@ -45,8 +45,14 @@ def _cases(path: str) -> dict:
     shrunk = World.from_track(track, grow=-EPS)
     fw = FclWorld.from_track(track)
     return {
-        "track": track, "world": world, "names": names, "p0": p0, "p1": p1,
-        "grown": grown, "shrunk": shrunk, "fcl": fw,
+        "track": track,
+        "world": world,
+        "names": names,
+        "p0": p0,
+        "p1": p1,
+        "grown": grown,
+        "shrunk": shrunk,
+        "fcl": fw,
     }
 
 
@@ -174,13 +180,22 @@ def test_broad_phase_keeps_every_part_the_exact_test_hits(path: str) -> None:
     p0, p1 = np.array(p0), np.array(p1)
     got = world.segments_collide(p0, p1)
     parts = world.segments_hit_parts(p0, p1)
-    every = np.array([[kernel.part_hits(*a, *b, geo, k) for k in range(len(world.parts))]
-                      for a, b in zip(p0.tolist(), p1.tolist(), strict=True)])
+    every = np.array(
+        [
+            [kernel.part_hits(*a, *b, geo, k) for k in range(len(world.parts))]
+            for a, b in zip(p0.tolist(), p1.tolist(), strict=True)
+        ]
+    )
     order = geo[1][:, 1].astype(int)  # geometry rows -> part_names columns
     full = np.zeros_like(parts)
     full[:, order] = every
     assert np.array_equal(parts, full)
-    in_arena = np.all((p0 >= world.arena_low) & (p0 <= world.arena_high)
-                      & (p1 >= world.arena_low) & (p1 <= world.arena_high), axis=1)
+    in_arena = np.all(
+        (p0 >= world.arena_low)
+        & (p0 <= world.arena_high)
+        & (p1 >= world.arena_low)
+        & (p1 <= world.arena_high),
+        axis=1,
+    )
     assert np.array_equal(got, ~in_arena | full.any(axis=1))
     assert full[in_arena].any(axis=1).sum() > len(world.parts)  # the hits are really there

@@ -24,10 +24,13 @@ TALL = PREDEFINED_GATE_TYPES["tall"]
 
 
 def _track(order=(1, 2)) -> Track:
-    gates = (Gate(1, (1.0, 0.0, 1.0), 0.0, "tall", TALL),
-             Gate(2, (3.0, 0.0, 1.0), 0.0, "tall", TALL, one_way=True))
-    return Track("t", Arena((-1.0, -2.0, 0.0), (5.0, 2.0, 2.0)), (0.0, 0.0, 0.0), gates,
-                 order=order)
+    gates = (
+        Gate(1, (1.0, 0.0, 1.0), 0.0, "tall", TALL),
+        Gate(2, (3.0, 0.0, 1.0), 0.0, "tall", TALL, one_way=True),
+    )
+    return Track(
+        "t", Arena((-1.0, -2.0, 0.0), (5.0, 2.0, 2.0)), (0.0, 0.0, 0.0), gates, order=order
+    )
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.7, -2.5, math.pi])

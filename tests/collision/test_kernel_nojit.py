@@ -46,8 +46,15 @@ def test_plain_python_mode_gives_the_compiled_answers(track, tmp_path) -> None:
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     env["PYTHONPATH"] = os.pathsep.join([root, env.get("PYTHONPATH", "")])
-    run = subprocess.run([sys.executable, "-c", _SCRIPT, str(seg_file)], env=env, cwd=root,
-                         capture_output=True, text=True, timeout=300, check=False)
+    run = subprocess.run(
+        [sys.executable, "-c", _SCRIPT, str(seg_file)],
+        env=env,
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     assert run.returncode == 0, run.stderr[-2000:]
     plain = json.loads(run.stdout)
     p0, p1 = np.load(seg_file)

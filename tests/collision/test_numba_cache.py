@@ -49,8 +49,12 @@ def test_the_stamp_follows_every_compiled_module_and_nothing_else(tmp_path):
     root = _copy(tmp_path / "a")
     stamp = source_stamp(root)
     assert source_stamp(_copy(tmp_path / "b")) == stamp  # wherever the packages sit
-    for rel in ("collision/kernel.py", "collision/compiled.py", "planners/rrtstar_core.py",
-                "planners/timescale.py"):
+    for rel in (
+        "collision/kernel.py",
+        "collision/compiled.py",
+        "planners/rrtstar_core.py",
+        "planners/timescale.py",
+    ):
         old = _edit(root / rel)
         assert source_stamp(root) != stamp, rel
         (root / rel).write_text(old, encoding="utf-8")
@@ -65,8 +69,13 @@ def test_every_compiled_function_of_a_race_is_stamped_by_the_project():
     import planners.trajectory  # noqa: F401  a race uses)
 
     sources = set(compiled_sources())
-    found = [v for name, mod in list(sys.modules.items()) if name.split(".")[0] in PACKAGES
-             for v in vars(mod).values() if isinstance(v, Dispatcher)]
+    found = [
+        v
+        for name, mod in list(sys.modules.items())
+        if name.split(".")[0] in PACKAGES
+        for v in vars(mod).values()
+        if isinstance(v, Dispatcher)
+    ]
     assert len({d.py_func.__module__ for d in found}) >= 6, "the race's compiled modules"
     for d in found:
         assert Path(d.py_func.__code__.co_filename).resolve() in sources, d.py_func
@@ -74,11 +83,18 @@ def test_every_compiled_function_of_a_race_is_stamped_by_the_project():
 
 
 def _run(root: Path, **env: str) -> list[str]:
-    base = {k: v for k, v in os.environ.items()
-            if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT", "XDG_CACHE_HOME")}
-    proc = subprocess.run([sys.executable, "-c", _SCRIPT], cwd=root, capture_output=True,
-                          text=True, env={**base, "PYTHONPATH": str(root),
-                                          "PYTHONDONTWRITEBYTECODE": "1", **env})
+    base = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT", "XDG_CACHE_HOME")
+    }
+    proc = subprocess.run(
+        [sys.executable, "-c", _SCRIPT],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        env={**base, "PYTHONPATH": str(root), "PYTHONDONTWRITEBYTECODE": "1", **env},
+    )
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout)
 
@@ -136,9 +152,13 @@ print(json.dumps([code, names]))
 def test_after_the_warm_up_a_default_race_compiles_nothing(tmp_path):
     """pytest_configure ran `experiments.warm` (as the wheel's build does): a fresh `gateplan
     race` loads every compiled function from the cache."""
-    proc = subprocess.run([sys.executable, "-c", _RACE, str(tmp_path / "run")], cwd=tmp_path,
-                          capture_output=True, text=True,
-                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+    proc = subprocess.run(
+        [sys.executable, "-c", _RACE, str(tmp_path / "run")],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout.splitlines()[-1]) == [0, []]
 
@@ -146,11 +166,33 @@ def test_after_the_warm_up_a_default_race_compiles_nothing(tmp_path):
 def test_the_build_backend_imports_only_the_standard_library_and_setuptools():
     """pip imports `experiments.build_hook` in a build environment holding setuptools alone:
     nothing it (or the package `__init__`s it passes) imports may need a runtime dependency."""
-    code = ("import sys, json; import experiments.build_hook; "
-            "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))")
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
-                         check=True, env={**os.environ, "PYTHONPATH": str(ROOT)}).stdout
+    code = (
+        "import sys, json; import experiments.build_hook; "
+        "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    ).stdout
     loaded = set(json.loads(out))
-    runtime = {"numba", "numpy", "scipy", "pydantic", "yaml", "pybullet", "ompl", "fcl",
-               "pandas", "matplotlib", "casadi", "fastapi", "dask", "llvmlite"}
+    runtime = {
+        "numba",
+        "numpy",
+        "scipy",
+        "pydantic",
+        "yaml",
+        "pybullet",
+        "ompl",
+        "fcl",
+        "pandas",
+        "matplotlib",
+        "casadi",
+        "fastapi",
+        "dask",
+        "llvmlite",
+    }
     assert not loaded & runtime, sorted(loaded & runtime)

@@ -45,8 +45,9 @@ def to_world(part, q) -> np.ndarray:
     r = abs(q[0]) * part.radius
     phi = q[1] * np.pi
     mid, half_h = 0.5 * (part.z_low + part.z_high), 0.5 * (part.z_high - part.z_low)
-    return np.array([part.xy[0] + r * np.cos(phi), part.xy[1] + r * np.sin(phi),
-                     mid + q[2] * half_h])
+    return np.array(
+        [part.xy[0] + r * np.cos(phi), part.xy[1] + r * np.sin(phi), mid + q[2] * half_h]
+    )
 
 
 segments = st.tuples(
@@ -54,8 +55,13 @@ segments = st.tuples(
 )
 
 
-@settings(max_examples=1000, derandomize=True, database=None, deadline=None,
-          suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    max_examples=1000,
+    derandomize=True,
+    database=None,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 @given(segments)
 def test_fcl_within_the_band_and_scalar_equals_batch(case) -> None:
     k, a, b, same_part = case

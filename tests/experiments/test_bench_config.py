@@ -53,8 +53,10 @@ def test_a_good_config_reads_and_enumerates_stable_ids(tmp_path):
     assert cfg.seeds == (1, 2) and cfg.iterations == 50 and cfg.time_limit is None
     runs = enumerate_runs(cfg)
     assert [r.run_id for r in runs] == [
-        "aer1217__star__seed1", "aer1217__star__seed2",
-        "aer1217__ompl-rrtconnect__seed1", "aer1217__ompl-rrtconnect__seed2",
+        "aer1217__star__seed1",
+        "aer1217__star__seed2",
+        "aer1217__ompl-rrtconnect__seed1",
+        "aer1217__ompl-rrtconnect__seed2",
     ]
     again = enumerate_runs(read_config(write(tmp_path, good(), "copy.toml")))
     assert sweep_fingerprint(again) == sweep_fingerprint(runs)
@@ -63,8 +65,11 @@ def test_a_good_config_reads_and_enumerates_stable_ids(tmp_path):
 
 
 def test_seed_count_and_time_budget(tmp_path):
-    text = good().replace("seeds = [1, 2]", "seeds = 3").replace(
-        "iterations = 50", "time_limit = 0.25\nrun_timeout = 900")
+    text = (
+        good()
+        .replace("seeds = [1, 2]", "seeds = 3")
+        .replace("iterations = 50", "time_limit = 0.25\nrun_timeout = 900")
+    )
     cfg = read_config(write(tmp_path, text))
     assert cfg.seeds == (0, 1, 2) and cfg.time_limit == 0.25 and cfg.iterations is None
     assert cfg.run_timeout == 900 and enumerate_runs(cfg)[0].timeout == 900
@@ -79,24 +84,31 @@ def test_shipped_configs_read():
     assert len(thorough.tracks) >= 4 and thorough.fly and len(thorough.planners) >= 6
 
 
-@pytest.mark.parametrize("edit, key", [
-    (lambda t: t.replace("iterations = 50", "iterations = 50\nspeed = 3"), "bench.speed"),
-    (lambda t: t + "\n[extra]\nx = 1\n", "extra"),
-    (lambda t: t.replace('name = "ompl-rrtconnect"', 'name = "ompl-nope"'), "planners[1].name"),
-    (lambda t: t.replace("goal_bias = 0.2", "goal_bais = 0.2"), "planners[0].goal_bais"),
-    (lambda t: t.replace("goal_bias = 0.2", 'goal_bias = "high"'), "planners[0].goal_bias"),
-    (lambda t: t.replace("seeds = [1, 2]", "seeds = [1, 1]"), "bench.seeds"),
-    (lambda t: t.replace("seeds = [1, 2]", "seeds = 0"), "bench.seeds"),
-    (lambda t: t.replace("iterations = 50", ""), "bench"),
-    (lambda t: t.replace("iterations = 50", "iterations = 2.5"), "bench.iterations"),
-    (lambda t: t.replace('label = "star"', 'label = "ompl-rrtconnect"'), "planners[1].label"),
-    (lambda t: t + '\n[flight]\nwarp = 9\n', "flight.warp"),
-    (lambda t: t.replace("iterations = 50", "iterations = 50\ndims = 4"), "bench.dims"),
-    (lambda t: t.replace("iterations = 50", "iterations = 50\nrun_timeout = -1"),
-     "bench.run_timeout"),
-    (lambda t: t.replace("iterations = 50", 'iterations = 50\nplugins = ["no_such_mod"]'),
-     "bench.plugins[0]"),
-])
+@pytest.mark.parametrize(
+    "edit, key",
+    [
+        (lambda t: t.replace("iterations = 50", "iterations = 50\nspeed = 3"), "bench.speed"),
+        (lambda t: t + "\n[extra]\nx = 1\n", "extra"),
+        (lambda t: t.replace('name = "ompl-rrtconnect"', 'name = "ompl-nope"'), "planners[1].name"),
+        (lambda t: t.replace("goal_bias = 0.2", "goal_bais = 0.2"), "planners[0].goal_bais"),
+        (lambda t: t.replace("goal_bias = 0.2", 'goal_bias = "high"'), "planners[0].goal_bias"),
+        (lambda t: t.replace("seeds = [1, 2]", "seeds = [1, 1]"), "bench.seeds"),
+        (lambda t: t.replace("seeds = [1, 2]", "seeds = 0"), "bench.seeds"),
+        (lambda t: t.replace("iterations = 50", ""), "bench"),
+        (lambda t: t.replace("iterations = 50", "iterations = 2.5"), "bench.iterations"),
+        (lambda t: t.replace('label = "star"', 'label = "ompl-rrtconnect"'), "planners[1].label"),
+        (lambda t: t + "\n[flight]\nwarp = 9\n", "flight.warp"),
+        (lambda t: t.replace("iterations = 50", "iterations = 50\ndims = 4"), "bench.dims"),
+        (
+            lambda t: t.replace("iterations = 50", "iterations = 50\nrun_timeout = -1"),
+            "bench.run_timeout",
+        ),
+        (
+            lambda t: t.replace("iterations = 50", 'iterations = 50\nplugins = ["no_such_mod"]'),
+            "bench.plugins[0]",
+        ),
+    ],
+)
 def test_each_mistake_is_one_line_naming_file_and_key(tmp_path, edit, key):
     path = write(tmp_path, edit(good()))
     lines = problems(path)
@@ -136,7 +148,9 @@ def test_cli_prints_one_line_and_exits_2(tmp_path, capsys):
     assert main(["bench", str(path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
-    assert err[0].startswith(f"gateplan bench: {path}: planners[0].goal_bais: unknown parameter "
-                             "of 'ompl-rrtstar' (known: ")
+    assert err[0].startswith(
+        f"gateplan bench: {path}: planners[0].goal_bais: unknown parameter "
+        "of 'ompl-rrtstar' (known: "
+    )
     assert "goal_bias" in err[0]
     assert not (tmp_path / "out").exists()

@@ -33,15 +33,34 @@ name = "test-abort"
     frames = {}
     for executor in ("local", "dask"):
         out = tmp_path / executor
-        assert main(["bench", str(cfg), "--out", str(out), "--workers", "2", "--executor",
-                     executor, "--no-progress"]) == 0
+        assert (
+            main(
+                [
+                    "bench",
+                    str(cfg),
+                    "--out",
+                    str(out),
+                    "--workers",
+                    "2",
+                    "--executor",
+                    executor,
+                    "--no-progress",
+                ]
+            )
+            == 0
+        )
         runs = pd.read_parquet(out / "runs.parquet")
         legs = pd.read_parquet(out / "legs.parquet")
-        frames[executor] = (runs.drop(columns=[c for c in TIMING_COLUMNS if c in runs]),
-                            legs.drop(columns=[c for c in TIMING_COLUMNS if c in legs]))
+        frames[executor] = (
+            runs.drop(columns=[c for c in TIMING_COLUMNS if c in runs]),
+            legs.drop(columns=[c for c in TIMING_COLUMNS if c in legs]),
+        )
     (lr, ll), (dr, dl) = frames["local"], frames["dask"]
     assert len(lr) == 6 and (lr["status"] == "ok").sum() == 4
-    assert lr["failure"][lr["planner"] == "test-abort"].str.startswith(
-        "crashed: killed by SIGABRT").all()
+    assert (
+        lr["failure"][lr["planner"] == "test-abort"]
+        .str.startswith("crashed: killed by SIGABRT")
+        .all()
+    )
     pd.testing.assert_frame_equal(lr, dr)
     pd.testing.assert_frame_equal(ll, dl)

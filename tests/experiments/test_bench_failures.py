@@ -24,8 +24,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def config(tmp_path: Path, planners: list[str], seeds, extra: str = "") -> Path:
     blocks = "\n".join(f'[[planners]]\nname = "{p}"\n' for p in planners)
-    text = (f'[bench]\ntracks = ["{TRACK}"]\nseeds = {seeds}\niterations = 60\n'
-            f'plugins = ["{PLUGIN}"]\n{extra}\n{blocks}')
+    text = (
+        f'[bench]\ntracks = ["{TRACK}"]\nseeds = {seeds}\niterations = 60\n'
+        f'plugins = ["{PLUGIN}"]\n{extra}\n{blocks}'
+    )
     path = tmp_path / "sweep.toml"
     path.write_text(text)
     return path
@@ -84,16 +86,29 @@ def test_exit_codes_are_exact_when_threads_run_processes_side_by_side():
 def test_crash_hang_and_exception_become_failed_rows(tmp_path):
     cfg = config(tmp_path, ["ompl-prmstar", "test-abort", "test-hang", "test-raise"], [0, 1])
     out = tmp_path / "out"
-    rc = main(["bench", str(cfg), "--out", str(out), "--workers", "2", "--run-timeout", "8",
-               "--no-progress"])
+    rc = main(
+        [
+            "bench",
+            str(cfg),
+            "--out",
+            str(out),
+            "--workers",
+            "2",
+            "--run-timeout",
+            "8",
+            "--no-progress",
+        ]
+    )
     assert rc == 0
     runs = pd.read_parquet(out / "runs.parquet").set_index("run_id")
     assert len(runs) == 8
     ok = runs[runs["planner"] == "ompl-prmstar"]
     assert (ok["status"] == "ok").all() and ok["solved"].all()
-    for planner, reason in [("test-abort", "crashed: killed by SIGABRT"),
-                            ("test-hang", "timeout: killed after 8 s"),
-                            ("test-raise", "exception: RuntimeError: planner blew up on purpose")]:
+    for planner, reason in [
+        ("test-abort", "crashed: killed by SIGABRT"),
+        ("test-hang", "timeout: killed after 8 s"),
+        ("test-raise", "exception: RuntimeError: planner blew up on purpose"),
+    ]:
         bad = runs[runs["planner"] == planner]
         assert (bad["status"] == "failed").all(), bad["failure"]
         assert not bad["solved"].any()
@@ -102,11 +117,17 @@ def test_crash_hang_and_exception_become_failed_rows(tmp_path):
     assert set(legs["run_id"]) == set(ok.index)  # failed runs have no leg rows
     assert "test-abort__seed0" in (out / "report.md").read_text()
     con = sqlite3.connect(out / "ompl.db")  # crashed runs stay in Planner Arena's solved %
-    rows = con.execute("SELECT p.name, r.solved, r.crashed FROM runs r JOIN plannerConfigs p "
-                       "ON r.plannerid = p.id JOIN experiments e ON r.experimentid = e.id "
-                       "WHERE e.name LIKE '%.leg0.%'").fetchall()
-    assert sorted(rows) == sorted([("ompl-prmstar", 1, 0)] * 2 + [("test-raise", 0, 1)] * 2
-                                  + [("test-abort", 0, 1)] * 2 + [("test-hang", 0, 1)] * 2)
+    rows = con.execute(
+        "SELECT p.name, r.solved, r.crashed FROM runs r JOIN plannerConfigs p "
+        "ON r.plannerid = p.id JOIN experiments e ON r.experimentid = e.id "
+        "WHERE e.name LIKE '%.leg0.%'"
+    ).fetchall()
+    assert sorted(rows) == sorted(
+        [("ompl-prmstar", 1, 0)] * 2
+        + [("test-raise", 0, 1)] * 2
+        + [("test-abort", 0, 1)] * 2
+        + [("test-hang", 0, 1)] * 2
+    )
 
 
 def test_interrupted_sweep_resumes_with_every_run_exactly_once(tmp_path):
@@ -119,9 +140,15 @@ def test_interrupted_sweep_resumes_with_every_run_exactly_once(tmp_path):
     cmd = launcher + ["bench", str(cfg), "--out", str(out), "--workers", "2", "--no-progress"]
     # started with SIGINT ignored, as a non-interactive shell starts a background job: the
     # sweep must still stop cleanly on SIGINT
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    proc = subprocess.Popen(
+        cmd,
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
+    )
     runs_d = out / "runs.d"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:

@@ -46,6 +46,8 @@ v_max = 1.5
     assert (out / "plots" / "flight_aer1217.png").exists()
     assert "lap time s" in (out / "report.md").read_text()
     con = sqlite3.connect(out / "ompl.db")
-    (lap,) = con.execute("SELECT r.lap_time FROM runs r JOIN experiments e ON "
-                         "r.experimentid = e.id WHERE e.name = 'aer1217.race'").fetchone()
+    (lap,) = con.execute(
+        "SELECT r.lap_time FROM runs r JOIN experiments e ON "
+        "r.experimentid = e.id WHERE e.name = 'aer1217.race'"
+    ).fetchone()
     assert lap == pytest.approx(flight.lap_time_s, rel=1e-12)

@@ -18,19 +18,25 @@ from planners.race import plan_race
 
 TRACK = default_track_path()
 ITER = 150
-PLANNERS = [("star", "ompl-rrtstar", {"goal_bias": 0.2}), ("ompl-rrtconnect", "ompl-rrtconnect",
-                                                          {})]
+PLANNERS = [
+    ("star", "ompl-rrtstar", {"goal_bias": 0.2}),
+    ("ompl-rrtconnect", "ompl-rrtconnect", {}),
+]
 SEEDS = [3, 4]
 
 
 def config_text() -> str:
     blocks = []
     for label, name, params in PLANNERS:
-        lines = [f'label = "{label}"', f'name = "{name}"'] + [f"{k} = {v}" for k, v in
-                                                            params.items()]
+        lines = [f'label = "{label}"', f'name = "{name}"'] + [
+            f"{k} = {v}" for k, v in params.items()
+        ]
         blocks.append("[[planners]]\n" + "\n".join(lines))
-    return (f'[bench]\ntracks = ["{TRACK}"]\nseeds = {SEEDS}\niterations = {ITER}\n\n'
-            + "\n\n".join(blocks) + "\n")
+    return (
+        f'[bench]\ntracks = ["{TRACK}"]\nseeds = {SEEDS}\niterations = {ITER}\n\n'
+        + "\n\n".join(blocks)
+        + "\n"
+    )
 
 
 @pytest.fixture(scope="module")
@@ -73,8 +79,9 @@ def test_rows_match_plan_race_for_the_same_inputs(sweep):
             rl = legs[legs["run_id"] == row["run_id"]].sort_values("leg")
             for (_, lrow), res in zip(rl.iterrows(), plan.results, strict=True):
                 assert lrow["iterations"] == res.iterations
-                assert np.array_equal(np.array(json.loads(lrow["waypoints"])).reshape(-1, 3),
-                                      res.waypoints)
+                assert np.array_equal(
+                    np.array(json.loads(lrow["waypoints"])).reshape(-1, 3), res.waypoints
+                )
 
 
 def test_ompl_database_has_every_experiment_planner_and_run(sweep):
@@ -97,12 +104,15 @@ def test_ompl_database_has_every_experiment_planner_and_run(sweep):
     db = pd.read_sql_query(
         "SELECT e.name AS exp, p.name AS label, r.seed, r.solved, r.best_cost, r.iterations, "
         "r.time FROM runs r JOIN experiments e ON r.experimentid = e.id "
-        "JOIN plannerConfigs p ON r.plannerid = p.id WHERE e.name LIKE '%.leg1.%'", con)
+        "JOIN plannerConfigs p ON r.plannerid = p.id WHERE e.name LIKE '%.leg1.%'",
+        con,
+    )
     mine = legs[legs["leg"] == 1].sort_values(["label", "seed"])
     db = db.sort_values(["label", "seed"])
     assert list(db["seed"]) == list(mine["seed"]) and (db["solved"] == 1).all()
     assert np.allclose(db["best_cost"], mine["length"]) and list(db["iterations"]) == list(
-        mine["iterations"])
+        mine["iterations"]
+    )
     # progress: every sample of every leg, keyed by run and time
     assert con.execute("SELECT COUNT(*) FROM progress").fetchone()[0] == len(progress)
     cols = {r[1] for r in con.execute("PRAGMA table_info(progress)")}
@@ -148,14 +158,27 @@ def test_rows_match_gateplan_plan(sweep, tmp_path):
     legs = pd.read_parquet(sweep / "legs.parquet")
     for seed in SEEDS:
         out = tmp_path / f"plan{seed}.json"
-        rc = main(["plan", TRACK, "--planner", "ompl-rrtconnect", "--seed", str(seed),
-                   "--iterations", str(ITER), "--out", str(out)])
+        rc = main(
+            [
+                "plan",
+                TRACK,
+                "--planner",
+                "ompl-rrtconnect",
+                "--seed",
+                str(seed),
+                "--iterations",
+                str(ITER),
+                "--out",
+                str(out),
+            ]
+        )
         assert rc == 0
         data = json.loads(out.read_text())
         row = runs[(runs["label"] == "ompl-rrtconnect") & (runs["seed"] == seed)].iloc[0]
         assert row["length"] == pytest.approx(data["length"], rel=1e-12)
         assert json.loads(row["waypoints"]) == data["waypoints"]
         rl = legs[legs["run_id"] == row["run_id"]].sort_values("leg")
-        assert [json.loads(w) for w in rl["waypoints"]] == [leg["waypoints"]
-                                                           for leg in data["legs"]]
+        assert [json.loads(w) for w in rl["waypoints"]] == [
+            leg["waypoints"] for leg in data["legs"]
+        ]
         assert list(rl["iterations"]) == [leg["iterations"] for leg in data["legs"]]

@@ -22,11 +22,33 @@ from planners.race import plan_race
 from planners.trajectory import fit_trajectory
 
 MAIN_PLANNERS = ["biased-rrtstar", "ompl-rrtstar", "ompl-rrtconnect", "ompl-informedrrtstar"]
-STATE_COLUMNS = ["t", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw",
-                 "ref_x", "ref_y", "ref_z"]
-JSON_KEYS = {"success", "gates_passed", "order", "collisions", "lap_time_s", "flight_time_s",
-             "planned_duration_s", "max_tracking_error_m", "mean_tracking_error_m",
-             "min_clearance_m"}
+STATE_COLUMNS = [
+    "t",
+    "x",
+    "y",
+    "z",
+    "vx",
+    "vy",
+    "vz",
+    "roll",
+    "pitch",
+    "yaw",
+    "ref_x",
+    "ref_y",
+    "ref_z",
+]
+JSON_KEYS = {
+    "success",
+    "gates_passed",
+    "order",
+    "collisions",
+    "lap_time_s",
+    "flight_time_s",
+    "planned_duration_s",
+    "max_tracking_error_m",
+    "mean_tracking_error_m",
+    "min_clearance_m",
+}
 # short hover phases keep the forced flights quick; the schedule is still takeoff/track/land
 QUICK = FlightSettings(takeoff_duration=1.5, hover_s=0.3, hold_s=0.3, land_duration=1.5)
 
@@ -48,7 +70,7 @@ def test_default_track_flies_with_success(track, world, planner):
     assert result.max_tracking_error_m < 0.1
     d = flight_to_dict(result)
     assert JSON_KEYS <= set(d)
-    assert list(result.states.columns[: 1]) == ["t"]
+    assert list(result.states.columns[:1]) == ["t"]
     assert set(STATE_COLUMNS) <= set(result.states.columns)
     # one row per control step
     steps = np.diff(result.states.t.to_numpy())
@@ -102,7 +124,7 @@ def test_a_crossing_outside_the_opening_does_not_count(track, empty):
     result = fly_trajectory(traj, track, QUICK)
     flown = result.states[["x", "y", "z"]].to_numpy()
     local = (flown - c) @ g.frame.T
-    assert (local[:, 1].min() < 0 < local[:, 1].max())  # it did cross the gate's plane
+    assert local[:, 1].min() < 0 < local[:, 1].max()  # it did cross the gate's plane
     assert gates_passed(flown, track) == [] and result.gates_passed == []
     assert result.collisions == []  # above the frame, clear of it
     assert not result.success and "missed gate 1" in result.failure
@@ -137,8 +159,12 @@ def test_mixer_inverts_and_clips():
 
 
 def test_bad_settings_are_user_errors():
-    for kw in ({"pyb_freq": 100}, {"ctrl_freq": 7}, {"pyb_freq": 500, "ctrl_freq": 48},
-               {"video": "flight.avi"}):
+    for kw in (
+        {"pyb_freq": 100},
+        {"ctrl_freq": 7},
+        {"pyb_freq": 500, "ctrl_freq": 48},
+        {"video": "flight.avi"},
+    ):
         with pytest.raises(InputError):
             FlightSettings(**kw).check()
 
@@ -149,8 +175,17 @@ def test_video_is_written_headless(track, empty, tmp_path, suffix):
     traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
     out = tmp_path / f"flight{suffix}"
     # 95 x 71: odd sizes, which H.264 (yuv420p) cannot take as they are
-    s = FlightSettings(takeoff_duration=0.5, hover_s=0.1, hold_s=0.1, land_duration=0.5,
-                       off_s=0.1, video=str(out), video_fps=5, video_width=95, video_height=71)
+    s = FlightSettings(
+        takeoff_duration=0.5,
+        hover_s=0.1,
+        hold_s=0.1,
+        land_duration=0.5,
+        off_s=0.1,
+        video=str(out),
+        video_fps=5,
+        video_width=95,
+        video_height=71,
+    )
     fly_trajectory(traj, track, s)
     assert out.stat().st_size > 0
     import imageio.v2 as imageio
@@ -178,8 +213,16 @@ def test_schedule_mirrors_the_course_commands(track, empty):
     wp = np.array([track.takeoff_point, track.takeoff_point + [1.0, 0.0, 0.0]])
     traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
     start = np.asarray(track.start_pos, dtype=float)
-    sched = Schedule(start, traj, takeoff_duration=2.0, hover=0.5, hold=0.5, land_height=0.03,
-                     land_duration=2.0, off=0.5)
+    sched = Schedule(
+        start,
+        traj,
+        takeoff_duration=2.0,
+        hover=0.5,
+        hold=0.5,
+        land_height=0.03,
+        land_duration=2.0,
+        off=0.5,
+    )
     assert [p.name for p in sched.phases] == ["takeoff", "hover", "track", "hold", "land", "off"]
     name, (pos, vel, _, _) = sched.reference(0.0)
     assert name == "takeoff" and np.allclose(pos, start) and np.allclose(vel, 0)

@@ -35,26 +35,56 @@ HOSTILE = [
     ("nested.toml", BASE + "deep = " + "[" * 500 + "]" * 500 + "\n", "nested more than 64"),
     ("nested.yaml", "quadrotor_config: " + "[" * 500 + "]" * 500 + "\n", "nested more than 64"),
     ("nested-tables.toml", BASE + "[" + ".".join(["t"] * 500) + "]\n", "nested more than 64"),
-    ("long-string.toml", BASE.replace('"minimal"', '"' + "x" * 5_000_000 + '"'),
-     "name: a string of 5000000 characters"),
-    ("long-string.yaml", "quadrotor_config: " + "x" * 5_000_000 + "\n",
-     "a value of 5000000 characters"),
-    ("long-name.toml", BASE.replace('"minimal"', '"' + "n" * 200 + '"'),
-     "name: at most 100 characters, got 200"),
-    ("huge-int.toml", BASE.replace("id = 1", f"id = {2**70}"),
-     f"gates[1].id: integer {2**70} does not fit in 64 bits"),
-    ("nan.toml", BASE.replace("yaw = 0.0", "yaw = nan"),
-     "gates[1].yaw: expected a finite number, got nan"),
-    ("inf.toml", BASE.replace("pos = [0.0, 0.0]", "pos = [inf, 0.0]"),
-     "gates[1].pos[0]: expected a finite number, got inf"),
-    ("inf.yaml", "quadrotor_config:\n  gates: [[.inf, 0, 0, 0, 0, 0, 0]]\n",
-     "quadrotor_config.gates[0][0]: expected a finite number, got inf"),
-    ("underground-arena.toml", BASE.replace("[-2.0, -2.0, 0.0]", "[-2.0, -2.0, -3.0]"),
-     "arena.low: z = -3 is below the ground"),
-    ("underground-gate.toml", BASE.replace("pos = [0.0, 0.0]", "pos = [0.0, 0.0, 0.1]"),
-     "gates[1] (id 1): the opening reaches below the ground: its lower edge is at z = -0.1"),
-    ("gate-at-ground.toml", BASE.replace("pos = [0.0, 0.0]", "pos = [0.0, 0.0, 0.2]"),
-     "gates[1] (id 1): the opening reaches below the ground: its lower edge is at z = 0"),
+    (
+        "long-string.toml",
+        BASE.replace('"minimal"', '"' + "x" * 5_000_000 + '"'),
+        "name: a string of 5000000 characters",
+    ),
+    (
+        "long-string.yaml",
+        "quadrotor_config: " + "x" * 5_000_000 + "\n",
+        "a value of 5000000 characters",
+    ),
+    (
+        "long-name.toml",
+        BASE.replace('"minimal"', '"' + "n" * 200 + '"'),
+        "name: at most 100 characters, got 200",
+    ),
+    (
+        "huge-int.toml",
+        BASE.replace("id = 1", f"id = {2**70}"),
+        f"gates[1].id: integer {2**70} does not fit in 64 bits",
+    ),
+    (
+        "nan.toml",
+        BASE.replace("yaw = 0.0", "yaw = nan"),
+        "gates[1].yaw: expected a finite number, got nan",
+    ),
+    (
+        "inf.toml",
+        BASE.replace("pos = [0.0, 0.0]", "pos = [inf, 0.0]"),
+        "gates[1].pos[0]: expected a finite number, got inf",
+    ),
+    (
+        "inf.yaml",
+        "quadrotor_config:\n  gates: [[.inf, 0, 0, 0, 0, 0, 0]]\n",
+        "quadrotor_config.gates[0][0]: expected a finite number, got inf",
+    ),
+    (
+        "underground-arena.toml",
+        BASE.replace("[-2.0, -2.0, 0.0]", "[-2.0, -2.0, -3.0]"),
+        "arena.low: z = -3 is below the ground",
+    ),
+    (
+        "underground-gate.toml",
+        BASE.replace("pos = [0.0, 0.0]", "pos = [0.0, 0.0, 0.1]"),
+        "gates[1] (id 1): the opening reaches below the ground: its lower edge is at z = -0.1",
+    ),
+    (
+        "gate-at-ground.toml",
+        BASE.replace("pos = [0.0, 0.0]", "pos = [0.0, 0.0, 0.2]"),
+        "gates[1] (id 1): the opening reaches below the ground: its lower edge is at z = 0",
+    ),
     ("pole-at-ground.toml", BASE + "height = 0.0\n", "obstacles[0].height: must be > 0"),
     ("pole-below-ground.toml", BASE + "height = -1.0\n", "obstacles[0].height: must be > 0"),
 ]
@@ -97,8 +127,13 @@ def test_hostile_file_through_the_command_line(tmp_path, kind):
     else:
         path, words = str(tmp_path / "laughs.yaml"), "YAML anchors"
         Path(path).write_text(LAUGHS)
-    r = subprocess.run([*_gateplan(), "validate", path], capture_output=True, text=True,
-                       timeout=10, env=dict(os.environ, PYTHONWARNINGS="ignore"))
+    r = subprocess.run(
+        [*_gateplan(), "validate", path],
+        capture_output=True,
+        text=True,
+        timeout=10,
+        env=dict(os.environ, PYTHONWARNINGS="ignore"),
+    )
     _check(path, r.returncode, r.stderr, words)
 
 
@@ -122,6 +157,7 @@ def test_a_flood_of_problems_is_capped(tmp_path, capsys):
 
 # ---- loading by name --------------------------------------------------------------------------
 
+
 def test_shipped_tracks_load_by_name(capsys, tmp_path, monkeypatch):
     names = shipped_names()
     assert {"aer1217", "forest", "low-loop", "lsy-level0"} <= set(names)
@@ -129,15 +165,31 @@ def test_shipped_tracks_load_by_name(capsys, tmp_path, monkeypatch):
     assert load_track("forest") == load_track(names["forest"])
     assert main(["validate", "-q", "forest", "low-loop"]) == 0
     assert capsys.readouterr().out.splitlines() == [
-        "forest: ok (forest, 6 gates)", "low-loop: ok (low-loop, 4 gates)"]
+        "forest: ok (forest, 6 gates)",
+        "low-loop: ok (low-loop, 4 gates)",
+    ]
     assert main(["validate", "forst"]) == 2
     err = capsys.readouterr().err
     assert err.splitlines() == [
         "gateplan validate: forst: no such file, and no shipped track of that name "
-        f"(shipped: {', '.join(names)})"]
+        f"(shipped: {', '.join(names)})"
+    ]
     out = tmp_path / "plan.json"
-    assert main(["plan", "aer1217", "--planner", "ompl-rrtconnect", "--iterations", "300",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "plan",
+                "aer1217",
+                "--planner",
+                "ompl-rrtconnect",
+                "--iterations",
+                "300",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert '"aer1217-course"' in out.read_text()
     monkeypatch.chdir(tmp_path)  # a file of that name in the current folder is a path, not a name
     Path("forest").write_text(BASE)
@@ -147,10 +199,49 @@ def test_shipped_tracks_load_by_name(capsys, tmp_path, monkeypatch):
 
 # ---- fuzz ---------------------------------------------------------------------------------------
 
-TOKENS = ["[", "]", "{", "}", "=", ",", '"', "'", "\n", "nan", "inf", "-inf", "1e999", "-1",
-          "0", str(2**70), "9" * 40, "true", "[[gates]]\n", "[arena]\n", "&a ", "*a", "- ",
-          ": ", "!!python/object:os.system ", "0x", "..", "#", "\\", "\x00", "\u00e9", "id = 1\n",
-          "yaw = ", "pos = [", "high", "low", "type = \"low\"\n", "env", ".", "-", "  "]
+TOKENS = [
+    "[",
+    "]",
+    "{",
+    "}",
+    "=",
+    ",",
+    '"',
+    "'",
+    "\n",
+    "nan",
+    "inf",
+    "-inf",
+    "1e999",
+    "-1",
+    "0",
+    str(2**70),
+    "9" * 40,
+    "true",
+    "[[gates]]\n",
+    "[arena]\n",
+    "&a ",
+    "*a",
+    "- ",
+    ": ",
+    "!!python/object:os.system ",
+    "0x",
+    "..",
+    "#",
+    "\\",
+    "\x00",
+    "\u00e9",
+    "id = 1\n",
+    "yaw = ",
+    "pos = [",
+    "high",
+    "low",
+    'type = "low"\n',
+    "env",
+    ".",
+    "-",
+    "  ",
+]
 
 
 def _mutate(data: str, rng: random.Random) -> str:
@@ -160,21 +251,25 @@ def _mutate(data: str, rng: random.Random) -> str:
         if op < 0.35:
             data = data[:i] + rng.choice(TOKENS) + data[i:]
         elif op < 0.55:
-            data = data[:i] + data[i + rng.randint(1, 20):]
+            data = data[:i] + data[i + rng.randint(1, 20) :]
         elif op < 0.75 and data:
             j = rng.randrange(len(data))
-            data = data[:i] + data[j:j + rng.randint(1, 60)] + data[i:]
+            data = data[:i] + data[j : j + rng.randint(1, 60)] + data[i:]
         elif op < 0.9:  # replace a number by another
-            data = data[:i] + rng.choice(["-3", "0.0", "1e-300", "100.5", "nan", "2.0"]) + \
-                data[i + rng.randint(1, 4):]
+            data = (
+                data[:i]
+                + rng.choice(["-3", "0.0", "1e-300", "100.5", "nan", "2.0"])
+                + data[i + rng.randint(1, 4) :]
+            )
         else:
-            data = data[:i] + chr(rng.randrange(1, 256)) + data[i + 1:]
+            data = data[:i] + chr(rng.randrange(1, 256)) + data[i + 1 :]
     return data
 
 
 @contextmanager
 def _deadline(seconds: float):
     """A hang becomes a test failure instead of a stuck suite."""
+
     def alarm(signum, frame):
         raise TimeoutError(f"took longer than {seconds} s")
 
@@ -210,7 +305,12 @@ def test_fuzzed_shipped_tracks_are_valid_or_one_track_error(tmp_path):
         if n % 60 == 0:
             cli_files.append(str(path))
     assert outcomes["valid"] > 10 and outcomes["error"] > 100, outcomes
-    r = subprocess.run([*_gateplan(), "validate", "-q", *cli_files], capture_output=True,
-                       text=True, timeout=60, env=dict(os.environ, PYTHONWARNINGS="ignore"))
+    r = subprocess.run(
+        [*_gateplan(), "validate", "-q", *cli_files],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=dict(os.environ, PYTHONWARNINGS="ignore"),
+    )
     assert r.returncode in (0, 2) and "Traceback" not in r.stderr, r.stderr
     assert len(r.stderr) < 20_000

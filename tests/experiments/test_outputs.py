@@ -34,8 +34,10 @@ def one_line(capsys) -> str:
 
 def sweep_config(tmp_path: Path, planner: str = "ompl-rrtconnect", extra: str = "") -> Path:
     cfg = tmp_path / "sweep.toml"
-    cfg.write_text(f'[bench]\ntracks = ["{TRACK}"]\nseeds = [1]\niterations = 60\n'
-                   f'plugins = ["{PLUGIN}"]\n{extra}\n[[planners]]\nname = "{planner}"\n')
+    cfg.write_text(
+        f'[bench]\ntracks = ["{TRACK}"]\nseeds = [1]\niterations = 60\n'
+        f'plugins = ["{PLUGIN}"]\n{extra}\n[[planners]]\nname = "{planner}"\n'
+    )
     return cfg
 
 
@@ -66,14 +68,20 @@ def test_a_write_replaces_the_file_it_never_truncates_it(tmp_path):
 def test_a_write_killed_halfway_leaves_the_old_file(tmp_path):
     target = tmp_path / "plan.json"
     target.write_text('{"old": true}\n')
-    code = ("import os, signal, sys\n"
-            "from experiments.outputs import write_with\n"
-            "def half(tmp):\n"
-            "    tmp.write_text('{\"new\": ')\n"
-            "    os.kill(os.getpid(), signal.SIGKILL)\n"
-            f"write_with({str(target)!r}, half)\n")
-    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, timeout=60,
-                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+    code = (
+        "import os, signal, sys\n"
+        "from experiments.outputs import write_with\n"
+        "def half(tmp):\n"
+        "    tmp.write_text('{\"new\": ')\n"
+        "    os.kill(os.getpid(), signal.SIGKILL)\n"
+        f"write_with({str(target)!r}, half)\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=ROOT,
+        timeout=60,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
     assert proc.returncode == -signal.SIGKILL
     assert json.loads(target.read_text()) == {"old": True}
 
@@ -112,10 +120,13 @@ def test_plan_out_force_replaces_through_a_rename(tmp_path):
     assert out.stat().st_ino != ino  # a new file renamed over the old: never truncated
 
 
-@pytest.mark.parametrize("make, needle", [
-    (lambda p: p.mkdir(), "is a folder"),
-    (lambda p: None, "does not exist"),
-])
+@pytest.mark.parametrize(
+    "make, needle",
+    [
+        (lambda p: p.mkdir(), "is a folder"),
+        (lambda p: None, "does not exist"),
+    ],
+)
 def test_plan_out_bad_paths_are_one_line(tmp_path, capsys, make, needle):
     out = tmp_path / "x.json"
     make(out)
@@ -129,9 +140,14 @@ def test_plan_into_a_closed_pipe_ends_quietly(tmp_path):
     r, w = os.pipe()
     os.close(r)  # every write to w now fails with EPIPE
     try:
-        proc = subprocess.run([sys.executable, "-m", "experiments.cli", "plan", "--iterations",
-                               "50"], stdout=w, stderr=subprocess.PIPE, cwd=ROOT, timeout=120,
-                              env={**os.environ, "PYTHONPATH": str(ROOT)})
+        proc = subprocess.run(
+            [sys.executable, "-m", "experiments.cli", "plan", "--iterations", "50"],
+            stdout=w,
+            stderr=subprocess.PIPE,
+            cwd=ROOT,
+            timeout=120,
+            env={**os.environ, "PYTHONPATH": str(ROOT)},
+        )
     finally:
         os.close(w)
     err = proc.stderr.decode()
@@ -169,8 +185,10 @@ def test_an_interrupted_run_folder_keeps_the_previous_run(tmp_path):
     out = tmp_path / "run"
     out.mkdir()
     (out / "plan.json").write_text("previous run")
-    with pytest.raises(KeyboardInterrupt), RunFolder(out, force=True,
-                                                     known={"plan.json"}) as folder:
+    with (
+        pytest.raises(KeyboardInterrupt),
+        RunFolder(out, force=True, known={"plan.json"}) as folder,
+    ):
         folder.path("plan.json").write_text("half of a new run")
         raise KeyboardInterrupt
     assert (out / "plan.json").read_text() == "previous run"
@@ -239,10 +257,18 @@ def test_the_lock_holds_across_processes_and_dies_with_its_holder(tmp_path, caps
     out = tmp_path / "sweep"
     out.mkdir()
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time\nfrom experiments.outputs import FolderLock\n"
-         f"FolderLock({str(out)!r}, {LOCK_FILE!r}).acquire()\nprint('held', flush=True)\n"
-         "time.sleep(60)\n"], cwd=ROOT, stdout=subprocess.PIPE, text=True,
-        env={**os.environ, "PYTHONPATH": str(ROOT)})
+        [
+            sys.executable,
+            "-c",
+            "import sys, time\nfrom experiments.outputs import FolderLock\n"
+            f"FolderLock({str(out)!r}, {LOCK_FILE!r}).acquire()\nprint('held', flush=True)\n"
+            "time.sleep(60)\n",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
     try:
         assert holder.stdout.readline().strip() == "held"
         assert main(["bench", str(cfg), "--out", str(out), "--no-progress"]) == 2
@@ -260,7 +286,7 @@ def test_a_sweep_where_every_run_fails_exits_4_and_says_why(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "no run succeeded" in err and "planner blew up on purpose" in err
     page = (out / "report.html").read_text()  # the report is still there, readable
-    assert "max-width:100%" in page and "<a href=\"plots/" in page
+    assert "max-width:100%" in page and '<a href="plots/' in page
 
 
 # ---------------------------------------------------------------- sweep internals
@@ -270,8 +296,10 @@ def test_tables_take_integers_beyond_64_bits(tmp_path):
     from experiments.bench.storage import RUN_COLUMNS, frame
     from experiments.outputs import write_table
 
-    rows = [{"run_id": "a", "seed": 2**64, "iterations_budget": 10**20},
-            {"run_id": "b", "seed": 3, "iterations_budget": None}]
+    rows = [
+        {"run_id": "a", "seed": 2**64, "iterations_budget": 10**20},
+        {"run_id": "b", "seed": 3, "iterations_budget": None},
+    ]
     df = frame(rows, RUN_COLUMNS)
     write_table(df, tmp_path / "runs.parquet")
     back = pd.read_parquet(tmp_path / "runs.parquet")
@@ -301,8 +329,7 @@ def test_the_worker_writes_a_foreign_track_in_a_private_folder(tmp_path, monkeyp
     from experiments.bench.worker import load_spec_track
 
     text = Path(TRACK).read_text()
-    spec = RunSpec("r", 0, str(tmp_path / "gone" / "t.toml"), "t", text, "x", "p", (), 0, 10,
-                   None)
+    spec = RunSpec("r", 0, str(tmp_path / "gone" / "t.toml"), "t", text, "x", "p", (), 0, 10, None)
     # the path the old code used: a planted symlink there must not be followed
     plant = Path(tempfile.gettempdir()) / "gateplan-track-planted-probe"
     seen = {}
@@ -320,8 +347,11 @@ def test_the_worker_writes_a_foreign_track_in_a_private_folder(tmp_path, monkeyp
     assert seen["folder"].name.startswith("gateplan-track-") and seen["folder"] != plant
     assert not seen["folder"].exists()  # removed after loading
     again = {}
-    monkeypatch.setattr(experiments.tracks, "load_track",
-                        lambda p: again.setdefault("folder", Path(p).parent) and real(p))
+    monkeypatch.setattr(
+        experiments.tracks,
+        "load_track",
+        lambda p: again.setdefault("folder", Path(p).parent) and real(p),
+    )
     load_spec_track(spec)
     assert again["folder"] != seen["folder"]  # a fresh unpredictable name each time
 
@@ -348,13 +378,25 @@ def test_the_local_cluster_is_closed_to_others():
         cluster.close()
 
 
-@pytest.mark.parametrize("address", ["bogus", "tcp://127.0.0.1:1", "tls://127.0.0.1:1",
-                                     "ftp://host:1"])
+@pytest.mark.parametrize(
+    "address", ["bogus", "tcp://127.0.0.1:1", "tls://127.0.0.1:1", "ftp://host:1"]
+)
 def test_a_bad_scheduler_is_one_line_and_exit_2(tmp_path, capsys, address):
     cfg = sweep_config(tmp_path)
     t0 = time.perf_counter()
-    code = main(["bench", str(cfg), "--out", str(tmp_path / "s"), "--executor", "dask",
-                 "--scheduler", address, "--no-progress"])
+    code = main(
+        [
+            "bench",
+            str(cfg),
+            "--out",
+            str(tmp_path / "s"),
+            "--executor",
+            "dask",
+            "--scheduler",
+            address,
+            "--no-progress",
+        ]
+    )
     assert code == 2 and time.perf_counter() - t0 < 10
     assert address in one_line(capsys)
     assert not (tmp_path / "s").exists()  # found before any work
@@ -362,9 +404,24 @@ def test_a_bad_scheduler_is_one_line_and_exit_2(tmp_path, capsys, address):
 
 def test_tls_files_are_checked_before_any_work(tmp_path, capsys):
     cfg = sweep_config(tmp_path)
-    assert main(["bench", str(cfg), "--executor", "dask", "--scheduler", "tls://127.0.0.1:1",
-                 "--tls-ca", str(tmp_path / "ca.pem"), "--tls-cert", str(tmp_path / "c.pem"),
-                 "--no-progress"]) == 2
+    assert (
+        main(
+            [
+                "bench",
+                str(cfg),
+                "--executor",
+                "dask",
+                "--scheduler",
+                "tls://127.0.0.1:1",
+                "--tls-ca",
+                str(tmp_path / "ca.pem"),
+                "--tls-cert",
+                str(tmp_path / "c.pem"),
+                "--no-progress",
+            ]
+        )
+        == 2
+    )
     assert "--tls-ca" in one_line(capsys)
 
 
@@ -416,12 +473,17 @@ def test_top_views_colour_paths_and_part_tops_by_height():
     through = over - [0, 0, pole.z_high]
     lc_over = draw_path_height_top(ax, over, norm)
     lc_through = draw_path_height_top(ax, through, norm)
-    c_over, c_through = lc_over.to_rgba(lc_over.get_array())[0], \
-        lc_through.to_rgba(lc_through.get_array())[0]
+    c_over, c_through = (
+        lc_over.to_rgba(lc_over.get_array())[0],
+        lc_through.to_rgba(lc_through.get_array())[0],
+    )
     assert not np.allclose(c_over, c_through)
     cmap = matplotlib.colormaps["viridis"]
-    pole_face = [patch.get_facecolor() for patch in ax.patches
-                 if np.allclose(getattr(patch, "center", (np.nan, np.nan)), pole.xy)]
+    pole_face = [
+        patch.get_facecolor()
+        for patch in ax.patches
+        if np.allclose(getattr(patch, "center", (np.nan, np.nan)), pole.xy)
+    ]
     assert pole_face and np.allclose(pole_face[-1][:3], cmap(norm(pole.z_high))[:3])
     plt.close(fig)
 
@@ -430,8 +492,7 @@ def test_plan_progress_bar_on_stderr_only_when_asked_or_on_a_terminal(tmp_path, 
     out = tmp_path / "p.json"
     assert main(["plan", "--time-limit", "0.15", "--out", str(out)]) == 0
     assert "planning" not in capsys.readouterr().err  # not a terminal, not asked: no bar
-    assert main(["plan", "--time-limit", "0.15", "--out", str(out), "--force",
-                 "--progress"]) == 0
+    assert main(["plan", "--time-limit", "0.15", "--out", str(out), "--force", "--progress"]) == 0
     captured = capsys.readouterr()
     assert "planning 5 legs" in captured.err and "of at most 0.8 s" in captured.err
     assert "planning" not in captured.out
@@ -452,12 +513,25 @@ def test_tls_options_build_a_security_that_requires_encryption(tmp_path):
 
 
 def test_gitignore_covers_what_the_quick_start_writes():
-    written = ["runs/race-aer1217-course-biased-rrtstar-seed0/plan.json", "bench-quick/runs.csv",
-               "plan.json", "race.gif", "race.mp4", "planners/__pycache__/x.nbi",
-               ".pytest_cache/v", ".hypothesis/examples", "gateplan.egg-info/PKG-INFO",
-               "runs/.run.new-ab12cd/plan.json", ".plan.json.0a1b2c3d.tmp"]
-    proc = subprocess.run(["git", "check-ignore", "--no-index", "--verbose", *written],
-                          cwd=ROOT, capture_output=True, text=True)
+    written = [
+        "runs/race-aer1217-course-biased-rrtstar-seed0/plan.json",
+        "bench-quick/runs.csv",
+        "plan.json",
+        "race.gif",
+        "race.mp4",
+        "planners/__pycache__/x.nbi",
+        ".pytest_cache/v",
+        ".hypothesis/examples",
+        "gateplan.egg-info/PKG-INFO",
+        "runs/.run.new-ab12cd/plan.json",
+        ".plan.json.0a1b2c3d.tmp",
+    ]
+    proc = subprocess.run(
+        ["git", "check-ignore", "--no-index", "--verbose", *written],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     ignored = {line.split("\t")[-1] for line in proc.stdout.splitlines()}
     assert ignored == set(written), set(written) - ignored
 

@@ -10,11 +10,33 @@ import pytest
 from experiments.cli import main
 from experiments.tracks import default_track_path
 
-STATE_COLUMNS = ["t", "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw",
-                 "ref_x", "ref_y", "ref_z"]
-FLIGHT_KEYS = {"success", "gates_passed", "order", "collisions", "lap_time_s", "flight_time_s",
-               "planned_duration_s", "max_tracking_error_m", "mean_tracking_error_m",
-               "min_clearance_m"}
+STATE_COLUMNS = [
+    "t",
+    "x",
+    "y",
+    "z",
+    "vx",
+    "vy",
+    "vz",
+    "roll",
+    "pitch",
+    "yaw",
+    "ref_x",
+    "ref_y",
+    "ref_z",
+]
+FLIGHT_KEYS = {
+    "success",
+    "gates_passed",
+    "order",
+    "collisions",
+    "lap_time_s",
+    "flight_time_s",
+    "planned_duration_s",
+    "max_tracking_error_m",
+    "mean_tracking_error_m",
+    "min_clearance_m",
+}
 
 
 def test_race_end_to_end_writes_its_folder(tmp_path, capsys):
@@ -24,8 +46,7 @@ def test_race_end_to_end_writes_its_folder(tmp_path, capsys):
     assert "aer1217-course" in captured.out and "success          yes" in captured.out
     # the stage lines go to stderr as each stage ends
     assert "  plan " in captured.err and "  flight " in captured.err
-    for name in ("plan.json", "flight.json", "states.csv", "top.png", "3d.png",
-                 "speed_error.png"):
+    for name in ("plan.json", "flight.json", "states.csv", "top.png", "3d.png", "speed_error.png"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     plan = json.loads((out / "plan.json").read_text())
     assert plan["planner"] == "biased-rrtstar" and len(plan["waypoints"]) >= 2
@@ -40,8 +61,10 @@ def test_race_end_to_end_writes_its_folder(tmp_path, capsys):
 
 def test_race_with_the_racing_line_plots_speed_by_method(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["race", "--out", str(out), "--iterations", "500",
-                 "--trajectory", "time-optimal"]) == 0
+    assert (
+        main(["race", "--out", str(out), "--iterations", "500", "--trajectory", "time-optimal"])
+        == 0
+    )
     assert "time-optimal" in capsys.readouterr().err
     png = out / "speed_by_method.png"
     assert png.is_file() and png.stat().st_size > 0
@@ -49,8 +72,24 @@ def test_race_with_the_racing_line_plots_speed_by_method(tmp_path, capsys):
 
 def test_fly_writes_json_and_states(tmp_path):
     js, csv = tmp_path / "f.json", tmp_path / "s.csv"
-    code = main(["fly", default_track_path(), "--planner", "ompl-rrtconnect", "--seed", "1",
-                 "--json", str(js), "--states", str(csv), "--v-max", "2.5", "--a-max", "5"])
+    code = main(
+        [
+            "fly",
+            default_track_path(),
+            "--planner",
+            "ompl-rrtconnect",
+            "--seed",
+            "1",
+            "--json",
+            str(js),
+            "--states",
+            str(csv),
+            "--v-max",
+            "2.5",
+            "--a-max",
+            "5",
+        ]
+    )
     assert code == 0
     d = json.loads(js.read_text())
     assert FLIGHT_KEYS <= set(d) and d["success"] and d["collisions"] == []
@@ -62,8 +101,20 @@ def test_fly_writes_json_and_states(tmp_path):
 def test_failed_flight_exits_4(tmp_path):
     js = tmp_path / "f.json"
     # the seed's fixed gain at 6 m/s ignores the corners: the drone cannot follow
-    code = main(["fly", default_track_path(), "--planner", "ompl-rrtconnect",
-                 "--scaling", "gain", "--gain", "6", "--json", str(js)])
+    code = main(
+        [
+            "fly",
+            default_track_path(),
+            "--planner",
+            "ompl-rrtconnect",
+            "--scaling",
+            "gain",
+            "--gain",
+            "6",
+            "--json",
+            str(js),
+        ]
+    )
     assert code == 4
     d = json.loads(js.read_text())
     assert d["success"] is False and d["failure"]
@@ -101,8 +152,10 @@ def test_config_file_keys_are_checked(tmp_path, capsys):
 
 def test_config_file_sets_planner_and_limits(tmp_path):
     cfg = tmp_path / "run.toml"
-    cfg.write_text('[planner]\nname = "ompl-rrtconnect"\n[plan]\nseed = 2\n'
-                   '[flight]\nv_max = 1.5\na_max = 3.0\n')
+    cfg.write_text(
+        '[planner]\nname = "ompl-rrtconnect"\n[plan]\nseed = 2\n'
+        "[flight]\nv_max = 1.5\na_max = 3.0\n"
+    )
     js = tmp_path / "f.json"
     assert main(["fly", default_track_path(), "--config", str(cfg), "--json", str(js)]) == 0
     d = json.loads(js.read_text())

@@ -26,35 +26,46 @@ def refused(fn, *args, **kw) -> str:
     return e.value.lines[0]
 
 
-@pytest.mark.parametrize("text, words", [
-    (LAUGHS, "anchors"),
-    ("a: *x\n", "YAML aliases (*'x') are not accepted"),
-    ("a: " + "[" * 500 + "]" * 500, "nested more than 64"),
-    ("a: " + "{b: " * 500 + "1" + "}" * 500, "nested more than 64"),
-    ("a: " + "x" * 5_000_000, "5000000 characters"),
-    ("a: 1180591620717411303424\n", "a: integer 1180591620717411303424 does not fit in 64 bits"),
-    ("a: {b: [1, .nan]}\n", "a.b[1]: expected a finite number, got nan"),
-    ("a: -.inf\n", "a: expected a finite number, got -inf"),
-    ("a: " + "1" * 5000, "cannot read a value"),
-    ("a: !!python/object:os.system 1", "YAML syntax error"),
-], ids=lambda v: v[:20] if isinstance(v, str) else None)
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        (LAUGHS, "anchors"),
+        ("a: *x\n", "YAML aliases (*'x') are not accepted"),
+        ("a: " + "[" * 500 + "]" * 500, "nested more than 64"),
+        ("a: " + "{b: " * 500 + "1" + "}" * 500, "nested more than 64"),
+        ("a: " + "x" * 5_000_000, "5000000 characters"),
+        (
+            "a: 1180591620717411303424\n",
+            "a: integer 1180591620717411303424 does not fit in 64 bits",
+        ),
+        ("a: {b: [1, .nan]}\n", "a.b[1]: expected a finite number, got nan"),
+        ("a: -.inf\n", "a: expected a finite number, got -inf"),
+        ("a: " + "1" * 5000, "cannot read a value"),
+        ("a: !!python/object:os.system 1", "YAML syntax error"),
+    ],
+    ids=lambda v: v[:20] if isinstance(v, str) else None,
+)
 def test_hostile_yaml_is_one_line(text, words):
     line = refused(sp.loads_yaml, text, "t.yaml")
     assert line.startswith("t.yaml: ") and words in line
 
 
-@pytest.mark.parametrize("text, words", [
-    ("a = " + "[" * 500 + "]" * 500, "nested more than 64"),
-    ("a = " + "[" * 100 + "]" * 100, "nested more than 64"),
-    ("a = " + "{b = " * 500 + "1" + "}" * 500, "nested more than 64"),
-    ("[" + ".".join(["k"] * 500) + "]\n", "nested more than 64"),
-    ('a = "' + "x" * 5_000_000 + '"', "a: a string of 5000000 characters"),
-    (f"[t]\nn = {2**70}\n", "t.n: integer 1180591620717411303424 does not fit in 64 bits"),
-    ("v = [1.0, nan]\n", "v[1]: expected a finite number, got nan"),
-    ("v = -inf\n", "v: expected a finite number, got -inf"),
-    ("a = " + "1" * 5000, "cannot read a value"),
-    ("a = = 1", "TOML syntax error"),
-], ids=lambda v: v[:20] if isinstance(v, str) else None)
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("a = " + "[" * 500 + "]" * 500, "nested more than 64"),
+        ("a = " + "[" * 100 + "]" * 100, "nested more than 64"),
+        ("a = " + "{b = " * 500 + "1" + "}" * 500, "nested more than 64"),
+        ("[" + ".".join(["k"] * 500) + "]\n", "nested more than 64"),
+        ('a = "' + "x" * 5_000_000 + '"', "a: a string of 5000000 characters"),
+        (f"[t]\nn = {2**70}\n", "t.n: integer 1180591620717411303424 does not fit in 64 bits"),
+        ("v = [1.0, nan]\n", "v[1]: expected a finite number, got nan"),
+        ("v = -inf\n", "v: expected a finite number, got -inf"),
+        ("a = " + "1" * 5000, "cannot read a value"),
+        ("a = = 1", "TOML syntax error"),
+    ],
+    ids=lambda v: v[:20] if isinstance(v, str) else None,
+)
 def test_hostile_toml_is_one_line(text, words):
     line = refused(sp.loads_toml, text, "t.toml", error=ConfigError)
     assert line.startswith("t.toml: ") and words in line
@@ -86,7 +97,8 @@ def test_non_regular_files_are_refused_unread(tmp_path):
     os.mkfifo(fifo)  # opening it for reading would block forever without a writer
     assert "is a FIFO" in refused(sp.load_toml, fifo, "track file")
     assert refused(sp.load_yaml, "/dev/zero", "track file") == (
-        "/dev/zero: is a character device, not a track file")
+        "/dev/zero: is a character device, not a track file"
+    )
     assert "is a directory" in refused(sp.read_bounded, tmp_path, "config file")
     assert refused(sp.read_bounded, tmp_path / "none.toml") == f"{tmp_path}/none.toml: no such file"
 

@@ -34,10 +34,20 @@ def _cli() -> list[str]:
 
 
 def run_cli(args: list[str], cwd: Path | None = None) -> subprocess.CompletedProcess:
-    env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin", "HOME": str(cwd or ROOT),
-           "MPLBACKEND": "Agg"}
-    return subprocess.run(_cli() + args, capture_output=True, text=True, cwd=cwd or ROOT,
-                          env={**__import__("os").environ, **env}, timeout=60)
+    env = {
+        "PYTHONPATH": str(ROOT),
+        "PATH": "/usr/bin:/bin",
+        "HOME": str(cwd or ROOT),
+        "MPLBACKEND": "Agg",
+    }
+    return subprocess.run(
+        _cli() + args,
+        capture_output=True,
+        text=True,
+        cwd=cwd or ROOT,
+        env={**__import__("os").environ, **env},
+        timeout=60,
+    )
 
 
 def one_line(capsys) -> str:
@@ -47,6 +57,7 @@ def one_line(capsys) -> str:
 
 
 # ---- the README's config with plan, fly and race --------------------------------------------
+
 
 def readme_config() -> str:
     block = re.search(r"A config file \(`--config`.*?```toml\n(.*?)```", README, re.S)
@@ -71,14 +82,17 @@ def test_readme_config_works_with_plan_fly_and_race(command, readme_cfg, tmp_pat
     assert main(args) == 0, capsys.readouterr().err
     err = capsys.readouterr().err
     # no problem reported; race's stage lines (indented) go to stderr as each stage ends
-    assert all(line.startswith("  ") for line in err.splitlines()) if command == "race" \
-        else err == "", err
+    assert (
+        all(line.startswith("  ") for line in err.splitlines()) if command == "race" else err == ""
+    ), err
 
 
 def test_readme_config_reads_into_the_settings():
     cfg = RunConfig.model_validate(__import__("tomllib").loads(readme_config()))
     assert cfg.planner.name == "ompl-rrtstar" and cfg.planner.params == {
-        "range": 0.4, "goal_bias": 0.2}
+        "range": 0.4,
+        "goal_bias": 0.2,
+    }
     assert cfg.flight.v_max == 4.0 and cfg.plan.seed == 3
 
 
@@ -87,8 +101,7 @@ def test_readme_config_reads_into_the_settings():
 BAD_CONFIGS = [
     ("[plan]\ndims = 5\n", "plan.dims"),
     ("[plan]\nseed = -1\n", "plan.seed"),
-    ("[plan]\nseed = 9223372036854775807\niterations = 100000000000000000000\n",
-     "plan.iterations"),
+    ("[plan]\nseed = 9223372036854775807\niterations = 100000000000000000000\n", "plan.iterations"),
     ("[plan]\ntime_limit = inf\n", "plan.time_limit"),
     ('[plan]\napproach = "far"\n', "plan.approach"),
     ('[planner]\nname = "ompl-rrt"\ngoal_bias = 1.5\n', "planner.goal_bias"),
@@ -108,8 +121,9 @@ def test_bad_config_is_one_line_from_every_command(command, text, key, tmp_path,
     cfg = tmp_path / "bad.toml"
     cfg.write_text(text)
     out = tmp_path / "never"
-    args = [command, TRACK, "--config", str(cfg)] + (["--out", str(out)] if command != "fly"
-                                                     else [])
+    args = [command, TRACK, "--config", str(cfg)] + (
+        ["--out", str(out)] if command != "fly" else []
+    )
     assert main(args) == 2
     line = one_line(capsys)
     assert f"{cfg}: {key}: " in line, line
@@ -134,9 +148,14 @@ def test_bad_flag_is_one_line(command, flags, key, tmp_path, capsys):
     assert one_line(capsys).startswith(f"gateplan {command}: {key}: ")
 
 
-@pytest.mark.parametrize("flags, key", [(["--v-max", "0"], "--v-max"),
-                                        (["--scaling", "fast"], "--scaling"),
-                                        (["--ctrl-freq", "7"], "--ctrl-freq")])
+@pytest.mark.parametrize(
+    "flags, key",
+    [
+        (["--v-max", "0"], "--v-max"),
+        (["--scaling", "fast"], "--scaling"),
+        (["--ctrl-freq", "7"], "--ctrl-freq"),
+    ],
+)
 def test_bad_flight_flag_is_one_line(flags, key, capsys):
     assert main(["fly", TRACK, *flags]) == 2
     assert one_line(capsys).startswith(f"gateplan fly: {key}: ")
@@ -147,7 +166,8 @@ def test_a_bad_config_is_refused_quickly_by_the_installed_command(tmp_path):
     cfg.write_text("[plan]\ndims = 5\n")
     r = run_cli(["fly", TRACK, "--config", str(cfg)])
     assert r.returncode == 2 and r.stderr.strip() == (
-        f"gateplan fly: {cfg}: plan.dims: Input should be 2 or 3, got 5")
+        f"gateplan fly: {cfg}: plan.dims: Input should be 2 or 3, got 5"
+    )
 
 
 def test_echoed_values_are_cut():
@@ -158,18 +178,24 @@ def test_echoed_values_are_cut():
 
 # ---- the sweep: refused at the config check, before any run --------------------------------
 
+
 def sweep(bench: str = "", flight: str = "", planners: str = "") -> str:
-    return (f'[bench]\ntracks = ["{TRACK}"]\nseeds = [1]\niterations = 20\n{bench}\n'
-            f'[[planners]]\nname = "ompl-rrtconnect"\n{planners}\n[flight]\n{flight}\n')
+    return (
+        f'[bench]\ntracks = ["{TRACK}"]\nseeds = [1]\niterations = 20\n{bench}\n'
+        f'[[planners]]\nname = "ompl-rrtconnect"\n{planners}\n[flight]\n{flight}\n'
+    )
 
 
-@pytest.mark.parametrize("bench, flight, planners, key", [
-    ("", 'v_max = "fast"', "", "flight.v_max"),
-    ("", "", "range = 0", "planners[0].range"),
-    ("", "", "range = -1", "planners[0].range"),
-    ("run_timeout = 3e6", "", "", "bench.run_timeout"),
-    ("dims = 4", "", "", "bench.dims"),
-])
+@pytest.mark.parametrize(
+    "bench, flight, planners, key",
+    [
+        ("", 'v_max = "fast"', "", "flight.v_max"),
+        ("", "", "range = 0", "planners[0].range"),
+        ("", "", "range = -1", "planners[0].range"),
+        ("run_timeout = 3e6", "", "", "bench.run_timeout"),
+        ("dims = 4", "", "", "bench.dims"),
+    ],
+)
 def test_sweep_mistakes_are_one_line(bench, flight, planners, key, tmp_path):
     p = tmp_path / "s.toml"
     p.write_text(sweep(bench, flight, planners))
@@ -178,13 +204,23 @@ def test_sweep_mistakes_are_one_line(bench, flight, planners, key, tmp_path):
     assert len(e.value.lines) == 1 and e.value.lines[0].startswith(f"{p}: {key}: ")
 
 
-@pytest.mark.parametrize("seeds, iterations", [("[9223372036854775808]", "20"),
-                                               ("[-1]", "20"), ("1000000000", "20"),
-                                               ("0", "20"), ("[1]", "100000000000000000000")])
+@pytest.mark.parametrize(
+    "seeds, iterations",
+    [
+        ("[9223372036854775808]", "20"),
+        ("[-1]", "20"),
+        ("1000000000", "20"),
+        ("0", "20"),
+        ("[1]", "100000000000000000000"),
+    ],
+)
 def test_sweep_seeds_and_budgets_are_bounded(seeds, iterations, tmp_path):
     p = tmp_path / "s.toml"
-    p.write_text(sweep().replace("seeds = [1]", f"seeds = {seeds}").replace(
-        "iterations = 20", f"iterations = {iterations}"))
+    p.write_text(
+        sweep()
+        .replace("seeds = [1]", f"seeds = {seeds}")
+        .replace("iterations = 20", f"iterations = {iterations}")
+    )
     with pytest.raises(ConfigError) as e:
         read_config(p)
     assert len(e.value.lines) == 1
@@ -198,7 +234,8 @@ def test_sweep_with_a_wrong_flight_value_exits_2_before_any_run(tmp_path):
     r = run_cli(["bench", str(p), "--out", str(out), "--no-progress"])
     assert r.returncode == 2
     assert r.stderr.strip().splitlines() == [
-        f"gateplan bench: {p}: flight.v_max: Input should be a valid number, got 'fast'"]
+        f"gateplan bench: {p}: flight.v_max: Input should be a valid number, got 'fast'"
+    ]
     assert not out.exists()
 
 
@@ -221,15 +258,19 @@ def test_biggest_seed_plans():
 
 # ---- planner parameters are declared, and checked before any planning ----------------------
 
-@pytest.mark.parametrize("planner, params, key", [
-    ("ompl-rrt", {"goal_bias": 1.5}, "goal_bias"),
-    ("ompl-rrt", {"range": -1}, "range"),
-    ("ompl-rrtstar", {"range": 0}, "range"),
-    ("biased-rrtstar", {"goal_bias": -0.1}, "goal_bias"),
-    ("ompl-fmt", {"num_samples": 2.5}, "num_samples"),
-    ("ompl-prm", {"max_nearest_neighbors": 0}, "max_nearest_neighbors"),
-    ("ompl-rrt", {"rnage": 1}, "rnage"),
-])
+
+@pytest.mark.parametrize(
+    "planner, params, key",
+    [
+        ("ompl-rrt", {"goal_bias": 1.5}, "goal_bias"),
+        ("ompl-rrt", {"range": -1}, "range"),
+        ("ompl-rrtstar", {"range": 0}, "range"),
+        ("biased-rrtstar", {"goal_bias": -0.1}, "goal_bias"),
+        ("ompl-fmt", {"num_samples": 2.5}, "num_samples"),
+        ("ompl-prm", {"max_nearest_neighbors": 0}, "max_nearest_neighbors"),
+        ("ompl-rrt", {"rnage": 1}, "rnage"),
+    ],
+)
 def test_planner_parameters_are_checked_before_planning(planner, params, key):
     import collision
     import planners
@@ -242,9 +283,16 @@ def test_planner_parameters_are_checked_before_planning(planner, params, key):
     assert world.segment_checks == 0
 
 
-@pytest.mark.parametrize("kw, key", [({"seed": -5}, "seed"), ({"seed": 2**63}, "seed"),
-                                     ({"iterations": 0}, "iterations"), ({"dims": 5}, "dims"),
-                                     ({"time_limit": float("inf")}, "time_limit")])
+@pytest.mark.parametrize(
+    "kw, key",
+    [
+        ({"seed": -5}, "seed"),
+        ({"seed": 2**63}, "seed"),
+        ({"iterations": 0}, "iterations"),
+        ({"dims": 5}, "dims"),
+        ({"time_limit": float("inf")}, "time_limit"),
+    ],
+)
 def test_plan_race_arguments_are_checked(kw, key):
     import planners
 
@@ -263,6 +311,7 @@ def test_ompl_planners_default_to_2000_iterations_when_unbudgeted():
 
 
 # ---- one definition, one default --------------------------------------------------------
+
 
 def test_one_default_for_the_limits():
     import inspect
@@ -343,11 +392,14 @@ def test_the_command_line_does_not_import_from_the_current_folder(plugin_dir):
 
 
 def test_readme_says_plugins_run_code():
-    assert "A config with plugins runs\ncode" in README or "config with plugins runs code" in \
-        README.replace("\n", " ")
+    assert (
+        "A config with plugins runs\ncode" in README
+        or "config with plugins runs code" in README.replace("\n", " ")
+    )
 
 
 # ---- the public API, as the README shows it --------------------------------------------------
+
 
 def test_readme_script_runs_as_written(tmp_path, monkeypatch, capsys):
     block = re.search(r"## Python API.*?```python\n(.*?)```", README, re.S)
@@ -374,11 +426,14 @@ def test_results_are_frozen_with_to_dict():
 def test_load_track_validates_and_takes_names(tmp_path):
     import experiments
 
-    assert experiments.load_track("forest").name == load_track(
-        TRACK.replace("aer1217.toml", "forest.toml")).name
+    assert (
+        experiments.load_track("forest").name
+        == load_track(TRACK.replace("aer1217.toml", "forest.toml")).name
+    )
     bad = tmp_path / "bad.toml"
-    bad.write_text(Path(TRACK).read_text().replace("pos = [-0.5, 2.0, 1.0]",
-                                                   "pos = [-0.5, 2.0, 0.05]"))
+    bad.write_text(
+        Path(TRACK).read_text().replace("pos = [-0.5, 2.0, 1.0]", "pos = [-0.5, 2.0, 0.05]")
+    )
     with pytest.raises(experiments.TrackError):
         experiments.load_track(str(ROOT / "tests/experiments/bad_tracks/start-inside-pole.toml"))
 

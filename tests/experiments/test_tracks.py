@@ -70,6 +70,7 @@ def assert_same_track(a: Track, b: Track, tol: float = 1e-8) -> None:
 
 # ---- shipped files ------------------------------------------------------------------------------
 
+
 def test_shipped_tracks_are_native_and_include_the_default():
     names = [Path(p).name for p in shipped_tracks()]
     assert "aer1217.toml" in names and Path(default_track_path()).name == "aer1217.toml"
@@ -125,6 +126,7 @@ def test_default_track_matches_the_course_layout():
 
 # ---- native: defaults and overrides ----------------------------------------------------------
 
+
 def test_native_defaults(tmp_path):
     t = load_track(write(tmp_path, "t.toml", MINIMAL))
     assert t.description == "" and t.goal is None and t.start_yaw == 0.0
@@ -132,7 +134,10 @@ def test_native_defaults(tmp_path):
     assert t.takeoff_height is None
     assert t.takeoff_point == pytest.approx([-1.5, -1.5, 1.0])  # first gate's centre height
     assert (t.margins.safety, t.margins.obstacle_uncertainty, t.margins.gate_uncertainty) == (
-        0.1, 0.0, 0.0)
+        0.1,
+        0.0,
+        0.0,
+    )
     for g in t.gates:
         assert g.type_name == "tall" and g.kind == PREDEFINED_GATE_TYPES["tall"]
         assert not g.one_way and g.center[2] == 1.0
@@ -141,7 +146,10 @@ def test_native_defaults(tmp_path):
 
 
 def test_native_overrides(tmp_path):
-    text = MINIMAL.replace('name = "minimal"', """name = "minimal"
+    text = (
+        MINIMAL.replace(
+            'name = "minimal"',
+            """name = "minimal"
 description = "d"
 order = [1, 2, 1, 2, 2]
 takeoff_height = 0.4
@@ -159,15 +167,21 @@ opening = 0.6
 frame_width = 0.04
 frame_depth = 0.03
 support_radius = 0.02
-""").replace("yaw = 0.5", 'yaw = 0.5\ntype = "low"\none_way = true').replace(
-        "pos = [0.0, 0.0]\nyaw = 0.0", 'pos = [0.0, 0.0, 1.3]\nyaw = 0.0\ntype = "wide"').replace(
-        "pos = [-1.0, 1.0]", "pos = [-1.0, 1.0]\nradius = 0.1\nheight = 2.0")
+""",
+        )
+        .replace("yaw = 0.5", 'yaw = 0.5\ntype = "low"\none_way = true')
+        .replace("pos = [0.0, 0.0]\nyaw = 0.0", 'pos = [0.0, 0.0, 1.3]\nyaw = 0.0\ntype = "wide"')
+        .replace("pos = [-1.0, 1.0]", "pos = [-1.0, 1.0]\nradius = 0.1\nheight = 2.0")
+    )
     t = load_track(write(tmp_path, "t.toml", text))
     assert t.order == (1, 2, 1, 2, 2) and t.description == "d"
     assert t.takeoff_point == pytest.approx([-1.5, -1.5, 0.43])
     assert t.goal == (0.0, 1.5, 1.0)
     assert (t.margins.safety, t.margins.obstacle_uncertainty, t.margins.gate_uncertainty) == (
-        0.05, 0.2, 0.01)
+        0.05,
+        0.2,
+        0.01,
+    )
     low, wide = t.gate(2), t.gate(1)
     assert low.one_way and low.center[2] == 0.6  # redefined: the other sizes stay predefined
     assert low.kind.opening == 0.40 and low.kind.support_radius == 0.05
@@ -178,7 +192,8 @@ support_radius = 0.02
 
 def test_native_reports_every_problem_at_once(tmp_path):
     text = MINIMAL.replace("yaw = 0.5", "yaw = 'north'\nshape = 1").replace(
-        "pos = [-1.0, 1.0]", "pos = [-1.0, 1.0]\nradius = -1.0")
+        "pos = [-1.0, 1.0]", "pos = [-1.0, 1.0]\nradius = -1.0"
+    )
     path = write(tmp_path, "t.toml", text)
     with pytest.raises(TrackError) as e:
         load_track(path)
@@ -188,15 +203,22 @@ def test_native_reports_every_problem_at_once(tmp_path):
     assert any(f"{path}: obstacles[0].radius: must be > 0" in p for p in problems)
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda d: str(d / "missing.toml"), "no such file"),
-    (lambda d: str(d), "is a directory"),
-    (lambda d: write(d, "t.json", "{}"), "unknown track format '.json'"),
-    (lambda d: (d / "bin.toml").write_bytes(b"\xff\xfe\x00name") and str(d / "bin.toml"),
-     "not a text file"),
-    (lambda d: (d / "bin.yaml").write_bytes(b"\xff\xfe\x00name") and str(d / "bin.yaml"),
-     "not a text file"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda d: str(d / "missing.toml"), "no such file"),
+        (lambda d: str(d), "is a directory"),
+        (lambda d: write(d, "t.json", "{}"), "unknown track format '.json'"),
+        (
+            lambda d: (d / "bin.toml").write_bytes(b"\xff\xfe\x00name") and str(d / "bin.toml"),
+            "not a text file",
+        ),
+        (
+            lambda d: (d / "bin.yaml").write_bytes(b"\xff\xfe\x00name") and str(d / "bin.yaml"),
+            "not a text file",
+        ),
+    ],
+)
 def test_unreadable_files_are_one_problem(tmp_path, make, message):
     path = make(tmp_path)
     with pytest.raises(TrackError) as e:
@@ -257,9 +279,12 @@ def test_scg_randomization_info_counts_only_when_used(tmp_path):
 
 
 def test_scg_arena_from_twelve_state_bounds(tmp_path):
-    text = SCG.replace("RAND", "False").replace("      active_dims: [0, 2, 4]\n", "").replace(
-        "[2, 2.5, 2]", "[2, 9, 2.5, 9, 2, 9, 1, 1, 1, 9, 9, 9]").replace(
-        "[-2, -2.5, -0.1]", "[-2, -9, -2.5, -9, 0.2, -9, -1, -1, -1, -9, -9, -9]")
+    text = (
+        SCG.replace("RAND", "False")
+        .replace("      active_dims: [0, 2, 4]\n", "")
+        .replace("[2, 2.5, 2]", "[2, 9, 2.5, 9, 2, 9, 1, 1, 1, 9, 9, 9]")
+        .replace("[-2, -2.5, -0.1]", "[-2, -9, -2.5, -9, 0.2, -9, -1, -1, -1, -9, -9, -9]")
+    )
     t = load_track(write(tmp_path, "c.yaml", text))
     assert t.arena.low == (-2.0, -2.5, 0.2) and t.arena.high == (2.0, 2.5, 2.0)
 
@@ -335,6 +360,7 @@ def test_lsy_dispatch_is_by_content(tmp_path):
 
 # ---- wrong types anywhere --------------------------------------------------------------------
 
+
 def _leaf_paths(d, path=()):
     items = d.items() if isinstance(d, dict) else enumerate(d) if isinstance(d, list) else ()
     for k, v in items:
@@ -400,7 +426,8 @@ def test_the_specification_ships_and_its_example_is_a_track(tmp_path):
     with pytest.raises(TrackError) as e:  # the example lists four ids in `order`, defines one
         load_track(write(tmp_path, "spec.toml", example))
     assert [p.split(": ", 1)[1] for p in e.value.problems] == [
-        f"order: gate id {i} is not defined in [[gates]]" for i in (2, 3, 4)]
+        f"order: gate id {i} is not defined in [[gates]]" for i in (2, 3, 4)
+    ]
     t = load_track(write(tmp_path, "spec.toml", example.replace("[1, 2, 3, 4]", "[1]")))
     assert t.name == "aer1217-course" and t.order == (1,) and t.takeoff_height == 1.0
     assert t.gates[0].kind == PREDEFINED_GATE_TYPES["tall"] and not t.gates[0].one_way

@@ -14,16 +14,17 @@ from experiments.tracks import default_track_path
 
 def _config(tmp_path, extra: str):
     path = tmp_path / "sweep.toml"
-    path.write_text(f'[bench]\ntracks = ["{default_track_path()}"]\nseeds = [0]\n'
-                    f'iterations = 300\n{extra}\n[[planners]]\nname = "biased-rrtstar"\n')
+    path.write_text(
+        f'[bench]\ntracks = ["{default_track_path()}"]\nseeds = [0]\n'
+        f'iterations = 300\n{extra}\n[[planners]]\nname = "biased-rrtstar"\n'
+    )
     return path
 
 
 def test_spline_and_racing_line_are_one_sweep_axis(tmp_path):
     cfg = _config(tmp_path, 'fly = true\ntrajectory = ["spline", "time-optimal"]')
     out = tmp_path / "out"
-    assert main(["bench", str(cfg), "--out", str(out), "--workers", "2",
-                 "--no-progress"]) == 0
+    assert main(["bench", str(cfg), "--out", str(out), "--workers", "2", "--no-progress"]) == 0
     runs = pd.read_parquet(out / "runs.parquet").set_index("trajectory")
     assert sorted(runs.index) == ["spline", "time-optimal"]
     line, spline = runs.loc["time-optimal"], runs.loc["spline"]
@@ -32,8 +33,9 @@ def test_spline_and_racing_line_are_one_sweep_axis(tmp_path):
     assert line["length"] == spline["length"]  # one plan, two ways to fly it
     assert line["lap_time_s"] < spline["lap_time_s"]
     assert line["point_mass_lap_s"] <= line["lap_time_s"] <= 1.15 * line["point_mass_lap_s"]
-    assert math.isclose(line["lap_ratio"], line["lap_time_s"] / line["point_mass_lap_s"],
-                        rel_tol=0.05)
+    assert math.isclose(
+        line["lap_ratio"], line["lap_time_s"] / line["point_mass_lap_s"], rel_tol=0.05
+    )
     assert math.isnan(spline["point_mass_lap_s"])
     report = (out / "report.md").read_text()
     assert "Trajectory methods" in report and "point-mass bound s" in report

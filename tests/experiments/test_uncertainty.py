@@ -31,6 +31,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 # ---- the model, from every reader ---------------------------------------------------------
 
+
 def test_lsy_level2_bounds_sensor_range_and_policies():
     t = load_track("lsy-level2")
     g, o = t.uncertainty.gate(0), t.uncertainty.obstacle(3)
@@ -59,9 +60,10 @@ def test_scg_and_native_bounds():
 
 def test_native_uncertainty_table(tmp_path):
     text = (ROOT / "experiments/tracks/lsy-level0-native.toml").read_text()
-    text = text.replace("[uncertainty]\nsensor_range = 0.7\ngate_pos = [0.02, 0.02, 0.0]",
-                        "[uncertainty]\nsensor_range = 0.5\ngate_pos = [0.1, 0.1, 0.05]\n"
-                        "gate_yaw = 0.2")
+    text = text.replace(
+        "[uncertainty]\nsensor_range = 0.7\ngate_pos = [0.02, 0.02, 0.0]",
+        "[uncertainty]\nsensor_range = 0.5\ngate_pos = [0.1, 0.1, 0.05]\ngate_yaw = 0.2",
+    )
     text = text.replace("gate_uncertainty = 0.02\n", "")
     f = tmp_path / "t.toml"
     f.write_text(text)
@@ -89,12 +91,23 @@ _PROBE = textwrap.dedent("""
 
 def test_same_seed_and_trial_same_true_track_in_two_processes():
     env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
-    outs = [subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, text=True,
-                           env=env, check=True, timeout=120).stdout for _ in range(2)]
+    outs = [
+        subprocess.run(
+            [sys.executable, "-c", _PROBE],
+            capture_output=True,
+            text=True,
+            env=env,
+            check=True,
+            timeout=120,
+        ).stdout
+        for _ in range(2)
+    ]
     assert outs[0] == outs[1] and outs[0].startswith("[((")
     t = true_track(load_track("lsy-level2"), 7, 3)
-    assert repr([(g.center, g.yaw) for g in t.gates]
-                + [(o.pos, o.height) for o in t.obstacles]) == outs[0].strip()
+    assert (
+        repr([(g.center, g.yaw) for g in t.gates] + [(o.pos, o.height) for o in t.obstacles])
+        == outs[0].strip()
+    )
 
 
 def test_trials_differ_stay_in_bounds_and_are_valid():
@@ -111,8 +124,10 @@ def test_trials_differ_stay_in_bounds_and_are_valid():
 def test_an_invalid_draw_is_redrawn_deterministically():
     nominal = load_track("lsy-level2")
     # poles that may land anywhere within 1.5 m: many draws put one into a gate's passage
-    wide = replace(nominal, uncertainty=replace(
-        nominal.uncertainty, obstacles=(PoseBounds.symmetric(1.5, 1.5),) * 4))
+    wide = replace(
+        nominal,
+        uncertainty=replace(nominal.uncertainty, obstacles=(PoseBounds.symmetric(1.5, 1.5),) * 4),
+    )
     bad = [k for k in range(40) if validate_track(draw_track(wide, 0, k), uncertainty="nominal")]
     assert bad, "no invalid first draw among 40 trials: the test needs one"
     k = bad[0]
@@ -125,13 +140,17 @@ def test_wilson_interval():
     assert wilson(0, 0) == (0.0, 1.0)
     lo, hi = wilson(95, 100)
     assert lo == pytest.approx(0.8882, abs=1e-3) and hi == pytest.approx(0.9785, abs=1e-3)
-    s = summarize([{"success": True, "lap_time_s": 5.0, "failure": ""},
-                   {"success": False, "lap_time_s": None,
-                    "failure": "collided with pole 2 at t=4.20 s"}])
+    s = summarize(
+        [
+            {"success": True, "lap_time_s": 5.0, "failure": ""},
+            {"success": False, "lap_time_s": None, "failure": "collided with pole 2 at t=4.20 s"},
+        ]
+    )
     assert s["success_rate"] == 0.5 and s["failures"] == {"collided with pole 2": 1}
 
 
 # ---- the joined trajectory -----------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def level0():
@@ -153,8 +172,16 @@ def test_joined_trajectory_is_continuous(level0):
     old = build_trajectory(plan, world)
     known = _moved_gate(level0, 1, 0.1, 0.1)
     t_plan = 0.5 * old.gate_times[0] + 0.5 * old.gate_times[1]
-    res = replan_rest(known, World.from_track(known.nominal()), PlanSettings(),
-                      TrajectorySettings(), old, t_plan, 1, 0)
+    res = replan_rest(
+        known,
+        World.from_track(known.nominal()),
+        PlanSettings(),
+        TrajectorySettings(),
+        old,
+        t_plan,
+        1,
+        0,
+    )
     assert res.trajectory is not None and not res.failure
     joined = JoinedTrajectory(old, res.trajectory, t_plan, t_plan + 0.05, 1)
     for t in (joined.t_switch, joined.t_switch + BLEND_S):
@@ -177,14 +204,20 @@ def test_blend_that_cuts_through_a_pole_is_shortened(level0):
 
     world = World.from_track(level0.nominal())
     px, py = level0.obstacles[0].pos
-    old = fit_trajectory(np.array([[px - 1.2, py + 0.2, 0.9], [px + 0.6, py + 0.2, 0.9]]), (),
-                         world)
+    old = fit_trajectory(
+        np.array([[px - 1.2, py + 0.2, 0.9], [px + 0.6, py + 0.2, 0.9]]), (), world
+    )
     grid = np.linspace(0.0, old.duration, 500)
     t0 = float(np.interp(px - 0.4, old.states(grid)[0][:, 0], grid))
     (pos,), (vel,), _ = old.states(t0)
-    new = fit_trajectory(np.array([pos, [px - 0.3, py + 0.1, 0.9], [px - 0.1, py - 0.25, 0.9],
-                                   [px + 0.6, py - 0.2, 0.9]]), (), world,
-                         v_start=float(np.linalg.norm(vel)))
+    new = fit_trajectory(
+        np.array(
+            [pos, [px - 0.3, py + 0.1, 0.9], [px - 0.1, py - 0.25, 0.9], [px + 0.6, py - 0.2, 0.9]]
+        ),
+        (),
+        world,
+        v_start=float(np.linalg.norm(vel)),
+    )
 
     def free(j):
         pts = j.states(np.arange(j.t_switch, j.t_switch + j.blend, 0.005))[0]
@@ -198,6 +231,7 @@ def test_blend_that_cuts_through_a_pole_is_shortened(level0):
 
 
 # ---- flights -------------------------------------------------------------------------------
+
 
 def test_moved_gate_replans_in_range_and_the_flight_passes_it(level0):
     from experiments.flight import fly_trajectory
@@ -233,9 +267,13 @@ def test_moved_gate_replans_in_range_and_the_flight_passes_it(level0):
     for seen in seen_by_planner:
         for name, t_seen in seen.items():
             kind, num = name.split()
-            obj = (np.asarray(truth.gate(int(num)).center) if kind == "gate" else
-                   np.array([*truth.obstacles[int(num) - 1].pos,
-                             truth.obstacles[int(num) - 1].height]))
+            obj = (
+                np.asarray(truth.gate(int(num)).center)
+                if kind == "gate"
+                else np.array(
+                    [*truth.obstacles[int(num) - 1].pos, truth.obstacles[int(num) - 1].height]
+                )
+            )
             row = states[np.isclose(states.t, t_seen)].iloc[0]
             assert np.hypot(row.x - obj[0], row.y - obj[1]) < rng  # lsy: x, y distance
             prev = states[states.t < t_seen - 1e-9]
@@ -268,8 +306,9 @@ def test_unsolvable_replan_is_a_failed_run_with_its_reason(level0, monkeypatch):
 
 def test_race_trials_command(tmp_path, capsys):
     out = tmp_path / "mc"
-    code = cli(["race", "lsy-level0", "--uncertainty", "nominal", "--trials", "2",
-                "--out", str(out)])
+    code = cli(
+        ["race", "lsy-level0", "--uncertainty", "nominal", "--trials", "2", "--out", str(out)]
+    )
     text = capsys.readouterr().out
     assert "success     " in text and "Wilson" in text
     data = json.loads((out / "trials.json").read_text())
@@ -291,10 +330,13 @@ def test_inflate_refuses_a_track_only_replan_can_fly():
 
 # ---- the sweep -----------------------------------------------------------------------------
 
+
 def _sweep(tmp_path, extra: str) -> Path:
     f = tmp_path / "sweep.toml"
-    f.write_text(f"[bench]\ntracks = [{str(ROOT / 'experiments/tracks/lsy-level2.toml')!r}]\n"
-                 f"seeds = 2\niterations = 100\n{extra}\n[[planners]]\nname = \"biased-rrtstar\"\n")
+    f.write_text(
+        f"[bench]\ntracks = [{str(ROOT / 'experiments/tracks/lsy-level2.toml')!r}]\n"
+        f'seeds = 2\niterations = 100\n{extra}\n[[planners]]\nname = "biased-rrtstar"\n'
+    )
     return f
 
 
@@ -302,13 +344,15 @@ def test_sweep_trials_and_policies_are_axes(tmp_path):
     from experiments.bench.config import read_config
     from experiments.bench.spec import enumerate_runs
 
-    config = read_config(_sweep(tmp_path, 'fly = true\ntrials = 3\nuncertainty = ["nominal", '
-                                          '"replan"]'))
+    config = read_config(
+        _sweep(tmp_path, 'fly = true\ntrials = 3\nuncertainty = ["nominal", "replan"]')
+    )
     runs = enumerate_runs(config)
     assert len(runs) == 2 * 2 * 3
     assert runs[0].run_id == "lsy-level2__biased-rrtstar__seed0__nominal__trial0"
     assert {(r.uncertainty, r.trial) for r in runs} == {
-        (p, k) for p in ("nominal", "replan") for k in range(3)}
+        (p, k) for p in ("nominal", "replan") for k in range(3)
+    }
     assert len({r.fingerprint() for r in runs}) == len(runs)
     with pytest.raises(ConfigError, match="trials are flights: set fly = true"):
         read_config(_sweep(tmp_path, "trials = 3"))

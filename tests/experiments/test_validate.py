@@ -113,18 +113,29 @@ def _gateplan() -> list[str]:
 
 def test_console_script_exit_codes_and_no_traceback():
     env = dict(os.environ, PYTHONWARNINGS="ignore")
-    bad = [str(CORPUS / "syntax-error.toml"), str(CORPUS / "bad-yaml.yaml"),
-           str(CORPUS / "lsy-nan.toml"), "/no/such/track.toml", str(CORPUS)]
-    r = subprocess.run([*_gateplan(), "validate", *bad], capture_output=True, text=True,
-                       env=env, timeout=120)
+    bad = [
+        str(CORPUS / "syntax-error.toml"),
+        str(CORPUS / "bad-yaml.yaml"),
+        str(CORPUS / "lsy-nan.toml"),
+        "/no/such/track.toml",
+        str(CORPUS),
+    ]
+    r = subprocess.run(
+        [*_gateplan(), "validate", *bad], capture_output=True, text=True, env=env, timeout=120
+    )
     assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr + r.stdout
     lines = r.stderr.splitlines()
     assert len(lines) == len(bad), r.stderr
     for path, line in zip(bad, lines, strict=True):
         assert f"{path}: " in line
-    ok = subprocess.run([*_gateplan(), "validate", *shipped_tracks()], capture_output=True,
-                        text=True, env=env, timeout=120)
+    ok = subprocess.run(
+        [*_gateplan(), "validate", *shipped_tracks()],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
     assert ok.returncode == 0, ok.stderr
     assert ok.stdout.count(" is valid") == len(shipped_tracks())
 

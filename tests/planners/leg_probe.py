@@ -7,8 +7,9 @@ import json
 import sys
 
 
-def leg_waypoints(track_path: str, leg: int, iterations: int | None, seed: int,
-                  simplify: bool) -> dict:
+def leg_waypoints(
+    track_path: str, leg: int, iterations: int | None, seed: int, simplify: bool
+) -> dict:
     from collision.world import World
     from experiments.tracks import load_track
     from planners.biased_rrtstar import DEFAULTS, solve
@@ -20,11 +21,20 @@ def leg_waypoints(track_path: str, leg: int, iterations: int | None, seed: int,
     world = World.from_track(track)
     problem = leg_problem(race_legs(track)[leg], world, Budget(iterations=iterations), seed)
     res = solve(problem, {**DEFAULTS, "simplify": simplify})
-    return {"waypoints": res.waypoints.tolist(), "iterations": res.iterations,
-            "checks": res.collision_checks, "nodes": res.nodes}
+    return {
+        "waypoints": res.waypoints.tolist(),
+        "iterations": res.iterations,
+        "checks": res.collision_checks,
+        "nodes": res.nodes,
+    }
 
 
 if __name__ == "__main__":
     path, leg, its, seed, simplify = sys.argv[1:6]
-    print(json.dumps(leg_waypoints(path, int(leg), int(its) if its != "none" else None,
-                                   int(seed), simplify == "1")))
+    print(
+        json.dumps(
+            leg_waypoints(
+                path, int(leg), int(its) if its != "none" else None, int(seed), simplify == "1"
+            )
+        )
+    )

@@ -71,8 +71,9 @@ def raw_paths():
             for leg in race_legs(track):
                 if not world.segment_collides(leg.start, leg.goal):
                     continue
-                res = spec.solve(leg_problem(leg, world, Budget(iterations=300), 4),
-                                 resolve_params(spec, {}))
+                res = spec.solve(
+                    leg_problem(leg, world, Budget(iterations=300), 4), resolve_params(spec, {})
+                )
                 if res.solved:
                     out.append((path, res.waypoints))
     return out
@@ -106,14 +107,29 @@ def test_shortcut_counts_its_checks(raw_paths):
 
 
 def _plan_cmd(track: str, out) -> list[str]:
-    return [sys.executable, "-m", "experiments.cli", "plan", track, "--planner",
-            "biased-rrtstar", "--seed", "3", "--out", str(out)]
+    return [
+        sys.executable,
+        "-m",
+        "experiments.cli",
+        "plan",
+        track,
+        "--planner",
+        "biased-rrtstar",
+        "--seed",
+        "3",
+        "--out",
+        str(out),
+    ]
 
 
 def test_convergence_default_is_the_same_in_two_processes(tmp_path):
     outs = [tmp_path / f"run{i}.json" for i in range(2)]
-    procs = [subprocess.Popen(_plan_cmd(FOREST, o), stdout=subprocess.DEVNULL,
-                              stderr=subprocess.PIPE, text=True) for o in outs]
+    procs = [
+        subprocess.Popen(
+            _plan_cmd(FOREST, o), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        )
+        for o in outs
+    ]
     for p in procs:
         _, err = p.communicate(timeout=300)
         assert p.returncode == 0, err
@@ -128,11 +144,17 @@ def test_plain_python_gives_the_compiled_waypoints(iterations, simplify):
     """NUMBA_DISABLE_JIT=1 runs the same code as Python: the same floats, the same tree."""
     args = [LOW_LOOP, "1", iterations, "3", simplify]
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
-    run = subprocess.run([sys.executable, "-m", "tests.planners.leg_probe", *args], env=env,
-                         capture_output=True, text=True, timeout=300)
+    run = subprocess.run(
+        [sys.executable, "-m", "tests.planners.leg_probe", *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr
     plain = json.loads(run.stdout)
-    compiled = leg_waypoints(LOW_LOOP, 1, None if iterations == "none" else int(iterations), 3,
-                             simplify == "1")
+    compiled = leg_waypoints(
+        LOW_LOOP, 1, None if iterations == "none" else int(iterations), 3, simplify == "1"
+    )
     assert plain == compiled
     assert len(compiled["waypoints"]) >= 3  # a blocked leg: the test compares real trees

@@ -25,8 +25,7 @@ FAST = Budget(iterations=600)
 
 
 def _with_gate(track, gate_id, **changes):
-    gates = tuple(dataclasses.replace(g, **changes) if g.id == gate_id else g
-                  for g in track.gates)
+    gates = tuple(dataclasses.replace(g, **changes) if g.id == gate_id else g for g in track.gates)
     return dataclasses.replace(track, gates=gates)
 
 
@@ -39,8 +38,11 @@ def test_legs_follow_the_seed_decomposition(track):
     for leg, gid in zip(legs, track.order, strict=False):
         gate = track.gate(gid)
         before, after = approach_points(gate, 0.3)
-        near, far = (before, after) if (np.linalg.norm(before - current)
-                                        <= np.linalg.norm(after - current)) else (after, before)
+        near, far = (
+            (before, after)
+            if (np.linalg.norm(before - current) <= np.linalg.norm(after - current))
+            else (after, before)
+        )
         assert np.allclose(leg.start, current) and np.allclose(leg.goal, near)
         assert leg.to_label == f"gate {gid}"
         assert np.linalg.norm(near - np.asarray(gate.center)) == pytest.approx(0.3)
@@ -57,8 +59,15 @@ def test_approach_distance_is_configurable(track):
 def test_repeated_order(track):
     repeated = dataclasses.replace(track, order=(1, 3, 4, 2, 1, 4))
     legs = race_legs(repeated)
-    assert [leg.to_label for leg in legs] == ["gate 1", "gate 3", "gate 4", "gate 2", "gate 1",
-                                              "gate 4", "goal"]
+    assert [leg.to_label for leg in legs] == [
+        "gate 1",
+        "gate 3",
+        "gate 4",
+        "gate 2",
+        "gate 1",
+        "gate 4",
+        "goal",
+    ]
     plan = plan_race(repeated, "biased-rrtstar", budget=FAST)
     assert plan.solved, plan.failure
     assert gates_passed(plan.waypoints, repeated) == [1, 3, 4, 2, 1, 4]
@@ -82,8 +91,9 @@ def test_one_way_gate_approached_from_behind(track):
         assert gates_passed(plan.waypoints, turned) == list(turned.order)
         # the same path would not pass if the gate were one-way the other way round
         flipped = _with_gate(turned, 1, yaw=0.0)
-        assert gates_passed(plan.waypoints, flipped) != list(turned.order) or \
-            valid_crossings(plan.waypoints, flipped.gate(1))
+        assert gates_passed(plan.waypoints, flipped) != list(turned.order) or valid_crossings(
+            plan.waypoints, flipped.gate(1)
+        )
 
 
 @pytest.mark.parametrize("planner", ["biased-rrtstar", "ompl-rrtstar", "ompl-rrtconnect"])
@@ -107,8 +117,15 @@ def test_unknown_planner_is_one_line_listing_valid_names():
     for name in ("biased-rrtstar", "ompl-rrtstar", "ompl-rrtconnect"):
         assert name in e.value.lines[0]
     assert exit_code(e.value) == 2
-    assert set(planner_names()) >= {"biased-rrtstar", "ompl-rrtstar", "ompl-informedrrtstar",
-                                    "ompl-bitstar", "ompl-prmstar", "ompl-fmt", "ompl-sorrtstar"}
+    assert set(planner_names()) >= {
+        "biased-rrtstar",
+        "ompl-rrtstar",
+        "ompl-informedrrtstar",
+        "ompl-bitstar",
+        "ompl-prmstar",
+        "ompl-fmt",
+        "ompl-sorrtstar",
+    }
 
 
 def test_unavailable_planner_says_why():
@@ -119,14 +136,35 @@ def test_unavailable_planner_says_why():
 def test_cli_plan_json_and_exit_codes(tmp_path, capsys):
     out = tmp_path / "plan.json"
     png = tmp_path / "plan.png"
-    rc = cli(["plan", "--planner", "ompl-rrtconnect", "--iterations", "500", "--out", str(out),
-              "--plot", str(png), "--plot-tree"])
+    rc = cli(
+        [
+            "plan",
+            "--planner",
+            "ompl-rrtconnect",
+            "--iterations",
+            "500",
+            "--out",
+            str(out),
+            "--plot",
+            str(png),
+            "--plot-tree",
+        ]
+    )
     assert rc == 0
     data = json.loads(out.read_text())
     for key in ("track", "planner", "seed", "waypoints", "length", "legs"):
         assert key in data
-    for key in ("from", "to", "solved", "length", "time_s", "first_solution_s", "iterations",
-                "collision_checks", "waypoints"):
+    for key in (
+        "from",
+        "to",
+        "solved",
+        "length",
+        "time_s",
+        "first_solution_s",
+        "iterations",
+        "collision_checks",
+        "waypoints",
+    ):
         assert key in data["legs"][0]
     assert png.stat().st_size > 10_000
     assert cli(["plan", "--planner", "nope"]) == 2
@@ -134,16 +172,21 @@ def test_cli_plan_json_and_exit_codes(tmp_path, capsys):
 
     # a goal inside a pole is a bad track: refused before planning, the problem named
     bad = tmp_path / "pole.toml"
-    text = open(default_track_path()).read().replace("pos = [-0.5, 2.0, 1.0]",
-                                                     "pos = [1.5, 0.0, 0.5]")
+    text = (
+        open(default_track_path()).read().replace("pos = [-0.5, 2.0, 1.0]", "pos = [1.5, 0.0, 0.5]")
+    )
     bad.write_text(text)
     assert cli(["plan", str(bad), "--planner", "biased-rrtstar", "--out", str(out)]) == 2
     assert "goal.pos" in capsys.readouterr().err
     # a good track with too small a budget: exit 3, the JSON still written, unsolved legs marked
     out3 = tmp_path / "unsolved.json"
     forest = default_track_path().replace("aer1217.toml", "forest.toml")
-    assert cli(["plan", forest, "--planner", "biased-rrtstar", "--iterations", "3",
-                "--out", str(out3)]) == 3
+    assert (
+        cli(
+            ["plan", forest, "--planner", "biased-rrtstar", "--iterations", "3", "--out", str(out3)]
+        )
+        == 3
+    )
     data3 = json.loads(out3.read_text())
     assert data3["solved"] is False
     assert any(leg["solved"] is False for leg in data3["legs"])
@@ -157,8 +200,10 @@ def test_cli_planners_lists_parameters(capsys):
 
 def test_config_file_picks_planner_and_overrides(tmp_path, track):
     cfg = tmp_path / "c.toml"
-    cfg.write_text('[planner]\nname = "biased-rrtstar"\nrange = 0.3\ninformed = true\n'
-                   '[plan]\nseed = 4\niterations = 300\n')
+    cfg.write_text(
+        '[planner]\nname = "biased-rrtstar"\nrange = 0.3\ninformed = true\n'
+        "[plan]\nseed = 4\niterations = 300\n"
+    )
     c = read_config(str(cfg))
     assert c.planner.name == "biased-rrtstar"
     assert c.planner.params == {"range": 0.3, "informed": True}
@@ -169,14 +214,17 @@ def test_config_file_picks_planner_and_overrides(tmp_path, track):
     assert data["params"]["range"] == 0.3 and data["legs"][0]["iterations"] <= 300
 
 
-@pytest.mark.parametrize("text, where", [
-    ('[planner]\nname = "biased-rrtstar"\nrnage = 0.3\n', "rnage"),
-    ('[planner]\nname = "nope"\n', "planner.name"),
-    ('[planner]\nname = "ompl-rrtstar"\nrange = "far"\n', "range"),
-    ('[plan]\nseeed = 1\n', "plan.seeed"),
-    ('[planer]\nname = "ompl-rrtstar"\n', "planer"),
-    ('[planner\nname = 1\n', "syntax"),
-])
+@pytest.mark.parametrize(
+    "text, where",
+    [
+        ('[planner]\nname = "biased-rrtstar"\nrnage = 0.3\n', "rnage"),
+        ('[planner]\nname = "nope"\n', "planner.name"),
+        ('[planner]\nname = "ompl-rrtstar"\nrange = "far"\n', "range"),
+        ("[plan]\nseeed = 1\n", "plan.seeed"),
+        ('[planer]\nname = "ompl-rrtstar"\n', "planer"),
+        ("[planner\nname = 1\n", "syntax"),
+    ],
+)
 def test_bad_config_is_one_line_naming_file_and_key(tmp_path, text, where, capsys):
     cfg = tmp_path / "bad.toml"
     cfg.write_text(text)
@@ -201,10 +249,17 @@ def test_biased_rrtstar_tree_simplify_and_informed():
     track = load_track(default_track_path().replace("aer1217.toml", "forest.toml"))
     world = World.from_track(track)
     raw = plan_race(track, "biased-rrtstar", seed=2, budget=Budget(iterations=800), world=world)
-    short = plan_race(track, "biased-rrtstar", seed=2, budget=Budget(iterations=800),
-                      world=world, simplify=True)
-    informed = plan_race(track, "biased-rrtstar", {"informed": True}, seed=2,
-                         budget=Budget(iterations=800), world=world)
+    short = plan_race(
+        track, "biased-rrtstar", seed=2, budget=Budget(iterations=800), world=world, simplify=True
+    )
+    informed = plan_race(
+        track,
+        "biased-rrtstar",
+        {"informed": True},
+        seed=2,
+        budget=Budget(iterations=800),
+        world=world,
+    )
     assert raw.solved and short.solved and informed.solved
     assert short.length < raw.length
     res = raw.results[1]

@@ -20,8 +20,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.fixture(scope="module")
 def old():
-    has = subprocess.run(["git", "-C", str(ROOT), "cat-file", "-e", f"{OLD_REF}^{{commit}}"],
-                         capture_output=True)
+    has = subprocess.run(
+        ["git", "-C", str(ROOT), "cat-file", "-e", f"{OLD_REF}^{{commit}}"], capture_output=True
+    )
     if has.returncode != 0:
         pytest.skip(f"this checkout's history lacks {OLD_REF} (a shallow clone)")
     route, why = load_old_route(OLD_REF)

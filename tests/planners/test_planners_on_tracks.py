@@ -36,8 +36,9 @@ def test_every_leg_solved_free_under_fcl_and_gates_in_order(planner, track_path)
     # every leg's own path joins its ends, and the gate segments join the legs
     for leg, res in zip(plan.legs, plan.results, strict=True):
         assert np.allclose(res.waypoints[0], leg.start) and np.allclose(res.waypoints[-1], leg.goal)
-        assert res.length == pytest.approx(np.linalg.norm(np.diff(res.waypoints, axis=0),
-                                                          axis=1).sum())
+        assert res.length == pytest.approx(
+            np.linalg.norm(np.diff(res.waypoints, axis=0), axis=1).sum()
+        )
         assert res.collision_checks > 0
     assert len(plan.gate_segments) == len(track.order)
     world = World.from_track(track)

@@ -32,8 +32,10 @@ def pole_track(margins: Margins = Margins()) -> Track:  # noqa: B008
         name="pole-between",
         arena=Arena((-2.5, -1.5, 0.0), (2.5, 1.5, 2.0)),
         start_pos=(-2.0, -0.6, 0.03),
-        gates=(Gate(1, (-1.0, 0.0, 1.0), 0.0, "tall", TALL, one_way=True),
-               Gate(2, (1.0, 0.0, 1.0), 0.0, "tall", TALL, one_way=True)),
+        gates=(
+            Gate(1, (-1.0, 0.0, 1.0), 0.0, "tall", TALL, one_way=True),
+            Gate(2, (1.0, 0.0, 1.0), 0.0, "tall", TALL, one_way=True),
+        ),
         obstacles=(Obstacle((0.0, 0.0), 0.05, 1.5),),
         margins=margins,
     )
@@ -122,8 +124,9 @@ def test_faster_than_the_spline_and_bound_reported(spline, line):
 
 def test_same_inputs_same_line(setup, spline, line):
     track, world, plan = setup
-    again, _ = racing_trajectory(plan, world, V_MAX, A_MAX, options=OPTIONS, spline=spline,
-                                 point_mass=False)
+    again, _ = racing_trajectory(
+        plan, world, V_MAX, A_MAX, options=OPTIONS, spline=spline, point_mass=False
+    )
     a, b = line[0].curve.poly, again.curve.poly
     assert np.array_equal(a.x, b.x) and np.array_equal(a.c, b.c)
 
@@ -138,27 +141,42 @@ def test_an_opening_the_inflation_closes_is_refused(setup, spline):
 def test_limits_too_low_to_pass_a_gate_fail_clearly(setup, spline):
     _, world, plan = setup
     with pytest.raises(PlanningError, match="cannot hold the drone up"):
-        racing_trajectory(plan, world, V_MAX, A_MAX, spline=spline,
-                          options=replace(OPTIONS, thrust_accel_max=9.0))
+        racing_trajectory(
+            plan, world, V_MAX, A_MAX, spline=spline, options=replace(OPTIONS, thrust_accel_max=9.0)
+        )
     # reaching 1.4 m/s through gate 1 needs ~20 m at 0.05 m/s^2: IPOPT finds no line
     slow = replace(OPTIONS, min_gate_speed=1.4, max_iter=150, rounds=1)
     with pytest.raises(PlanningError) as e:
-        racing_trajectory(plan, world, 1.5, 0.05, options=slow,
-                          spline=build_trajectory(plan, world, v_max=1.5, a_max=0.05))
+        racing_trajectory(
+            plan,
+            world,
+            1.5,
+            0.05,
+            options=slow,
+            spline=build_trajectory(plan, world, v_max=1.5, a_max=0.05),
+        )
     assert len(e.value.lines) == 1 and "IPOPT failed: Infeasible" in e.value.lines[0]
 
 
 def test_the_fallback_to_the_spline_is_reported(setup):
     _, world, plan = setup
     impossible = replace(OPTIONS, min_gate_speed=1.4, max_iter=150, rounds=1)
-    traj = build_trajectory(plan, world, v_max=1.5, a_max=0.05, method="time-optimal",
-                            racing=impossible)
+    traj = build_trajectory(
+        plan, world, v_max=1.5, a_max=0.05, method="time-optimal", racing=impossible
+    )
     assert traj.method == "spline"
     assert traj.info["requested"] == "time-optimal"
     assert "IPOPT failed" in traj.info["fallback"]
     with pytest.raises(PlanningError):
-        build_trajectory(plan, world, v_max=1.5, a_max=0.05, method="time-optimal",
-                         racing=impossible, fallback=False)
+        build_trajectory(
+            plan,
+            world,
+            v_max=1.5,
+            a_max=0.05,
+            method="time-optimal",
+            racing=impossible,
+            fallback=False,
+        )
 
 
 def test_the_line_is_flown(setup, line):

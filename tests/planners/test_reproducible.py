@@ -21,10 +21,25 @@ def _track() -> str:
 @pytest.mark.parametrize("planner", available_planner_names())
 def test_two_processes_same_waypoints(planner, tmp_path):
     outs = [tmp_path / f"run{i}.json" for i in range(2)]
-    cmd = [sys.executable, "-m", "experiments.cli", "plan", _track(), "--planner", planner,
-           "--seed", "5", "--iterations", "800"]
-    procs = [subprocess.Popen(cmd + ["--out", str(o)], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.PIPE, text=True) for o in outs]
+    cmd = [
+        sys.executable,
+        "-m",
+        "experiments.cli",
+        "plan",
+        _track(),
+        "--planner",
+        planner,
+        "--seed",
+        "5",
+        "--iterations",
+        "800",
+    ]
+    procs = [
+        subprocess.Popen(
+            cmd + ["--out", str(o)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        )
+        for o in outs
+    ]
     for p in procs:
         _, err = p.communicate(timeout=300)
         assert p.returncode in (0, 3), err
@@ -60,7 +75,8 @@ def test_prm_roadmap_does_not_depend_on_the_clock():
     results = []
     for world in (World.from_track(track), SlowWorld.from_track(track)):
         res = spec.solve(leg_problem(leg, world, Budget(iterations=300), 5), params)
-        results.append((res.waypoints.round(12).tolist(), res.iterations, res.collision_checks,
-                        res.nodes))
+        results.append(
+            (res.waypoints.round(12).tolist(), res.iterations, res.collision_checks, res.nodes)
+        )
     assert results[0] == results[1]
     assert results[0][1] > 0 and results[0][3] > 0

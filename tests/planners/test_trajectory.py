@@ -80,7 +80,7 @@ def test_gate_segments_are_straight_along_the_normal(track, traj):
     u = traj.time_map(t)
     gates = [p for p in traj.curve.pieces if p.kind == "gate"]
     assert len(gates) == len(track.order)
-    for ((a, b), piece) in zip(traj.curve.spans, traj.curve.pieces, strict=True):
+    for (a, b), piece in zip(traj.curve.spans, traj.curve.pieces, strict=True):
         if piece.kind != "gate":
             continue
         gate = track.gate(int(piece.label.split()[1]))
@@ -155,8 +155,9 @@ def _corner_path(track, off=0.37):
     """
     g = track.gate(1)
     c, u, n = np.asarray(g.center), g.u, g.normal
-    wp = np.array([c - 0.6 * n + 0.8 * u, c - 0.2 * n + off * u, c + 0.2 * n + off * u,
-                   c + 0.6 * n + 0.8 * u])
+    wp = np.array(
+        [c - 0.6 * n + 0.8 * u, c - 0.2 * n + off * u, c + 0.2 * n + off * u, c + 0.6 * n + 0.8 * u]
+    )
     return wp, []
 
 

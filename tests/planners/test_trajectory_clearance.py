@@ -50,8 +50,9 @@ def test_matches_fcl_outside_every_part(inflated):
 def test_signed_inside_and_nearest_part():
     box = BoxPart("box", np.zeros(3), np.eye(3), np.array([1.0, 0.5, 0.25]))
     cyl = CylinderPart("cyl", np.array([5.0, 0.0]), 0.5, 0.0, 2.0)
-    d = part_distances(np.array([[0, 0, 0.0], [5, 0, 1.9], [0, 0, 1.25], [5.0, 1.5, 1.0]]),
-                       [box, cyl])
+    d = part_distances(
+        np.array([[0, 0, 0.0], [5, 0, 1.9], [0, 0, 1.25], [5.0, 1.5, 1.0]]), [box, cyl]
+    )
     assert d[0, 0] == pytest.approx(-0.25)  # inside: minus the depth
     assert d[1, 1] == pytest.approx(-0.1)
     assert d[2, 0] == pytest.approx(1.0)

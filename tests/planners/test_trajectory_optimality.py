@@ -65,22 +65,36 @@ def check_limits_and_optimality(traj, v_max: float, a_max: float) -> None:
     assert traj.duration <= 1.02 * ideal
 
 
-@pytest.mark.parametrize("name, planner, seed, iterations", CASES,
-                         ids=[f"{c[0]}-{c[1]}-s{c[2]}" for c in CASES])
+@pytest.mark.parametrize(
+    "name, planner, seed, iterations", CASES, ids=[f"{c[0]}-{c[1]}-s{c[2]}" for c in CASES]
+)
 def test_time_optimal_duration_is_sane_on_real_plans(name, planner, seed, iterations):
     track, world = _track_world(name)
-    plan = plan_race(track, planner, seed=seed, budget=Budget(iterations=iterations),
-                     world=world)
+    plan = plan_race(track, planner, seed=seed, budget=Budget(iterations=iterations), world=world)
     assert plan.solved, plan.failure
-    traj = fit_trajectory(plan.waypoints, plan.gate_segments, world,
-                          gate_ids=tuple(track.order), v_max=V_MAX, a_max=A_MAX)
+    traj = fit_trajectory(
+        plan.waypoints,
+        plan.gate_segments,
+        world,
+        gate_ids=tuple(track.order),
+        v_max=V_MAX,
+        a_max=A_MAX,
+    )
     check_limits_and_optimality(traj, V_MAX, A_MAX)
 
 
 def _u_turn_after_a_gate():
     """Out of a gate along +x, then straight back: the next waypoint 8 cm behind the exit."""
-    return np.array([[1.2, 1.5, 0.8], [1.8, 1.5, 0.8], [1.717, 1.505, 0.794],
-                     [1.258, 1.564, 0.776], [0.91, 1.621, 0.764], [0.452, 1.698, 0.738]])
+    return np.array(
+        [
+            [1.2, 1.5, 0.8],
+            [1.8, 1.5, 0.8],
+            [1.717, 1.505, 0.794],
+            [1.258, 1.564, 0.776],
+            [0.91, 1.621, 0.764],
+            [0.452, 1.698, 0.738],
+        ]
+    )
 
 
 @pytest.mark.parametrize("v_max, a_max", [(2.0, 4.0), (4.0, 8.0), (8.0, 18.0)])

@@ -31,8 +31,15 @@ class Server:
         self.proc: subprocess.Popen | None = None
 
     def start(self, timeout: float = 90) -> Server:
-        cmd = [sys.executable, "-m", "tests.service.launch", "--port", str(self.port),
-               "--jobs-dir", str(self.jobs_dir)]
+        cmd = [
+            sys.executable,
+            "-m",
+            "tests.service.launch",
+            "--port",
+            str(self.port),
+            "--jobs-dir",
+            str(self.jobs_dir),
+        ]
         if self.token:
             cmd += ["--token", self.token]
         for k, v in self.options.items():

@@ -27,13 +27,26 @@ def main() -> None:
     ap.add_argument("--plan-timeout", type=float, default=5.0)
     ap.add_argument("--max-iterations", type=int, default=100_000)
     args = ap.parse_args()
-    app = create_app(ServiceOptions(
-        token=args.token, workers=args.workers, jobs_dir=args.jobs_dir, max_queue=args.queue,
-        plan_timeout=args.plan_timeout, max_iterations=args.max_iterations,
-        job_limits=JobLimits(max_runs=50, max_queued=4), plugins=PLUGINS,
-    ))
-    uvicorn.run(app, host="127.0.0.1", port=args.port, log_level="warning", access_log=False,
-                timeout_graceful_shutdown=5)
+    app = create_app(
+        ServiceOptions(
+            token=args.token,
+            workers=args.workers,
+            jobs_dir=args.jobs_dir,
+            max_queue=args.queue,
+            plan_timeout=args.plan_timeout,
+            max_iterations=args.max_iterations,
+            job_limits=JobLimits(max_runs=50, max_queued=4),
+            plugins=PLUGINS,
+        )
+    )
+    uvicorn.run(
+        app,
+        host="127.0.0.1",
+        port=args.port,
+        log_level="warning",
+        access_log=False,
+        timeout_graceful_shutdown=5,
+    )
 
 
 if __name__ == "__main__":

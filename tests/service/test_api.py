@@ -46,8 +46,10 @@ def test_validate_by_name_and_text(client):
     assert by_name["valid"] and by_name["summary"][0].startswith("track ")
     assert by_text["geometry"] == by_name["geometry"]
     assert len(by_name["geometry"]["parts"]) == len(by_name["geometry"]["inflated"])
-    yaml = client.post("/api/validate", json={"track": (TRACKS / "aer1217.yaml").read_text(),
-                                              "filename": "aer1217.yaml"})
+    yaml = client.post(
+        "/api/validate",
+        json={"track": (TRACKS / "aer1217.yaml").read_text(), "filename": "aer1217.yaml"},
+    )
     assert yaml.status_code == 200, yaml.text
     wrong = client.post("/api/validate", json={"track": text, "format": "lsy"})
     assert wrong.status_code == 422 and wrong.json()["where"] == "format"
@@ -65,11 +67,11 @@ def test_bad_track_corpus_is_422_naming_the_key(client, path):
 
 HOSTILE = {
     "yaml-aliases": "a: &a [x, x, x, x, x, x, x, x]\nb: &b [*a, *a, *a, *a, *a, *a, *a]\n"
-                    "c: &c [*b, *b, *b, *b, *b, *b, *b]\nd: [*c, *c, *c, *c, *c, *c, *c]\n",
+    "c: &c [*b, *b, *b, *b, *b, *b, *b]\nd: [*c, *c, *c, *c, *c, *c, *c]\n",
     "yaml-deep": "a: " + "[" * 5000 + "]" * 5000 + "\n",
     "toml-deep": "a = " + "[" * 5000 + "]" * 5000 + "\n",
     "toml-inline-deep": "a = " + "{b = " * 2000 + "1" + "}" * 2000 + "\n",
-    "nul": "name = \"x\x00\"\n",
+    "nul": 'name = "x\x00"\n',
     "binary": "\udcff\udcfe".encode("utf-8", "surrogateescape").decode("latin-1"),
 }
 
@@ -86,11 +88,18 @@ def test_error_codes(server, client):
     assert httpx.get(server.url + "/api/health").status_code == 401
     bad = httpx.get(server.url + "/api/health", headers={"Authorization": "Bearer nope"})
     assert bad.status_code == 401 and bad.json()["error"]
-    assert httpx.get(server.url + "/api/health",
-                     headers={"Authorization": f"Basic {server.token}"}).status_code == 401
+    assert (
+        httpx.get(
+            server.url + "/api/health", headers={"Authorization": f"Basic {server.token}"}
+        ).status_code
+        == 401
+    )
     # 413: a body over 1 MB
-    big = client.post("/api/plan", content=b"{" + b" " * (1024 * 1024 + 10) + b"}",
-                      headers={"Content-Type": "application/json"})
+    big = client.post(
+        "/api/plan",
+        content=b"{" + b" " * (1024 * 1024 + 10) + b"}",
+        headers={"Content-Type": "application/json"},
+    )
     assert big.status_code == 413 and big.json()["error"]
     # 422: a budget over the server's cap, an unknown key, an unknown planner or parameter
     r = client.post("/api/plan", json={"track_name": "forest", "iterations": 10**7})
@@ -115,11 +124,15 @@ def test_error_codes(server, client):
 
 def test_a_crashing_planner_costs_one_request(client):
     for planner in ("test-abort", "test-raise"):
-        r = client.post("/api/plan", json={"track_name": "aer1217", "planner": planner,
-                                           "iterations": 100})
+        r = client.post(
+            "/api/plan", json={"track_name": "aer1217", "planner": planner, "iterations": 100}
+        )
         assert r.status_code == 500, r.text
-        assert ("SIGABRT" in r.json()["error"]) if planner == "test-abort" else \
-            "blew up on purpose" in r.json()["error"]
+        assert (
+            ("SIGABRT" in r.json()["error"])
+            if planner == "test-abort"
+            else "blew up on purpose" in r.json()["error"]
+        )
     for _ in range(3):  # the other worker answers while the crashed one is replaced
         ok = client.post("/api/plan", json={"track_name": "aer1217", "iterations": 100})
         assert ok.status_code == 200 and ok.json()["solved"]
@@ -127,21 +140,46 @@ def test_a_crashing_planner_costs_one_request(client):
 
 
 def cli_plan(seed: int, iterations: int) -> dict:
-    out = subprocess.run([sys.executable, "-m", "experiments.cli", "plan", "--seed", str(seed),
-                          "--iterations", str(iterations)], cwd=ROOT, capture_output=True,
-                         text=True, check=True, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin"})
-    return json.loads(out.stdout[:out.stdout.rindex("}") + 1])
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "experiments.cli",
+            "plan",
+            "--seed",
+            str(seed),
+            "--iterations",
+            str(iterations),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+        env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin"},
+    )
+    return json.loads(out.stdout[: out.stdout.rindex("}") + 1])
 
 
 def test_50_concurrent_plans_equal_the_command_line(client):
     seeds, iterations = (0, 1, 2), 300
     with concurrent.futures.ThreadPoolExecutor(4) as ex:
         cli = {s: ex.submit(cli_plan, s, iterations) for s in seeds}
-        with httpx.Client(base_url=str(client.base_url), headers=client.headers,
-                          timeout=120) as c, concurrent.futures.ThreadPoolExecutor(50) as many:
-            answers = list(many.map(lambda i: (i % 3, c.post("/api/plan", json={
-                "track_name": "aer1217", "seed": i % 3, "iterations": iterations})),
-                range(50)))
+        with (
+            httpx.Client(base_url=str(client.base_url), headers=client.headers, timeout=120) as c,
+            concurrent.futures.ThreadPoolExecutor(50) as many,
+        ):
+            answers = list(
+                many.map(
+                    lambda i: (
+                        i % 3,
+                        c.post(
+                            "/api/plan",
+                            json={"track_name": "aer1217", "seed": i % 3, "iterations": iterations},
+                        ),
+                    ),
+                    range(50),
+                )
+            )
         expected = {s: without_timing(f.result()) for s, f in cli.items()}
     for seed, r in answers:
         assert r.status_code == 200, r.text
@@ -150,8 +188,10 @@ def test_50_concurrent_plans_equal_the_command_line(client):
 
 
 def test_trajectory(client):
-    r = client.post("/api/trajectory", json={"track_name": "aer1217", "iterations": 300,
-                                             "v_max": 2.0, "a_max": 4.0, "rate": 20})
+    r = client.post(
+        "/api/trajectory",
+        json={"track_name": "aer1217", "iterations": 300, "v_max": 2.0, "a_max": 4.0, "rate": 20},
+    )
     assert r.status_code == 200, r.text
     body = r.json()
     traj = body["trajectory"]
@@ -193,21 +233,22 @@ def test_pages_work_offline(server, client):
 
 @pytest.fixture(scope="module")
 def small_server(tmp_path_factory):
-    s = Server(tmp_path_factory.mktemp("small"), token=None, workers=1, queue=1,
-               plan_timeout=2).start()
+    s = Server(
+        tmp_path_factory.mktemp("small"), token=None, workers=1, queue=1, plan_timeout=2
+    ).start()
     yield s
     s.stop()
 
 
 def test_hang_is_504_and_a_full_queue_429(small_server):
     with small_server.client() as c, concurrent.futures.ThreadPoolExecutor(3) as ex:
-        hang = ex.submit(c.post, "/api/plan", json={"track_name": "aer1217",
-                                                     "planner": "test-hang"})
+        hang = ex.submit(
+            c.post, "/api/plan", json={"track_name": "aer1217", "planner": "test-hang"}
+        )
         for _ in range(100):  # until the hanging request holds the only worker
             if c.get("/api/health").json()["pending"] == 1:
                 break
-        queued = ex.submit(c.post, "/api/plan", json={"track_name": "aer1217",
-                                                       "iterations": 100})
+        queued = ex.submit(c.post, "/api/plan", json={"track_name": "aer1217", "iterations": 100})
         for _ in range(100):
             if c.get("/api/health").json()["pending"] == 2:
                 break
@@ -225,14 +266,23 @@ def test_a_racing_line_past_the_timeout_is_504(small_server):
         r = c.post("/api/trajectory", json={"track_name": "forest", "method": "time-optimal"})
         assert r.status_code == 504, r.text
         assert "2 s" in r.json()["error"] and "racing line" in r.json()["error"]
-        assert c.post("/api/plan", json={"track_name": "aer1217",
-                                         "iterations": 100}).status_code == 200
+        assert (
+            c.post("/api/plan", json={"track_name": "aer1217", "iterations": 100}).status_code
+            == 200
+        )
 
 
 def test_serve_refuses_a_public_address_without_a_token():
-    r = subprocess.run([sys.executable, "-m", "experiments.cli", "serve", "--host", "0.0.0.0"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=60,
-                       env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin"})
+    r = subprocess.run(
+        [sys.executable, "-m", "experiments.cli", "serve", "--host", "0.0.0.0"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin"},
+    )
     assert r.returncode == 2
-    assert r.stderr.strip() == ("gateplan serve: --host 0.0.0.0: binding beyond this machine "
-                                "needs --token (clients send Authorization: Bearer TOKEN)")
+    assert r.stderr.strip() == (
+        "gateplan serve: --host 0.0.0.0: binding beyond this machine "
+        "needs --token (clients send Authorization: Bearer TOKEN)"
+    )

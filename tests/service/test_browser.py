@@ -17,8 +17,15 @@ import pytest
 from tests.service.conftest import TOKEN
 
 CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run"]
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
 SCREENSHOT = os.environ.get("GATEPLAN_SCREENSHOT")  # where to keep the page's picture
 
 
@@ -32,7 +39,8 @@ def need_browser() -> None:
 
 def path_pixels(page, canvas: str, rgb: tuple[int, int, int]) -> int:
     """How many pixels of `canvas` have the path's colour."""
-    return page.evaluate("""([id, rgb]) => {
+    return page.evaluate(
+        """([id, rgb]) => {
         const c = document.getElementById(id), d = c.getContext('2d')
             .getImageData(0, 0, c.width, c.height).data;
         let n = 0;
@@ -41,7 +49,9 @@ def path_pixels(page, canvas: str, rgb: tuple[int, int, int]) -> int:
                 Math.abs(d[i + 2] - rgb[2]) < 8 && d[i + 3] > 200) n++;
         }
         return n;
-    }""", [canvas, list(rgb)])
+    }""",
+        [canvas, list(rgb)],
+    )
 
 
 def test_plan_and_compare_in_the_browser(server, tmp_path):
@@ -51,11 +61,21 @@ def test_plan_and_compare_in_the_browser(server, tmp_path):
     outside: list[str] = []
     with sync_playwright() as p:
         ctx = p.chromium.launch_persistent_context(
-            str(tmp_path / "profile"), executable_path=CHROMIUM, headless=True, args=ARGS,
-            viewport={"width": 1400, "height": 1250})
+            str(tmp_path / "profile"),
+            executable_path=CHROMIUM,
+            headless=True,
+            args=ARGS,
+            viewport={"width": 1400, "height": 1250},
+        )
         try:
-            ctx.on("request", lambda r: None if r.url.startswith((server.url, "blob:", "data:"))
-                   else outside.append(r.url))
+            ctx.on(
+                "request",
+                lambda r: (
+                    None
+                    if r.url.startswith((server.url, "blob:", "data:"))
+                    else outside.append(r.url)
+                ),
+            )
             page = ctx.new_page()
             errors: list[str] = []
             page.on("pageerror", lambda e: errors.append(str(e)))
@@ -63,8 +83,9 @@ def test_plan_and_compare_in_the_browser(server, tmp_path):
             page.fill("#token", TOKEN)
             page.dispatch_event("#token", "change")
             page.wait_for_selector("#track-select option[value='aer1217']", state="attached")
-            page.wait_for_function("document.getElementById('track-info').textContent"
-                                   ".includes('gates')")
+            page.wait_for_function(
+                "document.getElementById('track-info').textContent.includes('gates')"
+            )
             assert path_pixels(page, "top", (31, 119, 180)) == 0  # nothing drawn yet
             page.fill("#iterations", "300")
             page.click("#plan-btn")

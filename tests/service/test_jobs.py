@@ -68,8 +68,9 @@ FOREST = (Path(__file__).parents[2] / "experiments" / "tracks" / "forest.toml").
 
 @pytest.fixture(scope="module")
 def quick_job(client):
-    r = client.post("/api/jobs", json={"kind": "bench", "config": QUICK,
-                                       "tracks": {"mine.toml": FOREST}})
+    r = client.post(
+        "/api/jobs", json={"kind": "bench", "config": QUICK, "tracks": {"mine.toml": FOREST}}
+    )
     assert r.status_code == 202, r.text
     return r.json()
 
@@ -105,21 +106,29 @@ def test_job_requests_name_no_server_file_and_load_no_code(client):
         (lambda t: t.replace('"aer1217"', '"../tracks/forest.toml"'), "config.bench.tracks[0]"),
         (lambda t: t.replace('"aer1217"', '"*.toml"'), "config.bench.tracks[0]"),
         (lambda t: t.replace("seeds = 1", "seeds = 1\nplugins = ['os']"), "config.bench.plugins"),
-        (lambda t: t.replace("iterations = 200", "iterations = 10000000"),
-         "config.bench.iterations"),
+        (
+            lambda t: t.replace("iterations = 200", "iterations = 10000000"),
+            "config.bench.iterations",
+        ),
         (lambda t: t.replace("seeds = 1", "seeds = 40"), "config.bench.seeds"),
-        (lambda t: t.replace('name = "ompl-rrtconnect"', 'name = "nope"'),
-         "config.planners[1].name"),
+        (
+            lambda t: t.replace('name = "ompl-rrtconnect"', 'name = "nope"'),
+            "config.planners[1].name",
+        ),
         (lambda t: t + "\n[flight]\nvideo = '/tmp/x.gif'\n", "config"),
         (lambda t: "[bench\n", "config"),
     ):
-        r = client.post("/api/jobs", json={"kind": "bench", "config": edit(QUICK),
-                                           "tracks": {"mine.toml": FOREST}})
+        r = client.post(
+            "/api/jobs",
+            json={"kind": "bench", "config": edit(QUICK), "tracks": {"mine.toml": FOREST}},
+        )
         assert r.status_code == 422, r.text
         assert r.json()["where"].startswith(where), r.json()
         assert "/work" not in r.text
-    r = client.post("/api/jobs", json={"kind": "race", "track_name": "aer1217",
-                                       "flight": {"video": "/tmp/x.gif"}})
+    r = client.post(
+        "/api/jobs",
+        json={"kind": "race", "track_name": "aer1217", "flight": {"video": "/tmp/x.gif"}},
+    )
     assert r.status_code == 422 and r.json()["where"].startswith("flight")
 
 
@@ -135,9 +144,16 @@ def test_a_job_is_cancelled(client):
 
 
 def test_a_race_job_plans_and_flies(client):
-    r = client.post("/api/jobs", json={"kind": "race", "track_name": "aer1217",
-                                       "planner": "ompl-rrtconnect", "iterations": 500,
-                                       "flight": {"v_max": 2.0, "a_max": 4.0}})
+    r = client.post(
+        "/api/jobs",
+        json={
+            "kind": "race",
+            "track_name": "aer1217",
+            "planner": "ompl-rrtconnect",
+            "iterations": 500,
+            "flight": {"v_max": 2.0, "a_max": 4.0},
+        },
+    )
     assert r.status_code == 202, r.text
     job = wait_for(client, r.json()["id"], lambda j: j["status"] in ("done", "failed"), 120)
     assert job["status"] == "done", job
