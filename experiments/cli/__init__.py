@@ -53,12 +53,14 @@ def version() -> str:
 
 def build_parser(wanted: str | None) -> tuple[argparse.ArgumentParser, dict]:
     """All commands appear in --help; only `wanted` gets its module imported and arguments."""
-    parser = argparse.ArgumentParser(prog="gateplan", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        allow_abbrev=False, prog="gateplan", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("--version", action="version", version=f"gateplan {version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     modules = {}
     for name, help_text in COMMANDS.items():
-        sp = sub.add_parser(name, help=help_text, description=help_text)
+        sp = sub.add_parser(name, help=help_text, description=help_text, allow_abbrev=False)
         if name == wanted:
             mod = importlib.import_module(f"experiments.cli.{name.replace('-', '_')}")
             mod.add_arguments(sp)

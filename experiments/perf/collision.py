@@ -451,7 +451,9 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m experiments.perf.collision", description=__doc__.splitlines()[0]
+        allow_abbrev=False,
+        prog="python -m experiments.perf.collision",
+        description=__doc__.splitlines()[0],
     )
     add_arguments(parser)
     return run(parser.parse_args(argv))

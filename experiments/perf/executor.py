@@ -78,7 +78,9 @@ def sweep_rate(runs, workers: int, work: str) -> tuple[float, int, float]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
-        prog="python -m experiments.perf.executor", description=__doc__.splitlines()[0]
+        allow_abbrev=False,
+        prog="python -m experiments.perf.executor",
+        description=__doc__.splitlines()[0],
     )
     ap.add_argument("--runs", type=int, default=6, help="seeds per planner (default 6)")
     ap.add_argument("--iterations", type=int, default=600, help="per leg (default 600)")

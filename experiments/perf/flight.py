@@ -88,7 +88,9 @@ def _print(df: pd.DataFrame, cols: list[str]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
-        prog="python -m experiments.perf.flight", description=__doc__.splitlines()[0]
+        allow_abbrev=False,
+        prog="python -m experiments.perf.flight",
+        description=__doc__.splitlines()[0],
     )
     ap.add_argument("--planner", default="biased-rrtstar")
     ap.add_argument("--iterations", type=int, default=2000)

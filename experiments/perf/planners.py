@@ -164,7 +164,9 @@ def main(argv: list[str] | None = None) -> int:
     from planners.registry import available_planner_names
 
     ap = argparse.ArgumentParser(
-        prog="python -m experiments.perf.planners", description=__doc__.splitlines()[0]
+        allow_abbrev=False,
+        prog="python -m experiments.perf.planners",
+        description=__doc__.splitlines()[0],
     )
     ap.add_argument("--track", default=None, help="track file (default: the embedded course)")
     ap.add_argument("--time", type=float, default=1.0, help="wall-time budget per leg [s]")

@@ -77,7 +77,9 @@ def bench_row(track, plan, world, v_max: float, a_max: float, settings: FlightSe
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
-        prog="python -m experiments.perf.racing_line", description=__doc__.splitlines()[0]
+        allow_abbrev=False,
+        prog="python -m experiments.perf.racing_line",
+        description=__doc__.splitlines()[0],
     )
     ap.add_argument("--tracks", nargs="*", help="track names (file stems; default: all shipped)")
     ap.add_argument("--limits", nargs="*", help="V/A pairs, e.g. 4/8 (default 2/4 4/8 6/12)")

@@ -161,7 +161,7 @@ def hostile(url: str, normal: dict) -> list[tuple[str, int, float, bool]]:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     ap.add_argument("--track", default="forest")
     ap.add_argument("--planner", default="biased-rrtstar")
     ap.add_argument(

@@ -48,7 +48,7 @@ def run(track_name: str, policy: str, trials: int, seed: int) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     ap.add_argument("--trials", type=int, default=20, help="true tracks per policy (default 20)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--tracks", nargs="*", default=list(TRACKS))

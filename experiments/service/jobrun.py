@@ -29,7 +29,7 @@ def _follow_parent(parent: int) -> None:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(allow_abbrev=False)
     ap.add_argument("folder")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--parent", type=int, default=os.getppid())
