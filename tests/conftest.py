@@ -8,6 +8,9 @@ these hooks collect them and print them after the run.
 
 from __future__ import annotations
 
+import multiprocessing.process
+import subprocess
+
 import pytest
 
 from collision.track import Track
@@ -52,3 +55,58 @@ def pytest_terminal_summary(terminalreporter) -> None:
         terminalreporter.section("checker agreement (analytic kernel vs FCL)")
         for line in sorted(_agreement_lines):
             terminalreporter.write_line(line)
+
+
+# Test kinds (`-m unit`, `-m integration`, `-m browser`, `-m slow`). A test is `unit` unless
+# marked otherwise: it runs in this process on the library alone. `integration` tests start
+# processes, servers, sweeps or PyBullet flights; `browser` tests drive chromium (they are
+# integration tests too); `slow` marks the few that take over ~10 s on an idle machine. Whole
+# modules of one kind are named here; a module of mixed kinds marks its tests itself.
+INTEGRATION_MODULES = (
+    "tests/service/",
+    "tests/experiments/test_bench_",
+    "tests/experiments/test_flight.py",
+    "tests/experiments/test_race.py",
+    "tests/experiments/test_trajectory_axis.py",
+    "tests/experiments/test_uncertainty.py",
+    "tests/planners/test_reproducible.py",
+    "tests/collision/test_numba_cache.py",
+    "tests/collision/test_kernel_nojit.py",
+)
+BROWSER_MODULES = ("tests/service/test_browser.py",)
+KINDS = ("unit", "integration", "browser", "slow")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    root = config.rootpath
+    for item in items:
+        path = item.path.relative_to(root).as_posix()
+        if path.startswith(BROWSER_MODULES):
+            item.add_marker(pytest.mark.browser)
+        if path.startswith(INTEGRATION_MODULES) or item.get_closest_marker("browser"):
+            item.add_marker(pytest.mark.integration)
+        if not item.get_closest_marker("integration"):
+            item.add_marker(pytest.mark.unit)
+
+
+class _StartedAProcess(RuntimeError):
+    pass
+
+
+@pytest.fixture(autouse=True)
+def _unit_tests_start_no_process(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch):
+    """The `unit` marker is a promise: such a test starts no process (so `-m unit` is fast and
+    needs nothing but the library). A unit test that breaks it fails, naming the fix."""
+    if request.node.get_closest_marker("unit") is None:
+        yield
+        return
+
+    def refuse(*args, **kwargs):
+        raise _StartedAProcess(
+            f"{request.node.nodeid} is a unit test but starts a process: "
+            "mark it @pytest.mark.integration (or list its module in tests/conftest.py)"
+        )
+
+    monkeypatch.setattr(subprocess.Popen, "_execute_child", refuse)
+    monkeypatch.setattr(multiprocessing.process.BaseProcess, "start", refuse)
+    yield

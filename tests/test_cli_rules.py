@@ -37,6 +37,7 @@ def test_every_parser_refuses_abbreviations():
     assert not missing, f"argparse parsers without allow_abbrev=False: {missing}"
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("argv", [["plan", "--simp"], ["race", "--iter", "5"]])
 def test_an_abbreviated_flag_is_refused(argv):
     r = subprocess.run(

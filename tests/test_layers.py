@@ -133,6 +133,7 @@ def test_the_cycle_check_finds_a_cycle():
 @pytest.mark.parametrize(
     "module", ["collision", "planners", "planners.race", "planners.settings", "planners.trajectory"]
 )
+@pytest.mark.integration
 def test_importing_a_lower_layer_loads_no_experiments_module(module):
     code = (
         f"import sys, {module}; bad = [m for m in sys.modules if m == 'experiments' or "

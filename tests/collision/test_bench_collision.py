@@ -4,9 +4,12 @@ and gave the kernel's answers, and OMPL really called our validator)."""
 
 from __future__ import annotations
 
+import pytest
+
 from experiments.perf.collision import main
 
 
+@pytest.mark.integration
 def test_bench_reports_every_path(capsys) -> None:
     argv = [
         "-n",

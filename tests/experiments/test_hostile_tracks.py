@@ -115,6 +115,7 @@ def test_hostile_file_is_one_line_exit_2(tmp_path, capsys, name, text, words):
     assert "ok" not in out
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("kind", ["fifo", "dev-zero", "laughs"])
 def test_hostile_file_through_the_command_line(tmp_path, kind):
     """The classes that hung or ate memory before, through the installed command, with a 10 s
@@ -282,6 +283,7 @@ def _deadline(seconds: float):
         signal.signal(signal.SIGALRM, old)
 
 
+@pytest.mark.integration
 def test_fuzzed_shipped_tracks_are_valid_or_one_track_error(tmp_path):
     rng = random.Random(8)
     sources = [Path(p) for p in shipped_names().values()]

@@ -65,6 +65,7 @@ def test_a_write_replaces_the_file_it_never_truncates_it(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.txt"]
 
 
+@pytest.mark.integration
 def test_a_write_killed_halfway_leaves_the_old_file(tmp_path):
     target = tmp_path / "plan.json"
     target.write_text('{"old": true}\n')
@@ -135,6 +136,7 @@ def test_plan_out_bad_paths_are_one_line(tmp_path, capsys, make, needle):
     assert needle in one_line(capsys)
 
 
+@pytest.mark.integration
 def test_plan_into_a_closed_pipe_ends_quietly(tmp_path):
     """`gateplan plan | head -c 10`: the reader went away; no traceback, no second error at exit."""
     r, w = os.pipe()
@@ -250,6 +252,7 @@ def test_a_second_sweep_on_a_locked_folder_is_refused(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == [LOCK_FILE]  # nothing else written
 
 
+@pytest.mark.integration
 def test_the_lock_holds_across_processes_and_dies_with_its_holder(tmp_path, capsys):
     from experiments.bench.storage import LOCK_FILE
 
@@ -279,6 +282,7 @@ def test_the_lock_holds_across_processes_and_dies_with_its_holder(tmp_path, caps
     FolderLock(out, LOCK_FILE).acquire().release()  # a killed holder leaves no stale lock
 
 
+@pytest.mark.integration
 def test_a_sweep_where_every_run_fails_exits_4_and_says_why(tmp_path, capsys):
     cfg = sweep_config(tmp_path, "test-raise")
     out = tmp_path / "sweep"
@@ -307,6 +311,7 @@ def test_tables_take_integers_beyond_64_bits(tmp_path):
     assert frame(rows[1:], RUN_COLUMNS)["seed"].dtype == "Int64"
 
 
+@pytest.mark.integration
 def test_a_huge_run_timeout_is_waited_out_not_an_overflow():
     """select/poll take milliseconds in a C int: 3e6 s overflowed it and every run failed."""
     from experiments.bench.isolation import (
@@ -512,6 +517,7 @@ def test_tls_options_build_a_security_that_requires_encryption(tmp_path):
 # ---------------------------------------------------------------- repository
 
 
+@pytest.mark.integration
 def test_gitignore_covers_what_the_quick_start_writes():
     written = [
         "runs/race-aer1217-course-biased-rrtstar-seed0/plan.json",

@@ -161,6 +161,7 @@ def test_bad_flight_flag_is_one_line(flags, key, capsys):
     assert one_line(capsys).startswith(f"gateplan fly: {key}: ")
 
 
+@pytest.mark.integration
 def test_a_bad_config_is_refused_quickly_by_the_installed_command(tmp_path):
     cfg = tmp_path / "bad.toml"
     cfg.write_text("[plan]\ndims = 5\n")
@@ -227,6 +228,7 @@ def test_sweep_seeds_and_budgets_are_bounded(seeds, iterations, tmp_path):
     assert re.match(rf"{re.escape(str(p))}: bench\.(seeds|iterations)", e.value.lines[0])
 
 
+@pytest.mark.integration
 def test_sweep_with_a_wrong_flight_value_exits_2_before_any_run(tmp_path):
     p = tmp_path / "s.toml"
     p.write_text(sweep(flight='v_max = "fast"'))
@@ -382,6 +384,7 @@ def test_a_plugin_file_is_found_relative_to_the_config(plugin_dir, tmp_path, mon
     assert marker.exists() and config.plugins == (str((d / "helpers.py").resolve()),)
 
 
+@pytest.mark.integration
 def test_the_command_line_does_not_import_from_the_current_folder(plugin_dir):
     d, marker = plugin_dir
     cfg = d / "sweep.toml"

@@ -111,6 +111,7 @@ def _gateplan() -> list[str]:
     return [exe] if exe else [sys.executable, "-m", "experiments.cli"]
 
 
+@pytest.mark.integration
 def test_console_script_exit_codes_and_no_traceback():
     env = dict(os.environ, PYTHONWARNINGS="ignore")
     bad = [

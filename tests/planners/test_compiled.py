@@ -122,6 +122,7 @@ def _plan_cmd(track: str, out) -> list[str]:
     ]
 
 
+@pytest.mark.integration
 def test_convergence_default_is_the_same_in_two_processes(tmp_path):
     outs = [tmp_path / f"run{i}.json" for i in range(2)]
     procs = [
@@ -139,6 +140,7 @@ def test_convergence_default_is_the_same_in_two_processes(tmp_path):
     assert [leg["iterations"] for leg in a["legs"]] == [leg["iterations"] for leg in b["legs"]]
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize(("iterations", "simplify"), [("150", "1"), ("none", "0")])
 def test_plain_python_gives_the_compiled_waypoints(iterations, simplify):
     """NUMBA_DISABLE_JIT=1 runs the same code as Python: the same floats, the same tree."""
