@@ -68,12 +68,12 @@ class FlightSettings(TrajectorySettings):
 
     ctrl_freq: int = Field(48, ge=10, le=2000, description="control (setpoint) rate, Hz")
     pyb_freq: int = Field(240, ge=240, le=2000, description="physics rate, Hz")
-    takeoff_duration: float = Field(2.0, gt=0, le=60)
-    hover_s: float = Field(0.5, ge=0, le=60)
-    hold_s: float = Field(0.5, ge=0, le=60)
-    land_height: float = Field(0.03, ge=0, le=1)
-    land_duration: float = Field(2.0, gt=0, le=60)
-    off_s: float = Field(0.5, ge=0, le=60)
+    takeoff_duration: float = Field(2.0, ge=0.1, le=60, description="s")
+    hover_s: float = Field(0.5, ge=0, le=60, description="s")
+    hold_s: float = Field(0.5, ge=0, le=60, description="s")
+    land_height: float = Field(0.03, ge=0, le=1, description="m")
+    land_duration: float = Field(2.0, ge=0.1, le=60, description="s")
+    off_s: float = Field(0.5, ge=0, le=60, description="s")
     acc_preview: float = Field(
         0.08, ge=0, le=1, description="s: acceleration feed-forward taken this far ahead"
     )

@@ -50,7 +50,7 @@ Seed = Annotated[int, Field(ge=0, lt=SEED_LIMIT, description="random seed, 0 <= 
 Iterations = Annotated[int, Field(ge=1, le=MAX_ITERATIONS, description="iterations per leg")]
 TimeLimit = Annotated[float, Field(gt=0, le=MAX_TIME_LIMIT, description="seconds per leg")]
 Approach = Annotated[
-    float, Field(gt=0, le=10.0, description="approach-point distance from a gate centre, m")
+    float, Field(ge=0.01, le=10.0, description="approach-point distance from a gate centre, m")
 ]
 Dims = Literal[2, 3]
 # The ways a race path becomes a trajectory; a new method adds its name here and a branch in
@@ -115,17 +115,17 @@ class TrajectorySettings(Settings):
     """How a race path becomes a time-parameterised trajectory."""
 
     method: TrajectoryMethod = "spline"
-    v_max: float = Field(V_MAX, gt=0, le=50.0, description="speed limit, m/s")
+    v_max: float = Field(V_MAX, ge=0.05, le=50.0, description="speed limit, m/s")
     a_max: float = Field(
-        A_MAX, gt=0, le=500.0, description="acceleration limit incl. centripetal, m/s^2"
+        A_MAX, ge=0.01, le=500.0, description="acceleration limit incl. centripetal, m/s^2"
     )
     max_spacing: float = Field(
-        DEFAULT_MAX_SPACING, gt=0, le=10.0, description="longest gap between spline waypoints, m"
+        DEFAULT_MAX_SPACING, ge=0.001, le=10.0, description="longest gap between spline waypoints, m"
     )
     scaling: Literal["optimal", "gain"] = Field(
         "optimal", description="time-optimal under the limits, or the seed's fixed gain"
     )
-    gain: float = Field(1.0, gt=0, le=50.0, description="path speed of `scaling = gain`, m/s")
+    gain: float = Field(1.0, ge=0.05, le=50.0, description="path speed of `scaling = gain`, m/s")
 
     @property
     def trajectory(self) -> TrajectorySettings:

@@ -1,7 +1,9 @@
 """`gateplan serve`: the planning service (HTTP API, jobs and a browser page) on uvicorn.
 
-Binds 127.0.0.1 by default; any other address needs --token (clients send
-`Authorization: Bearer TOKEN`). No flag and no request can load planner plugins.
+Binds 127.0.0.1 by default; any other address needs a token (`--token-file FILE`,
+`$GATEPLAN_TOKEN` or `--token`; clients send `Authorization: Bearer TOKEN`). Every path is
+resolved at start-up against the folder it starts in. The port is bound before anything is
+printed: a busy one is one line and exit 2. No flag and no request can load planner plugins.
 """
 
 from __future__ import annotations
@@ -29,13 +31,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--port", type=int, default=8000, help="port (default 8000)")
     parser.add_argument(
-        "--token", default=None, help="require `Authorization: Bearer TOKEN` on every /api request"
+        "--token",
+        default=None,
+        help="require `Authorization: Bearer TOKEN` on every /api request (visible in ps: "
+        "prefer --token-file or $GATEPLAN_TOKEN); at least 16 characters, no whitespace",
+    )
+    parser.add_argument(
+        "--token-file", metavar="FILE", default=None, help="read the token from FILE"
     )
     parser.add_argument(
         "--workers",
         type=positive_int,
         default=2,
         help="plan worker processes, and run processes per job (default 2)",
+    )
+    parser.add_argument(
+        "--line-workers",
+        type=positive_int,
+        default=1,
+        help="racing-line worker processes (time-optimal trajectories and jobs), apart from "
+        "the plan workers so plans never wait behind them (default 1)",
     )
     parser.add_argument(
         "--jobs-dir",
@@ -90,27 +105,68 @@ def is_loopback(host: str) -> bool:
         return False
 
 
-def run(args: argparse.Namespace) -> int:
+def bind(host: str, port: int):
+    """The listening socket, bound before any work (a busy port is one line, exit 2)."""
+    import socket
+
     from planners.errors import InputError
 
-    if not is_loopback(args.host) and not args.token:
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((host, port))
+    except OSError as e:
+        sock.close()
+        why = "in use" if e.errno == 98 else (e.strerror or str(e))
+        raise InputError(f"--port {port}: cannot listen on {host}:{port} ({why})") from None
+    sock.listen(2048)
+    sock.set_inheritable(True)
+    return sock
+
+
+def jobs_folder(text: str):
+    """--jobs-dir resolved now (the job runners start in other folders), created if new."""
+    from pathlib import Path
+
+    from planners.errors import InputError
+
+    path = Path(text).expanduser().resolve()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"--jobs-dir {text}: cannot create it ({e.strerror})") from None
+    if not path.is_dir():
+        raise InputError(f"--jobs-dir {text}: not a folder")
+    return path
+
+
+def run(args: argparse.Namespace) -> int:
+    from experiments.service.auth import resolve_token
+    from planners.errors import InputError
+
+    token = resolve_token(args.token, args.token_file)
+    if not is_loopback(args.host) and not token:
         raise InputError(
-            f"--host {args.host}: binding beyond this machine needs --token "
-            "(clients send Authorization: Bearer TOKEN)"
+            f"--host {args.host}: binding beyond this machine needs a token (--token-file "
+            "FILE, $GATEPLAN_TOKEN or --token; clients send Authorization: Bearer TOKEN)"
         )
     if args.scheduler and args.executor != "dask":
         raise InputError("--scheduler needs --executor dask")
     if not 0 < args.port < 65536:
         raise InputError(f"--port: expected 1..65535, got {args.port}")
+    jobs_dir = jobs_folder(args.jobs_dir)
+    sock = bind(args.host, args.port)
     import uvicorn
 
     from experiments.service.app import ServiceOptions, create_app
 
     app = create_app(
         ServiceOptions(
-            token=args.token,
+            token=token,
             workers=args.workers,
-            jobs_dir=args.jobs_dir,
+            line_workers=args.line_workers,
+            jobs_dir=str(jobs_dir),
             max_iterations=args.max_iterations,
             max_time_limit=args.max_time_limit,
             plan_timeout=args.plan_timeout,
@@ -120,17 +176,16 @@ def run(args: argparse.Namespace) -> int:
         )
     )
     print(
-        f"gateplan serve: http://{args.host}:{args.port}/ (API docs at /docs); jobs in "
-        f"{args.jobs_dir}",
+        f"gateplan serve: http://{args.host}:{args.port}/ (API docs at /docs); jobs in {jobs_dir}",
         flush=True,
     )
-    # open event streams must not hold a stop forever
-    uvicorn.run(
+    config = uvicorn.Config(
         app,
         host=args.host,
         port=args.port,
         log_level="warning",
         access_log=False,
-        timeout_graceful_shutdown=5,
+        timeout_graceful_shutdown=5,  # open event streams must not hold a stop forever
     )
+    uvicorn.Server(config).run(sockets=[sock])
     return 0

@@ -10,13 +10,17 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from experiments.settings import FlightSettings, SweepSettings
+from experiments.settings import MAX_TRIALS, FlightSettings, Uncertainty
 from planners.settings import Approach, PlanSettings, Settings, TrajectorySettings
 
 # characters of one track text: real tracks are 1-4 kB, and parsing is linear in the size
 # (256 KiB of [[gates]] took 0.3-0.8 s on a shared 2-core machine; 64 KiB stays well under the
 # 1 s a hostile track may cost)
 MAX_TEXT = 64 * 1024
+MAX_UPLOADS = 32  # uploaded tracks in one job
+UploadName = Annotated[
+    str, Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+]
 
 
 class TrackRef(Settings):
@@ -40,6 +44,12 @@ class TrackRef(Settings):
         "messages; no path is ever opened)",
     )
 
+    @model_validator(mode="after")
+    def _one_track(self):
+        if (self.track is None) == (self.track_name is None):
+            raise ValueError("track: give exactly one of track (file text) and track_name")
+        return self
+
 
 class ValidateRequest(TrackRef):
     approach: Approach = PlanSettings().approach
@@ -52,7 +62,12 @@ class PlanRequest(TrackRef, PlanSettings):
 class TrajectoryRequest(PlanRequest, TrajectorySettings):
     """A plan request plus `TrajectorySettings` (v_max, a_max, ...) and the sampling rate."""
 
-    rate: float = Field(50.0, gt=0, le=1000.0, description="samples per second")
+    rate: float = Field(
+        50.0,
+        ge=1.0,
+        le=1000.0,
+        description="samples per second (an answer holds at most 100000 samples)",
+    )
 
 
 class RemoteFlight(FlightSettings):
@@ -73,17 +88,34 @@ class BenchJob(Settings):
         description="sweep config TOML as `gateplan bench` reads; "
         "bench.tracks are shipped names or keys of `tracks`",
     )
-    tracks: dict[str, Annotated[str, Field(max_length=MAX_TEXT)]] = Field(
-        default_factory=dict, description="uploaded track texts by file name"
+    tracks: dict[UploadName, Annotated[str, Field(max_length=MAX_TEXT)]] = Field(
+        default_factory=dict,
+        max_length=MAX_UPLOADS,
+        description="uploaded track texts by file name (.toml, .yaml or .yml; "
+        "config.toml, sweep.toml and request.json are reserved)",
     )
 
 
 class RaceJob(PlanRequest):
+    """A race (plan, trajectory, flight) of one track: the `RaceSettings` `gateplan race`
+    builds from the same values as flags, so both answer alike (the planner's own stopping
+    rule when neither budget is given)."""
+
     kind: Literal["race"]
     flight: RemoteFlight = RemoteFlight()
+    uncertainty: Uncertainty = "inflate"
+    trial: int | None = Field(None, ge=0, lt=MAX_TRIALS)
 
 
 JobRequest = Annotated[BenchJob | RaceJob, Field(discriminator="kind")]
 
-# The [bench] keys a job's config may hold: the sweep's, except code to import.
-JOB_BENCH_KEYS = frozenset(SweepSettings.model_fields) - {"plugins"}
+
+class Problem(Settings):
+    error: str = Field(description="one line: where, what, what was given")
+    where: str = Field(description="the key path in the request body (or a header)")
+
+
+class ErrorBody(Problem):
+    """Every error answer: the first problem, and all of them when there are several."""
+
+    problems: list[Problem] | None = None

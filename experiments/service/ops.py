@@ -89,6 +89,16 @@ _TOML_LINE = re.compile(r"\s*(\[|[A-Za-z0-9_.\"'-]+\s*=)")
 _LSY_TABLE = re.compile(r"^\s*\[\s*env\s*[.\]]", re.MULTILINE)
 
 
+def check_text(text: str, where: str) -> None:
+    """Text a request gives: no NUL, and encodable (JSON may carry a lone surrogate)."""
+    if "\x00" in text:
+        raise RequestError(f"{where}: contains a NUL character (not a text file)", where)
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise RequestError(f"{where}: not valid Unicode text (a lone surrogate)", where) from None
+
+
 def guard_track_text(text: str, fmt: str | None, filename: str | None = None) -> str:
     """The track's format ('native', 'scg', 'lsy'): given, or from the file name's suffix as
     the CLI does, or sniffed from the first line that says (a TOML table or `key =`). The
@@ -97,8 +107,7 @@ def guard_track_text(text: str, fmt: str | None, filename: str | None = None) ->
     suffix = Path(filename or "").suffix.lower()
     if fmt is not None and fmt not in FORMATS:
         raise RequestError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}", "format")
-    if "\x00" in text:
-        raise RequestError("track: contains a NUL character (not a text file)", "track")
+    check_text(text, "track")
     if fmt is None:
         if suffix in (".yaml", ".yml"):
             return "scg"
@@ -121,7 +130,7 @@ def guard_track_text(text: str, fmt: str | None, filename: str | None = None) ->
     return fmt
 
 
-def _file_name(filename: str | None, fmt: str) -> str:
+def private_name(filename: str | None, fmt: str) -> str:
     """A safe base name for the private copy (it names the track in messages)."""
     stem = re.sub(r"[^A-Za-z0-9._-]+", "-", Path(filename or "track").stem).strip("-.")[:64]
     suffix = Path(filename or "").suffix.lower()
@@ -165,7 +174,7 @@ def load_request_track(
         _CACHE.move_to_end(key)
         return _CACHE[key]
     where = "track_name" if track_name is not None else "track"
-    label = track_name if track_name is not None else _file_name(filename, fmt)
+    label = track_name if track_name is not None else private_name(filename, fmt)
     with tempfile.TemporaryDirectory(prefix="gateplan-req-") as tmp:
         if track_name is not None:
             path = files[track_name]
@@ -299,8 +308,60 @@ def plan_op(req: dict) -> dict:
     return plan.to_dict()
 
 
+MAX_SAMPLES = 100_000  # samples of one trajectory answer (t, pos, vel, acc each)
+MAX_WAYPOINTS = 50_000  # spline waypoints (path length / max_spacing) one request may cost
+
+
+def _sample_error(n: int, duration: float, rate: float) -> RequestError:
+    fit = max(1.0, (MAX_SAMPLES - 1) / max(duration, 1e-9))
+    return RequestError(
+        f"rate: {rate:g} Hz over a {duration:.1f} s trajectory is {n} samples, at most "
+        f"{MAX_SAMPLES}; ask for rate <= {math.floor(fit * 100) / 100:g} Hz (or a higher v_max)",
+        "rate",
+    )
+
+
+def _bounded(plan, settings, rate: float) -> None:
+    """Refuse, before any work, a request whose answer or spline would be too large: the path
+    length over v_max is a lower bound of the duration, over max_spacing the waypoints."""
+    length = float(plan.length)
+    points = length / settings.max_spacing
+    if points > MAX_WAYPOINTS:
+        least = length / MAX_WAYPOINTS
+        raise RequestError(
+            f"max_spacing: {settings.max_spacing:g} m along a {length:.1f} m path is "
+            f"{points:.0f} waypoints, at most {MAX_WAYPOINTS}; ask for max_spacing >= "
+            f"{math.ceil(least * 1e4) / 1e4:g} m",
+            "max_spacing",
+        )
+    speed = settings.v_max if settings.scaling == "optimal" else min(settings.gain, settings.v_max)
+    shortest = length / speed
+    n = math.floor(shortest * rate) + 1
+    if n > MAX_SAMPLES:
+        raise _sample_error(n, shortest, rate)
+
+
+def honest(traj, requested: str) -> dict:
+    """What ran and how it went: the method made (a racing line that failed falls back to the
+    spline and says why), the optimiser's status, and the point-mass bound and lap ratio."""
+    info = traj.info or {}
+    made = traj.method
+    reason = info.get("fallback")
+    return {
+        "requested": requested,
+        "method": made,
+        "fallback": bool(reason) or made != requested,
+        "fallback_reason": reason or None,
+        "optimiser_status": info.get("status") if made == "time-optimal" else None,
+        "bound_lap_s": info.get("point_mass_lap_s"),
+        "bound_status": info.get("point_mass_status") or None,
+        "ratio": info.get("ratio"),
+    }
+
+
 def trajectory_op(req: dict) -> dict:
-    """The plan plus its verified time-scaled trajectory, sampled at `rate` Hz."""
+    """The plan plus its verified time-scaled trajectory, sampled at `rate` Hz; refused (422)
+    when the answer would pass MAX_SAMPLES samples."""
     from planners.settings import TrajectorySettings
     from planners.trajectory import build_trajectory
 
@@ -311,18 +372,23 @@ def trajectory_op(req: dict) -> dict:
         out["failure"] = plan.failure
         return out
     settings = _settings(TrajectorySettings, req)
+    rate = float(req.get("rate", 50.0))
+    _bounded(plan, settings, rate)
     try:
         traj = build_trajectory(plan, world, **settings.model_dump())
     except GateplanError as e:
         raise RequestError(e.lines, "") from None
-    rate = float(req.get("rate", 50.0))
     n = int(math.floor(traj.duration * rate)) + 1
+    if n > MAX_SAMPLES:
+        raise _sample_error(n, traj.duration, rate)
     t = np.minimum(np.arange(n) / rate, traj.duration)
     if t[-1] < traj.duration:
         t = np.append(t, traj.duration)
     pos, vel, acc = traj.states(t)
     out["trajectory"] = {
         **traj.to_dict(),
+        **honest(traj, settings.method),
+        "optimiser": traj.info,
         "rate": rate,
         "t": t.tolist(),
         "pos": pos.tolist(),
@@ -335,6 +401,7 @@ def trajectory_op(req: dict) -> dict:
 
 def planners_op() -> list[dict]:
     """Every registered planner: description, availability, parameters with types/defaults."""
+    from experiments.palette import planner_color
     from planners.registry import all_planners
 
     out = []
@@ -358,6 +425,7 @@ def planners_op() -> list[dict]:
         out.append(
             {
                 "name": spec.name,
+                "color": planner_color(spec.name),
                 "description": spec.description,
                 "available": spec.available,
                 "reason": spec.reason,
@@ -390,19 +458,39 @@ def to_json(value: Any) -> bytes:
 OPERATIONS = {"validate": validate_op, "plan": plan_op, "trajectory": trajectory_op}
 
 
-def check_bench_op(req: dict) -> int:
-    """Read a job's sweep config as `gateplan bench` will (every track loaded and validated);
-    the number of runs. Error lines name the config and tracks, not the server's folder."""
+def check_job_op(req: dict) -> int:
+    """Read a job's input as its runner will: a comparison's sweep config (every track loaded
+    and validated, every planner and parameter resolved) or a race's track and planner; the
+    number of runs. Error lines name the config and tracks, not the server's folder."""
     from experiments.bench.config import read_config
     from experiments.bench.spec import enumerate_runs
 
-    path = req["config_path"]
-    folder = str(Path(path).parent)
+    folder = Path(req["folder"])
+
+    def clean(lines: list[str]) -> list[str]:
+        return [
+            line.replace(str(folder / "sweep.toml"), "config").replace(str(folder) + "/", "")
+            for line in lines
+        ]
+
     try:
-        return len(enumerate_runs(read_config(path)))
+        if req["kind"] == "bench":
+            return len(enumerate_runs(read_config(folder / "sweep.toml")))
+        from experiments.tracks import load_track
+        from planners.registry import get_planner, resolve_params
+
+        try:
+            spec = get_planner(req["planner"])
+        except GateplanError as e:
+            raise RequestError(e.lines, "planner") from None
+        resolve_params(spec, req["params"], "request", "params")
+        load_track(folder / req["track"], req["approach"])
+        return 1
+    except RequestError:
+        raise
     except GateplanError as e:
-        lines = [line.replace(path, "config").replace(folder + "/", "") for line in e.lines]
-        raise RequestError(lines, "config") from None
+        where = "config" if req["kind"] == "bench" else "track"
+        raise RequestError(clean(e.lines), where) from None
 
 
-OPERATIONS["check_bench"] = check_bench_op
+OPERATIONS["check_job"] = check_job_op

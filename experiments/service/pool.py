@@ -3,9 +3,11 @@
 Each worker is a process of its own (spawned, so it shares nothing with the server), warmed
 once (planners, OMPL and the shipped tracks loaded), and answers one request at a time over a
 pipe. A request waits for an idle worker; more than `max_queue` waiting is refused (`Busy`,
-HTTP 429). A worker that dies while working (a signal, `os._exit`) fails that request with the
-reason (`WorkerCrashed`, 500) and one that exceeds the request's timeout is killed (`Timeout`,
-504); either way a fresh worker takes its place and the server carries on.
+HTTP 429). An idle worker is checked alive before it is handed a request (one killed while
+idle is replaced and the request goes to the next). A worker that dies while working (a
+signal, `os._exit`) fails that request with the reason (`WorkerCrashed`, 500) and one that
+exceeds the request's timeout is killed (`Timeout`, 504); either way a fresh worker takes its
+place and the server carries on.
 """
 
 from __future__ import annotations
@@ -145,6 +147,7 @@ class WorkerPool:
         )
         self.crashes = 0
         self.timeouts = 0
+        self.deaths = 0  # idle workers found dead (and replaced) before a request
         self._spawn_q: queue.Queue = queue.Queue()
         self._spawner = threading.Thread(
             target=self._spawn_loop, name="gateplan-spawner", daemon=True
@@ -224,8 +227,18 @@ class WorkerPool:
             with self._lock:
                 self._pending -= 1
 
+    def _take(self) -> _Worker:
+        """An idle worker that is alive: one found dead (killed while idle) is replaced and the
+        next taken, so the request is served, not failed."""
+        while True:
+            w = self._idle.get()
+            if w.alive():
+                return w
+            self.deaths += 1
+            self._replace(w)
+
     def _run(self, op: str, req: dict, timeout: float):
-        w = self._idle.get()
+        w = self._take()
         t0 = time.monotonic()
         try:
             w.conn.send((op, req))

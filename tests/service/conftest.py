@@ -14,7 +14,7 @@ import httpx
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-TOKEN = "test-token-7f3a"
+TOKEN = "test-token-7f3a-0123456789"
 
 
 def free_port() -> int:

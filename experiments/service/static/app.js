@@ -1,9 +1,13 @@
 // gateplan's browser page: plain JavaScript and canvas, nothing loaded from elsewhere.
 "use strict";
 const $ = (id) => document.getElementById(id);
-const COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b",
-  "#e377c2", "#7f7f7f", "#bcbd22"];
-const state = { geometry: null, paths: [], upload: null, az: -0.7, el: 0.6 };
+// Colours come from the server (/api/planners: experiments.palette), as in the reports' plots.
+const state = { geometry: null, paths: [], upload: null, az: -0.7, el: 0.6, colors: {},
+  planners: [], jobsBefore: [null], lastPlan: {}, watching: null };
+const params = new URLSearchParams(location.search);
+const JOBS_PAGE = Math.max(1, parseInt(params.get("jobs_page") || "10", 10));
+const esc = (s) => String(s == null ? "" : s).replace(/[&<>"]/g,
+  (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" })[c]);
 
 function authHeaders(json) {
   const h = {};
@@ -19,7 +23,9 @@ async function api(method, path, body) {
   const data = await r.json().catch(() => ({ error: r.statusText }));
   if (!r.ok) {
     const where = data.where ? ` (at ${data.where})` : "";
-    throw new Error(`${r.status}: ${data.error}${where}`);
+    const err = new Error(`${r.status}: ${data.error}${where}`);
+    err.problems = (data.problems || []).map((p) => p.error);
+    throw err;
   }
   return data;
 }
@@ -48,13 +54,13 @@ function budget() {
 }
 
 function colorOf(name) {
-  const i = (state.plannerNames || []).indexOf(name);
-  return COLORS[(i >= 0 ? i : state.paths.length) % COLORS.length];
+  return state.colors[name] || "#555555";
 }
 
 // ---- track ---------------------------------------------------------------------------
 async function loadTrack() {
   state.paths = [];
+  $("track-problems").innerHTML = "";
   try {
     const v = await api("POST", "/api/validate", trackRef());
     state.geometry = v.geometry;
@@ -63,7 +69,9 @@ async function loadTrack() {
       `order ${JSON.stringify(v.geometry.order)}`;
   } catch (e) {
     state.geometry = null;
-    $("track-info").textContent = "track rejected: " + e.message;
+    const problems = e.problems && e.problems.length ? e.problems : [e.message];
+    $("track-info").textContent = `track rejected: ${problems.length} problem(s)`;
+    $("track-problems").innerHTML = problems.map((p) => `<li>${esc(p)}</li>`).join("");
   }
   draw();
 }
@@ -103,7 +111,7 @@ function draw() {
   drawTop();
   draw3d();
   const legend = state.paths.map((p) =>
-    `<span class="swatch" style="background:${p.color}"></span> ${p.name}` +
+    `<span class="swatch" style="background:${p.color}"></span> ${esc(p.name)}` +
     (p.length != null ? ` ${p.length.toFixed(2)} m` : "")).join(" &nbsp; ");
   $("legend").innerHTML = legend;
 }
@@ -153,13 +161,15 @@ function drawTop() {
     ctx.fillStyle = "#c22";
     ctx.fillRect(X(g.goal[0]) - 4, Y(g.goal[1]) - 4, 8, 8);
   }
-  ctx.lineWidth = 2.5;
   for (const p of state.paths) {
+    ctx.lineWidth = p.flown ? 3.5 : 2.5;
+    ctx.setLineDash(p.flown ? [7, 4] : []);
     ctx.strokeStyle = p.color;
     ctx.beginPath();
     p.waypoints.forEach((w, i) => (i ? ctx.lineTo(X(w[0]), Y(w[1])) : ctx.moveTo(X(w[0]), Y(w[1]))));
     ctx.stroke();
   }
+  ctx.setLineDash([]);
   ctx.lineWidth = 1;
 }
 
@@ -216,13 +226,16 @@ function draw3d() {
   ctx.beginPath();
   g.parts.forEach(wire);
   ctx.stroke();
-  ctx.lineWidth = 2.5;
   for (const p of state.paths) {
+    if (p.waypoints[0].length < 3) continue;
+    ctx.lineWidth = p.flown ? 3.5 : 2.5;
+    ctx.setLineDash(p.flown ? [7, 4] : []);
     ctx.strokeStyle = p.color;
     ctx.beginPath();
     p.waypoints.forEach((w, i) => { const q = P(w); i ? ctx.lineTo(q[0], q[1]) : ctx.moveTo(q[0], q[1]); });
     ctx.stroke();
   }
+  ctx.setLineDash([]);
   ctx.lineWidth = 1;
   const s = P(g.start);
   ctx.fillStyle = "#2a2";
@@ -246,38 +259,86 @@ function enableDrag() {
 }
 
 // ---- planning ------------------------------------------------------------------------
+function planBase() {
+  return { ...trackRef(), ...budget(), seed: parseInt($("seed").value || "0", 10),
+    simplify: $("simplify").checked };
+}
+
 async function plan() {
   const names = selectedPlanners();
   if (!names.length) return setStatus("plan-status", "choose at least one planner", true);
   $("plan-btn").disabled = true;
   setStatus("plan-status", `planning with ${names.join(", ")} ...`);
-  const base = { ...trackRef(), ...budget(), seed: parseInt($("seed").value || "0", 10),
-    simplify: $("simplify").checked };
+  const base = planBase();
   const t0 = performance.now();
   const answers = await Promise.all(names.map((planner) =>
     api("POST", "/api/plan", { ...base, planner }).then((r) => ({ planner, r }),
       (e) => ({ planner, e }))));
   state.paths = [];
+  state.lastPlan = {};
   const rows = ["<tr><th>planner</th><th>solved</th><th>legs</th><th>length (m)</th>" +
-    "<th>planning (s)</th></tr>"];
+    "<th>planning (s)</th><th></th></tr>"];
   const errors = [];
   for (const { planner, r, e } of answers) {
     if (e) { errors.push(`${planner}: ${e.message}`); continue; }
     const legs = r.legs.filter((l) => l.solved).length + "/" + r.legs.length;
     const time = r.legs.reduce((a, l) => a + (l.time_s || 0), 0);
-    rows.push(`<tr><td>${planner}</td><td>${r.solved ? "yes" : "no"}</td><td>${legs}</td>` +
-      `<td>${r.length != null ? r.length.toFixed(3) : "-"}</td><td>${time.toFixed(3)}</td></tr>`);
+    const fly = r.solved ? `<button class="small fly" data-planner="${esc(planner)}">Fly</button>` : "";
+    rows.push(`<tr><td>${esc(planner)}</td><td>${r.solved ? "yes" : "no"}</td><td>${legs}</td>` +
+      `<td>${r.length != null ? r.length.toFixed(3) : "-"}</td><td>${time.toFixed(3)}</td>` +
+      `<td>${fly}</td></tr>`);
+    state.lastPlan[planner] = { ...base, planner };
     if (r.waypoints.length >= 2) {
       state.paths.push({ name: planner, waypoints: r.waypoints, length: r.length,
         color: colorOf(planner) });
     }
   }
   $("plan-table").innerHTML = rows.join("");
+  document.querySelectorAll("#plan-table button.fly").forEach((b) => {
+    b.onclick = () => fly(b.dataset.planner);
+  });
   const ms = (performance.now() - t0).toFixed(0);
   setStatus("plan-status", errors.length ? errors.join("; ") : `planned in ${ms} ms`,
     errors.length > 0);
   $("plan-btn").disabled = false;
   draw();
+}
+
+// ---- flying a planned path: a race job with the plan's very settings -----------------
+async function fly(planner) {
+  const ask = state.lastPlan[planner];
+  if (!ask) return;
+  document.querySelectorAll("#plan-table button.fly").forEach((b) => { b.disabled = true; });
+  setStatus("fly-status", `flying ${planner}: trajectory and PyBullet flight ...`);
+  try {
+    const job = await api("POST", "/api/jobs", { kind: "race", ...ask });
+    const last = await watch(job.id, "fly-status", `flight of ${planner}`);
+    if (!last || last.status !== "done") throw new Error(`flight job ${last ? last.status : "lost"}`);
+    const res = await api("GET", `/api/jobs/${job.id}/results`);
+    const race = res.race || {};
+    const f = race.flight || {};
+    const t = race.trajectory || {};
+    const fmt = (v, d) => (v == null ? "-" : Number(v).toFixed(d));
+    $("fly-table").innerHTML = "<tr><th>flight</th><th></th></tr>" +
+      [["planner", esc(planner)], ["success", f.success ? "yes" : `no: ${esc(race.failure)}`],
+        ["lap (s)", fmt(f.lap_time_s, 3)], ["planned lap (s)", fmt(t.lap_duration_s, 3)],
+        ["max tracking error (m)", fmt(f.max_tracking_error_m, 3)],
+        ["gates passed", esc(JSON.stringify(f.gates_passed || []))]]
+        .map(([k, v]) => `<tr><td>${k}</td><td class="fly-${k.split(" ")[0]}">${v}</td></tr>`)
+        .join("");
+    if ((race.flown_path || []).length >= 2) {
+      state.paths = state.paths.filter((p) => !p.flown);
+      state.paths.push({ name: `${planner} flown`, waypoints: race.flown_path, flown: true,
+        color: colorOf(planner) });
+    }
+    setStatus("fly-status", f.success ? `flown: lap ${fmt(f.lap_time_s, 2)} s`
+      : `flight failed: ${race.failure}`, !f.success);
+    draw();
+  } catch (e) {
+    setStatus("fly-status", e.message, true);
+  }
+  document.querySelectorAll("#plan-table button.fly").forEach((b) => { b.disabled = false; });
+  listJobs();
 }
 
 // ---- comparison jobs -----------------------------------------------------------------
@@ -301,7 +362,9 @@ async function startComparison() {
   try {
     const job = await api("POST", "/api/jobs", body);
     setStatus("job-status", `job ${job.id}: queued, ${job.total} runs`);
-    await watch(job.id);
+    listJobs();
+    const last = await watch(job.id, "job-status", `job ${job.id}`, true);
+    if (last && last.status === "done") await showResults(job.id);
   } catch (e) {
     setStatus("job-status", e.message, true);
   }
@@ -309,29 +372,54 @@ async function startComparison() {
   listJobs();
 }
 
-async function watch(id) {
+async function cancelJob(id) {
+  try {
+    const j = await api("DELETE", `/api/jobs/${id}`);
+    setStatus("job-status", `job ${id}: ${j.status}`);
+  } catch (e) {
+    setStatus("job-status", e.message, true);
+  }
+  listJobs();
+}
+
+// Follow a job's event stream to its end; the last event's data.
+async function watch(id, statusId, what, cancellable) {
   const r = await fetch(`/api/jobs/${id}/events`, { headers: authHeaders(false) });
   if (!r.ok) throw new Error(`${r.status}: cannot follow job ${id}`);
+  if (cancellable) {
+    state.watching = id;
+    $("cancel-btn").hidden = false;
+    $("cancel-btn").onclick = () => cancelJob(id);
+  }
   const reader = r.body.getReader(), dec = new TextDecoder();
   let buf = "", last = null;
-  for (;;) {
-    const { value, done } = await reader.read();
-    if (done) break;
-    buf += dec.decode(value, { stream: true });
-    let cut;
-    while ((cut = buf.indexOf("\n\n")) >= 0) {
-      const block = buf.slice(0, cut);
-      buf = buf.slice(cut + 2);
-      const data = block.split("\n").find((l) => l.startsWith("data: "));
-      if (!data) continue;
-      last = JSON.parse(data.slice(6));
-      $("job-progress").max = Math.max(1, last.total);
-      $("job-progress").value = last.done;
-      setStatus("job-status", `job ${id}: ${last.status}, ${last.done}/${last.total} runs` +
-        (last.failed ? `, ${last.failed} failed` : ""), last.status === "failed");
+  try {
+    for (;;) {
+      const { value, done } = await reader.read();
+      if (done) break;
+      buf += dec.decode(value, { stream: true });
+      let cut;
+      while ((cut = buf.indexOf("\n\n")) >= 0) {
+        const block = buf.slice(0, cut);
+        buf = buf.slice(cut + 2);
+        const data = block.split("\n").find((l) => l.startsWith("data: "));
+        if (!data) continue;
+        last = JSON.parse(data.slice(6));
+        if (cancellable) {
+          $("job-progress").max = Math.max(1, last.total);
+          $("job-progress").value = last.done;
+        }
+        setStatus(statusId, `${what}: ${last.status}, ${last.done}/${last.total} runs` +
+          (last.failed ? `, ${last.failed} failed` : ""), last.status === "failed");
+      }
+    }
+  } finally {
+    if (cancellable && state.watching === id) {
+      $("cancel-btn").hidden = true;
+      state.watching = null;
     }
   }
-  if (last && last.status === "done") await showResults(id);
+  return last;
 }
 
 async function blobUrl(id, name) {
@@ -340,25 +428,46 @@ async function blobUrl(id, name) {
   return URL.createObjectURL(await r.blob());
 }
 
+function conditionsView(c) {
+  const noisy = $("noisy"), table = $("conditions");
+  noisy.hidden = !(c && c.noisy);
+  table.hidden = !c;
+  if (!c) return;
+  if (c.noisy) {
+    noisy.textContent = "Timings measured on a loaded machine (load " +
+      `${Number(c.load_start).toFixed(2)} -> ${Number(c.load_end).toFixed(2)} on ${c.cores} ` +
+      `cores): compare times with care.${c.note ? " " + c.note : ""}`;
+  }
+  const rows = [["cpu", c.cpu], ["cores", c.cores], ["workers", c.workers],
+    ["load (start, end)", `${c.load_start}, ${c.load_end}`],
+    ["budgets", JSON.stringify(c.budgets || {})], ["versions", JSON.stringify(c.versions || {})],
+    ["note", c.note || ""]];
+  table.innerHTML = "<tr><th>conditions</th><th></th></tr>" +
+    rows.map(([k, v]) => `<tr><td>${k}</td><td>${esc(v)}</td></tr>`).join("");
+}
+
 async function showResults(id) {
   const res = await api("GET", `/api/jobs/${id}/results`);
-  const fmt = (v, d) => (v == null ? "-" : v.toFixed(d));
-  const rows = ["<tr><th>planner</th><th>runs</th><th>solved %</th><th>median length (m)</th>" +
-    "<th>median time (s)</th></tr>"];
+  const fmt = (v, d) => (v == null ? "-" : Number(v).toFixed(d));
+  const trivial = res.summary.some((s) => s.trivial_legs != null);
+  const warm = res.summary.some((s) => s.median_warmup_s != null);
+  const rows = ["<tr><th>track</th><th>planner</th><th>runs</th><th>solved %</th>" +
+    "<th>median length (m)</th><th>median time (s)</th>" +
+    (warm ? "<th>median warm-up (s)</th>" : "") + (trivial ? "<th>trivial legs</th>" : "") +
+    "</tr>"];
   for (const s of res.summary) {
-    rows.push(`<tr><td>${s.label}</td><td>${s.runs}</td><td>${fmt(s.solved_pct, 0)}</td>` +
-      `<td>${fmt(s.median_length, 3)}</td><td>${fmt(s.median_time_s, 3)}</td></tr>`);
+    rows.push(`<tr><td>${esc(s.track)}</td><td><span class="swatch" style="background:` +
+      `${colorOf(s.planner)}"></span> ${esc(s.label)}</td><td>${s.runs}</td>` +
+      `<td>${fmt(s.solved_pct, 0)}</td><td>${fmt(s.median_length, 3)}</td>` +
+      `<td>${fmt(s.median_time_s, 3)}</td>` +
+      (warm ? `<td>${fmt(s.median_warmup_s, 3)}</td>` : "") +
+      (trivial ? `<td>${s.trivial_legs == null ? "-" : s.trivial_legs}</td>` : "") + "</tr>");
   }
+  $("results-title").textContent = `Comparison results: ${res.name}`;
   $("results-table").innerHTML = rows.join("");
   $("results").hidden = false;
-  const plots = $("plots");
-  plots.innerHTML = "";
-  for (const name of res.files.filter((f) => f.startsWith("plots/") && f.endsWith(".png"))) {
-    const img = document.createElement("img");
-    img.alt = name;
-    img.src = await blobUrl(id, name);
-    plots.appendChild(img);
-  }
+  conditionsView(res.conditions);
+  drawCharts(res);
   const files = $("files");
   files.innerHTML = "";
   for (const name of res.files) {
@@ -378,32 +487,125 @@ async function showResults(id) {
   // each planner's first solved run of the comparison, over the track
   const seen = new Set();
   for (const run of res.runs) {
-    if (!run.solved || seen.has(run.label) || !run.waypoints) continue;
+    if (!run.solved || seen.has(run.label) || !run.waypoints || !run.waypoints.length) continue;
     seen.add(run.label);
-    const wp = typeof run.waypoints === "string" ? JSON.parse(run.waypoints) : run.waypoints;
-    state.paths.push({ name: `${run.label} (comparison, seed ${run.seed})`, waypoints: wp,
-      length: run.length, color: colorOf(run.planner) });
+    state.paths.push({ name: `${run.label} (comparison, seed ${run.seed})`,
+      waypoints: run.waypoints, length: run.length, color: colorOf(run.planner) });
   }
   draw();
 }
 
+// ---- charts: per track, one bar per planner config; dots are the single runs --------
+function niceMax(v) {
+  if (!(v > 0)) return 1;
+  const p = Math.pow(10, Math.floor(Math.log10(v)));
+  return [1, 2, 2.5, 5, 10].map((m) => m * p).find((m) => m >= v);
+}
+
+function barChart(id, summary, runs, value, runValue, fixedMax) {
+  const cv = $(id), ctx = cv.getContext("2d");
+  ctx.clearRect(0, 0, cv.width, cv.height);
+  const tracks = [...new Set(summary.map((s) => s.track))];
+  const labels = [...new Set(summary.map((s) => s.label))];
+  const vals = summary.map(value).filter((v) => v != null);
+  const dots = runs.map(runValue).filter((v) => v != null);
+  const top = fixedMax || niceMax(Math.max(0, ...vals, ...dots) * 1.05);
+  const L = 56, R = 12, T = 14, B = 48, W = cv.width - L - R, H = cv.height - T - B;
+  const Y = (v) => T + H - (Math.min(v, top) / top) * H;
+  ctx.font = "12px sans-serif";
+  ctx.strokeStyle = "#ccc";
+  ctx.fillStyle = "#333";
+  ctx.textAlign = "right";
+  for (let i = 0; i <= 4; i++) {
+    const v = (top * i) / 4, y = Y(v);
+    ctx.beginPath(); ctx.moveTo(L, y); ctx.lineTo(L + W, y); ctx.stroke();
+    ctx.fillText(top >= 10 ? v.toFixed(0) : v.toPrecision(2), L - 6, y + 4);
+  }
+  const gw = W / Math.max(1, tracks.length), bw = Math.min(48, (gw * 0.8) / labels.length);
+  let bars = 0;
+  tracks.forEach((t, ti) => {
+    const x0 = L + ti * gw + (gw - bw * labels.length) / 2;
+    labels.forEach((lab, li) => {
+      const s = summary.find((x) => x.track === t && x.label === lab);
+      if (!s) return;
+      const v = value(s), x = x0 + li * bw;
+      ctx.fillStyle = colorOf(s.planner);
+      if (v != null) { ctx.fillRect(x + 2, Y(v), bw - 4, T + H - Y(v)); bars++; }
+      ctx.fillStyle = "#222";
+      for (const r of runs.filter((r) => r.track === t && r.label === lab)) {
+        const rv = runValue(r);
+        if (rv == null) continue;
+        ctx.beginPath(); ctx.arc(x + bw / 2, Y(rv), 2.5, 0, 2 * Math.PI); ctx.fill();
+      }
+      ctx.textAlign = "center";
+      ctx.fillStyle = "#333";
+      if (v != null) ctx.fillText(top >= 10 ? v.toFixed(0) : v.toPrecision(3), x + bw / 2, Y(v) - 3);
+    });
+    ctx.textAlign = "center";
+    ctx.fillStyle = "#111";
+    ctx.font = "bold 12px sans-serif";
+    ctx.fillText(t, L + ti * gw + gw / 2, T + H + 18);
+    ctx.font = "12px sans-serif";
+  });
+  // legend under the axis
+  let lx = L;
+  ctx.textAlign = "left";
+  for (const lab of labels) {
+    const s = summary.find((x) => x.label === lab);
+    ctx.fillStyle = colorOf(s.planner);
+    ctx.fillRect(lx, T + H + 28, 10, 10);
+    ctx.fillStyle = "#333";
+    ctx.fillText(lab, lx + 14, T + H + 37);
+    lx += 22 + ctx.measureText(lab).width;
+  }
+  ctx.strokeStyle = "#666";
+  ctx.beginPath(); ctx.moveTo(L, T); ctx.lineTo(L, T + H); ctx.lineTo(L + W, T + H); ctx.stroke();
+  cv.dataset.bars = String(bars);
+}
+
+function drawCharts(res) {
+  const num = (v) => (v == null || !isFinite(v) ? null : Number(v));
+  barChart("chart-time", res.summary, res.runs, (s) => num(s.median_time_s),
+    (r) => num(r.planning_time_s));
+  barChart("chart-length", res.summary, res.runs, (s) => num(s.median_length),
+    (r) => (r.solved ? num(r.length) : null));
+  barChart("chart-solved", res.summary, [], (s) => num(s.solved_pct), () => null, 100);
+}
+
+// ---- the jobs list, a page at a time --------------------------------------------------
 async function listJobs() {
   try {
-    const jobs = await api("GET", "/api/jobs");
+    const before = state.jobsBefore[state.jobsBefore.length - 1];
+    const q = `?limit=${JOBS_PAGE}` + (before ? `&before=${encodeURIComponent(before)}` : "");
+    const page = await api("GET", "/api/jobs" + q);
     const ul = $("job-list");
     ul.innerHTML = "";
-    for (const j of jobs.slice(-10).reverse()) {
+    for (const j of page.jobs) {
       const li = document.createElement("li"), a = document.createElement("a");
       a.href = "#";
+      a.className = "job";
       a.textContent = `${j.name} ${j.status} ${j.done}/${j.total}`;
       a.addEventListener("click", (e) => {
         e.preventDefault();
-        (j.status === "done" ? showResults(j.id) : watch(j.id)).catch((err) =>
-          setStatus("job-status", err.message, true));
+        const go = j.status === "done" && j.kind === "bench" ? showResults(j.id)
+          : watch(j.id, "job-status", `job ${j.id}`, true);
+        go.catch((err) => setStatus("job-status", err.message, true));
       });
       li.appendChild(a);
+      if (j.status === "running" || j.status === "queued") {
+        const c = document.createElement("a");
+        c.href = "#";
+        c.className = "cancel";
+        c.textContent = "cancel";
+        c.addEventListener("click", (e) => { e.preventDefault(); cancelJob(j.id); });
+        li.appendChild(c);
+      }
       ul.appendChild(li);
     }
+    $("jobs-older").disabled = !page.next;
+    $("jobs-older").onclick = () => { state.jobsBefore.push(page.next); listJobs(); };
+    $("jobs-newer").disabled = state.jobsBefore.length <= 1;
+    $("jobs-newer").onclick = () => { state.jobsBefore.pop(); listJobs(); };
   } catch (e) { /* the token may be missing; the status line of the action says so */ }
 }
 
@@ -413,14 +615,19 @@ async function refresh() {
     const [tracks, planners] = await Promise.all([api("GET", "/api/tracks"),
       api("GET", "/api/planners")]);
     $("track-select").innerHTML = tracks.map((t) =>
-      `<option value="${t.name}"${t.default ? " selected" : ""}>${t.name} (${t.format}, ` +
-      `${t.gates} gates)</option>`).join("");
-    state.plannerNames = planners.filter((p) => p.available).map((p) => p.name);
-    $("planner-list").innerHTML = planners.filter((p) => p.available).map((p, i) =>
-      `<label title="${p.description.replace(/"/g, "&quot;")}"><input type="checkbox" ` +
-      `value="${p.name}"${p.name === "biased-rrtstar" ? " checked" : ""}>` +
-      `<span class="swatch" style="background:${COLORS[i % COLORS.length]}"></span>` +
-      `${p.name}</label>`).join("");
+      `<option value="${esc(t.name)}"${t.default ? " selected" : ""}>${esc(t.name)} ` +
+      `(${esc(t.format)}, ${t.gates} gates)</option>`).join("");
+    state.planners = planners;
+    for (const p of planners) state.colors[p.name] = p.color;
+    const available = planners.filter((p) => p.available).length;
+    $("planner-count").textContent = `(${planners.length} registered, ${available} available)`;
+    $("planner-list").innerHTML = planners.map((p) => {
+      const why = p.available ? p.description : `unavailable: ${p.reason}`;
+      return `<label class="${p.available ? "" : "unavailable"}" title="${esc(why)}">` +
+        `<input type="checkbox" value="${esc(p.name)}"` +
+        `${p.name === "biased-rrtstar" ? " checked" : ""}${p.available ? "" : " disabled"}>` +
+        `<span class="swatch" style="background:${p.color}"></span>${esc(p.name)}</label>`;
+    }).join("");
     setStatus("plan-status", "");
     await loadTrack();
     listJobs();

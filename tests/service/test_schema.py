@@ -1,0 +1,77 @@
+"""The schema tells the truth: Schemathesis generates requests for every operation of
+`/openapi.json` (valid and invalid, fixed seed, at most 25 per operation) against a real server,
+and every answer must be no 5xx crash, a documented status code and a documented content type.
+
+The server has small caps (budgets, timeout, queue), so a generated valid request is cheap; its
+504s and 429s are documented answers, not failures.
+"""
+
+from __future__ import annotations
+
+import pytest
+import schemathesis
+from hypothesis import HealthCheck, Phase, settings
+from schemathesis.checks import (
+    content_type_conformance,
+    not_a_server_error,
+    status_code_conformance,
+)
+
+from tests.service.conftest import TOKEN, Server
+
+CHECKS = [not_a_server_error, status_code_conformance, content_type_conformance]
+
+
+@pytest.fixture(scope="module")
+def hostile_target(tmp_path_factory):
+    s = Server(
+        tmp_path_factory.mktemp("schema"),
+        plan_timeout=2,
+        max_iterations=300,
+        max_time_limit=0.2,
+        max_queued=1,
+    ).start()
+    yield s
+    s.stop()
+
+
+@pytest.fixture(scope="module")
+def api_schema(hostile_target):
+    schema = schemathesis.openapi.from_url(
+        hostile_target.url + "/openapi.json", headers={"Authorization": f"Bearer {TOKEN}"}
+    )
+    return schema.configure(base_url=hostile_target.url) if hasattr(schema, "configure") else schema
+
+
+schema = schemathesis.pytest.from_fixture("api_schema")
+
+
+def test_every_operation_is_in_the_schema_with_its_security(api_schema):
+    spec = api_schema.raw_schema
+    operations = [(p, m) for p, ms in spec["paths"].items() for m in ms]
+    assert len(operations) == 14, operations
+    assert spec["components"]["securitySchemes"]["bearer"]["scheme"] == "bearer"
+    for path, methods in spec["paths"].items():
+        for method, op in methods.items():
+            assert op.get("security") == [{"bearer": []}], (method, path)
+            assert "401" in op["responses"], (method, path)
+    events = spec["paths"]["/api/jobs/{job_id}/events"]["get"]["responses"]["200"]
+    assert list(events["content"]) == ["text/event-stream"]
+
+
+@schema.parametrize()
+@settings(
+    max_examples=25,
+    derandomize=True,  # a fixed seed: the same cases on every run
+    deadline=None,
+    database=None,
+    phases=[Phase.explicit, Phase.generate],
+    suppress_health_check=list(HealthCheck),
+)
+def test_schemathesis(case, hostile_target):
+    case.call_and_validate(
+        base_url=hostile_target.url,
+        headers={"Authorization": f"Bearer {TOKEN}"},
+        checks=CHECKS,
+        timeout=30,
+    )
