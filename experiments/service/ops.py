@@ -313,7 +313,7 @@ MAX_WAYPOINTS = 50_000  # spline waypoints (path length / max_spacing) one reque
 
 
 def _sample_error(n: int, duration: float, rate: float) -> RequestError:
-    fit = max(1.0, (MAX_SAMPLES - 1) / max(duration, 1e-9))
+    fit = max(1.0, (MAX_SAMPLES - 2) / max(duration, 1e-9))
     return RequestError(
         f"rate: {rate:g} Hz over a {duration:.1f} s trajectory is {n} samples, at most "
         f"{MAX_SAMPLES}; ask for rate <= {math.floor(fit * 100) / 100:g} Hz (or a higher v_max)",
@@ -321,9 +321,9 @@ def _sample_error(n: int, duration: float, rate: float) -> RequestError:
     )
 
 
-def _bounded(plan, settings, rate: float) -> None:
-    """Refuse, before any work, a request whose answer or spline would be too large: the path
-    length over v_max is a lower bound of the duration, over max_spacing the waypoints."""
+def _bounded(plan, settings) -> None:
+    """Refuse, before any work, a spline of more waypoints than the cap (the path length over
+    max_spacing): its fitting and checking grow with them."""
     length = float(plan.length)
     points = length / settings.max_spacing
     if points > MAX_WAYPOINTS:
@@ -334,11 +334,6 @@ def _bounded(plan, settings, rate: float) -> None:
             f"{math.ceil(least * 1e4) / 1e4:g} m",
             "max_spacing",
         )
-    speed = settings.v_max if settings.scaling == "optimal" else min(settings.gain, settings.v_max)
-    shortest = length / speed
-    n = math.floor(shortest * rate) + 1
-    if n > MAX_SAMPLES:
-        raise _sample_error(n, shortest, rate)
 
 
 def honest(traj, requested: str) -> dict:
@@ -373,14 +368,15 @@ def trajectory_op(req: dict) -> dict:
         return out
     settings = _settings(TrajectorySettings, req)
     rate = float(req.get("rate", 50.0))
-    _bounded(plan, settings, rate)
+    _bounded(plan, settings)
     try:
         traj = build_trajectory(plan, world, **settings.model_dump())
     except GateplanError as e:
         raise RequestError(e.lines, "") from None
-    n = int(math.floor(traj.duration * rate)) + 1
+    n = int(math.floor(traj.duration * rate)) + 2  # the samples and the end point
     if n > MAX_SAMPLES:
         raise _sample_error(n, traj.duration, rate)
+    n -= 1
     t = np.minimum(np.arange(n) / rate, traj.duration)
     if t[-1] < traj.duration:
         t = np.append(t, traj.duration)

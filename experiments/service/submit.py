@@ -75,7 +75,9 @@ def check_caps(config, limits: JobLimits) -> None:
                 f"config.bench.{key}",
             )
     if b.plugins:
-        raise RequestError("config.bench.plugins: a request cannot load plugins", "config.bench")
+        raise RequestError(
+            "config.bench.plugins: a request cannot load plugins", "config.bench.plugins"
+        )
     n = total_runs(config)
     if n > limits.max_runs:
         raise RequestError(

@@ -33,6 +33,14 @@ def test_health_planners_tracks(client):
     assert ours["available"] and ours["description"]
     assert {p["name"] for p in ours["parameters"]} >= {"goal_bias"}
     assert all({"type", "default"} <= set(p) for p in ours["parameters"])
+    # every registered planner, available or not, each with its own colour from the palette
+    from experiments.palette import planner_color
+    from planners.registry import all_planners
+
+    assert set(planners) >= {s.name for s in all_planners()}
+    assert all(p["color"] == planner_color(name) for name, p in planners.items())
+    shipped = [p["color"] for n, p in planners.items() if not n.startswith("test-")]
+    assert len(set(shipped)) == len(shipped)
     assert not planners["ompl-aorrtc"]["available"] if "ompl-aorrtc" in planners else True
     tracks = {t["name"]: t for t in client.get("/api/tracks").json()}
     assert {"aer1217", "forest", "low-loop"} <= set(tracks)
@@ -101,6 +109,15 @@ def test_error_codes(server, client):
         headers={"Content-Type": "application/json"},
     )
     assert big.status_code == 413 and big.json()["error"]
+
+    def chunks():  # no Content-Length: a chunked body, counted as it streams
+        for _ in range(1100):
+            yield b" " * 1024
+
+    chunked = client.post(
+        "/api/plan", content=chunks(), headers={"Content-Type": "application/json"}
+    )
+    assert chunked.status_code == 413 and "over 1048576 bytes" in chunked.json()["error"]
     # 422: a budget over the server's cap, an unknown key, an unknown planner or parameter
     r = client.post("/api/plan", json={"track_name": "forest", "iterations": 10**7})
     assert r.status_code == 422 and r.json()["where"] == "iterations"
@@ -202,8 +219,50 @@ def test_trajectory(client):
     assert traj["t"][-1] == pytest.approx(traj["duration_s"])
     assert traj["speed_max"] <= 2.0 * (1 + 1e-5)  # the time-scaling tolerance
     assert traj["pos"][0] == pytest.approx(body["plan"]["waypoints"][0], abs=1e-6)
+    # what ran, honestly: the spline was asked for and made; no optimiser, no bound
+    assert traj["requested"] == traj["method"] == "spline" and traj["fallback"] is False
+    assert traj["fallback_reason"] is None and traj["optimiser_status"] is None
+    assert traj["bound_lap_s"] is None and traj["ratio"] is None
     r = client.post("/api/trajectory", json={"track_name": "aer1217", "v_max": 0})
     assert r.status_code == 422 and r.json()["where"] == "v_max"
+
+
+@pytest.mark.parametrize("key", ["v_max", "a_max", "gain", "max_spacing", "approach", "rate"])
+@pytest.mark.parametrize("tiny", [5e-324, 1e-300])
+def test_tiny_numbers_are_422_at_their_bound(client, key, tiny):
+    r = client.post("/api/trajectory", json={"track_name": "forest", "scaling": "gain", key: tiny})
+    assert r.status_code == 422, r.text
+    assert r.json()["where"] == key and "greater than or equal" in r.json()["error"]
+
+
+def test_answers_are_bounded(client):
+    """A trajectory answer of more than 100000 samples is refused, saying which rate fits; so
+    is, before any work, a spline of more waypoints than the cap."""
+    slow = {"track_name": "forest", "iterations": 300, "v_max": 0.05}
+    r = client.post("/api/trajectory", json={**slow, "rate": 1000})
+    assert r.status_code == 422 and r.json()["where"] == "rate", r.text
+    assert "at most 100000" in r.json()["error"] and "ask for rate <=" in r.json()["error"]
+    fits = float(r.json()["error"].split("rate <= ")[1].split(" Hz")[0])
+    ok = client.post("/api/trajectory", json={**slow, "rate": fits})
+    assert ok.status_code == 200, ok.text
+    assert 99_000 < len(ok.json()["trajectory"]["t"]) <= 100_000
+    r = client.post(
+        "/api/trajectory",
+        json={"track_name": "forest", "iterations": 300, "max_spacing": 0.001, "rate": 1},
+    )
+    assert r.status_code in (200, 422), r.text  # 36-45 m of path: near the waypoint cap
+    if r.status_code == 422:
+        assert r.json()["where"] == "max_spacing" and "ask for max_spacing >=" in r.text
+
+
+def test_a_track_is_given_one_way(client):
+    text = (TRACKS / "forest.toml").read_text()
+    for body in ({"track": text, "track_name": "forest"}, {}):
+        for route in ("/api/validate", "/api/plan"):
+            r = client.post(route, json=body)
+            assert r.status_code == 422 and r.json()["where"] == "track", r.text
+    r = client.post("/api/jobs", json={"kind": "race", "track": text, "track_name": "forest"})
+    assert r.status_code == 422 and r.json()["where"] == "track", r.text
 
 
 def test_time_optimal_trajectory(client):
@@ -214,7 +273,11 @@ def test_time_optimal_trajectory(client):
     r = client.post("/api/trajectory", json={**ask, "method": "time-optimal"})
     assert spline.status_code == 200 and r.status_code == 200, r.text
     traj = r.json()["trajectory"]
-    assert traj["scaling"] == "time-optimal" and "fallback" not in traj, traj.get("fallback")
+    assert traj["scaling"] == "time-optimal" and traj["fallback"] is False, traj
+    assert traj["requested"] == traj["method"] == "time-optimal" and traj["optimiser_status"]
+    assert traj["fallback_reason"] is None
+    if traj["bound_lap_s"] is not None:  # the point-mass bound, when it was solved
+        assert traj["ratio"] == pytest.approx(traj["lap_duration_s"] / traj["bound_lap_s"])
     assert traj["lap_duration_s"] <= spline.json()["trajectory"]["lap_duration_s"]
     assert without_timing(r.json()["plan"]) == without_timing(spline.json()["plan"])
 
@@ -229,6 +292,7 @@ def test_pages_work_offline(server, client):
     assert js.status_code == 200 and "https://" not in js.text
     spec = httpx.get(server.url + "/openapi.json").json()
     assert "/api/plan" in spec["paths"] and "/api/jobs/{job_id}/events" in spec["paths"]
+    assert spec["paths"]["/api/plan"]["post"]["security"] == [{"bearer": []}]
 
 
 @pytest.fixture(scope="module")
@@ -259,17 +323,24 @@ def test_hang_is_504_and_a_full_queue_429(small_server):
         assert queued.result().status_code == 200  # served by the worker that replaced it
 
 
-def test_a_racing_line_past_the_timeout_is_504(small_server):
-    """Minutes of IPOPT on forest: the worker is stopped at --plan-timeout, the reason says
-    why, and the next request is answered by its replacement."""
-    with small_server.client() as c:
-        r = c.post("/api/trajectory", json={"track_name": "forest", "method": "time-optimal"})
+def test_a_racing_line_past_the_timeout_is_504_and_plans_go_on_meanwhile(small_server):
+    """Minutes of IPOPT on forest, in the racing-line pool: plans (one plan worker, a queue of
+    one) are answered while it runs; the line's worker is stopped at --plan-timeout, the reason
+    says why, and the next racing line is answered by its replacement."""
+    with small_server.client() as c, concurrent.futures.ThreadPoolExecutor(1) as ex:
+        line = ex.submit(
+            c.post, "/api/trajectory", json={"track_name": "forest", "method": "time-optimal"}
+        )
+        for _ in range(100):
+            if c.get("/api/health").json()["line_pending"] == 1:
+                break
+        for _ in range(3):
+            plan = c.post("/api/plan", json={"track_name": "aer1217", "iterations": 100})
+            assert plan.status_code == 200, plan.text
+        assert c.get("/api/health").json()["line_pending"] == 1  # still going meanwhile
+        r = line.result()
         assert r.status_code == 504, r.text
         assert "2 s" in r.json()["error"] and "racing line" in r.json()["error"]
-        assert (
-            c.post("/api/plan", json={"track_name": "aer1217", "iterations": 100}).status_code
-            == 200
-        )
 
 
 def test_serve_refuses_a_public_address_without_a_token():
@@ -283,6 +354,7 @@ def test_serve_refuses_a_public_address_without_a_token():
     )
     assert r.returncode == 2
     assert r.stderr.strip() == (
-        "gateplan serve: --host 0.0.0.0: binding beyond this machine "
-        "needs --token (clients send Authorization: Bearer TOKEN)"
+        "gateplan serve: --host 0.0.0.0: binding beyond this machine needs a token "
+        "(--token-file FILE, $GATEPLAN_TOKEN or --token; clients send Authorization: "
+        "Bearer TOKEN)"
     )

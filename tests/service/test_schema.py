@@ -8,6 +8,9 @@ The server has small caps (budgets, timeout, queue), so a generated valid reques
 
 from __future__ import annotations
 
+import collections
+import time
+
 import pytest
 import schemathesis
 from hypothesis import HealthCheck, Phase, settings
@@ -20,6 +23,8 @@ from schemathesis.checks import (
 from tests.service.conftest import TOKEN, Server
 
 CHECKS = [not_a_server_error, status_code_conformance, content_type_conformance]
+SEEN: collections.Counter = collections.Counter()  # status codes answered, over every case
+FAILED: list[str] = []
 
 
 @pytest.fixture(scope="module")
@@ -33,6 +38,23 @@ def hostile_target(tmp_path_factory):
     ).start()
     yield s
     s.stop()
+
+
+@pytest.fixture(scope="module", autouse=True)
+def summary_line(request):
+    """Schemathesis' summary in pytest's output: cases, operations, status codes, seconds."""
+    t0 = time.monotonic()
+    yield
+    if SEEN:
+        codes = ", ".join(f"{c}: {n}" for c, n in sorted(SEEN.items()))
+        line = (
+            f"schemathesis: {sum(SEEN.values())} cases, every operation, {len(FAILED)} failures "
+            f"(not_a_server_error, status_code_conformance, content_type_conformance) in "
+            f"{time.monotonic() - t0:.0f} s; statuses {codes}"
+        )
+        reporter = request.config.pluginmanager.get_plugin("terminalreporter")
+        if reporter is not None:
+            reporter.write_line(line)
 
 
 @pytest.fixture(scope="module")
@@ -69,9 +91,14 @@ def test_every_operation_is_in_the_schema_with_its_security(api_schema):
     suppress_health_check=list(HealthCheck),
 )
 def test_schemathesis(case, hostile_target):
-    case.call_and_validate(
-        base_url=hostile_target.url,
-        headers={"Authorization": f"Bearer {TOKEN}"},
-        checks=CHECKS,
-        timeout=30,
+    response = case.call(
+        base_url=hostile_target.url, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=30
     )
+    SEEN[response.status_code] += 1
+    try:
+        case.validate_response(
+            response, checks=CHECKS, headers={"Authorization": f"Bearer {TOKEN}"}
+        )
+    except Exception:
+        FAILED.append(f"{case.method} {case.path} -> {response.status_code}")
+        raise

@@ -1,0 +1,175 @@
+"""The service's parts without a server: the job store's index and queue, the runner's output
+cap, the runs counted over every axis, the race settings, the token rules, the worker pool's
+liveness check."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import io
+import json
+import threading
+
+import pytest
+
+from experiments.service.auth import resolve_token
+from experiments.service.jobs import JobBusy, JobLimits, JobStore, _drain
+from experiments.service.submit import race_settings, sweep_settings, total_runs
+from planners.errors import InputError
+
+
+def test_the_queue_cap_is_atomic(tmp_path):
+    store = JobStore(tmp_path, limits=JobLimits(max_queued=8))
+    got, busy = [], []
+    barrier = threading.Barrier(20)
+
+    def submit():
+        barrier.wait()
+        try:
+            got.append(store.reserve())
+        except JobBusy:
+            busy.append(1)
+
+    threads = [threading.Thread(target=submit) for _ in range(20)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(got) == 8 and len(busy) == 12
+    store.discard(got[0])
+    assert store.reserve()  # a discarded reservation frees its place
+
+
+def test_listing_reads_the_index_not_the_runs(tmp_path):
+    """Each job's counts and summary come from its index files: run records that do not even
+    parse change nothing, and the listing pages newest first."""
+    store = JobStore(tmp_path, limits=JobLimits(max_queued=100))  # no runner: all wait
+    ids = []
+    for i in range(30):
+        job_id = store.reserve()
+        store.enqueue(job_id, "bench", f"job{i}", "plan", 100)
+        folder = store.folder(job_id)
+        runs_d = folder / "out" / "runs.d"
+        runs_d.mkdir(parents=True)
+        for k in range(100):
+            (runs_d / f"run{k}.json").write_text("not json")
+        summary = [{"track": "forest", "label": "ompl-rrt", "runs": 100}]
+        (folder / "progress.json").write_text(
+            json.dumps({"done": 100, "failed": 3, "summary": summary})
+        )
+        ids.append(job_id)
+    page = store.page(10, None)
+    assert len(page["jobs"]) == 10 and page["next"] == page["jobs"][-1]["id"]
+    assert all(j["done"] == 100 and j["failed"] == 3 for j in page["jobs"])
+    assert page["jobs"][0]["summary"][0]["track"] == "forest"
+    seen = [j["id"] for j in page["jobs"]]
+    while page["next"]:
+        page = store.page(10, page["next"])
+        seen += [j["id"] for j in page["jobs"]]
+    assert sorted(seen) == sorted(ids) and len(seen) == 30
+
+
+def test_a_runners_output_is_capped(tmp_path):
+    log = tmp_path / "job.log"
+    _drain(io.BufferedReader(io.BytesIO(b"x" * 5000)), log, 1000)
+    text = log.read_bytes()
+    assert text.startswith(b"x" * 1000) and b"[4000 more bytes of output not kept]" in text
+    assert len(text) < 1100
+
+
+def test_runs_are_counted_over_every_axis():
+    config = sweep_settings(
+        {
+            "bench": {
+                "tracks": ["a.toml", "b.toml"],
+                "seeds": 3,
+                "iterations": 10,
+                "fly": True,
+                "trials": 5,
+                "uncertainty": ["inflate", "nominal"],
+                "trajectory": ["spline", "time-optimal"],
+            },
+            "planners": [{"name": "ompl-rrt"}, {"name": "ompl-rrtconnect"}],
+        }
+    )
+    assert total_runs(config) == 2 * 2 * 3 * 5 * 2 * 2
+
+
+def test_a_service_race_has_the_settings_of_gateplan_race():
+    """The same values as a race request and as `gateplan race` flags: one RaceSettings."""
+    from experiments.cli import build_parser
+    from experiments.cli.options import settings_from
+    from experiments.service.models import RaceJob
+
+    argv = ["race", "forest", "--planner", "ompl-rrtconnect", "--seed", "3", "--v-max", "2.5"]
+    parser, _ = build_parser("race")
+    cli = settings_from(parser.parse_args(argv))
+    job = RaceJob(
+        kind="race", track_name="forest", planner="ompl-rrtconnect", seed=3, flight={"v_max": 2.5}
+    )
+    assert race_settings(job) == cli
+    assert cli.plan.iterations is None  # the planner's own stopping rule, in both
+    default = race_settings(RaceJob(kind="race", track_name="forest"))
+    assert default == settings_from(parser.parse_args(["race"]))
+
+
+@pytest.mark.parametrize(
+    "flag, file_text, env, message",
+    [
+        ("short", None, None, "--token: the token is 5 characters, at least 16"),
+        ("has a space in it ok", None, None, "--token: the token holds whitespace"),
+        (None, "  padded-token-0123456789\n", None, "the token holds whitespace"),
+        (None, None, "tiny", "$GATEPLAN_TOKEN: the token is 4 characters"),
+        ("0123456789abcdef", None, "0123456789abcdef", "--token and $GATEPLAN_TOKEN"),
+    ],
+)
+def test_bad_tokens_are_refused_in_one_line(tmp_path, monkeypatch, flag, file_text, env, message):
+    monkeypatch.delenv("GATEPLAN_TOKEN", raising=False)
+    if env is not None:
+        monkeypatch.setenv("GATEPLAN_TOKEN", env)
+    path = None
+    if file_text is not None:
+        path = tmp_path / "token"
+        path.write_text(file_text)
+    with pytest.raises(InputError) as e:
+        resolve_token(flag, str(path) if path else None)
+    assert len(e.value.lines) == 1 and message in e.value.lines[0]
+
+
+def test_good_tokens_from_each_source(tmp_path, monkeypatch):
+    monkeypatch.delenv("GATEPLAN_TOKEN", raising=False)
+    path = tmp_path / "token"
+    path.write_text("file-token-0123456789\n")
+    assert resolve_token(None, str(path)) == "file-token-0123456789"
+    monkeypatch.setenv("GATEPLAN_TOKEN", "env-token-0123456789")
+    assert resolve_token(None, None) == "env-token-0123456789"
+    monkeypatch.delenv("GATEPLAN_TOKEN")
+    assert resolve_token("flag-token-0123456789", None) == "flag-token-0123456789"
+    assert resolve_token(None, None) is None
+    with pytest.raises(InputError, match="cannot read it"):
+        resolve_token(None, str(tmp_path / "missing"))
+
+
+def test_a_worker_killed_while_idle_is_replaced_and_the_request_served():
+    from experiments.service.pool import WorkerPool
+
+    pool = WorkerPool(1, max_queue=4)
+    pool.start()
+    try:
+        (worker,) = pool._all
+        worker.proc.kill()
+        worker.proc.join(10)
+        answer = asyncio.run(pool.run("plan", {"track_name": "aer1217", "iterations": 100}, 60))
+        assert json.loads(answer)["solved"]
+        assert pool.deaths == 1 and pool.crashes == 0
+    finally:
+        pool.close()
+
+
+def test_serve_flags_parse():
+    from experiments.cli import build_parser
+
+    parser, _ = build_parser("serve")
+    args = parser.parse_args(["serve", "--token-file", "t", "--line-workers", "2"])
+    assert isinstance(args, argparse.Namespace)
+    assert args.token_file == "t" and args.line_workers == 2
