@@ -490,3 +490,4 @@ def check_job_op(req: dict) -> int:
 
 
 OPERATIONS["check_job"] = check_job_op
+OPERATIONS["planners"] = lambda req: planners_op()  # the workers' registry (with any plugins)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 import shutil
-from pathlib import Path
 
 import pytest
 
@@ -54,11 +53,42 @@ def path_pixels(page, canvas: str, rgb: tuple[int, int, int]) -> int:
     )
 
 
-def test_plan_and_compare_in_the_browser(server, tmp_path):
+BAD_TRACK = (
+    'name = "bad"\n[arena]\nlow = [0, 0]\n[[gates]]\nid = 1\ncenter = [0, 0]\nyaw = "x"\n'
+    "[[gates]]\nid = 1\ncenter = [1, 1, 1]\n"
+)
+
+
+def rgb(color: str) -> tuple[int, int, int]:
+    return tuple(int(color[i : i + 2], 16) for i in (1, 3, 5))
+
+
+def open_page(ctx, url: str, outside: list[str], errors: list[str]):
+    page = ctx.new_page()
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(url)
+    page.fill("#token", TOKEN)
+    page.dispatch_event("#token", "change")
+    page.wait_for_selector("#track-select option[value='aer1217']", state="attached")
+    page.wait_for_function("document.getElementById('track-info').textContent.includes('gates')")
+    return page
+
+
+def test_the_page_plans_flies_compares_cancels_and_pages(server, client, tmp_path):
+    """Every planner listed in its palette colour; Plan draws the path; Fly flies it (lap,
+    success, the flown path drawn); a bad upload lists every problem; Start comparison runs to
+    its results, whose charts are drawn in the page; Cancel stops a running comparison; the jobs
+    list pages."""
     need_browser()
     from playwright.sync_api import sync_playwright
 
+    from experiments.palette import planner_color
+
+    planners = client.get("/api/planners").json()
+    ours = rgb(planner_color("biased-rrtstar"))
+    rrtc = rgb(planner_color("ompl-rrtconnect"))
     outside: list[str] = []
+    errors: list[str] = []
     with sync_playwright() as p:
         ctx = p.chromium.launch_persistent_context(
             str(tmp_path / "profile"),
@@ -76,40 +106,102 @@ def test_plan_and_compare_in_the_browser(server, tmp_path):
                     else outside.append(r.url)
                 ),
             )
-            page = ctx.new_page()
-            errors: list[str] = []
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.goto(server.url + "/")
-            page.fill("#token", TOKEN)
-            page.dispatch_event("#token", "change")
-            page.wait_for_selector("#track-select option[value='aer1217']", state="attached")
-            page.wait_for_function(
-                "document.getElementById('track-info').textContent.includes('gates')"
+            page = open_page(ctx, server.url + "/", outside, errors)
+            # every registered planner, available or not, each swatch in its palette colour
+            labels = page.locator("#planner-list label")
+            assert labels.count() == len(planners)
+            swatches = page.eval_on_selector_all(
+                "#planner-list label .swatch", "els => els.map(e => e.style.background)"
             )
-            assert path_pixels(page, "top", (31, 119, 180)) == 0  # nothing drawn yet
+            want = [f"rgb({', '.join(map(str, rgb(x['color'])))})" for x in planners]
+            assert swatches == want
+            shipped = [
+                c for c, x in zip(swatches, planners, strict=True) if "test-" not in x["name"]
+            ]
+            assert len(set(shipped)) == len(shipped)
+            unavailable = [x["name"] for x in planners if not x["available"]]
+            for name in unavailable:
+                assert page.is_disabled(f"#planner-list input[value='{name}']")
+
+            # plan, then fly the planned path
+            assert path_pixels(page, "top", ours) == 0  # nothing drawn yet
             page.fill("#iterations", "300")
             page.click("#plan-btn")
             page.wait_for_selector("#top[data-paths='1']", timeout=60_000)
             assert "planned in" in page.text_content("#plan-status")
-            # biased-rrtstar is the first planner: its path is drawn in the first colour
-            assert path_pixels(page, "top", (31, 119, 180)) > 200
-            assert path_pixels(page, "view3d", (31, 119, 180)) > 200
-            assert "yes" in page.text_content("#plan-table")
+            planned = path_pixels(page, "top", ours)
+            assert planned > 200 and path_pixels(page, "view3d", ours) > 200
+            page.click("#plan-table button.fly")
+            page.wait_for_selector("#top[data-paths='2']", timeout=120_000)
+            assert "flown: lap" in page.text_content("#fly-status")
+            assert page.text_content("#fly-table .fly-success") == "yes"
+            assert float(page.text_content("#fly-table .fly-lap")) > 0
+            assert path_pixels(page, "top", ours) > planned  # the flown path, dashed, on top
 
+            # a bad upload: every problem listed
+            bad = tmp_path / "bad.toml"
+            bad.write_text(BAD_TRACK)
+            page.set_input_files("#track-file", str(bad))
+            page.wait_for_function("document.getElementById('track-problems').children.length > 0")
+            problems = page.locator("#track-problems li").all_text_contents()
+            assert len(problems) == 10, problems
+            assert any("gates[1].id: duplicate gate id 1" in x for x in problems)
+            assert "10 problem(s)" in page.text_content("#track-info")
+            page.select_option("#track-select", "aer1217")
+            page.wait_for_function(
+                "document.getElementById('track-problems').children.length === 0"
+            )
+
+            # a comparison to its results, charts drawn in the page
             page.check("#planner-list input[value='ompl-rrtconnect']")
             page.fill("#seeds", "1")
             page.fill("#iterations", "200")
             page.click("#bench-btn")
-            page.wait_for_selector("#results-table tr:nth-child(3)", timeout=90_000)
+            page.wait_for_selector("#results-table tr:nth-child(3)", timeout=120_000)
             table = page.text_content("#results-table")
             assert "biased-rrtstar" in table and "ompl-rrtconnect" in table
-            page.wait_for_selector("#plots img", timeout=30_000)
+            assert "aer1217" in table  # per track x planner
+            for chart in ("chart-time", "chart-length", "chart-solved"):
+                assert page.get_attribute(f"#{chart}", "data-bars") == "2", chart
+                assert path_pixels(page, chart, ours) > 300, chart
+                assert path_pixels(page, chart, rrtc) > 300, chart
+            assert page.locator("#charts canvas").first.bounding_box()["width"] >= 600
             assert "report.html" in page.text_content("#files")
             shot = tmp_path / "page.png"
             page.screenshot(path=str(shot), full_page=True)
             if SCREENSHOT:
                 shutil.copyfile(shot, SCREENSHOT)
-            assert Path(shot).stat().st_size > 10_000
+
+            # cancel a running comparison
+            page.uncheck("#planner-list input[value='ompl-rrtconnect']")
+            page.uncheck("#planner-list input[value='biased-rrtstar']")
+            page.check("#planner-list input[value='test-slow']")
+            page.fill("#seeds", "20")
+            page.fill("#iterations", "100")
+            page.click("#bench-btn")
+            page.wait_for_function(
+                "document.getElementById('job-status').textContent.includes('running')",
+                timeout=60_000,
+            )
+            assert page.is_visible("#cancel-btn")
+            page.click("#cancel-btn")
+            page.wait_for_function(
+                "document.getElementById('job-status').textContent.includes('cancelled')",
+                timeout=60_000,
+            )
+            assert page.is_hidden("#cancel-btn")
+
+            # the jobs list, one job a page
+            paged = open_page(ctx, server.url + "/?jobs_page=1", outside, errors)
+            paged.wait_for_selector("#job-list li")
+            first = paged.text_content("#job-list")
+            assert paged.locator("#job-list li").count() == 1 and "cancelled" in first
+            assert paged.is_disabled("#jobs-newer") and paged.is_enabled("#jobs-older")
+            paged.click("#jobs-older")
+            paged.wait_for_function(
+                f"document.getElementById('job-list').textContent !== {first!r}"
+            )
+            assert paged.is_enabled("#jobs-newer")
             assert not errors, errors
         finally:
             ctx.close()

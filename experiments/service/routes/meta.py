@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import asyncio
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Response
 
 from experiments.service import ops
 from experiments.service.errors import responses
@@ -19,11 +19,12 @@ async def health(svc: ServiceDep) -> dict:
     return svc.health()
 
 
-@router.get("/planners")
-async def planners() -> list[dict]:
-    """Every registered planner (available or not, and why), its parameters with types,
-    defaults and bounds, and its colour (the same in the page, the reports and the plots)."""
-    return await asyncio.to_thread(ops.planners_op)
+@router.get("/planners", responses=responses(429, 500, 504))
+async def planners(svc: ServiceDep) -> Response:
+    """Every planner registered in the workers (available or not, and why), its parameters
+    with types, defaults and bounds, and its colour (the same in the page, the reports and the
+    plots)."""
+    return Response(await svc.run("planners", {}), media_type="application/json")
 
 
 @router.get("/tracks")

@@ -539,7 +539,7 @@ function barChart(id, summary, runs, value, runValue, fixedMax) {
       }
       ctx.textAlign = "center";
       ctx.fillStyle = "#333";
-      if (v != null) ctx.fillText(top >= 10 ? v.toFixed(0) : v.toPrecision(3), x + bw / 2, Y(v) - 3);
+      if (v != null) ctx.fillText(v >= 100 ? v.toFixed(0) : v.toPrecision(3), x + bw / 2, Y(v) - 3);
     });
     ctx.textAlign = "center";
     ctx.fillStyle = "#111";
