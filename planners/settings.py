@@ -120,7 +120,7 @@ class TrajectorySettings(Settings):
         A_MAX, ge=0.01, le=500.0, description="acceleration limit incl. centripetal, m/s^2"
     )
     max_spacing: float = Field(
-        DEFAULT_MAX_SPACING, ge=0.001, le=10.0, description="longest gap between spline waypoints, m"
+        DEFAULT_MAX_SPACING, ge=0.001, le=10.0, description="longest gap between waypoints, m"
     )
     scaling: Literal["optimal", "gain"] = Field(
         "optimal", description="time-optimal under the limits, or the seed's fixed gain"

@@ -46,7 +46,10 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def start_server(workers: int) -> tuple[subprocess.Popen, str, tempfile.TemporaryDirectory]:
+def start_server(
+    workers: int, jobs_dir: str | None = None, extra: tuple[str, ...] = ()
+) -> tuple[subprocess.Popen, str, tempfile.TemporaryDirectory]:
+    """`gateplan serve` on a free port (jobs in `jobs_dir`, default a new temporary folder)."""
     port = free_port()
     jobs = tempfile.TemporaryDirectory(prefix="gateplan-bench-service-")
     proc = subprocess.Popen(
@@ -60,9 +63,10 @@ def start_server(workers: int) -> tuple[subprocess.Popen, str, tempfile.Temporar
             "--workers",
             str(workers),
             "--jobs-dir",
-            jobs.name,
+            jobs_dir or jobs.name,
             "--queue",
             "64",
+            *extra,
         ],
         cwd=ROOT,
         stdout=subprocess.DEVNULL,
