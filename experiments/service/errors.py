@@ -42,6 +42,7 @@ DOCS = {
     422: _doc("a value is wrong: `where` is its key path, `problems` lists every one"),
     429: _doc("too many requests, jobs or event streams waiting: try again later"),
     500: _doc("the planner's worker process crashed (it is replaced) or an internal error"),
+    503: _doc("the server is stopping"),
     504: _doc("the request ran past the server's timeout (its worker was stopped)"),
 }
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import multiprocessing as mp
 import multiprocessing.connection
+import os
 import queue
 import signal
 import threading
@@ -43,9 +44,11 @@ class InternalError(Exception):
     """An unexpected exception in the operation (a bug, not the user's input)."""
 
 
-def _worker_main(conn, plugins: tuple[str, ...]) -> None:
+def _worker_main(conn, plugins: tuple[str, ...], nice: int = 0) -> None:
     """The worker's loop: receive (operation, request), send back ('ok', result) or an error."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server stops us; Ctrl-C is its business
+    if nice:  # heavy work (racing lines) yields the CPU to the plans
+        os.nice(nice)
     from experiments.bench.child import set_parent_death_signal
     from planners.errors import GateplanError
 
@@ -86,10 +89,13 @@ def _worker_main(conn, plugins: tuple[str, ...]) -> None:
 
 
 class _Worker:
-    def __init__(self, ctx, plugins: tuple[str, ...]) -> None:
+    def __init__(self, ctx, plugins: tuple[str, ...], nice: int = 0) -> None:
         self.conn, child = ctx.Pipe()
         self.proc = ctx.Process(
-            target=_worker_main, args=(child, plugins), daemon=True, name="gateplan-plan-worker"
+            target=_worker_main,
+            args=(child, plugins, nice),
+            daemon=True,
+            name="gateplan-plan-worker",
         )
         start_process(self.proc)
         child.close()
@@ -132,8 +138,10 @@ class WorkerPool:
         max_queue: int = 32,
         plugins: tuple[str, ...] = (),
         start_timeout: float = 120.0,
+        nice: int = 0,
     ) -> None:
         self.size = size
+        self.nice = nice  # added to the workers' niceness (a lower CPU priority)
         self.max_queue = max_queue
         self.plugins = tuple(plugins)
         self.start_timeout = start_timeout
@@ -184,7 +192,7 @@ class WorkerPool:
                 dead.kill()
             if self._closing:
                 return
-            w = _Worker(self._ctx, self.plugins)
+            w = _Worker(self._ctx, self.plugins, self.nice)
             with self._lock:
                 self._all.add(w)
             threading.Thread(target=self._await_ready, args=(w,), daemon=True).start()

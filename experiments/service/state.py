@@ -18,6 +18,8 @@ from experiments.service.jobs import JobLimits, JobStore
 from experiments.service.ops import RequestError
 from experiments.service.pool import Busy, InternalError, Timeout, WorkerCrashed, WorkerPool
 
+LINE_NICE = 10
+
 
 @dataclass(frozen=True)
 class ServiceOptions:
@@ -43,7 +45,8 @@ class Service:
         o = self.options = options
         self.version = version
         self.plans = WorkerPool(o.workers, o.max_queue, o.plugins)
-        self.lines = WorkerPool(o.line_workers, o.max_queue, o.plugins)
+        # racing lines at a lower CPU priority: minutes of IPOPT must not slow the plans
+        self.lines = WorkerPool(o.line_workers, o.max_queue, o.plugins, nice=LINE_NICE)
         self.store = JobStore(
             o.jobs_dir,
             o.workers,
@@ -91,6 +94,8 @@ class Service:
             raise ApiError(504, f"{e}{hint}") from None
         except InternalError as e:
             raise ApiError(500, f"internal error: {e}") from None
+        except asyncio.CancelledError:  # the server is stopping: an answer, not a traceback
+            raise ApiError(503, "the server is stopping; try again when it is back") from None
 
     async def run_json(self, op: str, req: dict):
         return json.loads(await self.run(op, req))

@@ -173,3 +173,38 @@ def test_serve_flags_parse():
     args = parser.parse_args(["serve", "--token-file", "t", "--line-workers", "2"])
     assert isinstance(args, argparse.Namespace)
     assert args.token_file == "t" and args.line_workers == 2
+
+
+@pytest.mark.parametrize(
+    "model, key, low, high",
+    [
+        ("TrajectorySettings", "v_max", 0.05, 50.0),
+        ("TrajectorySettings", "a_max", 0.01, 500.0),
+        ("TrajectorySettings", "gain", 0.05, 50.0),
+        ("TrajectorySettings", "max_spacing", 0.001, 10.0),
+        ("PlanOptions", "approach", 0.01, 10.0),
+        ("FlightSettings", "takeoff_duration", 0.1, 60.0),
+        ("FlightSettings", "land_duration", 0.1, 60.0),
+    ],
+)
+def test_every_number_is_bounded_where_it_is_defined(model, key, low, high):
+    """One physical range per setting, in the settings layer: the library refuses what is
+    outside it, and the service's request schema carries the same range."""
+    import experiments.settings as es
+    from experiments.service import models
+
+    cls = getattr(es, model)
+    for bad in (5e-324, 1e-300, low * 0.99, high * 1.01):
+        with pytest.raises(InputError, match=key):
+            cls(**{key: bad})
+    assert getattr(cls(**{key: low}), key) == low
+    schema = models.RaceJob.model_json_schema()
+    props = (
+        schema["$defs"]["RemoteFlight"]["properties"]
+        if model != "PlanOptions"
+        else schema["properties"]
+    )
+    if key in props:
+        assert props[key]["minimum"] == low and props[key]["maximum"] == high
+    rate = models.TrajectoryRequest.model_json_schema()["properties"]["rate"]
+    assert (rate["minimum"], rate["maximum"]) == (1.0, 1000.0)

@@ -13,7 +13,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Body, Query
 from fastapi import Path as PathParam
-from fastapi.responses import FileResponse, StreamingResponse
+from fastapi.responses import FileResponse, Response, StreamingResponse
 
 from experiments.service import models
 from experiments.service.errors import ApiError, responses
@@ -51,7 +51,7 @@ async def _job(svc: Service, job_id: str) -> dict:
         raise ApiError(404, f"no job {job_id!r}", "job_id") from None
 
 
-@router.post("", status_code=202, responses=responses(400, 413, 429, 500, 504))
+@router.post("", status_code=202, responses=responses(400, 413, 429, 500, 503, 504))
 async def submit(req: Annotated[models.JobRequest, Body()], svc: ServiceDep) -> dict:
     """Start a comparison (`kind: bench`, a sweep config as `gateplan bench` reads) or a race
     (`kind: race`, as `gateplan race`). The whole request is checked first (every track
@@ -97,13 +97,17 @@ async def jobs(
         str | None,
         Query(max_length=64, pattern=r"^[A-Za-z0-9_-]+$", description="page after this job id"),
     ] = None,
-) -> dict:
+) -> Response:
     """The jobs, newest first, `limit` at a time; `next` is the `before` of the next page."""
+
+    def page() -> bytes:  # read and encoded off the event loop
+        got = svc.store.page(limit, before)
+        return json.dumps({"jobs": [_url(j) for j in got["jobs"]], "next": got["next"]}).encode()
+
     try:
-        page = await asyncio.to_thread(svc.store.page, limit, before)
+        return Response(await asyncio.to_thread(page), media_type="application/json")
     except KeyError:
         raise ApiError(404, f"no job {before!r} to page from", "before") from None
-    return {"jobs": [_url(j) for j in page["jobs"]], "next": page["next"]}
 
 
 @router.get("/{job_id}", responses=responses(404))

@@ -19,7 +19,7 @@ async def health(svc: ServiceDep) -> dict:
     return svc.health()
 
 
-@router.get("/planners", responses=responses(429, 500, 504))
+@router.get("/planners", responses=responses(429, 500, 503, 504))
 async def planners(svc: ServiceDep) -> Response:
     """Every planner registered in the workers (available or not, and why), its parameters
     with types, defaults and bounds, and its colour (the same in the page, the reports and the

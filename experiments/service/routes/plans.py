@@ -10,7 +10,7 @@ from experiments.service.errors import responses
 from experiments.service.state import ServiceDep
 
 router = APIRouter(
-    prefix="/api", tags=["plans"], responses=responses(400, 401, 413, 422, 429, 500, 504)
+    prefix="/api", tags=["plans"], responses=responses(400, 401, 413, 422, 429, 500, 503, 504)
 )
 JSON = "application/json"
 
