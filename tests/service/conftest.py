@@ -84,3 +84,40 @@ def server(tmp_path_factory):
 def client(server):
     with server.client() as c:
         yield c
+
+
+def env() -> dict:
+    out = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out.pop("GATEPLAN_TOKEN", None)
+    return out
+
+
+@pytest.fixture(scope="session")
+def readme_server(tmp_path_factory):
+    """`gateplan serve` as the README starts it: a fresh empty folder, no options but a free
+    port; (folder, port, url)."""
+    folder = tmp_path_factory.mktemp("fresh")
+    log = open(tmp_path_factory.mktemp("fresh-log") / "serve.log", "w")  # noqa: SIM115
+    port = free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "experiments.cli", "serve", "--port", str(port)],
+        cwd=folder,
+        env=env(),
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, Path(log.name).read_text()
+        try:
+            if httpx.get(url + "/api/health", timeout=2).status_code == 200:
+                break
+        except httpx.TransportError:
+            time.sleep(0.3)
+    else:
+        raise AssertionError("gateplan serve did not start")
+    yield folder, port, url
+    proc.terminate()
+    proc.wait(30)
+    log.close()

@@ -1,8 +1,8 @@
 """The page in a real browser: headless Debian Chromium driven by Playwright.
 
-It opens `/`, plans on the default track and finds the path drawn, then starts a small
-comparison and reads its results table. No request may leave the server (the page works
-offline). Without /usr/bin/chromium the test is skipped, except in CI (CI=true), where a
+It opens `/` of `gateplan serve` started as the README says, plans, flies, uploads a bad track,
+compares (results, charts), cancels and pages the jobs, reading the page and its canvases. No
+request may leave the server (the page works offline). Without /usr/bin/chromium the test is skipped, except in CI (CI=true), where a
 missing browser is a failure: `.ci/run` installs it.
 """
 
@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import os
 import shutil
+from types import SimpleNamespace
 
+import httpx
 import pytest
 
 from tests.service.conftest import TOKEN
@@ -67,24 +69,26 @@ def open_page(ctx, url: str, outside: list[str], errors: list[str]):
     page = ctx.new_page()
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.goto(url)
-    page.fill("#token", TOKEN)
+    page.fill("#token", TOKEN)  # ignored by a server without a token; sent all the same
     page.dispatch_event("#token", "change")
     page.wait_for_selector("#track-select option[value='aer1217']", state="attached")
     page.wait_for_function("document.getElementById('track-info').textContent.includes('gates')")
     return page
 
 
-def test_the_page_plans_flies_compares_cancels_and_pages(server, client, tmp_path):
-    """Every planner listed in its palette colour; Plan draws the path; Fly flies it (lap,
-    success, the flown path drawn); a bad upload lists every problem; Start comparison runs to
-    its results, whose charts are drawn in the page; Cancel stops a running comparison; the jobs
-    list pages."""
+def test_the_page_plans_flies_compares_cancels_and_pages(readme_server, tmp_path):
+    """On `gateplan serve` started as the README says (a fresh folder, no options): every
+    planner listed in its palette colour; Plan draws the path; Fly flies it (lap, success, the
+    flown path drawn); a bad upload lists every problem; Start comparison runs to its results,
+    whose charts are drawn in the page; Cancel stops a running comparison; the jobs list pages."""
     need_browser()
     from playwright.sync_api import sync_playwright
 
     from experiments.palette import planner_color
 
-    planners = client.get("/api/planners").json()
+    _, _, url = readme_server
+    server = SimpleNamespace(url=url)
+    planners = httpx.get(url + "/api/planners").json()
     ours = rgb(planner_color("biased-rrtstar"))
     rrtc = rgb(planner_color("ompl-rrtconnect"))
     outside: list[str] = []
@@ -173,10 +177,7 @@ def test_the_page_plans_flies_compares_cancels_and_pages(server, client, tmp_pat
                 shutil.copyfile(shot, SCREENSHOT)
 
             # cancel a running comparison
-            page.uncheck("#planner-list input[value='ompl-rrtconnect']")
-            page.uncheck("#planner-list input[value='biased-rrtstar']")
-            page.check("#planner-list input[value='test-slow']")
-            page.fill("#seeds", "20")
+            page.fill("#seeds", "100")  # 200 runs: minutes, cancelled within seconds
             page.fill("#iterations", "100")
             page.click("#bench-btn")
             page.wait_for_function(

@@ -5,15 +5,13 @@ race answers what `gateplan race` answers, and a busy port is one line and exit 
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import time
 
 import httpx
-import pytest
 
-from tests.service.conftest import ROOT, free_port
+from tests.service.conftest import env
 
 COMPARISON = """
 [bench]
@@ -37,40 +35,6 @@ def without_timing(value):
     if isinstance(value, list):
         return [without_timing(v) for v in value]
     return value
-
-
-def env() -> dict:
-    out = {**os.environ, "PYTHONPATH": str(ROOT)}
-    out.pop("GATEPLAN_TOKEN", None)
-    return out
-
-
-@pytest.fixture(scope="module")
-def readme_server(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("fresh")
-    port = free_port()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "experiments.cli", "serve", "--port", str(port)],
-        cwd=folder,
-        env=env(),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        assert proc.poll() is None, proc.communicate()
-        try:
-            if httpx.get(url + "/api/health", timeout=2).status_code == 200:
-                break
-        except httpx.TransportError:
-            time.sleep(0.3)
-    else:
-        raise AssertionError("gateplan serve did not start")
-    yield folder, port, url
-    proc.terminate()
-    proc.wait(30)
 
 
 def wait_done(c: httpx.Client, job_id: str, timeout: float = 240) -> dict:

@@ -208,3 +208,33 @@ def test_every_number_is_bounded_where_it_is_defined(model, key, low, high):
         assert props[key]["minimum"] == low and props[key]["maximum"] == high
     rate = models.TrajectoryRequest.model_json_schema()["properties"]["rate"]
     assert (rate["minimum"], rate["maximum"]) == (1.0, 1000.0)
+
+
+def test_a_job_past_its_output_cap_is_stopped(tmp_path):
+    """The runner watches its out/ folder: past --max-bytes the sweep stops the clean way
+    (saved runs kept, resumable) and the runner exits 3 saying why."""
+    import subprocess
+    import sys
+
+    from experiments.service.submit import prepare_bench
+    from tests.service.conftest import ROOT, env
+
+    folder = tmp_path / "job"
+    (folder / "input").mkdir(parents=True)
+    config = (
+        '[bench]\nname = "big"\ntracks = ["aer1217"]\nseeds = 40\niterations = 100\n\n'
+        '[[planners]]\nname = "ompl-rrtconnect"\n'
+    )
+    prepare_bench(folder / "input", config, {}, JobLimits())
+    r = subprocess.run(
+        [sys.executable, "-m", "experiments.service.jobrun", str(folder), "--max-bytes", "1000"],
+        cwd=ROOT,
+        env=env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 3, (r.stdout, r.stderr)
+    assert "passed 1000 bytes" in r.stdout
+    progress = json.loads((folder / "progress.json").read_text())
+    assert progress["done"] < 40  # stopped early; what was saved is kept
