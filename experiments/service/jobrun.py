@@ -172,6 +172,7 @@ def run_race(folder: Path) -> int:
     """One race with the job's settings; its files in `out/` and its record in race.json."""
     from experiments.outputs import write_table
     from experiments.pipeline import race
+    from experiments.service.ops import honest
     from experiments.settings import RaceSettings
     from experiments.tracks import load_track
     from planners.errors import GateplanError
@@ -194,7 +195,11 @@ def run_race(folder: Path) -> int:
     record: dict = {
         "settings": settings.model_dump(mode="json"),
         "plan": plan.to_dict() if plan is not None else None,
-        "trajectory": trajectory.to_dict() if trajectory is not None else None,
+        "trajectory": (
+            {**trajectory.to_dict(), **honest(trajectory, settings.flight.method)}
+            if trajectory is not None
+            else None
+        ),
         "flight": flight.to_dict() if flight is not None else None,
         "flown_path": _flown(flight.states) if flight is not None else [],
         "failure": failure,

@@ -20,6 +20,15 @@ def _fmt(value, digits: int = 3) -> str:
     return html.escape(str(value))
 
 
+def _method(traj: dict) -> str | None:
+    if not traj:
+        return None
+    made = f"{traj.get('method')} ({traj.get('scaling')} scaling)"
+    if traj.get("fallback"):
+        return f"{made}; {traj.get('requested')} fell back: {traj.get('fallback_reason')}"
+    return made
+
+
 def race_report(out: Path, record: dict) -> Path:
     run = record["run"]
     plan = record.get("plan") or {}
@@ -33,7 +42,7 @@ def race_report(out: Path, record: dict) -> Path:
         ("legs", len(plan.get("legs", []))),
         ("path length (m)", run.get("length")),
         ("planning time (s)", run.get("planning_time_s")),
-        ("trajectory", traj.get("method") or traj.get("scaling")),
+        ("trajectory", _method(traj)),
         ("planned lap (s)", traj.get("lap_duration_s")),
         ("flight", "success" if run["flight_success"] else (run["failure"] or "not flown")),
         ("lap time (s)", flight.get("lap_time_s")),

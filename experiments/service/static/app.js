@@ -484,12 +484,13 @@ async function showResults(id) {
     li.appendChild(a);
     files.appendChild(li);
   }
-  // each planner's first solved run of the comparison, over the track
+  // each planner's first solved run of the comparison, over the track (replacing any shown)
+  state.paths = state.paths.filter((p) => !p.comparison);
   const seen = new Set();
   for (const run of res.runs) {
     if (!run.solved || seen.has(run.label) || !run.waypoints || !run.waypoints.length) continue;
     seen.add(run.label);
-    state.paths.push({ name: `${run.label} (comparison, seed ${run.seed})`,
+    state.paths.push({ name: `${run.label} (comparison, seed ${run.seed})`, comparison: true,
       waypoints: run.waypoints, length: run.length, color: colorOf(run.planner) });
   }
   draw();
@@ -519,7 +520,7 @@ function barChart(id, summary, runs, value, runValue, fixedMax) {
   for (let i = 0; i <= 4; i++) {
     const v = (top * i) / 4, y = Y(v);
     ctx.beginPath(); ctx.moveTo(L, y); ctx.lineTo(L + W, y); ctx.stroke();
-    ctx.fillText(top >= 10 ? v.toFixed(0) : v.toPrecision(2), L - 6, y + 4);
+    ctx.fillText(String(Number(v.toPrecision(3))), L - 6, y + 4);
   }
   const gw = W / Math.max(1, tracks.length), bw = Math.min(48, (gw * 0.8) / labels.length);
   let bars = 0;
