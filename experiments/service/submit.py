@@ -17,7 +17,12 @@ from typing import Any
 
 from experiments.outputs import write_json, write_text
 from experiments.service.jobs import JobLimits
-from experiments.service.ops import RequestError, guard_track_text, shipped_track_files
+from experiments.service.ops import (
+    RequestError,
+    check_text,
+    guard_track_text,
+    shipped_track_files,
+)
 from planners.errors import ConfigError
 
 # Names an upload may not take: the job's own files in `input/`.
@@ -142,6 +147,7 @@ def write_tracks(entries: list[str], uploads: dict[str, str], folder: Path) -> N
 
 def prepare_bench(folder: Path, config_text: str, uploads: dict[str, str], limits: JobLimits):
     """Check a comparison and write its input; (name, lane, total runs)."""
+    check_text(config_text, "config")
     data = parse_config_text(config_text)
     config = sweep_settings(data)
     check_caps(config, limits)

@@ -238,3 +238,21 @@ def test_a_job_past_its_output_cap_is_stopped(tmp_path):
     assert "passed 1000 bytes" in r.stdout
     progress = json.loads((folder / "progress.json").read_text())
     assert progress["done"] < 40  # stopped early; what was saved is kept
+
+
+@pytest.mark.parametrize(
+    "text, why",
+    [
+        ('[bench]\nname = "\ud800"\n', "lone surrogate"),
+        ("[bench]\x00\n", "NUL"),
+        ("[bench]\nwhen = 1979-05-27T07:32:00Z\n", "bench.tracks: missing required key"),
+    ],
+)
+def test_a_config_text_is_refused_in_one_line_before_anything_is_written(tmp_path, text, why):
+    from experiments.service.ops import RequestError
+    from experiments.service.submit import prepare_bench
+
+    with pytest.raises(RequestError) as e:
+        prepare_bench(tmp_path, text, {}, JobLimits())
+    assert why in e.value.lines[0] and e.value.where.startswith("config")
+    assert not (tmp_path / "sweep.toml").exists()
