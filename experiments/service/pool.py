@@ -3,9 +3,11 @@
 Each worker is a process of its own (spawned, so it shares nothing with the server), warmed
 once (planners, OMPL and the shipped tracks loaded), and answers one request at a time over a
 pipe. A request waits for an idle worker; more than `max_queue` waiting is refused (`Busy`,
-HTTP 429). A worker that dies while working (a signal, `os._exit`) fails that request with the
-reason (`WorkerCrashed`, 500) and one that exceeds the request's timeout is killed (`Timeout`,
-504); either way a fresh worker takes its place and the server carries on.
+HTTP 429). An idle worker is checked alive before it is handed a request (one killed while
+idle is replaced and the request goes to the next). A worker that dies while working (a
+signal, `os._exit`) fails that request with the reason (`WorkerCrashed`, 500) and one that
+exceeds the request's timeout is killed (`Timeout`, 504); either way a fresh worker takes its
+place and the server carries on.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import multiprocessing as mp
 import multiprocessing.connection
+import os
 import queue
 import signal
 import threading
@@ -41,9 +44,11 @@ class InternalError(Exception):
     """An unexpected exception in the operation (a bug, not the user's input)."""
 
 
-def _worker_main(conn, plugins: tuple[str, ...]) -> None:
+def _worker_main(conn, plugins: tuple[str, ...], nice: int = 0) -> None:
     """The worker's loop: receive (operation, request), send back ('ok', result) or an error."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the server stops us; Ctrl-C is its business
+    if nice:  # heavy work (racing lines) yields the CPU to the plans
+        os.nice(nice)
     from experiments.bench.child import set_parent_death_signal
     from planners.errors import GateplanError
 
@@ -84,10 +89,13 @@ def _worker_main(conn, plugins: tuple[str, ...]) -> None:
 
 
 class _Worker:
-    def __init__(self, ctx, plugins: tuple[str, ...]) -> None:
+    def __init__(self, ctx, plugins: tuple[str, ...], nice: int = 0) -> None:
         self.conn, child = ctx.Pipe()
         self.proc = ctx.Process(
-            target=_worker_main, args=(child, plugins), daemon=True, name="gateplan-plan-worker"
+            target=_worker_main,
+            args=(child, plugins, nice),
+            daemon=True,
+            name="gateplan-plan-worker",
         )
         start_process(self.proc)
         child.close()
@@ -130,8 +138,10 @@ class WorkerPool:
         max_queue: int = 32,
         plugins: tuple[str, ...] = (),
         start_timeout: float = 120.0,
+        nice: int = 0,
     ) -> None:
         self.size = size
+        self.nice = nice  # added to the workers' niceness (a lower CPU priority)
         self.max_queue = max_queue
         self.plugins = tuple(plugins)
         self.start_timeout = start_timeout
@@ -145,6 +155,7 @@ class WorkerPool:
         )
         self.crashes = 0
         self.timeouts = 0
+        self.deaths = 0  # idle workers found dead (and replaced) before a request
         self._spawn_q: queue.Queue = queue.Queue()
         self._spawner = threading.Thread(
             target=self._spawn_loop, name="gateplan-spawner", daemon=True
@@ -181,7 +192,7 @@ class WorkerPool:
                 dead.kill()
             if self._closing:
                 return
-            w = _Worker(self._ctx, self.plugins)
+            w = _Worker(self._ctx, self.plugins, self.nice)
             with self._lock:
                 self._all.add(w)
             threading.Thread(target=self._await_ready, args=(w,), daemon=True).start()
@@ -224,8 +235,18 @@ class WorkerPool:
             with self._lock:
                 self._pending -= 1
 
+    def _take(self) -> _Worker:
+        """An idle worker that is alive: one found dead (killed while idle) is replaced and the
+        next taken, so the request is served, not failed."""
+        while True:
+            w = self._idle.get()
+            if w.alive():
+                return w
+            self.deaths += 1
+            self._replace(w)
+
     def _run(self, op: str, req: dict, timeout: float):
-        w = self._idle.get()
+        w = self._take()
         t0 = time.monotonic()
         try:
             w.conn.send((op, req))
