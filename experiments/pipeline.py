@@ -21,10 +21,14 @@ from planners.trajectory import Trajectory, build_trajectory
 
 __all__ = ["Stage", "RaceResult", "race"]
 
+WARMUP_STAGE_S = 0.010  # a warm-up longer than this is a stage line of its own
+
 
 @dataclass(frozen=True)
 class Stage:
-    """One finished stage: its name ("plan", "trajectory", "flight"), its wall time, its value."""
+    """One finished stage: its name ("warmup", "plan", "trajectory", "flight"), its wall time,
+    its value. "warmup" (the process's one-time costs before the plan's clock, value: seconds)
+    appears only when it took more than `WARMUP_STAGE_S`; "plan" never includes it."""
 
     name: str
     seconds: float
@@ -119,7 +123,11 @@ def race(
 
     t0 = time.perf_counter()
     plan_ = plan_with(planned, settings.plan, world)
-    stage("plan", t0, plan_)
+    if plan_.warmup_s > WARMUP_STAGE_S:  # the process's one-time costs, not the plan's
+        stages.append(Stage("warmup", plan_.warmup_s, plan_.warmup_s))
+        if on_stage is not None:
+            on_stage(stages[-1])
+    stage("plan", t0 + plan_.warmup_s, plan_)
     traj = flight = None
     if plan_.solved and until != "plan":
         t0 = time.perf_counter()

@@ -136,7 +136,8 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
             0,
             f"{label} {np.round(p, 3).tolist()} is in collision",
         )
-    progress = tuple((float(t), int(i), float(c)) for t, i, c in prog)
+    order = np.lexsort((prog[:, 0], prog[:, 1]))  # improvements and schedule, by iteration
+    progress = tuple((float(t), int(i), float(c)) for t, i, c in prog[order])
     edges = np.stack([pts[parent[1:]], pts[1:]], axis=1) if n > 1 else np.zeros((0, 2, 3))
     if goal_parent >= 0:
         edges = np.concatenate([edges, [[pts[goal_parent], goal]]], axis=0)

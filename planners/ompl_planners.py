@@ -18,7 +18,9 @@ comparison about the planners, and it runs on the exact analytic checker in nati
 than through a Python callback per motion).
 
 Cost over time: the same callback samples the best cost (`bestCost()` where the planner has it,
-else the length of the problem definition's current exact solution) whenever it changes.
+else the length of the problem definition's current exact solution) whenever it changes, and
+records it on a fixed schedule in iterations (`Schedule`: 64-127 rows evenly spaced over the
+run, inf before a first solution), the same schedule as `biased-rrtstar`'s compiled loop.
 
 PRM and PRM* search their roadmap for a path in a helper thread whose last answer depends on
 timing; we ignore it and run Dijkstra ourselves on the final roadmap (`getPlannerData`). Their
@@ -191,6 +193,27 @@ OMPL_PLANNERS: dict[str, OmplPlannerInfo] = {
 COMMON_PARAMS: Mapping[str, Param] = {"simplify": SIMPLIFY}
 
 
+SCHEDULE_ROWS = 64  # as planners.rrtstar_core.SCHEDULE_ROWS
+
+
+class Schedule:
+    """Progress rows every `stride` iterations; when 2 * SCHEDULE_ROWS are held every other row
+    is dropped and the stride doubles, so a run of n >= 64 iterations keeps 64..127 rows."""
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[float, int, float]] = []
+        self.stride = 1
+
+    def due(self, iteration: int) -> bool:
+        return iteration % self.stride == 0
+
+    def add(self, t: float, iteration: int, best: float, last: bool = False) -> None:
+        self.rows.append((t, iteration, best))
+        if not last and len(self.rows) == 2 * SCHEDULE_ROWS:
+            self.stride *= 2
+            self.rows = [r for r in self.rows if r[1] % self.stride == 0]
+
+
 class _Termination:
     """The termination callback: counts main-thread evaluations, watches the clock, samples cost."""
 
@@ -207,6 +230,8 @@ class _Termination:
         self.progress: list[tuple[float, int, float]] = []
         self.stopped = False
         self.has_best_cost = hasattr(planner, "bestCost")
+        self.schedule = Schedule()
+        self.schedule.add(0.0, 0, math.inf)
 
     def sample(self) -> None:
         if self.has_best_cost:
@@ -229,11 +254,26 @@ class _Termination:
             return True
         self.iterations += 1
         self.sample()
+        if self.schedule.due(self.iterations):
+            self.schedule.add(time.perf_counter() - self.t0, self.iterations, self.best)
         if self.max_iterations is not None and self.iterations > self.max_iterations:
             self.stopped = True
         elif time.perf_counter() >= self.deadline:
             self.stopped = True
         return self.stopped
+
+    def finish(self) -> None:
+        """The last sample and the last iteration's row, once the planner has returned."""
+        self.stopped = True
+        self.sample()
+        if self.schedule.rows[-1][1] != self.iterations:
+            now = time.perf_counter() - self.t0
+            self.schedule.add(now, self.iterations, self.best, last=True)
+
+    def rows(self) -> tuple[tuple[float, int, float], ...]:
+        """Every improvement and the schedule's rows, by iteration."""
+        both = self.progress + self.schedule.rows
+        return tuple(sorted(both, key=lambda r: (r[1], r[0])))
 
 
 ROADMAP_GROW = 200  # iterations of growing the roadmap (new milestones) ...
@@ -372,8 +412,7 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
         _build_roadmap(planner, term)
     else:
         planner.solve(ob.PlannerTerminationCondition(term))
-    term.stopped = True
-    term.sample()
+    term.finish()
 
     if roadmap:
         n_rm = max(planner.milestoneCount(), 1)
@@ -404,9 +443,7 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
     planner.clear()  # BIT* keeps its graph (and through it the space) alive otherwise
     del planner, pdef
     if pts is None or len(pts) < 2:
-        return unsolved(
-            elapsed, term.iterations, checks, nodes, "no exact solution", tuple(term.progress)
-        )
+        return unsolved(elapsed, term.iterations, checks, nodes, "no exact solution", term.rows())
     if not (np.allclose(pts[0], start_pt, atol=1e-9) and np.allclose(pts[-1], goal_pt, atol=1e-9)):
         return unsolved(
             elapsed,
@@ -414,7 +451,7 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
             checks,
             nodes,
             "returned path does not join start and goal",
-            tuple(term.progress),
+            term.rows(),
         )
     bad = world.segments_collide(pts[:-1], pts[1:])
     world.segment_checks -= len(pts) - 1  # the verification is ours, not the planner's
@@ -425,11 +462,11 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
             checks,
             nodes,
             f"returned path has {int(bad.sum())} colliding edge(s)",
-            tuple(term.progress),
+            term.rows(),
         )
     length = path_length(pts)
     first = term.first_solution_s if math.isfinite(term.first_solution_s) else elapsed
-    progress = list(term.progress)
+    progress = list(term.rows())
     if not progress or abs(progress[-1][2] - length) > 1e-9:
         progress.append((elapsed, term.iterations, length))
     return LegResult(

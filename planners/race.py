@@ -22,6 +22,7 @@ from planners.gates import DEFAULT_APPROACH, race_legs
 from planners.problem import Budget, Leg, LegProblem, LegResult, path_length
 from planners.registry import get_planner, resolve_params
 from planners.settings import DEFAULT_PLANNER, PlanSettings, validate
+from planners.warmup import straight_free, warm_up
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,8 @@ class RacePlan:
     length: float
     dims: int = 3
     failure: str = ""
+    trivial: tuple[bool, ...] = ()  # per leg: its straight segment is free (every planner ties)
+    warmup_s: float = 0.0  # this process's one-time costs, paid before leg 0's clock started
 
     def to_dict(self) -> dict:
         return plan_to_dict(self)
@@ -117,9 +120,10 @@ def plan_with(track: Track, s: PlanSettings, world: World | None = None) -> Race
         resolved["simplify"] = True
     world = world if world is not None else World.from_track(track)
     legs = race_legs(track, approach)
-    results: list[LegResult] = []
-    for leg in legs:
-        results.append(spec.solve(leg_problem(leg, world, budget, seed, dims), resolved))
+    problems = [leg_problem(leg, world, budget, seed, dims) for leg in legs]
+    trivial = tuple(straight_free(p.leg, world, p.dims, p.altitude) for p in problems)
+    warmup_s = warm_up(spec, resolved, problems, trivial)
+    results: list[LegResult] = [spec.solve(p, resolved) for p in problems]
     waypoints, gate_segments, failure = join_legs(track, legs, results, approach)
     solved = not failure
     if solved:
@@ -139,6 +143,8 @@ def plan_with(track: Track, s: PlanSettings, world: World | None = None) -> Race
         path_length(waypoints) if solved else math.nan,
         dims,
         failure,
+        trivial,
+        warmup_s,
     )
 
 
@@ -201,7 +207,8 @@ def _num(x: float) -> float | None:
 def plan_to_dict(plan: RacePlan) -> dict:
     """The `gateplan plan` JSON: issue 3's keys, plus solved, params, budget and gate segments."""
     legs = []
-    for leg, res in zip(plan.legs, plan.results, strict=True):
+    trivial = plan.trivial or (False,) * len(plan.legs)
+    for leg, res, flat in zip(plan.legs, plan.results, trivial, strict=True):
         legs.append(
             {
                 "from": leg.from_label,
@@ -217,6 +224,7 @@ def plan_to_dict(plan: RacePlan) -> dict:
                 "goal": np.asarray(leg.goal, dtype=float).tolist(),
                 "nodes": int(res.nodes),
                 "failure": res.failure,
+                "trivial": bool(flat),
             }
         )
     return {
@@ -233,4 +241,5 @@ def plan_to_dict(plan: RacePlan) -> dict:
         "dims": plan.dims,
         "order": list(plan.track.order),
         "gate_segments": [list(s) for s in plan.gate_segments],
+        "warmup_s": float(plan.warmup_s),
     }

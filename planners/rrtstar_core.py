@@ -5,8 +5,9 @@ connection, informed sampling, the straight-line stop, the convergence rule and 
 all in one nopython function calling the analytic kernel directly. The generator is NumPy's
 legacy Mersenne Twister as numba implements it, seeded inside the call, so a seed and an
 iteration budget give the same tree in every process, compiled or (NUMBA_DISABLE_JIT=1) not.
-The clock (`planners.clock`) is read every 16 iterations under a time limit, and when the best
-cost improves (to stamp the cost record).
+The clock (`planners.clock`) is read every 16 iterations under a time limit, when the best
+cost improves, and at each row of the fixed progress schedule (`_schedule`: 64-127 rows evenly
+spaced in iterations, whatever the run's length, so a cost curve can be drawn from any run).
 
 Choose-parent checks the candidate parents cheapest first and stops at the first free one
 (the cheapest free parent, as checking all and taking the minimum would give); rewire checks a
@@ -235,6 +236,32 @@ def _reparent(
             c = nxt[c]
 
 
+SCHEDULE_ROWS = 64  # a run of n >= 64 iterations keeps 64..127 scheduled progress rows
+
+
+@compiled(python=False)
+def _schedule(
+    sched: np.ndarray, n_sched: int, stride: int, t: float, it: int, best: float, limit: int
+):
+    """Record (t, it, best) in the fixed schedule: every `stride` iterations, `stride` doubling
+    (and every other row dropped) whenever `limit` (2 * SCHEDULE_ROWS) rows are held, so any run
+    keeps between SCHEDULE_ROWS and twice that, evenly spaced in iterations. Returns (n, stride)."""
+    sched[n_sched, 0] = t
+    sched[n_sched, 1] = it
+    sched[n_sched, 2] = best
+    n_sched += 1
+    if n_sched == limit:
+        w = 0
+        for r in range(n_sched):
+            if int(sched[r, 1]) % (2 * stride) == 0:
+                for c in range(3):
+                    sched[w, c] = sched[r, c]
+                w += 1
+        n_sched = w
+        stride *= 2
+    return n_sched, stride
+
+
 @compiled
 def plan_leg(
     start: np.ndarray,
@@ -272,8 +299,9 @@ def plan_leg(
     of the best path shortened fully (`sc_attempts`) and the shortest light result seen.
 
     Returns (status, pts, parent, n, goal_parent, goal_dist, iterations, checks, progress
-    (m, 3) of (time, iteration, best cost), first solution time (nan if none), shortened path
-    ((0, 3) unless `converge` found one))."""
+    (m, 3) of (time, iteration, best cost): every improvement, then the fixed schedule's rows
+    (`_schedule`, best cost inf before a solution) and the last iteration's, first solution
+    time (nan if none), shortened path ((0, 3) unless `converge` found one))."""
     np.random.seed(seed)
     checks = 0
     empty = np.empty((0, 3), np.float64)
@@ -355,8 +383,14 @@ def plan_leg(
     conv_cost = math.inf  # best cost at the last shortening
     conv_check = -1  # iteration of the last shortening
     conv_gain = 0  # iteration of the last shortening that gained more than conv_tol
+    sched = np.empty((2 * SCHEDULE_ROWS + 1, 3), np.float64)  # + the last iteration's row
+    n_sched = 0
+    stride = 1
     it = 0
     while it < max_it:
+        if it % stride == 0:
+            now = monotonic() - t_origin
+            n_sched, stride = _schedule(sched, n_sched, stride, now, it, best, 2 * SCHEDULE_ROWS)
         if stop_at_straight and best <= straight:
             break
         if converge and goal_parent >= 0:
@@ -530,6 +564,16 @@ def plan_leg(
         checks += c_sc
         if _length(way) < short_len:
             short = way
+    if n_sched == 0 or int(sched[n_sched - 1, 1]) != it:  # the run's last iteration, kept
+        now = monotonic() - t_origin
+        n_sched, stride = _schedule(sched, n_sched, stride, now, it, best, 2 * SCHEDULE_ROWS + 1)
+    rows = np.empty((n_prog + n_sched, 3), np.float64)
+    for r in range(n_prog):
+        for c in range(3):
+            rows[r, c] = prog[r, c]
+    for r in range(n_sched):
+        for c in range(3):
+            rows[n_prog + r, c] = sched[r, c]
     return (
         STATUS_OK,
         pts[:n],
@@ -539,7 +583,7 @@ def plan_leg(
         goal_dist,
         it,
         checks,
-        prog[:n_prog],
+        rows,
         first_s,
         short,
     )

@@ -8,6 +8,17 @@ one per track for the whole race. What the parser (ompl/_benchmark_statistics.py
 - run values are "v; v; ...; " (each followed by "; "), "" / nan / inf become NULL;
 - progress lines are "v,v,...,;v,v,...,;" per run, one line per run in run order, and the
   progress table's key is (runid, time): a repeated time is dropped, so times are made unique.
+
+Planner Arena (`plannerarena`, `gateplan arena`) draws a leg's Progress tab with plotnine's
+`geom_smooth(method="loess", span=0.1)` (scikit-misc's loess, degree 2) over every row of a
+planner pooled across seeds. That fit needs about 40 points with distinct times: with fewer it
+raises ("svddc failed in l2fit", "near singularities") or, under ~10 points, segfaults and takes
+the Arena's server down. Our planners record 64-127 rows per run (see `planners.rrtstar_core`),
+so an anytime planner's leg always has enough; a planner that stops at its first solution
+(RRTConnect, KPIECE, FMT*) or a trivial leg (straight line free: every planner stops at once)
+has a handful. Those planner x leg groups keep their rows in progress.parquet and are left out
+of the database's progress table (`arena_smoothable`), the report says which; every other row
+is the same in both.
 """
 
 from __future__ import annotations
@@ -21,10 +32,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from experiments.names import slug
-from experiments.outputs import replacing, write_text
+from experiments.outputs import replacing, write_json, write_text
 
 LEG_RUN_PROPERTIES = [  # (name in the log, sqlite type, legs column or callable)
     ("time", "REAL", "time_s"),
@@ -49,6 +61,18 @@ RACE_RUN_PROPERTIES = [
     ("min clearance", "REAL", "min_clearance_m"),
 ]
 PROGRESS_PROPERTIES = [("time", "REAL"), ("iterations", "INTEGER"), ("best cost", "REAL")]
+ARENA_MIN_ROWS = 50  # solved progress rows (pooled over seeds) the Arena's loess needs, + margin
+
+
+def arena_smoothable(samples: list[pd.DataFrame]) -> bool:
+    """Whether Planner Arena's loess (span 0.1) can smooth these runs' rows pooled: at least
+    ARENA_MIN_ROWS rows with a finite best cost, at that many distinct times."""
+    if not samples:
+        return False
+    rows = pd.concat(samples)
+    cost = pd.to_numeric(rows["best_cost"], errors="coerce")
+    solved = rows[np.isfinite(cost.to_numpy(float))]
+    return len(solved) >= ARENA_MIN_ROWS and solved["time_s"].nunique() >= ARENA_MIN_ROWS
 
 
 token = slug  # a name as OMPL's log format and a file name take it
@@ -163,10 +187,28 @@ def _row(values: dict, props) -> list[str]:
     return [fmt(values.get(col), kind) for _, kind, col in props]
 
 
+def leg_is_trivial(leg_rows: pd.DataFrame) -> bool:
+    """A leg is trivial when every run found its straight segment free (see planners.warmup)."""
+    if "trivial" not in leg_rows or leg_rows.empty:
+        return False
+    return bool(leg_rows["trivial"].astype("boolean").fillna(False).all())
+
+
+def experiment_name(track: str, leg: int, row, trivial: bool) -> str:
+    """A leg's experiment: track.legN.FROM.to.TO, with .trivial when its straight line is free."""
+    name = f"{track}.leg{leg}.{row['from']}.to.{row['to']}"
+    return f"{name}.trivial" if trivial else name
+
+
 def write_logs(
-    runs: pd.DataFrame, legs: pd.DataFrame, progress: pd.DataFrame, folder: str | Path
+    runs: pd.DataFrame,
+    legs: pd.DataFrame,
+    progress: pd.DataFrame,
+    folder: str | Path,
+    left_out: list[tuple[str, str]] | None = None,
 ) -> list[Path]:
-    """Every experiment's log in `folder`; returns their paths (legs first, then races)."""
+    """Every experiment's log in `folder`; returns their paths (legs first, then races).
+    `left_out` collects (experiment, planner label) whose progress the database leaves out."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     for old in folder.glob("*.log"):
@@ -195,10 +237,11 @@ def write_logs(
             )
         for leg in leg_ids:
             ex = tlegs[tlegs["leg"] == leg].iloc[0]
-            name = f"{track}.leg{leg}.{ex['from']}.to.{ex['to']}"
+            trivial = leg_is_trivial(tlegs[tlegs["leg"] == leg])
+            name = experiment_name(track, leg, ex, trivial)
             planners, total = [], 0.0
             for label in labels:
-                rows, prog = [], []
+                rows, prog, samples = [], [], []
                 lruns = truns[truns["label"] == label]
                 for run in lruns.itertuples(index=False):
                     run = run._asdict()
@@ -216,14 +259,19 @@ def write_logs(
                         total += float(vals["time_s"]) if pd.notna(vals["time_s"]) else 0.0
                         pg = prog_by.get((run["run_id"], leg))
                         prog.append(progress_line(pg) if pg is not None else "")
+                        if pg is not None:
+                            samples.append(pg)
                     rows.append(_row(vals, LEG_RUN_PROPERTIES))
+                smooth = arena_smoothable(samples)
+                if not smooth and left_out is not None:
+                    left_out.append((token(name), label))
                 planners.append(
                     {
                         "label": label,
                         "settings": planner_settings(lruns.iloc[0]),
                         "properties": [(n, t) for n, t, _ in LEG_RUN_PROPERTIES],
                         "rows": rows,
-                        "progress": prog,
+                        "progress": prog if smooth else None,
                     }
                 )
             setup = (
@@ -239,7 +287,8 @@ def write_logs(
                 seed0,
                 time_limit,
                 total,
-                common_props + [("leg", "INTEGER", str(leg))],
+                common_props
+                + [("leg", "INTEGER", str(leg)), ("trivial", "INTEGER", str(int(trivial)))],
                 planners,
             )
             written.append(path)
@@ -313,9 +362,27 @@ def write_database(out: str | Path) -> Path | None:
 
     out = Path(out)
     runs, legs, progress = load_results(out)
-    logs = write_logs(runs, legs, progress, out / "ompl")
+    left_out: list[tuple[str, str]] = []
+    logs = write_logs(runs, legs, progress, out / "ompl", left_out)
     if not logs:
         return None
     text = build_database(logs, out / "ompl.db")
     write_text(out / "ompl" / "statistics.txt", text)
+    write_json(
+        out / "ompl" / LEFT_OUT_FILE,
+        [{"experiment": e, "planner": p} for e, p in left_out],
+        indent=None,
+    )
     return out / "ompl.db"
+
+
+LEFT_OUT_FILE = "progress_left_out.json"  # planner x leg groups without progress in ompl.db
+
+
+def progress_left_out(out: str | Path) -> list[dict]:
+    """The (experiment, planner) groups whose progress the database leaves out (see above)."""
+    p = Path(out) / "ompl" / LEFT_OUT_FILE
+    try:
+        return json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return []

@@ -48,6 +48,7 @@ def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
             "solved %": 100.0 * solved.mean() if n else math.nan,
             "first solution s": _fmt_q(_q(g["first_solution_s"])),
             "planning time s": _fmt_q(_q(g["planning_time_s"])),
+            "warm-up s": _fmt_q(_q(g["warmup_s"])) if "warmup_s" in g else "–",
             "iterations/s": _fmt_q(_q(_per_second(g))),
             "length m": _fmt_q(_q(g["length"][solved]), 4),
         }
@@ -58,6 +59,47 @@ def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
             row["max tracking error m"] = _fmt_q(_q(g["max_tracking_error_m"]))
             row["min clearance m"] = _fmt_q(_q(g["min_clearance_m"]))
         rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _trivial(legs: pd.DataFrame) -> pd.Series:
+    if "trivial" not in legs:
+        return pd.Series(False, index=legs.index)
+    return legs["trivial"].astype("boolean").fillna(False).astype(bool)
+
+
+def trivial_legs(legs: pd.DataFrame, track: str) -> tuple[list[int], list[int]]:
+    """(trivial leg indices, all leg indices) of a track: a leg is trivial when every run
+    found its straight segment free (every planner then returns that segment)."""
+    t = legs[legs["track"] == track]
+    flags = _trivial(t).groupby(t["leg"].astype(int)).all()
+    return sorted(int(i) for i, v in flags.items() if v), sorted(int(i) for i in flags.index)
+
+
+def nontrivial_table(legs: pd.DataFrame) -> pd.DataFrame:
+    """Per track and planner config, over the legs whose straight line is blocked only (the
+    legs where planners can differ): legs solved %, and per run the summed time, first
+    solution and length of those legs, medians [IQR]. Empty when no leg is trivial."""
+    if legs.empty or not _trivial(legs).any():
+        return pd.DataFrame()
+    hard = legs[~_trivial(legs)]
+    rows = []
+    for (track, label), g in hard.groupby(["track", "label"], sort=False):
+        solved = g["solved"].fillna(False).astype(bool)
+        per_run = g.groupby("run_id")
+        all_solved = per_run["solved"].all()
+        length = per_run["length"].sum(min_count=1).where(all_solved)
+        rows.append(
+            {
+                "track": track,
+                "planner": label,
+                "legs": int(g["leg"].nunique()),
+                "legs solved %": 100.0 * solved.mean() if len(g) else math.nan,
+                "first solution s": _fmt_q(_q(per_run["first_solution_s"].sum(min_count=1))),
+                "planning time s": _fmt_q(_q(per_run["time_s"].sum(min_count=1))),
+                "length m": _fmt_q(_q(length), 4),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -199,20 +241,19 @@ def _plt():
     return plt
 
 
+_LABEL_NAMES: dict[str, str] = {}  # planner config label -> planner name, of the report in hand
+
+
 def _colors(labels: list[str]) -> dict[str, str]:
-    cycle = [
-        "#1f77b4",
-        "#ff7f0e",
-        "#2ca02c",
-        "#d62728",
-        "#9467bd",
-        "#8c564b",
-        "#e377c2",
-        "#7f7f7f",
-        "#bcbd22",
-        "#17becf",
-    ]
-    return {lab: cycle[i % len(cycle)] for i, lab in enumerate(labels)}
+    """Each config's colour from its planner's name (`experiments.palette`), as on the service's
+    page and in a run's plots; a second config of the same planner takes its label's colour."""
+    from experiments.palette import planner_color
+
+    names = [_LABEL_NAMES.get(lab, lab) for lab in labels]
+    return {
+        lab: planner_color(name if names.count(name) == 1 else lab)
+        for lab, name in zip(labels, names, strict=True)
+    }
 
 
 def _box(ax, runs: pd.DataFrame, labels: list[str], column: str, ylabel: str) -> None:
@@ -220,7 +261,13 @@ def _box(ax, runs: pd.DataFrame, labels: list[str], column: str, ylabel: str) ->
         pd.to_numeric(runs.loc[runs["label"] == lab, column], errors="coerce").dropna()
         for lab in labels
     ]
-    ax.boxplot([d.to_numpy() if len(d) else [np.nan] for d in data], showfliers=True)
+    box = ax.boxplot(
+        [d.to_numpy() if len(d) else [np.nan] for d in data], showfliers=True, patch_artist=True
+    )
+    colors = _colors(labels)
+    for patch, lab in zip(box["boxes"], labels, strict=True):
+        patch.set_facecolor(colors[lab])
+        patch.set_alpha(0.45)
     ax.set_xticks(range(1, len(labels) + 1), labels, rotation=30, ha="right")
     for i, (lab, d) in enumerate(zip(labels, data, strict=True), start=1):
         missing = int((runs["label"] == lab).sum()) - len(d)  # Planner Arena's habit
@@ -501,9 +548,16 @@ def make_plots(
 
 def build_report(out_dir: str | Path) -> Path:
     """DIR/report.md, DIR/report.html and DIR/plots/ from the saved tables."""
+    from experiments.bench.conditions import conditions_text, read_conditions
+    from experiments.bench.ompl_log import progress_left_out
+
     out = Path(out_dir)
     runs, legs, progress = load_results(out)
+    _LABEL_NAMES.clear()
+    _LABEL_NAMES.update(dict(zip(runs["label"], runs["planner"], strict=True)))
     summary = summary_table(runs)
+    hard = nontrivial_table(legs)
+    conditions = conditions_text(read_conditions(out))
     policies = uncertainty_table(runs) if len(runs) else pd.DataFrame()
     methods = trajectory_table(runs) if len(runs) else pd.DataFrame()
     failures = failures_table(runs)
@@ -518,23 +572,62 @@ def build_report(out_dir: str | Path) -> Path:
         "path exists (sum over legs of each leg's time to its first path)."
     )
     db_note = (
-        "The OMPL benchmark database `ompl.db` (logs in `ompl/`) opens in Planner Arena "
-        "(plannerarena.org)."
+        f"The OMPL benchmark database `ompl.db` (logs in `ompl/`) opens in Planner Arena: "
+        f"`gateplan arena {out}` (needs `pip install 'gateplan[arena]'`)."
     )
+    left = progress_left_out(out)
+    if left:
+        db_note += (
+            f" Progress left out of the database for {len(left)} planner x leg groups too "
+            "sparse for the Arena's loess (planners that stop at their first solution, "
+            "trivial legs): " + ", ".join(f"{d['planner']} on {d['experiment']}" for d in left)
+        )
     intro = f"{intro} {budget_text(runs)}"
-    md = [f"# {title}", "", intro, "", db_note, ""]
+    lead = []
+    all_legs = [i for t in dict.fromkeys(legs["track"]) for i in trivial_legs(legs, t)[1]]
+    n_trivial = sum(len(trivial_legs(legs, t)[0]) for t in dict.fromkeys(legs["track"]))
+    if len(legs) and n_trivial == len(all_legs):
+        lead.append(
+            "**Every leg of this sweep is trivial**: its straight line is free, so every "
+            "planner returns that segment at once and the comparison says nothing about the "
+            "planners. Use a track whose legs are blocked (e.g. forest.toml, low-loop.toml)."
+        )
+    elif n_trivial:
+        lead.append(
+            f"{n_trivial} of {len(all_legs)} legs are trivial (straight line free: every "
+            "planner ties there); each track's second table summarises the other legs only."
+        )
+    md = [f"# {title}", "", *lead, "", intro, "", conditions, "", db_note, ""]
     body = [
         f"<h1>{html.escape(title)}</h1>",
+        *[f"<p><b>{html.escape(x.replace('**', ''))}</b></p>" for x in lead],
         f"<p>{html.escape(intro)}</p>",
+        f"<p>{html.escape(conditions)}</p>",
         f"<p>{html.escape(db_note)}</p>",
     ]
     for track in dict.fromkeys(summary["track"]) if len(summary) else []:
         t = summary[summary["track"] == track].drop(columns=["track"])
-        md += [f"## {track}", "", markdown_table(t), ""]
+        triv, every = trivial_legs(legs, track)
+        note = (
+            f"Trivial legs (straight line free): {triv} of {len(every)}."
+            if triv
+            else f"No trivial leg (all {len(every)} legs need a planner)."
+        )
+        if triv and len(triv) == len(every):
+            note = f"Every leg of {track} is trivial: every planner ties on this track."
+        md += [f"## {track}", "", note, "", "All legs:", "", markdown_table(t), ""]
         body += [
             f"<h2>{html.escape(track)}</h2>",
+            f"<p>{html.escape(note)}</p>",
             t.to_html(index=False, na_rep="–", float_format=lambda v: f"{v:.4g}"),
         ]
+        if len(hard) and (hard["track"] == track).any():
+            h = hard[hard["track"] == track].drop(columns=["track"])
+            md += ["Non-trivial legs only:", "", markdown_table(h), ""]
+            body += [
+                "<h3>Non-trivial legs only</h3>",
+                h.to_html(index=False, na_rep="–", float_format=lambda v: f"{v:.4g}"),
+            ]
         for frame, heading, caption in (
             (
                 policies,

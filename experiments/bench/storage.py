@@ -43,6 +43,7 @@ RUN_COLUMNS = [
     "length",
     "planning_time_s",
     "first_solution_s",
+    "warmup_s",
     "iterations",
     "collision_checks",
     "nodes",
@@ -93,6 +94,7 @@ LEG_COLUMNS = [
     "nodes",
     "failure",
     "waypoints",
+    "trivial",
 ]
 PROGRESS_COLUMNS = ["run_id", "track", "label", "seed", "leg", "time_s", "iterations", "best_cost"]
 SWEEP_FILE = "sweep.json"

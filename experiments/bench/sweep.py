@@ -9,6 +9,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from experiments.bench.conditions import finish_conditions, start_conditions, write_conditions
 from experiments.bench.config import read_config
 from experiments.bench.spec import enumerate_runs
 from experiments.bench.storage import RunStore, check_sweep_out
@@ -114,6 +115,12 @@ def _run(
     )
     bar.set_postfix(failed=failed)
     ran = 0
+    budgets = {"iterations": config.iterations, "time_limit": config.time_limit}
+    budgets["seeds"] = len(config.seeds)
+    cond = start_conditions(opts.workers, budgets)
+    write_conditions(out, cond)
+    if cond["noisy"]:  # said once, before any run
+        bar.write(f"{config.name}: {cond['note']}", file=sys.stderr)
     t0 = time.perf_counter()
 
     def on_done(record: dict) -> None:
@@ -143,6 +150,7 @@ def _run(
             run_local(todo, on_done, opts.workers, str(store.work), store.log_path, opts.isolation)
     except KeyboardInterrupt:
         bar.close()
+        write_conditions(out, finish_conditions(cond))
         store.clear_work()
         store.consolidate()
         finished = len(store.finished_ids())
@@ -157,6 +165,7 @@ def _run(
         signal.signal(signal.SIGINT, old_int)
     bar.close()
     wall = time.perf_counter() - t0
+    write_conditions(out, finish_conditions(cond))
     store.consolidate()
     if opts.finish:
         finish(out)

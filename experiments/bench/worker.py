@@ -25,6 +25,7 @@ from experiments.outputs import write_json
 
 # Columns that measure time or the machine, not the result: they differ between repeats.
 TIMING_COLUMNS = (
+    "warmup_s",
     "planning_time_s",
     "first_solution_s",
     "worker_time_s",
@@ -70,6 +71,7 @@ def failure_record(spec: RunSpec, reason: str, elapsed_s: float = math.nan) -> d
             "length": math.nan,
             "planning_time_s": math.nan,
             "first_solution_s": math.nan,
+            "warmup_s": math.nan,
             "iterations": 0,
             "collision_checks": 0,
             "nodes": 0,
@@ -120,7 +122,8 @@ def load_spec_track(spec: RunSpec):
 
 def leg_rows(spec: RunSpec, plan) -> tuple[list[dict], list[dict]]:
     legs, progress = [], []
-    for leg, res in zip(plan.legs, plan.results, strict=True):
+    trivial = plan.trivial or (False,) * len(plan.legs)
+    for leg, res, flat in zip(plan.legs, plan.results, trivial, strict=True):
         legs.append(
             {
                 "run_id": spec.run_id,
@@ -140,6 +143,7 @@ def leg_rows(spec: RunSpec, plan) -> tuple[list[dict], list[dict]]:
                 "nodes": int(res.nodes),
                 "failure": res.failure or "",
                 "waypoints": json.dumps(res.waypoints.tolist()),
+                "trivial": bool(flat),
             }
         )
         for t, it, cost in res.progress:
@@ -254,6 +258,8 @@ def execute_run(spec: RunSpec) -> dict:
             "legs_solved": int(sum(solved)),
             "length": _f(plan.length),
             "planning_time_s": float(sum(r.time_s for r in plan.results)),
+            # the process's one-time costs, paid before leg 0's clock (never in the times)
+            "warmup_s": float(plan.warmup_s),
             # The time a complete race path first exists, had each leg stopped at its first path.
             "first_solution_s": float(sum(first)) if all(solved) else math.nan,
             "iterations": int(sum(r.iterations for r in plan.results)),

@@ -22,6 +22,7 @@ COMMANDS = {
     "race": "the main job: validate, plan, fly and report (default track if none given)",
     "bench": "run a benchmark sweep from a config file",
     "report": "rebuild a benchmark report from saved results",
+    "arena": "open a sweep's OMPL benchmark database in Planner Arena (on 127.0.0.1)",
     "bench-collision": "measure the collision checkers' speed",
     "serve": "serve plans, trajectories and comparisons over HTTP, with a browser page",
 }

@@ -102,7 +102,9 @@ def run(args: argparse.Namespace) -> int:
 
     def on_stage(stage) -> None:
         v = stage.value
-        if stage.name == "plan":
+        if stage.name == "warmup":
+            _row("warmup", stage.seconds, "one-time costs of this process (not in the plan's time)")
+        elif stage.name == "plan":
             bar.stop()
             write_json(folder.path("plan.json"), v.to_dict())
             solved = sum(r.solved for r in v.results)

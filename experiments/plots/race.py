@@ -31,6 +31,15 @@ STYLE = {
 }
 
 
+def _style(key: str, planner: str) -> dict:
+    """The planned path in its planner's colour (`experiments.palette`), as in the report."""
+    if key != "plan":
+        return STYLE[key]
+    from experiments.palette import planner_color
+
+    return {**STYLE[key], "color": planner_color(planner), "label": f"planned path ({planner})"}
+
+
 def _paths(plan, result) -> dict[str, np.ndarray]:
     traj = result.trajectory
     t = np.linspace(0.0, traj.duration, max(200, int(traj.duration * 100)))
@@ -59,7 +68,7 @@ def plot_race(plan, result, out_dir: str | Path) -> list[str]:
             )
             height_colorbar(fig, ax, lc)
         else:
-            draw_path_top(ax, pts, **{**STYLE[key], "zorder": 3})
+            draw_path_top(ax, pts, **{**_style(key, plan.planner), "zorder": 3})
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(f"{track.name}: {plan.planner}, top view")
@@ -70,7 +79,7 @@ def plot_race(plan, result, out_dir: str | Path) -> list[str]:
     ax = fig.add_subplot(projection="3d")
     draw_track_3d(ax, track)
     for key, pts in paths.items():
-        draw_path_3d(ax, pts, **STYLE[key])
+        draw_path_3d(ax, pts, **_style(key, plan.planner))
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")

@@ -198,7 +198,10 @@ def draw_tree_3d(ax, edges: np.ndarray, **kw) -> None:
 
 
 def plot_plan(plan, out: str, tree: bool = False) -> None:
-    """Top view and 3D of a `RacePlan`: track (real and inflated), optional trees, the path."""
+    """Top view and 3D of a `RacePlan`: track (real and inflated), optional trees, the path
+    (top view: coloured by height; 3D: in the planner's colour, as in the report's plots)."""
+    from experiments.palette import planner_color
+
     fig = plt.figure(figsize=(13, 6))
     ax = fig.add_subplot(1, 2, 1)
     ax3 = fig.add_subplot(1, 2, 2, projection="3d")
@@ -217,7 +220,7 @@ def plot_plan(plan, out: str, tree: bool = False) -> None:
             draw_path_3d(ax3, seg, color="tab:green", linewidth=2.5)
         lc = draw_path_height_top(ax, plan.waypoints, norm, label=plan.planner)
         height_colorbar(fig, ax, lc)
-        draw_path_3d(ax3, plan.waypoints)
+        draw_path_3d(ax3, plan.waypoints, color=planner_color(plan.planner), label=plan.planner)
     status = f"length {plan.length:.2f} m" if plan.solved else f"UNSOLVED: {plan.failure}"
     ax.set_title(f"{plan.track.name}: {plan.planner} (seed {plan.seed}), {status}", fontsize=9)
     ax.legend(loc="upper right", fontsize=7)

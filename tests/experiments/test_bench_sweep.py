@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from experiments.bench.ompl_log import experiment_name, progress_left_out, token
 from experiments.bench.storage import LEG_COLUMNS, RUN_COLUMNS
 from experiments.cli import main
 from experiments.tracks import default_track_path, load_track
@@ -96,7 +97,9 @@ def test_ompl_database_has_every_experiment_planner_and_run(sweep):
     assert {"experiments", "plannerConfigs", "runs", "progress"} <= tables
     names = [r[0] for r in con.execute("SELECT name FROM experiments ORDER BY id")]
     assert names[-1] == "aer1217.race" and len(names) == n_legs + 1
-    assert names[0] == "aer1217.leg0.takeoff.to.gate-1"
+    # the default track's legs are straight lines: every one is named trivial
+    assert names[0] == "aer1217.leg0.takeoff.to.gate-1.trivial"
+    assert all(n.endswith(".trivial") for n in names[:-1]) and legs["trivial"].all()
     configs = [r[0] for r in con.execute("SELECT name FROM plannerConfigs ORDER BY id")]
     assert configs == [label for label, _, _ in PLANNERS]
     assert con.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == (n_legs + 1) * len(runs)
@@ -113,8 +116,21 @@ def test_ompl_database_has_every_experiment_planner_and_run(sweep):
     assert np.allclose(db["best_cost"], mine["length"]) and list(db["iterations"]) == list(
         mine["iterations"]
     )
-    # progress: every sample of every leg, keyed by run and time
-    assert con.execute("SELECT COUNT(*) FROM progress").fetchone()[0] == len(progress)
+    # progress: every sample of every leg, keyed by run and time, but for the planner x leg
+    # groups too sparse for Planner Arena's loess (listed beside the logs)
+    left = {(d["experiment"], d["planner"]) for d in progress_left_out(sweep)}
+    exp_of = {
+        (r["run_id"], int(r["leg"])): token(experiment_name(r["track"], int(r["leg"]), r, True))
+        for _, r in legs.iterrows()
+    }
+    kept = progress[
+        [
+            (exp_of[(rid, int(leg))], lab) not in left
+            for rid, leg, lab in zip(progress["run_id"], progress["leg"], progress["label"])
+        ]
+    ]
+    assert con.execute("SELECT COUNT(*) FROM progress").fetchone()[0] == len(kept)
+    assert ("aer1217.leg1.gate-1.to.gate-2.trivial", "ompl-rrtconnect") in left
     cols = {r[1] for r in con.execute("PRAGMA table_info(progress)")}
     assert {"runid", "time", "iterations", "best_cost"} <= cols
 
