@@ -38,6 +38,12 @@ def is_warm(name: str, dims: int, params: Mapping[str, Any]) -> bool:
     return _key(name, dims, params) in _WARM
 
 
+def forget() -> None:
+    """Forget which planners this process has warmed: its next plans warm up again (a sweep's
+    forkserver warms the shared code once, then lets every forked run warm up on its own)."""
+    _WARM.clear()
+
+
 def straight_free(leg: Leg, world, dims: int = 3, altitude: float | None = None) -> bool:
     """A leg is *trivial* when its straight segment (at the leg's altitude in 2D) is free:
     every planner then returns that segment. The check is not counted as the planner's."""

@@ -41,8 +41,10 @@ PRELOAD = [
     "planners.problem",
     "planners.registry",
     "planners.race",
+    "experiments.pipeline",
     "experiments.bench.worker",
     "experiments.bench.isolation",
+    "experiments.bench.preload",  # last: loads the compiled code and OMPL once for all runs
 ]
 _CTX_LOCK = threading.Lock()
 _CTX = None

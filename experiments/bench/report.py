@@ -6,6 +6,7 @@ from __future__ import annotations
 import html
 import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -244,16 +245,28 @@ def _plt():
 _LABEL_NAMES: dict[str, str] = {}  # planner config label -> planner name, of the report in hand
 
 
-def _colors(labels: list[str]) -> dict[str, str]:
+def config_colors(labels: list[str], names: Mapping[str, str]) -> dict[str, str]:
     """Each config's colour from its planner's name (`experiments.palette`), as on the service's
-    page and in a run's plots; a second config of the same planner takes its label's colour."""
-    from experiments.palette import planner_color
+    page and in a run's plots. A planner run under several configs gives its colour to the
+    first; the others take their label's colour, or the next palette colour not yet used."""
+    from experiments.palette import PALETTE, planner_color
 
-    names = [_LABEL_NAMES.get(lab, lab) for lab in labels]
-    return {
-        lab: planner_color(name if names.count(name) == 1 else lab)
-        for lab, name in zip(labels, names, strict=True)
-    }
+    out: dict[str, str] = {}
+    for lab in labels:
+        name = names.get(lab, lab)
+        if name not in [names.get(x, x) for x in out]:
+            out[lab] = planner_color(name)
+    for lab in labels:
+        if lab in out:
+            continue
+        used = set(out.values())
+        c = planner_color(lab)
+        out[lab] = c if c not in used else next((p for p in PALETTE if p not in used), c)
+    return {lab: out[lab] for lab in labels}
+
+
+def _colors(labels: list[str]) -> dict[str, str]:
+    return config_colors(labels, _LABEL_NAMES)
 
 
 def _box(ax, runs: pd.DataFrame, labels: list[str], column: str, ylabel: str) -> None:

@@ -41,6 +41,7 @@ class SweepSummary:
     failed: int  # of all finished runs
     wall_s: float
     first_failure: str = ""  # the first failed run's id and reason ("" when none failed)
+    all_trivial: bool = False  # every leg of every finished run has a free straight line
 
     @property
     def all_failed(self) -> bool:
@@ -169,9 +170,12 @@ def _run(
     store.consolidate()
     if opts.finish:
         finish(out)
-    bad = [r["run"] for r in store.records() if r["run"]["status"] != "ok"]
+    records = store.records()
+    bad = [r["run"] for r in records if r["run"]["status"] != "ok"]
     first = f"{bad[0]['run_id']}: {bad[0]['failure']}" if bad else ""
-    return SweepSummary(out, len(runs), len(done), ran, failed, wall, first)
+    legs = [leg for r in records for leg in r["legs"]]
+    trivial = bool(legs) and all(leg.get("trivial", False) for leg in legs)
+    return SweepSummary(out, len(runs), len(done), ran, failed, wall, first, trivial)
 
 
 def finish(out: str) -> None:

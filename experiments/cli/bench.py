@@ -114,6 +114,13 @@ def run(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     print(f"report: {summary.out}/report.md, database: {summary.out}/ompl.db")
+    print(f"open it in Planner Arena with: gateplan arena {summary.out}")
+    if summary.all_trivial:
+        print(
+            "gateplan bench: every leg of this sweep is trivial (its straight line is free): "
+            "every planner ties; compare planners on a track whose legs are blocked",
+            file=sys.stderr,
+        )
     if summary.all_failed:
         print(
             f"gateplan bench: no run succeeded; the first failure: {summary.first_failure}",

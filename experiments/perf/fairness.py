@@ -113,8 +113,8 @@ def main(argv: list[str] | None = None) -> int:
                 w0 = median(before[planner][1] + after[planner][1])
                 wu = median(ok["warmup_s"]) if "warmup_s" in ok else float("nan")
                 print(
-                    f"{planner:<18}{b * 1e3:>10.2f}{w * 1e3:>10.2f}{b / w:>7.2f}x"
-                    f"{b0 * 1e3:>15.3f}{w0 * 1e3:>14.3f}{b0 / w0:>7.2f}x{wu * 1e3:>11.1f}"
+                    f"{planner:<18}{b * 1e3:>10.2f}{w * 1e3:>10.2f}{b / w:>8.2f}x"
+                    f"{b0 * 1e3:>15.3f}{w0 * 1e3:>14.3f}{b0 / w0:>8.2f}x{wu * 1e3:>11.1f}"
                 )
     return 0
 
