@@ -19,6 +19,11 @@ so an anytime planner's leg always has enough; a planner that stops at its first
 has a handful. Those planner x leg groups keep their rows in progress.parquet and are left out
 of the database's progress table (`arena_smoothable`), the report says which; every other row
 is the same in both.
+
+No experiment properties: the Arena shows them as "Problem parameters" and its Progress tab
+filters the progress rows by them after a join that drops those columns, so any property made
+that tab fail in the browser ("unable to find column ..."; plannerarena 1.0.1). What a leg is
+(its index, count, budget, whether it is trivial) is in the experiment's name and setup text.
 """
 
 from __future__ import annotations
@@ -230,11 +235,6 @@ def write_logs(
         budget = truns.iloc[0]
         time_limit = budget["time_limit_budget"]
         time_limit = float(time_limit) if pd.notna(time_limit) else 0.0
-        common_props = [("leg_count", "INTEGER", str(len(leg_ids)))]
-        if pd.notna(budget["iterations_budget"]):
-            common_props.append(
-                ("iterations_budget", "INTEGER", str(int(budget["iterations_budget"])))
-            )
         for leg in leg_ids:
             ex = tlegs[tlegs["leg"] == leg].iloc[0]
             trivial = leg_is_trivial(tlegs[tlegs["leg"] == leg])
@@ -275,8 +275,10 @@ def write_logs(
                     }
                 )
             setup = (
-                f"track {track} ({budget['track_path']})\nleg {leg}: {ex['from']} -> "
-                f"{ex['to']}\nbudget per leg: iterations {budget['iterations_budget']}, "
+                f"track {track} ({budget['track_path']})\nleg {leg} of {len(leg_ids)}: "
+                f"{ex['from']} -> {ex['to']}"
+                + (" (trivial: its straight line is free)" if trivial else "")
+                + f"\nbudget per leg: iterations {budget['iterations_budget']}, "
                 f"time limit {budget['time_limit_budget']}"
             )
             path = folder / f"{token(track)}.leg{leg}.log"
@@ -287,8 +289,7 @@ def write_logs(
                 seed0,
                 time_limit,
                 total,
-                common_props
-                + [("leg", "INTEGER", str(leg)), ("trivial", "INTEGER", str(int(trivial)))],
+                [],  # no experiment properties: see the module docstring
                 planners,
             )
             written.append(path)

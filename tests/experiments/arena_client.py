@@ -15,8 +15,17 @@ import time
 PLOT = "progress-plot"
 
 
-def _inputs(experiment: str, attribute: str, version: str, planners: list[str]) -> dict:
+def _inputs(
+    experiment: str, attribute: str, version: str, planners: list[str], params: dict
+) -> dict:
+    """What the page sends: the sidebar's inputs as their widgets start (each experiment
+    parameter's select at its first value, as the Arena's `problem_parameter_widget` makes it)."""
+    widgets = {
+        "progress-problem_param" + name.replace(" ", "_"): str(value)
+        for name, value in params.items()
+    }
     return {
+        **widgets,
         "database": None,  # the file-upload input: nothing uploaded, the default database
         "navbar": "progress",
         ".clientdata_pixelratio": 1,
@@ -41,11 +50,35 @@ def _inputs(experiment: str, attribute: str, version: str, planners: list[str]) 
     }
 
 
+def experiment_parameters(db_path) -> dict[str, dict]:
+    """experiment name -> {parameter: value}: the columns Planner Arena shows as "Problem
+    parameters" (those after the 12 it knows, named with spaces as its reader renames them)."""
+    import sqlite3
+
+    con = sqlite3.connect(db_path)
+    try:
+        cur = con.execute("SELECT * FROM experiments")
+        cols = [d[0] for d in cur.description]
+        out = {}
+        for row in cur.fetchall():
+            rec = dict(zip(cols, row, strict=True))
+            out[rec["name"]] = {
+                c.replace("_", " "): rec[c] for c in cols[12:] if rec[c] is not None
+            }
+        return out
+    finally:
+        con.close()
+
+
 def progress_plots(
-    url: str, requests: list[tuple[str, str, str, list[str]]], timeout: float = 60.0
+    url: str,
+    requests: list[tuple[str, str, str, list[str]]],
+    timeout: float = 60.0,
+    params: dict[str, dict] | None = None,
 ) -> list[tuple[str, str, object]]:
     """For each (experiment, attribute, version, planners): ("ok", png bytes length) or
-    ("error", message) or ("none", None) when the server drew nothing (no data)."""
+    ("error", message) or ("none", None) when the server drew nothing (no data). `params`
+    (from `experiment_parameters`) are sent as the page's parameter selects would be."""
     from websockets.sync.client import connect
 
     out = []
@@ -53,7 +86,7 @@ def progress_plots(
     with connect(ws_url, open_timeout=timeout, max_size=2**26) as ws:
         first = True
         for exp, attr, version, planners in requests:
-            data = _inputs(exp, attr, version, planners)
+            data = _inputs(exp, attr, version, planners, (params or {}).get(exp, {}))
             if first:
                 ws.send(json.dumps({"method": "init", "data": data}))
                 first = False

@@ -70,16 +70,23 @@ def test_leg0_takes_what_its_congruent_copies_take_for_every_planner(sweep):
     assert (runs["warmup_s"] > 0).all()
     per_run = legs.groupby("run_id")["time_s"].sum()
     assert np.allclose(runs.set_index("run_id")["planning_time_s"], per_run.loc[runs["run_id"]])
-    ratios = {}
+    # On a host whose load exceeds its cores (the sweep's own `noisy` flag) runs are preempted
+    # for ~20 ms at random, which swamps a median of 1 ms legs; the lower quartile (the same
+    # estimator for leg 0 and its copies) is unmoved by that and still carries a one-time cost
+    # every leg 0 pays. Without the noise both statistics are held to 2x.
+    noisy = json.loads((sweep / CONDITIONS_FILE).read_text())["noisy"]
+    stats = {"lower quartile": 25} if noisy else {"median": 50, "lower quartile": 25}
+    bad = {}
     for planner, g in legs.groupby("planner"):
-        by_run = []
-        for _, r in g.groupby("run_id"):
-            t = r.set_index("leg")["time_s"]
-            by_run.append(t.loc[0] / float(np.median(t.loc[CONGRUENT_LEGS[1:]])))
-        ratios[planner] = float(np.median(by_run))  # robust to a run preempted on a busy host
-    assert set(ratios) == set(available_planner_names())
-    slow = {p: round(r, 2) for p, r in ratios.items() if not r <= 2.0}
-    assert not slow, f"leg 0 / its congruent copies, median over seeds: {slow}"
+        t0 = g.loc[g["leg"] == 0, "time_s"].to_numpy(float)
+        copies = g.loc[g["leg"].isin(CONGRUENT_LEGS[1:]), "time_s"].to_numpy(float)
+        for stat, q in stats.items():
+            ratio = np.percentile(t0, q) / np.percentile(copies, q)
+            if not ratio <= 2.0:
+                bad[(planner, stat)] = round(float(ratio), 2)
+    assert set(legs["planner"]) == set(available_planner_names())
+    table = legs.pivot_table(index="planner", columns="leg", values="time_s", aggfunc="median")
+    assert not bad, f"leg 0 / its congruent copies: {bad}\nmedian ms:\n{(table * 1e3).round(2)}"
 
 
 def test_trivial_legs_are_flagged_in_tables_database_and_report(sweep):
@@ -90,8 +97,9 @@ def test_trivial_legs_are_flagged_in_tables_database_and_report(sweep):
     names = [r[0] for r in con.execute("SELECT name FROM experiments ORDER BY id")]
     assert names[5] == "congruent.leg5.gate-5.to.goal.trivial"
     assert not any(n.endswith(".trivial") for n in names[:5])
-    trivial = dict(con.execute("SELECT name, trivial FROM experiments WHERE name LIKE '%.leg%'"))
-    assert trivial[names[5]] == 1 and trivial[names[0]] == 0
+    setup = dict(con.execute("SELECT name, setup FROM experiments"))
+    assert "(trivial: its straight line is free)" in setup[names[5]]
+    assert "trivial" not in setup[names[0]]
     md = (sweep / "report.md").read_text()
     assert "1 of 6 legs are trivial" in md and "Trivial legs (straight line free): [5]" in md
     assert "Non-trivial legs only:" in md
@@ -207,7 +215,7 @@ def test_planner_arena_draws_the_progress_plot_of_every_experiment(sweep):
     draws the Progress tab of every leg experiment, for both progress attributes, and
     survives all of them (a loess segfault would take the server down)."""
     need_arena()
-    from tests.experiments.arena_client import progress_plots
+    from tests.experiments.arena_client import experiment_parameters, progress_plots
 
     con = sqlite3.connect(sweep / "ompl.db")
     exps = [r[0] for r in con.execute("SELECT name FROM experiments ORDER BY id")]
@@ -229,10 +237,11 @@ def test_planner_arena_draws_the_progress_plot_of_every_experiment(sweep):
             assert (exps[leg], p) in drawn
     left = {(d["experiment"], d["planner"]) for d in progress_left_out(sweep)}
     assert not drawn & left and ("congruent.leg5.gate-5.to.goal.trivial", "biased-rrtstar") in left
+    params = experiment_parameters(sweep / "ompl.db")  # the page sends its parameter selects
     proc, url = start_arena(sweep, free_port())
     try:
         results = progress_plots(
-            url, [(e, a, version, planners) for e in exps for a in attrs], timeout=120
+            url, [(e, a, version, planners) for e in exps for a in attrs], 120, params
         )
         assert proc.poll() is None, "the Arena's server died"
     finally:

@@ -126,7 +126,9 @@ def test_ompl_database_has_every_experiment_planner_and_run(sweep):
     kept = progress[
         [
             (exp_of[(rid, int(leg))], lab) not in left
-            for rid, leg, lab in zip(progress["run_id"], progress["leg"], progress["label"])
+            for rid, leg, lab in zip(
+                progress["run_id"], progress["leg"], progress["label"], strict=True
+            )
         ]
     ]
     assert con.execute("SELECT COUNT(*) FROM progress").fetchone()[0] == len(kept)
