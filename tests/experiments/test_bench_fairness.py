@@ -332,3 +332,13 @@ def test_report_plots_take_each_planners_colour_from_its_name():
     two = config_colors(["a", "b"], {"a": "ompl-rrtstar", "b": "ompl-rrtstar"})
     assert two["a"] != two["b"]
     assert _style("plan", "ompl-rrt")["color"] == planner_color("ompl-rrt")
+
+
+def test_arena_without_the_extra_says_how_to_get_it(tmp_path, capsys, monkeypatch, sweep):
+    monkeypatch.setitem(sys.modules, "plannerarena", None)  # as if not installed
+    monkeypatch.setitem(sys.modules, "plannerarena.app", None)
+    assert main(["arena", str(sweep), "--port", str(free_port())]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "gateplan arena: Planner Arena is not installed; get it with: pip install 'gateplan[arena]'"
+    ]
