@@ -9,6 +9,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from experiments.bench.conditions import finish_conditions, start_conditions, write_conditions
 from experiments.bench.config import read_config
 from experiments.bench.spec import enumerate_runs
 from experiments.bench.storage import RunStore, check_sweep_out
@@ -40,6 +41,7 @@ class SweepSummary:
     failed: int  # of all finished runs
     wall_s: float
     first_failure: str = ""  # the first failed run's id and reason ("" when none failed)
+    all_trivial: bool = False  # every leg of every finished run has a free straight line
 
     @property
     def all_failed(self) -> bool:
@@ -114,6 +116,12 @@ def _run(
     )
     bar.set_postfix(failed=failed)
     ran = 0
+    budgets = {"iterations": config.iterations, "time_limit": config.time_limit}
+    budgets["seeds"] = len(config.seeds)
+    cond = start_conditions(opts.workers, budgets)
+    write_conditions(out, cond)
+    if cond["noisy"]:  # said once, before any run
+        bar.write(f"{config.name}: {cond['note']}", file=sys.stderr)
     t0 = time.perf_counter()
 
     def on_done(record: dict) -> None:
@@ -143,6 +151,7 @@ def _run(
             run_local(todo, on_done, opts.workers, str(store.work), store.log_path, opts.isolation)
     except KeyboardInterrupt:
         bar.close()
+        write_conditions(out, finish_conditions(cond))
         store.clear_work()
         store.consolidate()
         finished = len(store.finished_ids())
@@ -157,12 +166,16 @@ def _run(
         signal.signal(signal.SIGINT, old_int)
     bar.close()
     wall = time.perf_counter() - t0
+    write_conditions(out, finish_conditions(cond))
     store.consolidate()
     if opts.finish:
         finish(out)
-    bad = [r["run"] for r in store.records() if r["run"]["status"] != "ok"]
+    records = store.records()
+    bad = [r["run"] for r in records if r["run"]["status"] != "ok"]
     first = f"{bad[0]['run_id']}: {bad[0]['failure']}" if bad else ""
-    return SweepSummary(out, len(runs), len(done), ran, failed, wall, first)
+    legs = [leg for r in records for leg in r["legs"]]
+    trivial = bool(legs) and all(leg.get("trivial", False) for leg in legs)
+    return SweepSummary(out, len(runs), len(done), ran, failed, wall, first, trivial)
 
 
 def finish(out: str) -> None:
