@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from collision.gates import gate_frame, gate_inflation
+from collision.gates import gate_inflation, gate_rotation
 
 Vec3 = tuple[float, float, float]
 
@@ -22,6 +22,10 @@ class GateType:
     frame_width: float
     frame_depth: float
     support_radius: float
+    # None: the support is a vertical cylinder from the ground to the bottom bar (the native
+    # and safe-control-gym gates); a length: a square stand 2 * support_radius wide and this
+    # long, fixed to the frame under its bottom bar (lsy_drone_racing's gate_stand box)
+    stand_length: float | None = None
 
 
 PREDEFINED_GATE_TYPES: dict[str, GateType] = {
@@ -32,7 +36,11 @@ PREDEFINED_GATE_TYPES: dict[str, GateType] = {
 
 @dataclass(frozen=True)
 class Gate:
-    """A square gate frame on a stand; flight through it goes along `normal`."""
+    """A square gate frame on a stand; flight through it goes along `normal`.
+
+    `roll` and `pitch` tilt it about its normal and its bars' axis (lsy_drone_racing's rpy,
+    rotation Rz(yaw) Ry(pitch) Rx(roll) of a body whose x is the normal); nominal gates stand
+    upright, a true gate drawn from bounds with a roll or pitch term is tilted."""
 
     id: int
     center: Vec3
@@ -40,21 +48,27 @@ class Gate:
     type_name: str
     kind: GateType
     one_way: bool = False
+    roll: float = 0.0
+    pitch: float = 0.0
+
+    @property
+    def upright(self) -> bool:
+        return self.roll == 0.0 and self.pitch == 0.0
 
     @property
     def normal(self) -> np.ndarray:
         """The direction of flight through the gate (`collision.gates.gate_frame`'s n)."""
-        return gate_frame(self.yaw)[1]
+        return self.frame[1]
 
     @property
     def u(self) -> np.ndarray:
         """In-plane horizontal axis (left/right bars lie at -/+ u)."""
-        return gate_frame(self.yaw)[0]
+        return self.frame[0]
 
     @property
     def frame(self) -> np.ndarray:
         """Rows u, n, w: the gate frame used by the contract's part table."""
-        return gate_frame(self.yaw)
+        return gate_rotation(self.yaw, self.roll, self.pitch)
 
 
 @dataclass(frozen=True)
@@ -68,9 +82,17 @@ class Obstacle:
 
 @dataclass(frozen=True)
 class Margins:
+    """How much the parts grow in a collision world.
+
+    Every part grows by `safety` plus its uncertainty: the cover of its object's pose bounds
+    (`collision.gates.gate_parts`, `pole_part`: the most any point of the part can move over
+    the bounds) when `cover` is set, and at least `gate_uncertainty` / `obstacle_uncertainty`.
+    The nominal world (`Track.nominal()`) keeps `safety` alone."""
+
     safety: float = 0.10
     obstacle_uncertainty: float = 0.0
     gate_uncertainty: float = 0.0
+    cover: bool = True
 
     @property
     def gate_inflation(self) -> float:
@@ -86,17 +108,39 @@ DEFAULT_SENSOR_RANGE = 0.7  # m: lsy_drone_racing's env.sensor_range, used when 
 
 @dataclass(frozen=True)
 class PoseBounds:
-    """Uniform bounds on an object's true pose around its nominal one: offsets on x, y, z (m)
-    and yaw (rad), each drawn independently from [low, high]. All zero: the pose is exact."""
+    """Uniform bounds on an object's true pose around its nominal one: offsets on x, y, z (m),
+    yaw, roll and pitch (rad), each drawn independently from [low, high]. All zero: the pose
+    is exact. Four values (x, y, z, yaw) are padded with exact roll and pitch."""
 
-    low: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
-    high: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    low: tuple[float, ...] = (0.0,) * 6
+    high: tuple[float, ...] = (0.0,) * 6
+
+    def __post_init__(self) -> None:
+        for side in ("low", "high"):
+            v = tuple(float(x) for x in getattr(self, side))
+            object.__setattr__(self, side, (v + (0.0,) * 6)[:6])
 
     @classmethod
     def symmetric(
-        cls, x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0
+        cls,
+        x: float = 0.0,
+        y: float = 0.0,
+        z: float = 0.0,
+        yaw: float = 0.0,
+        roll: float = 0.0,
+        pitch: float = 0.0,
     ) -> PoseBounds:
-        return cls((-x, -y, -z, -yaw), (x, y, z, yaw))
+        v = (x, y, z, yaw, roll, pitch)
+        return cls(tuple(-a for a in v), v)
+
+    def largest(self, axis: int) -> float:
+        """max(|low|, |high|) on one axis (0-2 x, y, z; 3 yaw; 4 roll; 5 pitch)."""
+        return max(abs(self.low[axis]), abs(self.high[axis]))
+
+    @property
+    def tilted(self) -> bool:
+        """Does the object's true pose tilt (a roll or pitch term)?"""
+        return self.largest(4) > 0 or self.largest(5) > 0
 
     @property
     def exact(self) -> bool:
@@ -108,6 +152,54 @@ class PoseBounds:
 
 
 EXACT = PoseBounds()
+
+Range3 = tuple[tuple[float, float, float], tuple[float, float, float]]
+ZERO3: Range3 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+
+@dataclass(frozen=True)
+class VehicleBounds:
+    """The vehicle's declared randomizations and disturbances (a peer file's), drawn per trial.
+
+    `mass` (kg) and `inertia` (kg m^2, diagonal) are uniform offsets on the model's values;
+    `action_noise` the standard deviation of normal noise added to every command each control
+    step, on the full-state setpoint (lsy_drone_racing's "state" actions: m, m/s, m/s^2, rad)
+    or on each rotor's thrust (safe-control-gym's thrust inputs, N) as `action_noise_on` says;
+    `force` (N) and `torque` (N m) uniform bounds of a disturbance drawn each control step and
+    applied at the centre of mass in the world frame."""
+
+    mass: tuple[float, float] = (0.0, 0.0)
+    inertia: Range3 = ZERO3
+    action_noise: float = 0.0
+    action_noise_on: str = "setpoint"  # "setpoint" | "thrust"
+    force: Range3 = ZERO3
+    torque: Range3 = ZERO3
+
+    @property
+    def exact(self) -> bool:
+        return (
+            self.mass == (0.0, 0.0)
+            and self.inertia == ZERO3
+            and self.action_noise == 0.0
+            and self.force == ZERO3
+            and self.torque == ZERO3
+        )
+
+
+@dataclass(frozen=True)
+class FlightConditions:
+    """One trial's drawn vehicle: what the simulator flies (`VehicleBounds` drawn). The start
+    pose's offsets are in the true track's start; its roll and pitch are here."""
+
+    mass_offset: float = 0.0
+    inertia_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    start_roll: float = 0.0
+    start_pitch: float = 0.0
+    action_noise: float = 0.0
+    action_noise_on: str = "setpoint"
+    force: Range3 = ZERO3
+    torque: Range3 = ZERO3
+    noise_seed: int = 0  # the per-step noise and disturbance generator's seed
 
 
 @dataclass(frozen=True)
@@ -124,6 +216,9 @@ class Uncertainty:
     gates: tuple[PoseBounds, ...] = ()
     obstacles: tuple[PoseBounds, ...] = ()
     sensor_range: float = DEFAULT_SENSOR_RANGE
+    start: PoseBounds = EXACT  # the drone's start: x, y, z, yaw, roll, pitch offsets
+    vehicle: VehicleBounds = field(default_factory=VehicleBounds)
+    per_trial: bool = True  # False (safe-control-gym's reseed_on_reset): every trial is trial 0
 
     def gate(self, index: int) -> PoseBounds:
         return self.gates[index] if index < len(self.gates) else EXACT
@@ -133,6 +228,11 @@ class Uncertainty:
 
     @property
     def exact(self) -> bool:
+        """Nothing is drawn: every object, the start and the vehicle are exact."""
+        return self.exact_objects and self.start.exact and self.vehicle.exact
+
+    @property
+    def exact_objects(self) -> bool:
         return all(b.exact for b in (*self.gates, *self.obstacles))
 
 
@@ -165,6 +265,8 @@ class Track:
     description: str = ""
     source: str = ""
     uncertainty: Uncertainty = field(default_factory=Uncertainty)
+    warnings: tuple[str, ...] = ()  # `file: key: message` lines: declared, not modelled
+    conditions: FlightConditions | None = None  # a true track's drawn vehicle (None: nominal)
 
     def __post_init__(self) -> None:
         if not self.order:
@@ -181,7 +283,7 @@ class Track:
         safety margin (the "nominal" and "replan" policies' world)."""
         from dataclasses import replace
 
-        return replace(self, margins=Margins(self.margins.safety))
+        return replace(self, margins=Margins(self.margins.safety, cover=False))
 
     @property
     def takeoff_point(self) -> np.ndarray:

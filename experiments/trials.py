@@ -5,6 +5,12 @@ with (s, k, attempt) alone: never by the planner's generator, so every planner a
 flies the same true tracks for the same (seed, trial). A draw that is not a valid track (a gate
 moved into a pole, an approach point out of the arena, ...) is redrawn with the next attempt,
 so the redraws are deterministic too.
+
+What is drawn: every gate's and pole's pose (x, y, z, yaw, roll, pitch offsets), the drone's
+start pose, its mass and inertia, and the seed of the per-step action noise and force / torque
+disturbances the flight draws (`FlightConditions`). A track whose `per_trial` is off
+(safe-control-gym's `reseed_on_reset`: the generator is re-seeded at every episode) flies trial
+0's draw in every trial.
 """
 
 from __future__ import annotations
@@ -15,35 +21,78 @@ from dataclasses import replace
 import numpy as np
 
 from collision.gates import DEFAULT_APPROACH
-from collision.track import Gate, Obstacle, PoseBounds, Track
+from collision.track import FlightConditions, Gate, Obstacle, PoseBounds, Track
 from planners.errors import TrackError
 
 MAX_ATTEMPTS = 100  # draws of one trial before the track's bounds are declared unflyable
 _STREAM = 0x7472  # separates the trial generator's entropy from any other use of the seed
 
 
-def _offset(rng: np.random.Generator, b: PoseBounds) -> np.ndarray:
-    """x, y, z, yaw offsets, one uniform draw each (4 draws per object, always: an exact
-    object still consumes its draws, so changing one object's bounds moves no other)."""
+def _offset(rng: np.random.Generator, b: PoseBounds) -> list[float]:
+    """x, y, z, yaw, roll, pitch offsets, one uniform draw each (6 draws per object, always:
+    an exact object still consumes its draws, so changing one object's bounds moves no
+    other)."""
     return rng.uniform(np.asarray(b.low, dtype=float), np.asarray(b.high, dtype=float)).tolist()
 
 
+def trial_index(track: Track, trial: int) -> int:
+    """The trial whose draw is flown: `trial`, or 0 when the file re-seeds every episode."""
+    return int(trial) if track.uncertainty.per_trial else 0
+
+
 def draw_track(track: Track, seed: int, trial: int, attempt: int = 0) -> Track:
-    """One draw of the true poses (not validated): gates in file order, then poles."""
+    """One draw of the true poses (not validated): gates in file order, then poles, then the
+    start and the vehicle (their own generator, so the objects' draws do not depend on them)."""
+    trial = trial_index(track, trial)
     rng = np.random.default_rng(
         np.random.SeedSequence([int(seed), int(trial), int(attempt), _STREAM])
     )
     u = track.uncertainty
     gates = []
     for i, g in enumerate(track.gates):
-        dx, dy, dz, dyaw = _offset(rng, u.gate(i))
+        dx, dy, dz, dyaw, droll, dpitch = _offset(rng, u.gate(i))
         c = g.center
-        gates.append(replace(g, center=(c[0] + dx, c[1] + dy, c[2] + dz), yaw=g.yaw + dyaw))
+        gates.append(
+            replace(
+                g,
+                center=(c[0] + dx, c[1] + dy, c[2] + dz),
+                yaw=g.yaw + dyaw,
+                roll=g.roll + droll,
+                pitch=g.pitch + dpitch,
+            )
+        )
     poles = []
     for j, o in enumerate(track.obstacles):
-        dx, dy, dz, _ = _offset(rng, u.obstacle(j))
+        dx, dy, dz, *_ = _offset(rng, u.obstacle(j))
         poles.append(Obstacle((o.pos[0] + dx, o.pos[1] + dy), o.radius, o.height + dz))
-    return replace(track, gates=tuple(gates), obstacles=tuple(poles))
+    vrng = np.random.default_rng(
+        np.random.SeedSequence([int(seed), int(trial), int(attempt), _STREAM, 1])
+    )
+    dx, dy, dz, dyaw, droll, dpitch = _offset(vrng, u.start)
+    v = u.vehicle
+    mass = float(vrng.uniform(*v.mass))
+    inertia = tuple(float(x) for x in vrng.uniform(v.inertia[0], v.inertia[1]))
+    noise_seed = int(vrng.integers(0, 2**63 - 1))
+    sx, sy, sz = track.start_pos
+    conditions = FlightConditions(
+        mass_offset=mass,
+        inertia_offset=inertia,
+        start_roll=droll,
+        start_pitch=dpitch,
+        action_noise=v.action_noise,
+        action_noise_on=v.action_noise_on,
+        force=v.force,
+        torque=v.torque,
+        noise_seed=noise_seed,
+    )
+    return replace(
+        track,
+        gates=tuple(gates),
+        obstacles=tuple(poles),
+        start_pos=(sx + dx, sy + dy, sz + dz),
+        start_yaw=track.start_yaw + dyaw,
+        conditions=conditions,
+    )
 
 
 def true_track(track: Track, seed: int, trial: int, approach: float = DEFAULT_APPROACH) -> Track:
@@ -71,6 +120,8 @@ def moved(nominal: Gate | Obstacle, true: Gate | Obstacle, tol: float = 1e-9) ->
         return bool(
             np.max(np.abs(np.subtract(nominal.center, true.center))) > tol
             or abs(nominal.yaw - true.yaw) > tol
+            or abs(nominal.roll - true.roll) > tol
+            or abs(nominal.pitch - true.pitch) > tol
         )
     return bool(
         np.max(np.abs(np.subtract(nominal.pos, true.pos))) > tol

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from collision.gates import gate_frame, passes_in_order
+from collision.gates import passes_in_order
 from collision.track import Track
 
 
@@ -28,7 +28,7 @@ def gate_passes(points: np.ndarray, times: np.ndarray, track: Track) -> list[Gat
     for c in passes_in_order(points, track):
         gate = track.gate(c.gate_id)
         t = times[c.segment] + c.t * (times[c.segment + 1] - times[c.segment])
-        local = gate_frame(gate.yaw) @ (c.point(points) - np.asarray(gate.center, dtype=float))
+        local = gate.frame @ (c.point(points) - np.asarray(gate.center, dtype=float))
         passes.append(GatePass(c.gate_id, float(t), float(np.hypot(local[0], local[2]))))
     return passes
 

@@ -6,6 +6,14 @@ pyb_freq. Success means every gate of the order passed in order through its open
 contract's rule on the positions of every physics step), no contact with any gate part or pole
 at any time nor with the ground between the end of takeoff and the start of landing, the drone's
 centre inside the arena throughout, and landed (low, slow and upright at the end).
+
+A failed flight is named by its first failing event in time (a contact, leaving the arena,
+losing control, a replan that found nothing, a gate missed: when the reference crossed it, or
+not landing: the end); the later ones follow it in `failures` and in the failure's text.
+
+A true track's drawn conditions are flown: each control step draws (from the trial's noise
+seed) the force / torque disturbance and the action noise, on the setpoint sent to the
+position loop or on the rotors' thrusts (`collision.track.VehicleBounds`).
 """
 
 from __future__ import annotations
@@ -63,6 +71,7 @@ class FlightResult:
     trajectory: Trajectory
     settings: FlightSettings
     replans: tuple = ()  # experiments.flight.sensing.Replan, in flight order
+    failures: tuple[str, ...] = ()  # every failing event, first (the failure's cause) first
 
     def to_dict(self) -> dict:
         return flight_to_dict(self)
@@ -159,6 +168,8 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
     contacts = ContactLog.empty()
     saturated_steps = 0
     left, failure = False, ""
+    events: list[tuple[float, str]] = []  # (time, failing event) as they happen
+    noise = _Disturbances(track.conditions)
     step = 0
     wall0 = time.perf_counter()
     k = -1
@@ -172,7 +183,7 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
         if replanner is not None:
             new, why = replanner.step(t, phase, st.pos, sched.phase("track").start, sched.traj)
             if why:
-                failure = failure or why
+                events.append((t, why))
                 break
             if new is not None:  # takes over later: this step's reference is unchanged
                 sched.set_trajectory(new)
@@ -193,6 +204,8 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
                 float(np.linalg.norm(st.pos - rp)),
             )
         )
+        if noise.active and phase != "off":
+            rp, rv, ra, ryaw = noise.step(sim, rp, rv, ra, ryaw)
         if phase in ("takeoff", "hover", "track", "hold", "land"):
             ra_ff = ra + hover_drag * rv / params.mass
             ctrl.position_update(
@@ -223,12 +236,13 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
             contacts.update(tp, names)
             if not left and not track.arena.contains(st.pos):
                 left = True
-                failure = failure or f"left the arena at t={tp:.2f} s"
+                events.append((tp, f"left the arena at t={tp:.2f} s"))
             if frame_every and step % frame_every == 0:
                 frames.append(_frame(sim, track, st.pos, s))
         tilt = math.acos(max(-1.0, min(1.0, st.rot[2, 2])))
         if tilt > ABORT_TILT or not track.arena.contains(st.pos, ABORT_OUTSIDE):
-            failure = failure or f"lost control at t={t:.2f} s (flipped or far outside)"
+            failure = "lost control"
+            events.append((t, f"lost control at t={t:.2f} s (flipped or far outside)"))
             break
         if s.gui:
             time.sleep(max(0.0, (k + 1) * dt_ctrl - (time.perf_counter() - wall0)))
@@ -251,7 +265,48 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
         track,
         s,
         replans,
+        events,
     )
+
+
+class _Disturbances:
+    """The per-control-step draws of a true track's conditions: force and torque on the
+    body, and normal noise on the commands (setpoint or rotor thrusts). Every step draws the
+    same count of numbers, so a (seed, trial) flies the same whatever the phase."""
+
+    def __init__(self, cond) -> None:
+        self.cond = cond
+        self.active = cond is not None and (
+            cond.action_noise > 0
+            or np.any(np.asarray(cond.force))
+            or np.any(np.asarray(cond.torque))
+        )
+        self.rng = np.random.default_rng(cond.noise_seed if cond is not None else 0)
+
+    def step(self, sim: Simulator, rp, rv, ra, ryaw):
+        c, rng = self.cond, self.rng
+        force = rng.uniform(c.force[0], c.force[1])
+        torque = rng.uniform(c.torque[0], c.torque[1])
+        n = rng.normal(0.0, 1.0, 10) * c.action_noise
+        thrust_noise = np.zeros(4)
+        if c.action_noise_on == "thrust":
+            thrust_noise = n[:4]
+        else:
+            rp, rv, ra, ryaw = rp + n[:3], rv + n[3:6], ra + n[6:9], ryaw + n[9]
+        sim.disturb(force, torque, thrust_noise)
+        return rp, rv, ra, ryaw
+
+
+def _first_failure(events: list[tuple[float, str]]) -> tuple[str, tuple[str, ...]]:
+    """(failure text, every failing event in time order): the earliest names the failure,
+    the others follow it."""
+    ordered = [text for _, text in sorted(events, key=lambda e: e[0])]
+    if not ordered:
+        return "", ()
+    first = ordered[0]
+    if len(ordered) > 1:
+        first += f" (then: {'; '.join(ordered[1:])})"
+    return first, tuple(ordered)
 
 
 def _judge(
@@ -268,6 +323,7 @@ def _judge(
     track,
     s,
     replans=(),
+    events=(),
 ) -> FlightResult:
     cols = [
         "t",
@@ -301,7 +357,7 @@ def _judge(
     last = sim_end_state(hi_pos, hi_t)
     # A crash (contact with a part or the ground in flight, or lost control) ends on the
     # ground too, maybe upright and still: that is not a landing.
-    crashed = bool(contacts.events) or failure.startswith("lost control")
+    crashed = bool(contacts.events) or failure == "lost control"
     landed = bool(
         not crashed
         and last is not None
@@ -316,15 +372,19 @@ def _judge(
     flown_clear = (
         float(part_distances(hi_pos[airborne][::4], real).min()) if airborne.any() else float("nan")
     )
-    if not failure:
-        if passed != order:
-            missing = order[len(passed)]
-            failure = f"missed gate {missing} (passed {passed} of {order})"
-        elif contacts.events:
-            c = contacts.events[0]
-            failure = f"collided with {c['body']} at t={c['time_s']:.2f} s"
-        elif not landed:
-            failure = "did not land"
+    events = list(events)
+    end = float(hi_t[-1]) if len(hi_t) else 0.0
+    for c in contacts.events:
+        events.append((c["time_s"], f"collided with {c['body']} at t={c['time_s']:.2f} s"))
+    if passed != order:
+        missing = order[len(passed)]
+        # when the reference crossed it (the flight's end if it never did)
+        planned = list(getattr(traj, "gate_times", ()))
+        when = t_track + planned[len(passed)] if len(passed) < len(planned) else end
+        events.append((min(when, end), f"missed gate {missing} (passed {passed} of {order})"))
+    if not landed and not crashed:
+        events.append((end, "did not land"))
+    failure, failures = _first_failure(events)
     success = passed == order and not contacts.events and landed and not left
     n_track = max(1, len(tracking) * sub)
     return FlightResult(
@@ -352,6 +412,7 @@ def _judge(
         trajectory=traj,
         settings=s,
         replans=replans,
+        failures=failures,
     )
 
 
@@ -410,6 +471,7 @@ def flight_to_dict(result: FlightResult) -> dict:
         "gate_times_s": [_num(x) for x in result.gate_times_s],
         "saturation_fraction": _num(result.saturation_fraction),
         "failure": result.failure,
+        "failures": list(result.failures),
         "replans": [r.to_dict() for r in result.replans],
         "max_replan_latency_s": _num(result.max_replan_latency_s),
         "trajectory": {

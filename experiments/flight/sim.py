@@ -7,6 +7,11 @@ thrust kf·ω² at that rotor's position and the rotors' summed yaw torque km·�
 axis (both given in the world frame, on the base), plus optional drag and ground effect in the
 form gym-pybullet-drones uses (drag ∝ Σω · v per body axis; ground effect adds
 kf·ω²·k_ge·(r_prop / 4h)² per rotor at height h, h clipped below).
+
+A true track's drawn `FlightConditions` are flown as the peers do: the body's mass and inertia
+are set on the PyBullet body (`changeDynamics`), the drone starts at the drawn pose (roll and
+pitch included), and a force / torque disturbance (`disturb`) and rotor-thrust noise
+(`thrust_noise`) are applied at every physics step of the control step they were drawn for.
 """
 
 from __future__ import annotations
@@ -88,6 +93,29 @@ class Simulator:
             urdf_path(), [x, y, z], orn, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid
         )
         p.changeDynamics(self.drone, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
+        cond = track.conditions
+        self.force = np.zeros(3)
+        self.torque = np.zeros(3)
+        self.thrust_noise = np.zeros(4)
+        if cond is not None:
+            orn = p.getQuaternionFromEuler([cond.start_roll, cond.start_pitch, track.start_yaw])
+            p.resetBasePositionAndOrientation(self.drone, [x, y, z], orn, physicsClientId=cid)
+            mass = params.mass + cond.mass_offset
+            inertia = np.asarray(params.inertia) + np.asarray(cond.inertia_offset)
+            if mass <= 0 or np.any(inertia <= 0):
+                from planners.errors import InputError
+
+                raise InputError(
+                    f"{track.source or track.name}: the drawn mass {mass:g} kg or inertia "
+                    f"{inertia.tolist()} is not positive (the randomization bounds are too wide)"
+                )
+            p.changeDynamics(
+                self.drone,
+                -1,
+                mass=float(mass),
+                localInertiaDiagonal=inertia.tolist(),
+                physicsClientId=cid,
+            )
         self.rotors = params.rotor_positions
         self.yaw_signs = params.yaw_signs
         # height below which the ground-effect formula is held constant (gym-pybullet-drones)
@@ -152,10 +180,23 @@ class Simulator:
             np.array(pos), np.array(quat), rot, np.array(vel), rot.T @ np.array(omega)
         )
 
+    def body_dynamics(self) -> tuple[float, np.ndarray]:
+        """(mass, inertia diagonal) of the PyBullet body: what the physics flies."""
+        info = p.getDynamicsInfo(self.drone, -1, physicsClientId=self.client)
+        return float(info[0]), np.array(info[2], dtype=float)
+
+    def disturb(self, force: np.ndarray, torque: np.ndarray, thrust_noise: np.ndarray) -> None:
+        """The disturbance applied at every following physics step (until the next call)."""
+        self.force = np.asarray(force, dtype=float)
+        self.torque = np.asarray(torque, dtype=float)
+        self.thrust_noise = np.asarray(thrust_noise, dtype=float)
+
     def step(self, rpm: np.ndarray, state: DroneState) -> None:
         """Apply the rotors' forces and torque for one physics step, then step."""
         cid, prm = self.client, self.params
         thrust = prm.kf * rpm**2
+        if rpm.any():  # noise on the commanded thrusts, never on stopped motors
+            thrust = np.maximum(thrust + self.thrust_noise, 0.0)
         if self.ground_effect:
             heights = state.pos[2] + (state.rot @ self.rotors.T)[2]
             h = np.maximum(heights, self.ge_clip)
@@ -187,6 +228,19 @@ class Simulator:
                 state.pos.tolist(),
                 p.WORLD_FRAME,
                 physicsClientId=cid,
+            )
+        if self.force.any():
+            p.applyExternalForce(
+                self.drone,
+                -1,
+                self.force.tolist(),
+                state.pos.tolist(),
+                p.WORLD_FRAME,
+                physicsClientId=cid,
+            )
+        if self.torque.any():
+            p.applyExternalTorque(
+                self.drone, -1, self.torque.tolist(), p.WORLD_FRAME, physicsClientId=cid
             )
         p.stepSimulation(physicsClientId=cid)
 

@@ -415,9 +415,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _without_cover(track: Track) -> Track:
+    """The track with its scalar margins only: the old route predates the cover of the pose
+    bounds, and the checkers are compared on identical parts."""
+    from dataclasses import replace
+
+    return replace(track, margins=replace(track.margins, cover=False))
+
+
 def run(args: argparse.Namespace) -> int:
-    track = load_track(args.track or default_track_path())
-    forest = forest_track()
+    track = _without_cover(load_track(args.track or default_track_path()))
+    forest = _without_cover(forest_track())
     old, where = old_route(args.old_ref)
     print(
         f"{track.name}: {len(track.gates)} gates, {len(track.obstacles)} poles; "

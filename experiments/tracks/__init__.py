@@ -4,6 +4,7 @@ validates the result. The format is specified in TRACK_FORMAT.md beside this mod
 
 from __future__ import annotations
 
+import sys
 from importlib import resources
 from pathlib import Path
 
@@ -120,4 +121,6 @@ def load_track(path_or_name: str | Path, approach: float = DEFAULT_APPROACH) -> 
     problems = validate_track(track, approach)
     if problems:
         raise TrackError(problems)
+    for line in track.warnings:  # declared, not modelled: said once per load, never silent
+        print(f"warning: {line}", file=sys.stderr, flush=True)
     return track

@@ -19,6 +19,13 @@ class Problems:
         self.path = path
         self.items: list[str] = []
         self.more = 0
+        self.warnings: list[str] = []  # declared, read, not modelled: one line each
+
+    def warn(self, key: str, message: str) -> None:
+        """A key the file declares that gateplan reads but cannot model (not an error)."""
+        line = f"{self.path}: {key}: {cut(message, MESSAGE_SHOWN)}"
+        if line not in self.warnings and len(self.warnings) < MAX_PROBLEMS:
+            self.warnings.append(line)
 
     def add(self, key: str, message: str) -> None:
         if len(self.items) >= MAX_PROBLEMS:

@@ -12,13 +12,23 @@ What a file means, as lsy_drone_racing describes its tracks:
 - `env.track.gate_order` (optional, newer files): signed gate numbers, 1 = the first gate
   forward, -1 = the first gate backward. It becomes `order`; its gates become one-way, and a
   gate flown only backward has its yaw turned by pi.
-- `[env.randomizations.gate_pos]`, `gate_rpy` (its yaw column) and `obstacle_pos` with
-  `fn = "uniform"` become every gate's and pole's `PoseBounds` (the true pose of each object is
-  drawn from them per trial; a pole's z bound moves its top), and `env.sensor_range` (default
-  0.7 m) the range at which an object's true pose is seen. For the "inflate" policy they also
-  become `gate_uncertainty` (largest |bound| over x, y, z) and `obstacle_uncertainty` (largest
-  |bound| over x, y). Roll and pitch randomizations of gates are not modelled (gateplan's gates
-  stand upright), nor the drone's start, mass, inertia and disturbance randomizations.
+- Gates are lsy's asset (`envs/assets/gate.xml`): the stand is their `gate_stand` box, 0.1 x
+  0.1 m in plan and 1.0 m long, fixed to the frame under the bottom bar (half-sizes 0.05, 0.05,
+  0.5 at 0.86 m below the centre). The frame is modelled as solid bars 0.16 m wide and 0.05 m
+  deep around the 0.4 m opening, which contain their panels, frame tubes and ropes.
+- `[env.randomizations.*]` with `fn = "uniform"` (offsets in [minval, maxval], drawn per
+  trial, lsy's `randomize.py` semantics: added to the nominal value): `gate_pos` and `gate_rpy`
+  (all three angles: a true gate is tilted) bound every gate's pose, `obstacle_pos` every
+  pole's (its z moves the top), `drone_pos` and `drone_rpy` the start pose, `drone_mass`
+  (kg) and `drone_inertia` (kg m^2, diagonal) the vehicle. `env.sensor_range` (default 0.7 m)
+  is the range at which an object's true pose is seen. The "inflate" policy grows each part by
+  the cover of its object's bounds (`collision.cover`).
+- `[env.disturbances.action]` `fn = "normal"`, `scale`: normal noise on every command (the
+  full-state setpoint); `[env.disturbances.dynamics]` `fn = "uniform"`: a force (N) on the
+  body in the world frame, drawn each control step (lsy draws it each simulation step).
+- `env.track.randomize = true` (random tracks, level 3 of lsy's table) states no rule to draw
+  a track by; it is read and not modelled: one warning line, and the file's listed gates are
+  raced with its other randomizations. Any other randomization or disturbance is a warning.
 
 Other tables (`controller`, `deploy`, `sim`, the simulator keys of `env`) are simulator settings
 and are not read. Optional top-level `name` and `description` are gateplan's own additions.
@@ -31,6 +41,7 @@ from pathlib import Path
 
 from collision.track import (
     DEFAULT_SENSOR_RANGE,
+    ZERO3,
     Arena,
     Gate,
     GateType,
@@ -39,13 +50,21 @@ from collision.track import (
     PoseBounds,
     Track,
     Uncertainty,
+    VehicleBounds,
 )
 from experiments.safe_parse import shown
 from experiments.tracks.errors import Problems
 from experiments.tracks.fields import MAX_NAME, check_keys, number, string, vector
+from experiments.tracks.inflation import covered_margins
 
+LSY_STAND_LENGTH = 1.0  # lsy's gate_stand box: half-size 0.5 m along the gate's z
 LSY_GATE = GateType(
-    center_height=1.195, opening=0.40, frame_width=0.16, frame_depth=0.05, support_radius=0.05
+    center_height=1.195,
+    opening=0.40,
+    frame_width=0.16,
+    frame_depth=0.05,
+    support_radius=0.05,  # the stand's half-size in plan (a 0.1 x 0.1 m box)
+    stand_length=LSY_STAND_LENGTH,
 )
 LSY_GATE_NAME = "lsy"
 LSY_POLE_RADIUS = 0.015
@@ -55,19 +74,36 @@ TRACK_KEYS = {"randomize", "gate_order", "gates", "obstacles", "drones", "safety
 RANDOMIZATION_KEYS = {"fn", "kwargs"}
 
 
+RANDOMIZATIONS = {  # name -> its kwargs' shape (None: a scalar)
+    "gate_pos": (3,),
+    "gate_rpy": (3,),
+    "obstacle_pos": (3,),
+    "drone_pos": (3,),
+    "drone_rpy": (3,),
+    "drone_mass": None,
+    "drone_inertia": (3,),
+}
+
+
 def _uniform(p: Problems, r: dict, name: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """(minval, maxval) of the uniform randomization `name` (zeros when it is absent)."""
-    zero = (0.0, 0.0, 0.0)
+    shape = RANDOMIZATIONS[name]
+    zero = (0.0,) * (shape[0] if shape else 1)
     if name not in r:
         return zero, zero
     where = f"env.randomizations.{name}"
     t = check_keys(p, r.get(name), where, RANDOMIZATION_KEYS)
     if t.get("fn") != "uniform":
-        p.add(f"{where}.fn", f"only 'uniform' gives a bound on the pose, got {shown(t.get('fn'))}")
+        p.add(f"{where}.fn", f"only 'uniform' gives a bound, got {shown(t.get('fn'))}")
         return zero, zero
     kw = check_keys(p, t.get("kwargs", {}), f"{where}.kwargs", {"minval", "maxval"})
-    lo = vector(p, kw, "minval", f"{where}.kwargs", (3,))
-    hi = vector(p, kw, "maxval", f"{where}.kwargs", (3,))
+    if shape is None:
+        lo = number(p, kw, "minval", f"{where}.kwargs")
+        hi = number(p, kw, "maxval", f"{where}.kwargs")
+        lo, hi = (None, None) if lo is None or hi is None else ((lo,), (hi,))
+    else:
+        lo = vector(p, kw, "minval", f"{where}.kwargs", shape)
+        hi = vector(p, kw, "maxval", f"{where}.kwargs", shape)
     if lo is None or hi is None:
         return zero, zero
     if any(a > b for a, b in zip(lo, hi, strict=True)):
@@ -76,21 +112,72 @@ def _uniform(p: Problems, r: dict, name: str) -> tuple[tuple[float, ...], tuple[
     return tuple(lo), tuple(hi)
 
 
-def _uncertainty(p: Problems, env: dict, gates: int, poles: int) -> tuple[Uncertainty, Margins]:
-    """Every gate's and pole's pose bounds and the sensing range; the inflate policy's margins
-    (largest |bound| on x, y, z for gates, on x, y for poles)."""
+def _disturbances(p: Problems, env: dict) -> tuple[float, tuple]:
+    """(action noise scale, force bounds) of `[env.disturbances]`; others are warnings."""
+    d = env.get("disturbances", {})
+    if not isinstance(d, dict):
+        p.add("env.disturbances", f"expected a table, got {type(d).__name__}")
+        return 0.0, ZERO3
+    noise, force = 0.0, ZERO3
+    for mode, spec in d.items():
+        where = f"env.disturbances.{mode}"
+        if not isinstance(spec, dict):
+            p.add(where, f"expected a table, got {type(spec).__name__}")
+            continue
+        fn = spec.get("fn")
+        if mode == "action" and fn == "normal":
+            check_keys(p, spec, where, {"fn", "scale"})
+            noise = number(p, spec, "scale", where, default=1.0, nonneg=True) or 0.0
+        elif mode == "dynamics" and fn == "uniform":
+            check_keys(p, spec, where, RANDOMIZATION_KEYS)
+            kw = check_keys(p, spec.get("kwargs", {}), f"{where}.kwargs", {"minval", "maxval"})
+            lo = vector(p, kw, "minval", f"{where}.kwargs", (3,))
+            hi = vector(p, kw, "maxval", f"{where}.kwargs", (3,))
+            if lo is not None and hi is not None:
+                if any(a > b for a, b in zip(lo, hi, strict=True)):
+                    p.add(where, f"minval {list(lo)} must not exceed maxval {list(hi)}")
+                else:
+                    force = (tuple(lo), tuple(hi))
+        else:
+            p.warn(where, f"disturbance fn {shown(fn)} is not modelled (not applied)")
+    return noise, force
+
+
+def _uncertainty(p: Problems, env: dict, gates: int, poles: int) -> Uncertainty:
+    """Every gate's and pole's pose bounds, the start's and the vehicle's, and the sensing
+    range."""
     r = env.get("randomizations", {})
     if not isinstance(r, dict):
         p.add("env.randomizations", f"expected a table, got {type(r).__name__}")
         r = {}
+    for name in r:
+        if name not in RANDOMIZATIONS:
+            p.warn(f"env.randomizations.{name}", "not modelled (not drawn)")
     g_lo, g_hi = _uniform(p, r, "gate_pos")
     rpy_lo, rpy_hi = _uniform(p, r, "gate_rpy")
     o_lo, o_hi = _uniform(p, r, "obstacle_pos")
-    gate = PoseBounds((*g_lo, rpy_lo[2]), (*g_hi, rpy_hi[2]))
+    d_lo, d_hi = _uniform(p, r, "drone_pos")
+    drpy_lo, drpy_hi = _uniform(p, r, "drone_rpy")
+    m_lo, m_hi = _uniform(p, r, "drone_mass")
+    i_lo, i_hi = _uniform(p, r, "drone_inertia")
+    # PoseBounds order: x, y, z, yaw, roll, pitch
+    gate = PoseBounds((*g_lo, rpy_lo[2], rpy_lo[0], rpy_lo[1]), (*g_hi, rpy_hi[2], *rpy_hi[:2]))
     pole = PoseBounds((*o_lo, 0.0), (*o_hi, 0.0))
+    start = PoseBounds(
+        (*d_lo, drpy_lo[2], drpy_lo[0], drpy_lo[1]), (*d_hi, drpy_hi[2], *drpy_hi[:2])
+    )
+    noise, force = _disturbances(p, env)
+    vehicle = VehicleBounds(
+        mass=(m_lo[0], m_hi[0]),
+        inertia=(i_lo, i_hi),
+        action_noise=noise,
+        action_noise_on="setpoint",
+        force=force,
+    )
     sensor = number(p, env, "sensor_range", "env", default=DEFAULT_SENSOR_RANGE, positive=True)
-    u = Uncertainty((gate,) * gates, (pole,) * poles, sensor or DEFAULT_SENSOR_RANGE)
-    return u, Margins(Margins().safety, pole.position_bound(2), gate.position_bound(3))
+    return Uncertainty(
+        (gate,) * gates, (pole,) * poles, sensor or DEFAULT_SENSOR_RANGE, start, vehicle
+    )
 
 
 def read_lsy(path: str, data: dict) -> Track:
@@ -109,6 +196,14 @@ def read_lsy(path: str, data: dict) -> Track:
         p.add("env.track", "missing required table")
         p.raise_if_any()
     track = check_keys(p, env["track"], "env.track", TRACK_KEYS)
+    if track.get("randomize", False) is True:
+        p.warn(
+            "env.track.randomize",
+            "random tracks are not drawn (the file states no rule to draw one by): the "
+            "listed gates and obstacles are raced, with the file's other randomizations",
+        )
+    elif not isinstance(track.get("randomize", False), bool):
+        p.add("env.track.randomize", f"expected true or false, got {shown(track['randomize'])}")
 
     gates: list[Gate] = []
     rows = track.get("gates")
@@ -223,7 +318,8 @@ def read_lsy(path: str, data: dict) -> Track:
                 flipped.append(Gate(g.id, g.center, yaw, g.type_name, g.kind, one_way=True))
             gates = flipped
 
-    uncertainty, margins = _uncertainty(p, env, len(gates), len(obstacles))
+    uncertainty = _uncertainty(p, env, len(gates), len(obstacles))
+    margins = covered_margins(Margins(), tuple(gates), uncertainty)
 
     p.raise_if_any()
     return Track(
@@ -239,4 +335,5 @@ def read_lsy(path: str, data: dict) -> Track:
         margins=margins,
         source=path,
         uncertainty=uncertainty,
+        warnings=tuple(p.warnings),
     )

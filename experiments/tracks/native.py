@@ -26,6 +26,7 @@ from experiments.tracks.fields import (
     string,
     vector,
 )
+from experiments.tracks.inflation import covered_margins
 
 TOP_KEYS = {
     "name",
@@ -191,16 +192,10 @@ def read_native(path: str, data: dict | None = None) -> Track:
             order = tuple(raw)
 
     uncertainty = Uncertainty(tuple(gate_bounds), tuple(pole_bounds), sensor)
-    if has_u:  # the inflate policy's margins follow the bounds unless the file sets them
-        margins = Margins(
-            margins.safety,
-            margins.obstacle_uncertainty
-            if "obstacle_uncertainty" in m_t
-            else max((b.position_bound(2) for b in pole_bounds), default=0.0),
-            margins.gate_uncertainty
-            if "gate_uncertainty" in m_t
-            else max((b.position_bound(3) for b in gate_bounds), default=0.0),
-        )
+    # the inflate policy grows each part by the cover of its bounds (`collision.cover`), and
+    # at least by the margins' scalar uncertainty; the scalar for gates is raised to the
+    # largest cover of any gate's bars (`experiments.tracks.inflation`)
+    margins = covered_margins(margins, tuple(gates), uncertainty)
     p.raise_if_any()
     return Track(
         name=name,

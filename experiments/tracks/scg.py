@@ -12,10 +12,21 @@ What a file means, as safe-control-gym's quadrotor environment builds the scene:
   the goal; the state `bounded_constraint` on x, y, z (state dims 0, 2, 4) the arena, its lower z
   raised to the ground (course files say -0.1).
 - `gates_and_obstacles_randomization_info` (uniform low/high, used when
-  `randomized_gates_and_obstacles` is true) becomes every gate's and pole's `PoseBounds`: a
-  uniform offset in [low, high] on x and y, drawn per trial; for the "inflate" policy also the
-  margins' `gate_uncertainty` and `obstacle_uncertainty` (the largest |low|, |high|). The
-  format has no sensing range: the default (0.7 m, lsy's) applies.
+  `randomized_gates_and_obstacles` is true) becomes every gate's and pole's `PoseBounds`:
+  safe-control-gym's `Quadrotor.reset` draws three values from that distribution per object,
+  the x and y offsets and a yaw offset, so a gate turns by up to the same bound in radians (a
+  pole's turn leaves its cylinder as it is). The "inflate" policy grows each part by the cover
+  of those bounds (`collision.cover`). The format has no sensing range: lsy's 0.7 m applies.
+- `init_state_randomization_info` (with `randomized_init`): uniform offsets on init_x, init_y,
+  init_z, init_phi, init_theta, init_psi bound the start pose (offsets on the velocities and
+  rates are not modelled: a warning); `inertial_prop_randomization_info` (with
+  `randomized_inertial_prop`): offsets on M (kg) and Ixx, Iyy, Izz.
+- `disturbances.action` `white_noise` `std`: normal noise on each rotor's commanded thrust (N,
+  safe-control-gym's input), drawn each control step; `disturbances.dynamics` `uniform`
+  `low`/`high`: a force (N) on the body in the world frame, drawn each control step. Other
+  disturbances are a warning.
+- `reseed_on_reset: true` re-seeds the generator at every episode (`BenchmarkEnv.before_reset`),
+  so every episode draws the same: every trial of a seed flies trial 0's draw.
 
 Gate ids are 1.. in file order, the order is the file order, safety is the native default.
 Optional top-level `name` and `description` are gateplan's own additions (the default name is
@@ -30,6 +41,7 @@ from pathlib import Path
 from collision.track import (
     EXACT,
     PREDEFINED_GATE_TYPES,
+    ZERO3,
     Arena,
     Gate,
     Margins,
@@ -37,10 +49,12 @@ from collision.track import (
     PoseBounds,
     Track,
     Uncertainty,
+    VehicleBounds,
 )
 from experiments.safe_parse import load_yaml, shown
 from experiments.tracks.errors import Problems, TrackError
 from experiments.tracks.fields import LIMIT, MAX_NAME, check_keys, in_range, string
+from experiments.tracks.inflation import covered_margins
 
 SCG_POLE_RADIUS = 0.05
 SCG_POLE_HEIGHT = 1.05
@@ -221,8 +235,109 @@ def _uncertainty(p: Problems, qc: dict) -> tuple[PoseBounds, PoseBounds]:
             p.add(f"{key}.{kind}", f"low {side['low']} must not exceed high {side['high']}")
             side = {"low": 0.0, "high": 0.0}
         lo, hi = side["low"], side["high"]
-        out.append(PoseBounds((lo, lo, 0.0, 0.0), (hi, hi, 0.0, 0.0)))
+        # x, y and (the third draw) yaw; a pole's yaw turns a cylinder into itself
+        yaw_lo, yaw_hi = (lo, hi) if kind == "gates" else (0.0, 0.0)
+        out.append(PoseBounds((lo, lo, 0.0, yaw_lo), (hi, hi, 0.0, yaw_hi)))
     return out[0], out[1]
+
+
+def _distrib(p: Problems, t, key: str) -> tuple[float, float] | None:
+    """(low, high) of one `{distrib: uniform, low, high}` entry, or None (reported)."""
+    t = check_keys(p, t, key, {"distrib", "low", "high"})
+    if t.get("distrib", "uniform") != "uniform":
+        p.warn(f"{key}.distrib", f"{shown(t.get('distrib'))} is not modelled (not drawn)")
+        return None
+    vals = []
+    for end in ("low", "high"):
+        v = t.get(end, 0.0)
+        if not _num(v):
+            p.add(f"{key}.{end}", f"expected a finite number within +-{LIMIT:g}, got {shown(v)}")
+            return None
+        vals.append(float(v))
+    if vals[0] > vals[1]:
+        p.add(key, f"low {vals[0]} must not exceed high {vals[1]}")
+        return None
+    return vals[0], vals[1]
+
+
+START_KEYS = {"init_x": 0, "init_y": 1, "init_z": 2, "init_psi": 3, "init_phi": 4, "init_theta": 5}
+INERTIA_KEYS = ("Ixx", "Iyy", "Izz")
+
+
+def _start_bounds(p: Problems, qc: dict) -> PoseBounds:
+    """The start pose's offsets (x, y, z, yaw, roll, pitch) when `randomized_init` is on."""
+    name = "init_state_randomization_info"
+    if not qc.get("randomized_init", False) or name not in qc:
+        return EXACT
+    key = f"quadrotor_config.{name}"
+    info = check_keys(p, qc[name], key, INIT_KEYS)
+    lo, hi = [0.0] * 6, [0.0] * 6
+    for k, t in info.items():
+        b = _distrib(p, t, f"{key}.{k}")
+        if b is None:
+            continue
+        if k not in START_KEYS:
+            if b != (0.0, 0.0):
+                p.warn(f"{key}.{k}", "offsets on the start's velocities are not modelled")
+            continue
+        lo[START_KEYS[k]], hi[START_KEYS[k]] = b
+    return PoseBounds(tuple(lo), tuple(hi))
+
+
+def _vehicle(p: Problems, qc: dict) -> VehicleBounds:
+    """Mass and inertia offsets (with `randomized_inertial_prop`) and the disturbances."""
+    mass, inertia = (0.0, 0.0), ZERO3
+    name = "inertial_prop_randomization_info"
+    if qc.get("randomized_inertial_prop", False) and name in qc:
+        key = f"quadrotor_config.{name}"
+        info = check_keys(p, qc[name], key, {"M", *INERTIA_KEYS})
+        lo, hi = [0.0] * 3, [0.0] * 3
+        for k, t in info.items():
+            b = _distrib(p, t, f"{key}.{k}")
+            if b is None:
+                continue
+            if k == "M":
+                mass = b
+            else:
+                i = INERTIA_KEYS.index(k)
+                lo[i], hi[i] = b
+        inertia = (tuple(lo), tuple(hi))
+    noise, force = 0.0, ZERO3
+    d = qc.get("disturbances", {})
+    key = "quadrotor_config.disturbances"
+    if not isinstance(d, dict):
+        p.add(key, f"expected a mapping, got {shown(d)}")
+        d = {}
+    for mode, specs in d.items():
+        where = f"{key}.{mode}"
+        if not isinstance(specs, list):
+            p.add(where, f"expected a list of disturbances, got {shown(specs)}")
+            continue
+        for i, spec in enumerate(specs):
+            at = f"{where}[{i}]"
+            if not isinstance(spec, dict):
+                p.add(at, f"expected a mapping, got {shown(spec)}")
+                continue
+            fn = spec.get("disturbance_func")
+            if mode == "action" and fn == "white_noise":
+                check_keys(p, spec, at, {"disturbance_func", "std"})
+                std = spec.get("std", 1.0)
+                if not _num(std) or std < 0:
+                    p.add(f"{at}.std", f"expected a number >= 0, got {shown(std)}")
+                else:
+                    noise = float(std)
+            elif mode == "dynamics" and fn == "uniform":
+                check_keys(p, spec, at, {"disturbance_func", "low", "high"})
+                lo = _row(p, spec.get("low"), f"{at}.low", 3)
+                hi = _row(p, spec.get("high"), f"{at}.high", 3)
+                if lo is not None and hi is not None:
+                    if any(a > b for a, b in zip(lo, hi, strict=True)):
+                        p.add(at, f"low {lo} must not exceed high {hi}")
+                    else:
+                        force = (tuple(lo), tuple(hi))
+            else:
+                p.warn(at, f"disturbance {shown(fn)} on {shown(mode)} is not modelled")
+    return VehicleBounds(mass, inertia, noise, "thrust", force)
 
 
 def read_scg(path: str, data: dict | None = None) -> Track:
@@ -316,7 +431,18 @@ def read_scg(path: str, data: dict | None = None) -> Track:
     else:
         arena = _arena(p, qc["constraints"])
     gate_b, pole_b = _uncertainty(p, qc)
-    uncertainty = Uncertainty((gate_b,) * len(gates), (pole_b,) * len(obstacles))
+    if qc.get("adversary_disturbance"):
+        p.warn("quadrotor_config.adversary_disturbance", "not modelled (no adversary is flown)")
+    reseed = qc.get("reseed_on_reset", False)
+    if not isinstance(reseed, bool):
+        p.add("quadrotor_config.reseed_on_reset", f"expected true or false, got {shown(reseed)}")
+    uncertainty = Uncertainty(
+        (gate_b,) * len(gates),
+        (pole_b,) * len(obstacles),
+        start=_start_bounds(p, qc),
+        vehicle=_vehicle(p, qc),
+        per_trial=reseed is not True,
+    )
 
     p.raise_if_any()
     return Track(
@@ -329,7 +455,8 @@ def read_scg(path: str, data: dict | None = None) -> Track:
         gates=tuple(gates),
         obstacles=tuple(obstacles),
         order=tuple(g.id for g in gates),
-        margins=Margins(Margins().safety, pole_b.position_bound(2), gate_b.position_bound(2)),
+        margins=covered_margins(Margins(), tuple(gates), uncertainty),
         source=path,
         uncertainty=uncertainty,
+        warnings=tuple(p.warnings),
     )

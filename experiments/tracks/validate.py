@@ -31,7 +31,7 @@ def _model_checks(track: Track, r: Problems) -> bool:
     numbers += list(track.goal or ())
     for g in track.gates:
         k = g.kind
-        numbers += [*g.center, g.yaw]
+        numbers += [*g.center, g.yaw, g.roll, g.pitch]
         sizes = (k.center_height, k.opening, k.frame_width, k.frame_depth, k.support_radius)
         if not all(math.isfinite(v) and v > 0 for v in sizes):
             r.add(f"gate_types.{g.type_name}", f"sizes must be finite and > 0, got {sizes}")
@@ -46,7 +46,7 @@ def _model_checks(track: Track, r: Problems) -> bool:
         math.isfinite(v) and v >= 0 for v in (m.safety, m.obstacle_uncertainty, m.gate_uncertainty)
     ):
         r.add("margins", f"margins must be finite and >= 0, got {m}")
-    sizes = [v for g in track.gates for v in dataclasses.astuple(g.kind)]
+    sizes = [v for g in track.gates for v in dataclasses.astuple(g.kind) if v is not None]
     sizes += [v for o in track.obstacles for v in (o.radius, o.height)]
     if not all(in_range(float(v)) for v in numbers + sizes):
         r.add("", f"every number must be finite and within +-{LIMIT:g} (metres or radians)")
@@ -222,11 +222,58 @@ def _uncertainty_text(track: Track) -> str:
     def worst(bounds) -> str:
         if not bounds:
             return "exact"
-        b = [max(abs(x.low[i]), abs(x.high[i])) for x in bounds for i in range(4)]
-        axes = [max(b[i::4]) for i in range(4)]
-        return f"+-{axes[0]:g}/{axes[1]:g}/{axes[2]:g} m, yaw +-{axes[3]:g} rad"
+        axes = [max(b.largest(i) for b in bounds) for i in range(6)]
+        text = f"+-{axes[0]:g}/{axes[1]:g}/{axes[2]:g} m, yaw +-{axes[3]:g} rad"
+        if axes[4] or axes[5]:
+            text += f", roll +-{axes[4]:g}, pitch +-{axes[5]:g} rad"
+        return text
 
-    return f"gates {worst(u.gates)}; poles {worst(u.obstacles)}; sensor_range {u.sensor_range:g} m"
+    text = f"gates {worst(u.gates)}; poles {worst(u.obstacles)}; sensor_range {u.sensor_range:g} m"
+    if not u.start.exact:
+        text += f"; start {worst([u.start])}"
+    v = u.vehicle
+    if not v.exact:
+        text += (
+            f"; mass {v.mass[0]:+g}..{v.mass[1]:+g} kg, inertia {list(v.inertia[0])}.."
+            f"{list(v.inertia[1])} kg m^2, action noise sd {v.action_noise:g} "
+            f"({v.action_noise_on}), force {list(v.force[0])}..{list(v.force[1])} N"
+        )
+    if not u.per_trial:
+        text += "; reseed_on_reset: every trial flies trial 0's draw"
+    return text
+
+
+def inflation_lines(track: Track) -> list[str]:
+    """What the inflate policy grows each object by (safety + its uncertainty), per part
+    where they differ: the cover of the object's pose bounds (`collision.cover`)."""
+    from collision.gates import gate_parts
+    from collision.parts import pole_part
+    from collision.shapes import CylinderPart
+
+    m, u = track.margins, track.uncertainty
+    lines = []
+    for i, g in enumerate(track.gates):
+        grown = gate_parts(g, m.safety, u.gate(i) if m.cover else None, m.gate_uncertainty)
+        real = gate_parts(g)
+        grows: dict[str, float] = {}
+        for a, b in zip(grown, real, strict=True):
+            part = a.name.removeprefix(f"gate {g.id} ")
+            if isinstance(a, CylinderPart):
+                grows[part] = max(a.radius - b.radius, a.z_high - b.z_high)
+            else:
+                grows[part] = float(a.half[0] - b.half[0])
+        bars = max(v for k, v in grows.items() if k.endswith("bar"))
+        text = f"bars {bars:.3f} m"
+        if "support" in grows:
+            text += f", support {grows['support']:.3f} m"
+        lines.append(f"    gate {g.id:>3}  {text}")
+    for j, o in enumerate(track.obstacles):
+        a, b = pole_part(j + 1, o, m, u.obstacle(j)), pole_part(j + 1, o)
+        lines.append(
+            f"    pole {j + 1:>3}  {a.radius - b.radius:.3f} m across, "
+            f"{a.z_high - b.z_high:.3f} m on top"
+        )
+    return lines
 
 
 def track_summary(track: Track) -> str:
@@ -241,8 +288,7 @@ def track_summary(track: Track) -> str:
         f"  start     {_fmt(track.start_pos)}  takeoff point {_fmt(track.takeoff_point)}",
         f"  goal      {_fmt(track.goal) if track.goal is not None else 'none'}",
         f"  margins   safety {m.safety:g}  obstacle_uncertainty {m.obstacle_uncertainty:g}  "
-        f"gate_uncertainty {m.gate_uncertainty:g}  (gates grow {m.gate_inflation:g}, "
-        f"poles {m.obstacle_inflation:g})",
+        f"gate_uncertainty {m.gate_uncertainty:g}  (at least: each object's own below)",
         f"  uncertain {_uncertainty_text(track)}",
         f"  order     {list(track.order)}",
         f"  gates     {len(track.gates)}",
@@ -257,4 +303,8 @@ def track_summary(track: Track) -> str:
     lines.append(
         f"  parts     {len(parts)} after inflation ({boxes} boxes, {len(parts) - boxes} cylinders)"
     )
+    lines.append("  inflation (inflate policy: safety + the cover of each object's bounds)")
+    lines += inflation_lines(track)
+    for w in track.warnings:
+        lines.append(f"  warning   {w}")
     return "\n".join(lines)

@@ -1,0 +1,22 @@
+"""The inflate policy's margins for a track a reader made: each gate's bars covered.
+
+`collision.parts.track_parts` grows every part by the cover of its own object's pose bounds;
+the margins' scalar `gate_uncertainty` is what consumers that know one number per track use
+(the free opening of `collision.gates.free_opening`, the racing line's corridor). Raising it
+to the largest cover of any gate's bars keeps them no less cautious than the world.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from collision.gates import bars_cover
+from collision.track import Gate, Margins, Uncertainty
+
+
+def covered_margins(margins: Margins, gates: tuple[Gate, ...], u: Uncertainty) -> Margins:
+    """`margins` with `gate_uncertainty` at least every gate's bars cover."""
+    cover = max((bars_cover(g, u.gate(i)) for i, g in enumerate(gates)), default=0.0)
+    cover = math.ceil(cover * 1e6) / 1e6  # shown to 6 digits, never below the cover
+    return replace(margins, gate_uncertainty=max(margins.gate_uncertainty, cover))
