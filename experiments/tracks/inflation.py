@@ -12,11 +12,23 @@ import math
 from dataclasses import replace
 
 from collision.gates import bars_cover
+from collision.parts import pole_cover
 from collision.track import Gate, Margins, Uncertainty
 
 
-def covered_margins(margins: Margins, gates: tuple[Gate, ...], u: Uncertainty) -> Margins:
-    """`margins` with `gate_uncertainty` at least every gate's bars cover."""
-    cover = max((bars_cover(g, u.gate(i)) for i, g in enumerate(gates)), default=0.0)
-    cover = math.ceil(cover * 1e6) / 1e6  # shown to 6 digits, never below the cover
-    return replace(margins, gate_uncertainty=max(margins.gate_uncertainty, cover))
+def _up(x: float) -> float:
+    return math.ceil(round(x * 1e6, 3)) / 1e6  # shown to 6 digits, never below the cover
+
+
+def covered_margins(
+    margins: Margins, gates: tuple[Gate, ...], u: Uncertainty, poles: int = 0
+) -> Margins:
+    """`margins` with `gate_uncertainty` at least every gate's bars cover and
+    `obstacle_uncertainty` at least every pole's (the diagonal of its x, y bounds)."""
+    g = max((bars_cover(gate, u.gate(i)) for i, gate in enumerate(gates)), default=0.0)
+    o = max((pole_cover(u.obstacle(j))[0] for j in range(poles)), default=0.0)
+    return replace(
+        margins,
+        gate_uncertainty=max(margins.gate_uncertainty, _up(g)),
+        obstacle_uncertainty=max(margins.obstacle_uncertainty, _up(o)),
+    )

@@ -319,7 +319,7 @@ def read_lsy(path: str, data: dict) -> Track:
             gates = flipped
 
     uncertainty = _uncertainty(p, env, len(gates), len(obstacles))
-    margins = covered_margins(Margins(), tuple(gates), uncertainty)
+    margins = covered_margins(Margins(), tuple(gates), uncertainty, len(obstacles))
 
     p.raise_if_any()
     return Track(

@@ -13,6 +13,7 @@ from collision.track import (
     PoseBounds,
     Track,
     Uncertainty,
+    VehicleBounds,
 )
 from experiments.safe_parse import load_toml, shown
 from experiments.tracks.errors import Problems, TrackError
@@ -35,6 +36,7 @@ TOP_KEYS = {
     "takeoff_height",
     "arena",
     "start",
+    "vehicle",
     "goal",
     "margins",
     "gate_types",
@@ -42,8 +44,30 @@ TOP_KEYS = {
     "obstacles",
     "uncertainty",
 }
-UNCERTAINTY_KEYS = {"sensor_range", "gate_pos", "gate_yaw", "obstacle_pos"}
+UNCERTAINTY_KEYS = {
+    "sensor_range",
+    "gate_pos",
+    "gate_yaw",
+    "gate_roll",
+    "gate_pitch",
+    "obstacle_pos",
+    "start_low",
+    "start_high",
+    "same_draw_every_trial",
+}
+VEHICLE_KEYS = {
+    "mass",
+    "inertia_low",
+    "inertia_high",
+    "action_noise",
+    "action_noise_on",
+    "force_low",
+    "force_high",
+    "torque_low",
+    "torque_high",
+}
 GATE_TYPE_KEYS = {"center_height", "opening", "frame_width", "frame_depth", "support_radius"}
+OPTIONAL_GATE_TYPE_KEYS = {"stand_length"}
 
 
 def parse_toml(path: str) -> dict:
@@ -101,8 +125,10 @@ def read_native(path: str, data: dict | None = None) -> Track:
     if has_u:
         gp = vector(p, u_t, "gate_pos", "uncertainty", (3,), default=(0.0, 0.0, 0.0))
         gy = number(p, u_t, "gate_yaw", "uncertainty", default=0.0, nonneg=True) or 0.0
+        gr = number(p, u_t, "gate_roll", "uncertainty", default=0.0, nonneg=True) or 0.0
+        gpi = number(p, u_t, "gate_pitch", "uncertainty", default=0.0, nonneg=True) or 0.0
         op = vector(p, u_t, "obstacle_pos", "uncertainty", (2, 3), default=(0.0, 0.0))
-        gate_default = _bounds(p, (*(gp or (0, 0, 0)), gy), "uncertainty.gate_pos")
+        gate_default = _bounds(p, (*(gp or (0, 0, 0)), gy, gr, gpi), "uncertainty.gate_pos")
         pole_default = _bounds(
             p, (*(op or (0, 0)), 0.0, 0.0)[:3] + (0.0,), "uncertainty.obstacle_pos"
         )
@@ -120,7 +146,7 @@ def read_native(path: str, data: dict | None = None) -> Track:
         gt_t = {}
     for tname, tdef in gt_t.items():
         where = f"gate_types.{tname}"
-        tdef = check_keys(p, tdef, where, GATE_TYPE_KEYS)
+        tdef = check_keys(p, tdef, where, GATE_TYPE_KEYS | OPTIONAL_GATE_TYPE_KEYS)
         base = types.get(tname)
         vals = {}
         for key in sorted(GATE_TYPE_KEYS):
@@ -128,7 +154,15 @@ def read_native(path: str, data: dict | None = None) -> Track:
             v = number(p, tdef, key, where, default=default, positive=True)
             vals[key] = v
         if all(v is not None for v in vals.values()):
-            types[tname] = GateType(**vals)
+            stand = number(
+                p,
+                tdef,
+                "stand_length",
+                where,
+                default=base.stand_length if base else None,
+                positive=True,
+            )
+            types[tname] = GateType(**vals, stand_length=stand)
 
     gates: list[Gate] = []
     gates_t = data.get("gates", [])
@@ -191,11 +225,25 @@ def read_native(path: str, data: dict | None = None) -> Track:
                     p.add("order", f"gate id {x} is not defined in [[gates]]")
             order = tuple(raw)
 
-    uncertainty = Uncertainty(tuple(gate_bounds), tuple(pole_bounds), sensor)
+    zero6 = (0.0,) * 6
+    s_lo = vector(p, u_t, "start_low", "uncertainty", (6,), default=zero6) or zero6
+    s_hi = vector(p, u_t, "start_high", "uncertainty", (6,), default=zero6) or zero6
+    if any(a > b for a, b in zip(s_lo, s_hi, strict=True)):
+        p.add("uncertainty.start_low", "must not exceed start_high on any axis")
+        s_lo = s_hi = zero6
+    same = boolean(p, u_t, "same_draw_every_trial", "uncertainty", False)
+    uncertainty = Uncertainty(
+        tuple(gate_bounds),
+        tuple(pole_bounds),
+        sensor,
+        PoseBounds(s_lo, s_hi),
+        _vehicle(p, data),
+        per_trial=not same,
+    )
     # the inflate policy grows each part by the cover of its bounds (`collision.cover`), and
     # at least by the margins' scalar uncertainty; the scalar for gates is raised to the
     # largest cover of any gate's bars (`experiments.tracks.inflation`)
-    margins = covered_margins(margins, tuple(gates), uncertainty)
+    margins = covered_margins(margins, tuple(gates), uncertainty, len(obstacles))
     p.raise_if_any()
     return Track(
         name=name,
@@ -214,8 +262,39 @@ def read_native(path: str, data: dict | None = None) -> Track:
     )
 
 
+def _range3(p: Problems, t: dict, name: str) -> tuple:
+    zero = (0.0, 0.0, 0.0)
+    lo = vector(p, t, f"{name}_low", "vehicle", (3,), default=zero) or zero
+    hi = vector(p, t, f"{name}_high", "vehicle", (3,), default=zero) or zero
+    if any(a > b for a, b in zip(lo, hi, strict=True)):
+        p.add(f"vehicle.{name}_low", f"must not exceed {name}_high on any axis")
+        return zero, zero
+    return tuple(lo), tuple(hi)
+
+
+def _vehicle(p: Problems, data: dict) -> VehicleBounds:
+    """The optional [vehicle] table: mass / inertia offsets, action noise, disturbances."""
+    t = check_keys(p, data.get("vehicle", {}), "vehicle", VEHICLE_KEYS)
+    mass = vector(p, t, "mass", "vehicle", (2,), default=(0.0, 0.0)) or (0.0, 0.0)
+    if mass[0] > mass[1]:
+        p.add("vehicle.mass", f"expected [low, high] with low <= high, got {list(mass)}")
+        mass = (0.0, 0.0)
+    on = string(p, t, "action_noise_on", "vehicle", default="setpoint")
+    if on not in ("setpoint", "thrust"):
+        p.add("vehicle.action_noise_on", f"expected 'setpoint' or 'thrust', got {shown(on)}")
+        on = "setpoint"
+    return VehicleBounds(
+        mass=tuple(mass),
+        inertia=_range3(p, t, "inertia"),
+        action_noise=number(p, t, "action_noise", "vehicle", default=0.0, nonneg=True) or 0.0,
+        action_noise_on=on,
+        force=_range3(p, t, "force"),
+        torque=_range3(p, t, "torque"),
+    )
+
+
 def _bounds(p: Problems, values, where: str) -> PoseBounds:
-    """+-bounds on x, y, z, yaw (each >= 0)."""
+    """+-bounds on x, y, z, yaw, roll, pitch (each >= 0)."""
     vals = [float(v) for v in values]
     if any(v < 0 for v in vals):
         p.add(where, f"bounds must be >= 0 (they are +- offsets), got {vals}")

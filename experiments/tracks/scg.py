@@ -337,7 +337,7 @@ def _vehicle(p: Problems, qc: dict) -> VehicleBounds:
                         force = (tuple(lo), tuple(hi))
             else:
                 p.warn(at, f"disturbance {shown(fn)} on {shown(mode)} is not modelled")
-    return VehicleBounds(mass, inertia, noise, "thrust", force)
+    return VehicleBounds(mass, inertia, noise, "thrust" if noise else "setpoint", force)
 
 
 def read_scg(path: str, data: dict | None = None) -> Track:
@@ -455,7 +455,7 @@ def read_scg(path: str, data: dict | None = None) -> Track:
         gates=tuple(gates),
         obstacles=tuple(obstacles),
         order=tuple(g.id for g in gates),
-        margins=covered_margins(Margins(), tuple(gates), uncertainty),
+        margins=covered_margins(Margins(), tuple(gates), uncertainty, len(obstacles)),
         source=path,
         uncertainty=uncertainty,
         warnings=tuple(p.warnings),

@@ -119,7 +119,9 @@ def test_default_track_matches_the_course_layout():
         assert g.yaw == pytest.approx(psi + math.pi / 2, abs=1e-8)
     assert [o.pos for o in t.obstacles] == [(1.5, -2.5), (0.5, -1.0), (1.5, 0.0), (-1.0, 0.0)]
     assert all(o.radius == 0.05 and o.height == 1.05 for o in t.obstacles)
-    assert t.margins.obstacle_uncertainty == 0.2 and t.margins.safety == 0.1
+    # +-0.2 m on x and y at once: the inflation covers the diagonal (issue 19)
+    assert t.margins.obstacle_uncertainty == pytest.approx(math.hypot(0.2, 0.2), abs=1e-6)
+    assert t.margins.safety == 0.1
     assert t.start_pos == (-1.0, -3.0, 0.03) and t.goal == (-0.5, 2.0, 1.0)
     assert t.arena.low == (-3.5, -3.5, 0.0) and t.arena.high == (3.5, 3.5, 2.0)
 
@@ -177,10 +179,11 @@ support_radius = 0.02
     assert t.order == (1, 2, 1, 2, 2) and t.description == "d"
     assert t.takeoff_point == pytest.approx([-1.5, -1.5, 0.43])
     assert t.goal == (0.0, 1.5, 1.0)
+    # the margins' uncertainties are +- bounds on x and y: the inflation covers their diagonal
     assert (t.margins.safety, t.margins.obstacle_uncertainty, t.margins.gate_uncertainty) == (
-        0.05,
-        0.2,
-        0.01,
+        pytest.approx(0.05),
+        pytest.approx(math.hypot(0.2, 0.2), abs=1e-6),
+        pytest.approx(math.hypot(0.01, 0.01), abs=1e-6),
     )
     low, wide = t.gate(2), t.gate(1)
     assert low.one_way and low.center[2] == 0.6  # redefined: the other sizes stay predefined
@@ -269,7 +272,11 @@ def test_scg_conventions(tmp_path):
     assert t.start_pos == (-1.5, -1.5, 0.03) and t.start_yaw == 0.3
     assert t.goal == (0.0, 1.5, 1.0)
     assert t.arena.low == (-2.0, -2.5, 0.0) and t.arena.high == (2.0, 2.5, 2.0)
-    assert t.margins.gate_uncertainty == 0.05 and t.margins.obstacle_uncertainty == 0.2
+    # x, y and (safe-control-gym's third draw) yaw within [low, high]: the bars' cover is the
+    # xy diagonal plus the yaw's chord at the frame's outer corner
+    bars = math.hypot(0.05, 0.05) + 2 * math.sin(0.05 / 2) * math.hypot(0.25, 0.025)
+    assert t.margins.gate_uncertainty == pytest.approx(bars, abs=1e-5)
+    assert t.margins.obstacle_uncertainty == pytest.approx(math.hypot(0.2, 0.2), abs=1e-6)
     assert t.margins.safety == 0.1
 
 
@@ -337,8 +344,9 @@ def test_lsy_conventions(tmp_path):
     assert o.pos == (-1.0, 1.0) and o.radius == pytest.approx(0.015) and o.height == 1.55
     assert t.start_pos == (-1.5, -1.5, 0.01) and t.start_yaw == 0.2 and t.goal is None
     assert t.arena.low == (-2.0, -1.5, 0.0) and t.arena.high == (2.0, 1.5, 2.0)
-    assert t.margins.gate_uncertainty == pytest.approx(0.1)  # x, y and z of gate_pos
-    assert t.margins.obstacle_uncertainty == pytest.approx(0.15)  # x, y of obstacle_pos only
+    assert t.margins.gate_uncertainty >= math.sqrt(0.1**2 * 3) - 1e-9  # x, y, z at once
+    # x, y of obstacle_pos at once (the diagonal); z moves only the top
+    assert t.margins.obstacle_uncertainty == pytest.approx(math.hypot(0.15, 0.15), abs=1e-6)
 
 
 def test_lsy_signed_gate_order(tmp_path):

@@ -4,6 +4,8 @@ flights, module-scoped), the joined trajectory's continuity and the Monte-Carlo 
 
 from __future__ import annotations
 
+import math
+
 import json
 import subprocess
 import sys
@@ -35,13 +37,16 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_lsy_level2_bounds_sensor_range_and_policies():
     t = load_track("lsy-level2")
     g, o = t.uncertainty.gate(0), t.uncertainty.obstacle(3)
-    assert g == PoseBounds((-0.15, -0.15, -0.1, -0.2), (0.15, 0.15, 0.1, 0.2))
+    # x, y, z, yaw, roll, pitch: lsy's gate_rpy is read whole (a true gate is tilted)
+    assert g == PoseBounds(
+        (-0.15, -0.15, -0.1, -0.2, -0.05, -0.1), (0.15, 0.15, 0.1, 0.2, 0.05, 0.1)
+    )
     assert o == PoseBounds((-0.15, -0.15, -0.05, 0.0), (0.15, 0.15, 0.05, 0.0))
     assert len(t.uncertainty.gates) == 4 and len(t.uncertainty.obstacles) == 4
     assert t.uncertainty.sensor_range == 0.7
     found = policies(t)
     assert found["nominal"] == [] and found["replan"] == []
-    assert any("no free passage after inflation 0.25" in p for p in found["inflate"])
+    assert any("no free passage after inflation 0.512" in p for p in found["inflate"])
 
 
 def test_validate_says_which_policies_fly_it(capsys):
@@ -70,12 +75,13 @@ def test_native_uncertainty_table(tmp_path):
     t = load_track(str(f))
     assert t.uncertainty.sensor_range == 0.5
     assert t.uncertainty.gate(2) == PoseBounds.symmetric(0.1, 0.1, 0.05, 0.2)
-    assert t.margins.gate_uncertainty == pytest.approx(0.1)  # follows the bounds
+    # follows the bounds: the bars' cover (the offset's length, and the yaw's chord)
+    assert t.margins.gate_uncertainty > math.sqrt(0.1**2 + 0.1**2 + 0.05**2)
     f.write_text(text.replace("gate_yaw = 0.2", "gate_yaw = -0.2"))
     with pytest.raises(TrackError, match=r"uncertainty\.gate_yaw: must be >= 0"):
         load_track(str(f))
-    f.write_text(text.replace("gate_yaw = 0.2", "gate_roll = 0.2"))
-    with pytest.raises(TrackError, match=r"uncertainty\.gate_roll: unknown key"):
+    f.write_text(text.replace("gate_yaw = 0.2", "gate_spin = 0.2"))
+    with pytest.raises(TrackError, match=r"uncertainty\.gate_spin: unknown key"):
         load_track(str(f))
 
 

@@ -76,7 +76,8 @@ def test_summary_lists_gates_parts_margins_arena_order():
     assert "aer1217-course" in s and "order     [1, 2, 3, 4]" in s
     assert "24 after inflation (16 boxes, 8 cylinders)" in s  # 4 gates x (4 bars + support) + 4
     assert "x [-3.5, 3.5]  y [-3.5, 3.5]  z [0, 2]" in s
-    assert "obstacle_uncertainty 0.2" in s and "poles 0.3" in s
+    assert "obstacle_uncertainty 0.282843" in s  # +-0.2 m on x and y: the diagonal
+    assert "pole   1  0.383 m across" in s  # safety 0.1 + the diagonal, per object
     forest = load_track(next(p for p in shipped_tracks() if p.endswith("forest.toml")))
     assert "one-way" in track_summary(forest) and "poles     16" in track_summary(forest)
 
