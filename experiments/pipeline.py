@@ -134,7 +134,12 @@ def race(
             from experiments.flight.sensing import Replanner
 
             replanner = Replanner(
-                track, truth, settings.plan, settings.flight.trajectory, settings.flight.ctrl_freq
+                track,
+                truth,
+                settings.plan,
+                settings.flight.trajectory,
+                settings.flight.ctrl_freq,
+                latency=settings.flight.latency,
             )
         flight = fly_trajectory(traj, truth, settings.flight, replanner=replanner)
         stage("flight", t0, flight)

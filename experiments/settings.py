@@ -59,6 +59,8 @@ __all__ = [
     "RunTimeout",
     "MAX_SEEDS",
     "MAX_TRIALS",
+    "MinSuccess",
+    "TrialSettings",
     "Uncertainty",
 ]
 
@@ -85,6 +87,23 @@ class FlightSettings(TrajectorySettings):
     video_width: int = Field(480, ge=16, le=4096)
     video_height: int = Field(360, ge=16, le=4096)
     video_camera: Literal["chase", "overview"] = "chase"
+    latency: str | float = Field(
+        "measured",
+        description=(
+            "how long a replan takes in the flight: measured (its real wall time) or SECONDS "
+            "(every replan takes exactly that long in simulated time: the same flight on any "
+            "machine)"
+        ),
+    )
+
+    @field_validator("latency", mode="before")
+    @classmethod
+    def _latency(cls, v):
+        if v == "measured":
+            return v
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= 10:
+            raise ValueError("expected 'measured' or seconds within (0, 10]")
+        return float(v)
 
     @model_validator(mode="after")
     def _rates(self) -> FlightSettings:
@@ -113,6 +132,20 @@ class FlightSettings(TrajectorySettings):
 
 Uncertainty = Literal["inflate", "nominal", "replan"]
 MAX_TRIALS = 100_000  # trials per seed: a count of true tracks drawn
+MinSuccess = Annotated[
+    float,
+    Field(
+        ge=0,
+        le=1,
+        description="exit 5 when a trial set's success rate is below this fraction (0..1)",
+    ),
+]
+
+
+class TrialSettings(Settings):
+    """How a Monte-Carlo trial set is judged (`gateplan race --trials N --min-success P`)."""
+
+    min_success: MinSuccess | None = None
 
 
 class RaceSettings(Settings):
@@ -205,6 +238,7 @@ class SweepSettings(Settings):
             "true tracks drawn per seed (trials 0..N-1), each flown as a run; needs fly = true"
         ),
     )
+    min_success: MinSuccess | None = None
     uncertainty: Uncertainty | list[Uncertainty] = Field(
         "inflate", description="policy, or a list of policies (a sweep axis)"
     )

@@ -165,7 +165,9 @@ def trial_row(trial: int, result) -> dict:
         "replans": len(replans),
         "max_replan_latency_s": max((r.latency_s for r in replans), default=None),
         "replan_latencies_s": [r.latency_s for r in replans],
+        "latency": result.settings.flight.latency,  # "measured", or the seconds flown
         "failure": result.failure,
+        "failures": list(f.failures) if f is not None else [],
     }
 
 

@@ -35,7 +35,20 @@ FLIGHT_FLAGS = {
     "pyb_freq": "--pyb-freq",
     "gui": "--gui",
     "video": "--video",
+    "latency": "--latency",
 }
+
+
+def latency_arg(text: str) -> str | float:
+    """`--latency measured|SECONDS`: the word, or a number (checked by FlightSettings)."""
+    if text == "measured":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected 'measured' or a number of seconds, got {text!r}"
+        ) from None
 
 
 def _help(model, key: str, text: str = "") -> str:
@@ -122,6 +135,14 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--gui", action="store_true", default=None, help="show the PyBullet window")
     parser.add_argument("--video", metavar="FILE", help="save the flight as .gif or .mp4")
+    parser.add_argument(
+        "--latency",
+        type=latency_arg,
+        metavar="measured|SECONDS",
+        help="how long each in-flight replan takes: measured (its real wall time, the "
+        "default) or SECONDS (exactly that long in simulated time: a (seed, trial) flies "
+        "the same on any machine)",
+    )
     parser.add_argument(
         "--uncertainty",
         choices=("inflate", "nominal", "replan"),

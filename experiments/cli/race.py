@@ -64,6 +64,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="Monte Carlo: fly N true tracks drawn for the seed (trials 0..N-1) "
         "and print the success rate and lap statistics (trials.json)",
     )
+    parser.add_argument(
+        "--min-success",
+        type=float,
+        metavar="P",
+        help="with --trials: exit 5 when the success rate is below P (0..1), as lsy's "
+        "evaluator stops below 0.5",
+    )
 
 
 def _row(name: str, secs: float, what: str) -> None:
@@ -84,6 +91,18 @@ def run(args: argparse.Namespace) -> int:
 
         if not 1 <= args.trials <= MAX_TRIALS:
             raise ConfigError(f"--trials: expected 1 <= N <= {MAX_TRIALS}, got {args.trials}")
+    min_success = None
+    if args.min_success is not None:
+        from experiments.settings import TrialSettings, validate
+
+        if args.trials is None:
+            raise ConfigError("--min-success: judges a trial set: give --trials N too")
+        min_success = validate(
+            TrialSettings,
+            {"min_success": args.min_success},
+            "",
+            names={"min_success": "--min-success"},
+        ).min_success
     path = args.track or default_track_path()
     settings.flight.check()  # e.g. the video's format, before any folder is touched
     check_outputs(args, {"--video": args.video})
@@ -125,7 +144,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.trials is not None:
         with folder:
-            code = _trials(track, settings, args.trials, folder)
+            code = _trials(track, settings, args.trials, folder, min_success)
         print(f"  run folder  {out}")
         return code
     # The run is written into a staging folder that replaces `out` whole at the end (a failed
@@ -177,8 +196,12 @@ def _speed_by_method(result, settings, out_dir: Path) -> list[str]:
     ]
 
 
-def _trials(track, settings, n: int, folder) -> int:
-    """Trials 0..n-1 of the seed, one line each, then the summary; trials.json in the run."""
+EXIT_BELOW_MIN_SUCCESS = 5
+
+
+def _trials(track, settings, n: int, folder, min_success: float | None = None) -> int:
+    """Trials 0..n-1 of the seed, one line each, then the summary; trials.json in the run.
+    Exit 5 (one line) when the success rate is below `min_success`."""
     from experiments.pipeline import race
     from experiments.trials import summarize, summary_text, trial_row
 
@@ -197,9 +220,19 @@ def _trials(track, settings, n: int, folder) -> int:
             "track": track.name,
             "uncertainty": settings.uncertainty,
             "seed": settings.plan.seed,
+            "latency": settings.flight.latency,
+            "min_success": min_success,
             "summary": summary,
             "trials": rows,
         },
     )
     print("\n".join(summary_text(summary)))
+    if min_success is not None and summary["success_rate"] < min_success:
+        print(
+            f"gateplan race: success {summary['successes']}/{summary['trials']} = "
+            f"{100 * summary['success_rate']:.1f} % is below --min-success "
+            f"{100 * min_success:g} % (exit {EXIT_BELOW_MIN_SUCCESS})",
+            file=sys.stderr,
+        )
+        return EXIT_BELOW_MIN_SUCCESS
     return 0 if summary["successes"] else EXIT_FLIGHT_FAILED

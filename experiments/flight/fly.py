@@ -204,8 +204,8 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
                 float(np.linalg.norm(st.pos - rp)),
             )
         )
-        if noise.active and phase != "off":
-            rp, rv, ra, ryaw = noise.step(sim, rp, rv, ra, ryaw)
+        if noise.active:  # drawn every step; on the ground, motors off, nothing pushes
+            rp, rv, ra, ryaw = noise.step(sim, rp, rv, ra, ryaw, on=phase != "off")
         if phase in ("takeoff", "hover", "track", "hold", "land"):
             ra_ff = ra + hover_drag * rv / params.mass
             ctrl.position_update(
@@ -283,11 +283,14 @@ class _Disturbances:
         )
         self.rng = np.random.default_rng(cond.noise_seed if cond is not None else 0)
 
-    def step(self, sim: Simulator, rp, rv, ra, ryaw):
+    def step(self, sim: Simulator, rp, rv, ra, ryaw, on: bool = True):
         c, rng = self.cond, self.rng
         force = rng.uniform(c.force[0], c.force[1])
         torque = rng.uniform(c.torque[0], c.torque[1])
         n = rng.normal(0.0, 1.0, 10) * c.action_noise
+        if not on:
+            sim.disturb(np.zeros(3), np.zeros(3), np.zeros(4))
+            return rp, rv, ra, ryaw
         thrust_noise = np.zeros(4)
         if c.action_noise_on == "thrust":
             thrust_noise = n[:4]
@@ -491,5 +494,6 @@ def flight_to_dict(result: FlightResult) -> dict:
             "pyb_freq": s.pyb_freq,
             "drag": s.drag,
             "ground_effect": s.ground_effect,
+            "latency": s.latency,  # how replans were timed: "measured" or the seconds flown
         },
     }

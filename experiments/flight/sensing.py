@@ -6,9 +6,11 @@ object's true pose joins it when the drone's centre comes closer than the track'
 axis), the rule of lsy_drone_racing (its `race_core` compares the horizontal distance).
 When a newly seen object is not where it was thought, the remaining legs are replanned
 (`planners.replan.replan_rest`) from where the reference will be when the replan is ready,
-with the race's planner and budget. The replan's wall time is real: the old trajectory is flown
-on for that time rounded up to control steps before the new one takes over, blended in over the
-longest blend that stays free (`free_join`).
+with the race's planner and budget. The replan's latency is its real wall time (`latency =
+"measured"`, the default) or a fixed number of seconds of simulated time (`latency = 0.05`: the
+flight no longer depends on the machine's load); the old trajectory is flown on for that time
+rounded up to control steps before the new one takes over, blended in over the longest blend
+that stays free (`free_join`). Records keep both: the latency flown and the wall time measured.
 """
 
 from __future__ import annotations
@@ -33,10 +35,12 @@ class Replan:
     time_s: float
     trigger: str  # the moved objects seen, e.g. "gate 2, pole 1"
     distance_m: float  # drone to the (first) trigger object when it was seen
-    latency_s: float  # wall time of planning + trajectory
+    latency_s: float  # the latency flown: wall time of planning + trajectory, or the fixed one
     wait_s: float  # the latency rounded up to control steps: the old trajectory flown meanwhile
     legs: int  # legs planned again
     failure: str = ""
+    measured_s: float | None = None  # the wall time it really took (None: not recorded)
+    latency: str = "measured"  # "measured", or "fixed" (the settings' seconds were flown)
 
     def to_dict(self) -> dict:
         return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in asdict(self).items()}
@@ -133,9 +137,11 @@ class Replanner:
         plan: PlanSettings,
         limits: TrajectorySettings,
         ctrl_freq: int,
+        latency: str | float = "measured",
     ) -> None:
         self.sensing = Sensing(nominal, true)
         self.plan, self.limits, self.ctrl_freq = plan, limits, ctrl_freq
+        self.fixed = None if latency == "measured" else float(latency)
         self.records: list[Replan] = []
         self.pending: list[tuple[str, float]] = []
         self.busy_until = -np.inf  # track-clock time the last replan takes over
@@ -167,7 +173,7 @@ class Replanner:
         )
         joined, wait = None, 0.0
         while res.trajectory is not None:  # the blend is chosen once its start is known
-            latency = time.perf_counter() - w0
+            latency = self.fixed if self.fixed is not None else time.perf_counter() - w0
             w = wait_steps(latency, self.ctrl_freq) / self.ctrl_freq
             if joined is not None and w <= wait:
                 break
@@ -175,11 +181,22 @@ class Replanner:
             joined = free_join(
                 traj, res.trajectory, start, max(start, local + wait), next_gate, world
             )
-        latency = time.perf_counter() - w0
+        measured = time.perf_counter() - w0
+        latency = self.fixed if self.fixed is not None else measured
         wait = max(wait, wait_steps(latency, self.ctrl_freq) / self.ctrl_freq)
         trigger = ", ".join(name for name, _ in self.pending)
         self.records.append(
-            Replan(t, trigger, self.pending[0][1], latency, wait, res.legs, res.failure)
+            Replan(
+                t,
+                trigger,
+                self.pending[0][1],
+                latency,
+                wait,
+                res.legs,
+                res.failure,
+                measured,
+                "measured" if self.fixed is None else "fixed",
+            )
         )
         self.pending = []
         if res.failure:

@@ -4,9 +4,8 @@ flights, module-scoped), the joined trajectory's continuity and the Monte-Carlo 
 
 from __future__ import annotations
 
-import math
-
 import json
+import math
 import subprocess
 import sys
 import textwrap
