@@ -134,6 +134,78 @@ class ReplanResult:
     failure: str = ""
 
 
+APPROACH_STEP = 0.05  # m between the approach points tried along a gate's normal
+APPROACH_STEPS = 8  # further out along the normal: up to 0.4 m beyond the nominal point
+AROUND_RADII = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3)  # m: rings of points tried around it
+AROUND_DIRECTIONS = 24
+
+
+def _sphere(n: int) -> np.ndarray:
+    """`n` unit vectors spread over the sphere (a Fibonacci lattice: fixed, so the search is
+    deterministic)."""
+    k = np.arange(n) + 0.5
+    z = 1 - 2 * k / n
+    r = np.sqrt(1 - z * z)
+    phi = np.pi * (1 + 5**0.5) * k
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+def free_approach(
+    gate, point: np.ndarray, other: np.ndarray, world: World, arena_margin: float = 0.0
+) -> np.ndarray | None:
+    """A free stand-in for `point`, an approach point of `gate` that is blocked in `world`
+    (a seen pole beside a gate still at its nominal pose, say): first further out along the
+    gate's normal, then the nearest of rings of points around it, each with a free straight
+    pass to `other` (the gate's other approach point) through the opening. None when none is.
+    """
+    from collision.gates import gate_crossings
+
+    c = np.asarray(gate.center, dtype=float)
+    out = np.asarray(point, dtype=float) - c
+    d = float(np.linalg.norm(out))
+    if d == 0:
+        return None
+    axis = out / d
+    candidates = [c + axis * (d + k * APPROACH_STEP) for k in range(1, APPROACH_STEPS + 1)]
+    dirs = _sphere(AROUND_DIRECTIONS)
+    for r in AROUND_RADII:
+        candidates += list(np.asarray(point, dtype=float) + r * dirs)
+    other = np.asarray(other, dtype=float)
+    for q in candidates:
+        if world.point_collides(q) or not bool(np.all(q > world.arena_low)):
+            continue
+        if not bool(np.all(q < world.arena_high)):
+            continue
+        if world.segments_collide(q[None, :], other[None, :])[0]:
+            continue
+        if gate_crossings(np.array([q, other]), gate):
+            return q
+    return None
+
+
+def free_approaches(known: Track, legs: list, first: int, world: World) -> list:
+    """`legs` with every blocked approach point of the gates from leg `first` on moved to a
+    free one (`free_approach`); a point no search frees is left (the replan then fails)."""
+    legs = list(legs)
+    for i in range(first, len(legs)):
+        leg = legs[i]
+        if not leg.to_label.startswith("gate ") or i + 1 >= len(legs):
+            continue
+        gate = known.gate(int(leg.to_label.split()[-1]))
+        entry = np.asarray(leg.goal, dtype=float)
+        exit_ = np.asarray(legs[i + 1].start, dtype=float)
+        if world.point_collides(entry):
+            moved = free_approach(gate, entry, exit_, world)
+            if moved is not None:
+                legs[i] = replace(leg, goal=moved)
+                entry = moved
+        if world.point_collides(exit_):
+            moved = free_approach(gate, exit_, entry, world)
+            if moved is not None:
+                legs[i + 1] = replace(legs[i + 1], start=moved)
+    return legs
+
+
 def replan_rest(
     known: Track,
     world: World,
@@ -143,6 +215,7 @@ def replan_rest(
     t: float,
     next_gate: int,
     replan_index: int,
+    legs: list | None = None,
 ) -> ReplanResult:
     """Plan the race's rest on `known` (what the drone knows now) from `traj`'s reference at
     `t`: through gate `known.order[next_gate]` onward, with the settings' planner and budget.
@@ -150,10 +223,11 @@ def replan_rest(
     A reference already past the next gate's entry point flies straight on through the gate's
     exit when that line is free (else it is planned back to the entry like any leg start).
     Leg seeds derive from the plan's seed and `replan_index`, so a replan is reproducible for
-    the same knowledge.
+    the same knowledge. `legs` (the whole race's, default `race_legs(known)`) may carry
+    approach points moved off blocked ones (`free_approaches`).
     """
     pos, vel, _ = (np.array(a[0], dtype=float) for a in traj.states(t))
-    legs = race_legs(known, s.approach)
+    legs = race_legs(known, s.approach) if legs is None else list(legs)
     order = list(known.order)
     if next_gate >= len(order):
         return ReplanResult(None, 0, "")  # past the last gate: nothing to replan

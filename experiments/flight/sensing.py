@@ -24,7 +24,7 @@ from collision.track import Track
 from collision.world import World
 from experiments.trials import moved
 from planners.gates import race_legs
-from planners.replan import BLEND_S, JoinedTrajectory, replan_rest, wait_steps
+from planners.replan import BLEND_S, JoinedTrajectory, free_approaches, replan_rest, wait_steps
 from planners.settings import PlanSettings, TrajectorySettings
 
 
@@ -161,7 +161,15 @@ class Replanner:
         next_gate = int(np.sum(np.asarray(traj.gate_times) <= start))
         known = self.sensing.known()
         w0 = time.perf_counter()
-        legs = race_legs(known, self.plan.approach)[next_gate:]
+        # approach points a seen object blocks are moved off it first (along the gate's
+        # normal, else the nearest free point): only what is still blocked shrinks the margin
+        all_legs = free_approaches(
+            known,
+            race_legs(known, self.plan.approach),
+            next_gate,
+            World.from_track(known.nominal()),
+        )
+        legs = all_legs[next_gate:]
         ends = (
             [traj.states(start)[0][0]]
             + [leg.goal for leg in legs]
@@ -169,7 +177,15 @@ class Replanner:
         )
         world = replan_world(known, np.array(ends))
         res = replan_rest(
-            known, world, self.plan, self.limits, traj, start, next_gate, len(self.records)
+            known,
+            world,
+            self.plan,
+            self.limits,
+            traj,
+            start,
+            next_gate,
+            len(self.records),
+            legs=all_legs,
         )
         joined, wait = None, 0.0
         while res.trajectory is not None:  # the blend is chosen once its start is known
