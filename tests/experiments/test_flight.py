@@ -104,8 +104,10 @@ def test_a_trajectory_through_a_pole_collides_with_that_pole(track, empty):
     assert "pole 1" in result.failure or "missed gate" in result.failure
 
 
-def test_a_trajectory_that_skips_a_gate_misses_it(track, world):
+def test_a_trajectory_that_skips_a_gate_misses_it(track):
     wp, segs = _through(track, [1, 3, 4], extra={3: [(1.1, -1.2, 1.0)]})
+    # free with the safety margin (the poles' +-0.2 m cover would close the detour)
+    world = World.from_track(track.nominal())
     assert not world.segments_collide(wp[:-1], wp[1:]).any()
     traj = fit_trajectory(wp, segs, world, gate_ids=[1, 3, 4], v_max=2.0, a_max=4.0)
     result = fly_trajectory(traj, track, QUICK)

@@ -294,19 +294,19 @@ def test_unsolvable_replan_is_a_failed_run_with_its_reason(level0, monkeypatch):
     from experiments.settings import RaceSettings
     from planners.gates import race_legs
 
-    # gate 2 truly stands a little aside, and a pole stands on its entry point: once both are
-    # seen, the leg to that entry cannot be planned
+    # gate 2 truly stands a little aside, and a pole stands in its opening: once both are
+    # seen, no approach point has a free pass through the gate, and the leg cannot be planned
     moved = _moved_gate(level0, 1, 0.05, 0.0)
-    entry = race_legs(moved)[1].goal
+    centre = moved.gate(2).center
     poles = list(level0.obstacles)
-    poles[1] = replace(poles[1], pos=(float(entry[0]), float(entry[1])), height=1.3)
+    poles[1] = replace(poles[1], pos=(float(centre[0]), float(centre[1])), height=1.3)
     truth = replace(moved, obstacles=tuple(poles))
     monkeypatch.setattr(trials, "true_track", lambda track, seed, trial, approach: truth)
     result = race(level0, RaceSettings(uncertainty="replan", trial=0))
     assert not result.success
-    assert result.failure.startswith("replan: leg "), result.failure
-    assert "unsolved" in result.failure and "after seeing" in result.failure
-    assert result.flight.replans[-1].failure.startswith("replan: leg ")
+    assert result.failure.startswith("replan: "), result.failure
+    assert "after seeing" in result.failure and "pole 2" in result.failure
+    assert result.flight.replans[-1].failure.startswith("replan: ")
 
 
 def test_race_trials_command(tmp_path, capsys):
