@@ -219,3 +219,22 @@ def summary_text(s: dict) -> list[str]:
     for cause, count in s["failures"].items():
         lines.append(f"  failed      {count} x {cause}")
     return lines
+
+
+def below_min_success(runs, min_success: float) -> str:
+    """The one line saying which trial set of a sweep's runs table (pandas) has the lowest
+    success rate below `min_success`, or "" when none does. A trial set is the runs of one
+    track, planner, policy and trajectory method over every seed and trial."""
+    if runs is None or not len(runs) or "trial" not in runs or runs["trial"].isna().all():
+        return ""
+    df = runs[runs["trial"].notna()]
+    keys = [k for k in ("track", "label", "uncertainty", "trajectory") if k in df]
+    rates = df.groupby(keys, dropna=False)["success"].agg(["mean", "sum", "count"])
+    worst = rates.sort_values("mean").iloc[0]
+    if worst["mean"] >= min_success:
+        return ""
+    name = ", ".join(str(v) for v in np.atleast_1d(rates.sort_values("mean").index[0]))
+    return (
+        f"success {int(worst['sum'])}/{int(worst['count'])} = {100 * worst['mean']:.1f} % "
+        f"({name}) is below min_success {100 * min_success:g} %"
+    )

@@ -12,6 +12,8 @@ types, defaults and bounds are `experiments.settings.SweepConfig`'s.
     iterations = 1500         # budget per leg; and/or
     time_limit = 0.5          # seconds per leg (whichever ends first)
     fly = false               # fly every solved race in PyBullet
+    min_success = 0.5         # optional, with trials: exit 5 when a trial set's success
+                              # rate (track x planner x policy) is below it
     run_timeout = 300         # seconds; a run still going is killed and recorded as failed
     approach = 0.3            # approach-point distance either side of each gate (m)
     simplify = false          # path shortening (off: raw planner quality is compared)
@@ -92,6 +94,7 @@ class BenchConfig:
     trials: int | None = None  # true tracks per seed, each a run (None: the nominal track)
     uncertainty: tuple[str, ...] = ("inflate",)  # policies: a sweep axis
     trajectory: tuple[str | None, ...] = (None,)  # methods: a sweep axis (None: [flight]'s)
+    min_success: float | None = None  # `gateplan bench` exits 5 when a trial set is below it
 
 
 def env_plugins() -> tuple[str, ...]:
@@ -286,4 +289,5 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
         trials=b.trials,
         uncertainty=b.policies,
         trajectory=b.methods,
+        min_success=b.min_success,
     )

@@ -7,6 +7,7 @@ import sys
 
 HELP = "run a benchmark sweep from a config file"
 EXIT_ALL_FAILED = 4  # every run crashed, hung or raised: nothing to compare
+EXIT_BELOW_MIN_SUCCESS = 5  # [bench] min_success: a trial set's success rate is below it
 
 
 def positive_int(text: str) -> int:
@@ -120,4 +121,24 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_ALL_FAILED
-    return 0
+    return _min_success(args.config, summary.out)
+
+
+def _min_success(config_path: str, out) -> int:
+    """Exit 5 (one line) when [bench] min_success is set and a trial set is below it."""
+    from pathlib import Path
+
+    import pandas as pd
+
+    from experiments.bench.config import read_config
+    from experiments.trials import below_min_success
+
+    p = read_config(config_path).min_success
+    runs = Path(out) / "runs.parquet"
+    if p is None or not runs.exists():
+        return 0
+    line = below_min_success(pd.read_parquet(runs), p)
+    if not line:
+        return 0
+    print(f"gateplan bench: {line} (exit {EXIT_BELOW_MIN_SUCCESS})", file=sys.stderr)
+    return EXIT_BELOW_MIN_SUCCESS

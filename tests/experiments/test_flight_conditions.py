@@ -212,3 +212,40 @@ def test_latency_flag_and_config_key_are_checked(tmp_path, capsys):
 
 def test_start_bounds_stay_valid_when_unused():
     assert PoseBounds().exact and not PoseBounds.symmetric(roll=0.1).exact
+
+
+def test_below_min_success_names_the_worst_trial_set():
+    import pandas as pd
+
+    from experiments.trials import below_min_success
+
+    runs = pd.DataFrame(
+        {
+            "track": ["a"] * 4 + ["b"] * 2,
+            "label": ["p"] * 6,
+            "uncertainty": ["replan"] * 6,
+            "trial": [0, 1, 2, 3, 0, 1],
+            "success": [True, True, True, False, True, False],
+        }
+    )
+    assert below_min_success(runs, 0.5) == ""
+    line = below_min_success(runs, 0.6)
+    assert line.startswith("success 1/2 = 50.0 % (b, p, replan) is below min_success 60 %")
+    assert below_min_success(runs.assign(trial=None), 0.99) == ""  # no trials: no trial set
+
+
+def test_bench_min_success_exits_5(tmp_path, capsys):
+    cfg = tmp_path / "sweep.toml"
+    track = Path(__file__).resolve().parents[2] / "experiments/tracks/lsy-level2.toml"
+    cfg.write_text(
+        f"[bench]\ntracks = [{str(track)!r}]\nseeds = 1\niterations = 100\nfly = true\n"
+        'trials = 1\nuncertainty = "nominal"\nmin_success = 1.0\n'
+        '[[planners]]\nname = "biased-rrtstar"\n'
+    )
+    code = cli(["bench", str(cfg), "--out", str(tmp_path / "out"), "--workers", "1"])
+    err = capsys.readouterr().err
+    assert code == 5, err
+    assert len([x for x in err.splitlines() if "below min_success 100 %" in x]) == 1
+    cfg.write_text(cfg.read_text().replace("min_success = 1.0", "min_success = 1.5"))
+    assert cli(["bench", str(cfg), "--out", str(tmp_path / "out2")]) == 2
+    assert "bench.min_success" in capsys.readouterr().err
