@@ -165,8 +165,9 @@ class VehicleBounds:
     `action_noise` the standard deviation of normal noise added to every command each control
     step, on the full-state setpoint (lsy_drone_racing's "state" actions: m, m/s, m/s^2, rad)
     or on each rotor's thrust (safe-control-gym's thrust inputs, N) as `action_noise_on` says;
-    `force` (N) and `torque` (N m) uniform bounds of a disturbance drawn each control step and
-    applied at the centre of mass in the world frame."""
+    `force` (N) and `torque` (N m) uniform bounds of a disturbance applied at the centre of
+    mass in the world frame, drawn each control step (safe-control-gym) or each physics step
+    (lsy_drone_racing's simulator) as `disturb_every` says."""
 
     mass: tuple[float, float] = (0.0, 0.0)
     inertia: Range3 = ZERO3
@@ -174,6 +175,7 @@ class VehicleBounds:
     action_noise_on: str = "setpoint"  # "setpoint" | "thrust"
     force: Range3 = ZERO3
     torque: Range3 = ZERO3
+    disturb_every: str = "control"  # "control" | "physics"
 
     @property
     def exact(self) -> bool:
@@ -199,6 +201,7 @@ class FlightConditions:
     action_noise_on: str = "setpoint"
     force: Range3 = ZERO3
     torque: Range3 = ZERO3
+    disturb_every: str = "control"
     noise_seed: int = 0  # the per-step noise and disturbance generator's seed
 
 

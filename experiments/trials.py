@@ -83,6 +83,7 @@ def draw_track(track: Track, seed: int, trial: int, attempt: int = 0) -> Track:
         action_noise_on=v.action_noise_on,
         force=v.force,
         torque=v.torque,
+        disturb_every=v.disturb_every,
         noise_seed=noise_seed,
     )
     return replace(

@@ -296,8 +296,15 @@ class _Disturbances:
             thrust_noise = n[:4]
         else:
             rp, rv, ra, ryaw = rp + n[:3], rv + n[3:6], ra + n[6:9], ryaw + n[9]
-        sim.disturb(force, torque, thrust_noise)
+        redraw = None
+        if c.disturb_every == "physics":  # lsy: a fresh push at every physics step
+            redraw = self._redraw
+        sim.disturb(force, torque, thrust_noise, redraw)
         return rp, rv, ra, ryaw
+
+    def _redraw(self) -> tuple[np.ndarray, np.ndarray]:
+        c = self.cond
+        return self.rng.uniform(c.force[0], c.force[1]), self.rng.uniform(c.torque[0], c.torque[1])
 
 
 def _first_failure(events: list[tuple[float, str]]) -> tuple[str, tuple[str, ...]]:

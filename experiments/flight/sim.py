@@ -97,6 +97,7 @@ class Simulator:
         self.force = np.zeros(3)
         self.torque = np.zeros(3)
         self.thrust_noise = np.zeros(4)
+        self.redraw = None  # a per-physics-step draw of (force, torque), when set
         if cond is not None:
             orn = p.getQuaternionFromEuler([cond.start_roll, cond.start_pitch, track.start_yaw])
             p.resetBasePositionAndOrientation(self.drone, [x, y, z], orn, physicsClientId=cid)
@@ -185,11 +186,15 @@ class Simulator:
         info = p.getDynamicsInfo(self.drone, -1, physicsClientId=self.client)
         return float(info[0]), np.array(info[2], dtype=float)
 
-    def disturb(self, force: np.ndarray, torque: np.ndarray, thrust_noise: np.ndarray) -> None:
-        """The disturbance applied at every following physics step (until the next call)."""
+    def disturb(
+        self, force: np.ndarray, torque: np.ndarray, thrust_noise: np.ndarray, redraw=None
+    ) -> None:
+        """The disturbance applied at every following physics step (until the next call);
+        `redraw` (a callable giving (force, torque)) draws them afresh at every physics step."""
         self.force = np.asarray(force, dtype=float)
         self.torque = np.asarray(torque, dtype=float)
         self.thrust_noise = np.asarray(thrust_noise, dtype=float)
+        self.redraw = redraw
 
     def step(self, rpm: np.ndarray, state: DroneState) -> None:
         """Apply the rotors' forces and torque for one physics step, then step."""
@@ -229,6 +234,8 @@ class Simulator:
                 p.WORLD_FRAME,
                 physicsClientId=cid,
             )
+        if self.redraw is not None:
+            self.force, self.torque = self.redraw()
         if self.force.any():
             p.applyExternalForce(
                 self.drone,

@@ -25,7 +25,8 @@ What a file means, as lsy_drone_racing describes its tracks:
   the cover of its object's bounds (`collision.cover`).
 - `[env.disturbances.action]` `fn = "normal"`, `scale`: normal noise on every command (the
   full-state setpoint); `[env.disturbances.dynamics]` `fn = "uniform"`: a force (N) on the
-  body in the world frame, drawn each control step (lsy draws it each simulation step).
+  body in the world frame, drawn each physics step (lsy's simulator inserts it before every
+  integration step).
 - `env.track.randomize = true` (random tracks, level 3 of lsy's table) states no rule to draw
   a track by; it is read and not modelled: one warning line, and the file's listed gates are
   raced with its other randomizations. Any other randomization or disturbance is a warning.
@@ -173,6 +174,7 @@ def _uncertainty(p: Problems, env: dict, gates: int, poles: int) -> Uncertainty:
         action_noise=noise,
         action_noise_on="setpoint",
         force=force,
+        disturb_every="physics" if force != ZERO3 else "control",
     )
     sensor = number(p, env, "sensor_range", "env", default=DEFAULT_SENSOR_RANGE, positive=True)
     return Uncertainty(

@@ -65,6 +65,7 @@ VEHICLE_KEYS = {
     "force_high",
     "torque_low",
     "torque_high",
+    "disturb_every",
 }
 GATE_TYPE_KEYS = {"center_height", "opening", "frame_width", "frame_depth", "support_radius"}
 OPTIONAL_GATE_TYPE_KEYS = {"stand_length"}
@@ -283,6 +284,10 @@ def _vehicle(p: Problems, data: dict) -> VehicleBounds:
     if on not in ("setpoint", "thrust"):
         p.add("vehicle.action_noise_on", f"expected 'setpoint' or 'thrust', got {shown(on)}")
         on = "setpoint"
+    every = string(p, t, "disturb_every", "vehicle", default="control")
+    if every not in ("control", "physics"):
+        p.add("vehicle.disturb_every", f"expected 'control' or 'physics', got {shown(every)}")
+        every = "control"
     return VehicleBounds(
         mass=tuple(mass),
         inertia=_range3(p, t, "inertia"),
@@ -290,6 +295,7 @@ def _vehicle(p: Problems, data: dict) -> VehicleBounds:
         action_noise_on=on,
         force=_range3(p, t, "force"),
         torque=_range3(p, t, "torque"),
+        disturb_every=every,
     )
 
 

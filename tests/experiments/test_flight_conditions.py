@@ -249,3 +249,37 @@ def test_bench_min_success_exits_5(tmp_path, capsys):
     cfg.write_text(cfg.read_text().replace("min_success = 1.0", "min_success = 1.5"))
     assert cli(["bench", str(cfg), "--out", str(tmp_path / "out2")]) == 2
     assert "bench.min_success" in capsys.readouterr().err
+
+
+def test_lsy_force_is_drawn_every_physics_step_scg_every_control_step(level0, level0_traj):
+    """lsy's simulator inserts its dynamics disturbance before every integration step;
+    safe-control-gym draws one per control step."""
+    lsy = load_track(str(PEERS / "lsy_level1.toml"))
+    scg = load_track(str(PEERS / "scg_level3.yaml"))
+    assert lsy.uncertainty.vehicle.disturb_every == "physics"
+    assert scg.uncertainty.vehicle.disturb_every == "control"
+    fs = FlightSettings(land_duration=0.5, off_s=0.1)
+    forces = []
+
+    class Spy(Simulator):
+        def step(self, rpm, state):
+            forces.append(self.force.copy())
+            super().step(rpm, state)
+
+    import experiments.flight.fly as fly
+
+    for every in ("physics", "control"):
+        forces.clear()
+        cond = FlightConditions(
+            force=((-0.01,) * 3, (0.01,) * 3), disturb_every=every, noise_seed=2
+        )
+        original = fly.Simulator
+        fly.Simulator = Spy
+        try:
+            fly_trajectory(level0_traj, replace(level0, conditions=cond), fs)
+        finally:
+            fly.Simulator = original
+        sub = fs.pyb_freq // fs.ctrl_freq
+        block = np.array(forces[sub * 10 : sub * 11])  # one control step, in flight
+        distinct = len({tuple(f) for f in block})
+        assert distinct == (sub if every == "physics" else 1), every
