@@ -112,7 +112,7 @@ def replan_world(known: Track, points: np.ndarray) -> World:
         return world
     clear = float(part_distances(np.array(inside), track_parts(known, inflated=False)).min())
     safety = max(MIN_SAFETY, min(known.margins.safety, clear - START_CLEARANCE))
-    return World.from_track(replace(known, margins=type(known.margins)(safety)))
+    return World.from_track(replace(known, margins=type(known.margins)(safety, cover=False)))
 
 
 PLAN_AHEAD_S = 0.03  # s: the shortest look-ahead; the replan's start is this far down the old line

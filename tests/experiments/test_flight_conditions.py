@@ -283,3 +283,20 @@ def test_lsy_force_is_drawn_every_physics_step_scg_every_control_step(level0, le
         block = np.array(forces[sub * 10 : sub * 11])  # one control step, in flight
         distinct = len({tuple(f) for f in block})
         assert distinct == (sub if every == "physics" else 1), every
+
+
+def test_a_shrunk_replan_world_keeps_the_nominal_inflation():
+    """The replan world is nominal: when its margin shrinks (a point already inside it) it
+    must not grow by the pose bounds' cover (lsy level 2 trial 17: every point collided)."""
+    from experiments.flight.sensing import replan_world
+
+    known = load_track("lsy-level2")
+    pole = known.obstacles[1]
+    near = np.array([pole.pos[0] + pole.radius + 0.08, pole.pos[1], 1.0])  # inside 0.1 m
+    world = replan_world(known, near[None])
+    real = {q.name: q for q in gate_parts(known.gates[0])}
+    for q in world.parts:
+        if q.name in real and isinstance(q, type(real[q.name])) and hasattr(q, "half"):
+            grow = q.half[0] - real[q.name].half[0]
+            assert 0.05 - 1e-9 <= grow < 0.1, (q.name, grow)
+    assert not world.point_collides(np.asarray(race_legs(known)[0].goal))
