@@ -292,7 +292,6 @@ def test_unsolvable_replan_is_a_failed_run_with_its_reason(level0, monkeypatch):
     import experiments.trials as trials
     from experiments.pipeline import race
     from experiments.settings import RaceSettings
-    from planners.gates import race_legs
 
     # gate 2 truly stands a little aside, and a pole stands in its opening: once both are
     # seen, no approach point has a free pass through the gate, and the leg cannot be planned
