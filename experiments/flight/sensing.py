@@ -6,9 +6,11 @@ object's true pose joins it when the drone's centre comes closer than the track'
 axis), the rule of lsy_drone_racing (its `race_core` compares the horizontal distance).
 When a newly seen object is not where it was thought, the remaining legs are replanned
 (`planners.replan.replan_rest`) from where the reference will be when the replan is ready,
-with the race's planner and budget. The replan's wall time is real: the old trajectory is flown
-on for that time rounded up to control steps before the new one takes over, blended in over the
-longest blend that stays free (`free_join`).
+with the race's planner and budget. The replan's latency is its real wall time (`latency =
+"measured"`, the default) or a fixed number of seconds of simulated time (`latency = 0.05`: the
+flight no longer depends on the machine's load); the old trajectory is flown on for that time
+rounded up to control steps before the new one takes over, blended in over the longest blend
+that stays free (`free_join`). Records keep both: the latency flown and the wall time measured.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from collision.track import Track
 from collision.world import World
 from experiments.trials import moved
 from planners.gates import race_legs
-from planners.replan import BLEND_S, JoinedTrajectory, replan_rest, wait_steps
+from planners.replan import BLEND_S, JoinedTrajectory, free_approaches, replan_rest, wait_steps
 from planners.settings import PlanSettings, TrajectorySettings
 
 
@@ -33,10 +35,12 @@ class Replan:
     time_s: float
     trigger: str  # the moved objects seen, e.g. "gate 2, pole 1"
     distance_m: float  # drone to the (first) trigger object when it was seen
-    latency_s: float  # wall time of planning + trajectory
+    latency_s: float  # the latency flown: wall time of planning + trajectory, or the fixed one
     wait_s: float  # the latency rounded up to control steps: the old trajectory flown meanwhile
     legs: int  # legs planned again
     failure: str = ""
+    measured_s: float | None = None  # the wall time it really took (None: not recorded)
+    latency: str = "measured"  # "measured", or "fixed" (the settings' seconds were flown)
 
     def to_dict(self) -> dict:
         return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in asdict(self).items()}
@@ -108,7 +112,7 @@ def replan_world(known: Track, points: np.ndarray) -> World:
         return world
     clear = float(part_distances(np.array(inside), track_parts(known, inflated=False)).min())
     safety = max(MIN_SAFETY, min(known.margins.safety, clear - START_CLEARANCE))
-    return World.from_track(replace(known, margins=type(known.margins)(safety)))
+    return World.from_track(replace(known, margins=type(known.margins)(safety, cover=False)))
 
 
 PLAN_AHEAD_S = 0.03  # s: the shortest look-ahead; the replan's start is this far down the old line
@@ -133,9 +137,11 @@ class Replanner:
         plan: PlanSettings,
         limits: TrajectorySettings,
         ctrl_freq: int,
+        latency: str | float = "measured",
     ) -> None:
         self.sensing = Sensing(nominal, true)
         self.plan, self.limits, self.ctrl_freq = plan, limits, ctrl_freq
+        self.fixed = None if latency == "measured" else float(latency)
         self.records: list[Replan] = []
         self.pending: list[tuple[str, float]] = []
         self.busy_until = -np.inf  # track-clock time the last replan takes over
@@ -155,7 +161,15 @@ class Replanner:
         next_gate = int(np.sum(np.asarray(traj.gate_times) <= start))
         known = self.sensing.known()
         w0 = time.perf_counter()
-        legs = race_legs(known, self.plan.approach)[next_gate:]
+        # approach points a seen object blocks are moved off it first (along the gate's
+        # normal, else the nearest free point): only what is still blocked shrinks the margin
+        all_legs = free_approaches(
+            known,
+            race_legs(known, self.plan.approach),
+            next_gate,
+            World.from_track(known.nominal()),
+        )
+        legs = all_legs[next_gate:]
         ends = (
             [traj.states(start)[0][0]]
             + [leg.goal for leg in legs]
@@ -163,11 +177,19 @@ class Replanner:
         )
         world = replan_world(known, np.array(ends))
         res = replan_rest(
-            known, world, self.plan, self.limits, traj, start, next_gate, len(self.records)
+            known,
+            world,
+            self.plan,
+            self.limits,
+            traj,
+            start,
+            next_gate,
+            len(self.records),
+            legs=all_legs,
         )
         joined, wait = None, 0.0
         while res.trajectory is not None:  # the blend is chosen once its start is known
-            latency = time.perf_counter() - w0
+            latency = self.fixed if self.fixed is not None else time.perf_counter() - w0
             w = wait_steps(latency, self.ctrl_freq) / self.ctrl_freq
             if joined is not None and w <= wait:
                 break
@@ -175,11 +197,22 @@ class Replanner:
             joined = free_join(
                 traj, res.trajectory, start, max(start, local + wait), next_gate, world
             )
-        latency = time.perf_counter() - w0
+        measured = time.perf_counter() - w0
+        latency = self.fixed if self.fixed is not None else measured
         wait = max(wait, wait_steps(latency, self.ctrl_freq) / self.ctrl_freq)
         trigger = ", ".join(name for name, _ in self.pending)
         self.records.append(
-            Replan(t, trigger, self.pending[0][1], latency, wait, res.legs, res.failure)
+            Replan(
+                t,
+                trigger,
+                self.pending[0][1],
+                latency,
+                wait,
+                res.legs,
+                res.failure,
+                measured,
+                "measured" if self.fixed is None else "fixed",
+            )
         )
         self.pending = []
         if res.failure:

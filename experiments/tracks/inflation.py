@@ -1,0 +1,34 @@
+"""The inflate policy's margins for a track a reader made: each gate's bars covered.
+
+`collision.parts.track_parts` grows every part by the cover of its own object's pose bounds;
+the margins' scalar `gate_uncertainty` is what consumers that know one number per track use
+(the free opening of `collision.gates.free_opening`, the racing line's corridor). Raising it
+to the largest cover of any gate's bars keeps them no less cautious than the world.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from collision.gates import bars_cover
+from collision.parts import pole_cover
+from collision.track import Gate, Margins, Uncertainty
+
+
+def _up(x: float) -> float:
+    return math.ceil(round(x * 1e6, 3)) / 1e6  # shown to 6 digits, never below the cover
+
+
+def covered_margins(
+    margins: Margins, gates: tuple[Gate, ...], u: Uncertainty, poles: int = 0
+) -> Margins:
+    """`margins` with `gate_uncertainty` at least every gate's bars cover and
+    `obstacle_uncertainty` at least every pole's (the diagonal of its x, y bounds)."""
+    g = max((bars_cover(gate, u.gate(i)) for i, gate in enumerate(gates)), default=0.0)
+    o = max((pole_cover(u.obstacle(j))[0] for j in range(poles)), default=0.0)
+    return replace(
+        margins,
+        gate_uncertainty=max(margins.gate_uncertainty, _up(g)),
+        obstacle_uncertainty=max(margins.obstacle_uncertainty, _up(o)),
+    )
