@@ -63,9 +63,23 @@ __all__ = [
 ]
 
 
-class FlightSettings(TrajectorySettings):
-    """The trajectory limits plus the PyBullet flight's settings (the `[flight]` table)."""
+Simulator = Literal["pybullet", "crazyflow"]
+# crazyflow flies lsy_drone_racing's conditions: its rates unless the user gives others
+PEER_RATES = {"ctrl_freq": 50, "pyb_freq": 500}
 
+
+class FlightSettings(TrajectorySettings):
+    """The trajectory limits plus the flight's settings (the `[flight]` table).
+
+    `sim` is the simulator that flies: "pybullet" (ours: 240 Hz physics, 48 Hz setpoints) or
+    "crazyflow" (lsy_drone_racing's, an optional extra: 500 Hz physics and 50 Hz state
+    commands by default, `experiments.flight.crazyflow_flight`).
+    """
+
+    sim: Simulator = Field(
+        "pybullet",
+        description="simulator: pybullet, or crazyflow (pip install 'gateplan[crazyflow]')",
+    )
     ctrl_freq: int = Field(48, ge=10, le=2000, description="control (setpoint) rate, Hz")
     pyb_freq: int = Field(240, ge=240, le=2000, description="physics rate, Hz")
     takeoff_duration: float = Field(2.0, gt=0, le=60)
@@ -86,6 +100,13 @@ class FlightSettings(TrajectorySettings):
     video_height: int = Field(360, ge=16, le=4096)
     video_camera: Literal["chase", "overview"] = "chase"
 
+    @model_validator(mode="before")
+    @classmethod
+    def _peer_rates(cls, data: Any) -> Any:
+        if isinstance(data, dict) and data.get("sim") == "crazyflow":
+            return {**PEER_RATES, **data}
+        return data
+
     @model_validator(mode="after")
     def _rates(self) -> FlightSettings:
         if self.ctrl_freq > self.pyb_freq:
@@ -99,7 +120,14 @@ class FlightSettings(TrajectorySettings):
         return self
 
     def check(self) -> None:
-        """What depends on this machine, not on the values: a display, the video's folder."""
+        """What depends on this machine, not on the values: a display, the video's folder,
+        the crazyflow extra."""
+        if self.sim == "crazyflow":
+            from experiments.flight.crazyflow_flight import require
+
+            require()
+            if self.gui or self.video:
+                raise InputError("--sim crazyflow: --gui and --video are PyBullet's only")
         if self.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
             # PyBullet's GUI exits the whole process when there is no X server
             raise InputError(
