@@ -19,7 +19,7 @@ from planners.errors import TrackError
 from planners.race import RacePlan, plan_with
 from planners.trajectory import Trajectory, build_trajectory
 
-__all__ = ["Stage", "RaceResult", "race"]
+__all__ = ["Stage", "RaceResult", "race", "race_trials"]
 
 
 @dataclass(frozen=True)
@@ -125,7 +125,13 @@ def race(
         t0 = time.perf_counter()
         traj = build_trajectory(plan_, world, **settings.flight.trajectory.model_dump())
         stage("trajectory", t0, traj)
-    if traj is not None and until == "flight":
+    if traj is not None and until == "flight" and settings.flight.sim == "crazyflow":
+        from experiments.flight.crazyflow_flight import fly_trajectory_crazyflow
+
+        t0 = time.perf_counter()
+        flight = fly_trajectory_crazyflow(traj, truth, settings.flight)
+        stage("flight", t0, flight)
+    elif traj is not None and until == "flight":
         from experiments.flight import fly_trajectory
 
         t0 = time.perf_counter()
@@ -139,3 +145,35 @@ def race(
         flight = fly_trajectory(traj, truth, settings.flight, replanner=replanner)
         stage("flight", t0, flight)
     return RaceResult(plan_, traj, flight, tuple(stages), settings, truth)
+
+
+def race_trials(track: Track, settings: RaceSettings, trials: range) -> list[RaceResult]:
+    """The races of `trials` (true tracks of the plan's seed), in order. In crazyflow without
+    replanning the plan and trajectory are made once (they do not depend on the truth) and the
+    trials fly as one batched simulation of N worlds; otherwise each trial is a `race()`."""
+    trials = list(trials)
+    if settings.flight.sim != "crazyflow" or settings.uncertainty == "replan" or not trials:
+        return [race(track, settings.model_copy(update={"trial": k})) for k in trials]
+    from experiments.flight.crazyflow_flight import fly_batch
+    from experiments.trials import true_track
+
+    base = race(track, settings.model_copy(update={"trial": None}), until="trajectory")
+    per = [settings.model_copy(update={"trial": k}) for k in trials]
+    if base.trajectory is None:  # unsolved: every trial fails the same way, unflown
+        return [RaceResult(base.plan, None, None, base.stages, s) for s in per]
+    p = settings.plan
+    truths = [true_track(track, p.seed, k, p.approach) for k in trials]
+    t0 = time.perf_counter()
+    flights = fly_batch([base.trajectory] * len(trials), truths, settings.flight)
+    each = Stage("flight", (time.perf_counter() - t0) / len(trials), None)
+    return [
+        RaceResult(
+            base.plan,
+            base.trajectory,
+            f,
+            (*base.stages, Stage(each.name, each.seconds, f)),
+            s,
+            truth,
+        )
+        for f, s, truth in zip(flights, per, truths, strict=True)
+    ]

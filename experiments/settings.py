@@ -60,6 +60,7 @@ __all__ = [
     "MAX_SEEDS",
     "MAX_TRIALS",
     "Uncertainty",
+    "Simulator",
 ]
 
 
@@ -161,6 +162,14 @@ class RaceSettings(Settings):
         None, ge=0, lt=MAX_TRIALS, description="which true track of the seed is flown"
     )
 
+    @model_validator(mode="after")
+    def _sim_policy(self) -> RaceSettings:
+        if self.flight.sim == "crazyflow" and self.uncertainty == "replan":
+            raise ValueError(
+                "uncertainty: 'replan' flies in pybullet only (crazyflow: inflate or nominal)"
+            )
+        return self
+
 
 class PlannerTable(Settings):
     """A config's [planner] table: a registered name and any of that planner's parameters."""
@@ -243,7 +252,12 @@ class SweepSettings(Settings):
         ),
     )
 
-    @field_validator("uncertainty", "trajectory")
+    sim: Simulator | list[Simulator] | None = Field(
+        None,
+        description="simulator, or a list of simulators (a sweep axis); default: [flight] sim",
+    )
+
+    @field_validator("uncertainty", "trajectory", "sim")
     @classmethod
     def _policies(cls, v):
         if isinstance(v, list) and (not v or len(set(v)) != len(v)):
@@ -277,6 +291,8 @@ class SweepSettings(Settings):
             raise ValueError("trials are flights: set fly = true")
         if self.trajectory is not None and not self.fly:
             raise ValueError("trajectory methods are compared by flying: set fly = true")
+        if self.sim is not None and not self.fly:
+            raise ValueError("simulators are compared by flying: set fly = true")
         return self
 
     @property
@@ -291,6 +307,13 @@ class SweepSettings(Settings):
         if self.trajectory is None:
             return (None,)
         return tuple(self.trajectory) if isinstance(self.trajectory, list) else (self.trajectory,)
+
+    @property
+    def sims(self) -> tuple[str | None, ...]:
+        """The simulators swept (None: the [flight] sim, no axis)."""
+        if self.sim is None:
+            return (None,)
+        return tuple(self.sim) if isinstance(self.sim, list) else (self.sim,)
 
     @property
     def seed_list(self) -> tuple[int, ...]:

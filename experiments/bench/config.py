@@ -92,6 +92,7 @@ class BenchConfig:
     trials: int | None = None  # true tracks per seed, each a run (None: the nominal track)
     uncertainty: tuple[str, ...] = ("inflate",)  # policies: a sweep axis
     trajectory: tuple[str | None, ...] = (None,)  # methods: a sweep axis (None: [flight]'s)
+    sim: tuple[str | None, ...] = (None,)  # simulators: a sweep axis (None: [flight]'s)
 
 
 def env_plugins() -> tuple[str, ...]:
@@ -286,4 +287,5 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
         trials=b.trials,
         uncertainty=b.policies,
         trajectory=b.methods,
+        sim=b.sims,
     )

@@ -136,6 +136,52 @@ def trajectory_table(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def sim_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per track x planner config x simulator: flown success and mean race / lap time over
+    successes, and beside the first simulator the difference on the same plans (runs that
+    differ only in the simulator). Empty unless the sweep flew in more than one simulator."""
+    if "sim" not in runs or runs["sim"].dropna().nunique() < 2:
+        return pd.DataFrame()
+    runs = runs.assign(
+        plan_key=runs["run_id"].str.replace(r"__(pybullet|crazyflow)$", "", regex=True)
+    )
+    first = runs["sim"].dropna().iloc[0]
+    rows = []
+    for (track, label, sim), g in runs.groupby(["track", "label", "sim"], sort=False):
+        ok = g["success"].astype("boolean").fillna(False).astype(bool)
+        race = pd.to_numeric(g["race_time_s"], errors="coerce")[ok]
+        laps = pd.to_numeric(g["lap_time_s"], errors="coerce")[ok]
+        base = runs[(runs["track"] == track) & (runs["label"] == label) & (runs["sim"] == first)]
+        b_ok = base["success"].astype("boolean").fillna(False).astype(bool)
+        both = pd.merge(
+            g[ok][["plan_key", "race_time_s"]],
+            base[b_ok][["plan_key", "race_time_s"]],
+            on="plan_key",
+            suffixes=("", "_base"),
+        )
+        diff = pd.to_numeric(both["race_time_s"], errors="coerce") - pd.to_numeric(
+            both["race_time_s_base"], errors="coerce"
+        )
+        rows.append(
+            {
+                "track": track,
+                "planner": label,
+                "sim": sim,
+                "runs": len(g),
+                "success %": 100.0 * int(ok.sum()) / len(g),
+                f"success - {first} (pts)": 100.0 * (int(ok.sum()) / len(g) - b_ok.mean())
+                if len(base)
+                else math.nan,
+                "mean race s": float(race.mean()) if race.notna().any() else math.nan,
+                "mean lap s": float(laps.mean()) if laps.notna().any() else math.nan,
+                f"race - {first} s (same plans)": float(diff.mean())
+                if diff.notna().any()
+                else math.nan,
+            }
+        )
+    return pd.DataFrame(rows)
+
+
 def _per_second(g: pd.DataFrame) -> pd.Series:
     """Each run's iterations over its planning time (all legs), where both are known."""
     t = pd.to_numeric(g["planning_time_s"], errors="coerce")
@@ -506,6 +552,7 @@ def build_report(out_dir: str | Path) -> Path:
     summary = summary_table(runs)
     policies = uncertainty_table(runs) if len(runs) else pd.DataFrame()
     methods = trajectory_table(runs) if len(runs) else pd.DataFrame()
+    sims = sim_table(runs) if len(runs) else pd.DataFrame()
     failures = failures_table(runs)
     plots = make_plots(runs, legs, progress, out / "plots") if len(runs) else {}
     title = f"Benchmark report: {out.resolve().name}"
@@ -546,6 +593,12 @@ def build_report(out_dir: str | Path) -> Path:
                 "Trajectory methods",
                 "flown laps; the point-mass bound is the "
                 "racing line's lower bound under the same limits",
+            ),
+            (
+                sims,
+                "Simulators",
+                "the same plans flown in each simulator, judged by the same rules; race time "
+                "from the first control step on the ground to the last gate",
             ),
         ):
             if len(frame):

@@ -41,6 +41,7 @@ class RunSpec:
     uncertainty: str = "inflate"
     trial: int | None = None
     trajectory: str | None = None  # the trajectory method axis (None: the [flight] method)
+    sim: str | None = None  # the simulator axis (None: the [flight] sim)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -66,6 +67,8 @@ class RunSpec:
             del d["uncertainty"], d["trial"]
         if d["trajectory"] is None:  # as before the axis existed
             del d["trajectory"]
+        if d["sim"] is None:
+            del d["sim"]
         d["track_text"] = hashlib.sha256(self.track_text.encode()).hexdigest()
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
@@ -80,19 +83,21 @@ def track_names(paths: tuple[str, ...]) -> list[str]:
 
 
 def enumerate_runs(config: BenchConfig, timeout: float | None = None) -> list[RunSpec]:
-    """Every run of the sweep, track-major then planner config, seed, policy, trial, method."""
+    """Every run of the sweep, track-major then planner config, seed, policy, trial, method,
+    simulator."""
     runs = []
     names = track_names(config.tracks)
     for path, tname in zip(config.tracks, names, strict=True):
         text = Path(path).read_text(encoding="utf-8")
         for pc in config.planners:
-            for seed, policy, trial, method in _axes(config):
+            for seed, policy, trial, method, sim in _axes(config):
                 tail = (
                     ""
                     if (policy, trial) == ("inflate", None)
                     else f"__{policy}" + ("" if trial is None else f"__trial{trial}")
                 )
                 tail += "" if method is None else f"__{method}"
+                tail += "" if sim is None else f"__{sim}"
                 runs.append(
                     RunSpec(
                         run_id=f"{slug(tname)}__{slug(pc.label)}__seed{seed}{tail}",
@@ -116,6 +121,7 @@ def enumerate_runs(config: BenchConfig, timeout: float | None = None) -> list[Ru
                         uncertainty=policy,
                         trial=trial,
                         trajectory=method,
+                        sim=sim,
                     )
                 )
     ids = [r.run_id for r in runs]
@@ -130,7 +136,8 @@ def _axes(config: BenchConfig):
         for policy in config.uncertainty:
             for trial in trials:
                 for method in config.trajectory:
-                    yield seed, policy, trial, method
+                    for sim in config.sim:
+                        yield seed, policy, trial, method, sim
 
 
 def sweep_fingerprint(runs: list[RunSpec]) -> str:

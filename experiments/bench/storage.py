@@ -74,6 +74,8 @@ RUN_COLUMNS = [
     "point_mass_lap_s",
     "lap_ratio",
     "trajectory_solve_cpu_s",
+    "sim",
+    "race_time_s",
 ]
 LEG_COLUMNS = [
     "run_id",

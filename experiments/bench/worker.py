@@ -55,6 +55,7 @@ def base_row(spec: RunSpec) -> dict:
         "uncertainty": spec.uncertainty,
         "trial": spec.trial,
         "trajectory": spec.trajectory or dict(spec.flight).get("method", "spline"),
+        "sim": spec.sim or dict(spec.flight).get("sim", "pybullet"),
     }
 
 
@@ -216,6 +217,8 @@ def run_settings(spec: RunSpec):
     flight = dict(spec.flight)
     if spec.trajectory is not None:
         flight["method"] = spec.trajectory
+    if spec.sim is not None:
+        flight["sim"] = spec.sim
     return validate(
         RaceSettings,
         {"plan": plan, "flight": flight, "uncertainty": spec.uncertainty, "trial": spec.trial},
@@ -279,6 +282,9 @@ def execute_run(spec: RunSpec) -> dict:
         f = flight_row(result.flight)
         flight_failure = f.pop("flight_failure")
         row.update(f)
+        from experiments.flight.crazyflow_flight import race_time_s
+
+        row["race_time_s"] = _f(race_time_s(result.flight))
         if not f["flight_success"] and not failure:
             failure = f"flight: {flight_failure or 'failed'}"
     elif spec.fly and not failure:

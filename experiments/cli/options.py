@@ -31,6 +31,7 @@ FLIGHT_FLAGS = {
     "a_max": "--a-max",
     "scaling": "--scaling",
     "gain": "--gain",
+    "sim": "--sim",
     "ctrl_freq": "--ctrl-freq",
     "pyb_freq": "--pyb-freq",
     "gui": "--gui",
@@ -114,6 +115,12 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
         ),
     )
     parser.add_argument("--gain", type=float, help=_help(TrajectorySettings, "gain"))
+    parser.add_argument(
+        "--sim",
+        metavar="NAME",
+        help="simulator: pybullet (default) or crazyflow (lsy_drone_racing's: cf21B_500, "
+        "first_principles at 500 Hz, state commands at 50 Hz; pip install 'gateplan[crazyflow]')",
+    )
     parser.add_argument(
         "--ctrl-freq", type=int, metavar="HZ", help=_help(FlightSettings, "ctrl_freq")
     )

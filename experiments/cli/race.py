@@ -179,13 +179,18 @@ def _speed_by_method(result, settings, out_dir: Path) -> list[str]:
 
 def _trials(track, settings, n: int, folder) -> int:
     """Trials 0..n-1 of the seed, one line each, then the summary; trials.json in the run."""
-    from experiments.pipeline import race
+    from experiments.pipeline import race_trials
     from experiments.trials import summarize, summary_text, trial_row
 
     rows = []
+    batched = settings.flight.sim == "crazyflow" and settings.uncertainty != "replan"
+    if batched:  # one batched simulation of n worlds (experiments.pipeline.race_trials)
+        t0 = time.perf_counter()
+        results = race_trials(track, settings, range(n))
+        _row("trials", time.perf_counter() - t0, f"{n} worlds flown as one crazyflow batch")
     for k in range(n):
         t0 = time.perf_counter()
-        result = race(track, settings.model_copy(update={"trial": k}))
+        result = results[k] if batched else race_trials(track, settings, [k])[0]
         row = trial_row(k, result)
         rows.append(row)
         lap = f"lap {row['lap_time_s']:.3f} s" if row["success"] else f"FAILED: {row['failure']}"
@@ -195,6 +200,7 @@ def _trials(track, settings, n: int, folder) -> int:
         folder.path("trials.json"),
         {
             "track": track.name,
+            "sim": settings.flight.sim,
             "uncertainty": settings.uncertainty,
             "seed": settings.plan.seed,
             "summary": summary,

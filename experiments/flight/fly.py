@@ -425,6 +425,7 @@ def flight_to_dict(result: FlightResult) -> dict:
             "optimiser": dict(tr.info) if tr.info else None,  # status, iterations, solve time
         },
         "settings": {
+            "sim": s.sim,  # the simulator that flew
             "ctrl_freq": s.ctrl_freq,
             "pyb_freq": s.pyb_freq,
             "drag": s.drag,
