@@ -1,0 +1,152 @@
+"""crazyflow beside PyBullet: the `sim` setting, the one judge, batched trial sets.
+
+The flights run crazyflow for real (in its child process); they are skipped only where the
+`crazyflow` extra is not installed (CI installs it). The settings, the missing-extra message
+and the geometric contacts need no crazyflow.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+
+import numpy as np
+import pytest
+
+from collision.parts import track_parts
+from experiments.flight import crazyflow_flight as cf
+from experiments.settings import FlightSettings, RaceSettings, SweepSettings
+from planners.errors import ConfigError
+
+needs_crazyflow = pytest.mark.skipif(
+    not cf.available(),
+    reason="the crazyflow extra is not installed (pip install 'gateplan[crazyflow]')",
+)
+
+
+# ---------------------------------------------------------------- settings, no crazyflow needed
+
+
+def test_crazyflow_takes_the_peer_rates_unless_given():
+    s = FlightSettings(sim="crazyflow")
+    assert (s.ctrl_freq, s.pyb_freq) == (50, 500)
+    assert FlightSettings().sim == "pybullet"
+    assert (FlightSettings().ctrl_freq, FlightSettings().pyb_freq) == (48, 240)
+    given = FlightSettings(sim="crazyflow", ctrl_freq=100, pyb_freq=1000)
+    assert (given.ctrl_freq, given.pyb_freq) == (100, 1000)
+
+
+def test_bad_sim_values_are_one_line_errors():
+    with pytest.raises(ConfigError) as e:
+        FlightSettings(sim="gazebo")
+    assert len(e.value.lines) == 1 and "sim" in e.value.lines[0]
+    with pytest.raises(ConfigError) as e:
+        RaceSettings(flight=FlightSettings(sim="crazyflow"), uncertainty="replan")
+    assert "pybullet only" in e.value.lines[0]
+    with pytest.raises(ConfigError):
+        SweepSettings(tracks="t.toml", seeds=1, iterations=10, sim=["pybullet", "crazyflow"])
+    with pytest.raises(ConfigError):
+        SweepSettings(tracks="t.toml", seeds=1, iterations=10, fly=True, sim=["crazyflow"] * 2)
+
+
+def test_sim_crazyflow_without_the_extra_is_one_line(monkeypatch, capsys, tmp_path):
+    real = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util,
+        "find_spec",
+        lambda name, *a: None if name == "crazyflow" else real(name, *a),
+    )
+    monkeypatch.chdir(tmp_path)
+    from experiments.cli import main
+
+    assert main(["race", "--sim", "crazyflow"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "gateplan race: --sim crazyflow: crazyflow is not installed; "
+        "pip install 'gateplan[crazyflow]'"
+    ]
+    assert not list(tmp_path.iterdir())  # refused before any work or folder
+
+
+def test_geometric_contacts_see_parts_and_the_ground_only_in_flight(track):
+    pole = next(p for p in track_parts(track, inflated=False) if p.name.startswith("pole"))
+    x, y = pole.xy
+    away = np.array(track.arena.low, dtype=float) + [0.3, 0.3, 0.0]  # a corner: nothing near
+    pos = np.array(
+        [
+            [x + pole.radius + 0.05, y, 0.5],  # the rim (0.06 m) reaches into the pole
+            [x + pole.radius + 0.07, y, 0.5],  # clear of it
+            [*away[:2], 0.005],  # on the ground, in flight
+            [*away[:2], 0.005],  # on the ground, before takeoff ends
+        ]
+    )
+    rot = np.repeat(np.eye(3)[None], len(pos), axis=0)
+    times = np.array([3.0, 3.0, 3.0, 1.0])
+    names = cf.touching(pos, rot, track, 2.0, 8.0, times)
+    assert names[0] == {pole.name}
+    assert names[1] == set()
+    assert names[2] == {cf.GROUND}
+    assert names[3] == set()
+
+
+def test_body_rates_of_a_level_turn():
+    """A level circle at speed v, radius R, heading along the velocity: the body turns at v/R
+    about world z, so its rates are (0, -w sin(tilt), w cos(tilt)) with the thrust tilted
+    inward by atan(v^2 / R / g)."""
+    v, r, n = 2.0, 1.5, 200
+    w = v / r
+    t = np.linspace(0, 2, n)
+    acc = np.stack([-r * w * w * np.cos(w * t), -r * w * w * np.sin(w * t), 0 * t], 1)
+    jerk = np.stack([r * w**3 * np.sin(w * t), -r * w**3 * np.cos(w * t), 0 * t], 1)
+    rates = cf.body_rates(acc, jerk, w * t + np.pi / 2, np.full(n, w))
+    tilt = np.arctan2(r * w * w, 9.81)
+    assert np.allclose(rates, [0.0, -w * np.sin(tilt), w * np.cos(tilt)], atol=1e-9)
+
+
+# ---------------------------------------------------------------- flights in crazyflow
+
+
+@pytest.fixture(scope="module")
+def spline(track):
+    from experiments.pipeline import race
+
+    return race(track, RaceSettings(), until="trajectory").trajectory
+
+
+@needs_crazyflow
+def test_the_same_spline_passes_every_gate_in_both_simulators(track, spline):
+    from experiments.flight import fly_trajectory
+
+    flights = {
+        "pybullet": fly_trajectory(spline, track),
+        "crazyflow": cf.fly_trajectory_crazyflow(spline, track),
+    }
+    for sim, f in flights.items():
+        assert f.gates_passed == list(track.order), (sim, f.failure)
+        assert f.collisions == [], sim
+        assert f.success, (sim, f.failure)
+        assert f.to_dict()["settings"]["sim"] == sim
+    c = flights["crazyflow"]
+    assert (c.settings.ctrl_freq, c.settings.pyb_freq) == (50, 500)
+    assert len(c.states) == int(np.ceil(c.flight_time_s * 50)) or c.landed
+    # the laps are the same rules on different simulators: close, not equal
+    assert abs(c.lap_time_s - flights["pybullet"].lap_time_s) < 0.5
+    assert cf.race_time_s(c) == pytest.approx(c.lap_time_s + 2.0 + 0.5)
+
+
+@needs_crazyflow
+def test_a_batched_trial_set_equals_the_trials_one_by_one(track):
+    from experiments.pipeline import race, race_trials
+
+    settings = RaceSettings(flight=FlightSettings(sim="crazyflow"))
+    batch = race_trials(track, settings, range(2))
+    single = [race(track, settings.model_copy(update={"trial": k})) for k in range(2)]
+    assert [r.true_track for r in batch] == [r.true_track for r in single]
+    assert batch[0].true_track != batch[1].true_track  # the poles moved: two truths
+    for b, s in zip(batch, single, strict=True):
+        assert b.success == s.success
+        assert b.flight.failure == s.flight.failure
+        assert b.flight.gates_passed == s.flight.gates_passed
+        if s.flight.lap_time_s is None:
+            assert b.flight.lap_time_s is None
+        else:
+            assert abs(b.flight.lap_time_s - s.flight.lap_time_s) < 1e-3
