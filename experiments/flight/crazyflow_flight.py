@@ -300,7 +300,7 @@ def judge_world(out, i, sched, ref, n_ctrl, sub, traj, track, s):
     failure = ""
     ends = np.arange(1, n_ctrl + 1) * sub - 1  # the state at the end of each control step
     tilt = np.arccos(np.clip(rot[ends, 2, 2], -1.0, 1.0))
-    far = ~np.array([track.arena.contains(p, ABORT_OUTSIDE) for p in pos[ends]])
+    far = ~track.arena.contains(pos[ends], ABORT_OUTSIDE)
     lost = np.flatnonzero((tilt > ABORT_TILT) | far)
     if len(lost):  # the flight stops after this control step, as in PyBullet
         k = int(lost[0])
@@ -310,7 +310,7 @@ def judge_world(out, i, sched, ref, n_ctrl, sub, traj, track, s):
     # crazyflow has no ground body: a drone at rest sits at its floor, z = -0.001 m (PyBullet's
     # slab holds it above 0). On the floor is on the ground, not out of the arena.
     floor = np.column_stack([pos[:, :2], np.maximum(pos[:, 2], 0.0)])
-    inside = np.array([track.arena.contains(p) for p in floor])
+    inside = track.arena.contains(floor)
     left = not inside.all()
     if left:
         failure = f"left the arena at t={times[np.argmin(inside)]:.2f} s"
