@@ -65,6 +65,17 @@ __all__ = [
 
 
 Simulator = Literal["pybullet", "crazyflow"]
+CRAZYFLOW_HINT = "pip install 'gateplan[crazyflow]'"
+
+
+def crazyflow_available() -> bool:
+    """Is crazyflow installed? (Found, not imported: importing it sets SCIPY_ARRAY_API, which
+    must never happen in the user's process; it flies in a child process.)"""
+    import importlib.util
+
+    return importlib.util.find_spec("crazyflow") is not None
+
+
 # crazyflow flies lsy_drone_racing's conditions: its rates unless the user gives others
 PEER_RATES = {"ctrl_freq": 50, "pyb_freq": 500}
 
@@ -124,9 +135,8 @@ class FlightSettings(TrajectorySettings):
         """What depends on this machine, not on the values: a display, the video's folder,
         the crazyflow extra."""
         if self.sim == "crazyflow":
-            from experiments.flight.crazyflow_flight import require
-
-            require()
+            if not crazyflow_available():
+                raise InputError(f"--sim crazyflow: crazyflow is not installed; {CRAZYFLOW_HINT}")
             if self.gui or self.video:
                 raise InputError("--sim crazyflow: --gui and --video are PyBullet's only")
         if self.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):

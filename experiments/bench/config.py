@@ -246,6 +246,13 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
     plugins = resolve_plugins(b.plugins, config_dir, path)
     if b.fly:
         _flight_available(path)
+        if "crazyflow" in (*b.sims, config.flight.sim):
+            from experiments.settings import CRAZYFLOW_HINT, crazyflow_available
+
+            if not crazyflow_available():
+                raise ConfigError(
+                    f"{path}: bench.sim: crazyflow is not installed; {CRAZYFLOW_HINT}"
+                )
     sources = [(m, f"${PLUGIN_ENV}") for m in env_plugins()]
     sources += [(m, f"bench.plugins[{i}]") for i, m in enumerate(plugins)]
     problems = []

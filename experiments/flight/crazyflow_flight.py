@@ -34,7 +34,7 @@ import numpy as np
 from collision.parts import track_parts
 from collision.track import Track
 from experiments.flight.detect import ContactLog
-from experiments.settings import FlightSettings, validate
+from experiments.settings import CRAZYFLOW_HINT, FlightSettings, crazyflow_available, validate
 from planners.clearance import part_distances
 from planners.errors import FlightError, InputError
 from planners.trajectory import Trajectory
@@ -56,7 +56,7 @@ GRAVITY = 9.81
 BODY_RADIUS = 0.06  # the drone's collision cylinder, as PyBullet's (experiments/flight/cf2x.urdf)
 BODY_HALF_HEIGHT = 0.0125
 GROUND = "ground"  # the name PyBullet's contacts give the ground (experiments.flight.sim)
-INSTALL_HINT = "pip install 'gateplan[crazyflow]'"
+INSTALL_HINT = CRAZYFLOW_HINT
 CHILD = Path(__file__).with_name("crazyflow_child.py")
 
 
@@ -69,12 +69,7 @@ class WorldConditions:
     start_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
-def available() -> bool:
-    """Is crazyflow installed? (Found, not imported: importing it here would set
-    SCIPY_ARRAY_API in the user's process.)"""
-    import importlib.util
-
-    return importlib.util.find_spec("crazyflow") is not None
+available = crazyflow_available
 
 
 def require() -> None:

@@ -67,6 +67,29 @@ def test_sim_crazyflow_without_the_extra_is_one_line(monkeypatch, capsys, tmp_pa
     assert not list(tmp_path.iterdir())  # refused before any work or folder
 
 
+def test_a_sweep_over_crazyflow_without_the_extra_is_one_line(monkeypatch, tmp_path):
+    from experiments.bench.config import read_config
+    from experiments.tracks import default_track_path
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util,
+        "find_spec",
+        lambda name, *a: None if name == "crazyflow" else real(name, *a),
+    )
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(
+        f'[bench]\ntracks = ["{default_track_path()}"]\nseeds = 1\niterations = 100\n'
+        'fly = true\nsim = ["pybullet", "crazyflow"]\n[[planners]]\nname = "biased-rrtstar"\n',
+        encoding="utf-8",
+    )
+    with pytest.raises(ConfigError) as e:
+        read_config(cfg)
+    assert e.value.lines == [
+        f"{cfg}: bench.sim: crazyflow is not installed; pip install 'gateplan[crazyflow]'"
+    ]
+
+
 def test_geometric_contacts_see_parts_and_the_ground_only_in_flight(track):
     pole = next(p for p in track_parts(track, inflated=False) if p.name.startswith("pole"))
     x, y = pole.xy
@@ -150,3 +173,59 @@ def test_a_batched_trial_set_equals_the_trials_one_by_one(track):
             assert b.flight.lap_time_s is None
         else:
             assert abs(b.flight.lap_time_s - s.flight.lap_time_s) < 1e-3
+
+
+# ---------------------------------------------------------------- the sweep axis and its table
+
+
+def test_the_sim_axis_makes_one_run_per_simulator_of_the_same_plan(tmp_path):
+    from experiments.bench.config import read_config
+    from experiments.bench.spec import enumerate_runs
+    from experiments.bench.worker import run_settings
+    from experiments.tracks import default_track_path
+
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(
+        "[bench]\n"
+        f'tracks = ["{default_track_path()}"]\n'
+        "seeds = 1\niterations = 100\nfly = true\n"
+        'sim = ["pybullet", "crazyflow"]\n'
+        '[[planners]]\nname = "biased-rrtstar"\n',
+        encoding="utf-8",
+    )
+    runs = enumerate_runs(read_config(cfg))
+    assert [r.run_id.rsplit("__", 1)[1] for r in runs] == ["pybullet", "crazyflow"]
+    assert len({r.fingerprint() for r in runs}) == 2
+    sims = [run_settings(r).flight for r in runs]
+    assert [(f.sim, f.ctrl_freq, f.pyb_freq) for f in sims] == [
+        ("pybullet", 48, 240),
+        ("crazyflow", 50, 500),
+    ]
+    assert sims[0].trajectory == sims[1].trajectory  # the same plan and trajectory limits
+
+
+def test_the_simulators_table_pairs_the_same_plans():
+    import pandas as pd
+
+    from experiments.bench.report import sim_table
+
+    rows = []
+    for seed, (pb, cfy) in enumerate([((True, 6.8), (True, 7.0)), ((True, 6.9), (False, None))]):
+        for sim, (ok, race) in (("pybullet", pb), ("crazyflow", cfy)):
+            rows.append(
+                {
+                    "run_id": f"t__p__seed{seed}__{sim}",
+                    "track": "t",
+                    "label": "p",
+                    "sim": sim,
+                    "success": ok,
+                    "race_time_s": race,
+                    "lap_time_s": None if race is None else race - 2.5,
+                }
+            )
+    table = sim_table(pd.DataFrame(rows)).set_index("sim")
+    assert table.loc["pybullet", "success %"] == 100.0
+    assert table.loc["crazyflow", "success %"] == 50.0
+    assert table.loc["crazyflow", "success - pybullet (pts)"] == -50.0
+    assert table.loc["crazyflow", "race - pybullet s (same plans)"] == pytest.approx(0.2)
+    assert sim_table(pd.DataFrame(rows[:1])).empty  # one simulator: nothing to compare
