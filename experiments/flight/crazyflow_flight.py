@@ -248,12 +248,13 @@ def _body_points(pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
     return pos[:, None, :] + np.einsum("sij,pj->spi", rot, local)
 
 
-def touching(pos, rot, track: Track, ground_from: float, ground_to: float, times) -> list[set]:
-    """Per physics step, the names of what the drone's collision cylinder touches: the true
-    track's parts (unInflated, `collision.parts`), and the ground between `ground_from` and
-    `ground_to` (outside it the drone rests on the ground by design, as in PyBullet)."""
+def touching(pos, rot, track: Track, ground_from: float, ground_to: float, times) -> dict:
+    """The physics steps at which the drone's collision cylinder touches something, with the
+    names: the true track's parts (uninflated, `collision.parts`), and the ground between
+    `ground_from` and `ground_to` (outside it the drone rests on the ground by design, as in
+    PyBullet). Steps touching nothing are absent."""
     parts = track_parts(track, inflated=False)
-    names = [[] for _ in range(len(pos))]
+    names: dict[int, set[str]] = {}
     reach = math.hypot(BODY_RADIUS, BODY_HALF_HEIGHT) + 1e-6
     if parts and len(pos):
         near = np.flatnonzero(part_distances(pos, parts).min(axis=1) <= reach)
@@ -262,14 +263,26 @@ def touching(pos, rot, track: Track, ground_from: float, ground_to: float, times
             d = part_distances(pts.reshape(-1, 3), parts).reshape(len(near), pts.shape[1], -1)
             hit = (d <= 0.0).any(axis=1)
             for row, i in zip(hit, near, strict=True):
-                names[i] = [parts[j].name for j in np.flatnonzero(row)]
+                if row.any():
+                    names[int(i)] = {parts[j].name for j in np.flatnonzero(row)}
     airborne = (times >= ground_from) & (times < ground_to)
     low = np.flatnonzero(airborne & (pos[:, 2] <= reach))
     if len(low):
         z = _body_points(pos[low], rot[low])[:, :, 2].min(axis=1)
         for i in low[z <= 0.0]:
-            names[i].append(GROUND)
-    return [set(n) for n in names]
+            names.setdefault(int(i), set()).add(GROUND)
+    return names
+
+
+def contact_log(names: dict[int, set[str]], times: np.ndarray) -> ContactLog:
+    """The contacts as events (`detect.ContactLog`): a body counts when the drone starts
+    touching it, step by step as PyBullet's contacts are logged."""
+    log = ContactLog.empty()
+    for i in sorted(names):
+        if i - 1 not in names and log.touching:  # a step touching nothing came between
+            log.update(times[i - 1], set())
+        log.update(times[i], names[i])
+    return log
 
 
 def _euler(rot: np.ndarray) -> np.ndarray:
@@ -309,12 +322,8 @@ def judge_world(out, i, sched, ref, n_ctrl, sub, traj, track, s):
     left = not inside.all()
     if left:
         failure = f"left the arena at t={times[np.argmin(inside)]:.2f} s"
-    contacts = ContactLog.empty()
     t_airborne, t_landing = sched.phase("takeoff").end, sched.phase("land").start
-    names_per_step = touching(pos, rot, track, t_airborne, t_landing, times)
-    for t, names in zip(times, names_per_step, strict=True):
-        if names or contacts.touching:
-            contacts.update(t, names)
+    contacts = contact_log(touching(pos, rot, track, t_airborne, t_landing, times), times)
     # the states table: at each control step, the state it was read from
     start = np.asarray(sched.start, dtype=float)
     pos_k = np.vstack([start, pos[ends[: n_ctrl - 1]]])

@@ -105,10 +105,19 @@ def test_geometric_contacts_see_parts_and_the_ground_only_in_flight(track):
     rot = np.repeat(np.eye(3)[None], len(pos), axis=0)
     times = np.array([3.0, 3.0, 3.0, 1.0])
     names = cf.touching(pos, rot, track, 2.0, 8.0, times)
-    assert names[0] == {pole.name}
-    assert names[1] == set()
-    assert names[2] == {cf.GROUND}
-    assert names[3] == set()
+    assert names == {0: {pole.name}, 2: {cf.GROUND}}
+
+
+def test_contacts_are_events_when_touching_starts():
+    times = np.arange(1, 8) * 0.1
+    log = cf.contact_log(
+        {1: {"pole 1"}, 2: {"pole 1"}, 4: {"pole 1"}, 5: {"pole 1", "ground"}}, times
+    )
+    assert log.events == [
+        {"time_s": 0.2, "body": "pole 1"},
+        {"time_s": 0.5, "body": "pole 1"},  # touched again after a free step
+        {"time_s": 0.6, "body": "ground"},
+    ]
 
 
 def test_body_rates_of_a_level_turn():
