@@ -108,6 +108,32 @@ def test_geometric_contacts_see_parts_and_the_ground_only_in_flight(track):
     assert names == {0: {pole.name}, 2: {cf.GROUND}}
 
 
+def test_the_geometric_contacts_agree_with_pybullets_on_a_flight_through_a_pole(track):
+    """PyBullet flies into pole 1; our geometry, on the states it flew, touches the same pole
+    within a control step of PyBullet's contact (and nothing else before it)."""
+    from scipy.spatial.transform import Rotation
+
+    from collision.world import World
+    from experiments.flight import fly_trajectory
+    from planners.trajectory import fit_trajectory
+
+    pole = next(p for p in track_parts(track, inflated=False) if p.name == "pole 1")
+    x, y = pole.xy
+    wp = np.array([track.takeoff_point, [x, y - 0.8, 0.7], [x, y + 0.7, 0.7]])
+    empty = World.from_parts([], track.arena)
+    traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
+    quick = FlightSettings(takeoff_duration=1.5, hover_s=0.3, hold_s=0.3, land_duration=1.5)
+    flown = fly_trajectory(traj, track, quick)
+    hit = next(c for c in flown.collisions if c["body"] == "pole 1")
+    st = flown.states
+    rot = Rotation.from_euler("ZYX", st[["yaw", "pitch", "roll"]].to_numpy()).as_matrix()
+    t = st.t.to_numpy()
+    names = cf.touching(st[["x", "y", "z"]].to_numpy(), rot, track, 1.5, 1e9, t)
+    first = min(names)
+    assert names[first] == {"pole 1"}
+    assert abs(t[first] - hit["time_s"]) <= 1.0 / quick.ctrl_freq + 1e-9
+
+
 def test_contacts_are_events_when_touching_starts():
     times = np.arange(1, 8) * 0.1
     log = cf.contact_log(
