@@ -19,7 +19,7 @@ import os
 import sys
 from typing import Annotated, Any, Literal
 
-from pydantic import ConfigDict, Field, field_validator, model_validator
+from pydantic import ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from planners.errors import ConfigError, InputError
 from planners.settings import (
@@ -172,13 +172,13 @@ class RaceSettings(Settings):
         None, ge=0, lt=MAX_TRIALS, description="which true track of the seed is flown"
     )
 
-    @model_validator(mode="after")
-    def _sim_policy(self) -> RaceSettings:
-        if self.flight.sim == "crazyflow" and self.uncertainty == "replan":
-            raise ValueError(
-                "uncertainty: 'replan' flies in pybullet only (crazyflow: inflate or nominal)"
-            )
-        return self
+    @field_validator("uncertainty")
+    @classmethod
+    def _sim_policy(cls, v: str, info: ValidationInfo) -> str:
+        flight = info.data.get("flight")
+        if v == "replan" and flight is not None and flight.sim == "crazyflow":
+            raise ValueError("'replan' flies in pybullet only (crazyflow: inflate or nominal)")
+        return v
 
 
 class PlannerTable(Settings):
