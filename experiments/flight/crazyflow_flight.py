@@ -4,8 +4,13 @@ The peer's conditions: their Crazyflie (`cf21B_500`), `first_principles` dynamic
 and full-state commands at 50 Hz (`FlightSettings.sim = "crazyflow"` makes those the default
 rates), the drone starting at rest on the ground. Each control step sends what their state
 interface takes: position, velocity, acceleration, yaw (as a quaternion) and body rates, all
-from our `Schedule` (takeoff, hover, our trajectory, hold, land): the rates are the
-trajectory's own, by differential flatness from its jerk and yaw rate.
+from our `Schedule` (takeoff, hover, our trajectory, hold, land), as the PyBullet flight asks
+(acceleration taken `acc_preview` ahead). Two choices, both measured on the default track's
+spline: the acceleration is scaled to the state controller's thrust feed-forward
+(`crazyflow_child.thrust_ratio`; raw, the drone hovers ~8 cm high and overshoots into gate 1),
+and the roll and pitch rates are sent as zero, as lsy's example state controllers send them
+(the flat rates of `body_rates`, from the spline's finite-difference jerk, made the Mellinger
+rate term lose control at 2 m/s); the yaw rate is the trajectory's.
 
 crazyflow runs in a child process (`crazyflow_child.py`, with ``SCIPY_ARRAY_API=1``, which it
 needs before SciPy is imported), never in the user's. A trial set is one batched simulation of
@@ -160,7 +165,7 @@ def commands(
     yaw_rate = np.gradient(yaw, dt) if steps > 1 else np.zeros_like(yaw)
     quat = np.stack([np.zeros_like(yaw), np.zeros_like(yaw), np.sin(yaw / 2), np.cos(yaw / 2)], 1)
     rates = body_rates(acc, jerk, yaw, yaw_rate)
-    rates[:, :2] = 0.0  # roll and pitch rates: none (see the module's docstring)
+    rates[:, :2] = 0.0  # roll and pitch rates: none (why: the module's docstring)
     cmd = np.concatenate([pos, vel, acc, quat, rates], axis=1)
     return cmd, phases, np.concatenate([pos, vel], axis=1)
 
