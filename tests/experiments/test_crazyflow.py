@@ -185,7 +185,8 @@ def test_the_same_spline_passes_every_gate_in_both_simulators(track, spline):
         assert f.to_dict()["settings"]["sim"] == sim
     c = flights["crazyflow"]
     assert (c.settings.ctrl_freq, c.settings.pyb_freq) == (50, 500)
-    assert len(c.states) == int(np.ceil(c.flight_time_s * 50)) or c.landed
+    assert np.allclose(np.diff(c.states.t), 1 / 50)  # a state command every 20 ms
+    assert c.states.z.iloc[0] == pytest.approx(track.start_pos[2])  # from rest on the ground
     # the laps are the same rules on different simulators: close, not equal
     assert abs(c.lap_time_s - flights["pybullet"].lap_time_s) < 0.5
     assert cf.race_time_s(c) == pytest.approx(c.lap_time_s + 2.0 + 0.5)
