@@ -31,6 +31,7 @@ import math
 import os
 import subprocess
 import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -214,9 +215,15 @@ def run_child(
     )
     env = {**os.environ, "SCIPY_ARRAY_API": "1", "GATEPLAN_JAX_CACHE": jax_cache_dir()}
     env.pop("PYTHONPATH", None)  # the child imports crazyflow only, nothing of ours
-    proc = subprocess.run(
-        [sys.executable, str(CHILD)], input=buf.getvalue(), capture_output=True, env=env
-    )
+    # in a folder of its own: MuJoCo writes MUJOCO_LOG.TXT (its warnings) where it runs
+    with tempfile.TemporaryDirectory(prefix="gateplan-crazyflow-") as scratch:
+        proc = subprocess.run(
+            [sys.executable, str(CHILD)],
+            input=buf.getvalue(),
+            capture_output=True,
+            env=env,
+            cwd=scratch,
+        )
     if proc.returncode != 0:
         lines = proc.stderr.decode(errors="replace").strip().splitlines() or ["(no output)"]
         raise FlightError(f"crazyflow flight failed (exit {proc.returncode}): {lines[-1]}")

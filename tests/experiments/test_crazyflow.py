@@ -171,8 +171,10 @@ def spline(track):
 
 
 @needs_crazyflow
-def test_the_same_spline_passes_every_gate_in_both_simulators(track, spline):
+def test_the_same_spline_passes_every_gate_in_both_simulators(track, spline, tmp_path, monkeypatch):
     from experiments.flight import fly_trajectory
+
+    monkeypatch.chdir(tmp_path)
 
     flights = {
         "pybullet": fly_trajectory(spline, track),
@@ -190,6 +192,7 @@ def test_the_same_spline_passes_every_gate_in_both_simulators(track, spline):
     # the laps are the same rules on different simulators: close, not equal
     assert abs(c.lap_time_s - flights["pybullet"].lap_time_s) < 0.5
     assert cf.race_time_s(c) == pytest.approx(c.lap_time_s + 2.0 + 0.5)
+    assert not list(tmp_path.iterdir())  # nothing left in the user's folder (MuJoCo's log)
 
 
 @needs_crazyflow
