@@ -19,7 +19,7 @@ import os
 import sys
 from typing import Annotated, Any, Literal
 
-from pydantic import ConfigDict, Field, field_validator, model_validator
+from pydantic import ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from planners.errors import ConfigError, InputError
 from planners.settings import (
@@ -62,12 +62,38 @@ __all__ = [
     "MinSuccess",
     "TrialSettings",
     "Uncertainty",
+    "Simulator",
 ]
 
 
-class FlightSettings(TrajectorySettings):
-    """The trajectory limits plus the PyBullet flight's settings (the `[flight]` table)."""
+Simulator = Literal["pybullet", "crazyflow"]
+CRAZYFLOW_HINT = "pip install 'gateplan[crazyflow]'"
 
+
+def crazyflow_available() -> bool:
+    """Is crazyflow installed? (Found, not imported: importing it sets SCIPY_ARRAY_API, which
+    must never happen in the user's process; it flies in a child process.)"""
+    import importlib.util
+
+    return importlib.util.find_spec("crazyflow") is not None
+
+
+# crazyflow flies lsy_drone_racing's conditions: its rates unless the user gives others
+PEER_RATES = {"ctrl_freq": 50, "pyb_freq": 500}
+
+
+class FlightSettings(TrajectorySettings):
+    """The trajectory limits plus the flight's settings (the `[flight]` table).
+
+    `sim` is the simulator that flies: "pybullet" (ours: 240 Hz physics, 48 Hz setpoints) or
+    "crazyflow" (lsy_drone_racing's, an optional extra: 500 Hz physics and 50 Hz state
+    commands by default, `experiments.flight.crazyflow_flight`).
+    """
+
+    sim: Simulator = Field(
+        "pybullet",
+        description="simulator: pybullet, or crazyflow (pip install 'gateplan[crazyflow]')",
+    )
     ctrl_freq: int = Field(48, ge=10, le=2000, description="control (setpoint) rate, Hz")
     pyb_freq: int = Field(240, ge=240, le=2000, description="physics rate, Hz")
     takeoff_duration: float = Field(2.0, ge=0.1, le=60, description="s")
@@ -105,6 +131,13 @@ class FlightSettings(TrajectorySettings):
             raise ValueError("expected 'measured' or seconds within (0, 10]")
         return float(v)
 
+    @model_validator(mode="before")
+    @classmethod
+    def _peer_rates(cls, data: Any) -> Any:
+        if isinstance(data, dict) and data.get("sim") == "crazyflow":
+            return {**PEER_RATES, **data}
+        return data
+
     @model_validator(mode="after")
     def _rates(self) -> FlightSettings:
         if self.ctrl_freq > self.pyb_freq:
@@ -118,7 +151,13 @@ class FlightSettings(TrajectorySettings):
         return self
 
     def check(self) -> None:
-        """What depends on this machine, not on the values: a display, the video's folder."""
+        """What depends on this machine, not on the values: a display, the video's folder,
+        the crazyflow extra."""
+        if self.sim == "crazyflow":
+            if not crazyflow_available():
+                raise InputError(f"--sim crazyflow: crazyflow is not installed; {CRAZYFLOW_HINT}")
+            if self.gui or self.video:
+                raise InputError("--sim crazyflow: --gui and --video are PyBullet's only")
         if self.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
             # PyBullet's GUI exits the whole process when there is no X server
             raise InputError(
@@ -165,6 +204,14 @@ class RaceSettings(Settings):
     trial: int | None = Field(
         None, ge=0, lt=MAX_TRIALS, description="which true track of the seed is flown"
     )
+
+    @field_validator("uncertainty")
+    @classmethod
+    def _sim_policy(cls, v: str, info: ValidationInfo) -> str:
+        flight = info.data.get("flight")
+        if v == "replan" and flight is not None and flight.sim == "crazyflow":
+            raise ValueError("'replan' flies in pybullet only (crazyflow: inflate or nominal)")
+        return v
 
 
 class PlannerTable(Settings):
@@ -249,7 +296,12 @@ class SweepSettings(Settings):
         ),
     )
 
-    @field_validator("uncertainty", "trajectory")
+    sim: Simulator | list[Simulator] | None = Field(
+        None,
+        description="simulator, or a list of simulators (a sweep axis); default: [flight] sim",
+    )
+
+    @field_validator("uncertainty", "trajectory", "sim")
     @classmethod
     def _policies(cls, v):
         if isinstance(v, list) and (not v or len(set(v)) != len(v)):
@@ -283,6 +335,8 @@ class SweepSettings(Settings):
             raise ValueError("trials are flights: set fly = true")
         if self.trajectory is not None and not self.fly:
             raise ValueError("trajectory methods are compared by flying: set fly = true")
+        if self.sim is not None and not self.fly:
+            raise ValueError("simulators are compared by flying: set fly = true")
         return self
 
     @property
@@ -297,6 +351,13 @@ class SweepSettings(Settings):
         if self.trajectory is None:
             return (None,)
         return tuple(self.trajectory) if isinstance(self.trajectory, list) else (self.trajectory,)
+
+    @property
+    def sims(self) -> tuple[str | None, ...]:
+        """The simulators swept (None: the [flight] sim, no axis)."""
+        if self.sim is None:
+            return (None,)
+        return tuple(self.sim) if isinstance(self.sim, list) else (self.sim,)
 
     @property
     def seed_list(self) -> tuple[int, ...]:

@@ -95,6 +95,7 @@ class BenchConfig:
     uncertainty: tuple[str, ...] = ("inflate",)  # policies: a sweep axis
     trajectory: tuple[str | None, ...] = (None,)  # methods: a sweep axis (None: [flight]'s)
     min_success: float | None = None  # `gateplan bench` exits 5 when a trial set is below it
+    sim: tuple[str | None, ...] = (None,)  # simulators: a sweep axis (None: [flight]'s)
 
 
 def env_plugins() -> tuple[str, ...]:
@@ -248,6 +249,13 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
     plugins = resolve_plugins(b.plugins, config_dir, path)
     if b.fly:
         _flight_available(path)
+        if "crazyflow" in (*b.sims, config.flight.sim):
+            from experiments.settings import CRAZYFLOW_HINT, crazyflow_available
+
+            if not crazyflow_available():
+                raise ConfigError(
+                    f"{path}: bench.sim: crazyflow is not installed; {CRAZYFLOW_HINT}"
+                )
     sources = [(m, f"${PLUGIN_ENV}") for m in env_plugins()]
     sources += [(m, f"bench.plugins[{i}]") for i, m in enumerate(plugins)]
     problems = []
@@ -290,4 +298,5 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
         uncertainty=b.policies,
         trajectory=b.methods,
         min_success=b.min_success,
+        sim=b.sims,
     )
