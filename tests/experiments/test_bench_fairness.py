@@ -26,6 +26,7 @@ import pytest
 from experiments.bench.conditions import CONDITIONS_FILE, noisy_note
 from experiments.bench.ompl_log import ARENA_MIN_ROWS, progress_left_out
 from experiments.cli import main
+from experiments.palette import SHIPPED_ORDER
 from planners.registry import available_planner_names
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -53,10 +54,15 @@ def config(tmp: Path, tracks: list[str], planners: list[str], seeds: int, its: i
     return path
 
 
+def shipped_planners() -> list[str]:
+    """Every available shipped planner (not the plugins other tests may have registered)."""
+    return [n for n in available_planner_names() if n in SHIPPED_ORDER]
+
+
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory) -> Path:
     tmp = tmp_path_factory.mktemp("fair")
-    cfg = config(tmp, [str(CONGRUENT)], available_planner_names(), SEEDS, ITER)
+    cfg = config(tmp, [str(CONGRUENT)], shipped_planners(), SEEDS, ITER)
     out = tmp / "out"
     assert main(["bench", str(cfg), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
     return out
@@ -84,7 +90,7 @@ def test_leg0_takes_what_its_congruent_copies_take_for_every_planner(sweep):
             ratio = np.percentile(t0, q) / np.percentile(copies, q)
             if not ratio <= 2.0:
                 bad[(planner, stat)] = round(float(ratio), 2)
-    assert set(legs["planner"]) == set(available_planner_names())
+    assert set(legs["planner"]) == set(shipped_planners()) and len(set(legs["planner"])) >= 13
     table = legs.pivot_table(index="planner", columns="leg", values="time_s", aggfunc="median")
     assert not bad, f"leg 0 / its congruent copies: {bad}\nmedian ms:\n{(table * 1e3).round(2)}"
 

@@ -14,7 +14,8 @@ from tests.service.conftest import ROOT, Server
 
 CORPUS = ROOT / "tests" / "experiments" / "bad_tracks"
 TRACKS = ROOT / "experiments" / "tracks"
-TIMING_KEYS = {"time_s", "first_solution_s"}  # wall-clock figures: the only keys that may differ
+# wall-clock figures: the only keys that may differ (warmup_s: 0 once the process is warm)
+TIMING_KEYS = {"time_s", "first_solution_s", "warmup_s"}
 
 
 def without_timing(value):
