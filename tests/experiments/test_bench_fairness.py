@@ -31,7 +31,7 @@ from planners.registry import available_planner_names
 
 ROOT = Path(__file__).resolve().parents[2]
 CONGRUENT = Path(__file__).with_name("congruent.toml")
-SEEDS = 5
+SEEDS = 9
 ITER = 100
 CONGRUENT_LEGS = [0, 1, 2, 3, 4]  # leg 5 (last gate -> goal) is a free straight line
 ANYTIME = [
@@ -77,11 +77,12 @@ def test_leg0_takes_what_its_congruent_copies_take_for_every_planner(sweep):
     per_run = legs.groupby("run_id")["time_s"].sum()
     assert np.allclose(runs.set_index("run_id")["planning_time_s"], per_run.loc[runs["run_id"]])
     # On a host whose load exceeds its cores (the sweep's own `noisy` flag) runs are preempted
-    # for ~20 ms at random, which swamps a median of 1 ms legs; the lower quartile (the same
-    # estimator for leg 0 and its copies) is unmoved by that and still carries a one-time cost
-    # every leg 0 pays. Without the noise both statistics are held to 2x.
+    # for ~20 ms at random, and some planners' legs are bimodal (a garbage collection lands on
+    # a leg or not), which swamps a median of 1 ms legs over a few seeds. The fastest of each
+    # (leg 0 over seeds, its copies over seeds) is unmoved by that and still carries a one-time
+    # cost, which every leg 0 would pay. Without the noise the medians are held to 2x too.
     noisy = json.loads((sweep / CONDITIONS_FILE).read_text())["noisy"]
-    stats = {"lower quartile": 25} if noisy else {"median": 50, "lower quartile": 25}
+    stats = {"fastest": 0} if noisy else {"median": 50, "fastest": 0}
     bad = {}
     for planner, g in legs.groupby("planner"):
         t0 = g.loc[g["leg"] == 0, "time_s"].to_numpy(float)
