@@ -26,11 +26,12 @@ import pytest
 from experiments.bench.conditions import CONDITIONS_FILE, noisy_note
 from experiments.bench.ompl_log import ARENA_MIN_ROWS, progress_left_out
 from experiments.cli import main
+from experiments.palette import SHIPPED_ORDER
 from planners.registry import available_planner_names
 
 ROOT = Path(__file__).resolve().parents[2]
 CONGRUENT = Path(__file__).with_name("congruent.toml")
-SEEDS = 5
+SEEDS = 9
 ITER = 100
 CONGRUENT_LEGS = [0, 1, 2, 3, 4]  # leg 5 (last gate -> goal) is a free straight line
 ANYTIME = [
@@ -53,10 +54,15 @@ def config(tmp: Path, tracks: list[str], planners: list[str], seeds: int, its: i
     return path
 
 
+def shipped_planners() -> list[str]:
+    """Every available shipped planner (not the plugins other tests may have registered)."""
+    return [n for n in available_planner_names() if n in SHIPPED_ORDER]
+
+
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory) -> Path:
     tmp = tmp_path_factory.mktemp("fair")
-    cfg = config(tmp, [str(CONGRUENT)], available_planner_names(), SEEDS, ITER)
+    cfg = config(tmp, [str(CONGRUENT)], shipped_planners(), SEEDS, ITER)
     out = tmp / "out"
     assert main(["bench", str(cfg), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
     return out
@@ -71,11 +77,12 @@ def test_leg0_takes_what_its_congruent_copies_take_for_every_planner(sweep):
     per_run = legs.groupby("run_id")["time_s"].sum()
     assert np.allclose(runs.set_index("run_id")["planning_time_s"], per_run.loc[runs["run_id"]])
     # On a host whose load exceeds its cores (the sweep's own `noisy` flag) runs are preempted
-    # for ~20 ms at random, which swamps a median of 1 ms legs; the lower quartile (the same
-    # estimator for leg 0 and its copies) is unmoved by that and still carries a one-time cost
-    # every leg 0 pays. Without the noise both statistics are held to 2x.
+    # for ~20 ms at random, and some planners' legs are bimodal (a garbage collection lands on
+    # a leg or not), which swamps a median of 1 ms legs over a few seeds. The fastest of each
+    # (leg 0 over seeds, its copies over seeds) is unmoved by that and still carries a one-time
+    # cost, which every leg 0 would pay. Without the noise the medians are held to 2x too.
     noisy = json.loads((sweep / CONDITIONS_FILE).read_text())["noisy"]
-    stats = {"lower quartile": 25} if noisy else {"median": 50, "lower quartile": 25}
+    stats = {"fastest": 0} if noisy else {"median": 50, "fastest": 0}
     bad = {}
     for planner, g in legs.groupby("planner"):
         t0 = g.loc[g["leg"] == 0, "time_s"].to_numpy(float)
@@ -84,7 +91,7 @@ def test_leg0_takes_what_its_congruent_copies_take_for_every_planner(sweep):
             ratio = np.percentile(t0, q) / np.percentile(copies, q)
             if not ratio <= 2.0:
                 bad[(planner, stat)] = round(float(ratio), 2)
-    assert set(legs["planner"]) == set(available_planner_names())
+    assert set(legs["planner"]) == set(shipped_planners()) and len(set(legs["planner"])) >= 13
     table = legs.pivot_table(index="planner", columns="leg", values="time_s", aggfunc="median")
     assert not bad, f"leg 0 / its congruent copies: {bad}\nmedian ms:\n{(table * 1e3).round(2)}"
 
