@@ -76,7 +76,7 @@ def median(xs) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--iterations", type=int, default=2000)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
