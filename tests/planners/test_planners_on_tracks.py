@@ -14,6 +14,9 @@ from planners.race import plan_race
 from planners.registry import available_planner_names
 
 ITERATIONS = 2000
+# LBKPIECE1 needs more on the forest since its poles grow by the diagonal of their +-0.1 m
+# x, y bounds (0.141 m, issue 19) instead of 0.1 m: seeds 1-3 solve with 3000, not all with 2000
+BUDGET = {"ompl-lbkpiece1": 3000}
 
 
 @pytest.mark.parametrize("track_path", shipped_tracks(), ids=lambda p: p.rsplit("/", 1)[-1])
@@ -22,10 +25,11 @@ def test_every_leg_solved_free_under_fcl_and_gates_in_order(planner, track_path)
     from experiments.tracks.validate import planned_track
 
     track = planned_track(load_track(track_path))  # lsy level 2 closes under inflation
-    plan = plan_race(track, planner, seed=1, budget=Budget(iterations=ITERATIONS))
+    iterations = BUDGET.get(planner, ITERATIONS)
+    plan = plan_race(track, planner, seed=1, budget=Budget(iterations=iterations))
     assert plan.solved, plan.failure
     assert all(r.solved for r in plan.results)
-    assert all(r.iterations <= ITERATIONS + 1 for r in plan.results)
+    assert all(r.iterations <= iterations + 1 for r in plan.results)
     pts = plan.waypoints
     assert np.allclose(pts[0], track.takeoff_point)
     if track.goal is not None:
