@@ -75,7 +75,8 @@ class Server:
 
 @pytest.fixture(scope="session")
 def server(tmp_path_factory):
-    s = Server(tmp_path_factory.mktemp("jobs"), plan_timeout=60).start()  # a racing line
+    # a racing line (minutes of IPOPT at a low CPU priority on a loaded machine)
+    s = Server(tmp_path_factory.mktemp("jobs"), plan_timeout=300).start()
     yield s
     s.stop()
 

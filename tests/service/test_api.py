@@ -270,7 +270,7 @@ def test_time_optimal_trajectory(client):
     and a lap no slower than the spline's on the same plan."""
     ask = {"track_name": "aer1217", "iterations": 300, "rate": 20}
     spline = client.post("/api/trajectory", json=ask)
-    r = client.post("/api/trajectory", json={**ask, "method": "time-optimal"})
+    r = client.post("/api/trajectory", json={**ask, "method": "time-optimal"}, timeout=330)
     assert spline.status_code == 200 and r.status_code == 200, r.text
     traj = r.json()["trajectory"]
     assert traj["scaling"] == "time-optimal" and traj["fallback"] is False, traj

@@ -2,8 +2,8 @@
 
 It opens `/` of `gateplan serve` started as the README says, plans, flies, uploads a bad track,
 compares (results, charts), cancels and pages the jobs, reading the page and its canvases. No
-request may leave the server (the page works offline). Without /usr/bin/chromium the test is skipped, except in CI (CI=true), where a
-missing browser is a failure: `.ci/run` installs it.
+request may leave the server (the page works offline). Without /usr/bin/chromium the test is
+skipped, except in CI (CI=true), where a missing browser is a failure: `.ci/run` installs it.
 """
 
 from __future__ import annotations
