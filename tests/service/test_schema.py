@@ -62,7 +62,9 @@ def api_schema(hostile_target):
     schema = schemathesis.openapi.from_url(
         hostile_target.url + "/openapi.json", headers={"Authorization": f"Bearer {TOKEN}"}
     )
-    return schema.configure(base_url=hostile_target.url) if hasattr(schema, "configure") else schema
+    # explicit examples and generated cases only: Hypothesis' max_examples bounds each operation
+    schema.config.phases.update(phases=["examples", "fuzzing"])
+    return schema
 
 
 schema = schemathesis.pytest.from_fixture("api_schema")
