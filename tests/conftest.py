@@ -66,6 +66,8 @@ INTEGRATION_MODULES = (
     "tests/service/",
     "tests/experiments/test_bench_",
     "tests/experiments/test_flight.py",
+    "tests/experiments/test_flight_conditions.py",
+    "tests/experiments/test_crazyflow.py",
     "tests/experiments/test_race.py",
     "tests/experiments/test_trajectory_axis.py",
     "tests/experiments/test_uncertainty.py",
