@@ -25,6 +25,8 @@ from planners.errors import ConfigError, InputError
 
 ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
+PLANNERS_PAGE = (ROOT / "planners" / "README.md").read_text(encoding="utf-8")  # config files
+BENCH_PAGE = (ROOT / "experiments" / "bench" / "README.md").read_text(encoding="utf-8")
 TRACK = default_track_path()
 
 
@@ -60,7 +62,7 @@ def one_line(capsys) -> str:
 
 
 def readme_config() -> str:
-    block = re.search(r"A config file \(`--config`.*?```toml\n(.*?)```", README, re.S)
+    block = re.search(r"A config file \(`--config`.*?```toml\n(.*?)```", PLANNERS_PAGE, re.S)
     assert block and "[flight]" in block.group(1) and "[planner]" in block.group(1)
     return block.group(1)
 
@@ -396,8 +398,8 @@ def test_the_command_line_does_not_import_from_the_current_folder(plugin_dir):
 
 def test_readme_says_plugins_run_code():
     assert (
-        "A config with plugins runs\ncode" in README
-        or "config with plugins runs code" in README.replace("\n", " ")
+        "A config with plugins runs\ncode" in BENCH_PAGE
+        or "config with plugins runs code" in BENCH_PAGE.replace("\n", " ")
     )
 
 
