@@ -45,6 +45,26 @@ ANYTIME = [
 ]
 
 
+STRAIGHT_TRACK = """
+name = "straight"
+[arena]
+low = [-3.0, -3.0, 0.0]
+high = [3.0, 3.0, 2.0]
+[start]
+pos = [-2.5, 0.0, 0.03]
+[[gates]]
+id = 1
+pos = [-1.0, 0.0]
+yaw = 0.0
+type = "tall"
+[[gates]]
+id = 2
+pos = [1.0, 0.0]
+yaw = 0.0
+type = "tall"
+"""
+
+
 def config(tmp: Path, tracks: list[str], planners: list[str], seeds: int, its: int) -> Path:
     text = "[bench]\ntracks = [" + ", ".join(f'"{t}"' for t in tracks) + "]\n"
     text += f"seeds = {seeds}\niterations = {its}\nfly = false\n"
@@ -140,9 +160,10 @@ def test_a_sweep_started_on_a_loaded_machine_says_so_once(tmp_path, monkeypatch,
     cores = os.cpu_count() or 1
     assert noisy_note(cores - 0.5, cores) == ""
     monkeypatch.setattr(os, "getloadavg", lambda: (cores + 3.0, 0.0, 0.0))
-    from experiments.tracks import default_track_path
+    straight = tmp_path / "straight.toml"  # two gates in a row, no poles: every leg is trivial
+    straight.write_text(STRAIGHT_TRACK)
 
-    cfg = config(tmp_path, [default_track_path()], ["biased-rrtstar"], 1, 20)
+    cfg = config(tmp_path, [str(straight)], ["biased-rrtstar"], 1, 20)
     out = tmp_path / "out"
     assert main(["bench", str(cfg), "--out", str(out), "--no-progress"]) == 0
     err = capsys.readouterr().err
@@ -151,7 +172,7 @@ def test_a_sweep_started_on_a_loaded_machine_says_so_once(tmp_path, monkeypatch,
     assert cond["noisy"] and "timings will be noisy" in cond["note"]
     md = (out / "report.md").read_text()
     assert "timings will be noisy" in md
-    # and the default track's legs are all straight lines: the report says so first
+    # and every leg of this track is a straight line: the report says so first
     assert md.splitlines()[2].startswith("**Every leg of this sweep is trivial**")
 
 

@@ -97,9 +97,11 @@ def test_ompl_database_has_every_experiment_planner_and_run(sweep):
     assert {"experiments", "plannerConfigs", "runs", "progress"} <= tables
     names = [r[0] for r in con.execute("SELECT name FROM experiments ORDER BY id")]
     assert names[-1] == "aer1217.race" and len(names) == n_legs + 1
-    # the default track's legs are straight lines: every one is named trivial
+    # a leg whose straight line is free is named trivial, and only such a leg
     assert names[0] == "aer1217.leg0.takeoff.to.gate-1.trivial"
-    assert all(n.endswith(".trivial") for n in names[:-1]) and legs["trivial"].all()
+    first_run = legs[legs["run_id"] == runs["run_id"].iloc[0]].sort_values("leg")
+    assert [n.endswith(".trivial") for n in names[:-1]] == list(first_run["trivial"])
+    assert first_run["trivial"].any() and not first_run["trivial"].all()
     configs = [r[0] for r in con.execute("SELECT name FROM plannerConfigs ORDER BY id")]
     assert configs == [label for label, _, _ in PLANNERS]
     assert con.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == (n_legs + 1) * len(runs)
@@ -120,7 +122,9 @@ def test_ompl_database_has_every_experiment_planner_and_run(sweep):
     # groups too sparse for Planner Arena's loess (listed beside the logs)
     left = {(d["experiment"], d["planner"]) for d in progress_left_out(sweep)}
     exp_of = {
-        (r["run_id"], int(r["leg"])): token(experiment_name(r["track"], int(r["leg"]), r, True))
+        (r["run_id"], int(r["leg"])): token(
+            experiment_name(r["track"], int(r["leg"]), r, bool(r["trivial"]))
+        )
         for _, r in legs.iterrows()
     }
     kept = progress[
@@ -132,7 +136,8 @@ def test_ompl_database_has_every_experiment_planner_and_run(sweep):
         ]
     ]
     assert con.execute("SELECT COUNT(*) FROM progress").fetchone()[0] == len(kept)
-    assert ("aer1217.leg1.gate-1.to.gate-2.trivial", "ompl-rrtconnect") in left
+    leg0 = exp_of[(runs["run_id"].iloc[0], 0)]  # trivial: RRTConnect has one row per run there
+    assert leg0 == "aer1217.leg0.takeoff.to.gate-1.trivial" and (leg0, "ompl-rrtconnect") in left
     cols = {r[1] for r in con.execute("PRAGMA table_info(progress)")}
     assert {"runid", "time", "iterations", "best_cost"} <= cols
 

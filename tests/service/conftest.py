@@ -122,3 +122,15 @@ def readme_server(tmp_path_factory):
     proc.terminate()
     proc.wait(30)
     log.close()
+
+
+TIMING_KEYS = {"time_s", "first_solution_s", "warmup_s"}  # wall-clock figures: differ per run
+
+
+def without_timing(value):
+    """`value` (JSON data) without its wall-clock figures, to compare two runs of one plan."""
+    if isinstance(value, dict):
+        return {k: without_timing(v) for k, v in value.items() if k not in TIMING_KEYS}
+    if isinstance(value, list):
+        return [without_timing(v) for v in value]
+    return value

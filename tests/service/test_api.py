@@ -10,20 +10,11 @@ import sys
 import httpx
 import pytest
 
-from tests.service.conftest import ROOT, Server
+from tests.service.conftest import ROOT, Server, without_timing
 
 CORPUS = ROOT / "tests" / "experiments" / "bad_tracks"
 TRACKS = ROOT / "experiments" / "tracks"
 # wall-clock figures: the only keys that may differ (warmup_s: 0 once the process is warm)
-TIMING_KEYS = {"time_s", "first_solution_s", "warmup_s"}
-
-
-def without_timing(value):
-    if isinstance(value, dict):
-        return {k: without_timing(v) for k, v in value.items() if k not in TIMING_KEYS}
-    if isinstance(value, list):
-        return [without_timing(v) for v in value]
-    return value
 
 
 def test_health_planners_tracks(client):

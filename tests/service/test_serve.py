@@ -11,7 +11,7 @@ import time
 
 import httpx
 
-from tests.service.conftest import env
+from tests.service.conftest import env, without_timing
 
 COMPARISON = """
 [bench]
@@ -26,15 +26,6 @@ name = "biased-rrtstar"
 [[planners]]
 name = "ompl-rrtconnect"
 """
-TIMING_KEYS = {"time_s", "first_solution_s"}
-
-
-def without_timing(value):
-    if isinstance(value, dict):
-        return {k: without_timing(v) for k, v in value.items() if k not in TIMING_KEYS}
-    if isinstance(value, list):
-        return [without_timing(v) for v in value]
-    return value
 
 
 def wait_done(c: httpx.Client, job_id: str, timeout: float = 240) -> dict:
