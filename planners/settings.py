@@ -126,6 +126,11 @@ class TrajectorySettings(Settings):
         "optimal", description="time-optimal under the limits, or the seed's fixed gain"
     )
     gain: float = Field(1.0, gt=0, le=50.0, description="path speed of `scaling = gain`, m/s")
+    refine: bool = Field(
+        False,
+        description="time-optimal only: go on from the compiled line with the CasADi/IPOPT "
+        "solve (the offline reference: seconds to minutes)",
+    )
 
     @property
     def trajectory(self) -> TrajectorySettings:

@@ -12,8 +12,9 @@ or a straight gate segment does, the plan itself is not free and `TrajectoryErro
 and against what.
 
 `build_trajectory(..., method="time-optimal")` goes on from this spline to the racing line
-(`planners.racing_line`): the same `Trajectory` type, its curve parameterised by time, with the
-optimiser's record in `info`; if the optimiser fails, the spline is returned and `info` says so.
+(`planners.racing_line`, compiled; `refine=True` adds the CasADi solve): the same `Trajectory`
+type, its curve parameterised by time, with the optimiser's record in `info`; if the line
+fails, the spline is returned and `info` says so.
 
 Positions are p(u(t)) with u(t) monotone, so sampling u covers every position the trajectory
 takes; samples are at most 1 cm apart and the tangent turns less than `timescale.MAX_TURN` between
@@ -61,17 +62,21 @@ def build_trajectory(
     scaling: str = _DEFAULT.scaling,
     gain: float = _DEFAULT.gain,
     method: str = _DEFAULT.method,
+    refine: bool = _DEFAULT.refine,
     repair: bool = True,
     racing=None,
     fallback: bool = True,
 ) -> Trajectory:
     """The verified trajectory along a `RacePlan`'s path (its waypoints and gate segments).
 
-    `method` "spline" fits the plan's path and time-scales it; "time-optimal" optimises the
-    racing line (`planners.racing_line`, tuned by `racing`, a `RacingOptions`) from that spline.
-    When the optimiser fails the spline is returned with `info["fallback"]` saying why (or,
-    with `fallback=False`, the `PlanningError` is raised). The limits are checked by
-    `TrajectorySettings` (a wrong one is a `ConfigError`).
+    `method` "spline" fits the plan's path and time-scales it; "time-optimal" makes the
+    compiled racing line (`planners.racing_line`, tuned by `racing`, a `RacingOptions`) in the
+    spline's homotopy, and with `refine` goes on with the CasADi / IPOPT solve from it.
+    When the line fails the spline is returned with `info["fallback"]` True and
+    `info["fallback_reason"]` saying why (or, with `fallback=False`, the `PlanningError` is
+    raised); a gate no line can cross within the limits is `racing_line.UnflyableGate` (a
+    flight error, never a fallback). The limits are checked by `TrajectorySettings` (a wrong
+    one is a `ConfigError`).
     """
     if not getattr(plan, "solved", True):
         raise TrajectoryError("trajectory: the plan is not solved; nothing to fly")
@@ -84,6 +89,7 @@ def build_trajectory(
             "scaling": scaling,
             "gain": gain,
             "method": method,
+            "refine": refine,
         },
         "build_trajectory",
     )
@@ -107,14 +113,29 @@ def build_trajectory(
 
     try:
         return racing_trajectory(
-            plan, world, s.v_max, s.a_max, spline=spline, options=racing or RacingOptions()
+            plan,
+            world,
+            s.v_max,
+            s.a_max,
+            spline=spline,
+            options=racing or RacingOptions(),
+            refine=s.refine,
         )[0]
     except PlanningError as e:
         if not fallback:
             raise
         reason = " ".join(e.lines)
         return replace(
-            spline, info={"method": "spline", "requested": "time-optimal", "fallback": reason}
+            spline,
+            info={
+                "method": "spline",
+                "requested": "time-optimal",
+                "status": "fallback",
+                "fallback": True,
+                "fallback_reason": reason,
+                "bound": None,
+                "ratio": None,
+            },
         )
 
 

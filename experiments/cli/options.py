@@ -31,6 +31,8 @@ FLIGHT_FLAGS = {
     "a_max": "--a-max",
     "scaling": "--scaling",
     "gain": "--gain",
+    "refine": "--refine",
+    "hover_s": "--hover",
     "ctrl_freq": "--ctrl-freq",
     "pyb_freq": "--pyb-freq",
     "gui": "--gui",
@@ -97,10 +99,9 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
         help=_help(
             TrajectorySettings,
             "method",
-            "spline (the verified spline, "
-            "time-scaled) or time-optimal (the racing line: CasADi/IPOPT "
-            "minimum-time through the gates, falls back to the spline "
-            "and says so)",
+            "spline (the verified spline, time-scaled) or time-optimal (the racing "
+            "line: the compiled minimum-time line through the gates, verified; falls "
+            "back to the spline and says so)",
         ),
     )
     parser.add_argument("--v-max", type=float, metavar="V", help=_help(TrajectorySettings, "v_max"))
@@ -114,6 +115,12 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
         ),
     )
     parser.add_argument("--gain", type=float, help=_help(TrajectorySettings, "gain"))
+    parser.add_argument(
+        "--refine", action="store_true", default=None, help=_help(TrajectorySettings, "refine")
+    )
+    parser.add_argument(
+        "--hover", type=float, metavar="S", dest="hover_s", help=_help(FlightSettings, "hover_s")
+    )
     parser.add_argument(
         "--ctrl-freq", type=int, metavar="HZ", help=_help(FlightSettings, "ctrl_freq")
     )
