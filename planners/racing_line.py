@@ -48,6 +48,11 @@ METHOD = "time-optimal"
 GRAVITY = rf.GRAVITY
 CHECK_SPACING = 0.01  # m: dense samples at most this far apart (at the line's top speed)
 WINDOW_PUSH = 0.12  # m beyond the margins a repair's window is moved out from the part
+SEED_SPACING = 1.5  # m between the windows seeded along a section's spline
+MAX_WINDOW = 0.4  # m: half-width of a window at most
+GATE_STRAIGHT = 0.2  # m of the line either side of a crossing kept as the straight gate pass
+SPLICE_WIDEN = 0.15  # m a spliced stretch grows by until its joins are free
+WAYPOINT_STEP = 0.15  # m between the spliced path's waypoints
 MIN_WAYPOINT_GAP = 0.25  # m: a repair nearer an added waypoint narrows it instead
 
 
@@ -69,7 +74,8 @@ class RacingOptions:
     margin: float = 0.03  # refine: m kept from every inflated part at its nodes
     line_margin: float = 0.01  # fast line: m kept inside every opening and from the frames
     repair_step: float = 0.02  # refine: m added to the margin of nodes around a corner cut
-    repairs: int = 12  # waypoints added (fast line) / margin rounds (refine) at most
+    repairs: int = 6  # rounds of repairs at most (refine: margin rounds)
+    fixes_per_round: int = 1  # fast line: cuts repaired per round (the first ones)
     # fast line: the search
     sweeps: int = 400  # compass-search sweeps at most per solve
     search_tol: float = 2e-4  # stop when every step is below this (m, m/s, rad)
@@ -547,6 +553,45 @@ def _pushed(point: np.ndarray, target: np.ndarray, world: World, keep: float) ->
     return point
 
 
+def _seed_section(waypoints, line, section: int, guide: Trajectory, world: World, keep: float):
+    """Windows every SEED_SPACING m along the plan's spline in `section` (clear of its gates
+    by half that): the corridor the line keeps to, the anchor's waypoints along the path."""
+    b = _guide_sections(guide)
+    t = np.linspace(b[section], b[section + 1], 400)
+    p, v, _ = guide.states(t)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    n = int(s[-1] // SEED_SPACING)
+    if n < 1:
+        return
+    marks = np.linspace(0.0, s[-1], n + 2)[1:-1]
+    for m in marks:
+        if m < 0.5 * SEED_SPACING or s[-1] - m < 0.5 * SEED_SPACING:
+            continue
+        k = int(np.searchsorted(s, m))
+        _place(waypoints, line, section, p[k], v[k], world, keep)
+
+
+def _place(waypoints, line, section, point, vel, world, keep):
+    """A window at `point` across `vel`, inserted in section order along the line."""
+    n = np.asarray(vel, float) / max(float(np.linalg.norm(vel)), 1e-9)
+    u = np.cross([0.0, 0.0, 1.0], n)
+    u = u / np.linalg.norm(u) if np.linalg.norm(u) > 1e-6 else np.array([1.0, 0.0, 0.0])
+    frame = np.array([u, n, np.cross(n, u)])
+    clear = float(min_clearance(np.asarray(point, float)[None, :], world.parts)[0])
+    half = min(MAX_WINDOW, max(0.0, (clear - keep) / math.sqrt(2.0)))
+    # just before the gate (or end) that closes the section: seeds come in path order
+    idx = next(
+        i
+        for i, w in enumerate(waypoints)
+        if w.section == section and w.kind in (rf.KIND_GATE, rf.KIND_END, rf.KIND_FREE)
+    )
+    waypoints.insert(
+        idx,
+        _Waypoint(rf.KIND_PASS, np.asarray(point, float), frame, half, vel=np.asarray(vel, float),
+                  section=section),
+    )  # fmt: skip
+
+
 def _insert(
     waypoints: list[_Waypoint],
     line: PointMassLine,
@@ -561,7 +606,7 @@ def _insert(
     spline point `point`, across its direction, as wide as the free space there allows
     (less `keep`), the crossing anywhere in it."""
     j = int(np.clip(np.searchsorted(line.times, t_pm, side="right") - 1, 0, len(line.T) - 1))
-    added = [w.pos for w in waypoints if w.kind == rf.KIND_PASS and w.section == section]
+    added = [w.pos for w in waypoints if w.kind in (rf.KIND_PASS, rf.KIND_GATE)]
     for w in waypoints:  # one near already: narrow it towards the plan's spline
         if w.kind == rf.KIND_PASS and np.linalg.norm(w.pos - target) < MIN_WAYPOINT_GAP:
             if w.half >= 0.005:
@@ -597,6 +642,99 @@ def _insert(
     return True
 
 
+# ---- where the shaped line cannot be repaired: the line's path spliced with the plan's --------
+
+
+def spliced_path(line: PointMassLine, guide: Trajectory, world: World, track, v_max: float):
+    """A free polyline in the plan's homotopy: the point-mass line where it is free (checked
+    every 1 cm) and the plan's spline over every stretch where it cuts a part (widened until
+    the joins are free too) or where it goes round a pole the other way (the whole stretch
+    between gates). Returns (waypoints, gate segments) for `fit_trajectory`, or None."""
+    q = point_mass_poly(line)
+    t = dense_times(q, v_max)
+    pts = q(t)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    gate_t = line.gate_times()
+    sect_t = np.concatenate([[0.0], gate_t, [line.times[-1]]])
+    section = np.clip(np.searchsorted(sect_t, t, side="right") - 1, 0, len(sect_t) - 2)
+    gate_i = np.searchsorted(t, gate_t)
+    near_gate = np.zeros(len(t), dtype=bool)
+    for gi in gate_i:
+        near_gate |= np.abs(arc - arc[min(gi, len(arc) - 1)]) < GATE_STRAIGHT
+    bad = np.zeros(len(t), dtype=bool)
+    hit = np.nonzero(world.segments_collide(pts[:-1], pts[1:]))[0]
+    bad[hit] = bad[hit + 1] = True
+    for s, _ in homotopy_problems(pts, t, sect_t, guide, world):
+        bad |= (section == s) & ~near_gate
+    bad &= ~near_gate  # the gate passes become straight segments: checked at the end
+    out: list[np.ndarray] = []
+    gb = _guide_sections(guide)
+    i, floor = 0, 0
+    while i < len(t):
+        if not bad[i]:
+            out.append(pts[i])
+            i += 1
+            continue
+        j = i
+        while j + 1 < len(t) and bad[j + 1]:
+            j += 1
+        s = int(section[i])
+        first = max(floor, int(np.searchsorted(section, s)))
+        final = int(np.searchsorted(section, s, side="right")) - 1
+        if section[j] != s:
+            return None
+        g = guide.states(np.linspace(gb[s], gb[s + 1], 800))[0]
+        a, b = i, j
+        for _ in range(12):  # widen until both joins are free (never into a gate's pass)
+            a = max(first, int(np.searchsorted(arc, arc[a] - SPLICE_WIDEN)))
+            b = min(final, int(np.searchsorted(arc, arc[b] + SPLICE_WIDEN)))
+            while near_gate[a] and a < i:
+                a += 1
+            while near_gate[b] and b > j:
+                b -= 1
+            ia = int(np.argmin(np.linalg.norm(g - pts[a], axis=1)))
+            ib = int(np.argmin(np.linalg.norm(g - pts[b], axis=1)))
+            # the first spline point onward (backward) each join reaches freely
+            fa = np.nonzero(~world.segments_collide(np.repeat(pts[a][None], len(g), 0), g))[0]
+            fb = np.nonzero(~world.segments_collide(g, np.repeat(pts[b][None], len(g), 0)))[0]
+            fa, fb = fa[fa >= ia], fb[fb <= ib]
+            if len(fa) and len(fb) and fa[0] < fb[-1]:
+                ia, ib = int(fa[0]), int(fb[-1])
+                break
+        else:
+            return None
+        if i > a:
+            del out[len(out) - (i - a) :]
+        out.extend(g[ia : ib + 1])
+        out.append(pts[b])
+        i = floor = b + 1
+    poly = np.array(out)
+    # thin to WAYPOINT_STEP, keeping a straight pair of rows through every gate
+    acc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
+    pairs = []
+    for gi in gate_i:
+        c = int(np.argmin(np.linalg.norm(poly - pts[min(gi, len(pts) - 1)], axis=1)))
+        lo_ = int(np.searchsorted(acc, acc[c] - GATE_STRAIGHT))
+        hi_ = min(len(poly) - 1, int(np.searchsorted(acc, acc[c] + GATE_STRAIGHT)))
+        pairs.append((lo_, hi_))
+    marks = {k for pair in pairs for k in pair}
+    kept, last = [0], 0.0
+    for k in range(1, len(poly)):
+        inside = any(a_ < k < b_ for a_, b_ in pairs)
+        if k in marks or (not inside and (acc[k] - last >= WAYPOINT_STEP or k == len(poly) - 1)):
+            kept.append(k)
+            last = acc[k]
+    row = {k: n for n, k in enumerate(kept)}
+    segs = [(row[a_], row[b_]) for a_, b_ in pairs]
+    if any(b_ != a_ + 1 for a_, b_ in segs):
+        return None
+    rows = poly[kept]
+    ends = np.array([(rows[a_], rows[b_]) for a_, b_ in segs])
+    if len(ends) and world.segments_collide(ends[:, 0], ends[:, 1]).any():
+        return None  # a straight pass through a gate hits its frame
+    return rows, segs
+
+
 # ---- the whole line -------------------------------------------------------------------------
 
 
@@ -630,10 +768,12 @@ def fast_line(
     keep = o.line_margin + shaping_shift(a_max, o)
     repairs = 0
     warm = None
+    first = None
     while True:
         line, warm = solve_point_mass(
             waypoints, v_max, a_max, o, tail_weight=o.tail_weight, warm=warm
         )
+        first = first or line
         poly = shaped_poly(line, tau)
         top = float(np.linalg.norm(line.V, axis=1).max())
         t = dense_times(poly, max(top, v_max))
@@ -643,12 +783,18 @@ def fast_line(
         sect_t[0], sect_t[-1] = 0.0, poly.x[-1]
         bad = np.nonzero(world.segments_collide(pts[:-1], pts[1:]))[0]
         fixes = []
-        if len(bad):
-            k = int(bad[0])
-            s = int(np.clip(np.searchsorted(sect_t, t[k], side="right") - 1, 0, len(sect_t) - 2))
-            fixes.append((t_pm[k], s, pts[k], f"cuts a part near {tuple(np.round(pts[k], 3))}"))
+        if len(bad):  # every cut, one repair per stretch (cuts 0.2 s apart are separate)
+            last = -math.inf
+            for k in bad:
+                if t[k] - last < 0.2:
+                    continue
+                last = t[k]
+                s = int(
+                    np.clip(np.searchsorted(sect_t, t[k], side="right") - 1, 0, len(sect_t) - 2)
+                )
+                fixes.append((t_pm[k], s, pts[k], f"cuts a part near {tuple(np.round(pts[k], 3))}"))
         else:
-            for s, i in homotopy_problems(pts, t, sect_t, guide, world)[:1]:
+            for s, i in homotopy_problems(pts, t, sect_t, guide, world):
                 pole = world.parts[i]
                 k = int(np.argmin(np.linalg.norm(pts[:, :2] - pole.xy, axis=1)))
                 target = np.array([*pole.xy, pts[k, 2]])
@@ -661,13 +807,50 @@ def fast_line(
                 order = list(track.order)
                 raise PlanningError(f"racing line: the line passes gates {passed}, not {order}")
             break
-        tm, s, target, why = fixes[0]
-        if repairs >= o.repairs or not _insert(waypoints, line, tm, s, target, guide, world, keep):
-            raise PlanningError(f"racing line: the line {why} after {repairs} repairs")
+        done = repairs >= o.repairs
+        for tm, s, target, _why in fixes[: o.fixes_per_round]:
+            done = done or not _insert(waypoints, line, tm, s, target, guide, world, keep)
+        if done:  # the windows did not free it: the line's path spliced with the plan's
+            return _spliced(first, guide, world, plan, v_max, a_max, fixes[0][3], repairs, cpu0)
         repairs += 1
         warm = None
     traj = _trajectory(poly, line, tau, world, track, v_max, a_max, o, guide.gain, repairs)
     return FastLine(traj, line, repairs, time.process_time() - cpu0, tau)
+
+
+def _spliced(line, guide, world, plan, v_max, a_max, why, repairs, cpu0) -> FastLine:
+    """The point-mass line's path, spliced with the plan's spline where it cuts a part, as a
+    verified spline trajectory (`planners.trajectory.fit_trajectory`: time-optimal under
+    v_max and a_max along the path, checked every 1 cm)."""
+    from planners.trajectory import TrajectoryError, fit_trajectory
+
+    track = plan.track
+    found = spliced_path(line, guide, world, track, v_max)
+    if found is None:
+        raise PlanningError(f"racing line: the line {why} after {repairs} repairs, and cannot "
+                            "be spliced with the plan's path there")  # fmt: skip
+    wp, segs = found
+    try:
+        traj = fit_trajectory(
+            wp,
+            segs,
+            world,
+            gate_ids=tuple(track.order),
+            yaw=float(track.start_yaw),
+            v_max=v_max,
+            a_max=a_max,
+            max_spacing=guide.max_spacing,
+        )
+    except TrajectoryError as e:
+        raise PlanningError(
+            f"racing line: the spliced path is not free: {' '.join(e.lines)}"
+        ) from None
+    if gates_passed(traj.states(np.linspace(0, traj.duration, 4000))[0], track) != list(
+        track.order
+    ):
+        raise PlanningError("racing line: the spliced path misses a gate")
+    traj = replace(traj, method=METHOD, scaling="optimal (spliced line)")
+    return FastLine(traj, line, repairs, time.process_time() - cpu0, 0.0)
 
 
 def _trajectory(poly, line, tau, world, track, v_max, a_max, o, gain, repairs) -> Trajectory:
