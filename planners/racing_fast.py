@@ -35,7 +35,7 @@ KIND_START, KIND_GATE, KIND_PASS, KIND_END, KIND_FREE = 0, 1, 2, 3, 4
 ANGLE_LO, ANGLE_HI = 0.02, 0.5 * math.pi - 0.02  # an axis never gets nothing (or all)
 PENALTY = 1e3  # s per m/s a crossing is slower than the minimum gate speed
 BETA_FLOOR = 0.1  # of v_max added to every axis of a segment's velocity box shape
-GAP_WEIGHT = 100.0  # s of cost per s a segment lies inside an axis's gap
+GAP_WEIGHT = 10.0  # s of cost per s a segment lies inside an axis's gap
 
 
 @compiled

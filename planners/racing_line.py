@@ -74,7 +74,7 @@ class RacingOptions:
     margin: float = 0.03  # refine: m kept from every inflated part at its nodes
     line_margin: float = 0.01  # fast line: m kept inside every opening and from the frames
     repair_step: float = 0.02  # refine: m added to the margin of nodes around a corner cut
-    repairs: int = 6  # rounds of repairs at most (refine: margin rounds)
+    repairs: int = 12  # rounds of repairs at most (refine: margin rounds)
     fixes_per_round: int = 1  # fast line: cuts repaired per round (the first ones)
     # fast line: the search
     sweeps: int = 400  # compass-search sweeps at most per solve
@@ -122,7 +122,7 @@ class RacingInfo:
     total_time_s: float | None = None
     total_cpu_s: float | None = None
     solver: str = "compiled point mass"  # or "casadi/ipopt" (--refine)
-    fallback: bool = False
+    fallback: str = ""  # why the spline was flown instead ("" when the line was)
     fallback_reason: str = ""
     bound: float | None = None
     bound_kind: str = ""  # "bound" (proven <= every lap) or "reference"
@@ -362,7 +362,7 @@ def solve_point_mass(
             started = time.process_time() if started is None else started
             if done < chunk or time.process_time() - started > o.time_limit_s:
                 break
-        if time.process_time() - started > o.time_limit_s:
+        if started is not None and time.process_time() - started > o.time_limit_s:
             break
     lim[4] = 0.0
     P, Vel, T, ph, ok = rf.profiles(
@@ -606,7 +606,7 @@ def _insert(
     spline point `point`, across its direction, as wide as the free space there allows
     (less `keep`), the crossing anywhere in it."""
     j = int(np.clip(np.searchsorted(line.times, t_pm, side="right") - 1, 0, len(line.T) - 1))
-    added = [w.pos for w in waypoints if w.kind in (rf.KIND_PASS, rf.KIND_GATE)]
+    added = [w.pos for w in waypoints if w.kind == rf.KIND_PASS and w.section == section]
     for w in waypoints:  # one near already: narrow it towards the plan's spline
         if w.kind == rf.KIND_PASS and np.linalg.norm(w.pos - target) < MIN_WAYPOINT_GAP:
             if w.half >= 0.005:

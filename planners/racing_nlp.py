@@ -7,8 +7,13 @@ input (no integration error, so the dense trajectory is the polynomial the solve
 
 - `jerk` model (what the flight flies): state p, v, a; input jerk. The line is a C2 piecewise
   cubic: continuous acceleration, bounded jerk, so the attitude loop can follow it.
-- `point-mass` model (the lower bound): state p, v; input acceleration; |v| <= v_max and
-  |a| <= a_max only.
+- `point-mass` model (the reference): state p, v; input acceleration; |v| <= v_max and
+  |a| <= a_max only. Piecewise-constant input on a grid restricts the motion, so it is an
+  optimum of that grid, not a bound.
+- `bound` model (a lower bound of the lap): only what every continuous motion with |v| <=
+  v_max and |a| <= a_max satisfies between samples (|dv| <= a h, |dp - h (v0 + v1)/2| <=
+  a h^2/4), parts as halfspaces at the samples only, no margins: a relaxation, so its optimum
+  is below every feasible lap in the homotopy (up to IPOPT's local optimality).
 
 Gates are equality constraints at segment ends (in the plane, inside the opening shrunk by the
 inflation, crossing speed along the plan's direction); parts are the linear halfspaces of
@@ -27,7 +32,7 @@ import numpy as np
 from planners.corridor import Halfspaces
 
 GRAVITY = 9.81
-MODELS = ("jerk", "point-mass")
+MODELS = ("jerk", "point-mass", "bound")
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
@@ -138,6 +143,15 @@ def solve_round(prob: Problem, guess: State, planes: Halfspaces, warm: bool = Fa
         opti.subject_to(A[:, 0] == 0)
         opti.subject_to(A[:, N] == 0)
         energy = ca.sum2(ca.sum1(U**2) * h[0, :]) / prob.jerk_max**2
+    elif prob.model == "bound":
+        # what every continuous motion with |a| <= a_max satisfies between its samples:
+        # |dv| <= a h and |dp - h (v0 + v1) / 2| <= a h^2 / 4 (the trapezoid's error)
+        dv = V[:, 1:] - v0
+        dp = P[:, 1:] - p0 - h * (v0 + V[:, 1:]) / 2
+        opti.subject_to(ca.sum1(dv**2) <= (prob.a_max * h[0, :]) ** 2)
+        opti.subject_to(ca.sum1(dp**2) <= (prob.a_max * h[0, :] ** 2 / 4) ** 2)
+        opti.subject_to(ca.vec(U) == 0)
+        energy = 0
     else:
         opti.subject_to(P[:, 1:] == p0 + v0 * h + U * h**2 / 2)
         opti.subject_to(V[:, 1:] == v0 + U * h)

@@ -414,3 +414,21 @@ def line_trajectory(
         gate_times=tuple(float(x[k]) for k in gate_nodes(line.counts)),
         method=METHOD,
     )
+
+
+def lap_bound(
+    plan, world: World, v_max: float, a_max: float, *, spline: Trajectory, node_spacing=0.12
+) -> Line:
+    """The lower bound of the lap (`racing_nlp` model "bound"): the exact limits, the full
+    free opening of every gate (no margin), no minimum crossing speed, parts as halfspaces at
+    the samples; halfspace rounds only (a relaxation may cut corners between samples)."""
+    o = RacingOptions(margin=0.0, min_gate_speed=0.0, node_spacing=node_spacing, tail_weight=1e-3)
+    prob = _problem(plan, world, "bound", v_max, a_max, o, spline)
+    prob = replace(prob, arena_low=world.arena_low, arena_high=world.arena_high, smoothing=0.0)
+    guess = _guess_from(spline, prob.counts, "point-mass")
+    guess = replace(guess, u=np.zeros_like(guess.u))
+    margin = np.zeros(guess.p.shape[1])
+    totals = [0, 0.0, 0, 0.0]
+    best = _rounds(prob, guess, world, margin, o, totals)
+    return Line("bound", best.state, prob.counts, best.status, totals[0], totals[1], totals[3],
+                totals[2], 0)  # fmt: skip

@@ -72,8 +72,8 @@ def build_trajectory(
     `method` "spline" fits the plan's path and time-scales it; "time-optimal" makes the
     compiled racing line (`planners.racing_line`, tuned by `racing`, a `RacingOptions`) in the
     spline's homotopy, and with `refine` goes on with the CasADi / IPOPT solve from it.
-    When the line fails the spline is returned with `info["fallback"]` True and
-    `info["fallback_reason"]` saying why (or, with `fallback=False`, the `PlanningError` is
+    When the line fails the spline is returned with `info["fallback"]` (and
+    `info["fallback_reason"]`) saying why (or, with `fallback=False`, the `PlanningError` is
     raised); a gate no line can cross within the limits is `racing_line.UnflyableGate` (a
     flight error, never a fallback). The limits are checked by `TrajectorySettings` (a wrong
     one is a `ConfigError`).
@@ -131,7 +131,7 @@ def build_trajectory(
                 "method": "spline",
                 "requested": "time-optimal",
                 "status": "fallback",
-                "fallback": True,
+                "fallback": reason,
                 "fallback_reason": reason,
                 "bound": None,
                 "ratio": None,

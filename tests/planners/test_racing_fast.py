@@ -1,0 +1,53 @@
+"""The compiled point-mass profiles: exact end states, exact re-timed durations, and the
+durations no profile can take (the gaps the segment times jump over)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planners.racing_fast import axis_gap, axis_min, axis_sync, box_scale
+
+
+def _fly(v0, a1, t1, tc, a2, t2):
+    x = v0 * t1 + 0.5 * a1 * t1**2
+    v = v0 + a1 * t1
+    peak = abs(v)
+    x += v * tc + v * t2 + 0.5 * a2 * t2**2
+    return x, v + a2 * t2, peak
+
+
+def test_profiles_reach_the_end_state_within_the_limits():
+    rng = np.random.default_rng(0)
+    gaps = 0
+    for _ in range(3000):
+        A, V = rng.uniform(0.5, 8), rng.uniform(0.5, 4)
+        v0, v1 = rng.uniform(-V, V, 2)
+        dx = rng.uniform(-3, 3)
+        T, a1, t1, tc, a2, t2 = axis_min(dx, v0, v1, A, V)
+        x, v, peak = _fly(v0, a1, t1, tc, a2, t2)
+        assert abs(x - dx) < 1e-6 and abs(v - v1) < 1e-6 and peak <= V + 1e-9
+        assert max(abs(a1), abs(a2)) <= A * (1 + 1e-12) and abs(t1 + tc + t2 - T) < 1e-12
+        Ts = T * rng.uniform(1, 4)
+        lo, hi = axis_gap(dx, v0, v1, A, V)
+        ok, a1, t1, tc, a2, t2 = axis_sync(dx, v0, v1, A, V, Ts)
+        assert ok == (not lo < Ts < hi)  # exactly the gap is out of reach
+        gaps += lo < Ts < hi
+        if ok:
+            x, v, peak = _fly(v0, a1, t1, tc, a2, t2)
+            assert abs(x - dx) < 1e-5 and abs(v - v1) < 1e-6 and peak <= V * (1 + 1e-6)
+            assert abs(t1 + tc + t2 - Ts) < 1e-9 and min(t1, tc, t2) >= 0
+            assert max(abs(a1), abs(a2)) <= A * (1 + 1e-9)
+    assert gaps > 10  # the gaps are real, and met
+
+
+def test_the_acceleration_box_fits_the_vehicle():
+    g, thrust, tilt = 9.81, 18.0, np.tan(np.radians(50))
+    for w in ([1, 0, 0], [0.6, 0.8, 0], [0.5, 0.5, 0.707], [0.1, 0.1, 0.99]):
+        w = np.asarray(w, float) / np.linalg.norm(w)
+        s = box_scale(*w, 8.0, thrust, tilt)
+        assert 0 < s <= 8.0 + 1e-12
+        for corner in np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3):
+            a = s * w * corner
+            t = a + [0, 0, g]
+            assert np.linalg.norm(a) <= 8 + 1e-9 and np.linalg.norm(t) <= thrust + 1e-9
+            assert np.linalg.norm(t[:2]) <= tilt * t[2] + 1e-9
