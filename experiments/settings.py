@@ -69,7 +69,9 @@ class FlightSettings(TrajectorySettings):
     ctrl_freq: int = Field(48, ge=10, le=2000, description="control (setpoint) rate, Hz")
     pyb_freq: int = Field(240, ge=240, le=2000, description="physics rate, Hz")
     takeoff_duration: float = Field(2.0, gt=0, le=60)
-    hover_s: float = Field(0.5, ge=0, le=60)
+    hover_s: float = Field(
+        0.0, ge=0, le=60, description="s of hover after takeoff before the track (--hover)"
+    )
     hold_s: float = Field(0.5, ge=0, le=60)
     land_height: float = Field(0.03, ge=0, le=1)
     land_duration: float = Field(2.0, gt=0, le=60)

@@ -111,6 +111,7 @@ def trial_row(trial: int, result) -> dict:
         "uncertainty": result.settings.uncertainty,
         "success": bool(result.success),
         "lap_time_s": f.lap_time_s if f is not None and result.success else None,
+        "race_time_s": f.race_time_s if f is not None and result.success else None,
         "replans": len(replans),
         "max_replan_latency_s": max((r.latency_s for r in replans), default=None),
         "replan_latencies_s": [r.latency_s for r in replans],
@@ -124,6 +125,7 @@ def summarize(rows: list[dict]) -> dict:
     n = len(rows)
     ok = [r for r in rows if r["success"]]
     laps = [r["lap_time_s"] for r in ok if r["lap_time_s"] is not None]
+    races = [r["race_time_s"] for r in ok if r.get("race_time_s") is not None]
     lat = [x for r in rows for x in r.get("replan_latencies_s", [])]
     causes: dict[str, int] = {}
     for r in rows:
@@ -139,6 +141,8 @@ def summarize(rows: list[dict]) -> dict:
         "wilson_high": hi,
         "mean_lap_s": float(np.mean(laps)) if laps else None,
         "median_lap_s": float(np.median(laps)) if laps else None,
+        "mean_race_time_s": float(np.mean(races)) if races else None,
+        "median_race_time_s": float(np.median(races)) if races else None,
         "replans": len(lat),
         "median_replan_latency_s": float(np.median(lat)) if lat else None,
         "max_replan_latency_s": float(np.max(lat)) if lat else None,
@@ -160,6 +164,8 @@ def summary_text(s: dict) -> list[str]:
         f"(95 % Wilson {100 * s['wilson_low']:.1f}-{100 * s['wilson_high']:.1f} %)",
         f"  lap         mean {sec(s['mean_lap_s'])}, median {sec(s['median_lap_s'])} "
         "over successful trials",
+        f"  race time   mean {sec(s.get('mean_race_time_s'))}, median "
+        f"{sec(s.get('median_race_time_s'))} (from the ground, lsy's clock)",
         f"  replans     {s['replans']}, latency median {ms(s['median_replan_latency_s'])}, "
         f"max {ms(s['max_replan_latency_s'])}",
     ]

@@ -74,6 +74,9 @@ def summary_lines(result) -> list[str]:
         f"  gates passed     {d.gates_passed} of {d.order}",
         f"  lap time         {lap}  (planned {d.planned_lap_s:.2f} s, trajectory "
         f"{d.planned_duration_s:.2f} s)",
+        "  race time        "
+        + (f"{d.race_time_s:.2f} s" if getattr(d, "race_time_s", None) is not None else "-")
+        + "  (from the first control step on the ground to the last gate)",
         f"  tracking error   max {d.max_tracking_error_m:.3f} m, mean "
         f"{d.mean_tracking_error_m:.3f} m",
         f"  clearance        planned {d.min_clearance_m:.3f} m (inflated parts), "

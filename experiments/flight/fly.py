@@ -63,6 +63,8 @@ class FlightResult:
     trajectory: Trajectory
     settings: FlightSettings
     replans: tuple = ()  # experiments.flight.sensing.Replan, in flight order
+    # lsy's race clock: from the first control step (on the ground) to the last gate crossed
+    race_time_s: float | None = None
 
     def to_dict(self) -> dict:
         return flight_to_dict(self)
@@ -352,6 +354,7 @@ def _judge(
         trajectory=traj,
         settings=s,
         replans=replans,
+        race_time_s=passes[-1].time_s if passed == order and passes else None,
     )
 
 
@@ -398,6 +401,7 @@ def flight_to_dict(result: FlightResult) -> dict:
         "crashed": bool(result.crashed),
         "left_arena": bool(result.left_arena),
         "lap_time_s": _num(result.lap_time_s),
+        "race_time_s": _num(result.race_time_s),
         "flight_time_s": _num(result.flight_time_s),
         "planned_duration_s": _num(result.planned_duration_s),
         "planned_lap_s": _num(result.planned_lap_s),
