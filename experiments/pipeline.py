@@ -123,7 +123,14 @@ def race(
     traj = flight = None
     if plan_.solved and until != "plan":
         t0 = time.perf_counter()
-        traj = build_trajectory(plan_, world, **settings.flight.trajectory.model_dump())
+        racing = None
+        if settings.flight.method == "time-optimal":  # the vehicle's thrust and lean limits
+            from experiments.flight.fly import racing_options
+
+            racing = racing_options()
+        traj = build_trajectory(
+            plan_, world, **settings.flight.trajectory.model_dump(), racing=racing
+        )
         stage("trajectory", t0, traj)
     if traj is not None and until == "flight":
         from experiments.flight import fly_trajectory

@@ -20,8 +20,9 @@ import numpy as np
 
 
 def warm() -> None:
-    """The default race up to its trajectory, a budgeted plan with `simplify`, and every
-    `World` query (track validation, clearance, OMPL's checkers)."""
+    """The default race up to its trajectory (the spline and the compiled racing line), a
+    budgeted plan with `simplify`, and every `World` query (track validation, clearance,
+    OMPL's checkers)."""
     from collision.world import World
     from experiments.pipeline import race
     from experiments.tracks import default_track_path, load_track
@@ -29,6 +30,10 @@ def warm() -> None:
     track = load_track(default_track_path())
     world = World.from_track(track)  # the world race() plans on (the default uncertainty)
     race(track, world=world, until="trajectory")  # the planner's own stopping rule
+    from experiments.settings import FlightSettings, RaceSettings
+
+    line = RaceSettings(flight=FlightSettings(method="time-optimal"))  # the compiled racing line
+    race(track, line, world=world, until="trajectory")
     race(track, world=world, until="plan", iterations=50, simplify=True)
     a, b = np.zeros((2, 3)), np.ones((2, 3))
     world.segments_collide(a, b)

@@ -53,6 +53,7 @@ MAX_WINDOW = 0.4  # m: half-width of a window at most
 GATE_STRAIGHT = 0.2  # m of the line either side of a crossing kept as the straight gate pass
 SPLICE_WIDEN = 0.15  # m a spliced stretch grows by until its joins are free
 WAYPOINT_STEP = 0.15  # m between the spliced path's waypoints
+IN_FLIGHT = {"repairs": 2, "sweeps": 150, "total_limit_s": 0.2}  # a replan's line: bounded
 MIN_WAYPOINT_GAP = 0.25  # m: a repair nearer an added waypoint narrows it instead
 
 
@@ -80,6 +81,7 @@ class RacingOptions:
     sweeps: int = 400  # compass-search sweeps at most per solve
     search_tol: float = 2e-4  # stop when every step is below this (m, m/s, rad)
     time_limit_s: float = 2.0  # CPU seconds of search per solve at most
+    total_limit_s: float = 1.5  # CPU seconds of the whole line (solves and repairs) at most
     softness: tuple[float, ...] = (4.0, 12.0, 0.0)  # searches in turn, each from the last's
     # best: the segment's time a p-norm of its axes' times (smooth), then the max (0)
     split_floor: float = 0.15  # initial share of the limits of an axis the chord hardly uses
@@ -240,11 +242,16 @@ def _frame_depth(world: World, gid: int, centre: np.ndarray, normal: np.ndarray)
     return depth
 
 
-def _waypoints(plan, world, guide: Trajectory, v_max: float, a_max: float, o: RacingOptions):
+def _waypoints(
+    plan, world, guide: Trajectory, v_max: float, a_max: float, o: RacingOptions, start_vel=None
+):
     track = plan.track
     wp = np.asarray(plan.waypoints, dtype=float)
     shift = shaping_shift(a_max, o)
     out = [_Waypoint(rf.KIND_START, np.asarray(guide.start, dtype=float), section=0)]
+    if start_vel is not None:  # in flight: the current velocity, inside the speed limit
+        v0 = np.asarray(start_vel, dtype=float)
+        out[0].vel = v0 * min(1.0, 0.999 * v_max / max(float(np.linalg.norm(v0)), 1e-12))
     gp, gv, _ = guide.states(np.asarray(guide.gate_times, dtype=float))
     for k, (gid, (i, j)) in enumerate(zip(track.order, plan.gate_segments, strict=True)):
         gate = track.gate(gid)
@@ -754,16 +761,20 @@ def fast_line(
     a_max: float,
     options: RacingOptions,
     guide: Trajectory,
+    start_vel: np.ndarray | None = None,
 ) -> FastLine:
     """The verified, shaped point-mass line along `plan`, `guide` its spline (the homotopy and
-    the repairs' waypoints)."""
+    the repairs' waypoints). `start_vel`: the line starts in flight at `guide.start` with this
+    velocity (a replan), its time 0 the start's."""
     cpu0 = time.process_time()
     o = options
     track = plan.track
     check_gates(
         track, v_max, a_max, o, world.arena_low + o.line_margin, world.arena_high - o.line_margin
     )
-    waypoints = _waypoints(plan, world, guide, v_max, a_max, o)
+    waypoints = _waypoints(plan, world, guide, v_max, a_max, o, start_vel)
+    moving = start_vel is not None
+    shift = 0.0 if moving else 0.5 * filter_window(a_max, o)
     tau = filter_window(a_max, o)
     keep = o.line_margin + shaping_shift(a_max, o)
     repairs = 0
@@ -774,12 +785,12 @@ def fast_line(
             waypoints, v_max, a_max, o, tail_weight=o.tail_weight, warm=warm
         )
         first = first or line
-        poly = shaped_poly(line, tau)
+        poly = shaped_poly(line, tau, moving)
         top = float(np.linalg.norm(line.V, axis=1).max())
         t = dense_times(poly, max(top, v_max))
         pts = poly(t)
-        t_pm = t - 0.5 * tau
-        sect_t = np.concatenate([[0.0], line.gate_times(), [line.times[-1]]]) + 0.5 * tau
+        t_pm = t - shift
+        sect_t = np.concatenate([[0.0], line.gate_times(), [line.times[-1]]]) + shift
         sect_t[0], sect_t[-1] = 0.0, poly.x[-1]
         bad = np.nonzero(world.segments_collide(pts[:-1], pts[1:]))[0]
         fixes = []
@@ -807,14 +818,16 @@ def fast_line(
                 order = list(track.order)
                 raise PlanningError(f"racing line: the line passes gates {passed}, not {order}")
             break
-        done = repairs >= o.repairs
+        done = repairs >= o.repairs or time.process_time() - cpu0 > o.total_limit_s
         for tm, s, target, _why in fixes[: o.fixes_per_round]:
             done = done or not _insert(waypoints, line, tm, s, target, guide, world, keep)
+        if done and moving:
+            raise PlanningError(f"racing line (in flight): the line {fixes[0][3]}")
         if done:  # the windows did not free it: the line's path spliced with the plan's
             return _spliced(first, guide, world, plan, v_max, a_max, fixes[0][3], repairs, cpu0)
         repairs += 1
         warm = None
-    traj = _trajectory(poly, line, tau, world, track, v_max, a_max, o, guide.gain, repairs)
+    traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
     return FastLine(traj, line, repairs, time.process_time() - cpu0, tau)
 
 
@@ -853,9 +866,9 @@ def _spliced(line, guide, world, plan, v_max, a_max, why, repairs, cpu0) -> Fast
     return FastLine(traj, line, repairs, time.process_time() - cpu0, 0.0)
 
 
-def _trajectory(poly, line, tau, world, track, v_max, a_max, o, gain, repairs) -> Trajectory:
+def _trajectory(poly, line, shift, world, track, v_max, a_max, o, gain, repairs) -> Trajectory:
     duration = float(poly.x[-1])
-    gate_times = tuple(float(g + 0.5 * tau) for g in line.gate_times())
+    gate_times = tuple(float(g + shift) for g in line.gate_times())
     bounds = [0.0, *gate_times, duration]
     labels = [f"gate {g}" for g in track.order] + ["end"]
     pieces, spans = [], []
@@ -949,3 +962,42 @@ def racing_trajectory(
         waypoints=len(pm.P),
     )
     return replace(fast.traj, info=info.to_dict()), info
+
+
+def racing_rest(
+    guide: Trajectory,
+    waypoints: np.ndarray,
+    gate_segments,
+    known,
+    gate_ids,
+    world: World,
+    start_vel: np.ndarray,
+    options: RacingOptions | None = None,
+) -> Trajectory:
+    """The racing line over the rest of a race from a state in flight (`planners.replan`):
+    `guide` the replanned spline from the current position along `waypoints` (its gate rows
+    `gate_segments`), through `gate_ids` of `known` in order; `PlanningError` if no line."""
+    from types import SimpleNamespace
+
+    rest = SimpleNamespace(
+        track=replace(known, order=tuple(gate_ids)),
+        waypoints=waypoints,
+        gate_segments=tuple(gate_segments),
+        solved=True,
+    )
+    o = replace(options or RacingOptions(), **IN_FLIGHT)
+    fast = fast_line(rest, world, guide.v_max, guide.a_max, o, guide, start_vel=start_vel)
+    info = RacingInfo(
+        method=METHOD,
+        status="solved (in flight)",
+        iterations=fast.point_mass.sweeps,
+        solve_time_s=fast.cpu_s,
+        solve_cpu_s=fast.cpu_s,
+        rounds=1,
+        repairs=fast.repairs,
+        nodes=len(fast.point_mass.P),
+        lap_s=fast.traj.lap_duration,
+        point_mass_lap_s=fast.point_mass.lap,
+        filter_s=fast.tau,
+    )
+    return replace(fast.traj, info=info.to_dict())

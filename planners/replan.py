@@ -6,8 +6,9 @@ position, and its speed through the time scaling's `v_start`), but takes over on
 the replan is ready (`t_switch`). From there it is blended in over `BLEND_S` with a quintic
 weight whose first and second derivatives vanish at both ends, so the joined reference keeps
 position, velocity and acceleration continuous (both trajectories are C2 where they meet).
-Replans keep the spline trajectory (the time-optimal racing line is too slow to resolve in
-flight).
+With `limits.method` "time-optimal" the replanned spline is the guide of the compiled racing
+line from the current state (`planners.racing_line.racing_rest`); if that line cannot be made,
+the spline is kept and the replan says so in `ReplanResult.line_fallback`.
 """
 
 from __future__ import annotations
@@ -132,6 +133,7 @@ class ReplanResult:
     trajectory: Trajectory | None
     legs: int  # legs planned again
     failure: str = ""
+    line_fallback: str = ""  # time-optimal asked, the spline kept: why
 
 
 def replan_rest(
@@ -143,6 +145,7 @@ def replan_rest(
     t: float,
     next_gate: int,
     replan_index: int,
+    racing=None,
 ) -> ReplanResult:
     """Plan the race's rest on `known` (what the drone knows now) from `traj`'s reference at
     `t`: through gate `known.order[next_gate]` onward, with the settings' planner and budget.
@@ -217,7 +220,19 @@ def replan_rest(
         )
     except TrajectoryError as e:
         return ReplanResult(None, len(rest), f"replan: {e.lines[0] if e.lines else e}")
-    return ReplanResult(new, len(rest) + (lead is not None))
+    fallback = ""
+    if limits.method == "time-optimal" and lead is None:
+        from planners.errors import PlanningError
+        from planners.racing_line import racing_rest
+
+        try:
+            new = racing_rest(new, waypoints, segments, known, order[next_gate:], world, vel,
+                              racing)  # fmt: skip
+        except (PlanningError, TrajectoryError) as e:
+            fallback = " ".join(e.lines)
+    elif limits.method == "time-optimal":
+        fallback = "inside a gate: the spline flies on through it"
+    return ReplanResult(new, len(rest) + (lead is not None), line_fallback=fallback)
 
 
 LEAD_IN_S = 0.1  # s of the current velocity the replanned path first runs along

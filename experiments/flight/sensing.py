@@ -136,6 +136,11 @@ class Replanner:
     ) -> None:
         self.sensing = Sensing(nominal, true)
         self.plan, self.limits, self.ctrl_freq = plan, limits, ctrl_freq
+        self.racing = None  # the racing line's vehicle limits, for time-optimal replans
+        if limits.method == "time-optimal":
+            from experiments.flight.fly import racing_options
+
+            self.racing = racing_options()
         self.records: list[Replan] = []
         self.pending: list[tuple[str, float]] = []
         self.busy_until = -np.inf  # track-clock time the last replan takes over
@@ -163,8 +168,9 @@ class Replanner:
         )
         world = replan_world(known, np.array(ends))
         res = replan_rest(
-            known, world, self.plan, self.limits, traj, start, next_gate, len(self.records)
-        )
+            known, world, self.plan, self.limits, traj, start, next_gate, len(self.records),
+            racing=self.racing,
+        )  # fmt: skip
         joined, wait = None, 0.0
         while res.trajectory is not None:  # the blend is chosen once its start is known
             latency = time.perf_counter() - w0

@@ -1,15 +1,21 @@
-"""Racing line benchmark: the flown lap of the racing line against the spline and the point mass.
+"""Racing line benchmark: the compiled line's CPU time, its lap against the lap bound, race time.
 
-    python -m experiments.perf.racing_line [--tracks NAME ...] [--limits V/A ...] [--out CSV]
+    python -m experiments.perf.racing_line [--tracks NAME ...] [--limits V/A ...] [--before]
+                                           [--out CSV]
 
 For every shipped track (one plan each: biased RRT*, seed 0, 2000 iterations per leg) and every
-(v_max, a_max): the point-mass optimum under the same limits (the lower bound, same gates and
-parts, the plan's homotopy), our spline trajectory flown, the racing line flown (jerk, thrust and
-lean limits of the Crazyflie model), the ratio racing-line lap / point-mass lap, whether both
-flights succeeded, and the optimiser's solve time (wall, and CPU time of this process: the
-machine may be shared). Laps are the flight's clock: leaving the takeoff hover to crossing the
-last gate; the point-mass lap is the same span. Figures are simulated seconds except the solve
-times. Target (issue 12): racing-line flown lap <= 1.15x the point-mass optimum at (4, 8).
+(v_max, a_max) (default 4/8): the spline flown; the racing line (`--trajectory time-optimal`,
+the vehicle's thrust and lean limits) built as the pipeline builds it and flown; and the lap
+bound (`planners.racing_refine.lap_bound`: the exact point-mass limits through the full
+openings, a relaxation, so below every feasible lap). Printed per track: the trajectory stage's
+CPU time (spline + line, `time.process_time` of this process: the machine may be shared), what
+flew (the line, or the spline it fell back to and why), the planned and flown lap, lap / bound,
+and the race time (lsy's clock: from the first control step on the ground to the last gate).
+
+`--before` also builds and flies the CasADi / IPOPT line (`--refine`, the offline reference,
+seconds to minutes of CPU per track) in the same process: the before/after of issue 20.
+Targets (issue 20, idle machine, 4/8): trajectory stage <= 1 s CPU on forest-like tracks and
+<= 0.2 s on aer1217; flown lap <= 1.05x the point-mass optimum.
 """
 
 from __future__ import annotations
@@ -25,54 +31,78 @@ import pandas as pd
 from collision.world import World
 from experiments.flight import FlightSettings, fly_trajectory, racing_options
 from experiments.tracks import load_track, shipped_tracks
-from planners.errors import PlanningError
+from planners.errors import GateplanError
 from planners.problem import Budget
 from planners.race import plan_race
-from planners.racing_line import racing_trajectory
+from planners.racing_refine import lap_bound
 from planners.trajectory import build_trajectory
 
-LIMITS = [(2.0, 4.0), (4.0, 8.0), (6.0, 12.0)]
-TARGET = 1.15
+LIMITS = [(4.0, 8.0)]
 
 
-def _lap(result) -> float:
-    return result.lap_time_s if result.lap_time_s is not None else math.nan
+def _num(x) -> float:
+    return float(x) if x is not None else math.nan
 
 
-def bench_row(track, plan, world, v_max: float, a_max: float, settings: FlightSettings) -> dict:
-    spline = build_trajectory(plan, world, v_max=v_max, a_max=a_max)
-    flown_spline = fly_trajectory(spline, track, settings)
+def _timed(fn):
+    c0 = time.process_time()
+    out = fn()
+    return out, time.process_time() - c0
+
+
+def line_row(name, track, plan, world, v, a, settings, *, refine: bool) -> dict:
+    """One way of making the line, built and flown."""
+    tag = "refine" if refine else "line"
+    try:
+        traj, cpu = _timed(
+            lambda: build_trajectory(
+                plan,
+                world,
+                v_max=v,
+                a_max=a,
+                method="time-optimal",
+                refine=refine,
+                racing=racing_options(),
+            )
+        )
+    except GateplanError as e:
+        return {f"{tag}_failure": " ".join(e.lines)}
+    flown = fly_trajectory(traj, track, settings)
+    info = traj.info or {}
+    return {
+        f"{tag}_cpu_s": cpu,
+        f"{tag}_made": traj.method,
+        f"{tag}_fallback": info.get("fallback") or "",
+        f"{tag}_planned_s": traj.lap_duration,
+        f"{tag}_lap_s": _num(flown.lap_time_s),
+        f"{tag}_race_s": _num(flown.race_time_s),
+        f"{tag}_ok": flown.success,
+        f"{tag}_failure": flown.failure,
+    }
+
+
+def bench_row(track, plan, world, v: float, a: float, settings, before: bool) -> dict:
+    spline, spline_cpu = _timed(lambda: build_trajectory(plan, world, v_max=v, a_max=a))
+    flown = fly_trajectory(spline, track, settings)
     row = {
         "track": track.name,
-        "v_max": v_max,
-        "a_max": a_max,
-        "spline_lap_s": _lap(flown_spline),
-        "spline_ok": flown_spline.success,
+        "v_max": v,
+        "a_max": a,
+        "spline_cpu_s": spline_cpu,
+        "spline_lap_s": _num(flown.lap_time_s),
+        "spline_race_s": _num(flown.race_time_s),
     }
     try:
-        line, info = racing_trajectory(
-            plan, world, v_max, a_max, spline=spline, options=racing_options()
-        )
-    except PlanningError as e:
-        return {**row, "failure": " ".join(e.lines)}
-    flown = fly_trajectory(line, track, settings)
-    pm = info.point_mass_lap_s if info.point_mass_lap_s is not None else math.nan
-    return {
-        **row,
-        "point_mass_s": pm,
-        "line_planned_s": line.lap_duration,
-        "line_lap_s": _lap(flown),
-        "ratio": _lap(flown) / pm,
-        "line_ok": flown.success,
-        "err_m": flown.max_tracking_error_m,
-        "solve_s": info.solve_time_s,
-        "solve_cpu_s": info.solve_cpu_s,
-        "pm_cpu_s": info.point_mass_solve_cpu_s,
-        "nodes": info.nodes,
-        "iterations": info.iterations,
-        "repairs": info.repairs,
-        "failure": flown.failure or flown_spline.failure,
-    }
+        bound, bound_cpu = _timed(lambda: lap_bound(plan, world, v, a, spline=spline))
+        row.update(bound_s=bound.lap, bound_cpu_s=bound_cpu)
+    except GateplanError as e:
+        row.update(bound_s=math.nan, bound_failure=" ".join(e.lines))
+    row.update(line_row(track.name, track, plan, world, v, a, settings, refine=False))
+    row["line_ratio"] = row.get("line_lap_s", math.nan) / row["bound_s"]
+    if before:
+        row.update(line_row(track.name, track, plan, world, v, a, settings, refine=True))
+        row["refine_ratio"] = row.get("refine_lap_s", math.nan) / row["bound_s"]
+    return row
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -80,10 +110,11 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m experiments.perf.racing_line", description=__doc__.splitlines()[0]
     )
     ap.add_argument("--tracks", nargs="*", help="track names (file stems; default: all shipped)")
-    ap.add_argument("--limits", nargs="*", help="V/A pairs, e.g. 4/8 (default 2/4 4/8 6/12)")
+    ap.add_argument("--limits", nargs="*", help="V/A pairs, e.g. 4/8 (default 4/8)")
     ap.add_argument("--planner", default="biased-rrtstar")
     ap.add_argument("--iterations", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--before", action="store_true", help="also the CasADi line (--refine)")
     ap.add_argument("--out", help="CSV file for the table")
     args = ap.parse_args(argv)
     limits = LIMITS
@@ -100,29 +131,25 @@ def main(argv: list[str] | None = None) -> int:
             print(f"--tracks: none of {args.tracks} is a shipped track", file=sys.stderr)
             return 2
     settings = FlightSettings()
-    t_wall = time.perf_counter()
     rows = []
     for path in paths:
         track = load_track(path)
         world = World.from_track(track)
         plan = plan_race(
-            track,
-            args.planner,
-            seed=args.seed,
-            budget=Budget(iterations=args.iterations),
+            track, args.planner, seed=args.seed, budget=Budget(iterations=args.iterations),
             world=world,
-        )
+        )  # fmt: skip
         if not plan.solved:
             print(f"{track.name}: plan failed: {plan.failure}", file=sys.stderr)
             continue
         for v, a in limits:
-            row = bench_row(track, plan, world, v, a, settings)
+            row = bench_row(track, plan, world, v, a, settings, args.before)
             rows.append(row)
-            pm, line = row.get("point_mass_s", math.nan), row.get("line_lap_s", math.nan)
             print(
-                f"  {track.name} {v:g}/{a:g}: point mass {pm:.3f} s, spline "
-                f"{row['spline_lap_s']:.3f} s, line {line:.3f} s, ratio "
-                f"{row.get('ratio', math.nan):.3f} {row.get('failure', '')}",
+                f"  {track.name} {v:g}/{a:g}: line {row.get('line_cpu_s', math.nan):.3f} s CPU "
+                f"({row.get('line_made', '-')}), lap {row.get('line_lap_s', math.nan):.3f} s, "
+                f"bound {row['bound_s']:.3f} s, ratio {row['line_ratio']:.3f}, race "
+                f"{row.get('line_race_s', math.nan):.3f} s {row.get('line_fallback', '')}",
                 flush=True,
             )
     df = pd.DataFrame(rows)
@@ -132,45 +159,40 @@ def main(argv: list[str] | None = None) -> int:
             "track",
             "v_max",
             "a_max",
-            "point_mass_s",
+            "bound_s",
             "spline_lap_s",
+            "line_cpu_s",
+            "line_made",
             "line_planned_s",
             "line_lap_s",
-            "ratio",
-            "spline_ok",
+            "line_ratio",
+            "line_race_s",
             "line_ok",
-            "err_m",
-            "solve_s",
-            "solve_cpu_s",
-            "pm_cpu_s",
-            "nodes",
-            "iterations",
-            "repairs",
-        )
+            "refine_cpu_s",
+            "refine_lap_s",
+            "refine_ratio",
+            "refine_race_s",
+            "refine_ok",
+            "spline_race_s",
+            "bound_cpu_s",
+        )  # fmt: skip
         if c in df
     ]
     with pd.option_context(
-        "display.width", 220, "display.max_columns", 30, "display.float_format", "{:.3f}".format
+        "display.width", 250, "display.max_columns", 30, "display.float_format", "{:.3f}".format
     ):
         print(df[cols].to_string(index=False))
-    at_target = df[(df.v_max == 4.0) & (df.a_max == 8.0)] if len(df) else df
-    if len(at_target) and "ratio" in at_target:
-        ok = bool((at_target.ratio <= TARGET).all() and at_target.line_ok.all())
-        print(
-            f"\ntarget at 4/8 (flown racing-line lap <= {TARGET}x point mass, every flight "
-            f"succeeding): {'met' if ok else 'NOT met'}; worst ratio "
-            f"{at_target.ratio.max():.3f}"
-        )
+    print("(CPU seconds: time.process_time of this process; laps and race times: simulated s)")
     for r in rows:
-        if r.get("failure"):
-            print(f"  {r['track']} {r['v_max']:g}/{r['a_max']:g}: {r['failure']}")
+        for tag in ("line", "refine"):
+            if r.get(f"{tag}_fallback"):
+                print(f"  {r['track']} {tag}: fell back to the spline: {r[f'{tag}_fallback']}")
     if args.out:
         out = Path(args.out)
         tmp = out.with_suffix(out.suffix + ".tmp")
         df.to_csv(tmp, index=False)
         tmp.replace(out)
         print(f"wrote {out}")
-    print(f"(wall {time.perf_counter() - t_wall:.0f} s)")
     return 0
 
 
