@@ -735,7 +735,12 @@ def spliced_path(line: PointMassLine, guide: Trajectory, world: World, track, v_
     segs = [(row[a_], row[b_]) for a_, b_ in pairs]
     if any(b_ != a_ + 1 for a_, b_ in segs):
         return None
-    rows = poly[kept]
+    rows = poly[kept].copy()
+    # each pair straight along the crossing velocity, through the crossing point
+    gp, gv, _ = _pm_states(line, gate_t, gate_t)
+    for (a_, b_), c, v in zip(segs, gp, gv, strict=True):
+        d = v / max(float(np.linalg.norm(v)), 1e-9)
+        rows[a_], rows[b_] = c - GATE_STRAIGHT * d, c + GATE_STRAIGHT * d
     ends = np.array([(rows[a_], rows[b_]) for a_, b_ in segs])
     if len(ends) and world.segments_collide(ends[:, 0], ends[:, 1]).any():
         return None  # a straight pass through a gate hits its frame
@@ -927,6 +932,11 @@ def racing_trajectory(
         if not value > 0:
             raise PlanningError(f"racing line: {name} must be positive, got {value}")
     fast = fast_line(plan, world, v_max, a_max, options, spline)
+    if fast.traj.lap_duration >= spline.lap_duration:
+        raise PlanningError(
+            f"racing line: its lap {fast.traj.lap_duration:.3f} s is no faster than the "
+            f"spline's {spline.lap_duration:.3f} s"
+        )
     if refine:
         from planners.racing_refine import refined_trajectory
 

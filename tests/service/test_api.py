@@ -260,10 +260,11 @@ def test_hang_is_504_and_a_full_queue_429(small_server):
 
 
 def test_a_racing_line_past_the_timeout_is_504(small_server):
-    """Minutes of IPOPT on forest: the worker is stopped at --plan-timeout, the reason says
-    why, and the next request is answered by its replacement."""
+    """Minutes of IPOPT on forest (`refine`: the CasADi line): the worker is stopped at
+    --plan-timeout, the reason says why, and the next request is answered by its replacement."""
     with small_server.client() as c:
-        r = c.post("/api/trajectory", json={"track_name": "forest", "method": "time-optimal"})
+        ask = {"track_name": "forest", "method": "time-optimal", "refine": True}
+        r = c.post("/api/trajectory", json=ask)
         assert r.status_code == 504, r.text
         assert "2 s" in r.json()["error"] and "racing line" in r.json()["error"]
         assert (
