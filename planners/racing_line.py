@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, PPoly
@@ -39,103 +39,19 @@ from collision.world import World
 from planners import racing_fast as rf
 from planners.clearance import min_clearance, part_distances
 from planners.corridor import nearest_points
-from planners.errors import FlightError, PlanningError
+from planners.errors import PlanningError
 from planners.motion import Trajectory
+from planners.racing_types import METHOD, RacingInfo, RacingOptions, UnflyableGate
 from planners.settings import A_MAX, V_MAX
 from planners.spline import PathCurve, Piece
 
-METHOD = "time-optimal"
 GRAVITY = rf.GRAVITY
 CHECK_SPACING = 0.01  # m: dense samples at most this far apart (at the line's top speed)
 WINDOW_PUSH = 0.12  # m beyond the margins a repair's window is moved out from the part
 SEED_SPACING = 1.5  # m between the windows seeded along a section's spline
 MAX_WINDOW = 0.4  # m: half-width of a window at most
-GATE_STRAIGHT = 0.2  # m of the line either side of a crossing kept as the straight gate pass
-SPLICE_WIDEN = 0.15  # m a spliced stretch grows by until its joins are free
-WAYPOINT_STEP = 0.15  # m between the spliced path's waypoints
 IN_FLIGHT = {"repairs": 2, "sweeps": 150, "total_limit_s": 0.2}  # a replan's line: bounded
 MIN_WAYPOINT_GAP = 0.25  # m: a repair nearer an added waypoint narrows it instead
-
-
-class UnflyableGate(FlightError):
-    """A gate the line cannot cross within the limits at all (exit 4, no fallback)."""
-
-
-@dataclass(frozen=True)
-class RacingOptions:
-    """Tuning of the racing line (fast line and `--refine`); the defaults fly every shipped
-    track (`python -m experiments.perf.racing_line`)."""
-
-    node_spacing: float = 0.12  # refine: m of the initial trajectory per node
-    jerk_per_acc: float = 10.0  # jerk limit = this x a_max (1/s), unless jerk_max is given
-    jerk_max: float | None = None  # m/s^3, |j|
-    thrust_accel_max: float | None = None  # |a + g e_z| <= this (m/s^2): collective thrust/mass
-    max_tilt: float | None = None  # rad from vertical of the thrust the line asks for
-    min_gate_speed: float = 0.3  # m/s along the crossing direction at every gate
-    margin: float = 0.03  # refine: m kept from every inflated part at its nodes
-    line_margin: float = 0.01  # fast line: m kept inside every opening and from the frames
-    repair_step: float = 0.02  # refine: m added to the margin of nodes around a corner cut
-    repairs: int = 12  # rounds of repairs at most (refine: margin rounds)
-    fixes_per_round: int = 1  # fast line: cuts repaired per round (the first ones)
-    # fast line: the search
-    sweeps: int = 400  # compass-search sweeps at most per solve
-    search_tol: float = 2e-4  # stop when every step is below this (m, m/s, rad)
-    time_limit_s: float = 2.0  # CPU seconds of search per solve at most
-    total_limit_s: float = 1.5  # CPU seconds of the whole line (solves and repairs) at most
-    softness: tuple[float, ...] = (4.0, 12.0, 0.0)  # searches in turn, each from the last's
-    # best: the segment's time a p-norm of its axes' times (smooth), then the max (0)
-    split_floor: float = 0.15  # initial share of the limits of an axis the chord hardly uses
-    # refine (CasADi / IPOPT)
-    rounds: int = 12  # halfspace re-linearisations at most
-    improvement: float = 1e-2  # relative lap gain under which the rounds stop
-    reach: float = 1.5  # m: parts nearer a node than this get a halfspace for it
-    trust: float = 0.6  # m: how far a node may move in one round (per axis)
-    tail_weight: float = 0.05  # weight of the braking tail after the last gate
-    smoothing: float = 1e-3  # weight of the input's energy (s per unit of (u/u_max)^2 s)
-    max_iter: int = 1500  # IPOPT iterations per round
-    tol: float = 1e-5  # IPOPT's optimality tolerance (the lap is in seconds)
-    acceptable_tol: float = 1e-3
-
-    def jerk_limit(self, a_max: float) -> float:
-        return self.jerk_max if self.jerk_max is not None else self.jerk_per_acc * a_max
-
-
-@dataclass(frozen=True)
-class RacingInfo:
-    """What the optimiser did: the record the trajectory JSON, the reports and the service
-    carry. `bound` is a true lower bound of the lap only when `bound_kind` says "bound";
-    "reference" is a point-mass optimum that is not proven below every lap."""
-
-    method: str
-    status: str
-    iterations: int
-    solve_time_s: float  # wall clock of the solves
-    solve_cpu_s: float  # their CPU time in this process (what a shared machine does not inflate)
-    rounds: int
-    repairs: int
-    nodes: int
-    lap_s: float
-    point_mass_lap_s: float | None = None
-    point_mass_status: str = ""
-    point_mass_solve_cpu_s: float | None = None
-    ratio: float | None = None  # lap / bound (or reference)
-    jerk_max: float | None = None
-    initial_guess: str = "spline"
-    total_time_s: float | None = None
-    total_cpu_s: float | None = None
-    solver: str = "compiled point mass"  # or "casadi/ipopt" (--refine)
-    fallback: str = ""  # why the spline was flown instead ("" when the line was)
-    fallback_reason: str = ""
-    bound: float | None = None
-    bound_kind: str = ""  # "bound" (proven <= every lap) or "reference"
-    filter_s: float | None = None  # tau of the shaping window
-    waypoints: int | None = None  # crossings and added waypoints of the fast line
-
-    def to_dict(self) -> dict:
-        return {
-            k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-            for k, v in asdict(self).items()
-        }
 
 
 # ---- the problem ----------------------------------------------------------------------------
@@ -649,104 +565,6 @@ def _insert(
     return True
 
 
-# ---- where the shaped line cannot be repaired: the line's path spliced with the plan's --------
-
-
-def spliced_path(line: PointMassLine, guide: Trajectory, world: World, track, v_max: float):
-    """A free polyline in the plan's homotopy: the point-mass line where it is free (checked
-    every 1 cm) and the plan's spline over every stretch where it cuts a part (widened until
-    the joins are free too) or where it goes round a pole the other way (the whole stretch
-    between gates). Returns (waypoints, gate segments) for `fit_trajectory`, or None."""
-    q = point_mass_poly(line)
-    t = dense_times(q, v_max)
-    pts = q(t)
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    gate_t = line.gate_times()
-    sect_t = np.concatenate([[0.0], gate_t, [line.times[-1]]])
-    section = np.clip(np.searchsorted(sect_t, t, side="right") - 1, 0, len(sect_t) - 2)
-    gate_i = np.searchsorted(t, gate_t)
-    near_gate = np.zeros(len(t), dtype=bool)
-    for gi in gate_i:
-        near_gate |= np.abs(arc - arc[min(gi, len(arc) - 1)]) < GATE_STRAIGHT
-    bad = np.zeros(len(t), dtype=bool)
-    hit = np.nonzero(world.segments_collide(pts[:-1], pts[1:]))[0]
-    bad[hit] = bad[hit + 1] = True
-    for s, _ in homotopy_problems(pts, t, sect_t, guide, world):
-        bad |= (section == s) & ~near_gate
-    bad &= ~near_gate  # the gate passes become straight segments: checked at the end
-    out: list[np.ndarray] = []
-    gb = _guide_sections(guide)
-    i, floor = 0, 0
-    while i < len(t):
-        if not bad[i]:
-            out.append(pts[i])
-            i += 1
-            continue
-        j = i
-        while j + 1 < len(t) and bad[j + 1]:
-            j += 1
-        s = int(section[i])
-        first = max(floor, int(np.searchsorted(section, s)))
-        final = int(np.searchsorted(section, s, side="right")) - 1
-        if section[j] != s:
-            return None
-        g = guide.states(np.linspace(gb[s], gb[s + 1], 800))[0]
-        a, b = i, j
-        for _ in range(12):  # widen until both joins are free (never into a gate's pass)
-            a = max(first, int(np.searchsorted(arc, arc[a] - SPLICE_WIDEN)))
-            b = min(final, int(np.searchsorted(arc, arc[b] + SPLICE_WIDEN)))
-            while near_gate[a] and a < i:
-                a += 1
-            while near_gate[b] and b > j:
-                b -= 1
-            ia = int(np.argmin(np.linalg.norm(g - pts[a], axis=1)))
-            ib = int(np.argmin(np.linalg.norm(g - pts[b], axis=1)))
-            # the first spline point onward (backward) each join reaches freely
-            fa = np.nonzero(~world.segments_collide(np.repeat(pts[a][None], len(g), 0), g))[0]
-            fb = np.nonzero(~world.segments_collide(g, np.repeat(pts[b][None], len(g), 0)))[0]
-            fa, fb = fa[fa >= ia], fb[fb <= ib]
-            if len(fa) and len(fb) and fa[0] < fb[-1]:
-                ia, ib = int(fa[0]), int(fb[-1])
-                break
-        else:
-            return None
-        if i > a:
-            del out[len(out) - (i - a) :]
-        out.extend(g[ia : ib + 1])
-        out.append(pts[b])
-        i = floor = b + 1
-    poly = np.array(out)
-    # thin to WAYPOINT_STEP, keeping a straight pair of rows through every gate
-    acc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
-    pairs = []
-    for gi in gate_i:
-        c = int(np.argmin(np.linalg.norm(poly - pts[min(gi, len(pts) - 1)], axis=1)))
-        lo_ = int(np.searchsorted(acc, acc[c] - GATE_STRAIGHT))
-        hi_ = min(len(poly) - 1, int(np.searchsorted(acc, acc[c] + GATE_STRAIGHT)))
-        pairs.append((lo_, hi_))
-    marks = {k for pair in pairs for k in pair}
-    kept, last = [0], 0.0
-    for k in range(1, len(poly)):
-        inside = any(a_ < k < b_ for a_, b_ in pairs)
-        if k in marks or (not inside and (acc[k] - last >= WAYPOINT_STEP or k == len(poly) - 1)):
-            kept.append(k)
-            last = acc[k]
-    row = {k: n for n, k in enumerate(kept)}
-    segs = [(row[a_], row[b_]) for a_, b_ in pairs]
-    if any(b_ != a_ + 1 for a_, b_ in segs):
-        return None
-    rows = poly[kept].copy()
-    # each pair straight along the crossing velocity, through the crossing point
-    gp, gv, _ = _pm_states(line, gate_t, gate_t)
-    for (a_, b_), c, v in zip(segs, gp, gv, strict=True):
-        d = v / max(float(np.linalg.norm(v)), 1e-9)
-        rows[a_], rows[b_] = c - GATE_STRAIGHT * d, c + GATE_STRAIGHT * d
-    ends = np.array([(rows[a_], rows[b_]) for a_, b_ in segs])
-    if len(ends) and world.segments_collide(ends[:, 0], ends[:, 1]).any():
-        return None  # a straight pass through a gate hits its frame
-    return rows, segs
-
-
 # ---- the whole line -------------------------------------------------------------------------
 
 
@@ -784,12 +602,10 @@ def fast_line(
     keep = o.line_margin + shaping_shift(a_max, o)
     repairs = 0
     warm = None
-    first = None
     while True:
         line, warm = solve_point_mass(
             waypoints, v_max, a_max, o, tail_weight=o.tail_weight, warm=warm
         )
-        first = first or line
         poly = shaped_poly(line, tau, moving)
         top = float(np.linalg.norm(line.V, axis=1).max())
         t = dense_times(poly, max(top, v_max))
@@ -826,49 +642,15 @@ def fast_line(
         done = repairs >= o.repairs or time.process_time() - cpu0 > o.total_limit_s
         for tm, s, target, _why in fixes[: o.fixes_per_round]:
             done = done or not _insert(waypoints, line, tm, s, target, guide, world, keep)
-        if done and moving:
-            raise PlanningError(f"racing line (in flight): the line {fixes[0][3]}")
-        if done:  # the windows did not free it: the line's path spliced with the plan's
-            return _spliced(first, guide, world, plan, v_max, a_max, fixes[0][3], repairs, cpu0)
+        if done:
+            where = " (in flight)" if moving else ""
+            raise PlanningError(
+                f"racing line{where}: the line {fixes[0][3]} after {repairs} repairs"
+            )
         repairs += 1
         warm = None
     traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
     return FastLine(traj, line, repairs, time.process_time() - cpu0, tau)
-
-
-def _spliced(line, guide, world, plan, v_max, a_max, why, repairs, cpu0) -> FastLine:
-    """The point-mass line's path, spliced with the plan's spline where it cuts a part, as a
-    verified spline trajectory (`planners.trajectory.fit_trajectory`: time-optimal under
-    v_max and a_max along the path, checked every 1 cm)."""
-    from planners.trajectory import TrajectoryError, fit_trajectory
-
-    track = plan.track
-    found = spliced_path(line, guide, world, track, v_max)
-    if found is None:
-        raise PlanningError(f"racing line: the line {why} after {repairs} repairs, and cannot "
-                            "be spliced with the plan's path there")  # fmt: skip
-    wp, segs = found
-    try:
-        traj = fit_trajectory(
-            wp,
-            segs,
-            world,
-            gate_ids=tuple(track.order),
-            yaw=float(track.start_yaw),
-            v_max=v_max,
-            a_max=a_max,
-            max_spacing=guide.max_spacing,
-        )
-    except TrajectoryError as e:
-        raise PlanningError(
-            f"racing line: the spliced path is not free: {' '.join(e.lines)}"
-        ) from None
-    if gates_passed(traj.states(np.linspace(0, traj.duration, 4000))[0], track) != list(
-        track.order
-    ):
-        raise PlanningError("racing line: the spliced path misses a gate")
-    traj = replace(traj, method=METHOD, scaling="optimal (spliced line)")
-    return FastLine(traj, line, repairs, time.process_time() - cpu0, 0.0)
 
 
 def _trajectory(poly, line, shift, world, track, v_max, a_max, o, gain, repairs) -> Trajectory:
@@ -963,7 +745,9 @@ def racing_trajectory(
         nodes=len(pm.P),
         lap_s=fast.traj.lap_duration,
         point_mass_lap_s=pm.lap,
-        point_mass_status="compiled point mass (before shaping)",
+        point_mass_status="compiled point mass (before shaping): a reference, not a bound",
+        ratio=fast.traj.lap_duration / pm.lap if pm.lap > 0 else None,
+        bound_kind="reference",
         jerk_max=options.jerk_limit(a_max),
         initial_guess="spline",
         total_time_s=time.perf_counter() - wall0,

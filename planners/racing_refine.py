@@ -35,7 +35,6 @@ from planners.clearance import min_clearance
 from planners.corridor import halfspaces
 from planners.errors import PlanningError
 from planners.motion import Trajectory
-from planners.racing_line import METHOD, RacingInfo, RacingOptions
 from planners.racing_nlp import (
     GRAVITY,
     GateConstraint,
@@ -45,6 +44,7 @@ from planners.racing_nlp import (
     gate_nodes,
     solve_round,
 )
+from planners.racing_types import METHOD, RacingInfo, RacingOptions
 from planners.settings import A_MAX, V_MAX
 from planners.spline import PathCurve, Piece
 

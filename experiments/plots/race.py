@@ -31,6 +31,18 @@ STYLE = {
 }
 
 
+def method_label(result) -> str:
+    """The legend of the trajectory that was flown: the method that ran (a time-optimal request
+    that fell back to the spline says so)."""
+    traj = result.trajectory
+    info = traj.info or {}
+    if traj.method == "time-optimal":
+        return f"trajectory (racing line, {info.get('solver', 'compiled point mass')})"
+    if info.get("requested") == "time-optimal":
+        return "trajectory (spline: the racing line fell back)"
+    return "trajectory (spline)"
+
+
 def _paths(plan, result) -> dict[str, np.ndarray]:
     traj = result.trajectory
     t = np.linspace(0.0, traj.duration, max(200, int(traj.duration * 100)))
@@ -55,7 +67,12 @@ def plot_race(plan, result, out_dir: str | Path) -> list[str]:
     for key, pts in paths.items():
         if key == "spline":  # what was flown to, on top, coloured by its height
             lc = draw_path_height_top(
-                ax, pts, norm, linewidths=2.6, zorder=4, label="trajectory (spline), colour: height"
+                ax,
+                pts,
+                norm,
+                linewidths=2.6,
+                zorder=4,
+                label=f"{method_label(result)}, colour: height",
             )
             height_colorbar(fig, ax, lc)
         else:
@@ -70,7 +87,8 @@ def plot_race(plan, result, out_dir: str | Path) -> list[str]:
     ax = fig.add_subplot(projection="3d")
     draw_track_3d(ax, track)
     for key, pts in paths.items():
-        draw_path_3d(ax, pts, **STYLE[key])
+        style = {**STYLE[key], "label": method_label(result)} if key == "spline" else STYLE[key]
+        draw_path_3d(ax, pts, **style)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")

@@ -198,6 +198,14 @@ def test_the_line_is_flown(setup, line):
     assert flight_to_dict(result)["trajectory"]["method"] == "time-optimal"
     assert optimiser["status"] == line[1].status
     assert result.lap_time_s < 1.15 * optimiser["lap_s"]
+    # lsy's clock: from the first control step on the ground, takeoff and hover included
+    s = result.settings
+    assert s.hover_s == 0.0
+    assert result.race_time_s == pytest.approx(s.takeoff_duration + s.hover_s + result.lap_time_s)
+    assert flight_to_dict(result)["race_time_s"] == pytest.approx(result.race_time_s, abs=1e-6)
+    from experiments.plots.race import method_label
+
+    assert "racing line" in method_label(result)
 
 
 def test_speed_plot_of_both_methods(spline, line, tmp_path):

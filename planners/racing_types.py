@@ -1,0 +1,95 @@
+"""The racing line's shared values: its options, its record, the method name, the gate error.
+
+Apart from `planners.racing_line` so the CasADi refinement (`planners.racing_refine`) can use
+them without importing the line that calls it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from planners.errors import FlightError
+
+METHOD = "time-optimal"
+
+
+class UnflyableGate(FlightError):
+    """A gate the line cannot cross within the limits at all (exit 4, no fallback)."""
+
+
+@dataclass(frozen=True)
+class RacingOptions:
+    """Tuning of the racing line (fast line and `--refine`); the defaults fly every shipped
+    track (`python -m experiments.perf.racing_line`)."""
+
+    node_spacing: float = 0.12  # refine: m of the initial trajectory per node
+    jerk_per_acc: float = 10.0  # jerk limit = this x a_max (1/s), unless jerk_max is given
+    jerk_max: float | None = None  # m/s^3, |j|
+    thrust_accel_max: float | None = None  # |a + g e_z| <= this (m/s^2): collective thrust/mass
+    max_tilt: float | None = None  # rad from vertical of the thrust the line asks for
+    min_gate_speed: float = 0.3  # m/s along the crossing direction at every gate
+    margin: float = 0.03  # refine: m kept from every inflated part at its nodes
+    line_margin: float = 0.01  # fast line: m kept inside every opening and from the frames
+    repair_step: float = 0.02  # refine: m added to the margin of nodes around a corner cut
+    repairs: int = 12  # rounds of repairs at most (refine: margin rounds)
+    fixes_per_round: int = 1  # fast line: cuts repaired per round (the first ones)
+    # fast line: the search
+    sweeps: int = 400  # compass-search sweeps at most per solve
+    search_tol: float = 2e-4  # stop when every step is below this (m, m/s, rad)
+    time_limit_s: float = 2.0  # CPU seconds of search per solve at most
+    total_limit_s: float = 1.5  # CPU seconds of the whole line (solves and repairs) at most
+    softness: tuple[float, ...] = (4.0, 12.0, 0.0)  # searches in turn, each from the last's
+    # best: the segment's time a p-norm of its axes' times (smooth), then the max (0)
+    split_floor: float = 0.15  # initial share of the limits of an axis the chord hardly uses
+    # refine (CasADi / IPOPT)
+    rounds: int = 12  # halfspace re-linearisations at most
+    improvement: float = 1e-2  # relative lap gain under which the rounds stop
+    reach: float = 1.5  # m: parts nearer a node than this get a halfspace for it
+    trust: float = 0.6  # m: how far a node may move in one round (per axis)
+    tail_weight: float = 0.05  # weight of the braking tail after the last gate
+    smoothing: float = 1e-3  # weight of the input's energy (s per unit of (u/u_max)^2 s)
+    max_iter: int = 1500  # IPOPT iterations per round
+    tol: float = 1e-5  # IPOPT's optimality tolerance (the lap is in seconds)
+    acceptable_tol: float = 1e-3
+
+    def jerk_limit(self, a_max: float) -> float:
+        return self.jerk_max if self.jerk_max is not None else self.jerk_per_acc * a_max
+
+
+@dataclass(frozen=True)
+class RacingInfo:
+    """What the optimiser did: the record the trajectory JSON, the reports and the service
+    carry. `bound` is a true lower bound of the lap only when `bound_kind` says "bound";
+    "reference" is a point-mass optimum that is not proven below every lap."""
+
+    method: str
+    status: str
+    iterations: int
+    solve_time_s: float  # wall clock of the solves
+    solve_cpu_s: float  # their CPU time in this process (what a shared machine does not inflate)
+    rounds: int
+    repairs: int
+    nodes: int
+    lap_s: float
+    point_mass_lap_s: float | None = None
+    point_mass_status: str = ""
+    point_mass_solve_cpu_s: float | None = None
+    ratio: float | None = None  # lap / bound (or reference)
+    jerk_max: float | None = None
+    initial_guess: str = "spline"
+    total_time_s: float | None = None
+    total_cpu_s: float | None = None
+    solver: str = "compiled point mass"  # or "casadi/ipopt" (--refine)
+    fallback: str = ""  # why the spline was flown instead ("" when the line was)
+    fallback_reason: str = ""
+    bound: float | None = None
+    bound_kind: str = ""  # "bound" (proven <= every lap) or "reference"
+    filter_s: float | None = None  # tau of the shaping window
+    waypoints: int | None = None  # crossings and added waypoints of the fast line
+
+    def to_dict(self) -> dict:
+        return {
+            k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+            for k, v in asdict(self).items()
+        }
