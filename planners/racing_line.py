@@ -139,7 +139,7 @@ def check_gates(track, v_max: float, a_max: float, o: RacingOptions, arena_low, 
         c = np.asarray(gate.center, dtype=float)
         if np.any(c < np.asarray(arena_low) - half) or np.any(c > np.asarray(arena_high) + half):
             raise UnflyableGate(
-                f"racing line: gate {gid}'s opening at {tuple(round(float(x), 3) for x in c)} "
+                f"racing line: gate {gid}'s opening at ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) "
                 "lies outside the arena (less the margin): it cannot be crossed"
             )
 
@@ -624,7 +624,14 @@ def fast_line(
                 s = int(
                     np.clip(np.searchsorted(sect_t, t[k], side="right") - 1, 0, len(sect_t) - 2)
                 )
-                fixes.append((t_pm[k], s, pts[k], f"cuts a part near {tuple(np.round(pts[k], 3))}"))
+                fixes.append(
+                    (
+                        t_pm[k],
+                        s,
+                        pts[k],
+                        "cuts a part near ({:.3f}, {:.3f}, {:.3f})".format(*pts[k]),
+                    )
+                )
         else:
             for s, i in homotopy_problems(pts, t, sect_t, guide, world):
                 pole = world.parts[i]
