@@ -222,13 +222,13 @@ def replan_rest(
         return ReplanResult(None, len(rest), f"replan: {e.lines[0] if e.lines else e}")
     fallback = ""
     if limits.method == "time-optimal" and lead is None:
-        from planners.errors import PlanningError
+        from planners.errors import FlightError, PlanningError
         from planners.racing_line import racing_rest
 
         try:
             new = racing_rest(new, waypoints, segments, known, order[next_gate:], world, vel,
                               racing)  # fmt: skip
-        except (PlanningError, TrajectoryError) as e:
+        except (PlanningError, FlightError) as e:  # incl. a gate the known margins close
             fallback = " ".join(e.lines)
     elif limits.method == "time-optimal":
         fallback = "inside a gate: the spline flies on through it"
