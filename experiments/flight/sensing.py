@@ -142,6 +142,11 @@ class Replanner:
         self.sensing = Sensing(nominal, true)
         self.plan, self.limits, self.ctrl_freq = plan, limits, ctrl_freq
         self.fixed = None if latency == "measured" else float(latency)
+        self.racing = None  # the racing line's vehicle limits, for time-optimal replans
+        if limits.method == "time-optimal":
+            from experiments.flight.fly import racing_options
+
+            self.racing = racing_options()
         self.records: list[Replan] = []
         self.pending: list[tuple[str, float]] = []
         self.busy_until = -np.inf  # track-clock time the last replan takes over
@@ -186,6 +191,7 @@ class Replanner:
             next_gate,
             len(self.records),
             legs=all_legs,
+            racing=self.racing,
         )
         joined, wait = None, 0.0
         while res.trajectory is not None:  # the blend is chosen once its start is known

@@ -338,7 +338,8 @@ def _bounded(plan, settings) -> None:
 
 def honest(traj, requested: str) -> dict:
     """What ran and how it went: the method made (a racing line that failed falls back to the
-    spline and says why), the optimiser's status, and the point-mass bound and lap ratio."""
+    spline and says why), the optimiser's status, and the point-mass lap and lap ratio, with
+    `bound_kind` saying whether that lap is a proven lower bound ("bound") or a "reference"."""
     info = traj.info or {}
     made = traj.method
     reason = info.get("fallback")
@@ -350,6 +351,7 @@ def honest(traj, requested: str) -> dict:
         "optimiser_status": info.get("status") if made == "time-optimal" else None,
         "bound_lap_s": info.get("point_mass_lap_s"),
         "bound_status": info.get("point_mass_status") or None,
+        "bound_kind": info.get("bound_kind") or None,
         "ratio": info.get("ratio"),
     }
 

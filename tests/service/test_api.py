@@ -268,6 +268,7 @@ def test_time_optimal_trajectory(client):
     assert traj["scaling"] == "time-optimal" and traj["fallback"] is False, traj
     assert traj["requested"] == traj["method"] == "time-optimal" and traj["optimiser_status"]
     assert traj["fallback_reason"] is None
+    assert traj["bound_kind"] == "reference"  # the compiled line's own point mass, no bound
     if traj["bound_lap_s"] is not None:  # the point-mass bound, when it was solved
         assert traj["ratio"] == pytest.approx(traj["lap_duration_s"] / traj["bound_lap_s"])
     assert traj["lap_duration_s"] <= spline.json()["trajectory"]["lap_duration_s"]
@@ -321,7 +322,9 @@ def test_a_racing_line_past_the_timeout_is_504_and_plans_go_on_meanwhile(small_s
     says why, and the next racing line is answered by its replacement."""
     with small_server.client() as c, concurrent.futures.ThreadPoolExecutor(1) as ex:
         line = ex.submit(
-            c.post, "/api/trajectory", json={"track_name": "forest", "method": "time-optimal"}
+            c.post,
+            "/api/trajectory",
+            json={"track_name": "forest", "method": "time-optimal", "refine": True},
         )
         for _ in range(100):
             if c.get("/api/health").json()["line_pending"] == 1:
