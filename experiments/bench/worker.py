@@ -288,9 +288,7 @@ def execute_run(spec: RunSpec) -> dict:
         f = flight_row(result.flight)
         flight_failure = f.pop("flight_failure")
         row.update(f)
-        from experiments.flight.crazyflow_flight import race_time_s
-
-        row["race_time_s"] = _f(race_time_s(result.flight))
+        row["race_time_s"] = _f(result.flight.race_time_s)
         if not f["flight_success"] and not failure:
             failure = f"flight: {flight_failure or 'failed'}"
     elif spec.fly and not failure:

@@ -53,7 +53,6 @@ __all__ = [
     "require",
     "fly_trajectory_crazyflow",
     "fly_batch",
-    "race_time_s",
 ]
 
 DRONE = "cf21B_500"  # lsy_drone_racing's levels: [sim] drone_model
@@ -349,12 +348,3 @@ def judge_world(out, i, sched, ref, n_ctrl, sub, traj, track, s):
     in_track = np.repeat(np.array([ph == "track" for ph in phases[:n_ctrl]]), sub)
     saturated = int(np.sum(sat & in_track))
     return _judge(rows, pos, times, contacts, left, failure, sched, saturated, sub, traj, track, s)
-
-
-def race_time_s(flight) -> float | None:
-    """From the first control step, on the ground, to the last gate crossed (all gates passed
-    in order), s; None otherwise. (`lap_time_s` starts at the track phase instead.)"""
-    if flight.lap_time_s is None:
-        return None
-    s = flight.settings
-    return float(flight.lap_time_s + s.takeoff_duration + s.hover_s)

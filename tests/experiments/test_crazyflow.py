@@ -191,7 +191,9 @@ def test_the_same_spline_passes_every_gate_in_both_simulators(track, spline, tmp
     assert c.states.z.iloc[0] == pytest.approx(track.start_pos[2])  # from rest on the ground
     # the laps are the same rules on different simulators: close, not equal
     assert abs(c.lap_time_s - flights["pybullet"].lap_time_s) < 0.5
-    assert cf.race_time_s(c) == pytest.approx(c.lap_time_s + 2.0 + 0.5)
+    # lsy's clock, from the first control step on the ground: the takeoff and hover, then the lap
+    s = c.settings
+    assert c.race_time_s == pytest.approx(c.lap_time_s + s.takeoff_duration + s.hover_s, abs=0.03)
     assert not list(tmp_path.iterdir())  # nothing left in the user's folder (MuJoCo's log)
 
 

@@ -68,7 +68,8 @@ def test_drawn_mass_inertia_and_start_pose_are_set_on_the_body():
 
 
 def test_force_and_thrust_noise_are_applied_in_the_simulator(level0, level0_traj):
-    fs = FlightSettings(land_duration=0.5, off_s=0.1)
+    # a hover phase (off by default since races time from the ground) to watch the push in
+    fs = FlightSettings(hover_s=0.5, land_duration=0.5, off_s=0.1)
     calm = fly_trajectory(level0_traj, level0, fs)
     push = FlightConditions(force=((0.02, 0.0, 0.0), (0.02, 0.0, 0.0)), noise_seed=1)
     pushed = fly_trajectory(level0_traj, replace(level0, conditions=push), fs)
