@@ -76,6 +76,19 @@ INTEGRATION_MODULES = (
     "tests/collision/test_kernel_nojit.py",
 )
 BROWSER_MODULES = ("tests/service/test_browser.py",)
+SLOW = (  # over ~10 s on an idle 2-core machine (pytest --durations), by node id prefix
+    "tests/service/test_browser.py::",
+    "tests/service/test_serve.py::test_jobs_work_as_the_readme_starts_the_server",
+    "tests/service/test_jobs.py::test_a_job_survives_a_restart",
+    "tests/service/test_jobs.py::test_a_killed_runner",
+    "tests/service/test_jobs.py::test_a_comparison_job_runs_to_the_end",
+    "tests/service/test_api.py::test_hang_is_504",
+    "tests/service/test_schema.py::test_schemathesis",
+    "tests/experiments/test_crazyflow.py::test_a_batched_trial_set",
+    "tests/experiments/test_bench_fairness.py::test_leg0_takes_what_its_congruent_copies_take",
+    "tests/experiments/test_bench_failures.py::test_interrupted_sweep_resumes",
+    "tests/experiments/test_bench_dask.py::",
+)
 KINDS = ("unit", "integration", "browser", "slow")
 
 
@@ -89,6 +102,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(pytest.mark.integration)
         if not item.get_closest_marker("integration"):
             item.add_marker(pytest.mark.unit)
+        if item.nodeid.startswith(SLOW):
+            item.add_marker(pytest.mark.slow)
 
 
 class _StartedAProcess(RuntimeError):
