@@ -49,7 +49,14 @@ from typing import Any
 import numpy as np
 
 from planners.problem import LegProblem, LegResult, path_length, unsolved
-from planners.rrtstar_core import STATUS_OK, STATUS_START_HIT, plan_leg, tree_path
+from planners.rrtstar_core import (
+    STATUS_OK,
+    STATUS_START_HIT,
+    LegInput,
+    LegParams,
+    plan_leg,
+    tree_path,
+)
 from planners.shortcut import ATTEMPTS, JUDGE_ATTEMPTS, JUDGE_PATIENCE, PATIENCE, shorten
 
 DESCRIPTION = (
@@ -98,37 +105,40 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
     k_rrg = float(prm["rewire_factor"]) * math.e * (1.0 + 1.0 / d)
     seed = int(problem.seed) % 2**32
     informed = bool(prm["informed"]) or (converge and bool(prm["converge_informed"]))
-    (status, pts, parent, n, goal_parent, goal_dist, it, checks, prog, first_s, short) = plan_leg(
+    leg = LegInput(
         start,
         goal,
         world.arena_low.astype(np.float64),
         world.arena_high.astype(np.float64),
         d,
         altitude,
-        world.geometry,
-        seed,
-        max_it,
-        t0,
-        time_limit,
-        float(prm["goal_bias"]),
-        float(prm["range"]),
-        k_rrg,
-        informed,
-        bool(prm["goal_first"]),
-        bool(prm["delay_rewire"]),
-        bool(prm["stop_at_straight"]),
-        converge,
-        int(prm["converge_every"]),
-        int(prm["converge_patience"]),
-        float(prm["converge_tol"]),
-        JUDGE_ATTEMPTS,
-        JUDGE_PATIENCE,
-        ATTEMPTS,
-        PATIENCE,
     )
+    core = LegParams(
+        seed=seed,
+        max_it=max_it,
+        t_origin=t0,
+        time_limit=time_limit,
+        goal_bias=float(prm["goal_bias"]),
+        step=float(prm["range"]),
+        k_rrg=k_rrg,
+        informed=informed,
+        goal_first=bool(prm["goal_first"]),
+        delay_rewire=bool(prm["delay_rewire"]),
+        stop_at_straight=bool(prm["stop_at_straight"]),
+        converge=converge,
+        conv_every=int(prm["converge_every"]),
+        conv_patience=int(prm["converge_patience"]),
+        conv_tol=float(prm["converge_tol"]),
+        judge_attempts=JUDGE_ATTEMPTS,
+        judge_patience=JUDGE_PATIENCE,
+        sc_attempts=ATTEMPTS,
+        sc_patience=PATIENCE,
+    )
+    out = plan_leg(leg, world.geometry, core)
+    pts, parent, n, goal_parent, checks = out.pts, out.parent, out.n, out.goal_parent, out.checks
     world.segment_checks += int(checks)
-    if status != STATUS_OK:
-        label, p = ("start", start) if status == STATUS_START_HIT else ("goal", goal)
+    if out.status != STATUS_OK:
+        label, p = ("start", start) if out.status == STATUS_START_HIT else ("goal", goal)
         return unsolved(
             time.perf_counter() - t0,
             0,
@@ -136,6 +146,7 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
             0,
             f"{label} {np.round(p, 3).tolist()} is in collision",
         )
+    prog = out.progress
     order = np.lexsort((prog[:, 0], prog[:, 1]))  # improvements and schedule, by iteration
     progress = tuple((float(t), int(i), float(c)) for t, i, c in prog[order])
     edges = np.stack([pts[parent[1:]], pts[1:]], axis=1) if n > 1 else np.zeros((0, 2, 3))
@@ -144,15 +155,15 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
     if goal_parent < 0:
         return unsolved(
             time.perf_counter() - t0,
-            int(it),
+            int(out.iterations),
             int(checks),
             int(n),
             "no path found within the budget",
             progress,
             edges,
         )
-    if converge and len(short):
-        way = short
+    if converge and len(out.short):
+        way = out.short
     else:
         way = tree_path(pts, parent, goal_parent, goal)
         if prm["simplify"]:
@@ -162,7 +173,16 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
     elapsed = time.perf_counter() - t0
     length = path_length(way)
     if not progress or abs(progress[-1][2] - length) > 1e-9:
-        progress += ((elapsed, int(it), length),)
+        progress += ((elapsed, int(out.iterations), length),)
     return LegResult(
-        way, True, length, elapsed, float(first_s), int(it), int(checks), int(n), progress, edges
+        way,
+        True,
+        length,
+        elapsed,
+        float(out.first_s),
+        int(out.iterations),
+        int(checks),
+        int(n),
+        progress,
+        edges,
     )

@@ -18,6 +18,7 @@ already has for the same edge (always checked from the near node to the new one)
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -262,53 +263,93 @@ def _schedule(
     return n_sched, stride
 
 
-@compiled
-def plan_leg(
-    start: np.ndarray,
-    goal: np.ndarray,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    dims: int,
-    altitude: float,
-    geo,
-    seed: int,
-    max_it: int,
-    t_origin: float,
-    time_limit: float,
-    goal_bias: float,
-    step: float,
-    k_rrg: float,
-    informed: bool,
-    goal_first: bool,
-    delay_rewire: bool,
-    stop_at_straight: bool,
-    converge: bool,
-    conv_every: int,
-    conv_patience: int,
-    conv_tol: float,
-    judge_attempts: int,
-    judge_patience: int,
-    sc_attempts: int,
-    sc_patience: int,
-):
-    """Plan one leg. Times are seconds since `t_origin` (a perf_counter value); `time_limit`
-    may be inf and `max_it` very large. With `converge`, every `conv_every` iterations after
-    the first solution (when the best cost moved) the best path is shortened lightly
-    (`judge_attempts` partial shortcuts); the run stops once `conv_patience` iterations passed
-    without that length falling by more than the fraction `conv_tol`, and returns the shorter
-    of the best path shortened fully (`sc_attempts`) and the shortest light result seen.
+class LegInput(NamedTuple):
+    """One leg as the compiled loop sees it: its ends, the arena, the planning space."""
 
-    Returns (status, pts, parent, n, goal_parent, goal_dist, iterations, checks, progress
-    (m, 3) of (time, iteration, best cost): every improvement, then the fixed schedule's rows
-    (`_schedule`, best cost inf before a solution) and the last iteration's, first solution
-    time (nan if none), shortened path ((0, 3) unless `converge` found one))."""
+    start: np.ndarray  # (3,) float64
+    goal: np.ndarray  # (3,) float64
+    lo: np.ndarray  # (3,) arena low corner
+    hi: np.ndarray  # (3,) arena high corner
+    dims: int  # 3, or 2 at `altitude`
+    altitude: float  # nan in 3D
+
+
+class LegParams(NamedTuple):
+    """The loop's settings, resolved (see `planners.biased_rrtstar` for what each means).
+
+    Times are seconds since `t_origin` (a perf_counter value); `time_limit` may be inf and
+    `max_it` very large. With `converge`, every `conv_every` iterations after the first
+    solution (when the best cost moved) the best path is shortened lightly (`judge_attempts`
+    partial shortcuts); the run stops once `conv_patience` iterations passed without that
+    length falling by more than the fraction `conv_tol`, and returns the shorter of the best
+    path shortened fully (`sc_attempts`) and the shortest light result seen."""
+
+    seed: int
+    max_it: int
+    t_origin: float
+    time_limit: float
+    goal_bias: float
+    step: float
+    k_rrg: float
+    informed: bool
+    goal_first: bool
+    delay_rewire: bool
+    stop_at_straight: bool
+    converge: bool
+    conv_every: int
+    conv_patience: int
+    conv_tol: float
+    judge_attempts: int
+    judge_patience: int
+    sc_attempts: int
+    sc_patience: int
+
+
+class LegOutcome(NamedTuple):
+    """What one leg's loop found: the tree (`pts[:n]`, `parent`), the goal's parent
+    (-1: unsolved) and edge length, the work done, `progress` (m, 3) of (time, iteration,
+    best cost): every improvement, then the fixed schedule's rows (`_schedule`, best cost inf
+    before a solution) and the last iteration's, the first solution's time (nan if none) and
+    the shortened path ((0, 3) unless `converge` found one)."""
+
+    status: int  # STATUS_OK, or the end found in collision
+    pts: np.ndarray
+    parent: np.ndarray
+    n: int
+    goal_parent: int
+    goal_dist: float
+    iterations: int
+    checks: int
+    progress: np.ndarray
+    first_s: float
+    short: np.ndarray
+
+
+@compiled
+def plan_leg(leg: LegInput, geo, prm: LegParams) -> LegOutcome:
+    """Plan one leg over the kernel geometry `geo` (`collision.World.geometry`)."""
+    start, goal, lo, hi, dims, altitude = (
+        leg.start,
+        leg.goal,
+        leg.lo,
+        leg.hi,
+        leg.dims,
+        leg.altitude,
+    )
+    seed, max_it, t_origin, time_limit = prm.seed, prm.max_it, prm.t_origin, prm.time_limit
+    goal_bias, step, k_rrg, informed = prm.goal_bias, prm.step, prm.k_rrg, prm.informed
+    goal_first, delay_rewire = prm.goal_first, prm.delay_rewire
+    stop_at_straight, converge = prm.stop_at_straight, prm.converge
+    conv_every, conv_patience, conv_tol = prm.conv_every, prm.conv_patience, prm.conv_tol
+    judge_attempts, judge_patience = prm.judge_attempts, prm.judge_patience
+    sc_attempts, sc_patience = prm.sc_attempts, prm.sc_patience
     np.random.seed(seed)
     checks = 0
     empty = np.empty((0, 3), np.float64)
     prog = np.empty((64, 3), np.float64)
     n_prog = 0
     if point_hits(start[0], start[1], start[2], geo):
-        return (
+        return LegOutcome(
             STATUS_START_HIT,
             empty,
             np.empty(0, np.int64),
@@ -322,7 +363,7 @@ def plan_leg(
             empty,
         )
     if point_hits(goal[0], goal[1], goal[2], geo):
-        return (
+        return LegOutcome(
             STATUS_GOAL_HIT,
             empty,
             np.empty(0, np.int64),
@@ -574,7 +615,7 @@ def plan_leg(
     for r in range(n_sched):
         for c in range(3):
             rows[n_prog + r, c] = sched[r, c]
-    return (
+    return LegOutcome(
         STATUS_OK,
         pts[:n],
         parent[:n],

@@ -308,7 +308,7 @@ def _euler(rot: np.ndarray) -> np.ndarray:
 def judge_world(out, i, sched, ref, n_ctrl, sub, traj, track, s):
     """World i's flown states, cut as the PyBullet loop would cut them (lost control), judged
     by `fly._judge`."""
-    from experiments.flight.fly import ABORT_OUTSIDE, ABORT_TILT, _judge
+    from experiments.flight.fly import ABORT_OUTSIDE, ABORT_TILT, FlightLog, _judge
 
     _, phases, ref_pv = ref
     dt_ctrl, dt_phys = 1.0 / s.ctrl_freq, 1.0 / s.pyb_freq
@@ -348,7 +348,8 @@ def judge_world(out, i, sched, ref, n_ctrl, sub, traj, track, s):
     ]
     in_track = np.repeat(np.array([ph == "track" for ph in phases[:n_ctrl]]), sub)
     saturated = int(np.sum(sat & in_track))
-    return _judge(rows, pos, times, contacts, left, failure, sched, saturated, sub, traj, track, s)
+    log = FlightLog(rows, pos, times, contacts, left, failure, saturated, sub)
+    return _judge(log, sched, traj, track, s)
 
 
 def race_time_s(flight) -> float | None:

@@ -251,22 +251,19 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
 
         save_video(frames, s.video, s.video_fps)
     replans = tuple(replanner.records) if replanner is not None else ()
-    return _judge(
+    log = FlightLog(
         rows,
         np.array(hi_pos),
         np.array(hi_t),
         contacts,
         left,
         failure,
-        sched,
         saturated_steps,
         sub,
-        sched.traj,
-        track,
-        s,
         replans,
-        events,
+        tuple(events),
     )
+    return _judge(log, sched, sched.traj, track, s)
 
 
 class _Disturbances:
@@ -319,22 +316,32 @@ def _first_failure(events: list[tuple[float, str]]) -> tuple[str, tuple[str, ...
     return first, tuple(ordered)
 
 
+@dataclass(frozen=True)
+class FlightLog:
+    """What a simulator recorded of one flight, for `_judge` (PyBullet's loop and crazyflow's
+    both fill one): the control-step rows, every physics step's position and time, the
+    contacts, whether it left the arena, an abort (`failure`), the saturated tracking steps,
+    physics steps per control step, replans and the failing events as they happened."""
+
+    rows: list[tuple]
+    pos: np.ndarray  # (S, 3) at every physics step
+    times: np.ndarray  # (S,) seconds
+    contacts: ContactLog
+    left: bool
+    failure: str
+    saturated_steps: int
+    sub: int
+    replans: tuple = ()
+    events: tuple = ()
+
+
 def _judge(
-    rows,
-    hi_pos,
-    hi_t,
-    contacts,
-    left,
-    failure,
-    sched,
-    saturated_steps,
-    sub,
-    traj,
-    track,
-    s,
-    replans=(),
-    events=(),
+    log: FlightLog, sched: Schedule, traj: Trajectory, track: Track, s: FlightSettings
 ) -> FlightResult:
+    """The flight's `FlightResult`, by the contract's rules (see the module docstring)."""
+    rows, hi_pos, hi_t, contacts = log.rows, log.pos, log.times, log.contacts
+    left, failure, saturated_steps, sub = log.left, log.failure, log.saturated_steps, log.sub
+    replans = log.replans
     cols = [
         "t",
         "phase",
@@ -382,7 +389,7 @@ def _judge(
     flown_clear = (
         float(part_distances(hi_pos[airborne][::4], real).min()) if airborne.any() else float("nan")
     )
-    events = list(events)
+    events = list(log.events)
     end = float(hi_t[-1]) if len(hi_t) else 0.0
     for c in contacts.events:
         events.append((c["time_s"], f"collided with {c['body']} at t={c['time_s']:.2f} s"))
