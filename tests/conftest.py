@@ -71,8 +71,9 @@ INTEGRATION_MODULES = (
     "tests/experiments/test_race.py",
     "tests/experiments/test_trajectory_axis.py",
     "tests/experiments/test_uncertainty.py",
+    "tests/experiments/test_two_processes.py",
     "tests/planners/test_reproducible.py",
-    "tests/collision/test_numba_cache.py",
+    "tests/experiments/test_numba_cache.py",
     "tests/collision/test_kernel_nojit.py",
 )
 BROWSER_MODULES = ("tests/service/test_browser.py",)

@@ -8,53 +8,52 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
 from experiments.bench.config import BenchConfig
 from experiments.names import slug
-from experiments.settings import DEFAULT_RUN_TIMEOUT
-from planners.gates import DEFAULT_APPROACH
+from experiments.settings import DEFAULT_RUN_TIMEOUT, RaceSettings, validate
 
 
 @dataclass(frozen=True)
 class RunSpec:
+    """One run: its id, its place in the sweep, its track, and its `RaceSettings` (checked once,
+    when the sweep is enumerated, and handed whole to `race()` by the worker)."""
+
     run_id: str
     index: int  # position in the sweep's enumeration
     track_path: str
     track_name: str
     track_text: str  # the file's content, so a remote worker can load the very same track
     label: str
-    planner: str
-    params: tuple[tuple[str, Any], ...]
-    seed: int
-    iterations: int | None
-    time_limit: float | None
+    race: RaceSettings
     fly: bool = False
-    flight: tuple[tuple[str, Any], ...] = ()
-    approach: float = DEFAULT_APPROACH
-    simplify: bool = False
-    dims: int = 3
     plugins: tuple[str, ...] = ()
     timeout: float = DEFAULT_RUN_TIMEOUT
-    uncertainty: str = "inflate"
-    trial: int | None = None
-    trajectory: str | None = None  # the trajectory method axis (None: the [flight] method)
-    sim: str | None = None  # the simulator axis (None: the [flight] sim)
+
+    # What the record rows read of the settings (`worker.base_row`, `leg_rows`).
+    planner = property(lambda self: self.race.plan.planner)
+    params = property(lambda self: self.race.plan.params)
+    seed = property(lambda self: self.race.plan.seed)
+    iterations = property(lambda self: self.race.plan.iterations)
+    time_limit = property(lambda self: self.race.plan.time_limit)
+    uncertainty = property(lambda self: self.race.uncertainty)
+    trial = property(lambda self: self.race.trial)
 
     def to_dict(self) -> dict:
-        d = asdict(self)
-        d["params"] = [list(kv) for kv in self.params]
-        d["flight"] = [list(kv) for kv in self.flight]
+        """JSON-able, for a run's own process or a Dask worker; the settings as given (unset
+        fields keep their defaults, and defaults that follow other fields follow them)."""
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        d["race"] = self.race.model_dump(mode="json", exclude_unset=True)
         d["plugins"] = list(self.plugins)
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> RunSpec:
         d = dict(d)
-        d["params"] = tuple((k, v) for k, v in d["params"])
-        d["flight"] = tuple((k, v) for k, v in d["flight"])
+        d["race"] = validate(RaceSettings, d["race"], d["run_id"])
         d["plugins"] = tuple(d["plugins"])
         return cls(**d)
 
@@ -63,12 +62,6 @@ class RunSpec:
         d = self.to_dict()
         for k in ("track_path", "timeout", "index"):
             d.pop(k)
-        if d["uncertainty"] == "inflate" and d["trial"] is None:  # as before these existed
-            del d["uncertainty"], d["trial"]
-        if d["trajectory"] is None:  # as before the axis existed
-            del d["trajectory"]
-        if d["sim"] is None:
-            del d["sim"]
         d["track_text"] = hashlib.sha256(self.track_text.encode()).hexdigest()
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
@@ -98,36 +91,62 @@ def enumerate_runs(config: BenchConfig, timeout: float | None = None) -> list[Ru
                 )
                 tail += "" if method is None else f"__{method}"
                 tail += "" if sim is None else f"__{sim}"
+                run_id = f"{slug(tname)}__{slug(pc.label)}__seed{seed}{tail}"
                 runs.append(
                     RunSpec(
-                        run_id=f"{slug(tname)}__{slug(pc.label)}__seed{seed}{tail}",
+                        run_id=run_id,
                         index=len(runs),
                         track_path=path,
                         track_name=tname,
                         track_text=text,
                         label=pc.label,
-                        planner=pc.name,
-                        params=pc.params,
-                        seed=seed,
-                        iterations=config.iterations,
-                        time_limit=config.time_limit,
+                        race=race_settings(
+                            config, pc.name, pc.params, seed, (policy, trial), method, sim
+                        ),
                         fly=config.fly,
-                        flight=config.flight,
-                        approach=config.approach,
-                        simplify=config.simplify,
-                        dims=config.dims,
                         plugins=config.plugins,
                         timeout=float(timeout if timeout is not None else config.run_timeout),
-                        uncertainty=policy,
-                        trial=trial,
-                        trajectory=method,
-                        sim=sim,
                     )
                 )
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):  # labels that differ only in characters slug() drops
-        runs = [RunSpec(**{**r.__dict__, "run_id": f"{r.run_id}__{r.index}"}) for r in runs]
+        runs = [replace(r, run_id=f"{r.run_id}__{r.index}") for r in runs]
     return runs
+
+
+def race_settings(
+    config: BenchConfig,
+    planner: str,
+    params: tuple[tuple[str, Any], ...],
+    seed: int,
+    uncertainty: tuple[str, int | None],
+    method: str | None,
+    sim: str | None,
+) -> RaceSettings:
+    """One run's `RaceSettings`, checked like any user's: the config's plan and [flight]
+    settings with this run's planner, seed, uncertainty policy and trial, trajectory method
+    and simulator (None: the [flight] table's)."""
+    plan = {
+        "planner": planner,
+        "params": dict(params),
+        "seed": seed,
+        "iterations": config.iterations,
+        "time_limit": config.time_limit,
+        "approach": config.approach,
+        "simplify": config.simplify,
+        "dims": config.dims,
+    }
+    flight = dict(config.flight)
+    if method is not None:
+        flight["method"] = method
+    if sim is not None:
+        flight["sim"] = sim
+    policy, trial = uncertainty
+    return validate(
+        RaceSettings,
+        {"plan": plan, "flight": flight, "uncertainty": policy, "trial": trial},
+        config.path,
+    )
 
 
 def _axes(config: BenchConfig):

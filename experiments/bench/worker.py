@@ -55,8 +55,8 @@ def base_row(spec: RunSpec) -> dict:
         "fly": spec.fly,
         "uncertainty": spec.uncertainty,
         "trial": spec.trial,
-        "trajectory": spec.trajectory or dict(spec.flight).get("method", "spline"),
-        "sim": spec.sim or dict(spec.flight).get("sim", "pybullet"),
+        "trajectory": spec.race.flight.method,
+        "sim": spec.race.flight.sim,
     }
 
 
@@ -204,32 +204,6 @@ def _flown_path(states) -> str:
     return json.dumps(np.round(t[["x", "y"]].to_numpy(float), 3).tolist())
 
 
-def run_settings(spec: RunSpec):
-    """The run's `RaceSettings`, checked like any user's."""
-    from experiments.settings import RaceSettings, validate
-
-    plan = {
-        "planner": spec.planner,
-        "params": dict(spec.params),
-        "seed": spec.seed,
-        "iterations": spec.iterations,
-        "time_limit": spec.time_limit,
-        "approach": spec.approach,
-        "simplify": spec.simplify,
-        "dims": spec.dims,
-    }
-    flight = dict(spec.flight)
-    if spec.trajectory is not None:
-        flight["method"] = spec.trajectory
-    if spec.sim is not None:
-        flight["sim"] = spec.sim
-    return validate(
-        RaceSettings,
-        {"plan": plan, "flight": flight, "uncertainty": spec.uncertainty, "trial": spec.trial},
-        spec.run_id,
-    )
-
-
 def execute_run(spec: RunSpec) -> dict:
     """Plan (and fly) one run in this process; returns its record. Exceptions propagate."""
     from experiments.bench.config import import_plugins
@@ -241,7 +215,7 @@ def execute_run(spec: RunSpec) -> dict:
 
     track = load_spec_track(spec)
     world = World.from_track(track if spec.uncertainty == "inflate" else track.nominal())
-    result = race(track, run_settings(spec), world=world, until="flight" if spec.fly else "plan")
+    result = race(track, spec.race, world=world, until="flight" if spec.fly else "plan")
     plan = result.plan
     legs, progress = leg_rows(spec, plan)
     solved = [r.solved for r in plan.results]

@@ -18,7 +18,6 @@ from collision.gates import (
     passes_in_order,
 )
 from collision.track import PREDEFINED_GATE_TYPES, Arena, Gate, Margins, Track
-from experiments.flight.detect import gate_passes
 
 TALL = PREDEFINED_GATE_TYPES["tall"]
 
@@ -63,8 +62,7 @@ def test_order_prefix_rule():
     assert gates_passed(path[::-1], _track()) == [1]  # 2 is one-way: backwards does not count
     crossings = passes_in_order(path, _track())
     assert [c.point(path)[0] for c in crossings] == [1.0, 3.0]
-    passes = gate_passes(path, np.array([0.0, 1.0, 2.0]), _track())
-    assert [(p.gate_id, p.time_s, p.offset_m) for p in passes] == [(1, 0.5, 0.0), (2, 1.5, 0.0)]
+    # the flight's gate passes by the same rule: tests/experiments/test_gate_passes.py
 
 
 def test_arena_contains_points_rows_margin_and_nan():

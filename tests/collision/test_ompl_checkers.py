@@ -10,8 +10,21 @@ from ompl import util as ou
 
 from collision import World
 from collision.fcl_backend import FclWorld
+from collision.gates import gate_passage
 from collision.ompl_checkers import make_space_information
-from planners.gates import race_legs
+
+
+def _leg_ends(track) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(start, goal) of each race leg from the gates' own geometry: takeoff to the first gate's
+    entry, each exit to the next entry, the last exit to the goal (as `planners.gates`)."""
+    ends, current = [], np.asarray(track.takeoff_point, dtype=float)
+    for gate_id in track.order:
+        entry, exit_ = gate_passage(track.gate(gate_id), current)
+        ends.append((current, entry))
+        current = exit_
+    if track.goal is not None:
+        ends.append((current, np.asarray(track.goal, dtype=float)))
+    return ends
 
 
 def _plan(sp, planner_cls, start, goal, seconds_or_iters):
@@ -41,14 +54,14 @@ def test_planned_edges_are_free_under_fcl(track, planner_cls):
     fcl_world = FclWorld.from_track(track)
     sp = make_space_information(world)
     edges = 0
-    for leg in race_legs(track):
+    for start, goal in _leg_ends(track):
         calls_before = sp.validator.calls
-        pts = _plan(sp, planner_cls, leg.start, leg.goal, 400)
-        assert np.allclose(pts[0], leg.start) and np.allclose(pts[-1], leg.goal)
+        pts = _plan(sp, planner_cls, start, goal, 400)
+        assert np.allclose(pts[0], start) and np.allclose(pts[-1], goal)
         assert sp.validator.calls > calls_before, "the exact motion validator was not called"
         assert not fcl_world.segments_collide(pts[:-1], pts[1:]).any()
         edges += len(pts) - 1
-    assert edges >= len(race_legs(track))
+    assert edges >= len(_leg_ends(track))
     assert sp.validator.invalid > 0  # the track has obstacles the planner had to avoid
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -154,3 +155,21 @@ def test_cli_prints_one_line_and_exits_2(tmp_path, capsys):
     )
     assert "goal_bias" in err[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_a_run_is_an_id_and_its_race_settings_checked_once(tmp_path):
+    """The sweep hands each run's `RaceSettings` whole to the worker's `race()` call: the
+    spec's JSON (a run's own process, a Dask worker) gives back the same settings, and what
+    was never set keeps following its defaults."""
+    from experiments.bench.spec import RunSpec
+    from experiments.settings import RaceSettings
+
+    cfg = read_config(write(tmp_path, good()))
+    runs = enumerate_runs(cfg)
+    for run in runs:
+        assert isinstance(run.race, RaceSettings)
+        assert run.race.plan.seed == run.seed and run.race.plan.iterations == cfg.iterations
+        back = RunSpec.from_dict(json.loads(json.dumps(run.to_dict())))
+        assert back == run and back.fingerprint() == run.fingerprint()
+        assert "ctrl_freq" not in run.to_dict()["race"].get("flight", {})
+    assert len({r.fingerprint() for r in runs}) == len(runs)

@@ -220,7 +220,6 @@ def test_a_batched_trial_set_equals_the_trials_one_by_one(track):
 def test_the_sim_axis_makes_one_run_per_simulator_of_the_same_plan(tmp_path):
     from experiments.bench.config import read_config
     from experiments.bench.spec import enumerate_runs
-    from experiments.bench.worker import run_settings
     from experiments.tracks import default_track_path
 
     cfg = tmp_path / "sweep.toml"
@@ -235,7 +234,7 @@ def test_the_sim_axis_makes_one_run_per_simulator_of_the_same_plan(tmp_path):
     runs = enumerate_runs(read_config(cfg))
     assert [r.run_id.rsplit("__", 1)[1] for r in runs] == ["pybullet", "crazyflow"]
     assert len({r.fingerprint() for r in runs}) == 2
-    sims = [run_settings(r).flight for r in runs]
+    sims = [r.race.flight for r in runs]
     assert [(f.sim, f.ctrl_freq, f.pyb_freq) for f in sims] == [
         ("pybullet", 48, 240),
         ("crazyflow", 50, 500),

@@ -332,9 +332,11 @@ def test_the_worker_writes_a_foreign_track_in_a_private_folder(tmp_path, monkeyp
     import experiments.tracks
     from experiments.bench.spec import RunSpec
     from experiments.bench.worker import load_spec_track
+    from experiments.settings import RaceSettings
 
     text = Path(TRACK).read_text()
-    spec = RunSpec("r", 0, str(tmp_path / "gone" / "t.toml"), "t", text, "x", "p", (), 0, 10, None)
+    race = RaceSettings.model_validate({"plan": {"planner": "p", "iterations": 10}})
+    spec = RunSpec("r", 0, str(tmp_path / "gone" / "t.toml"), "t", text, "x", race)
     # the path the old code used: a planted symlink there must not be followed
     plant = Path(tempfile.gettempdir()) / "gateplan-track-planted-probe"
     seen = {}

@@ -106,40 +106,6 @@ def test_shortcut_counts_its_checks(raw_paths):
     assert world.segment_checks > before
 
 
-def _plan_cmd(track: str, out) -> list[str]:
-    return [
-        sys.executable,
-        "-m",
-        "experiments.cli",
-        "plan",
-        track,
-        "--planner",
-        "biased-rrtstar",
-        "--seed",
-        "3",
-        "--out",
-        str(out),
-    ]
-
-
-@pytest.mark.integration
-def test_convergence_default_is_the_same_in_two_processes(tmp_path):
-    outs = [tmp_path / f"run{i}.json" for i in range(2)]
-    procs = [
-        subprocess.Popen(
-            _plan_cmd(FOREST, o), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
-        )
-        for o in outs
-    ]
-    for p in procs:
-        _, err = p.communicate(timeout=300)
-        assert p.returncode == 0, err
-    a, b = (json.loads(o.read_text()) for o in outs)
-    assert a["budget"] == {"iterations": None, "time_limit": None}
-    assert a["waypoints"] == b["waypoints"]
-    assert [leg["iterations"] for leg in a["legs"]] == [leg["iterations"] for leg in b["legs"]]
-
-
 @pytest.mark.integration
 @pytest.mark.parametrize(("iterations", "simplify"), [("150", "1"), ("none", "0")])
 def test_plain_python_gives_the_compiled_waypoints(iterations, simplify):

@@ -1,9 +1,9 @@
-"""Gate legs, one-way gates, repeats, unsolvable legs, unknown planners, the CLI and configs."""
+"""Gate legs, one-way gates, repeats, unsolvable legs, unknown planners (the CLI and configs:
+tests/experiments/test_cli_plan.py)."""
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 
 import numpy as np
@@ -11,11 +11,7 @@ import pytest
 
 from collision import World
 from collision.gates import gates_passed, valid_crossings
-from experiments.cli import exit_code
-from experiments.cli import main as cli
-from experiments.settings import read_run_config as read_config
 from experiments.tracks import default_track_path, load_track
-from planners.errors import InputError
 from planners.gates import approach_points, race_legs
 from planners.problem import Budget
 from planners.race import plan_race, plan_to_dict
@@ -116,7 +112,6 @@ def test_unknown_planner_is_one_line_listing_valid_names():
     assert len(e.value.lines) == 1
     for name in ("biased-rrtstar", "ompl-rrtstar", "ompl-rrtconnect"):
         assert name in e.value.lines[0]
-    assert exit_code(e.value) == 2
     assert set(planner_names()) >= {
         "biased-rrtstar",
         "ompl-rrtstar",
@@ -131,109 +126,6 @@ def test_unknown_planner_is_one_line_listing_valid_names():
 def test_unavailable_planner_says_why():
     with pytest.raises(UnknownPlanner, match="unavailable: .*segfault"):
         get_planner("ompl-aorrtc")
-
-
-def test_cli_plan_json_and_exit_codes(tmp_path, capsys):
-    out = tmp_path / "plan.json"
-    png = tmp_path / "plan.png"
-    rc = cli(
-        [
-            "plan",
-            "--planner",
-            "ompl-rrtconnect",
-            "--iterations",
-            "500",
-            "--out",
-            str(out),
-            "--plot",
-            str(png),
-            "--plot-tree",
-        ]
-    )
-    assert rc == 0
-    data = json.loads(out.read_text())
-    for key in ("track", "planner", "seed", "waypoints", "length", "legs"):
-        assert key in data
-    for key in (
-        "from",
-        "to",
-        "solved",
-        "length",
-        "time_s",
-        "first_solution_s",
-        "iterations",
-        "collision_checks",
-        "waypoints",
-    ):
-        assert key in data["legs"][0]
-    assert png.stat().st_size > 10_000
-    assert cli(["plan", "--planner", "nope"]) == 2
-    assert "valid planners" in capsys.readouterr().err
-
-    # a goal inside a pole is a bad track: refused before planning, the problem named
-    bad = tmp_path / "pole.toml"
-    text = (
-        open(default_track_path()).read().replace("pos = [-0.5, 2.0, 1.0]", "pos = [1.5, 0.0, 0.5]")
-    )
-    bad.write_text(text)
-    assert cli(["plan", str(bad), "--planner", "biased-rrtstar", "--out", str(out)]) == 2
-    assert "goal.pos" in capsys.readouterr().err
-    # a good track with too small a budget: exit 3, the JSON still written, unsolved legs marked
-    out3 = tmp_path / "unsolved.json"
-    forest = default_track_path().replace("aer1217.toml", "forest.toml")
-    assert (
-        cli(
-            ["plan", forest, "--planner", "biased-rrtstar", "--iterations", "3", "--out", str(out3)]
-        )
-        == 3
-    )
-    data3 = json.loads(out3.read_text())
-    assert data3["solved"] is False
-    assert any(leg["solved"] is False for leg in data3["legs"])
-
-
-def test_cli_planners_lists_parameters(capsys):
-    assert cli(["planners"]) == 0
-    text = capsys.readouterr().out
-    assert "biased-rrtstar" in text and "goal_bias=0.1" in text and "ompl-bitstar" in text
-
-
-def test_config_file_picks_planner_and_overrides(tmp_path, track):
-    cfg = tmp_path / "c.toml"
-    cfg.write_text(
-        '[planner]\nname = "biased-rrtstar"\nrange = 0.3\ninformed = true\n'
-        "[plan]\nseed = 4\niterations = 300\n"
-    )
-    c = read_config(str(cfg))
-    assert c.planner.name == "biased-rrtstar"
-    assert c.planner.params == {"range": 0.3, "informed": True}
-    out = tmp_path / "p.json"
-    assert cli(["plan", "--config", str(cfg), "--out", str(out)]) == 0
-    data = json.loads(out.read_text())
-    assert data["planner"] == "biased-rrtstar" and data["seed"] == 4
-    assert data["params"]["range"] == 0.3 and data["legs"][0]["iterations"] <= 300
-
-
-@pytest.mark.parametrize(
-    "text, where",
-    [
-        ('[planner]\nname = "biased-rrtstar"\nrnage = 0.3\n', "rnage"),
-        ('[planner]\nname = "nope"\n', "planner.name"),
-        ('[planner]\nname = "ompl-rrtstar"\nrange = "far"\n', "range"),
-        ("[plan]\nseeed = 1\n", "plan.seeed"),
-        ('[planer]\nname = "ompl-rrtstar"\n', "planer"),
-        ("[planner\nname = 1\n", "syntax"),
-    ],
-)
-def test_bad_config_is_one_line_naming_file_and_key(tmp_path, text, where, capsys):
-    cfg = tmp_path / "bad.toml"
-    cfg.write_text(text)
-    with pytest.raises(InputError) as e:
-        read_config(str(cfg))
-    assert len(e.value.lines) == 1 and str(cfg) in e.value.lines[0] and where in e.value.lines[0]
-    assert cli(["plan", "--config", str(cfg)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "Traceback" not in err[0]
 
 
 def test_two_dimensional_planning_stays_at_the_leg_height(track):

@@ -3,7 +3,6 @@ through the shrunk opening, clear failures, reproducible, a reported fallback, o
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 
 import numpy as np
@@ -177,25 +176,3 @@ def test_the_fallback_to_the_spline_is_reported(setup):
             racing=impossible,
             fallback=False,
         )
-
-
-def test_the_line_is_flown(setup, line):
-    from experiments.flight import FlightSettings, flight_to_dict, fly_trajectory
-    from planners.errors import ConfigError
-
-    track, _, _ = setup
-    with pytest.raises(ConfigError, match="method"):
-        FlightSettings(method="fastest")
-    result = fly_trajectory(line[0], track, FlightSettings(method="time-optimal"))
-    assert result.success, result.failure
-    optimiser = json.loads(json.dumps(flight_to_dict(result)))["trajectory"]["optimiser"]
-    assert flight_to_dict(result)["trajectory"]["method"] == "time-optimal"
-    assert optimiser["status"] == line[1].status
-    assert result.lap_time_s < 1.15 * optimiser["point_mass_lap_s"]
-
-
-def test_speed_plot_of_both_methods(spline, line, tmp_path):
-    from experiments.plots.race import plot_speed_by_method
-
-    out = plot_speed_by_method({"spline": spline, "time-optimal": line[0]}, tmp_path / "s.png")
-    assert (tmp_path / "s.png").stat().st_size > 1000 and out.endswith("s.png")

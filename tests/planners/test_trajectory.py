@@ -196,10 +196,7 @@ def test_a_path_through_a_pole_cannot_be_made_free(track, world):
     wp = np.array([[x - 0.6, y, 0.8], [x + 0.6, y, 0.8]])
     with pytest.raises(TrajectoryError) as err:
         fit_trajectory(wp, [], world)
-    assert "pole 2" in str(err.value)
-    from experiments.cli import exit_code
-
-    assert exit_code(err.value) == 4
+    assert "pole 2" in str(err.value)  # its exit code: tests/experiments/test_cli_plan.py
 
 
 def test_bad_limits_are_input_errors_naming_the_key(world):
