@@ -126,3 +126,52 @@ def test_plain_python_gives_the_compiled_waypoints(iterations, simplify):
     )
     assert plain == compiled
     assert len(compiled["waypoints"]) >= 3  # a blocked leg: the test compares real trees
+
+
+def test_the_compiled_loop_takes_and_returns_named_tuples():
+    """`plan_leg` takes the leg and its settings whole (`LegInput`, `LegParams`) and returns a
+    `LegOutcome` by name; `solve` is a thin reader of it (the same waypoints)."""
+    from planners.biased_rrtstar import solve
+    from planners.rrtstar_core import (
+        STATUS_OK,
+        LegInput,
+        LegOutcome,
+        LegParams,
+        plan_leg,
+        tree_path,
+    )
+    from planners.shortcut import ATTEMPTS, JUDGE_ATTEMPTS, JUDGE_PATIENCE, PATIENCE
+
+    track = load_track(LOW_LOOP)
+    world = World.from_track(track)
+    problem = leg_problem(race_legs(track)[1], world, Budget(iterations=300), 3)
+    start, goal = np.asarray(problem.leg.start, float), np.asarray(problem.leg.goal, float)
+    leg = LegInput(
+        start, goal, world.arena_low.astype(float), world.arena_high.astype(float), 3, math.nan
+    )
+    prm = LegParams(
+        seed=problem.seed % 2**32,
+        max_it=300,
+        t_origin=0.0,
+        time_limit=math.inf,
+        goal_bias=DEFAULTS["goal_bias"],
+        step=DEFAULTS["range"],
+        k_rrg=DEFAULTS["rewire_factor"] * math.e * (1.0 + 1.0 / 3),
+        informed=False,
+        goal_first=True,
+        delay_rewire=False,
+        stop_at_straight=True,
+        converge=False,
+        conv_every=20,
+        conv_patience=100,
+        conv_tol=0.005,
+        judge_attempts=JUDGE_ATTEMPTS,
+        judge_patience=JUDGE_PATIENCE,
+        sc_attempts=ATTEMPTS,
+        sc_patience=PATIENCE,
+    )
+    out = plan_leg(leg, world.geometry, prm)
+    assert isinstance(out, LegOutcome) and out.status == STATUS_OK and out.goal_parent >= 0
+    assert out.iterations <= 300 and out.n == len(out.pts) == len(out.parent)
+    way = tree_path(out.pts, out.parent, out.goal_parent, goal)
+    assert np.array_equal(way, solve(problem, DEFAULTS).waypoints)
