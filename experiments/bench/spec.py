@@ -32,6 +32,7 @@ class RunSpec:
     fly: bool = False
     plugins: tuple[str, ...] = ()
     timeout: float = DEFAULT_RUN_TIMEOUT
+    key: str = ""  # what the result depends on, hashed (`run_key`): the --resume check
 
     # What the record rows read of the settings (`worker.base_row`, `leg_rows`).
     planner = property(lambda self: self.race.plan.planner)
@@ -59,11 +60,7 @@ class RunSpec:
 
     def fingerprint(self) -> str:
         """What the result depends on (not where the files are, nor the timeout)."""
-        d = self.to_dict()
-        for k in ("track_path", "timeout", "index"):
-            d.pop(k)
-        d["track_text"] = hashlib.sha256(self.track_text.encode()).hexdigest()
-        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+        return self.key
 
 
 def track_names(paths: tuple[str, ...]) -> list[str]:
@@ -78,7 +75,7 @@ def track_names(paths: tuple[str, ...]) -> list[str]:
 def enumerate_runs(config: BenchConfig, timeout: float | None = None) -> list[RunSpec]:
     """Every run of the sweep, track-major then planner config, seed, policy, trial, method,
     simulator."""
-    runs = []
+    runs, axes = [], []  # axes: each run's trajectory method and simulator axis values
     names = track_names(config.tracks)
     for path, tname in zip(config.tracks, names, strict=True):
         text = Path(path).read_text(encoding="utf-8")
@@ -92,6 +89,7 @@ def enumerate_runs(config: BenchConfig, timeout: float | None = None) -> list[Ru
                 tail += "" if method is None else f"__{method}"
                 tail += "" if sim is None else f"__{sim}"
                 run_id = f"{slug(tname)}__{slug(pc.label)}__seed{seed}{tail}"
+                axes.append((method, sim))
                 runs.append(
                     RunSpec(
                         run_id=run_id,
@@ -111,7 +109,37 @@ def enumerate_runs(config: BenchConfig, timeout: float | None = None) -> list[Ru
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):  # labels that differ only in characters slug() drops
         runs = [replace(r, run_id=f"{r.run_id}__{r.index}") for r in runs]
-    return runs
+    return [replace(r, key=run_key(r, config, *axis)) for r, axis in zip(runs, axes, strict=True)]
+
+
+def run_key(run: RunSpec, config: BenchConfig, method: str | None, sim: str | None) -> str:
+    """The hash of the run's inputs as the config gave them (the [flight] table as written, the
+    trajectory and simulator axes apart), so a sweep started by an earlier version resumes:
+    the same inputs give the same key as they always did."""
+    d: dict[str, Any] = {
+        "run_id": run.run_id,
+        "track_name": run.track_name,
+        "track_text": hashlib.sha256(run.track_text.encode()).hexdigest(),
+        "label": run.label,
+        "planner": run.planner,
+        "params": [list(kv) for kv in run.params.items()],
+        "seed": run.seed,
+        "iterations": config.iterations,
+        "time_limit": config.time_limit,
+        "fly": run.fly,
+        "flight": [list(kv) for kv in config.flight],
+        "approach": config.approach,
+        "simplify": config.simplify,
+        "dims": config.dims,
+        "plugins": list(run.plugins),
+    }
+    if (run.uncertainty, run.trial) != ("inflate", None):  # as before these axes existed
+        d["uncertainty"], d["trial"] = run.uncertainty, run.trial
+    if method is not None:
+        d["trajectory"] = method
+    if sim is not None:
+        d["sim"] = sim
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 
 def race_settings(
