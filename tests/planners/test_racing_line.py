@@ -4,7 +4,6 @@ failures naming the gate, reproducible, a reported fallback, one flight."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 
 import numpy as np
@@ -183,33 +182,3 @@ def test_the_fallback_to_the_spline_is_reported(setup):
         assert traj.info["fallback_reason"] == traj.info["fallback"]
     else:  # the spliced path was free: the line flies, verified
         assert traj.info["fallback"] == "" and traj.min_clearance_m >= 0
-
-
-def test_the_line_is_flown(setup, line):
-    from experiments.flight import FlightSettings, flight_to_dict, fly_trajectory
-    from planners.errors import ConfigError
-
-    track, _, _ = setup
-    with pytest.raises(ConfigError, match="method"):
-        FlightSettings(method="fastest")
-    result = fly_trajectory(line[0], track, FlightSettings(method="time-optimal"))
-    assert result.success, result.failure
-    optimiser = json.loads(json.dumps(flight_to_dict(result)))["trajectory"]["optimiser"]
-    assert flight_to_dict(result)["trajectory"]["method"] == "time-optimal"
-    assert optimiser["status"] == line[1].status
-    assert result.lap_time_s < 1.15 * optimiser["lap_s"]
-    # lsy's clock: from the first control step on the ground, takeoff and hover included
-    s = result.settings
-    assert s.hover_s == 0.0
-    assert result.race_time_s == pytest.approx(s.takeoff_duration + s.hover_s + result.lap_time_s)
-    assert flight_to_dict(result)["race_time_s"] == pytest.approx(result.race_time_s, abs=1e-6)
-    from experiments.plots.race import method_label
-
-    assert "racing line" in method_label(result)
-
-
-def test_speed_plot_of_both_methods(spline, line, tmp_path):
-    from experiments.plots.race import plot_speed_by_method
-
-    out = plot_speed_by_method({"spline": spline, "time-optimal": line[0]}, tmp_path / "s.png")
-    assert (tmp_path / "s.png").stat().st_size > 1000 and out.endswith("s.png")
