@@ -349,4 +349,3 @@ def judge_world(out, i, sched, ref, n_ctrl, sub, traj, track, s):
     saturated = int(np.sum(sat & in_track))
     log = FlightLog(rows, pos, times, contacts, left, failure, saturated, sub)
     return _judge(log, sched, traj, track, s)
-
