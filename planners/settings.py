@@ -20,7 +20,8 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from planners.errors import ConfigError
 from planners.gates import DEFAULT_APPROACH
-from planners.spline import DEFAULT_MAX_SPACING
+
+DEFAULT_MAX_SPACING = 0.3  # metres between densified waypoints (the seed's value)
 
 __all__ = [
     "SEED_LIMIT",

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline, PPoly
 
-DEFAULT_MAX_SPACING = 0.3  # metres between densified waypoints (the seed's value)
 _SAME_POINT = 1e-9
 
 

@@ -145,6 +145,27 @@ def test_importing_a_lower_layer_loads_no_experiments_module(module):
     assert r.returncode == 0, r.stdout + r.stderr
 
 
+# What the library must not load on import (issue 18, item 5): each command imports what it
+# uses. numba stays (collision's kernel is compiled); scipy's splines load where splines are built.
+HEAVY = ("pybullet", "casadi", "fastapi", "dask", "pandas", "matplotlib", "scipy.interpolate")
+LIGHT = ("collision", "planners", "planners.settings", "experiments")
+LIGHT += ("experiments.tracks", "experiments.settings")
+
+
+@pytest.mark.parametrize("module", LIGHT)
+@pytest.mark.integration
+def test_importing_the_library_loads_no_heavy_dependency(module):
+    code = (
+        f"import sys, {module}; heavy = {HEAVY!r}; "
+        "bad = [m for m in sys.modules if m.split('.')[0] in heavy or m in heavy]; "
+        "print(bad); sys.exit(1 if bad else 0)"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120
+    )
+    assert r.returncode == 0, f"import {module} loaded {r.stdout.strip()} {r.stderr}"
+
+
 def test_every_module_imports():
     skip = {"experiments.cli.__main__"}  # runs the command line when imported
     for mod in sorted(import_graph()):

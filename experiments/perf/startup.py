@@ -1,0 +1,88 @@
+"""How long a fresh `gateplan` takes to start: `python -m experiments.perf.startup`.
+
+Runs each command in fresh processes from an empty folder (`--runs` of each, the median wall
+time) and prints it beside `python -c pass` measured in the same run, as a ratio: the seconds
+depend on the machine's load, the ratios less so. Targets (idle machine): `gateplan plan
+forest` <= 0.7 s, `gateplan --version` <= 0.3 s. Then the `-X importtime` top offenders of
+`plan forest` (cumulative microseconds per top-level import), which say where the time goes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = str(Path(__file__).resolve().parents[2])
+COMMANDS = {
+    "python -c pass": ["-c", "pass"],
+    "gateplan --version": ["-m", "experiments.cli", "--version"],
+    "gateplan plan forest": ["-m", "experiments.cli", "plan", "forest"],
+}
+TARGETS = {"gateplan --version": 0.3, "gateplan plan forest": 0.7}
+
+
+def environment() -> dict[str, str]:
+    """This checkout first on the path, whatever the installed copy points at."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = ROOT + os.pathsep * bool(env.get("PYTHONPATH")) + env.get("PYTHONPATH", "")
+    return env
+
+
+def wall(args: list[str], folder: str, runs: int) -> float:
+    """Median wall seconds of `runs` fresh processes."""
+    times = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        subprocess.run(
+            [sys.executable, *args], cwd=folder, env=environment(), check=True, capture_output=True
+        )
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def import_offenders(args: list[str], folder: str, top: int) -> list[tuple[int, str]]:
+    """The slowest imports (cumulative us), top-level and one level below, from -X importtime."""
+    done = subprocess.run(
+        [sys.executable, "-X", "importtime", *args],
+        cwd=folder,
+        env=environment(),
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    rows = []
+    for line in done.stderr.splitlines():
+        match = re.match(r"import time:\s+\d+ \|\s+(\d+) \|( *)(\S+)", line)
+        if match and len(match.group(2)) <= 3:
+            rows.append((int(match.group(1)), match.group(2) + match.group(3)))
+    return sorted(rows, reverse=True)[:top]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=7, help="fresh processes per command")
+    parser.add_argument("--top", type=int, default=15, help="import offenders to print")
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory() as folder:
+        wall(COMMANDS["gateplan plan forest"], folder, 1)  # warm the numba cache and disk
+        figures = {name: wall(cmd, folder, args.runs) for name, cmd in COMMANDS.items()}
+        base = figures["python -c pass"]
+        print(f"startup, median of {args.runs} fresh processes, load {os.getloadavg()[0]:.2f}")
+        for name, seconds in figures.items():
+            target = f"  (target <= {TARGETS[name]:.1f} s idle)" if name in TARGETS else ""
+            print(f"  {name:22s} {seconds:6.3f} s  {seconds / base:5.2f}x python -c pass{target}")
+        print("import time of `plan forest` (cumulative, top-level and the level below):")
+        for micros, name in import_offenders(COMMANDS["gateplan plan forest"], folder, args.top):
+            print(f"  {micros / 1e6:6.3f} s  {name}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
