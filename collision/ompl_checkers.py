@@ -26,6 +26,7 @@ import numpy as np
 from ompl import base as ob
 
 from collision.kernel import point_hits, segment_hits
+from collision.track import DEFAULT_DIMS
 from collision.world import World
 
 
@@ -117,7 +118,9 @@ class OmplSpace:
         return np.array(self.checker.lift(state), dtype=float)
 
 
-def make_space_information(world: World, dims: int = 3, altitude: float | None = None) -> OmplSpace:
+def make_space_information(
+    world: World, dims: int = DEFAULT_DIMS, altitude: float | None = None
+) -> OmplSpace:
     """A set-up `SpaceInformation` over the arena with the analytic checkers registered.
 
     3D: x, y, z bounded by the arena. 2D: x, y bounded by the arena, states lifted to

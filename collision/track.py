@@ -12,6 +12,10 @@ import numpy as np
 
 from collision.gates import gate_inflation, gate_rotation
 
+# The planning space's dimensions unless asked otherwise: x, y, z (2 = x, y at each leg's height).
+# Its one home: the settings, the sweep's records and the planners' defaults read it from here.
+DEFAULT_DIMS = 3
+
 Vec3 = tuple[float, float, float]
 
 

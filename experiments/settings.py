@@ -21,6 +21,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
+from collision.track import DEFAULT_DIMS
 from planners.errors import ConfigError, InputError
 from planners.settings import (
     SEED_LIMIT,
@@ -272,7 +273,7 @@ class SweepSettings(Settings):
     run_timeout: RunTimeout = DEFAULT_RUN_TIMEOUT
     approach: Approach = PlanOptions().approach
     simplify: bool = False
-    dims: Dims = 3
+    dims: Dims = DEFAULT_DIMS
     plugins: list[str] = Field(
         default_factory=list,
         description=("installed module names, or .py files relative to the config: they run code"),

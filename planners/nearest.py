@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from collision.compiled import compiled
+from collision.track import DEFAULT_DIMS
 
 DENSITY = 2.5  # nodes per cell the grid is sized for (measured best at 300-5,000 nodes)
 SLACK = 1.0 + 1e-9  # a cell is skipped only when clearly beyond the k-th best (rounding)
@@ -79,7 +80,7 @@ def grid_for(lo: np.ndarray, hi: np.ndarray, n: int, dims: int) -> tuple[np.ndar
 
 @compiled
 def grid_new(
-    lo: np.ndarray, hi: np.ndarray, cell: float, dims: int = 3
+    lo: np.ndarray, hi: np.ndarray, cell: float, dims: int = DEFAULT_DIMS
 ) -> tuple[np.ndarray, np.ndarray]:
     """(frame, shape) of a grid of `cell`-metre cells over the box lo..hi (see `grid_for`)."""
     frame = np.empty(4, np.float64)

@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from collision.track import DEFAULT_DIMS
+
 if TYPE_CHECKING:  # the CLI reads this module's constants without loading the checker
     from collision.world import World
 
@@ -55,7 +57,7 @@ class LegProblem:
     world: World
     budget: Budget
     seed: int
-    dims: int = 3  # 2 = plan in x, y at fixed `altitude`
+    dims: int = DEFAULT_DIMS  # 2 = plan in x, y at fixed `altitude`
     altitude: float | None = None
 
     def lift(self, xy_or_xyz: np.ndarray) -> np.ndarray:

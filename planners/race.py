@@ -15,9 +15,10 @@ from typing import Any
 import numpy as np
 
 from collision.gates import gates_passed
-from collision.track import Track
+from collision.track import DEFAULT_DIMS, Track
 from collision.world import World
 from planners.errors import InputError
+from planners.finite import finite
 from planners.gates import DEFAULT_APPROACH, race_legs
 from planners.problem import Budget, Leg, LegProblem, LegResult, path_length
 from planners.registry import get_planner, resolve_params
@@ -41,7 +42,7 @@ class RacePlan:
     gate_segments: tuple[tuple[int, int], ...]  # (i, i+1) rows through each gate, race order
     solved: bool
     length: float
-    dims: int = 3
+    dims: int = DEFAULT_DIMS
     failure: str = ""
     trivial: tuple[bool, ...] = ()  # per leg: its straight segment is free (every planner ties)
     warmup_s: float = 0.0  # this process's one-time costs, paid before leg 0's clock started
@@ -55,7 +56,9 @@ def leg_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(1)[0] % 2**31) or 1
 
 
-def leg_problem(leg: Leg, world: World, budget: Budget, seed: int, dims: int = 3) -> LegProblem:
+def leg_problem(
+    leg: Leg, world: World, budget: Budget, seed: int, dims: int = DEFAULT_DIMS
+) -> LegProblem:
     """The problem handed to a planner; in 2D the leg is planned at its ends' common height."""
     altitude = None
     if dims == 2:
@@ -81,7 +84,7 @@ def plan_race(
     world: World | None = None,
     approach: float = DEFAULT_APPROACH,
     simplify: bool = False,
-    dims: int = 3,
+    dims: int = DEFAULT_DIMS,
 ) -> RacePlan:
     """Plan every leg of `track` with `planner` and join them through the gates.
 
@@ -200,10 +203,6 @@ def check_race_path(waypoints: np.ndarray, track: Track, world: World) -> str:
     return ""
 
 
-def _num(x: float) -> float | None:
-    return None if x is None or not math.isfinite(x) else float(x)
-
-
 def plan_to_dict(plan: RacePlan) -> dict:
     """The `gateplan plan` JSON: issue 3's keys, plus solved, params, budget and gate segments."""
     legs = []
@@ -214,9 +213,9 @@ def plan_to_dict(plan: RacePlan) -> dict:
                 "from": leg.from_label,
                 "to": leg.to_label,
                 "solved": bool(res.solved),
-                "length": _num(res.length),
-                "time_s": _num(res.time_s),
-                "first_solution_s": _num(res.first_solution_s),
+                "length": finite(res.length),
+                "time_s": finite(res.time_s),
+                "first_solution_s": finite(res.first_solution_s),
                 "iterations": int(res.iterations),
                 "collision_checks": int(res.collision_checks),
                 "waypoints": np.asarray(res.waypoints, dtype=float).tolist(),
@@ -232,7 +231,7 @@ def plan_to_dict(plan: RacePlan) -> dict:
         "planner": plan.planner,
         "seed": int(plan.seed),
         "waypoints": np.asarray(plan.waypoints, dtype=float).tolist(),
-        "length": _num(plan.length),
+        "length": finite(plan.length),
         "legs": legs,
         "solved": bool(plan.solved),
         "failure": plan.failure,

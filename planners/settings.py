@@ -18,6 +18,7 @@ from typing import Annotated, Any, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
+from collision.track import DEFAULT_DIMS
 from planners.errors import ConfigError
 from planners.gates import DEFAULT_APPROACH
 
@@ -96,7 +97,7 @@ class PlanOptions(Settings):
     )
     time_limit: TimeLimit | None = Field(None, description="wall-time budget per leg, s")
     approach: Approach = DEFAULT_APPROACH
-    dims: Dims = Field(3, description="3, or 2 = plan in x, y at each leg's height")
+    dims: Dims = Field(DEFAULT_DIMS, description="3, or 2 = plan in x, y at each leg's height")
     simplify: bool = Field(False, description="shorten each leg's path")
 
 

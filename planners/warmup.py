@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from collision.track import DEFAULT_DIMS
 from planners.problem import Budget, Leg, LegProblem
 
 WARMUP_ITERATIONS = 200  # enough for every planner to take its loop's every branch once
@@ -44,7 +45,7 @@ def forget() -> None:
     _WARM.clear()
 
 
-def straight_free(leg: Leg, world, dims: int = 3, altitude: float | None = None) -> bool:
+def straight_free(leg: Leg, world, dims: int = DEFAULT_DIMS, altitude: float | None = None) -> bool:
     """A leg is *trivial* when its straight segment (at the leg's altitude in 2D) is free:
     every planner then returns that segment. The check is not counted as the planner's."""
     p0 = np.asarray(leg.start, dtype=float).copy()

@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from collision.track import DEFAULT_DIMS
 from experiments.settings import DEFAULT_RUN_TIMEOUT, SweepConfig, validate
 from planners.errors import ConfigError, InputError
 from planners.gates import DEFAULT_APPROACH
@@ -89,7 +90,7 @@ class BenchConfig:
     run_timeout: float = DEFAULT_RUN_TIMEOUT
     approach: float = DEFAULT_APPROACH
     simplify: bool = False
-    dims: int = 3
+    dims: int = DEFAULT_DIMS
     text: str = field(default="", repr=False)
     trials: int | None = None  # true tracks per seed, each a run (None: the nominal track)
     uncertainty: tuple[str, ...] = ("inflate",)  # policies: a sweep axis

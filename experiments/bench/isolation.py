@@ -28,7 +28,8 @@ from pathlib import Path
 
 from experiments.bench.child import child_setup
 from experiments.bench.spec import RunSpec
-from experiments.bench.worker import failure_record, run_and_write, write_json_atomic
+from experiments.bench.worker import failure_record, run_and_write
+from experiments.outputs import write_json
 
 PRELOAD = [
     "numpy",
@@ -246,7 +247,7 @@ def run_in_subprocess(
     stem = os.path.join(work_dir, f"{spec.run_id}.{os.getpid()}.{time.time_ns()}")
     spec_path, result_path = stem + ".spec.json", stem + ".json"
     log_path = log_path or stem + ".log"
-    write_json_atomic(spec_path, spec.to_dict())
+    write_json(spec_path, spec.to_dict(), indent=None)
     env = one_thread_env(dict(os.environ))
     # gateplan's own folder, so the worker runs this very code (not the current directory:
     # plugins come as module names or absolute paths, never from where the sweep was started)

@@ -42,6 +42,7 @@ import pandas as pd
 
 from experiments.names import slug
 from experiments.outputs import replacing, write_json, write_text
+from planners.finite import finite
 
 LEG_RUN_PROPERTIES = [  # (name in the log, sqlite type, legs column or callable)
     ("time", "REAL", "time_s"),
@@ -84,7 +85,7 @@ token = slug  # a name as OMPL's log format and a file name take it
 
 
 def fmt(value, kind: str) -> str:
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+    if finite(value) is None:
         return ""
     try:
         if pd.isna(value):

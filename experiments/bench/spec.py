@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from collision.track import DEFAULT_DIMS
 from experiments.bench.config import BenchConfig
 from experiments.names import slug
 from experiments.settings import DEFAULT_RUN_TIMEOUT
@@ -35,7 +36,7 @@ class RunSpec:
     flight: tuple[tuple[str, Any], ...] = ()
     approach: float = DEFAULT_APPROACH
     simplify: bool = False
-    dims: int = 3
+    dims: int = DEFAULT_DIMS
     plugins: tuple[str, ...] = ()
     timeout: float = DEFAULT_RUN_TIMEOUT
     uncertainty: str = "inflate"

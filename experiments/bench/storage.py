@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from experiments.bench.records import INT_COLUMNS, LEG_COLUMNS, PROGRESS_COLUMNS, RUN_COLUMNS
 from experiments.bench.spec import RunSpec, sweep_fingerprint
 from experiments.outputs import (
     FolderLock,
@@ -24,97 +25,8 @@ from experiments.outputs import (
 )
 from planners.errors import OutputError
 
-RUN_COLUMNS = [
-    "run_id",
-    "index",
-    "track",
-    "track_path",
-    "label",
-    "planner",
-    "params",
-    "seed",
-    "iterations_budget",
-    "time_limit_budget",
-    "fly",
-    "status",
-    "solved",
-    "legs",
-    "legs_solved",
-    "length",
-    "planning_time_s",
-    "first_solution_s",
-    "warmup_s",
-    "iterations",
-    "collision_checks",
-    "nodes",
-    "flown",
-    "flight_success",
-    "lap_time_s",
-    "flight_time_s",
-    "planned_duration_s",
-    "max_tracking_error_m",
-    "mean_tracking_error_m",
-    "min_clearance_m",
-    "gates_passed",
-    "collisions",
-    "failure",
-    "worker_time_s",
-    "cpu_s",
-    "elapsed_s",
-    "max_rss_mb",
-    "waypoints",
-    "trial",
-    "uncertainty",
-    "success",
-    "replans",
-    "max_replan_latency_s",
-    "flown_path",
-    "trajectory",
-    "trajectory_made",
-    "trajectory_fallback",
-    "point_mass_lap_s",
-    "lap_ratio",
-    "trajectory_solve_cpu_s",
-    "sim",
-    "race_time_s",
-]
-LEG_COLUMNS = [
-    "run_id",
-    "track",
-    "label",
-    "planner",
-    "seed",
-    "leg",
-    "from",
-    "to",
-    "solved",
-    "length",
-    "time_s",
-    "first_solution_s",
-    "iterations",
-    "collision_checks",
-    "nodes",
-    "failure",
-    "waypoints",
-    "trivial",
-]
-PROGRESS_COLUMNS = ["run_id", "track", "label", "seed", "leg", "time_s", "iterations", "best_cost"]
 SWEEP_FILE = "sweep.json"
 LOCK_FILE = ".gateplan.lock"
-# Integer columns: int64 in the tables; a value beyond int64 (the config's bounds should stop
-# it earlier) is kept exactly as text rather than crashing the Parquet writer.
-INT_COLUMNS = (
-    "index",
-    "seed",
-    "iterations_budget",
-    "legs",
-    "legs_solved",
-    "iterations",
-    "collision_checks",
-    "nodes",
-    "collisions",
-    "leg",
-)
 
 
 def check_sweep_out(out: str | Path, flag: str = "--out") -> None:
@@ -252,6 +164,8 @@ class RunStore:
 
 
 def frame(rows: list[dict], columns: list[str]) -> pd.DataFrame:
+    # Integers: int64 in the tables; a value beyond int64 (the config's bounds should stop it
+    # earlier) is kept exactly as text rather than crashing the Parquet writer.
     df = pd.DataFrame(rows, columns=columns)
     if "flight_success" in df:  # bool or missing: keep it a nullable boolean
         df["flight_success"] = df["flight_success"].astype("boolean")

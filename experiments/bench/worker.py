@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from experiments.bench.records import LegRow, ProgressRow, RunRow, as_row
 from experiments.bench.spec import RunSpec
 from experiments.outputs import write_json
 
@@ -62,43 +63,8 @@ def base_row(spec: RunSpec) -> dict:
 
 def failure_record(spec: RunSpec, reason: str, elapsed_s: float = math.nan) -> dict:
     """The record of a run that did not finish: crashed, hung or raised."""
-    row = base_row(spec)
-    row.update(
-        {
-            "status": "failed",
-            "solved": False,
-            "legs": 0,
-            "legs_solved": 0,
-            "length": math.nan,
-            "planning_time_s": math.nan,
-            "first_solution_s": math.nan,
-            "warmup_s": math.nan,
-            "iterations": 0,
-            "collision_checks": 0,
-            "nodes": 0,
-            "flown": False,
-            "flight_success": None,
-            "lap_time_s": math.nan,
-            "flight_time_s": math.nan,
-            "planned_duration_s": math.nan,
-            "max_tracking_error_m": math.nan,
-            "mean_tracking_error_m": math.nan,
-            "min_clearance_m": math.nan,
-            "gates_passed": "[]",
-            "collisions": 0,
-            "failure": reason,
-            "worker_time_s": math.nan,
-            "cpu_s": math.nan,
-            "elapsed_s": elapsed_s,
-            "max_rss_mb": math.nan,
-            "waypoints": "[]",
-            "success": False,
-            "replans": 0,
-            "max_replan_latency_s": math.nan,
-            **trajectory_row(None),
-        }
-    )
-    return {"run": row, "legs": [], "progress": []}
+    row = RunRow(**base_row(spec), failure=reason, elapsed_s=elapsed_s)
+    return {"run": as_row(row), "legs": [], "progress": []}
 
 
 def load_spec_track(spec: RunSpec):
@@ -125,41 +91,39 @@ def leg_rows(spec: RunSpec, plan) -> tuple[list[dict], list[dict]]:
     legs, progress = [], []
     trivial = plan.trivial or (False,) * len(plan.legs)
     for leg, res, flat in zip(plan.legs, plan.results, trivial, strict=True):
-        legs.append(
-            {
-                "run_id": spec.run_id,
-                "track": spec.track_name,
-                "label": spec.label,
-                "planner": spec.planner,
-                "seed": spec.seed,
-                "leg": leg.index,
-                "from": leg.from_label,
-                "to": leg.to_label,
-                "solved": bool(res.solved),
-                "length": _f(res.length),
-                "time_s": _f(res.time_s),
-                "first_solution_s": _f(res.first_solution_s),
-                "iterations": int(res.iterations),
-                "collision_checks": int(res.collision_checks),
-                "nodes": int(res.nodes),
-                "failure": res.failure or "",
-                "waypoints": json.dumps(res.waypoints.tolist()),
-                "trivial": bool(flat),
-            }
+        row = LegRow(
+            run_id=spec.run_id,
+            track=spec.track_name,
+            label=spec.label,
+            planner=spec.planner,
+            seed=spec.seed,
+            leg=leg.index,
+            from_=leg.from_label,
+            to=leg.to_label,
+            solved=bool(res.solved),
+            length=_f(res.length),
+            time_s=_f(res.time_s),
+            first_solution_s=_f(res.first_solution_s),
+            iterations=int(res.iterations),
+            collision_checks=int(res.collision_checks),
+            nodes=int(res.nodes),
+            failure=res.failure or "",
+            waypoints=json.dumps(res.waypoints.tolist()),
+            trivial=bool(flat),
         )
+        legs.append(as_row(row))
         for t, it, cost in res.progress:
-            progress.append(
-                {
-                    "run_id": spec.run_id,
-                    "track": spec.track_name,
-                    "label": spec.label,
-                    "seed": spec.seed,
-                    "leg": leg.index,
-                    "time_s": _f(t),
-                    "iterations": int(it),
-                    "best_cost": _f(cost),
-                }
+            sample = ProgressRow(
+                run_id=spec.run_id,
+                track=spec.track_name,
+                label=spec.label,
+                seed=spec.seed,
+                leg=leg.index,
+                time_s=_f(t),
+                iterations=int(it),
+                best_cost=_f(cost),
             )
+            progress.append(as_row(sample))
     return legs, progress
 
 
@@ -245,7 +209,6 @@ def execute_run(spec: RunSpec) -> dict:
     plan = result.plan
     legs, progress = leg_rows(spec, plan)
     solved = [r.solved for r in plan.results]
-    row = base_row(spec)
     failure = ""
     for leg, res in zip(plan.legs, plan.results, strict=True):
         if not res.solved:
@@ -253,37 +216,24 @@ def execute_run(spec: RunSpec) -> dict:
             failure = f"leg {leg.index} ({leg.from_label} -> {leg.to_label}): {why}"
             break
     first = [r.first_solution_s for r in plan.results]
-    row.update(
-        {
-            "status": "ok",
-            "solved": bool(plan.solved),
-            "legs": len(plan.legs),
-            "legs_solved": int(sum(solved)),
-            "length": _f(plan.length),
-            "planning_time_s": float(sum(r.time_s for r in plan.results)),
-            # the process's one-time costs, paid before leg 0's clock (never in the times)
-            "warmup_s": float(plan.warmup_s),
-            # The time a complete race path first exists, had each leg stopped at its first path.
-            "first_solution_s": float(sum(first)) if all(solved) else math.nan,
-            "iterations": int(sum(r.iterations for r in plan.results)),
-            "collision_checks": int(sum(r.collision_checks for r in plan.results)),
-            "nodes": int(sum(r.nodes for r in plan.results)),
-            "flown": False,
-            "flight_success": None,
-            "lap_time_s": math.nan,
-            "flight_time_s": math.nan,
-            "planned_duration_s": math.nan,
-            "max_tracking_error_m": math.nan,
-            "mean_tracking_error_m": math.nan,
-            "min_clearance_m": math.nan,
-            "gates_passed": "[]",
-            "collisions": 0,
-            "waypoints": json.dumps(plan.waypoints.tolist()),
-            "replans": 0,
-            "max_replan_latency_s": math.nan,
-            **trajectory_row(result.trajectory),
-        }
-    )
+    row = {
+        **base_row(spec),
+        "status": "ok",
+        "solved": bool(plan.solved),
+        "legs": len(plan.legs),
+        "legs_solved": int(sum(solved)),
+        "length": _f(plan.length),
+        "planning_time_s": float(sum(r.time_s for r in plan.results)),
+        # the process's one-time costs, paid before leg 0's clock (never in the times)
+        "warmup_s": float(plan.warmup_s),
+        # The time a complete race path first exists, had each leg stopped at its first path.
+        "first_solution_s": float(sum(first)) if all(solved) else math.nan,
+        "iterations": int(sum(r.iterations for r in plan.results)),
+        "collision_checks": int(sum(r.collision_checks for r in plan.results)),
+        "nodes": int(sum(r.nodes for r in plan.results)),
+        "waypoints": json.dumps(plan.waypoints.tolist()),
+        **trajectory_row(result.trajectory),
+    }
     if result.flight is not None:
         f = flight_row(result.flight)
         flight_failure = f.pop("flight_failure")
@@ -302,12 +252,7 @@ def execute_run(spec: RunSpec) -> dict:
     usage = resource.getrusage(resource.RUSAGE_SELF)  # this process only: it is the run's own
     row["cpu_s"] = usage.ru_utime + usage.ru_stime
     row["max_rss_mb"] = usage.ru_maxrss / 1024.0
-    return {"run": row, "legs": legs, "progress": progress}
-
-
-def write_json_atomic(path: str | Path, obj: Any) -> None:
-    """Compact JSON through a temp file and a rename: readers never see half a file."""
-    write_json(path, obj, indent=None)
+    return {"run": as_row(RunRow(**row)), "legs": legs, "progress": progress}
 
 
 def run_and_write(spec: RunSpec, result_path: str) -> None:
@@ -316,7 +261,7 @@ def run_and_write(spec: RunSpec, result_path: str) -> None:
         record = execute_run(spec)
     except Exception as e:  # any planner error is data for the sweep, not a crash of it
         record = failure_record(spec, f"exception: {type(e).__name__}: {e}")
-    write_json_atomic(result_path, record)
+    write_json(result_path, record, indent=None)  # compact; readers never see half a file
     sys.stdout.flush()
     sys.stderr.flush()
 

@@ -38,12 +38,6 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def write_json(path: str | Path, data: dict) -> None:
-    from experiments.outputs import write_json as write
-
-    write(path, data, indent=2)
-
-
 def write_states(path: str | Path, result) -> None:
     from experiments.outputs import write_table
 
@@ -101,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
         raise PlanningError(f"{args.track}: planning failed: {plan.failure}")
     flight = result.flight
     if args.json:
+        from experiments.outputs import write_json
+
         write_json(args.json, flight.to_dict())
     if args.states:
         write_states(args.states, flight)

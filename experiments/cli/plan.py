@@ -46,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from experiments.outputs import check_file_out, write_text
+    from experiments.outputs import check_file_out, write_json
     from experiments.tracks import default_track_path, load_track
     from planners.race import plan_with
 
@@ -60,11 +60,10 @@ def run(args: argparse.Namespace) -> int:
     legs = len(race_legs(track, settings.approach))
     with PlanProgress(wanted(args), legs, settings.time_limit):
         plan = plan_with(track, settings)
-    text = json.dumps(plan.to_dict(), indent=1)
     if args.out:
-        write_text(args.out, text + "\n", f"--out {args.out}")
+        write_json(args.out, plan.to_dict(), indent=1, label=f"--out {args.out}")
     else:
-        print(text, flush=True)
+        print(json.dumps(plan.to_dict(), indent=1), flush=True)
     if args.plot:
         from experiments.plots.track import plot_plan
 

@@ -18,12 +18,12 @@ from experiments.cli.fly import (
     add_common_arguments,
     check_outputs,
     summary_lines,
-    write_json,
     write_states,
 )
 from experiments.cli.options import settings_from
 from experiments.cli.progress import PlanProgress, add_progress_argument, wanted
 from experiments.names import slug
+from experiments.outputs import write_json
 from planners.errors import ConfigError, PlanningError
 
 HELP = "the main job: validate, plan, fly and report (default track if none given)"

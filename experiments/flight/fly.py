@@ -35,6 +35,7 @@ from experiments.flight.schedule import Schedule
 from experiments.flight.sim import GROUND, Simulator
 from experiments.settings import FlightSettings, validate
 from planners.clearance import part_distances
+from planners.finite import finite
 from planners.racing_line import RacingOptions
 from planners.trajectory import Trajectory, build_trajectory
 
@@ -449,11 +450,9 @@ def _frame(sim: Simulator, track: Track, pos: np.ndarray, s: FlightSettings) -> 
     return sim.render(s.video_width, s.video_height, target, 0.9 * span, 35.0, -40.0)
 
 
-def _num(x):
-    if x is None:
-        return None
-    x = float(x)
-    return None if not math.isfinite(x) else round(x, 6)
+def _rounded(x):
+    x = finite(x)
+    return None if x is None else round(float(x), 6)
 
 
 def flight_to_dict(result: FlightResult) -> dict:
@@ -468,22 +467,22 @@ def flight_to_dict(result: FlightResult) -> dict:
         "landed": bool(result.landed),
         "crashed": bool(result.crashed),
         "left_arena": bool(result.left_arena),
-        "lap_time_s": _num(result.lap_time_s),
-        "flight_time_s": _num(result.flight_time_s),
-        "planned_duration_s": _num(result.planned_duration_s),
-        "planned_lap_s": _num(result.planned_lap_s),
-        "max_tracking_error_m": _num(result.max_tracking_error_m),
-        "mean_tracking_error_m": _num(result.mean_tracking_error_m),
-        "min_clearance_m": _num(result.min_clearance_m),
+        "lap_time_s": _rounded(result.lap_time_s),
+        "flight_time_s": _rounded(result.flight_time_s),
+        "planned_duration_s": _rounded(result.planned_duration_s),
+        "planned_lap_s": _rounded(result.planned_lap_s),
+        "max_tracking_error_m": _rounded(result.max_tracking_error_m),
+        "mean_tracking_error_m": _rounded(result.mean_tracking_error_m),
+        "min_clearance_m": _rounded(result.min_clearance_m),
         "nearest_part": tr.nearest_part,
-        "flown_clearance_m": _num(result.flown_clearance_m),
-        "gate_offsets_m": [_num(x) for x in result.gate_offsets_m],
-        "gate_times_s": [_num(x) for x in result.gate_times_s],
-        "saturation_fraction": _num(result.saturation_fraction),
+        "flown_clearance_m": _rounded(result.flown_clearance_m),
+        "gate_offsets_m": [_rounded(x) for x in result.gate_offsets_m],
+        "gate_times_s": [_rounded(x) for x in result.gate_times_s],
+        "saturation_fraction": _rounded(result.saturation_fraction),
         "failure": result.failure,
         "failures": list(result.failures),
         "replans": [r.to_dict() for r in result.replans],
-        "max_replan_latency_s": _num(result.max_replan_latency_s),
+        "max_replan_latency_s": _rounded(result.max_replan_latency_s),
         "trajectory": {
             "method": tr.method,
             "scaling": tr.scaling,
@@ -491,7 +490,7 @@ def flight_to_dict(result: FlightResult) -> dict:
             "a_max": tr.a_max,
             "gain": tr.gain,
             "max_spacing": tr.max_spacing,
-            "length_m": _num(tr.length),
+            "length_m": _rounded(tr.length),
             "refinements": tr.refinements,
             "polyline_legs": list(tr.polyline_legs),
             "optimiser": dict(tr.info) if tr.info else None,  # status, iterations, solve time

@@ -65,6 +65,8 @@ def racing_lines(url: str, n: int) -> list[threading.Thread]:
 
 def fake_jobs(root: Path, jobs: int, runs: int) -> None:
     """Finished comparison jobs as the runner leaves them: index files and run records."""
+    from experiments.outputs import write_json
+
     record = {
         "run": {"run_id": "", "index": 0, "status": "ok", "track": "forest", "label": "x"},
         "legs": [{"leg": i, "waypoints": "[[0, 0, 1]]" * 40} for i in range(7)],
@@ -75,7 +77,7 @@ def fake_jobs(root: Path, jobs: int, runs: int) -> None:
         (folder / "out" / "runs.d").mkdir(parents=True)
         for r in range(runs):
             rec = {**record, "run": {**record["run"], "run_id": f"r{r}", "index": r}}
-            (folder / "out" / "runs.d" / f"r{r}.json").write_text(json.dumps(rec))
+            write_json(folder / "out" / "runs.d" / f"r{r}.json", rec, indent=None)
         job = {
             "id": folder.name,
             "kind": "bench",
@@ -89,9 +91,9 @@ def fake_jobs(root: Path, jobs: int, runs: int) -> None:
             "error": "",
             "exit_code": 0,
         }
-        (folder / "job.json").write_text(json.dumps(job))
+        write_json(folder / "job.json", job, indent=None)
         progress = {"done": runs, "failed": 0, "summary": [], "bytes": 1000}
-        (folder / "progress.json").write_text(json.dumps(progress))
+        write_json(folder / "progress.json", progress, indent=None)
 
 
 def parse_every_run(root: Path) -> float:

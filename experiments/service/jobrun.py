@@ -123,7 +123,7 @@ class Watcher:
 
 
 def write_progress(folder: Path, progress: dict, last: dict | None = None) -> None:
-    from experiments.service.summary import finite
+    from planners.finite import finite
 
     if progress != last:
         write_json(folder / "progress.json", finite(progress), indent=None)
@@ -221,7 +221,8 @@ def run_race(folder: Path) -> int:
         for i, leg in enumerate((record["plan"] or {}).get("legs", []))
     ]
     from experiments.service.report import race_report
-    from experiments.service.summary import finite, summarize
+    from experiments.service.summary import summarize
+    from planners.finite import finite
 
     write_json(out / "race.json", finite(record))
     race_report(out, record)

@@ -24,6 +24,7 @@ import numpy as np
 
 from collision.gates import DEFAULT_APPROACH
 from planners.errors import GateplanError, InputError
+from planners.finite import finite
 
 FORMATS = ("native", "scg", "lsy")
 
@@ -429,17 +430,6 @@ def planners_op() -> list[dict]:
             }
         )
     return out
-
-
-def finite(value: Any) -> Any:
-    """JSON has no NaN or infinity: they become null (as `gateplan plan` writes them)."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [finite(v) for v in value]
-    return value
 
 
 def to_json(value: Any) -> bytes:

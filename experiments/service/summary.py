@@ -11,7 +11,7 @@ import math
 import statistics
 from pathlib import Path
 
-from experiments.service.ops import finite
+from planners.finite import finite
 
 RUN_KEYS_HIDDEN = ("track_path",)  # a server path: never in an answer
 __all__ = ["finite", "summarize", "conditions", "job_results"]
