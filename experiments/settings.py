@@ -23,6 +23,7 @@ from pydantic import ConfigDict, Field, ValidationInfo, field_validator, model_v
 
 from collision.track import DEFAULT_DIMS
 from planners.errors import ConfigError, InputError
+from planners.problem import Budget
 from planners.settings import (
     SEED_LIMIT,
     Approach,
@@ -330,7 +331,7 @@ class SweepSettings(Settings):
 
     @model_validator(mode="after")
     def _check(self) -> SweepSettings:
-        if self.iterations is None and self.time_limit is None:
+        if Budget(self.iterations, self.time_limit).unbudgeted:
             raise ValueError("a budget is required: iterations and/or time_limit per leg")
         if self.trials is not None and not self.fly:
             raise ValueError("trials are flights: set fly = true")

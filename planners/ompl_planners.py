@@ -402,7 +402,7 @@ def solve_ompl(info: OmplPlannerInfo, problem: LegProblem, params: Mapping[str, 
     planner.setProblemDefinition(pdef)
     planner.setup()
     iterations, time_limit = problem.budget.iterations, problem.budget.time_limit
-    if iterations is None and time_limit is None:
+    if problem.budget.unbudgeted:
         iterations = DEFAULT_ITERATIONS  # no rule of their own: today's default
     term = _Termination(planner, pdef, t0, iterations, time_limit)
     roadmap = info.cls in ("PRM", "PRMstar")

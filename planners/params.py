@@ -64,7 +64,6 @@ _OURS_BOUNDS: dict[str, dict[str, Any]] = {
     "range": {"gt": 0, "le": 100},
     "goal_bias": {"ge": 0, "le": 1},
     "rewire_factor": {"gt": 0, "le": 100},
-    "batch_min": {"ge": 0, "le": 10**6},
 }
 
 

@@ -70,10 +70,6 @@ class PlannerConfig:
     name: str
     params: tuple[tuple[str, Any], ...] = ()
 
-    @property
-    def params_dict(self) -> dict[str, Any]:
-        return dict(self.params)
-
 
 @dataclass(frozen=True)
 class BenchConfig:

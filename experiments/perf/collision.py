@@ -1,4 +1,4 @@
-"""How fast the collision checkers are: the compiled kernel beside the old route and FCL.
+"""How fast the collision checkers are: the compiled kernel beside FCL, the reference.
 
 `python -m experiments.perf.collision` (or `gateplan bench-collision`) times, on the same
 segments in the same process:
@@ -6,11 +6,10 @@ segments in the same process:
 - one segment from Python (`World.segment_collides`, one call per segment),
 - one segment inside compiled code (an njit loop calling `collision.kernel.segment_hits`),
 - planner-sized batches (1-64 segments to one shared end, one `segments_collide` call each),
-- the same on the previous implementation (the NumPy/float routes with grids and tuning knobs,
-  loaded from git history at `--old-ref` into a temporary package), whose answers must equal
-  the kernel's bit for bit, and `FclWorld.segments_collide` (python-fcl, the reference),
-- the OMPL motion validator as OMPL calls it, new against old: `si.checkMotion(s1, s2)` from
-  Python, and validator calls per second during a real RRT* run,
+- `FclWorld.segments_collide` (python-fcl, the reference and the baseline of every ratio) on
+  the same segments, with the count of segments on which the two answers agree,
+- the OMPL motion validator as OMPL calls it: `si.checkMotion(s1, s2)` from Python, and
+  validator calls per second during a real RRT* run, against FclWorld's rate,
 - the kernel's compile cost: first use with an empty numba cache (as after an install) against
   later runs, each in a fresh process (`NUMBA_CACHE_DIR` set to a temporary directory).
 Segments: starts uniform in the arena, directions uniform on the sphere, lengths uniform in
@@ -23,7 +22,6 @@ machine is shared); the ratios (measured in the same run) matter more than the a
 from __future__ import annotations
 
 import argparse
-import importlib
 import math
 import os
 import subprocess
@@ -41,10 +39,6 @@ from collision import World, kernel
 from collision.fcl_backend import FclWorld
 from collision.track import Gate, GateType, Obstacle, Track
 from experiments.tracks import default_track_path, load_track, shipped_tracks
-
-OLD_REF = "b2171d9"  # the last commit before the compiled kernel
-_OLD_FILES = ("track", "parts", "base", "analytic", "scalar", "world", "ompl_checkers")
-_OLD_PACKAGE = "collision_before_kernel"
 
 
 @dataclass(frozen=True)
@@ -103,35 +97,6 @@ def forest_track() -> Track:
     return Track("bench-forest", base.arena, base.start_pos, gates, poles, margins=base.margins)
 
 
-def old_route(ref: str = OLD_REF):
-    """The previous implementation's modules (world, ompl_checkers) from git history, imported
-    as a temporary package beside the current one; None (and why) when git cannot give it."""
-    root = Path(kernel.__file__).resolve().parent.parent
-    with tempfile.TemporaryDirectory(prefix="bench-collision-") as tmp:
-        pkg = Path(tmp) / _OLD_PACKAGE
-        pkg.mkdir()
-        (pkg / "__init__.py").write_text(f'"""collision at {ref} (benchmark baseline)."""\n')
-        for name in _OLD_FILES:
-            run = subprocess.run(
-                ["git", "-C", str(root), "show", f"{ref}:collision/{name}.py"],
-                capture_output=True,
-                text=True,
-                check=False,
-            )
-            if run.returncode != 0:
-                return None, f"git show {ref}:collision/{name}.py failed: {run.stderr.strip()}"
-            text = run.stdout.replace("from collision.", f"from {_OLD_PACKAGE}.")
-            text = text.replace("from collision import", f"from {_OLD_PACKAGE} import")
-            (pkg / f"{name}.py").write_text(text)
-        sys.path.insert(0, tmp)
-        try:  # every module is imported now, so the files may go
-            world = importlib.import_module(f"{_OLD_PACKAGE}.world")
-            checkers = importlib.import_module(f"{_OLD_PACKAGE}.ompl_checkers")
-        finally:
-            sys.path.remove(tmp)
-    return (world, checkers), f"collision/ at {ref}"
-
-
 @njit(cache=True)
 def _compiled_loop(p0, p1, geo):
     """Segments that collide, one `kernel.segment_hits` call each, inside compiled code."""
@@ -142,13 +107,11 @@ def _compiled_loop(p0, p1, geo):
 
 
 def time_checkers(
-    track: Track, old, n: int, n_fcl: int, n_scalar: int, max_length: float, seed: int, repeats: int
+    track: Track, n: int, n_fcl: int, n_scalar: int, max_length: float, seed: int, repeats: int
 ) -> tuple[list[Rate], list[str]]:
-    """Kernel, old-route and FCL rates on both segment sets of `track`, and answer checks."""
+    """Kernel and FCL rates on both segment sets of `track`, and how often their answers agree."""
     world, fw = World.from_track(track), FclWorld.from_track(track)
     worlds = [("kernel", world)]
-    if old is not None:
-        worlds.append(("old", old[0].World.from_track(track)))
     rates, notes = [], []
     for label, (p0, p1) in segment_sets(world, n, max_length, seed).items():
         a0, a1 = p0[:n_scalar].tolist(), p1[:n_scalar].tolist()
@@ -190,22 +153,19 @@ def time_checkers(
                 _best(lambda p0=p0, p1=p1: fw.segments_collide(p0[:n_fcl], p1[:n_fcl]), repeats),
             )
         )
-        if len(answers) == 2:
-            same = np.array_equal(answers[0], answers[1])
-            notes.append(
-                f"{track.name}, {label}: kernel and old route answers "
-                f"{'identical' if same else 'DIFFER'} on {n} segments"
-            )
+        agree = int(np.sum(answers[0][:n_fcl] == fw.segments_collide(p0[:n_fcl], p1[:n_fcl])))
+        notes.append(
+            f"{track.name}, {label}: kernel and FclWorld agree on {agree} of {n_fcl} segments"
+        )
     return rates, notes
 
 
 def time_small_batches(
-    track: Track, old, sizes: Sequence[int], calls: int, max_length: float, seed: int, repeats: int
+    track: Track, sizes: Sequence[int], calls: int, max_length: float, seed: int, repeats: int
 ) -> list[str]:
     """us per `segments_collide` call for planner-sized batches (N segments to one shared end,
-    as RRT*'s candidate parents and rewires), kernel against the old route."""
-    world = World.from_track(track)
-    old_world = old[0].World.from_track(track) if old is not None else None
+    as RRT*'s candidate parents and rewires), kernel against FclWorld."""
+    world, fcl_world = World.from_track(track), FclWorld.from_track(track)
     rng = np.random.default_rng(seed)
     lo, hi = world.arena_low, world.arena_high
     lines = [f"{track.name}, small batches (N segments to one shared end, {calls} calls):"]
@@ -227,11 +187,11 @@ def time_small_batches(
                 w.segments_collide(a, b)
 
         t_new = 1e6 * _best(lambda: batches(world), repeats) / calls
-        line = f"  N = {n:3d}: kernel {t_new:7.2f} us/call"
-        if old_world is not None:
-            t_old = 1e6 * _best(lambda ow=old_world: batches(ow), repeats) / calls
-            line += f", old route {t_old:7.2f} us (kernel x{t_old / t_new:5.1f} faster)"
-        lines.append(line)
+        t_fcl = 1e6 * _best(lambda: batches(fcl_world), repeats) / calls
+        lines.append(
+            f"  N = {n:3d}: kernel {t_new:7.2f} us/call, FclWorld {t_fcl:8.2f} us "
+            f"(kernel x{t_fcl / t_new:5.1f} faster)"
+        )
     return lines
 
 
@@ -280,9 +240,10 @@ def _ompl_rates(
 
 
 def time_ompl(
-    track: Track, old, n: int, max_length: float, seed: int, iterations: int
+    track: Track, n: int, max_length: float, seed: int, iterations: int, fcl_rate: float
 ) -> list[str]:
-    """The validators through OMPL, kernel against the old route (same seed, same states)."""
+    """The validators through OMPL, against FclWorld's batch rate (`fcl_rate` segments/s,
+    measured in this process) on the same kind of segments."""
     from ompl import util as ou
 
     from collision.ompl_checkers import make_space_information
@@ -290,8 +251,6 @@ def time_ompl(
     ou.setLogLevel(ou.LOG_WARN)
     ou.RNG.setSeed(seed)  # once per process (OMPL refuses later seeds): the runs' samples differ
     routes = [("kernel", make_space_information, World.from_track(track))]
-    if old is not None:
-        routes.append(("old", old[1].make_space_information, old[0].World.from_track(track)))
     got = {
         name: _ompl_rates(track, make, w, n, max_length, seed, iterations)
         for name, make, w in routes
@@ -304,10 +263,9 @@ def time_ompl(
             f"calls from C++, {during:12,.0f} calls/s (whole run, planner included)"
         )
         lines.append(line)
-    if "old" in got:
-        k, o = got["kernel"], got["old"]
         lines.append(
-            f"  kernel / old: checkMotion x{k[0] / o[0]:.2f}, RRT* calls/s x{k[1] / o[1]:.2f}"
+            f"  {name} / FclWorld batch: checkMotion x{motion / fcl_rate:.2f}, "
+            f"RRT* calls/s x{during / fcl_rate:.2f}"
         )
     return lines
 
@@ -371,16 +329,12 @@ def report(rates: Sequence[Rate]) -> list[str]:
     for track, segs in groups:
         rows = [r for r in rates if (r.track, r.segments) == (track, segs)]
         fcl = next(r for r in rows if r.path == "FclWorld")
-        by_path = {r.path: r for r in rows}
         lines.append(f"{track}, {segs} segments:")
         for r in rows:
             line = (
                 f"  {r.path:21s} {r.per_second:13,.0f} segments/s  {r.us_per_segment:8.3f} us"
                 f"  x{r.per_second / fcl.per_second:8.1f} FclWorld"
             )
-            old = by_path.get(r.path.replace("kernel", "old"))
-            if r.path.startswith("kernel") and old is not None and old is not r:
-                line += f"  x{r.per_second / old.per_second:6.1f} old"
             lines.append(line + f"  (n = {r.n})")
     return lines
 
@@ -403,11 +357,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="calls per size for the small-batch line (N = 1, 8, 32, 64)",
     )
     parser.add_argument(
-        "--old-ref",
-        default=OLD_REF,
-        help="git revision of the previous implementation (the baseline)",
-    )
-    parser.add_argument(
         "--compile-cost",
         action=argparse.BooleanOptionalAction,
         default=True,
@@ -415,39 +364,36 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _without_cover(track: Track) -> Track:
-    """The track with its scalar margins only: the old route predates the cover of the pose
-    bounds, and the checkers are compared on identical parts."""
-    from dataclasses import replace
-
-    return replace(track, margins=replace(track.margins, cover=False))
-
-
 def run(args: argparse.Namespace) -> int:
-    track = _without_cover(load_track(args.track or default_track_path()))
-    forest = _without_cover(forest_track())
-    old, where = old_route(args.old_ref)
+    track = load_track(args.track or default_track_path())
+    forest = forest_track()
     print(
         f"{track.name}: {len(track.gates)} gates, {len(track.obstacles)} poles; "
-        f"{forest.name}: {len(forest.gates)} gates, {len(forest.obstacles)} poles; "
-        f"old route: {where if old is not None else 'not available (' + where + ')'}"
+        f"{forest.name}: {len(forest.gates)} gates, {len(forest.obstacles)} poles"
     )
     rates, notes = [], []
     for t in (track, forest):
         r, n = time_checkers(
-            t, old, args.n, args.n_fcl, args.n_scalar, args.max_length, args.seed, args.repeats
+            t, args.n, args.n_fcl, args.n_scalar, args.max_length, args.seed, args.repeats
         )
         rates += r
         notes += n
     for line in report(rates) + notes:
         print(line)
     for line in time_small_batches(
-        forest, old, (1, 8, 32, 64), args.small_calls, args.max_length, args.seed, args.repeats
+        forest, (1, 8, 32, 64), args.small_calls, args.max_length, args.seed, args.repeats
     ):
         print(line)
     print(f"OMPL validators on {track.name} (short segments):")
+    short = f"short (<= {args.max_length:g} m)"
+    fcl = next(r for r in rates if (r.track, r.segments, r.path) == (track.name, short, "FclWorld"))
     for line in time_ompl(
-        track, old, min(args.n_scalar, 20_000), args.max_length, args.seed, args.iterations
+        track,
+        min(args.n_scalar, 20_000),
+        args.max_length,
+        args.seed,
+        args.iterations,
+        fcl.per_second,
     ):
         print(line)
     if args.compile_cost:

@@ -3,9 +3,8 @@
 with the new code on the same legs).
 
 - Speed: microseconds per iteration and iterations per second on forest's blocked legs at
-  2,000 iterations per leg: ours (compiled) and the old route (`--old-ref`'s `planners` and
-  `collision` packages, extracted with `git archive` into a temporary folder and imported
-  under other names), and OMPL's planners on the new checker and on the old one.
+  2,000 iterations per leg: ours (compiled) and OMPL's planners on the same checker, in turn,
+  each as a ratio against OMPL RRT* (the baseline, measured here).
 - First solution: median time to the first solution over legs x seeds on every shipped track,
   ours against OMPL RRTConnect (both on the new checker).
 - Race: the whole forest race with no budget (our convergence rule), median over seeds of the
@@ -16,76 +15,17 @@ with the new code on the same legs).
 
 from __future__ import annotations
 
-import atexit
-import importlib
-import io
 import json
 import math
-import re
-import shutil
-import subprocess
-import sys
-import tarfile
-import tempfile
 import time
-from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
-OLD_REF = "b2171d9"  # the last commit before the compiled kernel and planner
 SPEED_ITERATIONS = 2000
 SPEED_OMPL = ("ompl-rrtstar", "ompl-informedrrtstar", "ompl-bitstar", "ompl-rrtconnect")
 REFERENCE = ("ompl-bitstar", "ompl-informedrrtstar", "biased-rrtstar+informed")
 REFERENCE_SEEDS = 2
-_RENAME = {"collision": "old_collision", "planners": "old_planners"}
-_OLD_ERRORS = "experiments/errors.py"  # the old planners raised its UserError (gone since)
-
-
-def load_old_route(ref: str) -> tuple[SimpleNamespace | None, str]:
-    """(old modules, "") from git commit `ref`, or (None, why not)."""
-    root = Path(__file__).resolve().parents[2]  # the repository
-    try:
-        tar = subprocess.run(
-            ["git", "-C", str(root), "archive", ref, *_RENAME, _OLD_ERRORS],
-            capture_output=True,
-            timeout=60,
-        )
-    except (OSError, subprocess.TimeoutExpired) as e:
-        return None, f"git archive failed: {e}"
-    if tar.returncode != 0:
-        return None, tar.stderr.decode(errors="replace").strip().splitlines()[-1:]
-    tmp = Path(tempfile.mkdtemp(prefix="gateplan-old-"))
-    atexit.register(shutil.rmtree, tmp, True)  # the old modules are imported from it until then
-    with tarfile.open(fileobj=io.BytesIO(tar.stdout)) as t:
-        t.extractall(tmp, filter="data")
-    (tmp / "experiments").rename(tmp / "old_experiments")  # holds errors.py alone
-    pattern = re.compile(r"\b(from|import) (collision|planners|experiments\.errors)\b")
-    renamed = {**_RENAME, "experiments.errors": "old_experiments.errors"}
-    for new, old in _RENAME.items():
-        (tmp / new).rename(tmp / old)
-        for f in (tmp / old).rglob("*.py"):
-            f.write_text(pattern.sub(lambda m: f"{m[1]} {renamed[m[2]]}", f.read_text()))
-    sys.path.insert(0, str(tmp))
-    mods = {
-        name: importlib.import_module(f"old_{name}")
-        for name in (
-            "collision.world",
-            "planners.biased_rrtstar",
-            "planners.ompl_planners",
-            "planners.problem",
-            "planners.race",
-            "planners.registry",
-        )
-    }
-    return SimpleNamespace(
-        World=mods["collision.world"].World,
-        ours=mods["planners.biased_rrtstar"],
-        ompl=mods["planners.ompl_planners"],
-        problem=mods["planners.problem"],
-        race=mods["planners.race"],
-        registry=mods["planners.registry"],
-    ), ""
+BASELINE = "ompl-rrtstar"  # the speed ratios' baseline
 
 
 def planner_spec(name: str) -> tuple[str, dict]:
@@ -110,15 +50,12 @@ def _track(name: str) -> str:
     return next(p for p in shipped_tracks() if p.endswith(f"/{name}.toml"))
 
 
-def _solvers(new: bool, old: SimpleNamespace | None):
-    """name -> (solve, params, leg_problem, Budget) for the new code or the old route."""
-    if new:
-        from planners.problem import Budget
-        from planners.race import leg_problem
-        from planners.registry import get_planner, resolve_params
-    else:
-        Budget, leg_problem = old.problem.Budget, old.race.leg_problem  # noqa: N806
-        get_planner, resolve_params = old.registry.get_planner, old.registry.resolve_params
+def _solvers():
+    """name -> (solve, params, leg_problem, Budget)."""
+    from planners.problem import Budget
+    from planners.race import leg_problem
+    from planners.registry import get_planner, resolve_params
+
     out = {}
     for name in ("biased-rrtstar", *SPEED_OMPL):
         spec = get_planner(name)
@@ -126,59 +63,45 @@ def _solvers(new: bool, old: SimpleNamespace | None):
     return out
 
 
-def speed(seeds: int, old: SimpleNamespace | None) -> list[str]:
+def speed(seeds: int) -> list[str]:
     from collision.world import World
     from experiments.tracks import load_track
     from planners.gates import race_legs
 
     track = load_track(_track("forest"))
-    routes = {"new": (World.from_track(track), _solvers(True, old))}
-    if old is not None:
-        routes["old"] = (old.World.from_track(track), _solvers(False, old))
-    world = routes["new"][0]
+    world, solvers = World.from_track(track), _solvers()
     legs = [leg for leg in race_legs(track) if world.segment_collides(leg.start, leg.goal)]
     per: dict[tuple[str, str], list[float]] = {}
-    for name in ("biased-rrtstar", *SPEED_OMPL):
-        for seed in range(seeds):
-            for leg in legs:
-                for route, (w, solvers) in routes.items():  # in turn: the same noise
-                    solve, params, leg_problem, budget = solvers[name]
-                    problem = leg_problem(leg, w, budget(iterations=SPEED_ITERATIONS), seed)
-                    c0 = time.process_time()
-                    res = solve(problem, params)
-                    cpu = time.process_time() - c0
-                    per.setdefault((name, route), []).append(res.time_s / res.iterations)
-                    per.setdefault((name, route + " cpu"), []).append(cpu / res.iterations)
+    for seed in range(seeds):
+        for leg in legs:
+            for name in ("biased-rrtstar", *SPEED_OMPL):  # in turn: the same noise
+                solve, params, leg_problem, budget = solvers[name]
+                problem = leg_problem(leg, world, budget(iterations=SPEED_ITERATIONS), seed)
+                c0 = time.process_time()
+                res = solve(problem, params)
+                cpu = time.process_time() - c0
+                per.setdefault((name, "wall"), []).append(res.time_s / res.iterations)
+                per.setdefault((name, "cpu"), []).append(cpu / res.iterations)
+    base = _median(per[(BASELINE, "wall")])
     out = [
         f"speed: forest, {len(legs)} blocked legs x {seeds} seeds, {SPEED_ITERATIONS} "
         "iterations per leg (medians)",
         "wall time (time_s) and, in brackets, CPU time (process_time: what the code costs "
         "on a shared machine)",
-        f"{'planner':24s} {'us/it new':>16s} {'it/s new':>9s} {'us/it old':>16s} "
-        f"{'it/s old':>9s} {'new/old it/s':>13s}",
+        f"{'planner':24s} {'us/it':>16s} {'it/s':>9s} {'it/s x ' + BASELINE:>22s}",
     ]
     for name in ("biased-rrtstar", *SPEED_OMPL):
-        new_s, new_c = _median(per[(name, "new")]), _median(per[(name, "new cpu")])
-        old_s = _median(per.get((name, "old"), [math.nan]))
-        old_c = _median(per.get((name, "old cpu"), [math.nan]))
+        wall, cpu = _median(per[(name, "wall")]), _median(per[(name, "cpu")])
         out.append(
-            f"{name:24s} {new_s * 1e6:7.2f} [{new_c * 1e6:6.2f}] {1 / new_s:9.0f} "
-            f"{old_s * 1e6:7.2f} [{old_c * 1e6:6.2f}] {1 / old_s:9.0f} "
-            f"{old_s / new_s:13.2f}"
+            f"{name:24s} {wall * 1e6:7.2f} [{cpu * 1e6:6.2f}] {1 / wall:9.0f} {base / wall:22.2f}"
         )
-    ours = _median(per[("biased-rrtstar", "new")]) * 1e6
-    ours_c = _median(per[("biased-rrtstar", "new cpu")]) * 1e6
+    ours = _median(per[("biased-rrtstar", "wall")]) * 1e6
+    ours_c = _median(per[("biased-rrtstar", "cpu")]) * 1e6
     out.append(
         f"TARGET ours <= 5 us per iteration on forest at {SPEED_ITERATIONS} iterations: "
         f"{ours:.2f} us wall, {ours_c:.2f} us CPU -> "
         f"{'met' if ours <= 5 else 'met in CPU time' if ours_c <= 5 else 'NOT met'}"
     )
-    if old is not None:
-        worst = min(_median(per[(n, "old")]) / _median(per[(n, "new")]) for n in SPEED_OMPL)
-        out.append(
-            f"TARGET OMPL iterations/s new >= old: worst ratio {worst:.2f} -> "
-            f"{'met' if worst >= 1 else 'NOT met'}"
-        )
     return out
 
 
@@ -187,7 +110,7 @@ def first_solution(seeds: int) -> list[str]:
     from experiments.tracks import load_track, shipped_tracks
     from planners.gates import race_legs
 
-    solvers = _solvers(True, None)
+    solvers = _solvers()
     out = [
         f"first solution: every shipped track, all legs x {seeds} seeds (medians, ms)",
         f"{'track':24s} {'ours':>9s} {'rrtconnect':>11s} {'ratio':>7s}",
@@ -268,9 +191,8 @@ def race(race_seeds: int, reference_time: float) -> list[str]:
     ]
 
 
-def targets(seeds: int, race_seeds: int, reference_time: float, old_ref: str) -> str:
-    old, why = load_old_route(old_ref)
-    lines = [f"old route: {old_ref}" + (f" unavailable ({why})" if old is None else "")]
-    for part in (speed(seeds, old), first_solution(seeds), race(race_seeds, reference_time)):
+def targets(seeds: int, race_seeds: int, reference_time: float) -> str:
+    lines = [f"planner targets (ratios against {BASELINE} and the reference, measured here)"]
+    for part in (speed(seeds), first_solution(seeds), race(race_seeds, reference_time)):
         lines += ["", *part]
     return "\n".join(lines)

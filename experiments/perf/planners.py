@@ -3,15 +3,14 @@
     python -m experiments.perf.planners [--track FILE] [--time 1.0] [--seeds 3]
                                          [--planners biased-rrtstar,ompl-rrtstar,...|all]
     python -m experiments.perf.planners --targets [--seeds 3] [--race-seeds 10]
-                                         [--reference-time 3.0] [--old-ref COMMIT]
+                                         [--reference-time 3.0]
     python -m experiments.perf.planners --compile
 
 `--targets` prints issue 9's planner figures (`experiments.perf.planner_targets`): microseconds per
-iteration and iterations per second of ours (compiled) beside the old route (the code of
-`--old-ref`, loaded into this process from git) and OMPL's planners on the same forest legs
-with both checkers; time to first solution against OMPL RRTConnect on every shipped track; the
-whole forest race with no budget (the convergence rule) against the best length BIT* and
-Informed RRT* reach with `--reference-time` seconds per leg and simplify.
+iteration and iterations per second of ours (compiled) beside OMPL's planners on the same
+forest legs, as ratios against OMPL RRT*; time to first solution against OMPL RRTConnect on
+every shipped track; the whole forest race with no budget (the convergence rule) against the
+best length BIT* and Informed RRT* reach with `--reference-time` seconds per leg and simplify.
 
 `--compile` prints what the first race of a fresh process costs (import, the forest track,
 `plan_race` with biased-rrtstar and no budget) with an empty numba cache, that is the first run
@@ -184,12 +183,6 @@ def main(argv: list[str] | None = None) -> int:
         help="--targets: seconds per leg of the reference planners",
     )
     ap.add_argument(
-        "--old-ref",
-        default=None,
-        help="--targets: git commit of the old route (default: the last commit "
-        "before the compiled planner)",
-    )
-    ap.add_argument(
         "--planners",
         default=",".join(DEFAULT_PLANNERS),
         help="comma-separated names, or 'all'; '+informed' or '+key=value' after a "
@@ -209,9 +202,9 @@ def main(argv: list[str] | None = None) -> int:
         print(first_use_line(cold, warm, "the whole compiled planner and kernel"))
         return 0
     if args.targets:
-        from experiments.perf.planner_targets import OLD_REF, targets
+        from experiments.perf.planner_targets import targets
 
-        print(targets(args.seeds, args.race_seeds, args.reference_time, args.old_ref or OLD_REF))
+        print(targets(args.seeds, args.race_seeds, args.reference_time))
         return 0
     if args.planners == "all":
         planners = available_planner_names() + ["biased-rrtstar+informed"]

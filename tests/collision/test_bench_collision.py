@@ -1,6 +1,6 @@
 """The collision benchmark runs end to end on tiny sizes and reports every path (no timing
-is asserted: only that each checker was measured, the old route was loaded from git history
-and gave the kernel's answers, and OMPL really called our validator)."""
+is asserted: only that each checker was measured against FclWorld, the two agreed on every
+segment, and OMPL really called our validator)."""
 
 from __future__ import annotations
 
@@ -32,15 +32,14 @@ def test_bench_reports_every_path(capsys) -> None:
         "kernel batch",
         "kernel one from Python",
         "kernel in njit loop",
-        "old batch",
-        "old one from Python",
         "FclWorld",
         "si.checkMotion",
         "RRT*",
         "small batches",
         "N =  32",
-        "kernel / old",
+        "kernel / FclWorld batch",
     ):
         assert label in out, label
     assert "16 poles" in out and "x     1.0 FclWorld" in out
-    assert "DIFFER" not in out and out.count("answers identical") == 4
+    assert "old" not in out and "git" not in out
+    assert out.count("kernel and FclWorld agree on 40 of 40 segments") == 4
