@@ -161,3 +161,32 @@ def test_every_json_file_is_written_through_outputs():
             ):
                 raw.append(f"{name}:{node.lineno} {call}")
     assert raw == [], raw
+
+
+# ---------------------------------------------------------------- leftovers
+
+
+def test_no_code_is_rebuilt_from_git_history():
+    """The speed scripts' baselines are measured in the same process (FclWorld, OMPL), never
+    an old commit extracted from git at run time (a shallow clone has none)."""
+    calls = [
+        f"{name}:{node.lineno}"
+        for name, tree in sources()
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Constant) and node.value == "git"
+    ]
+    assert calls == [], calls
+
+
+def test_no_budget_check_is_recomputed():
+    """`Budget.unbudgeted` says "no budget: the convergence rule"; nobody spells it again.
+    (planners/biased_rrtstar.py still does: it is being rewritten on another branch.)"""
+    copies = []
+    for name, tree in sources():
+        if name in ("planners/problem.py", "planners/biased_rrtstar.py"):
+            continue
+        for node in ast.walk(tree):
+            text = ast.unparse(node) if isinstance(node, ast.BoolOp) else ""
+            if "iterations is None" in text and "time_limit is None" in text:
+                copies.append(f"{name}:{node.lineno} {text}")
+    assert copies == [], copies

@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from experiments.bench.conditions import cpu_model
 from experiments.names import slug
 from experiments.outputs import replacing, write_json, write_text
 from planners.finite import finite
@@ -99,16 +100,6 @@ def fmt(value, kind: str) -> str:
     return repr(float(value))
 
 
-def cpu_info() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def progress_line(samples: pd.DataFrame) -> str:
     """One run's samples; times made strictly increasing (the table's key is runid, time)."""
     parts, last = [], -math.inf
@@ -145,7 +136,7 @@ def write_log(
         *[ln for ln in setup.splitlines() if not ln.startswith("|>>>")],
         "|>>>",
         "<<<|",
-        cpu_info(),
+        cpu_model(),
         "|>>>",
         f"{int(seed)} is the random seed",
         f"{float(time_limit)!r} seconds per run",
