@@ -1,9 +1,9 @@
 """How long a fresh `gateplan` takes to start: `python -m experiments.perf.startup`.
 
-Runs each command in fresh processes from an empty folder (`--runs` of each, the median wall
-time) and prints it beside `python -c pass` measured in the same run, as a ratio: the seconds
-depend on the machine's load, the ratios less so. Targets (idle machine): `gateplan plan
-forest` <= 0.7 s, `gateplan --version` <= 0.3 s. Then the `-X importtime` top offenders of
+Runs each command in fresh processes from an empty folder (`--runs` rounds, the commands in
+turn; the median wall and CPU seconds) and prints them beside `python -c pass` measured in the
+same run, as ratios: the seconds depend on the machine's load, the ratios (and CPU) less so.
+Targets (idle machine): `gateplan plan forest` <= 0.7 s, `gateplan --version` <= 0.3 s. Then the `-X importtime` top offenders of
 `plan forest` (cumulative microseconds per top-level import), which say where the time goes.
 """
 
@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -35,16 +36,28 @@ def environment() -> dict[str, str]:
     return env
 
 
-def wall(args: list[str], folder: str, runs: int) -> float:
-    """Median wall seconds of `runs` fresh processes."""
-    times = []
+def once(args: list[str], folder: str) -> tuple[float, float]:
+    """(wall, CPU) seconds of one fresh process (CPU: user + system, the child's own)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    subprocess.run(
+        [sys.executable, *args], cwd=folder, env=environment(), check=True, capture_output=True
+    )
+    seconds = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return seconds, after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+
+
+def medians(folder: str, runs: int) -> dict[str, tuple[float, float]]:
+    """Median (wall, CPU) per command; the commands take turns, so load hits them alike."""
+    got: dict[str, list[tuple[float, float]]] = {name: [] for name in COMMANDS}
     for _ in range(runs):
-        start = time.perf_counter()
-        subprocess.run(
-            [sys.executable, *args], cwd=folder, env=environment(), check=True, capture_output=True
-        )
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        for name, args in COMMANDS.items():
+            got[name].append(once(args, folder))
+    return {
+        name: (statistics.median(w for w, _ in t), statistics.median(c for _, c in t))
+        for name, t in got.items()
+    }
 
 
 def import_offenders(args: list[str], folder: str, top: int) -> list[tuple[int, str]]:
@@ -71,13 +84,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--top", type=int, default=15, help="import offenders to print")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as folder:
-        wall(COMMANDS["gateplan plan forest"], folder, 1)  # warm the numba cache and disk
-        figures = {name: wall(cmd, folder, args.runs) for name, cmd in COMMANDS.items()}
-        base = figures["python -c pass"]
+        once(COMMANDS["gateplan plan forest"], folder)  # warm the numba cache and disk
+        figures = medians(folder, args.runs)
+        base, base_cpu = figures["python -c pass"]
         print(f"startup, median of {args.runs} fresh processes, load {os.getloadavg()[0]:.2f}")
-        for name, seconds in figures.items():
+        for name, (seconds, cpu) in figures.items():
             target = f"  (target <= {TARGETS[name]:.1f} s idle)" if name in TARGETS else ""
-            print(f"  {name:22s} {seconds:6.3f} s  {seconds / base:5.2f}x python -c pass{target}")
+            print(
+                f"  {name:22s} {seconds:6.3f} s wall {seconds / base:6.2f}x, "
+                f"{cpu:6.3f} s CPU {cpu / base_cpu:6.2f}x python -c pass{target}"
+            )
         print("import time of `plan forest` (cumulative, top-level and the level below):")
         for micros, name in import_offenders(COMMANDS["gateplan plan forest"], folder, args.top):
             print(f"  {micros / 1e6:6.3f} s  {name}")
