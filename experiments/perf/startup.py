@@ -3,8 +3,9 @@
 Runs each command in fresh processes from an empty folder (`--runs` rounds, the commands in
 turn; the median wall and CPU seconds) and prints them beside `python -c pass` measured in the
 same run, as ratios: the seconds depend on the machine's load, the ratios (and CPU) less so.
-Targets (idle machine): `gateplan plan forest` <= 0.7 s, `gateplan --version` <= 0.3 s. Then the `-X importtime` top offenders of
-`plan forest` (cumulative microseconds per top-level import), which say where the time goes.
+Targets (idle machine): `gateplan plan forest` <= 0.7 s, `gateplan --version` <= 0.3 s. Then
+the `-X importtime` top offenders of `plan forest` (cumulative seconds per top-level import and
+the level below), which say where the time goes.
 """
 
 from __future__ import annotations
