@@ -21,7 +21,9 @@ from typing import Annotated, Any, Literal
 
 from pydantic import ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
+from collision.track import DEFAULT_DIMS
 from planners.errors import ConfigError, InputError
+from planners.problem import Budget
 from planners.settings import (
     SEED_LIMIT,
     Approach,
@@ -274,7 +276,7 @@ class SweepSettings(Settings):
     run_timeout: RunTimeout = DEFAULT_RUN_TIMEOUT
     approach: Approach = PlanOptions().approach
     simplify: bool = False
-    dims: Dims = 3
+    dims: Dims = DEFAULT_DIMS
     plugins: list[str] = Field(
         default_factory=list,
         description=("installed module names, or .py files relative to the config: they run code"),
@@ -331,7 +333,7 @@ class SweepSettings(Settings):
 
     @model_validator(mode="after")
     def _check(self) -> SweepSettings:
-        if self.iterations is None and self.time_limit is None:
+        if Budget(self.iterations, self.time_limit).unbudgeted:
             raise ValueError("a budget is required: iterations and/or time_limit per leg")
         if self.trials is not None and not self.fly:
             raise ValueError("trials are flights: set fly = true")

@@ -40,8 +40,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from experiments.bench.conditions import cpu_model
 from experiments.names import slug
 from experiments.outputs import replacing, write_json, write_text
+from planners.finite import finite
 
 LEG_RUN_PROPERTIES = [  # (name in the log, sqlite type, legs column or callable)
     ("time", "REAL", "time_s"),
@@ -84,7 +86,7 @@ token = slug  # a name as OMPL's log format and a file name take it
 
 
 def fmt(value, kind: str) -> str:
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+    if finite(value) is None:
         return ""
     try:
         if pd.isna(value):
@@ -96,16 +98,6 @@ def fmt(value, kind: str) -> str:
     if kind == "INTEGER":
         return str(int(value))
     return repr(float(value))
-
-
-def cpu_info() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def progress_line(samples: pd.DataFrame) -> str:
@@ -144,7 +136,7 @@ def write_log(
         *[ln for ln in setup.splitlines() if not ln.startswith("|>>>")],
         "|>>>",
         "<<<|",
-        cpu_info(),
+        cpu_model(),
         "|>>>",
         f"{int(seed)} is the random seed",
         f"{float(time_limit)!r} seconds per run",
