@@ -113,15 +113,8 @@ def fly_batch(
     conditions = conditions or [WorldConditions()] * len(trajs)
     sub = s.pyb_freq // s.ctrl_freq
     scheds = [
-        Schedule(
-            np.asarray(tr.start_pos, dtype=float) + np.asarray(c.start_offset),
-            traj,
-            takeoff_duration=s.takeoff_duration,
-            hover=s.hover_s,
-            hold=s.hold_s,
-            land_height=s.land_height,
-            land_duration=s.land_duration,
-            off=s.off_s,
+        Schedule.from_settings(
+            np.asarray(tr.start_pos, dtype=float) + np.asarray(c.start_offset), traj, s
         )
         for traj, tr, c in zip(trajs, tracks, conditions, strict=True)
     ]

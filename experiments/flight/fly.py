@@ -139,16 +139,7 @@ def fly_trajectory(
 
 def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettings, replanner=None):
     ctrl = GeometricController(params, Gains())
-    sched = Schedule(
-        np.asarray(track.start_pos, dtype=float),
-        traj,
-        takeoff_duration=s.takeoff_duration,
-        hover=s.hover_s,
-        hold=s.hold_s,
-        land_height=s.land_height,
-        land_duration=s.land_duration,
-        off=s.off_s,
-    )
+    sched = Schedule.from_settings(np.asarray(track.start_pos, dtype=float), traj, s)
     sub = s.pyb_freq // s.ctrl_freq
     dt_ctrl, dt_phys = 1.0 / s.ctrl_freq, 1.0 / s.pyb_freq
     n_ctrl = int(math.ceil(sched.duration * s.ctrl_freq))

@@ -64,6 +64,21 @@ class Schedule:
         }
         self.set_trajectory(traj)
 
+    @classmethod
+    def from_settings(cls, start, traj: Trajectory, s) -> Schedule:
+        """The schedule a flight's `FlightSettings` `s` asks for (both simulators build theirs
+        here, so their phases agree)."""
+        return cls(
+            start,
+            traj,
+            takeoff_duration=s.takeoff_duration,
+            hover=s.hover_s,
+            hold=s.hold_s,
+            land_height=s.land_height,
+            land_duration=s.land_duration,
+            off=s.off_s,
+        )
+
     def set_trajectory(self, traj) -> None:
         """Fly `traj` in the track phase (a replan in flight: same start, new duration)."""
         self.traj = traj

@@ -26,11 +26,13 @@ def test_health_planners_tracks(client):
     assert {p["name"] for p in ours["parameters"]} >= {"goal_bias"}
     assert all({"type", "default"} <= set(p) for p in ours["parameters"])
     # every registered planner, available or not, each with its own colour from the palette
-    from experiments.palette import planner_color
+    from experiments.palette import planner_colors
     from planners.registry import all_planners
 
     assert set(planners) >= {s.name for s in all_planners()}
-    assert all(p["color"] == planner_color(name) for name, p in planners.items())
+    # told apart among the server's registered planners (its plugins may differ from ours)
+    expected = planner_colors(list(planners))
+    assert all(p["color"] == expected[name] for name, p in planners.items())
     shipped = [p["color"] for n, p in planners.items() if not n.startswith("test-")]
     assert len(set(shipped)) == len(shipped)
     assert not planners["ompl-aorrtc"]["available"] if "ompl-aorrtc" in planners else True
