@@ -41,6 +41,7 @@ from planners.clearance import min_clearance, part_distances
 from planners.corridor import nearest_points
 from planners.errors import PlanningError
 from planners.motion import Trajectory
+from planners.racing_trajectory import as_trajectory
 from planners.racing_types import METHOD, RacingInfo, RacingOptions, UnflyableGate
 from planners.settings import A_MAX, V_MAX
 from planners.spline import PathCurve, Piece
@@ -673,25 +674,9 @@ def _trajectory(poly, line, shift, world, track, v_max, a_max, o, gain, repairs)
     top = float(np.linalg.norm(line.V, axis=1).max())
     pts = poly(dense_times(poly, max(top, v_max)))
     curve = PathCurve(poly, tuple(pieces), tuple(spans), poly.x, poly(poly.x), np.zeros(0))
-    clearance, part, _ = min_clearance(pts, world.parts)
-    return Trajectory(
-        curve=curve,
-        time_map=PPoly(np.array([[1.0], [0.0]]), np.array([0.0, duration])),
-        duration=duration,
-        length=float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()),
-        yaw=float(track.start_yaw),
-        scaling=METHOD,
-        v_max=v_max,
-        a_max=a_max,
-        gain=gain,
-        max_spacing=CHECK_SPACING,
-        min_clearance_m=clearance,
-        nearest_part=part,
-        refinements=repairs,
-        polyline_legs=(),
-        gate_ids=tuple(track.order),
-        gate_times=gate_times,
-        method=METHOD,
+    limits = (v_max, a_max, gain)
+    return as_trajectory(
+        curve, duration, pts, world, track, limits, CHECK_SPACING, repairs, gate_times
     )
 
 
@@ -720,22 +705,28 @@ def racing_trajectory(
     ):
         if not value > 0:
             raise PlanningError(f"racing line: {name} must be positive, got {value}")
-    fast = fast_line(plan, world, v_max, a_max, options, spline)
-    if fast.traj.lap_duration >= spline.lap_duration:
-        raise PlanningError(
-            f"racing line: its lap {fast.traj.lap_duration:.3f} s is no faster than the "
-            f"spline's {spline.lap_duration:.3f} s"
-        )
+    guess, start = spline, "spline"  # what the refinement starts from
+    try:
+        fast = fast_line(plan, world, v_max, a_max, options, spline)
+        if fast.traj.lap_duration >= spline.lap_duration:
+            raise PlanningError(
+                f"racing line: its lap {fast.traj.lap_duration:.3f} s is no faster than the "
+                f"spline's {spline.lap_duration:.3f} s"
+            )
+        guess, start = fast.traj, "compiled line"
+    except PlanningError:
+        if not refine:  # with refine, the NLP starts from the spline instead, as it used to
+            raise
     if refine:
         from planners.racing_refine import refined_trajectory
 
         traj, info = refined_trajectory(
-            plan, world, v_max, a_max, options=options, spline=fast.traj, point_mass=point_mass
+            plan, world, v_max, a_max, options=options, spline=guess, point_mass=point_mass
         )
         info = replace(
             info,
             solver="casadi/ipopt",
-            initial_guess="compiled line",
+            initial_guess=start,
             total_time_s=time.perf_counter() - wall0,
             total_cpu_s=time.process_time() - cpu0,
         )

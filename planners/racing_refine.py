@@ -31,7 +31,6 @@ from scipy.interpolate import PPoly
 
 from collision.gates import free_opening, gate_inflation, gates_passed
 from collision.world import World
-from planners.clearance import min_clearance
 from planners.corridor import halfspaces
 from planners.errors import PlanningError
 from planners.motion import Trajectory
@@ -44,6 +43,7 @@ from planners.racing_nlp import (
     gate_nodes,
     solve_round,
 )
+from planners.racing_trajectory import as_trajectory
 from planners.racing_types import METHOD, RacingInfo, RacingOptions
 from planners.settings import A_MAX, V_MAX
 from planners.spline import PathCurve, Piece
@@ -394,25 +394,10 @@ def line_trajectory(
         spans.append((float(x[a]), float(x[b])))
     curve = PathCurve(poly, tuple(pieces), tuple(spans), x, line.state.p.T.copy(), np.zeros(0))
     pts = poly(dense_times(line))
-    clearance, part, _ = min_clearance(pts, world.parts)
-    return Trajectory(
-        curve=curve,
-        time_map=PPoly(np.array([[1.0], [0.0]]), np.array([0.0, duration])),
-        duration=duration,
-        length=float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()),
-        yaw=float(track.start_yaw),
-        scaling=METHOD,
-        v_max=v_max,
-        a_max=a_max,
-        gain=gain,  # the spline's (unused by the line; kept so the record reads the same)
-        max_spacing=o.node_spacing,
-        min_clearance_m=clearance,
-        nearest_part=part,
-        refinements=line.repairs,
-        polyline_legs=(),
-        gate_ids=tuple(track.order),
-        gate_times=tuple(float(x[k]) for k in gate_nodes(line.counts)),
-        method=METHOD,
+    gate_times = tuple(float(x[k]) for k in gate_nodes(line.counts))
+    limits = (v_max, a_max, gain)
+    return as_trajectory(
+        curve, duration, pts, world, track, limits, o.node_spacing, line.repairs, gate_times
     )
 
 

@@ -182,3 +182,25 @@ def test_the_fallback_to_the_spline_is_reported(setup):
         assert traj.info["fallback_reason"] == traj.info["fallback"]
     else:  # the spliced path was free: the line flies, verified
         assert traj.info["fallback"] == "" and traj.min_clearance_m >= 0
+
+
+def test_refine_starts_from_the_spline_when_the_compiled_line_fails(setup, spline, monkeypatch):
+    """--refine does not depend on the compiled line: where that line cannot be made (on the
+    shipped tracks since their poles grow by their bounds' cover), the NLP starts from the
+    plan's spline, as it did before the compiled line, and says so."""
+    import planners.racing_line as rl
+    from planners.errors import PlanningError
+
+    _, world, plan = setup
+
+    def fails(*args, **kwargs):
+        raise PlanningError("racing line: the line cuts a part (test)")
+
+    monkeypatch.setattr(rl, "fast_line", fails)
+    with pytest.raises(PlanningError, match="cuts a part"):
+        racing_trajectory(plan, world, V_MAX, A_MAX, options=OPTIONS, spline=spline)
+    refined, info = racing_trajectory(
+        plan, world, V_MAX, A_MAX, options=OPTIONS, spline=spline, refine=True
+    )
+    assert refined.method == "time-optimal" and info.initial_guess == "spline"
+    assert refined.lap_duration < spline.lap_duration
