@@ -140,41 +140,45 @@ def race(
             plan_, world, **settings.flight.trajectory.model_dump(), racing=racing
         )
         stage("trajectory", t0, traj)
-    if traj is not None and until == "flight" and settings.flight.sim == "crazyflow":
-        from experiments.flight.crazyflow_flight import fly_trajectory_crazyflow
-
+    if traj is not None and until == "flight":
         t0 = time.perf_counter()
-        flight = fly_trajectory_crazyflow(traj, truth, settings.flight)
-        stage("flight", t0, flight)
-    elif traj is not None and until == "flight":
-        from experiments.flight import fly_trajectory
+        replanner = _replanner(track, truth, settings) if policy == "replan" else None
+        if settings.flight.sim == "crazyflow":
+            from experiments.flight.crazyflow_flight import fly_trajectory_crazyflow
 
-        t0 = time.perf_counter()
-        replanner = None
-        if policy == "replan":
-            from experiments.flight.sensing import Replanner
+            flight = fly_trajectory_crazyflow(traj, truth, settings.flight, replanner=replanner)
+        else:
+            from experiments.flight import fly_trajectory
 
-            replanner = Replanner(
-                track,
-                truth,
-                settings.plan,
-                settings.flight.trajectory,
-                settings.flight.ctrl_freq,
-                latency=settings.flight.latency,
-            )
-        flight = fly_trajectory(traj, truth, settings.flight, replanner=replanner)
+            flight = fly_trajectory(traj, truth, settings.flight, replanner=replanner)
         stage("flight", t0, flight)
     return RaceResult(plan_, traj, flight, tuple(stages), settings, truth)
 
 
+def _replanner(track: Track, truth: Track, settings: RaceSettings):
+    """The in-flight replanner of a `replan` race over the true track `truth`."""
+    from experiments.flight.sensing import Replanner
+
+    return Replanner(
+        track,
+        truth,
+        settings.plan,
+        settings.flight.trajectory,
+        settings.flight.ctrl_freq,
+        latency=settings.flight.latency,
+    )
+
+
 def race_trials(track: Track, settings: RaceSettings, trials: range) -> list[RaceResult]:
-    """The races of `trials` (true tracks of the plan's seed), in order. In crazyflow without
-    replanning the plan and trajectory are made once (they do not depend on the truth) and the
-    trials fly as one batched simulation of N worlds; otherwise each trial is a `race()`."""
+    """The races of `trials` (true tracks of the plan's seed), in order. In crazyflow the plan
+    and trajectory are made once (they do not depend on the truth: `replan` plans on the
+    nominal track too) and the trials fly together: one batched simulation of N worlds, or,
+    with replanning, N worlds advancing a control step at a time, each with its own
+    replanner; in PyBullet each trial is a `race()`."""
     trials = list(trials)
-    if settings.flight.sim != "crazyflow" or settings.uncertainty == "replan" or not trials:
+    if settings.flight.sim != "crazyflow" or not trials:
         return [race(track, settings.model_copy(update={"trial": k})) for k in trials]
-    from experiments.flight.crazyflow_flight import fly_batch
+    from experiments.flight.crazyflow_flight import fly_batch, fly_replanning
     from experiments.trials import true_track
 
     base = race(track, settings.model_copy(update={"trial": None}), until="trajectory")
@@ -184,7 +188,12 @@ def race_trials(track: Track, settings: RaceSettings, trials: range) -> list[Rac
     p = settings.plan
     truths = [true_track(track, p.seed, k, p.approach) for k in trials]
     t0 = time.perf_counter()
-    flights = fly_batch([base.trajectory] * len(trials), truths, settings.flight)
+    trajs = [base.trajectory] * len(trials)
+    if settings.uncertainty == "replan":
+        replanners = [_replanner(track, truth, settings) for truth in truths]
+        flights = fly_replanning(trajs, truths, settings.flight, replanners)
+    else:
+        flights = fly_batch(trajs, truths, settings.flight)
     each = Stage("flight", (time.perf_counter() - t0) / len(trials), None)
     return [
         RaceResult(

@@ -80,8 +80,10 @@ def crazyflow_available() -> bool:
     return importlib.util.find_spec("crazyflow") is not None
 
 
-# crazyflow flies lsy_drone_racing's conditions: its rates unless the user gives others
-PEER_RATES = {"ctrl_freq": 50, "pyb_freq": 500}
+# crazyflow flies lsy_drone_racing's conditions: its rates unless the user gives others, and
+# the acceleration lead its slower attitude loop needs (experiments.flight.crazyflow_flight)
+PEER_RATES = {"ctrl_freq": 50, "pyb_freq": 500, "acc_preview": 0.14, "acc_window": 0.14}
+PYBULLET_ONLY = ("drag", "ground_effect", "gui", "video")  # flight keys crazyflow cannot fly
 
 
 class FlightSettings(TrajectorySettings):
@@ -108,6 +110,12 @@ class FlightSettings(TrajectorySettings):
     off_s: float = Field(0.5, ge=0, le=60, description="s")
     acc_preview: float = Field(
         0.08, ge=0, le=1, description="s: acceleration feed-forward taken this far ahead"
+    )
+    acc_window: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="s: the feed-forward averaged over this window around the preview (0: none)",
     )
     drag: bool = True
     ground_effect: bool = True
@@ -142,6 +150,22 @@ class FlightSettings(TrajectorySettings):
             return {**PEER_RATES, **data}
         return data
 
+    @field_validator(*PYBULLET_ONLY)
+    @classmethod
+    def _pybullet_only(cls, v: Any, info: ValidationInfo) -> Any:
+        """What crazyflow cannot fly is refused when the settings are read, not in flight."""
+        if info.data.get("sim") != "crazyflow":
+            return v
+        why = {
+            "drag": (v is False, "crazyflow always flies its drone model's own drag"),
+            "ground_effect": (v is True, "crazyflow's drone model has no ground effect"),
+            "gui": (v is True, "crazyflow flies headless"),
+            "video": (v is not None, "crazyflow renders no frames"),
+        }[info.field_name]
+        if why[0]:
+            raise ValueError(f"PyBullet's only with sim = 'crazyflow' ({why[1]})")
+        return v
+
     @model_validator(mode="after")
     def _rates(self) -> FlightSettings:
         if self.ctrl_freq > self.pyb_freq:
@@ -157,11 +181,8 @@ class FlightSettings(TrajectorySettings):
     def check(self) -> None:
         """What depends on this machine, not on the values: a display, the video's folder,
         the crazyflow extra."""
-        if self.sim == "crazyflow":
-            if not crazyflow_available():
-                raise InputError(f"--sim crazyflow: crazyflow is not installed; {CRAZYFLOW_HINT}")
-            if self.gui or self.video:
-                raise InputError("--sim crazyflow: --gui and --video are PyBullet's only")
+        if self.sim == "crazyflow" and not crazyflow_available():
+            raise InputError(f"--sim crazyflow: crazyflow is not installed; {CRAZYFLOW_HINT}")
         if self.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
             # PyBullet's GUI exits the whole process when there is no X server
             raise InputError(
@@ -208,14 +229,6 @@ class RaceSettings(Settings):
     trial: int | None = Field(
         None, ge=0, lt=MAX_TRIALS, description="which true track of the seed is flown"
     )
-
-    @field_validator("uncertainty")
-    @classmethod
-    def _sim_policy(cls, v: str, info: ValidationInfo) -> str:
-        flight = info.data.get("flight")
-        if v == "replan" and flight is not None and flight.sim == "crazyflow":
-            raise ValueError("'replan' flies in pybullet only (crazyflow: inflate or nominal)")
-        return v
 
 
 class PlannerTable(Settings):

@@ -497,12 +497,21 @@ def flight_to_dict(result: FlightResult) -> dict:
             "polyline_legs": list(tr.polyline_legs),
             "optimiser": dict(tr.info) if tr.info else None,  # status, iterations, solve time
         },
-        "settings": {
-            "sim": s.sim,  # the simulator that flew
-            "ctrl_freq": s.ctrl_freq,
-            "pyb_freq": s.pyb_freq,
-            "drag": s.drag,
-            "ground_effect": s.ground_effect,
-            "latency": s.latency,  # how replans were timed: "measured" or the seconds flown
-        },
+        "settings": _flight_settings(s),
     }
+
+
+def _flight_settings(s: FlightSettings) -> dict:
+    """The flight's settings in its record: PyBullet's drag and ground effect only where
+    PyBullet flew (crazyflow flies its own model's drag and no ground effect, always)."""
+    out = {
+        "sim": s.sim,  # the simulator that flew
+        "ctrl_freq": s.ctrl_freq,
+        "pyb_freq": s.pyb_freq,
+        "acc_preview": s.acc_preview,
+        "acc_window": s.acc_window,
+        "latency": s.latency,  # how replans were timed: "measured" or the seconds flown
+    }
+    if s.sim == "pybullet":
+        out.update(drag=s.drag, ground_effect=s.ground_effect)
+    return out

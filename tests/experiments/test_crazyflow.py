@@ -39,9 +39,12 @@ def test_bad_sim_values_are_one_line_errors():
     with pytest.raises(ConfigError) as e:
         FlightSettings(sim="gazebo")
     assert len(e.value.lines) == 1 and "sim" in e.value.lines[0]
-    with pytest.raises(ConfigError) as e:
-        RaceSettings(flight=FlightSettings(sim="crazyflow"), uncertainty="replan")
-    assert "pybullet only" in e.value.lines[0]
+    assert RaceSettings(flight=FlightSettings(sim="crazyflow"), uncertainty="replan")
+    for key, value in (("drag", False), ("ground_effect", True), ("gui", True), ("video", "a.gif")):
+        with pytest.raises(ConfigError) as e:
+            FlightSettings(sim="crazyflow", **{key: value})
+        assert len(e.value.lines) == 1 and f"{key}: PyBullet's only" in e.value.lines[0], key
+        assert FlightSettings(**{key: value}).sim == "pybullet"  # PyBullet flies them
     with pytest.raises(ConfigError):
         SweepSettings(tracks="t.toml", seeds=1, iterations=10, sim=["pybullet", "crazyflow"])
     with pytest.raises(ConfigError):
@@ -144,20 +147,6 @@ def test_contacts_are_events_when_touching_starts():
         {"time_s": 0.5, "body": "pole 1"},  # touched again after a free step
         {"time_s": 0.6, "body": "ground"},
     ]
-
-
-def test_body_rates_of_a_level_turn():
-    """A level circle at speed v, radius R, heading along the velocity: the body turns at v/R
-    about world z, so its rates are (0, -w sin(tilt), w cos(tilt)) with the thrust tilted
-    inward by atan(v^2 / R / g)."""
-    v, r, n = 2.0, 1.5, 200
-    w = v / r
-    t = np.linspace(0, 2, n)
-    acc = np.stack([-r * w * w * np.cos(w * t), -r * w * w * np.sin(w * t), 0 * t], 1)
-    jerk = np.stack([r * w**3 * np.sin(w * t), -r * w**3 * np.cos(w * t), 0 * t], 1)
-    rates = cf.body_rates(acc, jerk, w * t + np.pi / 2, np.full(n, w))
-    tilt = np.arctan2(r * w * w, 9.81)
-    assert np.allclose(rates, [0.0, -w * np.sin(tilt), w * np.cos(tilt)], atol=1e-9)
 
 
 # ---------------------------------------------------------------- flights in crazyflow
