@@ -258,3 +258,77 @@ def test_the_simulators_table_pairs_the_same_plans():
     assert table.loc["crazyflow", "success - pybullet (pts)"] == -50.0
     assert table.loc["crazyflow", "race - pybullet s (same plans)"] == pytest.approx(0.2)
     assert sim_table(pd.DataFrame(rows[:1])).empty  # one simulator: nothing to compare
+
+
+# ---------------------------------------------------------------- drawn drones and replans
+
+
+@needs_crazyflow
+def test_drawn_conditions_fly_in_crazyflow_as_in_pybullet():
+    """A true track's drawn drone flies in crazyflow as in PyBullet: the start pose (roll and
+    pitch too), a heavier body the controller does not know (it hovers lower), a steady push
+    (it drifts along it), setpoint noise drawn from the trial's seed (the same flight twice)."""
+    from dataclasses import replace
+
+    from collision.track import FlightConditions
+    from experiments.tracks import load_track
+
+    level0 = load_track("lsy-level0")
+    fs = FlightSettings(sim="crazyflow", hover_s=0.6, land_duration=0.5, off_s=0.1)
+    traj = _level0_traj(level0)
+    conds = {
+        "calm": FlightConditions(),
+        "tilted": FlightConditions(start_roll=0.1, start_pitch=-0.2),
+        "heavy": FlightConditions(mass_offset=0.01),
+        "pushed": FlightConditions(force=((0.02, 0.0, 0.0), (0.02, 0.0, 0.0)), noise_seed=1),
+        "noisy": FlightConditions(action_noise=0.01, noise_seed=3),
+    }
+    tracks = [replace(level0, conditions=c, start_yaw=0.3) for c in conds.values()]
+    tracks.append(tracks[-1])  # the same trial again
+    flown = cf.fly_batch([traj] * len(tracks), tracks, fs)
+    flights = dict(zip([*conds, "again"], flown, strict=True))
+    st = {k: f.states for k, f in flights.items()}
+    first = st["tilted"].iloc[0]
+    assert (first.roll, first.pitch, first.yaw) == pytest.approx((0.1, -0.2, 0.3), abs=1e-6)
+    hover = st["calm"].phase == "hover"
+    n = int(hover.sum())
+    z = {k: s.z[hover.to_numpy()[: len(s)]].to_numpy()[:n] for k, s in st.items()}
+    assert float(np.mean(z["calm"] - z["heavy"])) > 0.01  # 10 g more: it sags
+    x = {k: s.x[hover.to_numpy()[: len(s)]].to_numpy()[:n] for k, s in st.items()}
+    assert float(np.mean(x["pushed"] - x["calm"])) > 0.005
+    assert not np.allclose(x["noisy"], x["calm"])
+    assert np.array_equal(st["noisy"][["x", "y", "z"]], st["again"][["x", "y", "z"]])
+
+
+def _level0_traj(level0):
+    from collision.world import World
+    from planners.race import plan_race
+    from planners.trajectory import build_trajectory
+
+    nominal = level0.nominal()
+    world = World.from_track(nominal)
+    return build_trajectory(plan_race(nominal, world=world), world)
+
+
+@needs_crazyflow
+def test_replanning_worlds_advance_together_each_on_its_own():
+    """lsy level 2 under `replan` in crazyflow: two trials flown together in one crazyflow
+    child replan on what each sees of its own true track; trial 0 flown alone replans the
+    same (same times, triggers and legs: a fixed latency makes the replans machine-free)."""
+    from experiments.pipeline import race, race_trials
+    from experiments.tracks import load_track
+
+    level2 = load_track("lsy-level2")
+    s = RaceSettings(uncertainty="replan", flight=FlightSettings(sim="crazyflow", latency=0.05))
+    together = race_trials(level2, s, range(2))
+    alone = race(level2, s.model_copy(update={"trial": 0}))
+
+    def replans(r):
+        return [(x.time_s, x.trigger, x.legs, x.latency_s) for x in r.flight.replans]
+
+    assert replans(together[0]) and replans(together[1])
+    assert replans(together[0]) != replans(together[1])  # each its own truth
+    assert replans(together[0]) == replans(alone)
+    assert together[0].flight.failure == alone.flight.failure
+    assert together[0].flight.to_dict()["settings"]["sim"] == "crazyflow"
+    assert "drag" not in together[0].flight.to_dict()["settings"]  # PyBullet's only
