@@ -87,6 +87,7 @@ SLOW = (  # over ~10 s on an idle 2-core machine (pytest --durations), by node i
     "tests/service/test_schema.py::test_schemathesis",
     "tests/experiments/test_crazyflow.py::test_a_batched_trial_set",
     "tests/experiments/test_crazyflow.py::test_replanning_worlds_advance",
+    "tests/service/test_jobs.py::test_a_race_job_flies_in_crazyflow",
     "tests/experiments/test_bench_fairness.py::test_leg0_takes_what_its_congruent_copies_take",
     "tests/experiments/test_bench_failures.py::test_interrupted_sweep_resumes",
     "tests/experiments/test_bench_dask.py::",

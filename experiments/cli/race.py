@@ -208,11 +208,12 @@ def _trials(track, settings, n: int, folder, min_success: float | None = None) -
     from experiments.trials import summarize, summary_text, trial_row
 
     rows = []
-    batched = settings.flight.sim == "crazyflow" and settings.uncertainty != "replan"
-    if batched:  # one batched simulation of n worlds (experiments.pipeline.race_trials)
+    batched = settings.flight.sim == "crazyflow"
+    if batched:  # n worlds in one crazyflow child (experiments.pipeline.race_trials)
         t0 = time.perf_counter()
         results = race_trials(track, settings, range(n))
-        _row("trials", time.perf_counter() - t0, f"{n} worlds flown as one crazyflow batch")
+        how = "together, each replanning" if settings.uncertainty == "replan" else "as one batch"
+        _row("trials", time.perf_counter() - t0, f"{n} worlds flown in crazyflow {how}")
     for k in range(n):
         t0 = time.perf_counter()
         result = results[k] if batched else race_trials(track, settings, [k])[0]

@@ -383,40 +383,42 @@ def commands(sched, ks, s: FlightSettings):
 
 
 class Noise:
-    """A world's per-control-step draws of its drawn conditions, by the PyBullet flight's own
-    `fly._Disturbances` (same generator, same order), turned into what crazyflow takes: the
-    noisy state command, the world-frame force and torque of each physics step, the rotors'
-    thrust noise."""
+    """A world's per-control-step draws of its drawn conditions, in the PyBullet flight's own
+    order from the same generator (`fly._Disturbances`: force, torque, ten normals, then at
+    lsy's rate a force and torque for every physics step; a test holds the two equal), turned
+    into what crazyflow takes: the noisy state command, the world-frame force and torque of
+    each physics step, the rotors' thrust noise. Drawn three calls a step, not 2 + 2 per
+    physics step: the same numbers, for 100 worlds in a fraction of a second."""
 
     def __init__(self, drawn: FlightConditions | None, sub: int) -> None:
-        from experiments.flight.fly import _Disturbances
-
-        self.draws = _Disturbances(drawn)
-        self.sub = sub
-        self.last = None
-
-    def disturb(self, force, torque, thrust_noise, redraw=None) -> None:  # as Simulator.disturb
-        self.last = (force, torque, thrust_noise, redraw)
+        c = drawn or FlightConditions()
+        self.cond, self.sub = c, sub
+        self.active = c.action_noise > 0 or bool(np.any(c.force)) or bool(np.any(c.torque))
+        self.rng = np.random.default_rng(c.noise_seed)
+        self.lo = np.concatenate([np.asarray(c.force[0], float), np.asarray(c.torque[0], float)])
+        self.hi = np.concatenate([np.asarray(c.force[1], float), np.asarray(c.torque[1], float)])
 
     def step(self, cmd: np.ndarray, phase: str):
         zero = np.zeros((self.sub, 3))
-        if not self.draws.active:
+        if not self.active:
             return cmd, zero, zero, np.zeros(4)
-        p, v, a, y = cmd[0:3], cmd[3:6], cmd[6:9], math.atan2(cmd[11], cmd[12]) * 2
-        p, v, a, y = self.draws.step(self, p, v, a, y, on=phase != "off")
-        out = cmd.copy()
-        out[0:3], out[3:6], out[6:9] = p, v, a
-        out[9:13] = [0.0, 0.0, math.sin(y / 2), math.cos(y / 2)]
-        force, torque, tnoise, redraw = self.last
-        if redraw is not None:  # drawn afresh at every physics step (lsy's simulator)
-            pairs = [redraw() for _ in range(self.sub)]
-            f = np.array([q[0] for q in pairs])
-            t = np.array([q[1] for q in pairs])
+        c, rng = self.cond, self.rng
+        ft = rng.uniform(self.lo, self.hi)  # force, then torque
+        n = rng.normal(0.0, 1.0, 10) * c.action_noise
+        if phase == "off":  # on the ground, motors off, nothing pushes
+            return cmd, zero, zero, np.zeros(4)
+        out, tnoise = cmd.copy(), np.zeros(4)
+        if c.action_noise_on == "thrust":
+            tnoise = n[:4]
+        else:  # on the setpoint: position, velocity, acceleration, yaw
+            out[0:9] += n[:9]
+            y = 2 * math.atan2(cmd[11], cmd[12]) + n[9]
+            out[9:13] = [0.0, 0.0, math.sin(y / 2), math.cos(y / 2)]
+        if c.disturb_every == "physics":  # lsy: a fresh push at every physics step
+            ft = rng.uniform(self.lo, self.hi, size=(self.sub, 6))
         else:
-            f = np.repeat(np.asarray(force, dtype=float)[None], self.sub, axis=0)
-            t = np.repeat(np.asarray(torque, dtype=float)[None], self.sub, axis=0)
-        tn = np.asarray(tnoise, dtype=float) if phase != "off" else np.zeros(4)
-        return out, f, t, tn
+            ft = np.repeat(ft[None], self.sub, axis=0)
+        return out, ft[:, :3], ft[:, 3:], tnoise
 
 
 def jax_cache_dir() -> str:

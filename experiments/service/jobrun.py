@@ -260,6 +260,7 @@ def _race_row(track_file: str, settings, record: dict, plan, flight) -> dict:
         "flight_success": success,
         "lap_time_s": record["flight"]["lap_time_s"] if flight is not None else None,
         "trajectory": settings.flight.method,
+        "sim": settings.flight.sim,  # the simulator that flew
         "trajectory_made": (record["trajectory"] or {}).get("method"),
         "failure": record["failure"],
         "waypoints": p.get("waypoints", []),

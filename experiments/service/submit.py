@@ -151,6 +151,8 @@ def prepare_bench(folder: Path, config_text: str, uploads: dict[str, str], limit
     data = parse_config_text(config_text)
     config = sweep_settings(data)
     check_caps(config, limits)
+    if config.bench.fly:
+        check_simulator([*config.bench.sims, config.flight.sim], "config.bench.sim")
     b = config.bench
     entries = [b.tracks] if isinstance(b.tracks, str) else list(b.tracks)
     write_tracks(entries, uploads, folder)
@@ -172,9 +174,21 @@ def race_settings(req: Any):
     return RaceSettings(plan=plan, flight=flight, **extra)
 
 
+def check_simulator(sims, where: str) -> None:
+    """A flight in crazyflow on a server without the extra: one 422 line when the job is
+    submitted, not a failed job later (the check `gateplan race` and `bench` make)."""
+    from experiments.settings import CRAZYFLOW_HINT, crazyflow_available
+
+    if "crazyflow" in sims and not crazyflow_available():
+        raise RequestError(
+            f"{where}: crazyflow is not installed on this server ({CRAZYFLOW_HINT})", where
+        )
+
+
 def prepare_race(folder: Path, req: Any) -> tuple[str, str, int]:
     """Write a race's input (its track and settings); (name, lane, 1)."""
     settings = race_settings(req)
+    check_simulator([settings.flight.sim], "flight.sim")
     if req.track_name is not None:
         shipped = shipped_track_files()
         if req.track_name not in shipped:

@@ -149,6 +149,44 @@ def test_contacts_are_events_when_touching_starts():
     ]
 
 
+@pytest.mark.parametrize("on", ["setpoint", "thrust"])
+def test_crazyflow_draws_the_pybullet_flights_noise(on):
+    """crazyflow's per-step draws are the PyBullet flight's (`fly._Disturbances`), number for
+    number: the pushes of every physics step, the setpoint or thrust noise, on and off."""
+    from collision.track import FlightConditions
+    from experiments.flight.fly import _Disturbances
+
+    cond = FlightConditions(
+        action_noise=0.01,
+        action_noise_on=on,
+        force=((-0.1, -0.2, -0.3), (0.1, 0.2, 0.3)),
+        torque=((0.0, 0.0, -0.01), (0.0, 0.0, 0.01)),
+        disturb_every="physics",
+        noise_seed=7,
+    )
+
+    class Recorder:  # stands in for the PyBullet Simulator's `disturb`
+        def disturb(self, force, torque, thrust_noise, redraw=None):
+            self.got = (force, torque, thrust_noise, redraw)
+
+    sub, ref, sim = 10, _Disturbances(cond), Recorder()
+    noise = cf.Noise(cond, sub)
+    cmd = np.concatenate(
+        [[0.1, 0.2, 0.3], [1.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0, 0, 0, 1.0], [0] * 3]
+    )
+    for phase in ("off", "takeoff", "track", "track", "off", "land"):
+        p, v, a, y = ref.step(sim, cmd[0:3], cmd[3:6], cmd[6:9], 0.0, on=phase != "off")
+        out, force, torque, tnoise = noise.step(cmd, phase)
+        f, t, tn, redraw = sim.got
+        pushes = [redraw() for _ in range(sub)] if redraw else [(f, t)] * sub
+        assert np.allclose(force, [q[0] for q in pushes]) and np.allclose(
+            torque, [q[1] for q in pushes]
+        )
+        assert np.allclose(tnoise, tn if phase != "off" else 0.0)
+        assert np.allclose(out[0:9], np.concatenate([p, v, a]))
+        assert 2 * np.arctan2(out[11], out[12]) == pytest.approx(y)
+
+
 # ---------------------------------------------------------------- flights in crazyflow
 
 

@@ -3,6 +3,7 @@ and one that survives a server restart with every run done exactly once."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import signal
@@ -203,6 +204,24 @@ def test_a_race_job_plans_and_flies(client):
     assert job["status"] == "done", job
     run = client.get(f"/api/jobs/{job['id']}/results").json()["runs"][0]
     assert run["flown"] and run["flight_success"] and run["solved"]
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("crazyflow") is None, reason="the crazyflow extra is not installed"
+)
+def test_a_race_job_flies_in_crazyflow(client):
+    """A race job with `flight.sim = "crazyflow"` flies there (a child process of the job's
+    runner, 15-30 s per flight on a loaded machine: JAX's import, build and compile)."""
+    r = client.post(
+        "/api/jobs",
+        json={"kind": "race", "track_name": "aer1217", "flight": {"sim": "crazyflow"}},
+    )
+    assert r.status_code == 202, r.text
+    job = wait_for(client, r.json()["id"], lambda j: j["status"] in ("done", "failed"), 240)
+    assert job["status"] == "done", job
+    run = client.get(f"/api/jobs/{job['id']}/results").json()["runs"][0]
+    assert run["flown"] and run["solved"]
+    assert run["sim"] == "crazyflow"
 
 
 def test_a_job_survives_a_restart_and_runs_each_run_once(tmp_path):

@@ -256,3 +256,33 @@ def test_a_config_text_is_refused_in_one_line_before_anything_is_written(tmp_pat
         prepare_bench(tmp_path, text, {}, JobLimits())
     assert why in e.value.lines[0] and e.value.where.startswith("config")
     assert not (tmp_path / "sweep.toml").exists()
+
+
+def test_crazyflow_without_the_extra_is_refused_when_submitted(tmp_path, monkeypatch):
+    """A race or a comparison flying in crazyflow on a server without the extra: one line
+    naming the key when the job is submitted (a 422), not a job that fails later."""
+    import importlib.util
+
+    from experiments.service.models import RaceJob
+    from experiments.service.ops import RequestError
+    from experiments.service.submit import prepare_bench, prepare_race
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util,
+        "find_spec",
+        lambda name, *a: None if name == "crazyflow" else real(name, *a),
+    )
+    race = RaceJob(kind="race", track_name="forest", flight={"sim": "crazyflow"})
+    with pytest.raises(RequestError) as e:
+        prepare_race(tmp_path, race)
+    assert e.value.where == "flight.sim" and len(e.value.lines) == 1
+    assert "crazyflow is not installed" in e.value.lines[0]
+    config = (
+        '[bench]\ntracks = ["forest"]\nseeds = 1\niterations = 100\n'
+        'fly = true\nsim = ["pybullet", "crazyflow"]\n[[planners]]\nname = "biased-rrtstar"\n'
+    )
+    with pytest.raises(RequestError) as e:
+        prepare_bench(tmp_path, config, {}, JobLimits())
+    assert e.value.where == "config.bench.sim" and len(e.value.lines) == 1
+    assert not list(tmp_path.iterdir())  # refused before anything was written
