@@ -1,14 +1,17 @@
 """A trial set in crazyflow, batched, against PyBullet one by one: wall times and results.
 
     python -m experiments.perf.crazyflow --trials 100 --baseline 10
+    python -m experiments.perf.crazyflow --uncertainty replan --trials 20 --baseline 5
 
-Plans lsy level 2 once (seed 0, `nominal`: the trials differ only in the true track), then, in
-this process: PyBullet flies the first `--baseline` trials one after another (the baseline);
-crazyflow flies all `--trials` as one batched simulation (`fly_batch`: commands, one child
-process, judging), with its phases timed; and crazyflow flies `--single` trials one by one
-(each its own child), for the batch's gain. Printed: each wall time, per trial and as a ratio
-to the PyBullet baseline per trial, and per simulator the success rate and mean lap / race
-time over its successful trials. The machine's load counts: the ratios are what to compare.
+Plans lsy level 2 once (seed 0, `nominal` by default: the trials differ only in the true
+track), then, in this process: PyBullet flies the first `--baseline` trials one after another
+(the baseline); crazyflow flies all `--trials` together in one child (`race_trials`: one
+batched simulation, or with `replan` the worlds advancing a control step at a time, each
+replanning on its own), plan included; and crazyflow flies `--single` trials one by one (each
+its own child), for the gain of flying together. Printed: each wall time, per trial and as a
+ratio to the PyBullet baseline per trial, and per simulator the success rate and mean lap /
+race time over its successful trials. The machine's load counts: the ratios are what to
+compare. `replan` uses a fixed 0.05 s latency, so both simulators replan alike.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ import time
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(allow_abbrev=False, description=__doc__.splitlines()[0])
     ap.add_argument("--track", default="lsy-level2")
-    ap.add_argument("--uncertainty", default="nominal", choices=("nominal", "inflate"))
+    ap.add_argument("--uncertainty", default="nominal", choices=("nominal", "inflate", "replan"))
     ap.add_argument("--trials", type=int, default=100)
     ap.add_argument("--baseline", type=int, default=10, help="PyBullet trials one by one")
     ap.add_argument("--single", type=int, default=2, help="crazyflow trials one by one")
@@ -33,12 +36,15 @@ def main(argv: list[str] | None = None) -> int:
     from experiments.pipeline import race, race_trials
     from experiments.settings import FlightSettings, RaceSettings
     from experiments.tracks import load_track
-    from experiments.trials import summarize, trial_row, true_track
+    from experiments.trials import summarize, trial_row
 
     cf.require()
     track = load_track(args.track)
-    pyb = RaceSettings(uncertainty=args.uncertainty, plan={"seed": args.seed})
-    cfy = pyb.model_copy(update={"flight": FlightSettings(sim="crazyflow")})
+    latency = {"latency": 0.05} if args.uncertainty == "replan" else {}
+    pyb = RaceSettings(
+        uncertainty=args.uncertainty, plan={"seed": args.seed}, flight=FlightSettings(**latency)
+    )
+    cfy = pyb.model_copy(update={"flight": FlightSettings(sim="crazyflow", **latency)})
     print(
         f"{track.name}, {args.uncertainty}, seed {args.seed}; XLA_FLAGS="
         f"{os.environ.get('XLA_FLAGS', '(unset: the child sets one CPU device)')}, "
@@ -50,15 +56,12 @@ def main(argv: list[str] | None = None) -> int:
     pb_s = (time.perf_counter() - t0) / max(1, args.baseline)
     print(f"pybullet one by one: {args.baseline} trials, {pb_s:.2f} s per trial (baseline 1.00)")
 
-    base = race(track, cfy, until="trajectory")
-    p = cfy.plan
-    truths = [true_track(track, p.seed, k, p.approach) for k in range(args.trials)]
     t0 = time.perf_counter()
-    flights = cf.fly_batch([base.trajectory] * args.trials, truths, cfy.flight)
+    together = race_trials(track, cfy, range(args.trials))
     batch_s = time.perf_counter() - t0
     per = batch_s / args.trials
     print(
-        f"crazyflow batched:   {args.trials} worlds in {batch_s:.2f} s, {per:.3f} s per trial "
+        f"crazyflow together:  {args.trials} worlds in {batch_s:.2f} s, {per:.3f} s per trial "
         f"({per / pb_s:.3f} x the baseline)"
     )
     if args.single:
@@ -68,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         one = (time.perf_counter() - t0) / args.single
         print(
             f"crazyflow one by one: {args.single} trials, {one:.2f} s per trial "
-            f"({one / pb_s:.2f} x the baseline; batched is {one / per:.1f} x faster per trial)"
+            f"({one / pb_s:.2f} x the baseline; together is {one / per:.1f} x faster per trial)"
         )
 
     def line(name: str, rows: list[dict]) -> str:
@@ -86,10 +89,7 @@ def main(argv: list[str] | None = None) -> int:
             f"failures {dict(list(s['failures'].items())[:3])}"
         )
 
-    cf_rows = []
-    for k, f in enumerate(flights):
-        res = type(base)(base.plan, base.trajectory, f, base.stages, cfy, truths[k])
-        cf_rows.append(trial_row(k, res))
+    cf_rows = [trial_row(k, r) for k, r in enumerate(together)]
     print(line("pybullet", pb_rows))
     print(line("crazyflow", cf_rows))
     return 0
