@@ -2,6 +2,11 @@
 
     python -m experiments.perf.crazyflow --trials 100 --baseline 10
     python -m experiments.perf.crazyflow --uncertainty replan --trials 20 --baseline 5
+    python -m experiments.perf.crazyflow --tracking
+
+`--tracking` flies the seed's spline over the nominal default track and the `--track` in both
+simulators and prints each flight's mean and max tracking error over the track phase (what
+`experiments/flight/README.md` quotes), then stops.
 
 Plans lsy level 2 once (seed 0, `nominal` by default: the trials differ only in the true
 track), then, in this process: PyBullet flies the first `--baseline` trials one after another
@@ -30,7 +35,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--baseline", type=int, default=10, help="PyBullet trials one by one")
     ap.add_argument("--single", type=int, default=2, help="crazyflow trials one by one")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--tracking", action="store_true", help="tracking errors only")
     args = ap.parse_args(argv)
+    if args.tracking:
+        return tracking(args.track, args.seed)
 
     from experiments.flight import crazyflow_flight as cf
     from experiments.pipeline import race, race_trials
@@ -92,6 +100,30 @@ def main(argv: list[str] | None = None) -> int:
     cf_rows = [trial_row(k, r) for k, r in enumerate(together)]
     print(line("pybullet", pb_rows))
     print(line("crazyflow", cf_rows))
+    return 0
+
+
+def tracking(name: str, seed: int) -> int:
+    """Mean / max tracking error of the nominal spline in both simulators."""
+    from experiments.flight import crazyflow_flight as cf
+    from experiments.flight import fly_trajectory
+    from experiments.pipeline import race
+    from experiments.settings import RaceSettings
+    from experiments.tracks import default_track_path, load_track
+
+    cf.require()
+    for track in (load_track(default_track_path()), load_track(name).nominal()):
+        settings = RaceSettings(uncertainty="nominal", plan={"seed": seed})
+        traj = race(track, settings, until="trajectory").trajectory
+        for sim, f in (
+            ("pybullet", fly_trajectory(traj, track)),
+            ("crazyflow", cf.fly_trajectory_crazyflow(traj, track)),
+        ):
+            print(
+                f"{track.name:<12} {sim:<9} tracking error mean "
+                f"{100 * f.mean_tracking_error_m:.1f} cm, max {100 * f.max_tracking_error_m:.1f} "
+                f"cm; {'success' if f.success else 'failed: ' + f.failure[:60]}"
+            )
     return 0
 
 
