@@ -7,6 +7,7 @@ a command line that shows progress or writes each stage's file at once.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -169,6 +170,39 @@ def _replanner(track: Track, truth: Track, settings: RaceSettings):
     )
 
 
+REPLAN_SHARES = 2  # a replanning crazyflow trial set flies in this many processes
+
+
+def _replan_share(track: Track, truths: list[Track], settings: RaceSettings, traj) -> list:
+    """The flights of `truths` (true tracks), their worlds advancing together in one crazyflow
+    child, each with its own replanner."""
+    from experiments.flight.crazyflow_flight import fly_replanning
+
+    replanners = [_replanner(track, truth, settings) for truth in truths]
+    return fly_replanning([traj] * len(truths), truths, settings.flight, replanners)
+
+
+def _replan_in_shares(track: Track, truths: list[Track], settings: RaceSettings, traj) -> list:
+    """`_replan_share` over `REPLAN_SHARES` consecutive shares of the trials, in as many
+    processes at once (the machine's CPUs allowing): the replans' planning is most of a
+    replanning trial set's work, and one process plans one replan at a time (measured: 20
+    level-2 trials took 62 s in two processes against 96 s in one). The shares depend on the
+    trial count alone, so a trial set flies the same on any machine."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    size = -(-len(truths) // REPLAN_SHARES)
+    shares = [truths[i : i + size] for i in range(0, len(truths), size)]
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    workers = max(1, min(len(shares), cpus or 1))
+    # forked: a script calling race_trials needs no `if __name__ == "__main__"` guard (spawn
+    # would import it again), and the shares start without importing the library again
+    method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+    with ProcessPoolExecutor(workers, mp_context=mp.get_context(method)) as pool:
+        futures = [pool.submit(_replan_share, track, share, settings, traj) for share in shares]
+        return [f for fut in futures for f in fut.result()]
+
+
 def race_trials(track: Track, settings: RaceSettings, trials: range) -> list[RaceResult]:
     """The races of `trials` (true tracks of the plan's seed), in order. In crazyflow the plan
     and trajectory are made once (they do not depend on the truth: `replan` plans on the
@@ -178,7 +212,7 @@ def race_trials(track: Track, settings: RaceSettings, trials: range) -> list[Rac
     trials = list(trials)
     if settings.flight.sim != "crazyflow" or not trials:
         return [race(track, settings.model_copy(update={"trial": k})) for k in trials]
-    from experiments.flight.crazyflow_flight import fly_batch, fly_replanning
+    from experiments.flight.crazyflow_flight import fly_batch
     from experiments.trials import true_track
 
     base = race(track, settings.model_copy(update={"trial": None}), until="trajectory")
@@ -189,9 +223,10 @@ def race_trials(track: Track, settings: RaceSettings, trials: range) -> list[Rac
     truths = [true_track(track, p.seed, k, p.approach) for k in trials]
     t0 = time.perf_counter()
     trajs = [base.trajectory] * len(trials)
-    if settings.uncertainty == "replan":
-        replanners = [_replanner(track, truth, settings) for truth in truths]
-        flights = fly_replanning(trajs, truths, settings.flight, replanners)
+    if settings.uncertainty == "replan" and len(truths) > 1:
+        flights = _replan_in_shares(track, truths, settings, base.trajectory)
+    elif settings.uncertainty == "replan":
+        flights = _replan_share(track, truths, settings, base.trajectory)
     else:
         flights = fly_batch(trajs, truths, settings.flight)
     each = Stage("flight", (time.perf_counter() - t0) / len(trials), None)

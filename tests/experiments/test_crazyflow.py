@@ -351,22 +351,25 @@ def _level0_traj(level0):
 @needs_crazyflow
 def test_replanning_worlds_advance_together_each_on_its_own():
     """lsy level 2 under `replan` in crazyflow: two trials flown together in one crazyflow
-    child replan on what each sees of its own true track; trial 0 flown alone replans the
-    same (same times, triggers and legs: a fixed latency makes the replans machine-free)."""
-    from experiments.pipeline import race, race_trials
+    child (a share of a trial set, `race_trials` flies its shares in processes) replan on what
+    each sees of its own true track; trial 0 flown alone replans the same (same times,
+    triggers and legs: a fixed latency makes the replans machine-free)."""
+    from experiments.pipeline import _replan_share, race
     from experiments.tracks import load_track
+    from experiments.trials import true_track
 
     level2 = load_track("lsy-level2")
     s = RaceSettings(uncertainty="replan", flight=FlightSettings(sim="crazyflow", latency=0.05))
-    together = race_trials(level2, s, range(2))
     alone = race(level2, s.model_copy(update={"trial": 0}))
+    truths = [true_track(level2, 0, k) for k in range(2)]
+    together = _replan_share(level2, truths, s, alone.trajectory)
 
-    def replans(r):
-        return [(x.time_s, x.trigger, x.legs, x.latency_s) for x in r.flight.replans]
+    def replans(f):
+        return [(x.time_s, x.trigger, x.legs, x.latency_s) for x in f.replans]
 
     assert replans(together[0]) and replans(together[1])
     assert replans(together[0]) != replans(together[1])  # each its own truth
-    assert replans(together[0]) == replans(alone)
-    assert together[0].flight.failure == alone.flight.failure
-    assert together[0].flight.to_dict()["settings"]["sim"] == "crazyflow"
-    assert "drag" not in together[0].flight.to_dict()["settings"]  # PyBullet's only
+    assert replans(together[0]) == replans(alone.flight)
+    assert together[0].failure == alone.flight.failure
+    assert together[0].to_dict()["settings"]["sim"] == "crazyflow"
+    assert "drag" not in together[0].to_dict()["settings"]  # PyBullet's only
