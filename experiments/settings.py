@@ -82,7 +82,14 @@ def crazyflow_available() -> bool:
 
 # crazyflow flies lsy_drone_racing's conditions: its rates unless the user gives others, and
 # the acceleration lead its slower attitude loop needs (experiments.flight.crazyflow_flight)
-PEER_RATES = {"ctrl_freq": 50, "pyb_freq": 500, "acc_preview": 0.14, "acc_window": 0.14}
+# (and no ground effect: its model has none, so a settings dump reads back as it was)
+PEER_RATES = {
+    "ctrl_freq": 50,
+    "pyb_freq": 500,
+    "acc_preview": 0.14,
+    "acc_window": 0.14,
+    "ground_effect": False,
+}
 PYBULLET_ONLY = ("drag", "ground_effect", "gui", "video")  # flight keys crazyflow cannot fly
 
 

@@ -218,7 +218,7 @@ def test_a_race_job_flies_in_crazyflow(client):
     )
     assert r.status_code == 202, r.text
     job = wait_for(client, r.json()["id"], lambda j: j["status"] in ("done", "failed"), 240)
-    assert job["status"] == "done", job
+    assert job["status"] == "done", job.get("error")
     run = client.get(f"/api/jobs/{job['id']}/results").json()["runs"][0]
     assert run["flown"] and run["solved"]
     assert run["sim"] == "crazyflow"
