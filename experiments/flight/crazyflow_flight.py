@@ -232,9 +232,10 @@ def fly_replanning(
     """Fly N worlds together a control step at a time, each with its own `Replanner`
     (`experiments.flight.sensing`): at every step each world observes from the state it was
     read in, replans when it sees a moved object and flies its new trajectory once the replan
-    takes over, exactly as the PyBullet loop (`fly._fly`) does for one. A world whose replan
-    finds nothing ends there (its failure, as in PyBullet); one that lost control stops being
-    commanded. One `FlightResult` per world, in order."""
+    takes over, as the PyBullet loop (`fly._fly`) does for one (the new trajectory equals the
+    old one until it takes over; the step of the replan already previews its acceleration). A
+    world whose replan finds nothing ends there (its failure, as in PyBullet); one that lost
+    control stops being commanded. One `FlightResult` per world, in order."""
     from experiments.flight.fly import ABORT_OUTSIDE, ABORT_TILT
 
     s = settings
