@@ -100,7 +100,16 @@ class FlightSettings(TrajectorySettings):
     pyb_freq: int = Field(240, ge=240, le=2000, description="physics rate, Hz")
     takeoff_duration: float = Field(2.0, ge=0.1, le=60, description="s")
     hover_s: float = Field(
-        0.0, ge=0, le=60, description="s of hover after takeoff before the track (--hover)"
+        0.0,
+        ge=0,
+        le=60,
+        description="s of hover at the takeoff point before the track (--hover; a separate "
+        "takeoff then comes first)",
+    )
+    from_ground: bool = Field(
+        True,
+        description="the trajectory starts at rest on the ground (the takeoff is part of it); "
+        "false with --hover S: a separate takeoff and hover first",
     )
     hold_s: float = Field(0.5, ge=0, le=60, description="s")
     land_height: float = Field(0.03, ge=0, le=1, description="m")
@@ -142,8 +151,22 @@ class FlightSettings(TrajectorySettings):
             return {**PEER_RATES, **data}
         return data
 
+    @model_validator(mode="before")
+    @classmethod
+    def _hover_in_air(cls, data: Any) -> Any:
+        """A hover (`--hover S`) is at the takeoff point: the trajectory starts there."""
+        if isinstance(data, dict) and "from_ground" not in data:
+            hover = data.get("hover_s", 0)
+            if isinstance(hover, (int, float)) and not isinstance(hover, bool) and hover > 0:
+                return {**data, "from_ground": False}
+        return data
+
     @model_validator(mode="after")
     def _rates(self) -> FlightSettings:
+        if self.hover_s > 0 and self.from_ground:
+            raise ValueError(
+                "hover_s: a hover is at the takeoff point in the air; it needs from_ground = false"
+            )
         if self.ctrl_freq > self.pyb_freq:
             raise ValueError(
                 f"ctrl_freq ({self.ctrl_freq}) must not exceed pyb_freq ({self.pyb_freq})"

@@ -14,6 +14,7 @@ the spline is kept and the replan says so in `ReplanResult.line_fallback`.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -28,9 +29,10 @@ from planners.settings import PlanSettings, TrajectorySettings
 from planners.trajectory import Setpoint, Trajectory, fit_trajectory
 
 BLEND_S = 0.3  # seconds over which a replanned trajectory is blended in
+LINE_WAIT_S = 0.05  # s a replan in flight waits for the racing line before taking the spline
 
 
-def _blend(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def smoothstep(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Quintic smoothstep b(x) on [0, 1] and its first two derivatives in x."""
     x = np.clip(x, 0.0, 1.0)
     b = x**3 * (10 - 15 * x + 6 * x**2)
@@ -106,7 +108,7 @@ class JoinedTrajectory:
             tl = t[late]
             pn, vn, an = self.new.states(tl - self.t_plan)
             po, vo, ao = pos[late], vel[late], acc[late]
-            b, db, ddb = _blend((tl - self.t_switch) / self.blend)
+            b, db, ddb = smoothstep((tl - self.t_switch) / self.blend)
             b, db, ddb = b[:, None], db[:, None] / self.blend, ddb[:, None] / self.blend**2
             pos[late] = (1 - b) * po + b * pn
             vel[late] = (1 - b) * vo + b * vn + db * (pn - po)
@@ -134,6 +136,8 @@ class ReplanResult:
     legs: int  # legs planned again
     failure: str = ""
     line_fallback: str = ""  # time-optimal asked, the spline kept: why
+    line_cpu_s: float | None = None  # CPU time of the line's re-solve (None: not tried)
+    unwaited_s: float = 0.0  # wall time the line took beyond `line_wait_s`: not waited for
 
 
 APPROACH_STEP = 0.05  # m between the approach points tried along a gate's normal
@@ -219,6 +223,7 @@ def replan_rest(
     replan_index: int,
     legs: list | None = None,
     racing=None,
+    line_wait_s: float | None = None,
 ) -> ReplanResult:
     """Plan the race's rest on `known` (what the drone knows now) from `traj`'s reference at
     `t`: through gate `known.order[next_gate]` onward, with the settings' planner and budget.
@@ -228,6 +233,12 @@ def replan_rest(
     Leg seeds derive from the plan's seed and `replan_index`, so a replan is reproducible for
     the same knowledge. `legs` (the whole race's, default `race_legs(known)`) may carry
     approach points moved off blocked ones (`free_approaches`).
+
+    With `limits.method` "time-optimal" the racing line is re-solved from the reference's
+    position and velocity; `line_wait_s` (wall seconds, None: no deadline) is how long the
+    replan waits for it: a line not made by then is dropped for the spline, as a flight
+    computer running both would take the spline at the deadline (`unwaited_s`: the time the
+    line took beyond it, which such a computer never waits).
     """
     pos, vel, _ = (np.array(a[0], dtype=float) for a in traj.states(t))
     legs = race_legs(known, s.approach) if legs is None else list(legs)
@@ -294,19 +305,38 @@ def replan_rest(
         )
     except TrajectoryError as e:
         return ReplanResult(None, len(rest), f"replan: {e.lines[0] if e.lines else e}")
-    fallback = ""
+    fallback, line_cpu, unwaited = "", None, 0.0
     if limits.method == "time-optimal" and lead is None:
         from planners.errors import FlightError, PlanningError
         from planners.racing_line import racing_rest
 
+        # the openings shrink by the replan world's margins (nominal: the objects seen are
+        # known), not by the inflation of the track's uncertainty
+        line_track = known.nominal() if known.margins.cover else known
+        c0, w0 = time.process_time(), time.perf_counter()
         try:
-            new = racing_rest(new, waypoints, segments, known, order[next_gate:], world, vel,
-                              racing)  # fmt: skip
+            line = racing_rest(new, waypoints, segments, line_track, order[next_gate:], world,
+                               vel, racing)  # fmt: skip
         except (PlanningError, FlightError) as e:  # incl. a gate the known margins close
-            fallback = " ".join(e.lines)
+            line, fallback = None, " ".join(e.lines)
+        line_cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+        if line_wait_s is not None and wall > line_wait_s:  # given up at the deadline
+            unwaited = wall - line_wait_s
+            fallback = (
+                f"racing line (in flight): not made within {1e3 * line_wait_s:.0f} ms "
+                f"(it took {1e3 * wall:.0f} ms{': ' + fallback if fallback else ''})"
+            )
+        elif line is not None:
+            new = line
     elif limits.method == "time-optimal":
         fallback = "inside a gate: the spline flies on through it"
-    return ReplanResult(new, len(rest) + (lead is not None), line_fallback=fallback)
+    return ReplanResult(
+        new,
+        len(rest) + (lead is not None),
+        line_fallback=fallback,
+        line_cpu_s=line_cpu,
+        unwaited_s=unwaited,
+    )
 
 
 LEAD_IN_S = 0.1  # s of the current velocity the replanned path first runs along

@@ -80,6 +80,8 @@ def summary_lines(result) -> list[str]:
     ] + [
         f"  replan           t={r.time_s:.2f} s after seeing {r.trigger} at {r.distance_m:.2f} "
         f"m: {1e3 * r.latency_s:.1f} ms, {r.legs} legs{' FAILED' if r.failure else ''}"
+        + (", racing line" if getattr(r, "method", "") == "time-optimal" else "")
+        + (f", spline ({r.line_fallback})" if getattr(r, "line_fallback", "") else "")
         for r in getattr(d, "replans", ())
     ]
 

@@ -255,8 +255,8 @@ def _body_points(pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
 def touching(pos, rot, track: Track, ground_from: float, ground_to: float, times) -> dict:
     """The physics steps at which the drone's collision cylinder touches something, with the
     names: the true track's parts (uninflated, `collision.parts`), and the ground between
-    `ground_from` and `ground_to` (outside it the drone rests on the ground by design, as in
-    PyBullet). Steps touching nothing are absent."""
+    `ground_from` and `ground_to`, once the drone has lifted off (outside it the drone rests
+    on the ground by design, as in PyBullet). Steps touching nothing are absent."""
     parts = track_parts(track, inflated=False)
     names: dict[int, set[str]] = {}
     reach = math.hypot(BODY_RADIUS, BODY_HALF_HEIGHT) + 1e-6
@@ -270,6 +270,8 @@ def touching(pos, rot, track: Track, ground_from: float, ground_to: float, times
                 if row.any():
                     names[int(i)] = {parts[j].name for j in np.flatnonzero(row)}
     airborne = (times >= ground_from) & (times < ground_to)
+    up = np.flatnonzero(pos[:, 2] > reach)  # a ground start rests on the ground until it lifts
+    airborne &= np.arange(len(pos)) >= (up[0] if len(up) else len(pos))
     low = np.flatnonzero(airborne & (pos[:, 2] <= reach))
     if len(low):
         z = _body_points(pos[low], rot[low])[:, :, 2].min(axis=1)

@@ -164,6 +164,7 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
     left, failure = False, ""
     events: list[tuple[float, str]] = []  # (time, failing event) as they happen
     noise = _Disturbances(track.conditions)
+    lifted = False
     step = 0
     wall0 = time.perf_counter()
     k = -1
@@ -225,7 +226,8 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
             hi_pos.append(st.pos)
             hi_t.append(tp)
             names = sim.contacts()
-            if not t_airborne <= tp < t_landing:
+            lifted = lifted or GROUND not in names  # a ground start: resting until it lifts
+            if not (lifted and t_airborne <= tp < t_landing):
                 names.discard(GROUND)
             contacts.update(tp, names)
             if not left and not track.arena.contains(st.pos):

@@ -3,6 +3,12 @@
 Each command is a function of time returning a full-state setpoint (pos, vel, acc, yaw);
 takeoff and land move along minimum-jerk (quintic) profiles, like the Crazyflie firmware's
 high-level commander. A `Schedule` strings the phases together on one clock.
+
+A trajectory that starts on the ground (`from_ground`, lsy's start: the takeoff is part of the
+line) is flown from the first control step, with no takeoff phase; the drone's own start (a
+true track's start pose differs from the nominal one the line was planned from) is joined to
+it by an offset that fades out over `GROUND_JOIN_S`, with continuous position, velocity and
+acceleration.
 """
 
 from __future__ import annotations
@@ -11,9 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planners.replan import smoothstep
 from planners.trajectory import Trajectory
 
 Ref = tuple[np.ndarray, np.ndarray, np.ndarray, float]
+GROUND_HEIGHT = 0.05  # m: a trajectory starting this near the start's height starts on the ground
+GROUND_JOIN_S = 0.5  # s over which the drone's start offset from the line's start fades out
 
 
 def min_jerk(a: np.ndarray, b: np.ndarray, duration: float, t: float) -> tuple:
@@ -24,6 +33,12 @@ def min_jerk(a: np.ndarray, b: np.ndarray, duration: float, t: float) -> tuple:
     dds = (60 * tau - 180 * tau**2 + 120 * tau**3) / duration**2
     d = b - a
     return a + s * d, ds * d, dds * d
+
+
+def on_ground(start: np.ndarray, traj_start: np.ndarray) -> bool:
+    """Does a trajectory starting at `traj_start` start on the ground at `start` (no separate
+    takeoff)?"""
+    return abs(float(traj_start[2]) - float(start[2])) <= GROUND_HEIGHT
 
 
 @dataclass(frozen=True)
@@ -55,8 +70,10 @@ class Schedule:
         self.start = np.asarray(start, dtype=float)
         self.top = traj.start
         self._land_height = land_height
+        self.from_ground = on_ground(self.start, traj.start)
+        self.offset = self.start - np.asarray(traj.start, dtype=float)
         self._durations = {
-            "takeoff": takeoff_duration,
+            "takeoff": 0.0 if self.from_ground else takeoff_duration,
             "hover": hover,
             "hold": hold,
             "land": land_duration,
@@ -113,6 +130,11 @@ class Schedule:
         elif ph.name == "track":
             sp = self.traj.evaluate(local)
             pos, vel, acc, yaw = sp.pos, sp.vel, sp.acc, sp.yaw
+            if self.from_ground and local < GROUND_JOIN_S:
+                b, db, ddb = smoothstep(np.array([local / GROUND_JOIN_S]))
+                pos = pos + (1 - b[0]) * self.offset
+                vel = vel - db[0] / GROUND_JOIN_S * self.offset
+                acc = acc - ddb[0] / GROUND_JOIN_S**2 * self.offset
         elif ph.name == "hold":
             pos, vel, acc = self.end, zero, zero
         else:

@@ -11,6 +11,9 @@ with the race's planner and budget. The replan's latency is its real wall time (
 flight no longer depends on the machine's load); the old trajectory is flown on for that time
 rounded up to control steps before the new one takes over, blended in over the longest blend
 that stays free (`free_join`). Records keep both: the latency flown and the wall time measured.
+With `--trajectory time-optimal` a replan re-solves the racing line from the reference's state
+and waits for it at most `LINE_WAIT_S` of wall time (measured latency) before flying the
+replanned spline; the record says which flew (`method`) and why not the line (`line_fallback`).
 """
 
 from __future__ import annotations
@@ -24,7 +27,14 @@ from collision.track import Track
 from collision.world import World
 from experiments.trials import moved
 from planners.gates import race_legs
-from planners.replan import BLEND_S, JoinedTrajectory, free_approaches, replan_rest, wait_steps
+from planners.replan import (
+    BLEND_S,
+    LINE_WAIT_S,
+    JoinedTrajectory,
+    free_approaches,
+    replan_rest,
+    wait_steps,
+)
 from planners.settings import PlanSettings, TrajectorySettings
 
 
@@ -39,8 +49,12 @@ class Replan:
     wait_s: float  # the latency rounded up to control steps: the old trajectory flown meanwhile
     legs: int  # legs planned again
     failure: str = ""
-    measured_s: float | None = None  # the wall time it really took (None: not recorded)
+    # the wall time it really took (None: not recorded); a racing line not made within
+    # `LINE_WAIT_S` is in it, not in `latency_s`: the flight took the spline at the deadline
+    measured_s: float | None = None
     latency: str = "measured"  # "measured", or "fixed" (the settings' seconds were flown)
+    method: str = "spline"  # what the new trajectory is: "spline" or "time-optimal"
+    line_fallback: str = ""  # time-optimal asked, the spline flown: why
 
     def to_dict(self) -> dict:
         return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in asdict(self).items()}
@@ -192,10 +206,13 @@ class Replanner:
             len(self.records),
             legs=all_legs,
             racing=self.racing,
+            # a fixed latency flies the same on any machine: no deadline read off the clock
+            line_wait_s=LINE_WAIT_S if self.fixed is None else None,
         )
+        unwaited = res.unwaited_s  # the line's time past the deadline: the flight never waits
         joined, wait = None, 0.0
         while res.trajectory is not None:  # the blend is chosen once its start is known
-            latency = self.fixed if self.fixed is not None else time.perf_counter() - w0
+            latency = self.fixed if self.fixed is not None else time.perf_counter() - w0 - unwaited
             w = wait_steps(latency, self.ctrl_freq) / self.ctrl_freq
             if joined is not None and w <= wait:
                 break
@@ -204,7 +221,7 @@ class Replanner:
                 traj, res.trajectory, start, max(start, local + wait), next_gate, world
             )
         measured = time.perf_counter() - w0
-        latency = self.fixed if self.fixed is not None else measured
+        latency = self.fixed if self.fixed is not None else measured - unwaited
         wait = max(wait, wait_steps(latency, self.ctrl_freq) / self.ctrl_freq)
         trigger = ", ".join(name for name, _ in self.pending)
         self.records.append(
@@ -218,6 +235,8 @@ class Replanner:
                 res.failure,
                 measured,
                 "measured" if self.fixed is None else "fixed",
+                _method(res, self.limits.method),
+                res.line_fallback,
             )
         )
         self.pending = []
@@ -227,6 +246,14 @@ class Replanner:
             return None, ""
         self.busy_until = joined.t_switch
         return joined, ""
+
+
+def _method(res, asked: str) -> str:
+    """What a replan's new trajectory is: the racing line, or the spline (asked, or fallen
+    back to)."""
+    if res.trajectory is None:
+        return ""
+    return "time-optimal" if asked == "time-optimal" and not res.line_fallback else "spline"
 
 
 BLENDS_S = (BLEND_S, 0.15, 0.08, 0.04)  # blend lengths tried, longest (gentlest) first

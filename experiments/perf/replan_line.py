@@ -1,0 +1,127 @@
+"""The racing line in flight: how long re-solving the remaining gates from a state takes.
+
+    python -m experiments.perf.replan_line [--track NAME] [--trials N] [--step S] [--seed N]
+
+Plans the track as `gateplan race --uncertainty replan --trajectory time-optimal` does (the
+nominal world, the trajectory from the ground), then for each of the first N true tracks of
+the seed and every S seconds along the first trajectory replans the rest of the race as a
+replan in flight would, with everything of the true track known (`planners.replan.replan_rest`
+from the reference's position and velocity at that moment): once with the spline (the
+baseline, in the same process) and once with `--trajectory time-optimal`, which re-solves the
+compiled racing line from that state (bounded: `planners.racing_line.IN_FLIGHT`), or keeps the
+spline and says why. Printed: how many re-solves made a line, the line's re-solve CPU time
+(median, p90, max; `time.process_time` of this process, so a shared machine slows it little),
+the whole replan's CPU time with and without the line, their ratio, and the fallback reasons.
+Target (issue 20, idle machine): the line's re-solve <= 50 ms median.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections import Counter
+
+import numpy as np
+
+from collision.world import World
+from experiments.flight import racing_options
+from experiments.flight.sensing import replan_world
+from experiments.pipeline import race
+from experiments.settings import FlightSettings, RaceSettings
+from experiments.tracks import load_track
+from experiments.trials import true_track
+from planners.gates import race_legs
+from planners.replan import free_approaches, replan_rest
+from planners.settings import PlanSettings
+
+
+def _states(traj, step: float) -> list[float]:
+    """Times along `traj` (its own clock) before its last gate, every `step` seconds."""
+    return [float(t) for t in np.arange(step, traj.lap_duration - 0.05, step)]
+
+
+def _replan(known, plan: PlanSettings, limits, traj, t: float, index: int, racing):
+    """One replan from `traj`'s reference at `t`, as `Replanner.step` asks for it: (result,
+    CPU seconds)."""
+    next_gate = int(np.sum(np.asarray(traj.gate_times) <= t))
+    legs = free_approaches(
+        known, race_legs(known, plan.approach), next_gate, World.from_track(known.nominal())
+    )
+    ends = [traj.states(t)[0][0]] + [leg.goal for leg in legs[next_gate:]]
+    world = replan_world(known, np.array(ends))
+    c0 = time.process_time()
+    res = replan_rest(known, world, plan, limits, traj, t, next_gate, index, legs, racing)
+    return res, time.process_time() - c0
+
+
+def _pct(xs: list[float]) -> str:
+    if not xs:
+        return "-"
+    a = 1e3 * np.asarray(xs)
+    return (
+        f"median {np.median(a):7.1f} ms, p90 {np.percentile(a, 90):7.1f} ms, "
+        f"max {a.max():7.1f} ms (n={len(a)})"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m experiments.perf.replan_line")
+    ap.add_argument("--track", default="lsy-level2")
+    ap.add_argument("--trials", type=int, default=5)
+    ap.add_argument("--step", type=float, default=0.5, help="s between the states tried")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    track = load_track(args.track)
+    settings = RaceSettings(
+        plan=PlanSettings(seed=args.seed),
+        flight=FlightSettings(method="time-optimal"),
+        uncertainty="replan",
+    )
+    base = race(track, settings, until="trajectory")
+    traj = base.trajectory
+    if traj is None:
+        print(f"{args.track}: the race could not be planned: {base.plan.failure}")
+        return 3
+    spline_limits = settings.flight.trajectory.model_copy(update={"method": "spline"})
+    line_limits = settings.flight.trajectory
+    racing = racing_options()
+    _replan(track.nominal(), settings.plan, line_limits, traj, 0.5, 0, racing)  # compile once
+    line_cpu, spline_cpu, with_line, made = [], [], [], []
+    reasons: Counter[str] = Counter()
+    for k in range(args.trials):
+        known = true_track(track, args.seed, k, settings.plan.approach).nominal()
+        for i, t in enumerate(_states(traj, args.step)):
+            spline, cs = _replan(known, settings.plan, spline_limits, traj, t, i, None)
+            line, cl = _replan(known, settings.plan, line_limits, traj, t, i, racing)
+            if spline.trajectory is None or line.trajectory is None:
+                continue
+            spline_cpu.append(cs)
+            with_line.append(cl)
+            if line.line_cpu_s is not None:
+                line_cpu.append(line.line_cpu_s)
+            if line.line_fallback:
+                reasons[line.line_fallback.split(" near ")[0][:90]] += 1
+            else:
+                made.append(line.line_cpu_s)
+    n = len(spline_cpu)
+    print(
+        f"{args.track}: {args.trials} true tracks x every {args.step} s along the first "
+        f"trajectory ({traj.lap_duration:.2f} s lap, {traj.method}) = {n} in-flight replans; "
+        "CPU time (time.process_time)"
+    )
+    print(f"  racing line made     {len(made)}/{n}")
+    print(f"  line re-solve        {_pct(line_cpu)}  (every try, made or not)")
+    print(f"  line re-solve, made  {_pct(made)}")
+    print(f"  replan, spline       {_pct(spline_cpu)}  (baseline)")
+    print(f"  replan, time-optimal {_pct(with_line)}")
+    if spline_cpu:
+        ratio = np.median(with_line) / max(np.median(spline_cpu), 1e-9)
+        print(f"  ratio                {ratio:.2f}x the spline replan (medians)")
+    for why, count in reasons.most_common(6):
+        print(f"  spline kept          {count} x {why}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
