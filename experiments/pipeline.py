@@ -137,7 +137,10 @@ def race(
 
             racing = racing_options()
         traj = build_trajectory(
-            plan_, world, **settings.flight.trajectory.model_dump(), racing=racing
+            flown_plan(plan_, world, settings.flight),
+            world,
+            **settings.flight.trajectory.model_dump(),
+            racing=racing,
         )
         stage("trajectory", t0, traj)
     if traj is not None and until == "flight" and settings.flight.sim == "crazyflow":
@@ -161,10 +164,21 @@ def race(
                 settings.flight.trajectory,
                 settings.flight.ctrl_freq,
                 latency=settings.flight.latency,
+                run_out=settings.flight.from_ground,
             )
         flight = fly_trajectory(traj, truth, settings.flight, replanner=replanner)
         stage("flight", t0, flight)
     return RaceResult(plan_, traj, flight, tuple(stages), settings, truth)
+
+
+def flown_plan(plan, world: World, flight: FlightSettings):
+    """The plan's path as the flight flies it: on lsy's clock (`from_ground`: from rest on the
+    ground and on past the last gate, `planners.racing_ground`) or as planned."""
+    if not flight.from_ground:
+        return plan
+    from planners.racing_ground import lsy_plan
+
+    return lsy_plan(plan, world)
 
 
 def race_trials(track: Track, settings: RaceSettings, trials: range) -> list[RaceResult]:

@@ -108,8 +108,9 @@ class FlightSettings(TrajectorySettings):
     )
     from_ground: bool = Field(
         True,
-        description="the trajectory starts at rest on the ground (the takeoff is part of it); "
-        "false with --hover S: a separate takeoff and hover first",
+        description="the race on lsy's clock: the trajectory starts at rest on the ground (the "
+        "takeoff part of it) and runs on past the last gate before it stops; false (with "
+        "--hover S): a separate takeoff and hover first, a stop at the last gate's exit point",
     )
     hold_s: float = Field(0.5, ge=0, le=60, description="s")
     land_height: float = Field(0.03, ge=0, le=1, description="m")

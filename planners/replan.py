@@ -224,6 +224,7 @@ def replan_rest(
     legs: list | None = None,
     racing=None,
     line_wait_s: float | None = None,
+    run_out: bool = False,
 ) -> ReplanResult:
     """Plan the race's rest on `known` (what the drone knows now) from `traj`'s reference at
     `t`: through gate `known.order[next_gate]` onward, with the settings' planner and budget.
@@ -238,7 +239,8 @@ def replan_rest(
     position and velocity; `line_wait_s` (wall seconds, None: no deadline) is how long the
     replan waits for it: a line not made by then is dropped for the spline, as a flight
     computer running both would take the spline at the deadline (`unwaited_s`: the time the
-    line took beyond it, which such a computer never waits).
+    line took beyond it, which such a computer never waits). `run_out`: the path goes on past
+    the last gate before it stops (`planners.racing_ground.run_out`, lsy's clock).
     """
     pos, vel, _ = (np.array(a[0], dtype=float) for a in traj.states(t))
     legs = race_legs(known, s.approach) if legs is None else list(legs)
@@ -287,6 +289,10 @@ def replan_rest(
             segments = ((0, 1),) + tuple((a + 1, b + 1) for a, b in segments)
         else:
             waypoints, segments = np.vstack([pos, lead]), ((0, 1),)
+    if run_out:  # on past the last gate, as the first trajectory (lsy's clock)
+        from planners.racing_ground import run_out as beyond
+
+        waypoints, segments = beyond(waypoints, segments, world)
     from planners.trajectory import TrajectoryError
 
     try:

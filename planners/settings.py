@@ -133,11 +133,6 @@ class TrajectorySettings(Settings):
         description="time-optimal only: go on from the compiled line with the CasADi/IPOPT "
         "solve (the offline reference: seconds to minutes)",
     )
-    from_ground: bool = Field(
-        False,
-        description="start at rest on the ground at the track's start, the takeoff part of the "
-        "trajectory (lsy's start); false: at the plan's takeoff point in the air",
-    )
 
     @property
     def trajectory(self) -> TrajectorySettings:

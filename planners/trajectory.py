@@ -63,7 +63,6 @@ def build_trajectory(
     gain: float = _DEFAULT.gain,
     method: str = _DEFAULT.method,
     refine: bool = _DEFAULT.refine,
-    from_ground: bool = _DEFAULT.from_ground,
     repair: bool = True,
     racing=None,
     fallback: bool = True,
@@ -77,8 +76,7 @@ def build_trajectory(
     `info["fallback_reason"]`) saying why (or, with `fallback=False`, the `PlanningError` is
     raised); a gate no line can cross within the limits is `racing_line.UnflyableGate` (a
     flight error, never a fallback). The limits are checked by `TrajectorySettings` (a wrong
-    one is a `ConfigError`). `from_ground`: the path starts at rest on the ground at the
-    track's start, the takeoff part of it (`planners.racing_ground`).
+    one is a `ConfigError`).
     """
     if not getattr(plan, "solved", True):
         raise TrajectoryError("trajectory: the plan is not solved; nothing to fly")
@@ -95,10 +93,6 @@ def build_trajectory(
         },
         "build_trajectory",
     )
-    if from_ground:
-        from planners.racing_ground import from_ground as ground_plan
-
-        plan = ground_plan(plan, world)
     spline = fit_trajectory(
         plan.waypoints,
         plan.gate_segments,

@@ -1,8 +1,9 @@
 """A live line on stderr while a plan runs, so a long plan is not a silent one.
 
 The planners report nothing until a leg is done, so the bar shows the time spent so far (and,
-under a time budget, how much of the most it can take: legs x time limit). It is drawn only
-when stderr is a terminal, or when asked for (`--progress`), and never on stdout.
+under a time budget, how much of the most it can take: legs x time limit). It goes on over the
+trajectory stage (`next_stage`: the racing line can take seconds, `--refine` minutes). It is
+drawn only when stderr is a terminal, or when asked for (`--progress`), and never on stdout.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ class PlanProgress:
         self.enabled = enabled
         self.total = legs * time_limit if time_limit else None
         self.legs = legs
+        self.desc = f"planning {legs} legs"
         self.stream = stream or sys.stderr
         self.interval = interval
         self._stop = threading.Event()
@@ -57,7 +59,7 @@ class PlanProgress:
 
         self._bar = tqdm(
             total=self.total,
-            desc=f"planning {self.legs} legs",
+            desc=self.desc,
             unit="s",
             file=self.stream,
             leave=False,
@@ -77,6 +79,16 @@ class PlanProgress:
             bar = self._bar
             bar.n = min(elapsed, self.total) if self.total else elapsed
             bar.refresh()
+
+    def next_stage(self, desc: str, total: float | None = None) -> None:
+        """Close this stage's bar and time the next one (`desc`, at most `total` seconds when
+        it is bounded); call it once the stage's own line is printed."""
+        if not self.enabled:
+            return
+        self.stop()
+        self.desc, self.total = desc, total
+        self._stop = threading.Event()
+        self.__enter__()
 
     def stop(self) -> None:
         if self._thread is not None:

@@ -134,11 +134,14 @@ def run(args: argparse.Namespace) -> int:
                 if v.solved
                 else f"FAILED: {v.failure}",
             )
+            if v.solved and args.trials is None:
+                bar.next_stage(*trajectory_stage(settings.flight))
         elif stage.name == "trajectory":
+            bar.stop()
             _row(
                 "trajectory",
                 stage.seconds,
-                f"{v.scaling}, {v.duration:.2f} s, clearance "
+                f"{method_label(v)}, {v.duration:.2f} s, clearance "
                 f"{v.min_clearance_m:.3f} m ({v.nearest_part})",
             )
         else:
@@ -172,6 +175,26 @@ def run(args: argparse.Namespace) -> int:
     return 0 if flight.success else EXIT_FLIGHT_FAILED
 
 
+def trajectory_stage(flight) -> tuple[str, None]:
+    """The progress bar's text while the trajectory is made (elapsed time only: the line's
+    bound is CPU time, and `--refine` has none)."""
+    if flight.method != "time-optimal":
+        return "trajectory (spline)", None
+    return ("trajectory (racing line, then CasADi)" if flight.refine else
+            "trajectory (racing line)"), None  # fmt: skip
+
+
+def method_label(traj) -> str:
+    """The method that made `traj` (the stage line): a time-optimal request that fell back to
+    the spline says so."""
+    info = traj.info or {}
+    if traj.method == "time-optimal":
+        return "racing line"
+    if info.get("requested") == "time-optimal":
+        return "spline (the racing line fell back)"
+    return f"spline, {traj.scaling}"
+
+
 def _speed_by_method(result, settings, out_dir: Path) -> list[str]:
     """speed_by_method.png when the race flew the racing line: its speed along the line beside
     the spline's for the same plan and limits (built here; it is the line's initial guess)."""
@@ -183,10 +206,13 @@ def _speed_by_method(result, settings, out_dir: Path) -> list[str]:
     traj = result.trajectory
     if traj is None or traj.method != METHOD:  # the spline, or the line fell back to it
         return []
+    from experiments.pipeline import flown_plan
+
     plan = result.plan
+    world = World.from_track(plan.track)
     spline = build_trajectory(
-        plan,
-        World.from_track(plan.track),
+        flown_plan(plan, world, settings.flight),
+        world,
         **{**settings.flight.trajectory.model_dump(), "method": "spline"},
     )
     return [

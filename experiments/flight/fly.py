@@ -43,6 +43,7 @@ ABORT_TILT = math.radians(120.0)  # flipped: nothing left to fly
 ABORT_OUTSIDE = 0.5  # metres beyond the arena: gone
 THRUST_HEADROOM = 0.85  # of full thrust the racing line may ask for (the rest: feedback)
 TILT_HEADROOM = math.radians(10.0)  # below the position loop's lean limit
+MISS_GRACE_S = 0.3  # s the drone may trail its reference through a gate before it missed it
 
 
 @dataclass(frozen=True)
@@ -88,6 +89,10 @@ def fly_plan(plan, world: World, settings: FlightSettings | None = None) -> Flig
     """Build the verified trajectory along `plan` and fly it."""
     settings = settings or FlightSettings()
     settings.check()
+    if settings.from_ground:  # lsy's clock: from rest on the ground, on past the last gate
+        from planners.racing_ground import lsy_plan
+
+        plan = lsy_plan(plan, world)
     traj = build_trajectory(
         plan, world, **settings.trajectory.model_dump(), racing=racing_options()
     )
@@ -394,6 +399,8 @@ def _judge(
         # when the reference crossed it (the flight's end if it never did)
         planned = list(getattr(traj, "gate_times", ()))
         when = t_track + planned[len(passed)] if len(passed) < len(planned) else end
+        when += MISS_GRACE_S  # the drone trails its reference: a flight cut just after the
+        # reference crossed the gate (a replan that found nothing) did not miss it first
         events.append((min(when, end), f"missed gate {missing} (passed {passed} of {order})"))
     if not landed and not crashed:
         events.append((end, "did not land"))

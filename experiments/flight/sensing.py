@@ -152,10 +152,12 @@ class Replanner:
         limits: TrajectorySettings,
         ctrl_freq: int,
         latency: str | float = "measured",
+        run_out: bool = False,
     ) -> None:
         self.sensing = Sensing(nominal, true)
         self.plan, self.limits, self.ctrl_freq = plan, limits, ctrl_freq
         self.fixed = None if latency == "measured" else float(latency)
+        self.run_out = run_out  # replans run on past the last gate, as the first trajectory
         self.racing = None  # the racing line's vehicle limits, for time-optimal replans
         if limits.method == "time-optimal":
             from experiments.flight.fly import racing_options
@@ -208,6 +210,7 @@ class Replanner:
             racing=self.racing,
             # a fixed latency flies the same on any machine: no deadline read off the clock
             line_wait_s=LINE_WAIT_S if self.fixed is None else None,
+            run_out=self.run_out,
         )
         unwaited = res.unwaited_s  # the line's time past the deadline: the flight never waits
         joined, wait = None, 0.0

@@ -45,10 +45,12 @@ def method_label(result) -> str:
     that fell back to the spline says so)."""
     traj = result.trajectory
     info = traj.info or {}
+    lines = sum(getattr(r, "method", "") == "time-optimal" for r in result.replans)
+    after = f"; {lines} of {len(result.replans)} replans the racing line" if lines else ""
     if traj.method == "time-optimal":
-        return f"trajectory (racing line, {info.get('solver', 'compiled point mass')})"
+        return f"trajectory (racing line, {info.get('solver', 'compiled point mass')}{after})"
     if info.get("requested") == "time-optimal":
-        return "trajectory (spline: the racing line fell back)"
+        return f"trajectory (spline: the racing line fell back{after})"
     return "trajectory (spline)"
 
 

@@ -187,13 +187,13 @@ def test_fixed_latency_flies_the_same_and_says_so(tmp_path):
 
 def test_min_success_exits_5_with_one_line(tmp_path, capsys):
     code = cli(
-        ["race", "lsy-level2", "--uncertainty", "nominal", "--trials", "1"]
-        + ["--min-success", "0.5", "--out", str(tmp_path / "mc")]
+        ["race", "lsy-level2", "--uncertainty", "nominal", "--trials", "3"]
+        + ["--min-success", "0.7", "--out", str(tmp_path / "mc")]
     )
     err = capsys.readouterr().err
-    assert code == 5
+    assert code == 5  # seed 0's trial 2 flown blind hits gate 3: 2/3 is below 70 %
     lines = [x for x in err.splitlines() if "--min-success" in x]
-    assert len(lines) == 1 and "below --min-success 50 %" in lines[0]
+    assert len(lines) == 1 and "below --min-success 70 %" in lines[0]
     assert cli(["race", "--trials", "1", "--min-success", "2"]) == 2
     assert "--min-success" in capsys.readouterr().err
 

@@ -62,10 +62,15 @@ def test_race_end_to_end_writes_its_folder(tmp_path, capsys):
 def test_race_with_the_racing_line_plots_speed_by_method(tmp_path, capsys):
     out = tmp_path / "run"
     assert (
-        main(["race", "--out", str(out), "--iterations", "500", "--trajectory", "time-optimal"])
+        main(
+            ["race", "--out", str(out), "--iterations", "500", "--trajectory", "time-optimal"]
+            # from the hover point: from the ground the compiled line falls back on aer1217
+            # today (issue 20: the line's repairs), and there is nothing to compare then
+            + ["--hover", "0.1"]
+        )
         == 0
     )
-    assert "time-optimal" in capsys.readouterr().err
+    assert "racing line" in capsys.readouterr().err
     png = out / "speed_by_method.png"
     assert png.is_file() and png.stat().st_size > 0
 

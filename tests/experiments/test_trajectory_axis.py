@@ -22,7 +22,9 @@ def _config(tmp_path, extra: str):
 
 
 def test_spline_and_racing_line_are_one_sweep_axis(tmp_path):
+    # from the hover point: from the ground the compiled line falls back on aer1217 today
     cfg = _config(tmp_path, 'fly = true\ntrajectory = ["spline", "time-optimal"]')
+    cfg.write_text(cfg.read_text() + "[flight]\nfrom_ground = false\n")
     out = tmp_path / "out"
     assert main(["bench", str(cfg), "--out", str(out), "--workers", "2", "--no-progress"]) == 0
     runs = pd.read_parquet(out / "runs.parquet").set_index("trajectory")
