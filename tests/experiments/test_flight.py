@@ -68,6 +68,9 @@ def test_default_track_flies_with_success(track, world, planner):
     assert result.collisions == [] and result.landed and not result.left_arena
     assert result.lap_time_s is not None and 0 < result.lap_time_s < 12.0
     assert result.max_tracking_error_m < 0.1
+    # lsy's clock: the line starts on the ground, no separate takeoff before it
+    assert result.states.phase.iloc[0] == "track"
+    assert result.race_time_s == pytest.approx(result.lap_time_s)
     d = flight_to_dict(result)
     assert JSON_KEYS <= set(d)
     assert list(result.states.columns[:1]) == ["t"]
@@ -235,6 +238,27 @@ def test_schedule_mirrors_the_course_commands(track, empty):
     assert name == "track" and np.allclose(pos, traj.evaluate(0.5 * traj.duration).pos)
     name, (pos, _, _, _) = sched.reference(sched.phase("land").end - 1e-9)
     assert name == "land" and pos[2] == pytest.approx(0.03, abs=1e-6)
+
+
+def test_a_ground_start_has_no_takeoff_and_joins_the_drones_start(track, empty):
+    from experiments.flight.schedule import GROUND_JOIN_S, Schedule
+
+    start = np.asarray(track.start_pos, dtype=float)
+    wp = np.array([start, start + [0.0, 0.0, 0.5], start + [1.0, 0.0, 0.5]])
+    traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
+    drone = start + [0.05, -0.03, 0.01]  # a true start pose beside the nominal one
+    sched = Schedule.from_settings(drone, traj, FlightSettings())
+    assert sched.phase("takeoff").duration == 0 and sched.phase("track").start == 0
+    name, (pos, vel, _, _) = sched.reference(0.0)
+    assert name == "track" and np.allclose(pos, drone) and np.allclose(vel, 0)
+    name, (pos, _, _, _) = sched.reference(GROUND_JOIN_S + 0.1)
+    assert np.allclose(pos, traj.evaluate(GROUND_JOIN_S + 0.1).pos)
+    t = np.linspace(0.0, GROUND_JOIN_S, 200)
+    p = np.array([sched.reference(x)[1][0] for x in t])
+    assert np.abs(np.diff(p, axis=0)).max() < 0.01  # continuous: the offset fades out
+    # a trajectory starting in the air keeps its takeoff
+    high = fit_trajectory(wp[1:], [], empty, v_max=1.0, a_max=2.0)
+    assert Schedule.from_settings(drone, high, FlightSettings()).phase("takeoff").duration > 0
 
 
 @pytest.mark.parametrize("path", shipped_tracks(), ids=lambda p: p.rsplit("/", 1)[-1])

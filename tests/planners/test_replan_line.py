@@ -1,0 +1,61 @@
+"""The racing line re-solved in flight (`planners.replan.replan_rest`, time-optimal): on the
+replan world's margins, from the reference's state, and dropped at the replan's deadline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from collision.world import World
+from experiments.tracks import load_track
+from experiments.trials import true_track
+from planners.problem import Budget
+from planners.race import plan_race
+from planners.racing_ground import lsy_plan
+from planners.replan import replan_rest
+from planners.settings import PlanSettings, TrajectorySettings
+from planners.trajectory import build_trajectory
+
+LINE = TrajectorySettings(method="time-optimal")
+PLAN = PlanSettings(iterations=300)
+
+
+@pytest.fixture(scope="module")
+def flying():
+    track = load_track("lsy-level2")
+    nominal = track.nominal()
+    world = World.from_track(nominal)
+    plan = plan_race(nominal, "biased-rrtstar", {}, seed=0, budget=Budget(iterations=300))
+    traj = build_trajectory(lsy_plan(plan, world), world)
+    known = true_track(track, 0, 0)  # all seen: the true poses, the file's inflating margins
+    assert known.margins.cover
+    return known, World.from_track(known.nominal()), traj
+
+
+def _replan(flying, t: float, **kw):
+    known, world, traj = flying
+    next_gate = int(np.sum(np.asarray(traj.gate_times) <= t))
+    return replan_rest(known, world, PLAN, LINE, traj, t, next_gate, 0, **kw)
+
+
+def test_the_line_is_re_solved_from_the_state_in_flight(flying):
+    res = _replan(flying, 3.5)  # between gates 2 and 3
+    assert res.trajectory is not None and not res.failure
+    # the openings shrink by the replan world's margins, not by the track's inflation (which
+    # closes every lsy level 2 gate: the line was never made in flight)
+    assert "inflation" not in res.line_fallback
+    assert res.trajectory.method == "time-optimal", res.line_fallback
+    assert res.line_cpu_s is not None and res.line_cpu_s > 0
+    _, _, traj = flying
+    (pos,), (vel,), _ = traj.states(3.5)
+    (p0,), (v0,), _ = res.trajectory.states(0.0)
+    # from the reference's state, within the line's shaping (it moves the line by <= 1.3 cm;
+    # the replan's blend joins the rest)
+    assert np.linalg.norm(p0 - pos) < 0.015 and np.linalg.norm(v0 - vel) < 0.2
+
+
+def test_a_line_not_made_by_the_deadline_leaves_the_spline(flying):
+    res = _replan(flying, 3.5, line_wait_s=1e-9)
+    assert res.trajectory is not None and res.trajectory.method == "spline"
+    assert res.line_fallback.startswith("racing line (in flight): not made within")
+    assert res.unwaited_s > 0
