@@ -149,7 +149,9 @@ class FlightSettings(TrajectorySettings):
     @classmethod
     def _peer_rates(cls, data: Any) -> Any:
         if isinstance(data, dict) and data.get("sim") == "crazyflow":
-            return {**PEER_RATES, **data}
+            # from the ground, crazyflow's state controller lags the climb by 0.2-0.3 m and
+            # loses the default track after gate 1 (measured): its separate takeoff stays
+            return {**PEER_RATES, "from_ground": False, **data}
         return data
 
     @model_validator(mode="before")

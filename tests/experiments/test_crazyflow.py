@@ -167,7 +167,9 @@ def test_body_rates_of_a_level_turn():
 def spline(track):
     from experiments.pipeline import race
 
-    return race(track, RaceSettings(), until="trajectory").trajectory
+    # from the takeoff point, as crazyflow flies by default (from the ground it loses the track)
+    flight = FlightSettings(from_ground=False)
+    return race(track, RaceSettings(flight=flight), until="trajectory").trajectory
 
 
 @needs_crazyflow
