@@ -259,6 +259,7 @@ def _race_row(track_file: str, settings, record: dict, plan, flight) -> dict:
         "flown": flight is not None,
         "flight_success": success,
         "lap_time_s": record["flight"]["lap_time_s"] if flight is not None else None,
+        "race_time_s": record["flight"].get("race_time_s") if flight is not None else None,
         "trajectory": settings.flight.method,
         "trajectory_made": (record["trajectory"] or {}).get("method"),
         "failure": record["failure"],

@@ -46,6 +46,7 @@ def race_report(out: Path, record: dict) -> Path:
         ("planned lap (s)", traj.get("lap_duration_s")),
         ("flight", "success" if run["flight_success"] else (run["failure"] or "not flown")),
         ("lap time (s)", flight.get("lap_time_s")),
+        ("race time (s, from the ground)", flight.get("race_time_s")),
         ("max tracking error (m)", flight.get("max_tracking_error_m")),
         ("min clearance flown (m)", flight.get("flown_clearance_m")),
     ]

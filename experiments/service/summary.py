@@ -53,6 +53,8 @@ def summarize(runs: list[dict], legs: list[dict] = ()) -> list[dict]:
             item["flights"] = len(flown)
             item["flight_success"] = sum(bool(r.get("flight_success")) for r in flown)
             item["median_lap_s"] = _median([r.get("lap_time_s") for r in flown])
+            # lsy's clock: from the first control step on the ground to the last gate
+            item["median_race_time_s"] = _median([r.get("race_time_s") for r in flown])
         if any("warmup_s" in r for r in rs):
             item["median_warmup_s"] = _median([r.get("warmup_s") for r in rs])
         if any("trivial" in leg for leg in row["legs"]):
