@@ -130,6 +130,7 @@ def replan_world(known: Track, points: np.ndarray) -> World:
 
 
 PLAN_AHEAD_S = 0.03  # s: the shortest look-ahead; the replan's start is this far down the old line
+JOIN_TRIES = 4  # blends chosen at most this often per replan, each for the latency so far
 
 
 class Replanner:
@@ -214,12 +215,15 @@ class Replanner:
         )
         unwaited = res.unwaited_s  # the line's time past the deadline: the flight never waits
         joined, wait = None, 0.0
-        while res.trajectory is not None:  # the blend is chosen once its start is known
+        # the blend is chosen once its start is known; choosing it takes time too, so on a
+        # loaded machine (a choice slower than a control step) the wait would grow for ever:
+        # the last try allows one more step for itself
+        for attempt in range(JOIN_TRIES if res.trajectory is not None else 0):
             latency = self.fixed if self.fixed is not None else time.perf_counter() - w0 - unwaited
             w = wait_steps(latency, self.ctrl_freq) / self.ctrl_freq
             if joined is not None and w <= wait:
                 break
-            wait = w
+            wait = w + (1 / self.ctrl_freq if attempt == JOIN_TRIES - 1 else 0.0)
             joined = free_join(
                 traj, res.trajectory, start, max(start, local + wait), next_gate, world
             )
