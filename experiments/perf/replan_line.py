@@ -66,7 +66,7 @@ def _pct(xs: list[float]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m experiments.perf.replan_line")
+    ap = argparse.ArgumentParser(prog="python -m experiments.perf.replan_line", allow_abbrev=False)
     ap.add_argument("--track", default="lsy-level2")
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--step", type=float, default=0.5, help="s between the states tried")
