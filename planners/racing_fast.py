@@ -1,41 +1,45 @@
-"""The compiled point-mass racing line: per-axis bang-bang segments between crossing points.
+"""The compiled point-mass racing line: per-axis bang-bang segments between waypoints.
 
 The idea is Romero, Penicka and Scaramuzza's ("Time-Optimal Online Replanning for Agile
-Quadrotor Flight", RA-L 2022): between consecutive waypoints (the start, each gate's crossing
-point, the end) every axis flies its own time-optimal double-integrator profile (accelerate,
-coast at the speed limit, brake: closed form), the segment takes as long as its slowest axis,
-and the other axes are re-timed to finish with it. What is searched is only the crossing point
-inside each gate's opening, the crossing velocity, and how each segment shares the limits
-between the axes.
+Quadrotor Flight", RA-L 2022; Penicka and Scaramuzza's velocity search graph in
+uzh-rpg/sb_min_time_quadrotor_planning): between consecutive waypoints (the start, each gate's
+crossing point, points anchored on the plan's path, the end) every axis flies its own
+time-optimal double-integrator profile (accelerate, coast at the speed limit, brake: closed
+form), the segment takes as long as its slowest axis, and the other axes are re-timed to
+finish with it.
 
 Limits. The axes get a box of accelerations [-alpha, alpha] per segment whose corners lie in
 the vehicle's set (|a| <= a_max, |a + g e_z| <= thrust, lean from vertical <= max_tilt) and a
-box of velocities [-beta, beta] with corners on |v| = v_max, so every instant of the line
-keeps every limit (both sets are convex). How each segment splits its boxes between the axes
-(two angles each for alpha and beta) is searched with the crossings.
+box of velocities [-beta, beta] with corners on |v| = v_max holding both ends' velocities, so
+every instant of the line keeps every limit (both sets are convex). Each segment shares its
+acceleration box between the axes by balancing their minimum times (a few multiplicative
+steps: the slowest axis gets more).
 
-The search is a compass search (each variable stepped both ways, the step grown on success
-and halved on failure) on the lap time, with every variable's effect confined to the one to
-three segments it touches: one sweep over ~60 variables costs a few hundred closed forms.
-
-Everything here is compiled (`collision.compiled`); `planners.racing_fast_line` shapes the
-result into a flyable trajectory.
+The search (`search`): the velocity at every waypoint from a grid of speeds and directions
+(yaw and pitch about a reference direction: the gate's normal, the path's tangent), the best
+chain through the grid by dynamic programming (every waypoint's samples against the previous
+one's: cost linear in the waypoints), the grid then moved towards or narrowed round the chain
+(the anchor's range update), round after round; between rounds the crossing points move
+inside their openings (a compass step each, two segments per point). Everything here is
+compiled (`collision.compiled`) and takes its problem as two `NamedTuple`s, `Waypoints` and
+`Limits`; `planners.racing_line` shapes the result into a flyable trajectory.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from collision.compiled import compiled
+from collision.kernel import segment_hits
 
 GRAVITY = 9.81
 KIND_START, KIND_GATE, KIND_PASS, KIND_END, KIND_FREE = 0, 1, 2, 3, 4
-ANGLE_LO, ANGLE_HI = 0.02, 0.5 * math.pi - 0.02  # an axis never gets nothing (or all)
-PENALTY = 1e3  # s per m/s a crossing is slower than the minimum gate speed
-BETA_FLOOR = 0.1  # of v_max added to every axis of a segment's velocity box shape
-GAP_WEIGHT = 10.0  # s of cost per s a segment lies inside an axis's gap
+SHARE_FLOOR = 0.03  # the least share of the acceleration box an axis gets
+HIT = 100.0  # s of cost for a checked segment that meets a part
+CONE = 1.25  # rad: the widest turn of a waypoint's velocity from its reference direction
 
 
 @compiled
@@ -72,15 +76,15 @@ def axis_gap(dx: float, v0: float, v1: float, A: float, V: float):
     if v0 < 0.0 or (v0 == 0.0 and v1 < 0.0):
         dx, v0, v1 = -dx, -v0, -v1
     none = (math.inf, math.inf)
-    if v0 <= 0.0 or v1 <= 0.0 or dx <= 0.0 or A <= 0.0:
+    if v0 <= 0.0 or v1 <= 0.0 or dx < 0.0 or A <= 0.0:
         return none
     s = 0.5 * (v0 * v0 + v1 * v1) - A * dx
     if s <= 0.0:  # it can stop within dx: any longer duration waits at a lower speed
         return none
     r = math.sqrt(s)
-    if r > min(v0, v1):  # no direct profile at all: the minimum already backs up
+    if r > min(v0, v1) + 1e-12:  # no direct profile at all: the minimum already backs up
         return none
-    lo = (v0 + v1 - 2 * r) / A
+    lo = max(0.0, (v0 + v1 - 2 * r) / A)
     if r <= V:
         hi = (v0 + v1 + 2 * r) / A
     else:
@@ -148,322 +152,421 @@ def box_scale(wx: float, wy: float, wz: float, a_max: float, thrust: float, tan_
     return max(s, 0.0)
 
 
-@compiled
-def waypoint_state(
-    k: int,
-    x: np.ndarray,
-    kind: np.ndarray,
-    var: np.ndarray,
-    pos0: np.ndarray,
-    frame: np.ndarray,
-    half: np.ndarray,
-    cross: np.ndarray,
-    vmin: float,
-    vfix: np.ndarray,
-    beta_lo: np.ndarray,
-):
-    """Position, velocity and the crossing-speed shortfall of waypoint k. `beta_lo` (3,) is the
-    velocity box it must sit in (the smaller of its two segments')."""
-    p = pos0[k].copy()
-    v = vfix[k].copy()
-    short = 0.0
-    o = var[k]
-    if kind[k] == KIND_GATE:
-        # entry and exit offsets where the frame's depth begins and ends, and the speed
-        # along the normal: a straight pass through the frame, inside the opening
-        h, depth = half[k, 0], max(half[k, 1], 1e-6)
-        iu = min(max(x[o], -h), h)
-        xu = min(max(x[o + 1], -h), h)
-        iw = min(max(x[o + 2], -h), h)
-        xw = min(max(x[o + 3], -h), h)
-        sn = max(x[o + 4], 0.0)
-        ru, rw = (xu - iu) / (2 * depth), (xw - iw) / (2 * depth)
-        scale = 1.0
-        for i in range(3):
-            p[i] += 0.5 * (iu + xu) * frame[k, 0, i] + 0.5 * (iw + xw) * frame[k, 2, i]
-            v[i] = sn * (cross[k] * frame[k, 1, i] + ru * frame[k, 0, i] + rw * frame[k, 2, i])
-        for i in range(3):  # into the velocity box, keeping the direction
-            if abs(v[i]) > beta_lo[i]:
-                scale = min(scale, beta_lo[i] / abs(v[i]))
-        for i in range(3):
-            v[i] *= scale
-        short = max(0.0, vmin - sn * scale)
-    elif kind[k] == KIND_PASS:
-        if half[k, 0] > 0.0:
-            ou = min(max(x[o], -half[k, 0]), half[k, 0])
-            ow = min(max(x[o + 1], -half[k, 0]), half[k, 0])
-            for i in range(3):
-                p[i] += ou * frame[k, 0, i] + ow * frame[k, 2, i]
-            o += 2
-        scale = 1.0
-        for i in range(3):
-            v[i] = x[o + i]
-            if abs(v[i]) > beta_lo[i]:
-                scale = min(scale, beta_lo[i] / abs(v[i]))
-        for i in range(3):
-            v[i] *= scale
-    return p, v, short
+class Waypoints(NamedTuple):
+    """The line's waypoints (n): kind (KIND_*), centre `pos` (n, 3), `frame` (n, 3, 3) rows
+    (u, d, w) with d the reference direction (times `cross`), the window's half width `half`
+    (the crossing point lies within +-half along u and w), the frame's half depth `depth`
+    (a gate's crossing keeps its lateral drift over the depth inside the window), `vfix`
+    (n, 3) the start's velocity, and `weight` (n - 1,) of each segment's time in the cost."""
+
+    kind: np.ndarray
+    pos: np.ndarray
+    frame: np.ndarray
+    cross: np.ndarray
+    half: np.ndarray
+    depth: np.ndarray
+    vfix: np.ndarray
+    weight: np.ndarray
+    check: np.ndarray  # (n - 1,) bool: the search keeps these segments clear of the parts
+    geo_frame: np.ndarray  # the kernel's geometry of the parts grown by the line's margins
+    geo_params: np.ndarray
+
+
+class Limits(NamedTuple):
+    """The vehicle's limits (thrust and tan_tilt 0: none) and the search's budget."""
+
+    a_max: float
+    v_max: float
+    thrust: float
+    tan_tilt: float
+    vmin: float  # m/s along the crossing direction at every gate
+    samples: int  # grid points per dimension (speed, yaw, pitch)
+    rounds: int  # grid rounds
+    share_steps: int  # balancing steps of a segment's acceleration shares
+    check_step: float  # m between the samples of a checked segment
 
 
 @compiled
-def raw_velocity(k, x, kind, var, frame, half, cross, vfix, lim) -> np.ndarray:
-    """Waypoint k's velocity as its variables say, before it is fitted into the boxes."""
-    v = vfix[k].copy()
-    o = var[k]
-    if kind[k] == KIND_GATE:
-        h, depth = half[k, 0], max(half[k, 1], 1e-6)
-        iu, xu = min(max(x[o], -h), h), min(max(x[o + 1], -h), h)
-        iw, xw = min(max(x[o + 2], -h), h), min(max(x[o + 3], -h), h)
-        sn = max(x[o + 4], 0.0)
-        ru, rw = (xu - iu) / (2 * depth), (xw - iw) / (2 * depth)
-        for i in range(3):
-            v[i] = sn * (cross[k] * frame[k, 1, i] + ru * frame[k, 0, i] + rw * frame[k, 2, i])
-    elif kind[k] == KIND_PASS:
-        if half[k, 0] > 0.0:
-            o += 2
-        for i in range(3):
-            v[i] = min(max(x[o + i], -lim[1]), lim[1])
-    return v
+def box_scale_of(w: np.ndarray, lim: Limits) -> float:
+    return box_scale(w[0], w[1], w[2], lim.a_max, lim.thrust, lim.tan_tilt)
 
 
 @compiled
-def segment_limits(j, x, kind, var, svar, pos0, frame, half, cross, vfix, lim):
-    """(alpha, beta) boxes of segment j: lim = (a_max, v_max, thrust, tan_tilt, soft).
-    alpha: the searched share of the accelerations; beta: a box with corners on |v| = v_max
-    shaped like the larger of its ends' velocities per axis (so both fit when they can)."""
-    o = svar[j]
-    wx, wy, wz = octant(x[o], x[o + 1])
-    s = box_scale(wx, wy, wz, lim[0], lim[2], lim[3])
-    alpha = np.array([s * wx, s * wy, s * wz])
-    v0 = raw_velocity(j, x, kind, var, frame, half, cross, vfix, lim)
-    v1 = raw_velocity(j + 1, x, kind, var, frame, half, cross, vfix, lim)
-    m = np.empty(3)
-    c = np.empty(3)
+def velocity_box(v0: np.ndarray, v1: np.ndarray, chord: np.ndarray, v_max: float) -> np.ndarray:
+    """beta (3,): a box holding both velocities with its corners on |v| = v_max, what is left
+    shared by the chord's direction; beta[0] < 0 if no such box holds both."""
+    beta = np.empty(3)
+    need = 0.0
     for i in range(3):
-        c[i] = pos0[j + 1, i] - pos0[j, i]
-    cn = max(math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]), 1e-9)
-    for i in range(3):  # the ends' speeds and the cruise along the chord
-        m[i] = max(max(abs(v0[i]), abs(v1[i])), lim[1] * abs(c[i]) / cn) + BETA_FLOOR * lim[1]
-    norm = math.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
-    beta = np.array([lim[1] * m[0] / norm, lim[1] * m[1] / norm, lim[1] * m[2] / norm])
-    return alpha, beta
-
-
-@compiled
-def velocity_box(k, n_wp, x, kind, var, svar, pos0, frame, half, cross, vfix, lim) -> np.ndarray:
-    """The box waypoint k's velocity must sit in: the smaller of its segments' boxes."""
-    b = np.full(3, lim[1])
-    for j in (k - 1, k):
-        if 0 <= j < n_wp - 1:
-            beta = segment_limits(j, x, kind, var, svar, pos0, frame, half, cross, vfix, lim)[1]
-            for i in range(3):
-                b[i] = min(b[i], beta[i])
-    return b
-
-
-@compiled
-def segment_time(
-    j: int,
-    x: np.ndarray,
-    kind: np.ndarray,
-    var: np.ndarray,
-    svar: np.ndarray,
-    pos0: np.ndarray,
-    frame: np.ndarray,
-    half: np.ndarray,
-    cross: np.ndarray,
-    vfix: np.ndarray,
-    lim: np.ndarray,
-    vmin: float,
-    search_cost: bool,
-):
-    """(time of segment j, penalty): the slowest axis's minimum time, pushed past any axis's
-    gap; with `search_cost` not pushed, the penalty growing with the depth into the gap (a
-    continuous cost the search can descend), plus the crossing speed's shortfall."""
-    n_wp = len(kind)
-    alpha, beta = segment_limits(j, x, kind, var, svar, pos0, frame, half, cross, vfix, lim)
-    p0, v0, _ = waypoint_state(
-        j,
-        x,
-        kind,
-        var,
-        pos0,
-        frame,
-        half,
-        cross,
-        vmin,
-        vfix,
-        velocity_box(j, n_wp, x, kind, var, svar, pos0, frame, half, cross, vfix, lim),
-    )
-    p1, v1, short = waypoint_state(
-        j + 1,
-        x,
-        kind,
-        var,
-        pos0,
-        frame,
-        half,
-        cross,
-        vmin,
-        vfix,
-        velocity_box(j + 1, n_wp, x, kind, var, svar, pos0, frame, half, cross, vfix, lim),
-    )
-    T = 0.0
-    soft = 0.0
-    p_soft = lim[4]
+        beta[i] = max(abs(v0[i]), abs(v1[i]))
+        need += beta[i] * beta[i]
+    rest = v_max * v_max - need
+    if rest < -1e-12:
+        beta[0] = -1.0
+        return beta
+    rest = max(rest, 0.0)
+    cn = chord[0] * chord[0] + chord[1] * chord[1] + chord[2] * chord[2]
     for i in range(3):
-        if kind[j + 1] == KIND_FREE:  # brake to rest anywhere
-            t = abs(v0[i]) / alpha[i] if alpha[i] > 0 else (0.0 if v0[i] == 0 else math.inf)
+        share = (chord[i] * chord[i] + 0.02 * cn) / (1.06 * cn) if cn > 1e-18 else 1.0 / 3.0
+        beta[i] = math.sqrt(beta[i] * beta[i] + rest * share)
+    return beta
+
+
+@compiled
+def _axes_time(dx, v0, v1, alpha, beta, free_end: bool) -> np.ndarray:
+    t = np.empty(3)
+    for i in range(3):
+        if free_end:  # brake to rest anywhere
+            t[i] = abs(v0[i]) / alpha[i] if alpha[i] > 0 else (0.0 if v0[i] == 0 else math.inf)
         else:
-            t = axis_min(p1[i] - p0[i], v0[i], v1[i], alpha[i], beta[i])[0]
-        T = max(T, t)
-        if p_soft > 0.0 and T > 0.0:
-            soft += t**p_soft
-    pen = PENALTY * short
-    if search_cost and p_soft > 0.0 and T > 0.0 and math.isfinite(T):
-        # a smooth max: every axis's time counts a little, so a step of one variable (a
-        # velocity, a share) that helps a slack axis is not flat
-        pen += soft ** (1.0 / p_soft) - T
-    if kind[j + 1] != KIND_FREE:  # no axis may be asked for a duration it cannot take
-        if search_cost:  # the search sees how deep into a gap T is, not the jump past it
-            for i in range(3):
-                lo, hi = axis_gap(p1[i] - p0[i], v0[i], v1[i], alpha[i], beta[i])
-                if lo < T < hi:
-                    pen += GAP_WEIGHT * (T - lo)
-            return T, pen
-        for _ in range(3):
-            for i in range(3):
-                lo, hi = axis_gap(p1[i] - p0[i], v0[i], v1[i], alpha[i], beta[i])
-                if lo < T < hi:
-                    T = hi * (1 + 1e-9) + 1e-12
-    return T, pen
+            t[i] = axis_min(dx[i], v0[i], v1[i], alpha[i], beta[i])[0]
+    return t
 
 
 @compiled
-def _cost(j: int, x, kind, var, svar, pos0, frame, half, cross, vfix, lim, vmin, weight):
-    T, pen = segment_time(j, x, kind, var, svar, pos0, frame, half, cross, vfix, lim, vmin, True)
-    return weight[j] * T + pen
+def _past_gaps(T: float, dx, v0, v1, alpha, beta) -> float:
+    """T pushed past every axis's gap (durations no profile of that axis takes)."""
+    for _ in range(3):
+        for i in range(3):
+            lo, hi = axis_gap(dx[i], v0[i], v1[i], alpha[i], beta[i])
+            if lo < T < hi:
+                T = hi * (1 + 1e-9) + 1e-12
+    return T
 
 
 @compiled
-def search(
-    x: np.ndarray,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    step: np.ndarray,
-    dep_lo: np.ndarray,
-    dep_hi: np.ndarray,
-    kind: np.ndarray,
-    var: np.ndarray,
-    svar: np.ndarray,
-    pos0: np.ndarray,
-    frame: np.ndarray,
-    half: np.ndarray,
-    cross: np.ndarray,
-    vfix: np.ndarray,
-    lim: np.ndarray,
-    vmin: float,
-    weight: np.ndarray,
-    sweeps: int,
-    tol: float,
-) -> int:
-    """Compass search on x in place (bounds lo..hi); variable i changes segments
-    dep_lo[i]..dep_hi[i] only. Returns the sweeps made."""
-    n_seg = len(kind) - 1
-    cost = np.empty(n_seg)
-    for j in range(n_seg):
-        cost[j] = _cost(j, x, kind, var, svar, pos0, frame, half, cross, vfix, lim, vmin, weight)
-    done = 0
-    for _ in range(sweeps):
-        done += 1
-        for i in range(len(x)):
-            a, b = dep_lo[i], dep_hi[i]
-            base = 0.0
-            for j in range(a, b + 1):
-                base += cost[j]
-            old = x[i]
-            moved = False
-            for sgn in (1.0, -1.0):
-                xi = min(max(old + sgn * step[i], lo[i]), hi[i])
-                if xi == old:
-                    continue
-                x[i] = xi
-                new = 0.0
-                trial = np.empty(b - a + 1)
-                for j in range(a, b + 1):
-                    trial[j - a] = _cost(
-                        j, x, kind, var, svar, pos0, frame, half, cross, vfix, lim, vmin, weight
-                    )
-                    new += trial[j - a]
-                if new < base - 1e-12:
-                    for j in range(a, b + 1):
-                        cost[j] = trial[j - a]
-                    moved = True
-                    break
-                x[i] = old
-            step[i] = step[i] * 1.6 if moved else step[i] * 0.5
-        if step.max() < tol:
+def segment(p0, v0, p1, v1, free_end: bool, lim: Limits):
+    """(T, alpha, beta) of the segment from (p0, v0) to (p1, v1) (free_end: braking to rest
+    from (p0, v0)): the acceleration box shared by balancing the axes' minimum times; T inf
+    if the ends do not fit one velocity box."""
+    dx = p1 - p0
+    chord = v0.copy() if free_end else dx
+    beta = velocity_box(v0, v0 if free_end else v1, chord, lim.v_max)
+    alpha = np.zeros(3)
+    if beta[0] < 0.0:
+        return math.inf, alpha, beta
+    w = np.empty(3)
+    cn = 0.0
+    for i in range(3):
+        w[i] = abs(chord[i]) + abs(v0[i] - (0.0 if free_end else v1[i])) * 0.05
+        cn += w[i] * w[i]
+    cn = math.sqrt(cn)
+    for i in range(3):
+        w[i] = max(w[i] / cn, SHARE_FLOOR) if cn > 1e-12 else 1.0
+    best = math.inf
+    for step in range(lim.share_steps + 1):
+        n = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+        for i in range(3):
+            w[i] /= n
+        s = box_scale_of(w, lim)
+        a = s * w
+        t = _axes_time(dx, v0, v1, a, beta, free_end)
+        T = max(t[0], max(t[1], t[2]))
+        if not free_end and math.isfinite(T):
+            T = _past_gaps(T, dx, v0, v1, a, beta)
+        if T < best:
+            best = T
+            alpha[:] = a
+        if step == lim.share_steps or not math.isfinite(T) or T <= 0.0:
             break
-    return done
+        for i in range(3):  # the faster axes give some of their share to the slowest
+            w[i] = max(w[i] * math.sqrt(max(t[i], 1e-9 * T) / T), SHARE_FLOOR)
+    return best, alpha, beta
 
 
 @compiled
-def profiles(
-    x: np.ndarray,
-    kind: np.ndarray,
-    var: np.ndarray,
-    svar: np.ndarray,
-    pos0: np.ndarray,
-    frame: np.ndarray,
-    half: np.ndarray,
-    cross: np.ndarray,
-    vfix: np.ndarray,
-    lim: np.ndarray,
-    vmin: float,
-):
+def position(k: int, wp: Waypoints, off: np.ndarray) -> np.ndarray:
+    p = wp.pos[k].copy()
+    if wp.half[k] > 0.0:
+        p += off[k, 0] * wp.frame[k, 0] + off[k, 1] * wp.frame[k, 2]
+    return p
+
+
+@compiled
+def direction(k: int, wp: Waypoints, speed: float, yaw: float, pitch: float) -> np.ndarray:
+    """The velocity `speed` turned by yaw (towards u) and pitch (towards w) from d."""
+    cy, sy, cp, sp = math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch)
+    f = wp.frame[k]
+    return speed * (cy * cp * wp.cross[k] * f[1] + sy * cp * f[0] + sp * f[2])
+
+
+@compiled
+def cone(k: int, wp: Waypoints, off: np.ndarray):
+    """(yaw, pitch) half-widths of waypoint k's velocity cone: a gate's straight pass over its
+    depth stays inside its window."""
+    if wp.kind[k] != KIND_GATE or wp.depth[k] <= 0.0:
+        return CONE, CONE
+    cu = math.atan(max(wp.half[k] - abs(off[k, 0]), 0.0) / wp.depth[k])
+    cw = math.atan(max(wp.half[k] - abs(off[k, 1]), 0.0) / wp.depth[k])
+    return min(cu, CONE), min(cw, CONE)
+
+
+@compiled
+def fixed(k: int, wp: Waypoints) -> bool:
+    """Waypoints whose velocity is not searched: the start, the goal (at rest), a free end."""
+    return wp.kind[k] != KIND_GATE and wp.kind[k] != KIND_PASS
+
+
+@compiled
+def samples(k: int, wp: Waypoints, lim: Limits, off, rng: np.ndarray) -> np.ndarray:
+    """The grid of waypoint k's velocities (m^3, 3) over rng[k] (speed, yaw, pitch ranges),
+    a gate's speed raised to keep vmin along its normal (a row of nan: no such speed)."""
+    m = lim.samples
+    out = np.empty((m * m * m, 3))
+    q = 0
+    for a in range(m):
+        for b in range(m):
+            for c in range(m):
+                f = (a / (m - 1), b / (m - 1), c / (m - 1)) if m > 1 else (0.5, 0.5, 0.5)
+                s = rng[k, 0, 0] + f[0] * (rng[k, 0, 1] - rng[k, 0, 0])
+                y = rng[k, 1, 0] + f[1] * (rng[k, 1, 1] - rng[k, 1, 0])
+                p = rng[k, 2, 0] + f[2] * (rng[k, 2, 1] - rng[k, 2, 0])
+                if wp.kind[k] == KIND_GATE:
+                    along = math.cos(y) * math.cos(p)
+                    need = lim.vmin / along if along > 1e-9 else math.inf
+                    if need > 0.999 * lim.v_max:
+                        out[q, :] = math.nan
+                        q += 1
+                        continue
+                    s = max(s, need)
+                out[q] = direction(k, wp, s, y, p)
+                q += 1
+    return out
+
+
+@compiled
+def phase_position(x0: float, v0: float, ph: np.ndarray, t: float) -> float:
+    """Position at t of one axis's profile ph = (a1, t1, tc, a2, t2) from (x0, v0)."""
+    a1, t1, tc, a2, t2 = ph[0], ph[1], ph[2], ph[3], ph[4]
+    d1 = min(t, t1)
+    d2 = min(max(t - t1, 0.0), tc)
+    d3 = min(max(t - t1 - tc, 0.0), t2)
+    vc = v0 + a1 * t1
+    return x0 + v0 * d1 + 0.5 * a1 * d1 * d1 + vc * (d2 + d3) + 0.5 * a2 * d3 * d3
+
+
+@compiled
+def segment_clear(p0, v0, p1, v1, T: float, alpha, beta, wp: Waypoints, lim: Limits) -> bool:
+    """The synchronised segment (duration T) sampled every `check_step` m at the speed limit
+    misses every grown part (a segment that cannot be synchronised counts as clear: the line
+    stretches it, and the dense check judges it)."""
+    ph = np.empty((3, 5))
+    for i in range(3):
+        r = axis_sync(p1[i] - p0[i], v0[i], v1[i], alpha[i], beta[i], T)
+        if not r[0]:
+            return True
+        ph[i, 0], ph[i, 1], ph[i, 2], ph[i, 3], ph[i, 4] = r[1], r[2], r[3], r[4], r[5]
+    steps = max(2, int(math.ceil(T * lim.v_max / lim.check_step)))
+    geo = (wp.geo_frame, wp.geo_params)
+    ax, ay, az = p0[0], p0[1], p0[2]
+    for q in range(1, steps + 1):
+        t = T * q / steps
+        bx = phase_position(p0[0], v0[0], ph[0], t)
+        by = phase_position(p0[1], v0[1], ph[1], t)
+        bz = phase_position(p0[2], v0[2], ph[2], t)
+        if segment_hits(ax, ay, az, bx, by, bz, geo):
+            return False
+        ax, ay, az = bx, by, bz
+    return True
+
+
+@compiled
+def _pair_time(j, p0, v0, p1, v1, wp: Waypoints, lim: Limits) -> float:
+    """Segment j's weighted time; a checked segment that meets a part costs HIT more (the
+    search takes it only when nothing else joins, and the repair then adds a waypoint)."""
+    if math.isnan(v0[0]) or math.isnan(v1[0]):
+        return math.inf
+    free_end = wp.kind[j + 1] == KIND_FREE
+    T, alpha, beta = segment(p0, v0, p1, v1, free_end, lim)
+    cost = wp.weight[j] * T
+    if wp.check[j] and not free_end and math.isfinite(T):
+        if not segment_clear(p0, v0, p1, v1, T, alpha, beta, wp, lim):
+            cost += HIT
+    return cost
+
+
+@compiled
+def chain(wp: Waypoints, lim: Limits, off: np.ndarray, vel: np.ndarray, rng: np.ndarray):
+    """One round of the graph search: the fastest chain of velocities through every
+    waypoint's grid (the fixed ones keep `vel`), written into `vel`; (cost, grid index of
+    each waypoint's choice (n,))."""
+    n = len(wp.kind)
+    m3 = lim.samples**3
+    grid = np.full((n, m3, 3), math.nan)
+    count = np.ones(n, dtype=np.int64)
+    for k in range(n):
+        if fixed(k, wp):
+            grid[k, 0] = vel[k]
+        else:
+            grid[k] = samples(k, wp, lim, off, rng)
+            count[k] = m3
+    cost = np.full((n, m3), math.inf)
+    parent = np.zeros((n, m3), dtype=np.int64)
+    cost[0, 0] = 0.0
+    pos = np.empty((n, 3))
+    for k in range(n):
+        pos[k] = position(k, wp, off)
+    for k in range(1, n):
+        for b in range(count[k]):
+            best, arg = math.inf, 0
+            for a in range(count[k - 1]):
+                if not math.isfinite(cost[k - 1, a]):
+                    continue
+                c = cost[k - 1, a] + _pair_time(
+                    k - 1, pos[k - 1], grid[k - 1, a], pos[k], grid[k, b], wp, lim
+                )
+                if c < best:
+                    best, arg = c, a
+            cost[k, b], parent[k, b] = best, arg
+    pick = np.zeros(n, dtype=np.int64)
+    b = int(np.argmin(cost[n - 1, : count[n - 1]]))
+    total = cost[n - 1, b]
+    for k in range(n - 1, -1, -1):
+        pick[k] = b
+        vel[k] = grid[k, b]
+        b = parent[k, b]
+    return total, pick
+
+
+@compiled
+def narrow(k: int, wp: Waypoints, lim: Limits, off, rng: np.ndarray, idx: int) -> None:
+    """The anchor's range update for waypoint k: a choice at the grid's edge moves the range
+    half its width that way, one inside narrows it to half round it; kept within bounds."""
+    m = lim.samples
+    ind = (idx // (m * m), (idx // m) % m, idx % m)
+    cy, cp = cone(k, wp, off)
+    lo = (0.0 if wp.kind[k] == KIND_PASS else lim.vmin, -cy, -cp)
+    hi = (0.999 * lim.v_max, cy, cp)
+    for d in range(3):
+        a, b = rng[k, d, 0], rng[k, d, 1]
+        h = 0.5 * (b - a)
+        if ind[d] == 0 and m > 2:
+            a, b = a - h, b - h
+        elif ind[d] == m - 1 and m > 2:
+            a, b = a + h, b + h
+        else:
+            centre = a + (b - a) * ind[d] / max(m - 1, 1)
+            a, b = centre - 0.5 * h, centre + 0.5 * h
+        width = b - a
+        if a < lo[d]:
+            a, b = lo[d], min(hi[d], lo[d] + width)
+        if b > hi[d]:
+            a, b = max(lo[d], hi[d] - width), hi[d]
+        rng[k, d, 0], rng[k, d, 1] = a, b
+
+
+@compiled
+def crossing_cost(k: int, wp: Waypoints, lim: Limits, off, vel) -> float:
+    """The time of the (up to two) segments waypoint k's crossing point touches."""
+    n = len(wp.kind)
+    total = 0.0
+    pk = position(k, wp, off)
+    if k > 0:
+        total += _pair_time(k - 1, position(k - 1, wp, off), vel[k - 1], pk, vel[k], wp, lim)
+    if k < n - 1:
+        total += _pair_time(k, pk, vel[k], position(k + 1, wp, off), vel[k + 1], wp, lim)
+    return total
+
+
+@compiled
+def _in_window(k: int, wp: Waypoints, off, vel) -> bool:
+    """The crossing point in its window, and a gate's straight pass over its depth too."""
+    h = wp.half[k]
+    if abs(off[k, 0]) > h or abs(off[k, 1]) > h:
+        return False
+    if wp.kind[k] != KIND_GATE or wp.depth[k] <= 0.0:
+        return True
+    f = wp.frame[k]
+    vd = wp.cross[k] * (vel[k, 0] * f[1, 0] + vel[k, 1] * f[1, 1] + vel[k, 2] * f[1, 2])
+    if vd <= 0.0:
+        return False
+    vu = vel[k, 0] * f[0, 0] + vel[k, 1] * f[0, 1] + vel[k, 2] * f[0, 2]
+    vw = vel[k, 0] * f[2, 0] + vel[k, 1] * f[2, 1] + vel[k, 2] * f[2, 2]
+    d = wp.depth[k]
+    return (
+        abs(off[k, 0]) + d * abs(vu) / vd <= h + 1e-9
+        and abs(off[k, 1]) + d * abs(vw) / vd <= h + 1e-9
+    )
+
+
+@compiled
+def move_crossings(wp: Waypoints, lim: Limits, off, vel, step: np.ndarray, sweeps: int) -> None:
+    """Compass steps of every window's crossing point (the velocities kept), each judged by
+    the segments it touches; step (n,) grows on success and halves on failure."""
+    n = len(wp.kind)
+    for _ in range(sweeps):
+        for k in range(n):
+            if wp.half[k] <= 0.0 or step[k] < 1e-4:
+                continue
+            base = crossing_cost(k, wp, lim, off, vel)
+            moved = False
+            for d in range(2):
+                for sgn in (1.0, -1.0):
+                    old = off[k, d]
+                    off[k, d] = min(max(old + sgn * step[k], -wp.half[k]), wp.half[k])
+                    if off[k, d] != old and _in_window(k, wp, off, vel):
+                        c = crossing_cost(k, wp, lim, off, vel)
+                        if c < base - 1e-12:
+                            base, moved = c, True
+                            break
+                    off[k, d] = old
+            step[k] = step[k] * 1.5 if moved else step[k] * 0.5
+
+
+@compiled
+def search(wp: Waypoints, lim: Limits, off: np.ndarray, vel: np.ndarray, rng: np.ndarray) -> float:
+    """Rounds of the graph search over the velocities, the ranges narrowed round each chain
+    and the crossing points moved between rounds; `off`, `vel`, `rng` updated in place.
+    Returns the cost (the weighted time)."""
+    n = len(wp.kind)
+    step = np.empty(n)
+    for k in range(n):
+        step[k] = 0.25 * wp.half[k]
+    total = math.inf
+    for r in range(lim.rounds):
+        total, pick = chain(wp, lim, off, vel, rng)
+        if not math.isfinite(total):
+            return total
+        for k in range(n):
+            if not fixed(k, wp):
+                narrow(k, wp, lim, off, rng, pick[k])
+        if r % 2 == 1:
+            move_crossings(wp, lim, off, vel, step, 3)
+    return total
+
+
+@compiled
+def profiles(wp: Waypoints, lim: Limits, off: np.ndarray, vel: np.ndarray):
     """The line: waypoint positions and velocities (n, 3), segment times (n-1,), and each
     segment's per-axis phases (n-1, 3, 5: a1, t1, tc, a2, t2); ok False if an axis could not
     be re-timed (the segment is stretched until it can)."""
-    n_wp = len(kind)
-    P, Vel = np.zeros((n_wp, 3)), np.zeros((n_wp, 3))
-    for k in range(n_wp):
-        p, v, _ = waypoint_state(
-            k,
-            x,
-            kind,
-            var,
-            pos0,
-            frame,
-            half,
-            cross,
-            vmin,
-            vfix,
-            velocity_box(k, n_wp, x, kind, var, svar, pos0, frame, half, cross, vfix, lim),
-        )
-        P[k], Vel[k] = p, v
-    T = np.zeros(n_wp - 1)
-    ph = np.zeros((n_wp - 1, 3, 5))
+    n = len(wp.kind)
+    P = np.zeros((n, 3))
+    V = vel.copy()
+    for k in range(n):
+        P[k] = position(k, wp, off)
+    T = np.zeros(n - 1)
+    ph = np.zeros((n - 1, 3, 5))
     ok = True
-    for j in range(n_wp - 1):
-        alpha, beta = segment_limits(j, x, kind, var, svar, pos0, frame, half, cross, vfix, lim)
-        Tj = segment_time(j, x, kind, var, svar, pos0, frame, half, cross, vfix, lim, vmin, False)[
-            0
-        ]
-        if kind[j + 1] == KIND_FREE:
+    for j in range(n - 1):
+        free_end = wp.kind[j + 1] == KIND_FREE
+        Tj, alpha, beta = segment(P[j], V[j], P[j + 1], V[j + 1], free_end, lim)
+        if not math.isfinite(Tj):
+            return P, V, T, ph, False
+        if free_end:
             for i in range(3):
-                t = abs(Vel[j, i]) / alpha[i] if alpha[i] > 0 else 0.0
-                a = -math.copysign(alpha[i], Vel[j, i]) if t > 0 else 0.0
+                t = abs(V[j, i]) / alpha[i] if alpha[i] > 0 else 0.0
+                a = -math.copysign(alpha[i], V[j, i]) if t > 0 else 0.0
                 ph[j, i] = (a, t, 0.0, 0.0, Tj - t)  # brake, then rest
-                P[j + 1, i] = P[j, i] + Vel[j, i] * t + 0.5 * a * t * t
+                P[j + 1, i] = P[j, i] + V[j, i] * t + 0.5 * a * t * t
+            V[j + 1] = 0.0
             T[j] = Tj
             continue
         good = False
         for _ in range(200):
             good = True
             for i in range(3):
-                r = axis_sync(
-                    P[j + 1, i] - P[j, i], Vel[j, i], Vel[j + 1, i], alpha[i], beta[i], Tj
-                )
+                r = axis_sync(P[j + 1, i] - P[j, i], V[j, i], V[j + 1, i], alpha[i], beta[i], Tj)
                 if not r[0]:
                     good = False
                     break
@@ -473,4 +576,4 @@ def profiles(
             Tj *= 1.005
         ok = ok and good
         T[j] = Tj
-    return P, Vel, T, ph, ok
+    return P, V, T, ph, ok

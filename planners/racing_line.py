@@ -33,6 +33,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, PPoly
 
+from collision import kernel
 from collision.gates import free_opening, gate_inflation, gates_passed
 from collision.shapes import BoxPart, CylinderPart
 from collision.world import World
@@ -51,7 +52,10 @@ CHECK_SPACING = 0.01  # m: dense samples at most this far apart (at the line's t
 WINDOW_PUSH = 0.12  # m beyond the margins a repair's window is moved out from the part
 SEED_SPACING = 1.5  # m between the windows seeded along a section's spline
 MAX_WINDOW = 0.4  # m: half-width of a window at most
-IN_FLIGHT = {"repairs": 2, "sweeps": 150, "total_limit_s": 0.2}  # a replan's line: bounded
+IN_FLIGHT = {"repairs": 4, "grid_rounds": 8, "total_limit_s": 0.2}  # a replan's line: bounded
+CHECK_STEP = 0.04  # m between the samples of a segment the search keeps clear
+CHECK_GROW = 0.005  # m the search keeps beyond the line's margins (its check is coarser)
+WINDOW_SLACK = 0.008  # m a window keeps inside that clearance (its edge would touch)
 MIN_WAYPOINT_GAP = 0.25  # m: a repair nearer an added waypoint narrows it instead
 
 
@@ -70,6 +74,8 @@ class _Waypoint:
     offset: tuple[float, float] = (0.0, 0.0)  # initial crossing offset in the opening
     section: int = 0  # gate-to-gate section it lies in (the i-th gate ends section i)
     gate_id: int | None = None
+    solved: np.ndarray | None = None  # its velocity in the last solve (a re-solve's start)
+    check: bool = False  # the search keeps the segment from here clear of the parts
 
 
 @dataclass(frozen=True)
@@ -99,10 +105,11 @@ class PointMassLine:
         return float(g[-1]) if len(g) else float(self.times[-1])
 
 
-def _limits(v_max: float, a_max: float, o: RacingOptions, soft: float = 0.0) -> np.ndarray:
+def _limits(v_max: float, a_max: float, o: RacingOptions, rounds: int) -> rf.Limits:
     thrust = o.thrust_accel_max or 0.0
     tan_tilt = math.tan(o.max_tilt) if o.max_tilt is not None else 0.0
-    return np.array([a_max, v_max, thrust, tan_tilt, soft])
+    return rf.Limits(a_max, v_max, thrust, tan_tilt, o.min_gate_speed, o.grid, rounds,
+                     o.share_steps, CHECK_STEP)  # fmt: skip
 
 
 def filter_window(a_max: float, o: RacingOptions) -> float:
@@ -130,7 +137,7 @@ def check_gates(track, v_max: float, a_max: float, o: RacingOptions, arena_low, 
                 f"racing line: gate {gid} must be crossed at {o.min_gate_speed:g} m/s "
                 f"(min_gate_speed), not below the speed limit v_max {v_max:g} m/s"
             )
-        half = free_opening(gate, track.margins) / 2 - o.line_margin - shift
+        half = free_opening(gate, track.margins) / 2 - o.line_margin - shift - WINDOW_SLACK
         if half <= 0:
             raise UnflyableGate(
                 f"racing line: gate {gid}'s opening {gate.kind.opening:g} m shrunk by the "
@@ -174,7 +181,7 @@ def _waypoints(
         gate = track.gate(gid)
         frame = np.asarray(gate.frame, dtype=float)
         direction = 1.0 if float((wp[j] - wp[i]) @ frame[1]) > 0 else -1.0
-        half = free_opening(gate, track.margins) / 2 - o.line_margin - shift
+        half = free_opening(gate, track.margins) / 2 - o.line_margin - shift - WINDOW_SLACK
         c = np.asarray(gate.center, dtype=float)
         local = frame @ (gp[k] - c)
         depth = _frame_depth(world, gid, c, frame[1]) + o.line_margin
@@ -203,6 +210,32 @@ def _waypoints(
     return out
 
 
+def _grid_range(w: _Waypoint, v_max: float, o: RacingOptions, warm: bool) -> np.ndarray:
+    """Waypoint w's (speed, yaw, pitch) ranges: everything the cone allows, or round its last
+    velocity after a repair."""
+    cone_u = cone_w = rf.CONE
+    if w.kind == rf.KIND_GATE and w.depth > 0:
+        cone_u = min(rf.CONE, math.atan(max(w.half - abs(w.offset[0]), 0.0) / w.depth))
+        cone_w = min(rf.CONE, math.atan(max(w.half - abs(w.offset[1]), 0.0) / w.depth))
+    lo = o.min_gate_speed if w.kind == rf.KIND_GATE else 0.0
+    rng = np.array([[lo, 0.999 * v_max], [-cone_u, cone_u], [-cone_w, cone_w]])
+    if warm and w.solved is not None:
+        local = w.frame @ w.solved
+        s = float(np.linalg.norm(w.solved))
+        if s > 1e-6:
+            centre = (
+                s,
+                math.atan2(local[0], max(w.cross * local[1], 1e-9)),
+                math.asin(float(np.clip(local[2] / s, -1.0, 1.0))),
+            )
+            half = (0.2 * v_max, 0.3, 0.3)
+            for d in range(3):
+                width = min(2 * half[d], rng[d, 1] - rng[d, 0])
+                a = float(np.clip(centre[d] - 0.5 * width, rng[d, 0], rng[d, 1] - width))
+                rng[d] = (a, a + width)
+    return rng
+
+
 def solve_point_mass(
     waypoints: list[_Waypoint],
     v_max: float,
@@ -210,90 +243,45 @@ def solve_point_mass(
     o: RacingOptions,
     *,
     tail_weight: float = 0.05,
-    warm: np.ndarray | None = None,
-) -> tuple[PointMassLine, np.ndarray]:
-    """The compass search over the crossings, velocities and limit shares; (line, x)."""
+    warm: bool = False,
+    geo: tuple[np.ndarray, np.ndarray] | None = None,
+) -> PointMassLine:
+    """The graph search over the waypoints' velocities and crossing points
+    (`planners.racing_fast.search`); `warm`: round each waypoint's last solution (after a
+    repair), with fewer rounds. Each waypoint keeps its solution for the next solve."""
     cpu0 = time.process_time()
-    lim = _limits(v_max, a_max, o)
+    if geo is None:
+        geo = (np.zeros((6, 0)), np.zeros((0, 17)))
     n = len(waypoints)
     kind = np.array([w.kind for w in waypoints], dtype=np.int64)
-    pos0 = np.array([w.pos for w in waypoints], dtype=float)
-    frame = np.array([w.frame for w in waypoints], dtype=float)
-    half = np.array([(w.half, w.depth) for w in waypoints], dtype=float)
-    cross = np.array([w.cross for w in waypoints], dtype=float)
-    vfix = np.array([w.vel if w.kind == rf.KIND_START else np.zeros(3) for w in waypoints])
-    var = np.zeros(n, dtype=np.int64)
-    x0, lo, hi, step, dlo, dhi = [], [], [], [], [], []
-
-    def add(value, low, high, st, a, b):
-        x0.append(value)
-        lo.append(low)
-        hi.append(high)
-        step.append(st)
-        dlo.append(a)
-        dhi.append(b)
-
-    for k, w in enumerate(waypoints):
-        var[k] = len(x0)
-        seg_lo, seg_hi = max(0, k - 1), min(n - 2, k)
-        if w.kind == rf.KIND_GATE:  # entry / exit offsets (u, then w), normal speed
-            local = w.frame @ w.vel
-            sn = max(float(w.cross * local[1]), o.min_gate_speed)
-            for off, lat in ((w.offset[0], local[0]), (w.offset[1], local[2])):
-                r = float(np.clip(lat / sn * w.depth, -w.half, w.half))
-                for value in (off - r, off + r):
-                    add(float(np.clip(value, -w.half, w.half)), -w.half, w.half,
-                        0.3 * w.half, seg_lo, seg_hi)  # fmt: skip
-            add(sn, o.min_gate_speed, v_max, 0.3, seg_lo, seg_hi)
-        if w.kind == rf.KIND_PASS:
-            if w.half > 0:
-                add(w.offset[0], -w.half, w.half, 0.3 * w.half, seg_lo, seg_hi)
-                add(w.offset[1], -w.half, w.half, 0.3 * w.half, seg_lo, seg_hi)
-            for i in range(3):
-                add(float(w.vel[i]), -v_max, v_max, 0.3, seg_lo, seg_hi)
-    svar = np.zeros(n - 1, dtype=np.int64)
-    for j in range(n - 1):
-        svar[j] = len(x0)
-        chord = np.abs(waypoints[j + 1].pos - waypoints[j].pos)
-        for step_, share in ((0.15, chord), (0.0, chord)):  # the second pair is unused
-            u = np.maximum(share / max(float(np.linalg.norm(share)), 1e-9), o.split_floor)
-            u /= np.linalg.norm(u)
-            theta = math.atan2(u[1], u[0])
-            phi = math.asin(min(1.0, u[2]))
-            a, b = max(0, j - 1), min(n - 2, j + 1)
-            add(min(max(theta, rf.ANGLE_LO), rf.ANGLE_HI), rf.ANGLE_LO, rf.ANGLE_HI, step_, a, b)
-            add(min(max(phi, rf.ANGLE_LO), rf.ANGLE_HI), rf.ANGLE_LO, rf.ANGLE_HI, step_, a, b)
-    x = np.array(x0, dtype=float) if warm is None or len(warm) != len(x0) else warm.copy()
-    lo_a, hi_a = np.array(lo), np.array(hi)
-    step0 = np.array(step)
-    dlo_a, dhi_a = np.array(dlo, dtype=np.int64), np.array(dhi, dtype=np.int64)
     weight = np.ones(n - 1)
     if kind[-1] in (rf.KIND_END, rf.KIND_FREE):
         weight[-1] = tail_weight
-    sweeps = 0
-    started = None  # the clock starts after the first chunk (which may include the compile)
-    for r, soft in enumerate(o.softness):
-        st = step0 * (0.5**r)
-        lim[4] = soft
-        budget = sweeps + o.sweeps // len(o.softness)
-        while sweeps < budget:
-            chunk = min(25, budget - sweeps)
-            done = rf.search(
-                x, lo_a, hi_a, st, dlo_a, dhi_a, kind, var, svar, pos0, frame, half, cross,
-                vfix, lim, o.min_gate_speed, weight, chunk, o.search_tol,
-            )  # fmt: skip
-            sweeps += done
-            started = time.process_time() if started is None else started
-            if done < chunk or time.process_time() - started > o.time_limit_s:
-                break
-        if started is not None and time.process_time() - started > o.time_limit_s:
-            break
-    lim[4] = 0.0
-    P, Vel, T, ph, ok = rf.profiles(
-        x, kind, var, svar, pos0, frame, half, cross, vfix, lim, o.min_gate_speed
+    wp = rf.Waypoints(
+        kind,
+        np.array([w.pos for w in waypoints], dtype=float),
+        np.array([w.frame for w in waypoints], dtype=float),
+        np.array([w.cross for w in waypoints], dtype=float),
+        np.array([w.half for w in waypoints], dtype=float),
+        np.array([w.depth for w in waypoints], dtype=float),
+        np.array([w.vel if w.kind == rf.KIND_START else np.zeros(3) for w in waypoints]),
+        weight,
+        np.array([w.check for w in waypoints[:-1]], dtype=np.bool_),
+        *geo,
     )
+    rounds = o.warm_rounds if warm else o.grid_rounds
+    lim = _limits(v_max, a_max, o, rounds)
+    off = np.array([w.offset for w in waypoints], dtype=float)
+    vel = wp.vfix.copy()
+    rng = np.array([_grid_range(w, v_max, o, warm) for w in waypoints])
+    cost = rf.search(wp, lim, off, vel, rng)
+    if not math.isfinite(cost):
+        raise PlanningError("racing line: no velocities join the waypoints within the limits")
+    P, Vel, T, ph, ok = rf.profiles(wp, lim, off, vel)
     if not ok or not np.all(np.isfinite(T)):
         raise PlanningError("racing line: an axis could not be re-timed to its segment")
+    for k, w in enumerate(waypoints):
+        w.solved, w.offset = Vel[k].copy(), (float(off[k, 0]), float(off[k, 1]))
     line = PointMassLine(
         P,
         Vel,
@@ -301,13 +289,13 @@ def solve_point_mass(
         ph,
         kind,
         np.array([w.section for w in waypoints]),
-        sweeps,
+        rounds,
         time.process_time() - cpu0,
     )
     short = _crossing_shortfall(line, waypoints, o.min_gate_speed)
     if short:
         raise PlanningError(f"racing line: {short}")
-    return line, x
+    return line
 
 
 def _crossing_shortfall(line: PointMassLine, waypoints, vmin: float) -> str:
@@ -512,7 +500,7 @@ def _place(waypoints, line, section, point, vel, world, keep):
     waypoints.insert(
         idx,
         _Waypoint(rf.KIND_PASS, np.asarray(point, float), frame, half, vel=np.asarray(vel, float),
-                  section=section),
+                  section=section, check=True),
     )  # fmt: skip
 
 
@@ -551,6 +539,7 @@ def _insert(
     frame = np.array([u, n, w_])
     local = frame @ (here[0] - np.asarray(point, float))
     offset = (float(np.clip(local[0], -half, half)), float(np.clip(local[2], -half, half)))
+    waypoints[j].check = True
     waypoints.insert(
         j + 1,
         _Waypoint(
@@ -561,9 +550,22 @@ def _insert(
             vel=v_here[0],
             offset=offset,
             section=section,
+            check=True,
         ),
     )
     return True
+
+
+def _grown_geometry(world: World, grow: float) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel's geometry of `world`'s parts grown by `grow` (and its arena shrunk): what
+    the search keeps its checked segments clear of."""
+    boxes = [replace(p, half=p.half + grow) for p in world.parts if isinstance(p, BoxPart)]
+    poles = [
+        replace(p, radius=p.radius + grow, z_high=p.z_high + grow)
+        for p in world.parts
+        if isinstance(p, CylinderPart)
+    ]
+    return kernel.geometry(boxes, poles, world.arena_low + grow, world.arena_high - grow)
 
 
 # ---- the whole line -------------------------------------------------------------------------
@@ -597,15 +599,16 @@ def fast_line(
         track, v_max, a_max, o, world.arena_low + o.line_margin, world.arena_high - o.line_margin
     )
     waypoints = _waypoints(plan, world, guide, v_max, a_max, o, start_vel)
+    geo = _grown_geometry(world, o.line_margin + shaping_shift(a_max, o) + CHECK_GROW)
     moving = start_vel is not None
     shift = 0.0 if moving else 0.5 * filter_window(a_max, o)
     tau = filter_window(a_max, o)
-    keep = o.line_margin + shaping_shift(a_max, o)
+    keep = o.line_margin + shaping_shift(a_max, o) + CHECK_GROW  # the searched clearance
     repairs = 0
-    warm = None
+    warm = False
     while True:
-        line, warm = solve_point_mass(
-            waypoints, v_max, a_max, o, tail_weight=o.tail_weight, warm=warm
+        line = solve_point_mass(
+            waypoints, v_max, a_max, o, tail_weight=o.tail_weight, warm=warm, geo=geo
         )
         poly = shaped_poly(line, tau, moving)
         top = float(np.linalg.norm(line.V, axis=1).max())
@@ -649,6 +652,10 @@ def fast_line(
             break
         done = repairs >= o.repairs or time.process_time() - cpu0 > o.total_limit_s
         for tm, s, target, _why in fixes[: o.fixes_per_round]:
+            j = int(np.clip(np.searchsorted(line.times, tm, side="right") - 1, 0, len(line.T) - 1))
+            if not waypoints[j].check and "cuts" in _why:  # first: the search keeps it clear
+                waypoints[j].check = True
+                continue
             done = done or not _insert(waypoints, line, tm, s, target, guide, world, keep)
         if done:
             where = " (in flight)" if moving else ""
@@ -656,7 +663,7 @@ def fast_line(
                 f"racing line{where}: the line {fixes[0][3]} after {repairs} repairs"
             )
         repairs += 1
-        warm = None
+        warm = True
     traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
     return FastLine(traj, line, repairs, time.process_time() - cpu0, tau)
 

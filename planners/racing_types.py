@@ -33,15 +33,13 @@ class RacingOptions:
     line_margin: float = 0.01  # fast line: m kept inside every opening and from the frames
     repair_step: float = 0.02  # refine: m added to the margin of nodes around a corner cut
     repairs: int = 12  # rounds of repairs at most (refine: margin rounds)
-    fixes_per_round: int = 1  # fast line: cuts repaired per round (the first ones)
-    # fast line: the search
-    sweeps: int = 400  # compass-search sweeps at most per solve
-    search_tol: float = 2e-4  # stop when every step is below this (m, m/s, rad)
-    time_limit_s: float = 2.0  # CPU seconds of search per solve at most
+    fixes_per_round: int = 2  # fast line: cuts repaired per round (the first ones)
+    # fast line: the search (a grid of velocities per waypoint, narrowed round after round)
+    grid: int = 3  # speeds, yaws and pitches per waypoint in each round
+    grid_rounds: int = 12  # rounds of the graph search per solve
+    warm_rounds: int = 6  # rounds of a re-solve after a repair (from the last solution)
+    share_steps: int = 4  # balancing steps of each segment's acceleration shares
     total_limit_s: float = 1.5  # CPU seconds of the whole line (solves and repairs) at most
-    softness: tuple[float, ...] = (4.0, 12.0, 0.0)  # searches in turn, each from the last's
-    # best: the segment's time a p-norm of its axes' times (smooth), then the max (0)
-    split_floor: float = 0.15  # initial share of the limits of an axis the chord hardly uses
     # refine (CasADi / IPOPT)
     rounds: int = 12  # halfspace re-linearisations at most
     improvement: float = 1e-2  # relative lap gain under which the rounds stop

@@ -15,16 +15,9 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("collision", "planners", "experiments")
 MAX_PARAMETERS = 12
 
-# Temporary, as "path:function": the compiled racing line's search kernels (issue 20, still
-# open: its search is to be rewritten). Remove each entry when its function takes a NamedTuple
-# of its parameters, as `planners.rrtstar_core.plan_leg` does.
-ALLOWED: frozenset[str] = frozenset(
-    {
-        "planners/racing_fast.py:segment_time",
-        "planners/racing_fast.py:_cost",
-        "planners/racing_fast.py:search",
-    }
-)
+# As "path:function": functions allowed over the limit (none today; the racing line's compiled
+# kernels take `NamedTuple`s of their parameters, as `planners.rrtstar_core.plan_leg` does).
+ALLOWED: frozenset[str] = frozenset()
 
 
 def parameter_count(node: ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda, method: bool) -> int:

@@ -174,7 +174,7 @@ def test_limits_no_line_can_meet_name_the_gate(setup, spline):
 def test_the_fallback_to_the_spline_is_reported(setup):
     """No window repair allowed and nothing to splice: the spline flies and says why."""
     _, world, plan = setup
-    stuck = replace(OPTIONS, repairs=0, sweeps=1)
+    stuck = replace(OPTIONS, repairs=0, grid_rounds=1)
     traj = build_trajectory(plan, world, v_max=V_MAX, a_max=A_MAX, method="time-optimal",
                             racing=stuck)  # fmt: skip
     if traj.method == "spline":
