@@ -372,17 +372,30 @@ def segment_clear(p0, v0, p1, v1, T: float, alpha, beta, wp: Waypoints, lim: Lim
 
 @compiled
 def _pair_time(j, p0, v0, p1, v1, wp: Waypoints, lim: Limits) -> float:
-    """Segment j's weighted time; a checked segment that meets a part costs HIT more (the
-    search takes it only when nothing else joins, and the repair then adds a waypoint)."""
+    """Segment j's weighted time (inf where its ends fit no velocity box)."""
     if math.isnan(v0[0]) or math.isnan(v1[0]):
         return math.inf
+    return wp.weight[j] * segment(p0, v0, p1, v1, wp.kind[j + 1] == KIND_FREE, lim)[0]
+
+
+@compiled
+def _pair_clear(j, p0, v0, p1, v1, wp: Waypoints, lim: Limits) -> bool:
+    """Segment j misses the grown parts (or is not a checked one)."""
     free_end = wp.kind[j + 1] == KIND_FREE
+    if not wp.check[j] or free_end:
+        return True
     T, alpha, beta = segment(p0, v0, p1, v1, free_end, lim)
-    cost = wp.weight[j] * T
-    if wp.check[j] and not free_end and math.isfinite(T):
-        if not segment_clear(p0, v0, p1, v1, T, alpha, beta, wp, lim):
-            cost += HIT
-    return cost
+    return not math.isfinite(T) or segment_clear(p0, v0, p1, v1, T, alpha, beta, wp, lim)
+
+
+@compiled
+def _pair_cost(j, p0, v0, p1, v1, wp: Waypoints, lim: Limits) -> float:
+    """The weighted time, HIT more for a checked segment that meets a part (the search takes
+    it only when nothing else joins, and the repair then adds a waypoint)."""
+    c = _pair_time(j, p0, v0, p1, v1, wp, lim)
+    if math.isfinite(c) and not _pair_clear(j, p0, v0, p1, v1, wp, lim):
+        c += HIT
+    return c
 
 
 @compiled
@@ -406,17 +419,26 @@ def chain(wp: Waypoints, lim: Limits, off: np.ndarray, vel: np.ndarray, rng: np.
     pos = np.empty((n, 3))
     for k in range(n):
         pos[k] = position(k, wp, off)
+    trial = np.empty(m3)
     for k in range(1, n):
         for b in range(count[k]):
-            best, arg = math.inf, 0
             for a in range(count[k - 1]):
-                if not math.isfinite(cost[k - 1, a]):
-                    continue
-                c = cost[k - 1, a] + _pair_time(
-                    k - 1, pos[k - 1], grid[k - 1, a], pos[k], grid[k, b], wp, lim
-                )
-                if c < best:
-                    best, arg = c, a
+                trial[a] = math.inf
+                if math.isfinite(cost[k - 1, a]):
+                    trial[a] = cost[k - 1, a] + _pair_time(
+                        k - 1, pos[k - 1], grid[k - 1, a], pos[k], grid[k, b], wp, lim
+                    )
+            # the cheapest clear one: checked segments are tested cheapest first (lazily)
+            order = np.argsort(trial[: count[k - 1]])
+            best, arg = math.inf, int(order[0])
+            if math.isfinite(trial[arg]):
+                best = trial[arg] + HIT
+            for a in order:
+                if not math.isfinite(trial[a]) or trial[a] >= best:
+                    break
+                if _pair_clear(k - 1, pos[k - 1], grid[k - 1, a], pos[k], grid[k, b], wp, lim):
+                    best, arg = trial[a], int(a)
+                    break
             cost[k, b], parent[k, b] = best, arg
     pick = np.zeros(n, dtype=np.int64)
     b = int(np.argmin(cost[n - 1, : count[n - 1]]))
@@ -462,9 +484,9 @@ def crossing_cost(k: int, wp: Waypoints, lim: Limits, off, vel) -> float:
     total = 0.0
     pk = position(k, wp, off)
     if k > 0:
-        total += _pair_time(k - 1, position(k - 1, wp, off), vel[k - 1], pk, vel[k], wp, lim)
+        total += _pair_cost(k - 1, position(k - 1, wp, off), vel[k - 1], pk, vel[k], wp, lim)
     if k < n - 1:
-        total += _pair_time(k, pk, vel[k], position(k + 1, wp, off), vel[k + 1], wp, lim)
+        total += _pair_cost(k, pk, vel[k], position(k + 1, wp, off), vel[k + 1], wp, lim)
     return total
 
 

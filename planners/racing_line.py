@@ -52,6 +52,7 @@ CHECK_SPACING = 0.01  # m: dense samples at most this far apart (at the line's t
 WINDOW_PUSH = 0.12  # m beyond the margins a repair's window is moved out from the part
 SEED_SPACING = 1.5  # m between the windows seeded along a section's spline
 MAX_WINDOW = 0.4  # m: half-width of a window at most
+CORNER_WINDOW = 0.1  # m: half-width of a window round a corner of the plan at most
 IN_FLIGHT = {"repairs": 4, "grid_rounds": 8, "total_limit_s": 0.2}  # a replan's line: bounded
 CHECK_STEP = 0.04  # m between the samples of a segment the search keeps clear
 CHECK_GROW = 0.005  # m the search keeps beyond the line's margins (its check is coarser)
@@ -465,32 +466,46 @@ def _pushed(point: np.ndarray, target: np.ndarray, world: World, keep: float) ->
     return point
 
 
-def _seed_section(waypoints, line, section: int, guide: Trajectory, world: World, keep: float):
-    """Windows every SEED_SPACING m along the plan's spline in `section` (clear of its gates
-    by half that): the corridor the line keeps to, the anchor's waypoints along the path."""
-    b = _guide_sections(guide)
-    t = np.linspace(b[section], b[section + 1], 400)
-    p, v, _ = guide.states(t)
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
-    n = int(s[-1] // SEED_SPACING)
-    if n < 1:
-        return
-    marks = np.linspace(0.0, s[-1], n + 2)[1:-1]
-    for m in marks:
-        if m < 0.5 * SEED_SPACING or s[-1] - m < 0.5 * SEED_SPACING:
+def _anchor_blocked(waypoints, plan, world: World, keep: float) -> None:
+    """Where the straight line between a section's ends (the start, gates' centres, the end)
+    cuts a part, the plan's path corners inside that section (between its approach points)
+    become windows, in path order, every segment there kept clear by the search: the
+    planner's homotopy as the anchor's waypoints along the path."""
+    wp = np.asarray(plan.waypoints, dtype=float)
+    segs = list(plan.gate_segments)
+    ends = [w for w in waypoints if w.kind != rf.KIND_PASS]
+    for section in range(len(ends) - 1):
+        a, b = ends[section].pos, ends[section + 1].pos
+        if not world.segments_collide(a[None], b[None])[0]:
             continue
-        k = int(np.searchsorted(s, m))
-        _place(waypoints, line, section, p[k], v[k], world, keep)
+        first = segs[section - 1][1] + 1 if section > 0 else 1
+        last = segs[section][0] if section < len(segs) else len(wp) - 1
+        ks = list(range(first, last))
+        # a path that goes round a gate's frame to reach its side: its approach point too
+        if ends[section].kind == rf.KIND_GATE and ks and _behind(ends[section], wp[ks[0]]) < 0:
+            ks.insert(0, first - 1)
+        if ends[section + 1].kind == rf.KIND_GATE:
+            before = wp[ks[-1]] if ks else ends[section].pos
+            if _behind(ends[section + 1], before) > 0:
+                ks.append(last)
+        for k in ks:
+            point = _pushed(wp[k], wp[k], world, keep)
+            _place(waypoints, section, point, wp[k + 1] - wp[k - 1], world, keep, CORNER_WINDOW)
 
 
-def _place(waypoints, line, section, point, vel, world, keep):
+def _behind(gate: _Waypoint, p: np.ndarray) -> float:
+    """Where p lies along the gate's crossing direction (> 0: past it)."""
+    return float((np.asarray(p) - gate.pos) @ (gate.cross * gate.frame[1]))
+
+
+def _place(waypoints, section, point, vel, world, keep, widest=MAX_WINDOW):
     """A window at `point` across `vel`, inserted in section order along the line."""
     n = np.asarray(vel, float) / max(float(np.linalg.norm(vel)), 1e-9)
     u = np.cross([0.0, 0.0, 1.0], n)
     u = u / np.linalg.norm(u) if np.linalg.norm(u) > 1e-6 else np.array([1.0, 0.0, 0.0])
     frame = np.array([u, n, np.cross(n, u)])
     clear = float(min_clearance(np.asarray(point, float)[None, :], world.parts)[0])
-    half = min(MAX_WINDOW, max(0.0, (clear - keep) / math.sqrt(2.0)))
+    half = min(widest, max(0.0, (clear - keep) / math.sqrt(2.0)))
     # just before the gate (or end) that closes the section: seeds come in path order
     idx = next(
         i
@@ -500,7 +515,7 @@ def _place(waypoints, line, section, point, vel, world, keep):
     waypoints.insert(
         idx,
         _Waypoint(rf.KIND_PASS, np.asarray(point, float), frame, half, vel=np.asarray(vel, float),
-                  section=section, check=True),
+                  section=section),
     )  # fmt: skip
 
 
@@ -556,6 +571,25 @@ def _insert(
     return True
 
 
+def _through_missed(waypoints, plan, k: int, keep: float) -> bool:
+    """The k-th gate of the order was not crossed (a slow crossing the shaping smooths away,
+    turning back inside the frame): the plan's exit point of that gate becomes a narrow
+    window after it, so the line goes on through. False if there already is one."""
+    gate = [w for w in waypoints if w.kind == rf.KIND_GATE][k]
+    exit_ = np.asarray(plan.waypoints[plan.gate_segments[k][1]], dtype=float)
+    idx = next(q for q, w in enumerate(waypoints) if w is gate)
+    nxt = waypoints[idx + 1] if idx + 1 < len(waypoints) else None
+    if nxt is not None and nxt.kind == rf.KIND_PASS and np.linalg.norm(nxt.pos - exit_) < 1e-9:
+        return False
+    n = gate.cross * gate.frame[1]
+    waypoints.insert(
+        idx + 1,
+        _Waypoint(rf.KIND_PASS, exit_, np.array([gate.frame[0], gate.cross * gate.frame[1],
+                  gate.frame[2]]), min(gate.half, 0.05), vel=n * 1.0, section=gate.section + 1),
+    )  # fmt: skip
+    return True
+
+
 def _grown_geometry(world: World, grow: float) -> tuple[np.ndarray, np.ndarray]:
     """The kernel's geometry of `world`'s parts grown by `grow` (and its arena shrunk): what
     the search keeps its checked segments clear of."""
@@ -580,6 +614,28 @@ class FastLine:
     tau: float
 
 
+_COMPILED: list[bool] = []
+
+
+def compile_kernels() -> None:
+    """Compile (or load from the cache) the search's kernels once per process, on a two-segment
+    problem, so no solve's time limit is spent compiling."""
+    if _COMPILED:
+        return
+    wps = [
+        _Waypoint(rf.KIND_START, np.zeros(3)),
+        _Waypoint(rf.KIND_GATE, np.array([1.0, 0.0, 0.0]), np.eye(3)[[1, 0, 2]], 0.1, depth=0.05),
+        _Waypoint(rf.KIND_END, np.array([2.0, 0.0, 0.0])),
+    ]
+    wps[0].check = wps[1].check = True
+    box = BoxPart("box", np.array([1.0, 1.0, 0.0]), np.eye(3), np.full(3, 0.1))
+    geo = kernel.geometry([box], [], np.full(3, -5.0), np.full(3, 5.0))
+    solve_point_mass(wps, 2.0, 4.0, RacingOptions(grid_rounds=2), geo=geo)
+    solve_point_mass(wps[:2] + [_Waypoint(rf.KIND_FREE, np.zeros(3))], 2.0, 4.0,
+                     RacingOptions(grid_rounds=2), geo=geo)  # fmt: skip
+    _COMPILED.append(True)
+
+
 def fast_line(
     plan,
     world: World,
@@ -592,6 +648,7 @@ def fast_line(
     """The verified, shaped point-mass line along `plan`, `guide` its spline (the homotopy and
     the repairs' waypoints). `start_vel`: the line starts in flight at `guide.start` with this
     velocity (a replan), its time 0 the start's."""
+    compile_kernels()
     cpu0 = time.process_time()
     o = options
     track = plan.track
@@ -604,6 +661,7 @@ def fast_line(
     shift = 0.0 if moving else 0.5 * filter_window(a_max, o)
     tau = filter_window(a_max, o)
     keep = o.line_margin + shaping_shift(a_max, o) + CHECK_GROW  # the searched clearance
+    _anchor_blocked(waypoints, plan, world, keep)
     repairs = 0
     warm = False
     while True:
@@ -646,10 +704,15 @@ def fast_line(
                 )
         if not fixes:
             passed = gates_passed(pts, track)
-            if passed != list(track.order):
-                order = list(track.order)
-                raise PlanningError(f"racing line: the line passes gates {passed}, not {order}")
-            break
+            if passed == list(track.order):
+                break
+            order = list(track.order)
+            why = f"passes gates {passed}, not {order}"
+            if repairs >= o.repairs or not _through_missed(waypoints, plan, len(passed), keep):
+                raise PlanningError(f"racing line: the line {why}")
+            repairs += 1
+            warm = True
+            continue
         done = repairs >= o.repairs or time.process_time() - cpu0 > o.total_limit_s
         for tm, s, target, _why in fixes[: o.fixes_per_round]:
             j = int(np.clip(np.searchsorted(line.times, tm, side="right") - 1, 0, len(line.T) - 1))

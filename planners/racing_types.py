@@ -33,12 +33,12 @@ class RacingOptions:
     line_margin: float = 0.01  # fast line: m kept inside every opening and from the frames
     repair_step: float = 0.02  # refine: m added to the margin of nodes around a corner cut
     repairs: int = 12  # rounds of repairs at most (refine: margin rounds)
-    fixes_per_round: int = 2  # fast line: cuts repaired per round (the first ones)
+    fixes_per_round: int = 64  # fast line: cuts repaired per round (the first ones)
     # fast line: the search (a grid of velocities per waypoint, narrowed round after round)
     grid: int = 3  # speeds, yaws and pitches per waypoint in each round
     grid_rounds: int = 12  # rounds of the graph search per solve
     warm_rounds: int = 6  # rounds of a re-solve after a repair (from the last solution)
-    share_steps: int = 4  # balancing steps of each segment's acceleration shares
+    share_steps: int = 3  # balancing steps of each segment's acceleration shares
     total_limit_s: float = 1.5  # CPU seconds of the whole line (solves and repairs) at most
     # refine (CasADi / IPOPT)
     rounds: int = 12  # halfspace re-linearisations at most

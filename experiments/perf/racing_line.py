@@ -1,7 +1,7 @@
 """Racing line benchmark: the compiled line's CPU time, its lap against the lap bound, race time.
 
     python -m experiments.perf.racing_line [--tracks NAME ...] [--limits V/A ...] [--before]
-                                           [--out CSV]
+                                           [--laps-of TRACK] [--out CSV]
 
 For every shipped track (one plan each: biased RRT*, seed 0, 2000 iterations per leg) and every
 (v_max, a_max) (default 4/8): the spline flown; the racing line (`--trajectory time-optimal`,
@@ -12,10 +12,18 @@ CPU time (spline + line, `time.process_time` of this process: the machine may be
 flew (the line, or the spline it fell back to and why), the planned and flown lap, lap / bound,
 and the race time (lsy's clock: from the first control step on the ground to the last gate).
 
+A track no race can fly under "inflate" (its gates close under the cover: lsy-level2) is
+planned and flown on its nominal world ("replan"'s), and says so. Then: the cost in gates
+(`--laps-of`, default aer1217: the track's order repeated to 8, 16 and 32 gates, one plan each,
+the line's CPU per gate), and the in-flight re-solve (`planners.replan.replan_rest` with
+`--trajectory time-optimal` from 8 instants along the spline on the nominal world: the median
+CPU of the line's re-solve of the remaining gates).
+
 `--before` also builds and flies the CasADi / IPOPT line (`--refine`, the offline reference,
 seconds to minutes of CPU per track) in the same process: the before/after of issue 20.
 Targets (issue 20, idle machine, 4/8): trajectory stage <= 1 s CPU on forest-like tracks and
-<= 0.2 s on aer1217; flown lap <= 1.05x the point-mass optimum.
+<= 0.2 s on aer1217; flown lap <= 1.05x the point-mass optimum; 32 gates <= 2 s; re-solve in
+flight <= 50 ms median.
 """
 
 from __future__ import annotations
@@ -26,6 +34,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from collision.world import World
@@ -34,7 +43,9 @@ from experiments.tracks import load_track, shipped_tracks
 from planners.errors import GateplanError
 from planners.problem import Budget
 from planners.race import plan_race
+from planners.racing_line import compile_kernels
 from planners.racing_refine import lap_bound
+from planners.settings import PlanSettings, TrajectorySettings
 from planners.trajectory import build_trajectory
 
 LIMITS = [(4.0, 8.0)]
@@ -105,6 +116,72 @@ def bench_row(track, plan, world, v: float, a: float, settings, before: bool) ->
     return row
 
 
+def _plan(track, world, args):
+    return plan_race(
+        track, args.planner, seed=args.seed, budget=Budget(iterations=args.iterations),
+        world=world,
+    )  # fmt: skip
+
+
+def scaling_rows(track, args, v: float, a: float) -> list[dict]:
+    """The line's CPU on the track's order repeated to 8, 16 and 32 gates."""
+    from dataclasses import replace
+
+    rows = []
+    for n in (8, 16, 32):
+        order = tuple((list(track.order) * (n // len(track.order) + 1))[:n])
+        long = replace(track, order=order, name=f"{track.name} x{n}")
+        world = World.from_track(long)
+        plan = _plan(long, world, args)
+        if not plan.solved:
+            rows.append({"gates": n, "failure": plan.failure})
+            continue
+        spline = build_trajectory(plan, world, v_max=v, a_max=a)
+        racing = racing_options()
+        c0 = time.process_time()
+        traj = build_trajectory(plan, world, v_max=v, a_max=a, method="time-optimal",
+                                racing=racing)  # fmt: skip
+        cpu = time.process_time() - c0
+        rows.append({"gates": n, "line_cpu_s": cpu, "made": traj.method,
+                     "lap_s": traj.lap_duration, "spline_lap_s": spline.lap_duration,
+                     "fallback": (traj.info or {}).get("fallback", "")})  # fmt: skip
+    return rows
+
+
+def resolve_row(track, args, v: float, a: float) -> dict:
+    """The in-flight re-solve: `replan_rest` with the line from 8 instants along the spline
+    (nominal world, the replan policy's), the CPU of each line re-solve (its record's)."""
+    from planners.replan import replan_rest
+
+    known = track.nominal()
+    world = World.from_track(known)
+    plan = _plan(known, world, args)
+    if not plan.solved:
+        return {"failure": plan.failure}
+    spline = build_trajectory(plan, world, v_max=v, a_max=a)
+    limits = TrajectorySettings(method="time-optimal", v_max=v, a_max=a)
+    ps = PlanSettings(planner=args.planner, seed=args.seed, iterations=args.iterations)
+    gates = np.asarray(spline.gate_times)
+    cpus, fallbacks = [], []
+    for k, t in enumerate(np.linspace(0.1, 0.8, 8) * spline.lap_duration):
+        nxt = int(np.searchsorted(gates, t + 0.05))
+        res = replan_rest(known, world, ps, limits, spline, float(t), nxt, k,
+                          racing=racing_options())  # fmt: skip
+        if res.trajectory is None:
+            continue
+        if res.line_fallback:
+            fallbacks.append(res.line_fallback)
+        elif res.trajectory.info:
+            cpus.append(res.trajectory.info["solve_cpu_s"])
+    return {
+        "solves": len(cpus),
+        "fallbacks": len(fallbacks),
+        "median_cpu_s": float(np.median(cpus)) if cpus else math.nan,
+        "max_cpu_s": float(np.max(cpus)) if cpus else math.nan,
+        "why": fallbacks[:1],
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         allow_abbrev=False,
@@ -117,6 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--iterations", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--before", action="store_true", help="also the CasADi line (--refine)")
+    ap.add_argument("--laps-of", default="aer1217", help="track repeated to 8-32 gates ('': none)")
     ap.add_argument("--out", help="CSV file for the table")
     args = ap.parse_args(argv)
     limits = LIMITS
@@ -132,15 +210,18 @@ def main(argv: list[str] | None = None) -> int:
         if not paths:
             print(f"--tracks: none of {args.tracks} is a shipped track", file=sys.stderr)
             return 2
+    from experiments.tracks.validate import validate_track
+
     settings = FlightSettings()
+    compile_kernels()  # once per process: the compile (or cache load) is not the line's
     rows = []
     for path in paths:
         track = load_track(path)
+        if validate_track(track, PlanSettings().approach, "inflate"):
+            print(f"  {track.name}: its gates close under 'inflate': planned on its nominal world")
+            track = track.nominal()
         world = World.from_track(track)
-        plan = plan_race(
-            track, args.planner, seed=args.seed, budget=Budget(iterations=args.iterations),
-            world=world,
-        )  # fmt: skip
+        plan = _plan(track, world, args)
         if not plan.solved:
             print(f"{track.name}: plan failed: {plan.failure}", file=sys.stderr)
             continue
@@ -189,6 +270,16 @@ def main(argv: list[str] | None = None) -> int:
         for tag in ("line", "refine"):
             if r.get(f"{tag}_fallback"):
                 print(f"  {r['track']} {tag}: fell back to the spline: {r[f'{tag}_fallback']}")
+    v, a = limits[0]
+    if args.laps_of:
+        base = load_track(args.laps_of)
+        scaling = pd.DataFrame(scaling_rows(base, args, v, a))
+        if "line_cpu_s" in scaling:
+            scaling["cpu_per_gate_ms"] = 1e3 * scaling["line_cpu_s"] / scaling["gates"]
+        print(f"cost in gates ({base.name}'s order repeated, {v:g}/{a:g}):")
+        print(scaling.to_string(index=False))
+        r = resolve_row(base, args, v, a)
+        print(f"in-flight re-solve ({base.name}, nominal world, 8 instants): {r}")
     if args.out:
         out = Path(args.out)
         tmp = out.with_suffix(out.suffix + ".tmp")
