@@ -50,7 +50,6 @@ from planners.spline import PathCurve, Piece
 GRAVITY = rf.GRAVITY
 CHECK_SPACING = 0.01  # m: dense samples at most this far apart (at the line's top speed)
 WINDOW_PUSH = 0.12  # m beyond the margins a repair's window is moved out from the part
-SEED_SPACING = 1.5  # m between the windows seeded along a section's spline
 MAX_WINDOW = 0.4  # m: half-width of a window at most
 CORNER_WINDOW = 0.1  # m: half-width of a window round a corner of the plan at most
 IN_FLIGHT = {"repairs": 4, "grid_rounds": 8, "total_limit_s": 0.2}  # a replan's line: bounded

@@ -141,22 +141,6 @@ def refined_trajectory(
     return replace(traj, info=info.to_dict()), info
 
 
-def point_mass_bound(
-    plan,
-    world: World,
-    v_max: float,
-    a_max: float,
-    options: RacingOptions = RacingOptions(),  # noqa: B008
-    *,
-    spline: Trajectory,
-) -> Line:
-    """The minimum lap of a point mass (|v| <= v_max, |a| <= a_max) through the same gates and
-    around the same parts, in the plan's homotopy."""
-    _check_request(plan, world, v_max, a_max, options)
-    prob = _problem(plan, world, "point-mass", v_max, a_max, options, spline)
-    return optimise(prob, _guess_from(spline, prob.counts, prob.model), world, plan.track, options)
-
-
 def _check_request(plan, world: World, v_max: float, a_max: float, o: RacingOptions) -> None:
     if not getattr(plan, "solved", True):
         raise PlanningError("racing line: the plan is not solved; nothing to fly")
