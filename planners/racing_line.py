@@ -51,6 +51,7 @@ GRAVITY = rf.GRAVITY
 CHECK_SPACING = 0.01  # m: dense samples at most this far apart (at the line's top speed)
 WINDOW_PUSH = 0.12  # m beyond the margins a repair's window is moved out from the part
 MAX_WINDOW = 0.4  # m: half-width of a window at most
+CORNER_PUSH = 0.12  # m beyond the margins a plan's corner is moved out from its part
 CORNER_WINDOW = 0.1  # m: half-width of a window round a corner of the plan at most
 IN_FLIGHT = {"repairs": 4, "grid_rounds": 8, "total_limit_s": 0.2}  # a replan's line: bounded
 CHECK_STEP = 0.04  # m between the samples of a segment the search keeps clear
@@ -403,6 +404,12 @@ def _winding(loop: np.ndarray, c: np.ndarray) -> float:
     return float(step.sum() / (2 * np.pi))
 
 
+def _over(pts: np.ndarray, pole: CylinderPart) -> bool:
+    """The path passes above the pole where it comes nearest it (in x, y)."""
+    k = int(np.argmin(np.linalg.norm(pts[:, :2] - np.asarray(pole.xy), axis=1)))
+    return bool(pts[k, 2] > pole.z_high)
+
+
 def homotopy_problems(
     pts: np.ndarray, t: np.ndarray, section_times: np.ndarray, guide: Trajectory, world: World
 ) -> list[tuple[int, int]]:
@@ -420,8 +427,8 @@ def homotopy_problems(
         loop = np.concatenate([pts[m], g[::-1]])
         z_low = min(float(pts[m][:, 2].min()), float(g[:, 2].min()))
         for i, pole in poles:
-            if z_low > pole.z_high:  # both fly over it
-                continue
+            if z_low > pole.z_high or _over(pts[m], pole) or _over(g, pole):
+                continue  # over the top: no side to keep (the kernel judges the clearance)
             if abs(_winding(loop, np.asarray(pole.xy))) > 0.5:
                 out.append((s, i))
     return out
@@ -445,7 +452,9 @@ def _guide_point(
     return p[k], v[k]
 
 
-def _pushed(point: np.ndarray, target: np.ndarray, world: World, keep: float) -> np.ndarray:
+def _pushed(
+    point: np.ndarray, target: np.ndarray, world: World, keep: float, push: float = 0.12
+) -> np.ndarray:
     """`point` (on the plan's spline) moved away from the part nearest `target` along the
     part's normal, as far as WINDOW_PUSH beyond `keep` while it stays that clear of every part:
     the plan's side of the part, with room for a window."""
@@ -456,7 +465,7 @@ def _pushed(point: np.ndarray, target: np.ndarray, world: World, keep: float) ->
     if np.linalg.norm(out) < 1e-9:
         return point
     out /= np.linalg.norm(out)
-    for extra in (WINDOW_PUSH, 0.66 * WINDOW_PUSH, 0.33 * WINDOW_PUSH):
+    for extra in (push, 0.66 * push, 0.33 * push):
         c = q + out * (keep + extra)
         if float(np.linalg.norm(c - q)) <= float(np.linalg.norm(point - q)):
             break  # the spline is already further out
@@ -487,9 +496,17 @@ def _anchor_blocked(waypoints, plan, world: World, keep: float) -> None:
             before = wp[ks[-1]] if ks else ends[section].pos
             if _behind(ends[section + 1], before) > 0:
                 ks.append(last)
+        groups: list[list[int]] = []  # corners nearer than MIN_WAYPOINT_GAP count as one
         for k in ks:
-            point = _pushed(wp[k], wp[k], world, keep)
-            _place(waypoints, section, point, wp[k + 1] - wp[k - 1], world, keep, CORNER_WINDOW)
+            if groups and np.linalg.norm(wp[k] - wp[groups[-1][0]]) < MIN_WAYPOINT_GAP:
+                groups[-1].append(k)
+            else:
+                groups.append([k])
+        for g in groups:
+            k = g[len(g) // 2]
+            point = _pushed(wp[k], wp[k], world, keep, CORNER_PUSH)
+            tangent = wp[g[-1] + 1] - wp[g[0] - 1]
+            _place(waypoints, section, point, tangent, world, keep, CORNER_WINDOW)
 
 
 def _behind(gate: _Waypoint, p: np.ndarray) -> float:
@@ -541,7 +558,7 @@ def _insert(
     found = _guide_point(guide, section, target, added)
     if found is None:
         return False  # the repair does not converge
-    point, vel = _pushed(found[0], target, world, keep), found[1]
+    point, vel = _pushed(found[0], target, world, keep, WINDOW_PUSH), found[1]
     n = np.asarray(vel, float) / max(float(np.linalg.norm(vel)), 1e-9)
     u = np.cross([0.0, 0.0, 1.0], n)
     u = u / np.linalg.norm(u) if np.linalg.norm(u) > 1e-6 else np.array([1.0, 0.0, 0.0])
