@@ -2,24 +2,33 @@
 
 1. Point mass (`planners.racing_fast`, compiled): per-axis bang-bang segments from the start
    through a crossing point inside every gate's shrunk opening (crossing along the plan's
-   direction, at least `min_gate_speed`) to the end, the crossings, velocities and per-axis
-   limit shares found by a compass search. Every instant keeps |v| <= v_max, |a| <= a_max and
-   the thrust and lean limits (boxes inside those sets).
+   direction, at least `min_gate_speed`, its lateral drift over the frame's depth inside the
+   opening) to the end. The velocities come from the anchor's velocity search graph (a grid of
+   speeds and directions per waypoint, the fastest chain by dynamic programming, the grid
+   narrowed round it), the crossing points from compass steps between its rounds. Every instant
+   keeps |v| <= v_max, |a| <= a_max and the thrust and lean limits (boxes inside those sets).
+   Where the straight line between a section's ends cuts a part, the plan's corners in that
+   section are waypoints too (windows round them): the planner's homotopy as the anchor's
+   waypoints along the path.
 2. Shaped: the acceleration is averaged over a window tau = 2 a_max / jerk_max (a box filter of
    the position). An average of points of a convex set stays in it, so speed, acceleration,
    thrust and lean limits still hold; a jump of at most 2 a_max across the window makes the jerk
    at most jerk_max; and the position moves at most a_max tau^2 / 24 (1.3 cm at 8 m/s^2,
    80 m/s^3), which the openings are shrunk by. The line stays exact: a piecewise cubic.
-3. Verified every <= 1 cm by the analytic checker (`World.segments_collide`), the gates passed
-   in order, and the plan's side of every pole (the winding of the line against the plan's
-   spline around each pole, gate to gate, is zero). Where it cuts a part or goes round a pole
-   the other way, a waypoint on the plan's verified spline is added there and the line solved
-   again (`repairs` times at most), else `PlanningError` says where.
+3. Verified every <= 1 cm by the analytic checker (`World.segments_collide`, the world the
+   plan was made on: under "inflate" its parts grown by the cover of their bounds), the gates
+   passed in order, and the plan's side of every pole it does not fly over (the winding of the
+   line against the plan's spline around each pole, gate to gate, is zero). A segment that
+   cuts a part is first kept clear by the search itself (its candidates sampled every 4 cm
+   against the parts grown by the margins, cheapest first); if it still cuts, or goes round a
+   pole the other way, a waypoint on the plan's verified spline is added there; a gate the
+   shaped line misses gets the plan's exit point after it; and the line is solved again
+   (`repairs` times at most), else `PlanningError` says where.
 
 Limits the line cannot meet at all (an opening closed by the margins, a gate outside the
 arena, a crossing speed at the speed limit) are `UnflyableGate` naming the gate: a flight
-error, never a fallback. Every solve is bounded: `sweeps` of the search and `time_limit_s` of
-CPU per solve.
+error, never a fallback. Every line is bounded: `grid_rounds` of the search per solve,
+`repairs` solves, `total_limit_s` of CPU (0.2 s in flight).
 
 `--refine` goes on with the CasADi / IPOPT program (`planners.racing_refine`) from this line.
 """
@@ -34,7 +43,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline, PPoly
 
 from collision import kernel
-from collision.gates import free_opening, gate_inflation, gates_passed
+from collision.gates import free_opening, gate_inflation, gates_passed, valid_crossings
 from collision.shapes import BoxPart, CylinderPart
 from collision.world import World
 from planners import racing_fast as rf
@@ -587,23 +596,43 @@ def _insert(
     return True
 
 
+def _first_missed(pts, t, line: PointMassLine, shift: float, track) -> int:
+    """The first gate of the order the shaped line has no valid crossing of within 0.3 s of
+    its time on the line (the prefix `gates_passed` finds may take a later pass of a gate)."""
+    for k, (gid, tg) in enumerate(zip(track.order, line.gate_times() + shift, strict=True)):
+        near = (t >= tg - 0.3) & (t <= tg + 0.3)
+        idx = np.nonzero(near)[0]
+        if len(idx) < 2 or not valid_crossings(pts[idx[0] : idx[-1] + 1], track.gate(gid)):
+            return k
+    return len(track.order) - 1
+
+
 def _through_missed(waypoints, plan, k: int, keep: float) -> bool:
     """The k-th gate of the order was not crossed (a slow crossing the shaping smooths away,
-    turning back inside the frame): the plan's exit point of that gate becomes a narrow
-    window after it, so the line goes on through. False if there already is one."""
+    turning back inside the frame, or an approach from its far side): the plan's approach
+    points of that gate become narrow windows before and after it, so the line comes in and
+    goes on through straight. False if both are there already."""
     gate = [w for w in waypoints if w.kind == rf.KIND_GATE][k]
-    exit_ = np.asarray(plan.waypoints[plan.gate_segments[k][1]], dtype=float)
-    idx = next(q for q, w in enumerate(waypoints) if w is gate)
-    nxt = waypoints[idx + 1] if idx + 1 < len(waypoints) else None
-    if nxt is not None and nxt.kind == rf.KIND_PASS and np.linalg.norm(nxt.pos - exit_) < 1e-9:
-        return False
-    n = gate.cross * gate.frame[1]
-    waypoints.insert(
-        idx + 1,
-        _Waypoint(rf.KIND_PASS, exit_, np.array([gate.frame[0], gate.cross * gate.frame[1],
-                  gate.frame[2]]), min(gate.half, 0.05), vel=n * 1.0, section=gate.section + 1),
-    )  # fmt: skip
-    return True
+    entry, exit_ = (np.asarray(plan.waypoints[q], dtype=float) for q in plan.gate_segments[k])
+    frame = np.array([gate.frame[0], gate.cross * gate.frame[1], gate.frame[2]])
+    n = frame[1]
+    added = False
+    for point, after in ((exit_, True), (entry, False)):
+        idx = next(q for q, w in enumerate(waypoints) if w is gate)
+        q = idx + 1 if after else idx - 1
+        near = waypoints[q] if 0 <= q < len(waypoints) else None
+        if (
+            near is not None
+            and near.kind == rf.KIND_PASS
+            and np.linalg.norm(near.pos - point) < 1e-9
+        ):
+            continue
+        section = gate.section + 1 if after else gate.section
+        waypoints.insert(idx + 1 if after else idx,
+                         _Waypoint(rf.KIND_PASS, point, frame, min(gate.half, 0.05), vel=n * 1.0,
+                                   section=section))  # fmt: skip
+        added = True
+    return added
 
 
 def _grown_geometry(world: World, grow: float) -> tuple[np.ndarray, np.ndarray]:
@@ -724,7 +753,9 @@ def fast_line(
                 break
             order = list(track.order)
             why = f"passes gates {passed}, not {order}"
-            if repairs >= o.repairs or not _through_missed(waypoints, plan, len(passed), keep):
+            if repairs >= o.repairs or not _through_missed(
+                waypoints, plan, _first_missed(pts, t, line, shift, track), keep
+            ):
                 raise PlanningError(f"racing line: the line {why}")
             repairs += 1
             warm = True
