@@ -67,7 +67,9 @@ _NESTED: contextvars.ContextVar[bool] = contextvars.ContextVar("settings_nested"
 class Settings(BaseModel):
     """Base of every settings model: strict types, no unknown keys, immutable values."""
 
-    model_config = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
+    model_config = ConfigDict(
+        strict=True, extra="forbid", frozen=True, allow_inf_nan=False, defer_build=True
+    )
 
     def __init__(self, **data: Any) -> None:
         """Built in code (`FlightSettings(v_max=0)`): a wrong value is a `ConfigError` too.

@@ -52,12 +52,24 @@ def version() -> str:
         return "unknown (not installed)"
 
 
+class _Version(argparse.Action):
+    """`--version`, with the installed version looked up only when asked (importlib.metadata
+    costs ~30 ms that every other command would pay)."""
+
+    def __init__(self, option_strings: list[str], dest: str, **kwargs: object) -> None:
+        super().__init__(option_strings, dest, nargs=0, help="show the version and exit")
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> None:
+        print(f"gateplan {version()}")  # on stdout, as argparse's own "version" action
+        parser.exit()
+
+
 def build_parser(wanted: str | None) -> tuple[argparse.ArgumentParser, dict]:
     """All commands appear in --help; only `wanted` gets its module imported and arguments."""
     parser = argparse.ArgumentParser(
         allow_abbrev=False, prog="gateplan", description=__doc__.splitlines()[0]
     )
-    parser.add_argument("--version", action="version", version=f"gateplan {version()}")
+    parser.add_argument("--version", action=_Version)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     modules = {}
     for name, help_text in COMMANDS.items():

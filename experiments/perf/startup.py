@@ -3,7 +3,8 @@
 Runs each command in fresh processes from an empty folder (`--runs` rounds, the commands in
 turn; the median wall and CPU seconds) and prints them beside `python -c pass` measured in the
 same run, as ratios: the seconds depend on the machine's load, the ratios (and CPU) less so.
-Targets (idle machine): `gateplan plan forest` <= 0.7 s, `gateplan --version` <= 0.3 s. Then
+Targets (idle machine): `gateplan plan forest` <= 0.7 s, `gateplan --version` <= 0.3 s; the
+`numba floor` row (one cached `njit` call) is what any command running compiled code pays. Then
 the `-X importtime` top offenders of `plan forest` (cumulative seconds per top-level import and
 the level below), which say where the time goes.
 """
@@ -26,7 +27,18 @@ COMMANDS = {
     "python -c pass": ["-c", "pass"],
     "gateplan --version": ["-m", "experiments.cli", "--version"],
     "gateplan plan forest": ["-m", "experiments.cli", "plan", "forest"],
+    "numba floor": ["floor.py"],
 }
+# The least a command that runs compiled code pays: import numba and call one cached function
+# (numba then loads its whole lowering registry, whose BLAS check imports scipy.linalg).
+FLOOR = """import numba
+
+@numba.njit(cache=True)
+def one(x):
+    return x + 1
+
+one(1)
+"""
 TARGETS = {"gateplan --version": 0.3, "gateplan plan forest": 0.7}
 
 
@@ -85,6 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--top", type=int, default=15, help="import offenders to print")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as folder:
+        Path(folder, "floor.py").write_text(FLOOR)
+        once(COMMANDS["numba floor"], folder)  # its cache, like plan's, is warm when timed
         once(COMMANDS["gateplan plan forest"], folder)  # warm the numba cache and disk
         figures = medians(folder, args.runs)
         base, base_cpu = figures["python -c pass"]
