@@ -136,9 +136,7 @@ def race(
             from experiments.flight.fly import racing_options
 
             racing = racing_options()
-        traj = build_trajectory(
-            plan_, world, **settings.flight.trajectory.model_dump(), racing=racing
-        )
+        traj = build_trajectory(plan_, world, settings.flight, racing=racing)
         stage("trajectory", t0, traj)
     if traj is not None and until == "flight" and settings.flight.sim == "crazyflow":
         from experiments.flight.crazyflow_flight import fly_trajectory_crazyflow

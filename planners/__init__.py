@@ -5,7 +5,7 @@ Race planning
     RacePlan            the planned race: legs, results, joined path; ``to_dict()``
     Budget              iterations and/or seconds per leg (neither: the planner's own rule)
 Trajectories
-    build_trajectory(plan, world, v_max=, a_max=, ...) -> Trajectory
+    build_trajectory(plan, world, TrajectorySettings(v_max=, a_max=, ...)) -> Trajectory
     Trajectory          the verified, time-parameterised path; ``states(t)``, ``to_dict()``
 Settings (pydantic models: defaults, bounds, JSON schema)
     PlanSettings, PlanOptions, TrajectorySettings

@@ -283,13 +283,9 @@ def replan_rest(
             waypoints,
             segments,
             world,
+            limits,
             gate_ids=tuple(order[next_gate:]),
             yaw=traj.yaw,
-            v_max=limits.v_max,
-            a_max=limits.a_max,
-            max_spacing=limits.max_spacing,
-            scaling=limits.scaling,
-            gain=limits.gain,
             v_start=float(np.linalg.norm(vel)),
         )
     except TrajectoryError as e:

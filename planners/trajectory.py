@@ -11,10 +11,10 @@ stopping at each corner: slow, but exactly the planner's verified path. If even 
 or a straight gate segment does, the plan itself is not free and `TrajectoryError` says where
 and against what.
 
-`build_trajectory(..., method="time-optimal")` goes on from this spline to the racing line
-(`planners.racing_line`, compiled; `refine=True` adds the CasADi solve): the same `Trajectory`
-type, its curve parameterised by time, with the optimiser's record in `info`; if the line
-fails, the spline is returned and `info` says so.
+`build_trajectory` with `method = "time-optimal"` settings goes on from this spline to the
+racing line (`planners.racing_line`, compiled; `refine` adds the CasADi solve): the same
+`Trajectory` type, its curve parameterised by time, with the optimiser's record in `info`; if
+the line fails, the spline is returned and `info` says so.
 
 Positions are p(u(t)) with u(t) monotone, so sampling u covers every position the trajectory
 takes; samples are at most 1 cm apart and the tangent turns less than `timescale.MAX_TURN` between
@@ -32,7 +32,8 @@ from collision.world import World
 from planners.clearance import min_clearance
 from planners.errors import FlightError
 from planners.motion import Setpoint, Trajectory  # noqa: F401 (re-exported: its old home)
-from planners.settings import TrajectorySettings, validate
+from planners.racing_types import RacingOptions
+from planners.settings import TrajectorySettings
 from planners.spline import PathCurve, Piece, fit_curve, split_pieces
 from planners.timescale import (
     CurveSamples,
@@ -55,61 +56,39 @@ class TrajectoryError(FlightError):
 def build_trajectory(
     plan,
     world: World,
+    settings: TrajectorySettings = _DEFAULT,
     *,
-    v_max: float = _DEFAULT.v_max,
-    a_max: float = _DEFAULT.a_max,
-    max_spacing: float = _DEFAULT.max_spacing,
-    scaling: str = _DEFAULT.scaling,
-    gain: float = _DEFAULT.gain,
-    method: str = _DEFAULT.method,
-    refine: bool = _DEFAULT.refine,
     repair: bool = True,
-    racing=None,
+    racing: RacingOptions | None = None,
     fallback: bool = True,
 ) -> Trajectory:
     """The verified trajectory along a `RacePlan`'s path (its waypoints and gate segments).
 
-    `method` "spline" fits the plan's path and time-scales it; "time-optimal" makes the
-    compiled racing line (`planners.racing_line`, tuned by `racing`, a `RacingOptions`) in the
-    spline's homotopy, and with `refine` goes on with the CasADi / IPOPT solve from it.
-    When the line fails the spline is returned with `info["fallback"]` (and
+    `settings` (validated: a `TrajectorySettings`, or a model built on it such as the flight
+    settings) are the limits and the method: "spline" fits the plan's path and time-scales
+    it; "time-optimal" makes the compiled racing line (`planners.racing_line`, tuned by
+    `racing`) in the spline's homotopy, and with `refine` goes on with the CasADi / IPOPT solve
+    from it. When the line fails the spline is returned with `info["fallback"]` (and
     `info["fallback_reason"]`) saying why (or, with `fallback=False`, the `PlanningError` is
     raised); a gate no line can cross within the limits is `racing_line.UnflyableGate` (a
-    flight error, never a fallback). The limits are checked by `TrajectorySettings` (a wrong
-    one is a `ConfigError`).
+    flight error, never a fallback).
     """
     if not getattr(plan, "solved", True):
         raise TrajectoryError("trajectory: the plan is not solved; nothing to fly")
-    s = validate(
-        TrajectorySettings,
-        {
-            "v_max": v_max,
-            "a_max": a_max,
-            "max_spacing": max_spacing,
-            "scaling": scaling,
-            "gain": gain,
-            "method": method,
-            "refine": refine,
-        },
-        "build_trajectory",
-    )
+    s = _checked(settings)
     spline = fit_trajectory(
         plan.waypoints,
         plan.gate_segments,
         world,
+        s,
         gate_ids=tuple(plan.track.order),
         yaw=float(plan.track.start_yaw),
-        v_max=s.v_max,
-        a_max=s.a_max,
-        max_spacing=s.max_spacing,
-        scaling=s.scaling,
-        gain=s.gain,
         repair=repair,
     )
     if s.method == "spline":
         return spline
     from planners.errors import PlanningError
-    from planners.racing_line import RacingOptions, racing_trajectory
+    from planners.racing_line import racing_trajectory
 
     try:
         return racing_trajectory(
@@ -143,30 +122,18 @@ def fit_trajectory(
     waypoints: np.ndarray,
     gate_segments: Sequence[tuple[int, int]],
     world: World,
+    settings: TrajectorySettings = _DEFAULT,
     *,
     gate_ids: Sequence[int] = (),
     yaw: float = 0.0,
-    v_max: float = _DEFAULT.v_max,
-    a_max: float = _DEFAULT.a_max,
-    max_spacing: float = _DEFAULT.max_spacing,
-    scaling: str = _DEFAULT.scaling,
-    gain: float = _DEFAULT.gain,
     repair: bool = True,
     v_start: float = 0.0,
 ) -> Trajectory:
-    """The same from plain arrays: race-path rows and the (i, i+1) rows of each gate segment.
+    """The spline from plain arrays: race-path rows and the (i, i+1) rows of each gate segment,
+    under `settings`' limits and scaling (`method` is `build_trajectory`'s).
     `v_start`: the speed at the first row (a replan taking over in flight; optimal scaling)."""
-    validate(
-        TrajectorySettings,
-        {
-            "v_max": v_max,
-            "a_max": a_max,
-            "max_spacing": max_spacing,
-            "scaling": scaling,
-            "gain": gain,
-        },
-        "trajectory",
-    )
+    s = _checked(settings)
+    max_spacing, scaling = s.max_spacing, s.scaling
     pieces = split_pieces(waypoints, gate_segments, gate_ids)
     if not pieces:
         raise TrajectoryError("trajectory: the race path has fewer than two distinct points")
@@ -175,9 +142,9 @@ def fit_trajectory(
     pts = curve(samples.u)
     clearance, part, _ = min_clearance(pts, world.parts)
     if scaling == "optimal":
-        time_map = optimal_time_map(curve, samples, v_max, a_max, v_start)
+        time_map = optimal_time_map(curve, samples, s.v_max, s.a_max, v_start)
     else:
-        time_map = gain_time_map(curve, samples, gain)
+        time_map = gain_time_map(curve, samples, s.gain)
     duration = float(time_map.x[-1])
     # gate centres are the midpoints of the straight gate spans
     u_dense = time_map(np.linspace(0.0, duration, 20001))
@@ -194,9 +161,9 @@ def fit_trajectory(
         length=float(samples.s[-1]),
         yaw=yaw,
         scaling=scaling,
-        v_max=v_max,
-        a_max=a_max,
-        gain=gain,
+        v_max=s.v_max,
+        a_max=s.a_max,
+        gain=s.gain,
         max_spacing=max_spacing,
         min_clearance_m=clearance,
         nearest_part=part,
@@ -205,6 +172,16 @@ def fit_trajectory(
         gate_ids=tuple(gate_ids),
         gate_times=gate_times,
     )
+
+
+def _checked(settings: TrajectorySettings) -> TrajectorySettings:
+    """Settings arrive validated (pydantic checked them when they were made); anything else is
+    a caller's mistake, said in one line."""
+    if not isinstance(settings, TrajectorySettings):
+        raise TypeError(
+            f"trajectory: settings must be a TrajectorySettings, got {type(settings).__name__}"
+        )
+    return settings
 
 
 def _free_curve(

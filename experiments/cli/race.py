@@ -187,7 +187,7 @@ def _speed_by_method(result, settings, out_dir: Path) -> list[str]:
     spline = build_trajectory(
         plan,
         World.from_track(plan.track),
-        **{**settings.flight.trajectory.model_dump(), "method": "spline"},
+        settings.flight.trajectory.model_copy(update={"method": "spline"}),
     )
     return [
         plot_speed_by_method(

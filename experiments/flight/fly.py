@@ -88,9 +88,7 @@ def fly_plan(plan, world: World, settings: FlightSettings | None = None) -> Flig
     """Build the verified trajectory along `plan` and fly it."""
     settings = settings or FlightSettings()
     settings.check()
-    traj = build_trajectory(
-        plan, world, **settings.trajectory.model_dump(), racing=racing_options()
-    )
+    traj = build_trajectory(plan, world, settings, racing=racing_options())
     return fly_trajectory(traj, plan.track, settings)
 
 

@@ -29,6 +29,7 @@ from experiments.flight import FlightSettings, fly_trajectory
 from experiments.tracks import default_track_path, load_track, shipped_tracks
 from planners.problem import Budget
 from planners.race import plan_race
+from planners.settings import TrajectorySettings
 from planners.timescale import peak_acceleration
 from planners.trajectory import build_trajectory
 
@@ -48,14 +49,16 @@ LADDER = [(2.0, 4.0), (3.0, 6.0), (4.0, 8.0), (5.0, 10.0), (6.0, 12.0), (6.0, 15
 
 
 def _row(track, plan, world, scaling, v_max, a_max, gain, settings) -> dict:
-    traj = build_trajectory(plan, world, v_max=v_max, a_max=a_max, scaling=scaling, gain=gain)
+    limits = TrajectorySettings(v_max=v_max, a_max=a_max, scaling=scaling, gain=gain)
+    traj = build_trajectory(plan, world, limits)
     t = np.linspace(0.0, traj.duration, 4001)
     peak_v = float(np.linalg.norm(traj.states(t)[1], axis=1).max())
     peak_a = peak_acceleration(traj.curve, traj.time_map)
     if scaling == "optimal":
         reference = traj.lap_duration
     else:  # the time-optimal lap under the limits this gain trajectory itself reaches
-        reference = build_trajectory(plan, world, v_max=peak_v, a_max=peak_a).lap_duration
+        peak = TrajectorySettings(v_max=peak_v, a_max=peak_a)
+        reference = build_trajectory(plan, world, peak).lap_duration
     r = fly_trajectory(traj, track, settings)
     lap = r.lap_time_s
     return {

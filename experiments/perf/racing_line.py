@@ -35,6 +35,7 @@ from planners.errors import GateplanError
 from planners.problem import Budget
 from planners.race import plan_race
 from planners.racing_refine import lap_bound
+from planners.settings import TrajectorySettings
 from planners.trajectory import build_trajectory
 
 LIMITS = [(4.0, 8.0)]
@@ -58,10 +59,7 @@ def line_row(name, track, plan, world, v, a, settings, *, refine: bool) -> dict:
             lambda: build_trajectory(
                 plan,
                 world,
-                v_max=v,
-                a_max=a,
-                method="time-optimal",
-                refine=refine,
+                TrajectorySettings(v_max=v, a_max=a, method="time-optimal", refine=refine),
                 racing=racing_options(),
             )
         )
@@ -82,7 +80,9 @@ def line_row(name, track, plan, world, v, a, settings, *, refine: bool) -> dict:
 
 
 def bench_row(track, plan, world, v: float, a: float, settings, before: bool) -> dict:
-    spline, spline_cpu = _timed(lambda: build_trajectory(plan, world, v_max=v, a_max=a))
+    spline, spline_cpu = _timed(
+        lambda: build_trajectory(plan, world, TrajectorySettings(v_max=v, a_max=a))
+    )
     flown = fly_trajectory(spline, track, settings)
     row = {
         "track": track.name,

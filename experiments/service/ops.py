@@ -373,7 +373,7 @@ def trajectory_op(req: dict) -> dict:
     rate = float(req.get("rate", 50.0))
     _bounded(plan, settings)
     try:
-        traj = build_trajectory(plan, world, **settings.model_dump())
+        traj = build_trajectory(plan, world, settings)
     except GateplanError as e:
         raise RequestError(e.lines, "") from None
     n = int(math.floor(traj.duration * rate)) + 2  # the samples and the end point

@@ -16,6 +16,7 @@ from collision.parts import track_parts
 from experiments.flight import crazyflow_flight as cf
 from experiments.settings import FlightSettings, RaceSettings, SweepSettings
 from planners.errors import ConfigError
+from planners.settings import TrajectorySettings
 
 needs_crazyflow = pytest.mark.skipif(
     not cf.available(),
@@ -121,7 +122,7 @@ def test_the_geometric_contacts_agree_with_pybullets_on_a_flight_through_a_pole(
     x, y = pole.xy
     wp = np.array([track.takeoff_point, [x, y - 0.8, 0.7], [x, y + 0.7, 0.7]])
     empty = World.from_parts([], track.arena)
-    traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
+    traj = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=1.0, a_max=2.0))
     quick = FlightSettings(takeoff_duration=1.5, hover_s=0.3, hold_s=0.3, land_duration=1.5)
     flown = fly_trajectory(traj, track, quick)
     hit = next(c for c in flown.collisions if c["body"] == "pole 1")

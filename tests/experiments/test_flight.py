@@ -19,6 +19,7 @@ from planners.errors import InputError
 from planners.gates import approach_points
 from planners.problem import Budget
 from planners.race import plan_race
+from planners.settings import TrajectorySettings
 from planners.trajectory import fit_trajectory
 
 MAIN_PLANNERS = ["biased-rrtstar", "ompl-rrtstar", "ompl-rrtconnect", "ompl-informedrrtstar"]
@@ -94,7 +95,7 @@ def test_a_trajectory_through_a_pole_collides_with_that_pole(track, empty):
     x, y = pole.xy  # pole 1 stands at (1.5, -2.5), 1.05 m tall
     start = track.takeoff_point
     wp = np.array([start, [x, y - 0.8, 0.7], [x, y + 0.7, 0.7]])
-    traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
+    traj = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=1.0, a_max=2.0))
     result = fly_trajectory(traj, track, QUICK)
     assert not result.success
     bodies = [c["body"] for c in result.collisions]
@@ -109,7 +110,9 @@ def test_a_trajectory_that_skips_a_gate_misses_it(track):
     # free with the safety margin (the poles' +-0.2 m cover would close the detour)
     world = World.from_track(track.nominal())
     assert not world.segments_collide(wp[:-1], wp[1:]).any()
-    traj = fit_trajectory(wp, segs, world, gate_ids=[1, 3, 4], v_max=2.0, a_max=4.0)
+    traj = fit_trajectory(
+        wp, segs, world, TrajectorySettings(v_max=2.0, a_max=4.0), gate_ids=[1, 3, 4]
+    )
     result = fly_trajectory(traj, track, QUICK)
     assert result.gates_passed == [1]
     assert not result.success
@@ -122,7 +125,7 @@ def test_a_crossing_outside_the_opening_does_not_count(track, empty):
     c, n = np.asarray(g.center), g.normal
     over = c + np.array([0.0, 0.0, 0.45])  # above the top bar (opening top 1.2, bar top 1.25)
     wp = np.array([track.takeoff_point, over - 0.6 * n, over + 0.6 * n])
-    traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
+    traj = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=1.0, a_max=2.0))
     result = fly_trajectory(traj, track, QUICK)
     flown = result.states[["x", "y", "z"]].to_numpy()
     local = (flown - c) @ g.frame.T
@@ -135,7 +138,7 @@ def test_a_crossing_outside_the_opening_does_not_count(track, empty):
 def test_leaving_the_arena_is_reported(track, empty):
     lo = track.arena.low
     wp = np.array([track.takeoff_point, [lo[0] + 0.3, -3.0, 1.0]])
-    traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
+    traj = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=1.0, a_max=2.0))
     # shift the arena so the end of the flight is outside it
     from dataclasses import replace
 
@@ -174,7 +177,7 @@ def test_bad_settings_are_user_errors():
 @pytest.mark.parametrize("suffix", [".gif", ".mp4"])
 def test_video_is_written_headless(track, empty, tmp_path, suffix):
     wp = np.array([track.takeoff_point, track.takeoff_point + [0.5, 0, 0]])
-    traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
+    traj = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=1.0, a_max=2.0))
     out = tmp_path / f"flight{suffix}"
     # 95 x 71: odd sizes, which H.264 (yuv420p) cannot take as they are
     s = FlightSettings(
@@ -202,7 +205,7 @@ def test_video_is_written_headless(track, empty, tmp_path, suffix):
 
 def test_same_inputs_fly_the_same(track, empty):
     wp = np.array([track.takeoff_point, track.takeoff_point + [0.8, 0.3, 0.0]])
-    traj = fit_trajectory(wp, [], empty, v_max=1.5, a_max=3.0)
+    traj = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=1.5, a_max=3.0))
     s = FlightSettings(takeoff_duration=0.8, hover_s=0.1, hold_s=0.1, land_duration=0.8)
     a, b = fly_trajectory(traj, track, s), fly_trajectory(traj, track, s)
     assert a.states.equals(b.states)
@@ -213,7 +216,7 @@ def test_schedule_mirrors_the_course_commands(track, empty):
     from experiments.flight.schedule import Schedule
 
     wp = np.array([track.takeoff_point, track.takeoff_point + [1.0, 0.0, 0.0]])
-    traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
+    traj = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=1.0, a_max=2.0))
     start = np.asarray(track.start_pos, dtype=float)
     sched = Schedule(
         start,

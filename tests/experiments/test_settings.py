@@ -325,9 +325,8 @@ def test_one_default_for_the_limits():
     d = TrajectorySettings()
     assert (d.v_max, d.a_max) == (4.0, 8.0)
     assert (FlightSettings().v_max, FlightSettings().a_max) == (4.0, 8.0)
-    for fn in (build_trajectory, fit_trajectory):
-        sig = inspect.signature(fn).parameters
-        assert (sig["v_max"].default, sig["a_max"].default) == (d.v_max, d.a_max)
+    for fn in (build_trajectory, fit_trajectory):  # they take the settings whole
+        assert inspect.signature(fn).parameters["settings"].default == d
 
 
 def test_settings_have_a_json_schema_and_are_reusable():

@@ -17,6 +17,7 @@ from planners.errors import FlightError
 from planners.problem import Budget
 from planners.race import plan_race
 from planners.racing_line import GRAVITY, RacingOptions, UnflyableGate, racing_trajectory
+from planners.settings import TrajectorySettings
 from planners.trajectory import build_trajectory
 
 V_MAX, A_MAX = 3.0, 6.0
@@ -53,7 +54,7 @@ def setup():
 @pytest.fixture(scope="module")
 def spline(setup):
     _, world, plan = setup
-    return build_trajectory(plan, world, v_max=V_MAX, a_max=A_MAX)
+    return build_trajectory(plan, world, TrajectorySettings(v_max=V_MAX, a_max=A_MAX))
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +83,7 @@ def test_avoids_the_pole_the_straight_line_hits(setup, line):
     # the plan's side of the pole: the line and the plan's spline do not wind round it
     from planners.racing_line import _winding
 
-    sp = build_trajectory(setup[2], world, v_max=V_MAX, a_max=A_MAX)
+    sp = build_trajectory(setup[2], world, TrajectorySettings(v_max=V_MAX, a_max=A_MAX))
     sp_pts = sp.states(np.linspace(0, sp.duration, 500))[0]
     loop = np.concatenate([pts, sp_pts[::-1]])
     assert abs(_winding(loop, np.zeros(2))) < 0.5
@@ -156,7 +157,9 @@ def test_an_opening_the_inflation_closes_is_refused(setup, spline):
     assert isinstance(e.value, FlightError) and len(e.value.lines) == 1  # exit 4
     # never a fallback: build_trajectory lets it through
     with pytest.raises(UnflyableGate):
-        build_trajectory(closed, world, v_max=V_MAX, a_max=A_MAX, method="time-optimal")
+        build_trajectory(
+            closed, world, TrajectorySettings(v_max=V_MAX, a_max=A_MAX, method="time-optimal")
+        )
 
 
 def test_limits_no_line_can_meet_name_the_gate(setup, spline):
@@ -175,8 +178,12 @@ def test_the_fallback_to_the_spline_is_reported(setup):
     """No window repair allowed and nothing to splice: the spline flies and says why."""
     _, world, plan = setup
     stuck = replace(OPTIONS, repairs=0, sweeps=1)
-    traj = build_trajectory(plan, world, v_max=V_MAX, a_max=A_MAX, method="time-optimal",
-                            racing=stuck)  # fmt: skip
+    traj = build_trajectory(
+        plan,
+        world,
+        TrajectorySettings(v_max=V_MAX, a_max=A_MAX, method="time-optimal"),
+        racing=stuck,
+    )
     if traj.method == "spline":
         assert traj.info["requested"] == "time-optimal" and traj.info["fallback"]
         assert traj.info["fallback_reason"] == traj.info["fallback"]

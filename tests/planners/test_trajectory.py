@@ -11,6 +11,7 @@ from collision.world import World
 from experiments.tracks import default_track_path, load_track
 from planners.problem import Budget
 from planners.race import plan_race
+from planners.settings import TrajectorySettings
 from planners.spline import densify, drop_collinear, split_pieces
 from planners.trajectory import TrajectoryError, build_trajectory, fit_trajectory
 
@@ -22,7 +23,7 @@ def plan(track, world):
 
 @pytest.fixture(scope="module")
 def traj(plan, world):
-    return build_trajectory(plan, world, v_max=2.0, a_max=4.0)
+    return build_trajectory(plan, world, TrajectorySettings(v_max=2.0, a_max=4.0))
 
 
 def dense(traj, n=20001):
@@ -103,9 +104,11 @@ def test_straight_line_is_bang_coast_bang():
     """Time-optimal on a line of length L: L/v + v/a when L > v²/a."""
     empty = World.from_parts([], load_track(default_track_path()).arena)
     wp = np.array([[-2.0, 0, 1], [2.0, 0, 1]])
-    tr = fit_trajectory(wp, [], empty, v_max=2.0, a_max=4.0)
+    tr = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=2.0, a_max=4.0))
     assert tr.duration == pytest.approx(4.0 / 2.0 + 2.0 / 4.0, rel=2e-3)
-    tr_short = fit_trajectory(np.array([[0, 0, 1.0], [0.5, 0, 1]]), [], empty, v_max=2, a_max=4)
+    tr_short = fit_trajectory(
+        np.array([[0, 0, 1.0], [0.5, 0, 1]]), [], empty, TrajectorySettings(v_max=2, a_max=4)
+    )
     assert tr_short.duration == pytest.approx(2 * np.sqrt(0.5 / 4.0), rel=2e-3)  # triangle
 
 
@@ -114,20 +117,20 @@ def test_cornering_slows_to_the_centripetal_limit():
     theta = np.linspace(0, 1.5 * np.pi, 200)
     r = 0.5
     wp = np.stack([r * np.cos(theta), r * np.sin(theta), np.ones_like(theta)], axis=1)
-    tr = fit_trajectory(wp, [], empty, v_max=5.0, a_max=2.0, max_spacing=0.05)
+    tr = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=5.0, a_max=2.0, max_spacing=0.05))
     t = np.linspace(0, tr.duration, 4001)
     speed = np.linalg.norm(tr.states(t)[1], axis=1)
     assert speed.max() <= np.sqrt(2.0 * r) * 1.02
 
 
 def test_gain_scaling_is_the_seed_rule(plan, world, traj):
-    tr = build_trajectory(plan, world, scaling="gain", gain=1.0)
+    tr = build_trajectory(plan, world, TrajectorySettings(scaling="gain", gain=1.0))
     assert tr.duration == pytest.approx(tr.length / 1.0, rel=1e-9)
     _, _, vel, _ = dense(tr)
     assert np.allclose(vel[0], 0) and np.allclose(vel[-1], 0)
     assert tr.length == pytest.approx(traj.length)
     # the optimal profile at v_max = gain is never slower than the fixed gain
-    fast = build_trajectory(plan, world, v_max=1.0, a_max=4.0)
+    fast = build_trajectory(plan, world, TrajectorySettings(v_max=1.0, a_max=4.0))
     assert fast.duration <= tr.duration + 1.0
     assert fast.duration >= tr.length / 1.0
 
@@ -141,7 +144,7 @@ def test_evaluate_is_a_full_state_setpoint(traj):
 
 
 def test_deterministic(plan, world, traj):
-    again = build_trajectory(plan, world, v_max=2.0, a_max=4.0)
+    again = build_trajectory(plan, world, TrajectorySettings(v_max=2.0, a_max=4.0))
     assert again.duration == traj.duration
     assert np.array_equal(again.curve.knot_points, traj.curve.knot_points)
 
@@ -165,9 +168,9 @@ def test_verification_catches_a_spline_cutting_a_gate_corner(track, world):
     wp, segs = _corner_path(track)
     assert not world.segments_collide(wp[:-1], wp[1:]).any()  # the polyline is free
     with pytest.raises(TrajectoryError) as err:
-        fit_trajectory(wp, segs, world, max_spacing=10.0, repair=False)
+        fit_trajectory(wp, segs, world, TrajectorySettings(max_spacing=10.0), repair=False)
     assert "gate 1 right bar" in str(err.value)
-    fixed = fit_trajectory(wp, segs, world, max_spacing=10.0)
+    fixed = fit_trajectory(wp, segs, world, TrajectorySettings(max_spacing=10.0))
     assert fixed.refinements > 0
     t = np.linspace(0, fixed.duration, 5001)
     pos = fixed.states(t)[0]
@@ -178,7 +181,7 @@ def test_a_grazing_leg_is_flown_along_its_polyline_stopping_at_corners(track, wo
     """1 micrometre from the bar: no spline through 1 cm knots stays out; the polyline does."""
     wp, segs = _corner_path(track, off=0.35 + 1e-6)
     assert not world.segments_collide(wp[:-1], wp[1:]).any()
-    tr = fit_trajectory(wp, segs, world, v_max=2.0, a_max=4.0)
+    tr = fit_trajectory(wp, segs, world, TrajectorySettings(v_max=2.0, a_max=4.0))
     assert tr.polyline_legs == ("leg 1",)
     t = np.linspace(0, tr.duration, 20001)
     pos, vel, acc = tr.states(t)
@@ -205,7 +208,7 @@ def test_bad_limits_are_input_errors_naming_the_key(world):
     wp = np.array([[0, 0, 1.0], [1, 0, 1]])
     for kw in ({"v_max": 0}, {"a_max": -1}, {"scaling": "fast"}, {"v_max": float("nan")}):
         with pytest.raises(ConfigError) as err:
-            fit_trajectory(wp, [], world, **kw)
+            fit_trajectory(wp, [], world, TrajectorySettings(**kw))
         assert len(err.value.lines) == 1 and next(iter(kw)) in err.value.lines[0]
 
 

@@ -76,9 +76,8 @@ def test_time_optimal_duration_is_sane_on_real_plans(name, planner, seed, iterat
         plan.waypoints,
         plan.gate_segments,
         world,
+        TrajectorySettings(v_max=V_MAX, a_max=A_MAX),
         gate_ids=tuple(track.order),
-        v_max=V_MAX,
-        a_max=A_MAX,
     )
     check_limits_and_optimality(traj, V_MAX, A_MAX)
 
@@ -100,7 +99,9 @@ def _u_turn_after_a_gate():
 @pytest.mark.parametrize("v_max, a_max", [(2.0, 4.0), (4.0, 8.0), (8.0, 18.0)])
 def test_a_near_cusp_after_a_gate_is_slowed_locally(v_max, a_max):
     empty = World.from_parts([], _track_world("aer1217")[0].arena)
-    traj = fit_trajectory(_u_turn_after_a_gate(), [(0, 1)], empty, v_max=v_max, a_max=a_max)
+    traj = fit_trajectory(
+        _u_turn_after_a_gate(), [(0, 1)], empty, TrajectorySettings(v_max=v_max, a_max=a_max)
+    )
     u = np.linspace(0.0, traj.curve.length_u, 200001)
     d1, d2 = traj.curve(u, 1), traj.curve(u, 2)
     kappa = np.linalg.norm(np.cross(d1, d2), axis=1) / np.linalg.norm(d1, axis=1) ** 3
