@@ -25,7 +25,7 @@ from planners.problem import Budget
 from planners.race import join_legs, leg_problem
 from planners.registry import get_planner, resolve_params
 from planners.settings import PlanSettings, TrajectorySettings
-from planners.trajectory import Setpoint, Trajectory, fit_trajectory
+from planners.trajectory import Setpoint, Trajectory, fit_trajectory, line_options
 
 BLEND_S = 0.3  # seconds over which a replanned trajectory is blended in
 
@@ -297,7 +297,7 @@ def replan_rest(
 
         try:
             new = racing_rest(new, waypoints, segments, known, order[next_gate:], world, vel,
-                              racing)  # fmt: skip
+                              line_options(limits, racing))  # fmt: skip
         except (PlanningError, FlightError) as e:  # incl. a gate the known margins close
             fallback = " ".join(e.lines)
     elif limits.method == "time-optimal":

@@ -135,6 +135,12 @@ class TrajectorySettings(Settings):
         description="time-optimal only: go on from the compiled line with the CasADi/IPOPT "
         "solve (the offline reference: seconds to minutes)",
     )
+    jerk_max: float | None = Field(
+        None,
+        gt=0.0,
+        le=100_000.0,
+        description="time-optimal only: the racing line's jerk limit, m/s^3 (default 10 x a_max)",
+    )
 
     @property
     def trajectory(self) -> TrajectorySettings:

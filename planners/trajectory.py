@@ -97,7 +97,7 @@ def build_trajectory(
             s.v_max,
             s.a_max,
             spline=spline,
-            options=racing or RacingOptions(),
+            options=line_options(s, racing),
             refine=s.refine,
         )[0]
     except PlanningError as e:
@@ -116,6 +116,15 @@ def build_trajectory(
                 "ratio": None,
             },
         )
+
+
+def line_options(settings: TrajectorySettings, racing: RacingOptions | None) -> RacingOptions:
+    """The racing line's options under `settings`' own line limits (`jerk_max`): `racing` (the
+    vehicle's thrust and lean, the tuning) with the settings' values put over it."""
+    options = racing or RacingOptions()
+    if settings.jerk_max is not None:
+        options = replace(options, jerk_max=settings.jerk_max)
+    return options
 
 
 def fit_trajectory(

@@ -33,6 +33,7 @@ FLIGHT_FLAGS = {
     "gain": "--gain",
     "sim": "--sim",
     "refine": "--refine",
+    "jerk_max": "--jerk-max",
     "hover_s": "--hover",
     "ctrl_freq": "--ctrl-freq",
     "pyb_freq": "--pyb-freq",
@@ -137,6 +138,9 @@ def add_flight_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--refine", action="store_true", default=None, help=_help(TrajectorySettings, "refine")
+    )
+    parser.add_argument(
+        "--jerk-max", type=float, metavar="J", help=_help(TrajectorySettings, "jerk_max")
     )
     parser.add_argument(
         "--hover", type=float, metavar="S", dest="hover_s", help=_help(FlightSettings, "hover_s")

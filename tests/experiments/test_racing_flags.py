@@ -29,3 +29,12 @@ def test_a_negative_hover_is_one_line_naming_the_flag():
     with pytest.raises(ConfigError) as e:
         _parse(["--hover", "-1"])
     assert len(e.value.lines) == 1 and "--hover" in e.value.lines[0]
+
+
+def test_jerk_max_flag_reaches_the_settings_and_is_checked():
+    s = _parse(["--trajectory", "time-optimal", "--jerk-max", "40"])
+    assert s.flight.jerk_max == 40.0 and s.flight.trajectory.jerk_max == 40.0
+    assert _parse([]).flight.jerk_max is None  # the line's own default: 10 x a_max
+    with pytest.raises(ConfigError) as e:
+        _parse(["--jerk-max", "0"])
+    assert len(e.value.lines) == 1 and "--jerk-max" in e.value.lines[0]

@@ -217,3 +217,18 @@ def test_pieces_follow_the_gate_segments(plan):
     assert [p.label for p in pieces if p.kind == "gate"] == [f"gate {g}" for g in plan.track.order]
     kinds = [p.kind for p in pieces]
     assert kinds[0] == "leg" and "gate" in kinds
+
+
+def test_the_jerk_limit_setting_reaches_the_racing_line():
+    from tests.planners.test_racing_line import A_MAX, OPTIONS, V_MAX, pole_track
+
+    track = pole_track()
+    world = World.from_track(track)
+    plan = plan_race(track, "biased-rrtstar", seed=1, budget=Budget(iterations=400), world=world)
+    lines = {}
+    for jerk in (None, 30.0):
+        limits = TrajectorySettings(v_max=V_MAX, a_max=A_MAX, method="time-optimal", jerk_max=jerk)
+        lines[jerk] = build_trajectory(plan, world, limits, racing=OPTIONS, fallback=False)
+    assert lines[None].info["jerk_max"] == 10 * A_MAX  # the line's default
+    assert lines[30.0].info["jerk_max"] == 30.0
+    assert lines[30.0].lap_duration > lines[None].lap_duration  # a tighter limit is slower
