@@ -96,7 +96,7 @@ def solve(problem: LegProblem, params: Mapping[str, Any]) -> LegResult:
     if d == 2:
         start[2] = goal[2] = altitude
     budget = problem.budget
-    converge = budget.iterations is None and budget.time_limit is None
+    converge = budget.unbudgeted
     if budget.iterations is not None:
         max_it = int(budget.iterations)
     else:

@@ -16,7 +16,7 @@ from typing import Any
 
 from pydantic import Field, create_model
 
-from planners.settings import Settings
+from planners.settings import MAX_ITERATIONS, Settings
 
 __all__ = ["Param", "declare", "params_model"]
 
@@ -64,6 +64,10 @@ _OURS_BOUNDS: dict[str, dict[str, Any]] = {
     "range": {"gt": 0, "le": 100},
     "goal_bias": {"ge": 0, "le": 1},
     "rewire_factor": {"gt": 0, "le": 100},
+    "converge_every": {"ge": 1, "le": MAX_ITERATIONS},
+    "converge_patience": {"ge": 1, "le": MAX_ITERATIONS},
+    "converge_tol": {"ge": 0, "lt": 1},
+    "converge_cap": {"ge": 1, "le": MAX_ITERATIONS},
 }
 
 

@@ -3,6 +3,8 @@ two separate processes."""
 
 from __future__ import annotations
 
+import pytest
+
 from experiments.tracks import shipped_tracks
 
 
@@ -41,3 +43,21 @@ def test_prm_roadmap_does_not_depend_on_the_clock():
         )
     assert results[0] == results[1]
     assert results[0][1] > 0 and results[0][3] > 0
+
+
+def test_the_convergence_rule_parameters_are_bounded():
+    """converge_every = 0 or a negative cap was a traceback inside the compiled planner; now
+    each is one line naming the key."""
+    from planners.errors import ConfigError
+    from planners.registry import get_planner, resolve_params
+
+    spec = get_planner("biased-rrtstar")
+    for key, bad in (
+        ("converge_every", 0),
+        ("converge_patience", -1),
+        ("converge_tol", 1.0),
+        ("converge_cap", -5),
+    ):
+        with pytest.raises(ConfigError) as e:
+            resolve_params(spec, {key: bad}, "c.toml", "planner")
+        assert len(e.value.lines) == 1 and f"planner.{key}" in e.value.lines[0]
