@@ -16,16 +16,23 @@ disturbances the flight draws (`FlightConditions`). A track whose `per_trial` is
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 
 from collision.gates import DEFAULT_APPROACH
-from collision.track import FlightConditions, Gate, Obstacle, PoseBounds, Track
+from collision.track import FlightConditions, Gate, Obstacle, PoseBounds, Track, VehicleBounds
 from planners.errors import TrackError
 
 MAX_ATTEMPTS = 100  # draws of one trial before the track's bounds are declared unflyable
 _STREAM = 0x7472  # separates the trial generator's entropy from any other use of the seed
+
+
+# The vehicle's bounds a trial flies as declared (noise and disturbances, drawn in flight): the
+# fields `VehicleBounds` and `FlightConditions` share, by name.
+_AS_DECLARED = tuple(
+    f.name for f in fields(FlightConditions) if f.name in {g.name for g in fields(VehicleBounds)}
+)
 
 
 def _offset(rng: np.random.Generator, b: PoseBounds) -> list[float]:
@@ -79,12 +86,8 @@ def draw_track(track: Track, seed: int, trial: int, attempt: int = 0) -> Track:
         inertia_offset=inertia,
         start_roll=droll,
         start_pitch=dpitch,
-        action_noise=v.action_noise,
-        action_noise_on=v.action_noise_on,
-        force=v.force,
-        torque=v.torque,
-        disturb_every=v.disturb_every,
         noise_seed=noise_seed,
+        **{k: getattr(v, k) for k in _AS_DECLARED},
     )
     return replace(
         track,

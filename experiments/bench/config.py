@@ -44,10 +44,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from collision.track import DEFAULT_DIMS
-from experiments.settings import DEFAULT_RUN_TIMEOUT, SweepConfig, validate
+from experiments.settings import SweepConfig, SweepSettings, validate
 from planners.errors import ConfigError, InputError
-from planners.gates import DEFAULT_APPROACH
 
 __all__ = [
     "BenchConfig",
@@ -73,26 +71,29 @@ class PlannerConfig:
 
 @dataclass(frozen=True)
 class BenchConfig:
-    path: str
-    name: str
+    """A checked sweep: its validated settings (`settings.bench` holds the budgets, the axes
+    and every other [bench] key, with the one set of defaults) and what reading the file
+    resolved: the track files, the planner configurations, the plugins."""
+
+    path: str  # absolute
+    settings: SweepConfig
     tracks: tuple[str, ...]  # resolved absolute paths, in config order
-    seeds: tuple[int, ...]
-    iterations: int | None
-    time_limit: float | None
-    fly: bool
     planners: tuple[PlannerConfig, ...]
-    flight: tuple[tuple[str, Any], ...] = ()
     plugins: tuple[str, ...] = ()  # module names, or absolute .py paths
-    run_timeout: float = DEFAULT_RUN_TIMEOUT
-    approach: float = DEFAULT_APPROACH
-    simplify: bool = False
-    dims: int = DEFAULT_DIMS
     text: str = field(default="", repr=False)
-    trials: int | None = None  # true tracks per seed, each a run (None: the nominal track)
-    uncertainty: tuple[str, ...] = ("inflate",)  # policies: a sweep axis
-    trajectory: tuple[str | None, ...] = (None,)  # methods: a sweep axis (None: [flight]'s)
-    min_success: float | None = None  # `gateplan bench` exits 5 when a trial set is below it
-    sim: tuple[str | None, ...] = (None,)  # simulators: a sweep axis (None: [flight]'s)
+
+    @property
+    def bench(self) -> SweepSettings:
+        return self.settings.bench
+
+    @property
+    def name(self) -> str:
+        return self.bench.name or Path(self.path).stem
+
+    @property
+    def flight(self) -> tuple[tuple[str, Any], ...]:
+        """The [flight] table as written (the keys given, sorted): what a run's key hashes."""
+        return tuple(sorted(self.settings.flight.model_dump(exclude_unset=True).items()))
 
 
 def env_plugins() -> tuple[str, ...]:
@@ -276,24 +277,5 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
         raise ConfigError(problems)
     text = Path(path).read_text(encoding="utf-8")
     return BenchConfig(
-        path=str(Path(path).resolve()),
-        name=b.name or Path(path).stem,
-        tracks=tuple(tracks),
-        seeds=b.seed_list,
-        iterations=b.iterations,
-        time_limit=b.time_limit,
-        fly=b.fly,
-        planners=tuple(planners),
-        flight=tuple(sorted(config.flight.model_dump(exclude_unset=True).items())),
-        plugins=plugins,
-        run_timeout=b.run_timeout,
-        approach=b.approach,
-        simplify=b.simplify,
-        dims=b.dims,
-        text=text,
-        trials=b.trials,
-        uncertainty=b.policies,
-        trajectory=b.methods,
-        min_success=b.min_success,
-        sim=b.sims,
+        str(Path(path).resolve()), config, tuple(tracks), tuple(planners), plugins, text
     )

@@ -14,7 +14,17 @@ from typing import Any
 
 from experiments.bench.config import BenchConfig
 from experiments.names import slug
-from experiments.settings import DEFAULT_RUN_TIMEOUT, RaceSettings, validate
+from experiments.settings import (
+    DEFAULT_RUN_TIMEOUT,
+    PlanOptions,
+    RaceSettings,
+    SweepSettings,
+    validate,
+)
+
+# The plan options a sweep sets once for all its runs ([bench] keys of the same name and
+# meaning: the budget, approach, dims, simplify); the seed is an axis.
+SWEPT_PLAN_OPTIONS = tuple(k for k in PlanOptions.model_fields if k in SweepSettings.model_fields)
 
 
 @dataclass(frozen=True)
@@ -101,9 +111,9 @@ def enumerate_runs(config: BenchConfig, timeout: float | None = None) -> list[Ru
                         race=race_settings(
                             config, pc.name, pc.params, seed, (policy, trial), method, sim
                         ),
-                        fly=config.fly,
+                        fly=config.bench.fly,
                         plugins=config.plugins,
-                        timeout=float(timeout if timeout is not None else config.run_timeout),
+                        timeout=float(timeout if timeout is not None else config.bench.run_timeout),
                     )
                 )
     ids = [r.run_id for r in runs]
@@ -124,13 +134,13 @@ def run_key(run: RunSpec, config: BenchConfig, method: str | None, sim: str | No
         "planner": run.planner,
         "params": [list(kv) for kv in run.params.items()],
         "seed": run.seed,
-        "iterations": config.iterations,
-        "time_limit": config.time_limit,
+        "iterations": config.bench.iterations,
+        "time_limit": config.bench.time_limit,
         "fly": run.fly,
         "flight": [list(kv) for kv in config.flight],
-        "approach": config.approach,
-        "simplify": config.simplify,
-        "dims": config.dims,
+        "approach": config.bench.approach,
+        "simplify": config.bench.simplify,
+        "dims": config.bench.dims,
         "plugins": list(run.plugins),
     }
     if (run.uncertainty, run.trial) != ("inflate", None):  # as before these axes existed
@@ -154,16 +164,8 @@ def race_settings(
     """One run's `RaceSettings`, checked like any user's: the config's plan and [flight]
     settings with this run's planner, seed, uncertainty policy and trial, trajectory method
     and simulator (None: the [flight] table's)."""
-    plan = {
-        "planner": planner,
-        "params": dict(params),
-        "seed": seed,
-        "iterations": config.iterations,
-        "time_limit": config.time_limit,
-        "approach": config.approach,
-        "simplify": config.simplify,
-        "dims": config.dims,
-    }
+    plan = {k: getattr(config.bench, k) for k in SWEPT_PLAN_OPTIONS}
+    plan.update(planner=planner, params=dict(params), seed=seed)
     flight = dict(config.flight)
     if method is not None:
         flight["method"] = method
@@ -178,12 +180,13 @@ def race_settings(
 
 
 def _axes(config: BenchConfig):
-    trials = range(config.trials) if config.trials else (None,)
-    for seed in config.seeds:
-        for policy in config.uncertainty:
+    b = config.bench
+    trials = range(b.trials) if b.trials else (None,)
+    for seed in b.seed_list:
+        for policy in b.policies:
             for trial in trials:
-                for method in config.trajectory:
-                    for sim in config.sim:
+                for method in b.methods:
+                    for sim in b.sims:
                         yield seed, policy, trial, method, sim
 
 

@@ -116,8 +116,8 @@ def _run(
     )
     bar.set_postfix(failed=failed)
     ran = 0
-    budgets = {"iterations": config.iterations, "time_limit": config.time_limit}
-    budgets["seeds"] = len(config.seeds)
+    budgets = {"iterations": config.bench.iterations, "time_limit": config.bench.time_limit}
+    budgets["seeds"] = len(config.bench.seed_list)
     cond = start_conditions(opts.workers, budgets)
     write_conditions(out, cond)
     if cond["noisy"]:  # said once, before any run

@@ -140,7 +140,7 @@ def _min_success(config_path: str, out) -> int:
     from experiments.bench.config import read_config
     from experiments.trials import below_min_success
 
-    p = read_config(config_path).min_success
+    p = read_config(config_path).bench.min_success
     runs = Path(out) / "runs.parquet"
     if p is None or not runs.exists():
         return 0

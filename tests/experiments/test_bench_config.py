@@ -51,7 +51,8 @@ def test_a_good_config_reads_and_enumerates_stable_ids(tmp_path):
     cfg = read_config(write(tmp_path, good()))
     assert [p.label for p in cfg.planners] == ["star", "ompl-rrtconnect"]
     assert cfg.planners[0].params == (("goal_bias", 0.2),)
-    assert cfg.seeds == (1, 2) and cfg.iterations == 50 and cfg.time_limit is None
+    assert cfg.bench.seed_list == (1, 2) and cfg.bench.iterations == 50
+    assert cfg.bench.time_limit is None
     runs = enumerate_runs(cfg)
     assert [r.run_id for r in runs] == [
         "aer1217__star__seed1",
@@ -72,8 +73,9 @@ def test_seed_count_and_time_budget(tmp_path):
         .replace("iterations = 50", "time_limit = 0.25\nrun_timeout = 900")
     )
     cfg = read_config(write(tmp_path, text))
-    assert cfg.seeds == (0, 1, 2) and cfg.time_limit == 0.25 and cfg.iterations is None
-    assert cfg.run_timeout == 900 and enumerate_runs(cfg)[0].timeout == 900
+    assert cfg.bench.seed_list == (0, 1, 2) and cfg.bench.time_limit == 0.25
+    assert cfg.bench.iterations is None
+    assert cfg.bench.run_timeout == 900 and enumerate_runs(cfg)[0].timeout == 900
     assert enumerate_runs(cfg, timeout=5)[0].timeout == 5  # --run-timeout wins
 
 
@@ -81,8 +83,8 @@ def test_shipped_configs_read():
     folder = Path(__file__).resolve().parents[2] / "experiments" / "configs"
     quick = read_config(folder / "quick.toml")
     thorough = read_config(folder / "thorough.toml")
-    assert quick.iterations and not quick.fly and len(quick.planners) >= 2
-    assert len(thorough.tracks) >= 4 and thorough.fly and len(thorough.planners) >= 6
+    assert quick.bench.iterations and not quick.bench.fly and len(quick.planners) >= 2
+    assert len(thorough.tracks) >= 4 and thorough.bench.fly and len(thorough.planners) >= 6
 
 
 @pytest.mark.parametrize(
@@ -168,7 +170,7 @@ def test_a_run_is_an_id_and_its_race_settings_checked_once(tmp_path):
     runs = enumerate_runs(cfg)
     for run in runs:
         assert isinstance(run.race, RaceSettings)
-        assert run.race.plan.seed == run.seed and run.race.plan.iterations == cfg.iterations
+        assert run.race.plan.seed == run.seed and run.race.plan.iterations == cfg.bench.iterations
         back = RunSpec.from_dict(json.loads(json.dumps(run.to_dict())))
         assert back == run and back.fingerprint() == run.fingerprint()
         assert "ctrl_freq" not in run.to_dict()["race"].get("flight", {})
