@@ -19,6 +19,17 @@ def in_range(v: float) -> bool:
     return math.isfinite(v) and abs(v) <= LIMIT
 
 
+def _lookup(p: Problems, table: dict, key: str, where: str, default: Any) -> tuple[str, Any, bool]:
+    """The key's full name, its value and whether the table gives it; an absent key has the
+    `default`, or is reported missing when there is none (`MISSING`: the key is required)."""
+    name = f"{where}.{key}" if where else key
+    if key in table:
+        return name, table[key], True
+    if default is MISSING:
+        p.add(name, "missing required key")
+    return name, default, False
+
+
 def check_keys(p: Problems, table: Any, where: str, allowed: set[str]) -> dict:
     if not isinstance(table, dict):
         p.add(where, f"expected a table, got {type(table).__name__}")
@@ -38,13 +49,9 @@ def number(
     positive: bool = False,
     nonneg: bool = False,
 ) -> float | None:
-    name = f"{where}.{key}" if where else key
-    if key not in table:
-        if default is MISSING:
-            p.add(name, "missing required key")
-            return None
-        return default
-    v = table[key]
+    name, v, given = _lookup(p, table, key, where, default)
+    if not given:
+        return None if v is MISSING else v
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         p.add(name, f"expected a number, got {shown(v)}")
         return None
@@ -67,13 +74,9 @@ def number(
 def vector(
     p: Problems, table: dict, key: str, where: str, sizes: tuple[int, ...], default: Any = MISSING
 ) -> tuple[float, ...] | None:
-    name = f"{where}.{key}" if where else key
-    if key not in table:
-        if default is MISSING:
-            p.add(name, "missing required key")
-            return None
-        return default
-    v = table[key]
+    name, v, given = _lookup(p, table, key, where, default)
+    if not given:
+        return None if v is MISSING else v
     if not isinstance(v, list) or len(v) not in sizes:
         want = " or ".join(str(s) for s in sizes)
         p.add(name, f"expected a list of {want} numbers, got {shown(v)}")
@@ -98,13 +101,9 @@ def string(
     default: Any = MISSING,
     max_len: int | None = None,
 ) -> str | None:
-    name = f"{where}.{key}" if where else key
-    if key not in table:
-        if default is MISSING:
-            p.add(name, "missing required key")
-            return None
-        return default
-    v = table[key]
+    name, v, given = _lookup(p, table, key, where, default)
+    if not given:
+        return None if v is MISSING else v
     if not isinstance(v, str):
         p.add(name, f"expected a string, got {shown(v)}")
         return None
@@ -124,11 +123,9 @@ def boolean(p: Problems, table: dict, key: str, where: str, default: bool) -> bo
 
 
 def integer(p: Problems, table: dict, key: str, where: str) -> int | None:
-    name = f"{where}.{key}" if where else key
-    if key not in table:
-        p.add(name, "missing required key")
+    name, v, given = _lookup(p, table, key, where, MISSING)
+    if not given:
         return None
-    v = table[key]
     if isinstance(v, bool) or not isinstance(v, int):
         p.add(name, f"expected an integer, got {shown(v)}")
         return None

@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Any
 
 from collision.gates import bars_cover
 from collision.parts import pole_cover
-from collision.track import Gate, Margins, Uncertainty
+from collision.track import Gate, Margins, Track, Uncertainty
+from experiments.tracks.errors import Problems
 
 
 def _up(x: float) -> float:
@@ -32,3 +34,13 @@ def covered_margins(
         gate_uncertainty=max(margins.gate_uncertainty, _up(g)),
         obstacle_uncertainty=max(margins.obstacle_uncertainty, _up(o)),
     )
+
+
+def covered_track(p: Problems, margins: Margins, **fields: Any) -> Track:
+    """A reader's last step, the same for every format: every problem found is raised (one
+    `TrackError` listing them all), else the `Track` of `fields` with `margins` covered and the
+    reader's warnings."""
+    p.raise_if_any()
+    gates, poles = fields["gates"], fields["obstacles"]
+    covered = covered_margins(margins, gates, fields["uncertainty"], len(poles))
+    return Track(margins=covered, warnings=tuple(p.warnings), **fields)

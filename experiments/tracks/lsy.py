@@ -56,7 +56,7 @@ from collision.track import (
 from experiments.safe_parse import shown
 from experiments.tracks.errors import Problems
 from experiments.tracks.fields import MAX_NAME, check_keys, number, string, vector
-from experiments.tracks.inflation import covered_margins
+from experiments.tracks.inflation import covered_track
 
 LSY_STAND_LENGTH = 1.0  # lsy's gate_stand box: half-size 0.5 m along the gate's z
 LSY_GATE = GateType(
@@ -321,10 +321,9 @@ def read_lsy(path: str, data: dict) -> Track:
             gates = flipped
 
     uncertainty = _uncertainty(p, env, len(gates), len(obstacles))
-    margins = covered_margins(Margins(), tuple(gates), uncertainty, len(obstacles))
-
-    p.raise_if_any()
-    return Track(
+    return covered_track(
+        p,
+        Margins(),
         name=name,
         description=description,
         arena=arena,
@@ -334,8 +333,6 @@ def read_lsy(path: str, data: dict) -> Track:
         gates=tuple(gates),
         obstacles=tuple(obstacles),
         order=order,
-        margins=margins,
         source=path,
         uncertainty=uncertainty,
-        warnings=tuple(p.warnings),
     )

@@ -27,7 +27,7 @@ from experiments.tracks.fields import (
     string,
     vector,
 )
-from experiments.tracks.inflation import covered_margins
+from experiments.tracks.inflation import covered_track
 
 TOP_KEYS = {
     "name",
@@ -244,9 +244,9 @@ def read_native(path: str, data: dict | None = None) -> Track:
     # the inflate policy grows each part by the cover of its bounds (`collision.cover`), and
     # at least by the margins' scalar uncertainty; the scalar for gates is raised to the
     # largest cover of any gate's bars (`experiments.tracks.inflation`)
-    margins = covered_margins(margins, tuple(gates), uncertainty, len(obstacles))
-    p.raise_if_any()
-    return Track(
+    return covered_track(
+        p,
+        margins,
         name=name,
         description=description,
         arena=Arena(low, high),
@@ -257,7 +257,6 @@ def read_native(path: str, data: dict | None = None) -> Track:
         obstacles=tuple(obstacles),
         order=order,
         takeoff_height=takeoff,
-        margins=margins,
         source=path,
         uncertainty=uncertainty,
     )

@@ -54,7 +54,7 @@ from collision.track import (
 from experiments.safe_parse import load_yaml, shown
 from experiments.tracks.errors import Problems, TrackError
 from experiments.tracks.fields import LIMIT, MAX_NAME, check_keys, in_range, string
-from experiments.tracks.inflation import covered_margins
+from experiments.tracks.inflation import covered_track
 
 SCG_POLE_RADIUS = 0.05
 SCG_POLE_HEIGHT = 1.05
@@ -444,8 +444,9 @@ def read_scg(path: str, data: dict | None = None) -> Track:
         per_trial=reseed is not True,
     )
 
-    p.raise_if_any()
-    return Track(
+    return covered_track(
+        p,
+        Margins(),
         name=name,
         description=description,
         arena=arena,
@@ -455,8 +456,6 @@ def read_scg(path: str, data: dict | None = None) -> Track:
         gates=tuple(gates),
         obstacles=tuple(obstacles),
         order=tuple(g.id for g in gates),
-        margins=covered_margins(Margins(), tuple(gates), uncertainty, len(obstacles)),
         source=path,
         uncertainty=uncertainty,
-        warnings=tuple(p.warnings),
     )
