@@ -40,7 +40,7 @@ import importlib
 import importlib.util
 import os
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +52,7 @@ __all__ = [
     "PlannerConfig",
     "ConfigError",
     "read_config",
+    "resolve_config",
     "import_plugins",
     "resolve_plugins",
     "PLUGIN_ENV",
@@ -80,7 +81,6 @@ class BenchConfig:
     tracks: tuple[str, ...]  # resolved absolute paths, in config order
     planners: tuple[PlannerConfig, ...]
     plugins: tuple[str, ...] = ()  # module names, or absolute .py paths
-    text: str = field(default="", repr=False)
 
     @property
     def bench(self) -> SweepSettings:
@@ -240,7 +240,15 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
         data = load_toml(path, "config file", ConfigError)
     except InputError as e:
         raise ConfigError(e.lines) from None
-    config = validate(SweepConfig, data, path)
+    return resolve_config(validate(SweepConfig, data, path), path)
+
+
+def resolve_config(config: SweepConfig, path: str | os.PathLike) -> BenchConfig:
+    """A validated sweep made runnable, as if read from the file `path` (its tracks and plugin
+    files are relative to that file's folder; errors name it): the track and plugin paths
+    resolved, the plugins imported, the planners and their parameters checked, every track
+    loaded and validated. The service's jobs come in here with the settings they checked."""
+    path = str(path)
     b = config.bench
     config_dir = Path(path).resolve().parent
     tracks = resolve_tracks([b.tracks] if isinstance(b.tracks, str) else b.tracks, config_dir, path)
@@ -275,7 +283,4 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
             problems.extend(e.lines)
     if problems:
         raise ConfigError(problems)
-    text = Path(path).read_text(encoding="utf-8")
-    return BenchConfig(
-        str(Path(path).resolve()), config, tuple(tracks), tuple(planners), plugins, text
-    )
+    return BenchConfig(str(Path(path).resolve()), config, tuple(tracks), tuple(planners), plugins)

@@ -10,9 +10,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from experiments.bench.conditions import finish_conditions, start_conditions, write_conditions
-from experiments.bench.config import read_config
+from experiments.bench.config import read_config, resolve_config
 from experiments.bench.spec import enumerate_runs
 from experiments.bench.storage import RunStore, check_sweep_out
+from experiments.settings import SweepConfig
 from planners.errors import Interrupted
 
 
@@ -78,12 +79,15 @@ def _raise_interrupt(signum, frame):  # SIGTERM: stop the same clean way as Ctrl
     raise KeyboardInterrupt
 
 
-def run_sweep(opts: SweepOptions) -> SweepSummary:
+def run_sweep(opts: SweepOptions, settings: SweepConfig | None = None) -> SweepSummary:
     """Run (or finish, with resume) a sweep; raises Interrupted when interrupted.
-    The output folder is locked for the whole sweep: a second one on it is refused."""
+    The output folder is locked for the whole sweep: a second one on it is refused.
+
+    `settings`: the sweep already validated (a service job's), taken as if read from the file
+    `opts.config` names (`config.resolve_config`); None: that file is read and checked."""
     out = opts.out or default_out(opts.config)
     check_sweep_out(out)  # before the config's plugins or any run: a bad --out is one line
-    config = read_config(opts.config)
+    config = read_config(opts.config) if settings is None else resolve_config(settings, opts.config)
     runs = enumerate_runs(config, opts.run_timeout)
     store = RunStore(out)
     hint = resume_command(opts, out)

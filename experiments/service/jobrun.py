@@ -4,9 +4,11 @@ Started by the service (never by a request's content). It takes the job folder's
 runner of the same job waits, so no run is ever done twice), asks to be stopped if the server
 dies (SIGTERM: a sweep stops cleanly and keeps what finished), then runs the job:
 
-- a comparison: `run_sweep` on `input/sweep.toml` into `out/` (resuming when `out/` holds a
-  started sweep, so no saved run is repeated), while a watcher keeps `progress.json` (runs done
-  and failed, the summary per track x planner) and stops the sweep if `out/` grows past its cap;
+- a comparison: `run_sweep` with the `SweepConfig` kept in `input/request.json` (as if read
+  from `input/sweep.toml`, the user's file beside its tracks) into `out/` (resuming when `out/`
+  holds a started sweep, so no saved run is repeated), while a watcher keeps `progress.json`
+  (runs done and failed, the summary per track x planner) and stops the sweep if `out/` grows
+  past its cap;
 - a race: `experiments.pipeline.race` with the job's `RaceSettings` (what `gateplan race` runs),
   its plan, trajectory, flight, plots and a one-page report written into `out/`.
 
@@ -129,23 +131,30 @@ def write_progress(folder: Path, progress: dict, last: dict | None = None) -> No
         write_json(folder / "progress.json", finite(progress), indent=None)
 
 
-def run_bench(folder: Path, args: argparse.Namespace) -> int:
+def run_bench(folder: Path, args: argparse.Namespace, request: dict) -> int:
+    """The job's sweep: the `SweepConfig` the service checked (`request.json`), run as if read
+    from `input/sweep.toml` (its tracks beside it), into `out/`."""
     from experiments.bench.sweep import SweepOptions, run_sweep
+    from experiments.settings import SweepConfig
     from planners.errors import GateplanError, Interrupted
 
     out = folder / "out"
+    # a job submitted before the settings were kept in request.json: its sweep.toml is read
+    given = request.get("settings")
+    settings = None if given is None else SweepConfig.model_validate(given, strict=False)
     with Watcher(folder, args.max_bytes) as watcher:
         try:
             summary = run_sweep(
                 SweepOptions(
-                    config=str(folder / "input" / "sweep.toml"),
+                    config=str(folder / "input" / request["config"]),
                     out=str(out),
                     workers=args.workers,
                     resume=(out / "sweep.json").exists(),
                     executor=args.executor,
                     scheduler=args.scheduler,
                     progress_bar=False,
-                )
+                ),
+                settings,
             )
         except Interrupted as e:
             if watcher.over:
@@ -347,7 +356,7 @@ def main() -> int:
     request = json.loads((folder / "input" / "request.json").read_text(encoding="utf-8"))
     if request["kind"] == "race":
         return run_race(folder)
-    return run_bench(folder, args)
+    return run_bench(folder, args, request)
 
 
 if __name__ == "__main__":

@@ -450,8 +450,9 @@ def check_job_op(req: dict) -> int:
     """Read a job's input as its runner will: a comparison's sweep config (every track loaded
     and validated, every planner and parameter resolved) or a race's track and planner; the
     number of runs. Error lines name the config and tracks, not the server's folder."""
-    from experiments.bench.config import read_config
+    from experiments.bench.config import resolve_config
     from experiments.bench.spec import enumerate_runs
+    from experiments.settings import SweepConfig
 
     folder = Path(req["folder"])
 
@@ -463,7 +464,8 @@ def check_job_op(req: dict) -> int:
 
     try:
         if req["kind"] == "bench":
-            return len(enumerate_runs(read_config(folder / "sweep.toml")))
+            settings = SweepConfig.model_validate(req["settings"], strict=False)
+            return len(enumerate_runs(resolve_config(settings, folder / "sweep.toml")))
         from experiments.tracks import load_track
         from planners.registry import get_planner, resolve_params
 

@@ -4,8 +4,10 @@ server's caps, every track written into the folder, `request.json` for the runne
 A comparison's sweep config is kept as the user wrote it (`input/sweep.toml`): its tracks are
 the names it gives, written beside it (an uploaded file under its own name; a shipped track
 copied, and a bare name like "forest" linked to the copy), so `gateplan bench input/sweep.toml`
-in the job's folder runs the same sweep. A race is a `RaceSettings` (`request.json`), built
-from the request as `gateplan race` builds it from its flags.
+in the job's folder runs the same sweep. The runner does not read that file back: it runs the
+validated `SweepConfig` kept in `request.json` (`run_sweep(opts, settings)`). A race is a
+`RaceSettings` (`request.json`), built from the request as `gateplan race` builds it from its
+flags.
 """
 
 from __future__ import annotations
@@ -154,8 +156,10 @@ def prepare_bench(folder: Path, config_text: str, uploads: dict[str, str], limit
     b = config.bench
     entries = [b.tracks] if isinstance(b.tracks, str) else list(b.tracks)
     write_tracks(entries, uploads, folder)
-    write_text(folder / "sweep.toml", config_text)
-    write_json(folder / "request.json", {"kind": "bench", "config": "sweep.toml"})
+    write_text(folder / "sweep.toml", config_text)  # the user's file: `gateplan bench` runs it
+    settings = config.model_dump(mode="json", exclude_unset=True)  # what the runner runs
+    request = {"kind": "bench", "config": "sweep.toml", "settings": settings}
+    write_json(folder / "request.json", request)
     return b.name or "sweep", "line" if uses_racing_line(config) else "plan", total_runs(config)
 
 

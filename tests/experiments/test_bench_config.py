@@ -87,6 +87,23 @@ def test_shipped_configs_read():
     assert len(thorough.tracks) >= 4 and thorough.bench.fly and len(thorough.planners) >= 6
 
 
+@pytest.mark.parametrize("name", ["quick.toml", "thorough.toml"])
+def test_a_checked_sweep_runs_as_its_file(name):
+    """The service's entry (`resolve_config` on the SweepConfig it validated and kept as JSON)
+    enumerates the very runs, keys and settings that reading the file does."""
+    from experiments.bench.config import resolve_config
+    from experiments.settings import SweepConfig
+
+    path = Path(__file__).resolve().parents[2] / "experiments" / "configs" / name
+    read = read_config(path)
+    kept = json.loads(json.dumps(read.settings.model_dump(mode="json", exclude_unset=True)))
+    given = resolve_config(SweepConfig.model_validate(kept, strict=False), path)
+    a, b = enumerate_runs(read), enumerate_runs(given)
+    assert sweep_fingerprint(a) == sweep_fingerprint(b) and [r.race for r in a] == [
+        r.race for r in b
+    ]
+
+
 @pytest.mark.parametrize(
     "edit, key",
     [

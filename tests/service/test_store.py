@@ -240,6 +240,38 @@ def test_a_job_past_its_output_cap_is_stopped(tmp_path):
     assert progress["done"] < 40  # stopped early; what was saved is kept
 
 
+def test_a_comparison_runs_the_checked_settings_not_its_file_read_back(tmp_path):
+    """The runner takes the SweepConfig the service validated (kept in request.json), not
+    input/sweep.toml read back: that file stays as the user wrote it (`gateplan bench` can run
+    it again), and editing it after submission changes nothing the job runs."""
+    import subprocess
+    import sys
+
+    from experiments.service.submit import prepare_bench
+    from tests.service.conftest import ROOT, env
+
+    folder = tmp_path / "job"
+    (folder / "input").mkdir(parents=True)
+    config = (
+        '[bench]\nname = "tiny"\ntracks = ["aer1217"]\nseeds = 2\niterations = 50\n\n'
+        '[[planners]]\nname = "ompl-rrtconnect"\n'
+    )
+    prepare_bench(folder / "input", config, {}, JobLimits())
+    sweep = folder / "input" / "sweep.toml"
+    assert sweep.read_text() == config
+    sweep.write_text(config.replace("seeds = 2", "seeds = 5"))
+    r = subprocess.run(
+        [sys.executable, "-m", "experiments.service.jobrun", str(folder)],
+        cwd=ROOT,
+        env=env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, (r.stdout, r.stderr)
+    assert "2 of 2 runs, 0 failed" in r.stdout
+
+
 @pytest.mark.parametrize(
     "text, why",
     [

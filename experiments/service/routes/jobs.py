@@ -70,7 +70,8 @@ async def submit(req: Annotated[models.JobRequest, Body()], svc: ServiceDep) -> 
             name, lane, total = await asyncio.to_thread(
                 prepare_bench, folder, req.config, dict(req.tracks), store.limits
             )
-            check = {"kind": "bench", "folder": str(folder)}
+            request = json.loads((folder / "request.json").read_text())
+            check = {"kind": "bench", "folder": str(folder), "settings": request["settings"]}
         else:
             name, lane, total = await asyncio.to_thread(prepare_race, folder, req)
             track = json.loads((folder / "request.json").read_text())["track"]
