@@ -210,30 +210,38 @@ def test_every_number_is_bounded_where_it_is_defined(model, key, low, high):
     assert (rate["minimum"], rate["maximum"]) == (1.0, 1000.0)
 
 
-def test_a_job_past_its_output_cap_is_stopped(tmp_path):
-    """The runner watches its out/ folder: past --max-bytes the sweep stops the clean way
-    (saved runs kept, resumable) and the runner exits 3 saying why."""
+def _bench_job(folder, config: str):
+    """A comparison job's folder as the service prepares it (`prepare_bench`)."""
+    from experiments.service.submit import prepare_bench
+
+    (folder / "input").mkdir(parents=True)
+    prepare_bench(folder / "input", config, {}, JobLimits())
+    return folder
+
+
+def _runner(folder, *flags: str):
+    """The job's runner, started as the service starts it; its finished process."""
     import subprocess
     import sys
 
-    from experiments.service.submit import prepare_bench
     from tests.service.conftest import ROOT, env
 
-    folder = tmp_path / "job"
-    (folder / "input").mkdir(parents=True)
-    config = (
-        '[bench]\nname = "big"\ntracks = ["aer1217"]\nseeds = 40\niterations = 100\n\n'
-        '[[planners]]\nname = "ompl-rrtconnect"\n'
+    argv = [sys.executable, "-m", "experiments.service.jobrun", str(folder), *flags]
+    return subprocess.run(argv, cwd=ROOT, env=env(), capture_output=True, text=True, timeout=300)
+
+
+def _one_planner(name: str, seeds: int, iterations: int) -> str:
+    return (
+        f'[bench]\nname = "{name}"\ntracks = ["aer1217"]\nseeds = {seeds}\n'
+        f'iterations = {iterations}\n\n[[planners]]\nname = "ompl-rrtconnect"\n'
     )
-    prepare_bench(folder / "input", config, {}, JobLimits())
-    r = subprocess.run(
-        [sys.executable, "-m", "experiments.service.jobrun", str(folder), "--max-bytes", "1000"],
-        cwd=ROOT,
-        env=env(),
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+
+
+def test_a_job_past_its_output_cap_is_stopped(tmp_path):
+    """The runner watches its out/ folder: past --max-bytes the sweep stops the clean way
+    (saved runs kept, resumable) and the runner exits 3 saying why."""
+    folder = _bench_job(tmp_path / "job", _one_planner("big", 40, 100))
+    r = _runner(folder, "--max-bytes", "1000")
     assert r.returncode == 3, (r.stdout, r.stderr)
     assert "passed 1000 bytes" in r.stdout
     progress = json.loads((folder / "progress.json").read_text())
@@ -244,30 +252,12 @@ def test_a_comparison_runs_the_checked_settings_not_its_file_read_back(tmp_path)
     """The runner takes the SweepConfig the service validated (kept in request.json), not
     input/sweep.toml read back: that file stays as the user wrote it (`gateplan bench` can run
     it again), and editing it after submission changes nothing the job runs."""
-    import subprocess
-    import sys
-
-    from experiments.service.submit import prepare_bench
-    from tests.service.conftest import ROOT, env
-
-    folder = tmp_path / "job"
-    (folder / "input").mkdir(parents=True)
-    config = (
-        '[bench]\nname = "tiny"\ntracks = ["aer1217"]\nseeds = 2\niterations = 50\n\n'
-        '[[planners]]\nname = "ompl-rrtconnect"\n'
-    )
-    prepare_bench(folder / "input", config, {}, JobLimits())
+    config = _one_planner("tiny", 2, 50)
+    folder = _bench_job(tmp_path / "job", config)
     sweep = folder / "input" / "sweep.toml"
     assert sweep.read_text() == config
     sweep.write_text(config.replace("seeds = 2", "seeds = 5"))
-    r = subprocess.run(
-        [sys.executable, "-m", "experiments.service.jobrun", str(folder)],
-        cwd=ROOT,
-        env=env(),
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    r = _runner(folder)
     assert r.returncode == 0, (r.stdout, r.stderr)
     assert "2 of 2 runs, 0 failed" in r.stdout
 
