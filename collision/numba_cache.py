@@ -54,6 +54,7 @@ def source_stamp(root: Path = _ROOT) -> str:
 
 
 _stamp = functools.cache(source_stamp)  # once per process, on the first cached function
+_WRITABLE: set[str] = set()  # cache folders this process created and wrote a file in
 
 
 def _ours(py_file: str) -> bool:
@@ -108,10 +109,12 @@ def install() -> bool:
             ]
             for folder in folders:
                 locator = cls(py_func, py_file, folder)
-                try:
-                    locator.ensure_cache_path()  # creates it and writes a temporary file
-                except OSError:
-                    continue
+                if folder not in _WRITABLE:  # once a folder: every compiled function asks
+                    try:
+                        locator.ensure_cache_path()  # creates it and writes a temporary file
+                    except OSError:
+                        continue
+                    _WRITABLE.add(folder)
                 return locator
             return None  # numba's own locators try next
 

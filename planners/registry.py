@@ -8,8 +8,9 @@ defaults.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import partial
 from typing import Any
 
@@ -41,12 +42,15 @@ class PlannerSpec:
     available: bool = True
     reason: str = ""
     time_dependent: str = ""  # why equal seeds and budgets may give different results, if so
-    model: type[Settings] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        declared = declare(self.params)
-        object.__setattr__(self, "params", declared)
-        object.__setattr__(self, "model", params_model(self.name, declared))
+        object.__setattr__(self, "params", declare(self.params))
+
+    @functools.cached_property
+    def model(self) -> type[Settings]:
+        """The strict model of the parameters, built when first needed (a command that plans
+        with one planner builds one, not one per registered planner)."""
+        return params_model(self.name, self.params)
 
     @property
     def defaults(self) -> dict[str, Any]:
