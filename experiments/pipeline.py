@@ -14,10 +14,12 @@ from typing import Any, Literal
 
 from collision.track import Track
 from collision.world import World
-from experiments.settings import FlightSettings, PlanSettings, RaceSettings, validate
+from experiments.flight.settings import FlightSettings
+from experiments.settings import PlanSettings, RaceSettings, validate
 from planners.errors import TrackError
+from planners.motion.curve import Trajectory
+from planners.motion.trajectory import build_trajectory
 from planners.race import RacePlan, plan_with
-from planners.trajectory import Trajectory, build_trajectory
 
 __all__ = ["Stage", "RaceResult", "race", "race_trials"]
 
@@ -82,7 +84,7 @@ def race(
 
     `settings` (or keyword arguments of `PlanSettings`: `planner=`, `seed=`, `iterations=`,
     ...) say how; an unsolved plan stops after planning (`trajectory` and `flight` None), a
-    trajectory that cannot be made free raises `planners.trajectory.TrajectoryError`.
+    trajectory that cannot be made free raises `planners.motion.trajectory.TrajectoryError`.
     """
     if plan:
         base = settings.plan.model_dump(exclude_unset=True) if settings else {}

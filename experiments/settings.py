@@ -1,8 +1,8 @@
 """Every setting a user can give, defined once: types, defaults, bounds, one-line errors.
 
     PlanSettings         planner, params, seed, iterations, time_limit, approach, dims, simplify
-    TrajectorySettings   method, v_max, a_max, max_spacing, scaling, gain
-    FlightSettings       the trajectory's fields plus the simulation's (rates, phases, video)
+    TrajectorySettings   method, v_max, a_max, max_spacing, scaling, gain (planners.motion.settings)
+    FlightSettings       the trajectory's plus the simulation's (experiments.flight.settings)
     RaceSettings         plan + flight: what `experiments.race` runs
     RunConfig            a `--config` file of plan / fly / race: [planner], [plan], [flight]
     SweepSettings        a sweep's [bench] table; SweepConfig the whole sweep file
@@ -15,14 +15,14 @@ before any work starts.
 
 from __future__ import annotations
 
-import os
-import sys
 from typing import Annotated, Any, Literal
 
 from pydantic import ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from collision.track import DEFAULT_DIMS
+from experiments.flight.settings import FlightSettings, Simulator
 from planners.errors import ConfigError, InputError
+from planners.motion.settings import TrajectoryMethod, TrajectorySettings
 from planners.problem import Budget
 from planners.settings import (
     SEED_LIMIT,
@@ -34,8 +34,6 @@ from planners.settings import (
     Seed,
     Settings,
     TimeLimit,
-    TrajectoryMethod,
-    TrajectorySettings,
     error_lines,
     short,
     validate,
@@ -64,113 +62,7 @@ __all__ = [
     "MinSuccess",
     "TrialSettings",
     "Uncertainty",
-    "Simulator",
 ]
-
-
-Simulator = Literal["pybullet", "crazyflow"]
-CRAZYFLOW_HINT = "pip install 'gateplan[crazyflow]'"
-
-
-def crazyflow_available() -> bool:
-    """Is crazyflow installed? (Found, not imported: importing it sets SCIPY_ARRAY_API, which
-    must never happen in the user's process; it flies in a child process.)"""
-    import importlib.util
-
-    return importlib.util.find_spec("crazyflow") is not None
-
-
-# crazyflow flies lsy_drone_racing's conditions: its rates unless the user gives others
-PEER_RATES = {"ctrl_freq": 50, "pyb_freq": 500}
-
-
-class FlightSettings(TrajectorySettings):
-    """The trajectory limits plus the flight's settings (the `[flight]` table).
-
-    `sim` is the simulator that flies: "pybullet" (ours: 240 Hz physics, 48 Hz setpoints) or
-    "crazyflow" (lsy_drone_racing's, an optional extra: 500 Hz physics and 50 Hz state
-    commands by default, `experiments.flight.crazyflow_flight`).
-    """
-
-    sim: Simulator = Field(
-        "pybullet",
-        description="simulator: pybullet, or crazyflow (pip install 'gateplan[crazyflow]')",
-    )
-    ctrl_freq: int = Field(48, ge=10, le=2000, description="control (setpoint) rate, Hz")
-    pyb_freq: int = Field(240, ge=240, le=2000, description="physics rate, Hz")
-    takeoff_duration: float = Field(2.0, ge=0.1, le=60, description="s")
-    hover_s: float = Field(
-        0.0, ge=0, le=60, description="s of hover after takeoff before the track (--hover)"
-    )
-    hold_s: float = Field(0.5, ge=0, le=60, description="s")
-    land_height: float = Field(0.03, ge=0, le=1, description="m")
-    land_duration: float = Field(2.0, ge=0.1, le=60, description="s")
-    off_s: float = Field(0.5, ge=0, le=60, description="s")
-    acc_preview: float = Field(
-        0.08, ge=0, le=1, description="s: acceleration feed-forward taken this far ahead"
-    )
-    drag: bool = True
-    ground_effect: bool = True
-    gui: bool = False
-    video: str | None = Field(None, max_length=4096, description=".gif or .mp4 to save")
-    video_fps: int = Field(15, ge=1, le=120)
-    video_width: int = Field(480, ge=16, le=4096)
-    video_height: int = Field(360, ge=16, le=4096)
-    video_camera: Literal["chase", "overview"] = "chase"
-    latency: str | float = Field(
-        "measured",
-        description=(
-            "how long a replan takes in the flight: measured (its real wall time) or SECONDS "
-            "(every replan takes exactly that long in simulated time: the same flight on any "
-            "machine)"
-        ),
-    )
-
-    @field_validator("latency", mode="before")
-    @classmethod
-    def _latency(cls, v):
-        if v == "measured":
-            return v
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= 10:
-            raise ValueError("expected 'measured' or seconds within (0, 10]")
-        return float(v)
-
-    @model_validator(mode="before")
-    @classmethod
-    def _peer_rates(cls, data: Any) -> Any:
-        if isinstance(data, dict) and data.get("sim") == "crazyflow":
-            return {**PEER_RATES, **data}
-        return data
-
-    @model_validator(mode="after")
-    def _rates(self) -> FlightSettings:
-        if self.ctrl_freq > self.pyb_freq:
-            raise ValueError(
-                f"ctrl_freq ({self.ctrl_freq}) must not exceed pyb_freq ({self.pyb_freq})"
-            )
-        if self.pyb_freq % self.ctrl_freq:
-            raise ValueError(
-                f"pyb_freq ({self.pyb_freq}) must be a multiple of ctrl_freq ({self.ctrl_freq})"
-            )
-        return self
-
-    def check(self) -> None:
-        """What depends on this machine, not on the values: a display, the video's folder,
-        the crazyflow extra."""
-        if self.sim == "crazyflow":
-            if not crazyflow_available():
-                raise InputError(f"--sim crazyflow: crazyflow is not installed; {CRAZYFLOW_HINT}")
-            if self.gui or self.video:
-                raise InputError("--sim crazyflow: --gui and --video are PyBullet's only")
-        if self.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
-            # PyBullet's GUI exits the whole process when there is no X server
-            raise InputError(
-                "--gui: no display (DISPLAY is not set); fly headless and use --video FILE instead"
-            )
-        if self.video:
-            from experiments.flight.video import check_video_path
-
-            check_video_path(self.video)
 
 
 Uncertainty = Literal["inflate", "nominal", "replan"]

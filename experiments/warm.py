@@ -30,7 +30,8 @@ def warm() -> None:
     track = load_track(default_track_path())
     world = World.from_track(track)  # the world race() plans on (the default uncertainty)
     race(track, world=world, until="trajectory")  # the planner's own stopping rule
-    from experiments.settings import FlightSettings, RaceSettings
+    from experiments.flight.settings import FlightSettings
+    from experiments.settings import RaceSettings
 
     line = RaceSettings(flight=FlightSettings(method="time-optimal"))  # the compiled racing line
     race(track, line, world=world, until="trajectory")

@@ -1,6 +1,6 @@
 """The race: gate legs planned one by one by a named planner, joined with the gate segments.
 
-Legs follow the seed's decomposition (`planners.gates.race_legs`). The joined path is checked
+Legs follow the seed's decomposition (`planners.legs.race_legs`). The joined path is checked
 before it is returned: every segment free under the world, and the contract's crossing rule
 (`collision.gates.gates_passed`) passing every gate of the order, in order.
 """
@@ -19,7 +19,7 @@ from collision.track import DEFAULT_DIMS, Track
 from collision.world import World
 from planners.errors import InputError
 from planners.finite import finite
-from planners.gates import DEFAULT_APPROACH, race_legs
+from planners.legs import DEFAULT_APPROACH, race_legs
 from planners.problem import Budget, Leg, LegProblem, LegResult, path_length
 from planners.registry import get_planner, resolve_params
 from planners.settings import DEFAULT_PLANNER, PlanSettings, validate
@@ -184,7 +184,7 @@ def join_legs(
 
 
 def _last_exit(track: Track, legs: list[Leg], approach: float) -> np.ndarray:
-    from planners.gates import gate_passage
+    from planners.legs import gate_passage
 
     gate = track.gate(track.order[-1])
     return gate_passage(gate, legs[-1].goal, approach)[1]

@@ -7,8 +7,8 @@ the replan is ready (`t_switch`). From there it is blended in over `BLEND_S` wit
 weight whose first and second derivatives vanish at both ends, so the joined reference keeps
 position, velocity and acceleration continuous (both trajectories are C2 where they meet).
 With `limits.method` "time-optimal" the replanned spline is the guide of the compiled racing
-line from the current state (`planners.racing_line.racing_rest`); if that line cannot be made,
-the spline is kept and the replan says so in `ReplanResult.line_fallback`.
+line from the current state (`planners.motion.racing_line.racing_rest`); if that line cannot be
+made, the spline is kept and the replan says so in `ReplanResult.line_fallback`.
 """
 
 from __future__ import annotations
@@ -20,12 +20,14 @@ import numpy as np
 
 from collision.track import Track
 from collision.world import World
-from planners.gates import race_legs
+from planners.legs import race_legs
+from planners.motion.curve import Setpoint, Trajectory
+from planners.motion.settings import TrajectorySettings
+from planners.motion.trajectory import fit_trajectory
 from planners.problem import Budget
 from planners.race import join_legs, leg_problem
 from planners.registry import get_planner, resolve_params
-from planners.settings import PlanSettings, TrajectorySettings
-from planners.trajectory import Setpoint, Trajectory, fit_trajectory
+from planners.settings import PlanSettings
 
 BLEND_S = 0.3  # seconds over which a replanned trajectory is blended in
 
@@ -276,7 +278,7 @@ def replan_rest(
             segments = ((0, 1),) + tuple((a + 1, b + 1) for a, b in segments)
         else:
             waypoints, segments = np.vstack([pos, lead]), ((0, 1),)
-    from planners.trajectory import TrajectoryError
+    from planners.motion.trajectory import TrajectoryError
 
     try:
         new = fit_trajectory(
@@ -297,7 +299,7 @@ def replan_rest(
     fallback = ""
     if limits.method == "time-optimal" and lead is None:
         from planners.errors import FlightError, PlanningError
-        from planners.racing_line import racing_rest
+        from planners.motion.racing_line import racing_rest
 
         try:
             new = racing_rest(new, waypoints, segments, known, order[next_gate:], world, vel,
@@ -326,7 +328,7 @@ def _lead_in(pos: np.ndarray, vel: np.ndarray, world: World) -> np.ndarray | Non
 
 
 def _last_exit(track: Track, leg, approach: float) -> np.ndarray:
-    from planners.gates import gate_passage
+    from planners.legs import gate_passage
 
     return gate_passage(track.gate(int(leg.to_label.split()[-1])), leg.start, approach)[1]
 

@@ -1,4 +1,4 @@
-"""The planning layer's settings, typed once: plan and trajectory values with defaults and bounds.
+"""The planning layer's settings, typed once: plan values with defaults and bounds, and the base.
 
 Every entry point (the Python API, the command line, config files, the sweep worker, the
 service) validates through these models, so a value means the same everywhere and a wrong one
@@ -20,9 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from collision.track import DEFAULT_DIMS
 from planners.errors import ConfigError
-from planners.gates import DEFAULT_APPROACH
-
-DEFAULT_MAX_SPACING = 0.3  # metres between densified waypoints (the seed's value)
+from planners.legs import DEFAULT_APPROACH
 
 __all__ = [
     "SEED_LIMIT",
@@ -34,8 +32,6 @@ __all__ = [
     "Settings",
     "PlanOptions",
     "PlanSettings",
-    "TrajectorySettings",
-    "TrajectoryMethod",
     "validate",
     "error_lines",
     "short",
@@ -55,10 +51,6 @@ Approach = Annotated[
     float, Field(ge=0.01, le=10.0, description="approach-point distance from a gate centre, m")
 ]
 Dims = Literal[2, 3]
-# The ways a race path becomes a trajectory; a new method adds its name here and a branch in
-# `planners.trajectory.build_trajectory`.
-V_MAX, A_MAX = 4.0, 8.0  # m/s, m/s^2: the one default speed and acceleration limit
-TrajectoryMethod = Literal["spline", "time-optimal"]  # time-optimal: planners.racing_line
 
 
 _NESTED: contextvars.ContextVar[bool] = contextvars.ContextVar("settings_nested", default=False)
@@ -111,33 +103,6 @@ class PlanSettings(PlanOptions):
     params: dict[str, Any] = Field(
         default_factory=dict, description="parameter overrides (see `gateplan planners`)"
     )
-
-
-class TrajectorySettings(Settings):
-    """How a race path becomes a time-parameterised trajectory."""
-
-    method: TrajectoryMethod = "spline"
-    v_max: float = Field(V_MAX, ge=0.05, le=50.0, description="speed limit, m/s")
-    a_max: float = Field(
-        A_MAX, ge=0.01, le=500.0, description="acceleration limit incl. centripetal, m/s^2"
-    )
-    max_spacing: float = Field(
-        DEFAULT_MAX_SPACING, ge=0.001, le=10.0, description="longest gap between waypoints, m"
-    )
-    scaling: Literal["optimal", "gain"] = Field(
-        "optimal", description="time-optimal under the limits, or the seed's fixed gain"
-    )
-    gain: float = Field(1.0, ge=0.05, le=50.0, description="path speed of `scaling = gain`, m/s")
-    refine: bool = Field(
-        False,
-        description="time-optimal only: go on from the compiled line with the CasADi/IPOPT "
-        "solve (the offline reference: seconds to minutes)",
-    )
-
-    @property
-    def trajectory(self) -> TrajectorySettings:
-        """Only the trajectory fields (subclasses carry more)."""
-        return TrajectorySettings(**{k: getattr(self, k) for k in TrajectorySettings.model_fields})
 
 
 def short(value: Any) -> str:

@@ -131,7 +131,8 @@ def test_the_cycle_check_finds_a_cycle():
 
 
 @pytest.mark.parametrize(
-    "module", ["collision", "planners", "planners.race", "planners.settings", "planners.trajectory"]
+    "module",
+    ["collision", "planners", "planners.race", "planners.settings", "planners.motion.trajectory"],
 )
 @pytest.mark.integration
 def test_importing_a_lower_layer_loads_no_experiments_module(module):

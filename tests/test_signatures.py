@@ -20,9 +20,9 @@ MAX_PARAMETERS = 12
 # of its parameters, as `planners.rrtstar_core.plan_leg` does.
 ALLOWED: frozenset[str] = frozenset(
     {
-        "planners/racing_fast.py:segment_time",
-        "planners/racing_fast.py:_cost",
-        "planners/racing_fast.py:search",
+        "planners/motion/racing_fast.py:segment_time",
+        "planners/motion/racing_fast.py:_cost",
+        "planners/motion/racing_fast.py:search",
     }
 )
 

@@ -78,14 +78,14 @@ def test_the_rules_see_imports_inside_functions_and_module_strings():
         "from experiments.tracks import load_track\n"
         "def t():\n"
         "    from experiments.flight.detect import gate_passes\n"
-        "    import planners.gates\n"
+        "    import planners.legs\n"
         "    cmd = ['python', '-m', 'experiments.cli', 'plan']\n"
     )
     used = used_modules(src)
     assert [m for _, m in used if not _allowed_collision(m)] == [
         "experiments.flight.detect.gate_passes",
         "experiments.flight.detect",
-        "planners.gates",
+        "planners.legs",
         "experiments.cli",
     ]
     assert {m for _, m in used if not _allowed_planners(m)} == {

@@ -47,7 +47,7 @@ from typing import Any
 from collision.track import DEFAULT_DIMS
 from experiments.settings import DEFAULT_RUN_TIMEOUT, SweepConfig, validate
 from planners.errors import ConfigError, InputError
-from planners.gates import DEFAULT_APPROACH
+from planners.legs import DEFAULT_APPROACH
 
 __all__ = [
     "BenchConfig",
@@ -247,7 +247,7 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
     if b.fly:
         _flight_available(path)
         if "crazyflow" in (*b.sims, config.flight.sim):
-            from experiments.settings import CRAZYFLOW_HINT, crazyflow_available
+            from experiments.flight.settings import CRAZYFLOW_HINT, crazyflow_available
 
             if not crazyflow_available():
                 raise ConfigError(

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import argparse
 
+from experiments.flight.settings import FlightSettings
 from experiments.settings import (
-    FlightSettings,
     PlanOptions,
     PlanSettings,
     RaceSettings,

@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     for flag, out in (("--out", args.out), ("--plot", args.plot)):
         if out:  # before any planning: refused now, not after the plan
             check_file_out(out, args.force, flag)
-    from planners.gates import race_legs
+    from planners.legs import race_legs
 
     legs = len(race_legs(track, settings.approach))
     with PlanProgress(wanted(args), legs, settings.time_limit):

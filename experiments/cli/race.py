@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"gateplan race: {track.name}", flush=True)  # the summary's header, on stdout
     _row("validate", checked, f"{len(track.gates)} gates, order {list(track.order)}")
 
-    from planners.gates import race_legs
+    from planners.legs import race_legs
 
     bar = PlanProgress(wanted(args), len(race_legs(track, p.approach)), p.time_limit)
 
@@ -177,8 +177,8 @@ def _speed_by_method(result, settings, out_dir: Path) -> list[str]:
     the spline's for the same plan and limits (built here; it is the line's initial guess)."""
     from collision.world import World
     from experiments.plots.race import plot_speed_by_method
-    from planners.racing_line import METHOD
-    from planners.trajectory import build_trajectory
+    from planners.motion.racing_line import METHOD
+    from planners.motion.trajectory import build_trajectory
 
     traj = result.trajectory
     if traj is None or traj.method != METHOD:  # the spline, or the line fell back to it

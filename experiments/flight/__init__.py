@@ -1,19 +1,54 @@
-"""The PyBullet flight: the project's Crazyflie model, geometric control, detection, video."""
+"""The flight: the project's Crazyflie in PyBullet (or lsy's crazyflow), control, detection, video.
 
-from experiments.flight.fly import (
-    FlightResult,
-    flight_to_dict,
-    fly_plan,
-    fly_trajectory,
-    racing_options,
-)
-from experiments.settings import FlightSettings
+    settings            FlightSettings: the stage's settings (light: no simulator loaded)
+    fly                 fly_plan / fly_trajectory -> FlightResult; flight_to_dict; the one judge
+    crazyflow_flight    the same trajectory in crazyflow, in a child process (optional extra)
+    sim, model, control, schedule, detect, sensing, video: the PyBullet pieces
+
+Names are loaded on first use, so importing `experiments.flight.settings` loads no simulator.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # what IDEs and type checkers see; loaded lazily at run time
+    from experiments.flight.fly import (
+        FlightResult,
+        flight_to_dict,
+        fly_plan,
+        fly_trajectory,
+        racing_options,
+    )
+    from experiments.flight.settings import FlightSettings
+
+_LAZY = {
+    "FlightResult": "experiments.flight.fly",
+    "flight_to_dict": "experiments.flight.fly",
+    "fly_plan": "experiments.flight.fly",
+    "fly_trajectory": "experiments.flight.fly",
+    "racing_options": "experiments.flight.fly",
+    "FlightSettings": "experiments.flight.settings",
+}
 
 __all__ = [
     "FlightResult",
-    "FlightSettings",
     "flight_to_dict",
     "fly_plan",
     "fly_trajectory",
     "racing_options",
+    "FlightSettings",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'experiments.flight' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

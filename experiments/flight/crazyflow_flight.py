@@ -40,10 +40,11 @@ import numpy as np
 from collision.parts import track_parts
 from collision.track import Track
 from experiments.flight.detect import ContactLog
-from experiments.settings import CRAZYFLOW_HINT, FlightSettings, crazyflow_available, validate
-from planners.clearance import part_distances
+from experiments.flight.settings import CRAZYFLOW_HINT, FlightSettings, crazyflow_available
+from experiments.settings import validate
 from planners.errors import FlightError, InputError
-from planners.trajectory import Trajectory
+from planners.motion.clearance import part_distances
+from planners.motion.curve import Trajectory
 
 __all__ = [
     "DRONE",

@@ -32,12 +32,14 @@ from experiments.flight.control import MAX_TILT, Gains, GeometricController
 from experiments.flight.detect import ContactLog, gate_passes
 from experiments.flight.model import QuadParams, load_params
 from experiments.flight.schedule import Schedule
+from experiments.flight.settings import FlightSettings
 from experiments.flight.sim import GROUND, Simulator
-from experiments.settings import FlightSettings, validate
-from planners.clearance import part_distances
+from experiments.settings import validate
 from planners.finite import finite
-from planners.racing_line import RacingOptions
-from planners.trajectory import Trajectory, build_trajectory
+from planners.motion.clearance import part_distances
+from planners.motion.curve import Trajectory
+from planners.motion.racing_line import RacingOptions
+from planners.motion.trajectory import build_trajectory
 
 ABORT_TILT = math.radians(120.0)  # flipped: nothing left to fly
 ABORT_OUTSIDE = 0.5  # metres beyond the arena: gone

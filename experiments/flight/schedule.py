@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.trajectory import Trajectory
+from planners.motion.curve import Trajectory
 
 Ref = tuple[np.ndarray, np.ndarray, np.ndarray, float]
 

@@ -23,9 +23,10 @@ import numpy as np
 from collision.track import Track
 from collision.world import World
 from experiments.trials import moved
-from planners.gates import race_legs
+from planners.legs import race_legs
+from planners.motion.settings import TrajectorySettings
 from planners.replan import BLEND_S, JoinedTrajectory, free_approaches, replan_rest, wait_steps
-from planners.settings import PlanSettings, TrajectorySettings
+from planners.settings import PlanSettings
 
 
 @dataclass(frozen=True)
@@ -103,7 +104,7 @@ def replan_world(known: Track, points: np.ndarray) -> World:
     this replan to what those points keep from the real parts, less `START_CLEARANCE`, but not
     below `MIN_SAFETY` (then the replan fails: nothing safe is left)."""
     from collision.parts import track_parts
-    from planners.clearance import part_distances
+    from planners.motion.clearance import part_distances
 
     world = World.from_track(known.nominal())
     points = np.asarray(points, dtype=float).reshape(-1, 3)

@@ -30,8 +30,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
 
     from experiments.flight import crazyflow_flight as cf
+    from experiments.flight.settings import FlightSettings
     from experiments.pipeline import race, race_trials
-    from experiments.settings import FlightSettings, RaceSettings
+    from experiments.settings import RaceSettings
     from experiments.tracks import load_track
     from experiments.trials import summarize, trial_row, true_track
 

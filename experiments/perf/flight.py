@@ -25,12 +25,13 @@ import numpy as np
 import pandas as pd
 
 from collision.world import World
-from experiments.flight import FlightSettings, fly_trajectory
+from experiments.flight import fly_trajectory
+from experiments.flight.settings import FlightSettings
 from experiments.tracks import default_track_path, load_track, shipped_tracks
+from planners.motion.timescale import peak_acceleration
+from planners.motion.trajectory import build_trajectory
 from planners.problem import Budget
 from planners.race import plan_race
-from planners.timescale import peak_acceleration
-from planners.trajectory import build_trajectory
 
 OPTIMAL = [
     (1.0, 2.0),

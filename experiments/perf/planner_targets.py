@@ -66,7 +66,7 @@ def _solvers():
 def speed(seeds: int) -> list[str]:
     from collision.world import World
     from experiments.tracks import load_track
-    from planners.gates import race_legs
+    from planners.legs import race_legs
 
     track = load_track(_track("forest"))
     world, solvers = World.from_track(track), _solvers()
@@ -108,7 +108,7 @@ def speed(seeds: int) -> list[str]:
 def first_solution(seeds: int) -> list[str]:
     from collision.world import World
     from experiments.tracks import load_track, shipped_tracks
-    from planners.gates import race_legs
+    from planners.legs import race_legs
 
     solvers = _solvers()
     out = [

@@ -70,7 +70,7 @@ def best_at(progress, t: float) -> float:
 def run(track_path: str, planners: list[str], time_limit: float, seeds: int) -> dict:
     from collision import World
     from experiments.tracks import load_track
-    from planners.gates import race_legs
+    from planners.legs import race_legs
     from planners.problem import Budget
     from planners.race import leg_problem
     from planners.registry import get_planner, resolve_params

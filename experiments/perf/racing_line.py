@@ -6,7 +6,7 @@
 For every shipped track (one plan each: biased RRT*, seed 0, 2000 iterations per leg) and every
 (v_max, a_max) (default 4/8): the spline flown; the racing line (`--trajectory time-optimal`,
 the vehicle's thrust and lean limits) built as the pipeline builds it and flown; and the lap
-bound (`planners.racing_refine.lap_bound`: the exact point-mass limits through the full
+bound (`planners.motion.racing_refine.lap_bound`: the exact point-mass limits through the full
 openings, a relaxation, so below every feasible lap). Printed per track: the trajectory stage's
 CPU time (spline + line, `time.process_time` of this process: the machine may be shared), what
 flew (the line, or the spline it fell back to and why), the planned and flown lap, lap / bound,
@@ -29,13 +29,14 @@ from pathlib import Path
 import pandas as pd
 
 from collision.world import World
-from experiments.flight import FlightSettings, fly_trajectory, racing_options
+from experiments.flight import fly_trajectory, racing_options
+from experiments.flight.settings import FlightSettings
 from experiments.tracks import load_track, shipped_tracks
 from planners.errors import GateplanError
+from planners.motion.racing_refine import lap_bound
+from planners.motion.trajectory import build_trajectory
 from planners.problem import Budget
 from planners.race import plan_race
-from planners.racing_refine import lap_bound
-from planners.trajectory import build_trajectory
 
 LIMITS = [(4.0, 8.0)]
 

@@ -1,1 +1,2 @@
-"""Plots: the track drawn once (`track`), a race run's figures (`race`); applications only."""
+"""Plots, applications only: the track drawn once (`track`), a race run's figures (`race`), a
+sweep's Planner Arena style figures (`sweep`)."""

@@ -10,8 +10,10 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from experiments.settings import MAX_TRIALS, FlightSettings, Uncertainty
-from planners.settings import Approach, PlanSettings, Settings, TrajectorySettings
+from experiments.flight.settings import FlightSettings
+from experiments.settings import MAX_TRIALS, Uncertainty
+from planners.motion.settings import TrajectorySettings
+from planners.settings import Approach, PlanSettings, Settings
 
 # characters of one track text: real tracks are 1-4 kB, and parsing is linear in the size
 # (256 KiB of [[gates]] took 0.3-0.8 s on a shared 2-core machine; 64 KiB stays well under the

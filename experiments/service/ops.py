@@ -360,8 +360,8 @@ def honest(traj, requested: str) -> dict:
 def trajectory_op(req: dict) -> dict:
     """The plan plus its verified time-scaled trajectory, sampled at `rate` Hz; refused (422)
     when the answer would pass MAX_SAMPLES samples."""
-    from planners.settings import TrajectorySettings
-    from planners.trajectory import build_trajectory
+    from planners.motion.settings import TrajectorySettings
+    from planners.motion.trajectory import build_trajectory
 
     plan, world = make_plan(req)
     out = {"plan": plan.to_dict(), "solved": bool(plan.solved)}

@@ -162,7 +162,8 @@ def prepare_bench(folder: Path, config_text: str, uploads: dict[str, str], limit
 def race_settings(req: Any):
     """The `RaceSettings` of a race request: what `gateplan race` builds from the same values
     given as flags (plan settings as given, the flight's on top of the defaults)."""
-    from experiments.settings import FlightSettings, PlanSettings, RaceSettings
+    from experiments.flight.settings import FlightSettings
+    from experiments.settings import PlanSettings, RaceSettings
 
     plan_keys = set(PlanSettings.model_fields)
     given = req.model_dump(exclude_unset=True)

@@ -16,7 +16,7 @@ from collision.ompl_checkers import make_space_information
 
 def _leg_ends(track) -> list[tuple[np.ndarray, np.ndarray]]:
     """(start, goal) of each race leg from the gates' own geometry: takeoff to the first gate's
-    entry, each exit to the next entry, the last exit to the goal (as `planners.gates`)."""
+    entry, each exit to the next entry, the last exit to the goal (as `planners.legs`)."""
     ends, current = [], np.asarray(track.takeoff_point, dtype=float)
     for gate_id in track.order:
         entry, exit_ = gate_passage(track.gate(gate_id), current)

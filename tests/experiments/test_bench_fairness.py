@@ -348,9 +348,9 @@ def test_race_reports_the_warmup_as_its_own_stage_in_a_fresh_process():
 
 
 def test_report_plots_take_each_planners_colour_from_its_name():
-    from experiments.bench.report import config_colors
     from experiments.palette import planner_color
     from experiments.plots.race import _style
+    from experiments.plots.sweep import config_colors
 
     names = {"ours": "biased-rrtstar", "connect": "ompl-rrtconnect", "rrt": "ompl-rrt"}
     colors = config_colors(list(names), names)

@@ -9,7 +9,8 @@ import pytest
 
 from collision import World
 from experiments.cli import main
-from experiments.flight import FlightSettings, fly_plan
+from experiments.flight import fly_plan
+from experiments.flight.settings import FlightSettings
 from experiments.tracks import default_track_path, load_track
 from planners.problem import Budget
 from planners.race import plan_race

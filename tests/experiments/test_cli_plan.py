@@ -15,8 +15,8 @@ from experiments.cli import main as cli
 from experiments.settings import read_run_config as read_config
 from experiments.tracks import default_track_path
 from planners.errors import InputError
+from planners.motion.trajectory import TrajectoryError, fit_trajectory
 from planners.registry import UnknownPlanner, get_planner
-from planners.trajectory import TrajectoryError, fit_trajectory
 
 
 def test_an_unknown_planner_exits_2():

@@ -14,7 +14,8 @@ import pytest
 
 from collision.parts import track_parts
 from experiments.flight import crazyflow_flight as cf
-from experiments.settings import FlightSettings, RaceSettings, SweepSettings
+from experiments.flight.settings import FlightSettings
+from experiments.settings import RaceSettings, SweepSettings
 from planners.errors import ConfigError
 
 needs_crazyflow = pytest.mark.skipif(
@@ -115,7 +116,7 @@ def test_the_geometric_contacts_agree_with_pybullets_on_a_flight_through_a_pole(
 
     from collision.world import World
     from experiments.flight import fly_trajectory
-    from planners.trajectory import fit_trajectory
+    from planners.motion.trajectory import fit_trajectory
 
     pole = next(p for p in track_parts(track, inflated=False) if p.name == "pole 1")
     x, y = pole.xy

@@ -12,14 +12,15 @@ import pytest
 from collision.gates import gates_passed
 from collision.parts import track_parts
 from collision.world import World
-from experiments.flight import FlightSettings, flight_to_dict, fly_plan, fly_trajectory
+from experiments.flight import flight_to_dict, fly_plan, fly_trajectory
 from experiments.flight.model import Mixer, load_params
+from experiments.flight.settings import FlightSettings
 from experiments.tracks import load_track, shipped_tracks
 from planners.errors import InputError
-from planners.gates import approach_points
+from planners.legs import approach_points
+from planners.motion.trajectory import fit_trajectory
 from planners.problem import Budget
 from planners.race import plan_race
-from planners.trajectory import fit_trajectory
 
 MAIN_PLANNERS = ["biased-rrtstar", "ompl-rrtstar", "ompl-rrtconnect", "ompl-informedrrtstar"]
 STATE_COLUMNS = [

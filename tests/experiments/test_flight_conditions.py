@@ -21,15 +21,15 @@ from experiments.flight import fly_trajectory
 from experiments.flight.fly import _first_failure
 from experiments.flight.model import load_params
 from experiments.flight.sensing import Replanner
+from experiments.flight.settings import FlightSettings
 from experiments.flight.sim import Simulator, p
-from experiments.settings import FlightSettings
 from experiments.tracks import load_track
 from experiments.trials import true_track
-from planners.gates import race_legs
+from planners.legs import race_legs
+from planners.motion.trajectory import build_trajectory
 from planners.race import plan_race
 from planners.replan import free_approach, free_approaches
 from planners.settings import PlanSettings
-from planners.trajectory import build_trajectory
 
 PEERS = Path(__file__).parent / "peer_files"
 

@@ -53,7 +53,7 @@ def test_the_stamp_follows_every_compiled_module_and_nothing_else(tmp_path):
         "collision/kernel.py",
         "collision/compiled.py",
         "planners/rrtstar_core.py",
-        "planners/timescale.py",
+        "planners/motion/timescale.py",
     ):
         old = _edit(root / rel)
         assert source_stamp(root) != stamp, rel
@@ -66,7 +66,7 @@ def test_the_stamp_follows_every_compiled_module_and_nothing_else(tmp_path):
 @pytest.mark.skipif(numba.config.DISABLE_JIT, reason="no compiled functions without the JIT")
 def test_every_compiled_function_of_a_race_is_stamped_by_the_project():
     import planners.biased_rrtstar  # noqa: F401 (with the trajectory: every compiled module
-    import planners.trajectory  # noqa: F401  a race uses)
+    import planners.motion.trajectory  # noqa: F401  a race uses)
 
     sources = set(compiled_sources())
     found = [

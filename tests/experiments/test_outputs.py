@@ -440,7 +440,8 @@ def test_a_crashed_flight_is_not_landed():
     upright on the floor, which used to read 'landed yes'."""
     from collision.world import World
     from experiments.cli.fly import summary_lines
-    from experiments.flight.fly import FlightSettings, flight_to_dict, fly_plan
+    from experiments.flight.fly import flight_to_dict, fly_plan
+    from experiments.flight.settings import FlightSettings
     from experiments.tracks import load_track
     from planners.problem import Budget
     from planners.race import plan_race

@@ -11,7 +11,8 @@ from tests.planners.test_racing_line import line, setup, spline  # noqa: F401 (f
 
 
 def test_the_line_is_flown(setup, line):  # noqa: F811 (the imported fixtures)
-    from experiments.flight import FlightSettings, flight_to_dict, fly_trajectory
+    from experiments.flight import flight_to_dict, fly_trajectory
+    from experiments.flight.settings import FlightSettings
     from planners.errors import ConfigError
 
     track, _, _ = setup

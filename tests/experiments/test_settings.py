@@ -13,13 +13,8 @@ import pytest
 
 from experiments.bench.config import read_config
 from experiments.cli import main
-from experiments.settings import (
-    FlightSettings,
-    PlanSettings,
-    RunConfig,
-    SweepConfig,
-    TrajectorySettings,
-)
+from experiments.flight.settings import FlightSettings
+from experiments.settings import PlanSettings, RunConfig, SweepConfig, TrajectorySettings
 from experiments.tracks import default_track_path, load_track
 from planners.errors import ConfigError, InputError
 
@@ -320,7 +315,7 @@ def test_ompl_planners_default_to_2000_iterations_when_unbudgeted():
 def test_one_default_for_the_limits():
     import inspect
 
-    from planners.trajectory import build_trajectory, fit_trajectory
+    from planners.motion.trajectory import build_trajectory, fit_trajectory
 
     d = TrajectorySettings()
     assert (d.v_max, d.a_max) == (4.0, 8.0)

@@ -22,10 +22,11 @@ from experiments.tracks import load_track
 from experiments.tracks.validate import policies, validate_track
 from experiments.trials import draw_track, summarize, true_track, wilson
 from planners.errors import ConfigError, TrackError
+from planners.motion.settings import TrajectorySettings
+from planners.motion.trajectory import build_trajectory
 from planners.race import plan_race
 from planners.replan import BLEND_S, JoinedTrajectory, replan_rest
-from planners.settings import PlanSettings, TrajectorySettings
-from planners.trajectory import build_trajectory
+from planners.settings import PlanSettings
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -205,7 +206,7 @@ def test_blend_that_cuts_through_a_pole_is_shortened(level0):
     a 0.3 s blend between them runs the reference through the pole; `free_join` picks a
     shorter blend that stays free, and the join is still continuous."""
     from experiments.flight.sensing import free_join
-    from planners.trajectory import fit_trajectory
+    from planners.motion.trajectory import fit_trajectory
 
     world = World.from_track(level0.nominal())
     px, py = level0.obstacles[0].pos
@@ -241,7 +242,7 @@ def test_blend_that_cuts_through_a_pole_is_shortened(level0):
 def test_moved_gate_replans_in_range_and_the_flight_passes_it(level0):
     from experiments.flight import fly_trajectory
     from experiments.flight.sensing import Replanner
-    from experiments.settings import FlightSettings
+    from experiments.flight.settings import FlightSettings
 
     truth = _moved_gate(level0, 1, 0.12, 0.15)
     nominal = level0.nominal()

@@ -143,7 +143,7 @@ def test_console_script_exit_codes_and_no_traceback():
 
 
 def _legs(track):
-    from planners.gates import approach_points
+    from planners.legs import approach_points
 
     prev, legs = track.takeoff_point, []
     for gid in track.order:

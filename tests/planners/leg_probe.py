@@ -13,7 +13,7 @@ def leg_waypoints(
     from collision.world import World
     from experiments.tracks import load_track
     from planners.biased_rrtstar import DEFAULTS, solve
-    from planners.gates import race_legs
+    from planners.legs import race_legs
     from planners.problem import Budget
     from planners.race import leg_problem
 

@@ -17,7 +17,7 @@ from collision.fcl_backend import FclWorld
 from collision.gates import gates_passed
 from experiments.tracks import load_track, shipped_tracks
 from planners.biased_rrtstar import DEFAULTS
-from planners.gates import race_legs
+from planners.legs import race_legs
 from planners.problem import Budget, path_length
 from planners.race import leg_problem, plan_race
 from planners.registry import get_planner, resolve_params

@@ -12,7 +12,7 @@ import pytest
 from collision import World
 from collision.gates import gates_passed, valid_crossings
 from experiments.tracks import default_track_path, load_track
-from planners.gates import approach_points, race_legs
+from planners.legs import approach_points, race_legs
 from planners.problem import Budget
 from planners.race import plan_race, plan_to_dict
 from planners.registry import UnknownPlanner, get_planner, planner_names

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planners.racing_fast import axis_gap, axis_min, axis_sync, box_scale
+from planners.motion.racing_fast import axis_gap, axis_min, axis_sync, box_scale
 
 
 def _fly(v0, a1, t1, tc, a2, t2):

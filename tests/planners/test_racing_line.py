@@ -14,10 +14,10 @@ from collision.gates import gates_passed
 from collision.track import PREDEFINED_GATE_TYPES, Arena, Gate, Margins, Obstacle, Track
 from collision.world import World
 from planners.errors import FlightError
+from planners.motion.racing_line import GRAVITY, RacingOptions, UnflyableGate, racing_trajectory
+from planners.motion.trajectory import build_trajectory
 from planners.problem import Budget
 from planners.race import plan_race
-from planners.racing_line import GRAVITY, RacingOptions, UnflyableGate, racing_trajectory
-from planners.trajectory import build_trajectory
 
 V_MAX, A_MAX = 3.0, 6.0
 THRUST = 18.0  # m/s^2 of collective thrust per mass: binds when the line climbs hard
@@ -80,7 +80,7 @@ def test_avoids_the_pole_the_straight_line_hits(setup, line):
     assert not fcl_world.segments_collide(pts[:-1], pts[1:]).any()
     assert traj.min_clearance_m >= 0
     # the plan's side of the pole: the line and the plan's spline do not wind round it
-    from planners.racing_line import _winding
+    from planners.motion.racing_line import _winding
 
     sp = build_trajectory(setup[2], world, v_max=V_MAX, a_max=A_MAX)
     sp_pts = sp.states(np.linspace(0, sp.duration, 500))[0]
@@ -126,7 +126,7 @@ def test_gates_in_order_through_the_shrunk_opening_along_n(setup, line):
 def test_faster_than_the_spline_and_the_bound_below_every_lap(setup, spline, line):
     """The bound (the exact point-mass limits, full openings, a relaxation) is below the
     compiled line, the NLP's line (--refine) and the NLP's point-mass reference."""
-    from planners.racing_refine import lap_bound
+    from planners.motion.racing_refine import lap_bound
 
     track, world, plan = setup
     traj, info = line
@@ -188,7 +188,7 @@ def test_refine_starts_from_the_spline_when_the_compiled_line_fails(setup, splin
     """--refine does not depend on the compiled line: where that line cannot be made (on the
     shipped tracks since their poles grow by their bounds' cover), the NLP starts from the
     plan's spline, as it did before the compiled line, and says so."""
-    import planners.racing_line as rl
+    import planners.motion.racing_line as rl
     from planners.errors import PlanningError
 
     _, world, plan = setup

@@ -19,7 +19,7 @@ def test_prm_roadmap_does_not_depend_on_the_clock():
 
     from collision.world import World
     from experiments.tracks import load_track
-    from planners.gates import race_legs
+    from planners.legs import race_legs
     from planners.problem import Budget
     from planners.race import leg_problem
     from planners.registry import get_planner

@@ -9,10 +9,10 @@ from collision.gates import gates_passed
 from collision.parts import track_parts
 from collision.world import World
 from experiments.tracks import default_track_path, load_track
+from planners.motion.spline import densify, drop_collinear, split_pieces
+from planners.motion.trajectory import TrajectoryError, build_trajectory, fit_trajectory
 from planners.problem import Budget
 from planners.race import plan_race
-from planners.spline import densify, drop_collinear, split_pieces
-from planners.trajectory import TrajectoryError, build_trajectory, fit_trajectory
 
 
 @pytest.fixture(scope="module")

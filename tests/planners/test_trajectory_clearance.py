@@ -8,7 +8,7 @@ import pytest
 
 from collision.parts import BoxPart, CylinderPart, track_parts
 from experiments.tracks import default_track_path, load_track
-from planners.clearance import min_clearance, part_distances
+from planners.motion.clearance import min_clearance, part_distances
 
 RADIUS = 1e-4  # fcl measures between shapes: a tiny sphere stands in for the point
 

@@ -18,11 +18,11 @@ import pytest
 
 from collision.world import World
 from experiments.tracks import load_track, shipped_tracks
+from planners.motion.settings import TrajectorySettings
+from planners.motion.timescale import optimal_speed, sample_curve, times_from_speed
+from planners.motion.trajectory import fit_trajectory
 from planners.problem import Budget
 from planners.race import plan_race
-from planners.settings import TrajectorySettings
-from planners.timescale import optimal_speed, sample_curve, times_from_speed
-from planners.trajectory import fit_trajectory
 
 V_MAX, A_MAX = TrajectorySettings().v_max, TrajectorySettings().a_max
 TRACKS = {p.rsplit("/", 1)[-1].split(".")[0]: p for p in shipped_tracks()}

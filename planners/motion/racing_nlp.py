@@ -17,8 +17,8 @@ input (no integration error, so the dense trajectory is the polynomial the solve
 
 Gates are equality constraints at segment ends (in the plane, inside the opening shrunk by the
 inflation, crossing speed along the plan's direction); parts are the linear halfspaces of
-`planners.corridor`; the objective is the time to the last gate plus a small weight on the tail
-and on the input's energy (which picks one line among equally fast ones).
+`planners.motion.corridor`; the objective is the time to the last gate plus a small weight on
+the tail and on the input's energy (which picks one line among equally fast ones).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from planners.corridor import Halfspaces
+from planners.motion.corridor import Halfspaces
 
 GRAVITY = 9.81
 MODELS = ("jerk", "point-mass", "bound")

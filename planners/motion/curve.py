@@ -1,7 +1,7 @@
 """The trajectory the flight flies: a curve and its time map, evaluated at any instant.
 
-One plain value for every way a race path becomes motion (`planners.trajectory`'s spline,
-`planners.racing_line`'s time-optimal line, whose curve is parameterised by time itself), so
+One plain value for every way a race path becomes motion (`planners.motion.trajectory`'s spline,
+`planners.motion.racing_line`'s time-optimal line, whose curve is parameterised by time itself), so
 the flight and the reports never ask which method made it.
 """
 
@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import PPoly
 
-from planners.spline import PathCurve
+from planners.motion.spline import PathCurve
 
 __all__ = ["Setpoint", "Trajectory"]
 
@@ -47,7 +47,7 @@ class Trajectory:
     polyline_legs: tuple[str, ...]  # legs flown along their polyline (stop at every corner)
     gate_ids: tuple[int, ...]
     gate_times: tuple[float, ...]  # when the trajectory crosses each gate centre, in race order
-    method: str = "spline"  # or "time-optimal" (planners.racing_line)
+    method: str = "spline"  # or "time-optimal" (planners.motion.racing_line)
     info: dict | None = field(default=None, compare=False)  # the method's record (status, ...)
     _d1: PPoly = field(repr=False, compare=False, default=None)
     _d2: PPoly = field(repr=False, compare=False, default=None)

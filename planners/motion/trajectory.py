@@ -1,20 +1,19 @@
 """From a race path to a verified, time-parameterised trajectory (the full-state setpoints).
 
-Pipeline: cut the path at its gate segments and fit each leg (`planners.spline`), time-scale
-the curve (`planners.timescale`: time-optimal under v_max and a_max, or the seed's fixed gain),
-then verify the *curve*, not only the waypoints: it is sampled every `VERIFY_STEP` of path and
-consecutive samples are checked as segments with the analytic checker. Where a stretch collides,
-the spacing of the waypoints of that leg around it is halved and the leg refitted (a denser
-spline follows the collision-free polyline more closely). If that cannot free it (the planner's
-path grazes a part closer than the spline can follow), the leg is flown along its own polyline,
-stopping at each corner: slow, but exactly the planner's verified path. If even that collides,
-or a straight gate segment does, the plan itself is not free and `TrajectoryError` says where
-and against what.
+Pipeline: cut the path at its gate segments and fit each leg (`planners.motion.spline`), time-scale
+the curve (`planners.motion.timescale`: time-optimal under v_max and a_max, or the seed's fixed
+gain), then verify the *curve*, not only the waypoints: it is sampled every `VERIFY_STEP` of path
+and consecutive samples are checked as segments with the analytic checker. Where a stretch collides,
+the spacing of the waypoints of that leg around it is halved and the leg refitted (a denser spline
+follows the collision-free polyline more closely). If that cannot free it (the planner's path grazes
+a part closer than the spline can follow), the leg is flown along its own polyline, stopping at each
+corner: slow, but exactly the planner's verified path. If even that collides, or a straight gate
+segment does, the plan itself is not free and `TrajectoryError` says where and against what.
 
 `build_trajectory(..., method="time-optimal")` goes on from this spline to the racing line
-(`planners.racing_line`, compiled; `refine=True` adds the CasADi solve): the same `Trajectory`
-type, its curve parameterised by time, with the optimiser's record in `info`; if the line
-fails, the spline is returned and `info` says so.
+(`planners.motion.racing_line`, compiled; `refine=True` adds the CasADi solve): the same
+`Trajectory` type, its curve parameterised by time, with the optimiser's record in `info`; if
+the line fails, the spline is returned and `info` says so.
 
 Positions are p(u(t)) with u(t) monotone, so sampling u covers every position the trajectory
 takes; samples are at most 1 cm apart and the tangent turns less than `timescale.MAX_TURN` between
@@ -29,17 +28,18 @@ from dataclasses import replace
 import numpy as np
 
 from collision.world import World
-from planners.clearance import min_clearance
 from planners.errors import FlightError
-from planners.motion import Setpoint, Trajectory  # noqa: F401 (re-exported: its old home)
-from planners.settings import TrajectorySettings, validate
-from planners.spline import PathCurve, Piece, fit_curve, split_pieces
-from planners.timescale import (
+from planners.motion.clearance import min_clearance
+from planners.motion.curve import Trajectory
+from planners.motion.settings import TrajectorySettings
+from planners.motion.spline import PathCurve, Piece, fit_curve, split_pieces
+from planners.motion.timescale import (
     CurveSamples,
     gain_time_map,
     optimal_time_map,
     sample_curve,
 )
+from planners.settings import validate
 
 VERIFY_STEP = 0.01  # metres of path between verification samples
 MIN_SPACING = 0.01  # refinement stops here: below it the leg's own polyline is at fault
@@ -70,8 +70,8 @@ def build_trajectory(
     """The verified trajectory along a `RacePlan`'s path (its waypoints and gate segments).
 
     `method` "spline" fits the plan's path and time-scales it; "time-optimal" makes the
-    compiled racing line (`planners.racing_line`, tuned by `racing`, a `RacingOptions`) in the
-    spline's homotopy, and with `refine` goes on with the CasADi / IPOPT solve from it.
+    compiled racing line (`planners.motion.racing_line`, tuned by `racing`, a `RacingOptions`)
+    in the spline's homotopy, and with `refine` goes on with the CasADi / IPOPT solve from it.
     When the line fails the spline is returned with `info["fallback"]` (and
     `info["fallback_reason"]`) saying why (or, with `fallback=False`, the `PlanningError` is
     raised); a gate no line can cross within the limits is `racing_line.UnflyableGate` (a
@@ -109,7 +109,7 @@ def build_trajectory(
     if s.method == "spline":
         return spline
     from planners.errors import PlanningError
-    from planners.racing_line import RacingOptions, racing_trajectory
+    from planners.motion.racing_line import RacingOptions, racing_trajectory
 
     try:
         return racing_trajectory(

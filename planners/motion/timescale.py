@@ -26,7 +26,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline, PPoly
 
 from collision.compiled import compiled
-from planners.spline import PathCurve
+from planners.motion.spline import PathCurve
 
 SAMPLE_STEP = 0.01  # metres of path parameter between samples before refinement
 MAX_TURN = 0.02  # rad: the tangent turns at most this much between consecutive samples

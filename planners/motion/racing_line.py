@@ -1,6 +1,6 @@
 """The racing line (`--trajectory time-optimal`): a compiled minimum-time line, verified.
 
-1. Point mass (`planners.racing_fast`, compiled): per-axis bang-bang segments from the start
+1. Point mass (`planners.motion.racing_fast`, compiled): per-axis bang-bang segments from the start
    through a crossing point inside every gate's shrunk opening (crossing along the plan's
    direction, at least `min_gate_speed`) to the end, the crossings, velocities and per-axis
    limit shares found by a compass search. Every instant keeps |v| <= v_max, |a| <= a_max and
@@ -21,7 +21,7 @@ arena, a crossing speed at the speed limit) are `UnflyableGate` naming the gate:
 error, never a fallback. Every solve is bounded: `sweeps` of the search and `time_limit_s` of
 CPU per solve.
 
-`--refine` goes on with the CasADi / IPOPT program (`planners.racing_refine`) from this line.
+`--refine` goes on with the CasADi / IPOPT program (`planners.motion.racing_refine`) from this line.
 """
 
 from __future__ import annotations
@@ -36,15 +36,15 @@ from scipy.interpolate import CubicHermiteSpline, PPoly
 from collision.gates import free_opening, gate_inflation, gates_passed
 from collision.shapes import BoxPart, CylinderPart
 from collision.world import World
-from planners import racing_fast as rf
-from planners.clearance import min_clearance, part_distances
-from planners.corridor import nearest_points
 from planners.errors import PlanningError
-from planners.motion import Trajectory
-from planners.racing_trajectory import as_trajectory
-from planners.racing_types import METHOD, RacingInfo, RacingOptions, UnflyableGate
-from planners.settings import A_MAX, V_MAX
-from planners.spline import PathCurve, Piece
+from planners.motion import racing_fast as rf
+from planners.motion.clearance import min_clearance, part_distances
+from planners.motion.corridor import nearest_points
+from planners.motion.curve import Trajectory
+from planners.motion.racing_trajectory import as_trajectory
+from planners.motion.racing_types import METHOD, RacingInfo, RacingOptions, UnflyableGate
+from planners.motion.settings import A_MAX, V_MAX
+from planners.motion.spline import PathCurve, Piece
 
 GRAVITY = rf.GRAVITY
 CHECK_SPACING = 0.01  # m: dense samples at most this far apart (at the line's top speed)
@@ -692,7 +692,7 @@ def racing_trajectory(
     point_mass: bool = False,
 ) -> tuple[Trajectory, RacingInfo]:
     """The racing line along `plan`'s homotopy and its record: the compiled line, or with
-    `refine` the CasADi / IPOPT solve started from it (`planners.racing_refine`). `spline` is
+    `refine` the CasADi / IPOPT solve started from it (`planners.motion.racing_refine`). `spline` is
     the plan's spline under the same limits (the homotopy and the repairs' guide).
     `point_mass` (refine only) also solves the point-mass reference."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
@@ -718,7 +718,7 @@ def racing_trajectory(
         if not refine:  # with refine, the NLP starts from the spline instead, as it used to
             raise
     if refine:
-        from planners.racing_refine import refined_trajectory
+        from planners.motion.racing_refine import refined_trajectory
 
         traj, info = refined_trajectory(
             plan, world, v_max, a_max, options=options, spline=guess, point_mass=point_mass

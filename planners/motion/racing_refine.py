@@ -1,6 +1,6 @@
 """The refined racing line (`--refine`): the CasADi / IPOPT multiple-shooting solve, offline.
 
-Started from the compiled line (`planners.racing_line`), it is the reference the fast line is
+Started from the compiled line (`planners.motion.racing_line`), it is the reference the fast line is
 measured against (seconds to minutes of CPU). What follows is its original description.
 
 The racing line: the minimum-time trajectory through the gates, shape and timing together.
@@ -8,9 +8,9 @@ The racing line: the minimum-time trajectory through the gates, shape and timing
 Our spline is time-optimal for its path, but the path is the shortest one, straight through every
 gate between approach points, and the spline must slow for the tight turns there. The racing line
 drops the approach points: it starts from the takeoff hover like the spline, keeps the plan's
-homotopy (which side of each pole, by the halfspaces of `planners.corridor` around the plan's
+homotopy (which side of each pole, by the halfspaces of `planners.motion.corridor` around the plan's
 own trajectory), and lets a jerk-limited point mass find the fastest line through the gates in
-order (`planners.racing_nlp`, multiple shooting in CasADi / IPOPT). Rounds re-linearise the
+order (`planners.motion.racing_nlp`, multiple shooting in CasADi / IPOPT). Rounds re-linearise the
 halfspaces at each solution until the lap stops improving; then the dense line is checked with
 the analytic checker (`World.segments_collide` on samples at most 1 cm apart), and where it cuts
 a corner between nodes the margin of the nodes around it grows and the round is solved again;
@@ -31,10 +31,10 @@ from scipy.interpolate import PPoly
 
 from collision.gates import free_opening, gate_inflation, gates_passed
 from collision.world import World
-from planners.corridor import halfspaces
 from planners.errors import PlanningError
-from planners.motion import Trajectory
-from planners.racing_nlp import (
+from planners.motion.corridor import halfspaces
+from planners.motion.curve import Trajectory
+from planners.motion.racing_nlp import (
     GRAVITY,
     GateConstraint,
     Outcome,
@@ -43,10 +43,10 @@ from planners.racing_nlp import (
     gate_nodes,
     solve_round,
 )
-from planners.racing_trajectory import as_trajectory
-from planners.racing_types import METHOD, RacingInfo, RacingOptions
-from planners.settings import A_MAX, V_MAX
-from planners.spline import PathCurve, Piece
+from planners.motion.racing_trajectory import as_trajectory
+from planners.motion.racing_types import METHOD, RacingInfo, RacingOptions
+from planners.motion.settings import A_MAX, V_MAX
+from planners.motion.spline import PathCurve, Piece
 
 CHECK_SPACING = 0.01  # m: dense samples at most this far apart (at v_max)
 LIMIT_TOLERANCE = 1e-3  # relative: what the dense check lets a limit exceed (solver tolerance)
@@ -83,7 +83,7 @@ def refined_trajectory(
 ) -> tuple[Trajectory, RacingInfo]:
     """The verified racing line along `plan`'s homotopy, and its info record.
 
-    `spline` is the plan's spline trajectory under the same limits (`planners.trajectory.
+    `spline` is the plan's spline trajectory under the same limits (`planners.motion.trajectory.
     build_trajectory`, which calls this for method "time-optimal"): the initial guess. With
     `point_mass`, the point-mass bound is solved too (from the line).
     """

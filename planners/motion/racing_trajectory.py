@@ -7,10 +7,10 @@ import numpy as np
 from scipy.interpolate import PPoly
 
 from collision.world import World
-from planners.clearance import min_clearance
-from planners.motion import Trajectory
-from planners.racing_types import METHOD
-from planners.spline import PathCurve
+from planners.motion.clearance import min_clearance
+from planners.motion.curve import Trajectory
+from planners.motion.racing_types import METHOD
+from planners.motion.spline import PathCurve
 
 
 def as_trajectory(

@@ -1,7 +1,7 @@
 """The racing line's shared values: its options, its record, the method name, the gate error.
 
-Apart from `planners.racing_line` so the CasADi refinement (`planners.racing_refine`) can use
-them without importing the line that calls it.
+Apart from `planners.motion.racing_line` so the CasADi refinement
+(`planners.motion.racing_refine`) can use them without importing the line that calls it.
 """
 
 from __future__ import annotations
