@@ -8,7 +8,8 @@ Races
     race(track, settings=None, **plan) -> RaceResult   plan -> trajectory -> flight, one call
     fly(trajectory, track, settings=None, **flight) -> FlightResult   PyBullet
     RaceResult, FlightResult                       frozen dataclasses with ``to_dict()``
-Settings (``experiments.settings``: pydantic models, JSON schema)
+Settings (pydantic models, JSON schema; each beside its stage, composed in
+``experiments.settings``)
     PlanSettings, TrajectorySettings, FlightSettings, RaceSettings, RunConfig, SweepSettings,
     SweepConfig
 Errors (``planners.errors``, the one module)
@@ -21,10 +22,20 @@ Names load on first use, so ``import experiments`` does not start PyBullet.
 from __future__ import annotations
 
 import importlib
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from planners.errors import *  # noqa: F403 (the library's error types, all re-exported)
 from planners.errors import __all__ as _ERRORS
+
+if TYPE_CHECKING:  # what IDEs and type checkers see; loaded lazily at run time
+    from experiments.flight.fly import FlightResult
+    from experiments.flight.fly import fly_trajectory as fly
+    from experiments.flight.settings import FlightSettings
+    from experiments.pipeline import RaceResult, race
+    from experiments.settings import RaceSettings, RunConfig, SweepConfig, SweepSettings
+    from experiments.tracks import load_track
+    from planners.motion.settings import TrajectorySettings
+    from planners.settings import PlanSettings
 
 _LAZY = {
     "load_track": ("experiments.tracks", "load_track"),
@@ -32,12 +43,12 @@ _LAZY = {
     "RaceResult": ("experiments.pipeline", "RaceResult"),
     "fly": ("experiments.flight.fly", "fly_trajectory"),
     "FlightResult": ("experiments.flight.fly", "FlightResult"),
+    "PlanSettings": ("planners.settings", "PlanSettings"),
+    "TrajectorySettings": ("planners.motion.settings", "TrajectorySettings"),
+    "FlightSettings": ("experiments.flight.settings", "FlightSettings"),
     **{
         name: ("experiments.settings", name)
         for name in (
-            "PlanSettings",
-            "TrajectorySettings",
-            "FlightSettings",
             "RaceSettings",
             "RunConfig",
             "SweepSettings",
