@@ -21,11 +21,11 @@ Names load on first use, so ``import experiments`` does not start PyBullet.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from planners.errors import *  # noqa: F403 (the library's error types, all re-exported)
 from planners.errors import __all__ as _ERRORS
+from planners.lazy import lazy_attributes
 
 if TYPE_CHECKING:  # what IDEs and type checkers see; loaded lazily at run time
     from experiments.flight.fly import FlightResult
@@ -60,14 +60,4 @@ _LAZY = {
 __all__ = [*_ERRORS, *_LAZY]
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        module, attr = _LAZY[name]
-        value = getattr(importlib.import_module(module), attr)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'experiments' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY, _ERRORS)

@@ -20,11 +20,11 @@ Names are loaded on first use, so ``import planners`` stays cheap.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from planners.errors import *  # noqa: F403 (the library's error types, all re-exported)
 from planners.errors import __all__ as _ERRORS
+from planners.lazy import lazy_attributes
 
 if TYPE_CHECKING:  # what IDEs and type checkers see; loaded lazily at run time
     from planners.motion.curve import Trajectory
@@ -56,13 +56,4 @@ _LAZY = {
 __all__ = [*_ERRORS, *_LAZY]
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'planners' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY, _ERRORS)

@@ -150,7 +150,8 @@ def test_importing_a_lower_layer_loads_no_experiments_module(module):
 # uses. numba stays (collision's kernel is compiled); scipy's splines load where splines are built.
 HEAVY = ("pybullet", "casadi", "fastapi", "dask", "pandas", "matplotlib", "scipy.interpolate")
 LIGHT = ("collision", "planners", "planners.settings", "experiments")
-LIGHT += ("experiments.tracks", "experiments.settings")
+LIGHT += ("experiments.tracks", "experiments.settings", "planners.motion", "experiments.flight")
+LIGHT += ("experiments.flight.settings", "planners.motion.settings")
 
 
 @pytest.mark.parametrize("module", LIGHT)

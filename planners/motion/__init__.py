@@ -16,8 +16,9 @@ Names are loaded on first use, so ``import planners.motion`` stays cheap.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from planners.lazy import lazy_attributes
 
 if TYPE_CHECKING:  # what IDEs and type checkers see; loaded lazily at run time
     from planners.motion.curve import Setpoint, Trajectory
@@ -46,13 +47,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'planners.motion' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(__all__)
+__getattr__, __dir__ = lazy_attributes(__name__, _LAZY)
