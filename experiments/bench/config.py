@@ -256,7 +256,7 @@ def resolve_config(config: SweepConfig, path: str | os.PathLike) -> BenchConfig:
     if b.fly:
         _flight_available(path)
         if "crazyflow" in (*b.sims, config.flight.sim):
-            from experiments.settings import CRAZYFLOW_HINT, crazyflow_available
+            from experiments.flight.settings import CRAZYFLOW_HINT, crazyflow_available
 
             if not crazyflow_available():
                 raise ConfigError(

@@ -14,9 +14,10 @@ import pytest
 
 from collision.parts import track_parts
 from experiments.flight import crazyflow_flight as cf
-from experiments.settings import FlightSettings, RaceSettings, SweepSettings
+from experiments.flight.settings import FlightSettings
+from experiments.settings import RaceSettings, SweepSettings
 from planners.errors import ConfigError
-from planners.settings import TrajectorySettings
+from planners.motion.settings import TrajectorySettings
 
 needs_crazyflow = pytest.mark.skipif(
     not cf.available(),
@@ -116,7 +117,7 @@ def test_the_geometric_contacts_agree_with_pybullets_on_a_flight_through_a_pole(
 
     from collision.world import World
     from experiments.flight import fly_trajectory
-    from planners.trajectory import fit_trajectory
+    from planners.motion.trajectory import fit_trajectory
 
     pole = next(p for p in track_parts(track, inflated=False) if p.name == "pole 1")
     x, y = pole.xy

@@ -1,18 +1,17 @@
 """From a race path to a verified, time-parameterised trajectory (the full-state setpoints).
 
-Pipeline: cut the path at its gate segments and fit each leg (`planners.spline`), time-scale
-the curve (`planners.timescale`: time-optimal under v_max and a_max, or the seed's fixed gain),
-then verify the *curve*, not only the waypoints: it is sampled every `VERIFY_STEP` of path and
-consecutive samples are checked as segments with the analytic checker. Where a stretch collides,
-the spacing of the waypoints of that leg around it is halved and the leg refitted (a denser
-spline follows the collision-free polyline more closely). If that cannot free it (the planner's
-path grazes a part closer than the spline can follow), the leg is flown along its own polyline,
-stopping at each corner: slow, but exactly the planner's verified path. If even that collides,
-or a straight gate segment does, the plan itself is not free and `TrajectoryError` says where
-and against what.
+Pipeline: cut the path at its gate segments and fit each leg (`planners.motion.spline`), time-scale
+the curve (`planners.motion.timescale`: time-optimal under v_max and a_max, or the seed's fixed
+gain), then verify the *curve*, not only the waypoints: it is sampled every `VERIFY_STEP` of path
+and consecutive samples are checked as segments with the analytic checker. Where a stretch collides,
+the spacing of the waypoints of that leg around it is halved and the leg refitted (a denser spline
+follows the collision-free polyline more closely). If that cannot free it (the planner's path grazes
+a part closer than the spline can follow), the leg is flown along its own polyline, stopping at each
+corner: slow, but exactly the planner's verified path. If even that collides, or a straight gate
+segment does, the plan itself is not free and `TrajectoryError` says where and against what.
 
 `build_trajectory` with `method = "time-optimal"` settings goes on from this spline to the
-racing line (`planners.racing_line`, compiled; `refine` adds the CasADi solve): the same
+racing line (`planners.motion.racing_line`, compiled; `refine` adds the CasADi solve): the same
 `Trajectory` type, its curve parameterised by time, with the optimiser's record in `info`; if
 the line fails, the spline is returned and `info` says so.
 
@@ -29,13 +28,13 @@ from dataclasses import replace
 import numpy as np
 
 from collision.world import World
-from planners.clearance import min_clearance
 from planners.errors import FlightError
-from planners.motion import Setpoint, Trajectory  # noqa: F401 (re-exported: its old home)
-from planners.racing_types import RacingOptions
-from planners.settings import TrajectorySettings
-from planners.spline import PathCurve, Piece, fit_curve, split_pieces
-from planners.timescale import (
+from planners.motion.clearance import min_clearance
+from planners.motion.curve import Trajectory
+from planners.motion.racing_types import RacingOptions
+from planners.motion.settings import TrajectorySettings
+from planners.motion.spline import PathCurve, Piece, fit_curve, split_pieces
+from planners.motion.timescale import (
     CurveSamples,
     gain_time_map,
     optimal_time_map,
@@ -66,7 +65,7 @@ def build_trajectory(
 
     `settings` (validated: a `TrajectorySettings`, or a model built on it such as the flight
     settings) are the limits and the method: "spline" fits the plan's path and time-scales
-    it; "time-optimal" makes the compiled racing line (`planners.racing_line`, tuned by
+    it; "time-optimal" makes the compiled racing line (`planners.motion.racing_line`, tuned by
     `racing`) in the spline's homotopy, and with `refine` goes on with the CasADi / IPOPT solve
     from it. When the line fails the spline is returned with `info["fallback"]` (and
     `info["fallback_reason"]`) saying why (or, with `fallback=False`, the `PlanningError` is
@@ -88,7 +87,7 @@ def build_trajectory(
     if s.method == "spline":
         return spline
     from planners.errors import PlanningError
-    from planners.racing_line import racing_trajectory
+    from planners.motion.racing_line import racing_trajectory
 
     try:
         return racing_trajectory(
