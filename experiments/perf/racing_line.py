@@ -6,7 +6,7 @@
 For every shipped track (one plan each: biased RRT*, seed 0, 2000 iterations per leg) and every
 (v_max, a_max) (default 4/8): the spline flown; the racing line (`--trajectory time-optimal`,
 the vehicle's thrust and lean limits) built as the pipeline builds it and flown; and the lap
-bound (`planners.racing_refine.lap_bound`: the exact point-mass limits through the full
+bound (`planners.motion.racing_refine.lap_bound`: the exact point-mass limits through the full
 openings, a relaxation, so below every feasible lap). Printed per track: the trajectory stage's
 CPU time (spline + line, `time.process_time` of this process: the machine may be shared), what
 flew (the line, or the spline it fell back to and why), the planned and flown lap, lap / bound,
@@ -38,15 +38,17 @@ import numpy as np
 import pandas as pd
 
 from collision.world import World
-from experiments.flight import FlightSettings, fly_trajectory, racing_options
+from experiments.flight import fly_trajectory, racing_options
+from experiments.flight.settings import FlightSettings
 from experiments.tracks import load_track, shipped_tracks
 from planners.errors import GateplanError
+from planners.motion.racing_line import compile_kernels
+from planners.motion.racing_refine import lap_bound
+from planners.motion.settings import TrajectorySettings
+from planners.motion.trajectory import build_trajectory
 from planners.problem import Budget
 from planners.race import plan_race
-from planners.racing_line import compile_kernels
-from planners.racing_refine import lap_bound
-from planners.settings import PlanSettings, TrajectorySettings
-from planners.trajectory import build_trajectory
+from planners.settings import PlanSettings
 
 LIMITS = [(4.0, 8.0)]
 
@@ -69,10 +71,7 @@ def line_row(name, track, plan, world, v, a, settings, *, refine: bool) -> dict:
             lambda: build_trajectory(
                 plan,
                 world,
-                v_max=v,
-                a_max=a,
-                method="time-optimal",
-                refine=refine,
+                TrajectorySettings(v_max=v, a_max=a, method="time-optimal", refine=refine),
                 racing=racing_options(),
             )
         )
@@ -93,7 +92,9 @@ def line_row(name, track, plan, world, v, a, settings, *, refine: bool) -> dict:
 
 
 def bench_row(track, plan, world, v: float, a: float, settings, before: bool) -> dict:
-    spline, spline_cpu = _timed(lambda: build_trajectory(plan, world, v_max=v, a_max=a))
+    spline, spline_cpu = _timed(
+        lambda: build_trajectory(plan, world, TrajectorySettings(v_max=v, a_max=a))
+    )
     flown = fly_trajectory(spline, track, settings)
     row = {
         "track": track.name,
@@ -136,11 +137,11 @@ def scaling_rows(track, args, v: float, a: float) -> list[dict]:
         if not plan.solved:
             rows.append({"gates": n, "failure": plan.failure})
             continue
-        spline = build_trajectory(plan, world, v_max=v, a_max=a)
+        spline = build_trajectory(plan, world, TrajectorySettings(v_max=v, a_max=a))
         racing = racing_options()
         c0 = time.process_time()
-        traj = build_trajectory(plan, world, v_max=v, a_max=a, method="time-optimal",
-                                racing=racing)  # fmt: skip
+        line = TrajectorySettings(v_max=v, a_max=a, method="time-optimal")
+        traj = build_trajectory(plan, world, line, racing=racing)
         cpu = time.process_time() - c0
         rows.append({"gates": n, "line_cpu_s": cpu, "made": traj.method,
                      "lap_s": traj.lap_duration, "spline_lap_s": spline.lap_duration,
@@ -158,7 +159,7 @@ def resolve_row(track, args, v: float, a: float) -> dict:
     plan = _plan(known, world, args)
     if not plan.solved:
         return {"failure": plan.failure}
-    spline = build_trajectory(plan, world, v_max=v, a_max=a)
+    spline = build_trajectory(plan, world, TrajectorySettings(v_max=v, a_max=a))
     limits = TrajectorySettings(method="time-optimal", v_max=v, a_max=a)
     ps = PlanSettings(planner=args.planner, seed=args.seed, iterations=args.iterations)
     gates = np.asarray(spline.gate_times)

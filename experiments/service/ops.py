@@ -360,8 +360,8 @@ def honest(traj, requested: str) -> dict:
 def trajectory_op(req: dict) -> dict:
     """The plan plus its verified time-scaled trajectory, sampled at `rate` Hz; refused (422)
     when the answer would pass MAX_SAMPLES samples."""
-    from planners.settings import TrajectorySettings
-    from planners.trajectory import build_trajectory
+    from planners.motion.settings import TrajectorySettings
+    from planners.motion.trajectory import build_trajectory
 
     plan, world = make_plan(req)
     out = {"plan": plan.to_dict(), "solved": bool(plan.solved)}
@@ -373,7 +373,7 @@ def trajectory_op(req: dict) -> dict:
     rate = float(req.get("rate", 50.0))
     _bounded(plan, settings)
     try:
-        traj = build_trajectory(plan, world, **settings.model_dump())
+        traj = build_trajectory(plan, world, settings)
     except GateplanError as e:
         raise RequestError(e.lines, "") from None
     n = int(math.floor(traj.duration * rate)) + 2  # the samples and the end point
@@ -450,8 +450,9 @@ def check_job_op(req: dict) -> int:
     """Read a job's input as its runner will: a comparison's sweep config (every track loaded
     and validated, every planner and parameter resolved) or a race's track and planner; the
     number of runs. Error lines name the config and tracks, not the server's folder."""
-    from experiments.bench.config import read_config
+    from experiments.bench.config import resolve_config
     from experiments.bench.spec import enumerate_runs
+    from experiments.settings import SweepConfig
 
     folder = Path(req["folder"])
 
@@ -463,7 +464,8 @@ def check_job_op(req: dict) -> int:
 
     try:
         if req["kind"] == "bench":
-            return len(enumerate_runs(read_config(folder / "sweep.toml")))
+            settings = SweepConfig.model_validate(req["settings"], strict=False)
+            return len(enumerate_runs(resolve_config(settings, folder / "sweep.toml")))
         from experiments.tracks import load_track
         from planners.registry import get_planner, resolve_params
 

@@ -14,8 +14,10 @@ import pytest
 
 from collision.parts import track_parts
 from experiments.flight import crazyflow_flight as cf
-from experiments.settings import FlightSettings, RaceSettings, SweepSettings
+from experiments.flight.settings import FlightSettings
+from experiments.settings import RaceSettings, SweepSettings
 from planners.errors import ConfigError
+from planners.motion.settings import TrajectorySettings
 
 needs_crazyflow = pytest.mark.skipif(
     not cf.available(),
@@ -115,13 +117,13 @@ def test_the_geometric_contacts_agree_with_pybullets_on_a_flight_through_a_pole(
 
     from collision.world import World
     from experiments.flight import fly_trajectory
-    from planners.trajectory import fit_trajectory
+    from planners.motion.trajectory import fit_trajectory
 
     pole = next(p for p in track_parts(track, inflated=False) if p.name == "pole 1")
     x, y = pole.xy
     wp = np.array([track.takeoff_point, [x, y - 0.8, 0.7], [x, y + 0.7, 0.7]])
     empty = World.from_parts([], track.arena)
-    traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
+    traj = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=1.0, a_max=2.0))
     quick = FlightSettings(takeoff_duration=1.5, hover_s=0.3, hold_s=0.3, land_duration=1.5)
     flown = fly_trajectory(traj, track, quick)
     hit = next(c for c in flown.collisions if c["body"] == "pole 1")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planners.racing_fast import axis_gap, axis_min, axis_sync, box_scale
+from planners.motion.racing_fast import axis_gap, axis_min, axis_sync, box_scale
 
 
 def _fly(v0, a1, t1, tc, a2, t2):
@@ -57,7 +57,7 @@ def _problem(check: bool = False, box=None):
     """Start at rest, two gates along x (normal +x, 5 cm windows, no frame depth), goal at rest."""
     from collision import kernel
     from collision.shapes import BoxPart
-    from planners import racing_fast as rf
+    from planners.motion import racing_fast as rf
 
     n = 4
     frame = np.tile(np.eye(3)[[1, 0, 2]], (n, 1, 1))  # rows u = y, d = x, w = z

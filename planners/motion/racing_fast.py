@@ -22,7 +22,7 @@ one's: cost linear in the waypoints), the grid then moved towards or narrowed ro
 (the anchor's range update), round after round; between rounds the crossing points move
 inside their openings (a compass step each, two segments per point). Everything here is
 compiled (`collision.compiled`) and takes its problem as two `NamedTuple`s, `Waypoints` and
-`Limits`; `planners.racing_line` shapes the result into a flyable trajectory.
+`Limits`; `planners.motion.racing_line` shapes the result into a flyable trajectory.
 """
 
 from __future__ import annotations
