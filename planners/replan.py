@@ -7,8 +7,8 @@ the replan is ready (`t_switch`). From there it is blended in over `BLEND_S` wit
 weight whose first and second derivatives vanish at both ends, so the joined reference keeps
 position, velocity and acceleration continuous (both trajectories are C2 where they meet).
 With `limits.method` "time-optimal" the replanned spline is the guide of the compiled racing
-line from the current state (`planners.racing_line.racing_rest`); if that line cannot be made,
-the spline is kept and the replan says so in `ReplanResult.line_fallback`.
+line from the current state (`planners.motion.racing_line.racing_rest`); if that line cannot be
+made, the spline is kept and the replan says so in `ReplanResult.line_fallback`.
 """
 
 from __future__ import annotations
@@ -21,12 +21,14 @@ import numpy as np
 
 from collision.track import Track
 from collision.world import World
-from planners.gates import race_legs
+from planners.legs import race_legs
+from planners.motion.curve import Setpoint, Trajectory
+from planners.motion.settings import TrajectorySettings
+from planners.motion.trajectory import fit_trajectory, line_options
 from planners.problem import Budget
 from planners.race import join_legs, leg_problem
 from planners.registry import get_planner, resolve_params
-from planners.settings import PlanSettings, TrajectorySettings
-from planners.trajectory import Setpoint, Trajectory, fit_trajectory
+from planners.settings import PlanSettings
 
 BLEND_S = 0.3  # seconds over which a replanned trajectory is blended in
 LINE_WAIT_S = 0.05  # s a replan in flight waits for the racing line before taking the spline
@@ -240,7 +242,7 @@ def replan_rest(
     replan waits for it: a line not made by then is dropped for the spline, as a flight
     computer running both would take the spline at the deadline (`unwaited_s`: the time the
     line took beyond it, which such a computer never waits). `run_out`: the path goes on past
-    the last gate before it stops (`planners.racing_ground.run_out`, lsy's clock).
+    the last gate before it stops (`planners.motion.racing_ground.run_out`, lsy's clock).
     """
     pos, vel, _ = (np.array(a[0], dtype=float) for a in traj.states(t))
     legs = race_legs(known, s.approach) if legs is None else list(legs)
@@ -290,23 +292,19 @@ def replan_rest(
         else:
             waypoints, segments = np.vstack([pos, lead]), ((0, 1),)
     if run_out:  # on past the last gate, as the first trajectory (lsy's clock)
-        from planners.racing_ground import run_out as beyond
+        from planners.motion.racing_ground import run_out as beyond
 
         waypoints, segments = beyond(waypoints, segments, world)
-    from planners.trajectory import TrajectoryError
+    from planners.motion.trajectory import TrajectoryError
 
     try:
         new = fit_trajectory(
             waypoints,
             segments,
             world,
+            limits,
             gate_ids=tuple(order[next_gate:]),
             yaw=traj.yaw,
-            v_max=limits.v_max,
-            a_max=limits.a_max,
-            max_spacing=limits.max_spacing,
-            scaling=limits.scaling,
-            gain=limits.gain,
             v_start=float(np.linalg.norm(vel)),
         )
     except TrajectoryError as e:
@@ -314,7 +312,7 @@ def replan_rest(
     fallback, line_cpu, unwaited = "", None, 0.0
     if limits.method == "time-optimal" and lead is None:
         from planners.errors import FlightError, PlanningError
-        from planners.racing_line import racing_rest
+        from planners.motion.racing_line import racing_rest
 
         # the openings shrink by the replan world's margins (nominal: the objects seen are
         # known), not by the inflation of the track's uncertainty
@@ -322,7 +320,7 @@ def replan_rest(
         c0, w0 = time.process_time(), time.perf_counter()
         try:
             line = racing_rest(new, waypoints, segments, line_track, order[next_gate:], world,
-                               vel, racing)  # fmt: skip
+                               vel, line_options(limits, racing))  # fmt: skip
         except (PlanningError, FlightError) as e:  # incl. a gate the known margins close
             line, fallback = None, " ".join(e.lines)
         line_cpu, wall = time.process_time() - c0, time.perf_counter() - w0
@@ -362,7 +360,7 @@ def _lead_in(pos: np.ndarray, vel: np.ndarray, world: World) -> np.ndarray | Non
 
 
 def _last_exit(track: Track, leg, approach: float) -> np.ndarray:
-    from planners.gates import gate_passage
+    from planners.legs import gate_passage
 
     return gate_passage(track.gate(int(leg.to_label.split()[-1])), leg.start, approach)[1]
 

@@ -131,7 +131,8 @@ def test_the_cycle_check_finds_a_cycle():
 
 
 @pytest.mark.parametrize(
-    "module", ["collision", "planners", "planners.race", "planners.settings", "planners.trajectory"]
+    "module",
+    ["collision", "planners", "planners.race", "planners.settings", "planners.motion.trajectory"],
 )
 @pytest.mark.integration
 def test_importing_a_lower_layer_loads_no_experiments_module(module):
@@ -149,7 +150,8 @@ def test_importing_a_lower_layer_loads_no_experiments_module(module):
 # uses. numba stays (collision's kernel is compiled); scipy's splines load where splines are built.
 HEAVY = ("pybullet", "casadi", "fastapi", "dask", "pandas", "matplotlib", "scipy.interpolate")
 LIGHT = ("collision", "planners", "planners.settings", "experiments")
-LIGHT += ("experiments.tracks", "experiments.settings")
+LIGHT += ("experiments.tracks", "experiments.settings", "planners.motion", "experiments.flight")
+LIGHT += ("experiments.flight.settings", "planners.motion.settings")
 
 
 @pytest.mark.parametrize("module", LIGHT)

@@ -40,20 +40,19 @@ import importlib
 import importlib.util
 import os
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from collision.track import DEFAULT_DIMS
-from experiments.settings import DEFAULT_RUN_TIMEOUT, SweepConfig, validate
+from experiments.settings import SweepConfig, SweepSettings, validate
 from planners.errors import ConfigError, InputError
-from planners.gates import DEFAULT_APPROACH
 
 __all__ = [
     "BenchConfig",
     "PlannerConfig",
     "ConfigError",
     "read_config",
+    "resolve_config",
     "import_plugins",
     "resolve_plugins",
     "PLUGIN_ENV",
@@ -73,26 +72,28 @@ class PlannerConfig:
 
 @dataclass(frozen=True)
 class BenchConfig:
-    path: str
-    name: str
+    """A checked sweep: its validated settings (`settings.bench` holds the budgets, the axes
+    and every other [bench] key, with the one set of defaults) and what reading the file
+    resolved: the track files, the planner configurations, the plugins."""
+
+    path: str  # absolute
+    settings: SweepConfig
     tracks: tuple[str, ...]  # resolved absolute paths, in config order
-    seeds: tuple[int, ...]
-    iterations: int | None
-    time_limit: float | None
-    fly: bool
     planners: tuple[PlannerConfig, ...]
-    flight: tuple[tuple[str, Any], ...] = ()
     plugins: tuple[str, ...] = ()  # module names, or absolute .py paths
-    run_timeout: float = DEFAULT_RUN_TIMEOUT
-    approach: float = DEFAULT_APPROACH
-    simplify: bool = False
-    dims: int = DEFAULT_DIMS
-    text: str = field(default="", repr=False)
-    trials: int | None = None  # true tracks per seed, each a run (None: the nominal track)
-    uncertainty: tuple[str, ...] = ("inflate",)  # policies: a sweep axis
-    trajectory: tuple[str | None, ...] = (None,)  # methods: a sweep axis (None: [flight]'s)
-    min_success: float | None = None  # `gateplan bench` exits 5 when a trial set is below it
-    sim: tuple[str | None, ...] = (None,)  # simulators: a sweep axis (None: [flight]'s)
+
+    @property
+    def bench(self) -> SweepSettings:
+        return self.settings.bench
+
+    @property
+    def name(self) -> str:
+        return self.bench.name or Path(self.path).stem
+
+    @property
+    def flight(self) -> tuple[tuple[str, Any], ...]:
+        """The [flight] table as written (the keys given, sorted): what a run's key hashes."""
+        return tuple(sorted(self.settings.flight.model_dump(exclude_unset=True).items()))
 
 
 def env_plugins() -> tuple[str, ...]:
@@ -239,7 +240,15 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
         data = load_toml(path, "config file", ConfigError)
     except InputError as e:
         raise ConfigError(e.lines) from None
-    config = validate(SweepConfig, data, path)
+    return resolve_config(validate(SweepConfig, data, path), path)
+
+
+def resolve_config(config: SweepConfig, path: str | os.PathLike) -> BenchConfig:
+    """A validated sweep made runnable, as if read from the file `path` (its tracks and plugin
+    files are relative to that file's folder; errors name it): the track and plugin paths
+    resolved, the plugins imported, the planners and their parameters checked, every track
+    loaded and validated. The service's jobs come in here with the settings they checked."""
+    path = str(path)
     b = config.bench
     config_dir = Path(path).resolve().parent
     tracks = resolve_tracks([b.tracks] if isinstance(b.tracks, str) else b.tracks, config_dir, path)
@@ -247,7 +256,7 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
     if b.fly:
         _flight_available(path)
         if "crazyflow" in (*b.sims, config.flight.sim):
-            from experiments.settings import CRAZYFLOW_HINT, crazyflow_available
+            from experiments.flight.settings import CRAZYFLOW_HINT, crazyflow_available
 
             if not crazyflow_available():
                 raise ConfigError(
@@ -274,26 +283,4 @@ def read_config(path: str | os.PathLike) -> BenchConfig:
             problems.extend(e.lines)
     if problems:
         raise ConfigError(problems)
-    text = Path(path).read_text(encoding="utf-8")
-    return BenchConfig(
-        path=str(Path(path).resolve()),
-        name=b.name or Path(path).stem,
-        tracks=tuple(tracks),
-        seeds=b.seed_list,
-        iterations=b.iterations,
-        time_limit=b.time_limit,
-        fly=b.fly,
-        planners=tuple(planners),
-        flight=tuple(sorted(config.flight.model_dump(exclude_unset=True).items())),
-        plugins=plugins,
-        run_timeout=b.run_timeout,
-        approach=b.approach,
-        simplify=b.simplify,
-        dims=b.dims,
-        text=text,
-        trials=b.trials,
-        uncertainty=b.policies,
-        trajectory=b.methods,
-        min_success=b.min_success,
-        sim=b.sims,
-    )
+    return BenchConfig(str(Path(path).resolve()), config, tuple(tracks), tuple(planners), plugins)

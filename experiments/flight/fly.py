@@ -32,12 +32,14 @@ from experiments.flight.control import MAX_TILT, Gains, GeometricController
 from experiments.flight.detect import ContactLog, gate_passes
 from experiments.flight.model import QuadParams, load_params
 from experiments.flight.schedule import Schedule
+from experiments.flight.settings import FlightSettings
 from experiments.flight.sim import GROUND, Simulator
-from experiments.settings import FlightSettings, validate
-from planners.clearance import part_distances
+from experiments.settings import validate
 from planners.finite import finite
-from planners.racing_line import RacingOptions
-from planners.trajectory import Trajectory, build_trajectory
+from planners.motion.clearance import part_distances
+from planners.motion.curve import Trajectory
+from planners.motion.racing_line import RacingOptions
+from planners.motion.trajectory import build_trajectory
 
 ABORT_TILT = math.radians(120.0)  # flipped: nothing left to fly
 ABORT_OUTSIDE = 0.5  # metres beyond the arena: gone
@@ -90,12 +92,10 @@ def fly_plan(plan, world: World, settings: FlightSettings | None = None) -> Flig
     settings = settings or FlightSettings()
     settings.check()
     if settings.from_ground:  # lsy's clock: from rest on the ground, on past the last gate
-        from planners.racing_ground import lsy_plan
+        from planners.motion.racing_ground import lsy_plan
 
         plan = lsy_plan(plan, world)
-    traj = build_trajectory(
-        plan, world, **settings.trajectory.model_dump(), racing=racing_options()
-    )
+    traj = build_trajectory(plan, world, settings, racing=racing_options())
     return fly_trajectory(traj, plan.track, settings)
 
 

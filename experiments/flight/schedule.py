@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planners.motion.trajectory import Trajectory
 from planners.replan import smoothstep
-from planners.trajectory import Trajectory
 
 Ref = tuple[np.ndarray, np.ndarray, np.ndarray, float]
 GROUND_HEIGHT = 0.05  # m: a trajectory starting this near the start's height starts on the ground

@@ -8,8 +8,8 @@ the seed and every S seconds along the first trajectory replans the rest of the 
 replan in flight would, with everything of the true track known (`planners.replan.replan_rest`
 from the reference's position and velocity at that moment): once with the spline (the
 baseline, in the same process) and once with `--trajectory time-optimal`, which re-solves the
-compiled racing line from that state (bounded: `planners.racing_line.IN_FLIGHT`), or keeps the
-spline and says why. Printed: how many re-solves made a line, the line's re-solve CPU time
+compiled racing line from that state (bounded: `planners.motion.racing_line.IN_FLIGHT`), or
+keeps the spline and says why. Printed: how many re-solves made a line, the line's re-solve CPU time
 (median, p90, max; `time.process_time` of this process, so a shared machine slows it little),
 the whole replan's CPU time with and without the line, their ratio, and the fallback reasons.
 Target (issue 20, idle machine): the line's re-solve <= 50 ms median.
@@ -27,11 +27,12 @@ import numpy as np
 from collision.world import World
 from experiments.flight import racing_options
 from experiments.flight.sensing import replan_world
+from experiments.flight.settings import FlightSettings
 from experiments.pipeline import race
-from experiments.settings import FlightSettings, RaceSettings
+from experiments.settings import RaceSettings
 from experiments.tracks import load_track
 from experiments.trials import true_track
-from planners.gates import race_legs
+from planners.legs import race_legs
 from planners.replan import free_approaches, replan_rest
 from planners.settings import PlanSettings
 

@@ -1,5 +1,5 @@
-"""The race path on lsy's clock (`planners.racing_ground`): from rest on the ground, the takeoff
-part of the trajectory, and on past the last gate."""
+"""The race path on lsy's clock (`planners.motion.racing_ground`): from rest on the ground, the
+takeoff part of the trajectory, and on past the last gate."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import pytest
 
 from collision.world import World
 from experiments.tracks import load_track
+from planners.motion.racing_ground import LIFT_M, ground_path, lsy_plan, run_out
+from planners.motion.trajectory import build_trajectory
 from planners.problem import Budget
 from planners.race import plan_race
-from planners.racing_ground import LIFT_M, ground_path, lsy_plan, run_out
-from planners.trajectory import build_trajectory
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +64,7 @@ def test_the_trajectory_starts_at_rest_on_the_ground(level2):
 
 
 def test_a_hover_starts_in_the_air():
-    from experiments.settings import FlightSettings
+    from experiments.flight.settings import FlightSettings
     from planners.errors import ConfigError
 
     assert FlightSettings().from_ground

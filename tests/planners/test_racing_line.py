@@ -14,10 +14,11 @@ from collision.gates import gates_passed
 from collision.track import PREDEFINED_GATE_TYPES, Arena, Gate, Margins, Obstacle, Track
 from collision.world import World
 from planners.errors import FlightError
+from planners.motion.racing_line import GRAVITY, RacingOptions, UnflyableGate, racing_trajectory
+from planners.motion.settings import TrajectorySettings
+from planners.motion.trajectory import build_trajectory
 from planners.problem import Budget
 from planners.race import plan_race
-from planners.racing_line import GRAVITY, RacingOptions, UnflyableGate, racing_trajectory
-from planners.trajectory import build_trajectory
 
 V_MAX, A_MAX = 3.0, 6.0
 THRUST = 18.0  # m/s^2 of collective thrust per mass: binds when the line climbs hard
@@ -53,7 +54,7 @@ def setup():
 @pytest.fixture(scope="module")
 def spline(setup):
     _, world, plan = setup
-    return build_trajectory(plan, world, v_max=V_MAX, a_max=A_MAX)
+    return build_trajectory(plan, world, TrajectorySettings(v_max=V_MAX, a_max=A_MAX))
 
 
 @pytest.fixture(scope="module")
@@ -80,9 +81,9 @@ def test_avoids_the_pole_the_straight_line_hits(setup, line):
     assert not fcl_world.segments_collide(pts[:-1], pts[1:]).any()
     assert traj.min_clearance_m >= 0
     # the plan's side of the pole: the line and the plan's spline do not wind round it
-    from planners.racing_line import _winding
+    from planners.motion.racing_line import _winding
 
-    sp = build_trajectory(setup[2], world, v_max=V_MAX, a_max=A_MAX)
+    sp = build_trajectory(setup[2], world, TrajectorySettings(v_max=V_MAX, a_max=A_MAX))
     sp_pts = sp.states(np.linspace(0, sp.duration, 500))[0]
     loop = np.concatenate([pts, sp_pts[::-1]])
     assert abs(_winding(loop, np.zeros(2))) < 0.5
@@ -126,7 +127,7 @@ def test_gates_in_order_through_the_shrunk_opening_along_n(setup, line):
 def test_faster_than_the_spline_and_the_bound_below_every_lap(setup, spline, line):
     """The bound (the exact point-mass limits, full openings, a relaxation) is below the
     compiled line, the NLP's line (--refine) and the NLP's point-mass reference."""
-    from planners.racing_refine import lap_bound
+    from planners.motion.racing_refine import lap_bound
 
     track, world, plan = setup
     traj, info = line
@@ -156,7 +157,9 @@ def test_an_opening_the_inflation_closes_is_refused(setup, spline):
     assert isinstance(e.value, FlightError) and len(e.value.lines) == 1  # exit 4
     # never a fallback: build_trajectory lets it through
     with pytest.raises(UnflyableGate):
-        build_trajectory(closed, world, v_max=V_MAX, a_max=A_MAX, method="time-optimal")
+        build_trajectory(
+            closed, world, TrajectorySettings(v_max=V_MAX, a_max=A_MAX, method="time-optimal")
+        )
 
 
 def test_limits_no_line_can_meet_name_the_gate(setup, spline):
@@ -174,9 +177,13 @@ def test_limits_no_line_can_meet_name_the_gate(setup, spline):
 def test_the_fallback_to_the_spline_is_reported(setup):
     """No window repair allowed and nothing to splice: the spline flies and says why."""
     _, world, plan = setup
-    stuck = replace(OPTIONS, repairs=0, sweeps=1)
-    traj = build_trajectory(plan, world, v_max=V_MAX, a_max=A_MAX, method="time-optimal",
-                            racing=stuck)  # fmt: skip
+    stuck = replace(OPTIONS, repairs=0, grid_rounds=1)
+    traj = build_trajectory(
+        plan,
+        world,
+        TrajectorySettings(v_max=V_MAX, a_max=A_MAX, method="time-optimal"),
+        racing=stuck,
+    )
     if traj.method == "spline":
         assert traj.info["requested"] == "time-optimal" and traj.info["fallback"]
         assert traj.info["fallback_reason"] == traj.info["fallback"]
@@ -188,7 +195,7 @@ def test_refine_starts_from_the_spline_when_the_compiled_line_fails(setup, splin
     """--refine does not depend on the compiled line: where that line cannot be made (on the
     shipped tracks since their poles grow by their bounds' cover), the NLP starts from the
     plan's spline, as it did before the compiled line, and says so."""
-    import planners.racing_line as rl
+    import planners.motion.racing_line as rl
     from planners.errors import PlanningError
 
     _, world, plan = setup

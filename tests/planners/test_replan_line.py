@@ -9,12 +9,13 @@ import pytest
 from collision.world import World
 from experiments.tracks import load_track
 from experiments.trials import true_track
+from planners.motion.racing_ground import lsy_plan
+from planners.motion.settings import TrajectorySettings
+from planners.motion.trajectory import build_trajectory
 from planners.problem import Budget
 from planners.race import plan_race
-from planners.racing_ground import lsy_plan
 from planners.replan import replan_rest
-from planners.settings import PlanSettings, TrajectorySettings
-from planners.trajectory import build_trajectory
+from planners.settings import PlanSettings
 
 LINE = TrajectorySettings(method="time-optimal")
 PLAN = PlanSettings(iterations=300)
