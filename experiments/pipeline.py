@@ -15,10 +15,12 @@ from typing import Any, Literal
 
 from collision.track import Track
 from collision.world import World
-from experiments.settings import FlightSettings, PlanSettings, RaceSettings, validate
+from experiments.flight.settings import FlightSettings
+from experiments.settings import PlanSettings, RaceSettings, validate
 from planners.errors import TrackError
+from planners.motion.curve import Trajectory
+from planners.motion.trajectory import build_trajectory
 from planners.race import RacePlan, plan_with
-from planners.trajectory import Trajectory, build_trajectory
 
 __all__ = ["Stage", "RaceResult", "race", "race_trials"]
 
@@ -83,7 +85,7 @@ def race(
 
     `settings` (or keyword arguments of `PlanSettings`: `planner=`, `seed=`, `iterations=`,
     ...) say how; an unsolved plan stops after planning (`trajectory` and `flight` None), a
-    trajectory that cannot be made free raises `planners.trajectory.TrajectoryError`.
+    trajectory that cannot be made free raises `planners.motion.trajectory.TrajectoryError`.
     """
     if plan:
         base = settings.plan.model_dump(exclude_unset=True) if settings else {}
@@ -138,7 +140,7 @@ def race(
 
             racing = racing_options()
         traj = build_trajectory(
-            plan_, world, **settings.flight.trajectory.model_dump(), racing=racing
+            flown_plan(plan_, world, settings.flight), world, settings.flight, racing=racing
         )
         stage("trajectory", t0, traj)
     if traj is not None and until == "flight":
@@ -167,6 +169,7 @@ def _replanner(track: Track, truth: Track, settings: RaceSettings):
         settings.flight.trajectory,
         settings.flight.ctrl_freq,
         latency=settings.flight.latency,
+        run_out=settings.flight.from_ground,
     )
 
 
@@ -201,6 +204,16 @@ def _replan_in_shares(track: Track, truths: list[Track], settings: RaceSettings,
     with ProcessPoolExecutor(workers, mp_context=mp.get_context(method)) as pool:
         futures = [pool.submit(_replan_share, track, share, settings, traj) for share in shares]
         return [f for fut in futures for f in fut.result()]
+
+
+def flown_plan(plan, world: World, flight: FlightSettings):
+    """The plan's path as the flight flies it: on lsy's clock (`from_ground`: from rest on the
+    ground and on past the last gate, `planners.motion.racing_ground`) or as planned."""
+    if not flight.from_ground:
+        return plan
+    from planners.motion.racing_ground import lsy_plan
+
+    return lsy_plan(plan, world)
 
 
 def race_trials(track: Track, settings: RaceSettings, trials: range) -> list[RaceResult]:

@@ -16,16 +16,23 @@ disturbances the flight draws (`FlightConditions`). A track whose `per_trial` is
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 
 from collision.gates import DEFAULT_APPROACH
-from collision.track import FlightConditions, Gate, Obstacle, PoseBounds, Track
+from collision.track import FlightConditions, Gate, Obstacle, PoseBounds, Track, VehicleBounds
 from planners.errors import TrackError
 
 MAX_ATTEMPTS = 100  # draws of one trial before the track's bounds are declared unflyable
 _STREAM = 0x7472  # separates the trial generator's entropy from any other use of the seed
+
+
+# The vehicle's bounds a trial flies as declared (noise and disturbances, drawn in flight): the
+# fields `VehicleBounds` and `FlightConditions` share, by name.
+_AS_DECLARED = tuple(
+    f.name for f in fields(FlightConditions) if f.name in {g.name for g in fields(VehicleBounds)}
+)
 
 
 def _offset(rng: np.random.Generator, b: PoseBounds) -> list[float]:
@@ -79,12 +86,8 @@ def draw_track(track: Track, seed: int, trial: int, attempt: int = 0) -> Track:
         inertia_offset=inertia,
         start_roll=droll,
         start_pitch=dpitch,
-        action_noise=v.action_noise,
-        action_noise_on=v.action_noise_on,
-        force=v.force,
-        torque=v.torque,
-        disturb_every=v.disturb_every,
         noise_seed=noise_seed,
+        **{k: getattr(v, k) for k in _AS_DECLARED},
     )
     return replace(
         track,
@@ -167,6 +170,8 @@ def trial_row(trial: int, result) -> dict:
         "replans": len(replans),
         "max_replan_latency_s": max((r.latency_s for r in replans), default=None),
         "replan_latencies_s": [r.latency_s for r in replans],
+        # replans that flew the racing line (time-optimal asked and made)
+        "line_replans": sum(getattr(r, "method", "") == "time-optimal" for r in replans),
         "latency": result.settings.flight.latency,  # "measured", or the seconds flown
         "failure": result.failure,
         "failures": list(f.failures) if f is not None else [],
@@ -198,6 +203,7 @@ def summarize(rows: list[dict]) -> dict:
         "mean_race_time_s": float(np.mean(races)) if races else None,
         "median_race_time_s": float(np.median(races)) if races else None,
         "replans": len(lat),
+        "line_replans": sum(r.get("line_replans", 0) for r in rows),
         "median_replan_latency_s": float(np.median(lat)) if lat else None,
         "max_replan_latency_s": float(np.max(lat)) if lat else None,
         "failures": dict(sorted(causes.items(), key=lambda kv: -kv[1])),
@@ -221,7 +227,8 @@ def summary_text(s: dict) -> list[str]:
         f"  race time   mean {sec(s.get('mean_race_time_s'))}, median "
         f"{sec(s.get('median_race_time_s'))} (from the ground, lsy's clock)",
         f"  replans     {s['replans']}, latency median {ms(s['median_replan_latency_s'])}, "
-        f"max {ms(s['max_replan_latency_s'])}",
+        f"max {ms(s['max_replan_latency_s'])}"
+        + (f", {s['line_replans']} with the racing line" if s.get("line_replans") else ""),
     ]
     for cause, count in s["failures"].items():
         lines.append(f"  failed      {count} x {cause}")

@@ -7,30 +7,34 @@ the replan is ready (`t_switch`). From there it is blended in over `BLEND_S` wit
 weight whose first and second derivatives vanish at both ends, so the joined reference keeps
 position, velocity and acceleration continuous (both trajectories are C2 where they meet).
 With `limits.method` "time-optimal" the replanned spline is the guide of the compiled racing
-line from the current state (`planners.racing_line.racing_rest`); if that line cannot be made,
-the spline is kept and the replan says so in `ReplanResult.line_fallback`.
+line from the current state (`planners.motion.racing_line.racing_rest`); if that line cannot be
+made, the spline is kept and the replan says so in `ReplanResult.line_fallback`.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from collision.track import Track
 from collision.world import World
-from planners.gates import race_legs
+from planners.legs import race_legs
+from planners.motion.curve import Setpoint, Trajectory
+from planners.motion.settings import TrajectorySettings
+from planners.motion.trajectory import fit_trajectory, line_options
 from planners.problem import Budget
 from planners.race import join_legs, leg_problem
 from planners.registry import get_planner, resolve_params
-from planners.settings import PlanSettings, TrajectorySettings
-from planners.trajectory import Setpoint, Trajectory, fit_trajectory
+from planners.settings import PlanSettings
 
 BLEND_S = 0.3  # seconds over which a replanned trajectory is blended in
+LINE_WAIT_S = 0.05  # s a replan in flight waits for the racing line before taking the spline
 
 
-def _blend(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def smoothstep(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Quintic smoothstep b(x) on [0, 1] and its first two derivatives in x."""
     x = np.clip(x, 0.0, 1.0)
     b = x**3 * (10 - 15 * x + 6 * x**2)
@@ -106,7 +110,7 @@ class JoinedTrajectory:
             tl = t[late]
             pn, vn, an = self.new.states(tl - self.t_plan)
             po, vo, ao = pos[late], vel[late], acc[late]
-            b, db, ddb = _blend((tl - self.t_switch) / self.blend)
+            b, db, ddb = smoothstep((tl - self.t_switch) / self.blend)
             b, db, ddb = b[:, None], db[:, None] / self.blend, ddb[:, None] / self.blend**2
             pos[late] = (1 - b) * po + b * pn
             vel[late] = (1 - b) * vo + b * vn + db * (pn - po)
@@ -134,6 +138,8 @@ class ReplanResult:
     legs: int  # legs planned again
     failure: str = ""
     line_fallback: str = ""  # time-optimal asked, the spline kept: why
+    line_cpu_s: float | None = None  # CPU time of the line's re-solve (None: not tried)
+    unwaited_s: float = 0.0  # wall time the line took beyond `line_wait_s`: not waited for
 
 
 APPROACH_STEP = 0.05  # m between the approach points tried along a gate's normal
@@ -219,6 +225,8 @@ def replan_rest(
     replan_index: int,
     legs: list | None = None,
     racing=None,
+    line_wait_s: float | None = None,
+    run_out: bool = False,
 ) -> ReplanResult:
     """Plan the race's rest on `known` (what the drone knows now) from `traj`'s reference at
     `t`: through gate `known.order[next_gate]` onward, with the settings' planner and budget.
@@ -228,6 +236,13 @@ def replan_rest(
     Leg seeds derive from the plan's seed and `replan_index`, so a replan is reproducible for
     the same knowledge. `legs` (the whole race's, default `race_legs(known)`) may carry
     approach points moved off blocked ones (`free_approaches`).
+
+    With `limits.method` "time-optimal" the racing line is re-solved from the reference's
+    position and velocity; `line_wait_s` (wall seconds, None: no deadline) is how long the
+    replan waits for it: a line not made by then is dropped for the spline, as a flight
+    computer running both would take the spline at the deadline (`unwaited_s`: the time the
+    line took beyond it, which such a computer never waits). `run_out`: the path goes on past
+    the last gate before it stops (`planners.motion.racing_ground.run_out`, lsy's clock).
     """
     pos, vel, _ = (np.array(a[0], dtype=float) for a in traj.states(t))
     legs = race_legs(known, s.approach) if legs is None else list(legs)
@@ -276,37 +291,56 @@ def replan_rest(
             segments = ((0, 1),) + tuple((a + 1, b + 1) for a, b in segments)
         else:
             waypoints, segments = np.vstack([pos, lead]), ((0, 1),)
-    from planners.trajectory import TrajectoryError
+    if run_out:  # on past the last gate, as the first trajectory (lsy's clock)
+        from planners.motion.racing_ground import run_out as beyond
+
+        waypoints, segments = beyond(waypoints, segments, world)
+    from planners.motion.trajectory import TrajectoryError
 
     try:
         new = fit_trajectory(
             waypoints,
             segments,
             world,
+            limits,
             gate_ids=tuple(order[next_gate:]),
             yaw=traj.yaw,
-            v_max=limits.v_max,
-            a_max=limits.a_max,
-            max_spacing=limits.max_spacing,
-            scaling=limits.scaling,
-            gain=limits.gain,
             v_start=float(np.linalg.norm(vel)),
         )
     except TrajectoryError as e:
         return ReplanResult(None, len(rest), f"replan: {e.lines[0] if e.lines else e}")
-    fallback = ""
+    fallback, line_cpu, unwaited = "", None, 0.0
     if limits.method == "time-optimal" and lead is None:
         from planners.errors import FlightError, PlanningError
-        from planners.racing_line import racing_rest
+        from planners.motion.racing_line import racing_rest
 
+        # the openings shrink by the replan world's margins (nominal: the objects seen are
+        # known), not by the inflation of the track's uncertainty
+        line_track = known.nominal() if known.margins.cover else known
+        c0, w0 = time.process_time(), time.perf_counter()
         try:
-            new = racing_rest(new, waypoints, segments, known, order[next_gate:], world, vel,
-                              racing)  # fmt: skip
+            line = racing_rest(new, waypoints, segments, line_track, order[next_gate:], world,
+                               vel, line_options(limits, racing))  # fmt: skip
         except (PlanningError, FlightError) as e:  # incl. a gate the known margins close
-            fallback = " ".join(e.lines)
+            line, fallback = None, " ".join(e.lines)
+        line_cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+        if line_wait_s is not None and wall > line_wait_s:  # given up at the deadline
+            unwaited = wall - line_wait_s
+            fallback = (
+                f"racing line (in flight): not made within {1e3 * line_wait_s:.0f} ms "
+                f"(it took {1e3 * wall:.0f} ms{': ' + fallback if fallback else ''})"
+            )
+        elif line is not None:
+            new = line
     elif limits.method == "time-optimal":
         fallback = "inside a gate: the spline flies on through it"
-    return ReplanResult(new, len(rest) + (lead is not None), line_fallback=fallback)
+    return ReplanResult(
+        new,
+        len(rest) + (lead is not None),
+        line_fallback=fallback,
+        line_cpu_s=line_cpu,
+        unwaited_s=unwaited,
+    )
 
 
 LEAD_IN_S = 0.1  # s of the current velocity the replanned path first runs along
@@ -326,7 +360,7 @@ def _lead_in(pos: np.ndarray, vel: np.ndarray, world: World) -> np.ndarray | Non
 
 
 def _last_exit(track: Track, leg, approach: float) -> np.ndarray:
-    from planners.gates import gate_passage
+    from planners.legs import gate_passage
 
     return gate_passage(track.gate(int(leg.to_label.split()[-1])), leg.start, approach)[1]
 

@@ -32,17 +32,20 @@ from experiments.flight.control import MAX_TILT, Gains, GeometricController
 from experiments.flight.detect import ContactLog, gate_passes
 from experiments.flight.model import QuadParams, load_params
 from experiments.flight.schedule import Schedule
+from experiments.flight.settings import FlightSettings
 from experiments.flight.sim import GROUND, Simulator
-from experiments.settings import FlightSettings, validate
-from planners.clearance import part_distances
+from experiments.settings import validate
 from planners.finite import finite
-from planners.racing_line import RacingOptions
-from planners.trajectory import Trajectory, build_trajectory
+from planners.motion.clearance import part_distances
+from planners.motion.curve import Trajectory
+from planners.motion.racing_line import RacingOptions
+from planners.motion.trajectory import build_trajectory
 
 ABORT_TILT = math.radians(120.0)  # flipped: nothing left to fly
 ABORT_OUTSIDE = 0.5  # metres beyond the arena: gone
 THRUST_HEADROOM = 0.85  # of full thrust the racing line may ask for (the rest: feedback)
 TILT_HEADROOM = math.radians(10.0)  # below the position loop's lean limit
+MISS_GRACE_S = 0.3  # s the drone may trail its reference through a gate before it missed it
 
 
 @dataclass(frozen=True)
@@ -88,9 +91,11 @@ def fly_plan(plan, world: World, settings: FlightSettings | None = None) -> Flig
     """Build the verified trajectory along `plan` and fly it."""
     settings = settings or FlightSettings()
     settings.check()
-    traj = build_trajectory(
-        plan, world, **settings.trajectory.model_dump(), racing=racing_options()
-    )
+    if settings.from_ground:  # lsy's clock: from rest on the ground, on past the last gate
+        from planners.motion.racing_ground import lsy_plan
+
+        plan = lsy_plan(plan, world)
+    traj = build_trajectory(plan, world, settings, racing=racing_options())
     return fly_trajectory(traj, plan.track, settings)
 
 
@@ -164,6 +169,7 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
     left, failure = False, ""
     events: list[tuple[float, str]] = []  # (time, failing event) as they happen
     noise = _Disturbances(track.conditions)
+    lifted = False
     step = 0
     wall0 = time.perf_counter()
     k = -1
@@ -225,7 +231,8 @@ def _fly(sim: Simulator, params, traj: Trajectory, track: Track, s: FlightSettin
             hi_pos.append(st.pos)
             hi_t.append(tp)
             names = sim.contacts()
-            if not t_airborne <= tp < t_landing:
+            lifted = lifted or GROUND not in names  # a ground start: resting until it lifts
+            if not (lifted and t_airborne <= tp < t_landing):
                 names.discard(GROUND)
             contacts.update(tp, names)
             if not left and not track.arena.contains(st.pos):
@@ -392,6 +399,8 @@ def _judge(
         # when the reference crossed it (the flight's end if it never did)
         planned = list(getattr(traj, "gate_times", ()))
         when = t_track + planned[len(passed)] if len(passed) < len(planned) else end
+        when += MISS_GRACE_S  # the drone trails its reference: a flight cut just after the
+        # reference crossed the gate (a replan that found nothing) did not miss it first
         events.append((min(when, end), f"missed gate {missing} (passed {passed} of {order})"))
     if not landed and not crashed:
         events.append((end, "did not land"))

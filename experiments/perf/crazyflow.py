@@ -41,8 +41,9 @@ def main(argv: list[str] | None = None) -> int:
         return tracking(args.track, args.seed)
 
     from experiments.flight import crazyflow_flight as cf
+    from experiments.flight.settings import FlightSettings
     from experiments.pipeline import race, race_trials
-    from experiments.settings import FlightSettings, RaceSettings
+    from experiments.settings import RaceSettings
     from experiments.tracks import load_track
     from experiments.trials import summarize, trial_row
 

@@ -4,8 +4,10 @@ server's caps, every track written into the folder, `request.json` for the runne
 A comparison's sweep config is kept as the user wrote it (`input/sweep.toml`): its tracks are
 the names it gives, written beside it (an uploaded file under its own name; a shipped track
 copied, and a bare name like "forest" linked to the copy), so `gateplan bench input/sweep.toml`
-in the job's folder runs the same sweep. A race is a `RaceSettings` (`request.json`), built
-from the request as `gateplan race` builds it from its flags.
+in the job's folder runs the same sweep. The runner does not read that file back: it runs the
+validated `SweepConfig` kept in `request.json` (`run_sweep(opts, settings)`). A race is a
+`RaceSettings` (`request.json`), built from the request as `gateplan race` builds it from its
+flags.
 """
 
 from __future__ import annotations
@@ -156,15 +158,18 @@ def prepare_bench(folder: Path, config_text: str, uploads: dict[str, str], limit
     b = config.bench
     entries = [b.tracks] if isinstance(b.tracks, str) else list(b.tracks)
     write_tracks(entries, uploads, folder)
-    write_text(folder / "sweep.toml", config_text)
-    write_json(folder / "request.json", {"kind": "bench", "config": "sweep.toml"})
+    write_text(folder / "sweep.toml", config_text)  # the user's file: `gateplan bench` runs it
+    settings = config.model_dump(mode="json", exclude_unset=True)  # what the runner runs
+    request = {"kind": "bench", "config": "sweep.toml", "settings": settings}
+    write_json(folder / "request.json", request)
     return b.name or "sweep", "line" if uses_racing_line(config) else "plan", total_runs(config)
 
 
 def race_settings(req: Any):
     """The `RaceSettings` of a race request: what `gateplan race` builds from the same values
     given as flags (plan settings as given, the flight's on top of the defaults)."""
-    from experiments.settings import FlightSettings, PlanSettings, RaceSettings
+    from experiments.flight.settings import FlightSettings
+    from experiments.settings import PlanSettings, RaceSettings
 
     plan_keys = set(PlanSettings.model_fields)
     given = req.model_dump(exclude_unset=True)
@@ -177,7 +182,7 @@ def race_settings(req: Any):
 def check_simulator(sims, where: str) -> None:
     """A flight in crazyflow on a server without the extra: one 422 line when the job is
     submitted, not a failed job later (the check `gateplan race` and `bench` make)."""
-    from experiments.settings import CRAZYFLOW_HINT, crazyflow_available
+    from experiments.flight.settings import CRAZYFLOW_HINT, crazyflow_available
 
     if "crazyflow" in sims and not crazyflow_available():
         raise RequestError(

@@ -12,14 +12,16 @@ import pytest
 from collision.gates import gates_passed
 from collision.parts import track_parts
 from collision.world import World
-from experiments.flight import FlightSettings, flight_to_dict, fly_plan, fly_trajectory
+from experiments.flight import flight_to_dict, fly_plan, fly_trajectory
 from experiments.flight.model import Mixer, load_params
+from experiments.flight.settings import FlightSettings
 from experiments.tracks import load_track, shipped_tracks
 from planners.errors import InputError
-from planners.gates import approach_points
+from planners.legs import approach_points
+from planners.motion.settings import TrajectorySettings
+from planners.motion.trajectory import fit_trajectory
 from planners.problem import Budget
 from planners.race import plan_race
-from planners.trajectory import fit_trajectory
 
 MAIN_PLANNERS = ["biased-rrtstar", "ompl-rrtstar", "ompl-rrtconnect", "ompl-informedrrtstar"]
 STATE_COLUMNS = [
@@ -68,6 +70,9 @@ def test_default_track_flies_with_success(track, world, planner):
     assert result.collisions == [] and result.landed and not result.left_arena
     assert result.lap_time_s is not None and 0 < result.lap_time_s < 12.0
     assert result.max_tracking_error_m < 0.1
+    # lsy's clock: the line starts on the ground, no separate takeoff before it
+    assert result.states.phase.iloc[0] == "track"
+    assert result.race_time_s == pytest.approx(result.lap_time_s)
     d = flight_to_dict(result)
     assert JSON_KEYS <= set(d)
     assert list(result.states.columns[:1]) == ["t"]
@@ -94,7 +99,7 @@ def test_a_trajectory_through_a_pole_collides_with_that_pole(track, empty):
     x, y = pole.xy  # pole 1 stands at (1.5, -2.5), 1.05 m tall
     start = track.takeoff_point
     wp = np.array([start, [x, y - 0.8, 0.7], [x, y + 0.7, 0.7]])
-    traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
+    traj = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=1.0, a_max=2.0))
     result = fly_trajectory(traj, track, QUICK)
     assert not result.success
     bodies = [c["body"] for c in result.collisions]
@@ -109,7 +114,9 @@ def test_a_trajectory_that_skips_a_gate_misses_it(track):
     # free with the safety margin (the poles' +-0.2 m cover would close the detour)
     world = World.from_track(track.nominal())
     assert not world.segments_collide(wp[:-1], wp[1:]).any()
-    traj = fit_trajectory(wp, segs, world, gate_ids=[1, 3, 4], v_max=2.0, a_max=4.0)
+    traj = fit_trajectory(
+        wp, segs, world, TrajectorySettings(v_max=2.0, a_max=4.0), gate_ids=[1, 3, 4]
+    )
     result = fly_trajectory(traj, track, QUICK)
     assert result.gates_passed == [1]
     assert not result.success
@@ -122,7 +129,7 @@ def test_a_crossing_outside_the_opening_does_not_count(track, empty):
     c, n = np.asarray(g.center), g.normal
     over = c + np.array([0.0, 0.0, 0.45])  # above the top bar (opening top 1.2, bar top 1.25)
     wp = np.array([track.takeoff_point, over - 0.6 * n, over + 0.6 * n])
-    traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
+    traj = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=1.0, a_max=2.0))
     result = fly_trajectory(traj, track, QUICK)
     flown = result.states[["x", "y", "z"]].to_numpy()
     local = (flown - c) @ g.frame.T
@@ -135,7 +142,7 @@ def test_a_crossing_outside_the_opening_does_not_count(track, empty):
 def test_leaving_the_arena_is_reported(track, empty):
     lo = track.arena.low
     wp = np.array([track.takeoff_point, [lo[0] + 0.3, -3.0, 1.0]])
-    traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
+    traj = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=1.0, a_max=2.0))
     # shift the arena so the end of the flight is outside it
     from dataclasses import replace
 
@@ -174,7 +181,7 @@ def test_bad_settings_are_user_errors():
 @pytest.mark.parametrize("suffix", [".gif", ".mp4"])
 def test_video_is_written_headless(track, empty, tmp_path, suffix):
     wp = np.array([track.takeoff_point, track.takeoff_point + [0.5, 0, 0]])
-    traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
+    traj = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=1.0, a_max=2.0))
     out = tmp_path / f"flight{suffix}"
     # 95 x 71: odd sizes, which H.264 (yuv420p) cannot take as they are
     s = FlightSettings(
@@ -202,7 +209,7 @@ def test_video_is_written_headless(track, empty, tmp_path, suffix):
 
 def test_same_inputs_fly_the_same(track, empty):
     wp = np.array([track.takeoff_point, track.takeoff_point + [0.8, 0.3, 0.0]])
-    traj = fit_trajectory(wp, [], empty, v_max=1.5, a_max=3.0)
+    traj = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=1.5, a_max=3.0))
     s = FlightSettings(takeoff_duration=0.8, hover_s=0.1, hold_s=0.1, land_duration=0.8)
     a, b = fly_trajectory(traj, track, s), fly_trajectory(traj, track, s)
     assert a.states.equals(b.states)
@@ -213,7 +220,7 @@ def test_schedule_mirrors_the_course_commands(track, empty):
     from experiments.flight.schedule import Schedule
 
     wp = np.array([track.takeoff_point, track.takeoff_point + [1.0, 0.0, 0.0]])
-    traj = fit_trajectory(wp, [], empty, v_max=1.0, a_max=2.0)
+    traj = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=1.0, a_max=2.0))
     start = np.asarray(track.start_pos, dtype=float)
     sched = Schedule(
         start,
@@ -235,6 +242,27 @@ def test_schedule_mirrors_the_course_commands(track, empty):
     assert name == "track" and np.allclose(pos, traj.evaluate(0.5 * traj.duration).pos)
     name, (pos, _, _, _) = sched.reference(sched.phase("land").end - 1e-9)
     assert name == "land" and pos[2] == pytest.approx(0.03, abs=1e-6)
+
+
+def test_a_ground_start_has_no_takeoff_and_joins_the_drones_start(track, empty):
+    from experiments.flight.schedule import GROUND_JOIN_S, Schedule
+
+    start = np.asarray(track.start_pos, dtype=float)
+    wp = np.array([start, start + [0.0, 0.0, 0.5], start + [1.0, 0.0, 0.5]])
+    traj = fit_trajectory(wp, [], empty, TrajectorySettings(v_max=1.0, a_max=2.0))
+    drone = start + [0.05, -0.03, 0.01]  # a true start pose beside the nominal one
+    sched = Schedule.from_settings(drone, traj, FlightSettings())
+    assert sched.phase("takeoff").duration == 0 and sched.phase("track").start == 0
+    name, (pos, vel, _, _) = sched.reference(0.0)
+    assert name == "track" and np.allclose(pos, drone) and np.allclose(vel, 0)
+    name, (pos, _, _, _) = sched.reference(GROUND_JOIN_S + 0.1)
+    assert np.allclose(pos, traj.evaluate(GROUND_JOIN_S + 0.1).pos)
+    t = np.linspace(0.0, GROUND_JOIN_S, 200)
+    p = np.array([sched.reference(x)[1][0] for x in t])
+    assert np.abs(np.diff(p, axis=0)).max() < 0.01  # continuous: the offset fades out
+    # a trajectory starting in the air keeps its takeoff
+    high = fit_trajectory(wp[1:], [], empty, TrajectorySettings(v_max=1.0, a_max=2.0))
+    assert Schedule.from_settings(drone, high, FlightSettings()).phase("takeoff").duration > 0
 
 
 @pytest.mark.parametrize("path", shipped_tracks(), ids=lambda p: p.rsplit("/", 1)[-1])

@@ -1,20 +1,19 @@
 """From a race path to a verified, time-parameterised trajectory (the full-state setpoints).
 
-Pipeline: cut the path at its gate segments and fit each leg (`planners.spline`), time-scale
-the curve (`planners.timescale`: time-optimal under v_max and a_max, or the seed's fixed gain),
-then verify the *curve*, not only the waypoints: it is sampled every `VERIFY_STEP` of path and
-consecutive samples are checked as segments with the analytic checker. Where a stretch collides,
-the spacing of the waypoints of that leg around it is halved and the leg refitted (a denser
-spline follows the collision-free polyline more closely). If that cannot free it (the planner's
-path grazes a part closer than the spline can follow), the leg is flown along its own polyline,
-stopping at each corner: slow, but exactly the planner's verified path. If even that collides,
-or a straight gate segment does, the plan itself is not free and `TrajectoryError` says where
-and against what.
+Pipeline: cut the path at its gate segments and fit each leg (`planners.motion.spline`), time-scale
+the curve (`planners.motion.timescale`: time-optimal under v_max and a_max, or the seed's fixed
+gain), then verify the *curve*, not only the waypoints: it is sampled every `VERIFY_STEP` of path
+and consecutive samples are checked as segments with the analytic checker. Where a stretch collides,
+the spacing of the waypoints of that leg around it is halved and the leg refitted (a denser spline
+follows the collision-free polyline more closely). If that cannot free it (the planner's path grazes
+a part closer than the spline can follow), the leg is flown along its own polyline, stopping at each
+corner: slow, but exactly the planner's verified path. If even that collides, or a straight gate
+segment does, the plan itself is not free and `TrajectoryError` says where and against what.
 
-`build_trajectory(..., method="time-optimal")` goes on from this spline to the racing line
-(`planners.racing_line`, compiled; `refine=True` adds the CasADi solve): the same `Trajectory`
-type, its curve parameterised by time, with the optimiser's record in `info`; if the line
-fails, the spline is returned and `info` says so.
+`build_trajectory` with `method = "time-optimal"` settings goes on from this spline to the
+racing line (`planners.motion.racing_line`, compiled; `refine` adds the CasADi solve): the same
+`Trajectory` type, its curve parameterised by time, with the optimiser's record in `info`; if
+the line fails, the spline is returned and `info` says so.
 
 Positions are p(u(t)) with u(t) monotone, so sampling u covers every position the trajectory
 takes; samples are at most 1 cm apart and the tangent turns less than `timescale.MAX_TURN` between
@@ -29,12 +28,13 @@ from dataclasses import replace
 import numpy as np
 
 from collision.world import World
-from planners.clearance import min_clearance
 from planners.errors import FlightError
-from planners.motion import Setpoint, Trajectory  # noqa: F401 (re-exported: its old home)
-from planners.settings import TrajectorySettings, validate
-from planners.spline import PathCurve, Piece, fit_curve, split_pieces
-from planners.timescale import (
+from planners.motion.clearance import min_clearance
+from planners.motion.curve import Trajectory
+from planners.motion.racing_types import RacingOptions
+from planners.motion.settings import TrajectorySettings
+from planners.motion.spline import PathCurve, Piece, fit_curve, split_pieces
+from planners.motion.timescale import (
     CurveSamples,
     gain_time_map,
     optimal_time_map,
@@ -55,61 +55,39 @@ class TrajectoryError(FlightError):
 def build_trajectory(
     plan,
     world: World,
+    settings: TrajectorySettings = _DEFAULT,
     *,
-    v_max: float = _DEFAULT.v_max,
-    a_max: float = _DEFAULT.a_max,
-    max_spacing: float = _DEFAULT.max_spacing,
-    scaling: str = _DEFAULT.scaling,
-    gain: float = _DEFAULT.gain,
-    method: str = _DEFAULT.method,
-    refine: bool = _DEFAULT.refine,
     repair: bool = True,
-    racing=None,
+    racing: RacingOptions | None = None,
     fallback: bool = True,
 ) -> Trajectory:
     """The verified trajectory along a `RacePlan`'s path (its waypoints and gate segments).
 
-    `method` "spline" fits the plan's path and time-scales it; "time-optimal" makes the
-    compiled racing line (`planners.racing_line`, tuned by `racing`, a `RacingOptions`) in the
-    spline's homotopy, and with `refine` goes on with the CasADi / IPOPT solve from it.
-    When the line fails the spline is returned with `info["fallback"]` (and
+    `settings` (validated: a `TrajectorySettings`, or a model built on it such as the flight
+    settings) are the limits and the method: "spline" fits the plan's path and time-scales
+    it; "time-optimal" makes the compiled racing line (`planners.motion.racing_line`, tuned by
+    `racing`) in the spline's homotopy, and with `refine` goes on with the CasADi / IPOPT solve
+    from it. When the line fails the spline is returned with `info["fallback"]` (and
     `info["fallback_reason"]`) saying why (or, with `fallback=False`, the `PlanningError` is
     raised); a gate no line can cross within the limits is `racing_line.UnflyableGate` (a
-    flight error, never a fallback). The limits are checked by `TrajectorySettings` (a wrong
-    one is a `ConfigError`).
+    flight error, never a fallback).
     """
     if not getattr(plan, "solved", True):
         raise TrajectoryError("trajectory: the plan is not solved; nothing to fly")
-    s = validate(
-        TrajectorySettings,
-        {
-            "v_max": v_max,
-            "a_max": a_max,
-            "max_spacing": max_spacing,
-            "scaling": scaling,
-            "gain": gain,
-            "method": method,
-            "refine": refine,
-        },
-        "build_trajectory",
-    )
+    s = _checked(settings)
     spline = fit_trajectory(
         plan.waypoints,
         plan.gate_segments,
         world,
+        s,
         gate_ids=tuple(plan.track.order),
         yaw=float(plan.track.start_yaw),
-        v_max=s.v_max,
-        a_max=s.a_max,
-        max_spacing=s.max_spacing,
-        scaling=s.scaling,
-        gain=s.gain,
         repair=repair,
     )
     if s.method == "spline":
         return spline
     from planners.errors import PlanningError
-    from planners.racing_line import RacingOptions, racing_trajectory
+    from planners.motion.racing_line import racing_trajectory
 
     try:
         return racing_trajectory(
@@ -118,7 +96,7 @@ def build_trajectory(
             s.v_max,
             s.a_max,
             spline=spline,
-            options=racing or RacingOptions(),
+            options=line_options(s, racing),
             refine=s.refine,
         )[0]
     except PlanningError as e:
@@ -139,34 +117,31 @@ def build_trajectory(
         )
 
 
+def line_options(settings: TrajectorySettings, racing: RacingOptions | None) -> RacingOptions:
+    """The racing line's options under `settings`' own line limits (`jerk_max`): `racing` (the
+    vehicle's thrust and lean, the tuning) with the settings' values put over it."""
+    options = racing or RacingOptions()
+    if settings.jerk_max is not None:
+        options = replace(options, jerk_max=settings.jerk_max)
+    return options
+
+
 def fit_trajectory(
     waypoints: np.ndarray,
     gate_segments: Sequence[tuple[int, int]],
     world: World,
+    settings: TrajectorySettings = _DEFAULT,
     *,
     gate_ids: Sequence[int] = (),
     yaw: float = 0.0,
-    v_max: float = _DEFAULT.v_max,
-    a_max: float = _DEFAULT.a_max,
-    max_spacing: float = _DEFAULT.max_spacing,
-    scaling: str = _DEFAULT.scaling,
-    gain: float = _DEFAULT.gain,
     repair: bool = True,
     v_start: float = 0.0,
 ) -> Trajectory:
-    """The same from plain arrays: race-path rows and the (i, i+1) rows of each gate segment.
+    """The spline from plain arrays: race-path rows and the (i, i+1) rows of each gate segment,
+    under `settings`' limits and scaling (`method` is `build_trajectory`'s).
     `v_start`: the speed at the first row (a replan taking over in flight; optimal scaling)."""
-    validate(
-        TrajectorySettings,
-        {
-            "v_max": v_max,
-            "a_max": a_max,
-            "max_spacing": max_spacing,
-            "scaling": scaling,
-            "gain": gain,
-        },
-        "trajectory",
-    )
+    s = _checked(settings)
+    max_spacing, scaling = s.max_spacing, s.scaling
     pieces = split_pieces(waypoints, gate_segments, gate_ids)
     if not pieces:
         raise TrajectoryError("trajectory: the race path has fewer than two distinct points")
@@ -175,9 +150,9 @@ def fit_trajectory(
     pts = curve(samples.u)
     clearance, part, _ = min_clearance(pts, world.parts)
     if scaling == "optimal":
-        time_map = optimal_time_map(curve, samples, v_max, a_max, v_start)
+        time_map = optimal_time_map(curve, samples, s.v_max, s.a_max, v_start)
     else:
-        time_map = gain_time_map(curve, samples, gain)
+        time_map = gain_time_map(curve, samples, s.gain)
     duration = float(time_map.x[-1])
     # gate centres are the midpoints of the straight gate spans
     u_dense = time_map(np.linspace(0.0, duration, 20001))
@@ -194,9 +169,9 @@ def fit_trajectory(
         length=float(samples.s[-1]),
         yaw=yaw,
         scaling=scaling,
-        v_max=v_max,
-        a_max=a_max,
-        gain=gain,
+        v_max=s.v_max,
+        a_max=s.a_max,
+        gain=s.gain,
         max_spacing=max_spacing,
         min_clearance_m=clearance,
         nearest_part=part,
@@ -205,6 +180,16 @@ def fit_trajectory(
         gate_ids=tuple(gate_ids),
         gate_times=gate_times,
     )
+
+
+def _checked(settings: TrajectorySettings) -> TrajectorySettings:
+    """Settings arrive validated (pydantic checked them when they were made); anything else is
+    a caller's mistake, said in one line."""
+    if not isinstance(settings, TrajectorySettings):
+        raise TypeError(
+            f"trajectory: settings must be a TrajectorySettings, got {type(settings).__name__}"
+        )
+    return settings
 
 
 def _free_curve(

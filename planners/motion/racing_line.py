@@ -1,27 +1,36 @@
 """The racing line (`--trajectory time-optimal`): a compiled minimum-time line, verified.
 
-1. Point mass (`planners.racing_fast`, compiled): per-axis bang-bang segments from the start
+1. Point mass (`planners.motion.racing_fast`, compiled): per-axis bang-bang segments from the start
    through a crossing point inside every gate's shrunk opening (crossing along the plan's
-   direction, at least `min_gate_speed`) to the end, the crossings, velocities and per-axis
-   limit shares found by a compass search. Every instant keeps |v| <= v_max, |a| <= a_max and
-   the thrust and lean limits (boxes inside those sets).
+   direction, at least `min_gate_speed`, its lateral drift over the frame's depth inside the
+   opening) to the end. The velocities come from the anchor's velocity search graph (a grid of
+   speeds and directions per waypoint, the fastest chain by dynamic programming, the grid
+   narrowed round it), the crossing points from compass steps between its rounds. Every instant
+   keeps |v| <= v_max, |a| <= a_max and the thrust and lean limits (boxes inside those sets).
+   Where the straight line between a section's ends cuts a part, the plan's corners in that
+   section are waypoints too (windows round them): the planner's homotopy as the anchor's
+   waypoints along the path.
 2. Shaped: the acceleration is averaged over a window tau = 2 a_max / jerk_max (a box filter of
    the position). An average of points of a convex set stays in it, so speed, acceleration,
    thrust and lean limits still hold; a jump of at most 2 a_max across the window makes the jerk
    at most jerk_max; and the position moves at most a_max tau^2 / 24 (1.3 cm at 8 m/s^2,
    80 m/s^3), which the openings are shrunk by. The line stays exact: a piecewise cubic.
-3. Verified every <= 1 cm by the analytic checker (`World.segments_collide`), the gates passed
-   in order, and the plan's side of every pole (the winding of the line against the plan's
-   spline around each pole, gate to gate, is zero). Where it cuts a part or goes round a pole
-   the other way, a waypoint on the plan's verified spline is added there and the line solved
-   again (`repairs` times at most), else `PlanningError` says where.
+3. Verified every <= 1 cm by the analytic checker (`World.segments_collide`, the world the
+   plan was made on: under "inflate" its parts grown by the cover of their bounds), the gates
+   passed in order, and the plan's side of every pole it does not fly over (the winding of the
+   line against the plan's spline around each pole, gate to gate, is zero). A segment that
+   cuts a part is first kept clear by the search itself (its candidates sampled every 4 cm
+   against the parts grown by the margins, cheapest first); if it still cuts, or goes round a
+   pole the other way, a waypoint on the plan's verified spline is added there; a gate the
+   shaped line misses gets the plan's exit point after it; and the line is solved again
+   (`repairs` times at most), else `PlanningError` says where.
 
 Limits the line cannot meet at all (an opening closed by the margins, a gate outside the
 arena, a crossing speed at the speed limit) are `UnflyableGate` naming the gate: a flight
-error, never a fallback. Every solve is bounded: `sweeps` of the search and `time_limit_s` of
-CPU per solve.
+error, never a fallback. Every line is bounded: `grid_rounds` of the search per solve,
+`repairs` solves, `total_limit_s` of CPU (0.2 s in flight).
 
-`--refine` goes on with the CasADi / IPOPT program (`planners.racing_refine`) from this line.
+`--refine` goes on with the CasADi / IPOPT program (`planners.motion.racing_refine`) from this line.
 """
 
 from __future__ import annotations
@@ -33,25 +42,30 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, PPoly
 
-from collision.gates import free_opening, gate_inflation, gates_passed
+from collision import kernel
+from collision.gates import free_opening, gate_inflation, gates_passed, valid_crossings
 from collision.shapes import BoxPart, CylinderPart
 from collision.world import World
-from planners import racing_fast as rf
-from planners.clearance import min_clearance, part_distances
-from planners.corridor import nearest_points
 from planners.errors import PlanningError
-from planners.motion import Trajectory
-from planners.racing_trajectory import as_trajectory
-from planners.racing_types import METHOD, RacingInfo, RacingOptions, UnflyableGate
-from planners.settings import A_MAX, V_MAX
-from planners.spline import PathCurve, Piece
+from planners.motion import racing_fast as rf
+from planners.motion.clearance import min_clearance, part_distances
+from planners.motion.corridor import nearest_points
+from planners.motion.curve import Trajectory
+from planners.motion.racing_trajectory import as_trajectory
+from planners.motion.racing_types import METHOD, RacingInfo, RacingOptions, UnflyableGate
+from planners.motion.settings import A_MAX, V_MAX
+from planners.motion.spline import PathCurve, Piece
 
 GRAVITY = rf.GRAVITY
 CHECK_SPACING = 0.01  # m: dense samples at most this far apart (at the line's top speed)
 WINDOW_PUSH = 0.12  # m beyond the margins a repair's window is moved out from the part
-SEED_SPACING = 1.5  # m between the windows seeded along a section's spline
 MAX_WINDOW = 0.4  # m: half-width of a window at most
-IN_FLIGHT = {"repairs": 2, "sweeps": 150, "total_limit_s": 0.2}  # a replan's line: bounded
+CORNER_PUSH = 0.12  # m beyond the margins a plan's corner is moved out from its part
+CORNER_WINDOW = 0.1  # m: half-width of a window round a corner of the plan at most
+IN_FLIGHT = {"repairs": 4, "grid_rounds": 8, "total_limit_s": 0.2}  # a replan's line: bounded
+CHECK_STEP = 0.04  # m between the samples of a segment the search keeps clear
+CHECK_GROW = 0.005  # m the search keeps beyond the line's margins (its check is coarser)
+WINDOW_SLACK = 0.008  # m a window keeps inside that clearance (its edge would touch)
 MIN_WAYPOINT_GAP = 0.25  # m: a repair nearer an added waypoint narrows it instead
 
 
@@ -70,6 +84,8 @@ class _Waypoint:
     offset: tuple[float, float] = (0.0, 0.0)  # initial crossing offset in the opening
     section: int = 0  # gate-to-gate section it lies in (the i-th gate ends section i)
     gate_id: int | None = None
+    solved: np.ndarray | None = None  # its velocity in the last solve (a re-solve's start)
+    check: bool = False  # the search keeps the segment from here clear of the parts
 
 
 @dataclass(frozen=True)
@@ -99,10 +115,11 @@ class PointMassLine:
         return float(g[-1]) if len(g) else float(self.times[-1])
 
 
-def _limits(v_max: float, a_max: float, o: RacingOptions, soft: float = 0.0) -> np.ndarray:
+def _limits(v_max: float, a_max: float, o: RacingOptions, rounds: int) -> rf.Limits:
     thrust = o.thrust_accel_max or 0.0
     tan_tilt = math.tan(o.max_tilt) if o.max_tilt is not None else 0.0
-    return np.array([a_max, v_max, thrust, tan_tilt, soft])
+    return rf.Limits(a_max, v_max, thrust, tan_tilt, o.min_gate_speed, o.grid, rounds,
+                     o.share_steps, CHECK_STEP)  # fmt: skip
 
 
 def filter_window(a_max: float, o: RacingOptions) -> float:
@@ -130,7 +147,7 @@ def check_gates(track, v_max: float, a_max: float, o: RacingOptions, arena_low, 
                 f"racing line: gate {gid} must be crossed at {o.min_gate_speed:g} m/s "
                 f"(min_gate_speed), not below the speed limit v_max {v_max:g} m/s"
             )
-        half = free_opening(gate, track.margins) / 2 - o.line_margin - shift
+        half = free_opening(gate, track.margins) / 2 - o.line_margin - shift - WINDOW_SLACK
         if half <= 0:
             raise UnflyableGate(
                 f"racing line: gate {gid}'s opening {gate.kind.opening:g} m shrunk by the "
@@ -174,7 +191,7 @@ def _waypoints(
         gate = track.gate(gid)
         frame = np.asarray(gate.frame, dtype=float)
         direction = 1.0 if float((wp[j] - wp[i]) @ frame[1]) > 0 else -1.0
-        half = free_opening(gate, track.margins) / 2 - o.line_margin - shift
+        half = free_opening(gate, track.margins) / 2 - o.line_margin - shift - WINDOW_SLACK
         c = np.asarray(gate.center, dtype=float)
         local = frame @ (gp[k] - c)
         depth = _frame_depth(world, gid, c, frame[1]) + o.line_margin
@@ -203,6 +220,32 @@ def _waypoints(
     return out
 
 
+def _grid_range(w: _Waypoint, v_max: float, o: RacingOptions, warm: bool) -> np.ndarray:
+    """Waypoint w's (speed, yaw, pitch) ranges: everything the cone allows, or round its last
+    velocity after a repair."""
+    cone_u = cone_w = rf.CONE
+    if w.kind == rf.KIND_GATE and w.depth > 0:
+        cone_u = min(rf.CONE, math.atan(max(w.half - abs(w.offset[0]), 0.0) / w.depth))
+        cone_w = min(rf.CONE, math.atan(max(w.half - abs(w.offset[1]), 0.0) / w.depth))
+    lo = o.min_gate_speed if w.kind == rf.KIND_GATE else 0.0
+    rng = np.array([[lo, 0.999 * v_max], [-cone_u, cone_u], [-cone_w, cone_w]])
+    if warm and w.solved is not None:
+        local = w.frame @ w.solved
+        s = float(np.linalg.norm(w.solved))
+        if s > 1e-6:
+            centre = (
+                s,
+                math.atan2(local[0], max(w.cross * local[1], 1e-9)),
+                math.asin(float(np.clip(local[2] / s, -1.0, 1.0))),
+            )
+            half = (0.2 * v_max, 0.3, 0.3)
+            for d in range(3):
+                width = min(2 * half[d], rng[d, 1] - rng[d, 0])
+                a = float(np.clip(centre[d] - 0.5 * width, rng[d, 0], rng[d, 1] - width))
+                rng[d] = (a, a + width)
+    return rng
+
+
 def solve_point_mass(
     waypoints: list[_Waypoint],
     v_max: float,
@@ -210,90 +253,45 @@ def solve_point_mass(
     o: RacingOptions,
     *,
     tail_weight: float = 0.05,
-    warm: np.ndarray | None = None,
-) -> tuple[PointMassLine, np.ndarray]:
-    """The compass search over the crossings, velocities and limit shares; (line, x)."""
+    warm: bool = False,
+    geo: tuple[np.ndarray, np.ndarray] | None = None,
+) -> PointMassLine:
+    """The graph search over the waypoints' velocities and crossing points
+    (`planners.motion.racing_fast.search`); `warm`: round each waypoint's last solution (after a
+    repair), with fewer rounds. Each waypoint keeps its solution for the next solve."""
     cpu0 = time.process_time()
-    lim = _limits(v_max, a_max, o)
+    if geo is None:
+        geo = (np.zeros((6, 0)), np.zeros((0, 17)))
     n = len(waypoints)
     kind = np.array([w.kind for w in waypoints], dtype=np.int64)
-    pos0 = np.array([w.pos for w in waypoints], dtype=float)
-    frame = np.array([w.frame for w in waypoints], dtype=float)
-    half = np.array([(w.half, w.depth) for w in waypoints], dtype=float)
-    cross = np.array([w.cross for w in waypoints], dtype=float)
-    vfix = np.array([w.vel if w.kind == rf.KIND_START else np.zeros(3) for w in waypoints])
-    var = np.zeros(n, dtype=np.int64)
-    x0, lo, hi, step, dlo, dhi = [], [], [], [], [], []
-
-    def add(value, low, high, st, a, b):
-        x0.append(value)
-        lo.append(low)
-        hi.append(high)
-        step.append(st)
-        dlo.append(a)
-        dhi.append(b)
-
-    for k, w in enumerate(waypoints):
-        var[k] = len(x0)
-        seg_lo, seg_hi = max(0, k - 1), min(n - 2, k)
-        if w.kind == rf.KIND_GATE:  # entry / exit offsets (u, then w), normal speed
-            local = w.frame @ w.vel
-            sn = max(float(w.cross * local[1]), o.min_gate_speed)
-            for off, lat in ((w.offset[0], local[0]), (w.offset[1], local[2])):
-                r = float(np.clip(lat / sn * w.depth, -w.half, w.half))
-                for value in (off - r, off + r):
-                    add(float(np.clip(value, -w.half, w.half)), -w.half, w.half,
-                        0.3 * w.half, seg_lo, seg_hi)  # fmt: skip
-            add(sn, o.min_gate_speed, v_max, 0.3, seg_lo, seg_hi)
-        if w.kind == rf.KIND_PASS:
-            if w.half > 0:
-                add(w.offset[0], -w.half, w.half, 0.3 * w.half, seg_lo, seg_hi)
-                add(w.offset[1], -w.half, w.half, 0.3 * w.half, seg_lo, seg_hi)
-            for i in range(3):
-                add(float(w.vel[i]), -v_max, v_max, 0.3, seg_lo, seg_hi)
-    svar = np.zeros(n - 1, dtype=np.int64)
-    for j in range(n - 1):
-        svar[j] = len(x0)
-        chord = np.abs(waypoints[j + 1].pos - waypoints[j].pos)
-        for step_, share in ((0.15, chord), (0.0, chord)):  # the second pair is unused
-            u = np.maximum(share / max(float(np.linalg.norm(share)), 1e-9), o.split_floor)
-            u /= np.linalg.norm(u)
-            theta = math.atan2(u[1], u[0])
-            phi = math.asin(min(1.0, u[2]))
-            a, b = max(0, j - 1), min(n - 2, j + 1)
-            add(min(max(theta, rf.ANGLE_LO), rf.ANGLE_HI), rf.ANGLE_LO, rf.ANGLE_HI, step_, a, b)
-            add(min(max(phi, rf.ANGLE_LO), rf.ANGLE_HI), rf.ANGLE_LO, rf.ANGLE_HI, step_, a, b)
-    x = np.array(x0, dtype=float) if warm is None or len(warm) != len(x0) else warm.copy()
-    lo_a, hi_a = np.array(lo), np.array(hi)
-    step0 = np.array(step)
-    dlo_a, dhi_a = np.array(dlo, dtype=np.int64), np.array(dhi, dtype=np.int64)
     weight = np.ones(n - 1)
     if kind[-1] in (rf.KIND_END, rf.KIND_FREE):
         weight[-1] = tail_weight
-    sweeps = 0
-    started = None  # the clock starts after the first chunk (which may include the compile)
-    for r, soft in enumerate(o.softness):
-        st = step0 * (0.5**r)
-        lim[4] = soft
-        budget = sweeps + o.sweeps // len(o.softness)
-        while sweeps < budget:
-            chunk = min(25, budget - sweeps)
-            done = rf.search(
-                x, lo_a, hi_a, st, dlo_a, dhi_a, kind, var, svar, pos0, frame, half, cross,
-                vfix, lim, o.min_gate_speed, weight, chunk, o.search_tol,
-            )  # fmt: skip
-            sweeps += done
-            started = time.process_time() if started is None else started
-            if done < chunk or time.process_time() - started > o.time_limit_s:
-                break
-        if started is not None and time.process_time() - started > o.time_limit_s:
-            break
-    lim[4] = 0.0
-    P, Vel, T, ph, ok = rf.profiles(
-        x, kind, var, svar, pos0, frame, half, cross, vfix, lim, o.min_gate_speed
+    wp = rf.Waypoints(
+        kind,
+        np.array([w.pos for w in waypoints], dtype=float),
+        np.array([w.frame for w in waypoints], dtype=float),
+        np.array([w.cross for w in waypoints], dtype=float),
+        np.array([w.half for w in waypoints], dtype=float),
+        np.array([w.depth for w in waypoints], dtype=float),
+        np.array([w.vel if w.kind == rf.KIND_START else np.zeros(3) for w in waypoints]),
+        weight,
+        np.array([w.check for w in waypoints[:-1]], dtype=np.bool_),
+        *geo,
     )
+    rounds = o.warm_rounds if warm else o.grid_rounds
+    lim = _limits(v_max, a_max, o, rounds)
+    off = np.array([w.offset for w in waypoints], dtype=float)
+    vel = wp.vfix.copy()
+    rng = np.array([_grid_range(w, v_max, o, warm) for w in waypoints])
+    cost = rf.search(wp, lim, off, vel, rng)
+    if not math.isfinite(cost):
+        raise PlanningError("racing line: no velocities join the waypoints within the limits")
+    P, Vel, T, ph, ok = rf.profiles(wp, lim, off, vel)
     if not ok or not np.all(np.isfinite(T)):
         raise PlanningError("racing line: an axis could not be re-timed to its segment")
+    for k, w in enumerate(waypoints):
+        w.solved, w.offset = Vel[k].copy(), (float(off[k, 0]), float(off[k, 1]))
     line = PointMassLine(
         P,
         Vel,
@@ -301,13 +299,13 @@ def solve_point_mass(
         ph,
         kind,
         np.array([w.section for w in waypoints]),
-        sweeps,
+        rounds,
         time.process_time() - cpu0,
     )
     short = _crossing_shortfall(line, waypoints, o.min_gate_speed)
     if short:
         raise PlanningError(f"racing line: {short}")
-    return line, x
+    return line
 
 
 def _crossing_shortfall(line: PointMassLine, waypoints, vmin: float) -> str:
@@ -415,6 +413,12 @@ def _winding(loop: np.ndarray, c: np.ndarray) -> float:
     return float(step.sum() / (2 * np.pi))
 
 
+def _over(pts: np.ndarray, pole: CylinderPart) -> bool:
+    """The path passes above the pole where it comes nearest it (in x, y)."""
+    k = int(np.argmin(np.linalg.norm(pts[:, :2] - np.asarray(pole.xy), axis=1)))
+    return bool(pts[k, 2] > pole.z_high)
+
+
 def homotopy_problems(
     pts: np.ndarray, t: np.ndarray, section_times: np.ndarray, guide: Trajectory, world: World
 ) -> list[tuple[int, int]]:
@@ -432,8 +436,8 @@ def homotopy_problems(
         loop = np.concatenate([pts[m], g[::-1]])
         z_low = min(float(pts[m][:, 2].min()), float(g[:, 2].min()))
         for i, pole in poles:
-            if z_low > pole.z_high:  # both fly over it
-                continue
+            if z_low > pole.z_high or _over(pts[m], pole) or _over(g, pole):
+                continue  # over the top: no side to keep (the kernel judges the clearance)
             if abs(_winding(loop, np.asarray(pole.xy))) > 0.5:
                 out.append((s, i))
     return out
@@ -457,7 +461,9 @@ def _guide_point(
     return p[k], v[k]
 
 
-def _pushed(point: np.ndarray, target: np.ndarray, world: World, keep: float) -> np.ndarray:
+def _pushed(
+    point: np.ndarray, target: np.ndarray, world: World, keep: float, push: float = 0.12
+) -> np.ndarray:
     """`point` (on the plan's spline) moved away from the part nearest `target` along the
     part's normal, as far as WINDOW_PUSH beyond `keep` while it stays that clear of every part:
     the plan's side of the part, with room for a window."""
@@ -468,7 +474,7 @@ def _pushed(point: np.ndarray, target: np.ndarray, world: World, keep: float) ->
     if np.linalg.norm(out) < 1e-9:
         return point
     out /= np.linalg.norm(out)
-    for extra in (WINDOW_PUSH, 0.66 * WINDOW_PUSH, 0.33 * WINDOW_PUSH):
+    for extra in (push, 0.66 * push, 0.33 * push):
         c = q + out * (keep + extra)
         if float(np.linalg.norm(c - q)) <= float(np.linalg.norm(point - q)):
             break  # the spline is already further out
@@ -477,32 +483,54 @@ def _pushed(point: np.ndarray, target: np.ndarray, world: World, keep: float) ->
     return point
 
 
-def _seed_section(waypoints, line, section: int, guide: Trajectory, world: World, keep: float):
-    """Windows every SEED_SPACING m along the plan's spline in `section` (clear of its gates
-    by half that): the corridor the line keeps to, the anchor's waypoints along the path."""
-    b = _guide_sections(guide)
-    t = np.linspace(b[section], b[section + 1], 400)
-    p, v, _ = guide.states(t)
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
-    n = int(s[-1] // SEED_SPACING)
-    if n < 1:
-        return
-    marks = np.linspace(0.0, s[-1], n + 2)[1:-1]
-    for m in marks:
-        if m < 0.5 * SEED_SPACING or s[-1] - m < 0.5 * SEED_SPACING:
+def _anchor_blocked(waypoints, plan, world: World, keep: float) -> None:
+    """Where the straight line between a section's ends (the start, gates' centres, the end)
+    cuts a part, the plan's path corners inside that section (between its approach points)
+    become windows, in path order, every segment there kept clear by the search: the
+    planner's homotopy as the anchor's waypoints along the path."""
+    wp = np.asarray(plan.waypoints, dtype=float)
+    segs = list(plan.gate_segments)
+    ends = [w for w in waypoints if w.kind != rf.KIND_PASS]
+    for section in range(len(ends) - 1):
+        a, b = ends[section].pos, ends[section + 1].pos
+        if not world.segments_collide(a[None], b[None])[0]:
             continue
-        k = int(np.searchsorted(s, m))
-        _place(waypoints, line, section, p[k], v[k], world, keep)
+        first = segs[section - 1][1] + 1 if section > 0 else 1
+        last = segs[section][0] if section < len(segs) else len(wp) - 1
+        ks = list(range(first, last))
+        # a path that goes round a gate's frame to reach its side: its approach point too
+        if ends[section].kind == rf.KIND_GATE and ks and _behind(ends[section], wp[ks[0]]) < 0:
+            ks.insert(0, first - 1)
+        if ends[section + 1].kind == rf.KIND_GATE:
+            before = wp[ks[-1]] if ks else ends[section].pos
+            if _behind(ends[section + 1], before) > 0:
+                ks.append(last)
+        groups: list[list[int]] = []  # corners nearer than MIN_WAYPOINT_GAP count as one
+        for k in ks:
+            if groups and np.linalg.norm(wp[k] - wp[groups[-1][0]]) < MIN_WAYPOINT_GAP:
+                groups[-1].append(k)
+            else:
+                groups.append([k])
+        for g in groups:
+            k = g[len(g) // 2]
+            point = _pushed(wp[k], wp[k], world, keep, CORNER_PUSH)
+            tangent = wp[g[-1] + 1] - wp[g[0] - 1]
+            _place(waypoints, section, point, tangent, world, keep, CORNER_WINDOW)
 
 
-def _place(waypoints, line, section, point, vel, world, keep):
+def _behind(gate: _Waypoint, p: np.ndarray) -> float:
+    """Where p lies along the gate's crossing direction (> 0: past it)."""
+    return float((np.asarray(p) - gate.pos) @ (gate.cross * gate.frame[1]))
+
+
+def _place(waypoints, section, point, vel, world, keep, widest=MAX_WINDOW):
     """A window at `point` across `vel`, inserted in section order along the line."""
     n = np.asarray(vel, float) / max(float(np.linalg.norm(vel)), 1e-9)
     u = np.cross([0.0, 0.0, 1.0], n)
     u = u / np.linalg.norm(u) if np.linalg.norm(u) > 1e-6 else np.array([1.0, 0.0, 0.0])
     frame = np.array([u, n, np.cross(n, u)])
     clear = float(min_clearance(np.asarray(point, float)[None, :], world.parts)[0])
-    half = min(MAX_WINDOW, max(0.0, (clear - keep) / math.sqrt(2.0)))
+    half = min(widest, max(0.0, (clear - keep) / math.sqrt(2.0)))
     # just before the gate (or end) that closes the section: seeds come in path order
     idx = next(
         i
@@ -539,7 +567,7 @@ def _insert(
     found = _guide_point(guide, section, target, added)
     if found is None:
         return False  # the repair does not converge
-    point, vel = _pushed(found[0], target, world, keep), found[1]
+    point, vel = _pushed(found[0], target, world, keep, WINDOW_PUSH), found[1]
     n = np.asarray(vel, float) / max(float(np.linalg.norm(vel)), 1e-9)
     u = np.cross([0.0, 0.0, 1.0], n)
     u = u / np.linalg.norm(u) if np.linalg.norm(u) > 1e-6 else np.array([1.0, 0.0, 0.0])
@@ -551,6 +579,7 @@ def _insert(
     frame = np.array([u, n, w_])
     local = frame @ (here[0] - np.asarray(point, float))
     offset = (float(np.clip(local[0], -half, half)), float(np.clip(local[2], -half, half)))
+    waypoints[j].check = True
     waypoints.insert(
         j + 1,
         _Waypoint(
@@ -561,9 +590,61 @@ def _insert(
             vel=v_here[0],
             offset=offset,
             section=section,
+            check=True,
         ),
     )
     return True
+
+
+def _first_missed(pts, t, line: PointMassLine, shift: float, track) -> int:
+    """The first gate of the order the shaped line has no valid crossing of within 0.3 s of
+    its time on the line (the prefix `gates_passed` finds may take a later pass of a gate)."""
+    for k, (gid, tg) in enumerate(zip(track.order, line.gate_times() + shift, strict=True)):
+        near = (t >= tg - 0.3) & (t <= tg + 0.3)
+        idx = np.nonzero(near)[0]
+        if len(idx) < 2 or not valid_crossings(pts[idx[0] : idx[-1] + 1], track.gate(gid)):
+            return k
+    return len(track.order) - 1
+
+
+def _through_missed(waypoints, plan, k: int, keep: float) -> bool:
+    """The k-th gate of the order was not crossed (a slow crossing the shaping smooths away,
+    turning back inside the frame, or an approach from its far side): the plan's approach
+    points of that gate become narrow windows before and after it, so the line comes in and
+    goes on through straight. False if both are there already."""
+    gate = [w for w in waypoints if w.kind == rf.KIND_GATE][k]
+    entry, exit_ = (np.asarray(plan.waypoints[q], dtype=float) for q in plan.gate_segments[k])
+    frame = np.array([gate.frame[0], gate.cross * gate.frame[1], gate.frame[2]])
+    n = frame[1]
+    added = False
+    for point, after in ((exit_, True), (entry, False)):
+        idx = next(q for q, w in enumerate(waypoints) if w is gate)
+        q = idx + 1 if after else idx - 1
+        near = waypoints[q] if 0 <= q < len(waypoints) else None
+        if (
+            near is not None
+            and near.kind == rf.KIND_PASS
+            and np.linalg.norm(near.pos - point) < 1e-9
+        ):
+            continue
+        section = gate.section + 1 if after else gate.section
+        waypoints.insert(idx + 1 if after else idx,
+                         _Waypoint(rf.KIND_PASS, point, frame, min(gate.half, 0.05), vel=n * 1.0,
+                                   section=section))  # fmt: skip
+        added = True
+    return added
+
+
+def _grown_geometry(world: World, grow: float) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel's geometry of `world`'s parts grown by `grow` (and its arena shrunk): what
+    the search keeps its checked segments clear of."""
+    boxes = [replace(p, half=p.half + grow) for p in world.parts if isinstance(p, BoxPart)]
+    poles = [
+        replace(p, radius=p.radius + grow, z_high=p.z_high + grow)
+        for p in world.parts
+        if isinstance(p, CylinderPart)
+    ]
+    return kernel.geometry(boxes, poles, world.arena_low + grow, world.arena_high - grow)
 
 
 # ---- the whole line -------------------------------------------------------------------------
@@ -578,6 +659,28 @@ class FastLine:
     tau: float
 
 
+_COMPILED: list[bool] = []
+
+
+def compile_kernels() -> None:
+    """Compile (or load from the cache) the search's kernels once per process, on a two-segment
+    problem, so no solve's time limit is spent compiling."""
+    if _COMPILED:
+        return
+    wps = [
+        _Waypoint(rf.KIND_START, np.zeros(3)),
+        _Waypoint(rf.KIND_GATE, np.array([1.0, 0.0, 0.0]), np.eye(3)[[1, 0, 2]], 0.1, depth=0.05),
+        _Waypoint(rf.KIND_END, np.array([2.0, 0.0, 0.0])),
+    ]
+    wps[0].check = wps[1].check = True
+    box = BoxPart("box", np.array([1.0, 1.0, 0.0]), np.eye(3), np.full(3, 0.1))
+    geo = kernel.geometry([box], [], np.full(3, -5.0), np.full(3, 5.0))
+    solve_point_mass(wps, 2.0, 4.0, RacingOptions(grid_rounds=2), geo=geo)
+    solve_point_mass(wps[:2] + [_Waypoint(rf.KIND_FREE, np.zeros(3))], 2.0, 4.0,
+                     RacingOptions(grid_rounds=2), geo=geo)  # fmt: skip
+    _COMPILED.append(True)
+
+
 def fast_line(
     plan,
     world: World,
@@ -590,6 +693,7 @@ def fast_line(
     """The verified, shaped point-mass line along `plan`, `guide` its spline (the homotopy and
     the repairs' waypoints). `start_vel`: the line starts in flight at `guide.start` with this
     velocity (a replan), its time 0 the start's."""
+    compile_kernels()
     cpu0 = time.process_time()
     o = options
     track = plan.track
@@ -597,15 +701,17 @@ def fast_line(
         track, v_max, a_max, o, world.arena_low + o.line_margin, world.arena_high - o.line_margin
     )
     waypoints = _waypoints(plan, world, guide, v_max, a_max, o, start_vel)
+    geo = _grown_geometry(world, o.line_margin + shaping_shift(a_max, o) + CHECK_GROW)
     moving = start_vel is not None
     shift = 0.0 if moving else 0.5 * filter_window(a_max, o)
     tau = filter_window(a_max, o)
-    keep = o.line_margin + shaping_shift(a_max, o)
+    keep = o.line_margin + shaping_shift(a_max, o) + CHECK_GROW  # the searched clearance
+    _anchor_blocked(waypoints, plan, world, keep)
     repairs = 0
-    warm = None
+    warm = False
     while True:
-        line, warm = solve_point_mass(
-            waypoints, v_max, a_max, o, tail_weight=o.tail_weight, warm=warm
+        line = solve_point_mass(
+            waypoints, v_max, a_max, o, tail_weight=o.tail_weight, warm=warm, geo=geo
         )
         poly = shaped_poly(line, tau, moving)
         top = float(np.linalg.norm(line.V, axis=1).max())
@@ -643,12 +749,23 @@ def fast_line(
                 )
         if not fixes:
             passed = gates_passed(pts, track)
-            if passed != list(track.order):
-                order = list(track.order)
-                raise PlanningError(f"racing line: the line passes gates {passed}, not {order}")
-            break
+            if passed == list(track.order):
+                break
+            order = list(track.order)
+            why = f"passes gates {passed}, not {order}"
+            if repairs >= o.repairs or not _through_missed(
+                waypoints, plan, _first_missed(pts, t, line, shift, track), keep
+            ):
+                raise PlanningError(f"racing line: the line {why}")
+            repairs += 1
+            warm = True
+            continue
         done = repairs >= o.repairs or time.process_time() - cpu0 > o.total_limit_s
         for tm, s, target, _why in fixes[: o.fixes_per_round]:
+            j = int(np.clip(np.searchsorted(line.times, tm, side="right") - 1, 0, len(line.T) - 1))
+            if not waypoints[j].check and "cuts" in _why:  # first: the search keeps it clear
+                waypoints[j].check = True
+                continue
             done = done or not _insert(waypoints, line, tm, s, target, guide, world, keep)
         if done:
             where = " (in flight)" if moving else ""
@@ -656,7 +773,7 @@ def fast_line(
                 f"racing line{where}: the line {fixes[0][3]} after {repairs} repairs"
             )
         repairs += 1
-        warm = None
+        warm = True
     traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
     return FastLine(traj, line, repairs, time.process_time() - cpu0, tau)
 
@@ -692,7 +809,7 @@ def racing_trajectory(
     point_mass: bool = False,
 ) -> tuple[Trajectory, RacingInfo]:
     """The racing line along `plan`'s homotopy and its record: the compiled line, or with
-    `refine` the CasADi / IPOPT solve started from it (`planners.racing_refine`). `spline` is
+    `refine` the CasADi / IPOPT solve started from it (`planners.motion.racing_refine`). `spline` is
     the plan's spline under the same limits (the homotopy and the repairs' guide).
     `point_mass` (refine only) also solves the point-mass reference."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
@@ -718,7 +835,7 @@ def racing_trajectory(
         if not refine:  # with refine, the NLP starts from the spline instead, as it used to
             raise
     if refine:
-        from planners.racing_refine import refined_trajectory
+        from planners.motion.racing_refine import refined_trajectory
 
         traj, info = refined_trajectory(
             plan, world, v_max, a_max, options=options, spline=guess, point_mass=point_mass
