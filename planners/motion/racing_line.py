@@ -761,7 +761,8 @@ def fast_line(
             warm = True
             continue
         done = repairs >= o.repairs or time.process_time() - cpu0 > o.total_limit_s
-        for tm, s, target, _why in fixes[: o.fixes_per_round]:
+        # latest first: an insert shifts the indices after it (`j` is the solved line's)
+        for tm, s, target, _why in sorted(fixes[: o.fixes_per_round], key=lambda f: -f[0]):
             j = int(np.clip(np.searchsorted(line.times, tm, side="right") - 1, 0, len(line.T) - 1))
             if not waypoints[j].check and "cuts" in _why:  # first: the search keeps it clear
                 waypoints[j].check = True
