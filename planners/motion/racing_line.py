@@ -86,6 +86,8 @@ class _Waypoint:
     gate_id: int | None = None
     solved: np.ndarray | None = None  # its velocity in the last solve (a re-solve's start)
     check: bool = False  # the search keeps the segment from here clear of the parts
+    dirty: bool = True  # changed since the last solve (a repair re-solves round these)
+    frozen: bool = False  # a window's fixed end (its solved state, not the line's own end)
 
 
 @dataclass(frozen=True)
@@ -246,6 +248,46 @@ def _grid_range(w: _Waypoint, v_max: float, o: RacingOptions, warm: bool) -> np.
     return rng
 
 
+def _problem(waypoints: list[_Waypoint], tail_weight: float, geo) -> rf.Waypoints:
+    """The kernels' view of the waypoints (the start's and the goal's velocity fixed)."""
+    if geo is None:
+        geo = (np.zeros((6, 0)), np.zeros((0, 17)))
+    n = len(waypoints)
+    kind = np.array([w.kind for w in waypoints], dtype=np.int64)
+    weight = np.ones(n - 1)
+    if kind[-1] in (rf.KIND_END, rf.KIND_FREE) and not waypoints[-1].frozen:
+        weight[-1] = tail_weight
+    fixed_vel = (rf.KIND_START, rf.KIND_END)
+    return rf.Waypoints(
+        kind,
+        np.array([w.pos for w in waypoints], dtype=float),
+        np.array([w.frame for w in waypoints], dtype=float),
+        np.array([w.cross for w in waypoints], dtype=float),
+        np.array([w.half for w in waypoints], dtype=float),
+        np.array([w.depth for w in waypoints], dtype=float),
+        np.array([w.vel if w.kind in fixed_vel else np.zeros(3) for w in waypoints]),
+        weight,
+        np.array([w.check for w in waypoints[:-1]], dtype=np.bool_),
+        *geo,
+    )
+
+
+def _line(waypoints, wp: rf.Waypoints, lim: rf.Limits, off, vel, vmin: float, cpu0: float):
+    """The solved velocities and crossings as a line (each waypoint keeps its solution)."""
+    P, Vel, T, ph, ok = rf.profiles(wp, lim, off, vel)
+    if not ok or not np.all(np.isfinite(T)):
+        raise PlanningError("racing line: an axis could not be re-timed to its segment")
+    for k, w in enumerate(waypoints):
+        w.solved, w.offset = Vel[k].copy(), (float(off[k, 0]), float(off[k, 1]))
+        w.dirty = False
+    line = PointMassLine(P, Vel, T, ph, wp.kind, np.array([w.section for w in waypoints]),
+                         lim.rounds, time.process_time() - cpu0)  # fmt: skip
+    short = _crossing_shortfall(line, waypoints, vmin)
+    if short:
+        raise PlanningError(f"racing line: {short}")
+    return line
+
+
 def solve_point_mass(
     waypoints: list[_Waypoint],
     v_max: float,
@@ -260,25 +302,7 @@ def solve_point_mass(
     (`planners.motion.racing_fast.search`); `warm`: round each waypoint's last solution (after a
     repair), with fewer rounds. Each waypoint keeps its solution for the next solve."""
     cpu0 = time.process_time()
-    if geo is None:
-        geo = (np.zeros((6, 0)), np.zeros((0, 17)))
-    n = len(waypoints)
-    kind = np.array([w.kind for w in waypoints], dtype=np.int64)
-    weight = np.ones(n - 1)
-    if kind[-1] in (rf.KIND_END, rf.KIND_FREE):
-        weight[-1] = tail_weight
-    wp = rf.Waypoints(
-        kind,
-        np.array([w.pos for w in waypoints], dtype=float),
-        np.array([w.frame for w in waypoints], dtype=float),
-        np.array([w.cross for w in waypoints], dtype=float),
-        np.array([w.half for w in waypoints], dtype=float),
-        np.array([w.depth for w in waypoints], dtype=float),
-        np.array([w.vel if w.kind == rf.KIND_START else np.zeros(3) for w in waypoints]),
-        weight,
-        np.array([w.check for w in waypoints[:-1]], dtype=np.bool_),
-        *geo,
-    )
+    wp = _problem(waypoints, tail_weight, geo)
     rounds = o.warm_rounds if warm else o.grid_rounds
     lim = _limits(v_max, a_max, o, rounds)
     off = np.array([w.offset for w in waypoints], dtype=float)
@@ -287,25 +311,63 @@ def solve_point_mass(
     cost = rf.search(wp, lim, off, vel, rng)
     if not math.isfinite(cost):
         raise PlanningError("racing line: no velocities join the waypoints within the limits")
-    P, Vel, T, ph, ok = rf.profiles(wp, lim, off, vel)
-    if not ok or not np.all(np.isfinite(T)):
-        raise PlanningError("racing line: an axis could not be re-timed to its segment")
-    for k, w in enumerate(waypoints):
-        w.solved, w.offset = Vel[k].copy(), (float(off[k, 0]), float(off[k, 1]))
-    line = PointMassLine(
-        P,
-        Vel,
-        T,
-        ph,
-        kind,
-        np.array([w.section for w in waypoints]),
-        rounds,
-        time.process_time() - cpu0,
-    )
-    short = _crossing_shortfall(line, waypoints, o.min_gate_speed)
-    if short:
-        raise PlanningError(f"racing line: {short}")
-    return line
+    return _line(waypoints, wp, lim, off, vel, o.min_gate_speed, cpu0)
+
+
+def _frozen(w: _Waypoint, kind: int) -> _Waypoint:
+    """w as the fixed end of a window: its solved crossing point and velocity, nothing free."""
+    u, v = w.offset
+    point = w.pos + u * w.frame[0] + v * w.frame[2] if w.half > 0 else w.pos
+    return replace(w, kind=kind, pos=np.asarray(point, float), half=0.0, offset=(0.0, 0.0),
+                   vel=np.asarray(w.solved, float).copy(), frozen=True)  # fmt: skip
+
+
+def windows(dirty: list[int], n: int, reach: int) -> list[tuple[int, int]]:
+    """Disjoint index ranges [a, b] holding every changed waypoint `reach` deep inside (the
+    ends a and b stay as solved, unless they are the line's own start or end)."""
+    out: list[tuple[int, int]] = []
+    for k in sorted(set(dirty)):
+        a, b = max(0, k - reach), min(n - 1, k + reach)
+        if out and a <= out[-1][1]:
+            out[-1] = (out[-1][0], b)
+        else:
+            out.append((a, b))
+    return out
+
+
+def solve_windows(
+    waypoints: list[_Waypoint],
+    dirty: list[int],
+    v_max: float,
+    a_max: float,
+    o: RacingOptions,
+    *,
+    tail_weight: float = 0.05,
+    geo: tuple[np.ndarray, np.ndarray] | None = None,
+    reach: int = 3,
+) -> PointMassLine:
+    """A repair's re-solve, local: the graph search over the waypoints within `reach` of the
+    changed ones only, the rest of the chain kept as solved (its ends fixed at their solved
+    states), then the whole line re-timed. Linear in the waypoints: a repair costs its
+    window, not the line."""
+    cpu0 = time.process_time()
+    n = len(waypoints)
+    for a, b in windows(dirty, n, reach):
+        sub = list(waypoints[a : b + 1])
+        if a > 0:
+            sub[0] = _frozen(sub[0], rf.KIND_START)
+        if b < n - 1:
+            sub[-1] = _frozen(sub[-1], rf.KIND_END)
+        solve_point_mass(sub, v_max, a_max, o, tail_weight=tail_weight, warm=True, geo=geo)
+        for k in range(1 if a > 0 else 0, len(sub) - (1 if b < n - 1 else 0)):
+            waypoints[a + k].solved, waypoints[a + k].offset = sub[k].solved, sub[k].offset
+    for w in waypoints:
+        w.dirty = False
+    wp = _problem(waypoints, tail_weight, geo)
+    lim = _limits(v_max, a_max, o, o.warm_rounds)
+    off = np.array([w.offset for w in waypoints], dtype=float)
+    vel = np.array([w.solved if w.solved is not None else np.zeros(3) for w in waypoints])
+    return _line(waypoints, wp, lim, off, vel, o.min_gate_speed, cpu0)
 
 
 def _crossing_shortfall(line: PointMassLine, waypoints, vmin: float) -> str:
@@ -559,10 +621,12 @@ def _insert(
     (less `keep`), the crossing anywhere in it."""
     j = int(np.clip(np.searchsorted(line.times, t_pm, side="right") - 1, 0, len(line.T) - 1))
     added = [w.pos for w in waypoints if w.kind == rf.KIND_PASS and w.section == section]
-    for w in waypoints:  # one near already: narrow it towards the plan's spline
-        if w.kind == rf.KIND_PASS and np.linalg.norm(w.pos - target) < MIN_WAYPOINT_GAP:
+    for w in waypoints:  # one near already (in this section: a track may pass here twice)
+        near = np.linalg.norm(w.pos - target) < MIN_WAYPOINT_GAP
+        if w.kind == rf.KIND_PASS and w.section == section and near:
             if w.half >= 0.005:
                 w.half *= 0.5
+                w.dirty = True
                 return True
     found = _guide_point(guide, section, target, added)
     if found is None:
@@ -579,7 +643,7 @@ def _insert(
     frame = np.array([u, n, w_])
     local = frame @ (here[0] - np.asarray(point, float))
     offset = (float(np.clip(local[0], -half, half)), float(np.clip(local[2], -half, half)))
-    waypoints[j].check = True
+    waypoints[j].check = waypoints[j].dirty = True
     waypoints.insert(
         j + 1,
         _Waypoint(
@@ -710,9 +774,13 @@ def fast_line(
     repairs = 0
     warm = False
     while True:
-        line = solve_point_mass(
-            waypoints, v_max, a_max, o, tail_weight=o.tail_weight, warm=warm, geo=geo
-        )
+        if warm:  # a repair: re-solved round what changed
+            dirty = [k for k, w in enumerate(waypoints) if w.dirty]
+            line = solve_windows(waypoints, dirty, v_max, a_max, o, tail_weight=o.tail_weight,
+                                 geo=geo)  # fmt: skip
+        else:
+            line = solve_point_mass(waypoints, v_max, a_max, o, tail_weight=o.tail_weight,
+                                    geo=geo)  # fmt: skip
         poly = shaped_poly(line, tau, moving)
         top = float(np.linalg.norm(line.V, axis=1).max())
         t = dense_times(poly, max(top, v_max))
@@ -766,6 +834,7 @@ def fast_line(
             j = int(np.clip(np.searchsorted(line.times, tm, side="right") - 1, 0, len(line.T) - 1))
             if not waypoints[j].check and "cuts" in _why:  # first: the search keeps it clear
                 waypoints[j].check = True
+                waypoints[j].dirty = waypoints[j + 1].dirty = True
                 continue
             done = done or not _insert(waypoints, line, tm, s, target, guide, world, keep)
         if done:

@@ -211,3 +211,34 @@ def test_refine_starts_from_the_spline_when_the_compiled_line_fails(setup, splin
     )
     assert refined.method == "time-optimal" and info.initial_guess == "spline"
     assert refined.lap_duration < spline.lap_duration
+
+
+def test_repair_windows_merge_and_hold_the_changed_waypoints_inside():
+    from planners.motion.racing_line import windows
+
+    assert windows([5], 20, 3) == [(2, 8)]
+    assert windows([1, 18], 20, 3) == [(0, 4), (15, 19)]
+    assert windows([5, 9], 20, 3) == [(2, 12)]  # overlapping ranges become one
+
+
+def test_a_local_re_solve_keeps_the_chain_outside_its_window():
+    from planners.motion import racing_fast as rf
+    from planners.motion.racing_line import _Waypoint, solve_point_mass, solve_windows
+
+    frame = np.eye(3)[[1, 0, 2]]  # crossing along +x
+    wps = [_Waypoint(rf.KIND_START, np.zeros(3))]
+    for k in range(1, 7):
+        wps.append(_Waypoint(rf.KIND_GATE, np.array([1.5 * k, 0.3 * (k % 2), 1.0]), frame,
+                             0.1, depth=0.05))  # fmt: skip
+    wps.append(_Waypoint(rf.KIND_END, np.array([11.0, 0.0, 1.0])))
+    o = RacingOptions(grid_rounds=6)
+    full = solve_point_mass(wps, 4.0, 8.0, o)
+    before = [w.solved.copy() for w in wps]
+    wps[6].half *= 0.5  # a repair narrows one window
+    wps[6].dirty = True
+    local = solve_windows(wps, [6], 4.0, 8.0, o, reach=2)
+    for k in range(0, 5):  # outside [4, 8], and its fixed end 4: as solved
+        np.testing.assert_array_equal(wps[k].solved, before[k])
+    np.testing.assert_allclose(local.T[:4], full.T[:4])
+    assert np.all(np.isfinite(local.T)) and not any(w.dirty for w in wps)
+    assert abs(local.lap - full.lap) < 0.5  # the rest of the chain re-joins it
