@@ -344,12 +344,12 @@ def solve_windows(
     *,
     tail_weight: float = 0.05,
     geo: tuple[np.ndarray, np.ndarray] | None = None,
-    reach: int = 3,
+    reach: int = 5,
 ) -> PointMassLine:
     """A repair's re-solve, local: the graph search over the waypoints within `reach` of the
-    changed ones only, the rest of the chain kept as solved (its ends fixed at their solved
-    states), then the whole line re-timed. Linear in the waypoints: a repair costs its
-    window, not the line."""
+    changed ones only (5: narrower windows lose lap time), the rest of the chain kept as
+    solved (the window's ends fixed at their solved states), then the whole line re-timed.
+    Linear in the waypoints: a repair costs its window, not the line."""
     cpu0 = time.process_time()
     n = len(waypoints)
     for a, b in windows(dirty, n, reach):
