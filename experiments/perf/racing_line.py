@@ -15,9 +15,11 @@ and the race time (lsy's clock: from the first control step on the ground to the
 A track no race can fly under "inflate" (its gates close under the cover: lsy-level2) is
 planned and flown on its nominal world ("replan"'s), and says so. Then: the cost in gates
 (`--laps-of`, default aer1217: the track's order repeated to 8, 16 and 32 gates, one plan each,
-the line's CPU per gate), and the in-flight re-solve (`planners.replan.replan_rest` with
-`--trajectory time-optimal` from 8 instants along the spline on the nominal world: the median
-CPU of the line's re-solve of the remaining gates).
+the line's CPU per gate), the line on every track planned with the race's default budget (what
+`gateplan race TRACK --trajectory time-optimal` flies: made or fallen back, CPU, planned lap),
+and the in-flight re-solve (`planners.replan.replan_rest` with `--trajectory time-optimal`
+from 8 instants along the spline on the nominal world: the median CPU of the line's re-solve
+of the remaining gates).
 
 `--before` also builds and flies the CasADi / IPOPT line (`--refine`, the offline reference,
 seconds to minutes of CPU per track) in the same process: the before/after of issue 20.
@@ -149,6 +151,31 @@ def scaling_rows(track, args, v: float, a: float) -> list[dict]:
     return rows
 
 
+def default_budget_rows(paths, v: float, a: float) -> list[dict]:
+    """The line on every shipped track planned with the race's default budget (the planner's
+    own stopping rule: what `gateplan race TRACK --trajectory time-optimal` flies), not flown."""
+    from experiments.tracks.validate import validate_track
+
+    rows = []
+    for path in paths:
+        track = load_track(path)
+        if validate_track(track, PlanSettings().approach, "inflate"):
+            track = track.nominal()
+        world = World.from_track(track)
+        plan = plan_race(track, world=world)
+        if not plan.solved:
+            rows.append({"track": track.name, "failure": plan.failure})
+            continue
+        line = TrajectorySettings(v_max=v, a_max=a, method="time-optimal")
+        c0 = time.process_time()
+        traj = build_trajectory(plan, world, line, racing=racing_options())
+        cpu = time.process_time() - c0
+        rows.append({"track": track.name, "line_cpu_s": cpu, "made": traj.method,
+                     "planned_s": traj.lap_duration,
+                     "fallback": (traj.info or {}).get("fallback", "")})  # fmt: skip
+    return rows
+
+
 def resolve_row(track, args, v: float, a: float) -> dict:
     """The in-flight re-solve: `replan_rest` with the line from 8 instants along the spline
     (nominal world, the replan policy's), the CPU of each line re-solve (its record's)."""
@@ -272,6 +299,8 @@ def main(argv: list[str] | None = None) -> int:
             if r.get(f"{tag}_fallback"):
                 print(f"  {r['track']} {tag}: fell back to the spline: {r[f'{tag}_fallback']}")
     v, a = limits[0]
+    print(f"with the race's default planner budget (the planner's own stopping rule, {v:g}/{a:g}):")
+    print(pd.DataFrame(default_budget_rows(paths, v, a)).to_string(index=False))
     if args.laps_of:
         base = load_track(args.laps_of)
         scaling = pd.DataFrame(scaling_rows(base, args, v, a))

@@ -39,3 +39,23 @@ def test_speed_plot_of_both_methods(spline, line, tmp_path):  # noqa: F811
 
     out = plot_speed_by_method({"spline": spline, "time-optimal": line[0]}, tmp_path / "s.png")
     assert (tmp_path / "s.png").stat().st_size > 1000 and out.endswith("s.png")
+
+
+def test_forest_with_the_race_default_budget_gets_the_line_not_the_spline():
+    """`gateplan race forest --trajectory time-optimal`'s plan (the planner's own stopping rule)
+    needs a dozen repairs in one round: each must land in its own segment (they fell back)."""
+    from collision.world import World
+    from experiments.flight import racing_options
+    from experiments.tracks import load_track
+    from planners.motion.settings import TrajectorySettings
+    from planners.motion.trajectory import build_trajectory
+    from planners.race import plan_race
+
+    track = load_track("forest")
+    world = World.from_track(track)
+    plan = plan_race(track, world=world)
+    limits = TrajectorySettings(v_max=4.0, a_max=8.0, method="time-optimal")
+    traj = build_trajectory(plan, world, limits, racing=racing_options())
+    assert traj.method == "time-optimal", (traj.info or {}).get("fallback")
+    slow = build_trajectory(plan, world, TrajectorySettings(v_max=4.0, a_max=8.0))
+    assert traj.lap_duration < 0.9 * slow.lap_duration
