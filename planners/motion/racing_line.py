@@ -23,7 +23,9 @@
    against the parts grown by the margins, cheapest first); if it still cuts, or goes round a
    pole the other way, a waypoint on the plan's verified spline is added there; a gate the
    shaped line misses gets the plan's exit point after it; and the line is solved again
-   (`repairs` times at most), else `PlanningError` says where.
+   round what changed (`solve_windows`: the search over the waypoints within 5 of the
+   changed ones, the rest of the chain kept; `repairs` times at most), else `PlanningError`
+   says where.
 
 Limits the line cannot meet at all (an opening closed by the margins, a gate outside the
 arena, a crossing speed at the speed limit) are `UnflyableGate` naming the gate: a flight
