@@ -69,6 +69,11 @@ CHECK_STEP = 0.04  # m between the samples of a segment the search keeps clear
 CHECK_GROW = 0.005  # m the search keeps beyond the line's margins (its check is coarser)
 WINDOW_SLACK = 0.008  # m a window keeps inside that clearance (its edge would touch)
 MIN_WAYPOINT_GAP = 0.25  # m: a repair nearer an added waypoint narrows it instead
+# A ground start (lsy's clock) climbs before it turns: below GROUND_CLEAR above the start the
+# line keeps within GROUND_REACH of it sideways, else the drone, leaning into the turn, touches
+# the ground (measured on lsy level 2: the line dashed sideways at 1.5 cm and crashed)
+GROUND_CLEAR = 0.05  # m
+GROUND_REACH = 0.03  # m
 
 
 # ---- the problem ----------------------------------------------------------------------------
@@ -701,6 +706,17 @@ def _through_missed(waypoints, plan, k: int, keep: float) -> bool:
     return added
 
 
+def _skims_ground(pts: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """Indices of a ground start's samples below GROUND_CLEAR above it and further than
+    GROUND_REACH from it sideways (none for a start in the air)."""
+    start = np.asarray(start, dtype=float)
+    if start[2] > GROUND_CLEAR:
+        return np.zeros(0, dtype=int)
+    low = pts[:, 2] < start[2] + GROUND_CLEAR
+    wide = np.linalg.norm(pts[:, :2] - start[:2], axis=1) > GROUND_REACH
+    return np.nonzero(low & wide)[0]
+
+
 def _grown_geometry(world: World, grow: float) -> tuple[np.ndarray, np.ndarray]:
     """The kernel's geometry of `world`'s parts grown by `grow` (and its arena shrunk): what
     the search keeps its checked segments clear of."""
@@ -791,7 +807,13 @@ def fast_line(
         sect_t = np.concatenate([[0.0], line.gate_times(), [line.times[-1]]]) + shift
         sect_t[0], sect_t[-1] = 0.0, poly.x[-1]
         bad = np.nonzero(world.segments_collide(pts[:-1], pts[1:]))[0]
+        low = [] if moving else _skims_ground(pts, guide.start)
         fixes = []
+        if len(low):  # a ground start turning before it has climbed: a window at the lift
+            k = int(low[0])
+            lift = np.asarray(guide.start, float) + np.array([0.0, 0.0, 2 * GROUND_CLEAR])
+            fixes.append((t_pm[k], 0, lift, "skims the ground near ({:.3f}, {:.3f}, {:.3f})"
+                          .format(*pts[k])))  # fmt: skip
         if len(bad):  # every cut, one repair per stretch (cuts 0.2 s apart are separate)
             last = -math.inf
             for k in bad:
@@ -809,7 +831,7 @@ def fast_line(
                         "cuts a part near ({:.3f}, {:.3f}, {:.3f})".format(*pts[k]),
                     )
                 )
-        else:
+        elif not fixes:
             for s, i in homotopy_problems(pts, t, sect_t, guide, world):
                 pole = world.parts[i]
                 k = int(np.argmin(np.linalg.norm(pts[:, :2] - pole.xy, axis=1)))

@@ -442,3 +442,13 @@ def test_version(capsys):
         main(["--version"])
     assert e.value.code == 0
     assert re.fullmatch(r"gateplan \S+\n", capsys.readouterr().out)
+
+
+def test_a_hover_starts_in_the_air():
+    from experiments.flight.settings import FlightSettings
+    from planners.errors import ConfigError
+
+    assert FlightSettings().from_ground
+    assert not FlightSettings(hover_s=1.0).from_ground
+    with pytest.raises(ConfigError, match="from_ground"):
+        FlightSettings(hover_s=1.0, from_ground=True)

@@ -63,11 +63,17 @@ def test_the_trajectory_starts_at_rest_on_the_ground(level2):
     assert lsy_plan(plan, world, ground=False, finish=False) is plan
 
 
-def test_a_hover_starts_in_the_air():
-    from experiments.flight.settings import FlightSettings
-    from planners.errors import ConfigError
+def test_the_racing_line_climbs_before_it_turns(level2):
+    """From the ground the line keeps near the start until it has climbed: leaning into a
+    sideways dash at 1.5 cm the drone touched the ground (lsy level 2, every trial)."""
+    from planners.motion.racing_line import GROUND_CLEAR, GROUND_REACH
+    from planners.motion.settings import TrajectorySettings
 
-    assert FlightSettings().from_ground
-    assert not FlightSettings(hover_s=1.0).from_ground
-    with pytest.raises(ConfigError, match="from_ground"):
-        FlightSettings(hover_s=1.0, from_ground=True)
+    track, world, plan = level2
+    line = build_trajectory(lsy_plan(plan, world), world, TrajectorySettings(method="time-optimal"))
+    assert line.method == "time-optimal", line.info.get("fallback")
+    pos, _, _ = line.states(np.linspace(0.0, line.duration, 4000))
+    start = np.asarray(track.start_pos, dtype=float)
+    low = pos[:, 2] < start[2] + GROUND_CLEAR
+    assert low[0] and not low[-1]
+    assert np.linalg.norm(pos[low, :2] - start[:2], axis=1).max() <= GROUND_REACH + 1e-9
