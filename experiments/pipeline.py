@@ -139,9 +139,21 @@ def race(
             from experiments.flight.fly import racing_options
 
             racing = racing_options()
+        flight_limits, waits = settings.flight, ""
+        if policy == "replan" and settings.flight.method == "time-optimal":
+            from experiments.flight.sensing import line_waits, unseen_uncertain
+
+            unseen = unseen_uncertain(track, track.order)
+            if unseen:  # the first line would cross openings that may not be there
+                flight_limits = settings.flight.model_copy(update={"method": "spline"})
+                waits = line_waits(unseen)
         traj = build_trajectory(
-            flown_plan(plan_, world, settings.flight), world, settings.flight, racing=racing
+            flown_plan(plan_, world, settings.flight), world, flight_limits, racing=racing
         )
+        if waits:
+            from planners.motion.trajectory import spline_instead
+
+            traj = spline_instead(traj, waits)
         stage("trajectory", t0, traj)
     if traj is not None and until == "flight":
         t0 = time.perf_counter()

@@ -102,9 +102,33 @@ class Sensing:
                     out.append((name, d))
         return out
 
+    def unseen_uncertain(self, gate_ids) -> list[int]:
+        """Of `gate_ids`, the gates whose pose is uncertain and not yet seen."""
+        return unseen_uncertain(self.nominal, gate_ids, self.seen)
+
     def known(self) -> Track:
         """The track as the planner may know it now."""
         return replace(self.nominal, gates=tuple(self.gates), obstacles=tuple(self.poles))
+
+
+def unseen_uncertain(track: Track, gate_ids, seen=()) -> list[int]:
+    """Of `gate_ids`, the gates of `track` whose pose bounds are not exact and that are not in
+    `seen` (names "gate N"): a minimum-time line through them would use an opening that may
+    not be where the nominal track has it."""
+    index = {g.id: i for i, g in enumerate(track.gates)}
+    out = []
+    for gid in gate_ids:
+        bounds = track.uncertainty.gate(index[gid])
+        exact = not (any(bounds.low) or any(bounds.high))
+        if not exact and f"gate {gid}" not in seen:
+            out.append(gid)
+    return out
+
+
+def line_waits(gate_ids) -> str:
+    """Why a replan (or the first trajectory) keeps the spline: the gates not yet seen."""
+    ids = ", ".join(map(str, gate_ids))
+    return f"the line waits for the true pose of gate{'s' if len(gate_ids) > 1 else ''} {ids}"
 
 
 START_CLEARANCE = 0.02  # m the replan's start keeps from the real parts when its margin shrinks
@@ -199,11 +223,17 @@ class Replanner:
             + [leg.start for leg in legs[1:]]
         )
         world = replan_world(known, np.array(ends))
+        limits, waits = self.limits, ""
+        if limits.method == "time-optimal":  # the line only through gates whose pose is seen
+            unseen = self.sensing.unseen_uncertain(known.order[next_gate:])
+            if unseen:
+                limits = limits.model_copy(update={"method": "spline"})
+                waits = line_waits(unseen)
         res = replan_rest(
             known,
             world,
             self.plan,
-            self.limits,
+            limits,
             traj,
             start,
             next_gate,
@@ -214,6 +244,8 @@ class Replanner:
             line_wait_s=LINE_WAIT_S if self.fixed is None else None,
             run_out=self.run_out,
         )
+        if waits:
+            res = replace(res, line_fallback=waits)
         unwaited = res.unwaited_s  # the line's time past the deadline: the flight never waits
         joined, wait = None, 0.0
         # the blend is chosen once its start is known; choosing it takes time too, so on a

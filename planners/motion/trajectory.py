@@ -102,19 +102,23 @@ def build_trajectory(
     except PlanningError as e:
         if not fallback:
             raise
-        reason = " ".join(e.lines)
-        return replace(
-            spline,
-            info={
-                "method": "spline",
-                "requested": "time-optimal",
-                "status": "fallback",
-                "fallback": reason,
-                "fallback_reason": reason,
-                "bound": None,
-                "ratio": None,
-            },
-        )
+        return spline_instead(spline, " ".join(e.lines))
+
+
+def spline_instead(spline: Trajectory, reason: str) -> Trajectory:
+    """The spline flown where the racing line was asked for, its record saying why."""
+    return replace(
+        spline,
+        info={
+            "method": "spline",
+            "requested": "time-optimal",
+            "status": "fallback",
+            "fallback": reason,
+            "fallback_reason": reason,
+            "bound": None,
+            "ratio": None,
+        },
+    )
 
 
 def line_options(settings: TrajectorySettings, racing: RacingOptions | None) -> RacingOptions:

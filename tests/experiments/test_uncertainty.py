@@ -363,3 +363,40 @@ def test_sweep_trials_and_policies_are_axes(tmp_path):
         read_config(_sweep(tmp_path, "trials = 3"))
     with pytest.raises(ConfigError, match=r"bench\.uncertainty"):
         read_config(_sweep(tmp_path, 'fly = true\nuncertainty = "guess"'))
+
+
+def test_the_racing_line_waits_for_an_uncertain_gate_to_be_seen():
+    """A minimum-time line through a gate whose pose is not yet seen crosses an opening that
+    may not be there (lsy level 2: the line through nominal gates hit gate 1 in 15 % of
+    trials): replans keep the spline until every remaining uncertain gate is seen."""
+    from experiments.flight.sensing import Sensing, line_waits, unseen_uncertain
+
+    track = load_track("lsy-level2")
+    assert unseen_uncertain(track, track.order) == list(track.order)
+    exact = replace(track, uncertainty=replace(track.uncertainty, gates=()))
+    assert unseen_uncertain(exact, exact.order) == []
+    sensing = Sensing(track, true_track(track, 0, 0, 0.3))
+    first = track.gate(track.order[0])
+    sensing.observe(np.asarray(first.center, dtype=float), 1.0)
+    assert sensing.unseen_uncertain(track.order) == list(track.order[1:])
+    assert line_waits([2]) == "the line waits for the true pose of gate 2"
+    assert line_waits([2, 3]).endswith("of gates 2, 3")
+
+
+@pytest.mark.integration
+def test_a_replan_race_keeps_the_spline_until_the_gates_are_seen(tmp_path):
+    from experiments.pipeline import race
+    from experiments.settings import RaceSettings
+
+    settings = RaceSettings.model_validate(
+        {
+            "uncertainty": "replan",
+            "trial": 0,
+            "plan": {"iterations": 300},
+            "flight": {"method": "time-optimal", "latency": 0.05},
+        }
+    )
+    result = race(load_track("lsy-level2"), settings, until="trajectory")
+    info = result.trajectory.info
+    assert result.trajectory.method == "spline" and info["requested"] == "time-optimal"
+    assert info["fallback_reason"] == "the line waits for the true pose of gates 1, 2, 3, 4"
