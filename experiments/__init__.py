@@ -23,9 +23,9 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from collision.lazy import lazy_attributes
 from planners.errors import *  # noqa: F403 (the library's error types, all re-exported)
 from planners.errors import __all__ as _ERRORS
-from planners.lazy import lazy_attributes
 
 if TYPE_CHECKING:  # what IDEs and type checkers see; loaded lazily at run time
     from experiments.flight.fly import FlightResult

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from planners.lazy import lazy_attributes
+from collision.lazy import lazy_attributes
 
 if TYPE_CHECKING:  # what IDEs and type checkers see; loaded lazily at run time
     from experiments.flight.fly import (

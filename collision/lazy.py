@@ -1,4 +1,4 @@
-"""Package maps that load on first use: `import planners` stays cheap, names stay where they live.
+"""Package maps that load on first use: `import collision` stays cheap, names stay where they live.
 
 A package's `__init__` lists its public names and the modules that hold them; `lazy_attributes`
 gives it the module `__getattr__` and `__dir__` (PEP 562) that import a module when one of its
