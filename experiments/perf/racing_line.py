@@ -1,16 +1,23 @@
-"""Racing line benchmark: the compiled line's CPU time, its lap against the lap bound, race time.
+"""Racing line benchmark: the compiled line's CPU, its lap against the point-mass optimum, races.
 
-    python -m experiments.perf.racing_line [--tracks NAME ...] [--limits V/A ...] [--before]
+    python -m experiments.perf.racing_line [--tracks NAME ...] [--limits V/A ...] [--no-optimum]
                                            [--laps-of TRACK] [--out CSV]
 
 For every shipped track (one plan each: biased RRT*, seed 0, 2000 iterations per leg) and every
-(v_max, a_max) (default 4/8): the spline flown; the racing line (`--trajectory time-optimal`,
-the vehicle's thrust and lean limits) built as the pipeline builds it and flown; and the lap
-bound (`planners.motion.racing_refine.lap_bound`: the exact point-mass limits through the full
-openings, a relaxation, so below every feasible lap). Printed per track: the trajectory stage's
-CPU time (spline + line, `time.process_time` of this process: the machine may be shared), what
-flew (the line, or the spline it fell back to and why), the planned and flown lap, lap / bound,
-and the race time (lsy's clock: from the first control step on the ground to the last gate).
+(v_max, a_max) (default 4/8), on the plan as planned (from the hover point):
+- the spline, flown;
+- the racing line (`--trajectory time-optimal`, the vehicle's thrust and lean limits), built as
+  the pipeline builds it and flown: the trajectory stage's CPU (`time.process_time` of this
+  process: the machine may be shared), what flew (the line, or the spline and why), the planned
+  and flown lap;
+- the point-mass optimum: the CasADi / IPOPT point-mass program solved from the refined line
+  (`--refine`, itself flown too), the same margins and openings: the reference of the lap target
+  (`line / opt`). Seconds on aer1217, about a minute on forest; `--no-optimum` skips it;
+- the lap bound (`planners.motion.racing_refine.lap_bound`: the exact point-mass limits through
+  the full openings, a relaxation, so below every feasible lap: `line / bound`).
+Then the race as `gateplan race TRACK` flies it (from rest on the ground, `flown_plan`): the
+spline's and the line's race time on lsy's clock (from the first control step on the ground to
+the last gate).
 
 A track no race can fly under "inflate" (its gates close under the cover: lsy-level2) is
 planned and flown on its nominal world ("replan"'s), and says so. Then: the cost in gates
@@ -21,8 +28,6 @@ and the in-flight re-solve (`planners.replan.replan_rest` with `--trajectory tim
 from 8 instants along the spline on the nominal world: the median CPU of the line's re-solve
 of the remaining gates).
 
-`--before` also builds and flies the CasADi / IPOPT line (`--refine`, the offline reference,
-seconds to minutes of CPU per track) in the same process: the before/after of issue 20.
 Targets (issue 20, idle machine, 4/8): trajectory stage <= 1 s CPU on forest-like tracks and
 <= 0.2 s on aer1217; flown lap <= 1.05x the point-mass optimum; 32 gates <= 2 s; re-solve in
 flight <= 50 ms median.
@@ -42,9 +47,10 @@ import pandas as pd
 from collision.world import World
 from experiments.flight import fly_trajectory, racing_options
 from experiments.flight.settings import FlightSettings
+from experiments.pipeline import flown_plan
 from experiments.tracks import load_track, shipped_tracks
 from planners.errors import GateplanError
-from planners.motion.racing_line import compile_kernels
+from planners.motion.racing_line import compile_kernels, racing_trajectory
 from planners.motion.racing_refine import lap_bound
 from planners.motion.settings import TrajectorySettings
 from planners.motion.trajectory import build_trajectory
@@ -65,9 +71,9 @@ def _timed(fn):
     return out, time.process_time() - c0
 
 
-def line_row(name, track, plan, world, v, a, settings, *, refine: bool) -> dict:
-    """One way of making the line, built and flown."""
-    tag = "refine" if refine else "line"
+def line_row(name, track, plan, world, v, a, settings, *, refine: bool, tag: str = "") -> dict:
+    """One way of making the line, built and flown (`tag`: the columns' prefix)."""
+    tag = tag or ("refine" if refine else "line")
     try:
         traj, cpu = _timed(
             lambda: build_trajectory(
@@ -79,6 +85,10 @@ def line_row(name, track, plan, world, v, a, settings, *, refine: bool) -> dict:
         )
     except GateplanError as e:
         return {f"{tag}_failure": " ".join(e.lines)}
+    return flown_row(tag, traj, cpu, track, settings)
+
+
+def flown_row(tag: str, traj, cpu: float, track, settings) -> dict:
     flown = fly_trajectory(traj, track, settings)
     info = traj.info or {}
     return {
@@ -93,7 +103,37 @@ def line_row(name, track, plan, world, v, a, settings, *, refine: bool) -> dict:
     }
 
 
-def bench_row(track, plan, world, v: float, a: float, settings, before: bool) -> dict:
+def optimum_row(track, plan, world, v: float, a: float, spline, settings) -> dict:
+    """The CasADi / IPOPT line (`--refine`, from the compiled line) flown, and the point-mass
+    optimum it solves from it (the same margins and openings: the lap target's reference)."""
+    try:
+        (traj, info), cpu = _timed(
+            lambda: racing_trajectory(plan, world, v, a, options=racing_options(),
+                                      spline=spline, refine=True, point_mass=True)
+        )  # fmt: skip
+    except GateplanError as e:
+        return {"refine_failure": " ".join(e.lines), "optimum_s": math.nan}
+    row = flown_row("refine", traj, cpu, track, settings)
+    row["optimum_s"] = _num(info.point_mass_lap_s)
+    return row
+
+
+def ground_rows(track, plan, world, v: float, a: float, settings) -> dict:
+    """The race as `gateplan race` flies it: from rest on the ground (`flown_plan`), the
+    spline and the line, each flown; lsy's race time."""
+    ground = flown_plan(plan, world, settings)
+    spline = build_trajectory(ground, world, TrajectorySettings(v_max=v, a_max=a))
+    row = {"spline_race_s": _num(fly_trajectory(spline, track, settings).race_time_s)}
+    line = line_row(track.name, track, ground, world, v, a, settings, refine=False, tag="ground")
+    row["line_race_s"] = line.get("ground_race_s", math.nan)
+    row["ground_made"] = line.get("ground_made", "-")
+    row["ground_ok"] = line.get("ground_ok", False)
+    if line.get("ground_fallback") or line.get("ground_failure"):
+        row["ground_why"] = line.get("ground_fallback") or line.get("ground_failure")
+    return row
+
+
+def bench_row(track, plan, world, v: float, a: float, settings, optimum: bool) -> dict:
     spline, spline_cpu = _timed(
         lambda: build_trajectory(plan, world, TrajectorySettings(v_max=v, a_max=a))
     )
@@ -104,7 +144,6 @@ def bench_row(track, plan, world, v: float, a: float, settings, before: bool) ->
         "a_max": a,
         "spline_cpu_s": spline_cpu,
         "spline_lap_s": _num(flown.lap_time_s),
-        "spline_race_s": _num(flown.race_time_s),
     }
     try:
         bound, bound_cpu = _timed(lambda: lap_bound(plan, world, v, a, spline=spline))
@@ -113,9 +152,12 @@ def bench_row(track, plan, world, v: float, a: float, settings, before: bool) ->
         row.update(bound_s=math.nan, bound_failure=" ".join(e.lines))
     row.update(line_row(track.name, track, plan, world, v, a, settings, refine=False))
     row["line_ratio"] = row.get("line_lap_s", math.nan) / row["bound_s"]
-    if before:
-        row.update(line_row(track.name, track, plan, world, v, a, settings, refine=True))
-        row["refine_ratio"] = row.get("refine_lap_s", math.nan) / row["bound_s"]
+    row["optimum_s"] = math.nan
+    if optimum:
+        row.update(optimum_row(track, plan, world, v, a, spline, settings))
+        row["refine_ratio"] = row.get("refine_lap_s", math.nan) / row["optimum_s"]
+    row["line_opt_ratio"] = row.get("line_lap_s", math.nan) / row["optimum_s"]
+    row.update(ground_rows(track, plan, world, v, a, settings))
     return row
 
 
@@ -221,7 +263,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--planner", default="biased-rrtstar")
     ap.add_argument("--iterations", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--before", action="store_true", help="also the CasADi line (--refine)")
+    ap.add_argument(
+        "--no-optimum",
+        action="store_true",
+        help="skip the CasADi line (--refine) and its point-mass optimum (minutes on forest)",
+    )
     ap.add_argument("--laps-of", default="aer1217", help="track repeated to 8-32 gates ('': none)")
     ap.add_argument("--out", help="CSV file for the table")
     args = ap.parse_args(argv)
@@ -254,13 +300,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{track.name}: plan failed: {plan.failure}", file=sys.stderr)
             continue
         for v, a in limits:
-            row = bench_row(track, plan, world, v, a, settings, args.before)
+            row = bench_row(track, plan, world, v, a, settings, not args.no_optimum)
             rows.append(row)
             print(
                 f"  {track.name} {v:g}/{a:g}: line {row.get('line_cpu_s', math.nan):.3f} s CPU "
                 f"({row.get('line_made', '-')}), lap {row.get('line_lap_s', math.nan):.3f} s, "
-                f"bound {row['bound_s']:.3f} s, ratio {row['line_ratio']:.3f}, race "
-                f"{row.get('line_race_s', math.nan):.3f} s {row.get('line_fallback', '')}",
+                f"optimum {row['optimum_s']:.3f} s (x{row['line_opt_ratio']:.3f}), bound "
+                f"{row['bound_s']:.3f} s (x{row['line_ratio']:.3f}), race from the ground "
+                f"{row.get('line_race_s', math.nan):.3f} s ({row.get('ground_made', '-')}) "
+                f"{row.get('line_fallback', '')}",
                 flush=True,
             )
     df = pd.DataFrame(rows)
@@ -270,21 +318,23 @@ def main(argv: list[str] | None = None) -> int:
             "track",
             "v_max",
             "a_max",
-            "bound_s",
-            "spline_lap_s",
             "line_cpu_s",
             "line_made",
+            "spline_lap_s",
             "line_planned_s",
             "line_lap_s",
+            "optimum_s",
+            "line_opt_ratio",
+            "bound_s",
             "line_ratio",
-            "line_race_s",
-            "line_ok",
-            "refine_cpu_s",
             "refine_lap_s",
             "refine_ratio",
-            "refine_race_s",
-            "refine_ok",
+            "refine_cpu_s",
             "spline_race_s",
+            "line_race_s",
+            "ground_made",
+            "line_ok",
+            "ground_ok",
             "bound_cpu_s",
         )  # fmt: skip
         if c in df
@@ -294,10 +344,13 @@ def main(argv: list[str] | None = None) -> int:
     ):
         print(df[cols].to_string(index=False))
     print("(CPU seconds: time.process_time of this process; laps and race times: simulated s)")
+    print("(line / opt: flown lap over the point-mass optimum; line / bound: over the lap bound)")
     for r in rows:
         for tag in ("line", "refine"):
             if r.get(f"{tag}_fallback"):
                 print(f"  {r['track']} {tag}: fell back to the spline: {r[f'{tag}_fallback']}")
+        if r.get("ground_why"):
+            print(f"  {r['track']} from the ground: {r['ground_why']}")
     v, a = limits[0]
     print(f"with the race's default planner budget (the planner's own stopping rule, {v:g}/{a:g}):")
     print(pd.DataFrame(default_budget_rows(paths, v, a)).to_string(index=False))
