@@ -53,6 +53,7 @@ from planners.motion import racing_fast as rf
 from planners.motion.clearance import min_clearance, part_distances
 from planners.motion.corridor import nearest_points
 from planners.motion.curve import Trajectory
+from planners.motion.racing_ground import LIFT_M
 from planners.motion.racing_trajectory import as_trajectory
 from planners.motion.racing_types import METHOD, RacingInfo, RacingOptions, UnflyableGate
 from planners.motion.settings import A_MAX, V_MAX
@@ -717,6 +718,51 @@ def _skims_ground(pts: np.ndarray, start: np.ndarray) -> np.ndarray:
     return np.nonzero(low & wide)[0]
 
 
+@dataclass(frozen=True)
+class Lift:
+    """A ground start's climb before the line: straight up `LIFT_M` from rest, at the full
+    vertical acceleration (the speed limit permitting), so the line proper starts in the air,
+    moving up, and nothing turns sideways near the ground. A search started on the ground
+    trades the climb against the turn per axis and dashed sideways at 1.5 cm."""
+
+    start: np.ndarray
+    pos: np.ndarray  # where the searched line starts
+    vel: np.ndarray  # at this velocity (straight up)
+    T: float
+    phases: np.ndarray  # (3, 5): x, y at rest; z accelerates, then coasts at the speed limit
+
+    def before(self, line: PointMassLine) -> PointMassLine:
+        """`line` (starting at `pos`, `vel`) with the climb in front of it."""
+        return replace(
+            line,
+            P=np.vstack([self.start, line.P]),
+            V=np.vstack([np.zeros(3), line.V]),
+            T=np.concatenate([[self.T], line.T]),
+            phases=np.concatenate([self.phases[None], line.phases]),
+            kinds=np.concatenate([[rf.KIND_START], line.kinds]),
+            sections=np.concatenate([[0], line.sections]),
+        )
+
+
+def ground_lift(start, world: World, v_max: float, a_max: float, o: RacingOptions) -> Lift | None:
+    """The climb of a start on the ground (none in the air, or where the way up is blocked)."""
+    start = np.asarray(start, dtype=float)
+    top = start + np.array([0.0, 0.0, LIFT_M])
+    if start[2] > GROUND_CLEAR or world.segments_collide(start[None], top[None])[0]:
+        return None
+    lim = _limits(v_max, a_max, o, 1)
+    a_up = rf.box_scale(0.0, 0.0, 1.0, a_max, lim.thrust, lim.tan_tilt)
+    if a_up <= 0.0:
+        return None
+    v = min(math.sqrt(2.0 * a_up * LIFT_M), 0.999 * v_max)
+    t1 = v / a_up
+    coast = max(0.0, (LIFT_M - 0.5 * v * t1) / v)
+    phases = np.zeros((3, 5))
+    phases[:2, 1] = t1 + coast
+    phases[2] = (a_up, t1, coast, 0.0, 0.0)
+    return Lift(start, top, np.array([0.0, 0.0, v]), t1 + coast, phases)
+
+
 def _grown_geometry(world: World, grow: float) -> tuple[np.ndarray, np.ndarray]:
     """The kernel's geometry of `world`'s parts grown by `grow` (and its arena shrunk): what
     the search keeps its checked segments clear of."""
@@ -783,6 +829,10 @@ def fast_line(
         track, v_max, a_max, o, world.arena_low + o.line_margin, world.arena_high - o.line_margin
     )
     waypoints = _waypoints(plan, world, guide, v_max, a_max, o, start_vel)
+    lift = None if start_vel is not None else ground_lift(guide.start, world, v_max, a_max, o)
+    if lift is not None:  # the search starts at the top of the climb, moving up
+        waypoints[0].pos, waypoints[0].vel = lift.pos.copy(), lift.vel.copy()
+    lead = 0.0 if lift is None else lift.T  # the climb's time before the searched line
     geo = _grown_geometry(world, o.line_margin + shaping_shift(a_max, o) + CHECK_GROW)
     moving = start_vel is not None
     shift = 0.0 if moving else 0.5 * filter_window(a_max, o)
@@ -799,12 +849,13 @@ def fast_line(
         else:
             line = solve_point_mass(waypoints, v_max, a_max, o, tail_weight=o.tail_weight,
                                     geo=geo)  # fmt: skip
-        poly = shaped_poly(line, tau, moving)
+        flown = line if lift is None else lift.before(line)
+        poly = shaped_poly(flown, tau, moving)
         top = float(np.linalg.norm(line.V, axis=1).max())
         t = dense_times(poly, max(top, v_max))
         pts = poly(t)
-        t_pm = t - shift
-        sect_t = np.concatenate([[0.0], line.gate_times(), [line.times[-1]]]) + shift
+        t_pm = t - shift - lead  # the searched line's time (the climb's is negative)
+        sect_t = np.concatenate([[0.0], line.gate_times(), [line.times[-1]]]) + shift + lead
         sect_t[0], sect_t[-1] = 0.0, poly.x[-1]
         bad = np.nonzero(world.segments_collide(pts[:-1], pts[1:]))[0]
         low = [] if moving else _skims_ground(pts, guide.start)
@@ -846,7 +897,7 @@ def fast_line(
             order = list(track.order)
             why = f"passes gates {passed}, not {order}"
             if repairs >= o.repairs or not _through_missed(
-                waypoints, plan, _first_missed(pts, t, line, shift, track), keep
+                waypoints, plan, _first_missed(pts, t, line, shift + lead, track), keep
             ):
                 raise PlanningError(f"racing line: the line {why}")
             repairs += 1
@@ -868,8 +919,8 @@ def fast_line(
             )
         repairs += 1
         warm = True
-    traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
-    return FastLine(traj, line, repairs, time.process_time() - cpu0, tau)
+    traj = _trajectory(poly, flown, shift, world, track, v_max, a_max, o, guide.gain, repairs)
+    return FastLine(traj, flown, repairs, time.process_time() - cpu0, tau)
 
 
 def _trajectory(poly, line, shift, world, track, v_max, a_max, o, gain, repairs) -> Trajectory:
