@@ -433,34 +433,115 @@ def _pm_states(line: PointMassLine, t: np.ndarray, t_acc: np.ndarray):
 
 def shaped_poly(line: PointMassLine, tau: float, moving_start: bool = False) -> PPoly:
     """The box-filtered position (1/tau) * integral of p over [t - tau/2, t + tau/2], exact
-    (cubic between the switch times shifted by +-tau/2); its time 0 is the point mass's
-    -tau/2 (the start at rest), or 0 for a start in flight (extended back at its velocity)."""
+    (cubic between the switch times shifted by +-tau/2). A start in flight: time 0 is the
+    point mass's 0 (extended back at its velocity). A start at rest: time 0 is the point
+    mass's `lead - tau/2` (`start_history`: the window then holds a virtual past that leaves the
+    filtered line at rest there), so the lap loses tau/2 - lead to the shaping, not tau/2."""
+    return _shaped(line, tau, moving_start)[0]
+
+
+def _shaped(line: PointMassLine, tau: float, moving_start: bool) -> tuple[PPoly, float]:
+    """(the shaped line, `shift`: its time minus the point mass's)."""
     q = point_mass_poly(line)
     h = 0.5 * tau
     x = q.x
     p_end = q(x[-1])
-    # before the start: at rest (or flying on at the start velocity); after the end: at rest
-    v0 = line.V[0] if moving_start else np.zeros(3)
-    pre = np.zeros((3, 1, 3))
-    pre[1, 0], pre[2, 0] = v0, line.P[0] - v0 * tau
+    if moving_start:  # before the start: flying on at the start velocity
+        pre = np.zeros((3, 1, 3))
+        pre[1, 0], pre[2, 0] = line.V[0], line.P[0] - line.V[0] * tau
+        pre_x = np.array([x[0] - tau])
+        lead = h
+    else:  # a virtual past at rest, then three steps of acceleration ending at rest at P[0]
+        lead, pre, pre_x = start_history(line, q, tau)
     post = np.zeros((3, 1, 3))
     post[2, 0] = p_end
     ext = PPoly(
-        np.concatenate([pre, q.c, post], axis=1), np.concatenate([[x[0] - tau], x, [x[-1] + tau]])
+        np.concatenate([pre, q.c, post], axis=1),
+        np.concatenate([pre_x, x, [x[-1] + tau]]),
     )
     anti = ext.antiderivative()
-    lo, hi = x[0] - h, x[-1] + h
-    grid = np.unique(np.concatenate([x - h, x + h]))
+    lo, hi = x[0] - h + lead, x[-1] + h
+    grid = np.unique(np.concatenate([x - h, x + h, pre_x + h, pre_x - h, [lo]]))
     grid = grid[(grid >= lo - 1e-12) & (grid <= hi + 1e-12)]
     grid = np.unique(np.clip(grid, lo, hi))
     grid = grid[np.concatenate([[True], np.diff(grid) > 1e-12])]
     val = (anti(grid + h) - anti(grid - h)) / tau
     der = (ext(grid + h) - ext(grid - h)) / tau
-    shift = 0.0 if moving_start else h
-    if moving_start:  # time 0 is the start: drop what lies before it
-        keep = grid >= 0.0
-        val, der, grid = val[keep], der[keep], grid[keep]
-    return CubicHermiteSpline(grid + shift, val, der)
+    shift = -lo
+    return CubicHermiteSpline(grid + shift, val, der), shift
+
+
+START_STEPS = 3  # pieces of constant acceleration in the virtual past of a start at rest
+
+
+def _history_pieces(lead: float, tau: float, x: np.ndarray, p0: np.ndarray):
+    """The virtual past over [lead - tau, 0] (START_STEPS equal pieces of acceleration x
+    (START_STEPS, 3)), integrated back from rest at p0: PPoly coefficients (3, pieces, 3) and
+    the pieces' left breaks."""
+    L = tau - lead
+    e = np.linspace(-L, 0.0, START_STEPS + 1)
+    c = np.zeros((3, START_STEPS, 3))
+    p, v = np.asarray(p0, float).copy(), np.zeros(3)
+    for k in range(START_STEPS - 1, -1, -1):  # backwards from (p0, 0) at time 0
+        d = e[k + 1] - e[k]
+        v = v - x[k] * d
+        p = p - v * d - 0.5 * x[k] * d * d
+        c[0, k], c[1, k], c[2, k] = 0.5 * x[k], v, p
+    return c, e[:-1]
+
+
+def start_history(line: PointMassLine, q: PPoly, tau: float):
+    """The lead (s, in [0, tau / 2)) a start at rest gains over a plain filter, and the virtual
+    past that makes it: accelerations over [lead - tau, 0] whose filtered average, with the
+    line's first `lead` s, is at rest at the start (zero mean acceleration, velocity and
+    displacement over the window). Each axis keeps them within its first segment's
+    acceleration (a box inside the vehicle's set, so every filtered instant keeps every limit
+    and the jerk stays within 2 a_max / tau), and the filtered start never backs away from
+    the direction it sets off in. The largest lead that does, by bisection; 0 if none."""
+    p0 = line.P[0]
+    bound = np.max(np.abs(line.phases[0, :, [0, 3]]), axis=0)  # (3,) first segment's |a|
+    span = np.concatenate([np.linspace(0.0, min(tau, q.x[-1]), 65), q.x[q.x < tau]])
+    low, high = q(span).min(axis=0), q(span).max(axis=0)  # where the line's start goes
+    anti = q.antiderivative()
+    vel = q.derivative()
+    v_top = float(np.linalg.norm(vel(q.x), axis=1).max())  # piecewise linear: at the breaks
+    h = 0.5 * tau
+
+    def solve(lead: float):
+        L, R = tau - lead, min(lead, q.x[-1])
+        m = np.vstack([vel(R), q(R) - p0, anti(R) - anti(0.0) - R * p0])
+        e = np.linspace(-L, 0.0, START_STEPS + 1)
+        W = np.array([np.diff(e), -np.diff((e + L) ** 2 / 2), np.diff((e + L) ** 3 / 6)])
+        x = np.linalg.solve(W, -m)  # (steps, 3): W is a Vandermonde-like, never singular
+        return None if np.any(np.abs(x) > bound * (1 + 1e-9) + 1e-12) else x
+
+    def flies_out(lead: float, x: np.ndarray) -> bool:
+        """The filtered start, while the window holds the past: it goes nowhere the line's
+        own first tau s do not (per axis), nor tops the line's speed."""
+        c, b = _history_pieces(lead, tau, x, p0)
+        ext = PPoly(np.concatenate([c, q.c], axis=1), np.concatenate([b, q.x]))
+        anti_e = ext.antiderivative()
+        s = np.linspace(lead - h, h, 24)  # window centres while the past is in the window
+        at = (anti_e(s + h) - anti_e(s - h)) / tau
+        inside = np.all((at >= low - 1e-9) & (at <= high + 1e-9))
+        speed = np.linalg.norm((ext(s + h) - ext(s - h)) / tau, axis=1)
+        return bool(inside and np.all(speed <= v_top * (1 + 1e-9)))
+
+    best, best_x = 0.0, None
+    lo, hi = 0.0, min(0.3 * tau, float(q.x[-1]))
+    for _ in range(14):
+        mid = 0.5 * (lo + hi)
+        x = solve(mid)
+        if x is not None and flies_out(mid, x):
+            best, best_x, lo = mid, x, mid
+        else:
+            hi = mid
+    if best_x is None:  # at rest over the whole window: the plain filter
+        pre = np.zeros((3, 1, 3))
+        pre[2, 0] = p0
+        return 0.0, pre, np.array([q.x[0] - tau])
+    c, b = _history_pieces(best, tau, best_x, p0)
+    return best, c, b
 
 
 # ---- verification and repair ----------------------------------------------------------------
@@ -785,7 +866,6 @@ def fast_line(
     waypoints = _waypoints(plan, world, guide, v_max, a_max, o, start_vel)
     geo = _grown_geometry(world, o.line_margin + shaping_shift(a_max, o) + CHECK_GROW)
     moving = start_vel is not None
-    shift = 0.0 if moving else 0.5 * filter_window(a_max, o)
     tau = filter_window(a_max, o)
     keep = o.line_margin + shaping_shift(a_max, o) + CHECK_GROW  # the searched clearance
     _anchor_blocked(waypoints, plan, world, keep)
@@ -799,7 +879,7 @@ def fast_line(
         else:
             line = solve_point_mass(waypoints, v_max, a_max, o, tail_weight=o.tail_weight,
                                     geo=geo)  # fmt: skip
-        poly = shaped_poly(line, tau, moving)
+        poly, shift = _shaped(line, tau, moving)
         top = float(np.linalg.norm(line.V, axis=1).max())
         t = dense_times(poly, max(top, v_max))
         pts = poly(t)

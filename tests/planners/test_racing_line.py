@@ -242,3 +242,18 @@ def test_a_local_re_solve_keeps_the_chain_outside_its_window():
     np.testing.assert_allclose(local.T[:4], full.T[:4])
     assert np.all(np.isfinite(local.T)) and not any(w.dirty for w in wps)
     assert abs(local.lap - full.lap) < 0.5  # the rest of the chain re-joins it
+
+
+def test_a_start_at_rest_loses_less_than_half_the_filter(setup, spline):
+    """The box filter delays a start from rest by tau / 2 (its ramp from rest is twice as long
+    as the jerk limit needs); the virtual past before the start wins back part of it, the
+    filtered start still at rest, within every limit (`test_limits_hold_at_every_instant`)."""
+    from planners.motion.racing_line import fast_line
+
+    track, world, plan = setup
+    fast = fast_line(plan, world, V_MAX, A_MAX, OPTIONS, spline)
+    lead = fast.point_mass.gate_times()[0] + 0.5 * fast.tau - fast.traj.gate_times[0]
+    assert 0.1 * fast.tau <= lead < 0.5 * fast.tau
+    p, v, a = fast.traj.states(np.array([0.0]))
+    assert np.allclose(p[0], fast.point_mass.P[0], atol=1e-9)
+    assert np.allclose(v, 0, atol=1e-9) and np.allclose(a, 0, atol=1e-6)
