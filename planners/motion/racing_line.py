@@ -14,7 +14,9 @@
    the position). An average of points of a convex set stays in it, so speed, acceleration,
    thrust and lean limits still hold; a jump of at most 2 a_max across the window makes the jerk
    at most jerk_max; and the position moves at most a_max tau^2 / 24 (1.3 cm at 8 m/s^2,
-   80 m/s^3), which the openings are shrunk by. The line stays exact: a piecewise cubic.
+   80 m/s^3), which the openings are shrunk by. The line stays exact: a piecewise cubic. From
+   rest the jump is a_max, not 2 a_max, so the window at the start holds a virtual past
+   (`start_history`) that wins back part of the tau / 2 the plain filter delays the start by.
 3. Verified every <= 1 cm by the analytic checker (`World.segments_collide`, the world the
    plan was made on: under "inflate" its parts grown by the cover of their bounds), the gates
    passed in order, and the plan's side of every pole it does not fly over (the winding of the
