@@ -565,33 +565,64 @@ def _winding(loop: np.ndarray, c: np.ndarray) -> float:
     return float(step.sum() / (2 * np.pi))
 
 
-def _over(pts: np.ndarray, pole: CylinderPart) -> bool:
-    """The path passes above the pole where it comes nearest it (in x, y)."""
-    k = int(np.argmin(np.linalg.norm(pts[:, :2] - np.asarray(pole.xy), axis=1)))
-    return bool(pts[k, 2] > pole.z_high)
+def guide_sections(guide: Trajectory) -> list[np.ndarray]:
+    """The plan's spline sampled 200 times per gate-to-gate section (the homotopy's reference,
+    the same every round)."""
+    b = _guide_sections(guide)
+    return [guide.states(np.linspace(b[s], b[s + 1], 200))[0] for s in range(len(b) - 1)]
 
 
 def homotopy_problems(
-    pts: np.ndarray, t: np.ndarray, section_times: np.ndarray, guide: Trajectory, world: World
+    pts: np.ndarray,
+    t: np.ndarray,
+    section_times: np.ndarray,
+    guide: Trajectory,
+    world: World,
+    sampled: list[np.ndarray] | None = None,
 ) -> list[tuple[int, int]]:
     """(section, pole index) where the line goes round a pole on the other side from the
-    plan's spline (the loop line-then-spline-backwards winds round it)."""
-    bounds = _guide_sections(guide)
+    plan's spline (the loop line-then-spline-backwards winds round it); every pole of a
+    section at once, `sampled` the spline's `guide_sections` if already made."""
+    sampled = guide_sections(guide) if sampled is None else sampled
     poles = [(i, p) for i, p in enumerate(world.parts) if isinstance(p, CylinderPart)]
+    if not poles:
+        return []
+    index = np.array([i for i, _ in poles])
+    xy = np.array([p.xy for _, p in poles], dtype=float)  # (P, 2)
+    z_high = np.array([p.z_high for _, p in poles], dtype=float)
     out = []
     for s in range(len(section_times) - 1):
         m = (t >= section_times[s]) & (t <= section_times[s + 1])
         if m.sum() < 2:
             continue
-        gt = np.linspace(bounds[s], bounds[s + 1], 200)
-        g = guide.states(gt)[0]
-        loop = np.concatenate([pts[m], g[::-1]])
-        z_low = min(float(pts[m][:, 2].min()), float(g[:, 2].min()))
-        for i, pole in poles:
-            if z_low > pole.z_high or _over(pts[m], pole) or _over(g, pole):
-                continue  # over the top: no side to keep (the kernel judges the clearance)
-            if abs(_winding(loop, np.asarray(pole.xy))) > 0.5:
-                out.append((s, i))
+        g = sampled[s]
+        line = pts[m]
+        z_low = min(float(line[:, 2].min()), float(g[:, 2].min()))
+        # over the top: no side to keep (the kernel judges the clearance)
+        keep = (z_low <= z_high) & ~_over_all(line, xy, z_high) & ~_over_all(g, xy, z_high)
+        if not keep.any():
+            continue
+        loop = np.concatenate([line, g[::-1]])
+        for q in np.nonzero(keep & (np.abs(_windings(loop, xy[keep], keep)) > 0.5))[0]:
+            out.append((s, int(index[q])))
+    return out
+
+
+def _over_all(pts: np.ndarray, xy: np.ndarray, z_high: np.ndarray) -> np.ndarray:
+    """`_over` for every pole (P,): above it where the path comes nearest it."""
+    d = np.linalg.norm(pts[:, None, :2] - xy[None], axis=2)  # (M, P)
+    k = np.argmin(d, axis=0)
+    return pts[k, 2] > z_high
+
+
+def _windings(loop: np.ndarray, xy: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """`_winding` of the loop round every kept centre, as a (P,) array (0 where not kept)."""
+    out = np.zeros(len(keep))
+    d = loop[:, None, :2] - xy[None]  # (L, K, 2)
+    ang = np.arctan2(d[..., 1], d[..., 0])
+    step = np.diff(np.concatenate([ang, ang[:1]]), axis=0)
+    step = (step + np.pi) % (2 * np.pi) - np.pi
+    out[keep] = step.sum(axis=0) / (2 * np.pi)
     return out
 
 
@@ -873,6 +904,7 @@ def fast_line(
     _anchor_blocked(waypoints, plan, world, keep)
     repairs = 0
     warm = False
+    sampled = None  # the plan's spline per section, for the homotopy (made when first needed)
     while True:
         if warm:  # a repair: re-solved round what changed
             dirty = [k for k, w in enumerate(waypoints) if w.dirty]
@@ -914,7 +946,8 @@ def fast_line(
                     )
                 )
         elif not fixes:
-            for s, i in homotopy_problems(pts, t, sect_t, guide, world):
+            sampled = guide_sections(guide) if sampled is None else sampled
+            for s, i in homotopy_problems(pts, t, sect_t, guide, world, sampled):
                 pole = world.parts[i]
                 k = int(np.argmin(np.linalg.norm(pts[:, :2] - pole.xy, axis=1)))
                 target = np.array([*pole.xy, pts[k, 2]])
