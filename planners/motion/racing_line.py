@@ -66,11 +66,13 @@ WINDOW_PUSH = 0.12  # m beyond the margins a repair's window is moved out from t
 MAX_WINDOW = 0.4  # m: half-width of a window at most
 CORNER_PUSH = 0.12  # m beyond the margins a plan's corner is moved out from its part
 CORNER_WINDOW = 0.1  # m: half-width of a window round a corner of the plan at most
-IN_FLIGHT = {"repairs": 4, "grid_rounds": 8, "total_limit_s": 0.2}  # a replan's line: bounded
+# a replan's line: bounded
+IN_FLIGHT = {"repairs": 4, "grid_rounds": 8, "total_limit_s": 0.2, "unstops": 1}
 CHECK_STEP = 0.04  # m between the samples of a segment the search keeps clear
 CHECK_GROW = 0.005  # m the search keeps beyond the line's margins (its check is coarser)
 WINDOW_SLACK = 0.008  # m a window keeps inside that clearance (its edge would touch)
 MIN_WAYPOINT_GAP = 0.25  # m: a repair nearer an added waypoint narrows it instead
+STOP_SPEED = 0.05  # m/s: an added waypoint the line crosses slower than this is a stop
 # A ground start (lsy's clock) climbs before it turns: below GROUND_CLEAR above the start the
 # line keeps within GROUND_REACH of it sideways, else the drone, leaning into the turn, touches
 # the ground (measured on lsy level 2: the line dashed sideways at 1.5 cm and crashed)
@@ -983,8 +985,66 @@ def fast_line(
             )
         repairs += 1
         warm = True
+    sampled = guide_sections(guide) if sampled is None else sampled
+    check = (world, guide, track, sampled, moving, v_max)
+    limits = (v_max, a_max, tau)
+    waypoints, line, poly, shift = _unstopped(waypoints, line, poly, shift, limits, o, geo, check)
     traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
     return FastLine(traj, line, repairs, time.process_time() - cpu0, tau)
+
+
+def _clean(line: PointMassLine, tau: float, check) -> tuple[PPoly, float] | None:
+    """The shaped line and its shift if it passes every check of the repair loop (no cut, a
+    ground start that climbs first, the plan's side of every pole, the gates in order); None
+    if not."""
+    world, guide, track, sampled, moving, v_max = check
+    poly, shift = _shaped(line, tau, moving)
+    t = dense_times(poly, max(float(np.linalg.norm(line.V, axis=1).max()), v_max))
+    pts = poly(t)
+    sect_t = np.concatenate([[0.0], line.gate_times(), [line.times[-1]]]) + shift
+    sect_t[0], sect_t[-1] = 0.0, poly.x[-1]
+    if world.segments_collide(pts[:-1], pts[1:]).any():
+        return None
+    if not moving and len(_skims_ground(pts, guide.start)):
+        return None
+    if homotopy_problems(pts, t, sect_t, guide, world, sampled):
+        return None
+    return (poly, shift) if gates_passed(pts, track) == list(track.order) else None
+
+
+def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, check):
+    """The verified line without the added waypoints it stops at, where it is faster so: a
+    window round a plan's corner (a U-turn round a gate's frame, a reversal past a gate)
+    pins the turn's apex on the plan's path, and the search's best there is a full stop
+    (measured: 0.15-0.4 s each on low-loop and lsy-level0). Each stopped waypoint in turn
+    (`unstops` at most) is dropped, its neighbours re-solved (`solve_windows`, the segment
+    across kept clear by the search) and the line kept if it passes every check and its
+    lap is shorter. Deterministic and bounded: one window solve per try."""
+    v_max, a_max, tau = limits
+    tried: set[int] = set()
+    for _ in range(o.unstops):
+        speeds = np.linalg.norm(line.V, axis=1)
+        stops = [
+            k
+            for k, w in enumerate(waypoints)
+            if w.kind == rf.KIND_PASS and speeds[k] < STOP_SPEED and id(w) not in tried
+        ]
+        if not stops:
+            break
+        k = stops[0]
+        tried.add(id(waypoints[k]))
+        trial = [replace(w) for w in waypoints]  # the kept line's waypoints stay as solved
+        del trial[k]
+        trial[k - 1].check = True
+        try:
+            new = solve_windows(trial, [k - 1, k], v_max, a_max, o, tail_weight=o.tail_weight,
+                                geo=geo)  # fmt: skip
+        except PlanningError:
+            continue
+        shaped = _clean(new, tau, check)
+        if shaped is not None and new.gate_times()[-1] + shaped[1] < line.gate_times()[-1] + shift:
+            waypoints, line, (poly, shift) = trial, new, shaped
+    return waypoints, line, poly, shift
 
 
 def _trajectory(poly, line, shift, world, track, v_max, a_max, o, gain, repairs) -> Trajectory:

@@ -40,6 +40,7 @@ class RacingOptions:
     warm_rounds: int = 6  # rounds of a re-solve after a repair (from the last solution)
     share_steps: int = 3  # balancing steps of each segment's acceleration shares
     total_limit_s: float = 1.5  # CPU seconds of the whole line (solves and repairs) at most
+    unstops: int = 4  # fast line: added waypoints it stops at, dropped where it is faster so
     # refine (CasADi / IPOPT)
     rounds: int = 12  # halfspace re-linearisations at most
     improvement: float = 1e-2  # relative lap gain under which the rounds stop
