@@ -257,3 +257,55 @@ def test_a_start_at_rest_loses_less_than_half_the_filter(setup, spline):
     p, v, a = fast.traj.states(np.array([0.0]))
     assert np.allclose(p[0], fast.point_mass.P[0], atol=1e-9)
     assert np.allclose(v, 0, atol=1e-9) and np.allclose(a, 0, atol=1e-6)
+
+
+def test_an_added_waypoint_the_line_stops_at_is_dropped_where_it_is_faster():
+    """A window pinning a U-turn's apex where both axes turn back (as the plan's approach point
+    round a gate's frame does) is a full stop for the search; the line without it is checked
+    (no cut, gates in order) and kept because it is faster."""
+    from types import SimpleNamespace
+
+    from collision.gates import free_opening
+    from planners.motion import racing_fast as rf
+    from planners.motion import racing_line as rl
+
+    track = Track(
+        name="u-turn",
+        arena=Arena((-2.5, -1.5, 0.0), (2.5, 2.5, 2.0)),
+        start_pos=(-1.5, 0.0, 1.0),
+        gates=(
+            Gate(1, (0.0, 0.0, 1.0), 0.0, "tall", TALL, one_way=True),
+            Gate(2, (0.0, 1.0, 1.0), np.pi, "tall", TALL, one_way=True),
+        ),
+        obstacles=(),
+    )
+    world = World.from_track(track)
+    o, v, a = RacingOptions(), V_MAX, A_MAX
+    tau = rl.filter_window(a, o)
+    corners = [np.array(p, float) for p in ([-1.5, 0, 1], [0, 0, 1], [0.8, 1.4, 1], [0, 1, 1])]
+    corners.append(np.array([-1.5, 1.0, 1.0]))
+    wps = [rl._Waypoint(rf.KIND_START, corners[0])]
+    for k, gid in enumerate((1, 2)):
+        g = track.gate(gid)
+        frame, c = np.asarray(g.frame, float), np.asarray(g.center, float)
+        half = free_opening(g, track.margins) / 2 - o.line_margin - rl.shaping_shift(a, o)
+        depth = rl._frame_depth(world, gid, c, frame[1]) + o.line_margin
+        wps.append(rl._Waypoint(rf.KIND_GATE, c, frame, half - rl.WINDOW_SLACK, depth=depth,
+                                vel=2 * frame[1], section=k, gate_id=gid))  # fmt: skip
+        if k == 0:  # the apex, pinned beyond both gates
+            frame = np.array([[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]])
+            wps.append(rl._Waypoint(rf.KIND_PASS, corners[2], frame, 0.02, vel=frame[1],
+                                    section=1, check=True))  # fmt: skip
+    wps.append(rl._Waypoint(rf.KIND_END, corners[4], section=2))
+    geo = rl._grown_geometry(world, o.line_margin + rl.shaping_shift(a, o) + rl.CHECK_GROW)
+    line = rl.solve_point_mass(wps, v, a, o, tail_weight=o.tail_weight, geo=geo)
+    assert np.linalg.norm(line.V[2]) < rl.STOP_SPEED  # a full stop at the apex
+    leg = lambda p, q: p + np.linspace(0, 1, 200)[:, None] * (q - p)  # noqa: E731
+    sampled = [leg(corners[0], corners[1]), np.concatenate([leg(corners[1], corners[2]),
+               leg(corners[2], corners[3])]), leg(corners[3], corners[4])]  # fmt: skip
+    check = (world, SimpleNamespace(start=corners[0]), track, sampled, False, v)
+    poly, shift = rl._clean(line, tau, check)
+    kept, new, _, new_shift = rl._unstopped(wps, line, poly, shift, (v, a, tau), o, geo, check)
+    assert [w.kind for w in kept] == [rf.KIND_START, rf.KIND_GATE, rf.KIND_GATE, rf.KIND_END]
+    assert new.lap + new_shift < line.lap + shift - 0.2
+    assert rl._clean(new, tau, check) is not None
