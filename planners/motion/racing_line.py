@@ -72,6 +72,7 @@ CHECK_STEP = 0.04  # m between the samples of a segment the search keeps clear
 CHECK_GROW = 0.005  # m the search keeps beyond the line's margins (its check is coarser)
 WINDOW_SLACK = 0.008  # m a window keeps inside that clearance (its edge would touch)
 MIN_WAYPOINT_GAP = 0.25  # m: a repair nearer an added waypoint narrows it instead
+UNSTOP_MISSES = 2  # the line's stops are left as they are after this many kept in a row
 STOP_SPEED = 0.05  # m/s: an added waypoint the line crosses slower than this is a stop
 # A ground start (lsy's clock) climbs before it turns: below GROUND_CLEAR above the start the
 # line keeps within GROUND_REACH of it sideways, else the drone, leaning into the turn, touches
@@ -1016,13 +1017,17 @@ def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, chec
     """The verified line without the added waypoints it stops at, where it is faster so: a
     window round a plan's corner (a U-turn round a gate's frame, a reversal past a gate)
     pins the turn's apex on the plan's path, and the search's best there is a full stop
-    (measured: 0.15-0.4 s each on low-loop and lsy-level0). Each stopped waypoint in turn
-    (`unstops` at most) is dropped, its neighbours re-solved (`solve_windows`, the segment
-    across kept clear by the search) and the line kept if it passes every check and its
-    lap is shorter. Deterministic and bounded: one window solve per try."""
+    (measured: 0.15-0.4 s each on low-loop). Each stopped waypoint in turn (`unstops` at
+    most, none after UNSTOP_MISSES tries in a row that kept the line) is dropped, its
+    neighbours re-solved (`solve_windows`, the segment across kept clear by the search), and
+    the line kept if it passes every check, its lap is shorter and the way down from its end
+    is no nearer the parts. Deterministic and bounded: one window solve per try."""
     v_max, a_max, tau = limits
     tried: set[int] = set()
+    misses = 0  # tries in a row that kept the line: the rest are alike (a track's laps repeat)
     for _ in range(o.unstops):
+        if misses >= UNSTOP_MISSES:
+            break
         speeds = np.linalg.norm(line.V, axis=1)
         stops = [
             k
@@ -1040,11 +1045,28 @@ def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, chec
             new = solve_windows(trial, [k - 1, k], v_max, a_max, o, tail_weight=o.tail_weight,
                                 geo=geo)  # fmt: skip
         except PlanningError:
+            misses += 1
             continue
         shaped = _clean(new, tau, check)
-        if shaped is not None and new.gate_times()[-1] + shaped[1] < line.gate_times()[-1] + shift:
+        misses += 1
+        if (
+            shaped is not None
+            and new.gate_times()[-1] + shaped[1] < line.gate_times()[-1] + shift
+            and _way_down(new, check[0]) >= min(_way_down(line, check[0]), 0.0)
+        ):
             waypoints, line, (poly, shift) = trial, new, shaped
+            misses = 0
     return waypoints, line, poly, shift
+
+
+def _way_down(line: PointMassLine, world: World) -> float:
+    """The clearance (m, < 0 inside a part's cover) of the column below the line's end, where
+    a flight lands: dropping a stop changes where a free end brakes to rest, and must not bring
+    that column nearer the parts (measured: lsy-level0's line then ended over gate 4's stand)."""
+    end = line.P[-1]
+    z = np.linspace(float(world.arena_low[2]), float(end[2]), 24)
+    column = np.column_stack([np.full_like(z, end[0]), np.full_like(z, end[1]), z])
+    return min_clearance(column, world.parts)[0]
 
 
 def _trajectory(poly, line, shift, world, track, v_max, a_max, o, gain, repairs) -> Trajectory:
