@@ -72,6 +72,7 @@ CHECK_STEP = 0.04  # m between the samples of a segment the search keeps clear
 CHECK_GROW = 0.005  # m the search keeps beyond the line's margins (its check is coarser)
 WINDOW_SLACK = 0.008  # m a window keeps inside that clearance (its edge would touch)
 MIN_WAYPOINT_GAP = 0.25  # m: a repair nearer an added waypoint narrows it instead
+UNSTOP_REACH = 3  # waypoints each side of a dropped stop re-solved (5 cost more, gained less)
 UNSTOP_MISSES = 2  # the line's stops are left as they are after this many kept in a row
 STOP_SPEED = 0.05  # m/s: an added waypoint the line crosses slower than this is a stop
 # A ground start (lsy's clock) climbs before it turns: below GROUND_CLEAR above the start the
@@ -1043,7 +1044,7 @@ def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, chec
         trial[k - 1].check = True
         try:
             new = solve_windows(trial, [k - 1, k], v_max, a_max, o, tail_weight=o.tail_weight,
-                                geo=geo)  # fmt: skip
+                                geo=geo, reach=UNSTOP_REACH)  # fmt: skip
         except PlanningError:
             misses += 1
             continue
