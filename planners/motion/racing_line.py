@@ -27,7 +27,9 @@
    shaped line misses gets the plan's exit point after it; and the line is solved again
    round what changed (`solve_windows`: the search over the waypoints within 5 of the
    changed ones, the rest of the chain kept; `repairs` times at most), else `PlanningError`
-   says where.
+   says where. Last, an added waypoint the line stops at (the apex of a U-turn round a gate's
+   frame pinned on the plan's path) is dropped where the line without it passes every check
+   and is faster (`_unstopped`).
 
 Limits the line cannot meet at all (an opening closed by the margins, a gate outside the
 arena, a crossing speed at the speed limit) are `UnflyableGate` naming the gate: a flight
