@@ -320,7 +320,9 @@ def solve_point_mass(
     wp = _problem(waypoints, tail_weight, geo)
     rounds = o.warm_rounds if warm else o.grid_rounds
     lim = _limits(v_max, a_max, o, rounds)
-    off = np.array([w.offset for w in waypoints], dtype=float)
+    # inside each window (a repair may have narrowed it round its last crossing)
+    half = np.array([[w.half] for w in waypoints], dtype=float)
+    off = np.clip(np.array([w.offset for w in waypoints], dtype=float), -half, half)
     vel = wp.vfix.copy()
     rng = np.array([_grid_range(w, v_max, o, warm) for w in waypoints])
     cost = rf.search(wp, lim, off, vel, rng)

@@ -309,3 +309,21 @@ def test_an_added_waypoint_the_line_stops_at_is_dropped_where_it_is_faster():
     assert [w.kind for w in kept] == [rf.KIND_START, rf.KIND_GATE, rf.KIND_GATE, rf.KIND_END]
     assert new.lap + new_shift < line.lap + shift - 0.2
     assert rl._clean(new, tau, check) is not None
+
+
+def test_a_narrowed_window_holds_its_crossing_from_the_next_solve_on(setup, spline):
+    """A repair that narrows a window round an added waypoint (one near already) must move
+    the crossing into it: a crossing left outside stays there (its compass steps only try
+    points inside), the repair then changes nothing and the line runs out of repairs (lsy-level0
+    and low-loop from the ground: 'skims the ground ... after 12 repairs')."""
+    from planners.motion import racing_fast as rf
+    from planners.motion import racing_line as rl
+
+    track, world, plan = setup
+    wps = rl._waypoints(plan, world, spline, V_MAX, A_MAX, OPTIONS)
+    point = np.array([-1.5, -0.3, 0.6])
+    frame = np.eye(3)[[1, 0, 2]]
+    narrowed = rl._Waypoint(rf.KIND_PASS, point, frame, 0.01, vel=frame[1], offset=(0.2, -0.2))
+    wps.insert(1, narrowed)
+    line = rl.solve_point_mass(wps, V_MAX, A_MAX, OPTIONS)
+    assert np.abs(line.P[1] - point).max() <= 0.01 + 1e-9
