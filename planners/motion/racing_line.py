@@ -74,6 +74,9 @@ CHECK_STEP = 0.04  # m between the samples of a segment the search keeps clear
 CHECK_GROW = 0.005  # m the search keeps beyond the line's margins (its check is coarser)
 WINDOW_SLACK = 0.008  # m a window keeps inside that clearance (its edge would touch)
 MIN_WAYPOINT_GAP = 0.25  # m: a repair nearer an added waypoint narrows it instead
+# ... if the cut is within this (plus the window's half width) of it: a cut further off is not
+# that window's doing (measured: lsy-level2's line narrowed a window 0.17 m from a cut 8 times)
+NARROW_REACH = 0.2  # m
 UNSTOP_REACH = 3  # waypoints each side of a dropped stop re-solved (5 cost more, gained less)
 UNSTOP_MISSES = 2  # the line's stops are left as they are after this many kept in a row
 STOP_SPEED = 0.05  # m/s: an added waypoint the line crosses slower than this is a stop
@@ -751,7 +754,8 @@ def _insert(
     j = int(np.clip(np.searchsorted(line.times, t_pm, side="right") - 1, 0, len(line.T) - 1))
     added = [w.pos for w in waypoints if w.kind == rf.KIND_PASS and w.section == section]
     for w in waypoints:  # one near already (in this section: a track may pass here twice)
-        near = np.linalg.norm(w.pos - target) < MIN_WAYPOINT_GAP
+        gap = float(np.linalg.norm(w.pos - target))
+        near = gap < min(MIN_WAYPOINT_GAP, NARROW_REACH + w.half)
         if w.kind == rf.KIND_PASS and w.section == section and near:
             if w.half >= 0.005:
                 w.half *= 0.5
