@@ -14,7 +14,9 @@
    the position). An average of points of a convex set stays in it, so speed, acceleration,
    thrust and lean limits still hold; a jump of at most 2 a_max across the window makes the jerk
    at most jerk_max; and the position moves at most a_max tau^2 / 24 (1.3 cm at 8 m/s^2,
-   80 m/s^3), which the openings are shrunk by. The line stays exact: a piecewise cubic.
+   80 m/s^3), which the openings are shrunk by. The line stays exact: a piecewise cubic. From
+   rest the jump is a_max, not 2 a_max, so the window at the start holds a virtual past
+   (`start_history`) that wins back part of the tau / 2 the plain filter delays the start by.
 3. Verified every <= 1 cm by the analytic checker (`World.segments_collide`, the world the
    plan was made on: under "inflate" its parts grown by the cover of their bounds), the gates
    passed in order, and the plan's side of every pole it does not fly over (the winding of the
@@ -25,7 +27,9 @@
    shaped line misses gets the plan's exit point after it; and the line is solved again
    round what changed (`solve_windows`: the search over the waypoints within 5 of the
    changed ones, the rest of the chain kept; `repairs` times at most), else `PlanningError`
-   says where.
+   says where. Last, an added waypoint the line stops at (the apex of a U-turn round a gate's
+   frame pinned on the plan's path) is dropped where the line without it passes every check
+   and is faster (`_unstopped`).
 
 Limits the line cannot meet at all (an opening closed by the margins, a gate outside the
 arena, a crossing speed at the speed limit) are `UnflyableGate` naming the gate: a flight
@@ -65,11 +69,18 @@ WINDOW_PUSH = 0.12  # m beyond the margins a repair's window is moved out from t
 MAX_WINDOW = 0.4  # m: half-width of a window at most
 CORNER_PUSH = 0.12  # m beyond the margins a plan's corner is moved out from its part
 CORNER_WINDOW = 0.1  # m: half-width of a window round a corner of the plan at most
-IN_FLIGHT = {"repairs": 4, "grid_rounds": 8, "total_limit_s": 0.2}  # a replan's line: bounded
+# a replan's line: bounded
+IN_FLIGHT = {"repairs": 4, "grid_rounds": 8, "total_limit_s": 0.2, "unstops": 1}
 CHECK_STEP = 0.04  # m between the samples of a segment the search keeps clear
 CHECK_GROW = 0.005  # m the search keeps beyond the line's margins (its check is coarser)
 WINDOW_SLACK = 0.008  # m a window keeps inside that clearance (its edge would touch)
 MIN_WAYPOINT_GAP = 0.25  # m: a repair nearer an added waypoint narrows it instead
+# ... if the cut is within this (plus the window's half width) of it: a cut further off is not
+# that window's doing (measured: lsy-level2's line narrowed a window 0.17 m from a cut 8 times)
+NARROW_REACH = 0.2  # m
+UNSTOP_REACH = 3  # waypoints each side of a dropped stop re-solved (5 cost more, gained less)
+UNSTOP_MISSES = 2  # the line's stops are left as they are after this many kept in a row
+STOP_SPEED = 0.05  # m/s: an added waypoint the line crosses slower than this is a stop
 # A ground start (lsy's clock) climbs before it turns: below GROUND_CLEAR above the start the
 # line keeps within GROUND_REACH of it sideways, else the drone, leaning into the turn, touches
 # the ground (measured on lsy level 2: the line dashed sideways at 1.5 cm and crashed)
@@ -313,7 +324,9 @@ def solve_point_mass(
     wp = _problem(waypoints, tail_weight, geo)
     rounds = o.warm_rounds if warm else o.grid_rounds
     lim = _limits(v_max, a_max, o, rounds)
-    off = np.array([w.offset for w in waypoints], dtype=float)
+    # inside each window (a repair may have narrowed it round its last crossing)
+    half = np.array([[w.half] for w in waypoints], dtype=float)
+    off = np.clip(np.array([w.offset for w in waypoints], dtype=float), -half, half)
     vel = wp.vfix.copy()
     rng = np.array([_grid_range(w, v_max, o, warm) for w in waypoints])
     cost = rf.search(wp, lim, off, vel, rng)
@@ -434,34 +447,121 @@ def _pm_states(line: PointMassLine, t: np.ndarray, t_acc: np.ndarray):
 
 def shaped_poly(line: PointMassLine, tau: float, moving_start: bool = False) -> PPoly:
     """The box-filtered position (1/tau) * integral of p over [t - tau/2, t + tau/2], exact
-    (cubic between the switch times shifted by +-tau/2); its time 0 is the point mass's
-    -tau/2 (the start at rest), or 0 for a start in flight (extended back at its velocity)."""
+    (cubic between the switch times shifted by +-tau/2). A start in flight: time 0 is the
+    point mass's 0 (extended back at its velocity). A start at rest: time 0 is the point
+    mass's `lead - tau/2` (`start_history`: the window then holds a virtual past that leaves the
+    filtered line at rest there), so the lap loses tau/2 - lead to the shaping, not tau/2."""
+    return _shaped(line, tau, moving_start)[0]
+
+
+def _shaped(
+    line: PointMassLine, tau: float, moving_start: bool, climb: Lift | None = None
+) -> tuple[PPoly, float]:
+    """(the shaped line, `shift`: its time minus the point mass's); `climb`: a ground start's
+    climb flown first (its time is in `shift`)."""
+    if climb is not None:
+        poly, shift = _shaped(climb.before(line), tau, moving_start)
+        return poly, shift + climb.T
     q = point_mass_poly(line)
     h = 0.5 * tau
     x = q.x
     p_end = q(x[-1])
-    # before the start: at rest (or flying on at the start velocity); after the end: at rest
-    v0 = line.V[0] if moving_start else np.zeros(3)
-    pre = np.zeros((3, 1, 3))
-    pre[1, 0], pre[2, 0] = v0, line.P[0] - v0 * tau
+    if moving_start:  # before the start: flying on at the start velocity
+        pre = np.zeros((3, 1, 3))
+        pre[1, 0], pre[2, 0] = line.V[0], line.P[0] - line.V[0] * tau
+        pre_x = np.array([x[0] - tau])
+        lead = h
+    else:  # a virtual past at rest, then three steps of acceleration ending at rest at P[0]
+        lead, pre, pre_x = start_history(line, q, tau)
     post = np.zeros((3, 1, 3))
     post[2, 0] = p_end
     ext = PPoly(
-        np.concatenate([pre, q.c, post], axis=1), np.concatenate([[x[0] - tau], x, [x[-1] + tau]])
+        np.concatenate([pre, q.c, post], axis=1),
+        np.concatenate([pre_x, x, [x[-1] + tau]]),
     )
     anti = ext.antiderivative()
-    lo, hi = x[0] - h, x[-1] + h
-    grid = np.unique(np.concatenate([x - h, x + h]))
+    lo, hi = x[0] - h + lead, x[-1] + h
+    grid = np.unique(np.concatenate([x - h, x + h, pre_x + h, pre_x - h, [lo]]))
     grid = grid[(grid >= lo - 1e-12) & (grid <= hi + 1e-12)]
     grid = np.unique(np.clip(grid, lo, hi))
     grid = grid[np.concatenate([[True], np.diff(grid) > 1e-12])]
     val = (anti(grid + h) - anti(grid - h)) / tau
     der = (ext(grid + h) - ext(grid - h)) / tau
-    shift = 0.0 if moving_start else h
-    if moving_start:  # time 0 is the start: drop what lies before it
-        keep = grid >= 0.0
-        val, der, grid = val[keep], der[keep], grid[keep]
-    return CubicHermiteSpline(grid + shift, val, der)
+    shift = -lo
+    return CubicHermiteSpline(grid + shift, val, der), shift
+
+
+START_STEPS = 3  # pieces of constant acceleration in the virtual past of a start at rest
+
+
+def _history_pieces(lead: float, tau: float, x: np.ndarray, p0: np.ndarray):
+    """The virtual past over [lead - tau, 0] (START_STEPS equal pieces of acceleration x
+    (START_STEPS, 3)), integrated back from rest at p0: PPoly coefficients (3, pieces, 3) and
+    the pieces' left breaks."""
+    L = tau - lead
+    e = np.linspace(-L, 0.0, START_STEPS + 1)
+    c = np.zeros((3, START_STEPS, 3))
+    p, v = np.asarray(p0, float).copy(), np.zeros(3)
+    for k in range(START_STEPS - 1, -1, -1):  # backwards from (p0, 0) at time 0
+        d = e[k + 1] - e[k]
+        v = v - x[k] * d
+        p = p - v * d - 0.5 * x[k] * d * d
+        c[0, k], c[1, k], c[2, k] = 0.5 * x[k], v, p
+    return c, e[:-1]
+
+
+def start_history(line: PointMassLine, q: PPoly, tau: float):
+    """The lead (s, in [0, tau / 2)) a start at rest gains over a plain filter, and the virtual
+    past that makes it: accelerations over [lead - tau, 0] whose filtered average, with the
+    line's first `lead` s, is at rest at the start (zero mean acceleration, velocity and
+    displacement over the window). Each axis keeps them within its first segment's
+    acceleration (a box inside the vehicle's set, so every filtered instant keeps every limit
+    and the jerk stays within 2 a_max / tau), and the filtered start never backs away from
+    the direction it sets off in. The largest lead that does, by bisection; 0 if none."""
+    p0 = line.P[0]
+    bound = np.max(np.abs(line.phases[0, :, [0, 3]]), axis=0)  # (3,) first segment's |a|
+    span = np.concatenate([np.linspace(0.0, min(tau, q.x[-1]), 65), q.x[q.x < tau]])
+    low, high = q(span).min(axis=0), q(span).max(axis=0)  # where the line's start goes
+    anti = q.antiderivative()
+    vel = q.derivative()
+    v_top = float(np.linalg.norm(vel(q.x), axis=1).max())  # piecewise linear: at the breaks
+    h = 0.5 * tau
+
+    def solve(lead: float):
+        L, R = tau - lead, min(lead, q.x[-1])
+        m = np.vstack([vel(R), q(R) - p0, anti(R) - anti(0.0) - R * p0])
+        e = np.linspace(-L, 0.0, START_STEPS + 1)
+        W = np.array([np.diff(e), -np.diff((e + L) ** 2 / 2), np.diff((e + L) ** 3 / 6)])
+        x = np.linalg.solve(W, -m)  # (steps, 3): W is a Vandermonde-like, never singular
+        return None if np.any(np.abs(x) > bound * (1 + 1e-9) + 1e-12) else x
+
+    def flies_out(lead: float, x: np.ndarray) -> bool:
+        """The filtered start, while the window holds the past: it goes nowhere the line's
+        own first tau s do not (per axis), nor tops the line's speed."""
+        c, b = _history_pieces(lead, tau, x, p0)
+        ext = PPoly(np.concatenate([c, q.c], axis=1), np.concatenate([b, q.x]))
+        anti_e = ext.antiderivative()
+        s = np.linspace(lead - h, h, 24)  # window centres while the past is in the window
+        at = (anti_e(s + h) - anti_e(s - h)) / tau
+        inside = np.all((at >= low - 1e-9) & (at <= high + 1e-9))
+        speed = np.linalg.norm((ext(s + h) - ext(s - h)) / tau, axis=1)
+        return bool(inside and np.all(speed <= v_top * (1 + 1e-9)))
+
+    best, best_x = 0.0, None
+    lo, hi = 0.0, min(0.3 * tau, float(q.x[-1]))
+    for _ in range(14):
+        mid = 0.5 * (lo + hi)
+        x = solve(mid)
+        if x is not None and flies_out(mid, x):
+            best, best_x, lo = mid, x, mid
+        else:
+            hi = mid
+    if best_x is None:  # at rest over the whole window: the plain filter
+        pre = np.zeros((3, 1, 3))
+        pre[2, 0] = p0
+        return 0.0, pre, np.array([q.x[0] - tau])
+    c, b = _history_pieces(best, tau, best_x, p0)
+    return best, c, b
 
 
 # ---- verification and repair ----------------------------------------------------------------
@@ -483,33 +583,64 @@ def _winding(loop: np.ndarray, c: np.ndarray) -> float:
     return float(step.sum() / (2 * np.pi))
 
 
-def _over(pts: np.ndarray, pole: CylinderPart) -> bool:
-    """The path passes above the pole where it comes nearest it (in x, y)."""
-    k = int(np.argmin(np.linalg.norm(pts[:, :2] - np.asarray(pole.xy), axis=1)))
-    return bool(pts[k, 2] > pole.z_high)
+def guide_sections(guide: Trajectory) -> list[np.ndarray]:
+    """The plan's spline sampled 200 times per gate-to-gate section (the homotopy's reference,
+    the same every round)."""
+    b = _guide_sections(guide)
+    return [guide.states(np.linspace(b[s], b[s + 1], 200))[0] for s in range(len(b) - 1)]
 
 
 def homotopy_problems(
-    pts: np.ndarray, t: np.ndarray, section_times: np.ndarray, guide: Trajectory, world: World
+    pts: np.ndarray,
+    t: np.ndarray,
+    section_times: np.ndarray,
+    guide: Trajectory,
+    world: World,
+    sampled: list[np.ndarray] | None = None,
 ) -> list[tuple[int, int]]:
     """(section, pole index) where the line goes round a pole on the other side from the
-    plan's spline (the loop line-then-spline-backwards winds round it)."""
-    bounds = _guide_sections(guide)
+    plan's spline (the loop line-then-spline-backwards winds round it); every pole of a
+    section at once, `sampled` the spline's `guide_sections` if already made."""
+    sampled = guide_sections(guide) if sampled is None else sampled
     poles = [(i, p) for i, p in enumerate(world.parts) if isinstance(p, CylinderPart)]
+    if not poles:
+        return []
+    index = np.array([i for i, _ in poles])
+    xy = np.array([p.xy for _, p in poles], dtype=float)  # (P, 2)
+    z_high = np.array([p.z_high for _, p in poles], dtype=float)
     out = []
     for s in range(len(section_times) - 1):
         m = (t >= section_times[s]) & (t <= section_times[s + 1])
         if m.sum() < 2:
             continue
-        gt = np.linspace(bounds[s], bounds[s + 1], 200)
-        g = guide.states(gt)[0]
-        loop = np.concatenate([pts[m], g[::-1]])
-        z_low = min(float(pts[m][:, 2].min()), float(g[:, 2].min()))
-        for i, pole in poles:
-            if z_low > pole.z_high or _over(pts[m], pole) or _over(g, pole):
-                continue  # over the top: no side to keep (the kernel judges the clearance)
-            if abs(_winding(loop, np.asarray(pole.xy))) > 0.5:
-                out.append((s, i))
+        g = sampled[s]
+        line = pts[m]
+        z_low = min(float(line[:, 2].min()), float(g[:, 2].min()))
+        # over the top: no side to keep (the kernel judges the clearance)
+        keep = (z_low <= z_high) & ~_over_all(line, xy, z_high) & ~_over_all(g, xy, z_high)
+        if not keep.any():
+            continue
+        loop = np.concatenate([line, g[::-1]])
+        for q in np.nonzero(keep & (np.abs(_windings(loop, xy[keep], keep)) > 0.5))[0]:
+            out.append((s, int(index[q])))
+    return out
+
+
+def _over_all(pts: np.ndarray, xy: np.ndarray, z_high: np.ndarray) -> np.ndarray:
+    """`_over` for every pole (P,): above it where the path comes nearest it."""
+    d = np.linalg.norm(pts[:, None, :2] - xy[None], axis=2)  # (M, P)
+    k = np.argmin(d, axis=0)
+    return pts[k, 2] > z_high
+
+
+def _windings(loop: np.ndarray, xy: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """`_winding` of the loop round every kept centre, as a (P,) array (0 where not kept)."""
+    out = np.zeros(len(keep))
+    d = loop[:, None, :2] - xy[None]  # (L, K, 2)
+    ang = np.arctan2(d[..., 1], d[..., 0])
+    step = np.diff(np.concatenate([ang, ang[:1]]), axis=0)
+    step = (step + np.pi) % (2 * np.pi) - np.pi
+    out[keep] = step.sum(axis=0) / (2 * np.pi)
     return out
 
 
@@ -630,7 +761,8 @@ def _insert(
     j = int(np.clip(np.searchsorted(line.times, t_pm, side="right") - 1, 0, len(line.T) - 1))
     added = [w.pos for w in waypoints if w.kind == rf.KIND_PASS and w.section == section]
     for w in waypoints:  # one near already (in this section: a track may pass here twice)
-        near = np.linalg.norm(w.pos - target) < MIN_WAYPOINT_GAP
+        gap = float(np.linalg.norm(w.pos - target))
+        near = gap < min(MIN_WAYPOINT_GAP, NARROW_REACH + w.half)
         if w.kind == rf.KIND_PASS and w.section == section and near:
             if w.half >= 0.005:
                 w.half *= 0.5
@@ -829,18 +961,17 @@ def fast_line(
         track, v_max, a_max, o, world.arena_low + o.line_margin, world.arena_high - o.line_margin
     )
     waypoints = _waypoints(plan, world, guide, v_max, a_max, o, start_vel)
-    lift = None if start_vel is not None else ground_lift(guide.start, world, v_max, a_max, o)
-    if lift is not None:  # the search starts at the top of the climb, moving up
-        waypoints[0].pos, waypoints[0].vel = lift.pos.copy(), lift.vel.copy()
-    lead = 0.0 if lift is None else lift.T  # the climb's time before the searched line
+    climb = None if start_vel is not None else ground_lift(guide.start, world, v_max, a_max, o)
+    if climb is not None:  # the search starts at the top of the climb, moving up
+        waypoints[0].pos, waypoints[0].vel = climb.pos.copy(), climb.vel.copy()
     geo = _grown_geometry(world, o.line_margin + shaping_shift(a_max, o) + CHECK_GROW)
     moving = start_vel is not None
-    shift = 0.0 if moving else 0.5 * filter_window(a_max, o)
     tau = filter_window(a_max, o)
     keep = o.line_margin + shaping_shift(a_max, o) + CHECK_GROW  # the searched clearance
     _anchor_blocked(waypoints, plan, world, keep)
     repairs = 0
     warm = False
+    sampled = None  # the plan's spline per section, for the homotopy (made when first needed)
     while True:
         if warm:  # a repair: re-solved round what changed
             dirty = [k for k, w in enumerate(waypoints) if w.dirty]
@@ -849,21 +980,20 @@ def fast_line(
         else:
             line = solve_point_mass(waypoints, v_max, a_max, o, tail_weight=o.tail_weight,
                                     geo=geo)  # fmt: skip
-        flown = line if lift is None else lift.before(line)
-        poly = shaped_poly(flown, tau, moving)
+        poly, shift = _shaped(line, tau, moving, climb)
         top = float(np.linalg.norm(line.V, axis=1).max())
         t = dense_times(poly, max(top, v_max))
         pts = poly(t)
-        t_pm = t - shift - lead  # the searched line's time (the climb's is negative)
-        sect_t = np.concatenate([[0.0], line.gate_times(), [line.times[-1]]]) + shift + lead
+        t_pm = t - shift  # the searched line's time (the climb's is negative)
+        sect_t = np.concatenate([[0.0], line.gate_times(), [line.times[-1]]]) + shift
         sect_t[0], sect_t[-1] = 0.0, poly.x[-1]
         bad = np.nonzero(world.segments_collide(pts[:-1], pts[1:]))[0]
         low = [] if moving else _skims_ground(pts, guide.start)
         fixes = []
         if len(low):  # a ground start turning before it has climbed: a window at the lift
             k = int(low[0])
-            lift = np.asarray(guide.start, float) + np.array([0.0, 0.0, 2 * GROUND_CLEAR])
-            fixes.append((t_pm[k], 0, lift, "skims the ground near ({:.3f}, {:.3f}, {:.3f})"
+            above = np.asarray(guide.start, float) + np.array([0.0, 0.0, 2 * GROUND_CLEAR])
+            fixes.append((t_pm[k], 0, above, "skims the ground near ({:.3f}, {:.3f}, {:.3f})"
                           .format(*pts[k])))  # fmt: skip
         if len(bad):  # every cut, one repair per stretch (cuts 0.2 s apart are separate)
             last = -math.inf
@@ -883,7 +1013,8 @@ def fast_line(
                     )
                 )
         elif not fixes:
-            for s, i in homotopy_problems(pts, t, sect_t, guide, world):
+            sampled = guide_sections(guide) if sampled is None else sampled
+            for s, i in homotopy_problems(pts, t, sect_t, guide, world, sampled):
                 pole = world.parts[i]
                 k = int(np.argmin(np.linalg.norm(pts[:, :2] - pole.xy, axis=1)))
                 target = np.array([*pole.xy, pts[k, 2]])
@@ -897,7 +1028,7 @@ def fast_line(
             order = list(track.order)
             why = f"passes gates {passed}, not {order}"
             if repairs >= o.repairs or not _through_missed(
-                waypoints, plan, _first_missed(pts, t, line, shift + lead, track), keep
+                waypoints, plan, _first_missed(pts, t, line, shift, track), keep
             ):
                 raise PlanningError(f"racing line: the line {why}")
             repairs += 1
@@ -919,8 +1050,88 @@ def fast_line(
             )
         repairs += 1
         warm = True
-    traj = _trajectory(poly, flown, shift, world, track, v_max, a_max, o, guide.gain, repairs)
+    sampled = guide_sections(guide) if sampled is None else sampled
+    check = (world, guide, track, sampled, moving, v_max, climb)
+    limits = (v_max, a_max, tau)
+    waypoints, line, poly, shift = _unstopped(waypoints, line, poly, shift, limits, o, geo, check)
+    traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
+    flown = line if climb is None else climb.before(line)
     return FastLine(traj, flown, repairs, time.process_time() - cpu0, tau)
+
+
+def _clean(line: PointMassLine, tau: float, check) -> tuple[PPoly, float] | None:
+    """The shaped line and its shift if it passes every check of the repair loop (no cut, a
+    ground start that climbs first, the plan's side of every pole, the gates in order); None
+    if not."""
+    world, guide, track, sampled, moving, v_max, climb = check
+    poly, shift = _shaped(line, tau, moving, climb)
+    t = dense_times(poly, max(float(np.linalg.norm(line.V, axis=1).max()), v_max))
+    pts = poly(t)
+    sect_t = np.concatenate([[0.0], line.gate_times(), [line.times[-1]]]) + shift
+    sect_t[0], sect_t[-1] = 0.0, poly.x[-1]
+    if world.segments_collide(pts[:-1], pts[1:]).any():
+        return None
+    if not moving and len(_skims_ground(pts, guide.start)):
+        return None
+    if homotopy_problems(pts, t, sect_t, guide, world, sampled):
+        return None
+    return (poly, shift) if gates_passed(pts, track) == list(track.order) else None
+
+
+def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, check):
+    """The verified line without the added waypoints it stops at, where it is faster so: a
+    window round a plan's corner (a U-turn round a gate's frame, a reversal past a gate)
+    pins the turn's apex on the plan's path, and the search's best there is a full stop
+    (measured: 0.15-0.4 s each on low-loop). Each stopped waypoint in turn (`unstops` at
+    most, none after UNSTOP_MISSES tries in a row that kept the line) is dropped, its
+    neighbours re-solved (`solve_windows`, the segment across kept clear by the search), and
+    the line kept if it passes every check, its lap is shorter and the way down from its end
+    is no nearer the parts. Deterministic and bounded: one window solve per try."""
+    v_max, a_max, tau = limits
+    tried: set[int] = set()
+    misses = 0  # tries in a row that kept the line: the rest are alike (a track's laps repeat)
+    for _ in range(o.unstops):
+        if misses >= UNSTOP_MISSES:
+            break
+        speeds = np.linalg.norm(line.V, axis=1)
+        stops = [
+            k
+            for k, w in enumerate(waypoints)
+            if w.kind == rf.KIND_PASS and speeds[k] < STOP_SPEED and id(w) not in tried
+        ]
+        if not stops:
+            break
+        k = stops[0]
+        tried.add(id(waypoints[k]))
+        trial = [replace(w) for w in waypoints]  # the kept line's waypoints stay as solved
+        del trial[k]
+        trial[k - 1].check = True
+        try:
+            new = solve_windows(trial, [k - 1, k], v_max, a_max, o, tail_weight=o.tail_weight,
+                                geo=geo, reach=UNSTOP_REACH)  # fmt: skip
+        except PlanningError:
+            misses += 1
+            continue
+        shaped = _clean(new, tau, check)
+        misses += 1
+        if (
+            shaped is not None
+            and new.gate_times()[-1] + shaped[1] < line.gate_times()[-1] + shift
+            and _way_down(new, check[0]) >= min(_way_down(line, check[0]), 0.0)
+        ):
+            waypoints, line, (poly, shift) = trial, new, shaped
+            misses = 0
+    return waypoints, line, poly, shift
+
+
+def _way_down(line: PointMassLine, world: World) -> float:
+    """The clearance (m, < 0 inside a part's cover) of the column below the line's end, where
+    a flight lands: dropping a stop changes where a free end brakes to rest, and must not bring
+    that column nearer the parts (measured: lsy-level0's line then ended over gate 4's stand)."""
+    end = line.P[-1]
+    z = np.linspace(float(world.arena_low[2]), float(end[2]), 24)
+    column = np.column_stack([np.full_like(z, end[0]), np.full_like(z, end[1]), z])
+    return min_clearance(column, world.parts)[0]
 
 
 def _trajectory(poly, line, shift, world, track, v_max, a_max, o, gain, repairs) -> Trajectory:
