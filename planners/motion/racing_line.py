@@ -57,7 +57,6 @@ from planners.motion import racing_fast as rf
 from planners.motion.clearance import min_clearance, part_distances
 from planners.motion.corridor import nearest_points
 from planners.motion.curve import Trajectory
-from planners.motion.racing_ground import LIFT_M
 from planners.motion.racing_trajectory import as_trajectory
 from planners.motion.racing_types import METHOD, RacingInfo, RacingOptions, UnflyableGate
 from planners.motion.settings import A_MAX, V_MAX
@@ -86,6 +85,7 @@ STOP_SPEED = 0.05  # m/s: an added waypoint the line crosses slower than this is
 # the ground (measured on lsy level 2: the line dashed sideways at 1.5 cm and crashed)
 GROUND_CLEAR = 0.05  # m
 GROUND_REACH = 0.03  # m
+CLIMB_M = GROUND_CLEAR  # m a ground start's point mass climbs straight up before the search
 
 
 # ---- the problem ----------------------------------------------------------------------------
@@ -852,7 +852,7 @@ def _skims_ground(pts: np.ndarray, start: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Lift:
-    """A ground start's climb before the line: straight up `LIFT_M` from rest, at the full
+    """A ground start's climb before the line: straight up `CLIMB_M` from rest, at the full
     vertical acceleration (the speed limit permitting), so the line proper starts in the air,
     moving up, and nothing turns sideways near the ground. A search started on the ground
     trades the climb against the turn per axis and dashed sideways at 1.5 cm."""
@@ -879,16 +879,16 @@ class Lift:
 def ground_lift(start, world: World, v_max: float, a_max: float, o: RacingOptions) -> Lift | None:
     """The climb of a start on the ground (none in the air, or where the way up is blocked)."""
     start = np.asarray(start, dtype=float)
-    top = start + np.array([0.0, 0.0, LIFT_M])
+    top = start + np.array([0.0, 0.0, CLIMB_M])
     if start[2] > GROUND_CLEAR or world.segments_collide(start[None], top[None])[0]:
         return None
     lim = _limits(v_max, a_max, o, 1)
     a_up = rf.box_scale(0.0, 0.0, 1.0, a_max, lim.thrust, lim.tan_tilt)
     if a_up <= 0.0:
         return None
-    v = min(math.sqrt(2.0 * a_up * LIFT_M), 0.999 * v_max)
+    v = min(math.sqrt(2.0 * a_up * CLIMB_M), 0.999 * v_max)
     t1 = v / a_up
-    coast = max(0.0, (LIFT_M - 0.5 * v * t1) / v)
+    coast = max(0.0, (CLIMB_M - 0.5 * v * t1) / v)
     phases = np.zeros((3, 5))
     phases[:2, 1] = t1 + coast
     phases[2] = (a_up, t1, coast, 0.0, 0.0)

@@ -303,7 +303,7 @@ def test_an_added_waypoint_the_line_stops_at_is_dropped_where_it_is_faster():
     leg = lambda p, q: p + np.linspace(0, 1, 200)[:, None] * (q - p)  # noqa: E731
     sampled = [leg(corners[0], corners[1]), np.concatenate([leg(corners[1], corners[2]),
                leg(corners[2], corners[3])]), leg(corners[3], corners[4])]  # fmt: skip
-    check = (world, SimpleNamespace(start=corners[0]), track, sampled, False, v)
+    check = (world, SimpleNamespace(start=corners[0]), track, sampled, False, v, None)
     poly, shift = rl._clean(line, tau, check)
     kept, new, _, new_shift = rl._unstopped(wps, line, poly, shift, (v, a, tau), o, geo, check)
     assert [w.kind for w in kept] == [rf.KIND_START, rf.KIND_GATE, rf.KIND_GATE, rf.KIND_END]
