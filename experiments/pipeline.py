@@ -139,21 +139,21 @@ def race(
             from experiments.flight.fly import racing_options
 
             racing = racing_options()
-        flight_limits, waits = settings.flight, ""
-        if policy == "replan" and settings.flight.method == "time-optimal":
-            from experiments.flight.sensing import line_waits, unseen_uncertain
+        if policy == "replan" and racing is not None:
+            from experiments.flight.sensing import unseen_uncertain, zone_latency, zoned_racing
 
-            unseen = unseen_uncertain(track, track.order)
-            if unseen:  # the first line would cross openings that may not be there
-                flight_limits = settings.flight.model_copy(update={"method": "spline"})
-                waits = line_waits(unseen)
+            # gates whose true pose is still unknown: the line slows where each may be seen,
+            # so the replan that sees it can still reach its true opening
+            racing = zoned_racing(
+                racing,
+                track.nominal(),
+                unseen_uncertain(track, track.order),
+                zone_latency(settings.flight.latency),
+                settings.flight.trajectory.a_max,
+            )
         traj = build_trajectory(
-            flown_plan(plan_, world, settings.flight), world, flight_limits, racing=racing
+            flown_plan(plan_, world, settings.flight), world, settings.flight, racing=racing
         )
-        if waits:
-            from planners.motion.trajectory import spline_instead
-
-            traj = spline_instead(traj, waits)
         stage("trajectory", t0, traj)
     if traj is not None and until == "flight":
         t0 = time.perf_counter()

@@ -310,6 +310,7 @@ def replan_rest(
     except TrajectoryError as e:
         return ReplanResult(None, len(rest), f"replan: {e.lines[0] if e.lines else e}")
     fallback, line_cpu, unwaited = "", None, 0.0
+    stalls = _stalls(new)
     if limits.method == "time-optimal" and lead is None:
         from planners.errors import FlightError, PlanningError
         from planners.motion.racing_line import racing_rest
@@ -334,12 +335,30 @@ def replan_rest(
             new = line
     elif limits.method == "time-optimal":
         fallback = "inside a gate: the spline flies on through it"
+    if stalls and new.method != "time-optimal":  # flown, it would hover there for ever
+        return ReplanResult(None, len(rest), f"replan: {stalls}")
     return ReplanResult(
         new,
         len(rest) + (lead is not None),
         line_fallback=fallback,
         line_cpu_s=line_cpu,
         unwaited_s=unwaited,
+    )
+
+
+STALL_FACTOR = 20.0  # a spline taking this many times its length at v_max (+ 10 s) stalls
+
+
+def _stalls(traj: Trajectory) -> str:
+    """Why the replanned spline cannot be flown ("" if it can): a path with a cusp (rows of
+    the planner's path a few mm apart, measured on lsy level 2) is scaled to a standstill
+    there, and its duration runs to days."""
+    bound = STALL_FACTOR * traj.length / max(traj.v_max, 1e-9) + 10.0
+    if traj.duration <= bound:
+        return ""
+    return (
+        f"the replanned spline stalls ({traj.duration:.3g} s for {traj.length:.2f} m: its "
+        "speed drops to zero at a cusp of the path)"
     )
 
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from collision.track import Track
 from collision.world import World
+from experiments.flight.shifted import within_vehicle
 from experiments.trials import moved
 from planners.legs import race_legs
 from planners.motion.settings import TrajectorySettings
@@ -54,7 +55,9 @@ class Replan:
     # `LINE_WAIT_S` is in it, not in `latency_s`: the flight took the spline at the deadline
     measured_s: float | None = None
     latency: str = "measured"  # "measured", or "fixed" (the settings' seconds were flown)
-    method: str = "spline"  # what the new trajectory is: "spline" or "time-optimal"
+    # what the new trajectory is: "spline" or "time-optimal"; the line not re-solved, the
+    # current trajectory flies on: "shifted" (moved onto the gates seen) or "kept" (as it is)
+    method: str = "spline"
     line_fallback: str = ""  # time-optimal asked, the spline flown: why
 
     def to_dict(self) -> dict:
@@ -125,10 +128,25 @@ def unseen_uncertain(track: Track, gate_ids, seen=()) -> list[int]:
     return out
 
 
-def line_waits(gate_ids) -> str:
-    """Why a replan (or the first trajectory) keeps the spline: the gates not yet seen."""
-    ids = ", ".join(map(str, gate_ids))
-    return f"the line waits for the true pose of gate{'s' if len(gate_ids) > 1 else ''} {ids}"
+def zoned_racing(racing, track: Track, gate_ids, latency_s: float, a_max: float):
+    """`racing` (the line's options) with a speed zone round each of `gate_ids` (gates of
+    `track` not yet seen, at their nominal poses): the line races, but slows where such a
+    gate may be seen enough for a re-solve `latency_s` later to reach its true opening
+    (`planners.motion.racing_sensing`)."""
+    from planners.motion.racing_line import WINDOW_SLACK, shaping_shift
+    from planners.motion.racing_sensing import correctable_zones
+
+    shrink = racing.line_margin + shaping_shift(a_max, racing) + WINDOW_SLACK
+    zones = correctable_zones(
+        track, gate_ids, latency_s, a_max, shrink=shrink, min_speed=racing.min_gate_speed
+    )
+    return replace(racing, speed_zones=zones)
+
+
+def zone_latency(latency: str | float) -> float:
+    """The latency the zones allow for: the fixed one, or the most a replan waits for the
+    line (a measured latency)."""
+    return LINE_WAIT_S if latency == "measured" else float(latency)
 
 
 START_CLEARANCE = 0.02  # m the replan's start keeps from the real parts when its margin shrinks
@@ -183,6 +201,7 @@ class Replanner:
         self.sensing = Sensing(nominal, true)
         self.plan, self.limits, self.ctrl_freq = plan, limits, ctrl_freq
         self.fixed = None if latency == "measured" else float(latency)
+        self.zone_latency = zone_latency(latency)
         self.run_out = run_out  # replans run on past the last gate, as the first trajectory
         self.racing = None  # the racing line's vehicle limits, for time-optimal replans
         if limits.method == "time-optimal":
@@ -223,12 +242,10 @@ class Replanner:
             + [leg.start for leg in legs[1:]]
         )
         world = replan_world(known, np.array(ends))
-        limits, waits = self.limits, ""
-        if limits.method == "time-optimal":  # the line only through gates whose pose is seen
+        limits, racing = self.limits, self.racing
+        if racing is not None:  # slow where a gate not yet seen may be seen: still correctable
             unseen = self.sensing.unseen_uncertain(known.order[next_gate:])
-            if unseen:
-                limits = limits.model_copy(update={"method": "spline"})
-                waits = line_waits(unseen)
+            racing = zoned_racing(racing, known, unseen, self.zone_latency, limits.a_max)
         res = replan_rest(
             known,
             world,
@@ -239,13 +256,32 @@ class Replanner:
             next_gate,
             len(self.records),
             legs=all_legs,
-            racing=self.racing,
+            racing=racing,
             # a fixed latency flies the same on any machine: no deadline read off the clock
             line_wait_s=LINE_WAIT_S if self.fixed is None else None,
             run_out=self.run_out,
         )
-        if waits:
-            res = replace(res, line_fallback=waits)
+        kept = shifted = None
+        if res.trajectory is not None and res.line_fallback and self.racing is not None:
+            # the line asked for, the spline offered: the current line moved onto the gates
+            # just seen, or as it is, flies on if it still can (free of what is known now,
+            # through the gates' true openings, within the vehicle)
+            rest = replace(known, order=known.order[next_gate:])
+            shifted = self._shifted(traj, start, next_gate, known)
+            if shifted is not None and not (
+                still_flies(shifted, start, rest, world)
+                and within_vehicle(shifted, start, self.racing)
+            ):
+                shifted = None
+            if shifted is None and still_flies(traj, start, rest, world):
+                kept = traj
+            if shifted is not None or kept is not None:
+                how = "moved onto the gates seen" if shifted is not None else "kept"
+                res = replace(
+                    res,
+                    trajectory=None,
+                    line_fallback=f"{res.line_fallback}; the current trajectory flies on, {how}",
+                )
         unwaited = res.unwaited_s  # the line's time past the deadline: the flight never waits
         joined, wait = None, 0.0
         # the blend is chosen once its start is known; choosing it takes time too, so on a
@@ -275,17 +311,64 @@ class Replanner:
                 res.failure,
                 measured,
                 "measured" if self.fixed is None else "fixed",
-                _method(res, self.limits.method),
+                "shifted"
+                if shifted is not None
+                else "kept"
+                if kept is not None
+                else _method(res, self.limits.method),
                 res.line_fallback,
             )
         )
         self.pending = []
         if res.failure:
             return None, f"{res.failure} (replan at t={t:.2f} s after seeing {trigger})"
+        if shifted is not None:
+            self.busy_until = start
+            return shifted, ""
         if res.trajectory is None:
             return None, ""
         self.busy_until = joined.t_switch
         return joined, ""
+
+    def _shifted(self, traj, start: float, next_gate: int, known: Track):
+        """`traj` moved onto every gate of this replan's trigger that it crosses still to come
+        (`experiments.flight.shifted`), or None if there is none to move onto."""
+        from experiments.flight.shifted import shifted_onto
+
+        order = list(known.order)
+        out = traj
+        for name, _ in self.pending:
+            if not name.startswith("gate "):
+                continue
+            gid = int(name.split()[-1])
+            k = order.index(gid)
+            if k < next_gate:
+                continue
+            i = [g.id for g in self.sensing.nominal.gates].index(gid)
+            moved = shifted_onto(out, k, self.sensing.nominal.gates[i], known.gates[i], start)
+            if moved is not None:
+                out = moved
+        return out if out is not traj else None
+
+
+KEPT_STEP_M = 0.01  # m between the checked points of a trajectory kept after a replan
+
+
+def still_flies(traj, start: float, rest: Track, world: World) -> bool:
+    """Does `traj` from `start` (its own clock) on stay free in `world` and cross the gates of
+    `rest.order` (true poses where seen) in order?"""
+    if not rest.order:
+        return False
+    step = KEPT_STEP_M / max(float(getattr(traj, "v_max", 4.0)), 0.1)
+    t = np.arange(start, traj.duration, step)
+    if len(t) < 2:
+        return False
+    pts = traj.states(t)[0]
+    if world.segments_collide(pts[:-1], pts[1:]).any():
+        return False
+    from collision.gates import gates_passed
+
+    return gates_passed(pts, rest) == list(rest.order)
 
 
 def _method(res, asked: str) -> str:

@@ -170,6 +170,7 @@ class Waypoints(NamedTuple):
     check: np.ndarray  # (n - 1,) bool: the search keeps these segments clear of the parts
     geo_frame: np.ndarray  # the kernel's geometry of the parts grown by the line's margins
     geo_params: np.ndarray
+    vcap: np.ndarray  # (n - 1,) each segment's own speed limit (inf: v_max alone)
 
 
 class Limits(NamedTuple):
@@ -184,6 +185,17 @@ class Limits(NamedTuple):
     rounds: int  # grid rounds
     share_steps: int  # balancing steps of a segment's acceleration shares
     check_step: float  # m between the samples of a checked segment
+
+
+@compiled
+def waypoint_cap(k: int, wp: Waypoints, lim: Limits) -> float:
+    """The speed limit at waypoint k: v_max, or the cap of a segment it ends or starts."""
+    v = lim.v_max
+    if k > 0:
+        v = min(v, wp.vcap[k - 1])
+    if k < len(wp.kind) - 1:
+        v = min(v, wp.vcap[k])
+    return v
 
 
 @compiled
@@ -235,13 +247,13 @@ def _past_gaps(T: float, dx, v0, v1, alpha, beta) -> float:
 
 
 @compiled
-def segment(p0, v0, p1, v1, free_end: bool, lim: Limits):
+def segment(p0, v0, p1, v1, free_end: bool, lim: Limits, v_cap: float):
     """(T, alpha, beta) of the segment from (p0, v0) to (p1, v1) (free_end: braking to rest
     from (p0, v0)): the acceleration box shared by balancing the axes' minimum times; T inf
-    if the ends do not fit one velocity box."""
+    if the ends do not fit one velocity box (of corners on min(v_max, v_cap))."""
     dx = p1 - p0
     chord = v0.copy() if free_end else dx
-    beta = velocity_box(v0, v0 if free_end else v1, chord, lim.v_max)
+    beta = velocity_box(v0, v0 if free_end else v1, chord, min(lim.v_max, v_cap))
     alpha = np.zeros(3)
     if beta[0] < 0.0:
         return math.inf, alpha, beta
@@ -313,6 +325,7 @@ def samples(k: int, wp: Waypoints, lim: Limits, off, rng: np.ndarray) -> np.ndar
     a gate's speed raised to keep vmin along its normal (a row of nan: no such speed)."""
     m = lim.samples
     out = np.empty((m * m * m, 3))
+    top = 0.999 * waypoint_cap(k, wp, lim)
     q = 0
     for a in range(m):
         for b in range(m):
@@ -321,10 +334,11 @@ def samples(k: int, wp: Waypoints, lim: Limits, off, rng: np.ndarray) -> np.ndar
                 s = rng[k, 0, 0] + f[0] * (rng[k, 0, 1] - rng[k, 0, 0])
                 y = rng[k, 1, 0] + f[1] * (rng[k, 1, 1] - rng[k, 1, 0])
                 p = rng[k, 2, 0] + f[2] * (rng[k, 2, 1] - rng[k, 2, 0])
+                s = min(s, top)
                 if wp.kind[k] == KIND_GATE:
                     along = math.cos(y) * math.cos(p)
                     need = lim.vmin / along if along > 1e-9 else math.inf
-                    if need > 0.999 * lim.v_max:
+                    if need > top:
                         out[q, :] = math.nan
                         q += 1
                         continue
@@ -375,7 +389,7 @@ def _pair_time(j, p0, v0, p1, v1, wp: Waypoints, lim: Limits) -> float:
     """Segment j's weighted time (inf where its ends fit no velocity box)."""
     if math.isnan(v0[0]) or math.isnan(v1[0]):
         return math.inf
-    return wp.weight[j] * segment(p0, v0, p1, v1, wp.kind[j + 1] == KIND_FREE, lim)[0]
+    return wp.weight[j] * segment(p0, v0, p1, v1, wp.kind[j + 1] == KIND_FREE, lim, wp.vcap[j])[0]
 
 
 @compiled
@@ -384,7 +398,7 @@ def _pair_clear(j, p0, v0, p1, v1, wp: Waypoints, lim: Limits) -> bool:
     free_end = wp.kind[j + 1] == KIND_FREE
     if not wp.check[j] or free_end:
         return True
-    T, alpha, beta = segment(p0, v0, p1, v1, free_end, lim)
+    T, alpha, beta = segment(p0, v0, p1, v1, free_end, lim, wp.vcap[j])
     return not math.isfinite(T) or segment_clear(p0, v0, p1, v1, T, alpha, beta, wp, lim)
 
 
@@ -458,7 +472,7 @@ def narrow(k: int, wp: Waypoints, lim: Limits, off, rng: np.ndarray, idx: int) -
     ind = (idx // (m * m), (idx // m) % m, idx % m)
     cy, cp = cone(k, wp, off)
     lo = (0.0 if wp.kind[k] == KIND_PASS else lim.vmin, -cy, -cp)
-    hi = (0.999 * lim.v_max, cy, cp)
+    hi = (0.999 * waypoint_cap(k, wp, lim), cy, cp)
     for d in range(3):
         a, b = rng[k, d, 0], rng[k, d, 1]
         h = 0.5 * (b - a)
@@ -572,7 +586,7 @@ def profiles(wp: Waypoints, lim: Limits, off: np.ndarray, vel: np.ndarray):
     ok = True
     for j in range(n - 1):
         free_end = wp.kind[j + 1] == KIND_FREE
-        Tj, alpha, beta = segment(P[j], V[j], P[j + 1], V[j + 1], free_end, lim)
+        Tj, alpha, beta = segment(P[j], V[j], P[j + 1], V[j + 1], free_end, lim, wp.vcap[j])
         if not math.isfinite(Tj):
             return P, V, T, ph, False
         if free_end:

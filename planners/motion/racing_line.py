@@ -53,6 +53,7 @@ from planners.motion import racing_fast as rf
 from planners.motion.clearance import min_clearance, part_distances
 from planners.motion.corridor import nearest_points
 from planners.motion.curve import Trajectory
+from planners.motion.racing_sensing import apply_zones, zone_entries
 from planners.motion.racing_trajectory import as_trajectory
 from planners.motion.racing_types import METHOD, RacingInfo, RacingOptions, UnflyableGate
 from planners.motion.settings import A_MAX, V_MAX
@@ -95,6 +96,7 @@ class _Waypoint:
     check: bool = False  # the search keeps the segment from here clear of the parts
     dirty: bool = True  # changed since the last solve (a repair re-solves round these)
     frozen: bool = False  # a window's fixed end (its solved state, not the line's own end)
+    vcap: float = math.inf  # the speed limit of the segment from here (racing_sensing's zones)
 
 
 @dataclass(frozen=True)
@@ -276,6 +278,7 @@ def _problem(waypoints: list[_Waypoint], tail_weight: float, geo) -> rf.Waypoint
         weight,
         np.array([w.check for w in waypoints[:-1]], dtype=np.bool_),
         *geo,
+        np.array([w.vcap for w in waypoints[:-1]], dtype=float),
     )
 
 
@@ -789,9 +792,13 @@ def fast_line(
     tau = filter_window(a_max, o)
     keep = o.line_margin + shaping_shift(a_max, o) + CHECK_GROW  # the searched clearance
     _anchor_blocked(waypoints, plan, world, keep)
+    if o.speed_zones:  # unseen gates' sensing zones: a window where the line enters each
+        for section, point, vel in zone_entries(guide, track.order, o.speed_zones):
+            _place(waypoints, section, point, vel, world, keep, CORNER_WINDOW)
     repairs = 0
     warm = False
     while True:
+        apply_zones(waypoints, o.speed_zones)  # the caps of the segments as they now are
         if warm:  # a repair: re-solved round what changed
             dirty = [k for k, w in enumerate(waypoints) if w.dirty]
             line = solve_windows(waypoints, dirty, v_max, a_max, o, tail_weight=o.tail_weight,

@@ -40,6 +40,9 @@ class RacingOptions:
     warm_rounds: int = 6  # rounds of a re-solve after a repair (from the last solution)
     share_steps: int = 3  # balancing steps of each segment's acceleration shares
     total_limit_s: float = 1.5  # CPU seconds of the whole line (solves and repairs) at most
+    # fast line: where it keeps below a speed (`planners.motion.racing_sensing.SpeedZone`: the
+    # sensing zones of gates not yet seen, so a re-solve can still reach their true pose)
+    speed_zones: tuple = ()
     # refine (CasADi / IPOPT)
     rounds: int = 12  # halfspace re-linearisations at most
     improvement: float = 1e-2  # relative lap gain under which the rounds stop

@@ -365,11 +365,8 @@ def test_sweep_trials_and_policies_are_axes(tmp_path):
         read_config(_sweep(tmp_path, 'fly = true\nuncertainty = "guess"'))
 
 
-def test_the_racing_line_waits_for_an_uncertain_gate_to_be_seen():
-    """A minimum-time line through a gate whose pose is not yet seen crosses an opening that
-    may not be there (lsy level 2: the line through nominal gates hit gate 1 in 15 % of
-    trials): replans keep the spline until every remaining uncertain gate is seen."""
-    from experiments.flight.sensing import Sensing, line_waits, unseen_uncertain
+def test_unseen_uncertain_gates_are_those_not_yet_seen():
+    from experiments.flight.sensing import Sensing, unseen_uncertain
 
     track = load_track("lsy-level2")
     assert unseen_uncertain(track, track.order) == list(track.order)
@@ -379,15 +376,34 @@ def test_the_racing_line_waits_for_an_uncertain_gate_to_be_seen():
     first = track.gate(track.order[0])
     sensing.observe(np.asarray(first.center, dtype=float), 1.0)
     assert sensing.unseen_uncertain(track.order) == list(track.order[1:])
-    assert line_waits([2]) == "the line waits for the true pose of gate 2"
-    assert line_waits([2, 3]).endswith("of gates 2, 3")
+
+
+def test_zones_only_round_uncertain_gates():
+    from planners.motion.racing_sensing import correctable_zones
+
+    track = load_track("lsy-level2")
+    zones = correctable_zones(track, track.order, 0.05, 8.0, shrink=0.03)
+    assert [z.gate_id for z in zones] == list(track.order)
+    sensor = track.uncertainty.sensor_range
+    assert all(z.radius == pytest.approx(sensor + math.hypot(0.15, 0.15)) for z in zones)
+    assert all(0.8 <= z.cap < 4.0 for z in zones)
+    slower = correctable_zones(track, track.order, 0.2, 8.0, shrink=0.03)
+    assert all(s.cap < z.cap for s, z in zip(slower, zones, strict=True))
+    exact = replace(track, uncertainty=replace(track.uncertainty, gates=()))
+    assert correctable_zones(exact, exact.order, 0.05, 8.0) == ()
 
 
 @pytest.mark.integration
-def test_a_replan_race_keeps_the_spline_until_the_gates_are_seen(tmp_path):
+def test_a_replan_race_flies_the_line_slowed_where_unseen_gates_may_be_seen():
+    """A minimum-time line through nominal gates crossed openings that were not there (lsy
+    level 2: half the trials failed); the first line now races but keeps near each zone's cap
+    (the shaping may exceed the point mass's by a little) on the way into an unseen gate."""
+    from experiments.flight import racing_options
+    from experiments.flight.sensing import zoned_racing
     from experiments.pipeline import race
     from experiments.settings import RaceSettings
 
+    track = load_track("lsy-level2")
     settings = RaceSettings.model_validate(
         {
             "uncertainty": "replan",
@@ -396,7 +412,50 @@ def test_a_replan_race_keeps_the_spline_until_the_gates_are_seen(tmp_path):
             "flight": {"method": "time-optimal", "latency": 0.05},
         }
     )
-    result = race(load_track("lsy-level2"), settings, until="trajectory")
-    info = result.trajectory.info
-    assert result.trajectory.method == "spline" and info["requested"] == "time-optimal"
-    assert info["fallback_reason"] == "the line waits for the true pose of gates 1, 2, 3, 4"
+    traj = race(track, settings, until="trajectory").trajectory
+    assert traj.method == "time-optimal"
+    zones = zoned_racing(racing_options(), track.nominal(), track.order, 0.05, 8.0).speed_zones
+    t = np.linspace(0, traj.lap_duration, 2000)
+    p, v, _ = traj.states(t)
+    bounds = [0.0, *traj.gate_times]
+    for k, z in enumerate(zones):
+        inside = np.hypot(p[:, 0] - z.centre[0], p[:, 1] - z.centre[1]) < z.radius
+        before = (t > bounds[k]) & (t <= bounds[k + 1])
+        assert np.linalg.norm(v[inside & before], axis=1).max() <= 1.15 * z.cap
+
+
+class _Straight:
+    """A trajectory along x at 1 m/s (what ShiftedTrajectory needs of its base)."""
+
+    duration, yaw, gate_times = 4.0, 0.0, (2.0,)
+
+    def states(self, t):
+        t = np.atleast_1d(t)
+        p = np.stack([t, np.zeros_like(t), np.ones_like(t)], axis=1)
+        return p, np.tile([1.0, 0.0, 0.0], (len(t), 1)), np.zeros((len(t), 3))
+
+
+def test_a_shifted_line_crosses_the_true_gate_as_the_nominal_one_and_stays_smooth():
+    from experiments.flight.shifted import ShiftedTrajectory
+
+    nominal, true = np.array([2.0, 0.0, 1.0]), np.array([2.0, 0.1, 1.05])
+    traj = ShiftedTrajectory(_Straight(), nominal, true, 0.1, 1.0, 1.9, 2.1, 2.5)
+    p, v, a = traj.states(np.array([0.5, 2.0]))
+    assert np.allclose(p[0], [0.5, 0.0, 1.0]) and np.allclose(p[1], true)
+    assert np.allclose(v[1], [math.cos(0.1), math.sin(0.1), 0.0])  # turned with the gate
+    t = np.linspace(0.9, 2.6, 3401)
+    p, v, a = traj.states(t)
+    assert np.allclose(np.gradient(p, t, axis=0)[1:-1], v[1:-1], atol=1e-3)
+    assert np.allclose(np.gradient(v, t, axis=0)[1:-1], a[1:-1], atol=2e-2)
+    assert np.allclose(traj.states(2.6)[0][0], [2.6, 0.0, 1.0])  # and back onto the line
+
+
+def test_a_replanned_spline_that_stalls_is_a_replan_failure():
+    """A spline through path rows a few mm apart was scaled to a standstill at the cusp
+    (6.9e6 s: the flight ran for ever, lsy level 2 trial 18)."""
+    from types import SimpleNamespace
+
+    from planners.replan import _stalls
+
+    assert _stalls(SimpleNamespace(duration=6.0, length=8.0, v_max=4.0)) == ""
+    assert "stalls" in _stalls(SimpleNamespace(duration=6.9e6, length=2.6, v_max=4.0))

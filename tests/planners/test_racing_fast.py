@@ -74,6 +74,7 @@ def _problem(check: bool = False, box=None):
         np.ones(n - 1),
         np.full(n - 1, check),
         *geo,
+        np.full(n - 1, np.inf),
     )
     lim = rf.Limits(8.0, 4.0, 0.0, 0.0, 0.3, 3, 1, 3, 0.04)
     rng = np.array([[[0.3, 3.996], [-0.6, 0.6], [-0.6, 0.6]]] * n)

@@ -1,0 +1,172 @@
+"""A racing line that can still be corrected: speed zones round the gates not yet seen.
+
+A minimum-time line through a gate whose true pose is unknown crosses the nominal opening at
+speed; the true one is seen only when the drone comes within `sensor_range` of it, a few
+tenths of a second before, too late to turn (lsy level 2 with such lines: 50 % success). Here
+the line keeps, inside the zone where an unseen gate may be seen, below the speed at which a
+re-solve started when it is seen (after the replan's latency) can still reach any opening the
+gate's pose bounds allow, and it crosses near the nominal opening's centre. Outside the zones
+it races. Once the gate is seen the replan re-solves the line through the true opening, with
+no zone there (`experiments.flight.sensing.Replanner`).
+
+The cap of one gate: the lateral shift its opening may need, delta = the position bound
+projected on the opening's axes (u: x and y; w: z) plus the narrowed crossing, less the true
+opening's half window. At the sighting the drone is `sensor_range` from the true centre (less
+the half window: `reach`); it flies on at its speed v for the latency, then the re-solved line
+may brake (at `BRAKE_SHARE` of a_max, not below the gates' least speed) and shift sideways at
+once (at `LATERAL_SHARE`: the two within a_max); the cap is the highest v whose time to the
+gate still holds the bang-bang shift, 2 sqrt(delta / a_lat). The zone reaches as far out as
+the gate may be seen: `sensor_range` plus the horizontal bound.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from collision.gates import free_opening
+from collision.track import Track
+
+__all__ = ["SpeedZone", "correctable_zones", "zone_entries", "apply_zones"]
+
+CENTRE_HALF = 0.03  # m: the half window an unseen gate's crossing keeps round its centre
+LATERAL_SHARE = 0.6  # of a_max the sideways shift of a correction may use
+BRAKE_SHARE = 0.8  # of a_max its braking may use (0.6^2 + 0.8^2 = 1: both within a_max)
+CONTROL_STEP_S = 0.02  # s: the replan's start is this much ahead too (a control step, 50 Hz)
+CAP_FLOOR = 0.8  # m/s: a cap never lower
+
+
+@dataclass(frozen=True)
+class SpeedZone:
+    """Within `radius` (horizontally) of `centre`, on the way to gate `gate_id`, the line keeps
+    below `cap` m/s and crosses the gate within `half` of its centre."""
+
+    gate_id: int
+    centre: tuple[float, float, float]
+    radius: float
+    cap: float
+    half: float = CENTRE_HALF
+
+
+def correctable_zones(
+    track: Track,
+    gate_ids,
+    latency_s: float,
+    a_max: float,
+    *,
+    shrink: float = 0.0,
+    min_speed: float = 0.3,
+) -> tuple[SpeedZone, ...]:
+    """The zones of `gate_ids` (gates of `track`, nominal poses, not yet seen) whose pose is
+    uncertain. `latency_s`: the replan's latency; `shrink`: what the line's window keeps inside
+    the free opening besides the margins (its own margin and shaping); `min_speed`: the
+    gates' least crossing speed."""
+    index = {g.id: i for i, g in enumerate(track.gates)}
+    sensor = track.uncertainty.sensor_range
+    out = []
+    for gid in gate_ids:
+        b = track.uncertainty.gate(index[gid])
+        if b.exact:
+            continue
+        gate = track.gate(gid)
+        u, _, w = np.asarray(gate.frame, dtype=float)
+        bx, by, bz = (b.largest(a) for a in range(3))
+        true_half = max(0.0, free_opening(gate, track.margins) / 2 - shrink)
+        # (the yaw bound turns the opening, which the crossing's cone absorbs: not counted)
+        du = bx * abs(u[0]) + by * abs(u[1])
+        dw = bz * abs(w[2]) + bx * abs(w[0]) + by * abs(w[1])
+        delta = max(0.0, max(du, dw) + CENTRE_HALF - true_half)
+        shift_s = 2.0 * math.sqrt(delta / (LATERAL_SHARE * a_max))
+        reach = max(sensor - true_half, 0.0)
+        cap = correctable_speed(reach, latency_s + CONTROL_STEP_S, shift_s, BRAKE_SHARE * a_max,
+                                min_speed)  # fmt: skip
+        radius = sensor + math.hypot(bx, by)
+        out.append(SpeedZone(gid, tuple(float(c) for c in gate.center), radius, cap))
+    return tuple(out)
+
+
+def time_to_cover(reach: float, v: float, brake: float, v_low: float) -> float:
+    """The longest time a point mass at speed v takes over `reach` braking at `brake`, not
+    below `v_low` (inf if it may stop: v_low 0)."""
+    if v <= v_low:
+        return reach / v if v > 0 else math.inf
+    stop = (v * v - v_low * v_low) / (2 * brake)
+    if stop <= reach:
+        rest = reach - stop
+        return (v - v_low) / brake + (rest / v_low if v_low > 0 else math.inf)
+    return (v - math.sqrt(max(0.0, v * v - 2 * brake * reach))) / brake
+
+
+def correctable_speed(
+    reach: float, wait_s: float, shift_s: float, brake: float, v_low: float
+) -> float:
+    """The highest speed (at least `CAP_FLOOR`) from which, `reach` metres before the gate,
+    flying on for `wait_s` and then braking still leaves `shift_s` for the sideways shift."""
+
+    def enough(v: float) -> bool:
+        rest = reach - v * wait_s
+        return rest > 0 and time_to_cover(rest, v, brake, min(v_low, v)) >= shift_s
+
+    lo, hi = 0.0, 50.0
+    if enough(hi):
+        return hi
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if enough(mid) else (lo, mid)
+    return max(CAP_FLOOR, lo)
+
+
+def _horizontal(p, centre) -> float:
+    return float(math.hypot(p[0] - centre[0], p[1] - centre[1]))
+
+
+def zone_entries(guide, order, zones) -> list[tuple[int, np.ndarray, np.ndarray]]:
+    """(section, point, velocity) where `guide` (the plan's spline, its gates in `order`)
+    enters each zone on the way to the zone's gate; none where it starts inside."""
+    times = np.array([0.0, *guide.gate_times], dtype=float)
+    out = []
+    for z in zones:
+        if z.gate_id not in order:
+            continue
+        k = list(order).index(z.gate_id)
+        t = np.linspace(times[k], times[k + 1], 200)
+        p, v, _ = guide.states(t)
+        d = np.hypot(p[:, 0] - z.centre[0], p[:, 1] - z.centre[1])
+        inside = np.nonzero(d <= z.radius)[0]
+        if len(inside) == 0 or inside[0] == 0:
+            continue
+        q = int(inside[0])
+        out.append((k, p[q].copy(), v[q].copy()))
+    return out
+
+
+def apply_zones(waypoints, zones) -> None:
+    """Set each segment's cap (`vcap` of its first waypoint) from `zones`: a segment ending in
+    a zone gate's section and starting within its radius is capped (the line's start raises
+    its cap to the speed it already has); a zone gate's window narrows to the zone's `half`.
+    `waypoints`: racing_line's waypoints (kind, pos, section, gate_id, half, offset, vcap)."""
+    from planners.motion import racing_fast as rf
+
+    for w in waypoints:
+        w.vcap = math.inf
+    if not zones:
+        return
+    gates = [w for w in waypoints if w.kind == rf.KIND_GATE]
+    for z in zones:
+        mine = [w for w in gates if w.gate_id == z.gate_id]
+        if not mine:
+            continue
+        gate = mine[0]
+        if gate.half > z.half:
+            gate.half = z.half
+            gate.offset = tuple(float(np.clip(o, -z.half, z.half)) for o in gate.offset)
+        for j in range(len(waypoints) - 1):
+            a, b = waypoints[j], waypoints[j + 1]
+            if b.section != gate.section or _horizontal(a.pos, z.centre) > z.radius + 1e-6:
+                continue
+            cap = z.cap
+            if a.kind == rf.KIND_START:
+                cap = max(cap, 1.001 * float(np.linalg.norm(a.vel)))
+            a.vcap = min(a.vcap, cap)
