@@ -131,7 +131,7 @@ def race(
         if on_stage is not None:
             on_stage(stages[-1])
     stage("plan", t0 + plan_.warmup_s, plan_)
-    traj = flight = None
+    traj = flight = flown = None
     if plan_.solved and until != "plan":
         t0 = time.perf_counter()
         racing = None
@@ -151,13 +151,12 @@ def race(
                 zone_latency(settings.flight.latency),
                 settings.flight.trajectory.a_max,
             )
-        traj = build_trajectory(
-            flown_plan(plan_, world, settings.flight), world, settings.flight, racing=racing
-        )
+        flown = flown_plan(plan_, world, settings.flight)
+        traj = build_trajectory(flown, world, settings.flight, racing=racing)
         stage("trajectory", t0, traj)
     if traj is not None and until == "flight":
         t0 = time.perf_counter()
-        replanner = _replanner(track, truth, settings) if policy == "replan" else None
+        replanner = _replanner(track, truth, settings, flown) if policy == "replan" else None
         if settings.flight.sim == "crazyflow":
             from experiments.flight.crazyflow_flight import fly_trajectory_crazyflow
 
@@ -170,8 +169,9 @@ def race(
     return RaceResult(plan_, traj, flight, tuple(stages), settings, truth)
 
 
-def _replanner(track: Track, truth: Track, settings: RaceSettings):
-    """The in-flight replanner of a `replan` race over the true track `truth`."""
+def _replanner(track: Track, truth: Track, settings: RaceSettings, plan=None):
+    """The in-flight replanner of a `replan` race over the true track `truth` (`plan`: the
+    path flown first, whose legs a replan keeps where they are still free)."""
     from experiments.flight.sensing import Replanner
 
     return Replanner(
@@ -182,6 +182,7 @@ def _replanner(track: Track, truth: Track, settings: RaceSettings):
         settings.flight.ctrl_freq,
         latency=settings.flight.latency,
         run_out=settings.flight.from_ground,
+        flown=plan,
     )
 
 

@@ -140,6 +140,7 @@ class ReplanResult:
     line_fallback: str = ""  # time-optimal asked, the spline kept: why
     line_cpu_s: float | None = None  # CPU time of the line's re-solve (None: not tried)
     unwaited_s: float = 0.0  # wall time the line took beyond `line_wait_s`: not waited for
+    leg_paths: tuple = ()  # the legs' paths (K, 3) flown now: the next replan may reuse them
 
 
 APPROACH_STEP = 0.05  # m between the approach points tried along a gate's normal
@@ -227,6 +228,7 @@ def replan_rest(
     racing=None,
     line_wait_s: float | None = None,
     run_out: bool = False,
+    reuse: tuple = (),
 ) -> ReplanResult:
     """Plan the race's rest on `known` (what the drone knows now) from `traj`'s reference at
     `t`: through gate `known.order[next_gate]` onward, with the settings' planner and budget.
@@ -243,6 +245,9 @@ def replan_rest(
     computer running both would take the spline at the deadline (`unwaited_s`: the time the
     line took beyond it, which such a computer never waits). `run_out`: the path goes on past
     the last gate before it stops (`planners.motion.racing_ground.run_out`, lsy's clock).
+    `reuse`: leg paths planned before (the race plan's, the last replan's); a leg with the
+    same ends whose path is still free in `world` keeps it instead of being planned again
+    (the planner's corners, and with them the line's route, stay as they were).
     """
     pos, vel, _ = (np.array(a[0], dtype=float) for a in traj.states(t))
     legs = race_legs(known, s.approach) if legs is None else list(legs)
@@ -275,13 +280,18 @@ def replan_rest(
         params["simplify"] = True
     seed = int(np.random.SeedSequence([s.seed, 1 + replan_index]).generate_state(1)[0])
     budget = Budget(s.iterations, s.time_limit)
-    results = [spec.solve(leg_problem(leg, world, budget, seed, s.dims), params) for leg in rest]
+    results = [
+        _reused(leg, reuse, world)
+        or spec.solve(leg_problem(leg, world, budget, seed, s.dims), params)
+        for leg in rest
+    ]
     if rest:
         waypoints, segments, failure = join_legs(known, rest, results, s.approach)
     else:
         waypoints, segments, failure = np.zeros((0, 3)), (), ""
     if failure:
         return ReplanResult(None, len(rest), f"replan: {failure}")
+    leg_paths = tuple(np.asarray(r.waypoints, dtype=float) for r in results)
     if lead is None and len(waypoints) and np.any(waypoints[0] != pos):
         waypoints = np.vstack([pos, waypoints])
         segments = tuple((a + 1, b + 1) for a, b in segments)
@@ -343,7 +353,26 @@ def replan_rest(
         line_fallback=fallback,
         line_cpu_s=line_cpu,
         unwaited_s=unwaited,
+        leg_paths=leg_paths,
     )
+
+
+REUSE_TOL = 1e-6  # m: a path planned before serves a leg whose ends are these close to its own
+
+
+def _reused(leg, paths, world: World):
+    """A solved `LegResult` of a path in `paths` with `leg`'s ends that is free in `world`, or
+    None."""
+    from planners.problem import LegResult, path_length
+
+    a, b = np.asarray(leg.start, dtype=float), np.asarray(leg.goal, dtype=float)
+    for p in paths:
+        if len(p) < 2 or np.abs(p[0] - a).max() > REUSE_TOL or np.abs(p[-1] - b).max() > REUSE_TOL:
+            continue
+        if world.segments_collide(p[:-1], p[1:]).any():
+            continue
+        return LegResult(p, True, path_length(p), 0.0, 0.0, 0, 0, 0, ())
+    return None
 
 
 STALL_FACTOR = 20.0  # a spline taking this many times its length at v_max (+ 10 s) stalls

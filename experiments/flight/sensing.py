@@ -197,8 +197,12 @@ class Replanner:
         ctrl_freq: int,
         latency: str | float = "measured",
         run_out: bool = False,
+        flown=None,
     ) -> None:
         self.sensing = Sensing(nominal, true)
+        # the legs' paths flown now (the race plan's, then each replan's): a replan keeps those
+        # of its legs still free, so the line's route stays (`planners.replan.replan_rest`)
+        self.leg_paths = plan_leg_paths(flown) if flown is not None else ()
         self.plan, self.limits, self.ctrl_freq = plan, limits, ctrl_freq
         self.fixed = None if latency == "measured" else float(latency)
         self.zone_latency = zone_latency(latency)
@@ -209,6 +213,10 @@ class Replanner:
 
             self.racing = racing_options()
         self.records: list[Replan] = []
+        # the last line's pass windows (gate id, x, y, z) and the gates seen when it was made:
+        # the next re-solve starts with them (moved with a gate seen since)
+        self.anchors: tuple = ()
+        self.anchors_seen: frozenset = frozenset()
         self.pending: list[tuple[str, float]] = []
         self.busy_until = -np.inf  # track-clock time the last replan takes over
 
@@ -246,6 +254,7 @@ class Replanner:
         if racing is not None:  # slow where a gate not yet seen may be seen: still correctable
             unseen = self.sensing.unseen_uncertain(known.order[next_gate:])
             racing = zoned_racing(racing, known, unseen, self.zone_latency, limits.a_max)
+            racing = replace(racing, anchors=self._anchors(traj))
         res = replan_rest(
             known,
             world,
@@ -260,27 +269,35 @@ class Replanner:
             # a fixed latency flies the same on any machine: no deadline read off the clock
             line_wait_s=LINE_WAIT_S if self.fixed is None else None,
             run_out=self.run_out,
+            reuse=self.leg_paths,
         )
         kept = shifted = None
-        if res.trajectory is not None and res.line_fallback and self.racing is not None:
-            # the line asked for, the spline offered: the current line moved onto the gates
-            # just seen, or as it is, flies on if it still can (free of what is known now,
-            # through the gates' true openings, within the vehicle)
+        if res.trajectory is not None and self.racing is not None:
             rest = replace(known, order=known.order[next_gate:])
-            shifted = self._shifted(traj, start, next_gate, known)
-            if shifted is not None and not (
-                still_flies(shifted, start, rest, world)
-                and within_vehicle(shifted, start, self.racing)
+            slower = start + res.trajectory.lap_duration >= traj.lap_duration
+            if res.line_fallback:
+                # the line asked for, the spline offered: the current line moved onto the gates
+                # just seen, or as it is, flies on if it still can (free of what is known now,
+                # through the gates' true openings, within the vehicle)
+                shifted = self._shifted(traj, start, next_gate, known)
+                if shifted is not None and not (
+                    still_flies(shifted, start, rest, world)
+                    and within_vehicle(shifted, start, self.racing)
+                ):
+                    shifted = None
+            if (
+                shifted is None
+                and (res.line_fallback or slower)
+                and still_flies(traj, start, rest, world)
             ):
-                shifted = None
-            if shifted is None and still_flies(traj, start, rest, world):
-                kept = traj
+                kept = traj  # a trajectory that still flies is not traded for a slower one
             if shifted is not None or kept is not None:
                 how = "moved onto the gates seen" if shifted is not None else "kept"
+                why = res.line_fallback or "the new line is no faster"
                 res = replace(
                     res,
                     trajectory=None,
-                    line_fallback=f"{res.line_fallback}; the current trajectory flies on, {how}",
+                    line_fallback=f"{why}; the current trajectory flies on, {how}",
                 )
         unwaited = res.unwaited_s  # the line's time past the deadline: the flight never waits
         joined, wait = None, 0.0
@@ -327,8 +344,36 @@ class Replanner:
             return shifted, ""
         if res.trajectory is None:
             return None, ""
+        self.leg_paths = tuple(res.leg_paths) + tuple(self.leg_paths)
+        if res.trajectory.method == "time-optimal":
+            self._keep_anchors(res.trajectory)
         self.busy_until = joined.t_switch
         return joined, ""
+
+    def _keep_anchors(self, line) -> None:
+        self.anchors = tuple((line.info or {}).get("passes", ()))
+        self.anchors_seen = frozenset(n for n in self.sensing.seen if n.startswith("gate "))
+
+    def _anchors(self, traj) -> tuple:
+        """The anchors of the next re-solve: the last line's pass windows (the first
+        trajectory's until a replan made one), those near a gate seen since moved with it."""
+        if not self.records and not self.anchors:
+            first = getattr(traj, "first", traj)
+            if getattr(first, "method", "") == "time-optimal":
+                self._keep_anchors(first)
+                self.anchors_seen = frozenset()
+        index = {g.id: i for i, g in enumerate(self.sensing.nominal.gates)}
+        out = []
+        for gid, *xyz in self.anchors:
+            point = np.asarray(xyz, dtype=float)
+            i = index[gid]
+            nominal = self.sensing.nominal.gates[i]
+            name = f"gate {gid}"
+            near = np.linalg.norm(point - np.asarray(nominal.center)) < ANCHOR_MOVE_M
+            if near and name in self.sensing.seen and name not in self.anchors_seen:
+                point = rigid_move(point, nominal, self.sensing.gates[i])
+            out.append((gid, *(float(x) for x in point)))
+        return tuple(out)
 
     def _shifted(self, traj, start: float, next_gate: int, known: Track):
         """`traj` moved onto every gate of this replan's trigger that it crosses still to come
@@ -349,6 +394,30 @@ class Replanner:
             if moved is not None:
                 out = moved
         return out if out is not traj else None
+
+
+ANCHOR_MOVE_M = 0.6  # m: anchors this near a gate seen since move with it (its entry's repairs)
+
+
+def rigid_move(point: np.ndarray, nominal, true) -> np.ndarray:
+    """`point` moved with gate `nominal` onto its true pose `true` (offset, turn about the
+    vertical through its centre)."""
+    turn = true.yaw - nominal.yaw
+    c, s = np.cos(turn), np.sin(turn)
+    d = np.asarray(point, dtype=float) - np.asarray(nominal.center, dtype=float)
+    d = np.array([c * d[0] - s * d[1], s * d[0] + c * d[1], d[2]])
+    return np.asarray(true.center, dtype=float) + d
+
+
+def plan_leg_paths(plan) -> tuple:
+    """The race plan's path cut into its legs' paths (start or a gate's exit to the next
+    gate's entry)."""
+    rows = np.asarray(plan.waypoints, dtype=float)
+    out, start = [], 0
+    for entry, exit_ in plan.gate_segments:
+        out.append(rows[start : entry + 1])
+        start = exit_
+    return tuple(out)
 
 
 KEPT_STEP_M = 0.01  # m between the checked points of a trajectory kept after a replan

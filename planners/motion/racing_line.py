@@ -53,7 +53,13 @@ from planners.motion import racing_fast as rf
 from planners.motion.clearance import min_clearance, part_distances
 from planners.motion.corridor import nearest_points
 from planners.motion.curve import Trajectory
-from planners.motion.racing_sensing import apply_zones, zone_entries
+from planners.motion.racing_sensing import (
+    anchor_entries,
+    apply_zones,
+    line_passes,
+    order_passes,
+    zone_entries,
+)
 from planners.motion.racing_trajectory import as_trajectory
 from planners.motion.racing_types import METHOD, RacingInfo, RacingOptions, UnflyableGate
 from planners.motion.settings import A_MAX, V_MAX
@@ -742,6 +748,7 @@ class FastLine:
     repairs: int
     cpu_s: float
     tau: float
+    passes: tuple = ()  # (gate id, x, y, z) of its pass windows: a later re-solve's anchors
 
 
 _COMPILED: list[bool] = []
@@ -792,9 +799,16 @@ def fast_line(
     tau = filter_window(a_max, o)
     keep = o.line_margin + shaping_shift(a_max, o) + CHECK_GROW  # the searched clearance
     _anchor_blocked(waypoints, plan, world, keep)
+    zone_windows = []
     if o.speed_zones:  # unseen gates' sensing zones: a window where the line enters each
         for section, point, vel in zone_entries(guide, track.order, o.speed_zones):
             _place(waypoints, section, point, vel, world, keep, CORNER_WINDOW)
+            zone_windows.append(next(w for w in waypoints if w.pos is point))
+    if o.anchors:  # an earlier line's pass windows (its repairs), in guide order
+        for section, point, vel in anchor_entries(guide, track.order, o.anchors, waypoints):
+            if float(min_clearance(point[None, :], world.parts)[0]) > keep:
+                _place(waypoints, section, point, vel, world, keep, CORNER_WINDOW)
+        order_passes(waypoints, guide)
     repairs = 0
     warm = False
     while True:
@@ -876,7 +890,8 @@ def fast_line(
         repairs += 1
         warm = True
     traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
-    return FastLine(traj, line, repairs, time.process_time() - cpu0, tau)
+    passes = line_passes(waypoints, line.P, track.order, zone_windows)
+    return FastLine(traj, line, repairs, time.process_time() - cpu0, tau, passes)
 
 
 def _trajectory(poly, line, shift, world, track, v_max, a_max, o, gain, repairs) -> Trajectory:
@@ -971,7 +986,7 @@ def racing_trajectory(
         filter_s=fast.tau,
         waypoints=len(pm.P),
     )
-    return replace(fast.traj, info=info.to_dict()), info
+    return replace(fast.traj, info={**info.to_dict(), "passes": fast.passes}), info
 
 
 def racing_rest(
@@ -1010,4 +1025,4 @@ def racing_rest(
         point_mass_lap_s=fast.point_mass.lap,
         filter_s=fast.tau,
     )
-    return replace(fast.traj, info=info.to_dict())
+    return replace(fast.traj, info={**info.to_dict(), "passes": fast.passes})

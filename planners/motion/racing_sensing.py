@@ -29,7 +29,15 @@ import numpy as np
 from collision.gates import free_opening
 from collision.track import Track
 
-__all__ = ["SpeedZone", "correctable_zones", "zone_entries", "apply_zones"]
+__all__ = [
+    "SpeedZone",
+    "correctable_zones",
+    "zone_entries",
+    "apply_zones",
+    "line_passes",
+    "anchor_entries",
+    "order_passes",
+]
 
 CENTRE_HALF = 0.03  # m: the half window an unseen gate's crossing keeps round its centre
 LATERAL_SHARE = 0.6  # of a_max the sideways shift of a correction may use
@@ -170,3 +178,69 @@ def apply_zones(waypoints, zones) -> None:
             if a.kind == rf.KIND_START:
                 cap = max(cap, 1.001 * float(np.linalg.norm(a.vel)))
             a.vcap = min(a.vcap, cap)
+
+
+def line_passes(waypoints, P: np.ndarray, order, skip=()) -> tuple:
+    """(gate id, x, y, z) of the solved line's pass windows (not those in `skip`, nor past the
+    last gate): where it went round what its straight segments cut."""
+    from planners.motion import racing_fast as rf
+
+    out = []
+    for k, w in enumerate(waypoints):
+        if w.kind != rf.KIND_PASS or any(w is s for s in skip) or w.section >= len(order):
+            continue
+        out.append((int(order[w.section]), *(round(float(x), 6) for x in P[k])))
+    return tuple(out)
+
+
+ANCHOR_GAP = 0.15  # m: an anchor this near a window already there is not added
+ANCHOR_OFF = 0.15  # m: nor one this far from the guide (passed already, or another route)
+
+
+def anchor_entries(guide, order, anchors, waypoints) -> list[tuple[int, np.ndarray, np.ndarray]]:
+    """(section, point, velocity) of each anchor whose gate is in `order`, near the guide and
+    not near a window of `waypoints` already there; the velocity is the guide's nearest
+    point's in that section."""
+    from planners.motion import racing_fast as rf
+
+    times = np.array([0.0, *guide.gate_times], dtype=float)
+    out = []
+    for gid, *xyz in anchors:
+        if gid not in order:
+            continue
+        k = list(order).index(gid)
+        point = np.asarray(xyz, dtype=float)
+        near = [
+            w
+            for w in waypoints
+            if w.kind == rf.KIND_PASS and w.section == k
+            and float(np.linalg.norm(w.pos - point)) < ANCHOR_GAP
+        ]  # fmt: skip
+        if near:
+            continue
+        t = np.linspace(times[k], times[k + 1], 100)
+        p, v, _ = guide.states(t)
+        d = np.linalg.norm(p - point, axis=1)
+        q = int(np.argmin(d))
+        if d[q] <= ANCHOR_OFF:
+            out.append((k, point, v[q].copy()))
+    return out
+
+
+def order_passes(waypoints, guide) -> None:
+    """The pass windows of each run between gates sorted along the guide (by the time of its
+    nearest point), in place: windows placed apart (corners, zones, anchors) in path order."""
+    from planners.motion import racing_fast as rf
+
+    t = np.linspace(0.0, guide.duration, 1000)
+    p = guide.states(t)[0]
+    i = 0
+    while i < len(waypoints):
+        j = i
+        while j < len(waypoints) and waypoints[j].kind == rf.KIND_PASS:
+            j += 1
+        if j - i > 1:
+            run = waypoints[i:j]
+            key = [float(t[int(np.argmin(np.linalg.norm(p - w.pos, axis=1)))]) for w in run]
+            waypoints[i:j] = [run[q] for _, q in sorted(zip(key, range(len(run)), strict=True))]
+        i = j + 1

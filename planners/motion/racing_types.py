@@ -43,6 +43,9 @@ class RacingOptions:
     # fast line: where it keeps below a speed (`planners.motion.racing_sensing.SpeedZone`: the
     # sensing zones of gates not yet seen, so a re-solve can still reach their true pose)
     speed_zones: tuple = ()
+    # fast line: (gate id, x, y, z) points an earlier line passed on its way to that gate (its
+    # repairs' windows): a re-solve in flight starts with them, not with the repairs again
+    anchors: tuple = ()
     # refine (CasADi / IPOPT)
     rounds: int = 12  # halfspace re-linearisations at most
     improvement: float = 1e-2  # relative lap gain under which the rounds stop
