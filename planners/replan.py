@@ -341,6 +341,11 @@ def replan_rest(
                 f"racing line (in flight): not made within {1e3 * line_wait_s:.0f} ms "
                 f"(it took {1e3 * wall:.0f} ms{': ' + fallback if fallback else ''})"
             )
+        elif line is not None and _lands_on_a_part(line, world):
+            fallback = (
+                "racing line (in flight): it stops above a part, and the landing below its end "
+                "would hit it"
+            )
         elif line is not None:
             new = line
     elif limits.method == "time-optimal":
@@ -355,6 +360,17 @@ def replan_rest(
         unwaited_s=unwaited,
         leg_paths=leg_paths,
     )
+
+
+LAND_Z = 0.05  # m: the landing below a trajectory's end is checked down to this height
+
+
+def _lands_on_a_part(traj: Trajectory, world: World) -> bool:
+    """Does the vertical landing from `traj`'s end meet a part (a line braking to rest just
+    past a slow last gate stops above the gate's stand: measured on lsy level 2)?"""
+    end = np.asarray(traj.end, dtype=float)
+    below = np.array([end[0], end[1], min(LAND_Z, end[2])])
+    return bool(world.segments_collide(end[None, :], below[None, :])[0])
 
 
 REUSE_TOL = 1e-6  # m: a path planned before serves a leg whose ends are these close to its own
