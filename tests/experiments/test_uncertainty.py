@@ -422,6 +422,13 @@ def test_a_replan_race_flies_the_line_slowed_where_unseen_gates_may_be_seen():
         inside = np.hypot(p[:, 0] - z.centre[0], p[:, 1] - z.centre[1]) < z.radius
         before = (t > bounds[k]) & (t <= bounds[k + 1])
         assert np.linalg.norm(v[inside & before], axis=1).max() <= 1.15 * z.cap
+    # a replan keeps it where it still flies: on the nominal track, not on one whose gates moved
+    from experiments.flight.sensing import still_flies
+
+    world = World.from_track(track.nominal())
+    assert still_flies(traj, 0.5, track.nominal(), world)
+    truth = true_track(track, 0, 0, 0.3)
+    assert not still_flies(traj, 0.5, truth, World.from_track(truth.nominal()))
 
 
 class _Straight:
@@ -459,3 +466,26 @@ def test_a_replanned_spline_that_stalls_is_a_replan_failure():
 
     assert _stalls(SimpleNamespace(duration=6.0, length=8.0, v_max=4.0)) == ""
     assert "stalls" in _stalls(SimpleNamespace(duration=6.9e6, length=2.6, v_max=4.0))
+
+
+def test_a_replan_keeps_a_free_leg_path_and_lands_clear():
+    """A leg with the same ends keeps the path flown while it is free (the line's route and
+    repairs carry over); a line braking to rest over a gate's stand is not flown."""
+    from types import SimpleNamespace
+
+    from planners.legs import race_legs
+    from planners.replan import _lands_on_a_part, _reused
+
+    track = load_track("lsy-level2")
+    world = World.from_track(track.nominal())
+    leg = race_legs(track, 0.3)[2]
+    path = np.array([leg.start, 0.5 * (np.asarray(leg.start) + np.asarray(leg.goal)), leg.goal])
+    assert not world.segments_collide(path[:-1], path[1:]).any()
+    assert _reused(leg, (path,), world).waypoints is path
+    blocked = path.copy()
+    blocked[1] = [*track.obstacles[0].pos, 0.5]  # through pole 1
+    assert _reused(leg, (blocked,), world) is None
+    assert _reused(leg, (path[:2],), world) is None  # other ends
+    gate = np.asarray(track.gate(4).center, dtype=float)
+    assert _lands_on_a_part(SimpleNamespace(end=gate + [0.05, 0.0, -0.3]), world)
+    assert not _lands_on_a_part(SimpleNamespace(end=gate + [1.0, 0.0, 0.0]), world)
