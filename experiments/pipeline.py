@@ -189,16 +189,20 @@ def _replanner(track: Track, truth: Track, settings: RaceSettings, plan=None):
 REPLAN_SHARES = 2  # a replanning crazyflow trial set flies in this many processes
 
 
-def _replan_share(track: Track, truths: list[Track], settings: RaceSettings, traj) -> list:
+def _replan_share(
+    track: Track, truths: list[Track], settings: RaceSettings, traj, flown=None
+) -> list:
     """The flights of `truths` (true tracks), their worlds advancing together in one crazyflow
-    child, each with its own replanner."""
+    child, each with its own replanner (`flown`: the path flown first)."""
     from experiments.flight.crazyflow_flight import fly_replanning
 
-    replanners = [_replanner(track, truth, settings) for truth in truths]
+    replanners = [_replanner(track, truth, settings, flown) for truth in truths]
     return fly_replanning([traj] * len(truths), truths, settings.flight, replanners)
 
 
-def _replan_in_shares(track: Track, truths: list[Track], settings: RaceSettings, traj) -> list:
+def _replan_in_shares(
+    track: Track, truths: list[Track], settings: RaceSettings, traj, flown=None
+) -> list:
     """`_replan_share` over `REPLAN_SHARES` consecutive shares of the trials, in as many
     processes at once (the machine's CPUs allowing): the replans' planning is most of a
     replanning trial set's work, and one process plans one replan at a time (measured: 20
@@ -215,7 +219,9 @@ def _replan_in_shares(track: Track, truths: list[Track], settings: RaceSettings,
     # would import it again), and the shares start without importing the library again
     method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
     with ProcessPoolExecutor(workers, mp_context=mp.get_context(method)) as pool:
-        futures = [pool.submit(_replan_share, track, share, settings, traj) for share in shares]
+        futures = [
+            pool.submit(_replan_share, track, share, settings, traj, flown) for share in shares
+        ]
         return [f for fut in futures for f in fut.result()]
 
 
@@ -249,10 +255,13 @@ def race_trials(track: Track, settings: RaceSettings, trials: range) -> list[Rac
     truths = [true_track(track, p.seed, k, p.approach) for k in trials]
     t0 = time.perf_counter()
     trajs = [base.trajectory] * len(trials)
+    flown = None
+    if settings.uncertainty == "replan":
+        flown = flown_plan(base.plan, World.from_track(track.nominal()), settings.flight)
     if settings.uncertainty == "replan" and len(truths) > 1:
-        flights = _replan_in_shares(track, truths, settings, base.trajectory)
+        flights = _replan_in_shares(track, truths, settings, base.trajectory, flown)
     elif settings.uncertainty == "replan":
-        flights = _replan_share(track, truths, settings, base.trajectory)
+        flights = _replan_share(track, truths, settings, base.trajectory, flown)
     else:
         flights = fly_batch(trajs, truths, settings.flight)
     each = Stage("flight", (time.perf_counter() - t0) / len(trials), None)
