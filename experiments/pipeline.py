@@ -131,7 +131,7 @@ def race(
         if on_stage is not None:
             on_stage(stages[-1])
     stage("plan", t0 + plan_.warmup_s, plan_)
-    traj = flight = None
+    traj = flight = flown = None
     if plan_.solved and until != "plan":
         t0 = time.perf_counter()
         racing = None
@@ -139,25 +139,24 @@ def race(
             from experiments.flight.fly import racing_options
 
             racing = racing_options()
-        flight_limits, waits = settings.flight, ""
-        if policy == "replan" and settings.flight.method == "time-optimal":
-            from experiments.flight.sensing import line_waits, unseen_uncertain
+        if policy == "replan" and racing is not None:
+            from experiments.flight.sensing import unseen_uncertain, zone_latency, zoned_racing
 
-            unseen = unseen_uncertain(track, track.order)
-            if unseen:  # the first line would cross openings that may not be there
-                flight_limits = settings.flight.model_copy(update={"method": "spline"})
-                waits = line_waits(unseen)
-        traj = build_trajectory(
-            flown_plan(plan_, world, settings.flight), world, flight_limits, racing=racing
-        )
-        if waits:
-            from planners.motion.trajectory import spline_instead
-
-            traj = spline_instead(traj, waits)
+            # gates whose true pose is still unknown: the line slows where each may be seen,
+            # so the replan that sees it can still reach its true opening
+            racing = zoned_racing(
+                racing,
+                track.nominal(),
+                unseen_uncertain(track, track.order),
+                zone_latency(settings.flight.latency),
+                settings.flight.trajectory.a_max,
+            )
+        flown = flown_plan(plan_, world, settings.flight)
+        traj = build_trajectory(flown, world, settings.flight, racing=racing)
         stage("trajectory", t0, traj)
     if traj is not None and until == "flight":
         t0 = time.perf_counter()
-        replanner = _replanner(track, truth, settings) if policy == "replan" else None
+        replanner = _replanner(track, truth, settings, flown) if policy == "replan" else None
         if settings.flight.sim == "crazyflow":
             from experiments.flight.crazyflow_flight import fly_trajectory_crazyflow
 
@@ -170,8 +169,9 @@ def race(
     return RaceResult(plan_, traj, flight, tuple(stages), settings, truth)
 
 
-def _replanner(track: Track, truth: Track, settings: RaceSettings):
-    """The in-flight replanner of a `replan` race over the true track `truth`."""
+def _replanner(track: Track, truth: Track, settings: RaceSettings, plan=None):
+    """The in-flight replanner of a `replan` race over the true track `truth` (`plan`: the
+    path flown first, whose legs a replan keeps where they are still free)."""
     from experiments.flight.sensing import Replanner
 
     return Replanner(
@@ -182,22 +182,27 @@ def _replanner(track: Track, truth: Track, settings: RaceSettings):
         settings.flight.ctrl_freq,
         latency=settings.flight.latency,
         run_out=settings.flight.from_ground,
+        flown=plan,
     )
 
 
 REPLAN_SHARES = 2  # a replanning crazyflow trial set flies in this many processes
 
 
-def _replan_share(track: Track, truths: list[Track], settings: RaceSettings, traj) -> list:
+def _replan_share(
+    track: Track, truths: list[Track], settings: RaceSettings, traj, flown=None
+) -> list:
     """The flights of `truths` (true tracks), their worlds advancing together in one crazyflow
-    child, each with its own replanner."""
+    child, each with its own replanner (`flown`: the path flown first)."""
     from experiments.flight.crazyflow_flight import fly_replanning
 
-    replanners = [_replanner(track, truth, settings) for truth in truths]
+    replanners = [_replanner(track, truth, settings, flown) for truth in truths]
     return fly_replanning([traj] * len(truths), truths, settings.flight, replanners)
 
 
-def _replan_in_shares(track: Track, truths: list[Track], settings: RaceSettings, traj) -> list:
+def _replan_in_shares(
+    track: Track, truths: list[Track], settings: RaceSettings, traj, flown=None
+) -> list:
     """`_replan_share` over `REPLAN_SHARES` consecutive shares of the trials, in as many
     processes at once (the machine's CPUs allowing): the replans' planning is most of a
     replanning trial set's work, and one process plans one replan at a time (measured: 20
@@ -214,7 +219,9 @@ def _replan_in_shares(track: Track, truths: list[Track], settings: RaceSettings,
     # would import it again), and the shares start without importing the library again
     method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
     with ProcessPoolExecutor(workers, mp_context=mp.get_context(method)) as pool:
-        futures = [pool.submit(_replan_share, track, share, settings, traj) for share in shares]
+        futures = [
+            pool.submit(_replan_share, track, share, settings, traj, flown) for share in shares
+        ]
         return [f for fut in futures for f in fut.result()]
 
 
@@ -248,10 +255,13 @@ def race_trials(track: Track, settings: RaceSettings, trials: range) -> list[Rac
     truths = [true_track(track, p.seed, k, p.approach) for k in trials]
     t0 = time.perf_counter()
     trajs = [base.trajectory] * len(trials)
+    flown = None
+    if settings.uncertainty == "replan":
+        flown = flown_plan(base.plan, World.from_track(track.nominal()), settings.flight)
     if settings.uncertainty == "replan" and len(truths) > 1:
-        flights = _replan_in_shares(track, truths, settings, base.trajectory)
+        flights = _replan_in_shares(track, truths, settings, base.trajectory, flown)
     elif settings.uncertainty == "replan":
-        flights = _replan_share(track, truths, settings, base.trajectory)
+        flights = _replan_share(track, truths, settings, base.trajectory, flown)
     else:
         flights = fly_batch(trajs, truths, settings.flight)
     each = Stage("flight", (time.perf_counter() - t0) / len(trials), None)

@@ -140,6 +140,7 @@ class ReplanResult:
     line_fallback: str = ""  # time-optimal asked, the spline kept: why
     line_cpu_s: float | None = None  # CPU time of the line's re-solve (None: not tried)
     unwaited_s: float = 0.0  # wall time the line took beyond `line_wait_s`: not waited for
+    leg_paths: tuple = ()  # the legs' paths (K, 3) flown now: the next replan may reuse them
 
 
 APPROACH_STEP = 0.05  # m between the approach points tried along a gate's normal
@@ -227,6 +228,7 @@ def replan_rest(
     racing=None,
     line_wait_s: float | None = None,
     run_out: bool = False,
+    reuse: tuple = (),
 ) -> ReplanResult:
     """Plan the race's rest on `known` (what the drone knows now) from `traj`'s reference at
     `t`: through gate `known.order[next_gate]` onward, with the settings' planner and budget.
@@ -243,6 +245,9 @@ def replan_rest(
     computer running both would take the spline at the deadline (`unwaited_s`: the time the
     line took beyond it, which such a computer never waits). `run_out`: the path goes on past
     the last gate before it stops (`planners.motion.racing_ground.run_out`, lsy's clock).
+    `reuse`: leg paths planned before (the race plan's, the last replan's); a leg with the
+    same ends whose path is still free in `world` keeps it instead of being planned again
+    (the planner's corners, and with them the line's route, stay as they were).
     """
     pos, vel, _ = (np.array(a[0], dtype=float) for a in traj.states(t))
     legs = race_legs(known, s.approach) if legs is None else list(legs)
@@ -275,13 +280,18 @@ def replan_rest(
         params["simplify"] = True
     seed = int(np.random.SeedSequence([s.seed, 1 + replan_index]).generate_state(1)[0])
     budget = Budget(s.iterations, s.time_limit)
-    results = [spec.solve(leg_problem(leg, world, budget, seed, s.dims), params) for leg in rest]
+    results = [
+        _reused(leg, reuse, world)
+        or spec.solve(leg_problem(leg, world, budget, seed, s.dims), params)
+        for leg in rest
+    ]
     if rest:
         waypoints, segments, failure = join_legs(known, rest, results, s.approach)
     else:
         waypoints, segments, failure = np.zeros((0, 3)), (), ""
     if failure:
         return ReplanResult(None, len(rest), f"replan: {failure}")
+    leg_paths = tuple(np.asarray(r.waypoints, dtype=float) for r in results)
     if lead is None and len(waypoints) and np.any(waypoints[0] != pos):
         waypoints = np.vstack([pos, waypoints])
         segments = tuple((a + 1, b + 1) for a, b in segments)
@@ -310,6 +320,7 @@ def replan_rest(
     except TrajectoryError as e:
         return ReplanResult(None, len(rest), f"replan: {e.lines[0] if e.lines else e}")
     fallback, line_cpu, unwaited = "", None, 0.0
+    stalls = _stalls(new)
     if limits.method == "time-optimal" and lead is None:
         from planners.errors import FlightError, PlanningError
         from planners.motion.racing_line import racing_rest
@@ -330,16 +341,69 @@ def replan_rest(
                 f"racing line (in flight): not made within {1e3 * line_wait_s:.0f} ms "
                 f"(it took {1e3 * wall:.0f} ms{': ' + fallback if fallback else ''})"
             )
+        elif line is not None and _lands_on_a_part(line, world):
+            fallback = (
+                "racing line (in flight): it stops above a part, and the landing below its end "
+                "would hit it"
+            )
         elif line is not None:
             new = line
     elif limits.method == "time-optimal":
         fallback = "inside a gate: the spline flies on through it"
+    if stalls and new.method != "time-optimal":  # flown, it would hover there for ever
+        return ReplanResult(None, len(rest), f"replan: {stalls}")
     return ReplanResult(
         new,
         len(rest) + (lead is not None),
         line_fallback=fallback,
         line_cpu_s=line_cpu,
         unwaited_s=unwaited,
+        leg_paths=leg_paths,
+    )
+
+
+LAND_Z = 0.05  # m: the landing below a trajectory's end is checked down to this height
+
+
+def _lands_on_a_part(traj: Trajectory, world: World) -> bool:
+    """Does the vertical landing from `traj`'s end meet a part (a line braking to rest just
+    past a slow last gate stops above the gate's stand: measured on lsy level 2)?"""
+    end = np.asarray(traj.end, dtype=float)
+    below = np.array([end[0], end[1], min(LAND_Z, end[2])])
+    return bool(world.segments_collide(end[None, :], below[None, :])[0])
+
+
+REUSE_TOL = 1e-6  # m: a path planned before serves a leg whose ends are these close to its own
+
+
+def _reused(leg, paths, world: World):
+    """A solved `LegResult` of a path in `paths` with `leg`'s ends that is free in `world`, or
+    None."""
+    from planners.problem import LegResult, path_length
+
+    a, b = np.asarray(leg.start, dtype=float), np.asarray(leg.goal, dtype=float)
+    for p in paths:
+        if len(p) < 2 or np.abs(p[0] - a).max() > REUSE_TOL or np.abs(p[-1] - b).max() > REUSE_TOL:
+            continue
+        if world.segments_collide(p[:-1], p[1:]).any():
+            continue
+        return LegResult(p, True, path_length(p), 0.0, 0.0, 0, 0, 0, ())
+    return None
+
+
+STALL_FACTOR = 20.0  # a spline taking this many times its length at v_max (+ 10 s) stalls
+
+
+def _stalls(traj: Trajectory) -> str:
+    """Why the replanned spline cannot be flown ("" if it can): a path with a cusp (rows of
+    the planner's path a few mm apart, measured on lsy level 2) is scaled to a standstill
+    there, and its duration runs to days."""
+    bound = STALL_FACTOR * traj.length / max(traj.v_max, 1e-9) + 10.0
+    if traj.duration <= bound:
+        return ""
+    return (
+        f"the replanned spline stalls ({traj.duration:.3g} s for {traj.length:.2f} m: its "
+        "speed drops to zero at a cusp of the path)"
     )
 
 

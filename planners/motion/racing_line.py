@@ -57,6 +57,13 @@ from planners.motion import racing_fast as rf
 from planners.motion.clearance import min_clearance, part_distances
 from planners.motion.corridor import nearest_points
 from planners.motion.curve import Trajectory
+from planners.motion.racing_sensing import (
+    anchor_entries,
+    apply_zones,
+    line_passes,
+    order_passes,
+    zone_entries,
+)
 from planners.motion.racing_trajectory import as_trajectory
 from planners.motion.racing_types import METHOD, RacingInfo, RacingOptions, UnflyableGate
 from planners.motion.settings import A_MAX, V_MAX
@@ -107,6 +114,8 @@ class _Waypoint:
     check: bool = False  # the search keeps the segment from here clear of the parts
     dirty: bool = True  # changed since the last solve (a repair re-solves round these)
     frozen: bool = False  # a window's fixed end (its solved state, not the line's own end)
+    vcap: float = math.inf  # the speed limit of the segment from here (racing_sensing's zones)
+    zone: bool = False  # the window where the line enters a speed zone (not a repair's)
 
 
 @dataclass(frozen=True)
@@ -288,6 +297,7 @@ def _problem(waypoints: list[_Waypoint], tail_weight: float, geo) -> rf.Waypoint
         weight,
         np.array([w.check for w in waypoints[:-1]], dtype=np.bool_),
         *geo,
+        np.array([w.vcap for w in waypoints[:-1]], dtype=float),
     )
 
 
@@ -917,6 +927,7 @@ class FastLine:
     repairs: int
     cpu_s: float
     tau: float
+    passes: tuple = ()  # (gate id, x, y, z) of its pass windows: a later re-solve's anchors
 
 
 _COMPILED: list[bool] = []
@@ -969,10 +980,20 @@ def fast_line(
     tau = filter_window(a_max, o)
     keep = o.line_margin + shaping_shift(a_max, o) + CHECK_GROW  # the searched clearance
     _anchor_blocked(waypoints, plan, world, keep)
+    if o.speed_zones:  # unseen gates' sensing zones: a window where the line enters each
+        for section, point, vel in zone_entries(guide, track.order, o.speed_zones):
+            _place(waypoints, section, point, vel, world, keep, CORNER_WINDOW)
+            next(w for w in waypoints if w.pos is point).zone = True
+    if o.anchors:  # an earlier line's pass windows (its repairs), in guide order
+        for section, point, vel in anchor_entries(guide, track.order, o.anchors, waypoints):
+            if float(min_clearance(point[None, :], world.parts)[0]) > keep:
+                _place(waypoints, section, point, vel, world, keep, CORNER_WINDOW)
+        order_passes(waypoints, guide)
     repairs = 0
     warm = False
     sampled = None  # the plan's spline per section, for the homotopy (made when first needed)
     while True:
+        apply_zones(waypoints, o.speed_zones)  # the caps of the segments as they now are
         if warm:  # a repair: re-solved round what changed
             dirty = [k for k, w in enumerate(waypoints) if w.dirty]
             line = solve_windows(waypoints, dirty, v_max, a_max, o, tail_weight=o.tail_weight,
@@ -1056,7 +1077,8 @@ def fast_line(
     waypoints, line, poly, shift = _unstopped(waypoints, line, poly, shift, limits, o, geo, check)
     traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
     flown = line if climb is None else climb.before(line)
-    return FastLine(traj, flown, repairs, time.process_time() - cpu0, tau)
+    passes = line_passes(waypoints, line.P, track.order, [w for w in waypoints if w.zone])
+    return FastLine(traj, flown, repairs, time.process_time() - cpu0, tau, passes)
 
 
 def _clean(line: PointMassLine, tau: float, check) -> tuple[PPoly, float] | None:
@@ -1097,8 +1119,9 @@ def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, chec
         stops = [
             k
             for k, w in enumerate(waypoints)
-            if w.kind == rf.KIND_PASS and speeds[k] < STOP_SPEED and id(w) not in tried
-        ]
+            if w.kind == rf.KIND_PASS and not w.zone and speeds[k] < STOP_SPEED
+            and id(w) not in tried
+        ]  # fmt: skip
         if not stops:
             break
         k = stops[0]
@@ -1106,6 +1129,7 @@ def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, chec
         trial = [replace(w) for w in waypoints]  # the kept line's waypoints stay as solved
         del trial[k]
         trial[k - 1].check = True
+        apply_zones(trial, o.speed_zones)  # the merged segment's cap
         try:
             new = solve_windows(trial, [k - 1, k], v_max, a_max, o, tail_weight=o.tail_weight,
                                 geo=geo, reach=UNSTOP_REACH)  # fmt: skip
@@ -1226,7 +1250,7 @@ def racing_trajectory(
         filter_s=fast.tau,
         waypoints=len(pm.P),
     )
-    return replace(fast.traj, info=info.to_dict()), info
+    return replace(fast.traj, info={**info.to_dict(), "passes": fast.passes}), info
 
 
 def racing_rest(
@@ -1265,4 +1289,4 @@ def racing_rest(
         point_mass_lap_s=fast.point_mass.lap,
         filter_s=fast.tau,
     )
-    return replace(fast.traj, info=info.to_dict())
+    return replace(fast.traj, info={**info.to_dict(), "passes": fast.passes})
