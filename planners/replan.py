@@ -331,7 +331,8 @@ def replan_rest(
         c0, w0 = time.process_time(), time.perf_counter()
         try:
             line = racing_rest(new, waypoints, segments, line_track, order[next_gate:], world,
-                               vel, line_options(limits, racing))  # fmt: skip
+                               vel, line_options(limits, racing),
+                               timed=line_wait_s is not None)  # fmt: skip
         except (PlanningError, FlightError) as e:  # incl. a gate the known margins close
             line, fallback = None, " ".join(e.lines)
         line_cpu, wall = time.process_time() - c0, time.perf_counter() - w0

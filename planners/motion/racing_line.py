@@ -998,10 +998,12 @@ def racing_rest(
     world: World,
     start_vel: np.ndarray,
     options: RacingOptions | None = None,
+    timed: bool = True,
 ) -> Trajectory:
     """The racing line over the rest of a race from a state in flight (`planners.replan`):
     `guide` the replanned spline from the current position along `waypoints` (its gate rows
-    `gate_segments`), through `gate_ids` of `known` in order; `PlanningError` if no line."""
+    `gate_segments`), through `gate_ids` of `known` in order; `PlanningError` if no line.
+    `timed` False: no CPU limit (a flight with a fixed latency must not depend on the load)."""
     from types import SimpleNamespace
 
     rest = SimpleNamespace(
@@ -1011,6 +1013,8 @@ def racing_rest(
         solved=True,
     )
     o = replace(options or RacingOptions(), **IN_FLIGHT)
+    if not timed:  # bounded by its repairs alone: the same line on any machine
+        o = replace(o, total_limit_s=math.inf)
     fast = fast_line(rest, world, guide.v_max, guide.a_max, o, guide, start_vel=start_vel)
     info = RacingInfo(
         method=METHOD,
