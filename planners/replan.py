@@ -143,6 +143,18 @@ class ReplanResult:
     leg_paths: tuple = ()  # the legs' paths (K, 3) flown now: the next replan may reuse them
 
 
+@dataclass(frozen=True)
+class InFlight:
+    """What a replan in flight carries from the race. `run_out`: the path goes on past the
+    last gate before it stops (`planners.motion.racing_ground.run_out`, lsy's clock). `reuse`:
+    leg paths flown (the race plan's, the last replan's); a leg with the same ends whose path
+    is still free keeps it instead of being planned again (the planner's corners, and with
+    them the line's route, stay as they were)."""
+
+    run_out: bool = False
+    reuse: tuple = ()
+
+
 APPROACH_STEP = 0.05  # m between the approach points tried along a gate's normal
 APPROACH_STEPS = 8  # further out along the normal: up to 0.4 m beyond the nominal point
 AROUND_RADII = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3)  # m: rings of points tried around it
@@ -227,8 +239,7 @@ def replan_rest(
     legs: list | None = None,
     racing=None,
     line_wait_s: float | None = None,
-    run_out: bool = False,
-    reuse: tuple = (),
+    flight: InFlight | None = None,
 ) -> ReplanResult:
     """Plan the race's rest on `known` (what the drone knows now) from `traj`'s reference at
     `t`: through gate `known.order[next_gate]` onward, with the settings' planner and budget.
@@ -243,12 +254,11 @@ def replan_rest(
     position and velocity; `line_wait_s` (wall seconds, None: no deadline) is how long the
     replan waits for it: a line not made by then is dropped for the spline, as a flight
     computer running both would take the spline at the deadline (`unwaited_s`: the time the
-    line took beyond it, which such a computer never waits). `run_out`: the path goes on past
-    the last gate before it stops (`planners.motion.racing_ground.run_out`, lsy's clock).
-    `reuse`: leg paths planned before (the race plan's, the last replan's); a leg with the
-    same ends whose path is still free in `world` keeps it instead of being planned again
-    (the planner's corners, and with them the line's route, stay as they were).
+    line took beyond it, which such a computer never waits). `flight`: what the flight
+    carries over (`InFlight`: the run-out past the last gate, the leg paths flown).
     """
+    flight = flight or InFlight()
+    run_out, reuse = flight.run_out, flight.reuse
     pos, vel, _ = (np.array(a[0], dtype=float) for a in traj.states(t))
     legs = race_legs(known, s.approach) if legs is None else list(legs)
     order = list(known.order)

@@ -32,6 +32,7 @@ from planners.motion.settings import TrajectorySettings
 from planners.replan import (
     BLEND_S,
     LINE_WAIT_S,
+    InFlight,
     JoinedTrajectory,
     free_approaches,
     replan_rest,
@@ -268,8 +269,7 @@ class Replanner:
             racing=racing,
             # a fixed latency flies the same on any machine: no deadline read off the clock
             line_wait_s=LINE_WAIT_S if self.fixed is None else None,
-            run_out=self.run_out,
-            reuse=self.leg_paths,
+            flight=InFlight(self.run_out, self.leg_paths),
         )
         kept = shifted = None
         if res.trajectory is not None and self.racing is not None:
