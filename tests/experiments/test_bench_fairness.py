@@ -101,14 +101,20 @@ def test_leg0_takes_what_its_congruent_copies_take_for_every_planner(sweep):
     # a leg or not), which swamps a median of 1 ms legs over a few seeds. The fastest of each
     # (leg 0 over seeds, its copies over seeds) is unmoved by that and still carries a one-time
     # cost, which every leg 0 would pay. Without the noise the medians are held to 2x too.
+    # The fastest is taken over as many samples on both sides (each copy's fastest over the
+    # seeds, their median): the fastest of all copies pooled is the least of 5x the samples,
+    # lower by sample size alone (bkpiece1 read 2.05x that way on an idle machine).
     noisy = json.loads((sweep / CONDITIONS_FILE).read_text())["noisy"]
-    stats = {"fastest": 0} if noisy else {"median": 50, "fastest": 0}
+    stats = ("fastest",) if noisy else ("median", "fastest")
     bad = {}
     for planner, g in legs.groupby("planner"):
         t0 = g.loc[g["leg"] == 0, "time_s"].to_numpy(float)
-        copies = g.loc[g["leg"].isin(CONGRUENT_LEGS[1:]), "time_s"].to_numpy(float)
-        for stat, q in stats.items():
-            ratio = np.percentile(t0, q) / np.percentile(copies, q)
+        copies = g[g["leg"].isin(CONGRUENT_LEGS[1:])]
+        for stat in stats:
+            if stat == "median":
+                ratio = np.median(t0) / np.median(copies["time_s"].to_numpy(float))
+            else:
+                ratio = t0.min() / float(copies.groupby("leg")["time_s"].min().median())
             if not ratio <= 2.0:
                 bad[(planner, stat)] = round(float(ratio), 2)
     assert set(legs["planner"]) == set(shipped_planners()) and len(set(legs["planner"])) >= 13
