@@ -136,7 +136,7 @@ def race(
         t0 = time.perf_counter()
         racing = None
         if settings.flight.method == "time-optimal":  # the vehicle's thrust and lean limits
-            from experiments.flight.fly import racing_options
+            from experiments.flight.limits import racing_options
 
             racing = racing_options()
         if policy == "replan" and racing is not None:

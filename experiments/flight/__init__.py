@@ -20,8 +20,8 @@ if TYPE_CHECKING:  # what IDEs and type checkers see; loaded lazily at run time
         flight_to_dict,
         fly_plan,
         fly_trajectory,
-        racing_options,
     )
+    from experiments.flight.limits import racing_options
     from experiments.flight.settings import FlightSettings
 
 _LAZY = {
@@ -29,7 +29,7 @@ _LAZY = {
     "flight_to_dict": "experiments.flight.fly",
     "fly_plan": "experiments.flight.fly",
     "fly_trajectory": "experiments.flight.fly",
-    "racing_options": "experiments.flight.fly",
+    "racing_options": "experiments.flight.limits",
     "FlightSettings": "experiments.flight.settings",
 }
 

@@ -28,9 +28,10 @@ import pandas as pd
 from collision.parts import track_parts
 from collision.track import Track
 from collision.world import World
-from experiments.flight.control import MAX_TILT, Gains, GeometricController
+from experiments.flight.control import Gains, GeometricController
 from experiments.flight.detect import ContactLog, gate_passes
-from experiments.flight.model import QuadParams, load_params
+from experiments.flight.limits import racing_options
+from experiments.flight.model import load_params
 from experiments.flight.schedule import Schedule
 from experiments.flight.settings import FlightSettings
 from experiments.flight.sim import GROUND, Simulator
@@ -38,13 +39,10 @@ from experiments.settings import validate
 from planners.finite import finite
 from planners.motion.clearance import part_distances
 from planners.motion.curve import Trajectory
-from planners.motion.racing_line import RacingOptions
 from planners.motion.trajectory import build_trajectory
 
 ABORT_TILT = math.radians(120.0)  # flipped: nothing left to fly
 ABORT_OUTSIDE = 0.5  # metres beyond the arena: gone
-THRUST_HEADROOM = 0.85  # of full thrust the racing line may ask for (the rest: feedback)
-TILT_HEADROOM = math.radians(10.0)  # below the position loop's lean limit
 MISS_GRACE_S = 0.3  # s the drone may trail its reference through a gate before it missed it
 
 
@@ -97,19 +95,6 @@ def fly_plan(plan, world: World, settings: FlightSettings | None = None) -> Flig
         plan = lsy_plan(plan, world)
     traj = build_trajectory(plan, world, settings, racing=racing_options())
     return fly_trajectory(traj, plan.track, settings)
-
-
-def racing_options(params: QuadParams | None = None, **overrides) -> RacingOptions:
-    """The racing line's limits this vehicle can fly: collective thrust and lean, with headroom
-    left for the feedback (the position loop caps lean at `control.MAX_TILT`)."""
-    p = params or load_params()
-    return RacingOptions(
-        **{
-            "thrust_accel_max": THRUST_HEADROOM * p.max_thrust / p.mass,
-            "max_tilt": MAX_TILT - TILT_HEADROOM,
-            **overrides,
-        }
-    )
 
 
 def fly_trajectory(

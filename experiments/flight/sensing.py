@@ -210,7 +210,7 @@ class Replanner:
         self.run_out = run_out  # replans run on past the last gate, as the first trajectory
         self.racing = None  # the racing line's vehicle limits, for time-optimal replans
         if limits.method == "time-optimal":
-            from experiments.flight.fly import racing_options
+            from experiments.flight.limits import racing_options
 
             self.racing = racing_options()
         self.records: list[Replan] = []

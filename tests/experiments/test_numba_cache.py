@@ -196,3 +196,29 @@ def test_the_build_backend_imports_only_the_standard_library_and_setuptools():
         "llvmlite",
     }
     assert not loaded & runtime, sorted(loaded & runtime)
+
+
+_BARE_WARM = """
+import sys
+for name in ("pandas", "pybullet", "matplotlib", "casadi", "fastapi", "ompl", "fcl"):
+    sys.modules[name] = None  # not in the wheel build's environment
+from experiments.warm import warm
+warm()
+print("warmed")
+"""
+
+
+def test_the_warm_up_runs_with_only_the_build_environments_imports(tmp_path):
+    """The wheel build warms in an environment holding `WARM_DEPENDENCIES` only: the racing
+    line's limits came from the flight module (pandas, PyBullet), so the warm-up failed at the
+    line and the wheel shipped no cache of its kernels (the first `--trajectory time-optimal`
+    after `pip install .` compiled 27 of them, 36 s)."""
+    proc = subprocess.run(
+        [sys.executable, "-c", _BARE_WARM],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.splitlines()[-1] == "warmed"
