@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from planners.motion.racing_fast import axis_gap, axis_min, axis_sync, box_scale
+from tests.planners.racing_problems import two_gates
 
 
 def _fly(v0, a1, t1, tc, a2, t2):
@@ -53,38 +54,10 @@ def test_the_acceleration_box_fits_the_vehicle():
             assert np.linalg.norm(t[:2]) <= tilt * t[2] + 1e-9
 
 
-def _problem(check: bool = False, box=None):
-    """Start at rest, two gates along x (normal +x, 5 cm windows, no frame depth), goal at rest."""
-    from collision import kernel
-    from collision.shapes import BoxPart
-    from planners.motion import racing_fast as rf
-
-    n = 4
-    frame = np.tile(np.eye(3)[[1, 0, 2]], (n, 1, 1))  # rows u = y, d = x, w = z
-    boxes = [] if box is None else [BoxPart("box", *box)]
-    geo = kernel.geometry(boxes, [], np.full(3, -5.0), np.full(3, 5.0))
-    wp = rf.Waypoints(
-        np.array([rf.KIND_START, rf.KIND_GATE, rf.KIND_GATE, rf.KIND_END]),
-        np.array([[0.0, 0, 1], [1.5, 0.3, 1], [3.0, -0.2, 1], [4.0, 0, 1]]),
-        frame,
-        np.ones(n),
-        np.array([0.0, 0.05, 0.05, 0.0]),
-        np.zeros(n),
-        np.zeros((n, 3)),
-        np.ones(n - 1),
-        np.full(n - 1, check),
-        *geo,
-        np.full(n - 1, np.inf),
-    )
-    lim = rf.Limits(8.0, 4.0, 0.0, 0.0, 0.3, 3, 1, 3, 0.04)
-    rng = np.array([[[0.3, 3.996], [-0.6, 0.6], [-0.6, 0.6]]] * n)
-    return rf, wp, lim, rng
-
-
 def test_the_graph_search_finds_the_fastest_chain_of_its_grid():
     """One round of the dynamic programme equals the brute force over every combination of the
     two gates' 27 velocity samples."""
-    rf, wp, lim, rng = _problem()
+    rf, wp, lim, rng = two_gates()
     off, vel = np.zeros((4, 2)), np.zeros((4, 3))
     cost, pick = rf.chain(wp, lim, off, vel, rng)
     grids = [rf.samples(k, wp, lim, off, rng) for k in (1, 2)]
@@ -102,14 +75,14 @@ def test_the_graph_search_finds_the_fastest_chain_of_its_grid():
 
 
 def test_rounds_only_improve_and_a_checked_segment_goes_round_a_part():
-    rf, wp, lim, rng = _problem()
+    rf, wp, lim, rng = two_gates()
     one = rf.search(wp, lim, np.zeros((4, 2)), np.zeros((4, 3)), rng.copy())
     many = rf.search(wp, lim._replace(rounds=12), np.zeros((4, 2)), np.zeros((4, 3)), rng.copy())
     assert many < one
     # a box on the straight run from the first gate to the second: the free search goes
     # through it, the checked one round it: its segment misses the box
     box = (np.array([2.25, 0.05, 1.0]), np.eye(3), np.array([0.05, 0.05, 0.3]))
-    rf, wp, lim, rng = _problem(check=False, box=box)
+    rf, wp, lim, rng = two_gates(check=False, box=box)
     lim = lim._replace(rounds=12)
     off, vel = np.zeros((4, 2)), np.zeros((4, 3))
     rf.search(wp, lim, off, vel, rng.copy())
@@ -117,7 +90,7 @@ def test_rounds_only_improve_and_a_checked_segment_goes_round_a_part():
     assert not rf._pair_clear(
         1, p[1], vel[1], p[2], vel[2], wp._replace(check=np.ones(3, bool)), lim
     )
-    rf, wp, lim, rng = _problem(check=True, box=box)
+    rf, wp, lim, rng = two_gates(check=True, box=box)
     lim = lim._replace(rounds=12)
     off, vel = np.zeros((4, 2)), np.zeros((4, 3))
     kept = rf.search(wp, lim, off, vel, rng.copy())

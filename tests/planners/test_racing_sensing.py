@@ -8,38 +8,14 @@ import math
 import numpy as np
 import pytest
 
+from tests.planners.racing_problems import two_gates
+
 pytestmark = pytest.mark.unit
 
 
-def _problem(vcap):
-    """Start at rest, two gates along x (5 cm windows), goal at rest; `vcap` per segment."""
-    from collision import kernel
-    from planners.motion import racing_fast as rf
-
-    n = 4
-    frame = np.tile(np.eye(3)[[1, 0, 2]], (n, 1, 1))
-    geo = kernel.geometry([], [], np.full(3, -5.0), np.full(3, 5.0))
-    wp = rf.Waypoints(
-        np.array([rf.KIND_START, rf.KIND_GATE, rf.KIND_GATE, rf.KIND_END]),
-        np.array([[0.0, 0, 1], [1.5, 0.3, 1], [3.0, -0.2, 1], [4.0, 0, 1]]),
-        frame,
-        np.ones(n),
-        np.array([0.0, 0.05, 0.05, 0.0]),
-        np.zeros(n),
-        np.zeros((n, 3)),
-        np.ones(n - 1),
-        np.zeros(n - 1, dtype=np.bool_),
-        *geo,
-        np.asarray(vcap, dtype=float),
-    )
-    lim = rf.Limits(8.0, 4.0, 0.0, 0.0, 0.3, 3, 6, 3, 0.04)
-    return rf, wp, lim
-
-
 def _line(vcap):
-    rf, wp, lim = _problem(vcap)
+    rf, wp, lim, rng = two_gates(vcap=vcap, rounds=6)
     off, vel = np.zeros((4, 2)), np.zeros((4, 3))
-    rng = np.array([[[0.3, 3.996], [-0.6, 0.6], [-0.6, 0.6]]] * 4)
     cost = rf.search(wp, lim, off, vel, rng)
     P, V, T, ph, ok = rf.profiles(wp, lim, off, vel)
     assert ok and math.isfinite(cost)
