@@ -33,7 +33,7 @@ from typing import NamedTuple
 import numpy as np
 
 from collision.compiled import compiled
-from collision.kernel import segment_hits
+from collision.kernel import part_hits, segment_hits
 
 GRAVITY = 9.81
 KIND_START, KIND_GATE, KIND_PASS, KIND_END, KIND_FREE = 0, 1, 2, 3, 4
@@ -360,10 +360,36 @@ def phase_position(x0: float, v0: float, ph: np.ndarray, t: float) -> float:
 
 
 @compiled
+def phase_range(x0: float, v0: float, ph: np.ndarray, T: float):
+    """(low, high) of one axis's profile from (x0, v0) over [0, T]: at its ends or where its
+    velocity is zero (once in each phase of constant acceleration at most)."""
+    a1, t1, tc, a2 = ph[0], ph[1], ph[2], ph[3]
+    lo = hi = x0
+    x = phase_position(x0, v0, ph, T)
+    lo, hi = min(lo, x), max(hi, x)
+    if a1 != 0.0 and 0.0 < -v0 / a1 < min(t1, T):
+        x = phase_position(x0, v0, ph, -v0 / a1)
+        lo, hi = min(lo, x), max(hi, x)
+    vc = v0 + a1 * t1
+    if a2 != 0.0:
+        t = t1 + tc - vc / a2
+        if t1 + tc < t < T:
+            x = phase_position(x0, v0, ph, t)
+            lo, hi = min(lo, x), max(hi, x)
+    return lo, hi
+
+
+CULL_PAD = 1e-7  # m the segment's box is grown by: far above the rounding of its samples
+
+
+@compiled
 def segment_clear(p0, v0, p1, v1, T: float, alpha, beta, wp: Waypoints, lim: Limits) -> bool:
     """The synchronised segment (duration T) sampled every `check_step` m at the speed limit
     misses every grown part (a segment that cannot be synchronised counts as clear: the line
-    stretches it, and the dense check judges it)."""
+    stretches it, and the dense check judges it). The kernel's broad phase once for the whole
+    segment: its samples tested against the parts whose boxes meet the segment's box only
+    (none: clear), the same exact tests as `segment_hits` on each sample's piece (the pieces
+    lie in that box); a box outside the arena takes `segment_hits` on every piece."""
     ph = np.empty((3, 5))
     for i in range(3):
         r = axis_sync(p1[i] - p0[i], v0[i], v1[i], alpha[i], beta[i], T)
@@ -371,6 +397,28 @@ def segment_clear(p0, v0, p1, v1, T: float, alpha, beta, wp: Waypoints, lim: Lim
             return True
         ph[i, 0], ph[i, 1], ph[i, 2], ph[i, 3], ph[i, 4] = r[1], r[2], r[3], r[4], r[5]
     steps = max(2, int(math.ceil(T * lim.v_max / lim.check_step)))
+    frame = wp.geo_frame
+    parts = frame.shape[1] - 2
+    box = np.empty(6)
+    for i in range(3):
+        lo, hi = phase_range(p0[i], v0[i], ph[i], T)
+        box[i], box[3 + i] = lo - CULL_PAD, hi + CULL_PAD
+    inside = True
+    for i in range(3):  # False for a NaN
+        inside = inside and box[i] >= frame[i, parts + 1] and box[3 + i] <= frame[3 + i, parts + 1]
+    near = np.empty(parts, dtype=np.int64)
+    m = 0
+    if inside:
+        for k in range(parts):
+            if (
+                box[3] >= frame[0, k] and box[0] <= frame[3, k]
+                and box[4] >= frame[1, k] and box[1] <= frame[4, k]
+                and box[5] >= frame[2, k] and box[2] <= frame[5, k]
+            ):  # fmt: skip
+                near[m] = k
+                m += 1
+        if m == 0:
+            return True
     geo = (wp.geo_frame, wp.geo_params)
     ax, ay, az = p0[0], p0[1], p0[2]
     for q in range(1, steps + 1):
@@ -378,8 +426,22 @@ def segment_clear(p0, v0, p1, v1, T: float, alpha, beta, wp: Waypoints, lim: Lim
         bx = phase_position(p0[0], v0[0], ph[0], t)
         by = phase_position(p0[1], v0[1], ph[1], t)
         bz = phase_position(p0[2], v0[2], ph[2], t)
-        if segment_hits(ax, ay, az, bx, by, bz, geo):
-            return False
+        if not inside:
+            if segment_hits(ax, ay, az, bx, by, bz, geo):
+                return False
+        else:
+            sx0, sx1 = min(ax, bx), max(ax, bx)
+            sy0, sy1 = min(ay, by), max(ay, by)
+            sz0, sz1 = min(az, bz), max(az, bz)
+            for j in range(m):
+                k = near[j]
+                if (
+                    sx1 >= frame[0, k] and sx0 <= frame[3, k]
+                    and sy1 >= frame[1, k] and sy0 <= frame[4, k]
+                    and sz1 >= frame[2, k] and sz0 <= frame[5, k]
+                    and part_hits(ax, ay, az, bx, by, bz, geo, k)
+                ):  # fmt: skip
+                    return False
         ax, ay, az = bx, by, bz
     return True
 

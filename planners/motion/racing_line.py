@@ -810,15 +810,19 @@ def _insert(
     return True
 
 
-def _first_missed(pts, t, line: PointMassLine, shift: float, track) -> int:
-    """The first gate of the order the shaped line has no valid crossing of within 0.3 s of
-    its time on the line (the prefix `gates_passed` finds may take a later pass of a gate)."""
+def _missed_gates(pts, t, line: PointMassLine, shift: float, track) -> list[int]:
+    """The gates of the order (their indices) the shaped line has no valid crossing of within
+    0.3 s of its time on the line (the prefix `gates_passed` finds may take a later pass of a
+    gate): all of them, so one repair round mends every one (measured: aer1217's order
+    repeated to 32 gates missed 6 gates, mended one a round, 6 rounds of re-solve and
+    verification); the last gate if each has one (the order fails otherwise)."""
+    missed = []
     for k, (gid, tg) in enumerate(zip(track.order, line.gate_times() + shift, strict=True)):
         near = (t >= tg - 0.3) & (t <= tg + 0.3)
         idx = np.nonzero(near)[0]
         if len(idx) < 2 or not valid_crossings(pts[idx[0] : idx[-1] + 1], track.gate(gid)):
-            return k
-    return len(track.order) - 1
+            missed.append(k)
+    return missed or [len(track.order) - 1]
 
 
 def _through_missed(waypoints, plan, k: int, keep: float) -> bool:
@@ -921,6 +925,45 @@ def _grown_geometry(world: World, grow: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 @dataclass(frozen=True)
+class Shaped:
+    """A point-mass line shaped and sampled for the checks: the shaped line, its time minus
+    the point mass's (`shift`), the dense sample times and points (<= CHECK_SPACING apart) and
+    the gate-to-gate sections' times on it."""
+
+    poly: PPoly
+    shift: float
+    t: np.ndarray
+    pts: np.ndarray
+    sect_t: np.ndarray
+
+
+@dataclass(frozen=True)
+class LineChecks:
+    """What the repair loop (and `_unstopped`) verifies every shaped line against, the same
+    every round: the world (the analytic checker), the plan's spline (`guide`: the ground
+    start, the homotopy) and its `guide_sections` (`sampled`), the track (the gates in order),
+    a start in flight (`moving`: no ground to skim), the speed limit (the samples' spacing)
+    and a ground start's climb."""
+
+    world: World
+    guide: Trajectory
+    track: object
+    sampled: list[np.ndarray]
+    moving: bool
+    v_max: float
+    climb: Lift | None = None
+
+    def shaped(self, line: PointMassLine, tau: float) -> Shaped:
+        """`line` shaped (`_shaped`) and sampled every <= CHECK_SPACING."""
+        poly, shift = _shaped(line, tau, self.moving, self.climb)
+        top = float(np.linalg.norm(line.V, axis=1).max())
+        t = dense_times(poly, max(top, self.v_max))
+        sect_t = np.concatenate([[0.0], line.gate_times(), [line.times[-1]]]) + shift
+        sect_t[0], sect_t[-1] = 0.0, poly.x[-1]
+        return Shaped(poly, shift, t, poly(t), sect_t)
+
+
+@dataclass(frozen=True)
 class FastLine:
     traj: Trajectory
     point_mass: PointMassLine
@@ -989,9 +1032,9 @@ def fast_line(
             if float(min_clearance(point[None, :], world.parts)[0]) > keep:
                 _place(waypoints, section, point, vel, world, keep, CORNER_WINDOW)
         order_passes(waypoints, guide)
+    checks = LineChecks(world, guide, track, guide_sections(guide), moving, v_max, climb)
     repairs = 0
     warm = False
-    sampled = None  # the plan's spline per section, for the homotopy (made when first needed)
     while True:
         apply_zones(waypoints, o.speed_zones)  # the caps of the segments as they now are
         if warm:  # a repair: re-solved round what changed
@@ -1001,13 +1044,9 @@ def fast_line(
         else:
             line = solve_point_mass(waypoints, v_max, a_max, o, tail_weight=o.tail_weight,
                                     geo=geo)  # fmt: skip
-        poly, shift = _shaped(line, tau, moving, climb)
-        top = float(np.linalg.norm(line.V, axis=1).max())
-        t = dense_times(poly, max(top, v_max))
-        pts = poly(t)
+        shaped = checks.shaped(line, tau)
+        poly, shift, t, pts, sect_t = shaped.poly, shaped.shift, shaped.t, shaped.pts, shaped.sect_t
         t_pm = t - shift  # the searched line's time (the climb's is negative)
-        sect_t = np.concatenate([[0.0], line.gate_times(), [line.times[-1]]]) + shift
-        sect_t[0], sect_t[-1] = 0.0, poly.x[-1]
         bad = np.nonzero(world.segments_collide(pts[:-1], pts[1:]))[0]
         low = [] if moving else _skims_ground(pts, guide.start)
         fixes = []
@@ -1034,8 +1073,7 @@ def fast_line(
                     )
                 )
         elif not fixes:
-            sampled = guide_sections(guide) if sampled is None else sampled
-            for s, i in homotopy_problems(pts, t, sect_t, guide, world, sampled):
+            for s, i in homotopy_problems(pts, t, sect_t, guide, world, checks.sampled):
                 pole = world.parts[i]
                 k = int(np.argmin(np.linalg.norm(pts[:, :2] - pole.xy, axis=1)))
                 target = np.array([*pole.xy, pts[k, 2]])
@@ -1048,9 +1086,10 @@ def fast_line(
                 break
             order = list(track.order)
             why = f"passes gates {passed}, not {order}"
-            if repairs >= o.repairs or not _through_missed(
-                waypoints, plan, _first_missed(pts, t, line, shift, track), keep
-            ):
+            missed = _missed_gates(pts, t, line, shift, track)
+            # every missed gate at once: each repair is local (windows round its gate)
+            added = [_through_missed(waypoints, plan, k, keep) for k in missed]
+            if repairs >= o.repairs or not any(added):
                 raise PlanningError(f"racing line: the line {why}")
             repairs += 1
             warm = True
@@ -1071,36 +1110,31 @@ def fast_line(
             )
         repairs += 1
         warm = True
-    sampled = guide_sections(guide) if sampled is None else sampled
-    check = (world, guide, track, sampled, moving, v_max, climb)
     limits = (v_max, a_max, tau)
-    waypoints, line, poly, shift = _unstopped(waypoints, line, poly, shift, limits, o, geo, check)
+    waypoints, line, poly, shift = _unstopped(waypoints, line, poly, shift, limits, o, geo, checks)
     traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
     flown = line if climb is None else climb.before(line)
     passes = line_passes(waypoints, line.P, track.order, [w for w in waypoints if w.zone])
     return FastLine(traj, flown, repairs, time.process_time() - cpu0, tau, passes)
 
 
-def _clean(line: PointMassLine, tau: float, check) -> tuple[PPoly, float] | None:
+def _clean(line: PointMassLine, tau: float, checks: LineChecks) -> tuple[PPoly, float] | None:
     """The shaped line and its shift if it passes every check of the repair loop (no cut, a
     ground start that climbs first, the plan's side of every pole, the gates in order); None
     if not."""
-    world, guide, track, sampled, moving, v_max, climb = check
-    poly, shift = _shaped(line, tau, moving, climb)
-    t = dense_times(poly, max(float(np.linalg.norm(line.V, axis=1).max()), v_max))
-    pts = poly(t)
-    sect_t = np.concatenate([[0.0], line.gate_times(), [line.times[-1]]]) + shift
-    sect_t[0], sect_t[-1] = 0.0, poly.x[-1]
-    if world.segments_collide(pts[:-1], pts[1:]).any():
+    s = checks.shaped(line, tau)
+    if checks.world.segments_collide(s.pts[:-1], s.pts[1:]).any():
         return None
-    if not moving and len(_skims_ground(pts, guide.start)):
+    if not checks.moving and len(_skims_ground(s.pts, checks.guide.start)):
         return None
-    if homotopy_problems(pts, t, sect_t, guide, world, sampled):
+    if homotopy_problems(s.pts, s.t, s.sect_t, checks.guide, checks.world, checks.sampled):
         return None
-    return (poly, shift) if gates_passed(pts, track) == list(track.order) else None
+    return (
+        (s.poly, s.shift) if gates_passed(s.pts, checks.track) == list(checks.track.order) else None
+    )
 
 
-def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, check):
+def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, checks: LineChecks):
     """The verified line without the added waypoints it stops at, where it is faster so: a
     window round a plan's corner (a U-turn round a gate's frame, a reversal past a gate)
     pins the turn's apex on the plan's path, and the search's best there is a full stop
@@ -1136,12 +1170,12 @@ def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, chec
         except PlanningError:
             misses += 1
             continue
-        shaped = _clean(new, tau, check)
+        shaped = _clean(new, tau, checks)
         misses += 1
         if (
             shaped is not None
             and new.gate_times()[-1] + shaped[1] < line.gate_times()[-1] + shift
-            and _way_down(new, check[0]) >= min(_way_down(line, check[0]), 0.0)
+            and _way_down(new, checks.world) >= min(_way_down(line, checks.world), 0.0)
         ):
             waypoints, line, (poly, shift) = trial, new, shaped
             misses = 0

@@ -96,3 +96,55 @@ def test_rounds_only_improve_and_a_checked_segment_goes_round_a_part():
     kept = rf.search(wp, lim, off, vel, rng.copy())
     p = [rf.position(k, wp, off) for k in range(4)]
     assert kept < rf.HIT and rf._pair_clear(1, p[1], vel[1], p[2], vel[2], wp, lim)
+
+
+def _clear_by_pieces(p0, v0, p1, v1, T, alpha, beta, wp, lim) -> bool:
+    """`segment_clear` as it was: every sample's piece through `segment_hits` (all parts)."""
+    from collision import kernel
+    from planners.motion import racing_fast as rf
+
+    ph = []
+    for i in range(3):
+        r = rf.axis_sync(p1[i] - p0[i], v0[i], v1[i], alpha[i], beta[i], T)
+        if not r[0]:
+            return True
+        ph.append(np.array(r[1:]))
+    steps = max(2, int(np.ceil(T * lim.v_max / lim.check_step)))
+    pts = [
+        [rf.phase_position(p0[i], v0[i], ph[i], T * q / steps) for i in range(3)]
+        for q in range(steps + 1)
+    ]
+    pts[0] = list(p0)
+    geo = (wp.geo_frame, wp.geo_params)
+    return not any(kernel.segment_hits(*a, *b, geo) for a, b in zip(pts[:-1], pts[1:], strict=True))
+
+
+def test_a_checked_segment_is_judged_as_by_every_piece_against_every_part():
+    """The search's check culls the parts once per segment (its box) and tests its pieces
+    against those alone: the same answer as each piece against the whole kernel, for segments
+    among forest's trees and gates, near the arena's walls and outside it."""
+    from collision.world import World
+    from experiments.tracks import load_track
+    from planners.motion import racing_fast as rf
+    from planners.motion.racing_line import _grown_geometry
+
+    world = World.from_track(load_track("forest"))
+    _, wp, lim, _ = two_gates()
+    frame, params = _grown_geometry(world, 0.02)
+    wp = wp._replace(geo_frame=frame, geo_params=params)
+    rng = np.random.default_rng(3)
+    low, high = np.asarray(world.arena_low), np.asarray(world.arena_high)
+    seen = {True: 0, False: 0}
+    outside = 0
+    for _ in range(1500):
+        p0 = rng.uniform(low - 0.2, high + 0.2)
+        p1 = p0 + rng.uniform(-1.5, 1.5, 3)
+        v0, v1 = rng.uniform(-2.5, 2.5, (2, 3))
+        T, alpha, beta = rf.segment(p0, v0, p1, v1, False, lim, np.inf)
+        if not np.isfinite(T):
+            continue
+        got = rf.segment_clear(p0, v0, p1, v1, T, alpha, beta, wp, lim)
+        assert got == _clear_by_pieces(p0, v0, p1, v1, T, alpha, beta, wp, lim)
+        seen[bool(got)] += 1
+        outside += bool(np.any(p0 < low) or np.any(p0 > high))
+    assert min(seen.values()) > 100 and outside > 50

@@ -303,7 +303,7 @@ def test_an_added_waypoint_the_line_stops_at_is_dropped_where_it_is_faster():
     leg = lambda p, q: p + np.linspace(0, 1, 200)[:, None] * (q - p)  # noqa: E731
     sampled = [leg(corners[0], corners[1]), np.concatenate([leg(corners[1], corners[2]),
                leg(corners[2], corners[3])]), leg(corners[3], corners[4])]  # fmt: skip
-    check = (world, SimpleNamespace(start=corners[0]), track, sampled, False, v, None)
+    check = rl.LineChecks(world, SimpleNamespace(start=corners[0]), track, sampled, False, v)
     poly, shift = rl._clean(line, tau, check)
     kept, new, _, new_shift = rl._unstopped(wps, line, poly, shift, (v, a, tau), o, geo, check)
     assert [w.kind for w in kept] == [rf.KIND_START, rf.KIND_GATE, rf.KIND_GATE, rf.KIND_END]
@@ -327,3 +327,20 @@ def test_a_narrowed_window_holds_its_crossing_from_the_next_solve_on(setup, spli
     wps.insert(1, narrowed)
     line = rl.solve_point_mass(wps, V_MAX, A_MAX, OPTIONS)
     assert np.abs(line.P[1] - point).max() <= 0.01 + 1e-9
+
+
+def test_every_gate_the_line_misses_is_mended_in_the_same_round():
+    """aer1217's order flown three times: the shaped line misses the same gate on every lap,
+    and one repair round mends them all (windows round each), so the rounds do not grow with
+    the laps (mended one a round, 12 gates took 4 rounds and 32 gates 8)."""
+    from experiments.tracks import load_track
+    from planners.motion.racing_line import fast_line
+
+    base = load_track("aer1217")
+    track = replace(base, order=base.order * 3)
+    world = World.from_track(track)
+    plan = plan_race(track, "biased-rrtstar", seed=0, budget=Budget(iterations=300), world=world)
+    spline = build_trajectory(plan, world, TrajectorySettings(v_max=4.0, a_max=8.0))
+    fast = fast_line(plan, world, 4.0, 8.0, RacingOptions(), spline)
+    assert gates_passed(dense(fast.traj)[1], track) == list(track.order)
+    assert fast.repairs <= 3
