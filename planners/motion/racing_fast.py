@@ -199,40 +199,40 @@ def waypoint_cap(k: int, wp: Waypoints, lim: Limits) -> float:
 
 
 @compiled
-def box_scale_of(w: np.ndarray, lim: Limits) -> float:
-    return box_scale(w[0], w[1], w[2], lim.a_max, lim.thrust, lim.tan_tilt)
-
-
-@compiled
-def velocity_box(v0: np.ndarray, v1: np.ndarray, chord: np.ndarray, v_max: float) -> np.ndarray:
-    """beta (3,): a box holding both velocities with its corners on |v| = v_max, what is left
-    shared by the chord's direction; beta[0] < 0 if no such box holds both."""
-    beta = np.empty(3)
-    need = 0.0
-    for i in range(3):
-        beta[i] = max(abs(v0[i]), abs(v1[i]))
-        need += beta[i] * beta[i]
+def velocity_box(v0: np.ndarray, v1: np.ndarray, chord, v_max: float):
+    """beta (b_x, b_y, b_z): a box holding both velocities with its corners on |v| = v_max,
+    what is left shared by the chord's direction; b_x < 0 if no such box holds both. Tuples,
+    not arrays, here and in `segment`: the search calls it for every pair of its grids'
+    samples, and a small array's allocation cost more than the arithmetic."""
+    b0, b1, b2 = (
+        max(abs(v0[0]), abs(v1[0])),
+        max(abs(v0[1]), abs(v1[1])),
+        max(abs(v0[2]), abs(v1[2])),
+    )
+    need = b0 * b0 + b1 * b1 + b2 * b2
     rest = v_max * v_max - need
     if rest < -1e-12:
-        beta[0] = -1.0
-        return beta
+        return -1.0, b1, b2
     rest = max(rest, 0.0)
-    cn = chord[0] * chord[0] + chord[1] * chord[1] + chord[2] * chord[2]
-    for i in range(3):
-        share = (chord[i] * chord[i] + 0.02 * cn) / (1.06 * cn) if cn > 1e-18 else 1.0 / 3.0
-        beta[i] = math.sqrt(beta[i] * beta[i] + rest * share)
-    return beta
+    c0, c1, c2 = chord[0], chord[1], chord[2]
+    cn = c0 * c0 + c1 * c1 + c2 * c2
+    s0 = s1 = s2 = 1.0 / 3.0
+    if cn > 1e-18:
+        s0 = (c0 * c0 + 0.02 * cn) / (1.06 * cn)
+        s1 = (c1 * c1 + 0.02 * cn) / (1.06 * cn)
+        s2 = (c2 * c2 + 0.02 * cn) / (1.06 * cn)
+    return (
+        math.sqrt(b0 * b0 + rest * s0),
+        math.sqrt(b1 * b1 + rest * s1),
+        math.sqrt(b2 * b2 + rest * s2),
+    )
 
 
 @compiled
-def _axes_time(dx, v0, v1, alpha, beta, free_end: bool) -> np.ndarray:
-    t = np.empty(3)
-    for i in range(3):
-        if free_end:  # brake to rest anywhere
-            t[i] = abs(v0[i]) / alpha[i] if alpha[i] > 0 else (0.0 if v0[i] == 0 else math.inf)
-        else:
-            t[i] = axis_min(dx[i], v0[i], v1[i], alpha[i], beta[i])[0]
-    return t
+def _axis_time(dx: float, v0: float, v1: float, a: float, b: float, free_end: bool) -> float:
+    if free_end:  # brake to rest anywhere
+        return abs(v0) / a if a > 0 else (0.0 if v0 == 0 else math.inf)
+    return axis_min(dx, v0, v1, a, b)[0]
 
 
 @compiled
@@ -250,39 +250,43 @@ def _past_gaps(T: float, dx, v0, v1, alpha, beta) -> float:
 def segment(p0, v0, p1, v1, free_end: bool, lim: Limits, v_cap: float):
     """(T, alpha, beta) of the segment from (p0, v0) to (p1, v1) (free_end: braking to rest
     from (p0, v0)): the acceleration box shared by balancing the axes' minimum times; T inf
-    if the ends do not fit one velocity box (of corners on min(v_max, v_cap))."""
-    dx = p1 - p0
-    chord = v0.copy() if free_end else dx
+    if the ends do not fit one velocity box (of corners on min(v_max, v_cap)). alpha and beta
+    are (x, y, z) tuples (see `velocity_box`)."""
+    dx = (p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2])
+    chord = (v0[0], v0[1], v0[2]) if free_end else dx
     beta = velocity_box(v0, v0 if free_end else v1, chord, min(lim.v_max, v_cap))
-    alpha = np.zeros(3)
+    alpha = (0.0, 0.0, 0.0)
     if beta[0] < 0.0:
         return math.inf, alpha, beta
-    w = np.empty(3)
-    cn = 0.0
-    for i in range(3):
-        w[i] = abs(chord[i]) + abs(v0[i] - (0.0 if free_end else v1[i])) * 0.05
-        cn += w[i] * w[i]
-    cn = math.sqrt(cn)
-    for i in range(3):
-        w[i] = max(w[i] / cn, SHARE_FLOOR) if cn > 1e-12 else 1.0
+    w0 = abs(chord[0]) + abs(v0[0] - (0.0 if free_end else v1[0])) * 0.05
+    w1 = abs(chord[1]) + abs(v0[1] - (0.0 if free_end else v1[1])) * 0.05
+    w2 = abs(chord[2]) + abs(v0[2] - (0.0 if free_end else v1[2])) * 0.05
+    cn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    if cn > 1e-12:
+        w0, w1, w2 = max(w0 / cn, SHARE_FLOOR), max(w1 / cn, SHARE_FLOOR), max(w2 / cn, SHARE_FLOOR)
+    else:
+        w0 = w1 = w2 = 1.0
     best = math.inf
     for step in range(lim.share_steps + 1):
-        n = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
-        for i in range(3):
-            w[i] /= n
-        s = box_scale_of(w, lim)
-        a = s * w
-        t = _axes_time(dx, v0, v1, a, beta, free_end)
-        T = max(t[0], max(t[1], t[2]))
+        n = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        w0, w1, w2 = w0 / n, w1 / n, w2 / n
+        s = box_scale(w0, w1, w2, lim.a_max, lim.thrust, lim.tan_tilt)
+        a = (s * w0, s * w1, s * w2)
+        t0 = _axis_time(dx[0], v0[0], v1[0], a[0], beta[0], free_end)
+        t1 = _axis_time(dx[1], v0[1], v1[1], a[1], beta[1], free_end)
+        t2 = _axis_time(dx[2], v0[2], v1[2], a[2], beta[2], free_end)
+        T = max(t0, max(t1, t2))
         if not free_end and math.isfinite(T):
             T = _past_gaps(T, dx, v0, v1, a, beta)
         if T < best:
             best = T
-            alpha[:] = a
+            alpha = a
         if step == lim.share_steps or not math.isfinite(T) or T <= 0.0:
             break
-        for i in range(3):  # the faster axes give some of their share to the slowest
-            w[i] = max(w[i] * math.sqrt(max(t[i], 1e-9 * T) / T), SHARE_FLOOR)
+        # the faster axes give some of their share to the slowest
+        w0 = max(w0 * math.sqrt(max(t0, 1e-9 * T) / T), SHARE_FLOOR)
+        w1 = max(w1 * math.sqrt(max(t1, 1e-9 * T) / T), SHARE_FLOOR)
+        w2 = max(w2 * math.sqrt(max(t2, 1e-9 * T) / T), SHARE_FLOOR)
     return best, alpha, beta
 
 
