@@ -31,13 +31,33 @@ def _cylinder_distance(p: np.ndarray, cyl: CylinderPart) -> np.ndarray:
 
 
 def part_distances(points: np.ndarray, parts: Sequence[Part]) -> np.ndarray:
-    """(N, P) signed distances from each point to each part."""
+    """(N, P) signed distances from each point to each part: the boxes at once and the
+    cylinders at once (the racing line asks for one point at a time, ~50 times a line: a
+    loop over forest's 40 parts was 15 % of its CPU), each the per-part formula."""
     p = np.asarray(points, dtype=float).reshape(-1, 3)
-    cols = [
-        _box_distance(p, part) if isinstance(part, BoxPart) else _cylinder_distance(p, part)
-        for part in parts
-    ]
-    return np.stack(cols, axis=1) if cols else np.full((len(p), 0), np.inf)
+    out = np.full((len(p), len(parts)), np.inf)
+    box = [k for k, part in enumerate(parts) if isinstance(part, BoxPart)]
+    cyl = [k for k, part in enumerate(parts) if not isinstance(part, BoxPart)]
+    if box:
+        c = np.array([parts[k].center for k in box], dtype=float)  # (B, 3)
+        axes = np.array([parts[k].axes for k in box], dtype=float)  # (B, 3, 3)
+        half = np.array([parts[k].half for k in box], dtype=float)  # (B, 3)
+        local = (p[None] - c[:, None, :]) @ axes.transpose(0, 2, 1)  # per box as one part's
+        q = np.abs(local) - half[:, None, :]  # (B, N, 3)
+        dist = np.linalg.norm(np.maximum(q, 0.0), axis=2) + np.minimum(q.max(axis=2), 0.0)
+        out[:, box] = dist.T
+    if cyl:
+        xy = np.array([parts[k].xy for k in cyl], dtype=float)  # (C, 2)
+        radius = np.array([parts[k].radius for k in cyl], dtype=float)
+        z_low = np.array([parts[k].z_low for k in cyl], dtype=float)
+        z_high = np.array([parts[k].z_high for k in cyl], dtype=float)
+        dr = np.linalg.norm(p[None, :, :2] - xy[:, None, :], axis=2) - radius[:, None]
+        mid, h = 0.5 * (z_low + z_high), 0.5 * (z_high - z_low)
+        dz = np.abs(p[None, :, 2] - mid[:, None]) - h[:, None]
+        q = np.stack([dr, dz], axis=2)  # (C, N, 2)
+        dist = np.linalg.norm(np.maximum(q, 0.0), axis=2) + np.minimum(q.max(axis=2), 0.0)
+        out[:, cyl] = dist.T
+    return out
 
 
 def min_clearance(points: np.ndarray, parts: Sequence[Part]) -> tuple[float, str, int]:
