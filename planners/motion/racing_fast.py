@@ -237,12 +237,22 @@ def _axis_time(dx: float, v0: float, v1: float, a: float, b: float, free_end: bo
 
 @compiled
 def _past_gaps(T: float, dx, v0, v1, alpha, beta) -> float:
-    """T pushed past every axis's gap (durations no profile of that axis takes)."""
+    """T pushed past every axis's gap (durations no profile of that axis takes): three passes
+    over the axes (a push past one axis's gap may land in another's), each axis's gap worked
+    out once (it does not depend on T), none after a pass that pushed nothing."""
+    lo0, hi0 = axis_gap(dx[0], v0[0], v1[0], alpha[0], beta[0])
+    lo1, hi1 = axis_gap(dx[1], v0[1], v1[1], alpha[1], beta[1])
+    lo2, hi2 = axis_gap(dx[2], v0[2], v1[2], alpha[2], beta[2])
     for _ in range(3):
-        for i in range(3):
-            lo, hi = axis_gap(dx[i], v0[i], v1[i], alpha[i], beta[i])
-            if lo < T < hi:
-                T = hi * (1 + 1e-9) + 1e-12
+        start = T
+        if lo0 < T < hi0:
+            T = hi0 * (1 + 1e-9) + 1e-12
+        if lo1 < T < hi1:
+            T = hi1 * (1 + 1e-9) + 1e-12
+        if lo2 < T < hi2:
+            T = hi2 * (1 + 1e-9) + 1e-12
+        if T == start:
+            break
     return T
 
 
