@@ -114,11 +114,15 @@ def axis_sync(dx: float, v0: float, v1: float, A: float, V: float, T: float):
     lo, hi = A * 1e-6, A  # minimum time is decreasing in the acceleration limit
     if axis_min(dx, v0, v1, lo, V)[0] < T:
         return False, 0.0, 0.0, 0.0, 0.0, 0.0
-    for _ in range(80):
+    for _ in range(80):  # until a step changes nothing (then none after it does: ~55 steps)
         mid = 0.5 * (lo + hi)
         if axis_min(dx, v0, v1, mid, V)[0] > T:
+            if mid == lo:
+                break
             lo = mid
         else:
+            if mid == hi:
+                break
             hi = mid
     r = axis_min(dx, v0, v1, hi, V)
     if not math.isfinite(r[0]) or abs(r[0] - T) > 1e-6 * max(1.0, T):
