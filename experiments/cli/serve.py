@@ -141,6 +141,22 @@ def jobs_folder(text: str):
     return path
 
 
+def quiet_body_alias_warning() -> None:
+    """Silence pydantic's (>= 2.12) false `UnsupportedFieldAttributeWarning` on every request
+    body FastAPI validates (the alias FastAPI gives a body parameter is applied; pydantic
+    issue 12356): without this the operator's log opens with a library's warning that names
+    our parameter. Only that warning, only in the server."""
+    import warnings
+
+    try:
+        from pydantic.warnings import UnsupportedFieldAttributeWarning
+    except ImportError:  # pydantic before 2.12 does not warn
+        return
+    warnings.filterwarnings(
+        "ignore", message=r"The 'alias' attribute", category=UnsupportedFieldAttributeWarning
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     from experiments.service.auth import resolve_token
     from planners.errors import InputError
@@ -157,6 +173,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--port: expected 1..65535, got {args.port}")
     jobs_dir = jobs_folder(args.jobs_dir)
     sock = bind(args.host, args.port)
+    quiet_body_alias_warning()
     import uvicorn
 
     from experiments.service.app import ServiceOptions, create_app

@@ -96,7 +96,7 @@ def env() -> dict:
 @pytest.fixture(scope="session")
 def readme_server(tmp_path_factory):
     """`gateplan serve` as the README starts it: a fresh empty folder, no options but a free
-    port; (folder, port, url)."""
+    port; (folder, port, url, its log: stdout and stderr)."""
     folder = tmp_path_factory.mktemp("fresh")
     log = open(tmp_path_factory.mktemp("fresh-log") / "serve.log", "w")  # noqa: SIM115
     port = free_port()
@@ -118,7 +118,7 @@ def readme_server(tmp_path_factory):
             time.sleep(0.3)
     else:
         raise AssertionError("gateplan serve did not start")
-    yield folder, port, url
+    yield folder, port, url, Path(log.name)
     proc.terminate()
     proc.wait(30)
     log.close()

@@ -86,7 +86,7 @@ def test_the_page_plans_flies_compares_cancels_and_pages(readme_server, tmp_path
 
     from experiments.palette import planner_color
 
-    _, _, url = readme_server
+    _, _, url, _ = readme_server
     server = SimpleNamespace(url=url)
     planners = httpx.get(url + "/api/planners").json()
     ours = rgb(planner_color("biased-rrtstar"))

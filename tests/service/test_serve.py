@@ -39,11 +39,12 @@ def wait_done(c: httpx.Client, job_id: str, timeout: float = 240) -> dict:
 
 
 def test_jobs_work_as_the_readme_starts_the_server(readme_server, tmp_path):
-    folder, _, url = readme_server
+    folder, _, url, log = readme_server
     with httpx.Client(base_url=url, timeout=60) as c:
         bench = c.post("/api/jobs", json={"kind": "bench", "config": COMPARISON})
         race = c.post("/api/jobs", json={"kind": "race", "track_name": "aer1217"})
         assert bench.status_code == 202 and race.status_code == 202, (bench.text, race.text)
+        assert c.post("/api/validate", json={"track_name": "forest"}).status_code == 200
         for r in (bench, race):
             job = wait_done(c, r.json()["id"])
             assert job["status"] == "done", job
@@ -73,10 +74,12 @@ def test_jobs_work_as_the_readme_starts_the_server(readme_server, tmp_path):
     assert without_timing(res["race"]["plan"]) == without_timing(cli_plan)
     cli_flight = json.loads((tmp_path / "r" / "flight.json").read_text())
     assert res["race"]["flight"]["gates_passed"] == cli_flight["gates_passed"]
+    # what the operator reads: the start line, no library's warnings (the bodies were validated)
+    assert "Warning" not in log.read_text(), log.read_text()
 
 
 def test_a_busy_port_is_one_line_and_exit_2(readme_server, tmp_path):
-    _, port, _ = readme_server
+    _, port, _, _ = readme_server
     r = subprocess.run(
         [sys.executable, "-m", "experiments.cli", "serve", "--port", str(port)],
         cwd=tmp_path,
