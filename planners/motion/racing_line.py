@@ -49,7 +49,13 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline, PPoly
 
 from collision import kernel
-from collision.gates import free_opening, gate_inflation, gates_passed, valid_crossings
+from collision.gates import (
+    free_opening,
+    gate_crossings,
+    gate_inflation,
+    gates_passed,
+    valid_crossings,
+)
 from collision.shapes import BoxPart, CylinderPart
 from collision.world import World
 from planners.errors import PlanningError
@@ -76,7 +82,7 @@ MAX_WINDOW = 0.4  # m: half-width of a window at most
 CORNER_PUSH = 0.12  # m beyond the margins a plan's corner is moved out from its part
 CORNER_WINDOW = 0.1  # m: half-width of a window round a corner of the plan at most
 # a replan's line: bounded
-IN_FLIGHT = {"repairs": 4, "grid_rounds": 8, "total_limit_s": 0.2, "unstops": 1}
+IN_FLIGHT = {"repairs": 4, "grid_rounds": 8, "total_limit_s": 0.2, "unstops": 1, "openings": True}
 CHECK_STEP = 0.04  # m between the samples of a segment the search keeps clear
 CHECK_GROW = 0.005  # m the search keeps beyond the line's margins (its check is coarser)
 WINDOW_SLACK = 0.008  # m a window keeps inside that clearance (its edge would touch)
@@ -116,6 +122,8 @@ class _Waypoint:
     frozen: bool = False  # a window's fixed end (its solved state, not the line's own end)
     vcap: float = math.inf  # the speed limit of the segment from here (racing_sensing's zones)
     zone: bool = False  # the window where the line enters a speed zone (not a repair's)
+    opening: bool = False  # a window in the opening of a gate passed on the way to another
+    guide_t: float | None = None  # the guide's time at the window (else its nearest point's)
 
 
 @dataclass(frozen=True)
@@ -729,13 +737,109 @@ def _anchor_blocked(waypoints, plan, world: World, keep: float) -> None:
             _place(waypoints, section, point, tangent, world, keep, CORNER_WINDOW)
 
 
+OPENING_END = 0.1  # of a section's samples: a crossing this near its ends is its gates' own
+OPENING_ROOM = 0.1  # m round an opening (sideways) kept for its windows
+APEX_BEYOND = 0.05  # m past the frame's depth a turn back through a gate just passed reaches
+
+
+def _through_openings(waypoints, guide: Trajectory, track, world, o: RacingOptions, a_max: float,
+                      keep: float):  # fmt: skip
+    """Where the plan's spline crosses a gate's opening between the crossings of the order
+    (lsy level 2's route goes out through gate 3 and back through it to gate 4), two windows
+    across that opening, at the entry and exit faces of its frame: centred on it, as wide as
+    a gate's window (the margins, the line's margin and the shaping kept), the segments kept
+    clear by the search, so the line threads the frame straight. Other pass windows of the
+    section inside the frame are dropped (a corner of the plan in the opening, pushed off a
+    bar; a zone's window passes its flag to the exit face). Back through the gate the
+    section starts at, the spline's furthest point past it is a window too (unless one is
+    there): else the line turns inside the frame, a centimetre past the plane, and the drone,
+    lagging its reference, never crosses (measured). The repairs alone put windows on the
+    spline in the opening, pushed off the nearest bar, which is one side of it: the windows
+    shrink to nothing and the repairs run out (measured: most in-flight re-solves of level 2
+    failed there)."""
+    times = _guide_sections(guide)
+    sampled = guide_sections(guide)
+    shift = shaping_shift(a_max, o)
+    added = False
+    for s, pts in enumerate(sampled):
+        own = {track.order[s]: "end"} if s < len(track.order) else {}
+        if s > 0:
+            own[track.order[s - 1]] = "start"
+        n = len(pts)
+        ts = np.linspace(times[s], times[s + 1], n)
+        for gate in track.gates:
+            for c in gate_crossings(pts, gate):
+                i = c.segment
+                if own.get(gate.id) == "end" and i >= (1 - OPENING_END) * n:
+                    continue
+                if own.get(gate.id) == "start" and i <= OPENING_END * n:
+                    continue
+                half = free_opening(gate, track.margins) / 2 - o.line_margin - shift
+                half -= WINDOW_SLACK
+                if half <= 0:
+                    continue
+                frame = np.asarray(gate.frame, dtype=float)
+                n_dir = c.direction * frame[1]
+                centre = np.asarray(gate.center, dtype=float)
+                depth = _frame_depth(world, gate.id, centre, frame[1]) + o.line_margin
+                room = _opening_room(gate, depth)
+                mine = [q for q in waypoints if q.kind == rf.KIND_PASS and q.section == s]
+                gone = [q for q in mine if not q.opening and room(q.pos)]
+                zone = any(q.zone for q in gone)
+                waypoints[:] = [q for q in waypoints if not any(q is g for g in gone)]
+                if own.get(gate.id) == "start":
+                    beyond = (pts[:i] - centre) @ -n_dir
+                    j = int(np.argmax(beyond))
+                    there = [q for q in mine if not q.opening and (q.pos - centre) @ -n_dir
+                             > depth + APEX_BEYOND / 2]  # fmt: skip
+                    if beyond[j] > depth + APEX_BEYOND and not there:
+                        # just out of the frame, across the spline's turn at its apex
+                        apex = centre - (depth + APEX_BEYOND) * n_dir
+                        turn = guide.states(np.array([ts[j]]))[1][0]
+                        _place(waypoints, s, apex, turn, world, keep,
+                               CORNER_WINDOW).guide_t = float(ts[j])  # fmt: skip
+                idx = next(k for k, q in enumerate(waypoints) if q.section == s
+                           and q.kind in (rf.KIND_GATE, rf.KIND_END, rf.KIND_FREE))  # fmt: skip
+                t_c = float(ts[i] + c.t * (ts[min(i + 1, n - 1)] - ts[i]))
+                for face in (-depth, depth):  # in at one face of the frame, out at the other
+                    w = _Waypoint(rf.KIND_PASS, centre + face * n_dir,
+                                  np.array([frame[0], n_dir, frame[2]]), half, vel=n_dir,
+                                  section=s, check=True, opening=True,
+                                  guide_t=t_c + 1e-6 * face)  # fmt: skip
+                    waypoints.insert(idx, w)
+                    idx += 1
+                w.zone = zone  # the exit face: the cap starts there
+                added = True
+    if added:
+        order_passes(waypoints, guide)
+        for k, w in enumerate(waypoints):
+            if w.opening and k > 0:
+                waypoints[k - 1].check = True
+
+
+def _opening_room(gate, depth: float):
+    """Is a point inside the room an opening's windows keep (the frame's depth, and the
+    opening with OPENING_ROOM round it)?"""
+    frame = np.asarray(gate.frame, dtype=float)
+    centre = np.asarray(gate.center, dtype=float)
+    reach = gate.kind.opening / 2 + OPENING_ROOM
+
+    def inside(p) -> bool:
+        local = frame @ (np.asarray(p, dtype=float) - centre)
+        across = max(abs(local[0]), abs(local[2]))
+        return abs(local[1]) <= depth + 0.5 * APEX_BEYOND and across < reach
+
+    return inside
+
+
 def _behind(gate: _Waypoint, p: np.ndarray) -> float:
     """Where p lies along the gate's crossing direction (> 0: past it)."""
     return float((np.asarray(p) - gate.pos) @ (gate.cross * gate.frame[1]))
 
 
-def _place(waypoints, section, point, vel, world, keep, widest=MAX_WINDOW):
-    """A window at `point` across `vel`, inserted in section order along the line."""
+def _place(waypoints, section, point, vel, world, keep, widest=MAX_WINDOW) -> _Waypoint:
+    """A window at `point` across `vel`, inserted in section order along the line (and
+    returned)."""
     n = np.asarray(vel, float) / max(float(np.linalg.norm(vel)), 1e-9)
     u = np.cross([0.0, 0.0, 1.0], n)
     u = u / np.linalg.norm(u) if np.linalg.norm(u) > 1e-6 else np.array([1.0, 0.0, 0.0])
@@ -748,11 +852,10 @@ def _place(waypoints, section, point, vel, world, keep, widest=MAX_WINDOW):
         for i, w in enumerate(waypoints)
         if w.section == section and w.kind in (rf.KIND_GATE, rf.KIND_END, rf.KIND_FREE)
     )
-    waypoints.insert(
-        idx,
-        _Waypoint(rf.KIND_PASS, np.asarray(point, float), frame, half, vel=np.asarray(vel, float),
-                  section=section),
-    )  # fmt: skip
+    w = _Waypoint(rf.KIND_PASS, np.asarray(point, float), frame, half,
+                  vel=np.asarray(vel, float), section=section)  # fmt: skip
+    waypoints.insert(idx, w)
+    return w
 
 
 def _insert(
@@ -981,14 +1084,16 @@ def fast_line(
     keep = o.line_margin + shaping_shift(a_max, o) + CHECK_GROW  # the searched clearance
     _anchor_blocked(waypoints, plan, world, keep)
     if o.speed_zones:  # unseen gates' sensing zones: a window where the line enters each
-        for section, point, vel in zone_entries(guide, track.order, o.speed_zones):
-            _place(waypoints, section, point, vel, world, keep, CORNER_WINDOW)
-            next(w for w in waypoints if w.pos is point).zone = True
+        entries = zone_entries(guide, track.order, o.speed_zones, world.parts, keep)
+        for section, point, vel in entries:
+            _place(waypoints, section, point, vel, world, keep, CORNER_WINDOW).zone = True
     if o.anchors:  # an earlier line's pass windows (its repairs), in guide order
         for section, point, vel in anchor_entries(guide, track.order, o.anchors, waypoints):
             if float(min_clearance(point[None, :], world.parts)[0]) > keep:
                 _place(waypoints, section, point, vel, world, keep, CORNER_WINDOW)
         order_passes(waypoints, guide)
+    if o.openings:  # last: the windows placed so far inside an opening give way to it
+        _through_openings(waypoints, guide, track, world, o, a_max, keep)
     repairs = 0
     warm = False
     sampled = None  # the plan's spline per section, for the homotopy (made when first needed)
@@ -1270,8 +1375,17 @@ def racing_rest(
     `timed` False: no CPU limit (a flight with a fixed latency must not depend on the load)."""
     from types import SimpleNamespace
 
+    track = replace(known, order=tuple(gate_ids))
+    segs = tuple(gate_segments)
+    if segs and segs[-1][1] < len(waypoints) - 1 and known.goal is None:
+        # a run-out past the last gate (lsy's clock, `planners.motion.racing_ground.run_out`):
+        # the line stops at its end, which has a free way down; a free end brakes to rest
+        # wherever the lap likes, and past a slow last gate that is over the gate's stand
+        # (measured on lsy level 2: most re-solves through a zoned gate 4 stopped 0.13 m past
+        # it, over its support, and were dropped for the spline)
+        track = replace(track, goal=tuple(float(x) for x in np.asarray(waypoints)[-1]))
     rest = SimpleNamespace(
-        track=replace(known, order=tuple(gate_ids)),
+        track=track,
         waypoints=waypoints,
         gate_segments=tuple(gate_segments),
         solved=True,

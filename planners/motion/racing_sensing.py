@@ -130,9 +130,20 @@ def _horizontal(p, centre) -> float:
     return float(math.hypot(p[0] - centre[0], p[1] - centre[1]))
 
 
-def zone_entries(guide, order, zones) -> list[tuple[int, np.ndarray, np.ndarray]]:
+ZONE_ROOM = 0.04  # m a zone's window keeps beyond the line's clearance (a room to cross in)
+ZONE_SLIDE_M = 0.35  # m along the guide its window may slide from where the guide enters
+
+
+def zone_entries(guide, order, zones, parts=(), keep: float = 0.0):
     """(section, point, velocity) where `guide` (the plan's spline, its gates in `order`)
-    enters each zone on the way to the zone's gate; none where it starts inside."""
+    enters each zone on the way to the zone's gate; none where it starts inside. With
+    `parts`, where the entry has less than `keep` + ZONE_ROOM of clearance (the guide
+    squeezing through a gate's opening there: lsy level 2 flies back through gate 3 on its way
+    to gate 4, where gate 4's zone begins), the nearest guide point within ZONE_SLIDE_M that
+    has it, an earlier one first (the cap then starts sooner: `apply_zones`): a window with
+    no room pins the line against the frame, and the repairs only narrow it."""
+    from planners.motion.clearance import part_distances
+
     times = np.array([0.0, *guide.gate_times], dtype=float)
     out = []
     for z in zones:
@@ -146,15 +157,32 @@ def zone_entries(guide, order, zones) -> list[tuple[int, np.ndarray, np.ndarray]
         if len(inside) == 0 or inside[0] == 0:
             continue
         q = int(inside[0])
+        if len(parts):
+            q = _roomy(p, q, part_distances(p, parts).min(axis=1), keep + ZONE_ROOM)
         out.append((k, p[q].copy(), v[q].copy()))
     return out
 
 
+def _roomy(p: np.ndarray, q: int, clear: np.ndarray, room: float) -> int:
+    """The index nearest q along the path `p` (within ZONE_SLIDE_M, the earlier of two as
+    near) whose `clear` is at least `room`; q itself if none is."""
+    if clear[q] >= room:
+        return q
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    near = np.abs(arc - arc[q])
+    ok = np.nonzero((clear >= room) & (near <= ZONE_SLIDE_M) & (np.arange(len(p)) > 0))[0]
+    if len(ok) == 0:
+        return q
+    return int(ok[np.lexsort((ok, near[ok]))[0]])
+
+
 def apply_zones(waypoints, zones) -> None:
     """Set each segment's cap (`vcap` of its first waypoint) from `zones`: a segment ending in
-    a zone gate's section and starting within its radius is capped (the line's start raises
-    its cap to the speed it already has); a zone gate's window narrows to the zone's `half`.
-    `waypoints`: racing_line's waypoints (kind, pos, section, gate_id, half, offset, vcap)."""
+    a zone gate's section and starting within its radius, or at or after the section's zone
+    window (`zone`, which may lie a little before the radius: `zone_entries`), is capped (the
+    line's start raises its cap to the speed it already has); a zone gate's window narrows to
+    the zone's `half`. `waypoints`: racing_line's waypoints (kind, pos, section, gate_id,
+    half, offset, vcap, zone)."""
     from planners.motion import racing_fast as rf
 
     for w in waypoints:
@@ -170,9 +198,13 @@ def apply_zones(waypoints, zones) -> None:
         if gate.half > z.half:
             gate.half = z.half
             gate.offset = tuple(float(np.clip(o, -z.half, z.half)) for o in gate.offset)
+        entered = False
         for j in range(len(waypoints) - 1):
             a, b = waypoints[j], waypoints[j + 1]
-            if b.section != gate.section or _horizontal(a.pos, z.centre) > z.radius + 1e-6:
+            entered = entered or (a.section == gate.section and getattr(a, "zone", False))
+            if b.section != gate.section:
+                continue
+            if not entered and _horizontal(a.pos, z.centre) > z.radius + 1e-6:
                 continue
             cap = z.cap
             if a.kind == rf.KIND_START:
@@ -228,12 +260,26 @@ def anchor_entries(guide, order, anchors, waypoints) -> list[tuple[int, np.ndarr
 
 
 def order_passes(waypoints, guide) -> None:
-    """The pass windows of each run between gates sorted along the guide (by the time of its
-    nearest point), in place: windows placed apart (corners, zones, anchors) in path order."""
+    """The pass windows of each run between gates sorted along the guide, in place: windows
+    placed apart (corners, zones, anchors, openings) in path order. A window's key is its
+    `guide_t` if it has one, else the time of the guide's nearest point within its own
+    section (a route that passes a spot twice, out through a gate and back past it, has one
+    nearest point per section)."""
     from planners.motion import racing_fast as rf
 
-    t = np.linspace(0.0, guide.duration, 1000)
-    p = guide.states(t)[0]
+    b = np.array([0.0, *guide.gate_times, guide.duration], dtype=float)
+    cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def key(w) -> float:
+        if getattr(w, "guide_t", None) is not None:
+            return float(w.guide_t)
+        s = int(min(max(w.section, 0), len(b) - 2))
+        if s not in cache:
+            t = np.linspace(b[s], b[s + 1], 300)
+            cache[s] = (t, guide.states(t)[0])
+        t, p = cache[s]
+        return float(t[int(np.argmin(np.linalg.norm(p - w.pos, axis=1)))])
+
     i = 0
     while i < len(waypoints):
         j = i
@@ -241,6 +287,6 @@ def order_passes(waypoints, guide) -> None:
             j += 1
         if j - i > 1:
             run = waypoints[i:j]
-            key = [float(t[int(np.argmin(np.linalg.norm(p - w.pos, axis=1)))]) for w in run]
-            waypoints[i:j] = [run[q] for _, q in sorted(zip(key, range(len(run)), strict=True))]
+            keys = [key(w) for w in run]
+            waypoints[i:j] = [run[q] for _, q in sorted(zip(keys, range(len(run)), strict=True))]
         i = j + 1

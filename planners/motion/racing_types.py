@@ -47,6 +47,9 @@ class RacingOptions:
     # fast line: (gate id, x, y, z) points an earlier line passed on its way to that gate (its
     # repairs' windows): a re-solve in flight starts with them, not with the repairs again
     anchors: tuple = ()
+    # fast line: where the plan's spline flies through a gate's opening on the way to another
+    # gate (lsy level 2: back through gate 3 to gate 4), a window in that opening
+    openings: bool = False
     # refine (CasADi / IPOPT)
     rounds: int = 12  # halfspace re-linearisations at most
     improvement: float = 1e-2  # relative lap gain under which the rounds stop
