@@ -140,8 +140,9 @@ def zone_entries(guide, order, zones, parts=(), keep: float = 0.0):
     `parts`, where the entry has less than `keep` + ZONE_ROOM of clearance (the guide
     squeezing through a gate's opening there: lsy level 2 flies back through gate 3 on its way
     to gate 4, where gate 4's zone begins), the nearest guide point within ZONE_SLIDE_M that
-    has it, an earlier one first (the cap then starts sooner: `apply_zones`): a window with
-    no room pins the line against the frame, and the repairs only narrow it."""
+    has it, an earlier one if there is (the cap then starts sooner, never later, than the
+    zone: `apply_zones`): a window with no room pins the line against the frame, and the
+    repairs only narrow it."""
     from planners.motion.clearance import part_distances
 
     times = np.array([0.0, *guide.gate_times], dtype=float)
@@ -164,16 +165,16 @@ def zone_entries(guide, order, zones, parts=(), keep: float = 0.0):
 
 
 def _roomy(p: np.ndarray, q: int, clear: np.ndarray, room: float) -> int:
-    """The index nearest q along the path `p` (within ZONE_SLIDE_M, the earlier of two as
-    near) whose `clear` is at least `room`; q itself if none is."""
+    """The index of the path `p` nearest q before it (within ZONE_SLIDE_M) whose `clear` is
+    at least `room`, else the nearest after it; q itself if none is."""
     if clear[q] >= room:
         return q
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
-    near = np.abs(arc - arc[q])
-    ok = np.nonzero((clear >= room) & (near <= ZONE_SLIDE_M) & (np.arange(len(p)) > 0))[0]
-    if len(ok) == 0:
-        return q
-    return int(ok[np.lexsort((ok, near[ok]))[0]])
+    ok = (clear >= room) & (np.abs(arc - arc[q]) <= ZONE_SLIDE_M) & (np.arange(len(p)) > 0)
+    before, after = np.nonzero(ok[:q])[0], q + np.nonzero(ok[q:])[0]
+    if len(before):
+        return int(before[-1])
+    return int(after[0]) if len(after) else q
 
 
 def apply_zones(waypoints, zones) -> None:

@@ -43,3 +43,61 @@ def test_a_zone_cap_leaves_time_for_the_shift_and_a_wider_bound_slows_more():
     faster = 1.1 * cap
     assert time_to_cover(reach - faster * wait, faster, brake, 0.3) < shift
     assert correctable_speed(reach, wait, 2 * shift, brake, 0.3) < cap
+
+
+class _Straight:
+    """A guide along +x at 1 m/s from the origin, one gate crossed at x = 2 (time 2 s)."""
+
+    gate_times = (2.0,)
+    duration = 3.0
+
+    def states(self, t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        p = np.stack([t, np.zeros_like(t), np.ones_like(t)], axis=1)
+        return p, np.tile([1.0, 0.0, 0.0], (len(t), 1)), np.zeros((len(t), 3))
+
+
+def test_a_zone_window_slides_off_a_squeeze_to_the_nearest_roomy_guide_point_earlier_first():
+    """Where the guide enters the zone it passes 2 cm from a part (lsy level 2: back through
+    gate 3's opening, where gate 4's zone begins): the window goes to the nearest guide
+    point before it with the room (the line's clearance and ZONE_ROOM), not beyond
+    ZONE_SLIDE_M (a later one only if none is before); without parts it stays at the
+    entry."""
+    from collision.shapes import BoxPart
+    from planners.motion import racing_sensing as rs
+
+    zone = rs.SpeedZone(7, (2.0, 0.0, 1.0), 1.0, 2.5)
+    ((section, entry, _),) = rs.zone_entries(_Straight(), (7,), (zone,))
+    assert section == 0 and entry[0] == pytest.approx(1.0, abs=0.011)
+    box = BoxPart("bar", np.array([1.0, 0.07, 1.0]), np.eye(3), np.array([0.05, 0.05, 0.05]))
+    keep = 0.02
+    ((_, moved, _),) = rs.zone_entries(_Straight(), (7,), (zone,), [box], keep)
+    from planners.motion.clearance import part_distances
+
+    assert float(part_distances(moved[None], [box]).min()) >= keep + rs.ZONE_ROOM - 1e-9
+    assert moved[0] < entry[0]  # earlier: the cap starts sooner, never later
+    assert entry[0] - moved[0] <= rs.ZONE_SLIDE_M
+    wall = BoxPart("wall", np.array([1.0, 0.03, 1.0]), np.eye(3), np.array([2.0, 0.01, 0.01]))
+    ((_, stuck, _),) = rs.zone_entries(_Straight(), (7,), (zone,), [wall], keep)
+    assert np.allclose(stuck, entry)  # no room within reach: where the guide enters
+
+
+def test_a_zone_caps_every_segment_from_its_window_on_even_outside_its_radius():
+    """The zone's window slid before the radius still starts the cap: its segment and the
+    ones after it to the zone's gate are capped, the one before it is not."""
+    from planners.motion import racing_fast as rf
+    from planners.motion import racing_sensing as rs
+    from planners.motion.racing_line import _Waypoint
+
+    wps = [
+        _Waypoint(rf.KIND_START, np.array([0.0, 0.0, 1.0]), section=0),
+        _Waypoint(rf.KIND_PASS, np.array([0.5, 0.0, 1.0]), section=0),
+        _Waypoint(rf.KIND_PASS, np.array([0.9, 0.0, 1.0]), section=0, zone=True),
+        _Waypoint(rf.KIND_PASS, np.array([1.5, 0.0, 1.0]), section=0),
+        _Waypoint(rf.KIND_GATE, np.array([2.0, 0.0, 1.0]), half=0.1, section=0, gate_id=7),
+        _Waypoint(rf.KIND_FREE, np.array([3.0, 0.0, 1.0]), section=1),
+    ]
+    zone = rs.SpeedZone(7, (2.0, 0.0, 1.0), 1.0, 2.5)
+    rs.apply_zones(wps, (zone,))
+    assert [w.vcap for w in wps[:-1]] == [math.inf, math.inf, 2.5, 2.5, math.inf]
+    assert wps[4].half == zone.half

@@ -60,3 +60,20 @@ def test_a_line_not_made_by_the_deadline_leaves_the_spline(flying):
     assert res.trajectory is not None and res.trajectory.method == "spline"
     assert res.line_fallback.startswith("racing line (in flight): not made within")
     assert res.unwaited_s > 0
+
+
+def test_a_line_running_out_past_the_last_gate_stops_at_the_run_outs_end(flying):
+    """On lsy's clock the replanned path runs out past the last gate (a free way down at its
+    end); the line stops there, not where its free end would brake to rest (measured: just
+    past a slow last gate, over its stand, and the replan took the spline)."""
+    from planners.replan import InFlight, _lands_on_a_part
+
+    known, world, _ = flying
+    res = _replan(flying, 3.5, flight=InFlight(run_out=True))
+    assert res.trajectory is not None and res.trajectory.method == "time-optimal"
+    last = known.gate(known.order[-1])
+    end = np.asarray(res.trajectory.end)
+    assert np.linalg.norm(end[:2] - np.asarray(last.center)[:2]) > 1.0
+    (v_end,), _ = res.trajectory.states(res.trajectory.duration)[1:]
+    assert np.linalg.norm(v_end) < 1e-6
+    assert not _lands_on_a_part(res.trajectory, world)
