@@ -370,6 +370,13 @@ def segment_clear(p0, v0, p1, v1, T: float, alpha, beta, wp: Waypoints, lim: Lim
         if not r[0]:
             return True
         ph[i, 0], ph[i, 1], ph[i, 2], ph[i, 3], ph[i, 4] = r[1], r[2], r[3], r[4], r[5]
+    return phases_clear(p0, v0, ph, T, wp, lim)
+
+
+@compiled
+def phases_clear(p0, v0, ph: np.ndarray, T: float, wp: Waypoints, lim: Limits) -> bool:
+    """The segment of phases ph (3, 5) from (p0, v0), duration T, sampled every `check_step` m
+    at the speed limit, misses every grown part."""
     steps = max(2, int(math.ceil(T * lim.v_max / lim.check_step)))
     geo = (wp.geo_frame, wp.geo_params)
     ax, ay, az = p0[0], p0[1], p0[2]
@@ -613,3 +620,147 @@ def profiles(wp: Waypoints, lim: Limits, off: np.ndarray, vel: np.ndarray):
         ok = ok and good
         T[j] = Tj
     return P, V, T, ph, ok
+
+
+# ---- the vector re-timing: one acceleration vector per phase, common switch times ------------
+
+VECTOR_GRID = 8  # switch fractions per dimension tried before the compass steps
+VECTOR_BISECT = 14  # halvings of a segment's duration between half and all of the box's time
+
+
+@compiled
+def accel_excess(ax: float, ay: float, az: float, lim: Limits) -> float:
+    """The largest ratio of an acceleration to the vehicle's limits (<= 1: inside the set):
+    |a| / a_max, |a + g e_z| / thrust, lean / tan_tilt (inf where it points below free fall)."""
+    r = math.sqrt(ax * ax + ay * ay + az * az) / lim.a_max
+    up = az + GRAVITY
+    if lim.thrust > 0.0:
+        r = max(r, math.sqrt(ax * ax + ay * ay + up * up) / lim.thrust)
+    if lim.tan_tilt > 0.0:
+        side = math.sqrt(ax * ax + ay * ay)
+        if up <= 0.0:
+            return math.inf
+        r = max(r, side / (lim.tan_tilt * up))
+    return r
+
+
+@compiled
+def two_phase(dp, v0, v1, T: float, f1: float, fc: float, V: float, lim: Limits, acc) -> float:
+    """The two-phase profile of duration T: a1 for f1 T, a coast of fc T, a2 for the rest,
+    (a1, a2) solved from the ends (linear); written into acc (2, 3). Its excess over the limits
+    (<= 1: every instant inside, the speed at the coast within V)."""
+    t1, tc = f1 * T, fc * T
+    t2 = T - t1 - tc
+    if t1 <= 1e-9 * T or t2 <= 1e-9 * T:
+        return math.inf
+    det = -0.5 * t1 * t2 * (t1 + t2 + 2.0 * tc)
+    m21 = 0.5 * t1 * t1 + t1 * (tc + t2)
+    m22 = 0.5 * t2 * t2
+    vc2 = 0.0
+    for i in range(3):
+        dv = v1[i] - v0[i]
+        dx = dp[i] - v0[i] * T
+        acc[0, i] = (m22 * dv - t2 * dx) / det
+        acc[1, i] = (-m21 * dv + t1 * dx) / det
+        vc = v0[i] + acc[0, i] * t1
+        vc2 += vc * vc
+    r = math.sqrt(vc2) / V
+    r = max(r, accel_excess(acc[0, 0], acc[0, 1], acc[0, 2], lim))
+    return max(r, accel_excess(acc[1, 0], acc[1, 1], acc[1, 2], lim))
+
+
+@compiled
+def two_phase_fit(dp, v0, v1, T: float, V: float, lim: Limits, best) -> float:
+    """The least excess of a two-phase profile of duration T over its switch fractions (a grid,
+    then compass steps from its best), stopping at the first inside the limits; best (2,) gets
+    its (f1, fc)."""
+    acc = np.empty((2, 3))
+    m = VECTOR_GRID
+    low = math.inf
+    for a in range(1, m):
+        for c in range(0, m - a):
+            f1, fc = a / m, c / m
+            e = two_phase(dp, v0, v1, T, f1, fc, V, lim, acc)
+            if e < low:
+                low, best[0], best[1] = e, f1, fc
+                if low <= 1.0:
+                    return low
+    step = 0.5 / m
+    while step > 2e-4:
+        moved = False
+        for d in range(4):
+            f1 = best[0] + (step if d == 0 else (-step if d == 1 else 0.0))
+            fc = best[1] + (step if d == 2 else (-step if d == 3 else 0.0))
+            if f1 <= 0.0 or fc < 0.0 or f1 + fc >= 1.0:
+                continue
+            e = two_phase(dp, v0, v1, T, f1, fc, V, lim, acc)
+            if e < low:
+                low, best[0], best[1], moved = e, f1, fc, True
+                if low <= 1.0:
+                    return low
+                break
+        if not moved:
+            step *= 0.5
+    return low
+
+
+@compiled
+def vector_segment(p0, v0, p1, v1, T_box: float, V: float, lim: Limits):
+    """(T, f1, fc): the shortest two-phase profile found from (p0, v0) to (p1, v1) no longer
+    than T_box (bisection of the duration); T inf if none fits within T_box."""
+    dp = p1 - p0
+    best = np.zeros(2)
+    if not math.isfinite(T_box) or T_box <= 0.0:
+        return math.inf, 0.0, 0.0
+    if two_phase_fit(dp, v0, v1, T_box, V, lim, best) > 1.0:
+        return math.inf, 0.0, 0.0
+    hi, f1, fc = T_box, best[0], best[1]
+    lo = 0.5 * T_box
+    for _ in range(VECTOR_BISECT):
+        mid = 0.5 * (lo + hi)
+        if two_phase_fit(dp, v0, v1, mid, V, lim, best) <= 1.0:
+            hi, f1, fc = mid, best[0], best[1]
+        else:
+            lo = mid
+    return hi, f1, fc
+
+
+@compiled
+def vector_phases(p0, v0, p1, v1, T: float, f1: float, fc: float, V: float, lim: Limits):
+    """The two-phase profile as the line's per-axis phases (3, 5), every axis switching at
+    the same times; ok False if it leaves the limits."""
+    acc = np.empty((2, 3))
+    e = two_phase(p1 - p0, v0, v1, T, f1, fc, V, lim, acc)
+    ph = np.zeros((3, 5))
+    t1, tc = f1 * T, fc * T
+    for i in range(3):
+        ph[i, 0], ph[i, 1], ph[i, 2], ph[i, 3], ph[i, 4] = acc[0, i], t1, tc, acc[1, i], T - t1 - tc
+    return e <= 1.0, ph
+
+
+@compiled
+def retime(wp: Waypoints, lim: Limits, P, V, T, ph, use):
+    """The line's segments re-timed, where `use` (n-1,) allows it, by the two-phase vector
+    profile when that is shorter than the box's and (sampled every `check_step` m) misses the
+    grown parts where the box's does: the same waypoint states, the acceleration anywhere in
+    the vehicle's set instead of in a box. Returns (T, ph, changed (n-1,) bool), new arrays."""
+    n = len(T)
+    T2 = T.copy()
+    ph2 = ph.copy()
+    changed = np.zeros(n, dtype=np.bool_)
+    for j in range(n):
+        if not use[j] or wp.kind[j + 1] == KIND_FREE:
+            continue
+        cap = min(lim.v_max, wp.vcap[j])
+        Tv, f1, fc = vector_segment(P[j], V[j], P[j + 1], V[j + 1], T[j], cap, lim)
+        if not Tv < T[j] * (1.0 - 1e-6):
+            continue
+        ok, q = vector_phases(P[j], V[j], P[j + 1], V[j + 1], Tv, f1, fc, cap, lim)
+        if not ok:
+            continue
+        # kept as clear as the box's (one that already comes nearer: the dense check judges)
+        if phases_clear(P[j], V[j], q, Tv, wp, lim) or not phases_clear(
+            P[j], V[j], ph[j], T[j], wp, lim
+        ):
+            T2[j], ph2[j], changed[j] = Tv, q, True
+    return T2, ph2, changed

@@ -946,7 +946,10 @@ def compile_kernels() -> None:
     wps[0].check = wps[1].check = True
     box = BoxPart("box", np.array([1.0, 1.0, 0.0]), np.eye(3), np.full(3, 0.1))
     geo = kernel.geometry([box], [], np.full(3, -5.0), np.full(3, 5.0))
-    solve_point_mass(wps, 2.0, 4.0, RacingOptions(grid_rounds=2), geo=geo)
+    line = solve_point_mass(wps, 2.0, 4.0, RacingOptions(grid_rounds=2), geo=geo)
+    lim = _limits(2.0, 4.0, RacingOptions(), 1)
+    use = np.ones(len(line.T), dtype=np.bool_)
+    rf.retime(_problem(wps, 0.05, geo), lim, line.P, line.V, line.T, line.phases, use)
     solve_point_mass(wps[:2] + [_Waypoint(rf.KIND_FREE, np.zeros(3))], 2.0, 4.0,
                      RacingOptions(grid_rounds=2), geo=geo)  # fmt: skip
     _COMPILED.append(True)
@@ -1075,6 +1078,8 @@ def fast_line(
     check = (world, guide, track, sampled, moving, v_max, climb)
     limits = (v_max, a_max, tau)
     waypoints, line, poly, shift = _unstopped(waypoints, line, poly, shift, limits, o, geo, check)
+    problem = _problem(waypoints, o.tail_weight, geo)
+    line, poly, shift = _vector_timed(line, poly, shift, problem, limits, o, check)
     traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
     flown = line if climb is None else climb.before(line)
     passes = line_passes(waypoints, line.P, track.order, [w for w in waypoints if w.zone])
@@ -1085,19 +1090,27 @@ def _clean(line: PointMassLine, tau: float, check) -> tuple[PPoly, float] | None
     """The shaped line and its shift if it passes every check of the repair loop (no cut, a
     ground start that climbs first, the plan's side of every pole, the gates in order); None
     if not."""
+    return _verified(line, tau, check)[0]
+
+
+def _verified(line: PointMassLine, tau: float, check):
+    """`_clean`, and where the line cuts a part: (the shaped line and its shift, or None; the
+    point-mass times of the cuts, empty where it cuts nothing)."""
     world, guide, track, sampled, moving, v_max, climb = check
     poly, shift = _shaped(line, tau, moving, climb)
     t = dense_times(poly, max(float(np.linalg.norm(line.V, axis=1).max()), v_max))
     pts = poly(t)
     sect_t = np.concatenate([[0.0], line.gate_times(), [line.times[-1]]]) + shift
     sect_t[0], sect_t[-1] = 0.0, poly.x[-1]
-    if world.segments_collide(pts[:-1], pts[1:]).any():
-        return None
+    bad = np.nonzero(world.segments_collide(pts[:-1], pts[1:]))[0]
+    if len(bad):
+        return None, t[bad] - shift
+    none = np.zeros(0)
     if not moving and len(_skims_ground(pts, guide.start)):
-        return None
+        return None, none
     if homotopy_problems(pts, t, sect_t, guide, world, sampled):
-        return None
-    return (poly, shift) if gates_passed(pts, track) == list(track.order) else None
+        return None, none
+    return ((poly, shift) if gates_passed(pts, track) == list(track.order) else None), none
 
 
 def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, check):
@@ -1146,6 +1159,40 @@ def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, chec
             waypoints, line, (poly, shift) = trial, new, shaped
             misses = 0
     return waypoints, line, poly, shift
+
+
+def _vector_timed(line, poly, shift, wp: rf.Waypoints, limits, o: RacingOptions, check):
+    """The verified line with its segments re-timed by the two-phase vector profile
+    (`racing_fast.retime`: the same waypoint states, one acceleration vector per phase
+    anywhere in the vehicle's set, not a box per axis), kept if it passes every check of the
+    repair loop and its lap is shorter. A segment the shaped line cuts a part near (within
+    tau / 2 of the cut) keeps its box profile on the next try (`retimes` tries at most), and
+    so does the first segment of a start at rest without a climb (`start_history` keeps the
+    first segment's box). Deterministic: the same line in, the same line out."""
+    v_max, a_max, tau = limits
+    moving, climb = check[4], check[6]
+    use = np.ones(len(line.T), dtype=np.bool_)
+    if not moving and climb is None:
+        use[0] = False
+    lim = _limits(v_max, a_max, o, 1)
+    lap = line.gate_times()[-1] + shift
+    for _ in range(o.retimes):
+        T, ph, changed = rf.retime(wp, lim, line.P, line.V, line.T, line.phases, use)
+        if not changed.any():
+            break
+        new = replace(line, T=T, phases=ph)
+        shaped, cuts = _verified(new, tau, check)
+        if shaped is not None:
+            if new.gate_times()[-1] + shaped[1] < lap:
+                return new, shaped[0], shaped[1]
+            break
+        if not len(cuts):
+            break
+        times = new.times
+        for tc in cuts:  # every segment the filter window over the cut reaches
+            reach = (times[1:] > tc - 0.5 * tau) & (times[:-1] < tc + 0.5 * tau)
+            use &= ~(reach & changed)
+    return line, poly, shift
 
 
 def _way_down(line: PointMassLine, world: World) -> float:
