@@ -764,3 +764,116 @@ def retime(wp: Waypoints, lim: Limits, P, V, T, ph, use):
         ):
             T2[j], ph2[j], changed[j] = Tv, q, True
     return T2, ph2, changed
+
+
+DESCENT_STEP = 0.25  # m/s: the first compass step of a waypoint's velocity
+DESCENT_MIN = 0.01  # m/s: the least
+
+
+@compiled
+def _vector_time(j: int, P, V, T_hi: float, wp: Waypoints, lim: Limits, clear: bool, out):
+    """Segment j's two-phase time under T_hi (its phases into out (3, 5)); inf if none, or if
+    `clear` and its samples meet a grown part."""
+    cap = min(lim.v_max, wp.vcap[j])
+    Tv, f1, fc = vector_segment(P[j], V[j], P[j + 1], V[j + 1], T_hi, cap, lim)
+    if not math.isfinite(Tv):
+        return math.inf
+    ok, q = vector_phases(P[j], V[j], P[j + 1], V[j + 1], Tv, f1, fc, cap, lim)
+    if not ok or (clear and not phases_clear(P[j], V[j], q, Tv, wp, lim)):
+        return math.inf
+    out[:, :] = q
+    return Tv
+
+
+@compiled
+def _velocity_ok(k: int, wp: Waypoints, lim: Limits, off, V) -> bool:
+    """Waypoint k's velocity within its speed limit, and a gate's at least vmin along its
+    crossing direction with its straight pass over the depth inside the window."""
+    s = math.sqrt(V[k, 0] ** 2 + V[k, 1] ** 2 + V[k, 2] ** 2)
+    if s > 0.999 * waypoint_cap(k, wp, lim):
+        return False
+    if wp.kind[k] != KIND_GATE:
+        return True
+    f = wp.frame[k]
+    along = wp.cross[k] * (V[k, 0] * f[1, 0] + V[k, 1] * f[1, 1] + V[k, 2] * f[1, 2])
+    return along >= lim.vmin and _in_window(k, wp, off, V)
+
+
+@compiled
+def _moved_cost(k: int, wp: Waypoints, lim: Limits, off, P, V, T, clear, qa, qb) -> float:
+    """The weighted time of waypoint k's two segments as P, V, off now hold it (inf outside
+    its limits or window, or where a segment kept clear meets a grown part); phases into qa, qb."""
+    if not _velocity_ok(k, wp, lim, off, V):
+        return math.inf
+    if wp.half[k] > 0.0 and (abs(off[k, 0]) > wp.half[k] or abs(off[k, 1]) > wp.half[k]):
+        return math.inf
+    ta = _vector_time(k - 1, P, V, 1.05 * T[k - 1], wp, lim, False, qa)
+    tb = _vector_time(k, P, V, 1.05 * T[k], wp, lim, False, qb)
+    c = wp.weight[k - 1] * ta + wp.weight[k] * tb
+    if not math.isfinite(c):
+        return c
+    if clear[k - 1] and not phases_clear(P[k - 1], V[k - 1], qa, ta, wp, lim):
+        return math.inf
+    if clear[k] and not phases_clear(P[k], V[k], qb, tb, wp, lim):
+        return math.inf
+    qa[0, 4] = ta  # the durations ride along (phase t2 is recomputed below)
+    qb[0, 4] = tb
+    return c
+
+
+@compiled
+def vector_descent(wp: Waypoints, lim: Limits, off, P, V, T, ph, use, sweeps: int):
+    """Compass steps of the searched waypoints' velocities and crossing points under the
+    two-phase vector model: each waypoint whose two segments may both be (`use`) moves its
+    velocity along an axis, or its crossing point inside its window, where the two segments'
+    weighted time drops (a segment still on its box profile goes over to the vector one when
+    that pays: up to 5 % longer itself), within its limits (a gate's crossing speed and
+    straight pass over its depth), the segments kept as clear as before (a segment whose
+    samples miss the grown parts keeps missing them). Returns new (P, V, T, ph, off)."""
+    n = len(wp.kind)
+    clear = np.zeros(n - 1, dtype=np.bool_)
+    for j in range(n - 1):
+        clear[j] = use[j] and phases_clear(P[j], V[j], ph[j], T[j], wp, lim)
+    P2, V2, T2, ph2, off2 = P.copy(), V.copy(), T.copy(), ph.copy(), off.copy()
+    qa, qb = np.empty((3, 5)), np.empty((3, 5))
+    step = np.full(n, DESCENT_STEP)
+    move = np.empty(n)
+    for k in range(n):
+        move[k] = 0.25 * wp.half[k]
+    for _ in range(sweeps):
+        for k in range(1, n - 1):
+            if fixed(k, wp) or not use[k - 1] or not use[k] or wp.kind[k + 1] == KIND_FREE:
+                continue
+            if step[k] < DESCENT_MIN and move[k] < 1e-3:
+                continue
+            base = wp.weight[k - 1] * T2[k - 1] + wp.weight[k] * T2[k]
+            moved_v = moved_p = False
+            for d in range(10):
+                if (d < 6 and step[k] < DESCENT_MIN) or (d >= 6 and move[k] < 1e-3):
+                    continue
+                sgn = 1.0 if d % 2 == 0 else -1.0
+                if d < 6:
+                    old = V2[k, d // 2]
+                    V2[k, d // 2] = old + sgn * step[k]
+                else:
+                    a = (d - 6) // 2
+                    old = off2[k, a]
+                    off2[k, a] = old + sgn * move[k]
+                    P2[k] = position(k, wp, off2)
+                c = _moved_cost(k, wp, lim, off2, P2, V2, T2, clear, qa, qb)
+                if c < base - 1e-5:
+                    T2[k - 1], T2[k] = qa[0, 4], qb[0, 4]
+                    ph2[k - 1], ph2[k] = qa, qb
+                    for i in range(3):  # every axis ends its last phase at the duration
+                        ph2[k - 1, i, 4] = T2[k - 1] - ph2[k - 1, i, 1] - ph2[k - 1, i, 2]
+                        ph2[k, i, 4] = T2[k] - ph2[k, i, 1] - ph2[k, i, 2]
+                    moved_v, moved_p = d < 6, d >= 6
+                    break
+                if d < 6:
+                    V2[k, d // 2] = old
+                else:
+                    off2[k, (d - 6) // 2] = old
+                    P2[k] = position(k, wp, off2)
+            step[k] = step[k] * 1.5 if moved_v else step[k] * 0.5
+            move[k] = move[k] * 1.5 if moved_p else move[k] * 0.5
+    return P2, V2, T2, ph2, off2

@@ -130,6 +130,9 @@ class PointMassLine:
     sections: np.ndarray
     sweeps: int
     cpu_s: float
+    # the vehicle's accelerations (a_max, thrust, tan_tilt; 0: none), what a start at rest's
+    # virtual past keeps within (`start_history`); None: the first segment's per-axis box
+    accel_set: tuple[float, float, float] | None = None
 
     @property
     def times(self) -> np.ndarray:
@@ -310,7 +313,8 @@ def _line(waypoints, wp: rf.Waypoints, lim: rf.Limits, off, vel, vmin: float, cp
         w.solved, w.offset = Vel[k].copy(), (float(off[k, 0]), float(off[k, 1]))
         w.dirty = False
     line = PointMassLine(P, Vel, T, ph, wp.kind, np.array([w.section for w in waypoints]),
-                         lim.rounds, time.process_time() - cpu0)  # fmt: skip
+                         lim.rounds, time.process_time() - cpu0,
+                         (lim.a_max, lim.thrust, lim.tan_tilt))  # fmt: skip
     short = _crossing_shortfall(line, waypoints, vmin)
     if short:
         raise PlanningError(f"racing line: {short}")
@@ -520,13 +524,28 @@ def _history_pieces(lead: float, tau: float, x: np.ndarray, p0: np.ndarray):
     return c, e[:-1]
 
 
+def _in_set(acc: np.ndarray, accel_set: tuple[float, float, float]) -> bool:
+    """Every row of acc (k, 3) inside the vehicle's accelerations (|a| <= a_max, thrust,
+    lean)."""
+    a_max, thrust, tan_tilt = accel_set
+    tol = 1 + 1e-9
+    if np.any(np.linalg.norm(acc, axis=1) > a_max * tol):
+        return False
+    up = acc + np.array([0.0, 0.0, GRAVITY])
+    if thrust > 0 and np.any(np.linalg.norm(up, axis=1) > thrust * tol):
+        return False
+    side = np.linalg.norm(up[:, :2], axis=1)
+    return not (tan_tilt > 0 and np.any(side > tan_tilt * up[:, 2] * tol + 1e-12))
+
+
 def start_history(line: PointMassLine, q: PPoly, tau: float):
     """The lead (s, in [0, tau / 2)) a start at rest gains over a plain filter, and the virtual
     past that makes it: accelerations over [lead - tau, 0] whose filtered average, with the
     line's first `lead` s, is at rest at the start (zero mean acceleration, velocity and
-    displacement over the window). Each axis keeps them within its first segment's
-    acceleration (a box inside the vehicle's set, so every filtered instant keeps every limit
-    and the jerk stays within 2 a_max / tau), and the filtered start never backs away from
+    displacement over the window). They keep within the vehicle's accelerations
+    (`accel_set`; else each axis within its first segment's box, inside that set), so every
+    filtered instant, an average of points of that convex set, keeps every limit and the jerk
+    stays within 2 a_max / tau; and the filtered start never backs away from
     the direction it sets off in. The largest lead that does, by bisection; 0 if none."""
     p0 = line.P[0]
     bound = np.max(np.abs(line.phases[0, :, [0, 3]]), axis=0)  # (3,) first segment's |a|
@@ -543,6 +562,8 @@ def start_history(line: PointMassLine, q: PPoly, tau: float):
         e = np.linspace(-L, 0.0, START_STEPS + 1)
         W = np.array([np.diff(e), -np.diff((e + L) ** 2 / 2), np.diff((e + L) ** 3 / 6)])
         x = np.linalg.solve(W, -m)  # (steps, 3): W is a Vandermonde-like, never singular
+        if line.accel_set is not None:
+            return x if _in_set(x, line.accel_set) else None
         return None if np.any(np.abs(x) > bound * (1 + 1e-9) + 1e-12) else x
 
     def flies_out(lead: float, x: np.ndarray) -> bool:
@@ -949,7 +970,10 @@ def compile_kernels() -> None:
     line = solve_point_mass(wps, 2.0, 4.0, RacingOptions(grid_rounds=2), geo=geo)
     lim = _limits(2.0, 4.0, RacingOptions(), 1)
     use = np.ones(len(line.T), dtype=np.bool_)
-    rf.retime(_problem(wps, 0.05, geo), lim, line.P, line.V, line.T, line.phases, use)
+    wp = _problem(wps, 0.05, geo)
+    T, ph, _ = rf.retime(wp, lim, line.P, line.V, line.T, line.phases, use)
+    off = np.array([w.offset for w in wps], dtype=float)
+    rf.vector_descent(wp, lim, off, line.P, line.V, T, ph, use, 1)
     solve_point_mass(wps[:2] + [_Waypoint(rf.KIND_FREE, np.zeros(3))], 2.0, 4.0,
                      RacingOptions(grid_rounds=2), geo=geo)  # fmt: skip
     _COMPILED.append(True)
@@ -1079,7 +1103,8 @@ def fast_line(
     limits = (v_max, a_max, tau)
     waypoints, line, poly, shift = _unstopped(waypoints, line, poly, shift, limits, o, geo, check)
     problem = _problem(waypoints, o.tail_weight, geo)
-    line, poly, shift = _vector_timed(line, poly, shift, problem, limits, o, check)
+    off = np.array([w.offset for w in waypoints], dtype=float)
+    line, poly, shift = _vector_timed(line, poly, shift, problem, off, limits, o, check)
     traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
     flown = line if climb is None else climb.before(line)
     passes = line_passes(waypoints, line.P, track.order, [w for w in waypoints if w.zone])
@@ -1161,19 +1186,16 @@ def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, chec
     return waypoints, line, poly, shift
 
 
-def _vector_timed(line, poly, shift, wp: rf.Waypoints, limits, o: RacingOptions, check):
+def _vector_timed(line, poly, shift, wp: rf.Waypoints, off, limits, o: RacingOptions, check):
     """The verified line with its segments re-timed by the two-phase vector profile
     (`racing_fast.retime`: the same waypoint states, one acceleration vector per phase
     anywhere in the vehicle's set, not a box per axis), kept if it passes every check of the
     repair loop and its lap is shorter. A segment the shaped line cuts a part near (within
-    tau / 2 of the cut) keeps its box profile on the next try (`retimes` tries at most), and
-    so does the first segment of a start at rest without a climb (`start_history` keeps the
-    first segment's box). Deterministic: the same line in, the same line out."""
+    tau / 2 of the cut) keeps its box profile on the next try (`retimes` tries at most). Then the
+    velocities and crossing points under the vector model (`racing_fast.vector_descent`,
+    `descents` sweeps), kept on the same terms. Deterministic: the same line in, the same out."""
     v_max, a_max, tau = limits
-    moving, climb = check[4], check[6]
     use = np.ones(len(line.T), dtype=np.bool_)
-    if not moving and climb is None:
-        use[0] = False
     lim = _limits(v_max, a_max, o, 1)
     lap = line.gate_times()[-1] + shift
     for _ in range(o.retimes):
@@ -1183,9 +1205,16 @@ def _vector_timed(line, poly, shift, wp: rf.Waypoints, limits, o: RacingOptions,
         new = replace(line, T=T, phases=ph)
         shaped, cuts = _verified(new, tau, check)
         if shaped is not None:
-            if new.gate_times()[-1] + shaped[1] < lap:
-                return new, shaped[0], shaped[1]
-            break
+            if new.gate_times()[-1] + shaped[1] >= lap:
+                break
+            if o.descents:  # the velocities too, under the vector model
+                Pd, Vd, Td, phd, _ = rf.vector_descent(wp, lim, off, new.P, new.V, T, ph,
+                                                       use, o.descents)  # fmt: skip
+                down = replace(new, P=Pd, V=Vd, T=Td, phases=phd)
+                better = _verified(down, tau, check)[0]
+                if better is not None and down.gate_times()[-1] + better[1] < lap:
+                    return down, better[0], better[1]
+            return new, shaped[0], shaped[1]
         if not len(cuts):
             break
         times = new.times

@@ -96,3 +96,117 @@ def test_rounds_only_improve_and_a_checked_segment_goes_round_a_part():
     kept = rf.search(wp, lim, off, vel, rng.copy())
     p = [rf.position(k, wp, off) for k in range(4)]
     assert kept < rf.HIT and rf._pair_clear(1, p[1], vel[1], p[2], vel[2], wp, lim)
+
+
+def _fly_phases(p0, v0, ph, T):
+    """End position and velocity of per-axis phases (3, 5) over T, and the phases' accelerations."""
+    from planners.motion.racing_fast import phase_position
+
+    p = np.array([phase_position(p0[i], v0[i], ph[i], T) for i in range(3)])
+    v = v0 + ph[:, 0] * ph[:, 1] + ph[:, 3] * ph[:, 4]
+    return p, v, v0 + ph[:, 0] * ph[:, 1]
+
+
+def _in_vehicle_set(a, a_max, thrust, tan_tilt, tol=1e-6):
+    up = a + [0, 0, 9.81]
+    return (
+        np.linalg.norm(a) <= a_max * (1 + tol)
+        and np.linalg.norm(up) <= thrust * (1 + tol)
+        and np.linalg.norm(up[:2]) <= tan_tilt * up[2] * (1 + tol) + 1e-12
+    )
+
+
+def test_the_vector_profile_reaches_the_end_state_inside_the_vehicle_set_no_slower():
+    """The two-phase vector profile (common switch times, one acceleration per phase) flies
+    from state to state in its duration, every phase inside the vehicle's accelerations and the
+    coast within the speed limit; never slower than the per-axis box, and faster on turns
+    (the box gives each axis a share, the vector the whole set)."""
+    from planners.motion import racing_fast as rf
+
+    thrust, tilt = 18.0, np.tan(np.radians(50))
+    lim = rf.Limits(8.0, 4.0, thrust, tilt, 0.3, 3, 1, 3, 0.04)
+    rng = np.random.default_rng(1)
+    faster = 0
+    for _ in range(150):
+        p0, p1 = rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)
+        v0, v1 = rng.uniform(-1.5, 1.5, 3), rng.uniform(-1.5, 1.5, 3)
+        T_box = rf.segment(p0, v0, p1, v1, False, lim, np.inf)[0]
+        if not np.isfinite(T_box):
+            continue
+        T, f1, fc = rf.vector_segment(p0, v0, p1, v1, T_box, 4.0, lim)
+        if not np.isfinite(T):
+            continue
+        assert T <= T_box
+        faster += T < 0.99 * T_box
+        ok, ph = rf.vector_phases(p0, v0, p1, v1, T, f1, fc, 4.0, lim)
+        assert ok and np.allclose(ph[:, 1], ph[0, 1]) and np.allclose(ph[:, 2], ph[0, 2])
+        assert np.allclose(ph[:, 1] + ph[:, 2] + ph[:, 4], T) and ph[:, [1, 2, 4]].min() >= 0
+        p, v, vc = _fly_phases(p0, v0, ph, T)
+        assert np.allclose(p, p1, atol=1e-9) and np.allclose(v, v1, atol=1e-9)
+        assert np.linalg.norm(vc) <= 4.0 * (1 + 1e-9)
+        for a in (ph[:, 0], ph[:, 3]):
+            assert _in_vehicle_set(a, 8.0, thrust, tilt)
+    assert faster > 30
+    # a right-angle turn at speed: the box splits the set between x and y, the vector does not
+    v0, v1 = np.array([2.0, 0, 0]), np.array([0, 2.0, 0])
+    p0, p1 = np.zeros(3), np.array([0.5, 0.5, 0.0])
+    T_box = rf.segment(p0, v0, p1, v1, False, lim, np.inf)[0]
+    assert rf.vector_segment(p0, v0, p1, v1, T_box, 4.0, lim)[0] < 0.97 * T_box
+
+
+def test_retiming_keeps_the_waypoint_states_and_the_box_where_the_vector_meets_a_part():
+    """`retime`: every segment no longer, the same waypoint states; a segment whose box
+    profile misses a part keeps missing it (the vector profile is kept only if it does)."""
+    rf, wp, lim, rng = two_gates(rounds=6)
+    off, vel = np.zeros((4, 2)), np.zeros((4, 3))
+    rf.search(wp, lim, off, vel, rng)
+    P, V, T, ph, ok = rf.profiles(wp, lim, off, vel)
+    use = np.ones(3, dtype=np.bool_)
+    T2, ph2, changed = rf.retime(wp, lim, P, V, T, ph, use)
+    assert ok and changed.any() and np.all(T2 <= T) and T2.sum() < T.sum()
+    for j in range(3):
+        p, v, _ = _fly_phases(P[j], V[j], ph2[j], T2[j])
+        assert np.allclose(p, P[j + 1], atol=1e-9) and np.allclose(v, V[j + 1], atol=1e-9)
+    assert np.array_equal(rf.retime(wp, lim, P, V, T, ph, ~use)[0], T)  # none allowed: none
+    # a box just off the box profile's path of segment 1, in the vector profile's way
+    j = int(np.argmax(np.where(changed, T - T2, -1.0)))
+    t = np.linspace(0, T2[j], 60)
+    vec = np.array(
+        [[rf.phase_position(P[j, i], V[j, i], ph2[j, i], s) for i in range(3)] for s in t]
+    )
+    box = np.array(
+        [[rf.phase_position(P[j, i], V[j, i], ph[j, i], s) for i in range(3)] for s in t]
+    )
+    k = int(np.argmax(np.linalg.norm(vec - box, axis=1)))
+    from collision import kernel
+    from collision.shapes import BoxPart
+
+    t = np.linspace(0, T[j], 400)
+    box = np.array(
+        [[rf.phase_position(P[j, i], V[j, i], ph[j, i], s) for i in range(3)] for s in t]
+    )
+    half = 0.4 * np.linalg.norm(box - vec[k], axis=1).min() / np.sqrt(3)  # its corners too
+    part = BoxPart("box", vec[k], np.eye(3), np.full(3, half))
+    geo = kernel.geometry([part], [], np.full(3, -5.0), np.full(3, 5.0))
+    blocked = wp._replace(geo_frame=geo[0], geo_params=geo[1])
+    assert rf.phases_clear(P[j], V[j], ph[j], T[j], blocked, lim)
+    T3, ph3, changed3 = rf.retime(blocked, lim, P, V, T, ph, use)
+    assert not changed3[j] and T3[j] == T[j] and np.array_equal(ph3[j], ph[j])
+
+
+def test_the_vector_descent_only_shortens_and_keeps_the_gates_limits():
+    rf, wp, lim, rng = two_gates(rounds=6)
+    off, vel = np.zeros((4, 2)), np.zeros((4, 3))
+    rf.search(wp, lim, off, vel, rng)
+    P, V, T, ph, _ = rf.profiles(wp, lim, off, vel)
+    use = np.ones(3, dtype=np.bool_)
+    T, ph, _ = rf.retime(wp, lim, P, V, T, ph, use)
+    P2, V2, T2, ph2, off2 = rf.vector_descent(wp, lim, off, P, V, T, ph, use, 8)
+    assert T2.sum() < T.sum() - 1e-3  # the box search's velocities are not the vector's best
+    assert np.abs(off2).max() <= 0.05 + 1e-12 and np.array_equal(V2[[0, 3]], V[[0, 3]])
+    assert np.all(V2[1:3, 0] >= lim.vmin) and np.linalg.norm(V2, axis=1).max() < lim.v_max
+    for j in range(3):
+        p, v, _ = _fly_phases(P2[j], V2[j], ph2[j], T2[j])
+        assert np.allclose(p, P2[j + 1], atol=1e-9) and np.allclose(v, V2[j + 1], atol=1e-9)
+    again = rf.vector_descent(wp, lim, off, P, V, T, ph, use, 8)
+    assert all(np.array_equal(a, b) for a, b in zip(again, (P2, V2, T2, ph2, off2), strict=True))
