@@ -625,7 +625,7 @@ def profiles(wp: Waypoints, lim: Limits, off: np.ndarray, vel: np.ndarray):
 # ---- the vector re-timing: one acceleration vector per phase, common switch times ------------
 
 VECTOR_GRID = 8  # switch fractions per dimension tried before the compass steps
-VECTOR_BISECT = 14  # halvings of a segment's duration between half and all of the box's time
+FIT_GIVE_UP = 1.25  # a grid's least excess above this: no profile of that duration
 
 
 @compiled
@@ -673,10 +673,14 @@ def two_phase(dp, v0, v1, T: float, f1: float, fc: float, V: float, lim: Limits,
 def two_phase_fit(dp, v0, v1, T: float, V: float, lim: Limits, best) -> float:
     """The least excess of a two-phase profile of duration T over its switch fractions (a grid,
     then compass steps from its best), stopping at the first inside the limits; best (2,) gets
-    its (f1, fc)."""
+    its (f1, fc); a valid (f1, fc) already in best (the last duration's) is tried first."""
     acc = np.empty((2, 3))
     m = VECTOR_GRID
     low = math.inf
+    if best[0] > 0.0 and best[1] >= 0.0 and best[0] + best[1] < 1.0:
+        low = two_phase(dp, v0, v1, T, best[0], best[1], V, lim, acc)
+        if low <= 1.0:
+            return low
     for a in range(1, m):
         for c in range(0, m - a):
             f1, fc = a / m, c / m
@@ -685,8 +689,12 @@ def two_phase_fit(dp, v0, v1, T: float, V: float, lim: Limits, best) -> float:
                 low, best[0], best[1] = e, f1, fc
                 if low <= 1.0:
                     return low
+    if low > FIT_GIVE_UP:  # far outside at every grid point: the compass will not get in
+        return low
     step = 0.5 / m
     while step > 2e-4:
+        if step < 0.01 and low > 1.02:  # converging outside
+            return low
         moved = False
         for d in range(4):
             f1 = best[0] + (step if d == 0 else (-step if d == 1 else 0.0))
@@ -705,9 +713,12 @@ def two_phase_fit(dp, v0, v1, T: float, V: float, lim: Limits, best) -> float:
 
 
 @compiled
-def vector_segment(p0, v0, p1, v1, T_box: float, V: float, lim: Limits):
+def vector_segment(
+    p0, v0, p1, v1, T_box: float, V: float, lim: Limits, low: float = 0.5, steps: int = 14
+):
     """(T, f1, fc): the shortest two-phase profile found from (p0, v0) to (p1, v1) no longer
-    than T_box (bisection of the duration); T inf if none fits within T_box."""
+    than T_box (`steps` halvings of the duration between low T_box and T_box); T inf if none
+    fits within T_box."""
     dp = p1 - p0
     best = np.zeros(2)
     if not math.isfinite(T_box) or T_box <= 0.0:
@@ -715,8 +726,8 @@ def vector_segment(p0, v0, p1, v1, T_box: float, V: float, lim: Limits):
     if two_phase_fit(dp, v0, v1, T_box, V, lim, best) > 1.0:
         return math.inf, 0.0, 0.0
     hi, f1, fc = T_box, best[0], best[1]
-    lo = 0.5 * T_box
-    for _ in range(VECTOR_BISECT):
+    lo = low * T_box
+    for _ in range(steps):
         mid = 0.5 * (lo + hi)
         if two_phase_fit(dp, v0, v1, mid, V, lim, best) <= 1.0:
             hi, f1, fc = mid, best[0], best[1]
@@ -767,7 +778,8 @@ def retime(wp: Waypoints, lim: Limits, P, V, T, ph, use):
 
 
 DESCENT_STEP = 0.25  # m/s: the first compass step of a waypoint's velocity
-DESCENT_MIN = 0.01  # m/s: the least
+DESCENT_MIN = 0.02  # m/s: the least
+MOVE_MIN = 0.003  # m: the least step of a crossing point
 
 
 @compiled
@@ -775,7 +787,7 @@ def _vector_time(j: int, P, V, T_hi: float, wp: Waypoints, lim: Limits, clear: b
     """Segment j's two-phase time under T_hi (its phases into out (3, 5)); inf if none, or if
     `clear` and its samples meet a grown part."""
     cap = min(lim.v_max, wp.vcap[j])
-    Tv, f1, fc = vector_segment(P[j], V[j], P[j + 1], V[j + 1], T_hi, cap, lim)
+    Tv, f1, fc = vector_segment(P[j], V[j], P[j + 1], V[j + 1], T_hi, cap, lim, 0.8, 11)
     if not math.isfinite(Tv):
         return math.inf
     ok, q = vector_phases(P[j], V[j], P[j + 1], V[j + 1], Tv, f1, fc, cap, lim)
@@ -840,16 +852,18 @@ def vector_descent(wp: Waypoints, lim: Limits, off, P, V, T, ph, use, sweeps: in
     move = np.empty(n)
     for k in range(n):
         move[k] = 0.25 * wp.half[k]
+    last = np.zeros(n, dtype=np.int64)  # the move that last paid, tried first
     for _ in range(sweeps):
         for k in range(1, n - 1):
             if fixed(k, wp) or not use[k - 1] or not use[k] or wp.kind[k + 1] == KIND_FREE:
                 continue
-            if step[k] < DESCENT_MIN and move[k] < 1e-3:
+            if step[k] < DESCENT_MIN and move[k] < MOVE_MIN:
                 continue
             base = wp.weight[k - 1] * T2[k - 1] + wp.weight[k] * T2[k]
             moved_v = moved_p = False
-            for d in range(10):
-                if (d < 6 and step[k] < DESCENT_MIN) or (d >= 6 and move[k] < 1e-3):
+            for r in range(10):
+                d = (last[k] + r) % 10
+                if (d < 6 and step[k] < DESCENT_MIN) or (d >= 6 and move[k] < MOVE_MIN):
                     continue
                 sgn = 1.0 if d % 2 == 0 else -1.0
                 if d < 6:
@@ -868,6 +882,7 @@ def vector_descent(wp: Waypoints, lim: Limits, off, P, V, T, ph, use, sweeps: in
                         ph2[k - 1, i, 4] = T2[k - 1] - ph2[k - 1, i, 1] - ph2[k - 1, i, 2]
                         ph2[k, i, 4] = T2[k] - ph2[k, i, 1] - ph2[k, i, 2]
                     moved_v, moved_p = d < 6, d >= 6
+                    last[k] = d
                     break
                 if d < 6:
                     V2[k, d // 2] = old

@@ -1191,36 +1191,35 @@ def _vector_timed(line, poly, shift, wp: rf.Waypoints, off, limits, o: RacingOpt
     (`racing_fast.retime`: the same waypoint states, one acceleration vector per phase
     anywhere in the vehicle's set, not a box per axis), kept if it passes every check of the
     repair loop and its lap is shorter. A segment the shaped line cuts a part near (within
-    tau / 2 of the cut) keeps its box profile on the next try (`retimes` tries at most). Then the
-    velocities and crossing points under the vector model (`racing_fast.vector_descent`,
-    `descents` sweeps), kept on the same terms. Deterministic: the same line in, the same out."""
+    tau / 2 of the cut) keeps its box profile on the next try (`retimes` tries at most). The
+    velocities and crossing points are moved under the vector model before each check
+    (`racing_fast.vector_descent`, `descents` sweeps). Deterministic: same line in, same out."""
     v_max, a_max, tau = limits
     use = np.ones(len(line.T), dtype=np.bool_)
     lim = _limits(v_max, a_max, o, 1)
     lap = line.gate_times()[-1] + shift
     for _ in range(o.retimes):
         T, ph, changed = rf.retime(wp, lim, line.P, line.V, line.T, line.phases, use)
+        new = replace(line, T=T, phases=ph)
+        if o.descents:  # the velocities and crossings too, under the vector model
+            P, V, T, ph, _ = rf.vector_descent(wp, lim, off, line.P, line.V, T, ph, use,
+                                               o.descents)  # fmt: skip
+            new = replace(new, P=P, V=V, T=T, phases=ph)
+        changed = (T != line.T) | np.any(ph != line.phases, axis=(1, 2))
         if not changed.any():
             break
-        new = replace(line, T=T, phases=ph)
         shaped, cuts = _verified(new, tau, check)
         if shaped is not None:
-            if new.gate_times()[-1] + shaped[1] >= lap:
-                break
-            if o.descents:  # the velocities too, under the vector model
-                Pd, Vd, Td, phd, _ = rf.vector_descent(wp, lim, off, new.P, new.V, T, ph,
-                                                       use, o.descents)  # fmt: skip
-                down = replace(new, P=Pd, V=Vd, T=Td, phases=phd)
-                better = _verified(down, tau, check)[0]
-                if better is not None and down.gate_times()[-1] + better[1] < lap:
-                    return down, better[0], better[1]
-            return new, shaped[0], shaped[1]
-        if not len(cuts):
+            if new.gate_times()[-1] + shaped[1] < lap:
+                return new, shaped[0], shaped[1]
             break
+        before = use.copy()
         times = new.times
-        for tc in cuts:  # every segment the filter window over the cut reaches
+        for tc in cuts:  # every changed segment the filter window over a cut reaches
             reach = (times[1:] > tc - 0.5 * tau) & (times[:-1] < tc + 0.5 * tau)
             use &= ~(reach & changed)
+        if np.array_equal(use, before):  # another check failed, or nothing to take back
+            break
     return line, poly, shift
 
 

@@ -42,7 +42,7 @@ class RacingOptions:
     total_limit_s: float = 1.5  # CPU seconds of the whole line (solves and repairs) at most
     unstops: int = 4  # fast line: added waypoints it stops at, dropped where it is faster so
     retimes: int = 3  # fast line: tries of the vector re-timing (`_vector_timed`; 0: none)
-    descents: int = 6  # fast line: compass sweeps of its velocities under the vector model
+    descents: int = 8  # fast line: compass sweeps of its velocities under the vector model
     # fast line: where it keeps below a speed (`planners.motion.racing_sensing.SpeedZone`: the
     # sensing zones of gates not yet seen, so a re-solve can still reach their true pose)
     speed_zones: tuple = ()
