@@ -23,6 +23,14 @@ one's: cost linear in the waypoints), the grid then moved towards or narrowed ro
 inside their openings (a compass step each, two segments per point). Everything here is
 compiled (`collision.compiled`) and takes its problem as two `NamedTuple`s, `Waypoints` and
 `Limits`; `planners.motion.racing_line` shapes the result into a flyable trajectory.
+
+The vector model (`retime`, `vector_descent`): the box gives each axis a share of the set, so a
+turn gets less than the set holds (measured on AER1217's chain: 2.5 % between the gates). A
+segment re-timed as two phases with common switch times (a1 for t1, a coast, a2 for t2) takes
+a1, a2 from the ends linearly once the switches are fixed; the switches are searched (a grid,
+then compass steps) for the least excess over the limits (|a| <= a_max, thrust, lean at both
+phases, |v| <= v_max at the coast), the duration bisected below the box's. Both phases inside
+a convex set keep every instant inside it, as the boxes did.
 """
 
 from __future__ import annotations

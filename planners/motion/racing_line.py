@@ -9,7 +9,10 @@
    keeps |v| <= v_max, |a| <= a_max and the thrust and lean limits (boxes inside those sets).
    Where the straight line between a section's ends cuts a part, the plan's corners in that
    section are waypoints too (windows round them): the planner's homotopy as the anchor's
-   waypoints along the path.
+   waypoints along the path. Once the line is verified, its segments are re-timed by a
+   two-phase vector profile (common switch times, one acceleration per phase anywhere in the
+   vehicle's set, not a box per axis) and its velocities and crossing points moved under that
+   model (`_vector_timed`), kept where the result passes the same checks and is faster.
 2. Shaped: the acceleration is averaged over a window tau = 2 a_max / jerk_max (a box filter of
    the position). An average of points of a convex set stays in it, so speed, acceleration,
    thrust and lean limits still hold; a jump of at most 2 a_max across the window makes the jerk
@@ -1119,8 +1122,9 @@ def _clean(line: PointMassLine, tau: float, check) -> tuple[PPoly, float] | None
 
 
 def _verified(line: PointMassLine, tau: float, check):
-    """`_clean`, and where the line cuts a part: (the shaped line and its shift, or None; the
-    point-mass times of the cuts, empty where it cuts nothing)."""
+    """`_clean`, and where it fails: (the shaped line and its shift, or None; point-mass times
+    where it fails: the cuts, the samples that skim the ground, a section that goes round a
+    pole the other way (its ends), the first gate missed)."""
     world, guide, track, sampled, moving, v_max, climb = check
     poly, shift = _shaped(line, tau, moving, climb)
     t = dense_times(poly, max(float(np.linalg.norm(line.V, axis=1).max()), v_max))
@@ -1130,12 +1134,16 @@ def _verified(line: PointMassLine, tau: float, check):
     bad = np.nonzero(world.segments_collide(pts[:-1], pts[1:]))[0]
     if len(bad):
         return None, t[bad] - shift
-    none = np.zeros(0)
-    if not moving and len(_skims_ground(pts, guide.start)):
-        return None, none
-    if homotopy_problems(pts, t, sect_t, guide, world, sampled):
-        return None, none
-    return ((poly, shift) if gates_passed(pts, track) == list(track.order) else None), none
+    low = np.zeros(0, dtype=int) if moving else _skims_ground(pts, guide.start)
+    if len(low):
+        return None, t[low] - shift
+    wrong = homotopy_problems(pts, t, sect_t, guide, world, sampled)
+    if wrong:
+        return None, np.array([sect_t[q] for s, _ in wrong for q in (s, s + 1)]) - shift
+    if gates_passed(pts, track) != list(track.order):
+        k = _first_missed(pts, t, line, shift, track)
+        return None, line.gate_times()[k : k + 1]
+    return (poly, shift), np.zeros(0)
 
 
 def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, check):
@@ -1190,8 +1198,9 @@ def _vector_timed(line, poly, shift, wp: rf.Waypoints, off, limits, o: RacingOpt
     """The verified line with its segments re-timed by the two-phase vector profile
     (`racing_fast.retime`: the same waypoint states, one acceleration vector per phase
     anywhere in the vehicle's set, not a box per axis), kept if it passes every check of the
-    repair loop and its lap is shorter. A segment the shaped line cuts a part near (within
-    tau / 2 of the cut) keeps its box profile on the next try (`retimes` tries at most). The
+    repair loop and its lap is shorter. A changed segment near where the shaped line fails a
+    check (within tau / 2 of a cut, a gate it misses, ...: `_verified`) keeps its box profile
+    on the next try (`retimes` tries at most). The
     velocities and crossing points are moved under the vector model before each check
     (`racing_fast.vector_descent`, `descents` sweeps). Deterministic: same line in, same out."""
     v_max, a_max, tau = limits
@@ -1208,17 +1217,17 @@ def _vector_timed(line, poly, shift, wp: rf.Waypoints, off, limits, o: RacingOpt
         changed = (T != line.T) | np.any(ph != line.phases, axis=(1, 2))
         if not changed.any():
             break
-        shaped, cuts = _verified(new, tau, check)
+        shaped, where = _verified(new, tau, check)
         if shaped is not None:
             if new.gate_times()[-1] + shaped[1] < lap:
                 return new, shaped[0], shaped[1]
             break
         before = use.copy()
         times = new.times
-        for tc in cuts:  # every changed segment the filter window over a cut reaches
-            reach = (times[1:] > tc - 0.5 * tau) & (times[:-1] < tc + 0.5 * tau)
+        for tc in where:  # every changed segment the filter window over a failure reaches
+            reach = (times[1:] >= tc - 0.5 * tau) & (times[:-1] <= tc + 0.5 * tau)
             use &= ~(reach & changed)
-        if np.array_equal(use, before):  # another check failed, or nothing to take back
+        if np.array_equal(use, before):  # nothing left to take back there
             break
     return line, poly, shift
 

@@ -327,3 +327,55 @@ def test_a_narrowed_window_holds_its_crossing_from_the_next_solve_on(setup, spli
     wps.insert(1, narrowed)
     line = rl.solve_point_mass(wps, V_MAX, A_MAX, OPTIONS)
     assert np.abs(line.P[1] - point).max() <= 0.01 + 1e-9
+
+
+def test_the_vector_model_shortens_the_verified_line(setup, spline, line):
+    """Re-timed by the two-phase vector profile and its velocities moved under it
+    (`retimes`, `descents`), the line is faster than its box profiles as searched, and it is
+    the line every test here checks (limits at every instant, the gates, the pole's side)."""
+    _, world, plan = setup
+    options = replace(OPTIONS, retimes=0)
+    box, box_info = racing_trajectory(plan, world, V_MAX, A_MAX, options=options, spline=spline)
+    retimed, retimed_info = racing_trajectory(
+        plan, world, V_MAX, A_MAX, options=replace(OPTIONS, descents=0), spline=spline
+    )
+    traj, info = line
+    assert info.point_mass_lap_s < retimed_info.point_mass_lap_s < box_info.point_mass_lap_s
+    assert traj.lap_duration < retimed.lap_duration < box.lap_duration
+
+
+def test_a_failed_check_takes_back_the_vector_profiles_near_it(setup, spline, monkeypatch):
+    """Where the vector-timed line fails a check (here: the first verification reports a
+    failure at one instant), the changed segments within tau / 2 of it go back to their box
+    profiles on the next try, the rest stay re-timed, and the result is verified."""
+    from planners.motion import racing_line as rl
+
+    track, world, plan = setup
+    seen = {}
+    keep = rl._vector_timed
+
+    def spy(*args):
+        seen["args"] = args
+        return keep(*args)
+
+    monkeypatch.setattr(rl, "_vector_timed", spy)
+    racing_trajectory(plan, world, V_MAX, A_MAX, options=OPTIONS, spline=spline)
+    line, poly, shift, wp, off, limits, o, check = seen["args"]
+    tau = limits[2]
+    at = float(line.gate_times()[0])  # a failure at the first gate's crossing
+    verified, calls = rl._verified, []
+
+    def fails_once(new, tau_, check_):
+        calls.append(new)
+        return (None, np.array([at])) if len(calls) == 1 else verified(new, tau_, check_)
+
+    monkeypatch.setattr(rl, "_verified", fails_once)
+    out, _, out_shift = keep(line, poly, shift, wp, off, limits, o, check)
+    assert len(calls) == 2
+    times = calls[0].times  # the failed try's
+    near = (times[1:] >= at - tau / 2) & (times[:-1] <= at + tau / 2)
+    assert near.any() and not near.all()
+    assert np.array_equal(out.T[near], line.T[near])
+    assert np.array_equal(out.phases[near], line.phases[near])
+    assert out.gate_times()[-1] + out_shift < line.gate_times()[-1] + shift
+    assert verified(out, tau, check)[0] is not None
