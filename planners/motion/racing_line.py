@@ -89,6 +89,8 @@ MIN_WAYPOINT_GAP = 0.25  # m: a repair nearer an added waypoint narrows it inste
 NARROW_REACH = 0.2  # m
 UNSTOP_REACH = 3  # waypoints each side of a dropped stop re-solved (5 cost more, gained less)
 UNSTOP_MISSES = 2  # the line's stops are left as they are after this many kept in a row
+# a segment one end of which a failed try takes back may need longer than either of its times
+TAKE_BACK_STRETCH = (1.0, 1.15, 1.35, 1.6)
 STOP_SPEED = 0.05  # m/s: an added waypoint the line crosses slower than this is a stop
 # A ground start (lsy's clock) climbs before it turns: below GROUND_CLEAR above the start the
 # line keeps within GROUND_REACH of it sideways, else the drone, leaning into the turn, touches
@@ -977,6 +979,9 @@ def compile_kernels() -> None:
     T, ph, _ = rf.retime(wp, lim, line.P, line.V, line.T, line.phases, use)
     off = np.array([w.offset for w in wps], dtype=float)
     rf.vector_descent(wp, lim, off, line.P, line.V, T, ph, use, 1)
+    t, f1, fc = rf.vector_segment(line.P[0], line.V[0], line.P[1], line.V[1], float(line.T[0]),
+                                  2.0, lim, 0.3, 16)  # fmt: skip
+    rf.vector_phases(line.P[0], line.V[0], line.P[1], line.V[1], t, f1, fc, 2.0, lim)
     solve_point_mass(wps[:2] + [_Waypoint(rf.KIND_FREE, np.zeros(3))], 2.0, 4.0,
                      RacingOptions(grid_rounds=2), geo=geo)  # fmt: skip
     _COMPILED.append(True)
@@ -1199,22 +1204,27 @@ def _vector_timed(line, poly, shift, wp: rf.Waypoints, off, limits, o: RacingOpt
     (`racing_fast.retime`: the same waypoint states, one acceleration vector per phase
     anywhere in the vehicle's set, not a box per axis), kept if it passes every check of the
     repair loop and its lap is shorter. A changed segment near where the shaped line fails a
-    check (within tau / 2 of a cut, a gate it misses, ...: `_verified`) keeps its box profile
-    on the next try (`retimes` tries at most). The
-    velocities and crossing points are moved under the vector model before each check
-    (`racing_fast.vector_descent`, `descents` sweeps). Deterministic: same line in, same out."""
+    check (within tau / 2 of a cut, a gate it misses, ...: `_verified`) goes back to its box
+    profile for the next try (`_taken_back`; `retimes` tries at most). The velocities and
+    crossing points are moved under the vector model before the first check
+    (`racing_fast.vector_descent`, `descents` sweeps), and once more, round what a failure took
+    back, where the take-back spread beyond it (a moved neighbour no profile joins).
+    Deterministic: the same line in, the same line out."""
     v_max, a_max, tau = limits
     use = np.ones(len(line.T), dtype=np.bool_)
     lim = _limits(v_max, a_max, o, 1)
     lap = line.gate_times()[-1] + shift
+
+    def fresh(use: np.ndarray) -> PointMassLine:
+        T, ph, _ = rf.retime(wp, lim, line.P, line.V, line.T, line.phases, use)
+        if not o.descents:
+            return replace(line, T=T, phases=ph)
+        P, V, T, ph, _ = rf.vector_descent(wp, lim, off, line.P, line.V, T, ph, use, o.descents)
+        return replace(line, P=P, V=V, T=T, phases=ph)
+
+    new, redone = fresh(use), False
     for _ in range(o.retimes):
-        T, ph, changed = rf.retime(wp, lim, line.P, line.V, line.T, line.phases, use)
-        new = replace(line, T=T, phases=ph)
-        if o.descents:  # the velocities and crossings too, under the vector model
-            P, V, T, ph, _ = rf.vector_descent(wp, lim, off, line.P, line.V, T, ph, use,
-                                               o.descents)  # fmt: skip
-            new = replace(new, P=P, V=V, T=T, phases=ph)
-        changed = (T != line.T) | np.any(ph != line.phases, axis=(1, 2))
+        changed = (new.T != line.T) | np.any(new.phases != line.phases, axis=(1, 2))
         if not changed.any():
             break
         shaped, where = _verified(new, tau, check)
@@ -1229,7 +1239,55 @@ def _vector_timed(line, poly, shift, wp: rf.Waypoints, off, limits, o: RacingOpt
             use &= ~(reach & changed)
         if np.array_equal(use, before):  # nothing left to take back there
             break
+        taken, left = _taken_back(line, new, use, wp, lim)
+        if left.sum() < use.sum() and not redone:  # it spread: the descent once more, round it
+            new, redone = fresh(use), True
+        else:
+            new, use = taken, left
     return line, poly, shift
+
+
+def _taken_back(line: PointMassLine, tried: PointMassLine, use: np.ndarray, wp, lim):
+    """`tried` with the segments `use` no longer allows back on `line`'s box profiles: both
+    ends of each at `line`'s states (the descent never moves those), every other segment whose
+    end that changes re-timed by the vector profile (below TAKE_BACK_STRETCH times the longer
+    of its two times: the first of those that fits), else back on its box too, until nothing
+    changes. No new search: a failed try costs a few segments, not another descent. Returns
+    (the line, the `use` left)."""
+    P, V, T, ph = tried.P.copy(), tried.V.copy(), tried.T.copy(), tried.phases.copy()
+    use = use.copy()
+    while True:
+        for j in np.nonzero(~use)[0]:
+            P[j : j + 2], V[j : j + 2] = line.P[j : j + 2], line.V[j : j + 2]
+            T[j], ph[j] = line.T[j], line.phases[j]
+        again = False
+        for j in np.nonzero(use)[0]:
+            ends = slice(j, j + 2)
+            if np.array_equal(P[ends], tried.P[ends]) and np.array_equal(V[ends], tried.V[ends]):
+                continue
+            if np.array_equal(P[ends], line.P[ends]) and np.array_equal(V[ends], line.V[ends]):
+                T[j], ph[j] = line.T[j], line.phases[j]  # both ends as the box line's
+                continue
+            q = _vector_between(P, V, int(j), max(float(tried.T[j]), float(line.T[j])), wp, lim)
+            if q is None:
+                use[j], again = False, True
+            else:
+                T[j], ph[j] = q
+        if not again:
+            return replace(tried, P=P, V=V, T=T, phases=ph), use
+
+
+def _vector_between(P, V, j: int, longer: float, wp, lim):
+    """(T, phases) of segment j's shortest vector profile below the first of TAKE_BACK_STRETCH
+    times `longer` that fits (its feasible durations need not reach far up); None if none."""
+    cap = min(lim.v_max, float(wp.vcap[j]))
+    for stretch in TAKE_BACK_STRETCH:
+        top = stretch * longer
+        t, f1, fc = rf.vector_segment(P[j], V[j], P[j + 1], V[j + 1], top, cap, lim, 0.3, 16)
+        if math.isfinite(t):
+            ok, q = rf.vector_phases(P[j], V[j], P[j + 1], V[j + 1], t, f1, fc, cap, lim)
+            return (t, q) if ok else None
+    return None
 
 
 def _way_down(line: PointMassLine, world: World) -> float:
