@@ -1222,6 +1222,8 @@ def _vector_timed(line, poly, shift, wp: rf.Waypoints, off, limits, o: RacingOpt
         P, V, T, ph, _ = rf.vector_descent(wp, lim, off, line.P, line.V, T, ph, use, o.descents)
         return replace(line, P=P, V=V, T=T, phases=ph)
 
+    if o.retimes <= 0:
+        return line, poly, shift
     new, redone = fresh(use), False
     for _ in range(o.retimes):
         changed = (new.T != line.T) | np.any(new.phases != line.phases, axis=(1, 2))
