@@ -788,6 +788,7 @@ def retime(wp: Waypoints, lim: Limits, P, V, T, ph, use):
 DESCENT_STEP = 0.25  # m/s: the first compass step of a waypoint's velocity
 DESCENT_MIN = 0.02  # m/s: the least
 MOVE_MIN = 0.003  # m: the least step of a crossing point
+DESCENT_REACH = 0.8  # a step is not tried further when the second segment must lose 20 % to pay
 
 
 @compiled
@@ -828,6 +829,9 @@ def _moved_cost(k: int, wp: Waypoints, lim: Limits, off, P, V, T, clear, qa, qb)
     if wp.half[k] > 0.0 and (abs(off[k, 0]) > wp.half[k] or abs(off[k, 1]) > wp.half[k]):
         return math.inf
     ta = _vector_time(k - 1, P, V, 1.05 * T[k - 1], wp, lim, False, qa)
+    base = wp.weight[k - 1] * T[k - 1] + wp.weight[k] * T[k]
+    if wp.weight[k - 1] * ta + wp.weight[k] * DESCENT_REACH * T[k] >= base:
+        return math.inf  # the second segment would have to shrink further than a step does
     tb = _vector_time(k, P, V, 1.05 * T[k], wp, lim, False, qb)
     c = wp.weight[k - 1] * ta + wp.weight[k] * tb
     if not math.isfinite(c):
