@@ -23,6 +23,14 @@ one's: cost linear in the waypoints), the grid then moved towards or narrowed ro
 inside their openings (a compass step each, two segments per point). Everything here is
 compiled (`collision.compiled`) and takes its problem as two `NamedTuple`s, `Waypoints` and
 `Limits`; `planners.motion.racing_line` shapes the result into a flyable trajectory.
+
+The vector model (`retime`, `vector_descent`): the box gives each axis a share of the set, so a
+turn gets less than the set holds (measured on AER1217's chain: 2.5 % between the gates). A
+segment re-timed as two phases with common switch times (a1 for t1, a coast, a2 for t2) takes
+a1, a2 from the ends linearly once the switches are fixed; the switches are searched (a grid,
+then compass steps) for the least excess over the limits (|a| <= a_max, thrust, lean at both
+phases, |v| <= v_max at the coast), the duration bisected below the box's. Both phases inside
+a convex set keep every instant inside it, as the boxes did.
 """
 
 from __future__ import annotations
@@ -414,6 +422,13 @@ def segment_clear(p0, v0, p1, v1, T: float, alpha, beta, wp: Waypoints, lim: Lim
         if not r[0]:
             return True
         ph[i, 0], ph[i, 1], ph[i, 2], ph[i, 3], ph[i, 4] = r[1], r[2], r[3], r[4], r[5]
+    return phases_clear(p0, v0, ph, T, wp, lim)
+
+
+@compiled
+def phases_clear(p0, v0, ph: np.ndarray, T: float, wp: Waypoints, lim: Limits) -> bool:
+    """The segment of phases ph (3, 5) from (p0, v0), duration T, sampled every `check_step` m
+    at the speed limit, misses every grown part."""
     steps = max(2, int(math.ceil(T * lim.v_max / lim.check_step)))
     frame = wp.geo_frame
     parts = frame.shape[1] - 2
@@ -693,3 +708,279 @@ def profiles(wp: Waypoints, lim: Limits, off: np.ndarray, vel: np.ndarray):
         ok = ok and good
         T[j] = Tj
     return P, V, T, ph, ok
+
+
+# ---- the vector re-timing: one acceleration vector per phase, common switch times ------------
+
+VECTOR_GRID = 8  # switch fractions per dimension tried before the compass steps
+FIT_GIVE_UP = 1.25  # a grid's least excess above this: no profile of that duration
+
+
+@compiled
+def accel_excess(ax: float, ay: float, az: float, lim: Limits) -> float:
+    """The largest ratio of an acceleration to the vehicle's limits (<= 1: inside the set):
+    |a| / a_max, |a + g e_z| / thrust, lean / tan_tilt (inf where it points below free fall)."""
+    r = math.sqrt(ax * ax + ay * ay + az * az) / lim.a_max
+    up = az + GRAVITY
+    if lim.thrust > 0.0:
+        r = max(r, math.sqrt(ax * ax + ay * ay + up * up) / lim.thrust)
+    if lim.tan_tilt > 0.0:
+        side = math.sqrt(ax * ax + ay * ay)
+        if up <= 0.0:
+            return math.inf
+        r = max(r, side / (lim.tan_tilt * up))
+    return r
+
+
+@compiled
+def two_phase(dp, v0, v1, T: float, f1: float, fc: float, V: float, lim: Limits, acc) -> float:
+    """The two-phase profile of duration T: a1 for f1 T, a coast of fc T, a2 for the rest,
+    (a1, a2) solved from the ends (linear); written into acc (2, 3). Its excess over the limits
+    (<= 1: every instant inside, the speed at the coast within V)."""
+    t1, tc = f1 * T, fc * T
+    t2 = T - t1 - tc
+    if t1 <= 1e-9 * T or t2 <= 1e-9 * T:
+        return math.inf
+    det = -0.5 * t1 * t2 * (t1 + t2 + 2.0 * tc)
+    m21 = 0.5 * t1 * t1 + t1 * (tc + t2)
+    m22 = 0.5 * t2 * t2
+    vc2 = 0.0
+    for i in range(3):
+        dv = v1[i] - v0[i]
+        dx = dp[i] - v0[i] * T
+        acc[0, i] = (m22 * dv - t2 * dx) / det
+        acc[1, i] = (-m21 * dv + t1 * dx) / det
+        vc = v0[i] + acc[0, i] * t1
+        vc2 += vc * vc
+    r = math.sqrt(vc2) / V
+    r = max(r, accel_excess(acc[0, 0], acc[0, 1], acc[0, 2], lim))
+    return max(r, accel_excess(acc[1, 0], acc[1, 1], acc[1, 2], lim))
+
+
+@compiled
+def two_phase_fit(dp, v0, v1, T: float, V: float, lim: Limits, best) -> float:
+    """The least excess of a two-phase profile of duration T over its switch fractions (a grid,
+    then compass steps from its best), stopping at the first inside the limits; best (2,) gets
+    its (f1, fc); a valid (f1, fc) already in best (the last duration's) is tried first."""
+    acc = np.empty((2, 3))
+    m = VECTOR_GRID
+    low = math.inf
+    if best[0] > 0.0 and best[1] >= 0.0 and best[0] + best[1] < 1.0:
+        low = two_phase(dp, v0, v1, T, best[0], best[1], V, lim, acc)
+        if low <= 1.0:
+            return low
+    for a in range(1, m):
+        for c in range(0, m - a):
+            f1, fc = a / m, c / m
+            e = two_phase(dp, v0, v1, T, f1, fc, V, lim, acc)
+            if e < low:
+                low, best[0], best[1] = e, f1, fc
+                if low <= 1.0:
+                    return low
+    if low > FIT_GIVE_UP:  # far outside at every grid point: the compass will not get in
+        return low
+    step = 0.5 / m
+    while step > 2e-4:
+        if step < 0.01 and low > 1.02:  # converging outside
+            return low
+        moved = False
+        for d in range(4):
+            f1 = best[0] + (step if d == 0 else (-step if d == 1 else 0.0))
+            fc = best[1] + (step if d == 2 else (-step if d == 3 else 0.0))
+            if f1 <= 0.0 or fc < 0.0 or f1 + fc >= 1.0:
+                continue
+            e = two_phase(dp, v0, v1, T, f1, fc, V, lim, acc)
+            if e < low:
+                low, best[0], best[1], moved = e, f1, fc, True
+                if low <= 1.0:
+                    return low
+                break
+        if not moved:
+            step *= 0.5
+    return low
+
+
+@compiled
+def vector_segment(
+    p0, v0, p1, v1, T_box: float, V: float, lim: Limits, low: float = 0.5, steps: int = 14
+):
+    """(T, f1, fc): the shortest two-phase profile found from (p0, v0) to (p1, v1) no longer
+    than T_box (`steps` halvings of the duration between low T_box and T_box); T inf if none
+    fits within T_box."""
+    dp = p1 - p0
+    best = np.zeros(2)
+    if not math.isfinite(T_box) or T_box <= 0.0:
+        return math.inf, 0.0, 0.0
+    if two_phase_fit(dp, v0, v1, T_box, V, lim, best) > 1.0:
+        return math.inf, 0.0, 0.0
+    hi, f1, fc = T_box, best[0], best[1]
+    lo = low * T_box
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        if two_phase_fit(dp, v0, v1, mid, V, lim, best) <= 1.0:
+            hi, f1, fc = mid, best[0], best[1]
+        else:
+            lo = mid
+    return hi, f1, fc
+
+
+@compiled
+def vector_phases(p0, v0, p1, v1, T: float, f1: float, fc: float, V: float, lim: Limits):
+    """The two-phase profile as the line's per-axis phases (3, 5), every axis switching at
+    the same times; ok False if it leaves the limits."""
+    acc = np.empty((2, 3))
+    e = two_phase(p1 - p0, v0, v1, T, f1, fc, V, lim, acc)
+    ph = np.zeros((3, 5))
+    t1, tc = f1 * T, fc * T
+    for i in range(3):
+        ph[i, 0], ph[i, 1], ph[i, 2], ph[i, 3], ph[i, 4] = acc[0, i], t1, tc, acc[1, i], T - t1 - tc
+    return e <= 1.0, ph
+
+
+@compiled
+def retime(wp: Waypoints, lim: Limits, P, V, T, ph, use):
+    """The line's segments re-timed, where `use` (n-1,) allows it, by the two-phase vector
+    profile when that is shorter than the box's and (sampled every `check_step` m) misses the
+    grown parts where the box's does: the same waypoint states, the acceleration anywhere in
+    the vehicle's set instead of in a box. Returns (T, ph, changed (n-1,) bool), new arrays."""
+    n = len(T)
+    T2 = T.copy()
+    ph2 = ph.copy()
+    changed = np.zeros(n, dtype=np.bool_)
+    for j in range(n):
+        if not use[j] or wp.kind[j + 1] == KIND_FREE:
+            continue
+        cap = min(lim.v_max, wp.vcap[j])
+        Tv, f1, fc = vector_segment(P[j], V[j], P[j + 1], V[j + 1], T[j], cap, lim)
+        if not Tv < T[j] * (1.0 - 1e-6):
+            continue
+        ok, q = vector_phases(P[j], V[j], P[j + 1], V[j + 1], Tv, f1, fc, cap, lim)
+        if not ok:
+            continue
+        # kept as clear as the box's (one that already comes nearer: the dense check judges)
+        if phases_clear(P[j], V[j], q, Tv, wp, lim) or not phases_clear(
+            P[j], V[j], ph[j], T[j], wp, lim
+        ):
+            T2[j], ph2[j], changed[j] = Tv, q, True
+    return T2, ph2, changed
+
+
+DESCENT_STEP = 0.25  # m/s: the first compass step of a waypoint's velocity
+DESCENT_MIN = 0.02  # m/s: the least
+MOVE_MIN = 0.003  # m: the least step of a crossing point
+DESCENT_REACH = 0.8  # a step is not tried further when the second segment must lose 20 % to pay
+
+
+@compiled
+def _vector_time(j: int, P, V, T_hi: float, wp: Waypoints, lim: Limits, clear: bool, out):
+    """Segment j's two-phase time under T_hi (its phases into out (3, 5)); inf if none, or if
+    `clear` and its samples meet a grown part."""
+    cap = min(lim.v_max, wp.vcap[j])
+    Tv, f1, fc = vector_segment(P[j], V[j], P[j + 1], V[j + 1], T_hi, cap, lim, 0.8, 11)
+    if not math.isfinite(Tv):
+        return math.inf
+    ok, q = vector_phases(P[j], V[j], P[j + 1], V[j + 1], Tv, f1, fc, cap, lim)
+    if not ok or (clear and not phases_clear(P[j], V[j], q, Tv, wp, lim)):
+        return math.inf
+    out[:, :] = q
+    return Tv
+
+
+@compiled
+def _velocity_ok(k: int, wp: Waypoints, lim: Limits, off, V) -> bool:
+    """Waypoint k's velocity within its speed limit, and a gate's at least vmin along its
+    crossing direction with its straight pass over the depth inside the window."""
+    s = math.sqrt(V[k, 0] ** 2 + V[k, 1] ** 2 + V[k, 2] ** 2)
+    if s > 0.999 * waypoint_cap(k, wp, lim):
+        return False
+    if wp.kind[k] != KIND_GATE:
+        return True
+    f = wp.frame[k]
+    along = wp.cross[k] * (V[k, 0] * f[1, 0] + V[k, 1] * f[1, 1] + V[k, 2] * f[1, 2])
+    return along >= lim.vmin and _in_window(k, wp, off, V)
+
+
+@compiled
+def _moved_cost(k: int, wp: Waypoints, lim: Limits, off, P, V, T, clear, qa, qb) -> float:
+    """The weighted time of waypoint k's two segments as P, V, off now hold it (inf outside
+    its limits or window, or where a segment kept clear meets a grown part); phases into qa, qb."""
+    if not _velocity_ok(k, wp, lim, off, V):
+        return math.inf
+    if wp.half[k] > 0.0 and (abs(off[k, 0]) > wp.half[k] or abs(off[k, 1]) > wp.half[k]):
+        return math.inf
+    ta = _vector_time(k - 1, P, V, 1.05 * T[k - 1], wp, lim, False, qa)
+    base = wp.weight[k - 1] * T[k - 1] + wp.weight[k] * T[k]
+    if wp.weight[k - 1] * ta + wp.weight[k] * DESCENT_REACH * T[k] >= base:
+        return math.inf  # the second segment would have to shrink further than a step does
+    tb = _vector_time(k, P, V, 1.05 * T[k], wp, lim, False, qb)
+    c = wp.weight[k - 1] * ta + wp.weight[k] * tb
+    if not math.isfinite(c):
+        return c
+    if clear[k - 1] and not phases_clear(P[k - 1], V[k - 1], qa, ta, wp, lim):
+        return math.inf
+    if clear[k] and not phases_clear(P[k], V[k], qb, tb, wp, lim):
+        return math.inf
+    qa[0, 4] = ta  # the durations ride along (phase t2 is recomputed below)
+    qb[0, 4] = tb
+    return c
+
+
+@compiled
+def vector_descent(wp: Waypoints, lim: Limits, off, P, V, T, ph, use, sweeps: int):
+    """Compass steps of the searched waypoints' velocities and crossing points under the
+    two-phase vector model: each waypoint whose two segments may both be (`use`) moves its
+    velocity along an axis, or its crossing point inside its window, where the two segments'
+    weighted time drops (a segment still on its box profile goes over to the vector one when
+    that pays: up to 5 % longer itself), within its limits (a gate's crossing speed and
+    straight pass over its depth), the segments kept as clear as before (a segment whose
+    samples miss the grown parts keeps missing them). Returns new (P, V, T, ph, off)."""
+    n = len(wp.kind)
+    clear = np.zeros(n - 1, dtype=np.bool_)
+    for j in range(n - 1):
+        clear[j] = use[j] and phases_clear(P[j], V[j], ph[j], T[j], wp, lim)
+    P2, V2, T2, ph2, off2 = P.copy(), V.copy(), T.copy(), ph.copy(), off.copy()
+    qa, qb = np.empty((3, 5)), np.empty((3, 5))
+    step = np.full(n, DESCENT_STEP)
+    move = np.empty(n)
+    for k in range(n):
+        move[k] = 0.25 * wp.half[k]
+    last = np.zeros(n, dtype=np.int64)  # the move that last paid, tried first
+    for _ in range(sweeps):
+        for k in range(1, n - 1):
+            if fixed(k, wp) or not use[k - 1] or not use[k] or wp.kind[k + 1] == KIND_FREE:
+                continue
+            if step[k] < DESCENT_MIN and move[k] < MOVE_MIN:
+                continue
+            base = wp.weight[k - 1] * T2[k - 1] + wp.weight[k] * T2[k]
+            moved_v = moved_p = False
+            for r in range(10):
+                d = (last[k] + r) % 10
+                if (d < 6 and step[k] < DESCENT_MIN) or (d >= 6 and move[k] < MOVE_MIN):
+                    continue
+                sgn = 1.0 if d % 2 == 0 else -1.0
+                if d < 6:
+                    old = V2[k, d // 2]
+                    V2[k, d // 2] = old + sgn * step[k]
+                else:
+                    a = (d - 6) // 2
+                    old = off2[k, a]
+                    off2[k, a] = old + sgn * move[k]
+                    P2[k] = position(k, wp, off2)
+                c = _moved_cost(k, wp, lim, off2, P2, V2, T2, clear, qa, qb)
+                if c < base - 1e-5:
+                    T2[k - 1], T2[k] = qa[0, 4], qb[0, 4]
+                    ph2[k - 1], ph2[k] = qa, qb
+                    for i in range(3):  # every axis ends its last phase at the duration
+                        ph2[k - 1, i, 4] = T2[k - 1] - ph2[k - 1, i, 1] - ph2[k - 1, i, 2]
+                        ph2[k, i, 4] = T2[k] - ph2[k, i, 1] - ph2[k, i, 2]
+                    moved_v, moved_p = d < 6, d >= 6
+                    last[k] = d
+                    break
+                if d < 6:
+                    V2[k, d // 2] = old
+                else:
+                    off2[k, (d - 6) // 2] = old
+                    P2[k] = position(k, wp, off2)
+            step[k] = step[k] * 1.5 if moved_v else step[k] * 0.5
+            move[k] = move[k] * 1.5 if moved_p else move[k] * 0.5
+    return P2, V2, T2, ph2, off2

@@ -9,7 +9,10 @@
    keeps |v| <= v_max, |a| <= a_max and the thrust and lean limits (boxes inside those sets).
    Where the straight line between a section's ends cuts a part, the plan's corners in that
    section are waypoints too (windows round them): the planner's homotopy as the anchor's
-   waypoints along the path.
+   waypoints along the path. Once the line is verified, its segments are re-timed by a
+   two-phase vector profile (common switch times, one acceleration per phase anywhere in the
+   vehicle's set, not a box per axis) and its velocities and crossing points moved under that
+   model (`_vector_timed`), kept where the result passes the same checks and is faster.
 2. Shaped: the acceleration is averaged over a window tau = 2 a_max / jerk_max (a box filter of
    the position). An average of points of a convex set stays in it, so speed, acceleration,
    thrust and lean limits still hold; a jump of at most 2 a_max across the window makes the jerk
@@ -93,6 +96,8 @@ MIN_WAYPOINT_GAP = 0.25  # m: a repair nearer an added waypoint narrows it inste
 NARROW_REACH = 0.2  # m
 UNSTOP_REACH = 3  # waypoints each side of a dropped stop re-solved (5 cost more, gained less)
 UNSTOP_MISSES = 2  # the line's stops are left as they are after this many kept in a row
+# a segment one end of which a failed try takes back may need longer than either of its times
+TAKE_BACK_STRETCH = (1.0, 1.15, 1.35, 1.6)
 STOP_SPEED = 0.05  # m/s: an added waypoint the line crosses slower than this is a stop
 # A ground start (lsy's clock) climbs before it turns: below GROUND_CLEAR above the start the
 # line keeps within GROUND_REACH of it sideways, else the drone, leaning into the turn, touches
@@ -139,6 +144,9 @@ class PointMassLine:
     sections: np.ndarray
     sweeps: int
     cpu_s: float
+    # the vehicle's accelerations (a_max, thrust, tan_tilt; 0: none), what a start at rest's
+    # virtual past keeps within (`start_history`); None: the first segment's per-axis box
+    accel_set: tuple[float, float, float] | None = None
 
     @property
     def times(self) -> np.ndarray:
@@ -319,7 +327,8 @@ def _line(waypoints, wp: rf.Waypoints, lim: rf.Limits, off, vel, vmin: float, cp
         w.solved, w.offset = Vel[k].copy(), (float(off[k, 0]), float(off[k, 1]))
         w.dirty = False
     line = PointMassLine(P, Vel, T, ph, wp.kind, np.array([w.section for w in waypoints]),
-                         lim.rounds, time.process_time() - cpu0)  # fmt: skip
+                         lim.rounds, time.process_time() - cpu0,
+                         (lim.a_max, lim.thrust, lim.tan_tilt))  # fmt: skip
     short = _crossing_shortfall(line, waypoints, vmin)
     if short:
         raise PlanningError(f"racing line: {short}")
@@ -529,13 +538,28 @@ def _history_pieces(lead: float, tau: float, x: np.ndarray, p0: np.ndarray):
     return c, e[:-1]
 
 
+def _in_set(acc: np.ndarray, accel_set: tuple[float, float, float]) -> bool:
+    """Every row of acc (k, 3) inside the vehicle's accelerations (|a| <= a_max, thrust,
+    lean)."""
+    a_max, thrust, tan_tilt = accel_set
+    tol = 1 + 1e-9
+    if np.any(np.linalg.norm(acc, axis=1) > a_max * tol):
+        return False
+    up = acc + np.array([0.0, 0.0, GRAVITY])
+    if thrust > 0 and np.any(np.linalg.norm(up, axis=1) > thrust * tol):
+        return False
+    side = np.linalg.norm(up[:, :2], axis=1)
+    return not (tan_tilt > 0 and np.any(side > tan_tilt * up[:, 2] * tol + 1e-12))
+
+
 def start_history(line: PointMassLine, q: PPoly, tau: float):
     """The lead (s, in [0, tau / 2)) a start at rest gains over a plain filter, and the virtual
     past that makes it: accelerations over [lead - tau, 0] whose filtered average, with the
     line's first `lead` s, is at rest at the start (zero mean acceleration, velocity and
-    displacement over the window). Each axis keeps them within its first segment's
-    acceleration (a box inside the vehicle's set, so every filtered instant keeps every limit
-    and the jerk stays within 2 a_max / tau), and the filtered start never backs away from
+    displacement over the window). They keep within the vehicle's accelerations
+    (`accel_set`; else each axis within its first segment's box, inside that set), so every
+    filtered instant, an average of points of that convex set, keeps every limit and the jerk
+    stays within 2 a_max / tau; and the filtered start never backs away from
     the direction it sets off in. The largest lead that does, by bisection; 0 if none."""
     p0 = line.P[0]
     bound = np.max(np.abs(line.phases[0, :, [0, 3]]), axis=0)  # (3,) first segment's |a|
@@ -552,6 +576,8 @@ def start_history(line: PointMassLine, q: PPoly, tau: float):
         e = np.linspace(-L, 0.0, START_STEPS + 1)
         W = np.array([np.diff(e), -np.diff((e + L) ** 2 / 2), np.diff((e + L) ** 3 / 6)])
         x = np.linalg.solve(W, -m)  # (steps, 3): W is a Vandermonde-like, never singular
+        if line.accel_set is not None:
+            return x if _in_set(x, line.accel_set) else None
         return None if np.any(np.abs(x) > bound * (1 + 1e-9) + 1e-12) else x
 
     def flies_out(lead: float, x: np.ndarray) -> bool:
@@ -1093,7 +1119,16 @@ def compile_kernels() -> None:
     wps[0].check = wps[1].check = True
     box = BoxPart("box", np.array([1.0, 1.0, 0.0]), np.eye(3), np.full(3, 0.1))
     geo = kernel.geometry([box], [], np.full(3, -5.0), np.full(3, 5.0))
-    solve_point_mass(wps, 2.0, 4.0, RacingOptions(grid_rounds=2), geo=geo)
+    line = solve_point_mass(wps, 2.0, 4.0, RacingOptions(grid_rounds=2), geo=geo)
+    lim = _limits(2.0, 4.0, RacingOptions(), 1)
+    use = np.ones(len(line.T), dtype=np.bool_)
+    wp = _problem(wps, 0.05, geo)
+    T, ph, _ = rf.retime(wp, lim, line.P, line.V, line.T, line.phases, use)
+    off = np.array([w.offset for w in wps], dtype=float)
+    rf.vector_descent(wp, lim, off, line.P, line.V, T, ph, use, 1)
+    t, f1, fc = rf.vector_segment(line.P[0], line.V[0], line.P[1], line.V[1], float(line.T[0]),
+                                  2.0, lim, 0.3, 16)  # fmt: skip
+    rf.vector_phases(line.P[0], line.V[0], line.P[1], line.V[1], t, f1, fc, 2.0, lim)
     solve_point_mass(wps[:2] + [_Waypoint(rf.KIND_FREE, np.zeros(3))], 2.0, 4.0,
                      RacingOptions(grid_rounds=2), geo=geo)  # fmt: skip
     _COMPILED.append(True)
@@ -1218,6 +1253,9 @@ def fast_line(
         warm = True
     limits = (v_max, a_max, tau)
     waypoints, line, poly, shift = _unstopped(waypoints, line, poly, shift, limits, o, geo, checks)
+    problem = _problem(waypoints, o.tail_weight, geo)
+    off = np.array([w.offset for w in waypoints], dtype=float)
+    line, poly, shift = _vector_timed(line, poly, shift, problem, off, limits, o, checks)
     traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
     flown = line if climb is None else climb.before(line)
     passes = line_passes(waypoints, line.P, track.order, [w for w in waypoints if w.zone])
@@ -1228,16 +1266,27 @@ def _clean(line: PointMassLine, tau: float, checks: LineChecks) -> tuple[PPoly, 
     """The shaped line and its shift if it passes every check of the repair loop (no cut, a
     ground start that climbs first, the plan's side of every pole, the gates in order); None
     if not."""
+    return _verified(line, tau, checks)[0]
+
+
+def _verified(line: PointMassLine, tau: float, checks: LineChecks):
+    """`_clean`, and where it fails: (the shaped line and its shift, or None; point-mass times
+    where it fails: the cuts, the samples that skim the ground, a section that goes round a
+    pole the other way (its ends), the gates missed)."""
     s = checks.shaped(line, tau)
-    if checks.world.segments_collide(s.pts[:-1], s.pts[1:]).any():
-        return None
-    if not checks.moving and len(_skims_ground(s.pts, checks.guide.start)):
-        return None
-    if homotopy_problems(s.pts, s.t, s.sect_t, checks.guide, checks.world, checks.sampled):
-        return None
-    return (
-        (s.poly, s.shift) if gates_passed(s.pts, checks.track) == list(checks.track.order) else None
-    )
+    bad = np.nonzero(checks.world.segments_collide(s.pts[:-1], s.pts[1:]))[0]
+    if len(bad):
+        return None, s.t[bad] - s.shift
+    low = np.zeros(0, dtype=int) if checks.moving else _skims_ground(s.pts, checks.guide.start)
+    if len(low):
+        return None, s.t[low] - s.shift
+    wrong = homotopy_problems(s.pts, s.t, s.sect_t, checks.guide, checks.world, checks.sampled)
+    if wrong:
+        return None, np.array([s.sect_t[q] for i, _ in wrong for q in (i, i + 1)]) - s.shift
+    if gates_passed(s.pts, checks.track) != list(checks.track.order):
+        missed = _missed_gates(s.pts, s.t, line, s.shift, checks.track)
+        return None, line.gate_times()[missed]
+    return (s.poly, s.shift), np.zeros(0)
 
 
 def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, checks: LineChecks):
@@ -1286,6 +1335,101 @@ def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, chec
             waypoints, line, (poly, shift) = trial, new, shaped
             misses = 0
     return waypoints, line, poly, shift
+
+
+def _vector_timed(
+    line, poly, shift, wp: rf.Waypoints, off, limits, o: RacingOptions, checks: LineChecks
+):
+    """The verified line with its segments re-timed by the two-phase vector profile
+    (`racing_fast.retime`: the same waypoint states, one acceleration vector per phase
+    anywhere in the vehicle's set, not a box per axis), kept if it passes every check of the
+    repair loop and its lap is shorter. A changed segment near where the shaped line fails a
+    check (within tau / 2 of a cut, a gate it misses, ...: `_verified`) goes back to its box
+    profile for the next try (`_taken_back`; `retimes` tries at most). The velocities and
+    crossing points are moved under the vector model before the first check
+    (`racing_fast.vector_descent`, `descents` sweeps), and once more, round what a failure took
+    back, where the take-back spread beyond it (a moved neighbour no profile joins).
+    Deterministic: the same line in, the same line out."""
+    v_max, a_max, tau = limits
+    use = np.ones(len(line.T), dtype=np.bool_)
+    lim = _limits(v_max, a_max, o, 1)
+    lap = line.gate_times()[-1] + shift
+
+    def fresh(use: np.ndarray) -> PointMassLine:
+        T, ph, _ = rf.retime(wp, lim, line.P, line.V, line.T, line.phases, use)
+        if not o.descents:
+            return replace(line, T=T, phases=ph)
+        P, V, T, ph, _ = rf.vector_descent(wp, lim, off, line.P, line.V, T, ph, use, o.descents)
+        return replace(line, P=P, V=V, T=T, phases=ph)
+
+    if o.retimes <= 0:
+        return line, poly, shift
+    new, redone = fresh(use), False
+    for _ in range(o.retimes):
+        changed = (new.T != line.T) | np.any(new.phases != line.phases, axis=(1, 2))
+        if not changed.any():
+            break
+        shaped, where = _verified(new, tau, checks)
+        if shaped is not None:
+            if new.gate_times()[-1] + shaped[1] < lap:
+                return new, shaped[0], shaped[1]
+            break
+        before = use.copy()
+        times = new.times
+        for tc in where:  # every changed segment the filter window over a failure reaches
+            reach = (times[1:] >= tc - 0.5 * tau) & (times[:-1] <= tc + 0.5 * tau)
+            use &= ~(reach & changed)
+        if np.array_equal(use, before):  # nothing left to take back there
+            break
+        taken, left = _taken_back(line, new, use, wp, lim)
+        if left.sum() < use.sum() and not redone:  # it spread: the descent once more, round it
+            new, redone = fresh(use), True
+        else:
+            new, use = taken, left
+    return line, poly, shift
+
+
+def _taken_back(line: PointMassLine, tried: PointMassLine, use: np.ndarray, wp, lim):
+    """`tried` with the segments `use` no longer allows back on `line`'s box profiles: both
+    ends of each at `line`'s states (the descent never moves those), every other segment whose
+    end that changes re-timed by the vector profile (below TAKE_BACK_STRETCH times the longer
+    of its two times: the first of those that fits), else back on its box too, until nothing
+    changes. No new search: a failed try costs a few segments, not another descent. Returns
+    (the line, the `use` left)."""
+    P, V, T, ph = tried.P.copy(), tried.V.copy(), tried.T.copy(), tried.phases.copy()
+    use = use.copy()
+    while True:
+        for j in np.nonzero(~use)[0]:
+            P[j : j + 2], V[j : j + 2] = line.P[j : j + 2], line.V[j : j + 2]
+            T[j], ph[j] = line.T[j], line.phases[j]
+        again = False
+        for j in np.nonzero(use)[0]:
+            ends = slice(j, j + 2)
+            if np.array_equal(P[ends], tried.P[ends]) and np.array_equal(V[ends], tried.V[ends]):
+                continue
+            if np.array_equal(P[ends], line.P[ends]) and np.array_equal(V[ends], line.V[ends]):
+                T[j], ph[j] = line.T[j], line.phases[j]  # both ends as the box line's
+                continue
+            q = _vector_between(P, V, int(j), max(float(tried.T[j]), float(line.T[j])), wp, lim)
+            if q is None:
+                use[j], again = False, True
+            else:
+                T[j], ph[j] = q
+        if not again:
+            return replace(tried, P=P, V=V, T=T, phases=ph), use
+
+
+def _vector_between(P, V, j: int, longer: float, wp, lim):
+    """(T, phases) of segment j's shortest vector profile below the first of TAKE_BACK_STRETCH
+    times `longer` that fits (its feasible durations need not reach far up); None if none."""
+    cap = min(lim.v_max, float(wp.vcap[j]))
+    for stretch in TAKE_BACK_STRETCH:
+        top = stretch * longer
+        t, f1, fc = rf.vector_segment(P[j], V[j], P[j + 1], V[j + 1], top, cap, lim, 0.3, 16)
+        if math.isfinite(t):
+            ok, q = rf.vector_phases(P[j], V[j], P[j + 1], V[j + 1], t, f1, fc, cap, lim)
+            return (t, q) if ok else None
+    return None
 
 
 def _way_down(line: PointMassLine, world: World) -> float:
