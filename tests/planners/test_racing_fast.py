@@ -206,19 +206,29 @@ def test_the_vector_profile_reaches_the_end_state_inside_the_vehicle_set_no_slow
     assert rf.vector_segment(p0, v0, p1, v1, T_box, 4.0, lim)[0] < 0.97 * T_box
 
 
-def test_retiming_keeps_the_waypoint_states_and_the_box_where_the_vector_meets_a_part():
-    """`retime`: every segment no longer, the same waypoint states; a segment whose box
-    profile misses a part keeps missing it (the vector profile is kept only if it does)."""
+def _searched_two_gates():
+    """The two-gate problem searched (6 rounds) and its profiles: (rf, wp, lim, off, profiles)."""
     rf, wp, lim, rng = two_gates(rounds=6)
     off, vel = np.zeros((4, 2)), np.zeros((4, 3))
     rf.search(wp, lim, off, vel, rng)
-    P, V, T, ph, ok = rf.profiles(wp, lim, off, vel)
+    return rf, wp, lim, off, rf.profiles(wp, lim, off, vel)
+
+
+def _assert_joins_the_states(P, V, T, ph):
+    """Every segment's phases fly from its start state to its end state in its duration."""
+    for j in range(len(T)):
+        p, v, _ = _fly_phases(P[j], V[j], ph[j], T[j])
+        assert np.allclose(p, P[j + 1], atol=1e-9) and np.allclose(v, V[j + 1], atol=1e-9)
+
+
+def test_retiming_keeps_the_waypoint_states_and_the_box_where_the_vector_meets_a_part():
+    """`retime`: every segment no longer, the same waypoint states; a segment whose box
+    profile misses a part keeps missing it (the vector profile is kept only if it does)."""
+    rf, wp, lim, off, (P, V, T, ph, ok) = _searched_two_gates()
     use = np.ones(3, dtype=np.bool_)
     T2, ph2, changed = rf.retime(wp, lim, P, V, T, ph, use)
     assert ok and changed.any() and np.all(T2 <= T) and T2.sum() < T.sum()
-    for j in range(3):
-        p, v, _ = _fly_phases(P[j], V[j], ph2[j], T2[j])
-        assert np.allclose(p, P[j + 1], atol=1e-9) and np.allclose(v, V[j + 1], atol=1e-9)
+    _assert_joins_the_states(P, V, T2, ph2)
     assert np.array_equal(rf.retime(wp, lim, P, V, T, ph, ~use)[0], T)  # none allowed: none
     # a box just off the box profile's path of segment 1, in the vector profile's way
     j = int(np.argmax(np.where(changed, T - T2, -1.0)))
@@ -247,18 +257,13 @@ def test_retiming_keeps_the_waypoint_states_and_the_box_where_the_vector_meets_a
 
 
 def test_the_vector_descent_only_shortens_and_keeps_the_gates_limits():
-    rf, wp, lim, rng = two_gates(rounds=6)
-    off, vel = np.zeros((4, 2)), np.zeros((4, 3))
-    rf.search(wp, lim, off, vel, rng)
-    P, V, T, ph, _ = rf.profiles(wp, lim, off, vel)
+    rf, wp, lim, off, (P, V, T, ph, _) = _searched_two_gates()
     use = np.ones(3, dtype=np.bool_)
     T, ph, _ = rf.retime(wp, lim, P, V, T, ph, use)
     P2, V2, T2, ph2, off2 = rf.vector_descent(wp, lim, off, P, V, T, ph, use, 8)
     assert T2.sum() < T.sum() - 1e-3  # the box search's velocities are not the vector's best
     assert np.abs(off2).max() <= 0.05 + 1e-12 and np.array_equal(V2[[0, 3]], V[[0, 3]])
     assert np.all(V2[1:3, 0] >= lim.vmin) and np.linalg.norm(V2, axis=1).max() < lim.v_max
-    for j in range(3):
-        p, v, _ = _fly_phases(P2[j], V2[j], ph2[j], T2[j])
-        assert np.allclose(p, P2[j + 1], atol=1e-9) and np.allclose(v, V2[j + 1], atol=1e-9)
+    _assert_joins_the_states(P2, V2, T2, ph2)
     again = rf.vector_descent(wp, lim, off, P, V, T, ph, use, 8)
     assert all(np.array_equal(a, b) for a, b in zip(again, (P2, V2, T2, ph2, off2), strict=True))
