@@ -86,7 +86,10 @@ MAX_WINDOW = 0.4  # m: half-width of a window at most
 CORNER_PUSH = 0.12  # m beyond the margins a plan's corner is moved out from its part
 CORNER_WINDOW = 0.1  # m: half-width of a window round a corner of the plan at most
 # a replan's line: bounded
+# a re-solve in flight: 4 repairs, 8 rounds; under a wall-clock deadline (`timed`: the
+# replan's 50 ms wait) 0.2 s of CPU at most, and no polish begun after POLISH_IN_FLIGHT_S
 IN_FLIGHT = {"repairs": 4, "grid_rounds": 8, "total_limit_s": 0.2, "unstops": 1, "openings": True}
+POLISH_IN_FLIGHT_S = 0.02
 CHECK_STEP = 0.04  # m between the samples of a segment the search keeps clear
 CHECK_GROW = 0.005  # m the search keeps beyond the line's margins (its check is coarser)
 WINDOW_SLACK = 0.008  # m a window keeps inside that clearance (its edge would touch)
@@ -1252,10 +1255,14 @@ def fast_line(
         repairs += 1
         warm = True
     limits = (v_max, a_max, tau)
-    waypoints, line, poly, shift = _unstopped(waypoints, line, poly, shift, limits, o, geo, checks)
-    problem = _problem(waypoints, o.tail_weight, geo)
-    off = np.array([w.offset for w in waypoints], dtype=float)
-    line, poly, shift = _vector_timed(line, poly, shift, problem, off, limits, o, checks)
+    if time.process_time() - cpu0 <= o.polish_limit_s:
+        waypoints, line, poly, shift = _unstopped(
+            waypoints, line, poly, shift, limits, o, geo, checks
+        )
+    if time.process_time() - cpu0 <= o.polish_limit_s:
+        problem = _problem(waypoints, o.tail_weight, geo)
+        off = np.array([w.offset for w in waypoints], dtype=float)
+        line, poly, shift = _vector_timed(line, poly, shift, problem, off, limits, o, checks)
     traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
     flown = line if climb is None else climb.before(line)
     passes = line_passes(waypoints, line.P, track.order, [w for w in waypoints if w.zone])
@@ -1570,7 +1577,9 @@ def racing_rest(
         solved=True,
     )
     o = replace(options or RacingOptions(), **IN_FLIGHT)
-    if not timed:  # bounded by its repairs alone: the same line on any machine
+    if timed:  # the polish is begun only while the line can still be made by the deadline
+        o = replace(o, polish_limit_s=POLISH_IN_FLIGHT_S)
+    else:  # bounded by its repairs alone: the same line on any machine
         o = replace(o, total_limit_s=math.inf)
     fast = fast_line(rest, world, guide.v_max, guide.a_max, o, guide, start_vel=start_vel)
     info = RacingInfo(

@@ -43,6 +43,10 @@ class RacingOptions:
     unstops: int = 4  # fast line: added waypoints it stops at, dropped where it is faster so
     retimes: int = 3  # fast line: tries of the vector re-timing (`_vector_timed`; 0: none)
     descents: int = 8  # fast line: compass sweeps of its velocities under the vector model
+    # fast line: CPU seconds after which the verified line is returned as it is, without the
+    # dropped stops and the vector model (they only shorten it): a re-solve in flight under a
+    # wall-clock deadline is flown if it is made in time
+    polish_limit_s: float = math.inf
     # fast line: where it keeps below a speed (`planners.motion.racing_sensing.SpeedZone`: the
     # sensing zones of gates not yet seen, so a re-solve can still reach their true pose)
     speed_zones: tuple = ()

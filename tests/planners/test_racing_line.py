@@ -361,6 +361,25 @@ def test_the_vector_model_shortens_the_verified_line(setup, spline, line):
     assert traj.lap_duration < retimed.lap_duration < box.lap_duration
 
 
+def test_past_the_polish_limit_the_verified_line_is_returned_as_it_is(setup, spline, line):
+    """`polish_limit_s` (a re-solve in flight under the replan's wall-clock wait): a line
+    verified after it is returned without the dropped stops and the vector model, the same
+    line as with both off, and still verified (the gates in order, no cut)."""
+    track, world, plan = setup
+    plain, plain_info = racing_trajectory(
+        plan, world, V_MAX, A_MAX, options=replace(OPTIONS, unstops=0, retimes=0), spline=spline
+    )
+    late, late_info = racing_trajectory(
+        plan, world, V_MAX, A_MAX, options=replace(OPTIONS, polish_limit_s=0.0), spline=spline
+    )
+    traj, info = line  # no limit: polished
+    assert late_info.point_mass_lap_s == plain_info.point_mass_lap_s
+    assert late.lap_duration == plain.lap_duration > traj.lap_duration
+    pts = dense(late)[1]
+    assert gates_passed(pts, track) == list(track.order)
+    assert not world.segments_collide(pts[:-1], pts[1:]).any()
+
+
 def test_a_failed_check_takes_back_the_vector_profiles_near_it(setup, spline, monkeypatch):
     """Where the vector-timed line fails a check (here: the first verification reports a
     failure at one instant), the changed segments within tau / 2 of it go back to their box
