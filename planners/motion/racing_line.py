@@ -147,9 +147,10 @@ class PointMassLine:
     sections: np.ndarray
     sweeps: int
     cpu_s: float
-    # the vehicle's accelerations (a_max, thrust, tan_tilt; 0: none), what a start at rest's
-    # virtual past keeps within (`start_history`); None: the first segment's per-axis box
-    accel_set: tuple[float, float, float] | None = None
+    # the vehicle's limits the line was searched under (their accelerations: a_max, thrust,
+    # tan_tilt; 0: none), what a start at rest's virtual past keeps within (`start_history`);
+    # None: the first segment's per-axis box
+    accel_set: rf.Limits | None = None
 
     @property
     def times(self) -> np.ndarray:
@@ -330,8 +331,7 @@ def _line(waypoints, wp: rf.Waypoints, lim: rf.Limits, off, vel, vmin: float, cp
         w.solved, w.offset = Vel[k].copy(), (float(off[k, 0]), float(off[k, 1]))
         w.dirty = False
     line = PointMassLine(P, Vel, T, ph, wp.kind, np.array([w.section for w in waypoints]),
-                         lim.rounds, time.process_time() - cpu0,
-                         (lim.a_max, lim.thrust, lim.tan_tilt))  # fmt: skip
+                         lim.rounds, time.process_time() - cpu0, lim)  # fmt: skip
     short = _crossing_shortfall(line, waypoints, vmin)
     if short:
         raise PlanningError(f"racing line: {short}")
@@ -541,20 +541,6 @@ def _history_pieces(lead: float, tau: float, x: np.ndarray, p0: np.ndarray):
     return c, e[:-1]
 
 
-def _in_set(acc: np.ndarray, accel_set: tuple[float, float, float]) -> bool:
-    """Every row of acc (k, 3) inside the vehicle's accelerations (|a| <= a_max, thrust,
-    lean)."""
-    a_max, thrust, tan_tilt = accel_set
-    tol = 1 + 1e-9
-    if np.any(np.linalg.norm(acc, axis=1) > a_max * tol):
-        return False
-    up = acc + np.array([0.0, 0.0, GRAVITY])
-    if thrust > 0 and np.any(np.linalg.norm(up, axis=1) > thrust * tol):
-        return False
-    side = np.linalg.norm(up[:, :2], axis=1)
-    return not (tan_tilt > 0 and np.any(side > tan_tilt * up[:, 2] * tol + 1e-12))
-
-
 def start_history(line: PointMassLine, q: PPoly, tau: float):
     """The lead (s, in [0, tau / 2)) a start at rest gains over a plain filter, and the virtual
     past that makes it: accelerations over [lead - tau, 0] whose filtered average, with the
@@ -580,7 +566,8 @@ def start_history(line: PointMassLine, q: PPoly, tau: float):
         W = np.array([np.diff(e), -np.diff((e + L) ** 2 / 2), np.diff((e + L) ** 3 / 6)])
         x = np.linalg.solve(W, -m)  # (steps, 3): W is a Vandermonde-like, never singular
         if line.accel_set is not None:
-            return x if _in_set(x, line.accel_set) else None
+            inside = all(rf.accel_excess(*a, line.accel_set) <= 1 + 1e-9 for a in x)
+            return x if inside else None
         return None if np.any(np.abs(x) > bound * (1 + 1e-9) + 1e-12) else x
 
     def flies_out(lead: float, x: np.ndarray) -> bool:
@@ -772,10 +759,11 @@ OPENING_ROOM = 0.1  # m round an opening (sideways) kept for its windows
 APEX_BEYOND = 0.05  # m past the frame's depth a turn back through a gate just passed reaches
 
 
-def _through_openings(waypoints, guide: Trajectory, track, world, o: RacingOptions, a_max: float,
-                      keep: float):  # fmt: skip
-    """Where the plan's spline crosses a gate's opening between the crossings of the order
-    (lsy level 2's route goes out through gate 3 and back through it to gate 4), two windows
+def _through_openings(waypoints, guide: Trajectory, sampled, track, world, o: RacingOptions,
+                      a_max: float, keep: float):  # fmt: skip
+    """Where the plan's spline (`sampled`: its `guide_sections`) crosses a gate's opening
+    between the crossings of the order (lsy level 2's route goes out through gate 3 and back
+    through it to gate 4), two windows
     across that opening, at the entry and exit faces of its frame: centred on it, as wide as
     a gate's window (the margins, the line's margin and the shaping kept), the segments kept
     clear by the search, so the line threads the frame straight. Other pass windows of the
@@ -788,7 +776,6 @@ def _through_openings(waypoints, guide: Trajectory, track, world, o: RacingOptio
     shrink to nothing and the repairs run out (measured: most in-flight re-solves of level 2
     failed there)."""
     times = _guide_sections(guide)
-    sampled = guide_sections(guide)
     shift = shaping_shift(a_max, o)
     added = False
     for s, pts in enumerate(sampled):
@@ -1174,9 +1161,10 @@ def fast_line(
             if float(min_clearance(point[None, :], world.parts)[0]) > keep:
                 _place(waypoints, section, point, vel, world, keep, CORNER_WINDOW)
         order_passes(waypoints, guide)
+    sampled = guide_sections(guide)  # the plan's spline per section (openings, homotopy)
     if o.openings:  # last: the windows placed so far inside an opening give way to it
-        _through_openings(waypoints, guide, track, world, o, a_max, keep)
-    checks = LineChecks(world, guide, track, guide_sections(guide), moving, v_max, climb)
+        _through_openings(waypoints, guide, sampled, track, world, o, a_max, keep)
+    checks = LineChecks(world, guide, track, sampled, moving, v_max, climb)
     repairs = 0
     warm = False
     while True:

@@ -31,7 +31,9 @@ def test_the_route_back_through_gate_3_gets_windows_at_its_faces_and_a_turn_beyo
     o = rl.RacingOptions(openings=True)
     wps = rl._waypoints(plan, world, guide, guide.v_max, guide.a_max, o)
     keep = o.line_margin + rl.shaping_shift(guide.a_max, o) + rl.CHECK_GROW
-    rl._through_openings(wps, guide, plan.track, world, o, guide.a_max, keep)
+    rl._through_openings(
+        wps, guide, rl.guide_sections(guide), plan.track, world, o, guide.a_max, keep
+    )
     gate = plan.track.gate(3)
     frame, centre = np.asarray(gate.frame), np.asarray(gate.center)
     section = list(plan.track.order).index(4)  # gate 3 -> gate 4
