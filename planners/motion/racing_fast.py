@@ -142,16 +142,6 @@ def axis_sync(dx: float, v0: float, v1: float, A: float, V: float, T: float):
 
 
 @compiled
-def octant(theta: float, phi: float):
-    """A unit vector with positive components from two angles in [0, pi/2]."""
-    return (
-        math.cos(theta) * math.cos(phi),
-        math.sin(theta) * math.cos(phi),
-        math.sin(phi),
-    )
-
-
-@compiled
 def box_scale(wx: float, wy: float, wz: float, a_max: float, thrust: float, tan_tilt: float):
     """The largest s with every corner of the box s*(wx, wy, wz) (w unit, >= 0) in the vehicle's
     accelerations: |a| <= a_max, |a + g e_z| <= thrust (if > 0), lean <= atan(tan_tilt) (if > 0)."""
