@@ -858,6 +858,7 @@ def retime(wp: Waypoints, lim: Limits, P, V, T, ph, use):
 DESCENT_STEP = 0.25  # m/s: the first compass step of a waypoint's velocity
 DESCENT_MIN = 0.02  # m/s: the least
 MOVE_MIN = 0.003  # m: the least step of a crossing point
+DESCENT_MOVES = 12  # per waypoint: +-x, y, z of its velocity, +-u, w of its crossing, +-speed
 DESCENT_REACH = 0.8  # a step is not tried further when the second segment must lose 20 % to pay
 
 
@@ -943,14 +944,22 @@ def vector_descent(wp: Waypoints, lim: Limits, off, P, V, T, ph, use, sweeps: in
                 continue
             base = wp.weight[k - 1] * T2[k - 1] + wp.weight[k] * T2[k]
             moved_v = moved_p = False
-            for r in range(10):
-                d = (last[k] + r) % 10
-                if (d < 6 and step[k] < DESCENT_MIN) or (d >= 6 and move[k] < MOVE_MIN):
+            for r in range(DESCENT_MOVES):
+                d = (last[k] + r) % DESCENT_MOVES
+                vel_move = d < 6 or d >= 10
+                if (vel_move and step[k] < DESCENT_MIN) or (not vel_move and move[k] < MOVE_MIN):
                     continue
                 sgn = 1.0 if d % 2 == 0 else -1.0
+                old_v = V2[k].copy()
+                old_p = P2[k].copy()
                 if d < 6:
-                    old = V2[k, d // 2]
-                    V2[k, d // 2] = old + sgn * step[k]
+                    V2[k, d // 2] = old_v[d // 2] + sgn * step[k]
+                elif d >= 10:  # along the velocity: its speed, its direction kept
+                    s = math.sqrt(old_v[0] ** 2 + old_v[1] ** 2 + old_v[2] ** 2)
+                    if s < 1e-9:
+                        continue
+                    for i in range(3):
+                        V2[k, i] = old_v[i] * (1.0 + sgn * step[k] / s)
                 else:
                     a = (d - 6) // 2
                     old = off2[k, a]
@@ -963,14 +972,14 @@ def vector_descent(wp: Waypoints, lim: Limits, off, P, V, T, ph, use, sweeps: in
                     for i in range(3):  # every axis ends its last phase at the duration
                         ph2[k - 1, i, 4] = T2[k - 1] - ph2[k - 1, i, 1] - ph2[k - 1, i, 2]
                         ph2[k, i, 4] = T2[k] - ph2[k, i, 1] - ph2[k, i, 2]
-                    moved_v, moved_p = d < 6, d >= 6
+                    moved_v, moved_p = vel_move, not vel_move
                     last[k] = d
                     break
-                if d < 6:
-                    V2[k, d // 2] = old
+                if vel_move:
+                    V2[k] = old_v
                 else:
                     off2[k, (d - 6) // 2] = old
-                    P2[k] = position(k, wp, off2)
+                    P2[k] = old_p
             step[k] = step[k] * 1.5 if moved_v else step[k] * 0.5
             move[k] = move[k] * 1.5 if moved_p else move[k] * 0.5
     return P2, V2, T2, ph2, off2
