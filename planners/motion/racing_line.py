@@ -88,7 +88,8 @@ CORNER_WINDOW = 0.1  # m: half-width of a window round a corner of the plan at m
 # a replan's line: bounded
 # a re-solve in flight: 4 repairs, 8 rounds; under a wall-clock deadline (`timed`: the
 # replan's 50 ms wait) 0.2 s of CPU at most, and no polish begun after POLISH_IN_FLIGHT_S
-IN_FLIGHT = {"repairs": 4, "grid_rounds": 8, "total_limit_s": 0.2, "unstops": 1, "openings": True}
+IN_FLIGHT = {"repairs": 4, "grid_rounds": 8, "total_limit_s": 0.2, "unstops": 1, "openings": True,
+             "slides": 0, "halvings": 0}  # fmt: skip
 POLISH_IN_FLIGHT_S = 0.02
 CHECK_STEP = 0.04  # m between the samples of a segment the search keeps clear
 CHECK_GROW = 0.005  # m the search keeps beyond the line's margins (its check is coarser)
@@ -133,6 +134,7 @@ class _Waypoint:
     zone: bool = False  # the window where the line enters a speed zone (not a repair's)
     opening: bool = False  # a window in the opening of a gate passed on the way to another
     guide_t: float | None = None  # the guide's time at the window (else its nearest point's)
+    midway: bool = False  # a long segment's midpoint, free for the vector model (`_halved`)
 
 
 @dataclass(frozen=True)
@@ -1248,13 +1250,38 @@ def fast_line(
             waypoints, line, poly, shift, limits, o, geo, checks
         )
     if time.process_time() - cpu0 <= o.polish_limit_s:
-        problem = _problem(waypoints, o.tail_weight, geo)
-        off = np.array([w.offset for w in waypoints], dtype=float)
-        line, poly, shift = _vector_timed(line, poly, shift, problem, off, limits, o, checks)
+        # the vector model on the line, and on it with its pinning windows slid where that
+        # moved them: the faster of the two (a slide is judged on the box line)
+        kept = (waypoints, line, poly, shift)
+        slid = _slid(waypoints, line, poly, shift, limits, o, geo, checks, keep)
+        tries = [kept] if slid[1] is line else [kept, slid]
+        polished = [_polished(*q, limits, o, geo, checks, world, keep) for q in tries]
+        waypoints, line, poly, shift = min(polished, key=lambda q: q[1].gate_times()[-1] + q[3])
     traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
     flown = line if climb is None else climb.before(line)
-    passes = line_passes(waypoints, line.P, track.order, [w for w in waypoints if w.zone])
+    skip = [w for w in waypoints if w.zone or w.midway]
+    passes = line_passes(waypoints, line.P, track.order, skip)
     return FastLine(traj, flown, repairs, time.process_time() - cpu0, tau, passes)
+
+
+def _polished(waypoints, line, poly, shift, limits, o: RacingOptions, geo, checks, world, keep):
+    """The verified line under the vector model (`_vector_timed`), then with its long
+    segments halved (`_halved`, `halvings` rounds while it pays): (waypoints, line, poly,
+    shift), the line as it was where nothing passes the checks faster."""
+    problem = _problem(waypoints, o.tail_weight, geo)
+    off = np.array([w.offset for w in waypoints], dtype=float)
+    line, poly, shift = _vector_timed(line, poly, shift, problem, off, limits, o, checks)
+    for _ in range(o.halvings):
+        split, halved = _halved(waypoints, line, world, keep, o)
+        if halved is line:
+            break
+        problem = _problem(split, o.tail_weight, geo)
+        off = _offsets(split, halved.P)  # where the vector pass moved the crossings
+        timed = _vector_timed(halved, poly, shift, problem, off, limits, o, checks)
+        if timed[0] is halved:  # not kept: slower, or fails a check
+            break
+        waypoints, (line, poly, shift) = split, timed
+    return waypoints, line, poly, shift
 
 
 def _clean(line: PointMassLine, tau: float, checks: LineChecks) -> tuple[PPoly, float] | None:
@@ -1332,6 +1359,76 @@ def _unstopped(waypoints, line, poly, shift, limits, o: RacingOptions, geo, chec
     return waypoints, line, poly, shift
 
 
+PIN_EDGE = 0.9  # of a window's half width: a crossing this far out is pinned by its edge
+
+
+def _pinned(waypoints, line: PointMassLine) -> list[int]:
+    """The added windows (a plan's corner, a repair's; not a speed zone's or an opening's) the
+    solved line crosses at their edge: where the window, not the parts, holds the line."""
+    out = []
+    for k, w in enumerate(waypoints):
+        if w.kind != rf.KIND_PASS or w.zone or w.opening or w.half <= 0.0:
+            continue
+        if max(abs(w.offset[0]), abs(w.offset[1])) >= PIN_EDGE * w.half:
+            out.append(k)
+    return out
+
+
+SLIDE_WINDOW = 0.2  # m: half-width of a window moved under the line at most
+SLIDE_TRIES = 2  # re-solves of a slide round, the windows near a failure left where they were
+SLIDE_REACH = 0.3  # s: the moved windows this near a failure in time stay for the next try
+
+
+def _slid(waypoints, line, poly, shift, limits, o: RacingOptions, geo, checks, keep: float):
+    """The verified line with the windows that pin it moved under it: each window the line
+    crosses at its edge (`_pinned`) re-centred on its crossing (its half width as the room
+    there allows, SLIDE_WINDOW at most), all at once, the line re-solved round them and kept
+    if it passes every check and is faster. Where it fails a check, the moved windows within
+    SLIDE_REACH s of the failure stay where they were for the next try (SLIDE_TRIES at most).
+    `slides` rounds at most, stopping at the first that does not pay. A window on the plan's
+    corner holds the line within 0.1 m of the planner's path, which the fastest line need not
+    follow (measured on forest: the optimum passes 0.3-0.7 m from most of them)."""
+    v_max, a_max, tau = limits
+    for _ in range(o.slides):
+        moved = _pinned(waypoints, line)
+        kept = None
+        for _try in range(SLIDE_TRIES):
+            if not moved:
+                break
+            trial = [replace(w) for w in waypoints]
+            for k in moved:
+                w = trial[k]
+                point = w.pos + w.offset[0] * w.frame[0] + w.offset[1] * w.frame[2]
+                clear = float(min_clearance(point[None, :], checks.world.parts)[0])
+                w.pos, w.offset = point, (0.0, 0.0)
+                w.half = min(SLIDE_WINDOW, max(0.0, (clear - keep) / math.sqrt(2.0)))
+                w.dirty = True
+            apply_zones(trial, o.speed_zones)
+            try:
+                new = solve_windows(trial, moved, v_max, a_max, o, tail_weight=o.tail_weight,
+                                    geo=geo, reach=UNSTOP_REACH)  # fmt: skip
+            except PlanningError:
+                break
+            shaped, where = _verified(new, tau, checks)
+            if shaped is not None:
+                faster = new.gate_times()[-1] + shaped[1] < line.gate_times()[-1] + shift
+                down = _way_down(new, checks.world) >= min(_way_down(line, checks.world), 0.0)
+                if faster and down:
+                    kept = (trial, new, shaped)
+                break
+            times = new.times
+            near = set()
+            for tc in where:  # the moved windows near a failure, else the nearest one
+                gap = np.abs(times[moved] - tc)
+                near |= {k for k, g in zip(moved, gap, strict=True) if g <= SLIDE_REACH}
+                near.add(moved[int(np.argmin(gap))])
+            moved = [k for k in moved if k not in near]
+        if kept is None:
+            break
+        waypoints, line, (poly, shift) = kept
+    return waypoints, line, poly, shift
+
+
 def _vector_timed(
     line, poly, shift, wp: rf.Waypoints, off, limits, o: RacingOptions, checks: LineChecks
 ):
@@ -1382,6 +1479,73 @@ def _vector_timed(
         else:
             new, use = taken, left
     return line, poly, shift
+
+
+HALVE_S = 0.3  # s: a segment at least this long gets a free midpoint for the vector model
+
+
+def _offsets(waypoints, P: np.ndarray) -> np.ndarray:
+    """(n, 2) crossing offsets of points P in the waypoints' windows (0 where none)."""
+    off = np.zeros((len(waypoints), 2))
+    for k, w in enumerate(waypoints):
+        if w.half > 0.0:
+            d = P[k] - w.pos
+            off[k] = (float(d @ w.frame[0]), float(d @ w.frame[2]))
+    return off
+
+
+def _split_phase(ph: np.ndarray, at: float) -> tuple[np.ndarray, np.ndarray]:
+    """One axis's box profile (a1, t1, tc, a2, t2) cut at time `at`: the two profiles."""
+    a1, t1, tc, a2, t2 = ph
+    d1, d2 = min(at, t1), float(np.clip(at - t1, 0.0, tc))
+    d3 = float(np.clip(at - t1 - tc, 0.0, t2))
+    return np.array([a1, d1, d2, a2, d3]), np.array([a1, t1 - d1, tc - d2, a2, t2 - d3])
+
+
+def _halved(waypoints, line: PointMassLine, world: World, keep: float, o: RacingOptions):
+    """(waypoints, line) with every segment of at least HALVE_S s (but the run-out to a free
+    end) cut at its middle: a midpoint window there (across the line, as wide as the room
+    allows, MAX_WINDOW at most) that the vector descent may move, and its velocity. Two
+    two-phase vector profiles are four phases: nearer the point-mass optimum's turning
+    acceleration over a long segment than one (measured on aer1217: its two long segments
+    lost 0.03 s each to the optimum). The same line: the box profiles are cut, not changed."""
+    if o.retimes <= 0 or o.descents <= 0:
+        return waypoints, line
+    long = [j for j in range(len(line.T)) if line.T[j] >= HALVE_S
+            and line.kinds[j + 1] != rf.KIND_FREE]  # fmt: skip
+    if not long:
+        return waypoints, line
+    mids = line.times[long] + 0.5 * line.T[long]
+    pm, vm, _ = _pm_states(line, mids, mids)
+    wps, P, V, T, ph, kinds, sects = [], [], [], [], [], [], []
+    for j, w in enumerate(waypoints):
+        wps.append(w)
+        P.append(line.P[j]), V.append(line.V[j]), kinds.append(line.kinds[j])
+        sects.append(line.sections[j])
+        if j == len(line.T):
+            break
+        if j not in long:
+            T.append(line.T[j]), ph.append(line.phases[j])
+            continue
+        q = long.index(j)
+        half_t = 0.5 * float(line.T[j])
+        cut = [_split_phase(line.phases[j, i], half_t) for i in range(3)]
+        m = _Waypoint(rf.KIND_PASS, pm[q].copy(), section=w.section, midway=True,
+                      check=w.check, vcap=w.vcap, vel=vm[q].copy())  # fmt: skip
+        n = vm[q] / max(float(np.linalg.norm(vm[q])), 1e-9)
+        u = np.cross([0.0, 0.0, 1.0], n)
+        u = u / np.linalg.norm(u) if np.linalg.norm(u) > 1e-6 else np.array([1.0, 0.0, 0.0])
+        m.frame = np.array([u, n, np.cross(n, u)])
+        clear = float(min_clearance(pm[q][None, :], world.parts)[0])
+        m.half = min(MAX_WINDOW, max(0.0, (clear - keep) / math.sqrt(2.0)))
+        m.solved = vm[q].copy()
+        wps.append(m)
+        P.append(pm[q]), V.append(vm[q]), kinds.append(rf.KIND_PASS), sects.append(w.section)
+        T.extend([half_t, float(line.T[j]) - half_t])
+        ph.append(np.array([c[0] for c in cut])), ph.append(np.array([c[1] for c in cut]))
+    halved = replace(line, P=np.array(P), V=np.array(V), T=np.array(T), phases=np.array(ph),
+                     kinds=np.array(kinds), sections=np.array(sects))  # fmt: skip
+    return wps, halved
 
 
 def _taken_back(line: PointMassLine, tried: PointMassLine, use: np.ndarray, wp, lim):
