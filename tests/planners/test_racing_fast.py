@@ -267,3 +267,16 @@ def test_the_vector_descent_only_shortens_and_keeps_the_gates_limits():
     _assert_joins_the_states(P2, V2, T2, ph2)
     again = rf.vector_descent(wp, lim, off, P, V, T, ph, use, 8)
     assert all(np.array_equal(a, b) for a, b in zip(again, (P2, V2, T2, ph2, off2), strict=True))
+
+
+def test_a_descent_step_that_does_not_pay_leaves_the_point_where_the_line_has_it():
+    """A second vector pass starts from a line whose crossings the first one moved: a tried
+    step of a crossing that does not pay puts the point back where the line has it (not
+    where its offsets say), so every segment still joins its states."""
+    rf, wp, lim, off, (P, V, T, ph, _) = _searched_two_gates()
+    use = np.ones(3, dtype=np.bool_)
+    T, ph, _ = rf.retime(wp, lim, P, V, T, ph, use)
+    moved = np.clip(off + np.array([[0.0, 0.0], [0.02, -0.02], [-0.02, 0.02], [0.0, 0.0]]),
+                    -0.05, 0.05)  # fmt: skip
+    P2, V2, T2, ph2, _ = rf.vector_descent(wp, lim, moved, P, V, T, ph, use, 8)
+    _assert_joins_the_states(P2, V2, T2, ph2)
