@@ -1255,8 +1255,9 @@ def fast_line(
         kept = (waypoints, line, poly, shift)
         slid = _slid(waypoints, line, poly, shift, limits, o, geo, checks, keep)
         tries = [kept] if slid[1] is line else [kept, slid]
-        polished = [_polished(*q, limits, o, geo, checks, world, keep) for q in tries]
-        waypoints, line, poly, shift = min(polished, key=lambda q: q[1].gate_times()[-1] + q[3])
+        timed = [_vectored(*q, limits, o, geo, checks) for q in tries]
+        best = min(timed, key=lambda q: q[1].gate_times()[-1] + q[3])
+        waypoints, line, poly, shift = _halvings(*best, limits, o, geo, checks, world, keep)
     traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
     flown = line if climb is None else climb.before(line)
     skip = [w for w in waypoints if w.zone or w.midway]
@@ -1264,13 +1265,17 @@ def fast_line(
     return FastLine(traj, flown, repairs, time.process_time() - cpu0, tau, passes)
 
 
-def _polished(waypoints, line, poly, shift, limits, o: RacingOptions, geo, checks, world, keep):
-    """The verified line under the vector model (`_vector_timed`), then with its long
-    segments halved (`_halved`, `halvings` rounds while it pays): (waypoints, line, poly,
-    shift), the line as it was where nothing passes the checks faster."""
+def _vectored(waypoints, line, poly, shift, limits, o: RacingOptions, geo, checks):
+    """(waypoints, line, poly, shift): the verified line under the vector model
+    (`_vector_timed`), the line as it was where nothing passes the checks faster."""
     problem = _problem(waypoints, o.tail_weight, geo)
     off = np.array([w.offset for w in waypoints], dtype=float)
-    line, poly, shift = _vector_timed(line, poly, shift, problem, off, limits, o, checks)
+    return waypoints, *_vector_timed(line, poly, shift, problem, off, limits, o, checks)
+
+
+def _halvings(waypoints, line, poly, shift, limits, o: RacingOptions, geo, checks, world, keep):
+    """The vector model again with the line's long segments halved (`_halved`), `halvings`
+    rounds while it pays: (waypoints, line, poly, shift)."""
     for _ in range(o.halvings):
         split, halved = _halved(waypoints, line, world, keep, o)
         if halved is line:
@@ -1375,6 +1380,9 @@ def _pinned(waypoints, line: PointMassLine) -> list[int]:
 
 
 SLIDE_WINDOW = 0.2  # m: half-width of a window moved under the line at most
+# a line pinned at more windows is not slid: they would be re-solved at once, most of the line
+# (measured: forest's 19 cut a tree in every try, for 0.4 s of CPU)
+SLIDE_MOST = 8
 SLIDE_TRIES = 2  # re-solves of a slide round, the windows near a failure left where they were
 SLIDE_REACH = 0.3  # s: the moved windows this near a failure in time stay for the next try
 
@@ -1391,6 +1399,8 @@ def _slid(waypoints, line, poly, shift, limits, o: RacingOptions, geo, checks, k
     v_max, a_max, tau = limits
     for _ in range(o.slides):
         moved = _pinned(waypoints, line)
+        if len(moved) > SLIDE_MOST:
+            break
         kept = None
         for _try in range(SLIDE_TRIES):
             if not moved:
