@@ -12,7 +12,10 @@
    waypoints along the path. Once the line is verified, its segments are re-timed by a
    two-phase vector profile (common switch times, one acceleration per phase anywhere in the
    vehicle's set, not a box per axis) and its velocities and crossing points moved under that
-   model (`_vector_timed`), kept where the result passes the same checks and is faster.
+   model (`_vector_timed`), kept where the result passes the same checks and is faster; then
+   once more with its long segments halved (`_halved`: a free midpoint each, four phases). Before
+   that, the windows the line crosses at their edge are slid under it (`_slid`), and the faster
+   of the two lines under the vector model is kept.
 2. Shaped: the acceleration is averaged over a window tau = 2 a_max / jerk_max (a box filter of
    the position). An average of points of a convex set stays in it, so speed, acceleration,
    thrust and lean limits still hold; a jump of at most 2 a_max across the window makes the jerk
