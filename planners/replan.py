@@ -149,10 +149,14 @@ class InFlight:
     last gate before it stops (`planners.motion.racing_ground.run_out`, lsy's clock). `reuse`:
     leg paths flown (the race plan's, the last replan's); a leg with the same ends whose path
     is still free keeps it instead of being planned again (the planner's corners, and with
-    them the line's route, stay as they were)."""
+    them the line's route, stay as they were). `seed`: the racing line's re-solve starts
+    from the line flown (`planners.motion.racing_warm`); off: on lsy level 2 it made the
+    re-solves 1.2 % faster but cost 14 % more CPU (the seeded search is redone cold where it
+    comes out slower), and without that guard it saved 6 % CPU and lost 2.9 %."""
 
     run_out: bool = False
     reuse: tuple = ()
+    seed: bool = False
 
 
 APPROACH_STEP = 0.05  # m between the approach points tried along a gate's normal
@@ -334,6 +338,7 @@ def replan_rest(
     if limits.method == "time-optimal" and lead is None:
         from planners.errors import FlightError, PlanningError
         from planners.motion.racing_line import racing_rest
+        from planners.motion.racing_warm import flown_line
 
         # the openings shrink by the replan world's margins (nominal: the objects seen are
         # known), not by the inflation of the track's uncertainty
@@ -342,7 +347,8 @@ def replan_rest(
         try:
             line = racing_rest(new, waypoints, segments, line_track, order[next_gate:], world,
                                vel, line_options(limits, racing),
-                               timed=line_wait_s is not None)  # fmt: skip
+                               timed=line_wait_s is not None,
+                               flown=flown_line(traj, t) if flight.seed else None)  # fmt: skip
         except (PlanningError, FlightError) as e:  # incl. a gate the known margins close
             line, fallback = None, " ".join(e.lines)
         line_cpu, wall = time.process_time() - c0, time.perf_counter() - w0

@@ -76,6 +76,7 @@ from planners.motion.racing_sensing import (
 )
 from planners.motion.racing_trajectory import as_trajectory
 from planners.motion.racing_types import METHOD, RacingInfo, RacingOptions, UnflyableGate
+from planners.motion.racing_warm import SEED_SLACK, SEEDED_ROUNDS, seed_waypoints
 from planners.motion.settings import A_MAX, V_MAX
 from planners.motion.spline import PathCurve, Piece
 
@@ -108,6 +109,7 @@ STOP_SPEED = 0.05  # m/s: an added waypoint the line crosses slower than this is
 GROUND_CLEAR = 0.05  # m
 GROUND_REACH = 0.03  # m
 CLIMB_M = GROUND_CLEAR  # m a ground start's point mass climbs straight up before the search
+FIXED_KINDS = (rf.KIND_START, rf.KIND_END)  # waypoints whose velocity the search does not choose
 
 
 # ---- the problem ----------------------------------------------------------------------------
@@ -364,6 +366,34 @@ def solve_point_mass(
     if not math.isfinite(cost):
         raise PlanningError("racing line: no velocities join the waypoints within the limits")
     return _line(waypoints, wp, lim, off, vel, o.min_gate_speed, cpu0)
+
+
+def seeded_solve(waypoints, v_max: float, a_max: float, o: RacingOptions, geo, flown_lap: float):
+    """`solve_point_mass` round the waypoints' seeds (`racing_warm.seed_waypoints`), with
+    `SEEDED_ROUNDS`; a line slower than `flown_lap` (the flown line's rest) by more than
+    `SEED_SLACK` is searched cold too (its seeds dropped), and the faster of the two kept."""
+    offsets = [w.offset for w in waypoints]
+    try:
+        line = solve_point_mass(waypoints, v_max, a_max, replace(o, warm_rounds=SEEDED_ROUNDS),
+                                tail_weight=o.tail_weight, warm=True, geo=geo)  # fmt: skip
+    except PlanningError:
+        line = None
+    if line is not None and line.lap <= (1.0 + SEED_SLACK) * flown_lap:
+        return line
+    found = [(w.solved, w.offset) for w in waypoints]
+    for w, off in zip(waypoints, offsets, strict=True):
+        w.solved, w.offset = None, off
+    try:
+        cold = solve_point_mass(waypoints, v_max, a_max, o, tail_weight=o.tail_weight, geo=geo)
+    except PlanningError:
+        cold = None
+    if line is None or (cold is not None and cold.lap < line.lap):
+        if cold is None:
+            raise PlanningError("racing line: no velocities join the waypoints within the limits")
+        return cold
+    for w, (sol, off) in zip(waypoints, found, strict=True):
+        w.solved, w.offset = sol, off
+    return line
 
 
 def _frozen(w: _Waypoint, kind: int) -> _Waypoint:
@@ -1132,10 +1162,12 @@ def fast_line(
     options: RacingOptions,
     guide: Trajectory,
     start_vel: np.ndarray | None = None,
+    seed_from=None,
 ) -> FastLine:
     """The verified, shaped point-mass line along `plan`, `guide` its spline (the homotopy and
     the repairs' waypoints). `start_vel`: the line starts in flight at `guide.start` with this
-    velocity (a replan), its time 0 the start's."""
+    velocity (a replan), its time 0 the start's. `seed_from` (`racing_warm.FlownLine`): the
+    line being flown, which the search starts from (`planners.motion.racing_warm`)."""
     compile_kernels()
     cpu0 = time.process_time()
     o = options
@@ -1165,6 +1197,7 @@ def fast_line(
     if o.openings:  # last: the windows placed so far inside an opening give way to it
         _through_openings(waypoints, guide, sampled, track, world, o, a_max, keep)
     checks = LineChecks(world, guide, track, sampled, moving, v_max, climb)
+    seeded = seed_from is not None and seed_waypoints(waypoints, seed_from, FIXED_KINDS) > 0
     repairs = 0
     warm = False
     while True:
@@ -1173,6 +1206,8 @@ def fast_line(
             dirty = [k for k, w in enumerate(waypoints) if w.dirty]
             line = solve_windows(waypoints, dirty, v_max, a_max, o, tail_weight=o.tail_weight,
                                  geo=geo)  # fmt: skip
+        elif seeded:  # round the flown line's velocities (`racing_warm`)
+            line = seeded_solve(waypoints, v_max, a_max, o, geo, seed_from.lap)
         else:
             line = solve_point_mass(waypoints, v_max, a_max, o, tail_weight=o.tail_weight,
                                     geo=geo)  # fmt: skip
@@ -1542,11 +1577,14 @@ def racing_rest(
     start_vel: np.ndarray,
     options: RacingOptions | None = None,
     timed: bool = True,
+    flown=None,
 ) -> Trajectory:
     """The racing line over the rest of a race from a state in flight (`planners.replan`):
     `guide` the replanned spline from the current position along `waypoints` (its gate rows
     `gate_segments`), through `gate_ids` of `known` in order; `PlanningError` if no line.
-    `timed` False: no CPU limit (a flight with a fixed latency must not depend on the load)."""
+    `timed` False: no CPU limit (a flight with a fixed latency must not depend on the load).
+    `flown` (`planners.motion.racing_warm.FlownLine`): the line being flown from this start,
+    which the search starts from; None: a cold search."""
     from types import SimpleNamespace
 
     track = replace(known, order=tuple(gate_ids))
@@ -1569,7 +1607,8 @@ def racing_rest(
         o = replace(o, polish_limit_s=POLISH_IN_FLIGHT_S)
     else:  # bounded by its repairs alone: the same line on any machine
         o = replace(o, total_limit_s=math.inf)
-    fast = fast_line(rest, world, guide.v_max, guide.a_max, o, guide, start_vel=start_vel)
+    fast = fast_line(rest, world, guide.v_max, guide.a_max, o, guide, start_vel=start_vel,
+                     seed_from=flown)  # fmt: skip
     info = RacingInfo(
         method=METHOD,
         status="solved (in flight)",

@@ -1,0 +1,79 @@
+"""A re-solve in flight seeded from the line being flown (`planners.motion.racing_warm`)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from collision.gates import gates_passed
+from collision.world import World
+from experiments.tracks import load_track
+from experiments.trials import true_track
+from planners.motion.racing_ground import lsy_plan
+from planners.motion.racing_line import dense_times
+from planners.motion.racing_warm import SEED_REACH, flown_line, nearest_in_order
+from planners.motion.settings import TrajectorySettings
+from planners.motion.trajectory import build_trajectory
+from planners.problem import Budget
+from planners.race import plan_race
+from planners.replan import InFlight, replan_rest
+from planners.settings import PlanSettings
+
+LINE = TrajectorySettings(method="time-optimal")
+PLAN = PlanSettings(iterations=300)
+
+
+def test_a_route_through_one_place_twice_matches_each_pass_to_its_own_waypoint():
+    """lsy level 2 flies back through gate 3's opening: the nearest sample alone would give
+    both of its waypoints the same pass."""
+    out = np.linspace(0.0, 1.0, 11)
+    samples = np.array([[x, 0.0, 0.0] for x in out] + [[x, 0.1, 0.0] for x in out[::-1]])
+    points = np.array([[0.5, 0.05, 0.0], [0.9, 0.0, 0.0], [0.5, 0.05, 0.0]])
+    idx, dist = nearest_in_order(points, samples)
+    assert list(idx) == [5, 9, 16]  # out at x 0.5, on to 0.9, back at x 0.5
+    assert np.allclose(dist, [0.05, 0.0, 0.05])
+
+
+@pytest.fixture(scope="module")
+def racing():
+    track = load_track("lsy-level2")
+    nominal = track.nominal()
+    world = World.from_track(nominal)
+    plan = plan_race(nominal, "biased-rrtstar", {}, seed=0, budget=Budget(iterations=300))
+    flown = lsy_plan(plan, world)
+    line = build_trajectory(flown, world, LINE)
+    spline = build_trajectory(flown, world)
+    known = true_track(track, 0, 0)
+    return known, World.from_track(known.nominal()), line, spline
+
+
+def test_only_a_racing_line_seeds_a_re_solve(racing):
+    _, _, line, spline = racing
+    assert line.method == "time-optimal", (line.info or {}).get("fallback")
+    assert flown_line(spline, 1.5) is None
+    seed = flown_line(line, 1.5)
+    assert seed is not None and seed.t[0] == 0.0
+    assert np.allclose(seed.pos[0], line.states(1.5)[0][0])
+    assert seed.lap == pytest.approx(line.gate_times[-1] - 1.5)
+
+
+def test_a_seeded_re_solve_is_a_verified_line_from_the_state_in_flight(racing):
+    known, world, line, _ = racing
+    t = 2.5  # past gate 2 (at 1.5 s the cold re-solve fails its repairs too)
+    next_gate = int(np.sum(np.asarray(line.gate_times) <= t))
+    res = replan_rest(known, world, PLAN, LINE, line, t, next_gate, 0,
+                      flight=InFlight(seed=True))  # fmt: skip
+    new = res.trajectory
+    assert new is not None and new.method == "time-optimal", res.line_fallback
+    (p0,), _, _ = new.states(0.0)
+    assert np.linalg.norm(p0 - line.states(t)[0][0]) < 0.015
+    pts = new.states(dense_times(new.curve.poly, 4.0))[0]
+    assert not world.segments_collide(pts[:-1], pts[1:]).any()
+    rest = known.order[next_gate:]
+    assert gates_passed(pts, replace(known, order=tuple(rest))) == list(rest)
+    # the flown line passes near the re-solve's gates: their grids start round its velocities
+    seed = flown_line(line, t)
+    centres = np.array([known.gate(g).center for g in rest], dtype=float)
+    assert (nearest_in_order(centres, seed.pos)[1] <= SEED_REACH).any()
