@@ -8,10 +8,12 @@ it against python-fcl's `fcl.distance` on the same shapes.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
+from collision.compiled import compiled
 from collision.parts import BoxPart, CylinderPart, Part
 
 
@@ -67,3 +69,52 @@ def min_clearance(points: np.ndarray, parts: Sequence[Part]) -> tuple[float, str
         return float("inf"), "", 0
     i, j = np.unravel_index(np.argmin(d), d.shape)
     return float(d[i, j]), parts[j].name, int(i)
+
+
+@compiled
+def _nearest(p, box_c, box_axes, box_half, cyl):
+    """(distance, part column, point index) of the least of `part_distances`' formulas over
+    points x parts, boxes first then cylinders (their order in the parts); ties: the first
+    point, then the first part, as numpy's argmin over the (N, P) matrix."""
+    best, arg_part, arg_point = math.inf, -1, 0
+    nb, nc = box_c.shape[0], cyl.shape[0]
+    for i in range(p.shape[0]):
+        for k in range(nb + nc):
+            if k < nb:
+                out2, inside = 0.0, -math.inf
+                for r in range(3):
+                    local = 0.0
+                    for c in range(3):
+                        local += (p[i, c] - box_c[k, c]) * box_axes[k, r, c]
+                    q = abs(local) - box_half[k, r]
+                    out2 += max(q, 0.0) ** 2
+                    inside = max(inside, q)
+                d = math.sqrt(out2) + min(inside, 0.0)
+            else:
+                j = k - nb
+                dr = math.hypot(p[i, 0] - cyl[j, 0], p[i, 1] - cyl[j, 1]) - cyl[j, 2]
+                dz = abs(p[i, 2] - 0.5 * (cyl[j, 3] + cyl[j, 4])) - 0.5 * (cyl[j, 4] - cyl[j, 3])
+                d = math.hypot(max(dr, 0.0), max(dz, 0.0)) + min(max(dr, dz), 0.0)
+            if d < best:
+                best, arg_part, arg_point = d, k, i
+    return best, arg_part, arg_point
+
+
+def nearest_approach(points: np.ndarray, parts: Sequence[Part]) -> tuple[float, str, int]:
+    """`min_clearance` for many points (a line's dense samples: ~1000 x 40 parts, where the
+    (N, P) matrix cost a re-solve in flight 7 ms of its 50 ms wait), compiled, without the
+    matrix; the same formulas, to within rounding."""
+    p = np.ascontiguousarray(np.asarray(points, dtype=float).reshape(-1, 3))
+    box = [k for k, part in enumerate(parts) if isinstance(part, BoxPart)]
+    cyl = [k for k, part in enumerate(parts) if not isinstance(part, BoxPart)]
+    if not parts or len(p) == 0:
+        return float("inf"), "", 0
+    box_c = np.array([parts[k].center for k in box], dtype=float).reshape(-1, 3)
+    box_axes = np.array([parts[k].axes for k in box], dtype=float).reshape(-1, 3, 3)
+    box_half = np.array([parts[k].half for k in box], dtype=float).reshape(-1, 3)
+    cyl_rows = np.array(
+        [[*parts[k].xy, parts[k].radius, parts[k].z_low, parts[k].z_high] for k in cyl],
+        dtype=float,
+    ).reshape(-1, 5)
+    d, k, i = _nearest(p, box_c, box_axes, box_half, cyl_rows)
+    return float(d), parts[(box + cyl)[k]].name, int(i)

@@ -7,7 +7,7 @@ import numpy as np
 from scipy.interpolate import PPoly
 
 from collision.world import World
-from planners.motion.clearance import min_clearance
+from planners.motion.clearance import nearest_approach
 from planners.motion.curve import Trajectory
 from planners.motion.racing_types import METHOD
 from planners.motion.spline import PathCurve
@@ -28,7 +28,7 @@ def as_trajectory(
     `pts` its dense samples; `limits` are (v_max, a_max, the spline's gain, unused by the line
     but kept so the record reads the same)."""
     v_max, a_max, gain = limits
-    clearance, part, _ = min_clearance(pts, world.parts)
+    clearance, part, _ = nearest_approach(pts, world.parts)
     return Trajectory(
         curve=curve,
         time_map=PPoly(np.array([[1.0], [0.0]]), np.array([0.0, duration])),

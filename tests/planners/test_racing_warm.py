@@ -77,3 +77,20 @@ def test_a_seeded_re_solve_is_a_verified_line_from_the_state_in_flight(racing):
     seed = flown_line(line, t)
     centres = np.array([known.gate(g).center for g in rest], dtype=float)
     assert (nearest_in_order(centres, seed.pos)[1] <= SEED_REACH).any()
+
+
+def test_a_lines_nearest_approach_is_min_clearance_compiled(racing):
+    """The line's record takes its clearance from `nearest_approach` (the re-solve's dense
+    samples against every part without the (N, P) matrix): the same as `min_clearance`."""
+    from planners.motion.clearance import min_clearance, nearest_approach
+
+    _, world, line, _ = racing
+    pts = line.states(np.linspace(0.0, line.duration, 700))[0]
+    pts = np.vstack([pts, [[0.0, 0.0, 0.0]], world.parts[0].center])  # on the ground, inside
+    d, name, i = nearest_approach(pts, world.parts)
+    d0, name0, i0 = min_clearance(pts, world.parts)
+    assert d == pytest.approx(d0, abs=1e-12) and d < 0 and (name, i) == (name0, i0)
+    d, name, i = nearest_approach(pts[:700], world.parts)
+    d0, name0, i0 = min_clearance(pts[:700], world.parts)
+    assert d == pytest.approx(d0, abs=1e-12) and (name, i) == (name0, i0)
+    assert nearest_approach(pts, [])[0] == float("inf")
