@@ -149,10 +149,8 @@ class InFlight:
     last gate before it stops (`planners.motion.racing_ground.run_out`, lsy's clock). `reuse`:
     leg paths flown (the race plan's, the last replan's); a leg with the same ends whose path
     is still free keeps it instead of being planned again (the planner's corners, and with
-    them the line's route, stay as they were). `seed`: the racing line's re-solve starts
-    from the line flown (`planners.motion.racing_warm`); off: on lsy level 2 it made the
-    re-solves 1.2 % faster but cost 14 % more CPU (the seeded search is redone cold where it
-    comes out slower), and without that guard it saved 6 % CPU and lost 2.9 %."""
+    them the line's route, stay as they were). `seed`: the racing line's re-solve searches
+    only what changed since the line flown (`planners.motion.racing_warm`)."""
 
     run_out: bool = False
     reuse: tuple = ()

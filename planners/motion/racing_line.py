@@ -76,7 +76,7 @@ from planners.motion.racing_sensing import (
 )
 from planners.motion.racing_trajectory import as_trajectory
 from planners.motion.racing_types import METHOD, RacingInfo, RacingOptions, UnflyableGate
-from planners.motion.racing_warm import SEED_SLACK, SEEDED_ROUNDS, seed_waypoints
+from planners.motion.racing_warm import FROZEN_REACH, SEEDED_ROUNDS, flown_crossings
 from planners.motion.settings import A_MAX, V_MAX
 from planners.motion.spline import PathCurve, Piece
 
@@ -109,7 +109,6 @@ STOP_SPEED = 0.05  # m/s: an added waypoint the line crosses slower than this is
 GROUND_CLEAR = 0.05  # m
 GROUND_REACH = 0.03  # m
 CLIMB_M = GROUND_CLEAR  # m a ground start's point mass climbs straight up before the search
-FIXED_KINDS = (rf.KIND_START, rf.KIND_END)  # waypoints whose velocity the search does not choose
 
 
 # ---- the problem ----------------------------------------------------------------------------
@@ -368,32 +367,35 @@ def solve_point_mass(
     return _line(waypoints, wp, lim, off, vel, o.min_gate_speed, cpu0)
 
 
-def seeded_solve(waypoints, v_max: float, a_max: float, o: RacingOptions, geo, flown_lap: float):
-    """`solve_point_mass` round the waypoints' seeds (`racing_warm.seed_waypoints`), with
-    `SEEDED_ROUNDS`; a line slower than `flown_lap` (the flown line's rest) by more than
-    `SEED_SLACK` is searched cold too (its seeds dropped), and the faster of the two kept."""
-    offsets = [w.offset for w in waypoints]
-    try:
-        line = solve_point_mass(waypoints, v_max, a_max, replace(o, warm_rounds=SEEDED_ROUNDS),
-                                tail_weight=o.tail_weight, warm=True, geo=geo)  # fmt: skip
-    except PlanningError:
-        line = None
-    if line is not None and line.lap <= (1.0 + SEED_SLACK) * flown_lap:
+def frozen_solve(waypoints, v_max: float, a_max: float, o: RacingOptions, geo, seed_from):
+    """The search over what changed only: the waypoints the flown line still crosses as they
+    are keep its crossing and velocity (`racing_warm.flown_crossings`), the others and those
+    within `FROZEN_REACH` of them are searched (`solve_windows`, the changed ones over their
+    whole grid), the chain then re-timed. None (the waypoints as they were: the caller
+    searches cold) when the flown line serves no waypoint or the kept states do not join."""
+    saved = [w.offset for w in waypoints]
+    ok = flown_crossings(waypoints, seed_from, v_max, o.min_gate_speed)
+    line = None
+    if any(ok):
+        dirty = [0] + [k for k, w in enumerate(waypoints) if not ok[k] and not _fixed_kind(w)]
+        for k in dirty:
+            if not _fixed_kind(waypoints[k]):
+                waypoints[k].solved = None
+        try:
+            line = solve_windows(waypoints, dirty, v_max, a_max,
+                                 replace(o, warm_rounds=SEEDED_ROUNDS), tail_weight=o.tail_weight,
+                                 geo=geo, reach=FROZEN_REACH)  # fmt: skip
+        except PlanningError:
+            line = None
+    if line is not None:
         return line
-    found = [(w.solved, w.offset) for w in waypoints]
-    for w, off in zip(waypoints, offsets, strict=True):
-        w.solved, w.offset = None, off
-    try:
-        cold = solve_point_mass(waypoints, v_max, a_max, o, tail_weight=o.tail_weight, geo=geo)
-    except PlanningError:
-        cold = None
-    if line is None or (cold is not None and cold.lap < line.lap):
-        if cold is None:
-            raise PlanningError("racing line: no velocities join the waypoints within the limits")
-        return cold
-    for w, (sol, off) in zip(waypoints, found, strict=True):
-        w.solved, w.offset = sol, off
-    return line
+    for w, off in zip(waypoints, saved, strict=True):
+        w.solved, w.offset, w.dirty = None, off, True
+    return None
+
+
+def _fixed_kind(w: _Waypoint) -> bool:
+    return w.kind not in (rf.KIND_GATE, rf.KIND_PASS)
 
 
 def _frozen(w: _Waypoint, kind: int) -> _Waypoint:
@@ -1197,17 +1199,17 @@ def fast_line(
     if o.openings:  # last: the windows placed so far inside an opening give way to it
         _through_openings(waypoints, guide, sampled, track, world, o, a_max, keep)
     checks = LineChecks(world, guide, track, sampled, moving, v_max, climb)
-    seeded = seed_from is not None and seed_waypoints(waypoints, seed_from, FIXED_KINDS) > 0
+    frozen = None if seed_from is None else frozen_solve(waypoints, v_max, a_max, o, geo, seed_from)
     repairs = 0
     warm = False
     while True:
         apply_zones(waypoints, o.speed_zones)  # the caps of the segments as they now are
-        if warm:  # a repair: re-solved round what changed
+        if frozen is not None:  # the first line, searched where it changed only
+            line, frozen = frozen, None
+        elif warm:  # a repair: re-solved round what changed
             dirty = [k for k, w in enumerate(waypoints) if w.dirty]
             line = solve_windows(waypoints, dirty, v_max, a_max, o, tail_weight=o.tail_weight,
                                  geo=geo)  # fmt: skip
-        elif seeded:  # round the flown line's velocities (`racing_warm`)
-            line = seeded_solve(waypoints, v_max, a_max, o, geo, seed_from.lap)
         else:
             line = solve_point_mass(waypoints, v_max, a_max, o, tail_weight=o.tail_weight,
                                     geo=geo)  # fmt: skip
@@ -1607,8 +1609,14 @@ def racing_rest(
         o = replace(o, polish_limit_s=POLISH_IN_FLIGHT_S)
     else:  # bounded by its repairs alone: the same line on any machine
         o = replace(o, total_limit_s=math.inf)
-    fast = fast_line(rest, world, guide.v_max, guide.a_max, o, guide, start_vel=start_vel,
-                     seed_from=flown)  # fmt: skip
+    try:
+        fast = fast_line(rest, world, guide.v_max, guide.a_max, o, guide, start_vel=start_vel,
+                         seed_from=flown)  # fmt: skip
+    except PlanningError:
+        if flown is None:
+            raise
+        # a line started from the flown one that fails its repairs: the cold search's turn
+        fast = fast_line(rest, world, guide.v_max, guide.a_max, o, guide, start_vel=start_vel)
     info = RacingInfo(
         method=METHOD,
         status="solved (in flight)",
