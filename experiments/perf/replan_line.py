@@ -1,18 +1,24 @@
 """The racing line in flight: how long re-solving the remaining gates from a state takes.
 
     python -m experiments.perf.replan_line [--track NAME] [--trials N] [--step S] [--seed N]
+        [--again S]
 
 Plans the track as `gateplan race --uncertainty replan --trajectory time-optimal` does (the
 nominal world, the trajectory from the ground), then for each of the first N true tracks of
 the seed and every S seconds along the first trajectory replans the rest of the race as a
 replan in flight would, with everything of the true track known (`planners.replan.replan_rest`
-from the reference's position and velocity at that moment): once with the spline (the
+from the reference's position and velocity at that moment, on past the last gate and keeping
+the leg paths still free as flights do: `InFlight(run_out, reuse)`): once with the spline (the
 baseline, in the same process) and once with `--trajectory time-optimal`, which re-solves the
-compiled racing line from that state (bounded: `planners.motion.racing_line.IN_FLIGHT`), or
-keeps the spline and says why. Printed: how many re-solves made a line, the line's re-solve CPU time
-(median, p90, max; `time.process_time` of this process, so a shared machine slows it little),
-the whole replan's CPU time with and without the line, their ratio, and the fallback reasons.
-Target (issue 20, idle machine): the line's re-solve <= 50 ms median.
+compiled racing line from that state (bounded: `planners.motion.racing_line.IN_FLIGHT`; no
+wall-clock deadline, so the same lines on any machine), or keeps the spline and says why.
+Where that made a line, the replan is asked again `--again` s along it (as the next
+observation asks a flight), cold and started from the line flown (`InFlight(seed=True)`,
+`planners.motion.racing_warm`), back to back. Printed: how many re-solves made a line, the
+line's re-solve CPU time (median, p90, max, share under 50 ms; `time.process_time` of this
+process, so a shared machine slows it little), the whole replan's CPU time with and without
+the line, the started re-solves' CPU and lap against the cold ones (ratios), and the fallback
+reasons. Target (issue 20, idle machine): the line's re-solve <= 50 ms median.
 """
 
 from __future__ import annotations
@@ -26,14 +32,14 @@ import numpy as np
 
 from collision.world import World
 from experiments.flight import racing_options
-from experiments.flight.sensing import replan_world
+from experiments.flight.sensing import plan_leg_paths, replan_world
 from experiments.flight.settings import FlightSettings
-from experiments.pipeline import race
+from experiments.pipeline import flown_plan, race
 from experiments.settings import RaceSettings
 from experiments.tracks import load_track
 from experiments.trials import true_track
 from planners.legs import race_legs
-from planners.replan import free_approaches, replan_rest
+from planners.replan import InFlight, free_approaches, replan_rest
 from planners.settings import PlanSettings
 
 
@@ -42,17 +48,19 @@ def _states(traj, step: float) -> list[float]:
     return [float(t) for t in np.arange(step, traj.lap_duration - 0.05, step)]
 
 
-def _replan(known, plan: PlanSettings, limits, traj, t: float, index: int, racing):
-    """One replan from `traj`'s reference at `t`, as `Replanner.step` asks for it: (result,
-    CPU seconds)."""
-    next_gate = int(np.sum(np.asarray(traj.gate_times) <= t))
+def _replan(known, plan: PlanSettings, limits, traj, t: float, index: int, racing, flight,
+            first: int = 0):  # fmt: skip
+    """One replan from `traj`'s reference at `t`, as `Replanner.step` asks for it (`first`:
+    the race order's index of `traj`'s first gate): (result, CPU seconds)."""
+    next_gate = first + int(np.sum(np.asarray(traj.gate_times) <= t))
     legs = free_approaches(
         known, race_legs(known, plan.approach), next_gate, World.from_track(known.nominal())
     )
     ends = [traj.states(t)[0][0]] + [leg.goal for leg in legs[next_gate:]]
     world = replan_world(known, np.array(ends))
     c0 = time.process_time()
-    res = replan_rest(known, world, plan, limits, traj, t, next_gate, index, legs, racing)
+    res = replan_rest(known, world, plan, limits, traj, t, next_gate, index, legs, racing,
+                      flight=flight)  # fmt: skip
     return res, time.process_time() - c0
 
 
@@ -62,7 +70,7 @@ def _pct(xs: list[float]) -> str:
     a = 1e3 * np.asarray(xs)
     return (
         f"median {np.median(a):7.1f} ms, p90 {np.percentile(a, 90):7.1f} ms, "
-        f"max {a.max():7.1f} ms (n={len(a)})"
+        f"max {a.max():7.1f} ms, {np.mean(a < 50.0):4.0%} under 50 ms (n={len(a)})"
     )
 
 
@@ -72,6 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trials", type=int, default=5)
     ap.add_argument("--step", type=float, default=0.5, help="s between the states tried")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--again", type=float, default=0.2, help="s along a line made to replan")
     args = ap.parse_args(argv)
     track = load_track(args.track)
     settings = RaceSettings(
@@ -87,14 +96,19 @@ def main(argv: list[str] | None = None) -> int:
     spline_limits = settings.flight.trajectory.model_copy(update={"method": "spline"})
     line_limits = settings.flight.trajectory
     racing = racing_options()
-    _replan(track.nominal(), settings.plan, line_limits, traj, 0.5, 0, racing)  # compile once
+    flown = flown_plan(base.plan, World.from_track(track.nominal()), settings.flight)
+    flight = InFlight(settings.flight.from_ground, plan_leg_paths(flown))
+    started = InFlight(flight.run_out, flight.reuse, seed=True)
+    # compile once
+    _replan(track.nominal(), settings.plan, line_limits, traj, 0.5, 0, racing, flight)
     line_cpu, spline_cpu, with_line, made = [], [], [], []
+    again: list[tuple[float, float, float, float]] = []  # cold CPU, lap; started CPU, lap
     reasons: Counter[str] = Counter()
     for k in range(args.trials):
         known = true_track(track, args.seed, k, settings.plan.approach).nominal()
         for i, t in enumerate(_states(traj, args.step)):
-            spline, cs = _replan(known, settings.plan, spline_limits, traj, t, i, None)
-            line, cl = _replan(known, settings.plan, line_limits, traj, t, i, racing)
+            spline, cs = _replan(known, settings.plan, spline_limits, traj, t, i, None, flight)
+            line, cl = _replan(known, settings.plan, line_limits, traj, t, i, racing, flight)
             if spline.trajectory is None or line.trajectory is None:
                 continue
             spline_cpu.append(cs)
@@ -105,6 +119,13 @@ def main(argv: list[str] | None = None) -> int:
                 reasons[line.line_fallback.split(" near ")[0][:90]] += 1
             else:
                 made.append(line.line_cpu_s)
+                first = int(np.sum(np.asarray(traj.gate_times) <= t))
+                ask = (known, settings.plan, line_limits, line.trajectory, args.again, i + 1)
+                pair = [_replan(*ask, racing, how, first)[0] for how in (flight, started)]
+                if all(r.trajectory is not None and not r.line_fallback for r in pair):
+                    again.append(
+                        tuple(x for r in pair for x in (r.line_cpu_s, r.trajectory.lap_duration))
+                    )
     n = len(spline_cpu)
     print(
         f"{args.track}: {args.trials} true tracks x every {args.step} s along the first "
@@ -119,6 +140,15 @@ def main(argv: list[str] | None = None) -> int:
     if spline_cpu:
         ratio = np.median(with_line) / max(np.median(spline_cpu), 1e-9)
         print(f"  ratio                {ratio:.2f}x the spline replan (medians)")
+    if again:
+        a = np.asarray(again)
+        print(f"  again {args.again} s on, cold    {_pct(list(a[:, 0]))}  (baseline)")
+        print(f"  again, started from the line {_pct(list(a[:, 2]))}")
+        print(
+            f"  started / cold       CPU {a[:, 2].sum() / a[:, 0].sum():.3f} (sums), "
+            f"{np.median(a[:, 2]) / np.median(a[:, 0]):.3f} (medians); lap mean "
+            f"{np.mean(a[:, 3] / a[:, 1]):.4f}, worst {np.max(a[:, 3] / a[:, 1]):.4f}"
+        )
     for why, count in reasons.most_common(6):
         print(f"  spline kept          {count} x {why}")
     return 0
