@@ -79,6 +79,7 @@ from planners.motion.racing_sensing import (
 )
 from planners.motion.racing_trajectory import as_trajectory
 from planners.motion.racing_types import METHOD, RacingInfo, RacingOptions, UnflyableGate
+from planners.motion.racing_warm import FROZEN_REACH, SEEDED_ROUNDS, flown_crossings
 from planners.motion.settings import A_MAX, V_MAX
 from planners.motion.spline import PathCurve, Piece
 
@@ -369,6 +370,37 @@ def solve_point_mass(
     if not math.isfinite(cost):
         raise PlanningError("racing line: no velocities join the waypoints within the limits")
     return _line(waypoints, wp, lim, off, vel, o.min_gate_speed, cpu0)
+
+
+def frozen_solve(waypoints, v_max: float, a_max: float, o: RacingOptions, geo, seed_from):
+    """The search over what changed only: the waypoints the flown line still crosses as they
+    are keep its crossing and velocity (`racing_warm.flown_crossings`), the others and those
+    within `FROZEN_REACH` of them are searched (`solve_windows`, the changed ones over their
+    whole grid), the chain then re-timed. None (the waypoints as they were: the caller
+    searches cold) when the flown line serves no waypoint or the kept states do not join."""
+    saved = [w.offset for w in waypoints]
+    ok = flown_crossings(waypoints, seed_from, v_max, o.min_gate_speed)
+    line = None
+    if any(ok):
+        dirty = [0] + [k for k, w in enumerate(waypoints) if not ok[k] and not _fixed_kind(w)]
+        for k in dirty:
+            if not _fixed_kind(waypoints[k]):
+                waypoints[k].solved = None
+        try:
+            line = solve_windows(waypoints, dirty, v_max, a_max,
+                                 replace(o, warm_rounds=SEEDED_ROUNDS), tail_weight=o.tail_weight,
+                                 geo=geo, reach=FROZEN_REACH)  # fmt: skip
+        except PlanningError:
+            line = None
+    if line is not None:
+        return line
+    for w, off in zip(waypoints, saved, strict=True):
+        w.solved, w.offset, w.dirty = None, off, True
+    return None
+
+
+def _fixed_kind(w: _Waypoint) -> bool:
+    return w.kind not in (rf.KIND_GATE, rf.KIND_PASS)
 
 
 def _frozen(w: _Waypoint, kind: int) -> _Waypoint:
@@ -1137,10 +1169,12 @@ def fast_line(
     options: RacingOptions,
     guide: Trajectory,
     start_vel: np.ndarray | None = None,
+    seed_from=None,
 ) -> FastLine:
     """The verified, shaped point-mass line along `plan`, `guide` its spline (the homotopy and
     the repairs' waypoints). `start_vel`: the line starts in flight at `guide.start` with this
-    velocity (a replan), its time 0 the start's."""
+    velocity (a replan), its time 0 the start's. `seed_from` (`racing_warm.FlownLine`): the
+    line being flown, which the search starts from (`planners.motion.racing_warm`)."""
     compile_kernels()
     cpu0 = time.process_time()
     o = options
@@ -1170,11 +1204,14 @@ def fast_line(
     if o.openings:  # last: the windows placed so far inside an opening give way to it
         _through_openings(waypoints, guide, sampled, track, world, o, a_max, keep)
     checks = LineChecks(world, guide, track, sampled, moving, v_max, climb)
+    frozen = None if seed_from is None else frozen_solve(waypoints, v_max, a_max, o, geo, seed_from)
     repairs = 0
     warm = False
     while True:
         apply_zones(waypoints, o.speed_zones)  # the caps of the segments as they now are
-        if warm:  # a repair: re-solved round what changed
+        if frozen is not None:  # the first line, searched where it changed only
+            line, frozen = frozen, None
+        elif warm:  # a repair: re-solved round what changed
             dirty = [k for k, w in enumerate(waypoints) if w.dirty]
             line = solve_windows(waypoints, dirty, v_max, a_max, o, tail_weight=o.tail_weight,
                                  geo=geo)  # fmt: skip
@@ -1719,11 +1756,14 @@ def racing_rest(
     start_vel: np.ndarray,
     options: RacingOptions | None = None,
     timed: bool = True,
+    flown=None,
 ) -> Trajectory:
     """The racing line over the rest of a race from a state in flight (`planners.replan`):
     `guide` the replanned spline from the current position along `waypoints` (its gate rows
     `gate_segments`), through `gate_ids` of `known` in order; `PlanningError` if no line.
-    `timed` False: no CPU limit (a flight with a fixed latency must not depend on the load)."""
+    `timed` False: no CPU limit (a flight with a fixed latency must not depend on the load).
+    `flown` (`planners.motion.racing_warm.FlownLine`): the line being flown from this start,
+    which the search starts from; None: a cold search."""
     from types import SimpleNamespace
 
     track = replace(known, order=tuple(gate_ids))
@@ -1746,7 +1786,14 @@ def racing_rest(
         o = replace(o, polish_limit_s=POLISH_IN_FLIGHT_S)
     else:  # bounded by its repairs alone: the same line on any machine
         o = replace(o, total_limit_s=math.inf)
-    fast = fast_line(rest, world, guide.v_max, guide.a_max, o, guide, start_vel=start_vel)
+    try:
+        fast = fast_line(rest, world, guide.v_max, guide.a_max, o, guide, start_vel=start_vel,
+                         seed_from=flown)  # fmt: skip
+    except PlanningError:
+        if flown is None:
+            raise
+        # a line started from the flown one that fails its repairs: the cold search's turn
+        fast = fast_line(rest, world, guide.v_max, guide.a_max, o, guide, start_vel=start_vel)
     info = RacingInfo(
         method=METHOD,
         status="solved (in flight)",
