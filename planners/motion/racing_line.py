@@ -718,9 +718,9 @@ def _windings(loop: np.ndarray, xy: np.ndarray, keep: np.ndarray) -> np.ndarray:
 
 def _guide_point(
     guide: Trajectory, section: int, target: np.ndarray, avoid: list[np.ndarray] = ()
-) -> tuple[np.ndarray, np.ndarray] | None:
-    """The plan's spline point (and velocity) nearest `target` within a section, at least
-    MIN_WAYPOINT_GAP / 2 from every point of `avoid`; None if there is none."""
+) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """The plan's spline point (its velocity, its time) nearest `target` within a section, at
+    least MIN_WAYPOINT_GAP / 2 from every point of `avoid`; None if there is none."""
     b = _guide_sections(guide)
     t = np.linspace(b[section], b[section + 1], 400)[1:-1]
     p, v, _ = guide.states(t)
@@ -731,7 +731,7 @@ def _guide_point(
         return None
     d = np.where(ok, np.linalg.norm(p - target, axis=1), np.inf)
     k = int(np.argmin(d))
-    return p[k], v[k]
+    return p[k], v[k], float(t[k])
 
 
 def _pushed(
@@ -950,9 +950,10 @@ def _insert(
     frame = np.array([u, n, w_])
     local = frame @ (here[0] - np.asarray(point, float))
     offset = (float(np.clip(local[0], -half, half)), float(np.clip(local[2], -half, half)))
-    waypoints[j].check = waypoints[j].dirty = True
+    at = _guide_ordered(waypoints, j + 1, section, found[2], guide)
+    waypoints[at - 1].check = waypoints[at - 1].dirty = True
     waypoints.insert(
-        j + 1,
+        at,
         _Waypoint(
             rf.KIND_PASS,
             np.asarray(point, float),
@@ -962,9 +963,38 @@ def _insert(
             offset=offset,
             section=section,
             check=True,
+            guide_t=found[2],
         ),
     )
     return True
+
+
+def _guide_time(w: _Waypoint, guide: Trajectory) -> float:
+    """The guide's time at pass window `w`: its `guide_t`, else its nearest guide point's
+    within its section (`racing_sensing.order_passes`' key)."""
+    if w.guide_t is not None:
+        return float(w.guide_t)
+    b = _guide_sections(guide)
+    s = int(min(max(w.section, 0), len(b) - 2))
+    t = np.linspace(b[s], b[s + 1], 300)
+    return float(t[int(np.argmin(np.linalg.norm(guide.states(t)[0] - w.pos, axis=1)))])
+
+
+def _guide_ordered(waypoints, at: int, section: int, t: float, guide: Trajectory) -> int:
+    """Where a repair's window at guide time `t` goes, from index `at` (after the segment it
+    mends): moved past the section's pass windows on the wrong side of it, so the windows stay
+    in the plan's order. The guide point nearest a cut may lie beyond a window already there
+    (the points near that window are not taken): inserted before it, the line would fly out
+    and back (measured on lsy level 2: a 6.3 s lap whose repairs ran out at gate 1)."""
+
+    def passes(k: int) -> bool:
+        return waypoints[k].kind == rf.KIND_PASS and waypoints[k].section == section
+
+    while at > 1 and passes(at - 1) and _guide_time(waypoints[at - 1], guide) > t:
+        at -= 1
+    while at < len(waypoints) and passes(at) and _guide_time(waypoints[at], guide) < t:
+        at += 1
+    return at
 
 
 def _missed_gates(pts, t, line: PointMassLine, shift: float, track) -> list[int]:
