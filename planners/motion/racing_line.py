@@ -29,9 +29,10 @@
    line against the plan's spline around each pole, gate to gate, is zero). A segment that
    cuts a part is first kept clear by the search itself (its candidates sampled every 4 cm
    against the parts grown by the margins, cheapest first); if it still cuts, or goes round a
-   pole the other way, a waypoint on the plan's verified spline is added there; every gate
-   the shaped line misses gets the plan's approach points round it (all in one round: the
-   rounds do not grow with the laps); and the line is solved again round what changed
+   pole the other way, a waypoint on the plan's verified spline is added there (among the
+   section's windows in the spline's order, `_guide_ordered`); every gate the shaped line
+   misses gets the plan's approach points round it (all in one round: the rounds do not grow
+   with the laps); and the line is solved again round what changed
    (`solve_windows`: the search over the waypoints within 5 of the changed ones, the rest of
    the chain kept, so a round costs its windows; `repairs` times at most), else
    `PlanningError` says where. Last, an added waypoint the line stops at (the apex of a
