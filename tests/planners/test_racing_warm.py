@@ -74,7 +74,7 @@ def racing():
     spline = build_trajectory(flown, world)
     known = true_track(track, 0, 0)
     world = World.from_track(known.nominal())
-    replanned = replan_rest(known, world, PLAN, LINE, line, 2.5, 2, 0).trajectory  # gates 3, 4
+    replanned = replan_rest(known, world, PLAN, LINE, line, 2.2, 2, 0).trajectory  # gates 3, 4
     return known, world, line, spline, replanned
 
 
