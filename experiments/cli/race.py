@@ -200,7 +200,7 @@ def _speed_by_method(result, settings, out_dir: Path) -> list[str]:
     the spline's for the same plan and limits (built here; it is the line's initial guess)."""
     from collision.world import World
     from experiments.plots.race import plot_speed_by_method
-    from planners.motion.racing_line import METHOD
+    from planners.motion.racing_types import METHOD
     from planners.motion.trajectory import build_trajectory
 
     traj = result.trajectory

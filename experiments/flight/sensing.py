@@ -134,7 +134,7 @@ def zoned_racing(racing, track: Track, gate_ids, latency_s: float, a_max: float)
     `track` not yet seen, at their nominal poses): the line races, but slows where such a
     gate may be seen enough for a re-solve `latency_s` later to reach its true opening
     (`planners.motion.racing_sensing`)."""
-    from planners.motion.racing_line import WINDOW_SLACK, shaping_shift
+    from planners.motion.racing_point_mass import WINDOW_SLACK, shaping_shift
     from planners.motion.racing_sensing import correctable_zones
 
     shrink = racing.line_margin + shaping_shift(a_max, racing) + WINDOW_SLACK

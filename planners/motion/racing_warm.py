@@ -7,7 +7,7 @@ as they still are. Each waypoint is matched to the flown line in route order (le
 back through gate 3's opening: the same place twice, `nearest_in_order`); where the flown
 line still crosses its window the right way (`flown_crossings`) the waypoint keeps that
 crossing and velocity, and only the others (the start, a gate seen moved, a window it misses)
-and their neighbours are searched (`racing_line.frozen_solve`, `solve_windows`). The line is
+and their neighbours are searched (`racing_point_mass.frozen_solve`, `solve_windows`). The line is
 then verified and repaired as any other, and a started line that fails is made cold.
 
 Only lines made in flight seed a re-solve (`IN_FLIGHT_ONLY`): the race's first line crosses

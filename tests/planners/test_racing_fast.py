@@ -126,7 +126,7 @@ def test_a_checked_segment_is_judged_as_by_every_piece_against_every_part():
     from collision.world import World
     from experiments.tracks import load_track
     from planners.motion import racing_fast as rf
-    from planners.motion.racing_line import _grown_geometry
+    from planners.motion.racing_checks import _grown_geometry
 
     world = World.from_track(load_track("forest"))
     _, wp, lim, _ = two_gates()

@@ -66,7 +66,7 @@ def test_the_trajectory_starts_at_rest_on_the_ground(level2):
 def test_the_racing_line_climbs_before_it_turns(level2):
     """From the ground the line keeps near the start until it has climbed: leaning into a
     sideways dash at 1.5 cm the drone touched the ground (lsy level 2, every trial)."""
-    from planners.motion.racing_line import GROUND_CLEAR, GROUND_REACH
+    from planners.motion.racing_shaping import GROUND_CLEAR, GROUND_REACH
     from planners.motion.settings import TrajectorySettings
 
     track, world, plan = level2

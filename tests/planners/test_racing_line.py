@@ -14,7 +14,9 @@ from collision.gates import gates_passed
 from collision.track import PREDEFINED_GATE_TYPES, Arena, Gate, Margins, Obstacle, Track
 from collision.world import World
 from planners.errors import FlightError
-from planners.motion.racing_line import GRAVITY, RacingOptions, UnflyableGate, racing_trajectory
+from planners.motion.racing_line import racing_trajectory
+from planners.motion.racing_point_mass import GRAVITY
+from planners.motion.racing_types import RacingOptions, UnflyableGate
 from planners.motion.settings import TrajectorySettings
 from planners.motion.trajectory import build_trajectory
 from planners.problem import Budget
@@ -81,7 +83,7 @@ def test_avoids_the_pole_the_straight_line_hits(setup, line):
     assert not fcl_world.segments_collide(pts[:-1], pts[1:]).any()
     assert traj.min_clearance_m >= 0
     # the plan's side of the pole: the line and the plan's spline do not wind round it
-    from planners.motion.racing_line import _winding
+    from planners.motion.racing_checks import _winding
 
     sp = build_trajectory(setup[2], world, TrajectorySettings(v_max=V_MAX, a_max=A_MAX))
     sp_pts = sp.states(np.linspace(0, sp.duration, 500))[0]
@@ -214,7 +216,7 @@ def test_refine_starts_from_the_spline_when_the_compiled_line_fails(setup, splin
 
 
 def test_repair_windows_merge_and_hold_the_changed_waypoints_inside():
-    from planners.motion.racing_line import windows
+    from planners.motion.racing_point_mass import windows
 
     assert windows([5], 20, 3) == [(2, 8)]
     assert windows([1, 18], 20, 3) == [(0, 4), (15, 19)]
@@ -223,7 +225,7 @@ def test_repair_windows_merge_and_hold_the_changed_waypoints_inside():
 
 def test_a_local_re_solve_keeps_the_chain_outside_its_window():
     from planners.motion import racing_fast as rf
-    from planners.motion.racing_line import _Waypoint, solve_point_mass, solve_windows
+    from planners.motion.racing_point_mass import _Waypoint, solve_point_mass, solve_windows
 
     frame = np.eye(3)[[1, 0, 2]]  # crossing along +x
     wps = [_Waypoint(rf.KIND_START, np.zeros(3))]
@@ -266,8 +268,10 @@ def test_an_added_waypoint_the_line_stops_at_is_dropped_where_it_is_faster():
     from types import SimpleNamespace
 
     from collision.gates import free_opening
+    from planners.motion import racing_checks as rck
     from planners.motion import racing_fast as rf
-    from planners.motion import racing_line as rl
+    from planners.motion import racing_point_mass as rpm
+    from planners.motion import racing_polish as rpol
 
     track = Track(
         name="u-turn",
@@ -281,34 +285,34 @@ def test_an_added_waypoint_the_line_stops_at_is_dropped_where_it_is_faster():
     )
     world = World.from_track(track)
     o, v, a = RacingOptions(), V_MAX, A_MAX
-    tau = rl.filter_window(a, o)
+    tau = rpm.filter_window(a, o)
     corners = [np.array(p, float) for p in ([-1.5, 0, 1], [0, 0, 1], [0.8, 1.4, 1], [0, 1, 1])]
     corners.append(np.array([-1.5, 1.0, 1.0]))
-    wps = [rl._Waypoint(rf.KIND_START, corners[0])]
+    wps = [rpm._Waypoint(rf.KIND_START, corners[0])]
     for k, gid in enumerate((1, 2)):
         g = track.gate(gid)
         frame, c = np.asarray(g.frame, float), np.asarray(g.center, float)
-        half = free_opening(g, track.margins) / 2 - o.line_margin - rl.shaping_shift(a, o)
-        depth = rl._frame_depth(world, gid, c, frame[1]) + o.line_margin
-        wps.append(rl._Waypoint(rf.KIND_GATE, c, frame, half - rl.WINDOW_SLACK, depth=depth,
+        half = free_opening(g, track.margins) / 2 - o.line_margin - rpm.shaping_shift(a, o)
+        depth = rpm._frame_depth(world, gid, c, frame[1]) + o.line_margin
+        wps.append(rpm._Waypoint(rf.KIND_GATE, c, frame, half - rpm.WINDOW_SLACK, depth=depth,
                                 vel=2 * frame[1], section=k, gate_id=gid))  # fmt: skip
         if k == 0:  # the apex, pinned beyond both gates
             frame = np.array([[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]])
-            wps.append(rl._Waypoint(rf.KIND_PASS, corners[2], frame, 0.02, vel=frame[1],
+            wps.append(rpm._Waypoint(rf.KIND_PASS, corners[2], frame, 0.02, vel=frame[1],
                                     section=1, check=True))  # fmt: skip
-    wps.append(rl._Waypoint(rf.KIND_END, corners[4], section=2))
-    geo = rl._grown_geometry(world, o.line_margin + rl.shaping_shift(a, o) + rl.CHECK_GROW)
-    line = rl.solve_point_mass(wps, v, a, o, tail_weight=o.tail_weight, geo=geo)
-    assert np.linalg.norm(line.V[2]) < rl.STOP_SPEED  # a full stop at the apex
+    wps.append(rpm._Waypoint(rf.KIND_END, corners[4], section=2))
+    geo = rck._grown_geometry(world, o.line_margin + rpm.shaping_shift(a, o) + rck.CHECK_GROW)
+    line = rpm.solve_point_mass(wps, v, a, o, tail_weight=o.tail_weight, geo=geo)
+    assert np.linalg.norm(line.V[2]) < rpol.STOP_SPEED  # a full stop at the apex
     leg = lambda p, q: p + np.linspace(0, 1, 200)[:, None] * (q - p)  # noqa: E731
     sampled = [leg(corners[0], corners[1]), np.concatenate([leg(corners[1], corners[2]),
                leg(corners[2], corners[3])]), leg(corners[3], corners[4])]  # fmt: skip
-    check = rl.LineChecks(world, SimpleNamespace(start=corners[0]), track, sampled, False, v)
-    poly, shift = rl._clean(line, tau, check)
-    kept, new, _, new_shift = rl._unstopped(wps, line, poly, shift, (v, a, tau), o, geo, check)
+    check = rck.LineChecks(world, SimpleNamespace(start=corners[0]), track, sampled, False, v)
+    poly, shift = rck._clean(line, tau, check)
+    kept, new, _, new_shift = rpol._unstopped(wps, line, poly, shift, (v, a, tau), o, geo, check)
     assert [w.kind for w in kept] == [rf.KIND_START, rf.KIND_GATE, rf.KIND_GATE, rf.KIND_END]
     assert new.lap + new_shift < line.lap + shift - 0.2
-    assert rl._clean(new, tau, check) is not None
+    assert rck._clean(new, tau, check) is not None
 
 
 def test_a_narrowed_window_holds_its_crossing_from_the_next_solve_on(setup, spline):
@@ -317,15 +321,15 @@ def test_a_narrowed_window_holds_its_crossing_from_the_next_solve_on(setup, spli
     points inside), the repair then changes nothing and the line runs out of repairs (lsy-level0
     and low-loop from the ground: 'skims the ground ... after 12 repairs')."""
     from planners.motion import racing_fast as rf
-    from planners.motion import racing_line as rl
+    from planners.motion import racing_point_mass as rpm
 
     track, world, plan = setup
-    wps = rl._waypoints(plan, world, spline, V_MAX, A_MAX, OPTIONS)
+    wps = rpm._waypoints(plan, world, spline, V_MAX, A_MAX, OPTIONS)
     point = np.array([-1.5, -0.3, 0.6])
     frame = np.eye(3)[[1, 0, 2]]
-    narrowed = rl._Waypoint(rf.KIND_PASS, point, frame, 0.01, vel=frame[1], offset=(0.2, -0.2))
+    narrowed = rpm._Waypoint(rf.KIND_PASS, point, frame, 0.01, vel=frame[1], offset=(0.2, -0.2))
     wps.insert(1, narrowed)
-    line = rl.solve_point_mass(wps, V_MAX, A_MAX, OPTIONS)
+    line = rpm.solve_point_mass(wps, V_MAX, A_MAX, OPTIONS)
     assert np.abs(line.P[1] - point).max() <= 0.01 + 1e-9
 
 
@@ -384,11 +388,13 @@ def test_a_failed_check_takes_back_the_vector_profiles_near_it(setup, spline, mo
     """Where the vector-timed line fails a check (here: the first verification reports a
     failure at one instant), the changed segments within tau / 2 of it go back to their box
     profiles on the next try, the rest stay re-timed, and the result is verified."""
+    from planners.motion import racing_checks as rck
     from planners.motion import racing_line as rl
+    from planners.motion import racing_polish as rpol
 
     track, world, plan = setup
     seen = {}
-    keep = rl._vector_timed
+    keep = rpol._vector_timed
 
     def spy(*args):
         seen["args"] = args
@@ -399,13 +405,13 @@ def test_a_failed_check_takes_back_the_vector_profiles_near_it(setup, spline, mo
     line, poly, shift, wp, off, limits, o, check = seen["args"]
     tau = limits[2]
     at = float(line.gate_times()[0])  # a failure at the first gate's crossing
-    verified, calls = rl._verified, []
+    verified, calls = rck._verified, []
 
     def fails_once(new, tau_, check_):
         calls.append(new)
         return (None, np.array([at])) if len(calls) == 1 else verified(new, tau_, check_)
 
-    monkeypatch.setattr(rl, "_verified", fails_once)
+    monkeypatch.setattr(rpol, "_verified", fails_once)
     out, _, out_shift = keep(line, poly, shift, wp, off, limits, o, check)
     assert len(calls) == 2
     times = calls[0].times  # the failed try's

@@ -8,7 +8,7 @@ import pytest
 from collision.world import World
 from experiments.tracks import load_track
 from planners.motion.racing_ground import lsy_plan
-from planners.motion.racing_line import CLIMB_M
+from planners.motion.racing_shaping import CLIMB_M
 from planners.motion.racing_types import RacingOptions
 from planners.motion.settings import TrajectorySettings
 from planners.motion.trajectory import build_trajectory

@@ -9,8 +9,11 @@ import pytest
 
 from collision.world import World
 from experiments.tracks import load_track
+from planners.motion import racing_checks as rck
 from planners.motion import racing_fast as rf
 from planners.motion import racing_line as rl
+from planners.motion import racing_point_mass as rpm
+from planners.motion import racing_windows as rwin
 from planners.motion.trajectory import build_trajectory
 from planners.problem import Budget
 from planners.race import plan_race
@@ -29,10 +32,10 @@ def level2():
 def test_the_route_back_through_gate_3_gets_windows_at_its_faces_and_a_turn_beyond(level2):
     plan, world, guide = level2
     o = rl.RacingOptions(openings=True)
-    wps = rl._waypoints(plan, world, guide, guide.v_max, guide.a_max, o)
-    keep = o.line_margin + rl.shaping_shift(guide.a_max, o) + rl.CHECK_GROW
-    rl._through_openings(
-        wps, guide, rl.guide_sections(guide), plan.track, world, o, guide.a_max, keep
+    wps = rpm._waypoints(plan, world, guide, guide.v_max, guide.a_max, o)
+    keep = o.line_margin + rpm.shaping_shift(guide.a_max, o) + rck.CHECK_GROW
+    rwin._through_openings(
+        wps, guide, rck.guide_sections(guide), plan.track, world, o, guide.a_max, keep
     )
     gate = plan.track.gate(3)
     frame, centre = np.asarray(gate.frame), np.asarray(gate.center)
@@ -57,6 +60,6 @@ def test_the_route_back_through_gate_3_gets_windows_at_its_faces_and_a_turn_beyo
 def test_without_the_option_no_opening_windows(level2):
     plan, world, guide = level2
     o = rl.RacingOptions()
-    wps = rl._waypoints(plan, world, guide, guide.v_max, guide.a_max, o)
+    wps = rpm._waypoints(plan, world, guide, guide.v_max, guide.a_max, o)
     assert not o.openings and rl.IN_FLIGHT["openings"]
     assert not any(w.opening for w in wps)

@@ -9,7 +9,11 @@ import numpy as np
 import pytest
 
 from collision.world import World
+from planners.motion import racing_checks as rck
 from planners.motion import racing_line as rl
+from planners.motion import racing_point_mass as rpm
+from planners.motion import racing_polish as rpol
+from planners.motion import racing_shaping as rsh
 from planners.motion.settings import TrajectorySettings
 from planners.motion.trajectory import build_trajectory
 from planners.problem import Budget
@@ -26,27 +30,27 @@ def pole():
     return plan, world, spline
 
 
-def _spy(monkeypatch, name: str) -> list:
-    """Calls of racing_line's `name` during a line: (args, result) each."""
-    calls, real = [], getattr(rl, name)
+def _spy(monkeypatch, module, name: str) -> list:
+    """Calls of `name` (looked up in `module`) during a line: (args, result) each."""
+    calls, real = [], getattr(module, name)
 
     def spy(*args, **kw):
         out = real(*args, **kw)
         calls.append((args, out))
         return out
 
-    monkeypatch.setattr(rl, name, spy)
+    monkeypatch.setattr(module, name, spy)
     return calls
 
 
 def test_a_halved_line_is_the_same_line_and_the_halving_makes_it_faster(pole, monkeypatch):
     plan, world, spline = pole
-    calls = _spy(monkeypatch, "_halved")
+    calls = _spy(monkeypatch, rpol, "_halved")
     halved = rl.fast_line(plan, world, V_MAX, A_MAX, replace(OPTIONS, halvings=2), spline)
     (waypoints, line, *_), (split, cut) = calls[0]
     assert len(cut.T) > len(line.T) and sum(w.midway for w in split) == len(cut.T) - len(line.T)
     t = np.linspace(0.0, line.times[-1], 400)
-    assert np.allclose(rl.point_mass_poly(cut)(t), rl.point_mass_poly(line)(t), atol=1e-9)
+    assert np.allclose(rsh.point_mass_poly(cut)(t), rsh.point_mass_poly(line)(t), atol=1e-9)
     assert np.allclose(cut.gate_times(), line.gate_times())
     whole = rl.fast_line(plan, world, V_MAX, A_MAX, replace(OPTIONS, halvings=0), spline)
     assert halved.traj.lap_duration < whole.traj.lap_duration - 1e-3
@@ -59,12 +63,12 @@ def test_windows_that_pin_the_line_slide_under_it(pole, monkeypatch):
     the line's crossing and the re-solved line is verified and faster (on the box line)."""
     plan, world, spline = pole
     monkeypatch.setattr(rl, "CORNER_WINDOW", 0.02)
-    calls = _spy(monkeypatch, "_slid")
+    calls = _spy(monkeypatch, rl, "_slid")
     rl.fast_line(plan, world, V_MAX, A_MAX, replace(OPTIONS, slides=1, halvings=0), spline)
     (waypoints, line, *_, checks, _keep), (after, slid, poly, shift) = calls[0]
-    pinned = rl._pinned(waypoints, line)
+    pinned = rpol._pinned(waypoints, line)
     assert pinned and slid is not line
     assert slid.gate_times()[-1] < line.gate_times()[-1]
-    assert rl._clean(slid, rl.filter_window(A_MAX, OPTIONS), checks) is not None
+    assert rck._clean(slid, rpm.filter_window(A_MAX, OPTIONS), checks) is not None
     for k in pinned:
         assert np.allclose(after[k].pos, line.P[k]) and after[k].half > waypoints[k].half

@@ -8,8 +8,11 @@ import pytest
 
 from collision.world import World
 from experiments.tracks import load_track
+from planners.motion import racing_checks as rck
 from planners.motion import racing_fast as rf
 from planners.motion import racing_line as rl
+from planners.motion import racing_point_mass as rpm
+from planners.motion import racing_windows as rwin
 from planners.motion.trajectory import build_trajectory
 from planners.problem import Budget
 from planners.race import plan_race
@@ -39,16 +42,16 @@ def test_a_repair_beyond_a_window_goes_in_after_it(level2):
     laps, the repairs ran out); it goes in after the window."""
     plan, world, guide = level2
     o = rl.RacingOptions()
-    wps = rl._waypoints(plan, world, guide, guide.v_max, guide.a_max, o)
-    keep = o.line_margin + rl.shaping_shift(guide.a_max, o) + rl.CHECK_GROW
+    wps = rpm._waypoints(plan, world, guide, guide.v_max, guide.a_max, o)
+    keep = o.line_margin + rpm.shaping_shift(guide.a_max, o) + rck.CHECK_GROW
     t1, p1, v1 = _at(guide, 0.35)
-    rl._place(wps, 0, p1, v1, world, keep, rl.CORNER_WINDOW).guide_t = t1
+    rwin._place(wps, 0, p1, v1, world, keep, rwin.CORNER_WINDOW).guide_t = t1
     assert [w.kind for w in wps[:3]] == [rf.KIND_START, rf.KIND_PASS, rf.KIND_GATE]
-    line = rl.solve_point_mass(wps, guide.v_max, guide.a_max, rl.RacingOptions(grid_rounds=2))
+    line = rpm.solve_point_mass(wps, guide.v_max, guide.a_max, rl.RacingOptions(grid_rounds=2))
     _, target, _ = _at(guide, 0.75)
-    assert np.linalg.norm(target - p1) > rl.MIN_WAYPOINT_GAP  # not narrowing the window
+    assert np.linalg.norm(target - p1) > rwin.MIN_WAYPOINT_GAP  # not narrowing the window
     tm = 0.5 * float(line.times[1])  # in the first segment: start -> the window
-    assert rl._insert(wps, line, tm, 0, target, guide, world, keep)
+    assert rwin._insert(wps, line, tm, 0, target, guide, world, keep)
     passes = [w for w in wps if w.section == 0 and w.kind == rf.KIND_PASS]
     assert len(passes) == 2 and passes[0].guide_t == t1
     t = np.linspace(0.0, float(guide.gate_times[0]), 300)

@@ -87,7 +87,7 @@ def test_a_zone_caps_every_segment_from_its_window_on_even_outside_its_radius():
     ones after it to the zone's gate are capped, the one before it is not."""
     from planners.motion import racing_fast as rf
     from planners.motion import racing_sensing as rs
-    from planners.motion.racing_line import _Waypoint
+    from planners.motion.racing_point_mass import _Waypoint
 
     wps = [
         _Waypoint(rf.KIND_START, np.array([0.0, 0.0, 1.0]), section=0),

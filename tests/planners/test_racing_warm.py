@@ -11,8 +11,8 @@ from collision.gates import gates_passed
 from collision.world import World
 from experiments.tracks import load_track
 from experiments.trials import true_track
+from planners.motion.racing_checks import dense_times
 from planners.motion.racing_ground import lsy_plan
-from planners.motion.racing_line import dense_times
 from planners.motion.racing_warm import FlownLine, flown_crossings, flown_line, nearest_in_order
 from planners.motion.settings import TrajectorySettings
 from planners.motion.trajectory import build_trajectory
@@ -37,7 +37,7 @@ def test_a_route_through_one_place_twice_matches_each_pass_to_its_own_waypoint()
 
 
 def _window(kind, pos, half, cross=1.0, depth=0.0):
-    from planners.motion.racing_line import _Waypoint
+    from planners.motion.racing_point_mass import _Waypoint
 
     frame = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])  # u, normal, w
     return _Waypoint(kind, np.asarray(pos, float), frame, half, cross, depth=depth)
