@@ -6,26 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from collision.world import World
-from experiments.tracks import load_track
 from planners.motion import racing_checks as rck
 from planners.motion import racing_fast as rf
 from planners.motion import racing_line as rl
 from planners.motion import racing_point_mass as rpm
 from planners.motion import racing_windows as rwin
-from planners.motion.trajectory import build_trajectory
-from planners.problem import Budget
-from planners.race import plan_race
 
 pytestmark = pytest.mark.unit
-
-
-@pytest.fixture(scope="module")
-def level2():
-    nominal = load_track("lsy-level2").nominal()
-    world = World.from_track(nominal)
-    plan = plan_race(nominal, "biased-rrtstar", {}, seed=0, budget=Budget(iterations=2000))
-    return plan, world, build_trajectory(plan, world)
 
 
 def _at(guide, share: float):
