@@ -400,7 +400,7 @@ def test_a_failed_check_takes_back_the_vector_profiles_near_it(setup, spline, mo
         seen["args"] = args
         return keep(*args)
 
-    monkeypatch.setattr(rl, "_vector_timed", spy)
+    monkeypatch.setattr(rpol, "_vector_timed", spy)
     racing_trajectory(plan, world, V_MAX, A_MAX, options=OPTIONS, spline=spline)
     line, poly, shift, wp, off, limits, o, check = seen["args"]
     tau = limits[2]

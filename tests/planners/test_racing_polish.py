@@ -14,6 +14,7 @@ from planners.motion import racing_line as rl
 from planners.motion import racing_point_mass as rpm
 from planners.motion import racing_polish as rpol
 from planners.motion import racing_shaping as rsh
+from planners.motion import racing_windows as rwin
 from planners.motion.settings import TrajectorySettings
 from planners.motion.trajectory import build_trajectory
 from planners.problem import Budget
@@ -62,7 +63,7 @@ def test_windows_that_pin_the_line_slide_under_it(pole, monkeypatch):
     """Corner windows narrowed to 2 cm pin the line at their edges: each is re-centred on
     the line's crossing and the re-solved line is verified and faster (on the box line)."""
     plan, world, spline = pole
-    monkeypatch.setattr(rl, "CORNER_WINDOW", 0.02)
+    monkeypatch.setattr(rwin, "CORNER_WINDOW", 0.02)  # the plan's corners' windows
     calls = _spy(monkeypatch, rl, "_slid")
     rl.fast_line(plan, world, V_MAX, A_MAX, replace(OPTIONS, slides=1, halvings=0), spline)
     (waypoints, line, *_, checks, _keep), (after, slid, poly, shift) = calls[0]
