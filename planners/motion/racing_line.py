@@ -67,7 +67,7 @@ from collision.shapes import BoxPart
 from collision.world import World
 from planners.errors import PlanningError
 from planners.motion import racing_fast as rf
-from planners.motion.clearance import min_clearance
+from planners.motion.clearance import min_clearance, nearest_approach
 from planners.motion.curve import Trajectory
 from planners.motion.racing_checks import (
     CHECK_GROW,
@@ -161,6 +161,7 @@ def compile_kernels() -> None:
     rf.vector_phases(line.P[0], line.V[0], line.P[1], line.V[1], t, f1, fc, 2.0, lim)
     solve_point_mass(wps[:2] + [_Waypoint(rf.KIND_FREE, np.zeros(3))], 2.0, 4.0,
                      RacingOptions(grid_rounds=2), geo=geo)  # fmt: skip
+    nearest_approach(np.zeros((1, 3)), [box])  # the line's record (`as_trajectory`)
     _COMPILED.append(True)
 
 

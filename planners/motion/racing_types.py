@@ -41,10 +41,13 @@ class RacingOptions:
     share_steps: int = 3  # balancing steps of each segment's acceleration shares
     total_limit_s: float = 1.5  # CPU seconds of the whole line (solves and repairs) at most
     unstops: int = 4  # fast line: added waypoints it stops at, dropped where it is faster so
-    slides: int = 2  # fast line: rounds of moving the windows that pin it under it (`_slid`)
+    # fast line: rounds of moving the windows that pin it under it (`_slid`); 1 and 1 halving:
+    # a second round of each gained 0.05 s on low-loop and forest, 0 on aer1217, for up to
+    # +50 % of the line's CPU (aer1217 0.13 -> 0.20-0.25 s, over its 0.2 s)
+    slides: int = 1
     retimes: int = 3  # fast line: tries of the vector re-timing (`_vector_timed`; 0: none)
     descents: int = 8  # fast line: compass sweeps of its velocities under the vector model
-    halvings: int = 2  # fast line: rounds of the vector model with long segments halved
+    halvings: int = 1  # fast line: rounds of the vector model with long segments halved
     # fast line: CPU seconds after which the verified line is returned as it is, without the
     # dropped stops and the vector model (they only shorten it): a re-solve in flight under a
     # wall-clock deadline is flown if it is made in time
