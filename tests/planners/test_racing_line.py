@@ -389,7 +389,6 @@ def test_a_failed_check_takes_back_the_vector_profiles_near_it(setup, spline, mo
     failure at one instant), the changed segments within tau / 2 of it go back to their box
     profiles on the next try, the rest stay re-timed, and the result is verified."""
     from planners.motion import racing_checks as rck
-    from planners.motion import racing_line as rl
     from planners.motion import racing_polish as rpol
 
     track, world, plan = setup
