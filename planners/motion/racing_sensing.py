@@ -260,26 +260,32 @@ def anchor_entries(guide, order, anchors, waypoints) -> list[tuple[int, np.ndarr
     return out
 
 
+def guide_time(w, guide, cache: dict | None = None) -> float:
+    """A pass window's place along the guide: its `guide_t` if it has one, else the time of
+    the guide's nearest point within its own section (a route that passes a spot twice, out
+    through a gate and back past it, has one nearest point per section). `cache`: the
+    sections' samples, kept between calls."""
+    if getattr(w, "guide_t", None) is not None:
+        return float(w.guide_t)
+    b = np.array([0.0, *guide.gate_times, guide.duration], dtype=float)
+    s = int(min(max(w.section, 0), len(b) - 2))
+    cache = {} if cache is None else cache
+    if s not in cache:
+        t = np.linspace(b[s], b[s + 1], 300)
+        cache[s] = (t, guide.states(t)[0])
+    t, p = cache[s]
+    return float(t[int(np.argmin(np.linalg.norm(p - w.pos, axis=1)))])
+
+
 def order_passes(waypoints, guide) -> None:
     """The pass windows of each run between gates sorted along the guide, in place: windows
-    placed apart (corners, zones, anchors, openings) in path order. A window's key is its
-    `guide_t` if it has one, else the time of the guide's nearest point within its own
-    section (a route that passes a spot twice, out through a gate and back past it, has one
-    nearest point per section)."""
+    placed apart (corners, zones, anchors, openings) in path order, by `guide_time`."""
     from planners.motion import racing_fast as rf
 
-    b = np.array([0.0, *guide.gate_times, guide.duration], dtype=float)
     cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     def key(w) -> float:
-        if getattr(w, "guide_t", None) is not None:
-            return float(w.guide_t)
-        s = int(min(max(w.section, 0), len(b) - 2))
-        if s not in cache:
-            t = np.linspace(b[s], b[s + 1], 300)
-            cache[s] = (t, guide.states(t)[0])
-        t, p = cache[s]
-        return float(t[int(np.argmin(np.linalg.norm(p - w.pos, axis=1)))])
+        return guide_time(w, guide, cache)
 
     i = 0
     while i < len(waypoints):

@@ -26,7 +26,7 @@ from planners.motion.racing_point_mass import (
     _Waypoint,
     shaping_shift,
 )
-from planners.motion.racing_sensing import order_passes
+from planners.motion.racing_sensing import guide_time, order_passes
 from planners.motion.racing_shaping import _pm_states
 from planners.motion.racing_types import RacingOptions
 
@@ -295,17 +295,6 @@ def _insert(
     return True
 
 
-def _guide_time(w: _Waypoint, guide: Trajectory) -> float:
-    """The guide's time at pass window `w`: its `guide_t`, else its nearest guide point's
-    within its section (`racing_sensing.order_passes`' key)."""
-    if w.guide_t is not None:
-        return float(w.guide_t)
-    b = _guide_sections(guide)
-    s = int(min(max(w.section, 0), len(b) - 2))
-    t = np.linspace(b[s], b[s + 1], 300)
-    return float(t[int(np.argmin(np.linalg.norm(guide.states(t)[0] - w.pos, axis=1)))])
-
-
 def _guide_ordered(waypoints, at: int, section: int, t: float, guide: Trajectory) -> int:
     """Where a repair's window at guide time `t` goes, from index `at` (after the segment it
     mends): moved past the section's pass windows on the wrong side of it, so the windows stay
@@ -313,12 +302,14 @@ def _guide_ordered(waypoints, at: int, section: int, t: float, guide: Trajectory
     (the points near that window are not taken): inserted before it, the line would fly out
     and back (measured on lsy level 2: a 6.3 s lap whose repairs ran out at gate 1)."""
 
+    cache: dict = {}
+
     def passes(k: int) -> bool:
         return waypoints[k].kind == rf.KIND_PASS and waypoints[k].section == section
 
-    while at > 1 and passes(at - 1) and _guide_time(waypoints[at - 1], guide) > t:
+    while at > 1 and passes(at - 1) and guide_time(waypoints[at - 1], guide, cache) > t:
         at -= 1
-    while at < len(waypoints) and passes(at) and _guide_time(waypoints[at], guide) < t:
+    while at < len(waypoints) and passes(at) and guide_time(waypoints[at], guide, cache) < t:
         at += 1
     return at
 
