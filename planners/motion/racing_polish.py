@@ -13,7 +13,6 @@ import numpy as np
 from collision.world import World
 from planners.errors import PlanningError
 from planners.motion import racing_fast as rf
-from planners.motion.clearance import min_clearance
 from planners.motion.racing_checks import LineChecks, _clean, _verified, _way_down
 from planners.motion.racing_point_mass import (
     PointMassLine,
@@ -25,7 +24,7 @@ from planners.motion.racing_point_mass import (
 from planners.motion.racing_sensing import apply_zones
 from planners.motion.racing_shaping import _pm_states
 from planners.motion.racing_types import RacingOptions
-from planners.motion.racing_windows import MAX_WINDOW
+from planners.motion.racing_windows import MAX_WINDOW, room_half, window_frame
 
 UNSTOP_REACH = 3  # waypoints each side of a dropped stop re-solved (5 cost more, gained less)
 UNSTOP_MISSES = 2  # the line's stops are left as they are after this many kept in a row
@@ -151,9 +150,8 @@ def _slid(waypoints, line, poly, shift, limits, o: RacingOptions, geo, checks, k
             for k in moved:
                 w = trial[k]
                 point = w.pos + w.offset[0] * w.frame[0] + w.offset[1] * w.frame[2]
-                clear = float(min_clearance(point[None, :], checks.world.parts)[0])
                 w.pos, w.offset = point, (0.0, 0.0)
-                w.half = min(SLIDE_WINDOW, max(0.0, (clear - keep) / math.sqrt(2.0)))
+                w.half = room_half(point, checks.world, keep, SLIDE_WINDOW)
                 w.dirty = True
             apply_zones(trial, o.speed_zones)
             try:
@@ -284,12 +282,8 @@ def _halved(waypoints, line: PointMassLine, world: World, keep: float, o: Racing
         cut = [_split_phase(line.phases[j, i], half_t) for i in range(3)]
         m = _Waypoint(rf.KIND_PASS, pm[q].copy(), section=w.section, midway=True,
                       check=w.check, vcap=w.vcap, vel=vm[q].copy())  # fmt: skip
-        n = vm[q] / max(float(np.linalg.norm(vm[q])), 1e-9)
-        u = np.cross([0.0, 0.0, 1.0], n)
-        u = u / np.linalg.norm(u) if np.linalg.norm(u) > 1e-6 else np.array([1.0, 0.0, 0.0])
-        m.frame = np.array([u, n, np.cross(n, u)])
-        clear = float(min_clearance(pm[q][None, :], world.parts)[0])
-        m.half = min(MAX_WINDOW, max(0.0, (clear - keep) / math.sqrt(2.0)))
+        m.frame = window_frame(vm[q])
+        m.half = room_half(pm[q], world, keep, MAX_WINDOW)
         m.solved = vm[q].copy()
         wps.append(m)
         P.append(pm[q]), V.append(vm[q]), kinds.append(rf.KIND_PASS), sects.append(w.section)

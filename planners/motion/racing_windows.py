@@ -217,15 +217,26 @@ def _behind(gate: _Waypoint, p: np.ndarray) -> float:
     return float((np.asarray(p) - gate.pos) @ (gate.cross * gate.frame[1]))
 
 
-def _place(waypoints, section, point, vel, world, keep, widest=MAX_WINDOW) -> _Waypoint:
-    """A window at `point` across `vel`, inserted in section order along the line (and
-    returned)."""
+def window_frame(vel) -> np.ndarray:
+    """A window's frame across `vel`: (u level sideways, n along vel, w = n x u)."""
     n = np.asarray(vel, float) / max(float(np.linalg.norm(vel)), 1e-9)
     u = np.cross([0.0, 0.0, 1.0], n)
     u = u / np.linalg.norm(u) if np.linalg.norm(u) > 1e-6 else np.array([1.0, 0.0, 0.0])
-    frame = np.array([u, n, np.cross(n, u)])
+    return np.array([u, n, np.cross(n, u)])
+
+
+def room_half(point, world: World, keep: float, widest: float = math.inf) -> float:
+    """The half width of a square window at `point` that keeps `keep` from every part (its
+    corners reach sqrt(2) times as far), `widest` at most."""
     clear = float(min_clearance(np.asarray(point, float)[None, :], world.parts)[0])
-    half = min(widest, max(0.0, (clear - keep) / math.sqrt(2.0)))
+    return min(widest, max(0.0, (clear - keep) / math.sqrt(2.0)))
+
+
+def _place(waypoints, section, point, vel, world, keep, widest=MAX_WINDOW) -> _Waypoint:
+    """A window at `point` across `vel`, inserted in section order along the line (and
+    returned)."""
+    frame = window_frame(vel)
+    half = room_half(point, world, keep, widest)
     # just before the gate (or end) that closes the section: seeds come in path order
     idx = next(
         i
@@ -265,15 +276,10 @@ def _insert(
     if found is None:
         return False  # the repair does not converge
     point, vel = _pushed(found[0], target, world, keep, WINDOW_PUSH), found[1]
-    n = np.asarray(vel, float) / max(float(np.linalg.norm(vel)), 1e-9)
-    u = np.cross([0.0, 0.0, 1.0], n)
-    u = u / np.linalg.norm(u) if np.linalg.norm(u) > 1e-6 else np.array([1.0, 0.0, 0.0])
-    w_ = np.cross(n, u)
-    clear = float(min_clearance(np.asarray(point, float)[None, :], world.parts)[0])
-    half = max(0.0, (clear - keep) / math.sqrt(2.0))
+    frame = window_frame(vel)
+    half = room_half(point, world, keep)
     # start from the line as it flies there, moved into the window
     here, v_here, _ = _pm_states(line, np.array([t_pm]), np.array([t_pm]))
-    frame = np.array([u, n, w_])
     local = frame @ (here[0] - np.asarray(point, float))
     offset = (float(np.clip(local[0], -half, half)), float(np.clip(local[2], -half, half)))
     at = _guide_ordered(waypoints, j + 1, section, found[2], guide)
