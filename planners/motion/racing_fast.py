@@ -416,10 +416,25 @@ def segment_clear(p0, v0, p1, v1, T: float, alpha, beta, wp: Waypoints, lim: Lim
 
 
 @compiled
+def top_speed(v0, ph: np.ndarray, v_max: float) -> float:
+    """A bound on the speed of the phases ph (3, 5) from v0: each axis's velocity is piecewise
+    linear, so its extremes lie at the phases' ends; never above v_max (the velocity box has
+    its corners on that sphere). Samples this far apart in time are `check_step` apart in
+    space at most, and a slow segment needs fewer of them than one at the speed limit."""
+    s2 = 0.0
+    for i in range(3):
+        vc = v0[i] + ph[i, 0] * ph[i, 1]
+        v1 = vc + ph[i, 3] * ph[i, 4]
+        top = max(abs(v0[i]), max(abs(vc), abs(v1)))
+        s2 += top * top
+    return min(math.sqrt(s2), v_max)
+
+
+@compiled
 def phases_clear(p0, v0, ph: np.ndarray, T: float, wp: Waypoints, lim: Limits) -> bool:
-    """The segment of phases ph (3, 5) from (p0, v0), duration T, sampled every `check_step` m
-    at the speed limit, misses every grown part."""
-    steps = max(2, int(math.ceil(T * lim.v_max / lim.check_step)))
+    """The segment of phases ph (3, 5) from (p0, v0), duration T, sampled at most every
+    `check_step` m, misses every grown part."""
+    steps = max(2, int(math.ceil(T * top_speed(v0, ph, lim.v_max) / lim.check_step)))
     frame = wp.geo_frame
     parts = frame.shape[1] - 2
     box = np.empty(6)
@@ -478,6 +493,23 @@ def _pair_time(j, p0, v0, p1, v1, wp: Waypoints, lim: Limits) -> float:
 
 
 @compiled
+def _pair_floor(j, p0, v0, p1, v1, wp: Waypoints, lim: Limits) -> float:
+    """A lower bound of `_pair_time` for a fraction of its cost: each axis alone with the
+    whole a_max and the segment's speed limit (the segment's boxes lie inside both, and an
+    axis's minimum time only falls as its limits grow)."""
+    if math.isnan(v0[0]) or math.isnan(v1[0]):
+        return math.inf
+    A, V = lim.a_max, min(lim.v_max, wp.vcap[j])
+    if wp.kind[j + 1] == KIND_FREE:  # braking to rest anywhere
+        T = max(abs(v0[0]), max(abs(v0[1]), abs(v0[2]))) / A
+    else:
+        T = axis_min(p1[0] - p0[0], v0[0], v1[0], A, V)[0]
+        T = max(T, axis_min(p1[1] - p0[1], v0[1], v1[1], A, V)[0])
+        T = max(T, axis_min(p1[2] - p0[2], v0[2], v1[2], A, V)[0])
+    return wp.weight[j] * T
+
+
+@compiled
 def _pair_clear(j, p0, v0, p1, v1, wp: Waypoints, lim: Limits) -> bool:
     """Segment j misses the grown parts (or is not a checked one)."""
     free_end = wp.kind[j + 1] == KIND_FREE
@@ -495,6 +527,57 @@ def _pair_cost(j, p0, v0, p1, v1, wp: Waypoints, lim: Limits) -> float:
     if math.isfinite(c) and not _pair_clear(j, p0, v0, p1, v1, wp, lim):
         c += HIT
     return c
+
+
+@compiled
+def _cheapest(k: int, b: int, cost, grid, count, pos, wp: Waypoints, lim: Limits, floor):
+    """(cost, parent) of waypoint k's sample b over an unchecked segment: the least of the
+    previous samples' costs plus the pair's time (the lowest index among equals), the pair's
+    time worked out only where its floor (`_pair_floor`) could still beat the best so far:
+    the same answer as trying every pair, at a fraction of the pairs."""
+    j = k - 1
+    first, low = -1, math.inf
+    for a in range(count[j]):
+        f = math.inf
+        if math.isfinite(cost[j, a]):
+            f = cost[j, a] + _pair_floor(j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim)
+        floor[a] = f
+        if f < low:
+            first, low = a, f
+    if first < 0:
+        return math.inf, 0
+    best = cost[j, first] + _pair_time(j, pos[j], grid[j, first], pos[k], grid[k, b], wp, lim)
+    arg = first
+    for a in range(count[j]):
+        if a == first or floor[a] > best or (floor[a] == best and a > arg):
+            continue
+        t = cost[j, a] + _pair_time(j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim)
+        if t < best or (t == best and a < arg):
+            best, arg = t, a
+    return best, arg
+
+
+@compiled
+def _cheapest_clear(k: int, b: int, cost, grid, count, pos, wp: Waypoints, lim: Limits, trial):
+    """(cost, parent) of waypoint k's sample b over a checked segment: the cheapest pair that
+    is clear, the pairs tested cheapest first (lazily); none clear before the cheapest plus
+    HIT: that one, HIT more."""
+    j = k - 1
+    for a in range(count[j]):
+        trial[a] = math.inf
+        if math.isfinite(cost[j, a]):
+            trial[a] = cost[j, a] + _pair_time(j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim)
+    order = np.argsort(trial[: count[j]])
+    best, arg = math.inf, int(order[0])
+    if math.isfinite(trial[arg]):
+        best = trial[arg] + HIT
+    for a in order:
+        if not math.isfinite(trial[a]) or trial[a] >= best:
+            break
+        if _pair_clear(j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim):
+            best, arg = trial[a], int(a)
+            break
+    return best, arg
 
 
 @compiled
@@ -518,27 +601,15 @@ def chain(wp: Waypoints, lim: Limits, off: np.ndarray, vel: np.ndarray, rng: np.
     pos = np.empty((n, 3))
     for k in range(n):
         pos[k] = position(k, wp, off)
-    trial = np.empty(m3)
+    scratch = np.empty(m3)
     for k in range(1, n):
+        unchecked = not wp.check[k - 1] or wp.kind[k] == KIND_FREE
         for b in range(count[k]):
-            for a in range(count[k - 1]):
-                trial[a] = math.inf
-                if math.isfinite(cost[k - 1, a]):
-                    trial[a] = cost[k - 1, a] + _pair_time(
-                        k - 1, pos[k - 1], grid[k - 1, a], pos[k], grid[k, b], wp, lim
-                    )
-            # the cheapest clear one: checked segments are tested cheapest first (lazily)
-            order = np.argsort(trial[: count[k - 1]])
-            best, arg = math.inf, int(order[0])
-            if math.isfinite(trial[arg]):
-                best = trial[arg] + HIT
-            for a in order:
-                if not math.isfinite(trial[a]) or trial[a] >= best:
-                    break
-                if _pair_clear(k - 1, pos[k - 1], grid[k - 1, a], pos[k], grid[k, b], wp, lim):
-                    best, arg = trial[a], int(a)
-                    break
-            cost[k, b], parent[k, b] = best, arg
+            if unchecked:  # the cheapest pair, the floors skipping those that cannot be it
+                c, a = _cheapest(k, b, cost, grid, count, pos, wp, lim, scratch)
+            else:
+                c, a = _cheapest_clear(k, b, cost, grid, count, pos, wp, lim, scratch)
+            cost[k, b], parent[k, b] = c, a
     pick = np.zeros(n, dtype=np.int64)
     b = int(np.argmin(cost[n - 1, : count[n - 1]]))
     total = cost[n - 1, b]
