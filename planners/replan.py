@@ -345,7 +345,7 @@ def replan_rest(
         try:
             line = racing_rest(new, waypoints, segments, line_track, order[next_gate:], world,
                                vel, line_options(limits, racing),
-                               timed=line_wait_s is not None,
+                               deadline_s=line_wait_s,
                                flown=flown_line(traj, t) if flight.seed else None)  # fmt: skip
         except (PlanningError, FlightError) as e:  # incl. a gate the known margins close
             line, fallback = None, " ".join(e.lines)

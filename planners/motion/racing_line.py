@@ -115,12 +115,20 @@ from planners.motion.racing_windows import (
 from planners.motion.settings import A_MAX, V_MAX
 from planners.motion.spline import PathCurve, Piece
 
-# a replan's line: bounded
-# a re-solve in flight: 4 repairs, 8 rounds; under a wall-clock deadline (`timed`: the
-# replan's 50 ms wait) 0.2 s of CPU at most, and no polish begun after POLISH_IN_FLIGHT_S
-IN_FLIGHT = {"repairs": 4, "grid_rounds": 8, "total_limit_s": 0.2, "unstops": 1, "openings": True,
-             "slides": 0, "halvings": 0}  # fmt: skip
-POLISH_IN_FLIGHT_S = 0.02
+# a re-solve in flight: 4 repairs; 4 rounds of the search, each repair re-solving 3 waypoints
+# round it in 3 rounds (on 202 re-solves captured in level-2 flights, 8 rounds and repairs of 5
+# waypoints in 6 made 111 of them within a 50 ms wait, these 163, their laps 0-2 % longer
+# where both were made unpolished); under a deadline (`racing_rest`'s `deadline_s`: the
+# replan's wait) 0.2 s of CPU at most, and a polish stage begun only where it is expected to
+# end by the deadline
+IN_FLIGHT = {"repairs": 4, "grid_rounds": 4, "total_limit_s": 0.2, "unstops": 1, "openings": True,
+             "slides": 0, "halvings": 0, "repair_reach": 3, "warm_rounds": 3}  # fmt: skip
+# what a polish stage costs, as a share of the line's first search (measured on those 202
+# re-solves: dropping a stop 0.40 and the vector model 0.43 on average; taken high, so a stage
+# begun is done by the deadline)
+UNSTOP_SHARE = 0.6
+VECTOR_SHARE = 0.6
+DEADLINE_MARGIN_S = 0.003  # s of a deadline kept for what follows the line (record, checks)
 
 
 @dataclass(frozen=True)
@@ -208,7 +216,9 @@ def fast_line(
     if o.openings:  # last: the windows placed so far inside an opening give way to it
         _through_openings(waypoints, guide, sampled, track, world, o, a_max, keep)
     checks = LineChecks(world, guide, track, sampled, moving, v_max, climb)
+    c_first = time.process_time()
     frozen = None if seed_from is None else frozen_solve(waypoints, v_max, a_max, o, geo, seed_from)
+    first_cpu = None  # the first search's CPU: the scale of what a polish stage costs
     repairs = 0
     warm = False
     while True:
@@ -218,10 +228,12 @@ def fast_line(
         elif warm:  # a repair: re-solved round what changed
             dirty = [k for k, w in enumerate(waypoints) if w.dirty]
             line = solve_windows(waypoints, dirty, v_max, a_max, o, tail_weight=o.tail_weight,
-                                 geo=geo)  # fmt: skip
+                                 geo=geo, reach=o.repair_reach)  # fmt: skip
         else:
             line = solve_point_mass(waypoints, v_max, a_max, o, tail_weight=o.tail_weight,
                                     geo=geo)  # fmt: skip
+        if first_cpu is None:
+            first_cpu = time.process_time() - c_first
         shaped = checks.shaped(line, tau)
         poly, shift, t, pts, sect_t = shaped.poly, shaped.shift, shaped.t, shaped.pts, shaped.sect_t
         t_pm = t - shift  # the searched line's time (the climb's is negative)
@@ -289,11 +301,15 @@ def fast_line(
         repairs += 1
         warm = True
     limits = (v_max, a_max, tau)
-    if time.process_time() - cpu0 <= o.polish_limit_s:
+
+    def fits(share: float) -> bool:  # a polish stage expected to end by `polish_limit_s`
+        return time.process_time() - cpu0 + share * first_cpu <= o.polish_limit_s
+
+    if fits(UNSTOP_SHARE):
         waypoints, line, poly, shift = _unstopped(
             waypoints, line, poly, shift, limits, o, geo, checks
         )
-    if time.process_time() - cpu0 <= o.polish_limit_s:
+    if fits(VECTOR_SHARE):
         # the vector model on the line, and on it with its pinning windows slid where that
         # moved them: the faster of the two (a slide is judged on the box line)
         kept = (waypoints, line, poly, shift)
@@ -413,13 +429,15 @@ def racing_rest(
     world: World,
     start_vel: np.ndarray,
     options: RacingOptions | None = None,
-    timed: bool = True,
+    deadline_s: float | None = None,
     flown=None,
 ) -> Trajectory:
     """The racing line over the rest of a race from a state in flight (`planners.replan`):
     `guide` the replanned spline from the current position along `waypoints` (its gate rows
     `gate_segments`), through `gate_ids` of `known` in order; `PlanningError` if no line.
-    `timed` False: no CPU limit (a flight with a fixed latency must not depend on the load).
+    `deadline_s`: the seconds the replan waits for the line (its polish is begun only where
+    it is expected to be done by then, less `DEADLINE_MARGIN_S` for the replan's own checks);
+    None: no CPU limit (a flight with a fixed latency must not depend on the load).
     `flown` (`planners.motion.racing_warm.FlownLine`): the line being flown from this start,
     which the search starts from; None: a cold search."""
     from types import SimpleNamespace
@@ -440,8 +458,8 @@ def racing_rest(
         solved=True,
     )
     o = replace(options or RacingOptions(), **IN_FLIGHT)
-    if timed:  # the polish is begun only while the line can still be made by the deadline
-        o = replace(o, polish_limit_s=POLISH_IN_FLIGHT_S)
+    if deadline_s is not None:  # the polish begun only where the line is still made in time
+        o = replace(o, polish_limit_s=deadline_s - DEADLINE_MARGIN_S)
     else:  # bounded by its repairs alone: the same line on any machine
         o = replace(o, total_limit_s=math.inf)
     try:

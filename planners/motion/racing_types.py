@@ -34,6 +34,8 @@ class RacingOptions:
     repair_step: float = 0.02  # refine: m added to the margin of nodes around a corner cut
     repairs: int = 12  # rounds of repairs at most (refine: margin rounds)
     fixes_per_round: int = 64  # fast line: cuts repaired per round (the first ones)
+    # fast line: waypoints each side of a repair's change re-solved (5; narrower lose lap time)
+    repair_reach: int = 5
     # fast line: the search (a grid of velocities per waypoint, narrowed round after round)
     grid: int = 3  # speeds, yaws and pitches per waypoint in each round
     grid_rounds: int = 12  # rounds of the graph search per solve

@@ -29,7 +29,7 @@ import numpy as np
 
 from collision.world import World
 from planners.errors import FlightError
-from planners.motion.clearance import min_clearance
+from planners.motion.clearance import nearest_approach
 from planners.motion.curve import Trajectory
 from planners.motion.racing_types import RacingOptions
 from planners.motion.settings import TrajectorySettings
@@ -152,7 +152,7 @@ def fit_trajectory(
     curve, samples, refinements = _free_curve(pieces, world, max_spacing, repair)
     polyline_legs = tuple(p.label for p in curve.pieces if p.mode == "polyline")
     pts = curve(samples.u)
-    clearance, part, _ = min_clearance(pts, world.parts)
+    clearance, part, _ = nearest_approach(pts, world.parts)  # compiled: a replan's 4 ms
     if scaling == "optimal":
         time_map = optimal_time_map(curve, samples, s.v_max, s.a_max, v_start)
     else:

@@ -77,3 +77,25 @@ def test_a_line_running_out_past_the_last_gate_stops_at_the_run_outs_end(flying)
     (v_end,), _ = res.trajectory.states(res.trajectory.duration)[1:]
     assert np.linalg.norm(v_end) < 1e-6
     assert not _lands_on_a_part(res.trajectory, world)
+
+
+def test_a_polish_stage_is_begun_only_where_it_is_expected_to_end_by_the_deadline(
+    flying, monkeypatch
+):
+    """Under the replan's wait the verified line is polished (the vector model after the
+    dropped stops) only where a stage's expected cost (a share of the line's first search)
+    still ends by the deadline: a roomy wait polishes as no wait does; a stage expected to
+    overrun it is left out, and the line is the one made without that stage."""
+    from planners.motion import racing_line
+    from planners.motion.racing_types import RacingOptions
+
+    free = _replan(flying, 3.5).trajectory
+    roomy = _replan(flying, 3.5, line_wait_s=10.0).trajectory
+    assert free.method == roomy.method == "time-optimal"
+    assert roomy.lap_duration == free.lap_duration
+    plain = _replan(flying, 3.5, racing=RacingOptions(retimes=0)).trajectory
+    assert free.lap_duration < plain.lap_duration  # the vector model shortens this line
+    monkeypatch.setattr(racing_line, "VECTOR_SHARE", 1e9)  # its stage would overrun 10 s
+    late = _replan(flying, 3.5, line_wait_s=10.0).trajectory
+    assert late.method == "time-optimal"
+    assert late.lap_duration == plain.lap_duration
