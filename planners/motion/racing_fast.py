@@ -416,25 +416,10 @@ def segment_clear(p0, v0, p1, v1, T: float, alpha, beta, wp: Waypoints, lim: Lim
 
 
 @compiled
-def top_speed(v0, ph: np.ndarray, v_max: float) -> float:
-    """A bound on the speed of the phases ph (3, 5) from v0: each axis's velocity is piecewise
-    linear, so its extremes lie at the phases' ends; never above v_max (the velocity box has
-    its corners on that sphere). Samples this far apart in time are `check_step` apart in
-    space at most, and a slow segment needs fewer of them than one at the speed limit."""
-    s2 = 0.0
-    for i in range(3):
-        vc = v0[i] + ph[i, 0] * ph[i, 1]
-        v1 = vc + ph[i, 3] * ph[i, 4]
-        top = max(abs(v0[i]), max(abs(vc), abs(v1)))
-        s2 += top * top
-    return min(math.sqrt(s2), v_max)
-
-
-@compiled
 def phases_clear(p0, v0, ph: np.ndarray, T: float, wp: Waypoints, lim: Limits) -> bool:
-    """The segment of phases ph (3, 5) from (p0, v0), duration T, sampled at most every
-    `check_step` m, misses every grown part."""
-    steps = max(2, int(math.ceil(T * top_speed(v0, ph, lim.v_max) / lim.check_step)))
+    """The segment of phases ph (3, 5) from (p0, v0), duration T, sampled every `check_step` m
+    at the speed limit, misses every grown part."""
+    steps = max(2, int(math.ceil(T * lim.v_max / lim.check_step)))
     frame = wp.geo_frame
     parts = frame.shape[1] - 2
     box = np.empty(6)
@@ -530,30 +515,42 @@ def _pair_cost(j, p0, v0, p1, v1, wp: Waypoints, lim: Limits) -> float:
 
 
 @compiled
-def _cheapest(k: int, b: int, cost, grid, count, pos, wp: Waypoints, lim: Limits, floor):
+def _cheapest(k: int, b: int, cost, grid, count, pos, wp: Waypoints, lim: Limits, trial):
     """(cost, parent) of waypoint k's sample b over an unchecked segment: the least of the
-    previous samples' costs plus the pair's time (the lowest index among equals), the pair's
-    time worked out only where its floor (`_pair_floor`) could still beat the best so far:
-    the same answer as trying every pair, at a fraction of the pairs."""
+    previous samples' costs plus the pair's time, the pair's time worked out only where its
+    floor (`_pair_floor`) does not already exceed the best so far. Equal bests (clipped speeds
+    repeat a sample) are settled as trying every pair settles them (the first of numpy's
+    argsort), so the chain is the one every pair gives, bit for bit."""
     j = k - 1
     first, low = -1, math.inf
     for a in range(count[j]):
         f = math.inf
         if math.isfinite(cost[j, a]):
             f = cost[j, a] + _pair_floor(j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim)
-        floor[a] = f
+        trial[a] = f
         if f < low:
             first, low = a, f
-    if first < 0:
-        return math.inf, 0
+    if first < 0:  # no predecessor is reached: as every pair would say
+        return math.inf, int(np.argsort(trial[: count[j]])[0])
     best = cost[j, first] + _pair_time(j, pos[j], grid[j, first], pos[k], grid[k, b], wp, lim)
-    arg = first
+    arg, tied = first, False
     for a in range(count[j]):
-        if a == first or floor[a] > best or (floor[a] == best and a > arg):
+        if a == first or trial[a] > best:
             continue
         t = cost[j, a] + _pair_time(j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim)
-        if t < best or (t == best and a < arg):
-            best, arg = t, a
+        if t < best:
+            best, arg, tied = t, a, False
+        elif t == best:
+            tied = True
+    if tied:  # rare: every pair's time, and argsort's pick among the equals
+        for a in range(count[j]):
+            trial[a] = math.inf
+            if math.isfinite(cost[j, a]):
+                trial[a] = cost[j, a] + _pair_time(
+                    j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim
+                )
+        arg = int(np.argsort(trial[: count[j]])[0])
+        best = trial[arg]
     return best, arg
 
 

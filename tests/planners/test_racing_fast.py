@@ -98,8 +98,10 @@ def test_a_pairs_floor_is_never_above_its_time():
 
 
 def test_each_sample_takes_its_cheapest_predecessor_as_trying_every_pair_does():
-    """The search's step per sample (`_cheapest`, the floors skipping pairs) gives the least
-    cost over every predecessor, with the lowest index among equals."""
+    """The search's step per sample over an unchecked segment (`_cheapest`: the floors skip
+    pairs) gives what trying every pair in cost order gives (`_cheapest_clear`, every pair
+    clear there): the least cost, and among equal ones (a sample repeated, as clipped speeds
+    repeat them) the same pick, so the chain is the same bit for bit."""
     rf, wp, lim, rng = two_gates()
     off = np.zeros((4, 2))
     grid = np.full((4, 27, 3), np.nan)
@@ -108,15 +110,26 @@ def test_each_sample_takes_its_cheapest_predecessor_as_trying_every_pair_does():
     pos = np.array([rf.position(k, wp, off) for k in range(4)])
     count = np.array([1, 27, 27, 1])
     cost = np.full((4, 27), np.inf)
-    r = np.random.default_rng(2)
-    cost[1] = r.uniform(0.0, 0.2, 27)
+    cost[1] = np.random.default_rng(2).uniform(0.0, 0.2, 27)
     cost[1, 5] = np.inf  # a sample no chain reaches
     scratch = np.empty(27)
-    for b in range(27):
-        times = [cost[1, a] + rf._pair_time(1, pos[1], grid[1, a], pos[2], grid[2, b], wp, lim)
-                 for a in range(27)]  # fmt: skip
-        c, a = rf._cheapest(2, b, cost, grid, count, pos, wp, lim, scratch)
-        assert c == min(times) and a == int(np.argmin(times))
+    for ties in (False, True):
+        if ties:  # every sample repeated once: each pair's time has an equal
+            grid[1, 14:] = grid[1, :13]
+            cost[1, 14:] = cost[1, :13]
+        picks = set()
+        for b in range(27):
+            times = [cost[1, a] + rf._pair_time(1, pos[1], grid[1, a], pos[2], grid[2, b], wp, lim)
+                     for a in range(27)]  # fmt: skip
+            got = rf._cheapest(2, b, cost, grid, count, pos, wp, lim, scratch)
+            assert got == rf._cheapest_clear(2, b, cost, grid, count, pos, wp, lim, scratch)
+            assert got[0] == min(times)
+            picks.add(got[1])
+        assert len(picks) > 1
+    cost[1] = np.inf  # nothing reached: no cost, as every pair says
+    assert rf._cheapest(2, 0, cost, grid, count, pos, wp, lim, scratch) == rf._cheapest_clear(
+        2, 0, cost, grid, count, pos, wp, lim, scratch
+    )
 
 
 def test_rounds_only_improve_and_a_checked_segment_goes_round_a_part():
@@ -154,7 +167,7 @@ def _clear_by_pieces(p0, v0, p1, v1, T, alpha, beta, wp, lim) -> bool:
         if not r[0]:
             return True
         ph.append(np.array(r[1:]))
-    steps = max(2, int(np.ceil(T * rf.top_speed(v0, np.array(ph), lim.v_max) / lim.check_step)))
+    steps = max(2, int(np.ceil(T * lim.v_max / lim.check_step)))
     pts = [
         [rf.phase_position(p0[i], v0[i], ph[i], T * q / steps) for i in range(3)]
         for q in range(steps + 1)
@@ -162,33 +175,6 @@ def _clear_by_pieces(p0, v0, p1, v1, T, alpha, beta, wp, lim) -> bool:
     pts[0] = list(p0)
     geo = (wp.geo_frame, wp.geo_params)
     return not any(kernel.segment_hits(*a, *b, geo) for a, b in zip(pts[:-1], pts[1:], strict=True))
-
-
-def test_a_checked_segments_samples_are_at_most_check_step_apart():
-    """`top_speed` bounds the speed of a segment's phases (so its samples, T / steps apart,
-    are at most `check_step` apart in space) and is no more than the speed limit; a slow
-    segment takes fewer samples than one at the limit."""
-    from planners.motion import racing_fast as rf
-
-    _, _, lim, _ = two_gates()
-    rng = np.random.default_rng(4)
-    slower = 0
-    for _ in range(500):
-        p0, p1 = np.zeros(3), rng.uniform(-1.5, 1.5, 3)
-        v0, v1 = rng.uniform(-2.0, 2.0, (2, 3))
-        T, alpha, beta = rf.segment(p0, v0, p1, v1, False, lim, np.inf)
-        ph = [rf.axis_sync(p1[i] - p0[i], v0[i], v1[i], alpha[i], beta[i], T) for i in range(3)]
-        if not np.isfinite(T) or not all(r[0] for r in ph):
-            continue
-        ph = np.array([r[1:] for r in ph])
-        top = rf.top_speed(v0, ph, lim.v_max)
-        assert top <= lim.v_max
-        t = np.linspace(0.0, T, 400)
-        pts = np.array([[rf.phase_position(p0[i], v0[i], ph[i], x) for i in range(3)] for x in t])
-        speeds = np.linalg.norm(np.diff(pts, axis=0), axis=1) / (t[1] - t[0])
-        assert speeds.max() <= top * (1 + 1e-6) + 1e-9
-        slower += top < 0.8 * lim.v_max
-    assert slower > 100
 
 
 def test_a_checked_segment_is_judged_as_by_every_piece_against_every_part():
