@@ -189,6 +189,7 @@ def fast_line(
     line being flown, which the search starts from (`planners.motion.racing_warm`)."""
     compile_kernels()
     cpu0 = time.process_time()
+    wall0 = time.perf_counter()  # the polish's deadline is the replan's wait: wall time
     o = options
     track = plan.track
     check_gates(
@@ -216,9 +217,9 @@ def fast_line(
     if o.openings:  # last: the windows placed so far inside an opening give way to it
         _through_openings(waypoints, guide, sampled, track, world, o, a_max, keep)
     checks = LineChecks(world, guide, track, sampled, moving, v_max, climb)
-    c_first = time.process_time()
+    w_first = time.perf_counter()
     frozen = None if seed_from is None else frozen_solve(waypoints, v_max, a_max, o, geo, seed_from)
-    first_cpu = None  # the first search's CPU: the scale of what a polish stage costs
+    first_s = None  # the first search's wall time: the scale of what a polish stage takes
     repairs = 0
     warm = False
     while True:
@@ -232,8 +233,8 @@ def fast_line(
         else:
             line = solve_point_mass(waypoints, v_max, a_max, o, tail_weight=o.tail_weight,
                                     geo=geo)  # fmt: skip
-        if first_cpu is None:
-            first_cpu = time.process_time() - c_first
+        if first_s is None:
+            first_s = time.perf_counter() - w_first
         shaped = checks.shaped(line, tau)
         poly, shift, t, pts, sect_t = shaped.poly, shaped.shift, shaped.t, shaped.pts, shaped.sect_t
         t_pm = t - shift  # the searched line's time (the climb's is negative)
@@ -303,7 +304,7 @@ def fast_line(
     limits = (v_max, a_max, tau)
 
     def fits(share: float) -> bool:  # a polish stage expected to end by `polish_limit_s`
-        return time.process_time() - cpu0 + share * first_cpu <= o.polish_limit_s
+        return time.perf_counter() - wall0 + share * first_s <= o.polish_limit_s
 
     if fits(UNSTOP_SHARE):
         waypoints, line, poly, shift = _unstopped(

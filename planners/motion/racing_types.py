@@ -50,9 +50,10 @@ class RacingOptions:
     retimes: int = 3  # fast line: tries of the vector re-timing (`_vector_timed`; 0: none)
     descents: int = 8  # fast line: compass sweeps of its velocities under the vector model
     halvings: int = 1  # fast line: rounds of the vector model with long segments halved
-    # fast line: CPU seconds after which the verified line is returned as it is, without the
-    # dropped stops and the vector model (they only shorten it): a re-solve in flight under a
-    # wall-clock deadline is flown if it is made in time
+    # fast line: wall seconds from its start by which the polish (the dropped stops, the vector
+    # model: they only shorten a verified line) must be done; a stage is begun only where it is
+    # expected to end by then: a re-solve in flight under the replan's wait is flown if made
+    # in time
     polish_limit_s: float = math.inf
     # fast line: where it keeps below a speed (`planners.motion.racing_sensing.SpeedZone`: the
     # sensing zones of gates not yet seen, so a re-solve can still reach their true pose)
