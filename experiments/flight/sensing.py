@@ -144,10 +144,17 @@ def zoned_racing(racing, track: Track, gate_ids, latency_s: float, a_max: float)
     return replace(racing, speed_zones=zones)
 
 
+# s a measured replan takes before its line is begun (free approaches, the legs, the spline:
+# 10-18 ms median on lsy level 2, `experiments.perf.replan_line`); its latency is that and the
+# line's wait: 63-65 ms median over 100 trials, where the zones allowed the wait alone
+REPLAN_BEFORE_LINE_S = 0.015
+
+
 def zone_latency(latency: str | float) -> float:
-    """The latency the zones allow for: the fixed one, or the most a replan waits for the
-    line (a measured latency)."""
-    return LINE_WAIT_S if latency == "measured" else float(latency)
+    """The latency the zones allow for: the fixed one, or a measured replan's (the most it
+    waits for the line, and what comes before the line). Measured on lsy level 2, 100 trials:
+    zones for 50 ms gave 91 and 92 of 100 (5.17 and 5.12 s), for 65 ms 96 (5.21 s)."""
+    return REPLAN_BEFORE_LINE_S + LINE_WAIT_S if latency == "measured" else float(latency)
 
 
 START_CLEARANCE = 0.02  # m the replan's start keeps from the real parts when its margin shrinks
