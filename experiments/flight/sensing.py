@@ -153,7 +153,8 @@ REPLAN_BEFORE_LINE_S = 0.015
 def zone_latency(latency: str | float) -> float:
     """The latency the zones allow for: the fixed one, or a measured replan's (the most it
     waits for the line, and what comes before the line). Measured on lsy level 2, 100 trials:
-    zones for 50 ms gave 91 and 92 of 100 (5.17 and 5.12 s), for 65 ms 96 (5.21 s)."""
+    zones for 50 ms gave 91 and 92 of 100 (5.17 and 5.12 s), for 65 ms 96 and 95 (5.21 and
+    5.35 s)."""
     return REPLAN_BEFORE_LINE_S + LINE_WAIT_S if latency == "measured" else float(latency)
 
 

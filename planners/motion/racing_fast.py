@@ -519,8 +519,8 @@ def _cheapest(k: int, b: int, cost, grid, count, pos, wp: Waypoints, lim: Limits
     """(cost, parent) of waypoint k's sample b over an unchecked segment: the least of the
     previous samples' costs plus the pair's time, the pair's time worked out only where its
     floor (`_pair_floor`) does not already exceed the best so far. Equal bests (clipped speeds
-    repeat a sample) are settled as trying every pair settles them (the first of numpy's
-    argsort), so the chain is the one every pair gives, bit for bit."""
+    repeat a sample) are settled as trying every pair settles them (argsort's first), so the
+    chain is the one every pair gives, bit for bit."""
     j = k - 1
     first, low = -1, math.inf
     for a in range(count[j]):
@@ -543,15 +543,20 @@ def _cheapest(k: int, b: int, cost, grid, count, pos, wp: Waypoints, lim: Limits
         elif t == best:
             tied = True
     if tied:  # rare: every pair's time, and argsort's pick among the equals
-        for a in range(count[j]):
-            trial[a] = math.inf
-            if math.isfinite(cost[j, a]):
-                trial[a] = cost[j, a] + _pair_time(
-                    j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim
-                )
+        _trials(k, b, cost, grid, count, pos, wp, lim, trial)
         arg = int(np.argsort(trial[: count[j]])[0])
         best = trial[arg]
     return best, arg
+
+
+@compiled
+def _trials(k: int, b: int, cost, grid, count, pos, wp: Waypoints, lim: Limits, trial) -> None:
+    """Into `trial`: every predecessor's cost plus its pair's time to waypoint k's sample b."""
+    j = k - 1
+    for a in range(count[j]):
+        trial[a] = math.inf
+        if math.isfinite(cost[j, a]):
+            trial[a] = cost[j, a] + _pair_time(j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim)
 
 
 @compiled
@@ -560,10 +565,7 @@ def _cheapest_clear(k: int, b: int, cost, grid, count, pos, wp: Waypoints, lim: 
     is clear, the pairs tested cheapest first (lazily); none clear before the cheapest plus
     HIT: that one, HIT more."""
     j = k - 1
-    for a in range(count[j]):
-        trial[a] = math.inf
-        if math.isfinite(cost[j, a]):
-            trial[a] = cost[j, a] + _pair_time(j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim)
+    _trials(k, b, cost, grid, count, pos, wp, lim, trial)
     order = np.argsort(trial[: count[j]])
     best, arg = math.inf, int(order[0])
     if math.isfinite(trial[arg]):

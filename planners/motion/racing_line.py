@@ -117,10 +117,10 @@ from planners.motion.spline import PathCurve, Piece
 
 # a re-solve in flight: 4 repairs; 4 rounds of the search, each repair re-solving 3 waypoints
 # round it in 3 rounds (on 202 re-solves captured in level-2 flights, 8 rounds and repairs of 5
-# waypoints in 6 made 111 of them within a 50 ms wait, these 163, their laps 0-2 % longer
-# where both were made unpolished); under a deadline (`racing_rest`'s `deadline_s`: the
-# replan's wait) 0.2 s of CPU at most, and a polish stage begun only where it is expected to
-# end by the deadline
+# waypoints in 6 made 111 of them within a 50 ms wait, these 163; with no deadline their laps
+# are 1.7 % longer on average, for 0.62x the CPU); under a deadline (`racing_rest`'s
+# `deadline_s`: the replan's wait) 0.2 s of CPU at most, and a polish stage begun only where it
+# is expected to end by the deadline
 IN_FLIGHT = {"repairs": 4, "grid_rounds": 4, "total_limit_s": 0.2, "unstops": 1, "openings": True,
              "slides": 0, "halvings": 0, "repair_reach": 3, "warm_rounds": 3}  # fmt: skip
 # what a polish stage costs, as a share of the line's first search (measured on those 202
