@@ -116,13 +116,15 @@ from planners.motion.settings import A_MAX, V_MAX
 from planners.motion.spline import PathCurve, Piece
 
 # a re-solve in flight: 4 repairs; 4 rounds of the search, each repair re-solving 3 waypoints
-# round it in 3 rounds (on 202 re-solves captured in level-2 flights, 8 rounds and repairs of 5
-# waypoints in 6 made 111 of them within a 50 ms wait, these 163; with no deadline their laps
-# are 1.7 % longer on average, for 0.62x the CPU); under a deadline (`racing_rest`'s
-# `deadline_s`: the replan's wait) 0.2 s of CPU at most, and a polish stage begun only where it
-# is expected to end by the deadline
+# round it in 2 rounds (a late line is one that needs a repair). On 202 re-solves captured in
+# level-2 flights, with no deadline, their laps are 1.9 % longer on average than with 8 rounds
+# and repairs of 5 waypoints in 6, for 0.47x the CPU; 100 level-2 trials under the measured
+# latency: 111 -> 163 of the 202 made within 50 ms with 3 rounds per repair, and 2 rounds: 97 of
+# 100 at 5.129 s, 352 replans flying the line (3 rounds: 96 and 95, 5.205 / 5.345 s, 314 / 274).
+# Under a deadline (`racing_rest`'s `deadline_s`: the replan's wait) 0.2 s of CPU at most, and a
+# polish stage begun only where it is expected to end by the deadline
 IN_FLIGHT = {"repairs": 4, "grid_rounds": 4, "total_limit_s": 0.2, "unstops": 1, "openings": True,
-             "slides": 0, "halvings": 0, "repair_reach": 3, "warm_rounds": 3}  # fmt: skip
+             "slides": 0, "halvings": 0, "repair_reach": 3, "warm_rounds": 2}  # fmt: skip
 # what a polish stage costs, as a share of the line's first search (measured on those 202
 # re-solves: dropping a stop 0.40 and the vector model 0.43 on average; taken high, so a stage
 # begun is done by the deadline)
