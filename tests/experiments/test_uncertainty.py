@@ -393,6 +393,22 @@ def test_zones_only_round_uncertain_gates():
     assert correctable_zones(exact, exact.order, 0.05, 8.0) == ()
 
 
+def test_zones_under_a_measured_latency_allow_for_the_whole_replan():
+    """A measured replan's latency is what comes before its line (the legs, the spline) and the
+    line's wait, not the wait alone (replans took 63-65 ms median against a 50 ms wait): the
+    zones allow for both, and are slower than the wait's alone; a fixed latency is taken as set."""
+    from experiments.flight.sensing import REPLAN_BEFORE_LINE_S, zone_latency
+    from planners.motion.racing_sensing import correctable_zones
+    from planners.replan import LINE_WAIT_S
+
+    assert zone_latency("measured") == pytest.approx(LINE_WAIT_S + REPLAN_BEFORE_LINE_S)
+    assert REPLAN_BEFORE_LINE_S > 0 and zone_latency(0.05) == 0.05
+    track = load_track("lsy-level2")
+    wait = correctable_zones(track, track.order, LINE_WAIT_S, 8.0, shrink=0.03)
+    measured = correctable_zones(track, track.order, zone_latency("measured"), 8.0, shrink=0.03)
+    assert all(m.cap < w.cap for m, w in zip(measured, wait, strict=True))
+
+
 @pytest.mark.integration
 def test_a_replan_race_flies_the_line_slowed_where_unseen_gates_may_be_seen():
     """A minimum-time line through nominal gates crossed openings that were not there (lsy
