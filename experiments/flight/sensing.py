@@ -241,8 +241,8 @@ class Replanner:
         if phase != "track" or not self.pending or local < self.busy_until:
             return None, ""
         start = local + self.ahead_s()  # on the old trajectory's clock
-        next_gate = int(np.sum(np.asarray(traj.gate_times) <= start))
         known = self.sensing.known()
+        next_gate = gates_behind(traj, start, known)
         w0 = time.perf_counter()
         # approach points a seen object blocks are moved off it first (along the gate's
         # normal, else the nearest free point): only what is still blocked shrinks the margin
@@ -431,9 +431,17 @@ def plan_leg_paths(plan) -> tuple:
 KEPT_STEP_M = 0.01  # m between the checked points of a trajectory kept after a replan
 
 
+# m a kept trajectory goes through each gate still to come on both sides of its plane: a line
+# planned through a gate's nominal pose that turns back there crossed the true plane, 12 cm
+# further, by 7 mm, and the drone, 2-3 cm behind its reference, turned back short of it (lsy
+# level 2, gate 3: missed)
+KEPT_PASS_M = 0.05
+
+
 def still_flies(traj, start: float, rest: Track, world: World) -> bool:
     """Does `traj` from `start` (its own clock) on stay free in `world` and cross the gates of
-    `rest.order` (true poses where seen) in order?"""
+    `rest.order` (true poses where seen) in order, each through its opening `KEPT_PASS_M`
+    before and after its plane?"""
     if not rest.order:
         return False
     step = KEPT_STEP_M / max(float(getattr(traj, "v_max", 4.0)), 0.1)
@@ -445,7 +453,28 @@ def still_flies(traj, start: float, rest: Track, world: World) -> bool:
         return False
     from collision.gates import gates_passed
 
-    return gates_passed(pts, rest) == list(rest.order)
+    order = list(rest.order)
+    for depth in (0.0, -KEPT_PASS_M, KEPT_PASS_M):
+        gates = tuple(
+            replace(g, center=tuple(float(x) for x in np.asarray(g.center) + depth * g.normal))
+            for g in rest.gates
+        )
+        if gates_passed(pts, replace(rest, gates=gates)) != order:
+            return False
+    return True
+
+
+def gates_behind(traj, start: float, track: Track) -> int:
+    """How many gates of `track.order` (as known now) `traj`'s reference has crossed in order by
+    `start` (its own clock). Not its `gate_times`: those are of the gates it was planned
+    through, and a trajectory kept after a gate was seen elsewhere still has the nominal
+    gate's time (lsy level 2: the nominal gate 3 crossed 0.1 s before the true one, the replan
+    that followed went on to gate 4 and turned back short of gate 3: missed)."""
+    step = KEPT_STEP_M / max(float(getattr(traj, "v_max", 4.0)), 0.1)
+    t = np.append(np.arange(0.0, start, step), start)
+    from collision.gates import gates_passed
+
+    return len(gates_passed(traj.states(t)[0], track))
 
 
 def _method(res, asked: str) -> str:

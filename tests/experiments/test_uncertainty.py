@@ -409,6 +409,63 @@ def test_zones_under_a_measured_latency_allow_for_the_whole_replan():
     assert all(m.cap < w.cap for m, w in zip(measured, wait, strict=True))
 
 
+class _Path:
+    """A reference along `f(t)` (positions), as much of a trajectory as the checks below read."""
+
+    v_max = 4.0
+
+    def __init__(self, f, duration: float) -> None:
+        self.f, self.duration = f, duration
+
+    def states(self, t):
+        p = np.array([self.f(x) for x in np.atleast_1d(t)])
+        return p, np.zeros_like(p), np.zeros_like(p)
+
+
+def _through(gate, turn_after: float | None):
+    """Along `gate`'s normal through its centre from 0.4 m before it, crossing its plane at
+    t = 1; with `turn_after`, turning back that far past the plane (at t = 1.5)."""
+    c, n = np.asarray(gate.center, dtype=float), gate.normal
+    if turn_after is None:
+        return _Path(lambda t: c + 0.4 * (t - 1.0) * n, 2.0)
+    return _Path(lambda t: c + (turn_after - (turn_after + 0.4) * (t - 1.5) ** 2 / 2.25) * n, 3.0)
+
+
+def test_a_kept_trajectory_goes_through_each_gate_not_only_to_its_plane():
+    """A line that turns back at a gate it was planned through at its nominal pose may cross
+    the true gate's plane by millimetres; the drone, a few cm behind its reference, then turns
+    back short of it (missed: lsy level 2, gate 3). `still_flies` asks for `KEPT_PASS_M` of
+    the opening on both sides of the plane."""
+    from experiments.flight.sensing import KEPT_PASS_M, still_flies
+
+    track = load_track("lsy-level2").nominal()
+    gate = track.gate(track.order[0])
+    rest = replace(track, order=(gate.id,))
+    world = World.from_track(track)
+    assert still_flies(_through(gate, None), 0.0, rest, world)
+    assert still_flies(_through(gate, 2 * KEPT_PASS_M), 0.0, rest, world)
+    shallow = _through(gate, 0.007)
+    assert not still_flies(shallow, 0.0, rest, world)
+    from collision.gates import gates_passed
+
+    assert gates_passed(shallow.states(np.linspace(0, 3, 3001))[0], rest) == [gate.id]
+
+
+def test_the_gates_behind_a_replan_are_those_its_reference_crossed_as_known_now():
+    """`gates_behind`: a trajectory's `gate_times` are those of the gates it was planned
+    through; a gate seen since 12 cm further on is not behind the reference until it crosses
+    that one (0.3 s later at 0.4 m/s), and the replan still goes through it."""
+    from experiments.flight.sensing import gates_behind
+
+    track = load_track("lsy-level2").nominal()
+    gate = track.gate(track.order[0])
+    path = _through(gate, None)  # crosses the nominal plane at t = 1.0
+    assert gates_behind(path, 0.9, track) == 0 and gates_behind(path, 1.05, track) == 1
+    moved = replace(gate, center=tuple(np.asarray(gate.center) + 0.12 * gate.normal))
+    seen = replace(track, gates=tuple(moved if g.id == gate.id else g for g in track.gates))
+    assert gates_behind(path, 1.05, seen) == 0 and gates_behind(path, 1.35, seen) == 1
+
+
 @pytest.mark.integration
 def test_a_replan_race_flies_the_line_slowed_where_unseen_gates_may_be_seen():
     """A minimum-time line through nominal gates crossed openings that were not there (lsy
