@@ -242,8 +242,8 @@ class Replanner:
             return None, ""
         start = local + self.ahead_s()  # on the old trajectory's clock
         known = self.sensing.known()
-        next_gate = gates_behind(traj, start, known)
         w0 = time.perf_counter()
+        next_gate = gates_behind(traj, start, known)  # part of the replan: in its latency
         # approach points a seen object blocks are moved off it first (along the gate's
         # normal, else the nearest free point): only what is still blocked shrinks the margin
         all_legs = free_approaches(
@@ -431,6 +431,11 @@ def plan_leg_paths(plan) -> tuple:
 KEPT_STEP_M = 0.01  # m between the checked points of a trajectory kept after a replan
 
 
+def _kept_step_s(traj) -> float:
+    """Seconds between a reference's checked points: `KEPT_STEP_M` apart at its speed limit."""
+    return KEPT_STEP_M / max(float(getattr(traj, "v_max", 4.0)), 0.1)
+
+
 # m a kept trajectory goes through each gate still to come on both sides of its plane: a line
 # planned through a gate's nominal pose that turns back there crossed the true plane, 12 cm
 # further, by 7 mm, and the drone, 2-3 cm behind its reference, turned back short of it (lsy
@@ -444,8 +449,7 @@ def still_flies(traj, start: float, rest: Track, world: World) -> bool:
     before and after its plane?"""
     if not rest.order:
         return False
-    step = KEPT_STEP_M / max(float(getattr(traj, "v_max", 4.0)), 0.1)
-    t = np.arange(start, traj.duration, step)
+    t = np.arange(start, traj.duration, _kept_step_s(traj))
     if len(t) < 2:
         return False
     pts = traj.states(t)[0]
@@ -470,8 +474,7 @@ def gates_behind(traj, start: float, track: Track) -> int:
     through, and a trajectory kept after a gate was seen elsewhere still has the nominal
     gate's time (lsy level 2: the nominal gate 3 crossed 0.1 s before the true one, the replan
     that followed went on to gate 4 and turned back short of gate 3: missed)."""
-    step = KEPT_STEP_M / max(float(getattr(traj, "v_max", 4.0)), 0.1)
-    t = np.append(np.arange(0.0, start, step), start)
+    t = np.append(np.arange(0.0, start, _kept_step_s(traj)), start)
     from collision.gates import gates_passed
 
     return len(gates_passed(traj.states(t)[0], track))
