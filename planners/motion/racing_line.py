@@ -95,6 +95,7 @@ from planners.motion.racing_point_mass import (
 )
 from planners.motion.racing_polish import _halvings, _slid, _unstopped, _vectored
 from planners.motion.racing_sensing import (
+    BRAKE_SHARE,
     anchor_entries,
     apply_zones,
     line_passes,
@@ -207,8 +208,13 @@ def fast_line(
     keep = o.line_margin + shaping_shift(a_max, o) + CHECK_GROW  # the searched clearance
     _anchor_blocked(waypoints, plan, world, keep)
     if o.speed_zones:  # unseen gates' sensing zones: a window where the line enters each
-        entries = zone_entries(guide, track.order, o.speed_zones, world.parts, keep)
-        for section, point, vel in entries:
+        brake = BRAKE_SHARE * a_max
+        for section, point, vel in zone_entries(
+            guide, track.order, o.speed_zones, world.parts, keep, brake
+        ):
+            if point is None:  # too near to brake for: the zone starts at the start
+                waypoints[0].zone = True
+                continue
             _place(waypoints, section, point, vel, world, keep, CORNER_WINDOW).zone = True
     if o.anchors:  # an earlier line's pass windows (its repairs), in guide order
         for section, point, vel in anchor_entries(guide, track.order, o.anchors, waypoints):

@@ -41,7 +41,12 @@ __all__ = [
 
 CENTRE_HALF = 0.03  # m: the half window an unseen gate's crossing keeps round its centre
 LATERAL_SHARE = 0.6  # of a_max the sideways shift of a correction may use
-BRAKE_SHARE = 0.8  # of a_max its braking may use (0.6^2 + 0.8^2 = 1: both within a_max)
+# of a_max its braking may use. 0.8 would leave the two within a_max (0.6^2 + 0.8^2 = 1), but
+# the re-solved line (boxes per axis, windows, repairs) does not brake and shift that hard at
+# once: lsy level 2 under a fixed 0.05 s, 100 trials, 0.8 gave 94 of 100 at 4.707 s, a
+# quarter of the re-solves after gate 1 was seen cutting its frame; 0.5 (caps 2.5 -> 2.1 m/s)
+# 98 of 100 at 4.656 s, and 0.4 / 0.6 96 and 95 of 100 at 4.82 / 4.80 s
+BRAKE_SHARE = 0.5
 CONTROL_STEP_S = 0.02  # s: the replan's start is this much ahead too (a control step, 50 Hz)
 CAP_FLOOR = 0.8  # m/s: a cap never lower
 
@@ -130,11 +135,12 @@ def _horizontal(p, centre) -> float:
     return float(math.hypot(p[0] - centre[0], p[1] - centre[1]))
 
 
+ZONE_NEAR_S = 0.2  # s of the start's speed within which a zone's window is crossed along it
 ZONE_ROOM = 0.04  # m a zone's window keeps beyond the line's clearance (a room to cross in)
 ZONE_SLIDE_M = 0.35  # m along the guide its window may slide from where the guide enters
 
 
-def zone_entries(guide, order, zones, parts=(), keep: float = 0.0):
+def zone_entries(guide, order, zones, parts=(), keep: float = 0.0, brake: float = math.inf):
     """(section, point, velocity) where `guide` (the plan's spline, its gates in `order`)
     enters each zone on the way to the zone's gate; none where it starts inside. With
     `parts`, where the entry has less than `keep` + ZONE_ROOM of clearance (the guide
@@ -142,10 +148,19 @@ def zone_entries(guide, order, zones, parts=(), keep: float = 0.0):
     to gate 4, where gate 4's zone begins), the nearest guide point within ZONE_SLIDE_M that
     has it, an earlier one if there is (the cap then starts sooner, never later, than the
     zone: `apply_zones`): a window with no room pins the line against the frame, and the
-    repairs only narrow it."""
+    repairs only narrow it.
+
+    From a start in flight (section 0), an entry nearer than the start's speed can brake to
+    the cap in (at `brake`, m/s^2) moves on to that distance ((section, None, None) if the
+    section ends first: the zone starts at the start, whose cap is its speed), and one within
+    `ZONE_NEAR_S` of its speed is crossed along the start's velocity, at the cap. Across the
+    guide's own direction there, 4 cm ahead of a start at 2.6 m/s, no velocity the boxes per
+    axis allow was reached in time but rest: the line overshot the window and flew back to it
+    (lsy level 2, at pole 1's sighting: 0.85 s of lap)."""
     from planners.motion.clearance import part_distances
 
     times = np.array([0.0, *guide.gate_times], dtype=float)
+    v0 = float(np.linalg.norm(guide.states(np.zeros(1))[1][0]))
     out = []
     for z in zones:
         if z.gate_id not in order:
@@ -158,9 +173,22 @@ def zone_entries(guide, order, zones, parts=(), keep: float = 0.0):
         if len(inside) == 0 or inside[0] == 0:
             continue
         q = int(inside[0])
+        along = None  # a window near the start is crossed along the start's velocity
+        if k == 0:
+            run = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+            slow = min(v0, z.cap)
+            stop = (v0 * v0 - slow * slow) / (2.0 * brake)  # to brake to the cap in
+            if run[q] < stop:
+                far = np.nonzero(run >= stop)[0]
+                if len(far) == 0 or far[0] >= len(p) - 1:
+                    out.append((k, None, None))
+                    continue
+                q = int(far[0])
+            if run[q] < v0 * ZONE_NEAR_S:
+                along = v[0] * (slow / max(v0, 1e-9))
         if len(parts):
             q = _roomy(p, q, part_distances(p, parts).min(axis=1), keep + ZONE_ROOM)
-        out.append((k, p[q].copy(), v[q].copy()))
+        out.append((k, p[q].copy(), (v[q] if along is None else along).copy()))
     return out
 
 

@@ -101,3 +101,38 @@ def test_a_zone_caps_every_segment_from_its_window_on_even_outside_its_radius():
     rs.apply_zones(wps, (zone,))
     assert [w.vcap for w in wps[:-1]] == [math.inf, math.inf, 2.5, 2.5, math.inf]
     assert wps[4].half == zone.half
+
+
+class _Fast:
+    """A guide along +x at `speed` from the origin, one gate crossed at x = `gate_x`."""
+
+    def __init__(self, speed: float, gate_x: float) -> None:
+        self.speed = speed
+        self.gate_times = (gate_x / speed,)
+        self.duration = self.gate_times[0] + 1.0
+
+    def states(self, t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        p = np.stack([self.speed * t, np.zeros_like(t), np.ones_like(t)], axis=1)
+        return p, np.tile([self.speed, 0.0, 0.0], (len(t), 1)), np.zeros((len(t), 3))
+
+
+def test_a_zone_entry_just_ahead_of_a_fast_start_moves_to_where_it_can_brake_to_the_cap():
+    """A re-solve from 2.6 m/s, 4 cm before a zone capped at 2 m/s: its window there was
+    crossed at rest (the line overshot it and flew back: lsy level 2, 0.85 s of lap). The
+    window moves on to where the start can brake to the cap, and is crossed along the
+    start's velocity at the cap; a zone the start cannot brake for before its gate starts at
+    the start (None); a start already below the cap keeps the guide's entry."""
+    from planners.motion import racing_sensing as rs
+
+    brake = 4.0
+    zone = rs.SpeedZone(7, (2.0, 0.0, 1.0), 1.96, 2.0)
+    ((section, entry, vel),) = rs.zone_entries(_Fast(2.6, 2.0), (7,), (zone,), brake=brake)
+    stop = (2.6**2 - 2.0**2) / (2 * brake)
+    assert section == 0 and stop <= entry[0] < stop + 0.02
+    assert np.allclose(vel, [2.0, 0.0, 0.0])
+    short = rs.SpeedZone(7, (0.3, 0.0, 1.0), 0.26, 2.0)
+    assert rs.zone_entries(_Fast(2.6, 0.3), (7,), (short,), brake=brake) == [(0, None, None)]
+    ((_, slow_entry, slow_vel),) = rs.zone_entries(_Fast(1.5, 2.0), (7,), (zone,), brake=brake)
+    assert slow_entry[0] == pytest.approx(0.04, abs=0.011)
+    assert np.allclose(slow_vel, [1.5, 0.0, 0.0])
