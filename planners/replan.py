@@ -141,6 +141,11 @@ class ReplanResult:
     line_cpu_s: float | None = None  # CPU time of the line's re-solve (None: not tried)
     unwaited_s: float = 0.0  # wall time the line took beyond `line_wait_s`: not waited for
     leg_paths: tuple = ()  # the legs' paths (K, 3) flown now: the next replan may reuse them
+    # a racing line done after `line_wait_s` (late for it, or the polish the deadline left out,
+    # run after the line was delivered: `unwaited_s` has its time), from the same start, and the
+    # `time.perf_counter()` it was done at: it may take over then (`experiments.flight.sensing`)
+    later: Trajectory | None = None
+    later_at: float | None = None
 
 
 @dataclass(frozen=True)
@@ -332,37 +337,50 @@ def replan_rest(
     except TrajectoryError as e:
         return ReplanResult(None, len(rest), f"replan: {e.lines[0] if e.lines else e}")
     fallback, line_cpu, unwaited = "", None, 0.0
+    later, later_at = None, None  # a line done after the replan's wait, and when it was done
     stalls = _stalls(new)
     if limits.method == "time-optimal" and lead is None:
         from planners.errors import FlightError, PlanningError
-        from planners.motion.racing_line import racing_rest
+        from planners.motion.racing_line import racing_rest_later
         from planners.motion.racing_warm import flown_line
 
         # the openings shrink by the replan world's margins (nominal: the objects seen are
         # known), not by the inflation of the track's uncertainty
         line_track = known.nominal() if known.margins.cover else known
         c0, w0 = time.process_time(), time.perf_counter()
+        finish = None
+        flown = flown_line(traj, t) if flight.seed else None
         try:
-            line = racing_rest(new, waypoints, segments, line_track, order[next_gate:], world,
-                               vel, line_options(limits, racing),
-                               deadline_s=line_wait_s,
-                               flown=flown_line(traj, t) if flight.seed else None)  # fmt: skip
+            line, finish = racing_rest_later(new, waypoints, segments, line_track,
+                                             order[next_gate:], world, vel,
+                                             line_options(limits, racing),
+                                             deadline_s=line_wait_s, flown=flown)  # fmt: skip
         except (PlanningError, FlightError) as e:  # incl. a gate the known margins close
             line, fallback = None, " ".join(e.lines)
         line_cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+        if line is not None and _lands_on_a_part(line, world):
+            line, finish = None, None
+            fallback = (
+                "racing line (in flight): it stops above a part, and the landing below its end "
+                "would hit it"
+            )
         if line_wait_s is not None and wall > line_wait_s:  # given up at the deadline
             unwaited = wall - line_wait_s
             fallback = (
                 f"racing line (in flight): not made within {1e3 * line_wait_s:.0f} ms "
                 f"(it took {1e3 * wall:.0f} ms{': ' + fallback if fallback else ''})"
             )
-        elif line is not None and _lands_on_a_part(line, world):
-            fallback = (
-                "racing line (in flight): it stops above a part, and the landing below its end "
-                "would hit it"
-            )
+            later = line  # what the flight computer had when it was done: it takes over then
         elif line is not None:
             new = line
+        if line_wait_s is not None and finish is not None:  # polished after the deadline
+            w1 = time.perf_counter()
+            polished = finish()
+            unwaited += time.perf_counter() - w1
+            if polished.lap_duration < line.lap_duration and not _lands_on_a_part(polished, world):
+                later = polished
+        if later is not None:
+            later_at = time.perf_counter()
     elif limits.method == "time-optimal":
         fallback = "inside a gate: the spline flies on through it"
     if stalls and new.method != "time-optimal":  # flown, it would hover there for ever
@@ -374,6 +392,8 @@ def replan_rest(
         line_cpu_s=line_cpu,
         unwaited_s=unwaited,
         leg_paths=leg_paths,
+        later=later,
+        later_at=later_at,
     )
 
 

@@ -57,6 +57,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -142,6 +143,8 @@ class FastLine:
     cpu_s: float
     tau: float
     passes: tuple = ()  # (gate id, x, y, z) of its pass windows: a later re-solve's anchors
+    # the polish stages a deadline left out, run now: the polished FastLine (None: none left)
+    finish: Callable[[], FastLine] | None = None
 
 
 _COMPILED: list[bool] = []
@@ -310,28 +313,49 @@ def fast_line(
         repairs += 1
         warm = True
     limits = (v_max, a_max, tau)
+    shares = {"unstop": UNSTOP_SHARE, "vector": VECTOR_SHARE}
 
     def fits(share: float) -> bool:  # a polish stage expected to end by `polish_limit_s`
         return time.perf_counter() - wall0 + share * first_s <= o.polish_limit_s
 
-    if fits(UNSTOP_SHARE):
-        waypoints, line, poly, shift = _unstopped(
-            waypoints, line, poly, shift, limits, o, geo, checks
-        )
-    if fits(VECTOR_SHARE):
+    def polish(stage: str, state: tuple) -> tuple:
+        if stage == "unstop":
+            return _unstopped(*state, limits, o, geo, checks)
         # the vector model on the line, and on it with its pinning windows slid where that
         # moved them: the faster of the two (a slide is judged on the box line)
-        kept = (waypoints, line, poly, shift)
-        slid = _slid(waypoints, line, poly, shift, limits, o, geo, checks, keep)
-        tries = [kept] if slid[1] is line else [kept, slid]
+        slid = _slid(*state, limits, o, geo, checks, keep)
+        tries = [state] if slid[1] is state[1] else [state, slid]
         timed = [_vectored(*q, limits, o, geo, checks) for q in tries]
         best = min(timed, key=lambda q: q[1].gate_times()[-1] + q[3])
-        waypoints, line, poly, shift = _halvings(*best, limits, o, geo, checks, world, keep)
-    traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
-    flown = line if climb is None else climb.before(line)
-    skip = [w for w in waypoints if w.zone or w.midway]
-    passes = line_passes(waypoints, line.P, track.order, skip)
-    return FastLine(traj, flown, repairs, time.process_time() - cpu0, tau, passes)
+        return _halvings(*best, limits, o, geo, checks, world, keep)
+
+    def done(state: tuple, c_start: float, c_base: float = 0.0, finish=None) -> FastLine:
+        waypoints, line, poly, shift = state
+        traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
+        flown = line if climb is None else climb.before(line)
+        skip = [w for w in waypoints if w.zone or w.midway]
+        passes = line_passes(waypoints, line.P, track.order, skip)
+        cpu_s = c_base + time.process_time() - c_start
+        return FastLine(traj, flown, repairs, cpu_s, tau, passes, finish)
+
+    state = (waypoints, line, poly, shift)
+    stages = ["unstop", "vector"]
+    while stages and fits(shares[stages[0]]):
+        state = polish(stages.pop(0), state)
+    if not stages:
+        return done(state, cpu0)
+    first: list[FastLine] = []
+
+    def finish() -> FastLine:
+        """The stages the deadline left out, run after the line was delivered."""
+        c0 = time.process_time()
+        polished = state
+        for stage in stages:
+            polished = polish(stage, polished)
+        return done(polished, c0, first[0].cpu_s)
+
+    first.append(done(state, cpu0, finish=finish))
+    return first[0]
 
 
 def _trajectory(poly, line, shift, world, track, v_max, a_max, o, gain, repairs) -> Trajectory:
@@ -441,6 +465,23 @@ def racing_rest(
     deadline_s: float | None = None,
     flown=None,
 ) -> Trajectory:
+    """`racing_rest_later`'s line, the polish the deadline left out dropped."""
+    return racing_rest_later(guide, waypoints, gate_segments, known, gate_ids, world, start_vel,
+                             options, deadline_s, flown)[0]  # fmt: skip
+
+
+def racing_rest_later(
+    guide: Trajectory,
+    waypoints: np.ndarray,
+    gate_segments,
+    known,
+    gate_ids,
+    world: World,
+    start_vel: np.ndarray,
+    options: RacingOptions | None = None,
+    deadline_s: float | None = None,
+    flown=None,
+) -> tuple[Trajectory, Callable[[], Trajectory] | None]:
     """The racing line over the rest of a race from a state in flight (`planners.replan`):
     `guide` the replanned spline from the current position along `waypoints` (its gate rows
     `gate_segments`), through `gate_ids` of `known` in order; `PlanningError` if no line.
@@ -448,7 +489,11 @@ def racing_rest(
     it is expected to be done by then, less `DEADLINE_MARGIN_S` for the replan's own checks);
     None: no CPU limit (a flight with a fixed latency must not depend on the load).
     `flown` (`planners.motion.racing_warm.FlownLine`): the line being flown from this start,
-    which the search starts from; None: a cold search."""
+    which the search starts from; None: a cold search.
+
+    Also the polish stages the deadline left out, as a call that runs them and gives the
+    polished line (None: none left): a flight computer delivers the line at the deadline and
+    goes on polishing it, and the polished line takes over when it is done."""
     from types import SimpleNamespace
 
     track = replace(known, order=tuple(gate_ids))
@@ -479,6 +524,14 @@ def racing_rest(
             raise
         # a line started from the flown one that fails its repairs: the cold search's turn
         fast = fast_line(rest, world, guide.v_max, guide.a_max, o, guide, start_vel=start_vel)
+
+    def finish() -> Trajectory:
+        return _rest_trajectory(fast.finish())
+
+    return _rest_trajectory(fast), (finish if fast.finish is not None else None)
+
+
+def _rest_trajectory(fast: FastLine) -> Trajectory:
     info = RacingInfo(
         method=METHOD,
         status="solved (in flight)",

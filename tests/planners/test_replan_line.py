@@ -3,6 +3,8 @@ replan world's margins, from the reference's state, and dropped at the replan's 
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -55,11 +57,21 @@ def test_the_line_is_re_solved_from_the_state_in_flight(flying):
     assert np.linalg.norm(p0 - pos) < 0.015 and np.linalg.norm(v0 - vel) < 0.2
 
 
-def test_a_line_not_made_by_the_deadline_leaves_the_spline(flying):
+def test_a_line_not_made_by_the_deadline_leaves_the_spline_and_comes_later(flying):
+    """The spline flies at the deadline; the line, done after it, comes back as `later` (from
+    the same start, faster than the spline) with the moment it was done."""
+    before = time.perf_counter()
     res = _replan(flying, 3.5, line_wait_s=1e-9)
     assert res.trajectory is not None and res.trajectory.method == "spline"
     assert res.line_fallback.startswith("racing line (in flight): not made within")
     assert res.unwaited_s > 0
+    assert res.later is not None and res.later.method == "time-optimal"
+    assert res.later.lap_duration < res.trajectory.lap_duration
+    assert before < res.later_at <= time.perf_counter()
+    (p0,), _, _ = res.later.states(0.0)
+    (q0,), _, _ = res.trajectory.states(0.0)
+    assert np.linalg.norm(p0 - q0) < 0.015
+    assert _replan(flying, 3.5).later is None  # no deadline: nothing comes later
 
 
 def test_a_line_running_out_past_the_last_gate_stops_at_the_run_outs_end(flying):
@@ -96,6 +108,11 @@ def test_a_polish_stage_is_begun_only_where_it_is_expected_to_end_by_the_deadlin
     plain = _replan(flying, 3.5, racing=RacingOptions(retimes=0)).trajectory
     assert free.lap_duration < plain.lap_duration  # the vector model shortens this line
     monkeypatch.setattr(racing_line, "VECTOR_SHARE", 1e9)  # its stage would overrun 10 s
-    late = _replan(flying, 3.5, line_wait_s=10.0).trajectory
+    res = _replan(flying, 3.5, line_wait_s=10.0)
+    late = res.trajectory
     assert late.method == "time-optimal"
     assert late.lap_duration == plain.lap_duration
+    # a flight computer goes on with the stage left out after it delivered the line: the
+    # polished line comes later, the line made without a deadline, its time not waited for
+    assert res.later is not None and res.later.lap_duration == free.lap_duration
+    assert res.unwaited_s > 0 and res.later_at is not None
