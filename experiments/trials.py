@@ -172,6 +172,8 @@ def trial_row(trial: int, result) -> dict:
         "replan_latencies_s": [r.latency_s for r in replans],
         # replans that flew the racing line (time-optimal asked and made)
         "line_replans": sum(getattr(r, "method", "") == "time-optimal" for r in replans),
+        # replans whose line took over after the wait (late for it, or polished after it)
+        "later_lines": sum(getattr(r, "later_s", None) is not None for r in replans),
         "latency": result.settings.flight.latency,  # "measured", or the seconds flown
         "failure": result.failure,
         "failures": list(f.failures) if f is not None else [],
@@ -204,6 +206,7 @@ def summarize(rows: list[dict]) -> dict:
         "median_race_time_s": float(np.median(races)) if races else None,
         "replans": len(lat),
         "line_replans": sum(r.get("line_replans", 0) for r in rows),
+        "later_lines": sum(r.get("later_lines", 0) for r in rows),
         "median_replan_latency_s": float(np.median(lat)) if lat else None,
         "max_replan_latency_s": float(np.max(lat)) if lat else None,
         "failures": dict(sorted(causes.items(), key=lambda kv: -kv[1])),
@@ -228,7 +231,8 @@ def summary_text(s: dict) -> list[str]:
         f"{sec(s.get('median_race_time_s'))} (from the ground, lsy's clock)",
         f"  replans     {s['replans']}, latency median {ms(s['median_replan_latency_s'])}, "
         f"max {ms(s['max_replan_latency_s'])}"
-        + (f", {s['line_replans']} with the racing line" if s.get("line_replans") else ""),
+        + (f", {s['line_replans']} with the racing line" if s.get("line_replans") else "")
+        + (f", {s['later_lines']} lines taken after the wait" if s.get("later_lines") else ""),
     ]
     for cause, count in s["failures"].items():
         lines.append(f"  failed      {count} x {cause}")

@@ -82,6 +82,11 @@ def summary_lines(result) -> list[str]:
         f"m: {1e3 * r.latency_s:.1f} ms, {r.legs} legs{' FAILED' if r.failure else ''}"
         + (", racing line" if getattr(r, "method", "") == "time-optimal" else "")
         + (f", spline ({r.line_fallback})" if getattr(r, "line_fallback", "") else "")
+        + (
+            f"; its line, done after the wait, took over at t={r.later_s:.2f} s"
+            if getattr(r, "later_s", None) is not None
+            else ""
+        )
         for r in getattr(d, "replans", ())
     ]
 

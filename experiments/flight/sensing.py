@@ -14,6 +14,13 @@ that stays free (`free_join`). Records keep both: the latency flown and the wall
 With `--trajectory time-optimal` a replan re-solves the racing line from the reference's state
 and waits for it at most `LINE_WAIT_S` of wall time (measured latency) before flying the
 replanned spline; the record says which flew (`method`) and why not the line (`line_fallback`).
+A flight computer goes on after that wait, and so does the replan: a line done after it (late
+for it, or with the polish the wait left out) takes over when it is done, measured on the wall
+clock, where it is faster than what flies (`Later`, the record's `later_s`); while a late line
+is being made, the old trajectory flies on instead of the spline where it stays free and short
+of the next gate until the line takes over (`holds_until`). On lsy level 2 (100 trials, measured
+latency) these took the mean race time from 5.18 s to 4.70-4.75 s (91-95 of 100), and with the
+zones braking at half of a_max to 4.78-4.84 s (94-98 of 100).
 """
 
 from __future__ import annotations
@@ -60,6 +67,9 @@ class Replan:
     # current trajectory flies on: "shifted" (moved onto the gates seen) or "kept" (as it is)
     method: str = "spline"
     line_fallback: str = ""  # time-optimal asked, the spline flown: why
+    # flight time a racing line done after the wait took over (late for it, or polished after
+    # it: `planners.replan.ReplanResult.later`); None: none did
+    later_s: float | None = None
 
     def to_dict(self) -> dict:
         return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in asdict(self).items()}
@@ -228,6 +238,7 @@ class Replanner:
         self.anchors_seen: frozenset = frozenset()
         self.pending: list[tuple[str, float]] = []
         self.busy_until = -np.inf  # track-clock time the last replan takes over
+        self.later: Later | None = None  # the last replan's line still being made
 
     def ahead_s(self) -> float:
         """The look-ahead of the next replan: its expected wait for the planner."""
@@ -238,6 +249,10 @@ class Replanner:
         """Observe at flight time `t`; (new trajectory or None, failure text or "")."""
         self.pending += self.sensing.observe(pos, t)
         local = t - track_start
+        if self.pending:  # made for what was known then: not for what was seen since
+            self.later = None
+        if phase == "track" and self.later is not None and local >= self.later.ready_s:
+            return self._take_later(t, local, traj), ""
         if phase != "track" or not self.pending or local < self.busy_until:
             return None, ""
         start = local + self.ahead_s()  # on the old trajectory's clock
@@ -279,7 +294,9 @@ class Replanner:
             line_wait_s=LINE_WAIT_S if self.fixed is None else None,
             flight=InFlight(self.run_out, self.leg_paths),
         )
+        ready = None if res.later is None else local + res.later_at - w0  # all is the computer's
         kept = shifted = None
+        held = False
         if res.trajectory is not None and self.racing is not None:
             rest = replace(known, order=known.order[next_gate:])
             slower = start + res.trajectory.lap_duration >= traj.lap_duration
@@ -299,7 +316,22 @@ class Replanner:
                 and still_flies(traj, start, rest, world)
             ):
                 kept = traj  # a trajectory that still flies is not traded for a slower one
-            if shifted is not None or kept is not None:
+            held = (
+                shifted is None
+                and kept is None
+                and bool(res.line_fallback)
+                and res.later is not None
+                and holds_until(traj, local, ready + BLEND_S, known.order[next_gate], known, world)
+            )
+            if held:  # the line is late, not lost: what flies now does until it is done
+                res = replace(
+                    res,
+                    trajectory=None,
+                    line_fallback=f"{res.line_fallback}; the current trajectory flies on until "
+                    "it is done",
+                )
+                kept = traj
+            elif shifted is not None or kept is not None:
                 how = "moved onto the gates seen" if shifted is not None else "kept"
                 why = res.line_fallback or "the new line is no faster"
                 res = replace(
@@ -345,6 +377,8 @@ class Replanner:
             )
         )
         self.pending = []
+        if res.later is not None:  # the flight computer goes on: it takes over when it is done
+            self.later = Later(res.later, start, next_gate, world, ready, held)
         if res.failure:
             return None, f"{res.failure} (replan at t={t:.2f} s after seeing {trigger})"
         if shifted is not None:
@@ -357,6 +391,28 @@ class Replanner:
             self._keep_anchors(res.trajectory)
         self.busy_until = joined.t_switch
         return joined, ""
+
+    def _take_later(self, t: float, local: float, traj):
+        """The last replan's line done after its wait, joined from now (or from its start, or
+        from its replan's own take-over, if later) if what flies was held for it, or if it is
+        faster than what flies, within `LATER_GAP_M` of it and its whole blend free; else None.
+        Its replan's record says when."""
+        later, self.later = self.later, None
+        slower = later.start + later.line.lap_duration >= traj.lap_duration - LATER_GAIN_S
+        if slower and not later.held:
+            return None
+        # not before the line's start, nor before its replan's own trajectory takes over
+        switch = max(local, later.start, self.busy_until)
+        joined = free_join(traj, later.line, later.start, switch, later.next_gate, later.world)
+        if not later.held:  # a choice, not a need: only where the two are close and the blend long
+            (p_old,), _, _ = traj.states(switch)
+            (p_new,), _, _ = later.line.states(switch - later.start)
+            if joined.blend < BLEND_S or float(np.linalg.norm(p_new - p_old)) > LATER_GAP_M:
+                return None
+        self.records[-1] = replace(self.records[-1], later_s=t + switch - local)
+        self._keep_anchors(later.line)
+        self.busy_until = joined.t_switch
+        return joined
 
     def _keep_anchors(self, line) -> None:
         self.anchors = tuple((line.info or {}).get("passes", ()))
@@ -402,6 +458,28 @@ class Replanner:
             if moved is not None:
                 out = moved
         return out if out is not traj else None
+
+
+@dataclass(frozen=True)
+class Later:
+    """A replan's racing line done after its wait: from `start` (the old trajectory's clock)
+    through the race order's gates from `next_gate`, checked in `world`, ready at `ready_s`
+    (track clock). `held`: the trajectory flown meanwhile is the old one, held only until
+    this line is done (it misses a gate seen since): the line takes over, faster or not."""
+
+    line: object
+    start: float
+    next_gate: int
+    world: World
+    ready_s: float
+    held: bool = False
+
+
+LATER_GAIN_S = 0.01  # s of lap a line done after the wait must save to take over
+# m the two references may be apart where such a line takes over (with the whole `BLEND_S`
+# free): a line 125 ms late, 7 cm from the spline flown meanwhile, blended in over 0.15 s, put
+# the drone into gate 1's bar (lsy level 2); the median gap is 1 cm, 3 cm at p90
+LATER_GAP_M = 0.04
 
 
 ANCHOR_MOVE_M = 0.6  # m: anchors this near a gate seen since move with it (its entry's repairs)
@@ -466,6 +544,21 @@ def still_flies(traj, start: float, rest: Track, world: World) -> bool:
         if gates_passed(pts, replace(rest, gates=gates)) != order:
             return False
     return True
+
+
+def holds_until(traj, t0: float, t1: float, gate_id: int, track: Track, world: World) -> bool:
+    """Does `traj` from `t0` to `t1` (its own clock) stay free in `world` and short of gate
+    `gate_id`'s plane (as `track` knows it now)? Then it may fly on while a late line is still
+    being made, instead of the spline: a spline that parts from a fast line (slower, another
+    way round) is blended in sharply, and the drone, behind it, hit the gate it was seen for
+    (lsy level 2, gate 2's bottom bar)."""
+    t = np.append(np.arange(t0, t1, _kept_step_s(traj)), t1)
+    pts = traj.states(t)[0]
+    if world.segments_collide(pts[:-1], pts[1:]).any():
+        return False
+    gate = track.gate(gate_id)
+    side = (pts - np.asarray(gate.center, dtype=float)) @ np.asarray(gate.normal, dtype=float)
+    return bool((np.sign(side) == np.sign(side[0])).all() and side[0] != 0)
 
 
 def gates_behind(traj, start: float, track: Track) -> int:

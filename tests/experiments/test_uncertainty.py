@@ -466,6 +466,52 @@ def test_the_gates_behind_a_replan_are_those_its_reference_crossed_as_known_now(
     assert gates_behind(path, 1.05, seen) == 0 and gates_behind(path, 1.35, seen) == 1
 
 
+def test_a_late_line_is_waited_for_on_the_old_trajectory_only_while_it_holds():
+    """`holds_until`: the old trajectory may fly on while a late line is being made only up to
+    the next gate's plane (it may miss the gate's true opening) and only while it is free."""
+    from experiments.flight.sensing import holds_until
+
+    track = load_track("lsy-level2").nominal()
+    gate = track.gate(track.order[0])
+    world = World.from_track(track)
+    path = _through(gate, None)  # crosses the plane at t = 1.0, at 0.4 m/s
+    assert holds_until(path, 0.0, 0.9, gate.id, track, world)
+    assert not holds_until(path, 0.0, 1.1, gate.id, track, world)
+    on_path = np.asarray(gate.center) - 0.2 * gate.normal  # a pole where it is at t = 0.5
+    pole = replace(track.obstacles[0], pos=(float(on_path[0]), float(on_path[1])))
+    blocked = replace(track, obstacles=(pole, *track.obstacles[1:]))
+    assert not holds_until(path, 0.0, 0.9, gate.id, blocked, World.from_track(blocked))
+
+
+def test_a_line_done_after_the_wait_takes_over_when_it_is_ready(level0):
+    """A line done after the replan's wait (late, or polished after it: `Later`) takes over at
+    the first control step it is ready, if it is faster than what flies, or whatever its lap
+    when what flies was only held for it; its replan's record says when."""
+    from experiments.flight.sensing import Later, Replan, Replanner
+    from experiments.flight.settings import FlightSettings
+
+    nominal = level0.nominal()
+    world = World.from_track(nominal)
+    plan = plan_race(nominal, world=world)
+    spline = build_trajectory(plan, world)
+    line = build_trajectory(plan, world, TrajectorySettings(method="time-optimal"))
+    assert line.lap_duration < spline.lap_duration - 0.1
+    fs = FlightSettings()
+    rp = Replanner(level0, level0, PlanSettings(), fs.trajectory, fs.ctrl_freq)
+    rp.records.append(Replan(0.0, "gate 1", 0.6, 0.05, 0.06, 4))
+    start = np.asarray(spline.start, dtype=float)
+    rp.later = Later(line, 0.0, 0, world, 0.1)
+    assert rp.step(0.08, "track", start, 0.0, spline) == (None, "")  # not ready yet
+    joined, why = rp.step(0.1, "track", start, 0.0, spline)
+    assert why == "" and joined.new is line and joined.t_switch == pytest.approx(0.1)
+    assert rp.records[-1].later_s == pytest.approx(0.1) and rp.later is None
+    assert rp.records[-1].to_dict()["later_s"] == pytest.approx(0.1)
+    rp.later = Later(spline, 0.0, 0, world, 0.1)  # slower than what flies: not taken
+    assert rp.step(0.12, "track", start, 0.0, line) == (None, "")
+    rp.later = Later(spline, 0.0, 0, world, 0.1, held=True)  # what flies was only held
+    assert rp.step(0.12, "track", start, 0.0, line)[0].new is spline
+
+
 @pytest.mark.integration
 def test_a_replan_race_flies_the_line_slowed_where_unseen_gates_may_be_seen():
     """A minimum-time line through nominal gates crossed openings that were not there (lsy
