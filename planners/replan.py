@@ -341,7 +341,7 @@ def replan_rest(
     stalls = _stalls(new)
     if limits.method == "time-optimal" and lead is None:
         from planners.errors import FlightError, PlanningError
-        from planners.motion.racing_line import racing_rest_later
+        from planners.motion.racing_line import racing_rest
         from planners.motion.racing_warm import flown_line
 
         # the openings shrink by the replan world's margins (nominal: the objects seen are
@@ -351,10 +351,9 @@ def replan_rest(
         finish = None
         flown = flown_line(traj, t) if flight.seed else None
         try:
-            line, finish = racing_rest_later(new, waypoints, segments, line_track,
-                                             order[next_gate:], world, vel,
-                                             line_options(limits, racing),
-                                             deadline_s=line_wait_s, flown=flown)  # fmt: skip
+            line, finish = racing_rest(new, waypoints, segments, line_track, order[next_gate:],
+                                       world, vel, line_options(limits, racing),
+                                       deadline_s=line_wait_s, flown=flown)  # fmt: skip
         except (PlanningError, FlightError) as e:  # incl. a gate the known margins close
             line, fallback = None, " ".join(e.lines)
         line_cpu, wall = time.process_time() - c0, time.perf_counter() - w0

@@ -464,34 +464,18 @@ def racing_rest(
     options: RacingOptions | None = None,
     deadline_s: float | None = None,
     flown=None,
-) -> Trajectory:
-    """`racing_rest_later`'s line, the polish the deadline left out dropped."""
-    return racing_rest_later(guide, waypoints, gate_segments, known, gate_ids, world, start_vel,
-                             options, deadline_s, flown)[0]  # fmt: skip
-
-
-def racing_rest_later(
-    guide: Trajectory,
-    waypoints: np.ndarray,
-    gate_segments,
-    known,
-    gate_ids,
-    world: World,
-    start_vel: np.ndarray,
-    options: RacingOptions | None = None,
-    deadline_s: float | None = None,
-    flown=None,
 ) -> tuple[Trajectory, Callable[[], Trajectory] | None]:
-    """The racing line over the rest of a race from a state in flight (`planners.replan`):
-    `guide` the replanned spline from the current position along `waypoints` (its gate rows
-    `gate_segments`), through `gate_ids` of `known` in order; `PlanningError` if no line.
+    """(line, finish): the racing line over the rest of a race from a state in flight
+    (`planners.replan`): `guide` the replanned spline from the current position along
+    `waypoints` (its gate rows `gate_segments`), through `gate_ids` of `known` in order;
+    `PlanningError` if no line.
     `deadline_s`: the seconds the replan waits for the line (its polish is begun only where
     it is expected to be done by then, less `DEADLINE_MARGIN_S` for the replan's own checks);
     None: no CPU limit (a flight with a fixed latency must not depend on the load).
     `flown` (`planners.motion.racing_warm.FlownLine`): the line being flown from this start,
     which the search starts from; None: a cold search.
 
-    Also the polish stages the deadline left out, as a call that runs them and gives the
+    The polish stages the deadline left out come as a call that runs them and gives the
     polished line (None: none left): a flight computer delivers the line at the deadline and
     goes on polishing it, and the polished line takes over when it is done."""
     from types import SimpleNamespace
