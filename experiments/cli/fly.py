@@ -81,7 +81,11 @@ def summary_lines(result) -> list[str]:
         f"  replan           t={r.time_s:.2f} s after seeing {r.trigger} at {r.distance_m:.2f} "
         f"m: {1e3 * r.latency_s:.1f} ms, {r.legs} legs{' FAILED' if r.failure else ''}"
         + (", racing line" if getattr(r, "method", "") == "time-optimal" else "")
-        + (f", spline ({r.line_fallback})" if getattr(r, "line_fallback", "") else "")
+        + (
+            f", {_flown(getattr(r, 'method', ''))} ({r.line_fallback})"
+            if getattr(r, "line_fallback", "")
+            else ""
+        )
         + (
             f"; its line, done after the wait, took over at t={r.later_s:.2f} s"
             if getattr(r, "later_s", None) is not None
@@ -89,6 +93,11 @@ def summary_lines(result) -> list[str]:
         )
         for r in getattr(d, "replans", ())
     ]
+
+
+def _flown(method: str) -> str:
+    """What a replan that did not fly a new line flew: the spline, or the current trajectory."""
+    return {"kept": "kept", "shifted": "moved onto the gates seen"}.get(method, "spline")
 
 
 def run(args: argparse.Namespace) -> int:
