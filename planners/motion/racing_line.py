@@ -329,22 +329,22 @@ def fast_line(
         best = min(timed, key=lambda q: q[1].gate_times()[-1] + q[3])
         return _halvings(*best, limits, o, geo, checks, world, keep)
 
-    def done(state: tuple, c_start: float, c_base: float = 0.0, finish=None) -> FastLine:
+    def done(state: tuple, c_start: float, c_base: float = 0.0) -> FastLine:
         waypoints, line, poly, shift = state
         traj = _trajectory(poly, line, shift, world, track, v_max, a_max, o, guide.gain, repairs)
         flown = line if climb is None else climb.before(line)
         skip = [w for w in waypoints if w.zone or w.midway]
         passes = line_passes(waypoints, line.P, track.order, skip)
         cpu_s = c_base + time.process_time() - c_start
-        return FastLine(traj, flown, repairs, cpu_s, tau, passes, finish)
+        return FastLine(traj, flown, repairs, cpu_s, tau, passes)
 
     state = (waypoints, line, poly, shift)
     stages = ["unstop", "vector"]
     while stages and fits(shares[stages[0]]):
         state = polish(stages.pop(0), state)
+    first = done(state, cpu0)
     if not stages:
-        return done(state, cpu0)
-    first: list[FastLine] = []
+        return first
 
     def finish() -> FastLine:
         """The stages the deadline left out, run after the line was delivered."""
@@ -352,10 +352,9 @@ def fast_line(
         polished = state
         for stage in stages:
             polished = polish(stage, polished)
-        return done(polished, c0, first[0].cpu_s)
+        return done(polished, c0, first.cpu_s)
 
-    first.append(done(state, cpu0, finish=finish))
-    return first[0]
+    return replace(first, finish=finish)
 
 
 def _trajectory(poly, line, shift, world, track, v_max, a_max, o, gain, repairs) -> Trajectory:
