@@ -35,6 +35,7 @@ from collision.world import World
 from experiments.flight.shifted import within_vehicle
 from experiments.trials import moved
 from planners.legs import race_legs
+from planners.motion.curve import Trajectory
 from planners.motion.settings import TrajectorySettings
 from planners.replan import (
     BLEND_S,
@@ -403,12 +404,14 @@ class Replanner:
             return None
         # not before the line's start, nor before its replan's own trajectory takes over
         switch = max(local, later.start, self.busy_until)
-        joined = free_join(traj, later.line, later.start, switch, later.next_gate, later.world)
-        if not later.held:  # a choice, not a need: only where the two are close and the blend long
+        if not later.held:  # a choice, not a need: only where the two are close (cheap: first)
             (p_old,), _, _ = traj.states(switch)
             (p_new,), _, _ = later.line.states(switch - later.start)
-            if joined.blend < BLEND_S or float(np.linalg.norm(p_new - p_old)) > LATER_GAP_M:
+            if float(np.linalg.norm(p_new - p_old)) > LATER_GAP_M:
                 return None
+        joined = free_join(traj, later.line, later.start, switch, later.next_gate, later.world)
+        if not later.held and joined.blend < BLEND_S:  # and where the whole blend is free
+            return None
         self.records[-1] = replace(self.records[-1], later_s=t + switch - local)
         self._keep_anchors(later.line)
         self.busy_until = joined.t_switch
@@ -467,7 +470,7 @@ class Later:
     (track clock). `held`: the trajectory flown meanwhile is the old one, held only until
     this line is done (it misses a gate seen since): the line takes over, faster or not."""
 
-    line: object
+    line: Trajectory
     start: float
     next_gate: int
     world: World
