@@ -18,7 +18,8 @@ steps: the slowest axis gets more).
 The search (`search`): the velocity at every waypoint from a grid of speeds and directions
 (yaw and pitch about a reference direction: the gate's normal, the path's tangent), the best
 chain through the grid by dynamic programming (every waypoint's samples against the previous
-one's: cost linear in the waypoints), the grid then moved towards or narrowed round the chain
+one's: cost linear in the waypoints; a sample repeating another, as clipped speeds do, is
+worked out once), the grid then moved towards or narrowed round the chain
 (the anchor's range update), round after round; between rounds the crossing points move
 inside their openings (a compass step each, two segments per point). Everything here is
 compiled (`collision.compiled`) and takes its problem as two `NamedTuple`s, `Waypoints` and
@@ -515,17 +516,21 @@ def _pair_cost(j, p0, v0, p1, v1, wp: Waypoints, lim: Limits) -> float:
 
 
 @compiled
-def _cheapest(k: int, b: int, cost, grid, count, pos, wp: Waypoints, lim: Limits, trial):
+def _cheapest(k: int, b: int, cost, grid, count, pos, wp: Waypoints, lim: Limits, trial, rep,
+              exact):  # fmt: skip
     """(cost, parent) of waypoint k's sample b over an unchecked segment: the least of the
     previous samples' costs plus the pair's time, the pair's time worked out only where its
-    floor (`_pair_floor`) does not already exceed the best so far. Equal bests (clipped speeds
-    repeat a sample) are settled as trying every pair settles them (argsort's first), so the
-    chain is the one every pair gives, bit for bit."""
+    floor (`_pair_floor`) does not already exceed the best so far, and once for samples that
+    repeat one (`rep`: the same velocity, so the same cost and time; `exact` keeps the times
+    worked out). Equal bests (clipped speeds repeat a sample) are settled as trying every pair
+    settles them (argsort's first), so the chain is the one every pair gives, bit for bit."""
     j = k - 1
     first, low = -1, math.inf
     for a in range(count[j]):
         f = math.inf
-        if math.isfinite(cost[j, a]):
+        if rep[j, a] != a:
+            f = trial[rep[j, a]]
+        elif math.isfinite(cost[j, a]):
             f = cost[j, a] + _pair_floor(j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim)
         trial[a] = f
         if f < low:
@@ -533,57 +538,112 @@ def _cheapest(k: int, b: int, cost, grid, count, pos, wp: Waypoints, lim: Limits
     if first < 0:  # no predecessor is reached: as every pair would say
         return math.inf, int(np.argsort(trial[: count[j]])[0])
     best = cost[j, first] + _pair_time(j, pos[j], grid[j, first], pos[k], grid[k, b], wp, lim)
+    exact[first] = best
     arg, tied = first, False
     for a in range(count[j]):
         if a == first or trial[a] > best:
             continue
-        t = cost[j, a] + _pair_time(j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim)
+        if rep[j, a] != a:  # worked out already: its floor is its original's, not above best
+            t = exact[rep[j, a]]
+        else:
+            t = cost[j, a] + _pair_time(j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim)
+        exact[a] = t
         if t < best:
             best, arg, tied = t, a, False
         elif t == best:
             tied = True
     if tied:  # rare: every pair's time, and argsort's pick among the equals
-        _trials(k, b, cost, grid, count, pos, wp, lim, trial)
+        _trials(k, b, cost, grid, count, pos, wp, lim, trial, rep, None)
         arg = int(np.argsort(trial[: count[j]])[0])
         best = trial[arg]
     return best, arg
 
 
 @compiled
-def _trials(k: int, b: int, cost, grid, count, pos, wp: Waypoints, lim: Limits, trial) -> None:
-    """Into `trial`: every predecessor's cost plus its pair's time to waypoint k's sample b."""
+def _trials(k: int, b: int, cost, grid, count, pos, wp: Waypoints, lim: Limits, trial, rep,
+            boxes) -> None:  # fmt: skip
+    """Into `trial`: every predecessor's cost plus its pair's time to waypoint k's sample b
+    (a repeated sample's copied); into `boxes` (if given; m^3, 7): each segment's (T, alpha,
+    beta), for its check."""
     j = k - 1
     for a in range(count[j]):
+        if rep[j, a] != a:
+            trial[a] = trial[rep[j, a]]
+            continue
         trial[a] = math.inf
-        if math.isfinite(cost[j, a]):
-            trial[a] = cost[j, a] + _pair_time(j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim)
+        if not math.isfinite(cost[j, a]) or math.isnan(grid[j, a, 0]) or math.isnan(grid[k, b, 0]):
+            continue
+        T, alpha, beta = segment(pos[j], grid[j, a], pos[k], grid[k, b], wp.kind[k] == KIND_FREE,
+                                 lim, wp.vcap[j])  # fmt: skip
+        trial[a] = cost[j, a] + wp.weight[j] * T
+        if boxes is not None:
+            boxes[a, 0] = T
+            boxes[a, 1], boxes[a, 2], boxes[a, 3] = alpha
+            boxes[a, 4], boxes[a, 5], boxes[a, 6] = beta
 
 
 @compiled
-def _cheapest_clear(k: int, b: int, cost, grid, count, pos, wp: Waypoints, lim: Limits, trial):
+def _cheapest_clear(k: int, b: int, cost, grid, count, pos, wp: Waypoints, lim: Limits, trial,
+                    rep, boxes, hit):  # fmt: skip
     """(cost, parent) of waypoint k's sample b over a checked segment: the cheapest pair that
-    is clear, the pairs tested cheapest first (lazily); none clear before the cheapest plus
-    HIT: that one, HIT more."""
+    is clear, the pairs tested cheapest first (lazily; a repeated sample's test is its
+    original's, `hit`; the segment's boxes kept from its time); none clear before the
+    cheapest plus HIT: that one, HIT more."""
     j = k - 1
-    _trials(k, b, cost, grid, count, pos, wp, lim, trial)
+    checked = wp.check[j] and wp.kind[k] != KIND_FREE  # as `_pair_clear` says
+    _trials(k, b, cost, grid, count, pos, wp, lim, trial, rep, boxes)
     order = np.argsort(trial[: count[j]])
     best, arg = math.inf, int(order[0])
     if math.isfinite(trial[arg]):
         best = trial[arg] + HIT
+    for a in range(count[j]):
+        hit[a] = False
     for a in order:
         if not math.isfinite(trial[a]) or trial[a] >= best:
             break
-        if _pair_clear(j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim):
+        r = rep[j, a]
+        if hit[r]:
+            continue
+        T = boxes[r, 0]
+        alpha = (boxes[r, 1], boxes[r, 2], boxes[r, 3])
+        beta = (boxes[r, 4], boxes[r, 5], boxes[r, 6])
+        clear = not checked or not math.isfinite(T)
+        if not clear:
+            clear = segment_clear(pos[j], grid[j, a], pos[k], grid[k, b], T, alpha, beta, wp, lim)
+        if clear:
             best, arg = trial[a], int(a)
             break
+        hit[r] = True
     return best, arg
+
+
+@compiled
+def _repeats(grid, count, rep) -> None:
+    """rep[k, b]: the first sample of waypoint k's grid with sample b's velocity (bit for bit;
+    the rows of nan alike), b itself if none before it."""
+    for k in range(grid.shape[0]):
+        for b in range(count[k]):
+            rep[k, b] = b
+            for c in range(b):
+                same = True
+                for i in range(3):
+                    x, y = grid[k, b, i], grid[k, c, i]
+                    if math.isnan(x) and math.isnan(y):
+                        continue
+                    if x != y or math.copysign(1.0, x) != math.copysign(1.0, y):
+                        same = False
+                        break
+                if same:
+                    rep[k, b] = rep[k, c]
+                    break
 
 
 @compiled
 def chain(wp: Waypoints, lim: Limits, off: np.ndarray, vel: np.ndarray, rng: np.ndarray):
     """One round of the graph search: the fastest chain of velocities through every
     waypoint's grid (the fixed ones keep `vel`), written into `vel`; (cost, grid index of
-    each waypoint's choice (n,))."""
+    each waypoint's choice (n,)). A sample that repeats another (clipped speeds) takes its
+    cost and parent: the same arithmetic would give them."""
     n = len(wp.kind)
     m3 = lim.samples**3
     grid = np.full((n, m3, 3), math.nan)
@@ -594,6 +654,8 @@ def chain(wp: Waypoints, lim: Limits, off: np.ndarray, vel: np.ndarray, rng: np.
         else:
             grid[k] = samples(k, wp, lim, off, rng)
             count[k] = m3
+    rep = np.empty((n, m3), dtype=np.int64)
+    _repeats(grid, count, rep)
     cost = np.full((n, m3), math.inf)
     parent = np.zeros((n, m3), dtype=np.int64)
     cost[0, 0] = 0.0
@@ -601,13 +663,20 @@ def chain(wp: Waypoints, lim: Limits, off: np.ndarray, vel: np.ndarray, rng: np.
     for k in range(n):
         pos[k] = position(k, wp, off)
     scratch = np.empty(m3)
+    exact = np.empty(m3)
+    boxes = np.empty((m3, 7))
+    hit = np.zeros(m3, dtype=np.bool_)
     for k in range(1, n):
         unchecked = not wp.check[k - 1] or wp.kind[k] == KIND_FREE
         for b in range(count[k]):
+            if rep[k, b] != b:
+                cost[k, b], parent[k, b] = cost[k, rep[k, b]], parent[k, rep[k, b]]
+                continue
             if unchecked:  # the cheapest pair, the floors skipping those that cannot be it
-                c, a = _cheapest(k, b, cost, grid, count, pos, wp, lim, scratch)
+                c, a = _cheapest(k, b, cost, grid, count, pos, wp, lim, scratch, rep, exact)
             else:
-                c, a = _cheapest_clear(k, b, cost, grid, count, pos, wp, lim, scratch)
+                c, a = _cheapest_clear(k, b, cost, grid, count, pos, wp, lim, scratch, rep,
+                                       boxes, hit)  # fmt: skip
             cost[k, b], parent[k, b] = c, a
     pick = np.zeros(n, dtype=np.int64)
     b = int(np.argmin(cost[n - 1, : count[n - 1]]))

@@ -97,12 +97,36 @@ def test_a_pairs_floor_is_never_above_its_time():
     assert tight > 100  # and it is near the time often: a floor of 0 would pass the rest
 
 
-def test_each_sample_takes_its_cheapest_predecessor_as_trying_every_pair_does():
-    """The search's step per sample over an unchecked segment (`_cheapest`: the floors skip
-    pairs) gives what trying every pair in cost order gives (`_cheapest_clear`, every pair
-    clear there): the least cost, and among equal ones (a sample repeated, as clipped speeds
-    repeat them) the same pick, so the chain is the same bit for bit."""
-    rf, wp, lim, rng = two_gates()
+def _every_pair(rf, k, b, cost, grid, count, pos, wp, lim):
+    """A sample's (cost, parent) as the search's rule says it, by brute force: every
+    predecessor's cost plus its pair's time, tried in the order numba's argsort gives (its
+    pick among equal times), the first that `_pair_clear` passes; none before the cheapest
+    plus HIT: that one, HIT more."""
+    from numba import njit
+
+    j = k - 1
+    trial = np.array([
+        cost[j, a] + rf._pair_time(j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim)
+        if np.isfinite(cost[j, a]) else np.inf
+        for a in range(count[j])
+    ])  # fmt: skip
+    order = njit(lambda x: np.argsort(x))(trial)
+    best, arg = np.inf, int(order[0])
+    if np.isfinite(trial[arg]):
+        best = trial[arg] + rf.HIT
+    for a in order:
+        if not np.isfinite(trial[a]) or trial[a] >= best:
+            break
+        if rf._pair_clear(j, pos[j], grid[j, a], pos[k], grid[k, b], wp, lim):
+            return trial[a], int(a)
+    return best, arg
+
+
+def _step_problem(check: bool):
+    """Gate 1's and gate 2's grids of `two_gates` (a box between them if `check`), random
+    costs at gate 1 (one sample unreached): what one step of the search sees."""
+    box = (np.array([2.25, 0.05, 1.0]), np.eye(3), np.array([0.05, 0.05, 0.3]))
+    rf, wp, lim, rng = two_gates(check=check, box=box if check else None)
     off = np.zeros((4, 2))
     grid = np.full((4, 27, 3), np.nan)
     grid[0, 0] = 0.0
@@ -112,24 +136,83 @@ def test_each_sample_takes_its_cheapest_predecessor_as_trying_every_pair_does():
     cost = np.full((4, 27), np.inf)
     cost[1] = np.random.default_rng(2).uniform(0.0, 0.2, 27)
     cost[1, 5] = np.inf  # a sample no chain reaches
-    scratch = np.empty(27)
+    return rf, wp, lim, grid, count, pos, cost
+
+
+def _repeats(rf, grid, count):
+    rep = np.empty(grid.shape[:2], dtype=np.int64)
+    rf._repeats(grid, count, rep)
+    return rep
+
+
+def test_each_sample_takes_its_cheapest_predecessor_as_trying_every_pair_does():
+    """The search's step per sample over an unchecked segment (`_cheapest`: the floors skip
+    pairs, a repeated sample's time is its original's) gives what trying every pair in cost
+    order gives: the least cost, and among equal ones (a sample repeated, as clipped speeds
+    repeat them) the same pick, so the chain is the same bit for bit."""
+    rf, wp, lim, grid, count, pos, cost = _step_problem(check=False)
+    scratch, exact = np.empty(27), np.empty(27)
     for ties in (False, True):
         if ties:  # every sample repeated once: each pair's time has an equal
             grid[1, 14:] = grid[1, :13]
             cost[1, 14:] = cost[1, :13]
+        rep = _repeats(rf, grid, count)
+        assert (rep[1, 14:] != np.arange(14, 27)).all() == ties
         picks = set()
         for b in range(27):
-            times = [cost[1, a] + rf._pair_time(1, pos[1], grid[1, a], pos[2], grid[2, b], wp, lim)
-                     for a in range(27)]  # fmt: skip
-            got = rf._cheapest(2, b, cost, grid, count, pos, wp, lim, scratch)
-            assert got == rf._cheapest_clear(2, b, cost, grid, count, pos, wp, lim, scratch)
-            assert got[0] == min(times)
+            got = rf._cheapest(2, b, cost, grid, count, pos, wp, lim, scratch, rep, exact)
+            assert got == _every_pair(rf, 2, b, cost, grid, count, pos, wp, lim)
             picks.add(got[1])
         assert len(picks) > 1
     cost[1] = np.inf  # nothing reached: no cost, as every pair says
-    assert rf._cheapest(2, 0, cost, grid, count, pos, wp, lim, scratch) == rf._cheapest_clear(
-        2, 0, cost, grid, count, pos, wp, lim, scratch
+    assert rf._cheapest(2, 0, cost, grid, count, pos, wp, lim, scratch, rep, exact) == (
+        _every_pair(rf, 2, 0, cost, grid, count, pos, wp, lim)
     )
+
+
+def test_a_checked_step_takes_the_cheapest_clear_pair_as_trying_every_pair_does():
+    """Over a checked segment (`_cheapest_clear`: a repeated sample's time and test are its
+    original's, its boxes kept from its time) the pick is the every-pair rule's, bit for bit:
+    the cheapest clear pair, among equal times the sort's first; and a repeated sample of the
+    grid being reached takes its original's cost and parent in `chain`."""
+    rf, wp, lim, grid, count, pos, cost = _step_problem(check=True)
+    scratch, boxes = np.empty(27), np.empty((27, 7))
+    hit = np.zeros(27, dtype=np.bool_)
+    grid[1, 14:] = grid[1, :13]
+    cost[1, 14:] = cost[1, :13]
+    grid[2, 20:] = grid[2, 3:10]
+    rep = _repeats(rf, grid, count)
+    went_round = 0
+    for b in range(27):
+        got = rf._cheapest_clear(2, b, cost, grid, count, pos, wp, lim, scratch, rep, boxes, hit)
+        want = _every_pair(rf, 2, b, cost, grid, count, pos, wp, lim)
+        assert got == want
+        times = [
+            rf._pair_time(1, pos[1], grid[1, a], pos[2], grid[2, b], wp, lim) for a in range(27)
+        ]
+        cheapest = min(cost[1] + np.array(times))
+        went_round += got[0] > cheapest  # the cheapest pair met the box
+        if rep[2, b] != b:
+            assert got == rf._cheapest_clear(2, rep[2, b], cost, grid, count, pos, wp, lim,
+                                             scratch, rep, boxes, hit)  # fmt: skip
+    assert went_round > 3
+    # the whole search with every speed clipped (repeats everywhere) is the brute force's
+    box = (np.array([2.25, 0.05, 1.0]), np.eye(3), np.array([0.05, 0.05, 0.3]))
+    rf, wp, lim, rng = two_gates(check=True, box=box, vcap=[4.0, 1.0, 4.0])
+    off, vel = np.zeros((4, 2)), np.zeros((4, 3))
+    total, pick = rf.chain(wp, lim, off, vel, rng)
+    g = [rf.samples(k, wp, lim, off, rng) for k in (1, 2)]
+    assert len({tuple(v) for v in g[1]}) < 27  # the cap repeats samples
+    p = [rf.position(k, wp, off) for k in range(4)]
+    zero = np.zeros(3)
+    best = min(
+        rf._pair_cost(0, p[0], zero, p[1], a, wp, lim)
+        + rf._pair_cost(1, p[1], a, p[2], b, wp, lim)
+        + rf._pair_cost(2, p[2], b, p[3], zero, wp, lim)
+        for a in g[0]
+        for b in g[1]
+    )
+    assert abs(total - best) < 1e-12
 
 
 def test_rounds_only_improve_and_a_checked_segment_goes_round_a_part():
