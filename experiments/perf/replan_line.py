@@ -16,7 +16,9 @@ Where that made a line, the replan is asked again `--again` s along it (as the n
 observation asks a flight), cold and started from the line flown (`InFlight(seed=True)`,
 `planners.motion.racing_warm`), back to back. Printed: how many re-solves made a line, the
 line's re-solve CPU time (median, p90, max, share under 50 ms; `time.process_time` of this
-process, so a shared machine slows it little), the whole replan's CPU time with and without
+process, so a shared machine slows it little), the same line's before its polish stages (the
+verified line, asked again with a wait no stage fits in: what a flight under the replan's
+wait flies first, the polish taking over later), the whole replan's CPU time with and without
 the line, the started re-solves' CPU and lap against the cold ones (ratios), and the fallback
 reasons. Target (issue 20, idle machine): the line's re-solve <= 50 ms median.
 """
@@ -42,6 +44,8 @@ from planners.legs import race_legs
 from planners.replan import InFlight, free_approaches, replan_rest
 from planners.settings import PlanSettings
 
+NO_WAIT = 1e-9  # s: a replan's wait in which no polish stage is begun
+
 
 def _states(traj, step: float) -> list[float]:
     """Times along `traj` (its own clock) before its last gate, every `step` seconds."""
@@ -49,9 +53,10 @@ def _states(traj, step: float) -> list[float]:
 
 
 def _replan(known, plan: PlanSettings, limits, traj, t: float, index: int, racing, flight,
-            first: int = 0):  # fmt: skip
+            first: int = 0, wait: float | None = None):  # fmt: skip
     """One replan from `traj`'s reference at `t`, as `Replanner.step` asks for it (`first`:
-    the race order's index of `traj`'s first gate): (result, CPU seconds)."""
+    the race order's index of `traj`'s first gate; `wait`: the replan's line wait, None: no
+    deadline): (result, CPU seconds)."""
     next_gate = first + int(np.sum(np.asarray(traj.gate_times) <= t))
     legs = free_approaches(
         known, race_legs(known, plan.approach), next_gate, World.from_track(known.nominal())
@@ -60,7 +65,7 @@ def _replan(known, plan: PlanSettings, limits, traj, t: float, index: int, racin
     world = replan_world(known, np.array(ends))
     c0 = time.process_time()
     res = replan_rest(known, world, plan, limits, traj, t, next_gate, index, legs, racing,
-                      flight=flight)  # fmt: skip
+                      line_wait_s=wait, flight=flight)  # fmt: skip
     return res, time.process_time() - c0
 
 
@@ -101,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     started = InFlight(flight.run_out, flight.reuse, seed=True)
     # compile once
     _replan(track.nominal(), settings.plan, line_limits, traj, 0.5, 0, racing, flight)
-    line_cpu, spline_cpu, with_line, made = [], [], [], []
+    line_cpu, spline_cpu, with_line, made, unpolished = [], [], [], [], []
     again: list[tuple[float, float, float, float]] = []  # cold CPU, lap; started CPU, lap
     reasons: Counter[str] = Counter()
     for k in range(args.trials):
@@ -119,6 +124,12 @@ def main(argv: list[str] | None = None) -> int:
                 reasons[line.line_fallback.split(" near ")[0][:90]] += 1
             else:
                 made.append(line.line_cpu_s)
+                # the same line with no polish stage begun (a wait no stage fits in): what a
+                # flight under the wait can have first, the polish coming after it
+                bare = _replan(known, settings.plan, line_limits, traj, t, i, racing, flight,
+                               wait=NO_WAIT)[0]  # fmt: skip
+                if bare.later is not None:
+                    unpolished.append(bare.line_cpu_s)
                 first = int(np.sum(np.asarray(traj.gate_times) <= t))
                 ask = (known, settings.plan, line_limits, line.trajectory, args.again, i + 1)
                 pair = [_replan(*ask, racing, how, first)[0] for how in (flight, started)]
@@ -135,6 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  racing line made     {len(made)}/{n}")
     print(f"  line re-solve        {_pct(line_cpu)}  (every try, made or not)")
     print(f"  line re-solve, made  {_pct(made)}")
+    print(f"  verified, unpolished {_pct(unpolished)}  (the line before its polish stages)")
     print(f"  replan, spline       {_pct(spline_cpu)}  (baseline)")
     print(f"  replan, time-optimal {_pct(with_line)}")
     if spline_cpu:

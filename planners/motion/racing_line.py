@@ -126,12 +126,14 @@ from planners.motion.spline import PathCurve, Piece
 # Under a deadline (`racing_rest`'s `deadline_s`: the replan's wait) 0.2 s of CPU at most, and a
 # polish stage begun only where it is expected to end by the deadline
 IN_FLIGHT = {"repairs": 4, "grid_rounds": 4, "total_limit_s": 0.2, "unstops": 1, "openings": True,
-             "slides": 0, "halvings": 0, "repair_reach": 3, "warm_rounds": 2}  # fmt: skip
+             "slides": 0, "halvings": 1, "repair_reach": 3, "warm_rounds": 2}  # fmt: skip
 # what a polish stage costs, as a share of the line's first search (measured on those 202
-# re-solves: dropping a stop 0.40 and the vector model 0.43 on average; taken high, so a stage
-# begun is done by the deadline)
+# re-solves: dropping a stop 0.40 and the vector model 0.43 on average; on 94 re-solves of
+# 8 level-2 flights, the vector model again with long segments halved 0.78, p90 0.98; taken
+# high, so a stage begun is done by the deadline)
 UNSTOP_SHARE = 0.6
 VECTOR_SHARE = 0.6
+HALVE_SHARE = 1.0
 DEADLINE_MARGIN_S = 0.003  # s of a deadline kept for what follows the line (record, checks)
 
 
@@ -313,7 +315,7 @@ def fast_line(
         repairs += 1
         warm = True
     limits = (v_max, a_max, tau)
-    shares = {"unstop": UNSTOP_SHARE, "vector": VECTOR_SHARE}
+    shares = {"unstop": UNSTOP_SHARE, "vector": VECTOR_SHARE, "halve": HALVE_SHARE}
 
     def fits(share: float) -> bool:  # a polish stage expected to end by `polish_limit_s`
         return time.perf_counter() - wall0 + share * first_s <= o.polish_limit_s
@@ -321,13 +323,14 @@ def fast_line(
     def polish(stage: str, state: tuple) -> tuple:
         if stage == "unstop":
             return _unstopped(*state, limits, o, geo, checks)
+        if stage == "halve":
+            return _halvings(*state, limits, o, geo, checks, world, keep)
         # the vector model on the line, and on it with its pinning windows slid where that
         # moved them: the faster of the two (a slide is judged on the box line)
         slid = _slid(*state, limits, o, geo, checks, keep)
         tries = [state] if slid[1] is state[1] else [state, slid]
         timed = [_vectored(*q, limits, o, geo, checks) for q in tries]
-        best = min(timed, key=lambda q: q[1].gate_times()[-1] + q[3])
-        return _halvings(*best, limits, o, geo, checks, world, keep)
+        return min(timed, key=lambda q: q[1].gate_times()[-1] + q[3])
 
     def done(state: tuple, c_start: float, c_base: float = 0.0) -> FastLine:
         waypoints, line, poly, shift = state
@@ -339,7 +342,7 @@ def fast_line(
         return FastLine(traj, flown, repairs, cpu_s, tau, passes)
 
     state = (waypoints, line, poly, shift)
-    stages = ["unstop", "vector"]
+    stages = ["unstop", "vector"] + (["halve"] if o.halvings > 0 else [])
     while stages and fits(shares[stages[0]]):
         state = polish(stages.pop(0), state)
     first = done(state, cpu0)
