@@ -146,6 +146,7 @@ class ReplanResult:
     # `time.perf_counter()` it was done at: it may take over then (`experiments.flight.sensing`)
     later: Trajectory | None = None
     later_at: float | None = None
+    inside_gate: bool = False  # the start is in the next gate: the spline flies on through it
 
 
 @dataclass(frozen=True)
@@ -393,6 +394,7 @@ def replan_rest(
         leg_paths=leg_paths,
         later=later,
         later_at=later_at,
+        inside_gate=lead is not None,
     )
 
 

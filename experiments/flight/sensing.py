@@ -193,6 +193,7 @@ def replan_world(known: Track, points: np.ndarray) -> World:
 
 
 PLAN_AHEAD_S = 0.03  # s: the shortest look-ahead; the replan's start is this far down the old line
+RETRY_TRIES = 3  # replans in a row that found nothing, each flown on and asked again
 JOIN_TRIES = 4  # blends chosen at most this often per replan, each for the latency so far
 
 
@@ -240,6 +241,7 @@ class Replanner:
         self.pending: list[tuple[str, float]] = []
         self.busy_until = -np.inf  # track-clock time the last replan takes over
         self.later: Later | None = None  # the last replan's line still being made
+        self.failed = 0  # replans in a row that found nothing
 
     def ahead_s(self) -> float:
         """The look-ahead of the next replan: its expected wait for the planner."""
@@ -340,6 +342,22 @@ class Replanner:
                     trajectory=None,
                     line_fallback=f"{why}; the current trajectory flies on, {how}",
                 )
+        past = None  # inside a gate: the line is re-solved once past it, if what flies holds
+        if (
+            res.inside_gate
+            and res.trajectory is not None
+            and self.racing is not None
+            and next_gate + 1 < len(known.order)
+        ):
+            past = self._past_gate(traj, local, start, known.order[next_gate], known, world)
+            if past is not None:
+                res = replace(
+                    res,
+                    trajectory=None,
+                    line_fallback=f"{res.line_fallback}; the current trajectory flies on "
+                    "through it, the line re-solved past it",
+                )
+                kept = traj
         unwaited = res.unwaited_s  # the line's time past the deadline: the flight never waits
         joined, wait = None, 0.0
         # the blend is chosen once its start is known; choosing it takes time too, so on a
@@ -358,6 +376,18 @@ class Replanner:
         latency = self.fixed if self.fixed is not None else measured - unwaited
         wait = max(wait, wait_steps(latency, self.ctrl_freq) / self.ctrl_freq)
         trigger = ", ".join(name for name, _ in self.pending)
+        # a replan that found nothing (a leg the planner's budget did not solve) is asked again
+        # while what flies stays free until another could take over: a flight computer does not
+        # give up on one try (a new seed each time: `planners.replan` seeds from its index)
+        retry = (
+            bool(res.failure)
+            and self.failed < RETRY_TRIES
+            and _free_points(traj, local, start + self.ahead_s() + BLEND_S, world) is not None
+        )
+        self.failed = self.failed + 1 if res.failure else 0
+        failure = res.failure
+        if retry:
+            failure, kept = f"{failure}; the current trajectory flies on, asked again", traj
         self.records.append(
             Replan(
                 t,
@@ -366,7 +396,7 @@ class Replanner:
                 latency,
                 wait,
                 res.legs,
-                res.failure,
+                failure,
                 measured,
                 "measured" if self.fixed is None else "fixed",
                 "shifted"
@@ -377,6 +407,11 @@ class Replanner:
                 res.line_fallback,
             )
         )
+        if past is not None:  # seen again there: what was seen is still to be planned for
+            self.busy_until = past
+            return None, ""
+        if retry:
+            return None, ""
         self.pending = []
         if res.later is not None:  # the flight computer goes on: it takes over when it is done
             self.later = Later(res.later, start, next_gate, world, ready, held)
@@ -392,6 +427,24 @@ class Replanner:
             self._keep_anchors(res.trajectory)
         self.busy_until = joined.t_switch
         return joined, ""
+
+    def _past_gate(self, traj, local: float, start: float, gate_id: int, track: Track,
+                   world: World) -> float | None:  # fmt: skip
+        """When `traj`'s reference (its own clock) is past gate `gate_id`'s plane, a control
+        step on, if it is free in `world` from `local` until a replan begun then could take
+        over (its look-ahead, and a blend); else None. A replan from inside a gate flies the
+        spline through it, and the spline is the slower by a second (lsy level 2, pole 2 seen
+        in gate 1); a replan from just past the gate re-solves the line."""
+        gate = track.gate(gate_id)
+        c, n = np.asarray(gate.center, dtype=float), np.asarray(gate.normal, dtype=float)
+        t = np.append(np.arange(start, traj.lap_duration, _kept_step_s(traj)), traj.lap_duration)
+        side = (traj.states(t)[0] - c) @ n
+        crossed = np.nonzero(np.sign(side) != np.sign(side[0]))[0]
+        if len(crossed) == 0 or side[0] == 0:
+            return None
+        past = float(t[crossed[0]]) + 1.0 / self.ctrl_freq
+        free = _free_points(traj, local, past + self.ahead_s() + BLEND_S, world) is not None
+        return past if free else None
 
     def _take_later(self, t: float, local: float, traj):
         """The last replan's line done after its wait, joined from now (or from its start, or
@@ -555,13 +608,20 @@ def holds_until(traj, t0: float, t1: float, gate_id: int, track: Track, world: W
     being made, instead of the spline: a spline that parts from a fast line (slower, another
     way round) is blended in sharply, and the drone, behind it, hit the gate it was seen for
     (lsy level 2, gate 2's bottom bar)."""
-    t = np.append(np.arange(t0, t1, _kept_step_s(traj)), t1)
-    pts = traj.states(t)[0]
-    if world.segments_collide(pts[:-1], pts[1:]).any():
+    pts = _free_points(traj, t0, t1, world)
+    if pts is None:
         return False
     gate = track.gate(gate_id)
     side = (pts - np.asarray(gate.center, dtype=float)) @ np.asarray(gate.normal, dtype=float)
     return bool((np.sign(side) == np.sign(side[0])).all() and side[0] != 0)
+
+
+def _free_points(traj, t0: float, t1: float, world: World) -> np.ndarray | None:
+    """`traj`'s reference from `t0` to `t1` (its own clock), `KEPT_STEP_M` apart, if the
+    polyline through them is free in `world`; else None."""
+    t = np.append(np.arange(t0, t1, _kept_step_s(traj)), t1)
+    pts = traj.states(t)[0]
+    return None if world.segments_collide(pts[:-1], pts[1:]).any() else pts
 
 
 def gates_behind(traj, start: float, track: Track) -> int:

@@ -416,6 +416,7 @@ class _Path:
 
     def __init__(self, f, duration: float) -> None:
         self.f, self.duration = f, duration
+        self.lap_duration = duration
 
     def states(self, t):
         p = np.array([self.f(x) for x in np.atleast_1d(t)])
@@ -481,6 +482,84 @@ def test_a_late_line_is_waited_for_on_the_old_trajectory_only_while_it_holds():
     pole = replace(track.obstacles[0], pos=(float(on_path[0]), float(on_path[1])))
     blocked = replace(track, obstacles=(pole, *track.obstacles[1:]))
     assert not holds_until(path, 0.0, 0.9, gate.id, blocked, World.from_track(blocked))
+
+
+def test_a_replan_inside_a_gate_waits_until_past_it_only_while_what_flies_holds():
+    """Seen from inside a gate, a replan would fly the spline through it (the line is not
+    re-solved there); the current trajectory flies on instead until a control step past the
+    gate's plane, where the line is re-solved, if it is free until a replan begun then could
+    take over and blend (`Replanner._past_gate`)."""
+    from experiments.flight.sensing import Replanner
+    from experiments.flight.settings import FlightSettings
+
+    track = load_track("lsy-level2").nominal()
+    gate = track.gate(track.order[0])
+    fs = FlightSettings()
+    rp = Replanner(track, track, PlanSettings(), fs.trajectory, fs.ctrl_freq, latency=0.05)
+    path = _through(gate, None)  # crosses the plane at t = 1.0, at 0.4 m/s
+    world = World.from_track(track)
+    past = rp._past_gate(path, 0.9, 0.95, gate.id, track, world)
+    assert past == pytest.approx(1.0 + 1.0 / fs.ctrl_freq, abs=0.01)
+    for beyond, holds in ((0.5, True), (0.1, False)):  # a pole that far past the gate
+        at = np.asarray(gate.center) + beyond * gate.normal
+        pole = replace(track.obstacles[0], pos=(float(at[0]), float(at[1])))
+        blocked = replace(track, obstacles=(pole, *track.obstacles[1:]))
+        got = rp._past_gate(path, 0.9, 0.95, gate.id, blocked, World.from_track(blocked))
+        assert (got is not None) == holds
+    c, n = np.asarray(gate.center, dtype=float), gate.normal
+    short = _Path(lambda t: c + 0.4 * (min(t, 0.9) - 1.0) * n, 2.0)  # stops short of the plane
+    assert rp._past_gate(short, 0.5, 0.6, gate.id, track, world) is None
+
+
+def test_a_replan_that_finds_nothing_is_asked_again_while_what_flies_stays_free(
+    level0, monkeypatch
+):
+    """A replan whose legs the planner's budget did not solve is not the flight's end while
+    the current trajectory stays free: it flies on and the replan is asked again (a new seed),
+    `RETRY_TRIES` times in a row at most; the records say so."""
+    import experiments.flight.sensing as sensing
+    from experiments.flight.sensing import RETRY_TRIES, Replanner
+    from experiments.flight.settings import FlightSettings
+    from planners.replan import ReplanResult
+
+    truth = _moved_gate(level0, 1, 0.12, 0.15)
+    nominal = level0.nominal()
+    world = World.from_track(nominal)
+    traj = build_trajectory(plan_race(nominal, world=world), world)
+    fs = FlightSettings()
+    real = sensing.replan_rest
+    fails = [0]
+
+    def flaky(*args, **kwargs):
+        if fails[0] > 0:
+            fails[0] -= 1
+            return ReplanResult(None, 1, "replan: leg 1 (gate 1 -> gate 2) unsolved")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sensing, "replan_rest", flaky)
+    gate = np.asarray(truth.gate(2).center)
+    t_near = float(traj.gate_times[0])  # past gate 1: gate 2 is in range from here on
+    pos = traj.states(t_near)[0][0]
+    assert np.hypot(*(pos - gate)[:2]) < level0.uncertainty.sensor_range
+    for tries, ends in ((1, False), (RETRY_TRIES + 1, True)):
+        rp = Replanner(level0, truth, PlanSettings(), fs.trajectory, fs.ctrl_freq, latency=0.05)
+        fails[0] = tries
+        t, step = t_near, 1.0 / fs.ctrl_freq
+        got = rp.step(t, "track", pos, 0.0, traj)
+        assert got == (None, "") and rp.pending  # flown on, still to be planned for
+        assert rp.records[-1].failure.endswith("the current trajectory flies on, asked again")
+        assert rp.records[-1].method == "kept"
+        for _ in range(tries):
+            t += step
+            got = rp.step(t, "track", traj.states(t)[0][0], 0.0, traj)
+            if got != (None, ""):
+                break
+        if ends:
+            assert got[0] is None and got[1].startswith("replan: leg 1")
+            assert len(rp.records) == RETRY_TRIES + 1
+        else:
+            assert got[1] == "" and got[0] is not None and not rp.pending
+            assert len(rp.records) == 2 and rp.records[-1].failure == ""
 
 
 def test_a_line_done_after_the_wait_takes_over_when_it_is_ready(level0):
