@@ -124,7 +124,12 @@ from planners.motion.spline import PathCurve, Piece
 # latency: 111 -> 163 of the 202 made within 50 ms with 3 rounds per repair, and 2 rounds: 97 of
 # 100 at 5.129 s, 352 replans flying the line (3 rounds: 96 and 95, 5.205 / 5.345 s, 314 / 274).
 # Under a deadline (`racing_rest`'s `deadline_s`: the replan's wait) 0.2 s of CPU at most, and a
-# polish stage begun only where it is expected to end by the deadline
+# polish stage begun only where it is expected to end by the deadline. One round of halved
+# segments (its own stage, last): level 2 under a fixed 0.05 s, 98 of 100 at 4.656 -> 4.578 s
+# (47 re-solves captured from 8 flights: laps 3.26 -> 3.19 s with four gates to go, 2.99 -> 2.86
+# s with three);
+# all four stops dropped as well: 95 of 100 at 4.501 s, and under the measured latency 93 of
+# 100 at 4.760 s (its CPU makes more lines late), so one stop
 IN_FLIGHT = {"repairs": 4, "grid_rounds": 4, "total_limit_s": 0.2, "unstops": 1, "openings": True,
              "slides": 0, "halvings": 1, "repair_reach": 3, "warm_rounds": 2}  # fmt: skip
 # what a polish stage costs, as a share of the line's first search (measured on those 202
