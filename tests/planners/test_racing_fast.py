@@ -54,22 +54,29 @@ def test_the_acceleration_box_fits_the_vehicle():
             assert np.linalg.norm(t[:2]) <= tilt * t[2] + 1e-9
 
 
+def _brute_force(rf, wp, lim, off, rng, pair):
+    """The least total of `pair` (a segment's cost) over every combination of the two gates'
+    velocity samples (start and goal at rest), and the two grids."""
+    grids = [rf.samples(k, wp, lim, off, rng) for k in (1, 2)]
+    pos = [rf.position(k, wp, off) for k in range(4)]
+    zero = np.zeros(3)
+    best = min(
+        pair(0, pos[0], zero, pos[1], a, wp, lim)
+        + pair(1, pos[1], a, pos[2], b, wp, lim)
+        + pair(2, pos[2], b, pos[3], zero, wp, lim)
+        for a in grids[0]
+        for b in grids[1]
+    )
+    return best, grids
+
+
 def test_the_graph_search_finds_the_fastest_chain_of_its_grid():
     """One round of the dynamic programme equals the brute force over every combination of the
     two gates' 27 velocity samples."""
     rf, wp, lim, rng = two_gates()
     off, vel = np.zeros((4, 2)), np.zeros((4, 3))
     cost, pick = rf.chain(wp, lim, off, vel, rng)
-    grids = [rf.samples(k, wp, lim, off, rng) for k in (1, 2)]
-    pos = [rf.position(k, wp, off) for k in range(4)]
-    zero = np.zeros(3)
-    best = min(
-        rf._pair_time(0, pos[0], zero, pos[1], a, wp, lim)
-        + rf._pair_time(1, pos[1], a, pos[2], b, wp, lim)
-        + rf._pair_time(2, pos[2], b, pos[3], zero, wp, lim)
-        for a in grids[0]
-        for b in grids[1]
-    )
+    best, grids = _brute_force(rf, wp, lim, off, rng, rf._pair_time)
     assert np.isfinite(cost) and abs(cost - best) < 1e-12
     assert np.array_equal(vel[1], grids[0][pick[1]]) and np.array_equal(vel[2], grids[1][pick[2]])
 
@@ -122,11 +129,13 @@ def _every_pair(rf, k, b, cost, grid, count, pos, wp, lim):
     return best, arg
 
 
+_BOX = (np.array([2.25, 0.05, 1.0]), np.eye(3), np.array([0.05, 0.05, 0.3]))  # between the gates
+
+
 def _step_problem(check: bool):
     """Gate 1's and gate 2's grids of `two_gates` (a box between them if `check`), random
     costs at gate 1 (one sample unreached): what one step of the search sees."""
-    box = (np.array([2.25, 0.05, 1.0]), np.eye(3), np.array([0.05, 0.05, 0.3]))
-    rf, wp, lim, rng = two_gates(check=check, box=box if check else None)
+    rf, wp, lim, rng = two_gates(check=check, box=_BOX if check else None)
     off = np.zeros((4, 2))
     grid = np.full((4, 27, 3), np.nan)
     grid[0, 0] = 0.0
@@ -197,21 +206,11 @@ def test_a_checked_step_takes_the_cheapest_clear_pair_as_trying_every_pair_does(
                                              scratch, rep, boxes, hit)  # fmt: skip
     assert went_round > 3
     # the whole search with every speed clipped (repeats everywhere) is the brute force's
-    box = (np.array([2.25, 0.05, 1.0]), np.eye(3), np.array([0.05, 0.05, 0.3]))
-    rf, wp, lim, rng = two_gates(check=True, box=box, vcap=[4.0, 1.0, 4.0])
+    rf, wp, lim, rng = two_gates(check=True, box=_BOX, vcap=[4.0, 1.0, 4.0])
     off, vel = np.zeros((4, 2)), np.zeros((4, 3))
     total, pick = rf.chain(wp, lim, off, vel, rng)
-    g = [rf.samples(k, wp, lim, off, rng) for k in (1, 2)]
+    best, g = _brute_force(rf, wp, lim, off, rng, rf._pair_cost)
     assert len({tuple(v) for v in g[1]}) < 27  # the cap repeats samples
-    p = [rf.position(k, wp, off) for k in range(4)]
-    zero = np.zeros(3)
-    best = min(
-        rf._pair_cost(0, p[0], zero, p[1], a, wp, lim)
-        + rf._pair_cost(1, p[1], a, p[2], b, wp, lim)
-        + rf._pair_cost(2, p[2], b, p[3], zero, wp, lim)
-        for a in g[0]
-        for b in g[1]
-    )
     assert abs(total - best) < 1e-12
 
 
@@ -222,7 +221,7 @@ def test_rounds_only_improve_and_a_checked_segment_goes_round_a_part():
     assert many < one
     # a box on the straight run from the first gate to the second: the free search goes
     # through it, the checked one round it: its segment misses the box
-    box = (np.array([2.25, 0.05, 1.0]), np.eye(3), np.array([0.05, 0.05, 0.3]))
+    box = _BOX
     rf, wp, lim, rng = two_gates(check=False, box=box)
     lim = lim._replace(rounds=12)
     off, vel = np.zeros((4, 2)), np.zeros((4, 3))
