@@ -354,8 +354,8 @@ class Replanner:
                 res = replace(
                     res,
                     trajectory=None,
-                    line_fallback=f"{res.line_fallback}; the current trajectory flies on "
-                    "through it, the line re-solved past it",
+                    line_fallback="inside a gate: the current trajectory flies on through it, "
+                    "the line re-solved past it",
                 )
                 kept = traj
         unwaited = res.unwaited_s  # the line's time past the deadline: the flight never waits
