@@ -126,10 +126,9 @@ from planners.motion.spline import PathCurve, Piece
 # Under a deadline (`racing_rest`'s `deadline_s`: the replan's wait) 0.2 s of CPU at most, and a
 # polish stage begun only where it is expected to end by the deadline. One round of halved
 # segments (its own stage, last): level 2 under a fixed 0.05 s, 98 of 100 at 4.656 -> 4.578 s
-# (47 re-solves captured from 8 flights: laps 3.26 -> 3.19 s with four gates to go, 2.99 -> 2.86
-# s with three);
-# all four stops dropped as well: 95 of 100 at 4.501 s, and under the measured latency 93 of
-# 100 at 4.760 s (its CPU makes more lines late), so one stop
+# (47 re-solves captured from 8 flights: laps 3.26 -> 3.19 s with four gates to go, 2.99 ->
+# 2.86 s with three). All four stops dropped as well: 95 of 100 at 4.501 s, but under the
+# measured latency 93 of 100 at 4.760 s (its CPU makes more lines late), so one stop.
 IN_FLIGHT = {"repairs": 4, "grid_rounds": 4, "total_limit_s": 0.2, "unstops": 1, "openings": True,
              "slides": 0, "halvings": 1, "repair_reach": 3, "warm_rounds": 2}  # fmt: skip
 # what a polish stage costs, as a share of the line's first search (measured on those 202
