@@ -377,12 +377,13 @@ class Replanner:
         wait = max(wait, wait_steps(latency, self.ctrl_freq) / self.ctrl_freq)
         trigger = ", ".join(name for name, _ in self.pending)
         # a replan that found nothing (a leg the planner's budget did not solve) is asked again
-        # while what flies stays free until another could take over: a flight computer does not
-        # give up on one try (a new seed each time: `planners.replan` seeds from its index)
+        # while what flies stays free until another could take over (its blend is chosen free
+        # then): a flight computer does not give up on one try (a new seed each time:
+        # `planners.replan` seeds from its index)
         retry = (
             bool(res.failure)
             and self.failed < RETRY_TRIES
-            and _free_points(traj, local, start + self.ahead_s() + BLEND_S, world) is not None
+            and _free_points(traj, local, start + self.ahead_s(), world) is not None
         )
         self.failed = self.failed + 1 if res.failure else 0
         failure = res.failure
