@@ -496,12 +496,17 @@ def _pair_floor(j, p0, v0, p1, v1, wp: Waypoints, lim: Limits) -> float:
 
 
 @compiled
+def _checked(j: int, wp: Waypoints) -> bool:
+    """Segment j is one the search keeps clear of the parts (a free end's braking is not)."""
+    return wp.check[j] and wp.kind[j + 1] != KIND_FREE
+
+
+@compiled
 def _pair_clear(j, p0, v0, p1, v1, wp: Waypoints, lim: Limits) -> bool:
     """Segment j misses the grown parts (or is not a checked one)."""
-    free_end = wp.kind[j + 1] == KIND_FREE
-    if not wp.check[j] or free_end:
+    if not _checked(j, wp):
         return True
-    T, alpha, beta = segment(p0, v0, p1, v1, free_end, lim, wp.vcap[j])
+    T, alpha, beta = segment(p0, v0, p1, v1, False, lim, wp.vcap[j])
     return not math.isfinite(T) or segment_clear(p0, v0, p1, v1, T, alpha, beta, wp, lim)
 
 
@@ -590,7 +595,7 @@ def _cheapest_clear(k: int, b: int, cost, grid, count, pos, wp: Waypoints, lim: 
     original's, `hit`; the segment's boxes kept from its time); none clear before the
     cheapest plus HIT: that one, HIT more."""
     j = k - 1
-    checked = wp.check[j] and wp.kind[k] != KIND_FREE  # as `_pair_clear` says
+    checked = _checked(j, wp)
     _trials(k, b, cost, grid, count, pos, wp, lim, trial, rep, boxes)
     order = np.argsort(trial[: count[j]])
     best, arg = math.inf, int(order[0])
@@ -667,7 +672,7 @@ def chain(wp: Waypoints, lim: Limits, off: np.ndarray, vel: np.ndarray, rng: np.
     boxes = np.empty((m3, 7))
     hit = np.zeros(m3, dtype=np.bool_)
     for k in range(1, n):
-        unchecked = not wp.check[k - 1] or wp.kind[k] == KIND_FREE
+        unchecked = not _checked(k - 1, wp)
         for b in range(count[k]):
             if rep[k, b] != b:
                 cost[k, b], parent[k, b] = cost[k, rep[k, b]], parent[k, rep[k, b]]
