@@ -131,13 +131,18 @@ from planners.motion.spline import PathCurve, Piece
 # measured latency 93 of 100 at 4.760 s (its CPU makes more lines late), so one stop.
 IN_FLIGHT = {"repairs": 4, "grid_rounds": 4, "total_limit_s": 0.2, "unstops": 1, "openings": True,
              "slides": 0, "halvings": 1, "repair_reach": 3, "warm_rounds": 2}  # fmt: skip
-# what a polish stage costs, as a share of the line's first search (measured on those 202
-# re-solves: dropping a stop 0.40 and the vector model 0.43 on average; on 94 re-solves of
-# 8 level-2 flights, the vector model again with long segments halved 0.78, p90 0.98; taken
-# high, so a stage begun is done by the deadline)
-UNSTOP_SHARE = 0.6
-VECTOR_SHARE = 0.6
-HALVE_SHARE = 1.0
+# what a polish stage costs, as a share of the verified line's wall time (from the solve's start
+# to its first polish; p90 of 47 re-solves captured from 8 level-2 flights: dropping a stop
+# 0.47, the vector model 0.61, again with long segments halved 1.12; median 0.31, 0.45, 0.81),
+# so a stage begun is done by the deadline
+UNSTOP_SHARE = 0.5
+VECTOR_SHARE = 0.65
+HALVE_SHARE = 1.15
+# where the vector stage does not fit by the deadline, its first sweeps may: the line flown at the
+# deadline has them, the polish after it the whole stage (on those 47 re-solves, four gates to go:
+# 2 sweeps take 0.45 s off the lap in 6.8 ms, 8 sweeps 0.58 s in 16 ms, none 0.20 s in 5 ms)
+QUICK_DESCENTS = 2
+QUICK_SHARE = 0.3
 DEADLINE_MARGIN_S = 0.003  # s of a deadline kept for what follows the line (record, checks)
 
 
@@ -234,9 +239,7 @@ def fast_line(
     if o.openings:  # last: the windows placed so far inside an opening give way to it
         _through_openings(waypoints, guide, sampled, track, world, o, a_max, keep)
     checks = LineChecks(world, guide, track, sampled, moving, v_max, climb)
-    w_first = time.perf_counter()
     frozen = None if seed_from is None else frozen_solve(waypoints, v_max, a_max, o, geo, seed_from)
-    first_s = None  # the first search's wall time: the scale of what a polish stage takes
     repairs = 0
     warm = False
     while True:
@@ -250,8 +253,6 @@ def fast_line(
         else:
             line = solve_point_mass(waypoints, v_max, a_max, o, tail_weight=o.tail_weight,
                                     geo=geo)  # fmt: skip
-        if first_s is None:
-            first_s = time.perf_counter() - w_first
         shaped = checks.shaped(line, tau)
         poly, shift, t, pts, sect_t = shaped.poly, shaped.shift, shaped.t, shaped.pts, shaped.sect_t
         t_pm = t - shift  # the searched line's time (the climb's is negative)
@@ -319,16 +320,20 @@ def fast_line(
         repairs += 1
         warm = True
     limits = (v_max, a_max, tau)
-    shares = {"unstop": UNSTOP_SHARE, "vector": VECTOR_SHARE, "halve": HALVE_SHARE}
+    shares = {"unstop": UNSTOP_SHARE, "vector": VECTOR_SHARE, "halve": HALVE_SHARE,
+              "quick": QUICK_SHARE}  # fmt: skip
+    verified_s = time.perf_counter() - wall0  # the scale of what a polish stage takes
 
-    def fits(share: float) -> bool:  # a polish stage expected to end by `polish_limit_s`
-        return time.perf_counter() - wall0 + share * first_s <= o.polish_limit_s
+    def fits(stage: str) -> bool:  # a polish stage expected to end by `polish_limit_s`
+        return time.perf_counter() - wall0 + shares[stage] * verified_s <= o.polish_limit_s
 
     def polish(stage: str, state: tuple) -> tuple:
         if stage == "unstop":
             return _unstopped(*state, limits, o, geo, checks)
         if stage == "halve":
             return _halvings(*state, limits, o, geo, checks, world, keep)
+        if stage == "quick":
+            return _vectored(*state, limits, replace(o, descents=QUICK_DESCENTS), geo, checks)
         # the vector model on the line, and on it with its pinning windows slid where that
         # moved them: the faster of the two (a slide is judged on the box line)
         slid = _slid(*state, limits, o, geo, checks, keep)
@@ -347,14 +352,19 @@ def fast_line(
 
     state = (waypoints, line, poly, shift)
     stages = ["unstop", "vector"] + (["halve"] if o.halvings > 0 else [])
-    while stages and fits(shares[stages[0]]):
+    while stages and fits(stages[0]):
         state = polish(stages.pop(0), state)
-    first = done(state, cpu0)
+    flown_now = state  # the stages in order that fit; then the vector model, whole or quick,
+    if "vector" in stages:  # where it still fits (it takes the most off the lap for its time)
+        quick = next((q for q in ("vector", "quick") if fits(q)), None)
+        flown_now = state if quick is None else polish(quick, state)
+    first = done(flown_now, cpu0)
     if not stages:
         return first
 
     def finish() -> FastLine:
-        """The stages the deadline left out, run after the line was delivered."""
+        """The stages the deadline left out, in order, run after the line was delivered: the
+        line made without a deadline."""
         c0 = time.process_time()
         polished = state
         for stage in stages:

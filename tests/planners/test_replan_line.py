@@ -95,9 +95,9 @@ def test_a_polish_stage_is_begun_only_where_it_is_expected_to_end_by_the_deadlin
     flying, monkeypatch
 ):
     """Under the replan's wait the verified line is polished (the vector model after the
-    dropped stops) only where a stage's expected cost (a share of the line's first search)
-    still ends by the deadline: a roomy wait polishes as no wait does; a stage expected to
-    overrun it is left out, and the line is the one made without that stage."""
+    dropped stops) only where a stage's expected cost (a share of the verified line's wall
+    time) still ends by the deadline: a roomy wait polishes as no wait does; a stage expected
+    to overrun it is left out, and the line is the one made without that stage."""
     from planners.motion import racing_line
     from planners.motion.racing_types import RacingOptions
 
@@ -108,11 +108,42 @@ def test_a_polish_stage_is_begun_only_where_it_is_expected_to_end_by_the_deadlin
     plain = _replan(flying, 3.5, racing=RacingOptions(retimes=0)).trajectory
     assert free.lap_duration < plain.lap_duration  # the vector model shortens this line
     monkeypatch.setattr(racing_line, "VECTOR_SHARE", 1e9)  # its stage would overrun 10 s
+    monkeypatch.setattr(racing_line, "QUICK_SHARE", 1e9)  # and so would its first sweeps
     res = _replan(flying, 3.5, line_wait_s=10.0)
     late = res.trajectory
     assert late.method == "time-optimal"
     assert late.lap_duration == plain.lap_duration
-    # a flight computer goes on with the stage left out after it delivered the line: the
-    # polished line comes later, the line made without a deadline, its time not waited for
-    assert res.later is not None and res.later.lap_duration == free.lap_duration
     assert res.unwaited_s > 0 and res.later_at is not None
+
+
+def test_where_the_vector_stage_does_not_fit_its_first_sweeps_fly_and_the_whole_polish_follows(
+    flying, monkeypatch
+):
+    """The vector model takes the most off the lap for its time: where its stage would overrun
+    the deadline, its first sweeps (`QUICK_DESCENTS`) fly if they fit, and where the dropped
+    stops do not fit, the vector stage still may. What comes later is the line made without a
+    deadline, every stage in order."""
+    from planners.motion import racing_line
+    from planners.motion.racing_types import RacingOptions
+
+    every = RacingOptions().descents
+    free = _replan(flying, 3.5).trajectory
+    plain = _replan(flying, 3.5, racing=RacingOptions(retimes=0)).trajectory
+    with monkeypatch.context() as m:
+        m.setitem(racing_line.IN_FLIGHT, "halvings", 0)
+        vectored = _replan(flying, 3.5).trajectory  # the stops dropped, the whole vector stage
+    with monkeypatch.context() as m:
+        m.setattr(racing_line, "VECTOR_SHARE", 1e9)
+        res = _replan(flying, 3.5, line_wait_s=10.0)
+        m.setattr(racing_line, "QUICK_DESCENTS", every)  # every sweep: those two stages' line
+        assert _replan(flying, 3.5, line_wait_s=10.0).trajectory.lap_duration == (
+            vectored.lap_duration
+        )
+    quick = res.trajectory
+    assert quick.method == "time-optimal"
+    assert plain.lap_duration > quick.lap_duration != vectored.lap_duration
+    assert res.later is not None and res.later.lap_duration == free.lap_duration
+    monkeypatch.setattr(racing_line, "UNSTOP_SHARE", 1e9)  # the stops are left in
+    res = _replan(flying, 3.5, line_wait_s=10.0)
+    assert res.trajectory.lap_duration < plain.lap_duration
+    assert res.later is not None and res.later.lap_duration == free.lap_duration
