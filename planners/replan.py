@@ -146,7 +146,6 @@ class ReplanResult:
     # `time.perf_counter()` it was done at: it may take over then (`experiments.flight.sensing`)
     later: Trajectory | None = None
     later_at: float | None = None
-    inside_gate: bool = False  # the start is in the next gate: the spline flies on through it
 
 
 @dataclass(frozen=True)
@@ -273,20 +272,9 @@ def replan_rest(
     if next_gate >= len(order):
         return ReplanResult(None, 0, "")  # past the last gate: nothing to replan
     rest = legs[next_gate:]
-    lead = None  # the straight run through the gate the reference is already in
-    entry = np.asarray(rest[0].goal, dtype=float)
-    exit_ = np.asarray(
-        legs[next_gate + 1].start
-        if next_gate + 1 < len(legs)
-        else _last_exit(known, rest[0], s.approach),
-        dtype=float,
-    )
-    axis = exit_ - entry
-    if (
-        float(np.dot(pos - entry, axis)) > 0.0
-        and not world.segments_collide(pos[None, :], exit_[None, :])[0]
-    ):
-        lead, rest = exit_, rest[1:]
+    lead = gate_lead(known, legs, next_gate, pos, world, s.approach)  # the run through it
+    if lead is not None:
+        rest = rest[1:]
     else:
         rest = [replace(rest[0], start=pos)] + rest[1:]
         tip = _lead_in(pos, vel, world)
@@ -394,7 +382,6 @@ def replan_rest(
         leg_paths=leg_paths,
         later=later,
         later_at=later_at,
-        inside_gate=lead is not None,
     )
 
 
@@ -457,6 +444,23 @@ def _lead_in(pos: np.ndarray, vel: np.ndarray, world: World) -> np.ndarray | Non
     if world.segments_collide(pos[None, :], tip[None, :])[0]:
         return None
     return tip
+
+
+def gate_lead(known: Track, legs: list, next_gate: int, pos: np.ndarray, world: World,
+              approach: float) -> np.ndarray | None:  # fmt: skip
+    """The next gate's exit when `pos` is already past its entry point and the straight run
+    from `pos` to the exit is free (the replan flies through the gate it is in); else None."""
+    entry = np.asarray(legs[next_gate].goal, dtype=float)
+    exit_ = np.asarray(
+        legs[next_gate + 1].start
+        if next_gate + 1 < len(legs)
+        else _last_exit(known, legs[next_gate], approach),
+        dtype=float,
+    )
+    inside = float(np.dot(pos - entry, exit_ - entry)) > 0.0
+    if inside and not world.segments_collide(pos[None, :], exit_[None, :])[0]:
+        return exit_
+    return None
 
 
 def _last_exit(track: Track, leg, approach: float) -> np.ndarray:

@@ -42,7 +42,9 @@ from planners.replan import (
     LINE_WAIT_S,
     InFlight,
     JoinedTrajectory,
+    ReplanResult,
     free_approaches,
+    gate_lead,
     replan_rest,
     wait_steps,
 )
@@ -242,11 +244,12 @@ class Replanner:
         self.busy_until = -np.inf  # track-clock time the last replan takes over
         self.later: Later | None = None  # the last replan's line still being made
         self.failed = 0  # replans in a row that found nothing
+        self.last_latency_s = 0.0  # the latency of the last replan that planned
 
     def ahead_s(self) -> float:
-        """The look-ahead of the next replan: its expected wait for the planner."""
-        last = self.records[-1].latency_s if self.records else 0.0
-        return wait_steps(max(PLAN_AHEAD_S, last), self.ctrl_freq) / self.ctrl_freq
+        """The look-ahead of the next replan: its expected wait for the planner (the last
+        replan's that planned: one deferred past a gate planned nothing)."""
+        return wait_steps(max(PLAN_AHEAD_S, self.last_latency_s), self.ctrl_freq) / self.ctrl_freq
 
     def step(self, t: float, phase: str, pos: np.ndarray, track_start: float, traj):
         """Observe at flight time `t`; (new trajectory or None, failure text or "")."""
@@ -282,21 +285,39 @@ class Replanner:
             unseen = self.sensing.unseen_uncertain(known.order[next_gate:])
             racing = zoned_racing(racing, known, unseen, self.zone_latency, limits.a_max)
             racing = replace(racing, anchors=self._anchors(traj))
-        res = replan_rest(
-            known,
-            world,
-            self.plan,
-            limits,
-            traj,
-            start,
-            next_gate,
-            len(self.records),
-            legs=all_legs,
-            racing=racing,
-            # a fixed latency flies the same on any machine: no deadline read off the clock
-            line_wait_s=LINE_WAIT_S if self.fixed is None else None,
-            flight=InFlight(self.run_out, self.leg_paths),
-        )
+        # inside a gate, where what flies holds until past it: nothing is planned now, the line
+        # is re-solved there (`_past_gate`; a replan from inside the frame flies the spline)
+        past = None
+        if (
+            self.racing is not None
+            and next_gate + 1 < len(known.order)
+            and gate_lead(known, all_legs, next_gate, ends[0], world, self.plan.approach)
+            is not None
+        ):
+            past = self._past_gate(traj, local, start, known.order[next_gate], known, world)
+        if past is not None:
+            res = ReplanResult(
+                None,
+                0,
+                line_fallback="inside a gate: the current trajectory flies on through it, "
+                "the line re-solved past it",
+            )
+        else:
+            res = replan_rest(
+                known,
+                world,
+                self.plan,
+                limits,
+                traj,
+                start,
+                next_gate,
+                len(self.records),
+                legs=all_legs,
+                racing=racing,
+                # a fixed latency flies the same on any machine: no deadline read off the clock
+                line_wait_s=LINE_WAIT_S if self.fixed is None else None,
+                flight=InFlight(self.run_out, self.leg_paths),
+            )
         ready = None if res.later is None else local + res.later_at - w0  # all is the computer's
         kept = shifted = None
         held = False
@@ -342,22 +363,8 @@ class Replanner:
                     trajectory=None,
                     line_fallback=f"{why}; the current trajectory flies on, {how}",
                 )
-        past = None  # inside a gate: the line is re-solved once past it, if what flies holds
-        if (
-            res.inside_gate
-            and res.trajectory is not None
-            and self.racing is not None
-            and next_gate + 1 < len(known.order)
-        ):
-            past = self._past_gate(traj, local, start, known.order[next_gate], known, world)
-            if past is not None:
-                res = replace(
-                    res,
-                    trajectory=None,
-                    line_fallback="inside a gate: the current trajectory flies on through it, "
-                    "the line re-solved past it",
-                )
-                kept = traj
+        if past is not None:
+            kept = traj
         unwaited = res.unwaited_s  # the line's time past the deadline: the flight never waits
         joined, wait = None, 0.0
         # the blend is chosen once its start is known; choosing it takes time too, so on a
@@ -411,6 +418,7 @@ class Replanner:
         if past is not None:  # seen again there: what was seen is still to be planned for
             self.busy_until = past
             return None, ""
+        self.last_latency_s = latency
         if retry:
             return None, ""
         self.pending = []

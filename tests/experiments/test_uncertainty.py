@@ -25,7 +25,7 @@ from planners.errors import ConfigError, TrackError
 from planners.motion.settings import TrajectorySettings
 from planners.motion.trajectory import build_trajectory
 from planners.race import plan_race
-from planners.replan import BLEND_S, JoinedTrajectory, replan_rest
+from planners.replan import BLEND_S, JoinedTrajectory, replan_rest, wait_steps
 from planners.settings import PlanSettings
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -509,6 +509,34 @@ def test_a_replan_inside_a_gate_waits_until_past_it_only_while_what_flies_holds(
     c, n = np.asarray(gate.center, dtype=float), gate.normal
     short = _Path(lambda t: c + 0.4 * (min(t, 0.9) - 1.0) * n, 2.0)  # stops short of the plane
     assert rp._past_gate(short, 0.5, 0.6, gate.id, track, world) is None
+
+
+def test_a_replan_deferred_past_a_gate_plans_nothing_and_sets_no_look_ahead(monkeypatch):
+    """Seen from inside a gate, where what flies holds until past it, the replan is deferred
+    before anything is planned (a flight computer does not make a spline to drop it); the
+    look-ahead of the next replan is still the last planned replan's latency."""
+    import experiments.flight.sensing as sensing
+    from experiments.flight.settings import FlightSettings
+
+    track = load_track("lsy-level2").nominal()
+    gate = track.gate(track.order[0])
+    fs = FlightSettings()
+    limits = fs.trajectory.model_copy(update={"method": "time-optimal"})
+    rp = sensing.Replanner(track, track, PlanSettings(), limits, fs.ctrl_freq, latency=0.05)
+    calls = []
+    monkeypatch.setattr(sensing, "replan_rest", lambda *a, **k: calls.append(a))
+    path = _through(gate, None)  # crosses the plane at t = 1.0; the entry point at t = 0.25
+    rp.last_latency_s = 0.07  # a planned replan's, before
+    rp.pending = [("pole 2", 0.4)]
+    got = rp.step(0.8, "track", path.states(0.8)[0][0], 0.0, path)
+    assert got == (None, "") and not calls
+    rec = rp.records[-1]
+    assert rec.method == "kept" and rec.legs == 0
+    assert rec.line_fallback.startswith("inside a gate: the current trajectory flies on")
+    assert rp.busy_until == pytest.approx(1.0 + 1.0 / fs.ctrl_freq, abs=0.01)
+    assert rp.pending  # still to be planned for, past the gate
+    # 0.07 s in control steps, not the deferral's record (the fixed 0.05 s)
+    assert rp.ahead_s() == wait_steps(0.07, fs.ctrl_freq) / fs.ctrl_freq > 0.06
 
 
 def test_a_replan_that_finds_nothing_is_asked_again_while_what_flies_stays_free(
