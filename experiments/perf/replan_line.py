@@ -17,10 +17,11 @@ observation asks a flight), cold and started from the line flown (`InFlight(seed
 `planners.motion.racing_warm`), back to back. Printed: how many re-solves made a line, the
 line's re-solve CPU time (median, p90, max, share under 50 ms; `time.process_time` of this
 process, so a shared machine slows it little), the same line's before its polish stages (the
-verified line, asked again with a wait no stage fits in: what a flight under the replan's
-wait flies first, the polish taking over later), the whole replan's CPU time with and without
-the line, the started re-solves' CPU and lap against the cold ones (ratios), and the fallback
-reasons. Target (issue 20, idle machine): the line's re-solve <= 50 ms median.
+verified line, asked again with a wait no stage fits in), the share made within the flight's
+wait (`LINE_WAIT_S`, wall time) and how much longer the rest it flies at the deadline is than
+with every polish stage (the polish after it takes over later), the whole replan's CPU time
+with and without the line, the started re-solves' CPU and lap against the cold ones (ratios),
+and the fallback reasons. Target (issue 20, idle machine): the line's re-solve <= 50 ms median.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ from experiments.settings import RaceSettings
 from experiments.tracks import load_track
 from experiments.trials import true_track
 from planners.legs import race_legs
-from planners.replan import InFlight, free_approaches, replan_rest
+from planners.replan import LINE_WAIT_S, InFlight, free_approaches, replan_rest
 from planners.settings import PlanSettings
 
 NO_WAIT = 1e-9  # s: a replan's wait in which no polish stage is begun
@@ -107,6 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     # compile once
     _replan(track.nominal(), settings.plan, line_limits, traj, 0.5, 0, racing, flight)
     line_cpu, spline_cpu, with_line, made, unpolished = [], [], [], [], []
+    at_wait: list[float] = []  # per line made: the rest's duration at the wait / without one
     again: list[tuple[float, float, float, float]] = []  # cold CPU, lap; started CPU, lap
     reasons: Counter[str] = Counter()
     for k in range(args.trials):
@@ -130,6 +132,14 @@ def main(argv: list[str] | None = None) -> int:
                                wait=NO_WAIT)[0]  # fmt: skip
                 if bare.later is not None:
                     unpolished.append(bare.line_cpu_s)
+                # under the flight's wait (wall time: this machine's load counts): made in time
+                # or not, and what flies at the deadline against the line made without one
+                waited = _replan(known, settings.plan, line_limits, traj, t, i, racing, flight,
+                                 wait=LINE_WAIT_S)[0]  # fmt: skip
+                if waited.trajectory is not None and not waited.line_fallback:
+                    at_wait.append(waited.trajectory.lap_duration / line.trajectory.lap_duration)
+                else:
+                    at_wait.append(np.nan)
                 first = int(np.sum(np.asarray(traj.gate_times) <= t))
                 ask = (known, settings.plan, line_limits, line.trajectory, args.again, i + 1)
                 pair = [_replan(*ask, racing, how, first)[0] for how in (flight, started)]
@@ -147,6 +157,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  line re-solve        {_pct(line_cpu)}  (every try, made or not)")
     print(f"  line re-solve, made  {_pct(made)}")
     print(f"  verified, unpolished {_pct(unpolished)}  (the line before its polish stages)")
+    if at_wait:
+        w = np.asarray(at_wait)
+        ok = w[np.isfinite(w)]
+        print(
+            f"  under the {1e3 * LINE_WAIT_S:.0f} ms wait   {len(ok)}/{len(w)} made in time (wall "
+            f"time); their rest {np.mean(ok) if len(ok) else np.nan:.3f}x as long as with "
+            "every polish stage (mean)"
+        )
     print(f"  replan, spline       {_pct(spline_cpu)}  (baseline)")
     print(f"  replan, time-optimal {_pct(with_line)}")
     if spline_cpu:
