@@ -60,6 +60,8 @@ def landed_text(result) -> str:
 
 
 def summary_lines(result) -> list[str]:
+    from experiments.flight.sensing import cause
+
     d = result
     lap = f"{d.lap_time_s:.2f} s" if d.lap_time_s is not None else "-"
     crashes = ", ".join(f"{c['body']} at {c['time_s']:.2f} s" for c in d.collisions) or "none"
@@ -78,8 +80,8 @@ def summary_lines(result) -> list[str]:
         f"  collisions       {crashes}",
         f"  landed           {landed_text(d)}  (flight {d.flight_time_s:.2f} s)",
     ] + [
-        f"  replan           t={r.time_s:.2f} s after seeing {r.trigger} at {r.distance_m:.2f} "
-        f"m: {1e3 * r.latency_s:.1f} ms, {r.legs} legs{' FAILED' if r.failure else ''}"
+        f"  replan           t={r.time_s:.2f} s {cause(r.trigger, r.distance_m)}: "
+        f"{1e3 * r.latency_s:.1f} ms, {r.legs} legs{' FAILED' if r.failure else ''}"
         + (", racing line" if getattr(r, "method", "") == "time-optimal" else "")
         + (
             f", {_flown(getattr(r, 'method', ''))} ({r.line_fallback})"

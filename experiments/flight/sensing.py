@@ -78,6 +78,13 @@ class Replan:
         return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in asdict(self).items()}
 
 
+def cause(trigger: str, distance_m: float | None = None) -> str:
+    """What a replan was for, in words: the objects seen (and how far), or the line again."""
+    if trigger == LINE_AGAIN:
+        return "asking for the racing line again"
+    return f"after seeing {trigger}" + ("" if distance_m is None else f" at {distance_m:.2f} m")
+
+
 class Sensing:
     """The nominal track, with each object's true pose once it has been seen."""
 
@@ -196,6 +203,8 @@ def replan_world(known: Track, points: np.ndarray) -> World:
 
 PLAN_AHEAD_S = 0.03  # s: the shortest look-ahead; the replan's start is this far down the old line
 RETRY_TRIES = 3  # replans in a row that found nothing, each flown on and asked again
+LINE_ASKS = 3  # replans in a row that flew the spline for the line, each asking for it again
+LINE_AGAIN = "the line again"  # the trigger of a replan asking for the line after the spline
 JOIN_TRIES = 4  # blends chosen at most this often per replan, each for the latency so far
 
 
@@ -245,6 +254,7 @@ class Replanner:
         self.later: Later | None = None  # the last replan's line still being made
         self.failed = 0  # replans in a row that found nothing
         self.last_latency_s = 0.0  # the latency of the last replan that planned
+        self.line_asks = 0  # replans in a row that flew the spline for the line (time-optimal)
 
     def ahead_s(self) -> float:
         """The look-ahead of the next replan: its expected wait for the planner (the last
@@ -422,10 +432,16 @@ class Replanner:
         if retry:
             return None, ""
         self.pending = []
+        spline = (
+            self.racing is not None
+            and res.trajectory is not None
+            and res.trajectory.method != "time-optimal"
+        )
+        self.line_asks = self.line_asks + 1 if spline else 0
         if res.later is not None:  # the flight computer goes on: it takes over when it is done
             self.later = Later(res.later, start, next_gate, world, ready, held)
         if res.failure:
-            return None, f"{res.failure} (replan at t={t:.2f} s after seeing {trigger})"
+            return None, f"{res.failure} (replan at t={t:.2f} s {cause(trigger)})"
         if shifted is not None:
             self.busy_until = start
             return shifted, ""
@@ -435,6 +451,12 @@ class Replanner:
         if res.trajectory.method == "time-optimal":
             self._keep_anchors(res.trajectory)
         self.busy_until = joined.t_switch
+        # the spline flown for a line that was not made (and none still being made): the line is
+        # asked for again once the spline takes over (a second faster, where it is made; lsy
+        # level 2, fixed 0.05 s, 100 trials of seeds 0 and 1: 4.531 -> 4.482 s and 4.655 ->
+        # 4.629 s, 98 -> 97 and 96 -> 96 of 100; asked once its blend is done: 4.536 / 4.651 s)
+        if spline and res.later is None and self.line_asks <= LINE_ASKS:
+            self.pending = [(LINE_AGAIN, 0.0)]
         return joined, ""
 
     def _past_gate(self, traj, local: float, start: float, gate_id: int, track: Track,

@@ -590,6 +590,48 @@ def test_a_replan_that_finds_nothing_is_asked_again_while_what_flies_stays_free(
             assert len(rp.records) == 2 and rp.records[-1].failure == ""
 
 
+def test_a_spline_flown_for_a_line_not_made_asks_for_the_line_again(level0, monkeypatch):
+    """Where the racing line was not made and the replan flies the spline, the line is asked
+    for again once the spline takes over (`LINE_AGAIN`), `LINE_ASKS` times in a row at most,
+    and flies where it is made then."""
+    import experiments.flight.sensing as sensing
+    from experiments.flight.settings import FlightSettings
+    from planners.errors import PlanningError
+    from planners.motion import racing_line
+
+    truth = _moved_gate(level0, 1, 0.3, 0.4)
+    nominal = level0.nominal()
+    world = World.from_track(nominal)
+    traj = build_trajectory(plan_race(nominal, world=world), world)
+    fs = FlightSettings()
+    limits = fs.trajectory.model_copy(update={"method": "time-optimal"})
+    real = racing_line.racing_rest
+
+    def no_line(*args, **kwargs):
+        raise PlanningError("racing line (in flight): the line cuts a part (made up here)")
+
+    t = float(traj.gate_times[0])  # past gate 1: gate 2 is in range from here on
+    monkeypatch.setattr(racing_line, "racing_rest", no_line)
+    for asked, again in ((0, True), (sensing.LINE_ASKS, False)):  # splines in a row before
+        rp = sensing.Replanner(level0, truth, PlanSettings(), limits, fs.ctrl_freq, latency=0.05)
+        rp.line_asks = asked
+        new, failure = rp.step(t, "track", traj.states(t)[0][0], 0.0, traj)
+        assert not failure and new is not None
+        rec = rp.records[-1]
+        assert rec.trigger == "gate 2" and rec.method == "spline"
+        assert "made up here" in rec.line_fallback
+        assert rp.pending == ([(sensing.LINE_AGAIN, 0.0)] if again else [])
+    rp = sensing.Replanner(level0, truth, PlanSettings(), limits, fs.ctrl_freq, latency=0.05)
+    spline, _ = rp.step(t, "track", traj.states(t)[0][0], 0.0, traj)
+    monkeypatch.setattr(racing_line, "racing_rest", real)
+    t = rp.busy_until  # once the spline takes over
+    new, failure = rp.step(t, "track", spline.states(t)[0][0], 0.0, spline)
+    assert not failure and new is not None
+    rec = rp.records[-1]
+    assert rec.trigger == sensing.LINE_AGAIN and rec.method == "time-optimal"
+    assert not rp.pending and rp.line_asks == 0
+
+
 def test_a_line_done_after_the_wait_takes_over_when_it_is_ready(level0):
     """A line done after the replan's wait (late, or polished after it: `Later`) takes over at
     the first control step it is ready, if it is faster than what flies, or whatever its lap
