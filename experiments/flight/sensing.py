@@ -263,7 +263,9 @@ class Replanner:
 
     def step(self, t: float, phase: str, pos: np.ndarray, track_start: float, traj):
         """Observe at flight time `t`; (new trajectory or None, failure text or "")."""
-        self.pending += self.sensing.observe(pos, t)
+        seen = self.sensing.observe(pos, t)
+        if seen:  # a replan for what was seen asks for the line too
+            self.pending = [p for p in self.pending if p[0] != LINE_AGAIN] + seen
         local = t - track_start
         if self.pending:  # made for what was known then: not for what was seen since
             self.later = None
