@@ -299,7 +299,7 @@ class Replanner:
             racing = replace(racing, anchors=self._anchors(traj))
         # inside a gate, where what flies holds until past it: nothing is planned now, the line
         # is re-solved there (`_past_gate`; a replan from inside the frame flies the spline)
-        past = None
+        past = kept = shifted = None
         if (
             self.racing is not None
             and next_gate + 1 < len(known.order)
@@ -308,6 +308,7 @@ class Replanner:
         ):
             past = self._past_gate(traj, local, start, known.order[next_gate], known, world)
         if past is not None:
+            kept = traj
             res = ReplanResult(
                 None,
                 0,
@@ -331,7 +332,6 @@ class Replanner:
                 flight=InFlight(self.run_out, self.leg_paths),
             )
         ready = None if res.later is None else local + res.later_at - w0  # all is the computer's
-        kept = shifted = None
         held = False
         if res.trajectory is not None and self.racing is not None:
             rest = replace(known, order=known.order[next_gate:])
@@ -375,8 +375,6 @@ class Replanner:
                     trajectory=None,
                     line_fallback=f"{why}; the current trajectory flies on, {how}",
                 )
-        if past is not None:
-            kept = traj
         unwaited = res.unwaited_s  # the line's time past the deadline: the flight never waits
         joined, wait = None, 0.0
         # the blend is chosen once its start is known; choosing it takes time too, so on a
